@@ -226,11 +226,63 @@ stages:
       - seed
       - paths
       - mlflow
+      - train.mlflow_artifacts
     outs:
       - data/baselines
       - plots/baselines
     metrics:
       - metrics/baselines.json:
+          cache: false
+  controllers:
+    cmd: python -m pipeline.comparison
+    deps:
+      - data/models/ase_30ms.nc
+      - data/models/ase_40ms.nc
+      - data/models/ase_50ms.nc
+      - data/actuators/identified.json
+      - data/raw/demonstrator/matrices.mat
+      - data/policies/flap4
+      - data/policies/flaps34
+      - data/policies/flaps234
+      - data/policies/flaps1234
+      - metrics/train_flap4.json
+      - metrics/train_flaps34.json
+      - metrics/train_flaps234.json
+      - metrics/train_flaps1234.json
+      - data/baselines
+      - metrics/baselines.json
+      - pipeline/comparison
+      - pipeline/control/controller.py
+      - pipeline/control/export.py
+      - pipeline/control/tracking.py
+      - pipeline/control/baselines
+      - pipeline/verification
+      - pipeline/windtunnel/virtual.py
+      - pipeline/windtunnel/truth.py
+      - pipeline/windtunnel/campaign.py
+      - pipeline/windtunnel/comparison.py
+      - pipeline/windtunnel/processing.py
+      - pipeline/actuators/blocks.py
+      - pipeline/actuators/identified_file.py
+      - pipeline/io/ase_model.py
+    params:
+      - controllers
+      - baselines
+      - verify
+      - gust
+      - flow
+      - actuators
+      - windtunnel
+      - compare.transient_s
+      - seed
+      - paths
+      - mlflow
+      - train.mlflow_artifacts
+    outs:
+      - data/controllers
+      - plots/controllers
+    metrics:
+      - metrics/controllers.json:
           cache: false
   report:
     cmd: python -m pipeline.report.report
@@ -244,6 +296,7 @@ stages:
       - plots/verify
       - plots/compare
       - plots/baselines
+      - plots/controllers
       - metrics/model.json
       - metrics/actuators.json
       - metrics/train_flap4.json
@@ -254,6 +307,7 @@ stages:
       - metrics/verify.json
       - metrics/compare.json
       - metrics/baselines.json
+      - metrics/controllers.json
       - data/policies/flap4
       - data/policies/flaps34
       - data/policies/flaps234

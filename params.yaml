@@ -604,6 +604,43 @@ baselines:
     - 8.4
     - 8.6
     - 8.8
+controllers:
+  sac_sets:
+  - flap4
+  - flaps34
+  - flaps234
+  - flaps1234
+  policy_file: actor_numpy.npz
+  baselines_metrics: baselines.json
+  data_dir: data/controllers
+  harmonic_frequencies_hz:
+  - 8.4
+  - 8.6
+  - 8.8
+  one_minus_cos_plot_gradient_m: 1.5
+  tunnel:
+    generators:
+    - 1
+    - 2
+    frequencies_hz:
+    - 5.0
+    - 6.0
+    - 7.0
+    - 8.0
+    - 8.6
+    - 9.2
+    - 10.0
+    - 12.0
+    - 14.0
+    repeats: 1
+    resonance_band_hz:
+    - 8.4
+    - 8.8
+    resonance_repeats: 2
+    record_s: 6.0
+    transient_s: 2.0
+    seed: 6
+  mlflow_experiment: gla-demonstrator-controllers
 report:
   title: Learning-based gust load alleviation — pipeline report
   output: data/report/report.html
@@ -652,6 +689,90 @@ report:
     metrics:
     - baselines.json
     required: false
+  - key: controllers
+    title: 'Every controller side by side: SAC policies and baselines'
+    paper: Secs. 4.2-4.4 scenarios; Sec. 1 (mu-synthesis reference)
+    plots: controllers
+    metrics:
+    - controllers.json
+    required: false
+  controller_table:
+    section: controllers
+    metrics_file: controllers.json
+    columns:
+    - label: kind
+      keys:
+      - kind
+    - label: family
+      keys:
+      - family
+    - label: flaps
+      keys:
+      - actuator_set
+    - label: WRBM reduction 8.6 Hz, linear plant
+      unit: '%'
+      keys:
+      - wrbm_reduction_pct_8p6hz_1gen_linear_plant
+    - label: WRBM reduction 8.6 Hz, nonlinear plant, 1 / 2 generators
+      unit: '%'
+      keys:
+      - wrbm_reduction_pct_8p6hz_1gen
+      - wrbm_reduction_pct_8p6hz_2gen
+    - label: WRBM reduction 8.6 Hz, virtual tunnel, 1 / 2 generators
+      unit: '%'
+      keys:
+      - tunnel_wrbm_reduction_pct_8p6hz_1gen
+      - tunnel_wrbm_reduction_pct_8p6hz_2gen
+    - label: max chirp attenuation 30 / 40 / 50 m/s
+      unit: dB
+      keys:
+      - chirp_max_attenuation_db_30ms
+      - chirp_max_attenuation_db_40ms
+      - chirp_max_attenuation_db_50ms
+    - label: max chirp amplification 30 / 40 / 50 m/s
+      unit: dB
+      keys:
+      - chirp_max_amplification_db_30ms
+      - chirp_max_amplification_db_40ms
+      - chirp_max_amplification_db_50ms
+    - label: 1-cos peak WRBM reduction, worst gradient
+      unit: '%'
+      keys:
+      - one_minus_cos_peak_wrbm_reduction_pct_min
+    - label: RMS flap deflection / rate, chirp 30 m/s
+      unit: deg, deg/s
+      keys:
+      - chirp_rms_flap_deg
+      - chirp_rms_flap_rate_degs
+    - label: calm-air flap offset, linear / nonlinear
+      unit: deg
+      keys:
+      - calm_air_flap_offset_deg_linear
+      - calm_air_flap_offset_deg_nonlinear
+    - label: linearised loop stable 30 / 40 / 50 m/s
+      keys:
+      - closed_loop_stable_30ms
+      - closed_loop_stable_40ms
+      - closed_loop_stable_50ms
+    - label: gain margin 30 / 40 / 50 m/s
+      unit: dB
+      keys:
+      - gain_margin_db_30ms
+      - gain_margin_db_40ms
+      - gain_margin_db_50ms
+    - label: phase margin 30 / 40 / 50 m/s
+      unit: deg
+      keys:
+      - phase_margin_deg_30ms
+      - phase_margin_deg_40ms
+      - phase_margin_deg_50ms
+    - label: design effort
+      unit: s
+      keys:
+      - design_wall_s
+    - label: design effort measures
+      keys:
+      - design_effort
   headline:
   - quantity: WRBM reduction, harmonic gust 8.6 Hz, one generator (Flap 4)
     paper: 65 %

@@ -355,6 +355,22 @@ class ActuatorBank:
         rates[flap] = np.inf if rate_limit_rads is None else rate_limit_rads
         self.rate_limit_rads = rates
 
+    def step_parameters(self) -> dict[str, Any]:
+        """What :meth:`step` uses now, for a compiled copy of it (:mod:`pipeline.verification.compiled_loop`).
+
+        Per-flap arrays (n_flaps,): ``delays`` [samples, int], ``pole`` (lag ``a``), ``lag_gain`` (``(1-a)``
+        times the scaling), ``scaling``, ``max_step`` (rate limit times dt [rad], inf = off), ``position_limit``
+        [rad, inf = off], ``half_backlash`` [rad]; the switches ``use_delay``, ``use_lag``, ``use_scaling``,
+        ``use_rate_limit``, ``use_position_limit``, ``use_backlash`` (bool) and ``buffer_length`` (int, dead-time
+        ring buffer). Copies: changing them does not change the bank.
+        """
+        return {"delays": self._delays.copy(), "use_delay": self._use_delay, "buffer_length": self._buffer_length,
+                "pole": self._pole.copy(), "lag_gain": self._lag_input_gain.copy(), "use_lag": self._use_lag,
+                "scaling": self._scaling.copy(), "use_scaling": bool(self._use_scaling),
+                "max_step": self._max_step.copy(), "use_rate_limit": self._use_rate_limit,
+                "position_limit": self._position_limit.copy(), "use_position_limit": self._use_position_limit,
+                "half_backlash": self._half_backlash.copy(), "use_backlash": self._use_backlash}
+
     def reset(self, n_runs: int | None = None) -> None:
         """All actuators at rest at zero deflection (optionally with a new number of runs)."""
         if n_runs is not None:
@@ -438,6 +454,24 @@ class SensorBank:
         self._use_noise = bool(np.any(std > 0))
         self.quantisation = quantisation if quantisation else None
         self.reset()
+
+    @property
+    def delay_samples(self) -> int:
+        """The measurement delay in whole samples."""
+        return self._delay
+
+    @property
+    def uses_noise(self) -> bool:
+        return self._use_noise
+
+    def draw_noise(self, n_samples: int) -> np.ndarray:
+        """The noise that ``n_samples`` steps after :meth:`reset` would add, drawn now from the generator in the
+        blocks :meth:`step` draws (so the stream and the generator's final state are the same):
+        (n_drawn >= n_samples, n_runs, n_sensors), scaled by ``noise_std``. For a compiled copy of the step."""
+        n_blocks = -(-int(n_samples) // self._NOISE_BLOCK)
+        noise = self.rng.standard_normal((n_blocks * self._NOISE_BLOCK, self.n_runs, self.n_sensors))
+        noise *= self.noise_std
+        return noise
 
     def reset(self, n_runs: int | None = None) -> None:
         """Empty the delay line (zeros) and discard buffered noise; the random stream continues."""

@@ -40,7 +40,7 @@ from threadpoolctl import threadpool_limits
 
 from pipeline.control.controller import Controller
 from pipeline.io.ase_model import ASEModel, FLAP_NAMES
-from pipeline.verification.modal_plant import modal_realisation
+from pipeline.verification.modal_plant import ModalRealisation, modal_realisation
 
 GUST_INPUT = "gust_angle"
 FLAP_COMMAND_INPUTS = tuple(f"{flap}_cmd" for flap in FLAP_NAMES)
@@ -122,16 +122,23 @@ def _schedule_array(schedule, n_controllers: int, n_runs: int, n_t: int) -> np.n
     return schedule
 
 
-def rate_limit_event(time_s: float, flap: str, rate_limit_rads: float) -> ActuatorEvent:
-    """An actuator event that sets the rate limit [rad/s] of ``flap`` (e.g. ``"flap4"``) at ``time_s``."""
-    j = FLAP_NAMES.index(flap)
+@dataclass(frozen=True)
+class RateLimitChange:
+    """Event action: set the rate limit of flap number ``flap`` (0-based) to ``rate_limit_rads`` [rad/s] (0 or
+    inf: unlimited). A plain value object, so the compiled loop can read what it does."""
 
-    def set_limit(bank) -> None:
+    flap: int
+    rate_limit_rads: float
+
+    def __call__(self, bank) -> None:
         limits = np.array(bank.rate_limit_rads, dtype=float, copy=True)
-        limits[..., j] = rate_limit_rads
+        limits[..., self.flap] = self.rate_limit_rads
         bank.rate_limit_rads = limits
 
-    return (float(time_s), set_limit)
+
+def rate_limit_event(time_s: float, flap: str, rate_limit_rads: float) -> ActuatorEvent:
+    """An actuator event that sets the rate limit [rad/s] of ``flap`` (e.g. ``"flap4"``) at ``time_s``."""
+    return (float(time_s), RateLimitChange(FLAP_NAMES.index(flap), float(rate_limit_rads)))
 
 
 def measured_accelerometers(controllers: Sequence[Controller]) -> tuple[str, ...]:
@@ -147,6 +154,9 @@ def _observation_union(controllers: Sequence[Controller]) -> tuple[str, ...]:
     return tuple(names)
 
 
+ENGINES = ("auto", "compiled", "numpy")
+
+
 def simulate(
     model: ASEModel,
     controller: Controller | Sequence[Controller] | None,
@@ -156,6 +166,7 @@ def simulate(
     sensors=None,
     schedule: np.ndarray | None = None,
     actuator_events: Sequence[ActuatorEvent] = (),
+    engine: str = "auto",
 ) -> SimulationResult:
     """Simulate ``n_runs`` closed (or open) loops of ``model`` for the gust histories ``gust_angle``.
 
@@ -173,15 +184,39 @@ def simulate(
         single controller, or int controller indices with ``OFF`` (-1) for none. Inactive controllers are not
         evaluated; flaps no active controller commands get a zero command.
     actuator_events : ``(time_s, action(bank))`` pairs, e.g. :func:`rate_limit_event` (needs ``actuators``).
+    engine : the per-sample loop: ``"compiled"`` (numba, :mod:`~pipeline.verification.compiled_loop`; an error
+        if a part has no compiled form), ``"numpy"`` (any controller, bank or event callable), or ``"auto"``
+        (compiled when every part has a compiled form, else numpy). Both give the same result to round-off;
+        ``result.info["engine"]`` says which ran. After a compiled run the banks and controllers are reset (the
+        events applied to the actuator bank) instead of holding the last sample's state.
 
     BLAS runs single-threaded inside: the products here are small, and on a shared 2-core machine a second
     BLAS thread makes them (and the eigen-decomposition) many times slower, not faster.
     """
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
     with threadpool_limits(1):
-        return _simulate(model, controller, gust_angle, outputs, actuators, sensors, schedule, actuator_events)
+        return _simulate(model, controller, gust_angle, outputs, actuators, sensors, schedule, actuator_events,
+                         engine)
 
 
-def _simulate(model, controller, gust_angle, outputs, actuators, sensors, schedule, actuator_events):
+def _choose_engine(engine: str, controllers, actuators, sensors, actuator_events) -> str:
+    """``"compiled"`` or ``"numpy"`` for this simulation (see :func:`simulate`)."""
+    if engine == "numpy":
+        return "numpy"
+    if not controllers:
+        return "compiled"  # open loop: only the gust response, which always has a compiled form
+    from pipeline.verification import compiled_loop
+
+    reason = compiled_loop.unsupported(controllers, actuators, sensors, actuator_events)
+    if reason is None:
+        return "compiled"
+    if engine == "compiled":
+        raise ValueError(f"engine='compiled' cannot run this simulation: {reason}")
+    return "numpy"
+
+
+def _simulate(model, controller, gust_angle, outputs, actuators, sensors, schedule, actuator_events, engine):
     gust = np.atleast_2d(np.asarray(gust_angle, dtype=float))
     n_runs, n_t = gust.shape
     dt = model.dt
@@ -189,6 +224,7 @@ def _simulate(model, controller, gust_angle, outputs, actuators, sensors, schedu
     sched = _schedule_array(schedule, len(controllers), n_runs, n_t)
     if actuator_events and actuators is None:
         raise ValueError("actuator_events need a nonlinear actuator bank")
+    engine = _choose_engine(engine, controllers, actuators, sensors, actuator_events)
 
     obs_names = _observation_union(controllers)
     hold = [_controller_hold(c, dt) for c in controllers]
@@ -199,17 +235,16 @@ def _simulate(model, controller, gust_angle, outputs, actuators, sensors, schedu
 
     # Gust response of everything the loop or the recording needs, for the whole series at once.
     gust_signals = tuple(dict.fromkeys(obs_names + tuple(outputs)))
-    gust_part = _gust_response(model, gust_signals, gust)
+    gust_part = _gust_response(model, gust_signals, gust, compiled=engine == "compiled")
     obs_gust = gust_part[:, [gust_signals.index(n) for n in obs_names], :]
 
     # Recorded outputs: gust part + the response to the flap inputs that were applied, C x[k] + D u[k].
     recorded = gust_part[:, [gust_signals.index(n) for n in outputs], :]
     if controllers:
-        histories = _run_loop(model, controllers, sched, hold, command_index, obs_index, acc_index, obs_names,
-                              np.ascontiguousarray(obs_gust.transpose(2, 0, 1)), tuple(outputs), actuators,
-                              sensors, actuator_events)
-        flap_inputs, flap_commands, observations, flap_state_part = (
-            np.ascontiguousarray(h.transpose(1, 2, 0)) for h in histories)
+        loop = _run_compiled_loop if engine == "compiled" else _run_loop
+        flap_inputs, flap_commands, observations, flap_state_part = loop(
+            model, controllers, sched, hold, command_index, obs_index, acc_index, obs_names, obs_gust,
+            tuple(outputs), actuators, sensors, actuator_events)
         D_flap = model.D[np.ix_(np.atleast_1d(model.output_index(list(outputs))),
                                 np.atleast_1d(model.input_index(list(FLAP_COMMAND_INPUTS))))]
         recorded = recorded + flap_state_part + np.einsum("yu,rut->ryt", D_flap, flap_inputs)
@@ -223,7 +258,8 @@ def _simulate(model, controller, gust_angle, outputs, actuators, sensors, schedu
         flap_commands=flap_commands, flap_inputs=flap_inputs, observations=observations,
         observation_names=obs_names,
         info={"controllers": [getattr(c, "name", type(c).__name__) for c in controllers],
-              "nonlinear_actuators": actuators is not None, "sensor_model": sensors is not None},
+              "nonlinear_actuators": actuators is not None, "sensor_model": sensors is not None,
+              "engine": engine},
     )
 
 
@@ -236,10 +272,11 @@ def _controller_hold(controller: Controller, dt: float) -> int:
     return hold
 
 
-def _gust_response(model: ASEModel, signals: Sequence[str], gust: np.ndarray) -> np.ndarray:
+def _gust_response(model: ASEModel, signals: Sequence[str], gust: np.ndarray, compiled: bool = False) -> np.ndarray:
     """Open-loop response of ``signals`` to the gust histories (n_runs, n_t): (n_runs, n_sig, n_t).
 
-    Identical gust rows (e.g. one chirp for every run) are simulated once.
+    Identical gust rows (e.g. one chirp for every run) are simulated once. ``compiled``: the modal filter runs
+    compiled (:func:`compiled_loop.modal_response`) instead of one ``lfilter`` per mode.
     """
     if not signals:
         return np.zeros((gust.shape[0], 0, gust.shape[1]))
@@ -248,6 +285,10 @@ def _gust_response(model: ASEModel, signals: Sequence[str], gust: np.ndarray) ->
     inverse = np.array([row_id.setdefault(row.tobytes(), len(row_id)) for row in gust])
     unique = gust[np.unique(inverse, return_index=True)[1]]
     realisation = modal_realisation(model, (GUST_INPUT,), signals)
+    if compiled and isinstance(realisation, ModalRealisation):
+        from pipeline.verification.compiled_loop import modal_response
+
+        return modal_response(realisation, unique[:, None, :])[inverse]
     return realisation.response(unique[:, None, :])[inverse]
 
 
@@ -285,15 +326,53 @@ def _loop_plant(model: ASEModel, obs_names: Sequence[str], outputs: Sequence[str
     return as_complex(poles), as_complex(B_T), as_complex(C_T)
 
 
+def _sorted_events(actuator_events: Sequence[ActuatorEvent], dt: float) -> tuple[list, list[int]]:
+    """Events in time order and the sample at which each acts (the first with ``t >= time_s``)."""
+    events = sorted(actuator_events, key=lambda e: e[0])
+    return events, [int(np.ceil(t / dt - 1e-9)) for t, _ in events]
+
+
+def _active_anywhere(sched: np.ndarray, n_controllers: int) -> np.ndarray:
+    """(n_controllers, n_t) bool: controller ``i`` is active in some run at sample ``k``."""
+    return np.stack([np.any(sched == i, axis=0) for i in range(n_controllers)])
+
+
+def _run_compiled_loop(model, controllers, sched, hold, command_index, obs_index, acc_index, obs_names, obs_gust,
+                       outputs, actuators, sensors, actuator_events):
+    """:func:`_run_loop` compiled (see :mod:`~pipeline.verification.compiled_loop`); same arguments, same result."""
+    from pipeline.verification import compiled_loop
+
+    n_runs, _, n_t = obs_gust.shape
+    events, event_samples = _sorted_events(actuator_events, model.dt)
+    lag = actuator_lag_coefficients(model)[1:] if actuators is not None else None
+    packed_actuators = compiled_loop.pack_actuators(actuators, lag, events, event_samples, len(FLAP_NAMES))
+    packed_sensors = compiled_loop.pack_sensors(sensors, acc_index, n_runs, n_t)
+    for c in controllers:
+        c.reset(n_runs)
+    histories = compiled_loop.run_loop(
+        compiled_loop.pack_plant(*_loop_plant(model, obs_names, outputs)),
+        compiled_loop.pack_controllers(controllers, hold, obs_index, command_index), packed_actuators,
+        packed_sensors, sched, _active_anywhere(sched, len(controllers)), obs_gust, len(outputs))
+    # leave the banks as a numpy run would have found them plus the events' changes (their states at rest)
+    if actuators is not None:
+        actuators.reset()
+        for _, action in events:
+            action(actuators)
+    if sensors is not None:
+        sensors.reset()
+    return histories
+
+
 def _run_loop(model, controllers, sched, hold, command_index, obs_index, acc_index, obs_names, obs_gust,
               outputs, actuators, sensors, actuator_events):
     """The per-sample loop: sensors -> controllers -> actuators -> flap-driven plant.
 
-    ``obs_gust`` is the gust part of the observations, time-major (n_t, n_runs, n_obs). Returns the histories
-    ``(flap_inputs, flap_commands, observations, flap_state_part)``, time-major (n_t, n_runs, .); the last is
-    ``C x[k]`` of ``outputs`` driven by the flap inputs. Time-major buffers make the row of sample ``k`` one
-    contiguous block, so every per-sample read and write is a plain view.
+    ``obs_gust`` is the gust part of the observations, (n_runs, n_obs, n_t). Returns the histories
+    ``(flap_inputs, flap_commands, observations, flap_state_part)``, (n_runs, ., n_t); the last is ``C x[k]`` of
+    ``outputs`` driven by the flap inputs. Inside, the buffers are time-major (n_t, n_runs, .): the row of sample
+    ``k`` is one contiguous block, so every per-sample read and write is a plain view.
     """
+    obs_gust = np.ascontiguousarray(obs_gust.transpose(2, 0, 1))
     n_t, n_runs, n_obs = obs_gust.shape
     n_flaps = len(FLAP_NAMES)
     dt = model.dt
@@ -315,13 +394,12 @@ def _run_loop(model, controllers, sched, hold, command_index, obs_index, acc_ind
     if sensors is not None and hasattr(sensors, "reset"):
         sensors.reset()
     acc = _index_or_slice(acc_index) if (sensors is not None and acc_index.size) else None
-    events = sorted(actuator_events, key=lambda e: e[0])
-    event_samples = [int(np.ceil(t / dt - 1e-9)) for t, _ in events]
+    events, event_samples = _sorted_events(actuator_events, dt)
     for c in controllers:
         c.reset(n_runs)
 
     # Controllers active anywhere in the batch at each sample (schedules change rarely: precompute).
-    active_any = [np.any(sched == i, axis=0) for i in range(len(controllers))]
+    active_any = _active_anywhere(sched, len(controllers))
     uniform = bool(np.all(sched == sched[:1]))
     single = len(controllers) == 1 and uniform
     if single:
@@ -344,12 +422,12 @@ def _run_loop(model, controllers, sched, hold, command_index, obs_index, acc_ind
             measured[:, acc] = sensors.step(measured[:, acc])
 
         if single:
-            if k % period == 0:
-                if on[k]:
-                    command = flap_commands[k]
-                    command[:, commanded] = controllers[0](measured[:, observed])
-                else:
-                    command = flap_commands[k]          # zeros
+            # the same rule as _scheduled_command: update every `period` samples, hold between, zero when off
+            if not on[k]:
+                command = flap_commands[k]              # zeros
+            elif k % period == 0:
+                command = flap_commands[k]
+                command[:, commanded] = controllers[0](measured[:, observed])
             else:
                 flap_commands[k] = command
         else:
@@ -371,7 +449,8 @@ def _run_loop(model, controllers, sched, hold, command_index, obs_index, acc_ind
         z += applied @ B_T
     if actuators is None:
         flap_inputs[:] = flap_commands
-    return flap_inputs, flap_commands, observations, flap_state_part
+    return tuple(np.ascontiguousarray(h.transpose(1, 2, 0))
+                 for h in (flap_inputs, flap_commands, observations, flap_state_part))
 
 
 def _scheduled_command(k, controllers, sched, hold, command_index, obs_index, active_any, measured,
