@@ -13,6 +13,7 @@ defaults:
   - windtunnel: default
   - compare: default
   - baselines: default
+  - controllers: default
   - report: default
   - _self_
 

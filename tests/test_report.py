@@ -102,7 +102,8 @@ def test_report_check_finds_unembedded_figures_and_missing_sections(project):
     root, _ = project
     cfg, _, _ = render(root)
     html_text = (root / cfg.report.output).read_text()
-    assert report_problems(html_text, root / "plots") == ["section 'baselines' reports missing inputs"]
+    assert report_problems(html_text, root / "plots") == ["section 'baselines' reports missing inputs",
+                                                          "section 'controllers' reports missing inputs"]
     tiny_png(root / "plots/verify/late_figure.png", 9.0)                # written after the report
     assert "not embedded: plots/verify/late_figure.png" in report_problems(html_text, root / "plots")
 
@@ -173,3 +174,59 @@ def test_lookup_follows_dicts_and_list_indices():
     assert lookup(metrics, "other.json:x") is None
     with pytest.raises(InputError):
         lookup(metrics, "no-colon")
+
+
+def controllers_metrics(cfg) -> dict:
+    """A ``metrics/controllers.json`` with every key the configured table shows, for two controllers."""
+    keys = {k for c in cfg.report.controller_table.columns for k in c["keys"]}
+    entry = {k: 1.5 for k in keys} | {"kind": "sac", "family": "sac", "actuator_set": "flap4",
+                                      "design_effort": "SAC training loop", "closed_loop_stable_30ms": True,
+                                      "gain_margin_db_50ms": None}
+    return {"controllers": {"static_flap4": entry | {"kind": "baseline", "family": "static_gain",
+                                                     "design_effort": "synthesis"},
+                            "flap4": entry},
+            "controller_order": ["flap4", "static_flap4"],
+            "figures": ["controllers/chirp_attenuation_30ms.png", "controllers/tunnel_sweep.png"]}
+
+
+def test_controller_table_has_a_row_per_controller_and_the_check_sees_gaps(project):
+    root, _ = project
+    cfg = load_params(root / "params.yaml")
+    payload = controllers_metrics(cfg)
+    write_json(root / "metrics/controllers.json", payload)
+    for figure in payload["figures"]:
+        tiny_png(root / "plots" / figure, 1.0)
+    _, _, parser = render(root)
+    assert list(parser.controller_rows) == ["flap4", "static_flap4"]          # controller_order, SAC first
+    flap4 = parser.controller_rows["flap4"]
+    assert flap4[:4] == ["flap4", "sac", "sac", "flap4"]
+    assert "yes / 1.5 / 1.5" in flap4                                          # stable 30 / 40 / 50 m/s
+    assert "1.5 / 1.5 / none" in flap4                                         # a margin without a crossing
+    html_text = (root / cfg.report.output).read_text()
+    check = lambda: report_problems(html_text, root / "plots", root / "metrics")  # noqa: E731
+    assert check() == ["section 'baselines' reports missing inputs"]
+
+    (root / "plots/controllers/tunnel_sweep.png").unlink()
+    assert "missing figure: plots/controllers/tunnel_sweep.png (listed in metrics/controllers.json)" in check()
+    payload["controllers"]["lqg_flap4"] = payload["controllers"]["flap4"]     # a controller the table lacks
+    write_json(root / "metrics/controllers.json", payload)
+    assert "controller table has no row for 'lqg_flap4' (metrics/controllers.json)" in check()
+
+
+def test_controller_table_cells_of_absent_keys_are_missing_and_flagged(project):
+    root, _ = project
+    cfg = load_params(root / "params.yaml")
+    payload = controllers_metrics(cfg)
+    del payload["controllers"]["static_flap4"]["tunnel_wrbm_reduction_pct_8p6hz_2gen"]
+    write_json(root / "metrics/controllers.json", payload)
+    for figure in payload["figures"]:
+        tiny_png(root / "plots" / figure, 1.0)
+    _, _, parser = render(root)
+    assert "1.5 / missing" in parser.controller_rows["static_flap4"]
+    html_text = (root / cfg.report.output).read_text()
+    assert "controller table row 'static_flap4' has missing values" in report_problems(
+        html_text, root / "plots", root / "metrics")
+    # and a report rendered without the table fails the check when the comparison exists
+    no_table = html_text.replace('id="controller-table"', 'id="other"')
+    assert ("no controller table (id controller-table) although metrics/controllers.json exists"
+            in report_problems(no_table, root / "plots", root / "metrics"))

@@ -18,6 +18,40 @@ sections:
      metrics: [compare.json], required: true}
   - {key: baselines, title: "Classical baseline controllers", paper: "Sec. 1 (mu-synthesis reference)",
      plots: baselines, metrics: [baselines.json], required: false}
+  - {key: controllers, title: "Every controller side by side: SAC policies and baselines",
+     paper: "Secs. 4.2-4.4 scenarios; Sec. 1 (mu-synthesis reference)", plots: controllers,
+     metrics: [controllers.json], required: false}
+
+# The side-by-side table of one section: a row per controller of metrics/<metrics_file> (its `controllers`, in
+# the order of `controller_order`), a column per entry; `keys` of one column are shown joined by " / ".
+controller_table:
+  section: controllers
+  metrics_file: controllers.json
+  columns:
+    - {label: "kind", keys: [kind]}
+    - {label: "family", keys: [family]}
+    - {label: "flaps", keys: [actuator_set]}
+    - {label: "WRBM reduction 8.6 Hz, linear plant", unit: "%", keys: [wrbm_reduction_pct_8p6hz_1gen_linear_plant]}
+    - {label: "WRBM reduction 8.6 Hz, nonlinear plant, 1 / 2 generators", unit: "%",
+       keys: [wrbm_reduction_pct_8p6hz_1gen, wrbm_reduction_pct_8p6hz_2gen]}
+    - {label: "WRBM reduction 8.6 Hz, virtual tunnel, 1 / 2 generators", unit: "%",
+       keys: [tunnel_wrbm_reduction_pct_8p6hz_1gen, tunnel_wrbm_reduction_pct_8p6hz_2gen]}
+    - {label: "max chirp attenuation 30 / 40 / 50 m/s", unit: "dB",
+       keys: [chirp_max_attenuation_db_30ms, chirp_max_attenuation_db_40ms, chirp_max_attenuation_db_50ms]}
+    - {label: "max chirp amplification 30 / 40 / 50 m/s", unit: "dB",
+       keys: [chirp_max_amplification_db_30ms, chirp_max_amplification_db_40ms, chirp_max_amplification_db_50ms]}
+    - {label: "1-cos peak WRBM reduction, worst gradient", unit: "%", keys: [one_minus_cos_peak_wrbm_reduction_pct_min]}
+    - {label: "RMS flap deflection / rate, chirp 30 m/s", unit: "deg, deg/s",
+       keys: [chirp_rms_flap_deg, chirp_rms_flap_rate_degs]}
+    - {label: "calm-air flap offset, linear / nonlinear", unit: "deg",
+       keys: [calm_air_flap_offset_deg_linear, calm_air_flap_offset_deg_nonlinear]}
+    - {label: "linearised loop stable 30 / 40 / 50 m/s",
+       keys: [closed_loop_stable_30ms, closed_loop_stable_40ms, closed_loop_stable_50ms]}
+    - {label: "gain margin 30 / 40 / 50 m/s", unit: "dB", keys: [gain_margin_db_30ms, gain_margin_db_40ms, gain_margin_db_50ms]}
+    - {label: "phase margin 30 / 40 / 50 m/s", unit: "deg",
+       keys: [phase_margin_deg_30ms, phase_margin_deg_40ms, phase_margin_deg_50ms]}
+    - {label: "design effort", unit: "s", keys: [design_wall_s]}
+    - {label: "design effort measures", keys: [design_effort]}
 
 # Headline table: the paper's published values (quoted as text) next to this run's metrics
 # ("<metrics file>:<dotted key>"). paper_range, where the paper gives one, adds a within/outside column.

@@ -9,6 +9,7 @@ import math
 from dataclasses import dataclass
 from html import escape
 
+from pipeline.report.controller_table import ControllerTable
 from pipeline.report.headline import HeadlineRow
 from pipeline.report.inputs import Section
 from pipeline.report.timings import StageTiming
@@ -22,6 +23,7 @@ th { background: #f2f2f2; } td.num { text-align: right; font-variant-numeric: ta
 figure { margin: 1em 0; } figure img { max-width: 100%; border: 1px solid #ddd; }
 figcaption { font-size: .85em; color: #555; } .missing { color: #a00; } .paper { color: #555; }
 pre { background: #f7f7f7; padding: .8em; overflow-x: auto; font-size: .8em; }
+.wide { overflow-x: auto; } #controller-table { font-size: .75em; }
 """
 
 
@@ -34,6 +36,7 @@ class ReportContent:
     timings: list[StageTiming]
     params_yaml: str
     environment: dict
+    controller_table: ControllerTable | None = None   # rendered at the top of its section
 
 
 def format_number(value) -> str:
@@ -82,7 +85,21 @@ def metrics_html(section: Section) -> str:
     return "\n".join(parts)
 
 
-def section_html(section: Section) -> str:
+TABLE_ID = "controller-table"
+
+
+def controller_table_html(table: ControllerTable) -> str:
+    """The side-by-side table; each row carries ``data-controller`` (what ``pipeline.report.check`` looks for)."""
+    head = "".join(f"<th>{escape(c.label)}{f' [{escape(c.unit)}]' if c.unit else ''}</th>" for c in table.columns)
+    rows = "".join(f'<tr data-controller="{escape(name)}"><td>{escape(name)}</td>'
+                   + "".join(f"<td class=num>{escape(cell)}</td>" for cell in cells) + "</tr>"
+                   for name, cells in table.rows)
+    return (f"<p>Every controller on the same scenarios with the same seeds, from <code>metrics/"
+            f"{escape(table.source)}</code>.</p>"
+            f'<div class="wide"><table id="{TABLE_ID}"><tr><th>controller</th>{head}</tr>{rows}</table></div>')
+
+
+def section_html(section: Section, table: ControllerTable | None = None) -> str:
     spec = section.spec
     paper = f' <span class="paper">(paper: {escape(spec.paper)})</span>' if spec.paper else ""
     head = f'<h2 id="{escape(spec.key)}">{escape(spec.title)}{paper}</h2>'
@@ -95,7 +112,8 @@ def section_html(section: Section) -> str:
         notes.append(f'<p class="missing">Missing: no figures under plots/{escape(spec.plots)}.</p>')
     if spec.metrics and not section.metrics:
         notes.append(f'<p class="missing">Missing: no metrics files {escape(", ".join(spec.metrics))}.</p>')
-    return "\n".join([head, *notes, metrics_html(section), figure_html(section)])
+    table_html = controller_table_html(table) if table is not None and table.section == spec.key else ""
+    return "\n".join([head, *notes, table_html, metrics_html(section), figure_html(section)])
 
 
 def headline_html(rows: list[HeadlineRow]) -> str:
@@ -146,7 +164,7 @@ def render(content: ReportContent) -> str:
 <p>The paper column quotes the values published in the paper; the other columns are this run's numbers,
 read from <code>metrics/*.json</code>.</p>
 {headline_html(content.headline)}
-{"".join(section_html(s) for s in content.sections)}
+{"".join(section_html(s, content.controller_table) for s in content.sections)}
 <h2 id="timings">Stage wall times</h2>
 <p>As recorded by the stages in their metrics files (also in <code>metrics/pipeline.json</code>).</p>
 {timings_html(content.timings)}

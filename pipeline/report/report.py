@@ -27,6 +27,7 @@ from pathlib import Path
 from pipeline.config import PARAMS_FILE, REPO_ROOT, load_params
 from pipeline.io.atomic import write_json, write_text
 from pipeline.report import plot_data
+from pipeline.report.controller_table import controller_table
 from pipeline.report.headline import headline_rows
 from pipeline.report.html import ReportContent, render
 from pipeline.report.inputs import all_metrics, collect_section, section_specs
@@ -62,13 +63,15 @@ def build_report(cfg, root: Path = REPO_ROOT, params_file: Path = PARAMS_FILE,
     sections = [collect_section(spec, plots_root, metrics_root) for spec in section_specs(rc)]
     metrics = all_metrics(metrics_root)
     headline = headline_rows(rc.headline, metrics)
+    table = controller_table(rc.controller_table, metrics) if rc.get("controller_table") else None
     dvc_yaml = root / "dvc.yaml" if dvc_yaml is None else dvc_yaml
     keys = [WallTimeKey(str(k.key), str(k.note)) for k in rc.wall_time_keys]
     timings = stage_timings(dvc_stage_metrics(dvc_yaml) if dvc_yaml.exists() else {}, metrics, keys)
     tables = plot_tables(cfg, root)
     content = ReportContent(title=str(rc.title), created=datetime.now(timezone.utc).isoformat(timespec="seconds"),
                             sections=sections, headline=headline, timings=timings,
-                            params_yaml=Path(params_file).read_text(), environment=run_environment(root))
+                            params_yaml=Path(params_file).read_text(), environment=run_environment(root),
+                            controller_table=table)
     page = render(content)
 
     for name, text in tables.items():

@@ -66,17 +66,20 @@ class Scenario:
         key = {1: "one_generator_amplitude_deg", 2: "two_generator_amplitude_deg"}[generators]
         return float(np.radians(self.cfg.gust[key]))
 
+    def chirp_runs(self, model: ASEModel) -> SimulationResult:
+        """The chirp on ``model``, open loop (run 0) and every policy (run ``1 + i`` for the i-th entry of
+        ``policies``), in one batch. Records WRBM, ``acc_5a`` and the four flap deflections."""
+        gust = self.chirp()
+        n_t = gust.size
+        names = list(self.policies)
+        sched = np.vstack([np.full((1, n_t), OFF)] + [np.full((1, n_t), i) for i in range(len(names))])
+        return self.plant.simulate(model, [self.policies[n] for n in names], np.tile(gust, (len(names) + 1, 1)),
+                                   outputs=(WRBM, "acc_5a") + FLAP_OUTPUTS, schedule=sched)
+
     def nominal_chirp_runs(self) -> SimulationResult:
-        """The chirp on the nominal model, open loop (run 0) and every policy (run ``1 + i`` for the i-th set of
-        ``policies``), simulated once and shared by scenarios 1, 3 and 4."""
+        """:meth:`chirp_runs` on the nominal model, simulated once and shared by scenarios 1, 3 and 4."""
         if self._chirp_runs is None:
-            gust = self.chirp()
-            n_t = gust.size
-            sets = list(self.policies)
-            sched = np.vstack([np.full((1, n_t), OFF)] + [np.full((1, n_t), i) for i in range(len(sets))])
-            self._chirp_runs = self.plant.simulate(self.nominal_model, [self.policies[n] for n in sets],
-                                                   np.tile(gust, (len(sets) + 1, 1)),
-                                                   outputs=(WRBM, "acc_5a") + FLAP_OUTPUTS, schedule=sched)
+            self._chirp_runs = self.chirp_runs(self.nominal_model)
         return self._chirp_runs
 
     def nominal_chirp_open_closed(self) -> SimulationResult:
@@ -200,22 +203,28 @@ def airspeed_spectra(s: Scenario):
 
 
 # ---- 4. actuator sets (Fig. 11) -----------------------------------------------------------------------------
+def _policy_chirp_statistics(s: Scenario, gust: np.ndarray, r: SimulationResult):
+    """Per policy of a :meth:`Scenario.chirp_runs` batch: attenuation spectra (list, policy order), RMS realised
+    flap deflection [deg] and RMS flap rate [deg/s] over the chirp, each (policy, flap)."""
+    dt = r.time[1]
+    deflection = np.stack([r.output(f) for f in FLAP_OUTPUTS], axis=1)[1:]   # (policy, flap, time)
+    spectra = [chirp_attenuation_spectrum(gust, r.output(WRBM)[0], r.output(WRBM)[i + 1], dt, s.chirp_band(),
+                                          segment_s=float(s.cfg.verify.chirp.segment_s))
+               for i in range(len(s.policies))]
+    return spectra, np.degrees(rms(deflection)), np.degrees(rms_rate(deflection, dt))
+
+
 def actuator_set_comparison(s: Scenario):
     gust = s.chirp()
     sets = list(s.policies)
-    r = s.nominal_chirp_runs()
-    dt = r.time[1]
-    deflection = np.stack([r.output(f) for f in FLAP_OUTPUTS], axis=1)[1:]   # (set, flap, time)
-    spectra = [chirp_attenuation_spectrum(gust, r.output(WRBM)[0], r.output(WRBM)[i + 1], dt, s.chirp_band(),
-                                          segment_s=float(s.cfg.verify.chirp.segment_s)) for i in range(len(sets))]
+    spectra, rms_deflection, rms_flap_rate = _policy_chirp_statistics(s, gust, s.nominal_chirp_runs())
     ds = xr.Dataset(
         {"wrbm_attenuation": _var(("actuator_set", "frequency"), np.stack([sp.attenuation_db for sp in spectra]),
                                   "dB", "20 log10 |H_closed / H_open|, gust -> WRBM"),
          **_coherence_vars(("actuator_set", "frequency"), spectra),
-         "rms_deflection": _var(("actuator_set", "flap"), np.degrees(rms(deflection)), "deg",
+         "rms_deflection": _var(("actuator_set", "flap"), rms_deflection, "deg",
                                 "RMS realised flap deflection over the chirp"),
-         "rms_rate": _var(("actuator_set", "flap"), np.degrees(rms_rate(deflection, dt)), "deg/s",
-                          "RMS flap rate over the chirp")},
+         "rms_rate": _var(("actuator_set", "flap"), rms_flap_rate, "deg/s", "RMS flap rate over the chirp")},
         coords={"actuator_set": ("actuator_set", sets, {"units": "1"}),
                 "flap": ("flap", list(FLAP_NAMES), {"units": "1"}),
                 "frequency": ("frequency", spectra[0].frequency_hz, {"units": "Hz"})},
@@ -225,6 +234,53 @@ def actuator_set_comparison(s: Scenario):
         ext = sp.extremes(min_coherence=s.min_coherence)
         metrics[f"set_{name}_max_attenuation_db"] = ext["max_attenuation_db"]
         metrics[f"set_{name}_max_amplification_db"] = ext["max_amplification_db"]
+    return ds, metrics
+
+
+# ---- 3+4 for a set of controllers: every policy at every airspeed (side-by-side comparison) -----------------
+def policy_chirp_spectra(s: Scenario):
+    """Every policy of ``s`` on the training chirp at every model airspeed: open loop and all policies in one
+    batch per airspeed (the nominal airspeed reuses :meth:`Scenario.nominal_chirp_runs`).
+
+    Returns ``(dataset, metrics)``. Dataset dims: ``(controller, airspeed, frequency)`` for the attenuation
+    spectra and the closed-loop coherence, ``(airspeed, frequency)`` for the open-loop coherence (one open loop
+    per airspeed), ``(controller, airspeed, flap)`` for the RMS flap deflection [deg] and rate [deg/s].
+    ``metrics[name]`` holds, per policy, ``chirp_max_attenuation_db_<U>ms`` and the other spectrum extremes of
+    :meth:`AttenuationSpectrum.extremes` (coherence-gated as in scenario 3).
+    """
+    gust = s.chirp()
+    names = list(s.policies)
+    speeds = sorted(s.models)
+    metrics: dict[str, dict] = {name: {} for name in names}
+    spectra_by_speed, deflection, rate = [], [], []
+    for u in speeds:
+        model = s.models[u]
+        r = s.nominal_chirp_runs() if model is s.nominal_model else s.chirp_runs(model)
+        spectra, rms_deflection, rms_flap_rate = _policy_chirp_statistics(s, gust, r)
+        spectra_by_speed.append(spectra)
+        deflection.append(rms_deflection), rate.append(rms_flap_rate)
+        for name, sp in zip(names, spectra):
+            for key, value in sp.extremes(min_coherence=s.min_coherence).items():
+                metrics[name][f"chirp_{key}_{u:g}ms"] = value
+    stacked = lambda attr: np.stack([np.stack([getattr(sp, attr) for sp in by_speed])  # noqa: E731
+                                     for by_speed in spectra_by_speed], axis=1)       # (controller, airspeed, f)
+    dims = ("controller", "airspeed", "frequency")
+    ds = xr.Dataset(
+        {"wrbm_attenuation": _var(dims, stacked("attenuation_db"), "dB",
+                                  "20 log10 |H_closed / H_open|, gust -> WRBM, H1 from the chirp"),
+         "coherence_open": _var(dims[1:], stacked("coherence_open")[0], "1",
+                                "magnitude-squared coherence gust -> WRBM, open loop"),
+         "coherence_closed": _var(dims, stacked("coherence_closed"), "1",
+                                  "magnitude-squared coherence gust -> WRBM, closed loop"),
+         "rms_deflection": _var(("controller", "airspeed", "flap"), np.stack(deflection, axis=1), "deg",
+                                "RMS realised flap deflection over the chirp"),
+         "rms_rate": _var(("controller", "airspeed", "flap"), np.stack(rate, axis=1), "deg/s",
+                          "RMS flap rate over the chirp (backward differences)")},
+        coords={"controller": ("controller", names, {"units": "1"}),
+                "airspeed": ("airspeed", speeds, {"units": "m/s"}),
+                "frequency": ("frequency", spectra_by_speed[0][0].frequency_hz, {"units": "Hz"}),
+                "flap": ("flap", list(FLAP_NAMES), {"units": "1"})},
+        attrs={"min_coherence": s.min_coherence})
     return ds, metrics
 
 
@@ -376,12 +432,17 @@ def rate_limit_injection(s: Scenario):
 
 
 # ---- 8. linearised stability ----------------------------------------------------------------------------------
+def jacobian_steps(policy: Controller, stability_cfg) -> np.ndarray:
+    """Finite-difference steps (n_obs,) of the policy Jacobian: ``fd_step_acc_ms2`` [m/s^2] for the
+    accelerometers, ``fd_step_flap_rad`` [rad] for the flap deflections (``cfg.verify.stability``)."""
+    return np.array([float(stability_cfg.fd_step_acc_ms2) if n.startswith("acc_")
+                     else float(stability_cfg.fd_step_flap_rad) for n in policy.observation_names])
+
+
 def linearised_stability(s: Scenario):
     v = s.cfg.verify.stability
     policy = s.nominal_policy
-    steps = np.array([float(v.fd_step_acc_ms2) if n.startswith("acc_") else float(v.fd_step_flap_rad)
-                      for n in policy.observation_names])
-    K, u0 = stability.policy_jacobian(policy, steps)
+    K, u0 = stability.policy_jacobian(policy, jacobian_steps(policy, v))
     speeds = sorted(s.models)
     freqs = np.geomspace(float(v.frequency_min_hz), 0.5 / s.nominal_model.dt, int(v.n_frequencies))
     poles, dampings, pole_freqs, loop, metrics = [], [], [], [], {}
@@ -437,6 +498,16 @@ def linearised_stability(s: Scenario):
     coords["plant"] = ("plant", ["linear", "nonlinear"], {"units": "1"})
     coords["actuator_set"] = ("actuator_set", list(s.policies), {"units": "1"})
     coords["flap"] = ("flap", list(FLAP_NAMES), {"units": "1"})
+    return xr.Dataset(data, coords=coords), metrics
+
+
+def calm_air_settling(s: Scenario, duration_s: float):
+    """Every policy in calm air on the linear and the nonlinear plant (see :func:`_calm_air`) as a dataset:
+    ``calm_air_flap_mean``, ``calm_air_flap_std`` (plant, actuator_set, flap) [rad]; and the metrics."""
+    data, metrics = _calm_air(s, duration_s)
+    coords = {"plant": ("plant", ["linear", "nonlinear"], {"units": "1"}),
+              "actuator_set": ("actuator_set", list(s.policies), {"units": "1"}),
+              "flap": ("flap", list(FLAP_NAMES), {"units": "1"})}
     return xr.Dataset(data, coords=coords), metrics
 
 

@@ -60,20 +60,31 @@ class PlannedRun:
         return ">".join(active) if active else NO_CONTROLLER
 
 
+def sweep_runs(sweep: Mapping, label: str, generators: int) -> list[PlannedRun]:
+    """Harmonic sweep runs of one controller (``label``, or ``none`` for GLA off) with ``generators`` running.
+
+    ``sweep``: ``frequencies_hz``, ``repeats``, ``resonance_band_hz``, ``resonance_repeats`` (repeats inside the
+    band) and ``record_s``, as in the ``windtunnel.sweep`` config group. Runs in frequency, then repeat order.
+    """
+    band_lo, band_hi = sweep["resonance_band_hz"]
+    runs: list[PlannedRun] = []
+    for f in sweep["frequencies_hz"]:
+        repeats = sweep["resonance_repeats"] if band_lo <= f <= band_hi else sweep["repeats"]
+        for r in range(1, repeats + 1):
+            runs.append(PlannedRun(
+                run_id=f"sweep_{generators}gen_{label}_{f:05.2f}hz_r{r}".replace(".", "p"),
+                kind="harmonic", generators=int(generators), frequency_hz=float(f), repeat=r,
+                duration_s=float(sweep["record_s"]), phases=((0.0, label),)))
+    return runs
+
+
 def build_test_matrix(wt_cfg: Mapping) -> list[PlannedRun]:
     """The runs of the campaign, from the ``windtunnel`` config group."""
     sweep = wt_cfg["sweep"]
-    band_lo, band_hi = sweep["resonance_band_hz"]
     runs: list[PlannedRun] = []
     for generators in sweep["generators"]:
         for label in (NO_CONTROLLER, sweep["controller"]):
-            for f in sweep["frequencies_hz"]:
-                repeats = sweep["resonance_repeats"] if band_lo <= f <= band_hi else sweep["repeats"]
-                for r in range(1, repeats + 1):
-                    runs.append(PlannedRun(
-                        run_id=f"sweep_{generators}gen_{label}_{f:05.2f}hz_r{r}".replace(".", "p"),
-                        kind="harmonic", generators=int(generators), frequency_hz=float(f), repeat=r,
-                        duration_s=float(sweep["record_s"]), phases=((0.0, label),)))
+            runs += sweep_runs(sweep, label, generators)
     seq = wt_cfg["sequential"]
     runs.append(PlannedRun(
         run_id="sequential_activation", kind="sequential_activation", generators=int(seq["generators"]),
@@ -231,6 +242,15 @@ def _run_meta(run: PlannedRun, daq: DataAcquisition, airspeed_ms: float) -> RunM
                    source="synthetic", kind=run.kind, schedule=tuple(schedule))
 
 
+def tunnel_generators_and_daq(wt_cfg: Mapping, gust_cfg: Mapping) -> tuple[GustGenerators, DataAcquisition]:
+    """The tunnel's gust generators (calibrated amplitudes, frequency law, run scatter, start-up ramp of
+    ``windtunnel.truth.gust_field``) and its data acquisition (``windtunnel.daq``)."""
+    field = wt_cfg["truth"]["gust_field"]
+    gusts = calibrated_generators(gust_cfg, field["frequency_exponent"], field["run_scatter"], field["onset_s"])
+    daq = DataAcquisition(sample_rate_hz=float(wt_cfg["daq"]["sample_rate_hz"]), noise=dict(wt_cfg["daq"]["noise"]))
+    return gusts, daq
+
+
 def calibrated_generators(gust_cfg: Mapping, frequency_exponent: float, run_scatter: float,
                           onset_s: float) -> GustGenerators:
     """Gust generators with the calibrated amplitudes of the ``gust`` config group (one and two generators)."""
@@ -338,9 +358,7 @@ def main(params_file: str | Path | None = None) -> None:
     controllers = {label: load_controller(Path(cfg.paths.policies) / label / wt.policy_file) for label in labels}
     rng = np.random.default_rng(int(wt.seed))
 
-    field = wt.truth.gust_field
-    gusts = calibrated_generators(cfg.gust, field.frequency_exponent, field.run_scatter, field.onset_s)
-    daq = DataAcquisition(sample_rate_hz=float(wt.daq.sample_rate_hz), noise=dict(wt.daq.noise))
+    gusts, daq = tunnel_generators_and_daq(wt, cfg.gust)
     make_actuators, make_sensors = nonlinear_block_factories(ActuatorParams.from_config(cfg.actuators),
                                                              cfg.actuators, truth.dt, rng)
 

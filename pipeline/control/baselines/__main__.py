@@ -72,7 +72,8 @@ def log_to_mlflow(cfg, entries: dict, controller_paths: dict[str, Path]) -> None
 
     from pipeline.control.tracking import tracking_uri, use_experiment
 
-    use_experiment(tracking_uri(cfg, REPO_ROOT), str(cfg.mlflow.experiment), REPO_ROOT / "mlruns-artifacts")
+    use_experiment(tracking_uri(cfg, REPO_ROOT), str(cfg.mlflow.experiment),
+                   REPO_ROOT / str(cfg.train.mlflow_artifacts))
     for name, entry in entries.items():
         design = entry["design"]
         at_design = entry["linear"][0]
@@ -136,11 +137,11 @@ def main(argv=None) -> None:
         cmp_cfg = comparison_config(cfg, cfg.baselines.verification.harmonic_frequencies_hz)
         plant = verification_plant(cmp_cfg, REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file))
         for b in baselines:
-            start = time.perf_counter()
+            scenarios_start = time.perf_counter()
             metrics, datasets = run_verification_scenarios(b.name, b.controller, models, plant, cmp_cfg)
             entries[b.name]["verification"] = {"plant": plant.describe()["plant"],
                                                "actuator_source": plant.source,
-                                               "wall_time_s": time.perf_counter() - start, **metrics}
+                                               "wall_time_s": time.perf_counter() - scenarios_start, **metrics}
             spectra[b.name] = datasets["airspeeds"]
 
     # Write everything only after every design and check has run (a failure leaves the old outputs).

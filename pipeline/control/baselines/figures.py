@@ -9,7 +9,8 @@ import numpy as np
 from pipeline.io.atomic import atomic_path
 
 
-def _pyplot():
+def pyplot():
+    """``matplotlib.pyplot`` with the non-interactive Agg backend (stages run without a display)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -18,7 +19,8 @@ def _pyplot():
     return plt
 
 
-def _save(fig, target: Path) -> None:
+def save_png(fig, target: Path) -> None:
+    """Write ``fig`` as a 120 dpi PNG, atomically."""
     with atomic_path(target) as tmp:
         fig.savefig(tmp, dpi=120)
 
@@ -26,7 +28,7 @@ def _save(fig, target: Path) -> None:
 def plot_reduction_bars(entries: dict, reference_hz: float, target: Path) -> None:
     """WRBM reduction at the reference frequency per baseline: linear model (exact, per airspeed) and
     nonlinear verification plant (one and two generators, 30 m/s) where it was run."""
-    plt = _pyplot()
+    plt = pyplot()
     names = list(entries)
     series = {}
     for e in entries[names[0]]["linear"]:
@@ -52,14 +54,14 @@ def plot_reduction_bars(entries: dict, reference_hz: float, target: Path) -> Non
     ax.grid(True, axis="y", alpha=0.3)
     ax.set_title("Baselines: peak-to-peak WRBM reduction, harmonic gust")
     fig.tight_layout()
-    _save(fig, target)
+    save_png(fig, target)
     plt.close(fig)
 
 
 def plot_chirp_attenuation(spectra: dict, target: Path) -> None:
     """H1 chirp attenuation spectra (gust -> WRBM, closed / open) of every baseline on the nonlinear plant,
     one panel per airspeed. ``spectra``: datasets of :func:`pipeline.verification.scenarios.airspeed_spectra`."""
-    plt = _pyplot()
+    plt = pyplot()
     first = next(iter(spectra.values()))
     speeds = first.airspeed.values
     fig, axes = plt.subplots(len(speeds), 1, figsize=(8, 2.6 * len(speeds)), sharex=True, squeeze=False)
@@ -73,5 +75,5 @@ def plot_chirp_attenuation(spectra: dict, target: Path) -> None:
     axes[0, 0].legend(fontsize=7, ncol=2)
     axes[-1, 0].set_xlabel("frequency [Hz]")
     fig.tight_layout()
-    _save(fig, target)
+    save_png(fig, target)
     plt.close(fig)

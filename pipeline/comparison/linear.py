@@ -1,0 +1,67 @@
+"""Linearised loop checks of any controller: stability and margins at every airspeed, one method for all.
+
+A linear baseline is analysed exactly through its own matrices (``state_space()``: a static gain has no
+state, the damper and LQG have theirs). A controller without matrices -- a SAC actor -- is replaced by its
+Jacobian at zero observation (:func:`pipeline.verification.stability.policy_jacobian`, the verify stage's
+linearisation), a static gain. Either way the loop is analysed by the baselines' exact frequency-domain and
+eigenvalue analysis (:func:`pipeline.control.baselines.evaluation.evaluate_controller`): closed-loop
+spectral radius, first-bending-mode frequency and damping, loop-at-a-time margins at the plant input of every
+command channel, and the linear WRBM reduction at the reference frequency.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.control.baselines.evaluation import evaluate_controller
+from pipeline.verification.scenarios import jacobian_steps
+from pipeline.verification.stability import policy_jacobian
+
+
+class LinearisedController:
+    """The linear part of a controller for the analysis: names and ``state_space()`` (A, B, C, D)."""
+
+    def __init__(self, controller, stability_cfg):
+        self.observation_names = tuple(controller.observation_names)
+        self.command_names = tuple(controller.command_names)
+        if hasattr(controller, "state_space"):
+            self._ss = controller.state_space()
+            self.source = "controller matrices"
+        else:
+            K, _ = policy_jacobian(controller, jacobian_steps(controller, stability_cfg))
+            self._ss = (np.zeros((0, 0)), np.zeros((0, K.shape[1])), np.zeros((K.shape[0], 0)), K)
+            self.source = "Jacobian at zero observation"
+
+    def state_space(self):
+        return tuple(m.copy() for m in self._ss)
+
+
+def worst_margins(margins_by_channel: dict) -> dict:
+    """The smallest gain margin (by magnitude: a negative one is a reduction margin) and the smallest phase
+    margin over the command channels; ``None`` where no channel crosses."""
+    gms = [m["gain_margin_db"] for m in margins_by_channel.values() if m["gain_margin_db"] is not None]
+    pms = [m["phase_margin_deg"] for m in margins_by_channel.values() if m["phase_margin_deg"] is not None]
+    return {"gain_margin_db": min(gms, key=abs) if gms else None,
+            "phase_margin_deg": min(pms, key=abs) if pms else None}
+
+
+def linear_checks(controller, models: dict, settings, first_mode_hz: float, gust_cfg, stability_cfg) -> dict:
+    """Per airspeed [m/s] of ``models``: the baselines' linear evaluation of the (linearised) controller.
+
+    Returns ``{"linearisation": <how>, "airspeeds": [evaluation dict per airspeed, ascending], "summary":
+    {closed_loop_stable_<U>ms, spectral_radius_<U>ms, gain_margin_db_<U>ms, phase_margin_deg_<U>ms,
+    first_mode_damping_<U>ms, ...}}``.
+    """
+    linear = LinearisedController(controller, stability_cfg)
+    evaluations = [evaluate_controller(linear, models[u], settings, first_mode_hz, gust_cfg) for u in sorted(models)]
+    summary = {}
+    for e in evaluations:
+        tag = f"{e['airspeed_ms']:g}ms"
+        worst = worst_margins(e["margins_at_plant_input"])
+        summary[f"closed_loop_stable_{tag}"] = e["stable"]
+        summary[f"spectral_radius_{tag}"] = e["spectral_radius"]
+        summary[f"gain_margin_db_{tag}"] = worst["gain_margin_db"]
+        summary[f"phase_margin_deg_{tag}"] = worst["phase_margin_deg"]
+        summary[f"first_mode_damping_{tag}"] = e["first_mode_closed_loop"]["damping_ratio"]
+    summary["closed_loop_stable_all_airspeeds"] = all(e["stable"] for e in evaluations)
+    return {"linearisation": linear.source, "airspeeds": evaluations, "summary": summary}

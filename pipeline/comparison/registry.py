@@ -1,0 +1,107 @@
+"""Which controllers the comparison runs: every SAC policy and every baseline, loaded through one interface.
+
+A :class:`ComparedController` is a controller (:class:`~pipeline.control.controller.Controller`, loaded with
+:func:`~pipeline.control.controller.load_controller` whatever its file kind) with what the table needs beside
+its behaviour: ``kind`` (``sac`` or ``baseline``), ``family`` (``sac``, ``static_gain``, ``damper``, ``lqg``),
+the actuator set, the file it came from and the design effort -- the wall time of the SAC training loop
+(``train_wall_s`` of ``metrics/train_<set>.json``) or of the baseline's synthesis (``design.wall_time_s`` of
+``metrics/baselines.json``, the baselines stage's list of its controllers).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from pipeline.control.controller import Controller, active_flaps, load_controller
+from pipeline.io.errors import InputError
+from pipeline.report.inputs import load_metrics_file
+
+SAC, BASELINE = "sac", "baseline"
+
+
+@dataclass(frozen=True)
+class ComparedController:
+    """One controller of the comparison and its provenance. ``design_wall_s`` [s]; ``design_source`` names
+    the metrics file and key it was read from."""
+
+    name: str
+    kind: str              # "sac" | "baseline"
+    family: str            # "sac" | "static_gain" | "damper" | "lqg"
+    actuator_set: str
+    controller: Controller
+    file: str
+    design_wall_s: float
+    design_effort: str     # what design_wall_s measures
+    design_source: str
+
+    @property
+    def flaps(self) -> tuple[str, ...]:
+        return active_flaps(self.controller)
+
+
+def _read_json(path: Path) -> dict:
+    if not path.exists():
+        raise InputError(path, "(file)", "a metrics JSON file", "no such file")
+    return load_metrics_file(path)
+
+
+def _number(path: Path, payload: dict, dotted: str) -> float:
+    node = payload
+    for part in dotted.split("."):
+        if not isinstance(node, dict) or part not in node:
+            raise InputError(path, dotted, "a number", "missing")
+        node = node[part]
+    if isinstance(node, bool) or not isinstance(node, (int, float)):
+        raise InputError(path, dotted, "a number", repr(node))
+    return float(node)
+
+
+def sac_policies(sets, policies_dir: Path, policy_file: str, metrics_dir: Path) -> list[ComparedController]:
+    """The exported SAC actors ``<policies_dir>/<set>/<policy_file>`` with the training time of each."""
+    out = []
+    for name in sets:
+        path = Path(policies_dir) / str(name) / policy_file
+        train_metrics = Path(metrics_dir) / f"train_{name}.json"
+        wall = _number(train_metrics, _read_json(train_metrics), "train_wall_s")
+        out.append(ComparedController(
+            name=str(name), kind=SAC, family=SAC, actuator_set=str(name), controller=load_controller(path),
+            file=str(path), design_wall_s=wall, design_effort="SAC training loop",
+            design_source=f"{train_metrics}:train_wall_s"))
+    return out
+
+
+def baselines(metrics_file: Path, root: Path) -> list[ComparedController]:
+    """Every controller listed in the baselines stage's metrics (``controllers.<name>``: ``family``,
+    ``actuator_set``, ``controller_file`` relative to ``root``, ``design.wall_time_s``)."""
+    payload = _read_json(Path(metrics_file))
+    listed = payload.get("controllers")
+    if not isinstance(listed, dict) or not listed:
+        raise InputError(metrics_file, "controllers", "a non-empty mapping of baseline names", repr(listed))
+    out = []
+    for name, entry in listed.items():
+        for key in ("family", "actuator_set", "controller_file"):
+            if not isinstance(entry.get(key), str):
+                raise InputError(metrics_file, f"controllers.{name}.{key}", "a string", repr(entry.get(key)))
+        path = Path(root) / entry["controller_file"]
+        wall = _number(Path(metrics_file), payload, f"controllers.{name}.design.wall_time_s")
+        out.append(ComparedController(
+            name=str(name), kind=BASELINE, family=entry["family"], actuator_set=entry["actuator_set"],
+            controller=load_controller(path), file=str(path), design_wall_s=wall, design_effort="synthesis",
+            design_source=f"{metrics_file}:controllers.{name}.design.wall_time_s"))
+    return out
+
+
+def compared_controllers(cfg, root: Path) -> list[ComparedController]:
+    """SAC policies (``controllers.sac_sets``) then baselines (``controllers.baselines_metrics``); names must
+    be unique because they label the table rows and the MLflow runs."""
+    c = cfg.controllers
+    metrics_dir = Path(root) / cfg.paths.metrics
+    found = (sac_policies(list(c.sac_sets), Path(root) / cfg.paths.policies, str(c.policy_file), metrics_dir)
+             + baselines(metrics_dir / str(c.baselines_metrics), Path(root)))
+    names = [entry.name for entry in found]
+    duplicated = sorted({n for n in names if names.count(n) > 1})
+    if duplicated:
+        raise InputError("controllers.sac_sets", "name", "controller names distinct from the baselines'",
+                         str(duplicated))
+    return found

@@ -1,0 +1,98 @@
+"""Every controller through the verify stage's own scenario functions on the verification plant.
+
+The scenarios are those of :mod:`pipeline.verification.scenarios`, unchanged, so a number here is computed
+exactly as the verify stage computes it for the nominal policy:
+
+- :func:`~pipeline.verification.scenarios.policy_chirp_spectra`: the training chirp at every airspeed, all
+  controllers and the open loop in one batch per airspeed (the expensive scenario: 55 s at three airspeeds);
+  attenuation spectra, their coherence-gated extremes, RMS flap deflection and rate;
+- :func:`~pipeline.verification.scenarios.calm_air_settling`: where each loop settles without gust (flap offset),
+  linear and nonlinear plant, all controllers in one batch;
+- per controller, :func:`~pipeline.verification.scenarios.harmonic_sweep` at the configured frequencies around
+  8.6 Hz (one and two generators, nonlinear plant, plus the linear plant at 8.6 Hz) and
+  :func:`~pipeline.verification.scenarios.one_minus_cos_gusts` (Eq. 10, every gradient H).
+
+Seeds: every per-controller scenario runs on a fresh plant from :func:`make_plant`, i.e. with the same seed,
+so controllers that observe the same accelerometers meet the same sensor-noise samples; the batched scenarios
+draw every run's noise from one seeded generator (statistically identical streams).
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Mapping
+
+import numpy as np
+import xarray as xr
+
+from pipeline.control.baselines.comparison import comparison_config
+from pipeline.verification import scenarios
+from pipeline.verification.metrics import reduction_pct
+
+WRBM = scenarios.WRBM
+
+
+def _gradient_key(h: float) -> str:
+    return f"H{h:g}m"
+
+
+def calm_air_offsets(calm: xr.Dataset, name: str) -> dict[str, float]:
+    """Signed mean deflection [deg] of the flap that settles farthest from zero in calm air, per plant."""
+    out = {}
+    for plant in calm.plant.values:
+        mean = calm.calm_air_flap_mean.sel(plant=plant, actuator_set=name).values
+        out[f"calm_air_flap_offset_deg_{plant}"] = float(np.degrees(mean[int(np.argmax(np.abs(mean)))]))
+    return out
+
+
+def one_minus_cos_peaks(ds: xr.Dataset) -> dict:
+    """Peak |WRBM| open and closed loop and its reduction [%] per gradient, from a 1-cos dataset."""
+    peak = np.abs(ds.wrbm.values).max(axis=-1)                 # (gradient, loop)
+    red = reduction_pct(peak[:, 0], peak[:, 1])
+    keys = [_gradient_key(h) for h in ds.gradient.values]
+    return {"one_minus_cos_peak_wrbm_reduction_pct": dict(zip(keys, red.tolist())),
+            "one_minus_cos_peak_wrbm_reduction_pct_min": float(np.min(red)),
+            "one_minus_cos_peak_wrbm_nm_open": dict(zip(keys, peak[:, 0].tolist())),
+            "one_minus_cos_peak_wrbm_nm_closed": dict(zip(keys, peak[:, 1].tolist()))}
+
+
+def simulated_scenarios(controllers: Mapping[str, object], models: dict, make_plant: Callable[[], object],
+                        cfg) -> tuple[dict[str, dict], dict[str, xr.Dataset]]:
+    """Run the scenarios of the module docstring for every controller.
+
+    ``controllers``: name -> Controller; ``models``: ASE models by airspeed [m/s] (the nominal one is
+    ``cfg.flow.airspeed_ms``); ``make_plant()``: a fresh verification plant. Returns per controller a flat
+    metrics dict, and the datasets ``chirp`` (:func:`policy_chirp_spectra`), ``calm_air`` and
+    ``one_minus_cos`` (``wrbm`` (controller, gradient, time) closed loop, ``wrbm_open`` (gradient, time)).
+    """
+    names = list(controllers)
+    nominal = float(cfg.flow.airspeed_ms)
+    everyone = scenarios.Scenario(models=models, policies=dict(controllers), plant=make_plant(), cfg=cfg,
+                                  nominal_set=names[0])
+    chirp, chirp_metrics = scenarios.policy_chirp_spectra(everyone)
+    calm, _ = scenarios.calm_air_settling(everyone, float(cfg.verify.stability.calm_air_s))
+    at_nominal = chirp.sel(airspeed=nominal)
+
+    harmonic_cfg = comparison_config(cfg, cfg.controllers.harmonic_frequencies_hz)
+    metrics: dict[str, dict] = {}
+    closed_cos, open_cos = [], None
+    for name in names:
+        one = scenarios.Scenario(models=models, policies={name: controllers[name]}, plant=make_plant(),
+                                 cfg=harmonic_cfg, nominal_set=name)
+        _, harmonic = scenarios.harmonic_sweep(one)
+        cos, cos_metrics = scenarios.one_minus_cos_gusts(one)
+        closed_cos.append(cos.wrbm.sel(loop="closed", drop=True))
+        open_cos = cos.wrbm.sel(loop="open", drop=True) if open_cos is None else open_cos
+        rms_deflection = at_nominal.rms_deflection.sel(controller=name).values
+        rms_rate = at_nominal.rms_rate.sel(controller=name).values
+        metrics[name] = {
+            **harmonic, **chirp_metrics[name], **cos_metrics, **one_minus_cos_peaks(cos),
+            "chirp_rms_flap_deg": float(rms_deflection.max()),
+            "chirp_rms_flap_rate_degs": float(rms_rate.max()),
+            **calm_air_offsets(calm, name),
+        }
+    one_minus_cos = xr.Dataset(
+        {"wrbm": xr.concat(closed_cos, dim="controller").assign_attrs(
+            units="N m", description="wing-root bending moment, closed loop"),
+         "wrbm_open": open_cos.assign_attrs(units="N m", description="wing-root bending moment, open loop")},
+        coords={"controller": ("controller", names, {"units": "1"})})
+    return metrics, {"chirp": chirp, "calm_air": calm, "one_minus_cos": one_minus_cos}

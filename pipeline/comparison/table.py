@@ -1,0 +1,90 @@
+"""The comparison table: one row per controller, as an xarray dataset (``controller`` dimension) for netCDF.
+
+Built from the per-controller metrics entries the stage writes to ``metrics/controllers.json`` (flat keys
+of the scenario functions, the tunnel and the linear checks), so the JSON and the netCDF hold the same numbers.
+Missing values (no crossing for a margin, a scenario not run) are NaN.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+ATTRIBUTES = ("kind", "family", "actuator_set", "design_effort")
+
+
+def reduction_cases(reference_hz: float) -> dict[str, str]:
+    """Case label -> metric key of the WRBM reduction at the reference frequency, in table order."""
+    tag = f"{reference_hz:g}".replace(".", "p") + "hz"
+    return {"linear_1gen": f"wrbm_reduction_pct_{tag}_1gen_linear_plant",
+            "nonlinear_1gen": f"wrbm_reduction_pct_{tag}_1gen",
+            "nonlinear_2gen": f"wrbm_reduction_pct_{tag}_2gen",
+            "tunnel_1gen": f"tunnel_wrbm_reduction_pct_{tag}_1gen",
+            "tunnel_2gen": f"tunnel_wrbm_reduction_pct_{tag}_2gen"}
+
+
+def _value(entry: dict, key: str) -> float:
+    value = entry.get(key)
+    return float("nan") if value is None else float(value)
+
+
+def comparison_table(entries: dict[str, dict], airspeeds, gradient_keys, reference_hz: float) -> xr.Dataset:
+    """The table of ``entries`` (name -> metrics entry) with dims ``controller``, ``case`` (reduction
+    scenarios), ``airspeed`` [m/s], ``gradient`` (1-cos H, e.g. ``H1.5m``) and ``plant`` (calm air)."""
+    names = list(entries)
+    speeds = [float(u) for u in airspeeds]
+    cases = reduction_cases(reference_hz)
+
+    def per_speed(fmt: str) -> np.ndarray:
+        return np.array([[_value(entries[n], fmt.format(u=f"{u:g}ms")) for u in speeds] for n in names])
+
+    def var(dims, values, units, description):
+        return (dims, np.asarray(values), {"units": units, "description": description})
+
+    stable = np.array([[bool(entries[n][f"closed_loop_stable_{u:g}ms"]) for u in speeds] for n in names], np.int8)
+    data = {
+        "wrbm_reduction_pct": var(("controller", "case"),
+                                  [[_value(entries[n], key) for key in cases.values()] for n in names], "%",
+                                  f"WRBM peak-to-peak reduction at {reference_hz:g} Hz, harmonic gust"),
+        "chirp_max_attenuation_db": var(("controller", "airspeed"), per_speed("chirp_max_attenuation_db_{u}"), "dB",
+                                        "largest WRBM attenuation over the training chirp (coherence-gated)"),
+        "chirp_max_attenuation_frequency_hz": var(("controller", "airspeed"),
+                                                  per_speed("chirp_max_attenuation_frequency_hz_{u}"), "Hz",
+                                                  "frequency of the largest attenuation"),
+        "chirp_max_amplification_db": var(("controller", "airspeed"), per_speed("chirp_max_amplification_db_{u}"),
+                                          "dB", "largest WRBM amplification over the training chirp"),
+        "chirp_max_amplification_frequency_hz": var(("controller", "airspeed"),
+                                                    per_speed("chirp_max_amplification_frequency_hz_{u}"), "Hz",
+                                                    "frequency of the largest amplification"),
+        "closed_loop_stable": var(("controller", "airspeed"), stable, "1",
+                                  "linearised closed loop stable (1) or unstable (0)"),
+        "spectral_radius": var(("controller", "airspeed"), per_speed("spectral_radius_{u}"), "1",
+                               "largest closed-loop pole magnitude (linearised, discrete)"),
+        "gain_margin_db": var(("controller", "airspeed"), per_speed("gain_margin_db_{u}"), "dB",
+                              "smallest loop-at-a-time gain margin at the plant input (NaN: no phase crossing)"),
+        "phase_margin_deg": var(("controller", "airspeed"), per_speed("phase_margin_deg_{u}"), "deg",
+                                "smallest loop-at-a-time phase margin at the plant input (NaN: no gain crossing)"),
+        "one_minus_cos_peak_wrbm_reduction_pct": var(
+            ("controller", "gradient"),
+            [[_value(entries[n].get("one_minus_cos_peak_wrbm_reduction_pct", {}), g) for g in gradient_keys]
+             for n in names], "%", "reduction of the peak |WRBM| of the 1-cos gust response"),
+        "chirp_rms_flap_deg": var(("controller",), [_value(entries[n], "chirp_rms_flap_deg") for n in names], "deg",
+                                  "RMS realised deflection over the chirp, largest over the flaps"),
+        "chirp_rms_flap_rate_degs": var(("controller",), [_value(entries[n], "chirp_rms_flap_rate_degs")
+                                                          for n in names], "deg/s",
+                                        "RMS flap rate over the chirp, largest over the flaps"),
+        "calm_air_flap_offset_deg": var(("controller", "plant"),
+                                        [[_value(entries[n], f"calm_air_flap_offset_deg_{p}")
+                                          for p in ("linear", "nonlinear")] for n in names], "deg",
+                                        "mean deflection of the flap farthest from zero in calm air"),
+        "design_wall_s": var(("controller",), [_value(entries[n], "design_wall_s") for n in names], "s",
+                             "design effort: SAC training loop or baseline synthesis wall time"),
+    }
+    coords = {"controller": ("controller", names, {"units": "1"}),
+              "case": ("case", list(cases), {"units": "1", "description": "plant and generator count"}),
+              "airspeed": ("airspeed", speeds, {"units": "m/s"}),
+              "gradient": ("gradient", list(gradient_keys), {"units": "1", "description": "1-cos gradient H"}),
+              "plant": ("plant", ["linear", "nonlinear"], {"units": "1"})}
+    for attr in ATTRIBUTES:
+        coords[attr] = ("controller", [str(entries[n][attr]) for n in names], {"units": "1"})
+    return xr.Dataset(data, coords=coords)

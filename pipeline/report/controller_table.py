@@ -1,0 +1,78 @@
+"""The side-by-side controller table: one row per controller of a metrics file, configured columns.
+
+``report.controller_table`` names the section it belongs to, the metrics file (``controllers.json`` of the
+``controllers`` stage: ``controllers.<name>`` entries, ``controller_order``) and the columns, each a ``label``,
+an optional ``unit`` and the entry ``keys`` shown in it (several joined by " / "). A key an entry does not have
+is shown as *missing*; a ``null`` value (e.g. a margin without a crossing) as "none".
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from pipeline.io.errors import InputError
+
+MISSING = "missing"
+
+
+@dataclass(frozen=True)
+class TableColumn:
+    label: str
+    unit: str
+    keys: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class ControllerTable:
+    """Rendered-ready cells: ``rows`` is ``[(controller name, [cell text per column])]`` in table order."""
+
+    section: str
+    source: str                        # the metrics file, e.g. "controllers.json"
+    columns: list[TableColumn]
+    rows: list[tuple[str, list[str]]]
+
+
+def cell_text(value) -> str:
+    if value is None:
+        return "none"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            return str(value)
+        return f"{value:.3g}" if abs(value) < 1000 else f"{value:.0f}"
+    if isinstance(value, (int, str)):
+        return str(value)
+    return MISSING
+
+
+def table_columns(table_cfg) -> list[TableColumn]:
+    columns = []
+    for i, c in enumerate(table_cfg.columns):
+        keys = c.get("keys")
+        if "label" not in c or not keys:
+            raise InputError(f"report.controller_table.columns[{i}]", "label/keys", "a label and a non-empty keys list",
+                             str(dict(c)))
+        columns.append(TableColumn(str(c.label), str(c.get("unit", "")), tuple(str(k) for k in keys)))
+    return columns
+
+
+def controller_table(table_cfg, metrics: dict[str, dict]) -> ControllerTable | None:
+    """The table from ``metrics`` (file name -> JSON), or None when its metrics file is absent."""
+    source = str(table_cfg.metrics_file)
+    payload = metrics.get(source)
+    if payload is None:
+        return None
+    entries = payload.get("controllers")
+    if not isinstance(entries, dict) or not entries:
+        raise InputError(f"metrics/{source}", "controllers", "a non-empty mapping of controller entries", repr(entries))
+    order = list(payload.get("controller_order") or entries)
+    unknown = [n for n in order if n not in entries]
+    if unknown:
+        raise InputError(f"metrics/{source}", "controller_order", "names of its controllers entries", str(unknown))
+    order += [n for n in entries if n not in order]
+    columns = table_columns(table_cfg)
+    rows = [(name, [" / ".join(cell_text(entries[name][k]) if k in entries[name] else MISSING for k in c.keys)
+                    for c in columns]) for name in order]
+    return ControllerTable(section=str(table_cfg.section), source=source, columns=columns, rows=rows)

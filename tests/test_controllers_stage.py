@@ -1,0 +1,165 @@
+"""Stage `controllers` end to end on the single-mode toy model: the table has every controller, a zero controller
+reads 0 % / 0 dB everywhere, a static gain reads its exact linear values, bad controller files are named."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import xarray as xr
+from omegaconf import OmegaConf
+
+from pipeline.comparison.registry import baselines, compared_controllers
+from pipeline.comparison.stage import run_stage
+from pipeline.config import load_params
+from pipeline.control.baselines.analysis import (closed_loop_gust_response, closed_loop_matrix, plant_responses,
+                                                 spectral_radius)
+from pipeline.control.baselines.controllers import StaticGainController
+from pipeline.control.controller import save_controller_file
+from pipeline.control.export import SACNumpyActor
+from pipeline.io.ase_model import save_ase_model
+from pipeline.io.errors import InputError
+from pipeline.model.toy import toy_ase_model
+
+OBS = ("acc_4a", "acc_4b", "acc_5a", "acc_5b", "flap4")
+CMD = ("flap4_cmd",)
+LIMIT = np.deg2rad(10.0)
+DAMPING_GAIN = np.array([[-2e-3, -2e-3, -6e-3, -6e-3, 0.0]])   # minus acceleration feedback [rad per m/s^2]
+SPEEDS = (30.0, 40.0, 50.0)
+
+
+def small_config(root):
+    short = {
+        "seed": 0,
+        "paths": {k: str(root / k) for k in ("models", "policies", "actuators", "metrics", "plots")}
+        | {"raw_matrices": str(root / "none.mat")},
+        "gust": {"chirp": {"f0_hz": 2.0, "f1_hz": 20.0, "sweep_s": 8.0, "duration_s": 9.0}},
+        "verify": {"actuator_source": "table1", "chirp": {"band_hz": [3.0, 18.0], "segment_s": 2.048},
+                   "one_minus_cos": {"duration_s": 1.5},
+                   "harmonic": {"duration_s": 6.0, "transient_s": 3.0},
+                   "stability": {"calm_air_s": 2.0}},
+        "baselines": {"margin_grid": {"points": 2000}},
+        "windtunnel": {"truth": {"gust_field": {"run_scatter": 0.0}}},
+        "controllers": {"sac_sets": ["flap4"], "data_dir": str(root / "controllers"),
+                        "tunnel": {"frequencies_hz": [7.0, 8.6, 11.0], "record_s": 4.0, "transient_s": 1.5}},
+    }
+    return OmegaConf.merge(load_params(), OmegaConf.create(short))
+
+
+def sac_actor(gain: np.ndarray) -> SACNumpyActor:
+    """A one-layer actor ``u = limit tanh(K y / limit)``: the static gain ``K`` for small observations."""
+    return SACNumpyActor([(gain.T / LIMIT, np.zeros(1))], np.ones(len(OBS)), LIMIT, OBS, CMD, 1e-3)
+
+
+def write_baselines(root, controllers: dict) -> None:
+    entries = {}
+    for name, c in controllers.items():
+        c.save(root / "baselines" / f"{name}.npz")
+        entries[name] = {"family": "static_gain", "actuator_set": "flap4",
+                         "controller_file": f"baselines/{name}.npz", "design": {"wall_time_s": 0.5}}
+    (root / "metrics").mkdir(parents=True, exist_ok=True)
+    (root / "metrics" / "baselines.json").write_text(json.dumps({"controllers": entries}))
+
+
+@pytest.fixture(scope="module")
+def stage(tmp_path_factory):
+    root = tmp_path_factory.mktemp("controllers")
+    for u in SPEEDS:
+        save_ase_model(toy_ase_model(airspeed=u, n_modes=1), root / "models" / f"ase_{u:g}ms.nc")
+    sac_actor(0.5 * DAMPING_GAIN).save(root / "policies" / "flap4" / "actor_numpy.npz")
+    (root / "metrics").mkdir()
+    (root / "metrics" / "train_flap4.json").write_text(json.dumps({"train_wall_s": 123.0}))
+    write_baselines(root, {"zero_flap4": StaticGainController(np.zeros((1, 5)), OBS, CMD, 1e-3, LIMIT),
+                           "damping_flap4": StaticGainController(DAMPING_GAIN, OBS, CMD, 1e-3, LIMIT)})
+    cfg = small_config(root)
+    summary = run_stage(cfg, root, use_mlflow=False)
+    return root, cfg, summary
+
+
+def test_the_table_has_every_controller_in_json_and_netcdf(stage):
+    root, _, summary = stage
+    names = ["flap4", "zero_flap4", "damping_flap4"]
+    written = json.loads((root / "metrics" / "controllers.json").read_text())
+    assert written["controller_order"] == names and sorted(written["controllers"]) == sorted(names)
+    with xr.open_dataset(root / "controllers" / "table.nc") as table:
+        table = table.load()
+    assert list(table.controller.values) == names
+    assert list(table.kind.values) == ["sac", "baseline", "baseline"]
+    assert list(table.case.values) == ["linear_1gen", "nonlinear_1gen", "nonlinear_2gen", "tunnel_1gen",
+                                       "tunnel_2gen"]
+    e = written["controllers"]["damping_flap4"]
+    row = table.sel(controller="damping_flap4")
+    assert float(row.wrbm_reduction_pct.sel(case="tunnel_2gen")) == pytest.approx(
+        e["tunnel_wrbm_reduction_pct_8p6hz_2gen"])
+    assert float(row.chirp_max_attenuation_db.sel(airspeed=40.0)) == pytest.approx(e["chirp_max_attenuation_db_40ms"])
+    assert written["controllers"]["flap4"]["design_wall_s"] == 123.0
+    assert written["controllers"]["flap4"]["design_effort"] == "SAC training loop"
+    assert e["design_wall_s"] == 0.5 and e["design_effort"] == "synthesis"
+    assert sorted(summary["figures"]) == sorted(f"controllers/{f}" for f in (
+        "chirp_attenuation_30ms.png", "wrbm_reduction_by_scenario.png", "one_minus_cos_wrbm.png",
+        "tunnel_sweep.png"))
+    for figure in summary["figures"]:
+        assert (root / "plots" / figure).read_bytes().startswith(b"\x89PNG")
+
+
+def test_zero_controller_reads_zero_reduction_and_zero_db(stage):
+    _, _, summary = stage
+    e = summary["controllers"]["zero_flap4"]
+    for key in ("wrbm_reduction_pct_8p6hz_1gen_linear_plant", "wrbm_reduction_pct_8p6hz_1gen",
+                "wrbm_reduction_pct_8p6hz_2gen", "one_minus_cos_peak_wrbm_reduction_pct_min"):
+        assert e[key] == pytest.approx(0.0, abs=1e-9), key
+    for u in SPEEDS:
+        assert e[f"chirp_max_attenuation_db_{u:g}ms"] == pytest.approx(0.0, abs=1e-9)
+        assert e[f"chirp_max_amplification_db_{u:g}ms"] == pytest.approx(0.0, abs=1e-9)
+        assert e[f"closed_loop_stable_{u:g}ms"]
+        assert e[f"gain_margin_db_{u:g}ms"] is None      # a zero loop never crosses
+    assert e["chirp_rms_flap_deg"] == 0.0 and e["calm_air_flap_offset_deg_nonlinear"] == 0.0
+    # the tunnel's GLA-off and GLA-on runs are different records (noise, random phase): zero within a percent
+    assert abs(e["tunnel_wrbm_reduction_pct_8p6hz_1gen"]) < 1.0
+    assert abs(e["tunnel_wrbm_reduction_pct_8p6hz_2gen"]) < 1.0
+
+
+def test_static_gain_on_the_single_mode_reads_its_exact_linear_values(stage):
+    _, _, summary = stage
+    e = summary["controllers"]["damping_flap4"]
+    model = toy_ase_model(airspeed=30.0, n_modes=1)
+    pr = plant_responses(model, OBS, CMD, ("Mx",), np.array([8.6]))
+    exact = 100 * (1 - abs(closed_loop_gust_response(pr, DAMPING_GAIN)[0, 0, 0]) / abs(pr.ew[0, 0, 0]))
+    assert exact > 20                                   # the test gain does alleviate
+    # simulated steady harmonic on the linear plant (8.6 Hz interpolated from 8.4/8.6/8.8) vs the exact ratio
+    assert e["wrbm_reduction_pct_8p6hz_1gen_linear_plant"] == pytest.approx(exact, abs=1.0)
+    ss = (np.zeros((0, 0)), np.zeros((0, 5)), np.zeros((1, 0)), DAMPING_GAIN)
+    for u in SPEEDS:
+        radius = spectral_radius(closed_loop_matrix(toy_ase_model(airspeed=u, n_modes=1), OBS, CMD, ss))
+        assert e[f"spectral_radius_{u:g}ms"] == pytest.approx(radius, rel=1e-9)
+    # the nonlinear plant and the tunnel keep most of it; the SAC actor (half the gain, Jacobian linearisation)
+    # is stable and alleviates less than the full gain
+    assert 0.5 * exact < e["wrbm_reduction_pct_8p6hz_1gen"] < exact + 2
+    assert 0.5 * exact < e["tunnel_wrbm_reduction_pct_8p6hz_1gen"] < exact + 5
+    sac = summary["controllers"]["flap4"]
+    assert sac["linearisation"] == "Jacobian at zero observation"
+    assert 0 < sac["wrbm_reduction_pct_8p6hz_1gen_linear_plant"] < e["wrbm_reduction_pct_8p6hz_1gen_linear_plant"]
+    assert sac["closed_loop_stable_all_airspeeds"]
+
+
+def test_a_missing_controller_file_is_named(tmp_path):
+    write_baselines(tmp_path, {"ok": StaticGainController(np.zeros((1, 5)), OBS, CMD, 1e-3, LIMIT)})
+    (tmp_path / "baselines" / "ok.npz").unlink()
+    with pytest.raises(InputError, match=r"baselines/ok\.npz.*no such file"):
+        baselines(tmp_path / "metrics" / "baselines.json", tmp_path)
+
+
+def test_a_controller_file_of_unknown_kind_is_named(tmp_path):
+    write_baselines(tmp_path, {"odd": StaticGainController(np.zeros((1, 5)), OBS, CMD, 1e-3, LIMIT)})
+    save_controller_file(tmp_path / "baselines" / "odd.npz", "mystery_kind", {"observation_names": list(OBS)},
+                         {"x": np.zeros(1)})
+    with pytest.raises(InputError, match=r"baselines/odd\.npz.*meta\.kind.*mystery_kind"):
+        baselines(tmp_path / "metrics" / "baselines.json", tmp_path)
+
+
+def test_a_policy_without_training_metrics_is_named(tmp_path):
+    cfg = small_config(tmp_path)
+    sac_actor(DAMPING_GAIN).save(tmp_path / "policies" / "flap4" / "actor_numpy.npz")
+    with pytest.raises(InputError, match=r"train_flap4\.json.*no such file"):
+        compared_controllers(cfg, tmp_path)
