@@ -88,6 +88,7 @@ stages:
       - pipeline/windtunnel/truth.py
       - pipeline/windtunnel/campaign.py
       - pipeline/verification/closed_loop.py
+      - pipeline/verification/compiled_loop.py
       - pipeline/verification/modal_plant.py
       - pipeline/actuators/blocks.py
     params:
@@ -113,6 +114,7 @@ stages:
       - pipeline/windtunnel/campaign.py
       - pipeline/windtunnel/virtual.py
       - pipeline/verification/closed_loop.py
+      - pipeline/verification/compiled_loop.py
       - pipeline/actuators/blocks.py
     params:
       - compare
@@ -146,6 +148,7 @@ stages:
         - pipeline/control/signals.py
         - pipeline/verification/modal_plant.py
         - pipeline/verification/closed_loop.py
+        - pipeline/verification/compiled_loop.py
         - pipeline/verification/metrics.py
       params:
         - seed
