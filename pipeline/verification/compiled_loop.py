@@ -304,7 +304,7 @@ def _plant_outputs(p, z_re, z_im, y):
         y[o] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _plant_advance(p, z_re, z_im, u):
     """``z <- poles z + u B`` for real inputs ``u`` (n_flaps,)."""
     n_flaps, n_z = p.B_re.shape
@@ -320,7 +320,7 @@ def _plant_advance(p, z_re, z_im, u):
                 z_im[m] += uj * p.B_im[j, m]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _dense(x, W, b, out, relu):
     """``out = x W + b`` (float32, accumulated over the inputs in order), then ReLU if ``relu``."""
     n_i, n_o = W.shape
@@ -337,7 +337,7 @@ def _dense(x, W, b, out, relu):
         out[q] = v
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _mlp(c, i, obs, h0, h1, out):
     """SAC actor ``i``: ``max_deflection * tanh(mean(obs / scale))``, network in float32 like SACNumpyActor."""
     o0 = c.obs_start[i]
@@ -356,7 +356,7 @@ def _mlp(c, i, obs, h0, h1, out):
         out[q] = np.float64(np.tanh(src[q])) * c.max_deflection[i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _row_of_sum(M, m_offset, x, x_offset, n_x, N, n_offset, y, n_y, row):
     """Row ``row`` of ``M x + N y``; ``M`` (., n_x) and ``N`` (., n_y) flattened row-major from the offsets."""
     acc = 0.0
@@ -367,7 +367,7 @@ def _row_of_sum(M, m_offset, x, x_offset, n_x, N, n_offset, y, n_y, row):
     return acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _linear(c, i, obs, x, x_offset, x_new, out):
     """Linear controller ``i``: ``u = clip(C x + D y)``, ``x <- A x + B y + E (u - (C x + D y))``."""
     n_obs = c.obs_start[i + 1] - c.obs_start[i]
@@ -391,7 +391,7 @@ def _linear(c, i, obs, x, x_offset, x_new, out):
         x[x_offset + s] = x_new[s]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _actuator_step(a, cmd, k, buffer, lag_state, servo, flap, max_step, use_rate_limit, out):
     """One sample of the actuator chain for one run (the order and arithmetic of ActuatorBank.step)."""
     n_flaps = cmd.shape[0]
