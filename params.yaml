@@ -749,6 +749,10 @@ report:
       keys:
       - calm_air_flap_offset_deg_linear
       - calm_air_flap_offset_deg_nonlinear
+    - label: calm-air flap std, nonlinear (limit cycle)
+      unit: deg
+      keys:
+      - calm_air_flap_std_deg_nonlinear
     - label: linearised loop stable 30 / 40 / 50 m/s
       keys:
       - closed_loop_stable_30ms

@@ -115,6 +115,7 @@ def test_zero_controller_reads_zero_reduction_and_zero_db(stage):
         assert e[f"closed_loop_stable_{u:g}ms"]
         assert e[f"gain_margin_db_{u:g}ms"] is None      # a zero loop never crosses
     assert e["chirp_rms_flap_deg"] == 0.0 and e["calm_air_flap_offset_deg_nonlinear"] == 0.0
+    assert e["calm_air_flap_std_deg_nonlinear"] == 0.0
     # the tunnel's GLA-off and GLA-on runs are different records (noise, random phase): zero within a percent
     assert abs(e["tunnel_wrbm_reduction_pct_8p6hz_1gen"]) < 1.0
     assert abs(e["tunnel_wrbm_reduction_pct_8p6hz_2gen"]) < 1.0

@@ -33,6 +33,8 @@ windtunnel:
   sweep:
     frequencies_hz: [7.0, 8.6, 10.0]
     record_s: 4.0
+controllers:
+  tunnel: {frequencies_hz: [7.0, 8.6, 10.0]}
 baselines:
   static_gain: {max_iter: 40}
   damper: {gain_grid: {min: 1.0e-5, max: 10.0, points: 15}}

@@ -45,6 +45,7 @@ controller_table:
        keys: [chirp_rms_flap_deg, chirp_rms_flap_rate_degs]}
     - {label: "calm-air flap offset, linear / nonlinear", unit: "deg",
        keys: [calm_air_flap_offset_deg_linear, calm_air_flap_offset_deg_nonlinear]}
+    - {label: "calm-air flap std, nonlinear (limit cycle)", unit: "deg", keys: [calm_air_flap_std_deg_nonlinear]}
     - {label: "linearised loop stable 30 / 40 / 50 m/s",
        keys: [closed_loop_stable_30ms, closed_loop_stable_40ms, closed_loop_stable_50ms]}
     - {label: "gain margin 30 / 40 / 50 m/s", unit: "dB", keys: [gain_margin_db_30ms, gain_margin_db_40ms, gain_margin_db_50ms]}

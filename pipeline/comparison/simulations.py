@@ -36,11 +36,15 @@ def _gradient_key(h: float) -> str:
 
 
 def calm_air_offsets(calm: xr.Dataset, name: str) -> dict[str, float]:
-    """Signed mean deflection [deg] of the flap that settles farthest from zero in calm air, per plant."""
+    """Per plant, in calm air: the signed mean deflection [deg] of the flap that settles farthest from zero
+    (a static load offset) and the largest standard deviation of a flap deflection [deg] (sensor noise only
+    for a sound loop; a limit cycle shows here, not in the mean)."""
     out = {}
     for plant in calm.plant.values:
         mean = calm.calm_air_flap_mean.sel(plant=plant, actuator_set=name).values
         out[f"calm_air_flap_offset_deg_{plant}"] = float(np.degrees(mean[int(np.argmax(np.abs(mean)))]))
+        out[f"calm_air_flap_std_deg_{plant}"] = float(np.degrees(
+            calm.calm_air_flap_std.sel(plant=plant, actuator_set=name).values.max()))
     return out
 
 

@@ -77,6 +77,10 @@ def comparison_table(entries: dict[str, dict], airspeeds, gradient_keys, referen
                                         [[_value(entries[n], f"calm_air_flap_offset_deg_{p}")
                                           for p in ("linear", "nonlinear")] for n in names], "deg",
                                         "mean deflection of the flap farthest from zero in calm air"),
+        "calm_air_flap_std_deg": var(("controller", "plant"),
+                                     [[_value(entries[n], f"calm_air_flap_std_deg_{p}")
+                                       for p in ("linear", "nonlinear")] for n in names], "deg",
+                                     "largest standard deviation of a flap deflection in calm air"),
         "design_wall_s": var(("controller",), [_value(entries[n], "design_wall_s") for n in names], "s",
                              "design effort: SAC training loop or baseline synthesis wall time"),
     }
