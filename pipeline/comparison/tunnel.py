@@ -22,6 +22,7 @@ import numpy as np
 import xarray as xr
 
 from pipeline.io.ase_model import ASEModel
+from pipeline.io.errors import ConfigError
 from pipeline.windtunnel.campaign import NO_CONTROLLER
 from pipeline.windtunnel.comparison import CLOSED, OPEN, harmonic_run_values, reduction_at, sweep_statistics
 from pipeline.windtunnel.virtual import (DataAcquisition, GustGenerators, nonlinear_block_factories, run_campaign,
@@ -85,7 +86,8 @@ def tunnel_sweeps(tunnel: VirtualTunnel, controllers: Mapping[str, object], swee
                 metrics[name][f"tunnel_wrbm_p2p_nm_{tag}hz_{g}gen_open"] = point["open_nm"]
                 metrics[name][f"tunnel_wrbm_p2p_nm_{tag}hz_{g}gen_closed"] = point["closed_nm"]
     if problems:
-        raise ValueError("virtual-tunnel runs without a steady part: " + "; ".join(problems))
+        raise ConfigError("controllers.tunnel", "record_s", "records with a steady part after transient_s",
+                          "; ".join(problems))
     closed = xr.concat([s.sel(loop=CLOSED, drop=True) for s in stats], dim="controller")
     open_ = stats[0].sel(loop=OPEN, drop=True)
     reduction = 100.0 * (1.0 - closed.wrbm_p2p_mean / open_.wrbm_p2p_mean)

@@ -262,8 +262,11 @@ def policy_chirp_spectra(s: Scenario):
         for name, sp in zip(names, spectra):
             for key, value in sp.extremes(min_coherence=s.min_coherence).items():
                 metrics[name][f"chirp_{key}_{u:g}ms"] = value
-    stacked = lambda attr: np.stack([np.stack([getattr(sp, attr) for sp in by_speed])  # noqa: E731
-                                     for by_speed in spectra_by_speed], axis=1)       # (controller, airspeed, f)
+
+    def stacked(attr: str) -> np.ndarray:
+        """A spectrum attribute of every policy at every airspeed, (controller, airspeed, frequency)."""
+        return np.stack([np.stack([getattr(sp, attr) for sp in by_speed]) for by_speed in spectra_by_speed], axis=1)
+
     dims = ("controller", "airspeed", "frequency")
     ds = xr.Dataset(
         {"wrbm_attenuation": _var(dims, stacked("attenuation_db"), "dB",
