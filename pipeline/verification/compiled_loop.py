@@ -26,15 +26,19 @@ in cache); histories are written run-major, ``(n_runs, n_channels, n_t)``, the l
 coupling between runs in the numpy loop is kept: a controller with a state is stepped for every run of the batch
 whenever it is active in any run (its command is used only where the schedule selects it).
 
-Compilation takes a few seconds on first use and is cached on disk (``cache=True``, next to this module).
+Compilation takes a few seconds on first use and is cached on disk (``cache=True``; in
+``~/.cache/gla-pipeline/numba`` unless ``NUMBA_CACHE_DIR`` is set, see :func:`_cache_outside_the_source_tree`).
 """
 
 from __future__ import annotations
 
 import copy
+import os
 from collections import namedtuple
+from pathlib import Path
 from typing import Sequence
 
+import numba
 import numpy as np
 from numba import njit
 
@@ -44,6 +48,23 @@ from pipeline.control.export import SACNumpyActor
 from pipeline.verification.closed_loop import OFF, RateLimitChange
 
 MLP, LINEAR = 0, 1  # controller kinds in the packed table
+
+
+def _cache_outside_the_source_tree() -> None:
+    """Keep numba's on-disk cache out of ``pipeline/verification/``.
+
+    By default numba caches next to the module (``__pycache__``), inside the directory that the verify,
+    baselines and controllers stages list as a DVC dependency: DVC would hash the cache files with the sources,
+    and a stage would look changed whenever numba wrote one. Unless the user chose a directory
+    (``NUMBA_CACHE_DIR``), the cache goes to the user's cache directory; if that is not writable numba falls
+    back to its default. (This sets numba's process-wide option, read when a cached function is defined.)
+    """
+    if not numba.config.CACHE_DIR:
+        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+        numba.config.CACHE_DIR = str(base / "gla-pipeline" / "numba")
+
+
+_cache_outside_the_source_tree()
 
 Plant = namedtuple("Plant", "pole_re pole_im B_re B_im C_re C_im")
 """Modal flap-path plant, real and imaginary parts: poles (n_z,), ``B`` (n_flaps, n_z), ``C`` (n_sig, n_z);
