@@ -258,6 +258,19 @@ def test_controller_with_slower_sampling_holds_its_command():
     assert ctrl.calls == 100
 
 
+def test_switching_off_between_updates_of_a_slower_controller_zeroes_the_command():
+    # a 2 ms controller switched off at an odd sample: the command is zero from that sample, not held to the next
+    # update (the same rule for one controller as for several)
+    model = toy_ase_model()
+    on = np.arange(200) < 101
+    single = simulate(model, StaticGain(GAIN, dt=2e-3), harmonic(n_t=200), schedule=on).flap_commands[0, 3]
+    assert single[100] != 0 and single[99] == single[98]  # held between updates while on
+    assert np.all(single[101:] == 0)
+    sequential = simulate(model, [StaticGain(GAIN, dt=2e-3), StaticGain(GAIN)], harmonic(n_t=200),
+                          schedule=np.where(on, 0, OFF)).flap_commands[0, 3]
+    np.testing.assert_array_equal(single, sequential)
+
+
 def test_defective_plant_uses_dense_fallback():
     # A chain of identical poles (a delay-like gust model) is not diagonalisable.
     A = np.array([[-50.0, 1.0, 0.0], [0.0, -50.0, 1.0], [0.0, 0.0, -50.0]])
