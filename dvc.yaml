@@ -26,6 +26,7 @@ stages:
       - data/raw/demonstrator
       - pipeline/model/assemble.py
       - pipeline/model/assembly.py
+      - pipeline/model/sensors.py
       - pipeline/model/rfa.py
       - pipeline/model/stability.py
       - pipeline/model/responses.py
@@ -54,8 +55,13 @@ stages:
     params:
       - actuators
       - rig
+      - paths.rig
+      - paths.metrics
     outs:
       - data/raw/rig
+    metrics:
+      - metrics/rig.json:
+          cache: false
   identify:
     cmd: python -m pipeline.actuators.identify
     deps:

@@ -178,6 +178,9 @@ model:
     gust_delay_tolerance: 0.03
   dt_s: 0.001
   actuator_time_constant_s: 0.011
+  sensor_filter:
+    order: 2
+    cutoff_hz: 100.0
   stability:
     airspeed_min_ms: 10.0
     airspeed_max_ms: 80.0
@@ -328,6 +331,9 @@ train:
     - 32
     actor_mean_hidden:
     - 16
+    initial_std: null
+    initial_mean_scale: null
+    odd_actor: false
     critic:
     - 64
     - 32

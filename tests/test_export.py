@@ -14,11 +14,12 @@ from pipeline.control.training import build_agent, schedule_from_config
 from pipeline.model.toy import toy_ase_model
 
 
-@pytest.fixture(scope="module")
-def agent_and_task():
-    """An untrained agent with randomised weights (export must not depend on training)."""
+@pytest.fixture(scope="module", params=[False, True], ids=["plain_actor", "odd_actor"])
+def agent_and_task(request):
+    """An untrained agent with randomised weights (export must not depend on training); plain and odd actor."""
     th.set_num_threads(1)
-    cfg = compose_config(["gust.chirp.sweep_s=0.25", "gust.chirp.duration_s=0.3", "train.schedule.n_envs=2"])
+    cfg = compose_config(["gust.chirp.sweep_s=0.25", "gust.chirp.duration_s=0.3", "train.schedule.n_envs=2",
+                          f"train.sac.odd_actor={str(request.param).lower()}"])
     model = toy_ase_model()
     task = task_from_config(cfg, model.dt, "flaps234")
     env = GLAVecEnv([training_plant(model, task)], task, 2)
@@ -60,6 +61,18 @@ def test_torchscript_actor_equals_sb3_predict(agent_and_task, tmp_path):
     with th.no_grad():
         got = scripted(th.as_tensor(obs, dtype=th.float64)).numpy()
     np.testing.assert_allclose(got / task.max_deflection, expected, atol=1e-6, rtol=0)
+
+
+def test_odd_actor_is_odd_and_commands_nothing_at_rest(agent_and_task):
+    agent, task = agent_and_task
+    if not agent.actor.odd_mean:
+        pytest.skip("plain actor")
+    obs = _random_physical_observations(task, n=50)
+    actor = numpy_actor_from_sb3(agent, task.observation_scale, task.max_deflection, task.observation_names,
+                                 task.command_names, task.dt)
+    np.testing.assert_allclose(actor(-obs), -actor(obs), atol=1e-6, rtol=0)
+    assert np.abs(actor(np.zeros((1, len(task.observation_names))))).max() < 1e-7  # float32 round-off [rad]
+    assert len(actor.layers[0][1]) == 2 * 64  # the equivalent plain network is twice as wide
 
 
 def test_numpy_actor_takes_one_observation_and_returns_radians(agent_and_task):

@@ -79,6 +79,8 @@ def test_same_config_and_seed_give_the_same_weights():
     ("train.observation.flap_scale_deg=0", "train.observation.flap_scale_deg"),
     ("train.sac.ent_coef_learning_rate=0", "train.sac.ent_coef_learning_rate"),
     ("train.sac.n_step_returns=0", "train.sac.n_step_returns"),
+    ("train.sac.initial_std=0", "train.sac.initial_std"),
+    ("train.sac.odd_actor=maybe", "train.sac.odd_actor"),
 ])
 def test_bad_training_config_fails_before_training(override, key):
     with pytest.raises(ConfigError) as excinfo:
@@ -132,3 +134,24 @@ def test_n_step_returns_select_sb3s_n_step_buffer():
         assert isinstance(agent.replay_buffer, NStepReplayBuffer) == expected
         if expected:
             assert agent.replay_buffer.n_steps == n_step and agent.replay_buffer.gamma == agent.gamma
+
+
+def test_initial_std_sets_the_exploration_noise_of_a_new_actor():
+    import torch as th
+
+    from pipeline.control.env import GLAVecEnv, training_plant
+    from pipeline.control.task import task_from_config
+    from pipeline.control.training import build_agent, schedule_from_config
+
+    model = toy_ase_model()
+    cfg = compose_config(TINY + ["train.sac.initial_std=0.1", "train.sac.odd_actor=true"])
+    task = task_from_config(cfg, model.dt, "flaps34")
+    agent = build_agent(cfg.train, GLAVecEnv([training_plant(model, task)], task, 2),
+                        schedule_from_config(cfg.train), seed=0)
+    obs = th.as_tensor(np.random.default_rng(0).standard_normal((200, len(task.observation_names))),
+                       dtype=th.float32)
+    mean, log_std, _ = agent.actor.get_action_dist_params(obs)
+    np.testing.assert_allclose(log_std.exp().detach().numpy(), 0.1, rtol=0.05)
+    # odd actor: the mean of -o is minus the mean of o
+    mirrored, _, _ = agent.actor.get_action_dist_params(-obs)
+    np.testing.assert_allclose(mirrored.detach().numpy(), -mean.detach().numpy(), atol=1e-6)

@@ -7,6 +7,12 @@ rfa:
   gust_delay_tolerance: 0.03  # largest error of each Pade delay over the k table (sets its order)
 dt_s: 0.001                 # ZOH discretisation = controller sampling time
 actuator_time_constant_s: ${actuators.time_constant_s}   # Eq. 12, until identification provides it
+# Analogue anti-aliasing low-pass of every accelerometer channel, in front of the 1 kHz sampler (Butterworth;
+# null = none). Removes the aliasing of the 556/605 Hz modes and the acceleration-to-flap loop gain at the
+# 270-340 Hz modes that made the multi-flap policies unstable (docs/model.md). Phase lag at 8.6 Hz: ~7 deg.
+sensor_filter:
+  order: 2
+  cutoff_hz: 100.0
 stability:
   airspeed_min_ms: 10.0
   airspeed_max_ms: 80.0

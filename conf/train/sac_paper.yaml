@@ -54,6 +54,9 @@ sac:
   n_step_returns: 1                       # critic targets from n-step returns (1 = one-step, as in SAC)
   actor_trunk: [64, 32]                   # Fig. 4: shared observation path
   actor_mean_hidden: [16]                 # Fig. 4: extra layer in the mean branch
+  initial_std: null                       # pre-tanh exploration std at the start (null: network initialisation)
+  initial_mean_scale: null                # scales the initial output layer of the mean (null: as initialised)
+  odd_actor: false                        # mean = (g(o) - g(-o)) / 2 of the Fig. 4 network g (pipeline/control/policy.py)
   critic: [64, 32]
   n_critics: 2
 

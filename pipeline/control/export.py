@@ -79,46 +79,47 @@ register_controller_kind(KIND, _load)
 
 
 # ---- from SB3 -----------------------------------------------------------------------------------------
-def _linear_layers(actor) -> list:
-    """The actor's Linear layers in evaluation order (trunk then mean branch); checks the ReLU structure."""
-    from torch import nn
-
-    modules = list(actor.latent_pi) + list(actor.mu)
-    linears = [m for m in modules if isinstance(m, nn.Linear)]
-    others = [m for m in modules if not isinstance(m, nn.Linear)]
-    if any(not isinstance(m, nn.ReLU) for m in others) or len(others) != len(linears) - 1:
-        raise ValueError("exporter supports Linear layers with ReLU between them only")
-    return linears
-
-
 def numpy_actor_from_sb3(model, observation_scale: np.ndarray, max_deflection: float,
                          observation_names, command_names, dt: float) -> SACNumpyActor:
     """Copy the deterministic actor of an SB3 SAC ``model`` into a :class:`SACNumpyActor`."""
-    layers = [(lin.weight.detach().cpu().numpy().T, lin.bias.detach().cpu().numpy())
-              for lin in _linear_layers(model.actor)]
-    return SACNumpyActor(layers, observation_scale, max_deflection, observation_names, command_names, dt)
+    from pipeline.control.policy import mean_branch_layers
+
+    return SACNumpyActor(mean_branch_layers(model.actor), observation_scale, max_deflection, observation_names,
+                         command_names, dt)
 
 
 def torchscript_actor_from_sb3(model, observation_scale: np.ndarray, max_deflection: float):
-    """The deterministic actor as a scripted ``torch.nn.Module``: physical observation (n, n_obs) -> rad (float64)."""
-    import copy
+    """The deterministic actor as a scripted ``torch.nn.Module``: physical observation (n, n_obs) -> rad (float64).
 
+    Built from the same layers as the NumPy form (:func:`pipeline.control.policy.mean_branch_layers`), so an
+    odd-symmetric actor exports as its equivalent plain network.
+    """
     import torch as th
     from torch import nn
 
+    from pipeline.control.policy import mean_branch_layers
+
     class DeterministicActor(nn.Module):
-        def __init__(self, trunk: nn.Module, mean: nn.Module, scale: th.Tensor, max_deflection: float):
+        def __init__(self, network: nn.Module, scale: th.Tensor, max_deflection: float):
             super().__init__()
-            self.trunk, self.mean = trunk, mean
+            self.network = network
             self.register_buffer("scale", scale)
             self.max_deflection = max_deflection
 
         def forward(self, obs: th.Tensor) -> th.Tensor:
             # Normalise in float64 as the training environment does, evaluate the network in float32.
             normalised = (obs.to(th.float64) / self.scale).to(th.float32)
-            return th.tanh(self.mean(self.trunk(normalised))).to(th.float64) * self.max_deflection
+            return th.tanh(self.network(normalised)).to(th.float64) * self.max_deflection
 
-    module = DeterministicActor(copy.deepcopy(model.actor.latent_pi).cpu(), copy.deepcopy(model.actor.mu).cpu(),
+    modules: list[nn.Module] = []
+    layers = mean_branch_layers(model.actor)
+    for i, (W, b) in enumerate(layers):
+        linear = nn.Linear(W.shape[0], W.shape[1])
+        with th.no_grad():
+            linear.weight.copy_(th.as_tensor(W.T, dtype=th.float32))
+            linear.bias.copy_(th.as_tensor(b, dtype=th.float32))
+        modules += [linear] if i == len(layers) - 1 else [linear, nn.ReLU()]
+    module = DeterministicActor(nn.Sequential(*modules),
                                 th.as_tensor(np.asarray(observation_scale), dtype=th.float64),
                                 float(max_deflection))
     return th.jit.script(module.eval())

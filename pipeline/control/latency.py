@@ -2,7 +2,7 @@
 
 Usage: ``python -m pipeline.control.latency`` -> ``<paths.metrics>/policy_latency.json`` with, per actuator set
 of ``train.actuator_sets`` that has a trained policy, the median time [us] of one call of the NumPy controller
-(physical observation in, rad out) and of the TorchScript module (one thread, no autograd).
+(physical observation in, rad out) and of the TorchScript module (one thread, no autograd); ``stage_wall_s``.
 """
 
 from __future__ import annotations
@@ -48,12 +48,14 @@ def actor_latency(policy_dir: Path) -> dict:
 
 
 def main() -> None:
+    start = time.perf_counter()
     cfg = load_params()
-    results = {}
+    results: dict = {}
     for name in cfg.train.actuator_sets:
         directory = REPO_ROOT / cfg.paths.policies / name
         if (directory / "actor_numpy.npz").exists():
             results[name] = actor_latency(directory)
+    results["stage_wall_s"] = round(time.perf_counter() - start, 3)
     write_json(REPO_ROOT / cfg.paths.metrics / "policy_latency.json", results)
     print(results)
 

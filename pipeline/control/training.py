@@ -95,7 +95,9 @@ def build_agent(train_cfg, env: GLAVecEnv, schedule: Schedule, seed: int) -> GLA
                           "null or a value in (0, 1]", str(ent_rate))
     policy_kwargs = dict(net_arch=dict(pi=list(sac.actor_trunk), qf=list(sac.critic)),
                          actor_mean_hidden=list(sac.actor_mean_hidden), n_critics=int(sac.n_critics),
-                         activation_fn=nn.ReLU)
+                         activation_fn=nn.ReLU, odd_actor=_flag(sac, "odd_actor", "train.sac.odd_actor"),
+                         actor_initial_std=_positive_or_null(sac, "initial_std", 5.0),
+                         actor_initial_mean_scale=_positive_or_null(sac, "initial_mean_scale", 1.0))
     ent_coef = sac.ent_coef if isinstance(sac.ent_coef, str) else float(sac.ent_coef)
     n_step = sac.get("n_step_returns", 1)
     if not isinstance(n_step, int) or n_step < 1:
@@ -106,6 +108,20 @@ def build_agent(train_cfg, env: GLAVecEnv, schedule: Schedule, seed: int) -> GLA
                   gradient_steps=schedule.gradient_steps, ent_coef=ent_coef, policy_kwargs=policy_kwargs,
                   n_steps=n_step, seed=seed, device="cpu", verbose=0,
                   ent_coef_learning_rate=None if ent_rate is None else float(ent_rate))
+
+
+def _flag(node, key: str, name: str, default: bool = False) -> bool:
+    value = node.get(key, default)
+    if not isinstance(value, bool):
+        raise ConfigError(name, key, "true or false", repr(value))
+    return value
+
+
+def _positive_or_null(sac, key: str, upper: float) -> float | None:
+    value = sac.get(key)
+    if value is not None and not (isinstance(value, (int, float)) and 0 < float(value) <= upper):
+        raise ConfigError(f"train.sac.{key}", key, f"null or a value in (0, {upper:g}]", repr(value))
+    return None if value is None else float(value)
 
 
 def initial_value(model: SAC, n_obs: int) -> float:

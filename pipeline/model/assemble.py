@@ -28,6 +28,7 @@ from pipeline.model.assembly import (aeroelastic_system_matrix, ase_state_space,
                                      generalised_aero_forces)
 from pipeline.model.responses import first_bending_frequency, flap_wrbm_authority, harmonic_wrbm_peak_to_peak
 from pipeline.model.rfa import default_lag_poles
+from pipeline.model.sensors import SensorFilter
 from pipeline.model.stability import stability_analysis
 
 log = logging.getLogger("assemble")
@@ -43,6 +44,21 @@ def lag_poles_from_config(cfg_rfa, k: np.ndarray) -> np.ndarray:
     if n < 0:
         raise ConfigError("model.rfa", "n_lags", "a non-negative integer", str(n))
     return default_lag_poles(k, n)
+
+
+def sensor_filter_from_config(cfg_model) -> SensorFilter | None:
+    """``model.sensor_filter`` ({order, cutoff_hz} or null) as a :class:`SensorFilter`; bad values name the key."""
+    node = cfg_model.get("sensor_filter")
+    if node is None:
+        return None
+    order, cutoff = node.get("order"), node.get("cutoff_hz")
+    if not isinstance(order, int) or order < 1:
+        raise ConfigError("model.sensor_filter.order", "order", "an integer >= 1", repr(order))
+    nyquist = 0.5 / float(cfg_model.dt_s)
+    if not isinstance(cutoff, (int, float)) or not 0 < float(cutoff) < nyquist:
+        raise ConfigError("model.sensor_filter.cutoff_hz", "cutoff_hz",
+                          f"a frequency in (0, {nyquist:g}) Hz (below the Nyquist frequency)", repr(cutoff))
+    return SensorFilter(order, float(cutoff))
 
 
 def run(cfg) -> dict:
@@ -63,7 +79,8 @@ def run(cfg) -> dict:
     t = time.perf_counter()
     tau = float(cfg.model.actuator_time_constant_s)
     rho = float(cfg.flow.air_density_kgm3)
-    models = {float(U): ase_state_space(raw, fit, float(U), rho, tau, float(cfg.model.dt_s))
+    sensor_filter = sensor_filter_from_config(cfg.model)
+    models = {float(U): ase_state_space(raw, fit, float(U), rho, tau, float(cfg.model.dt_s), sensor_filter)
               for U in cfg.flow.airspeeds_ms}
     timings["assembly_s"] = time.perf_counter() - t
 

@@ -21,6 +21,7 @@ import numpy as np
 
 from pipeline.io.ase_model import ASEModel, FLAP_NAMES, ROOT_LOAD_NAMES, SENSOR_NAMES, discretise_zoh
 from pipeline.io.raw_matrices import RawMatrices
+from pipeline.model.sensors import SensorFilter, append_output_filters
 from pipeline.model.rfa import (GustRFA, RogerRFA, fit_gust_rfa, fit_roger_rfa, pade_delay_coefficients,
                                 relative_error_per_column, relative_error_per_k)
 
@@ -98,9 +99,16 @@ def fit_aerodynamics(gaf: GeneralisedAeroForces, lag_poles: np.ndarray, gust_lag
 
 
 def ase_state_space(raw: RawMatrices, fit: AeroFit, airspeed: float, air_density: float,
-                    actuator_time_constant: float, dt: float) -> ASEModel:
-    """The continuous and ZOH-discrete ASE model at one airspeed."""
+                    actuator_time_constant: float, dt: float,
+                    sensor_filter: SensorFilter | None = None) -> ASEModel:
+    """The continuous and ZOH-discrete ASE model at one airspeed; with ``sensor_filter`` every ``acc_*``
+    output is the accelerometer signal after its analogue anti-aliasing low-pass (:mod:`pipeline.model.sensors`)."""
     parts = _continuous_ase(raw, fit, airspeed, air_density, actuator_time_constant)
+    if sensor_filter is not None:
+        accelerometers = [name for name in parts["outputs"] if name.startswith("acc_")]
+        parts = append_output_filters(parts, accelerometers, sensor_filter)
+        parts["attrs"] = {**parts["attrs"], "sensor_filter_order": sensor_filter.order,
+                          "sensor_filter_cutoff_hz": float(sensor_filter.cutoff_hz)}
     Ad, Bd = discretise_zoh(parts["A"], parts["B"], dt)
     return ASEModel(Ad=Ad, Bd=Bd, dt=dt, **parts)
 
