@@ -28,6 +28,13 @@ Sensors
 -------
 A sensor bank (delay, noise) acts on the accelerometer channels (``acc_*``) the controllers observe; flap
 deflections are observed as realised (the Hall sensors are taken as ideal, paper Table 1).
+
+Engines
+-------
+The per-sample loop exists twice: compiled with numba (:mod:`pipeline.verification.compiled_loop`, for the
+exported SAC actor, the linear baselines, ``ActuatorBank``, ``SensorBank`` and :func:`rate_limit_event`) and in
+numpy (:func:`_run_loop`, for any object with the interfaces). ``simulate(engine="auto")`` takes the compiled one
+when it can; both compute the same thing and agree to round-off.
 """
 
 from __future__ import annotations
