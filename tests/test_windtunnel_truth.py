@@ -87,3 +87,33 @@ def test_the_tunnel_refuses_an_unstable_truth_plant():
     OmegaConf.update(wt, "truth.structure.damping_ratio_add", 0.004)
     truth, record = build_truth_model(toy_ase_model(), wt, None)
     assert record["stiffness_scale"] == wt.truth.structure.stiffness_scale
+
+
+def _with_sensor_filters(model):
+    """``model`` with the accelerometers' anti-aliasing filter, as the assemble stage builds it."""
+    from dataclasses import replace
+
+    from pipeline.io.ase_model import discretise_zoh
+    from pipeline.model.sensors import SensorFilter, append_output_filters
+
+    parts = dict(A=model.A, B=model.B, C=model.C, D=model.D, states=model.states,
+                 state_groups=model.state_groups, outputs=model.outputs)
+    acc = [n for n in model.outputs if n.startswith("acc_")]
+    sensor_filter = SensorFilter(2, 100.0)
+    parts = append_output_filters(parts, acc, sensor_filter)
+    Ad, Bd = discretise_zoh(parts["A"], parts["B"], model.dt)
+    return replace(model, **parts, Ad=Ad, Bd=Bd), sensor_filter
+
+
+def test_filtered_accelerometers_follow_the_perturbed_structure():
+    model = toy_ase_model()
+    filtered, sensor_filter = _with_sensor_filters(model)
+    omega = wind_off_mode_frequencies(model)
+    stiff = perturb_structure(model, 1.05, 0.003, omega)
+    stiff_filtered = perturb_structure(filtered, 1.05, 0.003, omega)
+    f = np.array([3.0, 8.6, 9.0, 30.0])
+    inputs = ["gust_angle", "flap4_cmd"]
+    expected = stiff.frequency_response(f, inputs, ["acc_5a"]) * sensor_filter.frequency_response(f)[:, None, None]
+    np.testing.assert_allclose(stiff_filtered.frequency_response(f, inputs, ["acc_5a"]), expected, rtol=1e-8)
+    np.testing.assert_allclose(stiff_filtered.frequency_response(f, inputs, ["Mx"]),
+                               stiff.frequency_response(f, inputs, ["Mx"]), rtol=1e-8)

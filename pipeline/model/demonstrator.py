@@ -22,9 +22,9 @@ from pipeline.model.wing import wing_from_config
 log = logging.getLogger("demonstrator")
 
 
-def main() -> None:
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
-    cfg = load_params()
+def build_raw_matrices(cfg) -> Path:
+    """Raw matrices of the wing in ``cfg.wing`` -> ``cfg.paths.raw_matrices`` and
+    ``<cfg.paths.metrics>/demonstrator.json``; returns the matrices file."""
     wing = wing_from_config(cfg.wing)
     start = time.perf_counter()
 
@@ -44,6 +44,12 @@ def main() -> None:
         "stage_wall_s": round(time.perf_counter() - start, 3)})
     log.info("wrote %s (%d modes, %d panels, %d reduced frequencies) in %.1f s", cfg.paths.raw_matrices,
              wing.n_modes, len(matrices["xj"]), len(wing.reduced_frequencies), time.perf_counter() - start)
+    return Path(cfg.paths.raw_matrices)
+
+
+def main() -> None:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+    build_raw_matrices(load_params())
 
 
 if __name__ == "__main__":

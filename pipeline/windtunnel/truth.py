@@ -68,6 +68,35 @@ def accelerometer_qdd_gain(model: ASEModel, tol: float = 1e-8) -> np.ndarray:
     return gain
 
 
+def filter_input_qdd_gain(model: ASEModel, tol: float = 1e-8) -> np.ndarray:
+    """Gain (n_states, n_modes) of the sensor-filter state derivatives on the modal accelerations.
+
+    A filter state whose derivative is ``Af xf + b acc`` with ``acc = T qdd`` has the row ``b T`` here (found by
+    least squares on the rows of ``[A B]`` outside the filter states, as in :func:`accelerometer_qdd_gain`);
+    every other state has a zero row. Models without sensor filters give all zeros.
+    """
+    from pipeline.model.sensors import SENSOR_FILTER_GROUP
+
+    iq, iqd = structural_mode_states(model)
+    gain = np.zeros((model.n_states, len(iq)))
+    groups = np.asarray(model.state_groups)
+    filtered = groups == SENSOR_FILTER_GROUP
+    if not filtered.any():
+        return gain
+    other = ~filtered
+    basis = np.hstack([model.A[np.ix_(iqd, other)], model.B[iqd]])  # (n_modes, n_other + n_u)
+    for r in np.flatnonzero(filtered):
+        row = np.concatenate([model.A[r, other], model.B[r]])
+        scale = np.linalg.norm(row)
+        if scale == 0.0:
+            continue
+        coeffs, *_ = np.linalg.lstsq(basis.T, row, rcond=None)
+        if np.linalg.norm(coeffs @ basis - row) > tol * scale:
+            raise ValueError(f"sensor-filter state {model.states[r]} is not driven by the modal accelerations")
+        gain[r] = coeffs
+    return gain
+
+
 def wind_off_mode_frequencies(model: ASEModel) -> np.ndarray:
     """Fallback estimate of the structural circular frequencies [rad/s] from the model's own diagonal.
 
@@ -101,6 +130,9 @@ def perturb_structure(model: ASEModel, stiffness_scale: float | np.ndarray, damp
     dA_rows[np.arange(iq.size), iqd] = -d_damping
     A = model.A.copy()
     A[iqd] += dA_rows
+    # State rows driven by the modal accelerations change with them: the input rows of the accelerometers'
+    # anti-aliasing filters (pipeline.model.sensors), whose input is the unfiltered acceleration T qdd.
+    A += filter_input_qdd_gain(model) @ dA_rows
     gain = accelerometer_qdd_gain(model) if qdd_output_gain is None else qdd_output_gain
     C = model.C + gain @ dA_rows
     Ad, Bd = discretise_zoh(A, model.B, model.dt)

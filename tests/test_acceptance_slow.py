@@ -1,0 +1,70 @@
+"""Acceptance of the default training on the built-in demonstrator (slow: ~4 min per policy on 2 cores).
+
+Run with ``python -m pytest -q -m slow``. Each test builds the demonstrator model and trains with the default
+configuration (``params.yaml`` as committed) in a temporary directory; the repository is not touched.
+"""
+
+import os
+
+import numpy as np
+import pytest
+
+from pipeline.config import compose_config
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def default_models(tmp_path_factory):
+    """The demonstrator's ASE models at 30/40/50 m/s, built from scratch with the default configuration."""
+    from pipeline.model.assemble import run as assemble
+    from pipeline.model.demonstrator import build_raw_matrices
+
+    out = tmp_path_factory.mktemp("demonstrator")
+    cfg = compose_config([f"paths.raw_matrices={out}/raw/matrices.mat", f"paths.models={out}/models",
+                          f"paths.plots={out}/plots", f"paths.metrics={out}/metrics"])
+    build_raw_matrices(cfg)
+    assemble(cfg)
+    return cfg, out
+
+
+def _train(default_models, actuator_set, tmp_path, monkeypatch):
+    import torch as th
+
+    from pipeline.control.train import load_training_models, run_stage
+
+    th.set_num_threads(1)
+    cfg, out = default_models
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path}/mlflow.db")
+    cfg = compose_config([f"paths.models={out}/models", f"paths.policies={tmp_path}/policies",
+                          f"paths.plots={tmp_path}/plots", f"paths.metrics={tmp_path}/metrics",
+                          f"train.mlflow_artifacts={tmp_path}/mlartifacts"])
+    return run_stage(cfg, actuator_set, load_training_models(cfg), params_file=None)
+
+
+def test_default_flap4_training_meets_the_issue_acceptance(default_models, tmp_path, monkeypatch):
+    metrics = _train(default_models, "flap4", tmp_path, monkeypatch)
+    assert metrics["wrbm_reduction_pct_8p6hz"] >= 60.0
+    assert metrics["chirp_max_attenuation_db"] >= 15.0
+    assert 7.0 <= metrics["chirp_max_attenuation_hz"] <= 10.5  # near the first bending mode (8.6 Hz)
+    assert metrics["train_wall_s"] <= 1800.0
+    assert abs(metrics["rest_flap_offset_deg"]) < 0.5  # no flap deflection without gust
+
+
+@pytest.mark.parametrize("actuator_set", ["flaps34", "flaps234", "flaps1234"])
+def test_multi_flap_policies_alleviate_and_rest_at_zero(default_models, actuator_set, tmp_path, monkeypatch):
+    from pipeline.control.controller import load_controller
+    from pipeline.io.ase_model import load_ase_model, model_path
+    from pipeline.verification.scenarios import jacobian_steps
+    from pipeline.verification.stability import closed_loop_matrix, pole_summary, policy_jacobian
+
+    metrics = _train(default_models, actuator_set, tmp_path, monkeypatch)
+    assert metrics["wrbm_reduction_pct_8p6hz"] >= 60.0
+    assert abs(metrics["rest_flap_offset_deg"]) < 0.5
+    cfg, out = default_models
+    actor = load_controller(tmp_path / "policies" / actuator_set / "actor_numpy.npz")
+    K, u0 = policy_jacobian(actor, jacobian_steps(actor, cfg.verify.stability))
+    assert np.abs(u0).max() < 1e-6
+    model = load_ase_model(model_path(out / "models", 30.0))
+    poles = pole_summary(closed_loop_matrix(model, K, actor.observation_names, actor.command_names), model.dt)
+    assert poles.spectral_radius < 1.0  # linearised closed loop stable at the training airspeed
