@@ -333,7 +333,7 @@ train:
     - 16
     initial_std: null
     initial_mean_scale: null
-    odd_actor: false
+    odd_actor: true
     critic:
     - 64
     - 32

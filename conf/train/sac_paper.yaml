@@ -56,7 +56,10 @@ sac:
   actor_mean_hidden: [16]                 # Fig. 4: extra layer in the mean branch
   initial_std: null                       # pre-tanh exploration std at the start (null: network initialisation)
   initial_mean_scale: null                # scales the initial output layer of the mean (null: as initialised)
-  odd_actor: false                        # mean = (g(o) - g(-o)) / 2 of the Fig. 4 network g (pipeline/control/policy.py)
+  # Odd-symmetric mean (g(o) - g(-o)) / 2 of the Fig. 4 network g (pipeline/control/policy.py): a(0) = 0, so no
+  # flap deflection without a measured disturbance. Not in the paper. Without it the multi-flap policies held
+  # their flaps at -6..-9 deg in calm air (static, opposite deflections are invisible to the accelerometers).
+  odd_actor: true
   critic: [64, 32]
   n_critics: 2
 
