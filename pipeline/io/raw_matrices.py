@@ -73,8 +73,13 @@ class RawMatrices:
         return self.m["Mff"].shape[0]
 
 
+# MAT v5 files start with 116 bytes of free text; scipy puts the creation time there, which would make two
+# runs of the same stage write different bytes (and DVC see a changed output). Ours is fixed.
+MAT_HEADER_TEXT = b"MATLAB 5.0 MAT-file, written by pipeline.io.raw_matrices"
+
+
 def save_raw_matrices(matrices: dict[str, np.ndarray], path: str | Path, meta: dict[str, str]) -> None:
-    """Validate and write the raw matrices to a ``.mat`` file atomically."""
+    """Validate and write the raw matrices to a ``.mat`` file atomically; the same matrices give the same bytes."""
     from scipy.io import savemat
 
     validate_raw_matrices(matrices, str(path))
@@ -84,6 +89,8 @@ def save_raw_matrices(matrices: dict[str, np.ndarray], path: str | Path, meta: d
         payload[f"meta_{key}"] = str(value)
     with atomic_path(path, suffix=".mat") as tmp:
         savemat(tmp, payload, do_compression=True, oned_as="column")
+        with open(tmp, "r+b") as fh:
+            fh.write(MAT_HEADER_TEXT.ljust(116, b" "))
 
 
 def load_raw_matrices(path: str | Path) -> RawMatrices:

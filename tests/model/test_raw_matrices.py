@@ -7,7 +7,7 @@ from scipy.io import loadmat, savemat
 
 from pipeline.config import compose_config
 from pipeline.io.errors import InputError
-from pipeline.io.raw_matrices import MATRIX_SPEC, load_raw_matrices, spec_markdown
+from pipeline.io.raw_matrices import MATRIX_SPEC, load_raw_matrices, save_raw_matrices, spec_markdown
 from pipeline.model import assemble
 
 
@@ -83,3 +83,15 @@ def test_format_documentation_lists_every_matrix():
     table = spec_markdown()
     for name in MATRIX_SPEC:
         assert f"`{name}`" in table
+
+
+def test_the_same_matrices_give_the_same_file_bytes(coarse_raw, tmp_path):
+    import time
+
+    matrices = dict(coarse_raw.m)
+    first, second = tmp_path / "a.mat", tmp_path / "b.mat"
+    save_raw_matrices(matrices, first, {"wing": "coarse"})
+    time.sleep(1.1)  # scipy's header timestamp has one-second resolution
+    save_raw_matrices(matrices, second, {"wing": "coarse"})
+    assert first.read_bytes() == second.read_bytes()
+    assert load_raw_matrices(second)["Kff"].shape == coarse_raw["Kff"].shape
