@@ -156,6 +156,7 @@ stages:
         - pipeline/verification/closed_loop.py
         - pipeline/verification/compiled_loop.py
         - pipeline/verification/metrics.py
+        - pipeline/verification/stability.py
       params:
         - seed
         - train

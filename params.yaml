@@ -353,7 +353,8 @@ train:
   progress_every_s: 30.0
   moving_average_episodes: 20
   mlflow_artifacts: mlartifacts
-  checkpoints: 6
+  checkpoints: 10
+  policy_selection: last_stable
 verify:
   nominal_set: flap4
   actuator_sets:

@@ -81,6 +81,7 @@ def test_same_config_and_seed_give_the_same_weights():
     ("train.sac.n_step_returns=0", "train.sac.n_step_returns"),
     ("train.sac.initial_std=0", "train.sac.initial_std"),
     ("train.sac.odd_actor=maybe", "train.sac.odd_actor"),
+    ("train.policy_selection=best", "train.policy_selection"),
 ])
 def test_bad_training_config_fails_before_training(override, key):
     with pytest.raises(ConfigError) as excinfo:
@@ -155,3 +156,61 @@ def test_initial_std_sets_the_exploration_noise_of_a_new_actor():
     # odd actor: the mean of -o is minus the mean of o
     mirrored, _, _ = agent.actor.get_action_dist_params(-obs)
     np.testing.assert_allclose(mirrored.detach().numpy(), -mean.detach().numpy(), atol=1e-6)
+
+
+def test_policy_selection_exports_the_latest_stable_checkpoint():
+    """select_policy loads the weights of the latest checkpoint with a stable linearised loop."""
+    import copy
+
+    import torch as th
+
+    from pipeline.control.training import TrainingRun, select_policy
+
+    cfg = compose_config(TINY + ["train.checkpoints=3", "train.policy_selection=final"])
+    run = train_policy(cfg, [toy_ase_model()], "flap4", stream=open("/dev/null", "w"))
+    assert len(run.checkpoints) == 3 and run.selection["policy_selection"] == "final"
+    assert all(np.isfinite(c["checkpoint_spectral_radius"]) for c in run.checkpoints)
+    final_state = copy.deepcopy(run.model.actor.state_dict())
+    # pretend only the first checkpoint was stable
+    for c, radius in zip(run.checkpoints, (0.99, 1.02, 1.05)):
+        c["checkpoint_spectral_radius"] = radius
+    chosen = select_policy(run, "last_stable")
+    assert chosen["selected_checkpoint"] == 1 and chosen["selected_is_stable"]
+    loaded = run.model.actor.state_dict()
+    first = run.checkpoints[0]["actor_state"]
+    assert all(th.equal(loaded[k], first[k]) for k in first)
+    assert not all(th.equal(loaded[k], final_state[k]) for k in final_state)
+    # none stable: the final actor is kept and flagged
+    run2 = TrainingRun(model=run.model, task=run.task, checkpoints=[
+        {**run.checkpoints[-1], "checkpoint_spectral_radius": 1.1}])
+    assert select_policy(run2, "last_stable")["selected_is_stable"] is False
+    with pytest.raises(ConfigError, match="train.policy_selection"):
+        select_policy(run, "best")
+
+
+def test_linearised_spectral_radius_of_a_static_gain():
+    """A static flap-deflection feedback u = k delta on the first-order actuator: pole a + b k (discrete)."""
+    from pipeline.control.training import linearised_spectral_radius
+
+    model = toy_ase_model(n_modes=1)
+
+    class FlapFeedback:
+        observation_names = ("acc_5a", "flap4")
+        command_names = ("flap4_cmd",)
+
+        def __init__(self, k):
+            self.k = k
+
+        def reset(self, n):
+            pass
+
+        def __call__(self, obs):
+            return self.k * obs[:, 1:2]
+
+    i = model.states.index("act4") if "act4" in model.states else [j for j, g in enumerate(model.state_groups)
+                                                                  if g == "actuator"][-1]
+    a, b = model.Ad[i, i], model.Bd[i, model.inputs.index("flap4_cmd")]
+    assert linearised_spectral_radius(model, FlapFeedback(0.0)) < 1.0
+    k_unstable = (1.0 - a) / b * 1.5  # the actuator pole a + b k moves past z = 1
+    assert linearised_spectral_radius(model, FlapFeedback(k_unstable)) == pytest.approx(a + b * k_unstable,
+                                                                                       rel=1e-6)

@@ -79,7 +79,8 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
         metrics, harmonic, chirp = training_metrics(models[0], numpy_actor, cfg.gust)
         metrics.update(actuator_set=actuator_set, train_wall_s=run.train_wall_s, env_steps=run.env_steps,
                        gradient_updates=run.gradient_updates, episodes=run.episodes,
-                       complete_episodes=len(run.history), n_envs=schedule_from_config(cfg.train).n_envs)
+                       complete_episodes=len(run.history), n_envs=schedule_from_config(cfg.train).n_envs,
+                       **{k: v for k, v in run.selection.items() if v is not None})
         write_json(REPO_ROOT / cfg.paths.metrics / f"train_{actuator_set}.json", metrics)
 
         title = f"SAC GLA, {actuator_set}"

@@ -9,6 +9,8 @@ runs ``gradient_steps`` updates of batch ``train.sac.batch_size``. Gradient upda
 
 from __future__ import annotations
 
+import copy
+
 import math
 import sys
 import time
@@ -145,6 +147,7 @@ class TrainingRun:
     env_steps: int = 0
     gradient_updates: int = 0
     episodes: float = 0.0
+    selection: dict = field(default_factory=dict)   # which policy is exported (select_policy)
 
 
 class TrainingMonitor(BaseCallback):
@@ -224,7 +227,9 @@ class TrainingMonitor(BaseCallback):
 
 
 def chirp_checkpoint(ase_model: ASEModel, task: GLATask, decimation: int = 10) -> Callable:
-    """A checkpoint function: deterministic policy on the training chirp, WRBM and acc_5a traces (decimated)."""
+    """A checkpoint function: deterministic policy on the training chirp, WRBM and acc_5a traces (decimated),
+    the spectral radius of its linearised closed loop on the training model, and a copy of the actor's weights
+    (key ``actor_state``, for :func:`select_policy`)."""
     from pipeline.verification.closed_loop import simulate
 
     def evaluate(model: SAC) -> dict:
@@ -233,9 +238,57 @@ def chirp_checkpoint(ase_model: ASEModel, task: GLATask, decimation: int = 10) -
         result = simulate(ase_model, actor, task.gust, outputs=("Mx", "acc_5a"))
         wrbm, acc = result.output("Mx")[0], result.output("acc_5a")[0]
         return {"checkpoint_wrbm_p2p": float(np.ptp(wrbm)), "checkpoint_acc_5a_p2p": float(np.ptp(acc)),
-                "time": result.time[::decimation], "wrbm": wrbm[::decimation], "acc_5a": acc[::decimation]}
+                "checkpoint_spectral_radius": linearised_spectral_radius(ase_model, actor),
+                "time": result.time[::decimation], "wrbm": wrbm[::decimation], "acc_5a": acc[::decimation],
+                "actor_state": copy.deepcopy(model.actor.state_dict())}
 
     return evaluate
+
+
+# Finite-difference steps of the policy Jacobian at the origin (as cfg.verify.stability's defaults).
+_JACOBIAN_STEP_ACC_MS2 = 0.01
+_JACOBIAN_STEP_FLAP_RAD = 1e-4
+
+
+def linearised_spectral_radius(ase_model: ASEModel, actor) -> float:
+    """Largest |pole| of the discrete closed loop of ``ase_model`` with the actor's Jacobian at zero
+    observation (< 1: the linearised loop is stable). See :mod:`pipeline.verification.stability`."""
+    from pipeline.verification.stability import closed_loop_matrix, pole_summary, policy_jacobian
+
+    steps = np.array([_JACOBIAN_STEP_ACC_MS2 if name.startswith("acc_") else _JACOBIAN_STEP_FLAP_RAD
+                      for name in actor.observation_names])
+    K, _ = policy_jacobian(actor, steps)
+    matrix = closed_loop_matrix(ase_model, K, actor.observation_names, actor.command_names)
+    return pole_summary(matrix, ase_model.dt).spectral_radius
+
+
+POLICY_SELECTIONS = ("final", "last_stable")
+
+
+def select_policy(run: "TrainingRun", selection: str) -> dict:
+    """Choose the policy to export and load its weights into ``run.model.actor``; returns what was chosen.
+
+    ``final``: the actor at the end of training. ``last_stable``: the latest checkpoint whose linearised closed
+    loop on the training model is stable (spectral radius < 1) -- the reward hardly sees a loop that is unstable
+    only at a high-frequency mode, where the limit cycle is tiny (docs/training.md); without such a checkpoint,
+    the final actor. The critics and the rest of the SB3 state stay those at the end of training.
+    """
+    if selection not in POLICY_SELECTIONS:
+        raise ConfigError("train.policy_selection", "policy_selection", f"one of {POLICY_SELECTIONS}",
+                          repr(selection))
+    checkpoints = run.checkpoints
+    final = {"selected_checkpoint": len(checkpoints), "n_checkpoints": len(checkpoints),
+             "selected_spectral_radius": checkpoints[-1]["checkpoint_spectral_radius"] if checkpoints else None}
+    if selection == "final" or not checkpoints:
+        return {**final, "policy_selection": selection}
+    stable = [i for i, c in enumerate(checkpoints) if c["checkpoint_spectral_radius"] < 1.0]
+    if not stable:
+        return {**final, "policy_selection": selection, "selected_is_stable": False}
+    i = stable[-1]
+    run.model.actor.load_state_dict(checkpoints[i]["actor_state"])
+    return {"policy_selection": selection, "selected_checkpoint": i + 1, "n_checkpoints": len(checkpoints),
+            "selected_spectral_radius": checkpoints[i]["checkpoint_spectral_radius"], "selected_is_stable": True,
+            "selected_env_steps": checkpoints[i]["env_steps"]}
 
 
 def train_policy(cfg, models: list[ASEModel], actuator_set: str | None = None,
@@ -258,6 +311,10 @@ def _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream) -> Traini
     train_cfg = cfg.train
     task = task_from_config(cfg, models[0].dt, actuator_set)
     schedule = schedule_from_config(train_cfg)
+    selection = str(train_cfg.get("policy_selection", "final"))
+    if selection not in POLICY_SELECTIONS:
+        raise ConfigError("train.policy_selection", "policy_selection", f"one of {POLICY_SELECTIONS}",
+                          repr(selection))
     robust = train_cfg.robust
     nonlinear = NonlinearBlocks.from_config(cfg.actuators, task.dt) if robust.nonlinear_blocks else None
     plant_models = models if robust.randomise_airspeed else models[:1]
@@ -278,4 +335,5 @@ def _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream) -> Traini
     run.env_steps = int(model.num_timesteps)
     run.gradient_updates = int(model._n_updates)
     run.episodes = run.env_steps / task.n_steps
+    run.selection = select_policy(run, selection)
     return run
