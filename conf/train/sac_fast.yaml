@@ -1,3 +1,4 @@
+# (Numbers below measured before the accelerometer filter and the odd actor; not re-measured since.)
 # Measured fast variant of sac_paper (select with `train=sac_fast`): learning rates 1e-3 (Table 2: 1e-4) and a
 # 25-episode budget (13 750 updates with sac_paper's schedule). On the demonstrator at 30 m/s (models of
 # "Gust delays"), flap4: 92.5 % p2p WRBM reduction at 8.6 Hz and 14.5 dB maximum chirp attenuation (at
