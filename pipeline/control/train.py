@@ -23,12 +23,13 @@ import numpy as np
 
 from pipeline.config import REPO_ROOT, PARAMS_FILE, config_hash, load_params
 from pipeline.control.evaluation import training_metrics
-from pipeline.control.export import numpy_actor_from_sb3, save_torchscript, torchscript_actor_from_sb3
+from pipeline.control.export import (numpy_actor_from_sb3, save_sb3_model, save_torchscript,
+                                     torchscript_actor_from_sb3)
 from pipeline.control.task import task_from_config
 from pipeline.control.training import schedule_from_config, train_policy
 from pipeline.control.training_plots import plot_attenuation, plot_state_trajectories, plot_training_statistics
 from pipeline.io.ase_model import load_ase_model, model_path
-from pipeline.io.atomic import atomic_path, write_json
+from pipeline.io.atomic import write_json
 
 
 def policy_dir(cfg, actuator_set: str) -> Path:
@@ -70,8 +71,7 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
         numpy_actor.save(out_dir / "actor_numpy.npz")
         save_torchscript(torchscript_actor_from_sb3(run.model, task.observation_scale, task.max_deflection),
                          out_dir / "actor.pt")
-        with atomic_path(out_dir / "sac_model.zip") as tmp:
-            run.model.save(tmp)
+        save_sb3_model(run.model, out_dir / "sac_model.zip")
         write_json(out_dir / "training_history.json", {
             "episodes": run.history,
             "checkpoints": [{k: v for k, v in c.items() if np.isscalar(v)} for c in run.checkpoints]})
