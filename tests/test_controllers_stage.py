@@ -103,6 +103,18 @@ def test_the_table_has_every_controller_in_json_and_netcdf(stage):
         assert (root / "plots" / figure).read_bytes().startswith(b"\x89PNG")
 
 
+
+def test_the_data_files_name_controller_files_relative_to_the_repository(stage):
+    """No absolute path in the provenance: two checkouts with the same config and seed write the same bytes."""
+    root, _, _ = stage
+    files = sorted((root / "controllers").glob("*.nc"))
+    assert len(files) == 4
+    for path in files:
+        with xr.open_dataset(path) as ds:
+            attrs = dict(ds.attrs)
+        assert str(root) not in json.dumps(attrs, default=str), path.name
+        assert json.loads(attrs["controllers"])["flap4"] == "policies/flap4/actor_numpy.npz"
+
 def test_zero_controller_reads_zero_reduction_and_zero_db(stage):
     _, _, summary = stage
     e = summary["controllers"]["zero_flap4"]

@@ -73,15 +73,17 @@ def controller_entry(c: ComparedController, root: Path, linear: dict, simulated:
     return finite_or_none(entry)
 
 
-def _provenance(cfg, controllers: list[ComparedController], perturbations: dict) -> dict:
+def _provenance(cfg, root: Path, controllers: list[ComparedController], perturbations: dict) -> dict:
+    # Paths relative to the repository root: the outputs of two checkouts (same config and seed) are the same bytes.
+    relative = f"{Path(root)}/"
     return {"source": "simulation: every controller on the verification plant and the virtual wind tunnel "
                       "(stage controllers)",
             "data_kind": "simulated", "created_by": "pipeline.comparison",
             "config_hash": config_hash({k: cfg[k] for k in ("controllers", "verify", "gust", "flow", "actuators",
                                                             "windtunnel")}),
             "seed": int(cfg.seed), "tunnel_seed": int(cfg.controllers.tunnel.seed),
-            "controllers": json.dumps({c.name: c.file for c in controllers}),
-            "tunnel_perturbations": json.dumps(perturbations, default=str)}
+            "controllers": json.dumps({c.name: str(c.file).replace(relative, "") for c in controllers}),
+            "tunnel_perturbations": json.dumps(perturbations, default=str).replace(relative, "")}
 
 
 def log_to_mlflow(cfg, root: Path, entries: dict, controllers: list[ComparedController]) -> None:
@@ -153,7 +155,7 @@ def run_stage(cfg, root: Path = REPO_ROOT, use_mlflow: bool = True) -> dict:
                for c in controllers}
     gradient_keys = [f"H{float(h):g}m" for h in cfg.gust.one_minus_cos.gradients_m]
     table = comparison_table(entries, sorted(models), gradient_keys, reference_hz)
-    attrs = _provenance(cfg, controllers, perturbations)
+    attrs = _provenance(cfg, root, controllers, perturbations)
     data_dir = root / cfg.controllers.data_dir
     outputs = {"table": table, "chirp": datasets["chirp"], "one_minus_cos": datasets["one_minus_cos"],
                "tunnel": tunnel_ds}
