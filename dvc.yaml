@@ -142,6 +142,8 @@ stages:
       cmd: python -m pipeline.control.train ${item}
       deps:
         - data/models/ase_30ms.nc
+        - data/models/ase_40ms.nc
+        - data/models/ase_50ms.nc
         - pipeline/control/train.py
         - pipeline/control/training.py
         - pipeline/control/task.py
@@ -163,6 +165,7 @@ stages:
         - gust
         - actuators
         - mlflow
+        - flow.airspeeds_ms
       outs:
         - data/policies/${item}
         - plots/train/${item}

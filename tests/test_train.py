@@ -173,7 +173,7 @@ def test_policy_selection_exports_the_latest_stable_checkpoint():
     final_state = copy.deepcopy(run.model.actor.state_dict())
     # pretend only the first checkpoint was stable
     for c, radius in zip(run.checkpoints, (0.99, 1.02, 1.05)):
-        c["checkpoint_spectral_radius"] = radius
+        c["checkpoint_spectral_radius"] = c["checkpoint_spectral_radius_max"] = radius
     chosen = select_policy(run, "last_stable")
     assert chosen["selected_checkpoint"] == 1 and chosen["selected_is_stable"]
     loaded = run.model.actor.state_dict()
@@ -182,7 +182,7 @@ def test_policy_selection_exports_the_latest_stable_checkpoint():
     assert not all(th.equal(loaded[k], final_state[k]) for k in final_state)
     # none stable: the final actor is kept and flagged
     run2 = TrainingRun(model=run.model, task=run.task, checkpoints=[
-        {**run.checkpoints[-1], "checkpoint_spectral_radius": 1.1}])
+        {**run.checkpoints[-1], "checkpoint_spectral_radius": 1.1, "checkpoint_spectral_radius_max": 1.1}])
     assert select_policy(run2, "last_stable")["selected_is_stable"] is False
     with pytest.raises(ConfigError, match="train.policy_selection"):
         select_policy(run, "best")
@@ -214,3 +214,20 @@ def test_linearised_spectral_radius_of_a_static_gain():
     k_unstable = (1.0 - a) / b * 1.5  # the actuator pole a + b k moves past z = 1
     assert linearised_spectral_radius(model, FlapFeedback(k_unstable)) == pytest.approx(a + b * k_unstable,
                                                                                        rel=1e-6)
+
+
+def test_policy_selection_prefers_checkpoints_stable_at_every_check_airspeed():
+    from pipeline.control.training import TrainingRun, select_policy
+
+    cfg = compose_config(TINY + ["train.checkpoints=3", "train.policy_selection=final"])
+    run = train_policy(cfg, [toy_ase_model()], "flap4", stream=open("/dev/null", "w"),
+                       check_models=[toy_ase_model(), toy_ase_model(airspeed=40.0)])
+    assert all("checkpoint_spectral_radius_max" in c for c in run.checkpoints)
+    # stable at the training airspeed: 1, 2, 3; at every check airspeed: only 2
+    for c, (own, worst) in zip(run.checkpoints, ((0.99, 1.01), (0.99, 0.995), (0.98, 1.02))):
+        c["checkpoint_spectral_radius"], c["checkpoint_spectral_radius_max"] = own, worst
+    chosen = select_policy(TrainingRun(model=run.model, task=run.task, checkpoints=run.checkpoints), "last_stable")
+    assert chosen["selected_checkpoint"] == 2 and chosen["selected_is_stable_at_all_check_airspeeds"]
+    run.checkpoints[1]["checkpoint_spectral_radius_max"] = 1.03  # none robust: latest stable at 30 m/s
+    chosen = select_policy(TrainingRun(model=run.model, task=run.task, checkpoints=run.checkpoints), "last_stable")
+    assert chosen["selected_checkpoint"] == 3 and not chosen["selected_is_stable_at_all_check_airspeeds"]

@@ -84,7 +84,8 @@ moving_average_episodes: 20
 mlflow_artifacts: mlartifacts            # artifact location of a newly created MLflow experiment
 checkpoints: 10                           # deterministic chirp evaluations during training (Fig. 6)
 # Which policy is exported: `final` (the paper: the actor at the end of training) or `last_stable` (the
-# latest checkpoint whose linearised closed loop on the training model is stable; the final one if none is).
+# latest checkpoint whose linearised closed loop is stable at every airspeed of flow.airspeeds_ms; else the
+# latest stable at the training airspeed; else the final one).
 # The reward hardly sees a loop that is unstable only at a 270-420 Hz mode (tiny limit cycle), and several
 # trained policies were (docs/training.md).
 policy_selection: last_stable

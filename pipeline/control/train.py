@@ -44,8 +44,21 @@ def load_training_models(cfg) -> list:
     return [load_ase_model(model_path(REPO_ROOT / cfg.paths.models, v)) for v in speeds]
 
 
-def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = PARAMS_FILE) -> dict:
-    """Train, export, evaluate, plot and track one policy; returns the metrics written."""
+def load_check_models(cfg, loaded: list) -> list:
+    """The models at the verification airspeeds (``flow.airspeeds_ms``) that the policy selection checks the
+    linearised loop on; models already in ``loaded`` are reused, missing files are skipped."""
+    by_speed = {float(m.airspeed): m for m in loaded}
+    for v in cfg.flow.airspeeds_ms:
+        path = model_path(REPO_ROOT / cfg.paths.models, float(v))
+        if float(v) not in by_speed and Path(path).exists():
+            by_speed[float(v)] = load_ase_model(path)
+    return [by_speed[v] for v in sorted(by_speed)]
+
+
+def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = PARAMS_FILE,
+              check_models: list | None = None) -> dict:
+    """Train, export, evaluate, plot and track one policy; returns the metrics written. ``check_models``
+    (default :func:`load_check_models`): the models the policy selection checks stability on."""
     from omegaconf import OmegaConf
     from stable_baselines3.common.logger import Logger
 
@@ -62,8 +75,11 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
     with tracking.mlflow.start_run(run_name=actuator_set):
         tracking.log_config(OmegaConf.to_container(cfg, resolve=True))
         tracking.mlflow.set_tags({"actuator_set": actuator_set, "config_hash": config_hash(cfg)})
+        if check_models is None:
+            check_models = load_check_models(cfg, models)
         run = train_policy(cfg, models, actuator_set, log_metrics=tracking.mlflow.log_metrics,
-                           sb3_logger=Logger(folder=None, output_formats=[tracking.MLflowOutputFormat()]))
+                           sb3_logger=Logger(folder=None, output_formats=[tracking.MLflowOutputFormat()]),
+                           check_models=check_models)
         task = run.task
 
         numpy_actor = numpy_actor_from_sb3(run.model, task.observation_scale, task.max_deflection,

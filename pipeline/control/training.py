@@ -226,10 +226,13 @@ class TrainingMonitor(BaseCallback):
               f"ETA {eta:.0f} s{reward}", file=self.stream, flush=True)
 
 
-def chirp_checkpoint(ase_model: ASEModel, task: GLATask, decimation: int = 10) -> Callable:
+def chirp_checkpoint(ase_model: ASEModel, task: GLATask, check_models: list[ASEModel] | None = None,
+                     decimation: int = 10) -> Callable:
     """A checkpoint function: deterministic policy on the training chirp, WRBM and acc_5a traces (decimated),
-    the spectral radius of its linearised closed loop on the training model, and a copy of the actor's weights
-    (key ``actor_state``, for :func:`select_policy`)."""
+    the spectral radius of its linearised closed loop on the training model and the largest one over
+    ``check_models`` (default: the training model only), and a copy of the actor's weights (key
+    ``actor_state``, for :func:`select_policy`)."""
+    check_models = [ase_model] if not check_models else list(check_models)
     from pipeline.verification.closed_loop import simulate
 
     def evaluate(model: SAC) -> dict:
@@ -239,6 +242,7 @@ def chirp_checkpoint(ase_model: ASEModel, task: GLATask, decimation: int = 10) -
         wrbm, acc = result.output("Mx")[0], result.output("acc_5a")[0]
         return {"checkpoint_wrbm_p2p": float(np.ptp(wrbm)), "checkpoint_acc_5a_p2p": float(np.ptp(acc)),
                 "checkpoint_spectral_radius": linearised_spectral_radius(ase_model, actor),
+                "checkpoint_spectral_radius_max": max(linearised_spectral_radius(m, actor) for m in check_models),
                 "time": result.time[::decimation], "wrbm": wrbm[::decimation], "acc_5a": acc[::decimation],
                 "actor_state": copy.deepcopy(model.actor.state_dict())}
 
@@ -269,9 +273,10 @@ def select_policy(run: "TrainingRun", selection: str) -> dict:
     """Choose the policy to export and load its weights into ``run.model.actor``; returns what was chosen.
 
     ``final``: the actor at the end of training. ``last_stable``: the latest checkpoint whose linearised closed
-    loop on the training model is stable (spectral radius < 1) -- the reward hardly sees a loop that is unstable
-    only at a high-frequency mode, where the limit cycle is tiny (docs/training.md); without such a checkpoint,
-    the final actor. The critics and the rest of the SB3 state stay those at the end of training.
+    loop is stable (spectral radius < 1) on every check model (the verification airspeeds); without one, the
+    latest that is stable on the training model; without that, the final actor. The reward hardly sees a loop
+    that is unstable only at a high-frequency mode, where the limit cycle is tiny (docs/training.md). The
+    critics and the rest of the SB3 state stay those at the end of training.
     """
     if selection not in POLICY_SELECTIONS:
         raise ConfigError("train.policy_selection", "policy_selection", f"one of {POLICY_SELECTIONS}",
@@ -281,18 +286,24 @@ def select_policy(run: "TrainingRun", selection: str) -> dict:
              "selected_spectral_radius": checkpoints[-1]["checkpoint_spectral_radius"] if checkpoints else None}
     if selection == "final" or not checkpoints:
         return {**final, "policy_selection": selection}
+    robust = [i for i, c in enumerate(checkpoints)
+              if c.get("checkpoint_spectral_radius_max", c["checkpoint_spectral_radius"]) < 1.0]
     stable = [i for i, c in enumerate(checkpoints) if c["checkpoint_spectral_radius"] < 1.0]
     if not stable:
-        return {**final, "policy_selection": selection, "selected_is_stable": False}
-    i = stable[-1]
+        return {**final, "policy_selection": selection, "selected_is_stable": False,
+                "selected_is_stable_at_all_check_airspeeds": False}
+    i = robust[-1] if robust else stable[-1]
     run.model.actor.load_state_dict(checkpoints[i]["actor_state"])
     return {"policy_selection": selection, "selected_checkpoint": i + 1, "n_checkpoints": len(checkpoints),
-            "selected_spectral_radius": checkpoints[i]["checkpoint_spectral_radius"], "selected_is_stable": True,
+            "selected_spectral_radius": checkpoints[i]["checkpoint_spectral_radius"],
+            "selected_spectral_radius_max": checkpoints[i].get("checkpoint_spectral_radius_max"),
+            "selected_is_stable": True, "selected_is_stable_at_all_check_airspeeds": bool(robust),
             "selected_env_steps": checkpoints[i]["env_steps"]}
 
 
 def train_policy(cfg, models: list[ASEModel], actuator_set: str | None = None,
-                 log_metrics: Callable | None = None, sb3_logger=None, stream=sys.stderr) -> TrainingRun:
+                 log_metrics: Callable | None = None, sb3_logger=None, stream=sys.stderr,
+                 check_models: list[ASEModel] | None = None) -> TrainingRun:
     """Validate the configuration, then train one policy on ``models[0]`` (all of them with airspeed randomisation).
 
     ``log_metrics(dict, step)`` receives the per-episode and checkpoint metrics (e.g. ``mlflow.log_metrics``);
@@ -302,12 +313,12 @@ def train_policy(cfg, models: list[ASEModel], actuator_set: str | None = None,
     # Small batched matrix products: BLAS threads only add synchronisation on a shared 2-core machine.
     blas_limit = threadpoolctl.threadpool_limits(1)
     try:
-        return _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream)
+        return _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_models)
     finally:
         blas_limit.restore_original_limits()
 
 
-def _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream) -> TrainingRun:
+def _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_models=None) -> TrainingRun:
     train_cfg = cfg.train
     task = task_from_config(cfg, models[0].dt, actuator_set)
     schedule = schedule_from_config(train_cfg)
@@ -327,8 +338,9 @@ def _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream) -> Traini
 
     run = TrainingRun(model=model, task=task)
     total = schedule.total_env_steps(task.n_steps)
+    checkpoint_fn = chirp_checkpoint(models[0], task, check_models)
     monitor = TrainingMonitor(run, total, float(train_cfg.progress_every_s), int(train_cfg.moving_average_episodes),
-                              chirp_checkpoint(models[0], task), int(train_cfg.checkpoints), log_metrics, stream)
+                              checkpoint_fn, int(train_cfg.checkpoints), log_metrics, stream)
     start = time.perf_counter()
     model.learn(total_timesteps=total, callback=monitor, log_interval=max(1, schedule.n_envs))
     run.train_wall_s = time.perf_counter() - start
