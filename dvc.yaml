@@ -101,8 +101,12 @@ stages:
       - windtunnel
       - gust
       - actuators
+      - paths.metrics
     outs:
       - data/raw/windtunnel
+    metrics:
+      - metrics/windtunnel.json:
+          cache: false
   compare:
     cmd: python -m pipeline.windtunnel.compare
     deps:

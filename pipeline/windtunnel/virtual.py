@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Mapping, Sequence
@@ -347,6 +348,9 @@ def main(params_file: str | Path | None = None) -> None:
     from pipeline.io.ase_model import load_ase_model, model_path
     from pipeline.windtunnel.campaign import write_campaign
 
+    from pipeline.io.atomic import write_json
+
+    start = time.perf_counter()
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     cfg = load_params() if params_file is None else load_params(params_file)
     wt = cfg.windtunnel
@@ -372,6 +376,9 @@ def main(params_file: str | Path | None = None) -> None:
                                                                               for k in labels},
     })
     log.info("wrote %s (%d runs)", out, len(runs))
+    write_json(Path(cfg.paths.metrics) / "windtunnel.json", {
+        "runs": len(runs), "airspeed_ms": airspeed, "controllers": labels,
+        "stage_wall_s": round(time.perf_counter() - start, 3)})
     print(json.dumps({"campaign": str(out), "runs": len(runs), "perturbations": perturbations}, indent=1))
 
 
