@@ -111,22 +111,25 @@ def test_tuned_damper_meets_its_margins():
     assert zeta_cl > 0.04
 
 
+def _response(A, B, C, D, w):
+    """Exact continuous frequency response C (jw - A)^-1 B + D at the circular frequencies ``w``."""
+    return np.array([C @ np.linalg.solve(1j * wk * np.eye(A.shape[0]) - A, B) + D for wk in w])
+
+
 def test_balanced_truncation_respects_its_error_bound_and_is_exact_at_full_order():
     m = toy_ase_model()
     iu, iy = m.input_index(["gust_angle", "flap4_cmd"]), m.output_index(["acc_5a", "flap4", "Mx"])
     B, C, D = m.B[:, iu], m.C[iy], m.D[np.ix_(iy, iu)]
     w = 2 * np.pi * np.geomspace(0.01, 500, 3000)
 
-    def response(A, B, C, D):
-        return np.array([C @ np.linalg.solve(1j * wk * np.eye(A.shape[0]) - A, B) + D for wk in w])
-
-    full = response(m.A, B, C, D)
+    full = _response(m.A, B, C, D, w)
     for order in (2, 4):
         red = balanced_truncation(m.A, B, C, D, order)
-        error = np.max(np.linalg.norm(full - response(red.A, red.B, red.C, red.D), ord=2, axis=(1, 2)))
+        error = np.max(np.linalg.norm(full - _response(red.A, red.B, red.C, red.D, w), ord=2, axis=(1, 2)))
         assert error <= red.error_bound * (1 + 1e-6)
     red = balanced_truncation(m.A, B, C, D, m.A.shape[0])
-    np.testing.assert_allclose(response(red.A, red.B, red.C, red.D), full, rtol=1e-6, atol=1e-6 * np.abs(full).max())
+    np.testing.assert_allclose(_response(red.A, red.B, red.C, red.D, w), full, rtol=1e-6,
+                               atol=1e-6 * np.abs(full).max())
 
 
 def test_lqg_closed_loop_poles_are_regulator_and_estimator_poles():
@@ -185,17 +188,14 @@ def test_balanced_residualisation_is_exact_at_dc_and_respects_the_error_bound():
     B, C, D = m.B[:, iu], m.C[iy], m.D[np.ix_(iy, iu)]
     w = 2 * np.pi * np.geomspace(0.01, 500, 2000)
 
-    def response(A, B, C, D):
-        return np.array([C @ np.linalg.solve(1j * wk * np.eye(A.shape[0]) - A, B) + D for wk in w])
-
-    full = response(m.A, B, C, D)
+    full = _response(m.A, B, C, D, w)
     dc = D - C @ np.linalg.solve(m.A, B)
     for order in (2, 4):
         red = balanced_truncation(m.A, B, C, D, order, method="residualise")
         assert red.A.shape == (order, order)
         np.testing.assert_allclose(red.D - red.C @ np.linalg.solve(red.A, red.B), dc, rtol=1e-8,
                                    atol=1e-10 * np.abs(dc).max())
-        error = np.max(np.linalg.norm(full - response(red.A, red.B, red.C, red.D), ord=2, axis=(1, 2)))
+        error = np.max(np.linalg.norm(full - _response(red.A, red.B, red.C, red.D, w), ord=2, axis=(1, 2)))
         assert error <= red.error_bound * (1 + 1e-6)
         # truncation of the same order misses the steady state (acc_5a must stay 0 at DC for a clamped wing)
         trunc = balanced_truncation(m.A, B, C, D, order)
