@@ -240,16 +240,18 @@ def chirp_checkpoint(ase_model: ASEModel, task: GLATask, check_models: list[ASEM
                                      task.observation_names, task.command_names, task.dt)
         result = simulate(ase_model, actor, task.gust, outputs=("Mx", "acc_5a"))
         wrbm, acc = result.output("Mx")[0], result.output("acc_5a")[0]
+        own = linearised_spectral_radius(ase_model, actor)
+        others = [linearised_spectral_radius(m, actor) for m in check_models if m is not ase_model]
         return {"checkpoint_wrbm_p2p": float(np.ptp(wrbm)), "checkpoint_acc_5a_p2p": float(np.ptp(acc)),
-                "checkpoint_spectral_radius": linearised_spectral_radius(ase_model, actor),
-                "checkpoint_spectral_radius_max": max(linearised_spectral_radius(m, actor) for m in check_models),
+                "checkpoint_spectral_radius": own, "checkpoint_spectral_radius_max": max([own] + others),
                 "time": result.time[::decimation], "wrbm": wrbm[::decimation], "acc_5a": acc[::decimation],
                 "actor_state": copy.deepcopy(model.actor.state_dict())}
 
     return evaluate
 
 
-# Finite-difference steps of the policy Jacobian at the origin (as cfg.verify.stability's defaults).
+# Finite-difference steps of the policy Jacobian at the origin for the policy selection. (The verify stage
+# uses its own, cfg.verify.stability.fd_step_*: 1e-3 m/s^2 and 1e-5 rad by default.)
 _JACOBIAN_STEP_ACC_MS2 = 0.01
 _JACOBIAN_STEP_FLAP_RAD = 1e-4
 
@@ -269,6 +271,14 @@ def linearised_spectral_radius(ase_model: ASEModel, actor) -> float:
 POLICY_SELECTIONS = ("final", "last_stable")
 
 
+def check_policy_selection(selection: str) -> str:
+    """``selection`` if it is one of :data:`POLICY_SELECTIONS`, else a :class:`ConfigError` naming the key."""
+    if selection not in POLICY_SELECTIONS:
+        raise ConfigError("train.policy_selection", "policy_selection", f"one of {POLICY_SELECTIONS}",
+                          repr(selection))
+    return selection
+
+
 def select_policy(run: "TrainingRun", selection: str) -> dict:
     """Choose the policy to export and load its weights into ``run.model.actor``; returns what was chosen.
 
@@ -278,9 +288,7 @@ def select_policy(run: "TrainingRun", selection: str) -> dict:
     that is unstable only at a high-frequency mode, where the limit cycle is tiny (docs/training.md). The
     critics and the rest of the SB3 state stay those at the end of training.
     """
-    if selection not in POLICY_SELECTIONS:
-        raise ConfigError("train.policy_selection", "policy_selection", f"one of {POLICY_SELECTIONS}",
-                          repr(selection))
+    check_policy_selection(selection)
     checkpoints = run.checkpoints
     final = {"selected_checkpoint": len(checkpoints), "n_checkpoints": len(checkpoints),
              "selected_spectral_radius": checkpoints[-1]["checkpoint_spectral_radius"] if checkpoints else None}
@@ -322,10 +330,7 @@ def _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_mod
     train_cfg = cfg.train
     task = task_from_config(cfg, models[0].dt, actuator_set)
     schedule = schedule_from_config(train_cfg)
-    selection = str(train_cfg.get("policy_selection", "final"))
-    if selection not in POLICY_SELECTIONS:
-        raise ConfigError("train.policy_selection", "policy_selection", f"one of {POLICY_SELECTIONS}",
-                          repr(selection))
+    selection = check_policy_selection(str(train_cfg.get("policy_selection", "final")))
     robust = train_cfg.robust
     nonlinear = NonlinearBlocks.from_config(cfg.actuators, task.dt) if robust.nonlinear_blocks else None
     plant_models = models if robust.randomise_airspeed else models[:1]

@@ -61,11 +61,19 @@ def accelerometer_qdd_gain(model: ASEModel, tol: float = 1e-8) -> np.ndarray:
     for k, name in enumerate(model.outputs):
         if not name.startswith("acc_"):
             continue
-        row = np.concatenate([model.C[k], model.D[k]])
-        coeffs, *_ = np.linalg.lstsq(basis.T, row, rcond=None)
-        if np.linalg.norm(coeffs @ basis - row) <= tol * max(np.linalg.norm(row), 1e-300):
+        coeffs = _combination_of_rows(basis, np.concatenate([model.C[k], model.D[k]]), tol)
+        if coeffs is not None:
             gain[k] = coeffs
     return gain
+
+
+def _combination_of_rows(basis: np.ndarray, row: np.ndarray, tol: float) -> np.ndarray | None:
+    """Least-squares coefficients ``c`` with ``c @ basis = row``, or None when that misses ``row`` by more than
+    ``tol`` (relative). ``basis`` (n_basis, n), ``row`` (n,)."""
+    coeffs, *_ = np.linalg.lstsq(basis.T, row, rcond=None)
+    if np.linalg.norm(coeffs @ basis - row) <= tol * max(np.linalg.norm(row), 1e-300):
+        return coeffs
+    return None
 
 
 def filter_input_qdd_gain(model: ASEModel, tol: float = 1e-8) -> np.ndarray:
@@ -86,12 +94,8 @@ def filter_input_qdd_gain(model: ASEModel, tol: float = 1e-8) -> np.ndarray:
     other = ~filtered
     basis = np.hstack([model.A[np.ix_(iqd, other)], model.B[iqd]])  # (n_modes, n_other + n_u)
     for r in np.flatnonzero(filtered):
-        row = np.concatenate([model.A[r, other], model.B[r]])
-        scale = np.linalg.norm(row)
-        if scale == 0.0:
-            continue
-        coeffs, *_ = np.linalg.lstsq(basis.T, row, rcond=None)
-        if np.linalg.norm(coeffs @ basis - row) > tol * scale:
+        coeffs = _combination_of_rows(basis, np.concatenate([model.A[r, other], model.B[r]]), tol)
+        if coeffs is None:
             raise ValueError(f"sensor-filter state {model.states[r]} is not driven by the modal accelerations")
         gain[r] = coeffs
     return gain
