@@ -148,8 +148,12 @@ stages:
         - data/models/ase_30ms.nc
         - data/models/ase_40ms.nc
         - data/models/ase_50ms.nc
+        - data/actuators/identified.json
         - pipeline/control/train.py
         - pipeline/control/training.py
+        - pipeline/control/gates.py
+        - pipeline/control/smoothness.py
+        - pipeline/control/seeds.py
         - pipeline/control/task.py
         - pipeline/control/simulator.py
         - pipeline/control/env.py
@@ -163,6 +167,12 @@ stages:
         - pipeline/verification/compiled_loop.py
         - pipeline/verification/metrics.py
         - pipeline/verification/stability.py
+        - pipeline/verification/scenarios.py
+        - pipeline/verification/plant.py
+        - pipeline/verification/gusts.py
+        - pipeline/windtunnel/processing.py
+        - pipeline/actuators/blocks.py
+        - pipeline/actuators/identified_file.py
       params:
         - seed
         - train
@@ -170,6 +180,8 @@ stages:
         - actuators
         - mlflow
         - flow.airspeeds_ms
+        - flow.airspeed_ms
+        - verify
       outs:
         - data/policies/${item}
         - plots/train/${item}

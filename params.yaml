@@ -313,6 +313,7 @@ train:
     w_acceleration: 0.1
     w_integrated_acceleration: 0.1
     w_flap_total: 0.1
+    w_flap_rate_total: 0.0
   episode_s: 55.0
   chirp_amplitude_deg: 0.2
   sac:
@@ -338,6 +339,10 @@ train:
     - 64
     - 32
     n_critics: 2
+    smoothness:
+      temporal_weight: 0.0
+      spatial_weight: 0.0
+      spatial_std: 0.1
   schedule:
     n_envs: 20
     train_freq_steps: 5
@@ -355,6 +360,24 @@ train:
   mlflow_artifacts: mlartifacts
   checkpoints: 10
   policy_selection: last_stable
+  seeds:
+    count: 1
+    export: median
+    rank_metric: wrbm_reduction_pct_8p6hz
+    confidence: 0.95
+    resamples: 2000
+  selection:
+    on_no_pass: fail
+    gates:
+      airspeeds_ms: null
+      gain_margin_db_min: 6.0
+      phase_margin_deg_min: 45.0
+      amplification_db_max: 7.0
+      calm_air_flap_std_deg_max: 0.5
+      one_minus_cos_attenuation_db_max: 0.0
+      reduction_pct_1gen_min: null
+      rate_limit_increase_pct_min: null
+      switch_overshoot_pct_max: null
 verify:
   nominal_set: flap4
   actuator_sets:
@@ -372,6 +395,7 @@ verify:
     - 24.0
     segment_s: 16.384
     min_coherence: 0.5
+    amplification_within_db: 20.0
   one_minus_cos:
     start_s: 0.2
     duration_s: 3.0

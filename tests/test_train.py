@@ -45,15 +45,21 @@ def test_short_training_logs_to_mlflow_and_exports(tmp_path, monkeypatch):
 
     mlflow.set_tracking_uri(f"sqlite:///{tmp_path / 'mlflow.db'}")
     runs = mlflow.search_runs(experiment_names=[str(cfg.mlflow.experiment)], output_format="list")
-    assert len(runs) == 1
-    run = runs[0]
+    # one parent run for the set, one child run for its (only) seed
+    parents = [r for r in runs if "mlflow.parentRunId" not in r.data.tags]
+    children = [r for r in runs if "mlflow.parentRunId" in r.data.tags]
+    assert len(parents) == 1 and len(children) == 1
+    run, child = parents[0], children[0]
+    assert child.data.tags["mlflow.parentRunId"] == run.info.run_id and child.info.run_name == "flap4/seed0"
     assert run.data.params["train.sac.gamma"] == "0.9999"
+    assert run.data.tags["policy_selection"] == "last_stable" and run.data.tags["exported_seed"] == "0"
     client = mlflow.MlflowClient()
-    episode_rewards = client.get_metric_history(run.info.run_id, "episode_reward")
+    episode_rewards = client.get_metric_history(child.info.run_id, "episode_reward")
     assert len(episode_rewards) >= 1
     assert {"episode_q0", "episode_wrbm_p2p", "episode_acc_5a_p2p", "episode_reward_moving_average"} \
-        <= set(run.data.metrics)
-    assert any(key.startswith("train_") for key in run.data.metrics)  # SB3 losses through the KVWriter
+        <= set(child.data.metrics)
+    assert any(key.startswith("train_") for key in child.data.metrics)  # SB3 losses through the KVWriter
+    assert "wrbm_reduction_pct_8p6hz" in run.data.metrics and "seeds.wrbm_reduction_pct_8p6hz.median" in run.data.metrics
     artifacts = {a.path for folder in ("policy", "figures") for a in client.list_artifacts(run.info.run_id, folder)}
     assert {"policy/actor.pt", "policy/actor_numpy.npz", "policy/sac_model.zip",
             "figures/training_statistics.png"} <= artifacts

@@ -21,6 +21,8 @@ reward:
   w_acceleration: 0.1
   w_integrated_acceleration: 0.1
   w_flap_total: 0.1                       # divided by n_a (Eq. 22)
+  # Not in the paper: weight of the squared measured flap rate [1/(deg/s)^2], divided by n_a (0 = Eq. 22).
+  w_flap_rate_total: 0.0
 # Episode: the chirp of cfg.gust.chirp over `gust.chirp.sweep_s`, then no gust until `episode_s`.
 episode_s: ${gust.chirp.duration_s}
 # Gust-angle amplitude of the training chirp [deg] (null: gust.chirp.amplitude_deg, the one-generator
@@ -62,6 +64,13 @@ sac:
   odd_actor: true
   critic: [64, 32]
   n_critics: 2
+  # Action-smoothness regularisation of the actor loss (CAPS, pipeline/control/smoothness.py; not in the
+  # paper): temporal ||mu(o_t) - mu(o_t+1)|| and spatial ||mu(o) - mu(o + spatial_std n)|| terms on the
+  # deterministic action in [-1, 1]; spatial_std in normalised observation units (0.1 = 1 m/s^2). 0 = off.
+  smoothness:
+    temporal_weight: 0.0
+    spatial_weight: 0.0
+    spatial_std: 0.1
 
 # Update schedule (not in the paper, which learned on one copy): n_envs copies are stepped together, and
 # every `train_freq_steps` batched steps SB3 runs `gradient_steps` updates: one update per 100 transitions.
@@ -89,3 +98,30 @@ checkpoints: 10                           # deterministic chirp evaluations duri
 # The reward hardly sees a loop that is unstable only at a 270-420 Hz mode (tiny limit cycle), and several
 # trained policies were (docs/training.md).
 policy_selection: last_stable
+# Seeds (pipeline/control/seeds.py): `count` trainings with seeds seed, seed+1, ...; metrics get the median, IQM
+# and a 95 % bootstrap interval of each headline number over the seeds (`seeds.<metric>.median/ci_low/ci_high`);
+# the exported policy is that of the seed chosen by `export`: `median` = among the seeds passing the gates (all
+# when none does) the one with the median `rank_metric` (the lower middle one for an even count), `first` = seed.
+seeds:
+  count: 1
+  export: median
+  rank_metric: wrbm_reduction_pct_8p6hz     # linear training metric; with gates e.g. selected_wrbm_reduction_pct_8p6hz_1gen
+  confidence: 0.95
+  resamples: 2000
+# Deployment gates for `policy_selection: gates` (pipeline/control/gates.py): every checkpoint is verified on the
+# verify stage's plant (verify.actuator_source, sensor noise per verify.sensor_noise) and the latest one that
+# passes every gate is exported. Each gate is a limit or null (not gated); margins and the gated amplification
+# must hold at every airspeed of `airspeeds_ms` (null: flow.airspeeds_ms).
+selection:
+  on_no_pass: fail                        # fail: the stage fails naming the gates missed; warn: export the
+                                          # checkpoint missing the fewest gates with a loud warning
+  gates:
+    airspeeds_ms: null
+    gain_margin_db_min: 6.0               # MIL-F-9490D
+    phase_margin_deg_min: 45.0
+    amplification_db_max: 7.0             # chirp closed/open, coherent and within 20 dB of the open-loop peak
+    calm_air_flap_std_deg_max: 0.5        # calm air with 1 m/s^2 sensor noise
+    one_minus_cos_attenuation_db_max: 0.0 # every 1-cos gust reduced
+    reduction_pct_1gen_min: null
+    rate_limit_increase_pct_min: null
+    switch_overshoot_pct_max: null

@@ -184,12 +184,14 @@ class BatchedGLASimulator:
         self.command = command
         self._advance()
         self.time += 1
+        previous_flaps = self.last_outputs[:, self._i_flap]
         y = self._outputs()
         self.last_outputs = y
 
         acc = y[:, self._i_acc]
         self.integral += acc * task.dt
-        r = reward(acc, self.integral, y[:, self._i_flap], task.reward)
+        flap_rates = (y[:, self._i_flap] - previous_flaps) / task.dt if task.reward.flap_rate > 0.0 else None
+        r = reward(acc, self.integral, y[:, self._i_flap], task.reward, flap_rates)
         obs = self._observe(y)
         self._update_stats(r, y)
 

@@ -20,11 +20,17 @@ MONITORED_ACCELERATION = "acc_5a"
 
 @dataclass(frozen=True)
 class RewardWeights:
-    """Eq. 22 weights; ``flap`` is already divided by the number of active flaps."""
+    """Eq. 22 weights; ``flap`` and ``flap_rate`` are already divided by the number of active flaps.
+
+    ``flap_rate`` [1/(deg/s)^2] weighs the squared rate of the measured flap deflections (not in the paper; 0
+    keeps Eq. 22): it makes fast flap motion -- sensor noise and high-frequency loop gain fed to the flaps --
+    cost reward.
+    """
 
     acceleration: float
     integrated_acceleration: float
     flap: float
+    flap_rate: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -69,18 +75,25 @@ class GLATask:
 
 
 def reward(accelerations: np.ndarray, integrated_accelerations: np.ndarray, flap_deflections_rad: np.ndarray,
-           weights: RewardWeights) -> np.ndarray:
+           weights: RewardWeights, flap_rates_rads: np.ndarray | None = None) -> np.ndarray:
     """Eqs. 20-21 for a batch: ``R = 1 / (1 + W^T J)``.
 
     ``accelerations`` [m/s^2] and ``integrated_accelerations`` [m/s], shape (n, n_sensors);
-    ``flap_deflections_rad`` shape (n, n_flaps), penalised in degrees as in the paper. Returns shape (n,).
+    ``flap_deflections_rad`` shape (n, n_flaps), penalised in degrees as in the paper; ``flap_rates_rads``
+    (n, n_flaps) [rad/s], penalised in deg/s with ``weights.flap_rate`` (needed only when that is > 0).
+    Returns shape (n,).
     """
     # Row-wise sums of squares; einsum avoids the temporaries and reduction overhead of sum(x**2, axis=1).
     j_acc = np.einsum("ij,ij->i", accelerations, accelerations)
     j_int = np.einsum("ij,ij->i", integrated_accelerations, integrated_accelerations)
     j_flap = np.einsum("ij,ij->i", flap_deflections_rad, flap_deflections_rad) * np.rad2deg(1.0) ** 2
-    return 1.0 / (1.0 + weights.acceleration * j_acc + weights.integrated_acceleration * j_int
-                  + weights.flap * j_flap)
+    cost = (weights.acceleration * j_acc + weights.integrated_acceleration * j_int + weights.flap * j_flap)
+    if weights.flap_rate > 0.0:
+        if flap_rates_rads is None:
+            raise ValueError("a flap-rate weight needs the flap rates")
+        cost = cost + weights.flap_rate * np.einsum("ij,ij->i", flap_rates_rads, flap_rates_rads) \
+            * np.rad2deg(1.0) ** 2
+    return 1.0 / (1.0 + cost)
 
 
 def task_from_config(cfg, dt: float, actuator_set: str | None = None) -> GLATask:
@@ -112,6 +125,8 @@ def task_from_config(cfg, dt: float, actuator_set: str | None = None) -> GLATask
         integrated_acceleration=_non_negative(train.reward.w_integrated_acceleration,
                                               "train.reward.w_integrated_acceleration"),
         flap=_non_negative(train.reward.w_flap_total, "train.reward.w_flap_total") / len(flaps),
+        flap_rate=_non_negative(train.reward.get("w_flap_rate_total", 0.0), "train.reward.w_flap_rate_total")
+        / len(flaps),
     )
 
     chirp = cfg.gust.chirp

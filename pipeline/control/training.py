@@ -23,12 +23,15 @@ import torch as th
 from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.utils import update_learning_rate
+from omegaconf import OmegaConf
 from torch import nn
 
 from pipeline.control.env import GLAVecEnv, training_plant
 from pipeline.control.export import numpy_actor_from_sb3
 from pipeline.control.policy import GLASACPolicy
+from pipeline.control.gates import Gates, gate_quantities, gates_cut_config
 from pipeline.control.simulator import NonlinearBlocks
+from pipeline.control.smoothness import SmoothnessWeights, attach_to_sb3_actor
 from pipeline.control.task import GLATask, task_from_config
 from pipeline.io.ase_model import ASEModel
 from pipeline.io.errors import ConfigError
@@ -104,12 +107,15 @@ def build_agent(train_cfg, env: GLAVecEnv, schedule: Schedule, seed: int) -> GLA
     n_step = sac.get("n_step_returns", 1)
     if not isinstance(n_step, int) or n_step < 1:
         raise ConfigError("train.sac.n_step_returns", "n_step_returns", "an integer >= 1", repr(n_step))
-    return GLASAC(GLASACPolicy, env, learning_rate=float(sac.learning_rate), buffer_size=int(sac.buffer_size),
-                  learning_starts=int(sac.learning_starts), batch_size=int(sac.batch_size), tau=float(sac.tau),
-                  gamma=float(sac.gamma), train_freq=(schedule.train_freq_steps, "step"),
-                  gradient_steps=schedule.gradient_steps, ent_coef=ent_coef, policy_kwargs=policy_kwargs,
-                  n_steps=n_step, seed=seed, device="cpu", verbose=0,
-                  ent_coef_learning_rate=None if ent_rate is None else float(ent_rate))
+    smoothness = SmoothnessWeights.from_config(sac.get("smoothness"))
+    model = GLASAC(GLASACPolicy, env, learning_rate=float(sac.learning_rate), buffer_size=int(sac.buffer_size),
+                   learning_starts=int(sac.learning_starts), batch_size=int(sac.batch_size), tau=float(sac.tau),
+                   gamma=float(sac.gamma), train_freq=(schedule.train_freq_steps, "step"),
+                   gradient_steps=schedule.gradient_steps, ent_coef=ent_coef, policy_kwargs=policy_kwargs,
+                   n_steps=n_step, seed=seed, device="cpu", verbose=0,
+                   ent_coef_learning_rate=None if ent_rate is None else float(ent_rate))
+    attach_to_sb3_actor(model, smoothness)
+    return model
 
 
 def _flag(node, key: str, name: str, default: bool = False) -> bool:
@@ -227,11 +233,13 @@ class TrainingMonitor(BaseCallback):
 
 
 def chirp_checkpoint(ase_model: ASEModel, task: GLATask, check_models: list[ASEModel] | None = None,
-                     decimation: int = 10) -> Callable:
+                     decimation: int = 10, gate_fn: Callable | None = None) -> Callable:
     """A checkpoint function: deterministic policy on the training chirp, WRBM and acc_5a traces (decimated),
     the spectral radius of its linearised closed loop on the training model and the largest one over
     ``check_models`` (default: the training model only), and a copy of the actor's weights (key
-    ``actor_state``, for :func:`select_policy`)."""
+    ``actor_state``, for :func:`select_policy`). With ``gate_fn(actor) -> (quantities, missed)`` (see
+    :func:`gate_checkpoint_fn`) also the gate quantities (``gates``, a dict; flattened as ``gate_<key>``
+    scalars for MLflow) and the list of gates missed (``gates_missed``)."""
     check_models = [ase_model] if not check_models else list(check_models)
     from pipeline.verification.closed_loop import simulate
 
@@ -242,12 +250,36 @@ def chirp_checkpoint(ase_model: ASEModel, task: GLATask, check_models: list[ASEM
         wrbm, acc = result.output("Mx")[0], result.output("acc_5a")[0]
         own = linearised_spectral_radius(ase_model, actor)
         others = [linearised_spectral_radius(m, actor) for m in check_models if m is not ase_model]
-        return {"checkpoint_wrbm_p2p": float(np.ptp(wrbm)), "checkpoint_acc_5a_p2p": float(np.ptp(acc)),
-                "checkpoint_spectral_radius": own, "checkpoint_spectral_radius_max": max([own] + others),
-                "time": result.time[::decimation], "wrbm": wrbm[::decimation], "acc_5a": acc[::decimation],
-                "actor_state": copy.deepcopy(model.actor.state_dict())}
+        out = {"checkpoint_wrbm_p2p": float(np.ptp(wrbm)), "checkpoint_acc_5a_p2p": float(np.ptp(acc)),
+               "checkpoint_spectral_radius": own, "checkpoint_spectral_radius_max": max([own] + others),
+               "time": result.time[::decimation], "wrbm": wrbm[::decimation], "acc_5a": acc[::decimation],
+               "actor_state": copy.deepcopy(model.actor.state_dict())}
+        if gate_fn is not None:
+            quantities, missed = gate_fn(actor)
+            out["gates"], out["gates_missed"] = quantities, missed
+            out["checkpoint_gates_missed"] = len(missed)
+            out.update({f"gate_{k}": v for k, v in quantities.items()})
+        return out
 
     return evaluate
+
+
+def gate_checkpoint_fn(cfg, models: list[ASEModel], plant, gates: Gates, set_name: str) -> Callable:
+    """``gate_fn(actor) -> (quantities, missed)`` for :func:`chirp_checkpoint`: the gate quantities of the actor on
+    the verification ``plant`` with ``models`` (all airspeeds; the nominal one ``cfg.flow.airspeed_ms`` must be
+    among them) and the gates it misses (:meth:`Gates.check`)."""
+    by_speed = {float(m.airspeed): m for m in models}
+    missing = [u for u in gates.airspeeds_ms + (float(cfg.flow.airspeed_ms),) if u not in by_speed]
+    if missing:
+        raise ConfigError("train.selection.gates.airspeeds_ms", "airspeeds_ms",
+                          f"airspeeds with a model (have {sorted(by_speed)})", str(missing))
+    cut = gates_cut_config(cfg)
+
+    def gate_fn(actor):
+        quantities = gate_quantities(actor, by_speed, plant, cut, set_name)
+        return quantities, gates.check(quantities)
+
+    return gate_fn
 
 
 # Finite-difference steps of the policy Jacobian at the origin for the policy selection. (The verify stage
@@ -268,7 +300,12 @@ def linearised_spectral_radius(ase_model: ASEModel, actor) -> float:
     return pole_summary(matrix, ase_model.dt).spectral_radius
 
 
-POLICY_SELECTIONS = ("final", "last_stable")
+POLICY_SELECTIONS = ("final", "last_stable", "gates")
+ON_NO_PASS = ("fail", "warn")
+
+
+class GatesNotPassed(RuntimeError):
+    """No checkpoint of a training passed the deployment gates (``train.selection.on_no_pass: fail``)."""
 
 
 def check_policy_selection(selection: str) -> str:
@@ -279,19 +316,55 @@ def check_policy_selection(selection: str) -> str:
     return selection
 
 
-def select_policy(run: "TrainingRun", selection: str) -> dict:
+@dataclass(frozen=True)
+class SelectionSettings:
+    """``train.policy_selection`` with, for ``gates``, the limits and what to do when no checkpoint passes."""
+
+    mode: str
+    gates: Gates | None = None
+    on_no_pass: str = "fail"
+
+
+def selection_from_config(cfg) -> SelectionSettings:
+    """Validate ``train.policy_selection`` and ``train.selection`` (gates, on_no_pass); airspeeds of the gates
+    default to ``flow.airspeeds_ms``."""
+    train = cfg.train
+    mode = check_policy_selection(str(train.get("policy_selection", "final")))
+    if mode != "gates":
+        return SelectionSettings(mode)
+    node = train.get("selection")
+    if node is None or node.get("gates") is None:
+        raise ConfigError("train.selection.gates", "gates", "the gate limits for policy_selection: gates", "none")
+    on_no_pass = node.get("on_no_pass", "fail")
+    if on_no_pass not in ON_NO_PASS:
+        raise ConfigError("train.selection.on_no_pass", "on_no_pass", f"one of {ON_NO_PASS}", repr(on_no_pass))
+    gates_node = dict(OmegaConf.to_container(node.gates, resolve=True))
+    if gates_node.get("airspeeds_ms") is None:
+        gates_node["airspeeds_ms"] = [float(v) for v in cfg.flow.airspeeds_ms]
+    return SelectionSettings(mode, Gates.from_config(gates_node), str(on_no_pass))
+
+
+def select_policy(run: "TrainingRun", selection: str | SelectionSettings, stream=sys.stderr) -> dict:
     """Choose the policy to export and load its weights into ``run.model.actor``; returns what was chosen.
 
     ``final``: the actor at the end of training. ``last_stable``: the latest checkpoint whose linearised closed
     loop is stable (spectral radius < 1) on every check model (the verification airspeeds); without one, the
     latest that is stable on the training model; without that, the final actor. The reward hardly sees a loop
-    that is unstable only at a high-frequency mode, where the limit cycle is tiny (docs/training.md). The
-    critics and the rest of the SB3 state stay those at the end of training.
+    that is unstable only at a high-frequency mode, where the limit cycle is tiny (docs/training.md).
+    ``gates``: the latest checkpoint that passes every deployment gate (checkpoints carry ``gates_missed`` from
+    :func:`chirp_checkpoint`); when none does, :class:`GatesNotPassed` names the gates the checkpoints missed, or
+    with ``on_no_pass: warn`` a loud warning goes to ``stream`` and the checkpoint that misses the fewest gates
+    (the latest of those) is exported, flagged ``selected_passes_gates: false``. The critics and the rest of the
+    SB3 state stay those at the end of training.
     """
-    check_policy_selection(selection)
+    settings = selection if isinstance(selection, SelectionSettings) else SelectionSettings(
+        check_policy_selection(selection))
     checkpoints = run.checkpoints
     final = {"selected_checkpoint": len(checkpoints), "n_checkpoints": len(checkpoints),
              "selected_spectral_radius": checkpoints[-1]["checkpoint_spectral_radius"] if checkpoints else None}
+    if settings.mode == "gates":
+        return _select_by_gates(run, settings, stream)
+    selection = settings.mode
     if selection == "final" or not checkpoints:
         return {**final, "policy_selection": selection}
     robust = [i for i, c in enumerate(checkpoints)
@@ -309,28 +382,78 @@ def select_policy(run: "TrainingRun", selection: str) -> dict:
             "selected_env_steps": checkpoints[i]["env_steps"]}
 
 
+def _select_by_gates(run: "TrainingRun", settings: SelectionSettings, stream) -> dict:
+    checkpoints = run.checkpoints
+    if not checkpoints or any("gates_missed" not in c for c in checkpoints):
+        raise ValueError("policy_selection 'gates' needs checkpoints evaluated with a gate function")
+    base = {"policy_selection": "gates", "n_checkpoints": len(checkpoints),
+            "gates_checked": settings.gates.active(),
+            "checkpoint_gates_missed": [len(c["gates_missed"]) for c in checkpoints]}
+    passing = [i for i, c in enumerate(checkpoints) if not c["gates_missed"]]
+    if passing:
+        i = passing[-1]
+        reason = f"latest of {len(checkpoints)} checkpoints passing all gates ({len(passing)} pass)"
+        passed = True
+    else:
+        fewest = min(len(c["gates_missed"]) for c in checkpoints)
+        i = max(j for j, c in enumerate(checkpoints) if len(c["gates_missed"]) == fewest)
+        missed = "; ".join(checkpoints[i]["gates_missed"])
+        message = (f"no checkpoint of {len(checkpoints)} passes the deployment gates (train.selection.gates); "
+                   f"the closest, checkpoint {i + 1}, misses {fewest}: {missed}")
+        if settings.on_no_pass == "fail":
+            raise GatesNotPassed(message + " (train.selection.on_no_pass: warn exports it with a warning)")
+        banner = "!" * 100
+        print(f"{banner}\nWARNING: {message}\nexporting checkpoint {i + 1} anyway "
+              f"(train.selection.on_no_pass: warn)\n{banner}", file=stream, flush=True)
+        reason = f"no checkpoint passes; fewest gates missed ({fewest}), latest of those (on_no_pass: warn)"
+        passed = False
+    c = checkpoints[i]
+    run.model.actor.load_state_dict(c["actor_state"])
+    return {**base, "selected_checkpoint": i + 1, "selected_env_steps": c["env_steps"],
+            "selected_passes_gates": passed, "selected_gates_missed": list(c["gates_missed"]),
+            "selection_reason": reason, "selected_spectral_radius": c["checkpoint_spectral_radius"],
+            "selected_spectral_radius_max": c.get("checkpoint_spectral_radius_max"),
+            **{f"selected_{k}": v for k, v in c["gates"].items()}}
+
+
 def train_policy(cfg, models: list[ASEModel], actuator_set: str | None = None,
                  log_metrics: Callable | None = None, sb3_logger=None, stream=sys.stderr,
-                 check_models: list[ASEModel] | None = None) -> TrainingRun:
+                 check_models: list[ASEModel] | None = None, gate_plant=None) -> TrainingRun:
     """Validate the configuration, then train one policy on ``models[0]`` (all of them with airspeed randomisation).
 
     ``log_metrics(dict, step)`` receives the per-episode and checkpoint metrics (e.g. ``mlflow.log_metrics``);
-    ``sb3_logger`` (an SB3 ``Logger``) receives SB3's own losses and entropy coefficient.
+    ``sb3_logger`` (an SB3 ``Logger``) receives SB3's own losses and entropy coefficient. ``check_models``: the
+    models at the verification airspeeds (selection checks). ``gate_plant``: the verification plant of the
+    gates (``train.policy_selection: gates``; default: the verify stage's plant from ``cfg``, identified actuators
+    read from ``<paths.actuators>/<verify.identified_file>`` relative to the working directory).
     """
     th.set_num_threads(1)
     # Small batched matrix products: BLAS threads only add synchronisation on a shared 2-core machine.
     blas_limit = threadpoolctl.threadpool_limits(1)
     try:
-        return _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_models)
+        return _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_models, gate_plant)
     finally:
         blas_limit.restore_original_limits()
 
 
-def _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_models=None) -> TrainingRun:
+def _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_models=None,
+           gate_plant=None) -> TrainingRun:
     train_cfg = cfg.train
     task = task_from_config(cfg, models[0].dt, actuator_set)
     schedule = schedule_from_config(train_cfg)
-    selection = check_policy_selection(str(train_cfg.get("policy_selection", "final")))
+    selection = selection_from_config(cfg)
+    gate_fn = None
+    if selection.mode == "gates":
+        if gate_plant is None:
+            from pathlib import Path
+
+            from pipeline.verification.plant import verification_plant
+
+            gate_plant = verification_plant(cfg, Path(cfg.paths.actuators) / str(cfg.verify.identified_file))
+        gate_models = list(check_models or []) + [m for m in models
+                                                   if all(m.airspeed != c.airspeed for c in (check_models or []))]
+        gate_fn = gate_checkpoint_fn(cfg, gate_models, gate_plant, selection.gates,
+                                     train_cfg.actuator_set if actuator_set is None else actuator_set)
     robust = train_cfg.robust
     nonlinear = NonlinearBlocks.from_config(cfg.actuators, task.dt) if robust.nonlinear_blocks else None
     plant_models = models if robust.randomise_airspeed else models[:1]
@@ -343,7 +466,7 @@ def _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_mod
 
     run = TrainingRun(model=model, task=task)
     total = schedule.total_env_steps(task.n_steps)
-    checkpoint_fn = chirp_checkpoint(models[0], task, check_models)
+    checkpoint_fn = chirp_checkpoint(models[0], task, check_models, gate_fn=gate_fn)
     monitor = TrainingMonitor(run, total, float(train_cfg.progress_every_s), int(train_cfg.moving_average_episodes),
                               checkpoint_fn, int(train_cfg.checkpoints), log_metrics, stream)
     start = time.perf_counter()
@@ -352,5 +475,5 @@ def _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_mod
     run.env_steps = int(model.num_timesteps)
     run.gradient_updates = int(model._n_updates)
     run.episodes = run.env_steps / task.n_steps
-    run.selection = select_policy(run, selection)
+    run.selection = select_policy(run, selection, stream)
     return run

@@ -83,13 +83,17 @@ class AttenuationSpectrum:
     coherence_open: np.ndarray | None = None
     coherence_closed: np.ndarray | None = None
 
-    def extremes(self, band_hz: tuple[float, float] | None = None, min_coherence: float = 0.0) -> dict[str, float]:
+    def extremes(self, band_hz: tuple[float, float] | None = None, min_coherence: float = 0.0,
+                 open_loop_within_db: float | None = None) -> dict[str, float]:
         """Largest attenuation and largest amplification in ``band_hz`` (1-D spectra only).
 
         ``max_attenuation_db`` is the largest load reduction as a positive number of dB (``-min`` of the
         ratio); ``max_amplification_db`` is the largest ratio in dB (positive where the controller amplifies;
         negative when it attenuates everywhere in the band). Each comes with its frequency. Frequencies where
         the open- or closed-loop coherence is below ``min_coherence`` are left out (all are used at 0).
+        ``open_loop_within_db`` (e.g. 20) also leaves out frequencies where the open-loop gain ``|H_open|`` is
+        more than that many dB below its peak in the band: a ratio over a notch of the open-loop response is
+        no load that matters (a damper shows 45 dB "amplification" over one).
         """
         f, db = self.frequency_hz, np.asarray(self.attenuation_db)
         if db.ndim != 1:
@@ -99,6 +103,13 @@ class AttenuationSpectrum:
             if self.coherence_open is None or self.coherence_closed is None:
                 raise ValueError("min_coherence needs a spectrum with coherence estimates")
             inside &= (self.coherence_open >= min_coherence) & (self.coherence_closed >= min_coherence)
+        if open_loop_within_db is not None:
+            if self.open_loop_gain is None or np.ndim(self.open_loop_gain) != 1:
+                raise ValueError("open_loop_within_db needs a spectrum with a 1-D open-loop gain")
+            gain = np.asarray(self.open_loop_gain)
+            band = np.ones_like(f, dtype=bool) if band_hz is None else (f >= band_hz[0]) & (f <= band_hz[1])
+            peak = gain[band].max() if band.any() else 0.0
+            inside &= gain >= peak * 10.0 ** (-float(open_loop_within_db) / 20.0)
         if not inside.any():
             nan = float("nan")
             return {"max_attenuation_db": nan, "max_attenuation_frequency_hz": nan,

@@ -192,6 +192,12 @@ def airspeed_spectra(s: Scenario):
         spectra.append(spec)
         for key, value in spec.extremes(min_coherence=s.min_coherence).items():
             metrics[f"chirp_{key}_{u:g}ms"] = value
+        within = s.cfg.verify.chirp.get("amplification_within_db")
+        if within is not None:
+            # the amplification that matters: where the open loop is within `within` dB of its peak
+            gated = spec.extremes(min_coherence=s.min_coherence, open_loop_within_db=float(within))
+            metrics[f"chirp_max_amplification_db_gated_{u:g}ms"] = gated["max_amplification_db"]
+            metrics[f"chirp_max_amplification_frequency_hz_gated_{u:g}ms"] = gated["max_amplification_frequency_hz"]
     ds = xr.Dataset(
         {"wrbm_attenuation": _var(("airspeed", "frequency"), np.stack([sp.attenuation_db for sp in spectra]), "dB",
                                   "20 log10 |H_closed / H_open|, gust -> WRBM, H1 from the chirp"),

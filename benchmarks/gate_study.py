@@ -1,0 +1,109 @@
+"""Train one policy variant for one seed and record the deployment-gate quantities of every checkpoint (JSON).
+
+    python benchmarks/gate_study.py --name caps --seed 0 --out study/caps_s0.json -- train.sac.episodes=25 ...
+
+Everything after ``--`` is a Hydra override of ``conf/``. The selection is forced to ``gates`` with
+``on_no_pass: warn`` so that the run never fails; the JSON holds, per checkpoint, the gate quantities on the
+verification plant (identified actuators, sensor noise; :mod:`pipeline.control.gates`) and the gates missed,
+the selection, the linear training metrics of the exported actor and the wall times. The per-variant tables of
+docs/training.md are medians of these files (``--summarise study/*.json``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.config import REPO_ROOT, compose_config
+from pipeline.control.evaluation import training_metrics
+from pipeline.control.export import numpy_actor_from_sb3
+from pipeline.control.training import train_policy
+from pipeline.io.ase_model import load_ase_model, model_path
+
+TABLE = [("wrbm_reduction_pct_8p6hz_1gen", "red1 %"), ("wrbm_reduction_pct_8p6hz_2gen", "red2 %"),
+         ("gain_margin_db_30ms", "GM30"), ("gain_margin_db_40ms", "GM40"), ("gain_margin_db_50ms", "GM50"),
+         ("phase_margin_deg_30ms", "PM30"), ("phase_margin_deg_40ms", "PM40"), ("phase_margin_deg_50ms", "PM50"),
+         ("calm_air_flap_std_deg_nonlinear", "calm std"), ("one_minus_cos_attenuation_db_max", "1-cos max"),
+         ("rate_limit_wrbm_increase_pct", "P3 %"), ("sequential_max_switch_overshoot_pct", "P4 %"),
+         ("chirp_max_attenuation_db_30ms", "att30 dB"), ("chirp_max_amplification_db_gated_30ms", "amp30"),
+         ("chirp_max_amplification_db_gated_40ms", "amp40"), ("chirp_max_amplification_db_gated_50ms", "amp50")]
+
+
+def run(args, overrides) -> dict:
+    cfg = compose_config(list(overrides) + [f"seed={args.seed}", "train.policy_selection=gates",
+                                            "train.selection.on_no_pass=warn", "train.progress_every_s=120"])
+    speeds = [float(v) for v in cfg.flow.airspeeds_ms]
+    models = {u: load_ase_model(model_path(REPO_ROOT / cfg.paths.models, u)) for u in speeds}
+    nominal = float(cfg.train.airspeed_ms)
+    train_models = [models[nominal]] + ([models[u] for u in speeds if u != nominal]
+                                        if cfg.train.robust.randomise_airspeed else [])
+    start = time.perf_counter()
+    result = train_policy(cfg, train_models, args.actuator_set, stream=sys.stderr,
+                          check_models=[models[u] for u in speeds])
+    wall = time.perf_counter() - start
+    task = result.task
+    actor = numpy_actor_from_sb3(result.model, task.observation_scale, task.max_deflection, task.observation_names,
+                                 task.command_names, task.dt)
+    linear, _, _ = training_metrics(models[nominal], actor, cfg.gust)
+    return {"name": args.name, "seed": args.seed, "actuator_set": args.actuator_set, "overrides": list(overrides),
+            "train_wall_s": result.train_wall_s, "wall_s": wall, "gradient_updates": result.gradient_updates,
+            "selection": {k: v for k, v in result.selection.items() if not k.startswith("selected_") or
+                          k in ("selected_checkpoint", "selected_passes_gates", "selected_gates_missed")},
+            "selected": {k.removeprefix("selected_"): v for k, v in result.selection.items()
+                         if k.startswith("selected_") and isinstance(v, float)},
+            "linear": {k: v for k, v in linear.items() if isinstance(v, (int, float))},
+            "checkpoints": [{"env_steps": c["env_steps"], "gates_missed": c["gates_missed"], **c["gates"]}
+                            for c in result.checkpoints]}
+
+
+def summarise(paths: list[Path], which: str) -> None:
+    """Median over seeds, per variant name, of the exported (``selected``) or the ``final`` checkpoint."""
+    by_name: dict[str, list[dict]] = {}
+    for p in paths:
+        d = json.loads(p.read_text())
+        q = d["selected"] if which == "selected" else d["checkpoints"][-1]
+        by_name.setdefault(d["name"], []).append({**q, "train_wall_s": d["train_wall_s"],
+                                                  "pass": d["selection"].get("selected_passes_gates")
+                                                  if which == "selected" else not d["checkpoints"][-1]["gates_missed"]})
+    print("| variant | seeds | pass | " + " | ".join(h for _, h in TABLE) + " | train s |")
+    print("|" + "---|" * (len(TABLE) + 4))
+    for name, rows in by_name.items():
+        def med(key):
+            values = [r[key] for r in rows if r.get(key) is not None and np.isfinite(r[key])]
+            return f"{statistics.median(values):.1f}" if values else "-"
+        print(f"| {name} | {len(rows)} | {sum(bool(r['pass']) for r in rows)} | "
+              + " | ".join(med(k) for k, _ in TABLE) + f" | {med('train_wall_s')} |")
+
+
+def main() -> None:
+    argv = sys.argv[1:]
+    overrides = argv[argv.index("--") + 1:] if "--" in argv else []
+    argv = argv[:argv.index("--")] if "--" in argv else argv
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--name", default="default")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--actuator-set", default="flap4")
+    parser.add_argument("--out", type=Path)
+    parser.add_argument("--summarise", nargs="*", type=Path, help="JSON files of earlier runs: print the table")
+    parser.add_argument("--which", choices=("selected", "final"), default="selected")
+    args = parser.parse_args(argv)
+    if args.summarise:
+        summarise(args.summarise, args.which)
+        return
+    out = run(args, overrides)
+    text = json.dumps(out, indent=1, default=float)
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text)
+    print(json.dumps({k: out[k] for k in ("name", "seed", "train_wall_s")} | {"selected": out["selected"]},
+                     default=float))
+
+
+if __name__ == "__main__":
+    main()

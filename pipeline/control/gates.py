@@ -1,0 +1,188 @@
+"""Deployment gates of a policy: verification quantities on the nonlinear plant with noise, and their limits.
+
+A policy is fit to deploy when, on the implementation-aware verification plant (identified actuators, sensor
+delay and noise), its linearised loop has margins at every verification airspeed, it stays quiet in calm air,
+it reduces every discrete gust, and it amplifies no load that matters. :func:`gate_quantities` measures these
+by running the verification scenarios themselves (:mod:`pipeline.verification.scenarios`; no physics here), on
+a configuration cut down to what the gates need (the harmonic sweep only around the reference frequency).
+:class:`Gates` holds the limits (``train.selection.gates``, each ``null`` = not gated), validated with the key
+named, and :meth:`Gates.check` says which gates a set of quantities misses.
+
+Quantity keys are those of ``metrics/verify.json`` (``gain_margin_db_30ms``, ``calm_air_flap_std_deg_nonlinear``,
+``chirp_max_amplification_db_gated_40ms``, ``wrbm_reduction_pct_8p6hz_1gen``, ...), plus ``reference_frequency_hz``, ``one_minus_cos_attenuation_db_max`` (the largest over
+the gust gradients H) and, for the single-policy sequence off -> policy -> off,
+``sequential_max_switch_overshoot_pct`` (the verify stage switches through all actuator sets instead).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Mapping
+
+import numpy as np
+from omegaconf import OmegaConf
+
+from pipeline.io.errors import ConfigError
+
+# gate name -> (quantity key template, "min" | "max"); {u} is the airspeed tag (30, 40, 50)
+_PER_AIRSPEED = {
+    "gain_margin_db_min": ("gain_margin_db_{u}ms", "min"),
+    "phase_margin_deg_min": ("phase_margin_deg_{u}ms", "min"),
+    "amplification_db_max": ("chirp_max_amplification_db_gated_{u}ms", "max"),
+}
+_SINGLE = {
+    "calm_air_flap_std_deg_max": ("calm_air_flap_std_deg_nonlinear", "max"),
+    "one_minus_cos_attenuation_db_max": ("one_minus_cos_attenuation_db_max", "max"),
+    "reduction_pct_1gen_min": ("wrbm_reduction_pct_{tag}_1gen", "min"),
+    "rate_limit_increase_pct_min": ("rate_limit_wrbm_increase_pct", "min"),
+    "switch_overshoot_pct_max": ("sequential_max_switch_overshoot_pct", "max"),
+}
+
+
+@dataclass(frozen=True)
+class Gates:
+    """Limits a policy must meet on the verification plant (``None``: not gated).
+
+    Margins [dB, deg] and the gated amplification [dB] are required at every airspeed of ``airspeeds_ms``
+    (m/s); margins are loop-at-a-time at the flap command and exist only for single-flap policies -- for
+    several flaps the gate requires the linearised loop to be stable at those airspeeds instead.
+    ``calm_air_flap_std_deg_max`` [deg]: largest flap std in calm air with sensor noise;
+    ``one_minus_cos_attenuation_db_max`` [dB]: every 1-cos gust's closed/open peak-to-peak ratio;
+    ``reduction_pct_1gen_min`` [%]: the harmonic WRBM reduction at the reference frequency, one generator;
+    ``rate_limit_increase_pct_min`` [%]: WRBM change when the rate limit is cut (P3: it must rise, so > 0;
+    the check also requires it to stay below the open loop); ``switch_overshoot_pct_max`` [%]: P4.
+    """
+
+    airspeeds_ms: tuple[float, ...]
+    gain_margin_db_min: float | None = None
+    phase_margin_deg_min: float | None = None
+    amplification_db_max: float | None = None
+    calm_air_flap_std_deg_max: float | None = None
+    one_minus_cos_attenuation_db_max: float | None = None
+    reduction_pct_1gen_min: float | None = None
+    rate_limit_increase_pct_min: float | None = None
+    switch_overshoot_pct_max: float | None = None
+
+    @classmethod
+    def from_config(cls, node, key: str = "train.selection.gates") -> "Gates":
+        """Validate a gates node (mapping): every value a finite number or null, unknown names rejected."""
+        data = OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else dict(node)
+        known = {f.name for f in fields(cls)}
+        for name in data:
+            if name not in known:
+                raise ConfigError(f"{key}.{name}", name, f"one of {sorted(known)}", "an unknown gate")
+        speeds = data.get("airspeeds_ms")
+        if not isinstance(speeds, (list, tuple)) or not speeds or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 for v in speeds):
+            raise ConfigError(f"{key}.airspeeds_ms", "airspeeds_ms", "a non-empty list of airspeeds > 0 [m/s]",
+                              repr(speeds))
+        values = {"airspeeds_ms": tuple(float(v) for v in speeds)}
+        for name in known - {"airspeeds_ms"}:
+            value = data.get(name)
+            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
+                                      or not np.isfinite(value)):
+                raise ConfigError(f"{key}.{name}", name, "a finite number or null", repr(value))
+            values[name] = None if value is None else float(value)
+        return cls(**values)
+
+    def active(self) -> list[str]:
+        """Names of the gates that are set."""
+        return [f.name for f in fields(self) if f.name != "airspeeds_ms" and getattr(self, f.name) is not None]
+
+    def check(self, quantities: Mapping[str, float]) -> list[str]:
+        """Gates missed by ``quantities`` (from :func:`gate_quantities`), each as ``"key value vs limit"``;
+        a quantity that is missing or not finite misses its gate. Empty list: all gates passed."""
+        missed = []
+
+        def test(gate, key, sense, limit):
+            value = quantities.get(key)
+            ok = value is not None and np.isfinite(value) and (value >= limit if sense == "min" else value <= limit)
+            # an infinite margin (no crossing) is the best case, not a missing number
+            if value is not None and sense == "min" and value == np.inf:
+                ok = True
+            if not ok:
+                shown = "missing" if value is None else f"{value:.3g}"
+                missed.append(f"{gate}: {key} = {shown} ({'>=' if sense == 'min' else '<='} {limit:g})")
+
+        single_flap = quantities.get("n_commands", 1) == 1
+        for gate, (template, sense) in _PER_AIRSPEED.items():
+            limit = getattr(self, gate)
+            if limit is None:
+                continue
+            for u in self.airspeeds_ms:
+                if gate != "amplification_db_max" and not single_flap:
+                    key = f"closed_loop_spectral_radius_{u:g}ms"
+                    value = quantities.get(key)
+                    if value is None or not value < 1.0:
+                        missed.append(f"{gate}: {key} = {value} (< 1, margins need one flap)")
+                    continue
+                test(gate, template.format(u=f"{u:g}"), sense, limit)
+        tag = reduction_tag(quantities.get("reference_frequency_hz", 8.6))
+        for gate, (key, sense) in _SINGLE.items():
+            limit = getattr(self, gate)
+            if limit is not None:
+                test(gate, key.format(tag=tag), sense, limit)
+        if self.rate_limit_increase_pct_min is not None:
+            after, open_ = quantities.get("rate_limit_wrbm_p2p_after_nm"), quantities.get("rate_limit_wrbm_p2p_open_nm")
+            if after is None or open_ is None or not after < open_:
+                missed.append(f"rate_limit_increase_pct_min: rate_limit_wrbm_p2p_after_nm = {after} "
+                              f"(< GLA-off {open_})")
+        return missed
+
+
+def reduction_tag(frequency_hz: float) -> str:
+    """The frequency tag of the harmonic-reduction keys, e.g. ``8p6hz`` (as the verify stage writes them)."""
+    return f"{float(frequency_hz):g}".replace(".", "p") + "hz"
+
+
+def gates_cut_config(cfg):
+    """``cfg`` with the harmonic sweep cut to the reference frequency and its neighbours (what the gates use)."""
+    f_ref = float(cfg.gust.reference_frequency_hz)
+    return OmegaConf.merge(cfg, OmegaConf.create(
+        {"verify": {"harmonic": {"frequencies_hz": [f_ref - 0.2, f_ref, f_ref + 0.2]}}}))
+
+
+def gate_quantities(controller, models: Mapping[float, object], plant, cfg, set_name: str) -> dict:
+    """Every gate quantity of ``controller`` on ``plant`` (a :class:`~pipeline.verification.plant.
+    VerificationPlant`, nonlinear, with noise), with ``models`` by airspeed [m/s] (must include
+    ``cfg.flow.airspeed_ms``). ``cfg`` is the composed configuration (``gust``, ``verify``, ``flow`` are read);
+    pass it through :func:`gates_cut_config` first to skip the full harmonic sweep.
+
+    The plant's noise generator is re-seeded from ``plant.seed`` so that every call (every checkpoint of a
+    training) sees the same noise. Returns a flat dict of floats (see the module docstring for the keys).
+    """
+    from pipeline.verification import scenarios
+    from pipeline.verification.plant import VerificationPlant
+
+    # the single-policy sequence off -> policy -> off
+    cfg = OmegaConf.merge(cfg, OmegaConf.create({"verify": {"sequential": {"order": [set_name]}}}))
+    fresh = VerificationPlant(actuators=plant.actuators, sensor_delay_s=plant.sensor_delay_s,
+                              sensor_noise_ms2=plant.sensor_noise_ms2, seed=plant.seed, nonlinear=plant.nonlinear,
+                              source=plant.source)
+    s = scenarios.Scenario(models=dict(models), policies={set_name: controller}, plant=fresh, cfg=cfg,
+                           nominal_set=set_name)
+    q: dict = {"n_commands": len(controller.command_names)}
+    _, m, _, _ = scenarios.chirp_time_histories(s)
+    q["chirp_residual_flap_rms_deg"] = m["chirp_residual_flap_rms_deg"]
+    _, m = scenarios.airspeed_spectra(s)
+    q.update(m)
+    _, m = scenarios.one_minus_cos_gusts(s)
+    q["one_minus_cos_attenuation_db_max"] = max(m["one_minus_cos_attenuation_db"].values())
+    q.update({f"one_minus_cos_attenuation_db_{h}": v for h, v in m["one_minus_cos_attenuation_db"].items()})
+    _, m = scenarios.harmonic_sweep(s)
+    q["reference_frequency_hz"] = float(cfg.gust.reference_frequency_hz)
+    tag = reduction_tag(q["reference_frequency_hz"])
+    for g in (1, 2):
+        for suffix in ("", "_linear_plant"):
+            key = f"wrbm_reduction_pct_{tag}_{g}gen{suffix}"
+            q[key] = m[key]
+    if plant.nonlinear:
+        _, m = scenarios.rate_limit_injection(s)
+        q.update({k: m[k] for k in ("rate_limit_wrbm_increase_pct", "rate_limit_wrbm_p2p_after_nm",
+                                    "rate_limit_wrbm_p2p_before_nm", "rate_limit_wrbm_p2p_open_nm")})
+    _, m = scenarios.sequential_activation(s)
+    q["sequential_max_switch_overshoot_pct"] = m["sequential_max_switch_overshoot_pct"]
+    _, m = scenarios.linearised_stability(s)
+    q.update({k: v for k, v in m.items() if k.startswith(("gain_margin_db_", "phase_margin_deg_",
+                                                           "closed_loop_spectral_radius_", "calm_air_flap_std_deg_"))})
+    return {k: float(v) for k, v in q.items()}

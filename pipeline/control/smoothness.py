@@ -1,0 +1,104 @@
+"""Action-smoothness regularisation of the actor (CAPS: Mysore et al., "Regularizing action policies for smooth
+control with reinforcement learning", ICRA 2021).
+
+Two terms are added to the actor loss, both on the deterministic action ``mu(o)`` (the squashed mean, in
+[-1, 1]) of a replay batch of normalised observations ``o``:
+
+- temporal ``w_T * mean ||mu(o_t) - mu(o_{t+1})||``: consecutive samples should give close commands, which
+  penalises the policy's gain on whatever changes from one 1 ms sample to the next (sensor noise, the
+  high-frequency content near the Nyquist frequency);
+- spatial ``w_S * mean ||mu(o) - mu(o + sigma * n)||``, ``n ~ N(0, I)``: a bound on the policy's local
+  Lipschitz constant at the scale ``sigma`` (normalised observation units; the 1 m/s^2 accelerometer noise is
+  0.1 with the default 10 m/s^2 scale), i.e. on its gain from measurement noise to the command.
+
+The norms are Euclidean over the actions (not squared, as in CAPS). The function is learner-independent
+(SB3's loop calls it through :func:`attach_to_sb3_actor`; a faster learner calls :func:`smoothness_loss`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import torch as th
+
+from pipeline.io.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class SmoothnessWeights:
+    """``temporal``, ``spatial`` (>= 0, dimensionless weights on actions in [-1, 1]) and ``spatial_std``
+    (> 0, normalised observation units)."""
+
+    temporal: float = 0.0
+    spatial: float = 0.0
+    spatial_std: float = 0.1
+
+    @property
+    def active(self) -> bool:
+        return self.temporal > 0.0 or self.spatial > 0.0
+
+    @classmethod
+    def from_config(cls, node) -> "SmoothnessWeights":
+        """From ``train.sac.smoothness`` (``temporal_weight``, ``spatial_weight``, ``spatial_std``); ``None``
+        or a missing node gives no regularisation."""
+        if node is None:
+            return cls()
+        values = {}
+        for key, name, positive in (("temporal_weight", "temporal", False), ("spatial_weight", "spatial", False),
+                                    ("spatial_std", "spatial_std", True)):
+            value = node.get(key, getattr(cls, name))
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and value == value \
+                and abs(value) != float("inf") and (value > 0 if positive else value >= 0)
+            if not ok:
+                raise ConfigError(f"train.sac.smoothness.{key}", key,
+                                  "a finite value > 0" if positive else "a finite value >= 0", repr(value))
+            values[name] = float(value)
+        return cls(**values)
+
+
+def smoothness_loss(mean_action: Callable[[th.Tensor], th.Tensor], observations: th.Tensor,
+                    next_observations: th.Tensor, weights: SmoothnessWeights) -> th.Tensor:
+    """The CAPS terms (scalar tensor) for ``mean_action(obs) -> actions`` (batch, n_a) on a batch of
+    observations (batch, n_obs) and their successors. The spatial perturbation is drawn from torch's global
+    generator (seeded by the learner), so a seeded training stays reproducible."""
+    action = mean_action(observations)
+    loss = action.new_zeros(())
+    if weights.temporal > 0.0:
+        loss = loss + weights.temporal * th.linalg.vector_norm(action - mean_action(next_observations), dim=-1).mean()
+    if weights.spatial > 0.0:
+        perturbed = observations + weights.spatial_std * th.randn_like(observations)
+        loss = loss + weights.spatial * th.linalg.vector_norm(action - mean_action(perturbed), dim=-1).mean()
+    return loss
+
+
+def attach_to_sb3_actor(model, weights: SmoothnessWeights) -> None:
+    """Add the CAPS terms to the actor loss of the SB3 SAC ``model``.
+
+    SB3's ``SAC.train`` samples a batch, back-propagates the actor loss and steps the actor's optimiser; this
+    records each sampled batch and, just before every actor step, back-propagates :func:`smoothness_loss` on that
+    batch into the actor's gradients (which then hold the gradient of the sum). Nothing is copied from SB3's
+    update, so the rest of the algorithm stays SB3's. The last loss value is kept in ``model.smoothness_last``.
+    """
+    if not weights.active:
+        return
+    buffer, actor = model.replay_buffer, model.actor
+    sample, step = buffer.sample, actor.optimizer.step
+    last = {}
+
+    def recording_sample(*args, **kwargs):
+        batch = sample(*args, **kwargs)
+        last["batch"] = batch
+        return batch
+
+    def regularised_step(*args, **kwargs):
+        batch = last.pop("batch", None)
+        if batch is not None:
+            loss = smoothness_loss(lambda o: actor(o, deterministic=True), batch.observations,
+                                   batch.next_observations, weights)
+            loss.backward()
+            model.smoothness_last = float(loss.detach())
+        return step(*args, **kwargs)
+
+    buffer.sample = recording_sample
+    actor.optimizer.step = regularised_step
