@@ -343,6 +343,7 @@ train:
       temporal_weight: 0.0
       spatial_weight: 0.0
       spatial_std: 0.1
+      squared: false
   schedule:
     n_envs: 20
     train_freq_steps: 5
@@ -375,7 +376,7 @@ train:
       amplification_db_max: 7.0
       calm_air_flap_std_deg_max: 0.5
       one_minus_cos_attenuation_db_max: 0.0
-      reduction_pct_1gen_min: null
+      reduction_pct_1gen_min: 65.0
       rate_limit_increase_pct_min: null
       switch_overshoot_pct_max: null
 verify:

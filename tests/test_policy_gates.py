@@ -225,9 +225,14 @@ def test_smoothness_terms_of_a_linear_map():
     expected = 0.1 * float(th.linalg.vector_norm(A)) * np.sqrt(2.0 / np.pi)
     assert float(spatial) == pytest.approx(expected, rel=0.02)
     assert float(smoothness_loss(mu, obs, nxt, SmoothnessWeights())) == 0.0
+    # squared: the spatial term is the command variance sigma^2 |A|^2 that the perturbation causes
+    th.manual_seed(2)
+    squared = smoothness_loss(mu, obs, nxt, SmoothnessWeights(spatial=1.0, spatial_std=0.1, squared=True))
+    assert float(squared) == pytest.approx(0.01 * float(th.linalg.vector_norm(A)) ** 2, rel=0.03)
 
 
-@pytest.mark.parametrize("key, value", [("temporal_weight", -1.0), ("spatial_weight", "x"), ("spatial_std", 0.0)])
+@pytest.mark.parametrize("key, value", [("temporal_weight", -1.0), ("spatial_weight", "x"), ("spatial_std", 0.0),
+                                        ("squared", "yes")])
 def test_bad_smoothness_value_names_its_key(key, value):
     with pytest.raises(ConfigError, match=f"train.sac.smoothness.{key}"):
         SmoothnessWeights.from_config(OmegaConf.create({key: value}))

@@ -71,6 +71,8 @@ sac:
     temporal_weight: 0.0
     spatial_weight: 0.0
     spatial_std: 0.1
+    squared: false                        # true: squared distances (the spatial term is then the noise-driven
+                                          # command variance; the plain norm shrinks the gain to zero, see docs)
 
 # Update schedule (not in the paper, which learned on one copy): n_envs copies are stepped together, and
 # every `train_freq_steps` batched steps SB3 runs `gradient_steps` updates: one update per 100 transitions.
@@ -122,6 +124,7 @@ selection:
     amplification_db_max: 7.0             # chirp closed/open, coherent and within 20 dB of the open-loop peak
     calm_air_flap_std_deg_max: 0.5        # calm air with 1 m/s^2 sensor noise
     one_minus_cos_attenuation_db_max: 0.0 # every 1-cos gust reduced
-    reduction_pct_1gen_min: null
+    reduction_pct_1gen_min: 65.0          # harmonic gust at the reference frequency, one generator (a policy
+                                          # that does nothing passes every other gate)
     rate_limit_increase_pct_min: null
     switch_overshoot_pct_max: null

@@ -179,7 +179,8 @@ def gate_quantities(controller, models: Mapping[float, object], plant, cfg, set_
     if plant.nonlinear:
         _, m = scenarios.rate_limit_injection(s)
         q.update({k: m[k] for k in ("rate_limit_wrbm_increase_pct", "rate_limit_wrbm_p2p_after_nm",
-                                    "rate_limit_wrbm_p2p_before_nm", "rate_limit_wrbm_p2p_open_nm")})
+                                    "rate_limit_wrbm_p2p_before_nm", "rate_limit_wrbm_p2p_open_nm",
+                                    "rate_limit_flap_rate_max_before_degs")})
     _, m = scenarios.sequential_activation(s)
     q["sequential_max_switch_overshoot_pct"] = m["sequential_max_switch_overshoot_pct"]
     _, m = scenarios.linearised_stability(s)

@@ -11,7 +11,11 @@ Two terms are added to the actor loss, both on the deterministic action ``mu(o)`
   Lipschitz constant at the scale ``sigma`` (normalised observation units; the 1 m/s^2 accelerometer noise is
   0.1 with the default 10 m/s^2 scale), i.e. on its gain from measurement noise to the command.
 
-The norms are Euclidean over the actions (not squared, as in CAPS). The function is learner-independent
+The norms are Euclidean over the actions, as in CAPS; with ``squared`` their squares are used instead. The plain
+norm pulls the policy's gain towards zero with a constant force however small the gain (an L1-like shrinkage:
+measured here, weights >= 1 on the plain norm left the flap4 policy at zero gain); the squared spatial term is
+``sigma^2 ||J||_F^2`` on average, the variance of the command that observation noise of std ``sigma`` causes
+through the policy Jacobian ``J``, and its pull vanishes with the gain. The function is learner-independent
 (SB3's loop calls it through :func:`attach_to_sb3_actor`; a faster learner calls :func:`smoothness_loss`).
 """
 
@@ -33,6 +37,7 @@ class SmoothnessWeights:
     temporal: float = 0.0
     spatial: float = 0.0
     spatial_std: float = 0.1
+    squared: bool = False
 
     @property
     def active(self) -> bool:
@@ -54,7 +59,10 @@ class SmoothnessWeights:
                 raise ConfigError(f"train.sac.smoothness.{key}", key,
                                   "a finite value > 0" if positive else "a finite value >= 0", repr(value))
             values[name] = float(value)
-        return cls(**values)
+        squared = node.get("squared", False)
+        if not isinstance(squared, bool):
+            raise ConfigError("train.sac.smoothness.squared", "squared", "true or false", repr(squared))
+        return cls(**values, squared=squared)
 
 
 def smoothness_loss(mean_action: Callable[[th.Tensor], th.Tensor], observations: th.Tensor,
@@ -62,13 +70,17 @@ def smoothness_loss(mean_action: Callable[[th.Tensor], th.Tensor], observations:
     """The CAPS terms (scalar tensor) for ``mean_action(obs) -> actions`` (batch, n_a) on a batch of
     observations (batch, n_obs) and their successors. The spatial perturbation is drawn from torch's global
     generator (seeded by the learner), so a seeded training stays reproducible."""
+    def distance(a, b):
+        d = th.linalg.vector_norm(a - b, dim=-1)
+        return (d * d if weights.squared else d).mean()
+
     action = mean_action(observations)
     loss = action.new_zeros(())
     if weights.temporal > 0.0:
-        loss = loss + weights.temporal * th.linalg.vector_norm(action - mean_action(next_observations), dim=-1).mean()
+        loss = loss + weights.temporal * distance(action, mean_action(next_observations))
     if weights.spatial > 0.0:
         perturbed = observations + weights.spatial_std * th.randn_like(observations)
-        loss = loss + weights.spatial * th.linalg.vector_norm(action - mean_action(perturbed), dim=-1).mean()
+        loss = loss + weights.spatial * distance(action, mean_action(perturbed))
     return loss
 
 
