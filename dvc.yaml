@@ -51,7 +51,8 @@ stages:
       - pipeline/actuators/rig.py
       - pipeline/actuators/rig_tests.py
       - pipeline/actuators/rig_format.py
-      - pipeline/actuators/blocks.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/sensors.py
     params:
       - actuators
       - rig
@@ -71,7 +72,8 @@ stages:
       - pipeline/actuators/identify_outputs.py
       - pipeline/actuators/identified_file.py
       - pipeline/actuators/rig_format.py
-      - pipeline/actuators/blocks.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/sensors.py
     params:
       - actuators.flaps
       - identify
@@ -93,10 +95,11 @@ stages:
       - pipeline/windtunnel/virtual.py
       - pipeline/windtunnel/truth.py
       - pipeline/windtunnel/campaign.py
-      - pipeline/verification/closed_loop.py
-      - pipeline/verification/compiled_loop.py
-      - pipeline/verification/modal_plant.py
-      - pipeline/actuators/blocks.py
+      - pipeline/sim/engine.py
+      - pipeline/sim/compiled.py
+      - pipeline/sim/realisation.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/sensors.py
     params:
       - windtunnel
       - gust
@@ -119,13 +122,14 @@ stages:
       - data/policies/flaps1234
       - pipeline/windtunnel/compare.py
       - pipeline/windtunnel/comparison.py
-      - pipeline/windtunnel/processing.py
+      - pipeline/sim/peak_to_peak.py
       - pipeline/windtunnel/figures.py
       - pipeline/windtunnel/campaign.py
       - pipeline/windtunnel/virtual.py
-      - pipeline/verification/closed_loop.py
-      - pipeline/verification/compiled_loop.py
-      - pipeline/actuators/blocks.py
+      - pipeline/sim/engine.py
+      - pipeline/sim/compiled.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/sensors.py
     params:
       - compare
       - gust
@@ -153,16 +157,16 @@ stages:
         - pipeline/control/task.py
         - pipeline/control/simulator.py
         - pipeline/control/env.py
-        - pipeline/control/modal.py
+        - pipeline/sim/plant.py
         - pipeline/control/policy.py
         - pipeline/control/export.py
         - pipeline/control/evaluation.py
-        - pipeline/control/signals.py
-        - pipeline/verification/modal_plant.py
-        - pipeline/verification/closed_loop.py
-        - pipeline/verification/compiled_loop.py
-        - pipeline/verification/metrics.py
-        - pipeline/verification/stability.py
+        - pipeline/sim/gusts.py
+        - pipeline/sim/realisation.py
+        - pipeline/sim/engine.py
+        - pipeline/sim/compiled.py
+        - pipeline/sim/response.py
+        - pipeline/sim/stability.py
       params:
         - seed
         - train
@@ -200,13 +204,14 @@ stages:
       - data/policies/flaps234
       - data/policies/flaps1234
       - pipeline/verification
-      - pipeline/actuators/blocks.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/sensors.py
       - pipeline/actuators/identified_file.py
       - pipeline/io/ase_model.py
-      - pipeline/control/controller.py
+      - pipeline/sim/controller.py
       - pipeline/control/export.py
-      - pipeline/control/signals.py
-      - pipeline/windtunnel/processing.py
+      - pipeline/sim/gusts.py
+      - pipeline/sim/peak_to_peak.py
     params:
       - seed
       - verify
@@ -228,12 +233,13 @@ stages:
       - data/models/ase_50ms.nc
       - data/actuators/identified.json
       - pipeline/control/baselines
-      - pipeline/control/controller.py
+      - pipeline/sim/controller.py
       - pipeline/control/tracking.py
       - pipeline/io/ase_model.py
       - pipeline/verification
-      - pipeline/actuators/blocks.py
-      - pipeline/windtunnel/processing.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/sensors.py
+      - pipeline/sim/peak_to_peak.py
     params:
       - baselines
       - gust
@@ -269,7 +275,7 @@ stages:
       - data/baselines
       - metrics/baselines.json
       - pipeline/comparison
-      - pipeline/control/controller.py
+      - pipeline/sim/controller.py
       - pipeline/control/export.py
       - pipeline/control/tracking.py
       - pipeline/control/baselines
@@ -278,8 +284,9 @@ stages:
       - pipeline/windtunnel/truth.py
       - pipeline/windtunnel/campaign.py
       - pipeline/windtunnel/comparison.py
-      - pipeline/windtunnel/processing.py
-      - pipeline/actuators/blocks.py
+      - pipeline/sim/peak_to_peak.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/sensors.py
       - pipeline/actuators/identified_file.py
       - pipeline/io/ase_model.py
     params:

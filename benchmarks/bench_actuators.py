@@ -18,7 +18,8 @@ import time
 
 import numpy as np
 
-from pipeline.actuators.blocks import ActuatorBank, ActuatorParams, SensorBank
+from pipeline.sim.actuators import ActuatorBank, ActuatorParams
+from pipeline.sim.sensors import SensorBank
 from pipeline.actuators.identification import identify_flap
 from pipeline.actuators.rig import simulate_campaign
 from pipeline.config import load_params

@@ -28,7 +28,7 @@ import numpy as np
 
 def random_actor(n_obs: int, dt: float):
     """A SAC-shaped deterministic actor (64-32 trunk, 16 mean branch) with random weights."""
-    from pipeline.control.export import SACNumpyActor
+    from pipeline.sim.controllers import SACNumpyActor
 
     rng = np.random.default_rng(0)
     sizes = [n_obs, 64, 32, 16, 1]
@@ -59,7 +59,7 @@ def time_it(fn, repeats: int) -> tuple[float, float]:
 
 def first_call_seconds(model_arg: str | None) -> float:
     """Wall time of the first compiled simulation in this process (1 s record, nonlinear plant)."""
-    from pipeline.verification.closed_loop import simulate
+    from pipeline.sim.engine import simulate
 
     model, params, cfg, actor = _setup(model_arg)
     gust = chirp(model.dt, 1)[:, :1000]
@@ -79,7 +79,7 @@ def cold_compile_seconds(model_arg: str | None) -> float:
 
 
 def _setup(model_arg: str | None):
-    from pipeline.actuators.blocks import ActuatorParams
+    from pipeline.sim.actuators import ActuatorParams
     from pipeline.config import load_params
     from pipeline.io.ase_model import load_ase_model
     from pipeline.model.toy import toy_ase_model
@@ -90,7 +90,8 @@ def _setup(model_arg: str | None):
 
 
 def _banks(model, params, cfg, n_runs: int):
-    from pipeline.actuators.blocks import ActuatorBank, SensorBank
+    from pipeline.sim.actuators import ActuatorBank
+    from pipeline.sim.sensors import SensorBank
 
     return (ActuatorBank(params, model.dt, n_runs, 4),
             SensorBank(cfg.actuators.sensor_delay_s, cfg.actuators.sensor_noise_ms2, model.dt, n_runs, 4, rng=0))
@@ -105,7 +106,7 @@ def main() -> None:
     parser.add_argument("--no-cold-compile", action="store_true", help="skip the fresh-process compile timing")
     args = parser.parse_args()
 
-    from pipeline.verification.closed_loop import simulate
+    from pipeline.sim.engine import simulate
 
     model, params, cfg, actor = _setup(args.model)
     simulated_s = 55.0

@@ -8,7 +8,7 @@ import pytest
 from omegaconf import OmegaConf
 
 from pipeline.actuators import identify, rig
-from pipeline.actuators.blocks import ActuatorParams
+from pipeline.sim.actuators import ActuatorParams
 from pipeline.actuators.identification import fit_static, identify_flap
 from pipeline.actuators.identify_outputs import METRIC_PARAMETERS
 from pipeline.actuators.rig import simulate_campaign

@@ -7,13 +7,13 @@ from pipeline.config import load_params
 from pipeline.control.baselines.analysis import (closed_loop_matrix, controller_response, discrete_frequency_response,
                                                  input_loop_transfer, mode_near, plant_responses, spectral_radius,
                                                  stability_margins)
-from pipeline.control.baselines.controllers import LinearStateSpaceController, StaticGainController
+from pipeline.sim.controllers import LinearStateSpaceController, StaticGainController
 from pipeline.control.baselines.damper import blend, damper_filter, tune_damper
 from pipeline.control.baselines.lqg import lqg_controller, reduced_design_plant
 from pipeline.control.baselines.objective import RewardObjective, design_plant_from_model
 from pipeline.control.baselines.reduction import balanced_truncation
 from pipeline.control.baselines.static_gain import discrete_gramian, h2_cost_and_gradient, optimise_static_gain
-from pipeline.control.controller import load_controller
+from pipeline.sim.controller import load_controller
 from pipeline.io.errors import ConfigError
 from pipeline.model.toy import toy_ase_model
 
@@ -220,7 +220,7 @@ def test_baselines_run_through_the_verification_scenarios():
     from omegaconf import OmegaConf
 
     from pipeline.control.baselines.comparison import comparison_config, run_verification_scenarios
-    from pipeline.verification.plant import verification_plant
+    from pipeline.sim.implementation import verification_plant
 
     short = {"gust": {"chirp": {"f0_hz": 2.0, "f1_hz": 20.0, "sweep_s": 8.0, "duration_s": 9.0}},
              "verify": {"actuator_source": "table1", "chirp": {"band_hz": [3.0, 18.0], "segment_s": 2.048},

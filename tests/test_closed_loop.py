@@ -7,9 +7,8 @@ import pytest
 
 from pipeline.io.ase_model import ASEModel, discretise_zoh
 from pipeline.model.toy import toy_ase_model
-from pipeline.verification.closed_loop import (FLAP_COMMAND_INPUTS, OFF, actuator_lag_coefficients,
-                                               measured_accelerometers, rate_limit_event, simulate)
-from pipeline.verification.modal_plant import DenseRealisation, ModalRealisation, modal_realisation
+from pipeline.sim.engine import (FLAP_COMMAND_INPUTS, OFF, actuator_lag_coefficients, measured_accelerometers, rate_limit_event, simulate)
+from pipeline.sim.realisation import DenseRealisation, ModalRealisation, modal_realisation
 
 OBS = ("acc_4a", "acc_4b", "acc_5a", "acc_5b", "flap4")
 
@@ -158,7 +157,7 @@ def test_linear_bank_reproduces_linear_actuator_to_round_off():
 
 
 def test_actuator_dead_time_is_a_pure_command_delay():
-    from pipeline.actuators.blocks import ActuatorBank, ActuatorParams
+    from pipeline.sim.actuators import ActuatorBank, ActuatorParams
 
     model = with_flap_feedthrough(toy_ase_model())
     gust = harmonic(n_t=2000)

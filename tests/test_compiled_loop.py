@@ -11,12 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline.actuators.blocks import ActuatorBank, ActuatorParams, SensorBank
-from pipeline.control.baselines.controllers import LinearStateSpaceController, StaticGainController
-from pipeline.control.export import SACNumpyActor
+from pipeline.sim.actuators import ActuatorBank, ActuatorParams
+from pipeline.sim.sensors import SensorBank
+from pipeline.sim.controllers import LinearStateSpaceController, StaticGainController
+from pipeline.sim.controllers import SACNumpyActor
 from pipeline.io.ase_model import ASEModel, load_ase_model
 from pipeline.model.toy import toy_ase_model
-from pipeline.verification.closed_loop import OFF, rate_limit_event, simulate
+from pipeline.sim.engine import OFF, rate_limit_event, simulate
 
 OBS = ("acc_4a", "acc_4b", "acc_5a", "acc_5b", "flap4")
 OUTPUTS = ("Mx", "acc_5a", "flap3", "flap4")
@@ -165,8 +166,20 @@ def test_engine_selection_and_fallback():
     assert simulate(model, actor, gust).info["engine"] == "compiled"
     assert simulate(model, actor, gust, engine="numpy").info["engine"] == "numpy"
     assert simulate(model, HandWritten(), gust).info["engine"] == "numpy"
-    with pytest.raises(ValueError, match="HandWritten has no compiled form"):
+    with pytest.raises(ValueError, match="HandWritten declares no compiled form"):
         simulate(model, HandWritten(), gust, engine="compiled")
+
+    class ScaledActor(type(actor)):
+        """Changes what the actor does; must not run as the parent's compiled copy."""
+
+        def __call__(self, obs):
+            return 0.5 * super().__call__(obs)
+
+    scaled = ScaledActor(actor.layers, actor.observation_scale, actor.max_deflection, actor.observation_names,
+                         actor.command_names, actor.dt)
+    assert simulate(model, scaled, gust).info["engine"] == "numpy"
+    with pytest.raises(ValueError, match="ScaledActor declares no compiled form"):
+        simulate(model, scaled, gust, engine="compiled")
     probe = (0.1, lambda bank: None)  # an arbitrary callable: only the numpy loop can run it
     result = simulate(model, actor, gust, actuators=ActuatorBank(PARAMS, DT, 1, 4), actuator_events=[probe])
     assert result.info["engine"] == "numpy"

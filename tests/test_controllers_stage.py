@@ -15,9 +15,9 @@ from pipeline.comparison.stage import run_stage
 from pipeline.config import load_params
 from pipeline.control.baselines.analysis import (closed_loop_gust_response, closed_loop_matrix, plant_responses,
                                                  spectral_radius)
-from pipeline.control.baselines.controllers import StaticGainController
-from pipeline.control.controller import save_controller_file
-from pipeline.control.export import SACNumpyActor
+from pipeline.sim.controllers import StaticGainController
+from pipeline.sim.controller import save_controller_file
+from pipeline.sim.controllers import SACNumpyActor
 from pipeline.io.ase_model import save_ase_model
 from pipeline.io.errors import InputError
 from pipeline.model.toy import toy_ase_model

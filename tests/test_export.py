@@ -5,10 +5,10 @@ import pytest
 import torch as th
 
 from pipeline.config import compose_config
-from pipeline.control.controller import Controller, load_controller
+from pipeline.sim.controller import Controller, load_controller
 from pipeline.control.env import GLAVecEnv, training_plant
-from pipeline.control.export import (SACNumpyActor, numpy_actor_from_sb3, save_sb3_model, save_torchscript,
-                                     torchscript_actor, torchscript_actor_from_sb3)
+from pipeline.sim.controllers import SACNumpyActor
+from pipeline.control.export import (numpy_actor_from_sb3, save_sb3_model, save_torchscript, torchscript_actor, torchscript_actor_from_sb3)
 from pipeline.control.task import task_from_config
 from pipeline.control.training import build_agent, schedule_from_config
 from pipeline.model.toy import toy_ase_model

@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 
 from pipeline.model.toy import toy_ase_model
-from pipeline.verification.closed_loop import simulate
-from pipeline.verification.metrics import (AttenuationSpectrum, attenuation_db, chirp_attenuation_spectrum,
-                                           harmonic_peak_to_peak, peak_to_peak, rms, rms_rate)
+from pipeline.sim.engine import simulate
+from pipeline.sim.response import (AttenuationSpectrum, attenuation_db, chirp_attenuation_spectrum, harmonic_peak_to_peak, peak_to_peak, rms, rms_rate)
 
 DT = 1e-3
 

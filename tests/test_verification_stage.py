@@ -10,14 +10,16 @@ import pytest
 import xarray as xr
 from omegaconf import OmegaConf
 
-from pipeline.actuators.blocks import ActuatorBank, ActuatorParams, SensorBank
+from pipeline.sim.actuators import ActuatorBank, ActuatorParams
+from pipeline.sim.sensors import SensorBank
 from pipeline.config import load_params
 from pipeline.io.ase_model import ASEModel
 from pipeline.model.toy import toy_ase_model
-from pipeline.verification import scenarios, stability
-from pipeline.verification.closed_loop import simulate
-from pipeline.verification.metrics import harmonic_peak_to_peak
-from pipeline.verification.plant import VerificationPlant
+from pipeline.verification import scenarios
+from pipeline.sim import stability
+from pipeline.sim.engine import simulate
+from pipeline.sim.response import harmonic_peak_to_peak
+from pipeline.sim.implementation import ImplementationPlant
 from pipeline.verification.verify import SCENARIO_FILES, provenance, run_scenarios, write_outputs
 
 from test_closed_loop import FirstOrderBank, StaticGain, harmonic, with_flap_feedthrough
@@ -55,7 +57,7 @@ def stage_outputs(tmp_path_factory):
     sets = {"flap4": ["flap4"], "flaps34": ["flap3", "flap4"], "flaps234": ["flap2", "flap3", "flap4"],
             "flaps1234": ["flap1", "flap2", "flap3", "flap4"]}
     policies = {name: set_controller(flaps) for name, flaps in sets.items()}
-    plant = VerificationPlant(actuators=ActuatorParams.from_config(cfg.actuators),
+    plant = ImplementationPlant(actuators=ActuatorParams.from_config(cfg.actuators),
                               sensor_delay_s=cfg.actuators.sensor_delay_s,
                               sensor_noise_ms2=cfg.actuators.sensor_noise_ms2, seed=0)
     s = scenarios.Scenario(models=models, policies=policies, plant=plant, cfg=cfg, nominal_set="flap4")
@@ -221,7 +223,7 @@ def test_calm_air_check_finds_a_flap_parked_at_saturation(stage_outputs):
     assert abs(metrics["calm_air_flap_mean_deg_nonlinear"]) < 0.5     # (sensor noise only)
     cfg = small_config()
     model = toy_ase_model()
-    plant = VerificationPlant(actuators=ActuatorParams.from_config(cfg.actuators), seed=0)
+    plant = ImplementationPlant(actuators=ActuatorParams.from_config(cfg.actuators), seed=0)
     s = scenarios.Scenario(models={30.0: model}, policies={"flap4": BiasedFlapFeedback()}, plant=plant, cfg=cfg,
                            nominal_set="flap4")
     _, calm = scenarios._calm_air(s, 2.0)

@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from pipeline.windtunnel.processing import (RepeatStatistics, interval_peak_to_peak, reduction_pct,
-                                            steady_peak_to_peak, windowed_peak_to_peak)
+from pipeline.sim.peak_to_peak import (RepeatStatistics, interval_peak_to_peak, reduction_pct, steady_peak_to_peak, windowed_peak_to_peak)
 
 
 def _record(amplitude, frequency, fs=1000.0, duration=8.0, noise=0.0, transient=0.0, seed=0, spikes=0):

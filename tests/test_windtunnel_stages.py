@@ -8,7 +8,7 @@ import pytest
 from omegaconf import OmegaConf
 
 from pipeline.config import compose_config
-from pipeline.control.baselines.controllers import StaticGainController
+from pipeline.sim.controllers import StaticGainController
 from pipeline.io.ase_model import save_ase_model
 from pipeline.model.toy import toy_ase_model
 from pipeline.windtunnel import compare, virtual

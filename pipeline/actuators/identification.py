@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
-from pipeline.actuators.blocks import ActuatorParams, backlash_describing_function, simulate_actuators
+from pipeline.sim.actuators import ActuatorParams, backlash_describing_function, simulate_actuators
 from pipeline.actuators.rig_format import RigRecord, RigTest
 from pipeline.io.errors import InputError
 

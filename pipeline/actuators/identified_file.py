@@ -25,7 +25,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from pipeline.actuators.blocks import PARAMETER_NAMES, ActuatorParams
+from pipeline.sim.actuators import PARAMETER_NAMES, ActuatorParams
 from pipeline.io.atomic import write_json
 from pipeline.io.errors import InputError
 

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from pipeline.actuators.blocks import ActuatorParams, simulate_actuators
+from pipeline.sim.actuators import ActuatorParams, simulate_actuators
 from pipeline.actuators.identification import FlapIdentification, frf_model
 from pipeline.actuators.rig_format import RigRecord
 

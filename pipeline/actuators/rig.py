@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.actuators.blocks import ActuatorParams, quantise, simulate_actuators
+from pipeline.sim.actuators import ActuatorParams, simulate_actuators
+from pipeline.sim.sensors import quantise
 from pipeline.actuators.rig_format import RigRecord, RigTest, write_rig_record
 from pipeline.actuators.rig_tests import TEST_TYPES, TestCommand, all_test_commands
 from pipeline.config import config_hash, load_params

@@ -2,7 +2,7 @@
 
 A linear baseline is analysed exactly through its own matrices (``state_space()``: a static gain has no
 state, the damper and LQG have theirs). A controller without matrices -- a SAC actor -- is replaced by its
-Jacobian at zero observation (:func:`pipeline.verification.stability.policy_jacobian`, the verify stage's
+Jacobian at zero observation (:func:`pipeline.sim.stability.policy_jacobian`, the verify stage's
 linearisation), a static gain. Either way the loop is analysed by the baselines' exact frequency-domain and
 eigenvalue analysis (:func:`pipeline.control.baselines.evaluation.evaluate_controller`): closed-loop
 spectral radius, first-bending-mode frequency and damping, loop-at-a-time margins at the plant input of every
@@ -15,7 +15,7 @@ import numpy as np
 
 from pipeline.control.baselines.evaluation import evaluate_controller
 from pipeline.verification.scenarios import jacobian_steps
-from pipeline.verification.stability import policy_jacobian
+from pipeline.sim.stability import policy_jacobian
 
 
 class LinearisedController:

@@ -1,7 +1,7 @@
 """Which controllers the comparison runs: every SAC policy and every baseline, loaded through one interface.
 
-A :class:`ComparedController` is a controller (:class:`~pipeline.control.controller.Controller`, loaded with
-:func:`~pipeline.control.controller.load_controller` whatever its file kind) with what the table needs beside
+A :class:`ComparedController` is a controller (:class:`~pipeline.sim.controller.Controller`, loaded with
+:func:`~pipeline.sim.controller.load_controller` whatever its file kind) with what the table needs beside
 its behaviour: ``kind`` (``sac`` or ``baseline``), ``family`` (``sac``, ``static_gain``, ``damper``, ``lqg``),
 the actuator set, the file it came from and the design effort -- the wall time of the SAC training loop
 (``train_wall_s`` of ``metrics/train_<set>.json``) or of the baseline's synthesis (``design.wall_time_s`` of
@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipeline.control.controller import Controller, active_flaps, load_controller
+from pipeline.sim.controller import Controller, active_flaps, load_controller
 from pipeline.io.errors import InputError
 from pipeline.report.inputs import load_metrics_file
 

@@ -26,7 +26,7 @@ import xarray as xr
 
 from pipeline.control.baselines.comparison import comparison_config
 from pipeline.verification import scenarios
-from pipeline.verification.metrics import reduction_pct
+from pipeline.sim.response import reduction_pct
 
 WRBM = scenarios.WRBM
 

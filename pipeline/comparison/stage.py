@@ -129,7 +129,7 @@ def run_stage(cfg, root: Path = REPO_ROOT, use_mlflow: bool = True) -> dict:
     wall = {}
 
     from pipeline.control.baselines.design import first_bending_frequency, settings_from_config
-    from pipeline.verification.plant import verification_plant
+    from pipeline.sim.implementation import verification_plant
 
     identified = root / cfg.paths.actuators / str(cfg.verify.identified_file)
     with threadpool_limits(1):  # small products: a second BLAS thread on a shared machine only slows them down

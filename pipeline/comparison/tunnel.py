@@ -6,7 +6,7 @@ generators' amplitude law and run-to-run scatter, the data acquisition with its 
 nominal Table 1 actuator chain with the accelerometer delay and noise. The runs are planned with
 :func:`~pipeline.windtunnel.virtual.sweep_runs` and recorded by :func:`~pipeline.windtunnel.virtual.run_campaign`;
 each record goes through the campaign's processing (:func:`pipeline.windtunnel.comparison.harmonic_run_values`:
-steady peak-to-peak of :mod:`pipeline.windtunnel.processing`, mean over repeats).
+steady peak-to-peak of :mod:`pipeline.sim.peak_to_peak`, mean over repeats).
 
 Seeds: the GLA-off runs draw from the stream ``[seed, 0]``, the runs of every controller from a fresh stream
 ``[seed, 1]``, so every controller meets exactly the same gust amplitudes, phases and scatter at every test
@@ -106,7 +106,7 @@ def tunnel_sweeps(tunnel: VirtualTunnel, controllers: Mapping[str, object], swee
 def tunnel_from_config(cfg, model: ASEModel, raw_matrices) -> tuple[VirtualTunnel, dict]:
     """The ``windtunnel`` stage's tunnel on ``model`` (its airspeed), seeded by ``controllers.tunnel.seed``;
     also returns the record of the perturbations (as stored in a campaign file)."""
-    from pipeline.actuators.blocks import ActuatorParams
+    from pipeline.sim.actuators import ActuatorParams
     from pipeline.windtunnel.virtual import build_truth_model, tunnel_generators_and_daq
 
     truth, perturbations = build_truth_model(model, cfg.windtunnel, raw_matrices)

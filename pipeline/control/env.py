@@ -16,7 +16,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from pipeline.control.modal import ModalPlant, modal_form
+from pipeline.sim.plant import ModalPlant, modal_form
 from pipeline.control.simulator import BatchedGLASimulator, NonlinearBlocks
 from pipeline.control.task import GLATask
 from pipeline.io.ase_model import ASEModel

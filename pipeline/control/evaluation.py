@@ -1,9 +1,9 @@
 """Training metrics of a controller on a linear ASE model: harmonic-gust WRBM reduction and chirp attenuation.
 
-Generic over :class:`~pipeline.control.controller.Controller`. The closed loops are run by the verification
-simulator (:func:`pipeline.verification.closed_loop.simulate`) with the model's linear actuators and ideal
+Generic over :class:`~pipeline.sim.controller.Controller`. The closed loops are run by the verification
+simulator (:func:`pipeline.sim.engine.simulate`) with the model's linear actuators and ideal
 sensors, open and closed loop in one batch, and the numbers are computed by the shared metric functions of
-:mod:`pipeline.verification.metrics`, so training, verification and the wind-tunnel comparison agree.
+:mod:`pipeline.sim.response`, so training, verification and the wind-tunnel comparison agree.
 
 - Harmonic gust (paper Fig. 12): steady-state peak-to-peak WRBM (per-cycle median after the transient),
   closed vs. open loop, reduction ``100 (1 - cl / ol)`` %.
@@ -20,11 +20,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.control.controller import Controller
-from pipeline.control.signals import harmonic, linear_chirp
+from pipeline.sim.controller import Controller
+from pipeline.sim.gusts import harmonic, linear_chirp
 from pipeline.io.ase_model import ASEModel
-from pipeline.verification.closed_loop import OFF, simulate
-from pipeline.verification.metrics import chirp_attenuation_spectrum, harmonic_peak_to_peak, reduction_pct
+from pipeline.sim.engine import OFF, simulate
+from pipeline.sim.response import chirp_attenuation_spectrum, harmonic_peak_to_peak, reduction_pct
 
 WRBM = "Mx"
 

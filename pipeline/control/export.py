@@ -4,7 +4,7 @@ Both forms compute ``delta_cmd = max_deflection * tanh(mean(obs / scale))`` (phy
 observation normalisation and the action scaling of the training task live inside the exported controller,
 so verification and the real-time target feed raw measurements.
 
-The NumPy form is a controller file (kind ``sac_numpy_actor``, see :mod:`pipeline.control.controller`)
+The NumPy form is a controller file (kind ``sac_numpy_actor``, see :mod:`pipeline.sim.controller`)
 holding the layer weights; :class:`SACNumpyActor` implements the ``Controller`` protocol.
 """
 
@@ -14,68 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.control.controller import register_controller_kind, save_controller_file
-
-KIND = "sac_numpy_actor"
+from pipeline.sim.controllers import SACNumpyActor
 
 
-class SACNumpyActor:
-    """Deterministic SAC actor in plain NumPy: ReLU trunk, ReLU mean branch, tanh, scaling.
-
-    ``layers``: list of ``(W (n_in, n_out), b (n_out,))`` in evaluation order; ReLU after every layer except
-    the last. The network is evaluated in float32, the precision it was trained in (so that it reproduces the
-    SB3 policy to round-off); normalisation and scaling are float64. ``observation_scale`` (n_obs,) divides the physical observation; ``max_deflection`` [rad]
-    multiplies the squashed action.
-    """
-
-    def __init__(self, layers: list[tuple[np.ndarray, np.ndarray]], observation_scale: np.ndarray,
-                 max_deflection: float, observation_names: tuple[str, ...], command_names: tuple[str, ...],
-                 dt: float):
-        self.layers = [(np.ascontiguousarray(W, dtype=np.float32), np.asarray(b, dtype=np.float32))
-                       for W, b in layers]
-        self._hidden, self._output = self.layers[:-1], self.layers[-1]
-        self.observation_scale = np.asarray(observation_scale, dtype=float)
-        self.max_deflection = float(max_deflection)
-        self.observation_names = tuple(observation_names)
-        self.command_names = tuple(command_names)
-        self.dt = float(dt)
-
-    def reset(self, n_runs: int) -> None:
-        """Static map: nothing to reset."""
-
-    def action(self, normalised_obs: np.ndarray) -> np.ndarray:
-        """Squashed mean action in [-1, 1], shape (n, n_a), for normalised observations (n, n_obs)."""
-        x = np.asarray(normalised_obs, dtype=np.float32)
-        for W, b in self._hidden:
-            x = x @ W
-            x += b
-            np.maximum(x, 0.0, out=x)
-        x = x @ self._output[0]
-        x += self._output[1]
-        return np.tanh(x, out=x).astype(float)
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        """Flap commands [rad], shape (n_runs, n_cmd), for physical measurements (n_runs, n_obs)."""
-        return self.action(obs / self.observation_scale) * self.max_deflection
-
-    def save(self, path: str | Path) -> None:
-        arrays = {}
-        for i, (W, b) in enumerate(self.layers):
-            arrays[f"W{i}"], arrays[f"b{i}"] = W, b
-        arrays["observation_scale"] = self.observation_scale
-        meta = {"observation_names": list(self.observation_names), "command_names": list(self.command_names),
-                "dt": self.dt, "max_deflection_rad": self.max_deflection, "n_layers": len(self.layers),
-                "activation": "relu", "output": "tanh"}
-        save_controller_file(path, KIND, meta, arrays)
-
-
-def _load(arrays: dict, meta: dict) -> SACNumpyActor:
-    layers = [(arrays[f"W{i}"], arrays[f"b{i}"]) for i in range(int(meta["n_layers"]))]
-    return SACNumpyActor(layers, arrays["observation_scale"], meta["max_deflection_rad"],
-                         tuple(meta["observation_names"]), tuple(meta["command_names"]), meta["dt"])
-
-
-register_controller_kind(KIND, _load)
 
 
 # ---- from SB3 -----------------------------------------------------------------------------------------

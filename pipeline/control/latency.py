@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.config import REPO_ROOT, load_params
-from pipeline.control.controller import load_controller
+from pipeline.sim.controller import load_controller
 from pipeline.io.atomic import write_json
 
 

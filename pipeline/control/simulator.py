@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.control.modal import ModalPlant
+from pipeline.sim.plant import ModalPlant
 from pipeline.control.task import GLATask, MONITORED_ACCELERATION, WRBM, reward
 
 

@@ -85,7 +85,7 @@ def reward(accelerations: np.ndarray, integrated_accelerations: np.ndarray, flap
 
 def task_from_config(cfg, dt: float, actuator_set: str | None = None) -> GLATask:
     """Validate ``cfg.train`` / ``cfg.gust.chirp`` and build the task for ``actuator_set`` (default: the configured one)."""
-    from pipeline.control.signals import linear_chirp
+    from pipeline.sim.gusts import linear_chirp
 
     train = cfg.train
     name = train.actuator_set if actuator_set is None else actuator_set

@@ -23,8 +23,7 @@ import numpy as np
 
 from pipeline.config import REPO_ROOT, PARAMS_FILE, config_hash, load_params
 from pipeline.control.evaluation import training_metrics
-from pipeline.control.export import (numpy_actor_from_sb3, save_sb3_model, save_torchscript,
-                                     torchscript_actor_from_sb3)
+from pipeline.control.export import numpy_actor_from_sb3, save_sb3_model, save_torchscript, torchscript_actor_from_sb3
 from pipeline.control.task import task_from_config
 from pipeline.control.training import schedule_from_config, train_policy
 from pipeline.control.training_plots import plot_attenuation, plot_state_trajectories, plot_training_statistics

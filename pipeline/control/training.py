@@ -233,7 +233,7 @@ def chirp_checkpoint(ase_model: ASEModel, task: GLATask, check_models: list[ASEM
     ``check_models`` (default: the training model only), and a copy of the actor's weights (key
     ``actor_state``, for :func:`select_policy`)."""
     check_models = [ase_model] if not check_models else list(check_models)
-    from pipeline.verification.closed_loop import simulate
+    from pipeline.sim.engine import simulate
 
     def evaluate(model: SAC) -> dict:
         actor = numpy_actor_from_sb3(model, task.observation_scale, task.max_deflection,
@@ -258,8 +258,8 @@ _JACOBIAN_STEP_FLAP_RAD = 1e-4
 
 def linearised_spectral_radius(ase_model: ASEModel, actor) -> float:
     """Largest |pole| of the discrete closed loop of ``ase_model`` with the actor's Jacobian at zero
-    observation (< 1: the linearised loop is stable). See :mod:`pipeline.verification.stability`."""
-    from pipeline.verification.stability import closed_loop_matrix, pole_summary, policy_jacobian
+    observation (< 1: the linearised loop is stable). See :mod:`pipeline.sim.stability`."""
+    from pipeline.sim.stability import closed_loop_matrix, pole_summary, policy_jacobian
 
     steps = np.array([_JACOBIAN_STEP_ACC_MS2 if name.startswith("acc_") else _JACOBIAN_STEP_FLAP_RAD
                       for name in actor.observation_names])

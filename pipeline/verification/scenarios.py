@@ -1,7 +1,7 @@
 """The eight verification scenarios (issue 5; paper Figs. 8-15). Each returns ``(xarray.Dataset, metrics dict)``.
 
 Every scenario runs open and closed loop in one batch on the same gust (so ratios are like for like) through a
-:class:`~pipeline.verification.plant.VerificationPlant`. Datasets carry named dims, coordinates, ``units`` on
+:class:`~pipeline.sim.implementation.ImplementationPlant`. Datasets carry named dims, coordinates, ``units`` on
 every variable and coordinate, and provenance attributes (added by the stage).
 """
 
@@ -12,15 +12,14 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import xarray as xr
 
-from pipeline.control.controller import Controller
+from pipeline.sim.controller import Controller
 from pipeline.io.ase_model import ASEModel, FLAP_NAMES
-from pipeline.verification import stability
-from pipeline.verification.closed_loop import OFF, SimulationResult, rate_limit_event
-from pipeline.verification.gusts import harmonic, linear_chirp, one_minus_cos
-from pipeline.verification.metrics import (attenuation_db, chirp_attenuation_spectrum, harmonic_peak_to_peak,
-                                           peak_to_peak, reduction_pct, rms, rms_rate)
-from pipeline.verification.plant import VerificationPlant
-from pipeline.windtunnel.processing import interval_peak_to_peak
+from pipeline.sim import stability
+from pipeline.sim.engine import OFF, SimulationResult, rate_limit_event
+from pipeline.sim.gusts import harmonic, linear_chirp, one_minus_cos
+from pipeline.sim.response import (attenuation_db, chirp_attenuation_spectrum, harmonic_peak_to_peak, peak_to_peak, reduction_pct, rms, rms_rate)
+from pipeline.sim.implementation import ImplementationPlant
+from pipeline.sim.peak_to_peak import interval_peak_to_peak
 
 WRBM = "Mx"
 FLAP_OUTPUTS = tuple(FLAP_NAMES)
@@ -33,7 +32,7 @@ class Scenario:
 
     models: dict[float, ASEModel]
     policies: dict[str, Controller]
-    plant: VerificationPlant
+    plant: ImplementationPlant
     cfg: object            # the composed config (gust, verify, flow groups are read)
     nominal_set: str
     _chirp_runs: SimulationResult | None = field(default=None, init=False, repr=False)

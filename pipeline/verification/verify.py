@@ -20,12 +20,12 @@ from omegaconf import OmegaConf
 from threadpoolctl import threadpool_limits
 
 from pipeline.config import config_hash, load_params
-from pipeline.control.controller import load_controller
+from pipeline.sim.controller import load_controller
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.io.atomic import write_json, write_netcdf
 from pipeline.io.errors import InputError
 from pipeline.verification import figures, scenarios
-from pipeline.verification.plant import VerificationPlant, verification_plant
+from pipeline.sim.implementation import ImplementationPlant, verification_plant
 
 SCENARIO_FILES = {
     "chirp": "chirp_time_histories.nc",
@@ -62,7 +62,7 @@ def run_scenarios(s: scenarios.Scenario) -> tuple[dict, dict]:
     return datasets, metrics
 
 
-def provenance(cfg, plant: VerificationPlant, policy_files: dict[str, str], model_files: list[str]) -> dict:
+def provenance(cfg, plant: ImplementationPlant, policy_files: dict[str, str], model_files: list[str]) -> dict:
     """Dataset attributes shared by every scenario file."""
     hashed = {k: OmegaConf.to_container(cfg[k], resolve=True) for k in ("verify", "actuators", "gust", "flow")}
     return {"source": "simulation: linear ASE model with nonlinear actuator and sensor blocks (verify stage)",

@@ -27,7 +27,7 @@ from pipeline.io.errors import InputError
 from pipeline.windtunnel.campaign import NO_CONTROLLER, Campaign, read_campaign
 from pipeline.windtunnel.comparison import (CLOSED, OPEN, agreement, harmonic_run_values, phase_peak_to_peak,
                                             reduction_at, repeatability, sweep_statistics)
-from pipeline.windtunnel.processing import steady_peak_to_peak
+from pipeline.sim.peak_to_peak import steady_peak_to_peak
 from pipeline.windtunnel.virtual import (DataAcquisition, PlannedRun, calibrated_generators,
                                          nonlinear_block_factories, planned_run_from_meta, run_campaign)
 
@@ -57,8 +57,8 @@ def simulation_plan(campaign: Campaign) -> tuple[list[PlannedRun], dict[str, str
 
 def simulate_campaign(campaign: Campaign, cfg) -> tuple[dict[str, object], float]:
     """Simulated counterparts of the campaign runs on the verification plant: ``({sim id: CampaignRun}, dt)``."""
-    from pipeline.actuators.blocks import ActuatorParams
-    from pipeline.control.controller import load_controller
+    from pipeline.sim.actuators import ActuatorParams
+    from pipeline.sim.controller import load_controller
     from pipeline.io.ase_model import load_ase_model, model_path
 
     airspeeds = {run.meta.airspeed_ms for run in campaign.runs}

@@ -14,7 +14,7 @@ import numpy as np
 import xarray as xr
 
 from pipeline.windtunnel.campaign import NO_CONTROLLER, CampaignRun
-from pipeline.windtunnel.processing import RepeatStatistics, interval_peak_to_peak, reduction_pct, steady_peak_to_peak
+from pipeline.sim.peak_to_peak import RepeatStatistics, interval_peak_to_peak, reduction_pct, steady_peak_to_peak
 
 OPEN, CLOSED = "open", "closed"
 

@@ -1,6 +1,6 @@
 """Stage ``windtunnel``: a virtual wind tunnel that records a synthetic test campaign in the measured-data format.
 
-The tunnel is the nonlinear verification plant (:func:`pipeline.verification.closed_loop.simulate` with the
+The tunnel is the nonlinear verification plant (:func:`pipeline.sim.engine.simulate` with the
 actuator and sensor blocks of Table 1) built on a *perturbed* ASE model (:mod:`pipeline.windtunnel.truth`:
 stiffness, damping, spanwise gust field), driven by gust generators whose amplitude falls with frequency and
 scatters from run to run, with the exported policies in the loop, and recorded by a data-acquisition system with
@@ -194,7 +194,7 @@ def run_campaign(truth_model: ASEModel, controllers: Mapping[str, object], plan:
     same settings except frequency and repeat are simulated as one batch. Without factories the actuators are
     the model's linear ones and the sensors ideal.
     """
-    from pipeline.verification.closed_loop import OFF, measured_accelerometers, rate_limit_event, simulate
+    from pipeline.sim.engine import OFF, measured_accelerometers, rate_limit_event, simulate
 
     batches: dict[tuple, list[PlannedRun]] = {}
     for run in plan:
@@ -265,7 +265,8 @@ def calibrated_generators(gust_cfg: Mapping, frequency_exponent: float, run_scat
 def nonlinear_block_factories(actuator_params, actuators_cfg: Mapping, dt: float, rng: np.random.Generator):
     """``(make_actuators, make_sensors)`` for :func:`run_campaign`: the Table 1 chain with ``actuator_params``
     and the accelerometer delay and noise of the ``actuators`` config group."""
-    from pipeline.actuators.blocks import ActuatorBank, SensorBank
+    from pipeline.sim.actuators import ActuatorBank
+    from pipeline.sim.sensors import SensorBank
 
     def make_actuators(n_runs: int):
         return ActuatorBank(actuator_params, dt, n_runs, len(FLAP_NAMES))
@@ -342,9 +343,9 @@ def _raw_structure(model: ASEModel, raw_matrices: Path | None):
 
 def main(params_file: str | Path | None = None) -> None:
     """Run the stage with the composed parameters (``params.yaml`` by default)."""
-    from pipeline.actuators.blocks import ActuatorParams
+    from pipeline.sim.actuators import ActuatorParams
     from pipeline.config import config_hash, load_params
-    from pipeline.control.controller import load_controller
+    from pipeline.sim.controller import load_controller
     from pipeline.io.ase_model import load_ase_model, model_path
     from pipeline.windtunnel.campaign import write_campaign
 

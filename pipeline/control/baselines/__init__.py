@@ -6,6 +6,6 @@ Designs: :mod:`.static_gain` (optimal static output feedback on the SAC observat
 ``python -m pipeline.control.baselines`` designs, checks and compares them.
 """
 
-from pipeline.control.baselines.controllers import LinearStateSpaceController, StaticGainController
+from pipeline.sim.controllers import LinearStateSpaceController, StaticGainController
 
 __all__ = ["LinearStateSpaceController", "StaticGainController"]

@@ -132,7 +132,7 @@ def main(argv=None) -> None:
 
     spectra = {}
     if not args.no_verification:
-        from pipeline.verification.plant import verification_plant
+        from pipeline.sim.implementation import verification_plant
 
         cmp_cfg = comparison_config(cfg, cfg.baselines.verification.harmonic_frequencies_hz)
         plant = verification_plant(cmp_cfg, REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file))

@@ -1,7 +1,7 @@
 """The baselines through the verification scenarios that matter for the comparison with the SAC policies.
 
 Each baseline runs, on the verification plant (linear ASE model + identified nonlinear actuators and sensors,
-:mod:`pipeline.verification.plant`), through the verification stage's own scenario functions
+:mod:`pipeline.sim.implementation`), through the verification stage's own scenario functions
 (:mod:`pipeline.verification.scenarios`), so its numbers are computed exactly like the policies':
 
 - ``harmonic_sweep`` restricted to the configured frequencies (default: the 8.6 Hz reference), one and two
@@ -28,7 +28,7 @@ def run_verification_scenarios(name: str, controller, models: dict, plant, cfg) 
     """Run one controller through the comparison scenarios.
 
     ``models``: ASE models by airspeed [m/s]; ``plant``: a nonlinear
-    :class:`~pipeline.verification.plant.VerificationPlant`; ``cfg``: the composed config as returned by
+    :class:`~pipeline.sim.implementation.ImplementationPlant`; ``cfg``: the composed config as returned by
     :func:`comparison_config`. Returns ``(metrics, datasets)``: flat JSON-ready metrics (the scenario
     functions' keys) and the xarray datasets by scenario name (``airspeeds`` holds the attenuation spectra).
     """

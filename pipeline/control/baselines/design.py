@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.control.baselines.analysis import closed_loop_matrix, spectral_radius
-from pipeline.control.baselines.controllers import LinearStateSpaceController, StaticGainController
+from pipeline.sim.controllers import LinearStateSpaceController, StaticGainController
 from pipeline.control.baselines.damper import tune_damper
 from pipeline.control.baselines.lqg import design_lqg, reduced_design_plant
 from pipeline.control.baselines.objective import RewardObjective, design_plant_from_model

@@ -7,7 +7,7 @@ the training chirp, and loop-at-a-time margins at the plant input.
 
 Chirp statistics from frequency responses: a linear sweep of amplitude ``a`` over ``[f0, f1]`` spends equal
 time per Hz, so the mean square of a response ``T`` over the sweep is ``(a^2 / 2) mean_{f in band} |T(f)|^2``.
-Rates use the backward difference ``(1 - z^-1) / dt``, as :func:`pipeline.verification.metrics.rms_rate`.
+Rates use the backward difference ``(1 - z^-1) / dt``, as :func:`pipeline.sim.response.rms_rate`.
 """
 
 from __future__ import annotations

@@ -1,4 +1,11 @@
-"""Linear baseline controllers behind the shared Controller interface, and their controller files.
+"""The controllers that run in a closed loop, behind the shared Controller interface, and their files.
+
+These are the run-time forms -- what a real-time computer executes -- each with a compiled form in
+:mod:`pipeline.sim.compiled` (declared by the class attribute ``compiled_kind``). How they are designed or
+trained lives above (:mod:`pipeline.control.export` turns a trained SAC policy into a
+:class:`SACNumpyActor`; :mod:`pipeline.control.baselines` designs the linear ones).
+
+- ``sac_numpy_actor``: the deterministic SAC actor in plain NumPy.
 
 Two kinds cover every model-based baseline:
 
@@ -21,13 +28,16 @@ from typing import Sequence
 
 import numpy as np
 
-from pipeline.control.controller import register_controller_kind, save_controller_file
+from pathlib import Path
+
+from pipeline.sim.controller import register_controller_kind, save_controller_file
 
 
 class StaticGainController:
     """``u = clip(K y, -limit, limit)``; ``K`` has shape (n_cmd, n_obs) in rad per observation unit."""
 
     kind = "static_gain"
+    compiled_form = "static_gain"
 
     def __init__(self, gain: np.ndarray, observation_names: Sequence[str], command_names: Sequence[str],
                  dt: float, command_limit: float, info: dict | None = None):
@@ -60,6 +70,7 @@ class LinearStateSpaceController:
     """Discrete dynamic controller (see module docstring); matrices in rad and observation units."""
 
     kind = "linear_state_space"
+    compiled_form = "linear_state_space"
 
     def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
                  observation_names: Sequence[str], command_names: Sequence[str], dt: float,
@@ -126,3 +137,69 @@ def _load_linear_state_space(arrays: dict, meta: dict) -> LinearStateSpaceContro
 
 register_controller_kind(StaticGainController.kind, _load_static_gain)
 register_controller_kind(LinearStateSpaceController.kind, _load_linear_state_space)
+
+
+# ---- the SAC actor ---------------------------------------------------------------------------------------
+
+SAC_ACTOR_KIND = "sac_numpy_actor"
+
+
+class SACNumpyActor:
+    """Deterministic SAC actor in plain NumPy: ReLU trunk, ReLU mean branch, tanh, scaling.
+
+    ``layers``: list of ``(W (n_in, n_out), b (n_out,))`` in evaluation order; ReLU after every layer except
+    the last. The network is evaluated in float32, the precision it was trained in (so that it reproduces the
+    SB3 policy to round-off); normalisation and scaling are float64. ``observation_scale`` (n_obs,) divides the physical observation; ``max_deflection`` [rad]
+    multiplies the squashed action.
+    """
+
+    compiled_form = "mlp"
+
+    def __init__(self, layers: list[tuple[np.ndarray, np.ndarray]], observation_scale: np.ndarray,
+                 max_deflection: float, observation_names: tuple[str, ...], command_names: tuple[str, ...],
+                 dt: float):
+        self.layers = [(np.ascontiguousarray(W, dtype=np.float32), np.asarray(b, dtype=np.float32))
+                       for W, b in layers]
+        self._hidden, self._output = self.layers[:-1], self.layers[-1]
+        self.observation_scale = np.asarray(observation_scale, dtype=float)
+        self.max_deflection = float(max_deflection)
+        self.observation_names = tuple(observation_names)
+        self.command_names = tuple(command_names)
+        self.dt = float(dt)
+
+    def reset(self, n_runs: int) -> None:
+        """Static map: nothing to reset."""
+
+    def action(self, normalised_obs: np.ndarray) -> np.ndarray:
+        """Squashed mean action in [-1, 1], shape (n, n_a), for normalised observations (n, n_obs)."""
+        x = np.asarray(normalised_obs, dtype=np.float32)
+        for W, b in self._hidden:
+            x = x @ W
+            x += b
+            np.maximum(x, 0.0, out=x)
+        x = x @ self._output[0]
+        x += self._output[1]
+        return np.tanh(x, out=x).astype(float)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """Flap commands [rad], shape (n_runs, n_cmd), for physical measurements (n_runs, n_obs)."""
+        return self.action(obs / self.observation_scale) * self.max_deflection
+
+    def save(self, path: str | Path) -> None:
+        arrays = {}
+        for i, (W, b) in enumerate(self.layers):
+            arrays[f"W{i}"], arrays[f"b{i}"] = W, b
+        arrays["observation_scale"] = self.observation_scale
+        meta = {"observation_names": list(self.observation_names), "command_names": list(self.command_names),
+                "dt": self.dt, "max_deflection_rad": self.max_deflection, "n_layers": len(self.layers),
+                "activation": "relu", "output": "tanh"}
+        save_controller_file(path, SAC_ACTOR_KIND, meta, arrays)
+
+
+def _load_sac_actor(arrays: dict, meta: dict) -> SACNumpyActor:
+    layers = [(arrays[f"W{i}"], arrays[f"b{i}"]) for i in range(int(meta["n_layers"]))]
+    return SACNumpyActor(layers, arrays["observation_scale"], meta["max_deflection_rad"],
+                         tuple(meta["observation_names"]), tuple(meta["command_names"]), meta["dt"])
+
+
+register_controller_kind(SAC_ACTOR_KIND, _load_sac_actor)

@@ -6,7 +6,7 @@ baselines and the wind-tunnel comparison so that every number in the project is 
 Peak-to-peak of a harmonic response
     The steady part only: the start-up transient is cut, the record is split into whole excitation cycles and
     the median of the per-cycle peak-to-peak values is taken (robust to noise and to a disturbed cycle). This
-    is exactly the processing applied to wind-tunnel records (:func:`pipeline.windtunnel.processing.
+    is exactly the processing applied to wind-tunnel records (:func:`pipeline.sim.peak_to_peak.
     steady_peak_to_peak`), so simulation and measurement are compared like for like.
 
 Chirp attenuation spectrum
@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal as sps
 
-from pipeline.windtunnel.processing import reduction_pct, steady_peak_to_peak
+from pipeline.sim.peak_to_peak import reduction_pct, steady_peak_to_peak
 
 __all__ = [
     "AttenuationSpectrum", "attenuation_db", "chirp_attenuation_spectrum", "harmonic_peak_to_peak",

@@ -1,9 +1,9 @@
-"""Discrete-time nonlinear actuator and sensor blocks (paper Section 2.5, Table 1).
+"""The flap actuator chain: discrete-time nonlinear actuator blocks (paper Section 2.5, Table 1).
 
 Two ways to run the same models:
 
-- :class:`ActuatorBank` and :class:`SensorBank` are stepped one controller sample at a time, vectorised over a
-  leading run axis and a flap/sensor axis. This is what a closed loop with a neural network in it needs. A step is
+- :class:`ActuatorBank` is stepped one controller sample at a time, vectorised over a leading run axis and a
+  flap axis. This is what a closed loop with a neural network in it needs. A step is
   a handful of in-place numpy calls on ``(n_runs, n_flaps)`` arrays, with no Python loop over runs or flaps.
 - :func:`simulate_actuators` runs a whole command history at once (open loop, e.g. the 10 kHz ground-test rig).
   The linear parts are filtered over the whole signal; only the rate limiter and the backlash, whose outputs
@@ -302,6 +302,8 @@ class ActuatorBank:
     rate limit on one flap mid-run).
     """
 
+    compiled_form = "actuator_bank"
+
     def __init__(self, params: ActuatorParams, dt: float, n_runs: int, n_flaps: int):
         if dt <= 0:
             raise ValueError(f"dt must be > 0, got {dt}")
@@ -356,7 +358,7 @@ class ActuatorBank:
         self.rate_limit_rads = rates
 
     def step_parameters(self) -> dict[str, Any]:
-        """What :meth:`step` uses now, for a compiled copy of it (:mod:`pipeline.verification.compiled_loop`).
+        """What :meth:`step` uses now, for a compiled copy of it (:mod:`pipeline.sim.compiled`).
 
         Per-flap arrays (n_flaps,): ``delays`` [samples, int], ``pole`` (lag ``a``), ``lag_gain`` (``(1-a)``
         times the scaling), ``scaling``, ``max_step`` (rate limit times dt [rad], inf = off), ``position_limit``
@@ -425,83 +427,3 @@ class ActuatorBank:
             np.minimum(self._flap_state, edge, out=self._flap_state)
             x = self._flap_state
         return np.array(x, copy=True)
-
-
-class SensorBank:
-    """Measurement delay, Gaussian noise and optional quantisation of ``n_sensors`` signals in ``n_runs`` runs.
-
-    ``step(values)`` takes the true values ``(n_runs, n_sensors)`` and returns the measurement
-    ``(n_runs, n_sensors)``: the value from ``round(delay_s/dt)`` samples ago plus noise of standard deviation
-    ``noise_std`` (scalar or per sensor; same units as the values), rounded to multiples of ``quantisation``
-    if given. ``rng`` (a numpy Generator or a seed) makes the noise reproducible. Noise is drawn in blocks of
-    samples for speed; the stream is the same as drawing one sample at a time.
-    """
-
-    _NOISE_BLOCK = 1024
-
-    def __init__(self, delay_s: float | None, noise_std: ParamValue, dt: float, n_runs: int, n_sensors: int,
-                 rng: np.random.Generator | int | None = None, quantisation: float | None = None):
-        self.dt = float(dt)
-        self.n_runs = int(n_runs)
-        self.n_sensors = int(n_sensors)
-        self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
-        self._delay = int(delay_in_samples(delay_s, dt, 1)[0])
-        std = np.zeros(n_sensors) if noise_std is None else np.broadcast_to(
-            np.asarray(noise_std, dtype=float), (n_sensors,)).copy()
-        if np.any(std < 0):
-            raise ValueError(f"noise std must be >= 0, got {std}")
-        self.noise_std = std
-        self._use_noise = bool(np.any(std > 0))
-        self.quantisation = quantisation if quantisation else None
-        self.reset()
-
-    @property
-    def delay_samples(self) -> int:
-        """The measurement delay in whole samples."""
-        return self._delay
-
-    @property
-    def uses_noise(self) -> bool:
-        return self._use_noise
-
-    def draw_noise(self, n_samples: int) -> np.ndarray:
-        """The noise that ``n_samples`` steps after :meth:`reset` would add, drawn now from the generator in the
-        blocks :meth:`step` draws (so the stream and the generator's final state are the same):
-        (n_drawn >= n_samples, n_runs, n_sensors), scaled by ``noise_std``. For a compiled copy of the step."""
-        n_blocks = -(-int(n_samples) // self._NOISE_BLOCK)
-        noise = self.rng.standard_normal((n_blocks * self._NOISE_BLOCK, self.n_runs, self.n_sensors))
-        noise *= self.noise_std
-        return noise
-
-    def reset(self, n_runs: int | None = None) -> None:
-        """Empty the delay line (zeros) and discard buffered noise; the random stream continues."""
-        if n_runs is not None:
-            self.n_runs = int(n_runs)
-        self._buffer = np.zeros((self._delay + 1, self.n_runs, self.n_sensors))
-        self._write = 0
-        self._noise_block = np.empty((0, self.n_runs, self.n_sensors))
-        self._noise_next = 0
-
-    def step(self, values: np.ndarray) -> np.ndarray:
-        """Measured values ``(n_runs, n_sensors)`` for true ``values`` of the same shape."""
-        if self._delay:
-            self._buffer[self._write] = values
-            self._write = (self._write + 1) % (self._delay + 1)
-            measured = self._buffer[self._write].copy()  # the oldest entry: written delay samples ago
-        else:
-            measured = np.array(values, dtype=float, copy=True)
-        if self._use_noise:
-            if self._noise_next == self._noise_block.shape[0]:
-                self._noise_block = self.rng.standard_normal((self._NOISE_BLOCK, self.n_runs, self.n_sensors))
-                self._noise_block *= self.noise_std
-                self._noise_next = 0
-            measured += self._noise_block[self._noise_next]
-            self._noise_next += 1
-        if self.quantisation is not None:
-            measured = quantise(measured, self.quantisation)
-        return measured
-
-
-def quantise(values: np.ndarray, step: float) -> np.ndarray:
-    """Round ``values`` to the nearest multiple of ``step`` (a digital sensor's resolution)."""
-    return np.round(np.asarray(values) / step) * step

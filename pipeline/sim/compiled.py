@@ -1,6 +1,6 @@
-"""Compiled (numba, nopython) per-sample loop of :func:`pipeline.verification.closed_loop.simulate`.
+"""Compiled (numba, nopython) per-sample loop of :func:`pipeline.sim.engine.simulate`.
 
-The numpy loop of :mod:`~pipeline.verification.closed_loop` spends about 1 us per numpy call, and one sample of a
+The numpy loop of :mod:`~pipeline.sim.engine` spends about 1 us per numpy call, and one sample of a
 nonlinear closed loop with a SAC actor takes some 30 of them. Here the same loop -- modal flap-path plant, sensor
 delay and noise, controllers, actuator chain -- is one compiled function, a few microseconds per sample.
 
@@ -8,13 +8,13 @@ What it computes is exactly what the numpy loop computes (same sampling conventi
 blocks, same noise stream); only the order of floating-point summations differs, so results agree to round-off
 (the SAC actor is evaluated in float32 in both, where round-off is ~1e-7 relative). Supported:
 
-- controllers: :class:`~pipeline.control.export.SACNumpyActor` (dense float32 ReLU layers, tanh, scaling) and the
-  linear baselines :class:`~pipeline.control.baselines.controllers.StaticGainController` and
-  :class:`~pipeline.control.baselines.controllers.LinearStateSpaceController` (with clipping and anti-windup);
-- actuators: None (the model's linear actuators) or an :class:`~pipeline.actuators.blocks.ActuatorBank` (dead
+- controllers: :class:`~pipeline.sim.controllers.SACNumpyActor` (dense float32 ReLU layers, tanh, scaling) and the
+  linear baselines :class:`~pipeline.sim.controllers.StaticGainController` and
+  :class:`~pipeline.sim.controllers.LinearStateSpaceController` (with clipping and anti-windup);
+- actuators: None (the model's linear actuators) or an :class:`~pipeline.sim.actuators.ActuatorBank` (dead
   time, scaling, lag, rate limit, position limit, backlash, each per flap) with rate-limit events made by
-  :func:`~pipeline.verification.closed_loop.rate_limit_event`;
-- sensors: None or a :class:`~pipeline.actuators.blocks.SensorBank` (delay, noise, quantisation). The noise is
+  :func:`~pipeline.sim.engine.rate_limit_event`;
+- sensors: None or a :class:`~pipeline.sim.sensors.SensorBank` (delay, noise, quantisation). The noise is
   drawn before the loop from the bank's generator, in the blocks the bank itself would draw, so the stream and
   the generator's final state are the numpy path's.
 
@@ -42,10 +42,9 @@ import numba
 import numpy as np
 from numba import njit
 
-from pipeline.actuators.blocks import ActuatorBank, SensorBank
-from pipeline.control.baselines.controllers import LinearStateSpaceController, StaticGainController
-from pipeline.control.export import SACNumpyActor
-from pipeline.verification.closed_loop import OFF, RateLimitChange
+from pipeline.sim.actuators import ActuatorBank
+from pipeline.sim.sensors import SensorBank
+from pipeline.sim.engine import OFF
 
 MLP, LINEAR = 0, 1  # controller kinds in the packed table
 
@@ -98,21 +97,29 @@ scaled by the standard deviation (unused when ``use_noise`` is false), quantisat
 
 # ---- what can be compiled -----------------------------------------------------------------------------------
 
-def _controller_supported(controller) -> bool:
-    return type(controller) in (SACNumpyActor, StaticGainController, LinearStateSpaceController)
+CONTROLLER_FORMS = ("mlp", "static_gain", "linear_state_space")
+
+
+def compiled_form(part) -> str | None:
+    """The compiled form a part (controller, bank, event action) declares in its own class, else None.
+
+    Declared by the class itself (``vars(type(part))``), not inherited: a subclass that changes what a part
+    does must not silently run as its parent's compiled copy.
+    """
+    return vars(type(part)).get("compiled_form")
 
 
 def unsupported(controllers: Sequence, actuators, sensors, actuator_events: Sequence) -> str | None:
     """Why this simulation cannot run compiled (None when it can): the first unsupported part, in words."""
     for c in controllers:
-        if not _controller_supported(c):
-            return f"controller of type {type(c).__name__} has no compiled form"
-    if actuators is not None and type(actuators) is not ActuatorBank:
-        return f"actuator bank of type {type(actuators).__name__} has no compiled form"
-    if sensors is not None and type(sensors) is not SensorBank:
-        return f"sensor bank of type {type(sensors).__name__} has no compiled form"
+        if compiled_form(c) not in CONTROLLER_FORMS:
+            return f"controller of type {type(c).__name__} declares no compiled form"
+    if actuators is not None and compiled_form(actuators) != "actuator_bank":
+        return f"actuator bank of type {type(actuators).__name__} declares no compiled form"
+    if sensors is not None and compiled_form(sensors) != "sensor_bank":
+        return f"sensor bank of type {type(sensors).__name__} declares no compiled form"
     for _, action in actuator_events:
-        if not isinstance(action, RateLimitChange):
+        if compiled_form(action) != "rate_limit_change":
             return "actuator events other than rate_limit_event have no compiled form"
     return None
 
@@ -144,7 +151,7 @@ def pack_controllers(controllers: Sequence, hold: Sequence[int], obs_index: Sequ
     n_matrix = dict.fromkeys("ABCDE", 0)
     for c in controllers:
         n_obs, n_cmd = len(c.observation_names), len(c.command_names)
-        if type(c) is SACNumpyActor:
+        if compiled_form(c) == "mlp":
             sizes = [W.shape for W, _ in c.layers]
             if sizes[0][0] != n_obs or sizes[-1][1] != n_cmd or any(
                     a[1] != b[0] for a, b in zip(sizes[:-1], sizes[1:])):
@@ -166,7 +173,7 @@ def pack_controllers(controllers: Sequence, hold: Sequence[int], obs_index: Sequ
             kind.append(LINEAR)
             obs_scale.append(np.ones(n_obs))
             max_deflection.append(0.0)
-            if type(c) is StaticGainController:
+            if compiled_form(c) == "static_gain":
                 A, B, C, D, E = np.zeros(0), np.zeros(0), np.zeros(0), c.gain, np.zeros(0)
                 n_x = 0
             else:
@@ -270,7 +277,7 @@ def run_loop(plant: Plant, controllers: Controllers, actuators: Actuators, senso
 
 
 def modal_response(realisation, u: np.ndarray) -> np.ndarray:
-    """:meth:`ModalRealisation.response <pipeline.verification.modal_plant.ModalRealisation.response>` compiled:
+    """:meth:`ModalRealisation.response <pipeline.sim.realisation.ModalRealisation.response>` compiled:
     output history (n_runs, n_y, n_t) for the input history ``u`` (n_runs, n_u, n_t), from rest.
 
     The same recursions, one pass over time for all modes (no per-mode temporaries); the sums over modes are

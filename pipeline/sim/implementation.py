@@ -1,8 +1,10 @@
-"""The verification plant: the linear ASE model plus the nonlinear actuator and sensor blocks (paper Sec. 2.5).
+"""The implementation-aware plant: the linear ASE model plus the nonlinear actuator and sensor chains (paper
+Sec. 2.5, Table 1).
 
-:class:`VerificationPlant` holds what is needed to build fresh actuator and sensor banks for a batch of runs,
-and :meth:`VerificationPlant.simulate` runs :func:`pipeline.verification.closed_loop.simulate` with them. With
-``nonlinear=False`` it is the linear plant the policies were trained on (model actuators, ideal sensors).
+:class:`ImplementationPlant` holds what is needed to build fresh actuator and sensor banks for a batch of runs,
+and :meth:`ImplementationPlant.simulate` runs :func:`pipeline.sim.engine.simulate` with them. With
+``nonlinear=False`` it is the linear plant (model actuators, ideal sensors). Verification, the virtual tunnel,
+the comparison and the training checkpoints all build their plants from it.
 """
 
 from __future__ import annotations
@@ -13,15 +15,16 @@ from typing import Sequence
 
 import numpy as np
 
-from pipeline.actuators.blocks import ActuatorBank, ActuatorParams, SensorBank
+from pipeline.sim.actuators import ActuatorBank, ActuatorParams
+from pipeline.sim.sensors import SensorBank
 from pipeline.io.ase_model import ASEModel, FLAP_NAMES
 from pipeline.io.errors import InputError
-from pipeline.verification.closed_loop import measured_accelerometers, simulate
+from pipeline.sim.engine import measured_accelerometers, simulate
 
 
 @dataclass
-class VerificationPlant:
-    """Nonlinear blocks of the verification plant.
+class ImplementationPlant:
+    """Nonlinear blocks of the implementation-aware plant.
 
     ``actuators``: parameters of the four flap actuators; ``sensor_delay_s`` [s] and ``sensor_noise_ms2``
     [m/s^2, 1 sigma] of the accelerometers; ``seed`` seeds the noise (each simulation draws a new stream from
@@ -39,9 +42,9 @@ class VerificationPlant:
     def __post_init__(self):
         self._rng = np.random.default_rng(self.seed)
 
-    def linear(self) -> "VerificationPlant":
+    def linear(self) -> "ImplementationPlant":
         """The same plant with every nonlinear block off (the training plant)."""
-        return VerificationPlant(actuators=None, seed=self.seed, nonlinear=False, source="linear")
+        return ImplementationPlant(actuators=None, seed=self.seed, nonlinear=False, source="linear")
 
     def describe(self) -> dict:
         """Provenance of the blocks, for dataset attributes."""
@@ -68,7 +71,7 @@ class VerificationPlant:
                         schedule=schedule, actuator_events=actuator_events)
 
 
-def verification_plant(cfg, identified_path: str | Path | None) -> VerificationPlant:
+def verification_plant(cfg, identified_path: str | Path | None) -> ImplementationPlant:
     """The plant of the ``verify`` stage: identified actuators if ``cfg.verify.actuator_source`` is
     ``identified`` (file ``identified_path``), Table 1 values from ``cfg.actuators`` if ``table1``."""
     source = str(cfg.verify.actuator_source)
@@ -81,6 +84,6 @@ def verification_plant(cfg, identified_path: str | Path | None) -> VerificationP
         params = ActuatorParams.from_config(cfg.actuators, FLAP_NAMES)
     else:
         raise InputError("verify.actuator_source", "actuator_source", "'identified' or 'table1'", repr(source))
-    return VerificationPlant(actuators=params, sensor_delay_s=float(cfg.actuators.sensor_delay_s),
+    return ImplementationPlant(actuators=params, sensor_delay_s=float(cfg.actuators.sensor_delay_s),
                              sensor_noise_ms2=float(cfg.actuators.sensor_noise_ms2) * bool(cfg.verify.sensor_noise),
                              seed=int(cfg.seed), source=source)

@@ -5,7 +5,7 @@ This is the one simulator behind verification, the virtual wind tunnel, training
 Plant and sampling
 ------------------
 The discrete (ZOH, 1 ms) ASE model is linear, so its response splits into the response to the gust, which is
-known in advance and is computed for the whole time series at once (:mod:`pipeline.verification.modal_plant`),
+known in advance and is computed for the whole time series at once (:mod:`pipeline.sim.realisation`),
 and the response to the flap commands, which depends on the controller and is stepped sample by sample. The
 per-sample loop therefore carries only the flap-excited modes seen by the controller's sensors; the recorded
 outputs are rebuilt after the loop from the (gust, flap-input) histories by the same vectorised modal filter.
@@ -18,7 +18,7 @@ exactly the linear model's outputs for the inputs that were applied.
 Nonlinear actuators
 -------------------
 The model contains a linear first-order actuator per flap (state = realised deflection, ``delta[k+1] =
-a delta[k] + b cmd[k]`` after ZOH). An :class:`~pipeline.actuators.blocks.ActuatorBank` replaces it by choosing,
+a delta[k] + b cmd[k]`` after ZOH). An :class:`~pipeline.sim.actuators.ActuatorBank` replaces it by choosing,
 at every sample, the model's actuator input such that the model's actuator state lands exactly on the bank's
 output: ``u_eff[k] = (delta_bank[k+1] - a delta_bank[k]) / b``. The aeroelastic part then sees precisely the
 bank's deflection sequence (with the flap rate and acceleration terms the model derives from it), and a bank
@@ -31,7 +31,7 @@ deflections are observed as realised (the Hall sensors are taken as ideal, paper
 
 Engines
 -------
-The per-sample loop exists twice: compiled with numba (:mod:`pipeline.verification.compiled_loop`, for the
+The per-sample loop exists twice: compiled with numba (:mod:`pipeline.sim.compiled`, for the
 exported SAC actor, the linear baselines, ``ActuatorBank``, ``SensorBank`` and :func:`rate_limit_event`) and in
 numpy (:func:`_run_loop`, for any object with the interfaces). ``simulate(engine="auto")`` takes the compiled one
 when it can; both compute the same thing and agree to round-off.
@@ -45,9 +45,9 @@ from typing import Callable, Sequence
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from pipeline.control.controller import Controller
+from pipeline.sim.controller import Controller
 from pipeline.io.ase_model import ASEModel, FLAP_NAMES
-from pipeline.verification.modal_plant import ModalRealisation, modal_realisation
+from pipeline.sim.realisation import ModalRealisation, modal_realisation
 
 GUST_INPUT = "gust_angle"
 FLAP_COMMAND_INPUTS = tuple(f"{flap}_cmd" for flap in FLAP_NAMES)
@@ -136,6 +136,7 @@ class RateLimitChange:
 
     flap: int
     rate_limit_rads: float
+    compiled_form = "rate_limit_change"  # class attribute (not a field): the compiled engine applies it itself
 
     def __call__(self, bank) -> None:
         limits = np.array(bank.rate_limit_rads, dtype=float, copy=True)
@@ -191,7 +192,7 @@ def simulate(
         single controller, or int controller indices with ``OFF`` (-1) for none. Inactive controllers are not
         evaluated; flaps no active controller commands get a zero command.
     actuator_events : ``(time_s, action(bank))`` pairs, e.g. :func:`rate_limit_event` (needs ``actuators``).
-    engine : the per-sample loop: ``"compiled"`` (numba, :mod:`~pipeline.verification.compiled_loop`; an error
+    engine : the per-sample loop: ``"compiled"`` (numba, :mod:`~pipeline.sim.compiled`; an error
         if a part has no compiled form), ``"numpy"`` (any controller, bank or event callable), or ``"auto"``
         (compiled when every part has a compiled form, else numpy). Both give the same result to round-off;
         ``result.info["engine"]`` says which ran. After a compiled run the banks and controllers are reset (the
@@ -213,9 +214,9 @@ def _choose_engine(engine: str, controllers, actuators, sensors, actuator_events
         return "numpy"
     if not controllers:
         return "compiled"  # open loop: only the gust response, which always has a compiled form
-    from pipeline.verification import compiled_loop
+    from pipeline.sim import compiled
 
-    reason = compiled_loop.unsupported(controllers, actuators, sensors, actuator_events)
+    reason = compiled.unsupported(controllers, actuators, sensors, actuator_events)
     if reason is None:
         return "compiled"
     if engine == "compiled":
@@ -283,7 +284,7 @@ def _gust_response(model: ASEModel, signals: Sequence[str], gust: np.ndarray, co
     """Open-loop response of ``signals`` to the gust histories (n_runs, n_t): (n_runs, n_sig, n_t).
 
     Identical gust rows (e.g. one chirp for every run) are simulated once. ``compiled``: the modal filter runs
-    compiled (:func:`compiled_loop.modal_response`) instead of one ``lfilter`` per mode.
+    compiled (:func:`pipeline.sim.compiled.modal_response`) instead of one ``lfilter`` per mode.
     """
     if not signals:
         return np.zeros((gust.shape[0], 0, gust.shape[1]))
@@ -293,7 +294,7 @@ def _gust_response(model: ASEModel, signals: Sequence[str], gust: np.ndarray, co
     unique = gust[np.unique(inverse, return_index=True)[1]]
     realisation = modal_realisation(model, (GUST_INPUT,), signals)
     if compiled and isinstance(realisation, ModalRealisation):
-        from pipeline.verification.compiled_loop import modal_response
+        from pipeline.sim.compiled import modal_response
 
         return modal_response(realisation, unique[:, None, :])[inverse]
     return realisation.response(unique[:, None, :])[inverse]
@@ -346,19 +347,19 @@ def _active_anywhere(sched: np.ndarray, n_controllers: int) -> np.ndarray:
 
 def _run_compiled_loop(model, controllers, sched, hold, command_index, obs_index, acc_index, obs_names, obs_gust,
                        outputs, actuators, sensors, actuator_events):
-    """:func:`_run_loop` compiled (see :mod:`~pipeline.verification.compiled_loop`); same arguments, same result."""
-    from pipeline.verification import compiled_loop
+    """:func:`_run_loop` compiled (see :mod:`~pipeline.sim.compiled`); same arguments, same result."""
+    from pipeline.sim import compiled
 
     n_runs, _, n_t = obs_gust.shape
     events, event_samples = _sorted_events(actuator_events, model.dt)
     lag = actuator_lag_coefficients(model)[1:] if actuators is not None else None
-    packed_actuators = compiled_loop.pack_actuators(actuators, lag, events, event_samples, len(FLAP_NAMES))
-    packed_sensors = compiled_loop.pack_sensors(sensors, acc_index, n_runs, n_t)
+    packed_actuators = compiled.pack_actuators(actuators, lag, events, event_samples, len(FLAP_NAMES))
+    packed_sensors = compiled.pack_sensors(sensors, acc_index, n_runs, n_t)
     for c in controllers:
         c.reset(n_runs)
-    histories = compiled_loop.run_loop(
-        compiled_loop.pack_plant(*_loop_plant(model, obs_names, outputs)),
-        compiled_loop.pack_controllers(controllers, hold, obs_index, command_index), packed_actuators,
+    histories = compiled.run_loop(
+        compiled.pack_plant(*_loop_plant(model, obs_names, outputs)),
+        compiled.pack_controllers(controllers, hold, obs_index, command_index), packed_actuators,
         packed_sensors, sched, _active_anywhere(sched, len(controllers)), obs_gust, len(outputs))
     # leave the banks as a numpy run would have found them plus the events' changes (their states at rest)
     if actuators is not None:

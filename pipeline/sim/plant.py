@@ -8,7 +8,7 @@ multiply per mode instead of a dense ``n_x^2`` step, and only the task's outputs
 The gust states of the ASE model (penetration-delay chain) are driven by the gust alone; they make ``Ad``
 defective, and the flap path does not need them, so they are removed before the flap path is diagonalised.
 The diagonalisation itself is the verification simulator's
-(:func:`pipeline.verification.modal_plant.modal_realisation`: conjugate pairs kept once, negligible modes dropped,
+(:func:`pipeline.sim.realisation.modal_realisation`: conjugate pairs kept once, negligible modes dropped,
 dense fallback), so training and verification step the same plant.
 """
 
@@ -21,7 +21,7 @@ from typing import Sequence
 import numpy as np
 
 from pipeline.io.ase_model import ASEModel
-from pipeline.verification.modal_plant import ModalRealisation, modal_realisation
+from pipeline.sim.realisation import ModalRealisation, modal_realisation
 
 GUST_INPUT = "gust_angle"
 GUST_STATE_GROUP = "gust"

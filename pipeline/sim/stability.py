@@ -2,7 +2,7 @@
 
 The policy is a static nonlinear map ``u = pi(y)``; near the trim point (no gust, flaps neutral) it acts as the
 gain ``K = d pi / d y`` at ``y = 0`` (central finite differences on the controller itself, so any exported form
-is analysed the same way). With the sampling convention of :mod:`pipeline.verification.closed_loop` --
+is analysed the same way). With the sampling convention of :mod:`pipeline.sim.engine` --
 ``y[k] = C x[k] + D u[k-1]``, ``u[k] = K y[k]`` -- the discrete closed loop has the state ``[x; u_prev]``.
 
 Margins are loop-at-a-time at the flap command of a single-command policy: the loop is broken between the policy
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.control.controller import Controller
+from pipeline.sim.controller import Controller
 from pipeline.io.ase_model import ASEModel
 
 

@@ -13,6 +13,9 @@ Conventions
 - ``__call__(obs)`` takes ``obs`` of shape ``(n_runs, n_obs)`` and returns ``(n_runs, n_cmd)``; it is called
   once per controller sample ``dt`` (1 ms). Dynamic controllers keep their state per run and are reset with
   ``reset(n_runs)`` before a simulation.
+- ``compiled_form`` (optional class attribute): the name of the controller's form in the compiled engine
+  (:mod:`pipeline.sim.compiled`). Only a class that sets it *itself* runs compiled -- a subclass that changes the
+  behaviour and does not declare it runs in the NumPy engine, never as its parent's compiled copy.
 """
 
 from __future__ import annotations
@@ -49,9 +52,9 @@ def active_flaps(controller: Controller) -> tuple[str, ...]:
 _LOADERS: dict[str, "callable"] = {}
 _KIND_MODULES = {
     # kind -> module that registers it (imported lazily so loading needs no prior import)
-    "sac_numpy_actor": "pipeline.control.export",
-    "static_gain": "pipeline.control.baselines",
-    "linear_state_space": "pipeline.control.baselines",
+    "sac_numpy_actor": "pipeline.sim.controllers",
+    "static_gain": "pipeline.sim.controllers",
+    "linear_state_space": "pipeline.sim.controllers",
 }
 
 

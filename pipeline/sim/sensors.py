@@ -1,0 +1,95 @@
+"""The accelerometer measurement chain after the model's anti-aliasing filter: delay, noise, quantisation.
+
+The anti-aliasing filter itself is part of the assembled ASE model (``model.sensor_filter``); what the
+real-time computer adds on top of the filtered signal -- a transport delay, measurement noise and the ADC's
+resolution (paper Table 1) -- is stepped here, one controller sample at a time, vectorised over runs.
+The compiled engine (:mod:`pipeline.sim.compiled`) packs a :class:`SensorBank` into arrays and runs the same
+step; a test holds the two equal.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.sim.actuators import ParamValue, delay_in_samples
+
+
+class SensorBank:
+    """Measurement delay, Gaussian noise and optional quantisation of ``n_sensors`` signals in ``n_runs`` runs.
+
+    ``step(values)`` takes the true values ``(n_runs, n_sensors)`` and returns the measurement
+    ``(n_runs, n_sensors)``: the value from ``round(delay_s/dt)`` samples ago plus noise of standard deviation
+    ``noise_std`` (scalar or per sensor; same units as the values), rounded to multiples of ``quantisation``
+    if given. ``rng`` (a numpy Generator or a seed) makes the noise reproducible. Noise is drawn in blocks of
+    samples for speed; the stream is the same as drawing one sample at a time.
+    """
+
+    compiled_form = "sensor_bank"
+    _NOISE_BLOCK = 1024
+
+    def __init__(self, delay_s: float | None, noise_std: ParamValue, dt: float, n_runs: int, n_sensors: int,
+                 rng: np.random.Generator | int | None = None, quantisation: float | None = None):
+        self.dt = float(dt)
+        self.n_runs = int(n_runs)
+        self.n_sensors = int(n_sensors)
+        self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        self._delay = int(delay_in_samples(delay_s, dt, 1)[0])
+        std = np.zeros(n_sensors) if noise_std is None else np.broadcast_to(
+            np.asarray(noise_std, dtype=float), (n_sensors,)).copy()
+        if np.any(std < 0):
+            raise ValueError(f"noise std must be >= 0, got {std}")
+        self.noise_std = std
+        self._use_noise = bool(np.any(std > 0))
+        self.quantisation = quantisation if quantisation else None
+        self.reset()
+
+    @property
+    def delay_samples(self) -> int:
+        """The measurement delay in whole samples."""
+        return self._delay
+
+    @property
+    def uses_noise(self) -> bool:
+        return self._use_noise
+
+    def draw_noise(self, n_samples: int) -> np.ndarray:
+        """The noise that ``n_samples`` steps after :meth:`reset` would add, drawn now from the generator in the
+        blocks :meth:`step` draws (so the stream and the generator's final state are the same):
+        (n_drawn >= n_samples, n_runs, n_sensors), scaled by ``noise_std``. For a compiled copy of the step."""
+        n_blocks = -(-int(n_samples) // self._NOISE_BLOCK)
+        noise = self.rng.standard_normal((n_blocks * self._NOISE_BLOCK, self.n_runs, self.n_sensors))
+        noise *= self.noise_std
+        return noise
+
+    def reset(self, n_runs: int | None = None) -> None:
+        """Empty the delay line (zeros) and discard buffered noise; the random stream continues."""
+        if n_runs is not None:
+            self.n_runs = int(n_runs)
+        self._buffer = np.zeros((self._delay + 1, self.n_runs, self.n_sensors))
+        self._write = 0
+        self._noise_block = np.empty((0, self.n_runs, self.n_sensors))
+        self._noise_next = 0
+
+    def step(self, values: np.ndarray) -> np.ndarray:
+        """Measured values ``(n_runs, n_sensors)`` for true ``values`` of the same shape."""
+        if self._delay:
+            self._buffer[self._write] = values
+            self._write = (self._write + 1) % (self._delay + 1)
+            measured = self._buffer[self._write].copy()  # the oldest entry: written delay samples ago
+        else:
+            measured = np.array(values, dtype=float, copy=True)
+        if self._use_noise:
+            if self._noise_next == self._noise_block.shape[0]:
+                self._noise_block = self.rng.standard_normal((self._NOISE_BLOCK, self.n_runs, self.n_sensors))
+                self._noise_block *= self.noise_std
+                self._noise_next = 0
+            measured += self._noise_block[self._noise_next]
+            self._noise_next += 1
+        if self.quantisation is not None:
+            measured = quantise(measured, self.quantisation)
+        return measured
+
+
+def quantise(values: np.ndarray, step: float) -> np.ndarray:
+    """Round ``values`` to the nearest multiple of ``step`` (a digital sensor's resolution)."""
+    return np.round(np.asarray(values) / step) * step
