@@ -70,7 +70,7 @@ stages:
       - pipeline/actuators/identify.py
       - pipeline/actuators/identification.py
       - pipeline/actuators/identify_outputs.py
-      - pipeline/actuators/identified_file.py
+      - pipeline/sim/identified_file.py
       - pipeline/actuators/rig_format.py
       - pipeline/sim/actuators.py
       - pipeline/sim/sensors.py
@@ -206,7 +206,7 @@ stages:
       - pipeline/verification
       - pipeline/sim/actuators.py
       - pipeline/sim/sensors.py
-      - pipeline/actuators/identified_file.py
+      - pipeline/sim/identified_file.py
       - pipeline/io/ase_model.py
       - pipeline/sim/controller.py
       - pipeline/control/export.py
@@ -287,7 +287,7 @@ stages:
       - pipeline/sim/peak_to_peak.py
       - pipeline/sim/actuators.py
       - pipeline/sim/sensors.py
-      - pipeline/actuators/identified_file.py
+      - pipeline/sim/identified_file.py
       - pipeline/io/ase_model.py
     params:
       - controllers

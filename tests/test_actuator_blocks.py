@@ -7,7 +7,7 @@ import pytest
 
 from pipeline.sim.actuators import (ActuatorBank, ActuatorParams, backlash, backlash_describing_function, simulate_actuators)
 from pipeline.sim.sensors import SensorBank
-from pipeline.actuators.identified_file import read_identified_params, write_identified_params
+from pipeline.sim.identified_file import read_identified_params, write_identified_params
 from pipeline.config import load_params
 from pipeline.io.errors import InputError
 

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.actuators.identification import FlapIdentification, identify_flap
-from pipeline.actuators.identified_file import write_identified_params
+from pipeline.sim.identified_file import write_identified_params
 from pipeline.actuators.identify_outputs import accuracy_metrics, fit_datasets, plot_identification, write_fits
 from pipeline.actuators.rig_format import RigRecord, read_rig_record
 from pipeline.config import config_hash, load_params

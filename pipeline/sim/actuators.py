@@ -110,7 +110,7 @@ class ActuatorParams:
     @classmethod
     def from_identified(cls, path: str | Path, flaps: Sequence[str] | None = None) -> "ActuatorParams":
         """Parameters identified from ground tests (the ``identify`` stage's JSON file), for ``flaps``."""
-        from pipeline.actuators.identified_file import read_identified_params
+        from pipeline.sim.identified_file import read_identified_params
 
         return read_identified_params(path, flaps)
 
