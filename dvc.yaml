@@ -149,6 +149,7 @@ stages:
     do:
       cmd: python -m pipeline.control.train ${item}
       deps:
+        - data/actuators
         - data/models/ase_30ms.nc
         - data/models/ase_40ms.nc
         - data/models/ase_50ms.nc
@@ -157,16 +158,10 @@ stages:
         - pipeline/control/task.py
         - pipeline/control/simulator.py
         - pipeline/control/env.py
-        - pipeline/sim/plant.py
         - pipeline/control/policy.py
+        - pipeline/sim
         - pipeline/control/export.py
         - pipeline/control/evaluation.py
-        - pipeline/sim/gusts.py
-        - pipeline/sim/realisation.py
-        - pipeline/sim/engine.py
-        - pipeline/sim/compiled.py
-        - pipeline/sim/response.py
-        - pipeline/sim/stability.py
       params:
         - seed
         - train
@@ -174,6 +169,8 @@ stages:
         - actuators
         - mlflow
         - flow.airspeeds_ms
+        - paths.actuators
+        - verify.identified_file
       outs:
         - data/policies/${item}
         - plots/train/${item}

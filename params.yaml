@@ -343,8 +343,16 @@ train:
     train_freq_steps: 5
     gradient_steps: 1
     stagger_starts: true
+  plant:
+    actuators: linear
+    dead_time: true
+    lag: true
+    rate_limit: true
+    position_limit: true
+    backlash: true
+    sensor_delay: false
+    sensor_noise: false
   robust:
-    nonlinear_blocks: false
     randomise_airspeed: false
     airspeeds_ms:
     - 30.0

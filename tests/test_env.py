@@ -7,10 +7,14 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 from pipeline.config import compose_config
 from pipeline.control.env import GLAEnv, GLAVecEnv, staggered_offsets, training_plant
-from pipeline.control.simulator import NonlinearBlocks
+from pipeline.control.simulator import TrainingEffects
 from pipeline.control.task import task_from_config
 from pipeline.io.errors import ConfigError
+from pipeline.io.ase_model import FLAP_NAMES
 from pipeline.model.toy import toy_ase_model
+from pipeline.sim.actuators import PARAMETER_NAMES, ActuatorBank, ActuatorParams
+from pipeline.sim.controllers import SACNumpyActor
+from pipeline.sim.sensors import SensorBank
 
 SHORT_EPISODE = ["gust.chirp.sweep_s=0.25", "gust.chirp.duration_s=0.3", "gust.chirp.f0_hz=2.0"]
 
@@ -134,28 +138,106 @@ def test_airspeed_randomisation_draws_plants_per_episode(model):
     assert not np.allclose(y[index == 0][0], y[index == 1][0])
 
 
-def test_nonlinear_blocks_delay_the_command_by_the_dead_time(model):
-    task = make_task(model)
-    blocks = NonlinearBlocks(dead_time_steps=6, rate_limit=1e6, backlash=0.0, position_limit=1.0,
-                             sensor_delay_steps=0, sensor_noise=0.0)
-    vec = GLAVecEnv([training_plant(model, task)], task, 1, stagger=False, nonlinear=blocks)
-    vec.reset()
-    applied = []
-    for k in range(10):
-        vec.step(np.array([[0.0, 1.0 if k == 0 else 0.0]], dtype=np.float32))
-        applied.append(vec.sim.command[0, 1])
-    assert np.flatnonzero(np.array(applied))[0] == 6
+# ---- the training plant is the simulation core's plant -----------------------------------------------------
+
+# Limits tight enough for the small test actor's commands (about 1 deg) to meet each of them.
+TABLE1 = ActuatorParams(time_constant_s=0.011, dead_time_s=0.006, position_limit_rad=np.deg2rad(0.4),
+                        rate_limit_rads=np.deg2rad(30.0), backlash_rad=np.deg2rad(0.3), scaling=None,
+                        flaps=("flap3", "flap4"))
+ONLY = {  # one effect at a time: (actuator parameters or None, sensor delay [s], sensor noise [m/s^2])
+    "none": (None, 0.0, 0.0),
+    # (a lag equal to the model's own actuator lag reproduces the linear model: use a slower one)
+    "lag": (TABLE1.with_values(time_constant_s=0.03, dead_time_s=None, position_limit_rad=None,
+                               rate_limit_rads=None, backlash_rad=None), 0.0, 0.0),
+    "dead_time": (TABLE1.with_values(time_constant_s=None, position_limit_rad=None, rate_limit_rads=None,
+                                     backlash_rad=None), 0.0, 0.0),
+    "rate_limit": (TABLE1.with_values(dead_time_s=None, position_limit_rad=None, backlash_rad=None), 0.0, 0.0),
+    "position_limit": (TABLE1.with_values(dead_time_s=None, rate_limit_rads=None, backlash_rad=None), 0.0, 0.0),
+    "backlash": (TABLE1.with_values(dead_time_s=None, position_limit_rad=None, rate_limit_rads=None), 0.0, 0.0),
+    "sensor_delay": (None, 0.003, 0.0),
+    "sensor_noise": (None, 0.0, 0.5),
+    "all": (TABLE1, 0.003, 0.5),
+}
 
 
-def test_rate_limit_and_backlash_shape_the_command(model):
+def _closed_loop_in_env(model, task, actor, effects, seed):
+    """Observations (n_t, n_obs) [physical units] of the env in closed loop with ``actor``'s mean action."""
+    vec = GLAVecEnv([training_plant(model, task)], task, 1, stagger=False, effects=effects, seed=seed)
+    obs = vec.reset()
+    history = [obs[0] * task.observation_scale]
+    for _ in range(task.n_steps - 1):
+        obs, _, _, _ = vec.step(actor.action(obs.astype(float)).astype(np.float32))
+        history.append(obs[0] * task.observation_scale)
+    return np.array(history)
+
+
+@pytest.mark.parametrize("effect", list(ONLY))
+def test_each_effect_steps_the_env_as_the_verification_engine_does(model, effect):
+    """The env and :func:`pipeline.sim.engine.simulate` close the same loop (same actor, gust, actuator and sensor
+    chains, same noise stream) and see the same measurements, sample by sample. The env steps the flap path in
+    single precision (and feeds the actor float32 observations), hence the tolerance; each effect changes the
+    measurements by far more than it (checked against the linear loop)."""
+    from pipeline.sim.engine import simulate
+
+    task = make_task(model, "gust.chirp.duration_s=0.4", "gust.chirp.sweep_s=0.35")
+    actor = sac_actor(task.observation_names, task.command_names, task.observation_scale, task.max_deflection,
+                      model.dt)
+    params, delay, noise = ONLY[effect]
+    seed = 3
+    env_obs = _closed_loop_in_env(model, task, actor, TrainingEffects(params, delay, noise), seed)
+
+    banks = {}
+    if params is not None:
+        full = ActuatorParams(**{name: _four_flaps(getattr(params, name)) for name in PARAMETER_NAMES},
+                              flaps=FLAP_NAMES)
+        banks["actuators"] = ActuatorBank(full, model.dt, 1, 4)
+    if delay or noise:
+        noise_rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[1])  # the env's noise stream
+        banks["sensors"] = SensorBank(delay, noise, model.dt, 1, len(task.sensors), rng=noise_rng)
+    result = simulate(model, actor, task.gust, outputs=(), engine="numpy", **banks)
+    engine_obs = result.observations[0].T
+    linear_obs = simulate(model, actor, task.gust, outputs=()).observations[0].T
+
+    scale = np.abs(linear_obs).max(axis=0)
+    np.testing.assert_allclose(env_obs / scale, engine_obs / scale, rtol=0, atol=2e-4)
+    if effect != "none":
+        assert np.abs((engine_obs - linear_obs) / scale).max() > 50 * 2e-4
+
+
+def _four_flaps(value):
+    """A flap3/flap4 parameter as the four-flap array of a full bank (flaps 1-2 idle, their values unused)."""
+    if value is None:
+        return None
+    value = np.broadcast_to(np.asarray(value, dtype=float), (2,))
+    return np.r_[value[:1], value[:1], value]
+
+
+def sac_actor(observations, commands, scale, max_deflection, dt, seed=0) -> SACNumpyActor:
+    """A SAC-shaped actor (64-32 trunk, 16 mean branch) with random weights, gain small enough to stay stable."""
+    rng = np.random.default_rng(seed)
+    sizes = [len(observations), 64, 32, 16, len(commands)]
+    layers = [(rng.normal(0, 1 / np.sqrt(a), (a, b)), rng.normal(0, 0.05, b)) for a, b in zip(sizes[:-1], sizes[1:])]
+    return SACNumpyActor(layers, scale, max_deflection, observations, commands, dt)
+
+
+def test_training_effects_from_config_follow_the_switches(model, tmp_path):
+    from pipeline.control.training import training_effects
+
     task = make_task(model)
-    blocks = NonlinearBlocks(dead_time_steps=0, rate_limit=np.deg2rad(700.0), backlash=np.deg2rad(1.0),
-                             position_limit=np.deg2rad(16.0), sensor_delay_steps=3, sensor_noise=0.0)
-    vec = GLAVecEnv([training_plant(model, task)], task, 1, stagger=False, nonlinear=blocks)
-    vec.reset()
-    vec.step(np.array([[0.0, 1.0]], dtype=np.float32))
-    # 10 deg requested, at most 0.7 deg per ms, minus half the backlash gap
-    assert vec.sim.command[0, 1] == pytest.approx(np.deg2rad(0.7 - 0.5))
+    assert training_effects(compose_config(SHORT_EPISODE), task) == TrainingEffects()
+    cfg = compose_config(SHORT_EPISODE + ["train.plant.actuators=table1", "train.plant.backlash=false",
+                                          "train.plant.sensor_noise=true"])
+    effects = training_effects(cfg, task)
+    assert effects.actuators.flaps == ("flap3", "flap4") and effects.actuators.backlash_rad is None
+    np.testing.assert_allclose(effects.actuators.rate_limit_rads, np.deg2rad(float(cfg.actuators.rate_limit_degs)))
+    assert effects.sensor_noise_ms2 == float(cfg.actuators.sensor_noise_ms2) and effects.sensor_delay_s == 0.0
+    with pytest.raises(ConfigError, match="train.plant.actuators"):
+        training_effects(compose_config(SHORT_EPISODE + ["train.plant.actuators=identified"]), task,
+                         tmp_path / "missing.json")
+    with pytest.raises(ConfigError, match="train.plant.actuators"):
+        training_effects(compose_config(SHORT_EPISODE + ["train.plant.actuators=nonlinear"]), task)
+    with pytest.raises(ConfigError, match="train.plant.lag"):
+        training_effects(compose_config(SHORT_EPISODE + ["train.plant.actuators=table1", "train.plant.lag=1"]), task)
 
 
 @pytest.mark.parametrize("override, key", [

@@ -72,9 +72,21 @@ schedule:
   gradient_steps: 1
   stagger_starts: true                    # copies start spread over the episode, so the buffer spans the chirp
 
+# The plant the policy learns on: the actuator and sensor chains of the simulation core (pipeline/sim), the same
+# ones verification uses, each effect switchable. `actuators: linear` is the paper's set-up (the ASE model's own
+# first-order actuators, ideal sensors); `identified` takes the identify stage's parameters, `table1` cfg.actuators.
+plant:
+  actuators: linear                       # linear | identified | table1
+  dead_time: true                         # effects of the actuator chain (when actuators is not linear)
+  lag: true
+  rate_limit: true
+  position_limit: true
+  backlash: true
+  sensor_delay: false                     # accelerometer delay actuators.sensor_delay_s
+  sensor_noise: false                     # accelerometer noise actuators.sensor_noise_ms2 (1 sigma)
+
 # Robust training options (off by default: the paper trained on the linear model only).
 robust:
-  nonlinear_blocks: false                 # dead time, sensor delay, noise, rate limit, backlash from cfg.actuators
   randomise_airspeed: false               # each episode on a model drawn from `airspeeds_ms`
   airspeeds_ms: ${flow.airspeeds_ms}
 

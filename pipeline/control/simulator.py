@@ -15,51 +15,30 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pipeline.sim.actuators import ActuatorBank, ActuatorParams
 from pipeline.sim.plant import ModalPlant
+from pipeline.sim.sensors import SensorBank
 from pipeline.control.task import GLATask, MONITORED_ACCELERATION, WRBM, reward
 
 
 @dataclass(frozen=True)
-class NonlinearBlocks:
-    """Optional implementation effects for robust training (paper Table 1), applied around the linear plant.
+class TrainingEffects:
+    """The implementation effects (paper Table 1) stepped around the training plant -- the very actuator and
+    sensor chains of :mod:`pipeline.sim` that verification uses.
 
-    Command path (before the model's first-order actuator): dead time, rate limit, backlash, position limit.
-    Sensor path: measurement delay and Gaussian noise on the observed accelerations. Units SI/rad.
-    This is an approximation for training only: the model's actuator lag sits after these blocks.
+    ``actuators``: parameters of the active flaps' actuators, in the task's flap order (e.g. the identified
+    ones, some effects switched off with :meth:`ActuatorParams.with_values`); None = the ASE model's own
+    first-order actuators. ``sensor_delay_s`` [s] and ``sensor_noise_ms2`` [m/s^2, 1 sigma] act on the observed
+    accelerometers. With everything off the training plant is the linear ASE model, exactly.
     """
 
-    dead_time_steps: int
-    rate_limit: float            # rad/s
-    backlash: float              # rad, full deadband width
-    position_limit: float        # rad
-    sensor_delay_steps: int
-    sensor_noise: float          # m/s^2, 1 sigma
+    actuators: ActuatorParams | None = None
+    sensor_delay_s: float = 0.0
+    sensor_noise_ms2: float = 0.0
 
-    @classmethod
-    def from_config(cls, actuators_cfg, dt: float) -> "NonlinearBlocks":
-        return cls(dead_time_steps=int(round(float(actuators_cfg.dead_time_s) / dt)),
-                   rate_limit=np.deg2rad(float(actuators_cfg.rate_limit_degs)),
-                   backlash=np.deg2rad(float(actuators_cfg.backlash_deg)),
-                   position_limit=np.deg2rad(float(actuators_cfg.position_limit_deg)),
-                   sensor_delay_steps=int(round(float(actuators_cfg.sensor_delay_s) / dt)),
-                   sensor_noise=float(actuators_cfg.sensor_noise_ms2))
-
-
-class DelayLine:
-    """Pure delay of ``n_delay`` samples for a batch of signals, shape (n_copies, n_signals)."""
-
-    def __init__(self, n_copies: int, n_signals: int, n_delay: int):
-        self.buffer = np.zeros((n_delay + 1, n_copies, n_signals))
-        self.position = 0
-
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        n = self.buffer.shape[0]
-        self.buffer[self.position] = x
-        self.position = (self.position + 1) % n
-        return self.buffer[self.position].copy() if n > 1 else x
-
-    def clear(self, copies: np.ndarray) -> None:
-        self.buffer[:, copies] = 0.0
+    @property
+    def uses_sensor_chain(self) -> bool:
+        return self.sensor_delay_s > 0.0 or self.sensor_noise_ms2 > 0.0
 
 
 @dataclass
@@ -101,16 +80,21 @@ class BatchedGLASimulator:
 
     ``start_offsets`` (n_copies,) int: time index at which each copy's first episode starts (staggering spreads
     the copies over the chirp); later episodes start at 0. With several plants, every episode of every copy
-    draws its plant uniformly with ``rng`` (airspeed randomisation).
+    draws its plant uniformly with ``rng`` (airspeed randomisation). ``effects``: the implementation effects
+    (actuator and sensor chains of :mod:`pipeline.sim`); None = the linear model.
+
+    With an actuator chain, the chain's deflection replaces the model's own first-order actuator exactly as in
+    :func:`pipeline.sim.engine.simulate`: the model input of each step is chosen such that the model's actuator
+    state lands on the chain's output, ``u = (delta_chain[k+1] - a delta_chain[k]) / b``.
     """
 
     def __init__(self, plants: list[ModalPlant], task: GLATask, n_copies: int,
-                 start_offsets: np.ndarray | None = None, nonlinear: NonlinearBlocks | None = None,
+                 start_offsets: np.ndarray | None = None, effects: TrainingEffects | None = None,
                  seed: int = 0):
         self.task = task
         self.n_copies = n_copies
         self.rng = np.random.default_rng(seed)
-        self.nonlinear = nonlinear
+        self.effects = effects or TrainingEffects()
         n_s, n_a = len(task.sensors), task.n_actions
         self._i_acc = np.arange(n_s)
         self._i_flap = n_s + np.arange(n_a)
@@ -139,10 +123,20 @@ class BatchedGLASimulator:
         self.integral = np.zeros((n_copies, n_s))      # integral of the accelerations [m/s]
         self.stats = EpisodeStats.zeros(n_copies)
         self.last_outputs = np.zeros((n_copies, len(expected_outputs)))
-        if nonlinear is not None:
-            self._dead_time = DelayLine(n_copies, n_a, nonlinear.dead_time_steps)
-            self._sensor_delay = DelayLine(n_copies, n_s, nonlinear.sensor_delay_steps)
-            self._backlash_out = np.zeros((n_copies, n_a))
+        self._actuators = self._sensors = None
+        if self.effects.actuators is not None:
+            if any(plant.actuator_lag is None for plant in self.plants):
+                raise ValueError("an actuator chain needs models whose actuators are decoupled first-order lags")
+            self._actuators = ActuatorBank(self.effects.actuators, task.dt, n_copies, n_a)
+            self._deflection = np.zeros((n_copies, n_a))   # the chain's output, = the model's actuator state
+            self._lag_a = np.empty((n_copies, n_a))
+            self._lag_inv_b = np.empty((n_copies, n_a))
+            self._set_lags(np.arange(n_copies))
+        if self.effects.uses_sensor_chain:
+            # its own stream, so that switching noise on does not change the episodes' plant draws
+            noise_rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[1])
+            self._sensors = SensorBank(self.effects.sensor_delay_s, self.effects.sensor_noise_ms2, task.dt, n_copies,
+                                       n_s, rng=noise_rng)
 
     @staticmethod
     def output_names(task: GLATask) -> tuple[str, ...]:
@@ -166,21 +160,25 @@ class BatchedGLASimulator:
         self.stats.clear(copies)
         if len(self.plants) > 1:
             self.plant_index[copies] = self.rng.integers(len(self.plants), size=len(copies))
-        if self.nonlinear is not None:
-            self._dead_time.clear(copies)
-            self._sensor_delay.clear(copies)
-            self._backlash_out[copies] = 0.0
+        if self._actuators is not None:
+            self._actuators.clear_runs(copies)
+            self._deflection[copies] = 0.0
+            self._set_lags(copies)
+        if self._sensors is not None:
+            self._sensors.clear_runs(copies)
         y = self._outputs(copies)
         self.last_outputs[copies] = y
-        return self._observe(y, copies)
+        # A reset of all copies is a measurement like any other (as the verification engine's first sample); a
+        # copy restarting alone sees its rest state without the sensor chain (the chain steps all copies at once).
+        return self._observe(y, measure=first)
 
     # ---- one step ------------------------------------------------------------------------------------
     def step(self, actions: np.ndarray) -> StepResult:
         """Advance all copies one sample with ``actions`` (n_copies, n_a) in [-1, 1]."""
         task = self.task
         command = np.clip(actions, -1.0, 1.0) * task.max_deflection
-        if self.nonlinear is not None:
-            command = self._command_path(command)
+        if self._actuators is not None:
+            command = self._through_actuator_chain(command)
         self.command = command
         self._advance()
         self.time += 1
@@ -190,7 +188,7 @@ class BatchedGLASimulator:
         acc = y[:, self._i_acc]
         self.integral += acc * task.dt
         r = reward(acc, self.integral, y[:, self._i_flap], task.reward)
-        obs = self._observe(y)
+        obs = self._observe(y, measure=True)
         self._update_stats(r, y)
 
         done = self.time >= task.n_steps
@@ -222,26 +220,29 @@ class BatchedGLASimulator:
             y[rows] = plant.output(self.z[p][rows_all][rows], command[rows], time[rows])
         return y
 
-    def _observe(self, y: np.ndarray, copies: np.ndarray | None = None) -> np.ndarray:
+    def _observe(self, y: np.ndarray, measure: bool = False) -> np.ndarray:
+        """Normalised observation from the outputs ``y``. ``measure``: the step's measurement, through the sensor
+        chain (which advances once per step, for all copies together); a reset observes the rest state as is."""
         n_obs = len(self.task.observation_names)
-        if self.nonlinear is None:
+        if self._sensors is None or not measure:
             return y[:, :n_obs] / self.scale
         obs = y[:, :n_obs].copy()
-        acc = obs[:, self._i_acc]
-        if copies is None:  # delay lines advance once per step, for all copies together
-            acc = self._sensor_delay(acc)
-            acc = acc + self.nonlinear.sensor_noise * self.rng.standard_normal(acc.shape)
-        obs[:, self._i_acc] = acc
+        obs[:, self._i_acc] = self._sensors.step(np.ascontiguousarray(obs[:, self._i_acc]))
         return obs / self.scale
 
-    def _command_path(self, command: np.ndarray) -> np.ndarray:
-        nl = self.nonlinear
-        delayed = self._dead_time(command)
-        max_change = nl.rate_limit * self.task.dt
-        limited = self.command + np.clip(delayed - self.command, -max_change, max_change)
-        half_gap = 0.5 * nl.backlash
-        self._backlash_out = np.clip(self._backlash_out, limited - half_gap, limited + half_gap)
-        return np.clip(self._backlash_out, -nl.position_limit, nl.position_limit)
+    def _through_actuator_chain(self, command: np.ndarray) -> np.ndarray:
+        """The model input that puts the model's actuator state on the chain's deflection for ``command``."""
+        deflection = self._actuators.step(np.ascontiguousarray(command, dtype=float))
+        applied = (deflection - self._lag_a * self._deflection) * self._lag_inv_b
+        self._deflection = deflection
+        return applied
+
+    def _set_lags(self, copies: np.ndarray) -> None:
+        """The model actuator lag of each copy's plant (they differ only if the models' actuators do)."""
+        for p, plant in enumerate(self.plants):
+            rows = copies[self.plant_index[copies] == p]
+            a, b = plant.actuator_lag
+            self._lag_a[rows], self._lag_inv_b[rows] = a, 1.0 / b
 
     def _update_stats(self, r: np.ndarray, y: np.ndarray) -> None:
         s = self.stats

@@ -43,6 +43,11 @@ def load_training_models(cfg) -> list:
     return [load_ase_model(model_path(REPO_ROOT / cfg.paths.models, v)) for v in speeds]
 
 
+def identified_actuators_path(cfg) -> Path:
+    """The identify stage's actuator file, which ``train.plant.actuators: identified`` trains with."""
+    return REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file)
+
+
 def load_check_models(cfg, loaded: list) -> list:
     """The models at the verification airspeeds (``flow.airspeeds_ms``) that the policy selection checks the
     linearised loop on; models already in ``loaded`` are reused, missing files are skipped."""
@@ -78,7 +83,7 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
             check_models = load_check_models(cfg, models)
         run = train_policy(cfg, models, actuator_set, log_metrics=tracking.mlflow.log_metrics,
                            sb3_logger=Logger(folder=None, output_formats=[tracking.MLflowOutputFormat()]),
-                           check_models=check_models)
+                           check_models=check_models, identified_path=identified_actuators_path(cfg))
         task = run.task
 
         numpy_actor = numpy_actor_from_sb3(run.model, task.observation_scale, task.max_deflection,

@@ -15,6 +15,7 @@ import math
 import sys
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -28,10 +29,11 @@ from torch import nn
 from pipeline.control.env import GLAVecEnv, training_plant
 from pipeline.control.export import numpy_actor_from_sb3
 from pipeline.control.policy import GLASACPolicy
-from pipeline.control.simulator import NonlinearBlocks
+from pipeline.control.simulator import TrainingEffects
 from pipeline.control.task import GLATask, task_from_config
 from pipeline.io.ase_model import ASEModel
 from pipeline.io.errors import ConfigError
+from pipeline.sim.actuators import ActuatorParams
 
 
 @dataclass(frozen=True)
@@ -309,9 +311,48 @@ def select_policy(run: "TrainingRun", selection: str) -> dict:
             "selected_env_steps": checkpoints[i]["env_steps"]}
 
 
+TRAINING_ACTUATORS = ("linear", "identified", "table1")
+CHAIN_EFFECTS = {  # train.plant switch -> the ActuatorParams field it keeps (off: None)
+    "dead_time": "dead_time_s", "lag": "time_constant_s", "rate_limit": "rate_limit_rads",
+    "position_limit": "position_limit_rad", "backlash": "backlash_rad",
+}
+
+
+def training_effects(cfg, task: GLATask, identified_path=None) -> TrainingEffects:
+    """The implementation effects of ``cfg.train.plant`` for the task's flaps (see :class:`TrainingEffects`).
+
+    ``train.plant.actuators``: ``linear`` (the model's own actuators, the paper's training plant),
+    ``identified`` (the identify stage's file ``identified_path``) or ``table1`` (``cfg.actuators``); the
+    switches ``dead_time``, ``lag``, ``rate_limit``, ``position_limit``, ``backlash`` keep or drop each effect of
+    the chain; ``sensor_delay`` and ``sensor_noise`` (bool) take ``actuators.sensor_delay_s`` and
+    ``actuators.sensor_noise_ms2``.
+    """
+    plant = cfg.train.get("plant")
+    if plant is None:
+        return TrainingEffects()
+    source = str(plant.get("actuators", "linear"))
+    if source not in TRAINING_ACTUATORS:
+        raise ConfigError("train.plant.actuators", "actuators", f"one of {TRAINING_ACTUATORS}", repr(source))
+    params = None
+    if source != "linear":
+        if source == "identified":
+            if identified_path is None or not Path(identified_path).exists():
+                raise ConfigError("train.plant.actuators", "actuators",
+                                  "'identified' with the identify stage's file present (or 'table1'/'linear')",
+                                  f"no file {identified_path}")
+            params = ActuatorParams.from_identified(identified_path, task.flaps)
+        else:
+            params = ActuatorParams.from_config(cfg.actuators, task.flaps)
+        params = params.with_values(**{field: None for switch, field in CHAIN_EFFECTS.items()
+                                       if not _flag(plant, switch, f"train.plant.{switch}", default=True)})
+    delay = float(cfg.actuators.sensor_delay_s) if _flag(plant, "sensor_delay", "train.plant.sensor_delay") else 0.0
+    noise = float(cfg.actuators.sensor_noise_ms2) if _flag(plant, "sensor_noise", "train.plant.sensor_noise") else 0.0
+    return TrainingEffects(actuators=params, sensor_delay_s=delay, sensor_noise_ms2=noise)
+
+
 def train_policy(cfg, models: list[ASEModel], actuator_set: str | None = None,
                  log_metrics: Callable | None = None, sb3_logger=None, stream=sys.stderr,
-                 check_models: list[ASEModel] | None = None) -> TrainingRun:
+                 check_models: list[ASEModel] | None = None, identified_path=None) -> TrainingRun:
     """Validate the configuration, then train one policy on ``models[0]`` (all of them with airspeed randomisation).
 
     ``log_metrics(dict, step)`` receives the per-episode and checkpoint metrics (e.g. ``mlflow.log_metrics``);
@@ -321,22 +362,23 @@ def train_policy(cfg, models: list[ASEModel], actuator_set: str | None = None,
     # Small batched matrix products: BLAS threads only add synchronisation on a shared 2-core machine.
     blas_limit = threadpoolctl.threadpool_limits(1)
     try:
-        return _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_models)
+        return _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_models, identified_path)
     finally:
         blas_limit.restore_original_limits()
 
 
-def _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_models=None) -> TrainingRun:
+def _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_models=None,
+           identified_path=None) -> TrainingRun:
     train_cfg = cfg.train
     task = task_from_config(cfg, models[0].dt, actuator_set)
     schedule = schedule_from_config(train_cfg)
     selection = check_policy_selection(str(train_cfg.get("policy_selection", "final")))
     robust = train_cfg.robust
-    nonlinear = NonlinearBlocks.from_config(cfg.actuators, task.dt) if robust.nonlinear_blocks else None
+    effects = training_effects(cfg, task, identified_path)
     plant_models = models if robust.randomise_airspeed else models[:1]
     plants = [training_plant(m, task) for m in plant_models]
     seed = int(cfg.seed)
-    env = GLAVecEnv(plants, task, schedule.n_envs, stagger=schedule.stagger_starts, nonlinear=nonlinear, seed=seed)
+    env = GLAVecEnv(plants, task, schedule.n_envs, stagger=schedule.stagger_starts, effects=effects, seed=seed)
     model = build_agent(train_cfg, env, schedule, seed)
     if sb3_logger is not None:
         model.set_logger(sb3_logger)

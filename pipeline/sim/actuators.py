@@ -386,6 +386,16 @@ class ActuatorBank:
         self._change = np.empty(shape)  # scratch arrays, so that a step allocates only its result
         self._limited = np.empty(shape)
 
+    def clear_runs(self, runs: np.ndarray) -> None:
+        """Put the actuators of some runs (index array) back at rest at zero deflection; the others go on.
+
+        For batched training, where each copy's episode ends at its own time.
+        """
+        self._buffer[:, runs] = 0.0
+        self._lag_state[runs] = 0.0
+        self._servo_state[runs] = 0.0
+        self._flap_state[runs] = 0.0
+
     def step(self, cmd: np.ndarray) -> np.ndarray:
         """Advance one sample: commands ``(n_runs, n_flaps)`` [rad] -> deflections ``(n_runs, n_flaps)`` [rad].
 

@@ -21,6 +21,7 @@ from typing import Sequence
 import numpy as np
 
 from pipeline.io.ase_model import ASEModel
+from pipeline.sim.engine import FLAP_COMMAND_INPUTS, actuator_lag_coefficients
 from pipeline.sim.realisation import ModalRealisation, modal_realisation
 
 GUST_INPUT = "gust_angle"
@@ -117,6 +118,11 @@ class ModalPlant:
     gust_response: np.ndarray
     dt: float
     airspeed: float
+    actuator_lag: tuple[np.ndarray, np.ndarray] | None = None
+    """ZOH lag ``delta[k+1] = a delta[k] + b u[k]`` of the model's actuator of each command, ``(a, b)`` each
+    (n_cmd,); None when the model's actuators are not decoupled first-order lags. An actuator chain in front of
+    the plant uses it to put the model's actuator state on the chain's deflection (see
+    :func:`pipeline.sim.engine.actuator_lag_coefficients`)."""
 
     def __post_init__(self):
         stepper = (SinglePrecisionModalStepper(self.realisation) if isinstance(self.realisation, ModalRealisation)
@@ -156,4 +162,15 @@ def modal_form(model: ASEModel, commands: Sequence[str], outputs: Sequence[str],
     padded = np.append(np.asarray(gust, dtype=float), 0.0)
     gust_path = modal_realisation(model, (GUST_INPUT,), outputs)
     gust_response = np.ascontiguousarray(gust_path.response(padded[None, None, :])[0].T)
-    return ModalPlant(flap_path, gust_response, dt=model.dt, airspeed=model.airspeed)
+    return ModalPlant(flap_path, gust_response, dt=model.dt, airspeed=model.airspeed,
+                      actuator_lag=_command_lags(model, commands))
+
+
+def _command_lags(model: ASEModel, commands: Sequence[str]) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(a, b)`` of the model's actuator lag for each of ``commands`` (e.g. ``"flap4_cmd"``), or None."""
+    try:
+        _, a, b = actuator_lag_coefficients(model)
+    except ValueError:
+        return None
+    index = [FLAP_COMMAND_INPUTS.index(c) for c in commands]
+    return a[index].copy(), b[index].copy()

@@ -70,6 +70,10 @@ class SensorBank:
         self._noise_block = np.empty((0, self.n_runs, self.n_sensors))
         self._noise_next = 0
 
+    def clear_runs(self, runs: np.ndarray) -> None:
+        """Empty the delay line of some runs (index array); the noise stream goes on unchanged."""
+        self._buffer[:, runs] = 0.0
+
     def step(self, values: np.ndarray) -> np.ndarray:
         """Measured values ``(n_runs, n_sensors)`` for true ``values`` of the same shape."""
         if self._delay:
