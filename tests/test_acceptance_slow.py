@@ -66,5 +66,5 @@ def test_multi_flap_policies_alleviate_and_rest_at_zero(default_models, actuator
     K, u0 = policy_jacobian(actor, jacobian_steps(actor, cfg.verify.stability))
     assert np.abs(u0).max() < 1e-6
     model = load_ase_model(model_path(out / "models", 30.0))
-    poles = pole_summary(closed_loop_matrix(model, K, actor.observation_names, actor.command_names), model.dt)
+    poles = pole_summary(closed_loop_matrix(model, actor.observation_names, actor.command_names, K), model.dt)
     assert poles.spectral_radius < 1.0  # linearised closed loop stable at the training airspeed

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from pipeline.config import load_params
-from pipeline.control.baselines.analysis import (closed_loop_matrix, controller_response, discrete_frequency_response,
+from pipeline.sim.stability import (closed_loop_matrix, controller_response, discrete_frequency_response,
                                                  input_loop_transfer, mode_near, plant_responses, spectral_radius,
                                                  stability_margins)
 from pipeline.sim.controllers import LinearStateSpaceController, StaticGainController
@@ -25,10 +25,6 @@ LIMIT = np.deg2rad(10.0)
 
 def _plant(model, objective=RewardObjective()):
     return design_plant_from_model(model, OBS, CMD, SENSORS, ("flap4",), objective)
-
-
-def _static_ss(K):
-    return np.zeros((0, 0)), np.zeros((0, K.shape[1])), np.zeros((K.shape[0], 0)), K
 
 
 def test_margins_of_an_analytic_loop():
@@ -70,11 +66,11 @@ def test_static_gain_on_a_single_mode_adds_damping_and_alleviates_at_all_speeds(
     assert design.cost < 0.5 * design.open_loop_cost
     f = np.array([8.6])
     for m in models.values():
-        Acl = closed_loop_matrix(m, OBS, CMD, _static_ss(design.gain))
+        Acl = closed_loop_matrix(m, OBS, CMD, design.gain)
         assert spectral_radius(Acl) < 1.0
         assert mode_near(Acl, m.dt, 8.6)[1] > 1.5 * 0.04  # bending damping raised by half at least
         pr = plant_responses(m, OBS, CMD, ("Mx",), f)
-        from pipeline.control.baselines.analysis import closed_loop_gust_response
+        from pipeline.sim.stability import closed_loop_gust_response
         ratio = abs(closed_loop_gust_response(pr, design.gain)[0, 0, 0]) / abs(pr.ew[0, 0, 0])
         assert ratio < 0.5
 

@@ -13,7 +13,7 @@ from omegaconf import OmegaConf
 from pipeline.comparison.registry import baselines, compared_controllers
 from pipeline.comparison.stage import run_stage
 from pipeline.config import load_params
-from pipeline.control.baselines.analysis import (closed_loop_gust_response, closed_loop_matrix, plant_responses,
+from pipeline.sim.stability import (closed_loop_gust_response, closed_loop_matrix, plant_responses,
                                                  spectral_radius)
 from pipeline.sim.controllers import StaticGainController
 from pipeline.sim.controller import save_controller_file

@@ -83,7 +83,7 @@ def test_coherence_gate_skips_frequencies_dominated_by_noise():
     assert np.median(spec.coherence_closed[f > 22.0]) < 0.3 and spec.coherence_closed[f > 22.0].max() < 0.8
     assert spec.coherence_closed[f < 20.0].min() > 0.99
     assert spec.coherence_open[f < 19.0].min() > 0.99
-    ungated, gated = spec.extremes(), spec.extremes(min_coherence=0.8)
+    ungated, gated = spec.extremes(open_loop_range_db=None), spec.extremes(min_coherence=0.8)
     assert ungated["max_amplification_frequency_hz"] > 20.0 and ungated["max_amplification_db"] > -15.0
     assert gated["max_amplification_db"] == pytest.approx(-20.0, abs=0.5)
     assert gated["max_attenuation_db"] == pytest.approx(20.0, abs=0.5)
@@ -95,4 +95,22 @@ def test_extremes_report_attenuation_positive_and_amplification_signed():
                                attenuation_db=np.array([0.5, -18.0, 2.0, 7.0]))
     ext = spec.extremes(band_hz=(1.0, 3.5))
     assert ext == {"max_attenuation_db": 18.0, "max_attenuation_frequency_hz": 2.0,
-                   "max_amplification_db": 2.0, "max_amplification_frequency_hz": 3.0}
+                   "max_amplification_db": 2.0, "max_amplification_frequency_hz": 3.0,
+                   "max_amplification_raw_db": 2.0, "max_amplification_raw_frequency_hz": 3.0}
+
+
+def test_amplification_counts_only_where_the_open_loop_response_matters():
+    """A closed/open ratio of +30 dB over a 40 dB-deep open-loop notch is reported raw, not as the amplification;
+    the gated amplification is the +3 dB where the open loop is within 20 dB of its peak."""
+    from pipeline.sim.response import spectrum_extremes
+
+    f = np.linspace(1.0, 20.0, 191)
+    open_gain = np.where(np.abs(f - 17.0) < 0.3, 1e-2, 1.0)      # a 40 dB notch at 17 Hz
+    ratio_db = np.where(np.abs(f - 17.0) < 0.3, 30.0, np.where(np.abs(f - 12.0) < 0.3, 3.0, -10.0))
+    ratio_db[np.argmin(np.abs(f - 8.6))] = -18.0
+    ext = spectrum_extremes(f, ratio_db, open_gain)
+    assert ext["max_amplification_db"] == 3.0 and abs(ext["max_amplification_frequency_hz"] - 12.0) < 0.3
+    assert ext["max_amplification_raw_db"] == 30.0 and abs(ext["max_amplification_raw_frequency_hz"] - 17.0) < 0.3
+    assert ext["max_attenuation_db"] == 18.0
+    ungated = spectrum_extremes(f, ratio_db, open_gain, open_loop_range_db=None)
+    assert ungated["max_amplification_db"] == 30.0

@@ -123,12 +123,28 @@ def test_gain_margin_puts_a_pole_on_the_unit_circle():
     assert np.all(u0 == 0)
     freqs = np.geomspace(0.05, 500.0, 20000)
     L = stability.loop_transfer(model, K, ctrl.observation_names, "flap4_cmd", freqs)
-    m = stability.margins(L, freqs)
-    assert np.isfinite(m["gain_margin_db"])
-    scaled = K * 10 ** (m["gain_margin_db"] / 20)
-    radius = stability.pole_summary(stability.closed_loop_matrix(model, scaled, ctrl.observation_names,
-                                                                 ctrl.command_names), model.dt).spectral_radius
+    m = stability.stability_margins(freqs, L)
+    assert np.isfinite(m.gain_margin_db)
+    scaled = K * 10 ** (m.gain_margin_db / 20)
+    radius = stability.pole_summary(stability.closed_loop_matrix(model, ctrl.observation_names,
+                                                                 ctrl.command_names, scaled), model.dt).spectral_radius
     assert radius == pytest.approx(1.0, abs=2e-4)
+
+
+def test_phase_margin_is_positive_for_a_stable_loop_with_margin():
+    """``L(s) = 1 / (s (s + 1))``: gain crossing at w^2 = (sqrt 5 - 1)/2, phase margin 90 - atan(w) = 51.83 deg,
+    no phase crossing (gain margin infinite). One convention everywhere: positive = margin."""
+    w = np.geomspace(1e-2, 1e2, 20001)
+    L = 1.0 / (1j * w * (1j * w + 1.0))
+    m = stability.stability_margins(w / (2 * np.pi), L)
+    w_c = np.sqrt((np.sqrt(5.0) - 1.0) / 2.0)
+    assert m.phase_margin_deg == pytest.approx(90.0 - np.degrees(np.arctan(w_c)), abs=1e-3)
+    assert m.phase_margin_freq_hz == pytest.approx(w_c / (2 * np.pi), rel=1e-4)
+    assert m.gain_margin_db == np.inf and np.isnan(m.gain_margin_freq_hz)
+    # 70 deg more lag: the crossing now lies 18.2 deg on the other side of -1. The margin is a phase *distance*
+    # (stability itself is decided by the closed-loop poles, reported beside it)
+    shifted = stability.stability_margins(w / (2 * np.pi), L * np.exp(-1j * np.radians(70.0)))
+    assert shifted.phase_margin_deg == pytest.approx(70.0 - m.phase_margin_deg, abs=1e-3)
 
 
 def test_loop_transfer_matches_frequency_response_with_feedthrough():

@@ -266,7 +266,7 @@ def linearised_spectral_radius(ase_model: ASEModel, actor) -> float:
     steps = np.array([_JACOBIAN_STEP_ACC_MS2 if name.startswith("acc_") else _JACOBIAN_STEP_FLAP_RAD
                       for name in actor.observation_names])
     K, _ = policy_jacobian(actor, steps)
-    matrix = closed_loop_matrix(ase_model, K, actor.observation_names, actor.command_names)
+    matrix = closed_loop_matrix(ase_model, actor.observation_names, actor.command_names, K)
     return pole_summary(matrix, ase_model.dt).spectral_radius
 
 

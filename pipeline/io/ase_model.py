@@ -123,18 +123,8 @@ class ASEModel:
         iy = np.atleast_1d(self.output_index(list(outputs)))
         w = 2 * np.pi * np.asarray(freqs_hz, dtype=float)
         A, B = (self.Ad, self.Bd) if discrete else (self.A, self.B)
-        z = np.exp(1j * w * self.dt) if discrete else 1j * w
-        C, D, B = self.C[iy], self.D[np.ix_(iy, iu)], B[:, iu]
-        lam, V = np.linalg.eig(A)
-        if np.linalg.cond(V) < 1e8:
-            Bm = np.linalg.solve(V, B)
-            Cm = C @ V
-            return np.einsum("yn,fn,nu->fyu", Cm, 1.0 / (z[:, None] - lam[None, :]), Bm) + D
-        eye = np.eye(A.shape[0])
-        out = np.empty((len(w), len(iy), len(iu)), dtype=complex)
-        for n, zn in enumerate(z):
-            out[n] = C @ np.linalg.solve(zn * eye - A, B) + D
-        return out
+        points = np.exp(1j * w * self.dt) if discrete else 1j * w
+        return transfer_matrix(A, B[:, iu], self.C[iy], self.D[np.ix_(iy, iu)], points)
 
     def to_dataset(self) -> xr.Dataset:
         attrs = {
@@ -176,6 +166,24 @@ def _index(names: tuple[str, ...], wanted: str | Sequence[str], kind: str):
     if missing:
         raise KeyError(f"unknown {kind}(s) {missing}; known: {', '.join(names)}")
     return np.array([lookup[w] for w in wanted], dtype=int)
+
+
+def transfer_matrix(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """``C (p I - A)^-1 B + D`` at the complex ``points`` (``s = j w`` or ``z = exp(j w dt)``): (n_p, n_y, n_u).
+
+    One eigen-decomposition serves every point, ``C V (p - Lambda)^-1 V^-1 B + D``; where the eigenvectors are
+    ill-conditioned (a defective ``A``, e.g. the gust penetration-delay chain) a linear solve per point instead.
+    Written here rather than with python-control's ``frequency_response`` because that one solves per point
+    (or needs slycot) and the pipeline evaluates thousands of points on 250-state models.
+    """
+    points = np.asarray(points, dtype=complex)
+    if A.shape[0] == 0:
+        return np.broadcast_to(np.asarray(D, dtype=complex), (len(points),) + D.shape).copy()
+    lam, V = np.linalg.eig(A)
+    if np.linalg.cond(V) < 1e8:
+        return np.einsum("yn,fn,nu->fyu", C @ V, 1.0 / (points[:, None] - lam[None, :]), np.linalg.solve(V, B)) + D
+    eye = np.eye(A.shape[0])
+    return np.array([C @ np.linalg.solve(p * eye - A, B) + D for p in points]).reshape(len(points), *D.shape)
 
 
 def discretise_zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:

@@ -31,6 +31,7 @@ import numpy as np
 from pathlib import Path
 
 from pipeline.sim.controller import register_controller_kind, save_controller_file
+from pipeline.sim.stability import static_gain_state_space
 
 
 class StaticGainController:
@@ -59,8 +60,7 @@ class StaticGainController:
 
     def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The controller as discrete matrices (A, B, C, D) with no state, for linear analysis."""
-        n_cmd, n_obs = self.gain.shape
-        return np.zeros((0, 0)), np.zeros((0, n_obs)), np.zeros((n_cmd, 0)), self.gain.copy()
+        return static_gain_state_space(self.gain.copy())
 
     def save(self, path) -> None:
         save_controller_file(path, self.kind, _common_meta(self), {"gain": self.gain})

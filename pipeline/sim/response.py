@@ -32,8 +32,9 @@ from scipy import signal as sps
 from pipeline.sim.peak_to_peak import reduction_pct, steady_peak_to_peak
 
 __all__ = [
-    "AttenuationSpectrum", "attenuation_db", "chirp_attenuation_spectrum", "harmonic_peak_to_peak",
-    "peak_to_peak", "reduction_pct", "rms", "rms_rate", "steady_peak_to_peak",
+    "AttenuationSpectrum", "OPEN_LOOP_RANGE_DB", "attenuation_db", "chirp_attenuation_spectrum",
+    "harmonic_peak_to_peak", "peak_to_peak", "reduction_pct", "rms", "rms_rate", "spectrum_extremes",
+    "steady_peak_to_peak",
 ]
 
 
@@ -68,6 +69,10 @@ def rms_rate(y: np.ndarray, dt: float) -> np.ndarray:
     return rms(np.diff(np.asarray(y, dtype=float), axis=-1) / dt)
 
 
+OPEN_LOOP_RANGE_DB = 20.0
+"""The amplification counts only where the open-loop response is within this many dB of its in-band peak."""
+
+
 @dataclass(frozen=True)
 class AttenuationSpectrum:
     """Closed/open WRBM ratio over frequency, from one chirp.
@@ -83,30 +88,57 @@ class AttenuationSpectrum:
     coherence_open: np.ndarray | None = None
     coherence_closed: np.ndarray | None = None
 
-    def extremes(self, band_hz: tuple[float, float] | None = None, min_coherence: float = 0.0) -> dict[str, float]:
-        """Largest attenuation and largest amplification in ``band_hz`` (1-D spectra only).
-
-        ``max_attenuation_db`` is the largest load reduction as a positive number of dB (``-min`` of the
-        ratio); ``max_amplification_db`` is the largest ratio in dB (positive where the controller amplifies;
-        negative when it attenuates everywhere in the band). Each comes with its frequency. Frequencies where
-        the open- or closed-loop coherence is below ``min_coherence`` are left out (all are used at 0).
-        """
+    def extremes(self, band_hz: tuple[float, float] | None = None, min_coherence: float = 0.0,
+                 open_loop_range_db: float | None = OPEN_LOOP_RANGE_DB) -> dict[str, float]:
+        """Largest attenuation and largest amplification in ``band_hz`` (1-D spectra only), see
+        :func:`spectrum_extremes`. Frequencies where the open- or closed-loop coherence is below
+        ``min_coherence`` are left out (all are used at 0)."""
         f, db = self.frequency_hz, np.asarray(self.attenuation_db)
         if db.ndim != 1:
             raise ValueError("extremes() needs a single spectrum")
-        inside = np.ones_like(f, dtype=bool) if band_hz is None else (f >= band_hz[0]) & (f <= band_hz[1])
+        valid = np.ones_like(f, dtype=bool)
         if min_coherence > 0.0:
             if self.coherence_open is None or self.coherence_closed is None:
                 raise ValueError("min_coherence needs a spectrum with coherence estimates")
-            inside &= (self.coherence_open >= min_coherence) & (self.coherence_closed >= min_coherence)
-        if not inside.any():
-            nan = float("nan")
-            return {"max_attenuation_db": nan, "max_attenuation_frequency_hz": nan,
-                    "max_amplification_db": nan, "max_amplification_frequency_hz": nan}
-        f, db = f[inside], db[inside]
-        i_min, i_max = int(np.argmin(db)), int(np.argmax(db))
-        return {"max_attenuation_db": float(-db[i_min]), "max_attenuation_frequency_hz": float(f[i_min]),
-                "max_amplification_db": float(db[i_max]), "max_amplification_frequency_hz": float(f[i_max])}
+            valid &= (self.coherence_open >= min_coherence) & (self.coherence_closed >= min_coherence)
+        return spectrum_extremes(f, db, self.open_loop_gain, band_hz, valid, open_loop_range_db)
+
+
+def spectrum_extremes(frequency_hz: np.ndarray, ratio_db: np.ndarray, open_loop_gain: np.ndarray | None = None,
+                      band_hz: tuple[float, float] | None = None, valid: np.ndarray | None = None,
+                      open_loop_range_db: float | None = OPEN_LOOP_RANGE_DB) -> dict[str, float]:
+    """Largest attenuation and amplification of a closed/open ratio spectrum ``ratio_db`` (n_f,) [dB].
+
+    ``max_attenuation_db`` is the largest load reduction as a positive number of dB (``-min`` of the ratio).
+    ``max_amplification_db`` is the largest ratio in dB (positive where the controller amplifies, negative when
+    it attenuates everywhere) -- counted only where the open-loop response ``open_loop_gain`` (n_f,) lies within
+    ``open_loop_range_db`` of its in-band peak: a ratio over a deep notch of the open-loop response is a large
+    number about a negligible load (the damper showed 45 dB over the 50 m/s notch at 17.6 Hz).
+    ``max_amplification_raw_db`` is the ungated largest ratio. Each comes with its frequency [Hz]; NaN where no
+    frequency qualifies. ``valid`` (n_f,) bool: frequencies usable at all (e.g. coherent).
+    """
+    f, db = np.asarray(frequency_hz, dtype=float), np.asarray(ratio_db, dtype=float)
+    inside = np.ones_like(f, dtype=bool) if band_hz is None else (f >= band_hz[0]) & (f <= band_hz[1])
+    if valid is not None:
+        inside &= np.asarray(valid, dtype=bool)
+    nan = float("nan")
+    result = dict.fromkeys(["max_attenuation_db", "max_attenuation_frequency_hz", "max_amplification_db",
+                            "max_amplification_frequency_hz", "max_amplification_raw_db",
+                            "max_amplification_raw_frequency_hz"], nan)
+    if not inside.any():
+        return result
+    i_min = np.flatnonzero(inside)[int(np.argmin(db[inside]))]
+    i_raw = np.flatnonzero(inside)[int(np.argmax(db[inside]))]
+    result.update(max_attenuation_db=float(-db[i_min]), max_attenuation_frequency_hz=float(f[i_min]),
+                  max_amplification_raw_db=float(db[i_raw]), max_amplification_raw_frequency_hz=float(f[i_raw]))
+    gated = inside
+    if open_loop_gain is not None and open_loop_range_db is not None:
+        with np.errstate(divide="ignore"):
+            open_db = 20.0 * np.log10(np.abs(np.asarray(open_loop_gain, dtype=float)))
+        gated = inside & (open_db >= open_db[inside].max() - open_loop_range_db)
+    i_amp = np.flatnonzero(gated)[int(np.argmax(db[gated]))]
+    result.update(max_amplification_db=float(db[i_amp]), max_amplification_frequency_hz=float(f[i_amp]))
+    return result
 
 
 def chirp_attenuation_spectrum(gust: np.ndarray, open_loop: np.ndarray, closed_loop: np.ndarray, dt: float,

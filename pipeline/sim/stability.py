@@ -1,13 +1,25 @@
-"""Linearised stability of a policy in the loop (scenario 8): Jacobian at the origin, closed-loop poles, margins.
+"""Linearised closed loop: frequency responses, closed-loop poles, broken-loop transfer and margins.
 
-The policy is a static nonlinear map ``u = pi(y)``; near the trim point (no gust, flaps neutral) it acts as the
-gain ``K = d pi / d y`` at ``y = 0`` (central finite differences on the controller itself, so any exported form
-is analysed the same way). With the sampling convention of :mod:`pipeline.sim.engine` --
-``y[k] = C x[k] + D u[k-1]``, ``u[k] = K y[k]`` -- the discrete closed loop has the state ``[x; u_prev]``.
+Everything here is defined once and used by verification (scenario 8), the training's checkpoint selection, the
+baselines' design and the comparison stage.
 
-Margins are loop-at-a-time at the flap command of a single-command policy: the loop is broken between the policy
-output and the model's flap command, ``L(z) = -K G(z)`` with ``G`` the model from flap command to the observed
-signals, so that the closed loop is ``1 + L`` in the usual negative-feedback convention.
+Sampling convention (the one of :mod:`pipeline.sim.engine`): the sensors read ``y[k] = C x[k] + D u[k-1]`` -- the
+command feed-through arrives one sample late -- and a static policy acts as ``u[k] = K y[k]`` near the trim point
+(``K = d pi / d y`` at ``y = 0``, central finite differences on the controller itself, so any exported form is
+analysed the same way). The discrete closed loop therefore has the state ``[x; u_prev]`` (plus the controller's
+own states for a dynamic controller).
+
+Margins are loop-at-a-time at the flap commands: the loop is broken between the controller output ``i`` and the
+model's flap command ``i`` with the other command loops closed, ``L(z)`` in the negative-feedback convention
+(the closed loop is ``1 + L``). One convention for both margins, positive = margin:
+
+- gain margin ``-20 log10 |L|`` at the crossing of the negative real axis nearest 0 dB (a negative value says by
+  how much the loop gain may *shrink* before instability);
+- phase margin ``180 deg - |arg L|`` at the unit-circle crossings, the smallest: the phase distance of ``L``
+  from the critical point -1 (>= 0 by construction).
+
+Margins measure robustness only around a stable nominal loop; whether it is stable is the closed-loop poles'
+verdict (:func:`closed_loop_matrix`, :func:`pole_summary`), which every caller reports beside the margins.
 """
 
 from __future__ import annotations
@@ -16,9 +28,84 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.io.ase_model import ASEModel, transfer_matrix
 from pipeline.sim.controller import Controller
-from pipeline.io.ase_model import ASEModel
 
+StateSpace = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""Discrete controller matrices ``(A, B, C, D)``: ``x[k+1] = A x + B y``, ``u = C x + D y``."""
+
+
+# ---- frequency responses ------------------------------------------------------------------------------------
+
+def discrete_frequency_response(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
+                                freqs_hz: np.ndarray, dt: float) -> np.ndarray:
+    """``C (zI - A)^-1 B + D`` at ``z = exp(j 2 pi f dt)``; shape (n_freq, n_y, n_u).
+
+    Through :func:`pipeline.io.ase_model.transfer_matrix`: one eigen-decomposition, with a linear solve per
+    frequency where ``A`` is defective (e.g. the gust-delay chain of an ASE model).
+    """
+    z = np.exp(2j * np.pi * np.asarray(freqs_hz, dtype=float) * dt)
+    return transfer_matrix(A, B, C, D, z)
+
+
+@dataclass(frozen=True)
+class PlantResponses:
+    """Open-loop frequency responses of a discrete plant, each (n_freq, n_out, n_in).
+
+    ``yu``: observations <- commands, ``yw``: observations <- gust, ``eu``/``ew``: evaluation outputs
+    (e.g. WRBM, flap deflections) <- commands / gust.
+    """
+
+    freqs_hz: np.ndarray
+    yu: np.ndarray
+    yw: np.ndarray
+    eu: np.ndarray
+    ew: np.ndarray
+
+
+def plant_responses(model, observation_names, command_names, evaluation_names, freqs_hz) -> PlantResponses:
+    """Discrete (ZOH) responses of an :class:`~pipeline.io.ase_model.ASEModel` for one actuator set."""
+    iu = np.atleast_1d(model.input_index(list(command_names))).astype(int)
+    iw = np.atleast_1d(model.input_index(["gust_angle"])).astype(int)
+    iy = np.atleast_1d(model.output_index(list(observation_names))).astype(int)
+    ie = np.atleast_1d(model.output_index(list(evaluation_names))).astype(int) if len(evaluation_names) else \
+        np.zeros(0, dtype=int)
+    rows = np.r_[iy, ie]
+    cols = np.r_[iu, iw]
+    G = discrete_frequency_response(model.Ad, model.Bd[:, cols], model.C[rows], model.D[np.ix_(rows, cols)],
+                                    freqs_hz, model.dt)
+    ny, nu = len(iy), len(iu)
+    # The sensors see the command feed-through one sample late (closed-loop simulator convention).
+    z = np.exp(2j * np.pi * np.asarray(freqs_hz, dtype=float) * model.dt)
+    G[:, :ny, :nu] += model.D[np.ix_(iy, iu)][None] * (1.0 / z - 1.0)[:, None, None]
+    return PlantResponses(np.asarray(freqs_hz, float), G[:, :ny, :nu], G[:, :ny, nu:], G[:, ny:, :nu],
+                          G[:, ny:, nu:])
+
+
+def controller_response(controller_ss, freqs_hz, dt) -> np.ndarray:
+    """Frequency response of a controller's (A, B, C, D); shape (n_freq, n_cmd, n_obs)."""
+    A, B, C, D = controller_ss
+    return discrete_frequency_response(A, B, C, D, freqs_hz, dt)
+
+
+def closed_loop_gust_response(plant: PlantResponses, K: np.ndarray) -> np.ndarray:
+    """Evaluation outputs <- gust with the loop ``u = K y`` closed; shape (n_freq, n_eval, 1).
+
+    ``T = P_ew + P_eu K (I - P_yu K)^-1 P_yw`` per frequency (exact for a linear controller).
+    """
+    n_y = plant.yu.shape[1]
+    eye = np.eye(n_y)
+    inner = np.linalg.solve(eye[None] - plant.yu @ K, plant.yw)
+    return plant.ew + plant.eu @ K @ inner
+
+
+def closed_loop_command_response(plant: PlantResponses, K: np.ndarray) -> np.ndarray:
+    """Flap commands <- gust with the loop closed; shape (n_freq, n_cmd, 1)."""
+    eye = np.eye(plant.yu.shape[1])
+    return K @ np.linalg.solve(eye[None] - plant.yu @ K, plant.yw)
+
+
+# ---- the linearised closed loop ------------------------------------------------------------------------------
 
 def policy_jacobian(controller: Controller, steps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(K, u0)``: Jacobian (n_cmd, n_obs) of ``controller`` at zero observation, and its output there [rad].
@@ -36,15 +123,40 @@ def policy_jacobian(controller: Controller, steps: np.ndarray) -> tuple[np.ndarr
     return K, out[0]
 
 
-def closed_loop_matrix(model: ASEModel, K: np.ndarray, observation_names, command_names) -> np.ndarray:
-    """Discrete closed-loop matrix of ``model`` with ``u = K y`` on the state ``[x; u_prev]``."""
-    io = np.atleast_1d(model.output_index(list(observation_names)))
+def static_gain_state_space(K: np.ndarray) -> StateSpace:
+    """A static gain ``u = K y`` (n_cmd, n_obs) as a controller without states."""
+    K = np.atleast_2d(np.asarray(K, dtype=float))
+    n_cmd, n_obs = K.shape
+    return np.zeros((0, 0)), np.zeros((0, n_obs)), np.zeros((n_cmd, 0)), K
+
+
+def closed_loop_matrix(model: ASEModel, observation_names, command_names, controller: StateSpace | np.ndarray
+                       ) -> np.ndarray:
+    """Discrete state matrix of ``model`` and a controller in feedback; its eigenvalues decide stability.
+
+    ``controller``: its matrices ``(A, B, C, D)``, or a static gain ``K`` (n_cmd, n_obs). The state is
+    ``[x; u_prev; x_controller]``: the plant with one delay state per command holding ``u[k-1]`` (the sensors'
+    command feed-through, as in the engine), then the controller's states.
+    """
+    Ac, Bc, Cc, Dc = static_gain_state_space(controller) if isinstance(controller, np.ndarray) else controller
     iu = np.atleast_1d(model.input_index(list(command_names)))
-    C, D, B = model.C[io], model.D[np.ix_(io, iu)], model.Bd[:, iu]
-    KC, KD = K @ C, K @ D
-    top = np.hstack([model.Ad + B @ KC, B @ KD])
-    bottom = np.hstack([KC, KD])
-    return np.vstack([top, bottom])
+    iy = np.atleast_1d(model.output_index(list(observation_names)))
+    n_u = len(iu)
+    A = np.block([[model.Ad, np.zeros((model.Ad.shape[0], n_u))], [np.zeros((n_u, model.Ad.shape[0] + n_u))]])
+    Bu = np.vstack([model.Bd[:, iu], np.eye(n_u)])
+    Cy = np.hstack([model.C[iy], model.D[np.ix_(iy, iu)]])
+    n, nc = A.shape[0], Ac.shape[0]
+    Acl = np.zeros((n + nc, n + nc))
+    Acl[:n, :n] = A + Bu @ Dc @ Cy
+    Acl[:n, n:] = Bu @ Cc
+    Acl[n:, :n] = Bc @ Cy
+    Acl[n:, n:] = Ac
+    return Acl
+
+
+def spectral_radius(A: np.ndarray) -> float:
+    """Largest eigenvalue magnitude; a discrete loop is stable when it is below 1."""
+    return float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
 
 
 @dataclass(frozen=True)
@@ -78,21 +190,65 @@ def pole_summary(matrix: np.ndarray, dt: float) -> PoleSummary:
     return PoleSummary(poles=z, frequency_hz=freq, damping=damping)
 
 
+def mode_near(A_discrete: np.ndarray, dt: float, freq_hz: float) -> tuple[float, float]:
+    """(frequency [Hz], damping ratio) of the eigenvalue of a discrete matrix nearest ``freq_hz``.
+
+    Eigenvalues map to continuous poles ``s = log(z) / dt``; only oscillatory poles (Im s > 0) qualify.
+    """
+    z = np.linalg.eigvals(A_discrete).astype(complex)
+    z = z[np.abs(z) > 0]  # poles at the origin (sample delays) have no continuous equivalent
+    s = np.log(z) / dt
+    s = s[s.imag > 1e-6]
+    f = s.imag / (2 * np.pi)
+    k = int(np.argmin(np.abs(f - freq_hz)))
+    wn = np.abs(s[k])
+    return float(np.abs(s[k]) / (2 * np.pi)), float(-s[k].real / wn)
+
+
+# ---- broken loop and margins ---------------------------------------------------------------------------------
+
+def input_loop_transfer(plant_yu: np.ndarray, controller_resp: np.ndarray, channel: int) -> np.ndarray:
+    """Loop transfer broken at command ``channel`` with the other command loops closed; shape (n_freq,).
+
+    With ``G = C P`` (positive feedback ``u = G u``), the broken-loop return is
+    ``G_ii + G_io (I - G_oo)^-1 G_oi``; the negative-feedback loop transfer is its negative.
+    """
+    G = controller_resp @ plant_yu  # (n_freq, n_cmd, n_cmd)
+    others = [j for j in range(G.shape[1]) if j != channel]
+    g_ii = G[:, channel, channel]
+    if others:
+        G_oo = G[:, others][:, :, others]
+        G_oi = G[:, others, channel][:, :, None]
+        G_io = G[:, channel, others][:, None, :]
+        eye = np.eye(len(others))
+        g_ii = g_ii + (G_io @ np.linalg.solve(eye[None] - G_oo, G_oi))[:, 0, 0]
+    return -g_ii
+
+
 def loop_transfer(model: ASEModel, K: np.ndarray, observation_names, command_name: str,
                   freqs_hz: np.ndarray) -> np.ndarray:
     """Broken-loop response ``L = -K G`` at the flap command (n_f,), for a single-command policy ``K`` (1, n_obs)."""
-    io = np.atleast_1d(model.output_index(list(observation_names)))
-    iu = model.input_index(command_name)
-    z = np.exp(2j * np.pi * np.asarray(freqs_hz) * model.dt)
-    lam, V = np.linalg.eig(model.Ad)
-    row = (K @ model.C[io]) @ V                 # (1, n)
-    col = np.linalg.solve(V, model.Bd[:, iu])   # (n,)
-    G = (1.0 / (z[:, None] - lam[None, :])) @ (row[0] * col)
-    G = G + (K @ model.D[io, iu]).item() / z    # the sensors see the previous command (one-sample path)
-    return -G
+    plant = plant_responses(model, observation_names, [command_name], (), freqs_hz)
+    K = np.atleast_2d(np.asarray(K, dtype=float))
+    return input_loop_transfer(plant.yu, np.broadcast_to(K, (len(plant.freqs_hz),) + K.shape), 0)
 
 
-def margins(L: np.ndarray, freqs_hz: np.ndarray) -> dict[str, float]:
+@dataclass(frozen=True)
+class Margins:
+    """Gain and phase margin of a loop transfer (module docstring: positive = margin); ``inf`` where the loop
+    never crosses the respective line, and then the frequency is ``nan``."""
+
+    gain_margin_db: float
+    gain_margin_freq_hz: float
+    phase_margin_deg: float
+    phase_margin_freq_hz: float
+
+    def as_dict(self) -> dict:
+        """For JSON: non-finite values as None."""
+        return {k: (None if not np.isfinite(v) else float(v)) for k, v in self.__dict__.items()}
+
+
+def stability_margins(freqs_hz: np.ndarray, L: np.ndarray) -> Margins:
     """Gain and phase margins of the broken-loop response ``L`` (n_f,) on a fine grid ``freqs_hz``.
 
     ``gain_margin_db``: at the phase crossing (L real, negative) closest to 0 dB, ``-20 log10 |L|``; positive
@@ -101,9 +257,11 @@ def margins(L: np.ndarray, freqs_hz: np.ndarray) -> dict[str, float]:
     where no crossing exists. Both describe robustness only when the nominal closed loop is stable (the stage
     reports that next to them: a policy may be stable with several crossings, Nyquist-encircling -1 properly).
     """
+    L = np.asarray(L)
+    freqs_hz = np.asarray(freqs_hz, dtype=float)
     mag = np.abs(L)
-    result = {"gain_margin_db": float("inf"), "gain_margin_frequency_hz": float("nan"),
-              "phase_margin_deg": float("inf"), "phase_margin_frequency_hz": float("nan")}
+    result = {"gain_margin_db": float("inf"), "gain_margin_freq_hz": float("nan"),
+              "phase_margin_deg": float("inf"), "phase_margin_freq_hz": float("nan")}
     # Phase crossings: Im(L) changes sign where Re(L) < 0; at 0 Hz and at the Nyquist frequency a discrete
     # loop is real, so a grid end that lies there counts too.
     im = L.imag
@@ -116,7 +274,7 @@ def margins(L: np.ndarray, freqs_hz: np.ndarray) -> dict[str, float]:
             gm = -20 * np.log10(abs(Lc.real))
             if abs(gm) < abs(result["gain_margin_db"]):
                 result["gain_margin_db"] = float(gm)
-                result["gain_margin_frequency_hz"] = float(freqs_hz[i] + t * (freqs_hz[j] - freqs_hz[i]))
+                result["gain_margin_freq_hz"] = float(freqs_hz[i] + t * (freqs_hz[j] - freqs_hz[i]))
     above = mag - 1.0
     for i in np.nonzero(np.sign(above[:-1]) * np.sign(above[1:]) < 0)[0]:
         t = above[i] / (above[i] - above[i + 1])
@@ -124,5 +282,5 @@ def margins(L: np.ndarray, freqs_hz: np.ndarray) -> dict[str, float]:
         pm = 180.0 - abs(np.degrees(np.angle(Lc)))  # phase distance of L from -1
         if pm < result["phase_margin_deg"]:
             result["phase_margin_deg"] = float(pm)
-            result["phase_margin_frequency_hz"] = float(freqs_hz[i] + t * (freqs_hz[i + 1] - freqs_hz[i]))
-    return result
+            result["phase_margin_freq_hz"] = float(freqs_hz[i] + t * (freqs_hz[i + 1] - freqs_hz[i]))
+    return Margins(**result)

@@ -233,6 +233,7 @@ def actuator_set_comparison(s: Scenario):
         ext = sp.extremes(min_coherence=s.min_coherence)
         metrics[f"set_{name}_max_attenuation_db"] = ext["max_attenuation_db"]
         metrics[f"set_{name}_max_amplification_db"] = ext["max_amplification_db"]
+        metrics[f"set_{name}_max_amplification_raw_db"] = ext["max_amplification_raw_db"]
     return ds, metrics
 
 
@@ -452,7 +453,7 @@ def linearised_stability(s: Scenario):
     for u in speeds:
         model = s.models[u]
         closed = stability.pole_summary(
-            stability.closed_loop_matrix(model, K, policy.observation_names, policy.command_names), model.dt)
+            stability.closed_loop_matrix(model, policy.observation_names, policy.command_names, K), model.dt)
         open_ = stability.pole_summary(model.Ad, model.dt)
         poles.append(closed.poles), dampings.append(closed.damping), pole_freqs.append(closed.frequency_hz)
         zeta_cl, f_cl = closed.min_damping(band)
@@ -468,9 +469,11 @@ def linearised_stability(s: Scenario):
         if len(policy.command_names) == 1:
             L = stability.loop_transfer(model, K, policy.observation_names, policy.command_names[0], freqs)
             loop.append(L)
-            m = stability.margins(L, freqs)
-            for key, value in m.items():
-                metrics[f"{key}_{u:g}ms"] = value
+            m = stability.stability_margins(freqs, L)
+            metrics[f"gain_margin_db_{u:g}ms"] = m.gain_margin_db
+            metrics[f"gain_margin_frequency_hz_{u:g}ms"] = m.gain_margin_freq_hz
+            metrics[f"phase_margin_deg_{u:g}ms"] = m.phase_margin_deg
+            metrics[f"phase_margin_frequency_hz_{u:g}ms"] = m.phase_margin_freq_hz
     nominal = f"{float(s.cfg.flow.airspeed_ms):g}ms"
     if f"gain_margin_db_{nominal}" in metrics:
         metrics["gain_margin_db"] = metrics[f"gain_margin_db_{nominal}"]

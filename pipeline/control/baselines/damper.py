@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.control.baselines.analysis import (PlantResponses, closed_loop_gust_response, closed_loop_matrix,
+from pipeline.sim.stability import (PlantResponses, closed_loop_gust_response, closed_loop_matrix,
                                                  controller_response, input_loop_transfer, plant_responses,
                                                  spectral_radius, stability_margins)
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.control.baselines.analysis import closed_loop_matrix, spectral_radius
+from pipeline.sim.stability import closed_loop_matrix, spectral_radius
 from pipeline.sim.controllers import LinearStateSpaceController, StaticGainController
 from pipeline.control.baselines.damper import tune_damper
 from pipeline.control.baselines.lqg import design_lqg, reduced_design_plant
@@ -125,10 +125,6 @@ def _with_input_gain(plant, factor: float):
     return dataclasses.replace(plant, Bu=plant.Bu * factor)
 
 
-def _static_gain_ss(K: np.ndarray) -> tuple[np.ndarray, ...]:
-    return np.zeros((0, 0)), np.zeros((0, K.shape[1])), np.zeros((K.shape[0], 0)), K
-
-
 def observation_noise(settings: BaselineSettings, observation_names) -> np.ndarray:
     """Measurement-noise level of each observation [m/s^2 or rad]: the scaling used for model reduction."""
     q = settings.lqg
@@ -164,7 +160,7 @@ def design_static_gains(settings: BaselineSettings, models: dict[float, object])
             plants = [_with_input_gain(reduced[v], g) for v in speeds for g in factors]
 
             def stable_on_full_models(K, speeds=speeds, factors=factors):
-                return all(spectral_radius(closed_loop_matrix(models[v], obs, cmds, _static_gain_ss(g * K))) < 1.0
+                return all(spectral_radius(closed_loop_matrix(models[v], obs, cmds, g * K)) < 1.0
                            for v in speeds for g in factors)
 
             design = optimise_static_gain(plants, settings.command_limit, max_iter=settings.static_max_iter,

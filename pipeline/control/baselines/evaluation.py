@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.control.baselines.analysis import (closed_loop_command_response, closed_loop_gust_response,
+from pipeline.sim.response import spectrum_extremes
+from pipeline.sim.stability import (closed_loop_command_response, closed_loop_gust_response,
                                                  closed_loop_matrix, controller_response, input_loop_transfer,
                                                  mode_near, plant_responses, spectral_radius, stability_margins)
 
@@ -55,7 +56,7 @@ def evaluate_controller(controller, model, settings, open_loop_mode_hz: float, g
     freq_ol, zeta_ol = mode_near(model.Ad, model.dt, open_loop_mode_hz)
     margins = {cmd: stability_margins(freqs, input_loop_transfer(plant.yu, K, j)).as_dict()
                for j, cmd in enumerate(cmds)}
-    i_att, i_amp = int(np.argmin(ratio_db)), int(np.argmax(ratio_db))
+    extremes = spectrum_extremes(f_band, ratio_db, open_loop_gain=wrbm_open[in_band])
     return {
         "airspeed_ms": float(model.airspeed),
         "stable": bool(rho < 1.0),
@@ -67,8 +68,7 @@ def evaluate_controller(controller, model, settings, open_loop_mode_hz: float, g
         "wrbm_p2p_closed_one_generator_nm": float(2 * amp1 * wrbm_closed[i_ref]),
         "wrbm_p2p_open_two_generators_nm": float(2 * amp2 * wrbm_open[i_ref]),
         "wrbm_p2p_closed_two_generators_nm": float(2 * amp2 * wrbm_closed[i_ref]),
-        "max_attenuation_db": float(-ratio_db[i_att]), "max_attenuation_frequency_hz": float(f_band[i_att]),
-        "max_amplification_db": float(ratio_db[i_amp]), "max_amplification_frequency_hz": float(f_band[i_amp]),
+        **extremes,
         "chirp_rms_flap_deg": dict(zip(flaps, np.rad2deg(chirp_rms(flap_resp)).tolist())),
         "chirp_rms_flap_rate_degs": dict(zip(flaps, np.rad2deg(chirp_rms(rate_resp)).tolist())),
         "chirp_peak_command_deg": dict(zip(flaps, np.rad2deg(a * np.abs(U[in_band]).max(axis=0)).tolist())),
