@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.sim.actuators import (ActuatorBank, ActuatorParams, backlash, backlash_describing_function, simulate_actuators)
+from pipeline.sim.actuators import ActuatorBank, ActuatorParams, backlash_describing_function, simulate_actuators
 from pipeline.sim.sensors import SensorBank
 from pipeline.sim.identified_file import read_identified_params, write_identified_params
 from pipeline.config import load_params
@@ -119,7 +119,9 @@ def test_describing_function_matches_the_simulated_fundamental():
     b, amplitude = 1.0 * DEG, 2.0 * DEG
     t = np.arange(20000) * 1e-4
     u = amplitude * np.sin(2 * np.pi * 5.0 * t)
-    y = backlash(u, b)
+    backlash_only = ActuatorParams(time_constant_s=None, dead_time_s=None, position_limit_rad=None,
+                                   rate_limit_rads=None, backlash_rad=b, scaling=None)
+    y = simulate_actuators(u[:, None], backlash_only, 1e-4)[:, 0]
     window = t >= 1.0  # whole periods after the first cycle
     phasor = lambda s: 2 * np.mean(s[window] * np.exp(-2j * np.pi * 5.0 * t[window]))
     assert phasor(y) / phasor(u) == pytest.approx(complex(backlash_describing_function(amplitude, b)), abs=1e-3)

@@ -5,9 +5,8 @@ Two ways to run the same models:
 - :class:`ActuatorBank` is stepped one controller sample at a time, vectorised over a leading run axis and a
   flap axis. This is what a closed loop with a neural network in it needs. A step is
   a handful of in-place numpy calls on ``(n_runs, n_flaps)`` arrays, with no Python loop over runs or flaps.
-- :func:`simulate_actuators` runs a whole command history at once (open loop, e.g. the 10 kHz ground-test rig).
-  The linear parts are filtered over the whole signal; only the rate limiter and the backlash, whose outputs
-  depend on their own past, loop over samples, in plain Python floats.
+- :func:`simulate_actuators` runs a whole command history at once (open loop, e.g. the 10 kHz ground-test rig),
+  through the compiled form of the same step (:mod:`pipeline.sim.compiled`).
 
 Both give identical results (a test checks it).
 
@@ -44,7 +43,6 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
-from scipy.signal import lfilter
 
 ParamValue = float | np.ndarray | None
 
@@ -179,65 +177,6 @@ def half_backlash(backlash: ParamValue, n: int) -> np.ndarray:
     return 0.5 * value
 
 
-def delay_signal(signal: np.ndarray, n_samples: int, initial: float = 0.0) -> np.ndarray:
-    """``signal`` (n_t,) shifted later by ``n_samples``, padded with ``initial``."""
-    if n_samples == 0:
-        return signal.copy()
-    out = np.full_like(signal, initial, dtype=float)
-    if n_samples < signal.shape[0]:
-        out[n_samples:] = signal[: signal.shape[0] - n_samples]
-    return out
-
-
-def first_order_lag(signal: np.ndarray, pole: float, initial: float = 0.0) -> np.ndarray:
-    """ZOH first-order lag ``y[k] = a*y[k-1] + (1-a)*u[k]`` over a whole signal (n_t,), ``y[-1] = initial``."""
-    if pole == 0.0:
-        return signal.copy()
-    y, _ = lfilter([1.0 - pole], [1.0, -pole], signal, zi=[pole * initial])
-    return y
-
-
-def rate_limit(signal: np.ndarray, max_step: float, initial: float = 0.0,
-               position_limit: float = np.inf) -> np.ndarray:
-    """Rate limiter ``y[k] = y[k-1] + clip(u[k] - y[k-1], -max_step, max_step)`` over a signal (n_t,).
-
-    ``max_step`` is the rate limit times the sample time [rad]. The optional ``position_limit`` clips the state
-    inside the loop, as :class:`ActuatorBank` does (servo stops without wind-up).
-    """
-    out = np.empty(signal.shape[0])
-    y = float(initial)
-    lo_step, hi_step = -float(max_step), float(max_step)
-    lo_pos, hi_pos = -float(position_limit), float(position_limit)
-    for k, u in enumerate(signal.tolist()):
-        change = u - y
-        if change > hi_step:
-            change = hi_step
-        elif change < lo_step:
-            change = lo_step
-        y += change
-        if y > hi_pos:
-            y = hi_pos
-        elif y < lo_pos:
-            y = lo_pos
-        out[k] = y
-    return out
-
-
-def backlash(signal: np.ndarray, width: float, initial: float = 0.0) -> np.ndarray:
-    """Backlash (play) of total width ``width`` over a signal (n_t,): the output follows the input only when the
-    input pushes it, ``y[k] = clip(y[k-1], u[k] - width/2, u[k] + width/2)``."""
-    out = np.empty(signal.shape[0])
-    y = float(initial)
-    half = 0.5 * float(width)
-    for k, u in enumerate(signal.tolist()):
-        if y < u - half:
-            y = u - half
-        elif y > u + half:
-            y = u + half
-        out[k] = y
-    return out
-
-
 def backlash_describing_function(amplitude: np.ndarray, width: float, n_points: int = 4096) -> np.ndarray:
     """First-harmonic gain (complex) of backlash of total ``width`` driven by ``amplitude * sin(wt)``.
 
@@ -262,32 +201,16 @@ def backlash_describing_function(amplitude: np.ndarray, width: float, n_points: 
 
 
 def simulate_actuators(commands: np.ndarray, params: ActuatorParams, dt: float) -> np.ndarray:
-    """Whole-signal actuator chain: commands ``(n_t, n_flaps)`` [rad] -> deflections ``(n_t, n_flaps)`` [rad].
+    """Whole-record actuator chain: commands ``(n_t, n_flaps)`` [rad] -> deflections ``(n_t, n_flaps)`` [rad].
 
-    Same model and same discretisation as :class:`ActuatorBank` started from rest, for open-loop use.
+    The chain of :class:`ActuatorBank`, started from rest, run over the record by its compiled form
+    (:func:`pipeline.sim.compiled.actuator_record`) -- one definition of the chain, two engines that a test
+    holds equal. For open-loop use: the ground-test rig at 10 kHz, the identification's time-domain fits.
     """
-    commands = np.asarray(commands, dtype=float)
-    n_flaps = commands.shape[1]
-    delays = delay_in_samples(params.dead_time_s, dt, n_flaps)
-    scaling = params.per_flap("scaling", n_flaps)
-    poles = lag_pole(params.time_constant_s, dt, n_flaps)
-    max_steps = limit_or_inf(params.rate_limit_rads, n_flaps) * dt
-    limits = limit_or_inf(params.position_limit_rad, n_flaps)
-    halves = half_backlash(params.backlash_rad, n_flaps)
-    out = np.empty_like(commands)
-    for i in range(n_flaps):  # whole-signal use: a loop over a few flaps, each filtered at once
-        x = delay_signal(commands[:, i], int(delays[i]))
-        if scaling is not None:
-            x = x * scaling[i]
-        x = first_order_lag(x, float(poles[i]))
-        if np.isfinite(max_steps[i]):
-            x = rate_limit(x, float(max_steps[i]), position_limit=float(limits[i]))
-        else:
-            x = np.clip(x, -limits[i], limits[i])
-        if halves[i] > 0:
-            x = backlash(x, 2.0 * float(halves[i]))
-        out[:, i] = x
-    return out
+    from pipeline.sim.compiled import actuator_record  # numba: compiled on first use, cached on disk
+
+    commands = np.ascontiguousarray(commands, dtype=float)
+    return actuator_record(ActuatorBank(params, dt, 1, commands.shape[1]), commands)
 
 
 # ---- stepped banks ------------------------------------------------------------------------------------------

@@ -419,6 +419,25 @@ def _linear(c, i, obs, x, x_offset, x_new, out):
         x[x_offset + s] = x_new[s]
 
 
+def actuator_record(bank: ActuatorBank, commands: np.ndarray) -> np.ndarray:
+    """A whole command record ``(n_t, n_flaps)`` [rad] through the bank's chain, from rest: deflections, same
+    shape. The compiled step of the closed loop (:func:`_actuator_step`), looped over the record."""
+    n_flaps = bank.n_flaps
+    packed = pack_actuators(bank, (np.zeros(n_flaps), np.ones(n_flaps)), (), (), n_flaps)
+    return _actuator_record(packed, np.ascontiguousarray(commands, dtype=np.float64))
+
+
+@njit(cache=True)
+def _actuator_record(a, commands):
+    n_t, n_flaps = commands.shape
+    buffer = np.zeros((a.buffer_length, n_flaps))
+    lag_state, servo, flap = np.zeros(n_flaps), np.zeros(n_flaps), np.zeros(n_flaps)
+    out = np.empty((n_t, n_flaps))
+    for k in range(n_t):
+        _actuator_step(a, commands[k], k, buffer, lag_state, servo, flap, a.max_step, a.use_rate_limit, out[k])
+    return out
+
+
 @njit(cache=True, inline="always")
 def _actuator_step(a, cmd, k, buffer, lag_state, servo, flap, max_step, use_rate_limit, out):
     """One sample of the actuator chain for one run (the order and arithmetic of ActuatorBank.step)."""
