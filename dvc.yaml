@@ -1,30 +1,39 @@
 stages:
   demonstrator:
-    cmd: python -m pipeline.model.demonstrator
-    deps:
-      - pipeline/model/demonstrator.py
-      - pipeline/model/raw_matrices.py
-      - pipeline/model/wing.py
-      - pipeline/model/structure.py
-      - pipeline/model/aerogrid.py
-      - pipeline/model/dlm.py
-      - pipeline/model/splines.py
-      - pipeline/io/raw_matrices.py
-    params:
-      - wing
-      - flow.mach
-      - paths.raw_matrices
-      - paths.metrics
-    outs:
-      - data/raw/demonstrator
-    metrics:
-      - metrics/demonstrator.json:
-          cache: false
+    # Runs once per entry of model.demonstrator_runs: once for model.source=demonstrator, not at all for
+    # model.source=file (your own matrices at paths.raw_matrices; nothing writes to them).
+    foreach: ${model.demonstrator_runs}
+    do:
+      cmd: python -m pipeline.model.demonstrator
+      deps:
+        - pipeline/model/demonstrator.py
+        - pipeline/model/inputs.py
+        - pipeline/model/raw_matrices.py
+        - pipeline/model/wing.py
+        - pipeline/model/structure.py
+        - pipeline/model/aerogrid.py
+        - pipeline/model/dlm.py
+        - pipeline/model/splines.py
+        - pipeline/io/raw_matrices.py
+        - pipeline/io/formats.py
+      params:
+        - wing
+        - flow.mach
+        - model.source
+        - paths.demonstrator_matrices
+        - paths.metrics
+      outs:
+        - ${paths.demonstrator_matrices}
+      metrics:
+        - metrics/demonstrator.json:
+            cache: false
   assemble:
     cmd: python -m pipeline.model.assemble
     deps:
-      - data/raw/demonstrator
+      - ${paths.raw_matrices}
       - pipeline/model/assemble.py
+      - pipeline/model/inputs.py
+      - pipeline/model/flutter.py
       - pipeline/model/assembly.py
       - pipeline/model/sensors.py
       - pipeline/model/rfa.py
@@ -32,12 +41,14 @@ stages:
       - pipeline/model/responses.py
       - pipeline/model/figures.py
       - pipeline/io/raw_matrices.py
+      - pipeline/io/formats.py
       - pipeline/io/ase_model.py
     params:
       - model
       - flow
       - gust
       - paths.raw_matrices
+      - paths.demonstrator_matrices
       - paths.models
     outs:
       - data/models
@@ -85,7 +96,7 @@ stages:
     cmd: python -m pipeline.windtunnel.virtual
     deps:
       - data/models/ase_30ms.nc
-      - data/raw/demonstrator/matrices.mat
+      - ${paths.raw_matrices}
       - data/policies/flap4
       - data/policies/flaps34
       - data/policies/flaps234
@@ -257,7 +268,7 @@ stages:
       - data/models/ase_40ms.nc
       - data/models/ase_50ms.nc
       - data/actuators/identified.json
-      - data/raw/demonstrator/matrices.mat
+      - ${paths.raw_matrices}
       - data/policies/flap4
       - data/policies/flaps34
       - data/policies/flaps234

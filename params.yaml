@@ -75,6 +75,10 @@ wing:
     n_elements: 24
     n_modes: 15
     modal_damping: 0.02
+  stability_sweep:
+    airspeed_min_ms: 10.0
+    airspeed_max_ms: 80.0
+    airspeed_step_ms: 1.0
   aero:
     spanwise_panels: 28
     chordwise_panels: 8
@@ -170,6 +174,13 @@ gust:
     - 2.0
     - 2.5
 model:
+  source: demonstrator
+  demonstrator_runs:
+  - matrices
+  runs_by_source:
+    demonstrator:
+    - matrices
+    file: []
   rfa:
     n_lags: 8
     lag_poles: null
@@ -185,6 +196,7 @@ model:
     airspeed_min_ms: 10.0
     airspeed_max_ms: 80.0
     airspeed_step_ms: 1.0
+    damping_tolerance: 0.0001
   frequency_response:
     f_min_hz: 0.5
     f_max_hz: 40.0
@@ -895,6 +907,7 @@ report:
     note: SAC training loop only (export and evaluation not included)
 seed: 0
 paths:
+  demonstrator_matrices: data/raw/demonstrator/matrices.mat
   raw_matrices: data/raw/demonstrator/matrices.mat
   models: data/models
   rig: data/raw/rig

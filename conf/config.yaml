@@ -19,7 +19,8 @@ defaults:
 
 seed: 0
 paths:
-  raw_matrices: data/raw/demonstrator/matrices.mat
+  demonstrator_matrices: data/raw/demonstrator/matrices.mat   # the demonstrator stage's only output
+  raw_matrices: ${paths.demonstrator_matrices}   # the matrices the model stages read; your own with model.source=file
   models: data/models
   rig: data/raw/rig
   actuators: data/actuators

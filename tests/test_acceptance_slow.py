@@ -21,7 +21,7 @@ def default_models(tmp_path_factory):
     from pipeline.model.demonstrator import build_raw_matrices
 
     out = tmp_path_factory.mktemp("demonstrator")
-    cfg = compose_config([f"paths.raw_matrices={out}/raw/matrices.mat", f"paths.models={out}/models",
+    cfg = compose_config([f"paths.demonstrator_matrices={out}/raw/matrices.mat", f"paths.models={out}/models",
                           f"paths.plots={out}/plots", f"paths.metrics={out}/metrics"])
     build_raw_matrices(cfg)
     assemble(cfg)

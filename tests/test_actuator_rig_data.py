@@ -30,6 +30,7 @@ def write_with_plain_netcdf4(record, path, skip_test=None, edit=None):
     it may also return replacement ``units`` per variable.
     """
     with netCDF4.Dataset(path, "w") as nc:
+        nc.format_version = "1"
         nc.flap = "flap4"
         nc.source = "measured"
         nc.sample_rate_hz = 10000.0

@@ -35,11 +35,13 @@ def test_round_trip_keeps_settings_and_signals(tmp_path):
     assert campaign.select(controller="flap4") == [b]
 
 
-def _write_by_hand(path, runs):
+def _write_by_hand(path, runs, format_version="1.0"):
     """A campaign written with the plain netCDF4 library, as a user's DAQ export script would."""
     import netCDF4
 
     with netCDF4.Dataset(path, "w") as nc:
+        if format_version is not None:
+            nc.format_version = format_version
         nc.source = "measured"
         nc.campaign = "hand-written test"
         for run in runs:
@@ -56,7 +58,7 @@ def _write_by_hand(path, runs):
                 g.setncattr(key, value)
 
 
-def _hand_run(run_id, drop_var=None, drop_attr=None, units_override=None):
+def _hand_run(run_id, drop_var=None, drop_attr=None, units_override=None, repeat=None):
     n, f = 1500, 8.6
     t = np.arange(n) / FS
     signals = {name: (np.zeros(n), unit) for name, unit in SIGNAL_UNITS.items()}
@@ -67,7 +69,9 @@ def _hand_run(run_id, drop_var=None, drop_attr=None, units_override=None):
         signals[name] = (signals[name][0], unit)
     if drop_var:
         del signals[drop_var]
-    attrs = {"generators": 1, "frequency_hz": f, "airspeed_ms": 30.0, "controller": "none", "repeat": 1,
+    # repeats of one test point need distinct repeat indices: by default each run id gets its own
+    repeat = repeat if repeat is not None else 1 + sum(ord(c) for c in run_id) % 1000
+    attrs = {"generators": 1, "frequency_hz": f, "airspeed_ms": 30.0, "controller": "none", "repeat": repeat,
              "sample_rate_hz": FS, "source": "measured"}
     if drop_attr:
         del attrs[drop_attr]

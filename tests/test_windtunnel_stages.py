@@ -115,6 +115,7 @@ def test_compare_runs_on_a_hand_written_campaign_with_a_bad_run(project, tmp_pat
     fs, duration = 400.0, 5.0
     t = np.arange(int(fs * duration)) / fs
     with netCDF4.Dataset(path, "w") as nc:
+        nc.format_version = "1.0"
         nc.source = "measured"
         nc.campaign = "hand-written"
         k = 0

@@ -1,4 +1,11 @@
 # assemble stage: raw matrices -> ASE state-space models (paper Sec. 2)
+# Where the raw matrices come from: "demonstrator" (built from conf/wing by the demonstrator stage, written to
+# paths.demonstrator_matrices) or "file" (your own, at paths.raw_matrices: docs/formats/raw_matrices.md).
+source: demonstrator
+# Derived from `source` (do not set): dvc.yaml's demonstrator stage runs once per entry, i.e. not at all for
+# source=file, so nothing ever writes to your file.
+demonstrator_runs: ${model.runs_by_source.${model.source}}
+runs_by_source: {demonstrator: [matrices], file: []}
 rfa:
   n_lags: 8                 # Roger lag terms per column (paper: 8 -> 120 modal + 32 flap lag states)
   lag_poles: null           # explicit reduced lag roots beta_l; null = geometric over the k table
@@ -13,10 +20,13 @@ actuator_time_constant_s: ${actuators.time_constant_s}   # Eq. 12, until identif
 sensor_filter:
   order: 2
   cutoff_hz: 100.0
+# Flutter/divergence sweep (pipeline.model.stability); the airspeeds are the wing's own (conf/wing/*.yaml,
+# stability_sweep) -- set them here for a model.source=file wing.
 stability:
-  airspeed_min_ms: 10.0
-  airspeed_max_ms: 80.0
-  airspeed_step_ms: 1.0
+  airspeed_min_ms: ${wing.stability_sweep.airspeed_min_ms}
+  airspeed_max_ms: ${wing.stability_sweep.airspeed_max_ms}
+  airspeed_step_ms: ${wing.stability_sweep.airspeed_step_ms}
+  damping_tolerance: 1.0e-4   # a root is unstable only when its damping ratio is below -1e-4 (numerical neutral band)
 frequency_response:
   f_min_hz: 0.5
   f_max_hz: 40.0

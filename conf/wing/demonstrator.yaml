@@ -34,6 +34,9 @@ structure:
   n_modes: 15
   modal_damping: 0.02           # structural damping ratio zeta of every retained mode
 
+# Airspeeds of this wing's flutter/divergence sweep (model.stability): the tunnel's range and beyond.
+stability_sweep: {airspeed_min_ms: 10.0, airspeed_max_ms: 80.0, airspeed_step_ms: 1.0}
+
 aero:
   spanwise_panels: 28
   chordwise_panels: 8

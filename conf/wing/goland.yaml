@@ -1,11 +1,15 @@
 # The Goland wing: the classic uniform rectangular cantilever flutter benchmark (Goland 1945; as tabulated e.g.
 # by Patil, Hodges & Cesnik 2001): semi-span 6.096 m, chord 1.8288 m, elastic axis 33 % and centre of gravity
 # 43 % of the chord, 35.71 kg/m, mass moment of inertia 8.64 kg m (used here about the elastic axis),
-# EI 9.77e6 N m^2, GJ 0.987e6 N m^2, rho = 1.02 kg/m^3. Published coupled frequencies 49.6, 97.0, 248.5 rad/s.
+# EI 9.77e6 N m^2, GJ 0.987e6 N m^2, rho = 1.02 kg/m^3.
+# Frequencies: the uncoupled clamped-beam values are 49.5 rad/s (first bending, 1.875^2 sqrt(EI / m L^4)) and
+# 87.1 rad/s (first torsion, pi/2 sqrt(GJ / I L^2)); the centre of gravity 0.1 c behind the elastic axis couples
+# them, which lowers the first mode below 49.5 and raises the second. This beam model (20 elements) gives
+# 48.2, 95.7 and 244.1 rad/s for the first three coupled modes (tests/model/test_goland.py).
 # Flutter: strip theory gives about 137 m/s at 70 rad/s; three-dimensional aerodynamics (vortex or doublet
-# lattice) about 163-165 m/s at 69-70 rad/s (e.g. Murua, Palacios & Graham 2012, UVLM). Our DLM chain is checked
-# against the latter in tests/model/test_goland.py. Select with `wing=goland flow=goland`. Flaps and sensors only
-# complete the format.
+# lattice) about 164-166 m/s at 69-70 rad/s (e.g. Murua, Palacios & Graham 2012, UVLM). Ours, with the DLM:
+# `python -m pipeline.model.flutter wing=goland flow=goland` (docs/model.md, "Worked example: the Goland wing").
+# Flaps and sensors only complete the format.
 name: goland
 reference_chord_m: 1.8288
 balance_point_m: [0.0, 0.0, 0.0]
@@ -27,6 +31,7 @@ structure:
   n_elements: 20
   n_modes: 6
   modal_damping: 0.0
+stability_sweep: {airspeed_min_ms: 50.0, airspeed_max_ms: 200.0, airspeed_step_ms: 1.0}
 aero:
   spanwise_panels: 20
   chordwise_panels: 8

@@ -25,14 +25,24 @@ from pipeline.actuators.identify_outputs import accuracy_metrics, fit_datasets, 
 from pipeline.actuators.rig_format import RigRecord, read_rig_record
 from pipeline.config import config_hash, load_params
 from pipeline.io.atomic import write_json
+from pipeline.io.errors import InputError
 
 
 def identify_campaign(rig_dir: str | Path, flaps: list[str], identify_cfg: Any
                       ) -> list[tuple[RigRecord, FlapIdentification]]:
-    """Read and identify every flap's rig file (nothing is written)."""
+    """Read and identify every flap's rig file (nothing is written).
+
+    ``<flap>.nc`` must say it holds that flap: a file whose ``flap`` attribute names another flap is an error
+    naming both (it would otherwise replace the other flap's identification and drop its own).
+    """
     results = []
     for flap in flaps:
-        record = read_rig_record(Path(rig_dir) / f"{flap}.nc")
+        path = Path(rig_dir) / f"{flap}.nc"
+        record = read_rig_record(path)
+        if record.flap != flap:
+            raise InputError(path, "attribute flap",
+                             f"'{flap}' (the file name says {flap}; rename the file or correct the attribute)",
+                             repr(record.flap))
         results.append((record, identify_flap(record, identify_cfg)))
     return results
 

@@ -28,10 +28,12 @@ import numpy as np
 from pipeline.actuators.rig_tests import TEST_TYPES
 from pipeline.io.atomic import atomic_path
 from pipeline.io.errors import InputError
+from pipeline.io.formats import check_format
 from pipeline.io.netcdf import open_netcdf
 
 FORMAT_NAME = "gla-actuator-rig"
 FORMAT_VERSION = 1
+SUPPORTED_VERSION = "1"
 SIGNALS = ("command", "laser", "hall")
 ANGLE_UNITS = {"rad": 1.0, "radian": 1.0, "radians": 1.0, "deg": np.pi / 180.0, "degree": np.pi / 180.0,
                "degrees": np.pi / 180.0}
@@ -115,15 +117,18 @@ def read_rig_record(path: str | Path) -> RigRecord:
     path = Path(path)
     with open_netcdf(path, "a rig-data netCDF file (docs/actuators.md)") as nc:
         root = {key: nc.getncattr(key) for key in nc.ncattrs()}
+        check_format(path, root.get("format_name"), root.get("format_version"), FORMAT_NAME, SUPPORTED_VERSION,
+                     "docs/actuators.md, rig-data format")
         for key in ("flap", "source", "sample_rate_hz"):
             if key not in root:
                 raise InputError(path, f"attribute {key}", "present (see docs/actuators.md)", "missing")
         source = str(root["source"])
         if source not in SOURCES:
             raise InputError(path, "attribute source", f"one of {SOURCES}", repr(source))
-        sample_rate = float(root["sample_rate_hz"])
-        if not np.isfinite(sample_rate) or sample_rate <= 0:
-            raise InputError(path, "attribute sample_rate_hz", "a positive number", repr(root["sample_rate_hz"]))
+        sample_rate = _attribute_number(root["sample_rate_hz"])
+        if sample_rate is None or not np.isfinite(sample_rate) or sample_rate <= 0:
+            raise InputError(path, "attribute sample_rate_hz", "a positive number [Hz] (a numeric attribute)",
+                             repr(_plain_attr(root["sample_rate_hz"])))
         missing = [name for name in TEST_TYPES if name not in nc.groups]
         if missing:
             raise InputError(path, f"test {missing[0]}", f"one group per test type {TEST_TYPES}",
@@ -132,6 +137,20 @@ def read_rig_record(path: str | Path) -> RigRecord:
     truth = {key.removeprefix("truth_"): float(value) for key, value in root.items() if key.startswith("truth_")}
     return RigRecord(flap=str(root["flap"]), source=source, sample_rate_hz=sample_rate, tests=tests,
                      truth=truth or None, path=path)
+
+
+def _plain_attr(value):
+    value = np.asarray(value)
+    return value.item() if value.size == 1 else value.tolist()
+
+
+def _attribute_number(value) -> float | None:
+    """A numeric netCDF attribute as a float; None for text (a number written as a string is refused too:
+    the format says numeric) or for arrays of more than one value."""
+    value = np.asarray(value)
+    if value.size != 1 or value.dtype.kind not in "iuf":
+        return None
+    return float(value.item())
 
 
 def _read_test(path: Path, name: str, group, sample_rate: float) -> RigTest:
@@ -155,9 +174,16 @@ def _read_test(path: Path, name: str, group, sample_rate: float) -> RigTest:
                          f"interval {intervals[k]:.6g} s after t = {arrays['time'][k]:.6g} s")
     attrs = {key: group.getncattr(key) for key in group.ncattrs()}
     dwells = _read_dwells(path, name, group, arrays["time"]) if name == "frf" else None
-    if name == "cyclic" and "analysis_start_s" not in attrs:
-        raise InputError(path, "cyclic/attribute analysis_start_s", "the start of the settled cycles [s]",
-                         "missing")
+    if name == "cyclic":
+        if "analysis_start_s" not in attrs:
+            raise InputError(path, "cyclic/attribute analysis_start_s", "the start of the settled cycles [s]",
+                             "missing")
+        start = _attribute_number(attrs["analysis_start_s"])
+        if start is None or not arrays["time"][0] <= start < arrays["time"][-1]:
+            raise InputError(path, "cyclic/attribute analysis_start_s",
+                             f"a time [s] inside the test, in [{arrays['time'][0]:g}, {arrays['time'][-1]:g})",
+                             repr(_plain_attr(attrs["analysis_start_s"])))
+        attrs["analysis_start_s"] = start
     return RigTest(name, arrays["time"], arrays["command"], arrays["laser"], arrays["hall"], attrs, dwells)
 
 
@@ -177,7 +203,10 @@ def _read_variable(path: Path, test: str, variable, kind: str) -> np.ndarray:
             raise InputError(path, f"{field_name} units", "'rad' or 'deg'", repr(units))
         factor = ANGLE_UNITS[units]
     variable.set_auto_mask(False)
-    values = np.asarray(variable[:], dtype=float).ravel() * factor
+    raw = np.asarray(variable[:])
+    if raw.dtype.kind not in "iuf":
+        raise InputError(path, field_name, "real numeric samples", f"values of type {raw.dtype}")
+    values = raw.astype(float).ravel() * factor
     not_finite = np.flatnonzero(~np.isfinite(values))
     if not_finite.size:
         raise InputError(path, field_name, "finite samples",

@@ -37,6 +37,21 @@ def _spaces(task: GLATask) -> tuple[spaces.Box, spaces.Box]:
     return observation_space, action_space
 
 
+def checked_actions(actions, n_copies: int, n_actions: int) -> np.ndarray:
+    """``actions`` as a float array (n_copies, n_actions); a wrong shape or a NaN/inf entry is a ValueError
+    before it reaches the plant (a NaN would poison that copy's state for the rest of its episode)."""
+    actions = np.asarray(actions, dtype=float)
+    if actions.size != n_copies * n_actions or (actions.ndim == 2 and actions.shape != (n_copies, n_actions)):
+        raise ValueError(f"action: expected shape ({n_copies}, {n_actions}) (copies x flaps), found {actions.shape}")
+    actions = actions.reshape(n_copies, n_actions)
+    bad = ~np.isfinite(actions)
+    if bad.any():
+        copy, flap = np.argwhere(bad)[0]
+        raise ValueError(f"action: expected finite values in [-1, 1], found {actions[copy, flap]} "
+                         f"(copy {copy}, action {flap}; {int(bad.sum())} non-finite entries)")
+    return actions
+
+
 def staggered_offsets(n_copies: int, n_steps: int) -> np.ndarray:
     """Start indices spreading ``n_copies`` evenly over an episode of ``n_steps`` (copy 0 starts at 0)."""
     return (np.arange(n_copies) * n_steps) // n_copies
@@ -68,7 +83,7 @@ class GLAVecEnv(VecEnv):
         return self.sim.reset().astype(np.float32)
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions, dtype=float).reshape(self.num_envs, -1)
+        self._actions = checked_actions(actions, self.num_envs, self.task.n_actions)
 
     def step_wait(self):
         result = self.sim.step(self._actions)
@@ -135,7 +150,7 @@ class GLAEnv(gym.Env):
         return obs[0].astype(np.float32), {}
 
     def step(self, action):
-        result = self.sim.step(np.asarray(action, dtype=float).reshape(1, -1))
+        result = self.sim.step(checked_actions(action, 1, self.task.n_actions))
         truncated = bool(result.done[0])
         obs = result.terminal_observation[0] if truncated else result.observation[0]
         info = {"gla": result.finished[0]} if truncated else {}

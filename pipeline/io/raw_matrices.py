@@ -16,7 +16,9 @@ import numpy as np
 
 from pipeline.io.atomic import atomic_path
 from pipeline.io.errors import InputError
+from pipeline.io.formats import check_format, shape_problem, shape_words
 
+FORMAT_NAME = "gla-raw-matrices"
 FORMAT_VERSION = "1.0"
 
 
@@ -84,6 +86,7 @@ def save_raw_matrices(matrices: dict[str, np.ndarray], path: str | Path, meta: d
 
     validate_raw_matrices(matrices, str(path))
     payload = dict(matrices)
+    payload["format_name"] = FORMAT_NAME
     payload["format_version"] = FORMAT_VERSION
     for key, value in meta.items():
         payload[f"meta_{key}"] = str(value)
@@ -104,63 +107,150 @@ def load_raw_matrices(path: str | Path) -> RawMatrices:
         raw = loadmat(path, squeeze_me=False)
     except Exception as exc:  # scipy raises several types for corrupt files
         raise InputError(path, "(file)", "a MATLAB v5 .mat file", f"unreadable ({exc})") from exc
-    meta = {k.removeprefix("meta_"): str(np.squeeze(v)) for k, v in raw.items() if k.startswith("meta_")}
+    check_format(path, _mat_text(raw["format_name"]) if "format_name" in raw else None,
+                 _mat_text(raw["format_version"]) if "format_version" in raw else None,
+                 FORMAT_NAME, FORMAT_VERSION, "docs/formats/raw_matrices.md")
+    meta = {k.removeprefix("meta_"): _mat_text(v) for k, v in raw.items() if k.startswith("meta_")}
     matrices = {}
     for name, spec in MATRIX_SPEC.items():
         if name not in raw:
             continue
         value = np.asarray(raw[name])
         ndim = len(spec.shape)
-        # loadmat returns at least 2-D arrays: squeeze the singleton dimensions of vectors and scalars
-        if ndim < 2:
+        # loadmat returns at least 2-D arrays: squeeze the singleton dimensions of vectors and scalars (only
+        # those: a matrix where a vector belongs must fail the shape check, not be flattened into one)
+        if ndim < 2 and sum(n > 1 for n in value.shape) <= ndim:
             value = value.reshape(-1) if ndim == 1 else value.reshape(())
         matrices[name] = value
-    validate_raw_matrices(matrices, str(path))
+    matrices = validate_raw_matrices(matrices, str(path))
     return RawMatrices(m=matrices, meta=meta, source=str(path))
 
 
-def validate_raw_matrices(m: dict[str, np.ndarray], source: str) -> None:
-    """Check presence, shapes, finiteness, symmetry and definiteness; raise :class:`InputError`."""
+def _mat_text(value) -> str:
+    """A MATLAB character array (as loadmat returns it) as a Python string."""
+    value = np.asarray(value)
+    if value.dtype.kind in "US":
+        return "".join(str(v) for v in value.ravel()).strip()
+    return str(np.squeeze(value))
+
+
+# Which matrix defines each size (checked first; every other shape is compared with these). The flap and
+# sensor counts are fixed by the format.
+DIM_WORDS = {"f": "modes", "g": "structural DOFs", "n": "structural nodes", "j": "aerodynamic panels",
+             "c": "flaps", "s": "accelerometers", "k": "reduced frequencies", "3j": "3 per panel"}
+_SIZE_ANCHORS = {"f": "Mff", "g": "Mgg", "n": "grid_g", "j": "xj", "k": "kred"}
+N_FLAPS, N_SENSORS = 4, 10
+COMPLEX_MATRICES = ("Qjj",)
+SYMMETRY_TOLERANCE = 1e-8    # relative to the largest entry
+DEFINITENESS_TOLERANCE = 1e-9  # smallest eigenvalue relative to the largest entry
+
+
+def validate_raw_matrices(m: dict[str, np.ndarray], source: str) -> dict[str, np.ndarray]:
+    """Check presence, types, shapes, finiteness and physics; raise :class:`InputError` naming the matrix.
+
+    Returns the matrices as float arrays (complex for ``Qjj``). Checks, in order: every required matrix is
+    present; values are real numbers (not text, not complex -- except ``Qjj``); the sizes f, g, n, j, k taken
+    from ``Mff``, ``Mgg``, ``grid_g``, ``xj``, ``kred`` are consistent (g = 6 n) and every matrix has its shape
+    (with the expected shape in words); all values are finite; ``Mff`` is symmetric positive definite, ``Kff`` and
+    ``Mgg`` symmetric positive semi-definite, ``Bff`` dissipative (its symmetric part positive semi-definite),
+    ``Kgg`` symmetric; ``kred`` increases strictly from 0; ``cref`` > 0; 0 <= ``mach`` < 1.
+    """
     for name, spec in MATRIX_SPEC.items():
         if spec.required and name not in m:
-            raise InputError(source, name, f"matrix of shape {spec.shape} ({spec.meaning})", "missing")
-    sizes = {
-        "f": m["Mff"].shape[0] if np.ndim(m["Mff"]) == 2 else -1,
-        "g": np.shape(m["PHIgf"])[0] if np.ndim(m["PHIgf"]) == 2 else -1,
-        "j": np.shape(m["xj"])[0] if np.ndim(m["xj"]) == 1 else -1,
-        "c": np.shape(m["D1jc"])[1] if np.ndim(m["D1jc"]) == 2 else -1,
-        "s": np.shape(m["Tsg"])[0] if np.ndim(m["Tsg"]) == 2 else -1,
-        "k": np.shape(m["kred"])[0] if np.ndim(m["kred"]) == 1 else -1,
-        "n": np.shape(m["grid_g"])[0] if np.ndim(m["grid_g"]) == 2 else -1,
-    }
+            raise InputError(source, name, f"a matrix of shape {' x '.join(spec.shape) or 'scalar'} "
+                                           f"({spec.meaning})", "missing")
+    m = {name: _numeric(source, name, value) for name, value in m.items() if name in MATRIX_SPEC}
+
+    sizes = {"c": N_FLAPS, "s": N_SENSORS}
+    for symbol, name in _SIZE_ANCHORS.items():
+        spec = MATRIX_SPEC[name]
+        value = m[name]
+        if np.ndim(value) != len(spec.shape) or (len(spec.shape) == 2 and spec.shape[0] == spec.shape[1]
+                                                 and value.shape[0] != value.shape[1]):
+            words = " x ".join(DIM_WORDS.get(d, d) for d in spec.shape)
+            raise InputError(source, name, f"a {len(spec.shape)}-D array ({words})",
+                             shape_problem(np.shape(value), ()))
+        sizes[symbol] = value.shape[0]
+    if sizes["g"] != 6 * sizes["n"]:
+        raise InputError(source, "Mgg", f"6 DOFs per node of grid_g: {6 * sizes['n']}x{6 * sizes['n']} "
+                                        f"({sizes['n']} nodes)", shape_problem(m["Mgg"].shape, ()))
     for name, value in m.items():
-        spec = MATRIX_SPEC.get(name)
-        if spec is None:
-            continue
+        spec = MATRIX_SPEC[name]
         expected = tuple(_dim(d, sizes) for d in spec.shape)
         if np.shape(value) != expected:
-            raise InputError(source, name, f"shape {expected} {spec.shape}", f"shape {np.shape(value)}")
-        if not np.all(np.isfinite(value)):
-            raise InputError(source, name, "finite values", "NaN or Inf")
-    if sizes["g"] != 6 * sizes["n"]:
-        raise InputError(source, "PHIgf", f"6 DOFs per node of grid_g (6 x {sizes['n']} rows)", f"{sizes['g']} rows")
-    if sizes["c"] != 4 or sizes["s"] != 10:
-        raise InputError(source, "D1jc/Tsg", "4 flaps and 10 accelerometers", f"{sizes['c']} flaps, {sizes['s']} sensors")
-    for name in ("Mff", "Kff", "Mgg"):
-        a = np.asarray(m[name], dtype=float)
-        scale = np.max(np.abs(a)) or 1.0
-        if np.max(np.abs(a - a.T)) > 1e-8 * scale:
-            raise InputError(source, name, "a symmetric matrix", f"asymmetry {np.max(np.abs(a - a.T)):.3g}")
-        eig = np.linalg.eigvalsh(0.5 * (a + a.T))
-        if name == "Mff" and eig.min() <= 1e-12 * scale:
-            raise InputError(source, name, "a positive definite matrix", f"smallest eigenvalue {eig.min():.3g}")
-        if name in ("Kff", "Mgg") and eig.min() < -1e-9 * scale:
-            raise InputError(source, name, "a positive semi-definite matrix", f"smallest eigenvalue {eig.min():.3g}")
-    k = np.asarray(m["kred"], dtype=float)
+            words = " x ".join(DIM_WORDS.get(d, d) for d in spec.shape)
+            raise InputError(source, name, f"shape {shape_words(expected)} ({words})" if spec.shape else "a scalar",
+                             shape_problem(np.shape(value), expected))
+        bad = ~np.isfinite(value)
+        if np.any(bad):
+            first = np.unravel_index(np.argmax(bad), np.shape(value)) if np.ndim(value) else ()
+            raise InputError(source, name, "finite values",
+                             f"{int(bad.sum())} NaN or Inf, first at index {tuple(int(i) for i in first)}")
+
+    _check_symmetric(source, m, "Mff", "positive definite", strict=True)
+    _check_symmetric(source, m, "Kff", "positive semi-definite")
+    _check_symmetric(source, m, "Mgg", "positive semi-definite")
+    if "Kgg" in m:
+        _check_symmetric(source, m, "Kgg", None)
+    damping = m["Bff"]
+    scale = float(np.max(np.abs(damping))) or 1.0
+    smallest = float(np.linalg.eigvalsh(0.5 * (damping + damping.T)).min())
+    if smallest < -DEFINITENESS_TOLERANCE * scale:
+        raise InputError(source, "Bff", "non-negative damping (a symmetric part that is positive semi-definite)",
+                         f"smallest eigenvalue {smallest:.4g} (negative damping feeds energy into the modes)")
+    k = m["kred"]
     if k[0] != 0.0 or np.any(np.diff(k) <= 0):
-        raise InputError(source, "kred", "strictly increasing reduced frequencies starting at 0", str(k.tolist()))
+        raise InputError(source, "kred", "strictly increasing reduced frequencies starting at 0",
+                         str([float(f"{v:.6g}") for v in k]))
     if float(m["cref"]) <= 0:
-        raise InputError(source, "cref", "a positive reference chord", str(float(m["cref"])))
+        raise InputError(source, "cref", "a positive reference chord [m]", f"{float(m['cref']):g}")
+    if not 0.0 <= float(m["mach"]) < 1.0:
+        raise InputError(source, "mach", "a subsonic Mach number in [0, 1) (the DLM is subsonic)",
+                         f"{float(m['mach']):g}")
+    if "panel_flap" in m:
+        flaps = m["panel_flap"]
+        if np.any(flaps != np.round(flaps)) or np.any((flaps < -1) | (flaps >= N_FLAPS)):
+            raise InputError(source, "panel_flap", f"integers -1 (fixed wing) or 0..{N_FLAPS - 1} (flap index)",
+                             str(sorted(set(np.unique(flaps).tolist()))[:8]))
+    return m
+
+
+def _numeric(source: str, name: str, value) -> np.ndarray:
+    """``value`` as a float array (complex for :data:`COMPLEX_MATRICES`); text, cells, structs or complex
+    values where real ones belong are refused."""
+    value = np.asarray(value)
+    kind = value.dtype.kind
+    if kind in "US":
+        raise InputError(source, name, "numbers", f"text {_mat_text(value)[:40]!r}")
+    if kind not in "biufc":
+        raise InputError(source, name, "a numeric array",
+                         f"a MATLAB {'cell array' if kind == 'O' else 'struct or other non-numeric value'}"
+                         f" (dtype {value.dtype})")
+    if kind == "c":
+        if name in COMPLEX_MATRICES:
+            return value.astype(complex)
+        if np.any(value.imag != 0):
+            worst = float(np.max(np.abs(value.imag)))
+            raise InputError(source, name, "real values", f"complex values (largest imaginary part {worst:.3g})")
+        value = value.real
+    if name in COMPLEX_MATRICES:
+        return value.astype(complex)
+    return value.astype(float)
+
+
+def _check_symmetric(source: str, m: dict, name: str, definiteness: str | None, strict: bool = False) -> None:
+    a = m[name]
+    scale = float(np.max(np.abs(a))) or 1.0
+    asymmetry = float(np.max(np.abs(a - a.T)))
+    if asymmetry > SYMMETRY_TOLERANCE * scale:
+        i, j = np.unravel_index(np.argmax(np.abs(a - a.T)), a.shape)
+        raise InputError(source, name, "a symmetric matrix",
+                         f"asymmetry {asymmetry:.3g} at ({i}, {j}) (largest entry {scale:.3g})")
+    if definiteness is None:
+        return
+    smallest = float(np.linalg.eigvalsh(0.5 * (a + a.T)).min())
+    if smallest < -DEFINITENESS_TOLERANCE * scale or (strict and smallest <= DEFINITENESS_TOLERANCE * scale):
+        raise InputError(source, name, f"a {definiteness} matrix", f"smallest eigenvalue {smallest:.4g}")
 
 
 def _dim(symbol: str, sizes: dict[str, int]) -> int:

@@ -24,26 +24,14 @@ from pipeline.io.atomic import write_json, write_netcdf
 from pipeline.io.errors import ConfigError
 from pipeline.io.raw_matrices import load_raw_matrices
 from pipeline.model import figures
-from pipeline.model.assembly import (aeroelastic_system_matrix, ase_state_space, fit_aerodynamics,
-                                     generalised_aero_forces)
+from pipeline.model.assembly import ase_state_space, fit_aerodynamics, generalised_aero_forces
 from pipeline.model.responses import first_bending_frequency, flap_wrbm_authority, harmonic_wrbm_peak_to_peak
+from pipeline.model.flutter import analyse_stability, stability_airspeeds
+from pipeline.model.inputs import check_flow, lag_poles_from_config, raw_matrices_path
 from pipeline.model.rfa import default_lag_poles
 from pipeline.model.sensors import SensorFilter
-from pipeline.model.stability import stability_analysis
 
 log = logging.getLogger("assemble")
-
-
-def lag_poles_from_config(cfg_rfa, k: np.ndarray) -> np.ndarray:
-    if cfg_rfa.get("lag_poles") is not None:
-        poles = np.asarray(list(cfg_rfa.lag_poles), dtype=float)
-        if np.any(poles <= 0):
-            raise ConfigError("model.rfa", "lag_poles", "positive reduced lag roots", str(poles.tolist()))
-        return poles
-    n = int(cfg_rfa.n_lags)
-    if n < 0:
-        raise ConfigError("model.rfa", "n_lags", "a non-negative integer", str(n))
-    return default_lag_poles(k, n)
 
 
 def sensor_filter_from_config(cfg_model) -> SensorFilter | None:
@@ -61,10 +49,26 @@ def sensor_filter_from_config(cfg_model) -> SensorFilter | None:
     return SensorFilter(order, float(cutoff))
 
 
+def check_model_config(cfg) -> tuple[list[float], float, float]:
+    """The config checks of the stage, before any file is read: ``(airspeeds, density, dt)``."""
+    airspeeds, rho = check_flow(cfg.flow)
+    dt = cfg.model.get("dt_s")
+    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not 0 < dt < 1:
+        raise ConfigError("model.dt_s", "dt_s", "a sampling time in (0, 1) s", repr(dt))
+    tau = cfg.model.get("actuator_time_constant_s")
+    if isinstance(tau, bool) or not isinstance(tau, (int, float)) or not tau > 0:
+        raise ConfigError("model.actuator_time_constant_s", "actuator_time_constant_s", "a positive time [s]",
+                          repr(tau))
+    stability_airspeeds(cfg.model.stability)
+    sensor_filter_from_config(cfg.model)
+    return airspeeds, rho, float(dt)
+
+
 def run(cfg) -> dict:
     timings = {}
     t0 = time.perf_counter()
-    raw = load_raw_matrices(cfg.paths.raw_matrices)
+    airspeed_list, rho, dt = check_model_config(cfg)
+    raw = load_raw_matrices(raw_matrices_path(cfg))
     timings["load_s"] = time.perf_counter() - t0
 
     t = time.perf_counter()
@@ -78,25 +82,20 @@ def run(cfg) -> dict:
 
     t = time.perf_counter()
     tau = float(cfg.model.actuator_time_constant_s)
-    rho = float(cfg.flow.air_density_kgm3)
     sensor_filter = sensor_filter_from_config(cfg.model)
-    models = {float(U): ase_state_space(raw, fit, float(U), rho, tau, float(cfg.model.dt_s), sensor_filter)
-              for U in cfg.flow.airspeeds_ms}
+    models = {U: ase_state_space(raw, fit, U, rho, tau, dt, sensor_filter) for U in airspeed_list}
     timings["assembly_s"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    st = cfg.model.stability
-    airspeeds = np.arange(st.airspeed_min_ms, st.airspeed_max_ms + 0.5 * st.airspeed_step_ms, st.airspeed_step_ms)
+    stability = analyse_stability(raw, fit, rho, cfg.model.stability)
+    airspeeds = stability.airspeeds
     wind_off = np.sqrt(np.clip(np.diag(raw["Kff"]) / np.diag(raw["Mff"]), 0, None))
-    stability = stability_analysis(lambda U: aeroelastic_system_matrix(raw, fit, U, rho), airspeeds, wind_off,
-                                   semi_chord=0.5 * float(raw["cref"]), k_max=float(raw["kred"].max()))
     timings["stability_s"] = time.perf_counter() - t
-    log.info("stability 10-80 m/s: flutter %s m/s, divergence %s m/s", stability.flutter_speed,
-             stability.divergence_speed)
+    log.info("stability: %s", stability.summary())
 
     design = models[float(cfg.flow.airspeed_ms)]
     f_ref = float(cfg.gust.reference_frequency_hz)
-    provenance = {"source": raw.meta.get("source", raw.source), "raw_matrices": str(cfg.paths.raw_matrices),
+    provenance = {"source": raw.meta.get("source", raw.source), "raw_matrices": str(raw.source),
                   "config_hash": config_hash({"model": cfg.model, "flow": cfg.flow}), "created_by": "pipeline.model.assemble"}
     metrics = {
         "n_states": design.n_states,
@@ -107,10 +106,7 @@ def run(cfg) -> dict:
         "wrbm_p2p_nm_2gen_8p6hz": harmonic_wrbm_peak_to_peak(design, f_ref, np.deg2rad(cfg.gust.two_generator_amplitude_deg)),
         "rfa_max_rel_error": fit.errors["max_rel_error"],
         "rfa_rel_error_per_k": {name: fit.errors[name]["per_k"] for name in ("modes", "flaps", "gust")},
-        "flutter_speed_ms": stability.flutter_speed,
-        "flutter_frequency_hz": stability.flutter_frequency_hz,
-        "divergence_speed_ms": stability.divergence_speed,
-        "stability_range_ms": [float(airspeeds[0]), float(airspeeds[-1])],
+        **stability.metrics(),
         "flap_wrbm_authority_8p6hz": flap_wrbm_authority(design, f_ref),
         "first_bending_hz_by_airspeed": {f"{U:g}": first_bending_frequency(m) for U, m in models.items()},
     }
@@ -179,10 +175,18 @@ def _stability_dataset(st, provenance) -> xr.Dataset:
             "damping": (("airspeed", "mode"), st.damping, {"units": "1", "description": "-Re/|root|"}),
             "frequency": (("airspeed", "mode"), st.frequency_hz, {"units": "Hz"}),
             "max_real_root": ("airspeed", st.max_real_root, {"units": "1/s"}),
+            "outside_aero_table": (("airspeed", "mode"), st.outside_table.astype(np.int8),
+                                   {"description": "1 where the reduced frequency exceeds the aerodynamic table"}),
         },
         coords={"airspeed": ("airspeed", st.airspeeds, {"units": "m/s"}), "mode": np.arange(1, st.roots.shape[1] + 1)},
         attrs={**provenance, "flutter_speed_ms": st.flutter_speed if st.flutter_speed is not None else "none",
-               "divergence_speed_ms": st.divergence_speed if st.divergence_speed is not None else "none"},
+               "flutter_status": st.flutter_status,
+               "divergence_speed_ms": st.divergence_speed if st.divergence_speed is not None else "none",
+               "divergence_status": st.divergence_status, "damping_tolerance": st.damping_tolerance,
+               "status_meaning": "none_in_range: stable over the analysed range; found: onset inside it; "
+                                 "at_or_below_first_airspeed: unstable from the first airspeed on; "
+                                 "only_outside_aero_table: unstable only where k exceeds the aerodynamic table; "
+                                 "not_analysed: no root inside the table"},
     )
 
 

@@ -1,7 +1,9 @@
 """Stage ``demonstrator``: the wing definition in ``conf/wing`` -> raw model matrices (``.mat``).
 
-This is what a VarLoads or Nastran user would export for their own wing; with real matrices, skip this stage
-and point ``paths.raw_matrices`` at the file (format: docs/formats/raw_matrices.md).
+This is what a VarLoads or Nastran user would export for their own wing. The stage writes only its own path,
+``paths.demonstrator_matrices`` (and ``metrics/demonstrator.json``), never ``paths.raw_matrices`` when that is a
+user's file: with real matrices set ``model.source=file`` and ``paths.raw_matrices=<your file>``
+(docs/formats/raw_matrices.md), and ``dvc.yaml`` no longer has this stage.
 
     python -m pipeline.model.demonstrator
 """
@@ -16,6 +18,8 @@ from pathlib import Path
 from pipeline.config import config_hash, load_params
 from pipeline.io.atomic import write_json
 from pipeline.io.raw_matrices import save_raw_matrices
+from pipeline.io.errors import ConfigError
+from pipeline.model.inputs import demonstrator_path, model_source
 from pipeline.model.raw_matrices import raw_matrices
 from pipeline.model.wing import wing_from_config
 
@@ -23,8 +27,18 @@ log = logging.getLogger("demonstrator")
 
 
 def build_raw_matrices(cfg) -> Path:
-    """Raw matrices of the wing in ``cfg.wing`` -> ``cfg.paths.raw_matrices`` and
-    ``<cfg.paths.metrics>/demonstrator.json``; returns the matrices file."""
+    """Raw matrices of the wing in ``cfg.wing`` -> ``cfg.paths.demonstrator_matrices`` and
+    ``<cfg.paths.metrics>/demonstrator.json``; returns the matrices file.
+
+    Refused (before anything is computed) with ``model.source=file``: the model stages then read the user's
+    file, and building the demonstrator would only be mistaken for it.
+    """
+    if model_source(cfg) != "demonstrator":
+        raise ConfigError("model.source", "source",
+                          "'demonstrator' to build the demonstrator's matrices (with 'file' the model stages read "
+                          f"your file {cfg.paths.raw_matrices} and this stage is not part of dvc.yaml)",
+                          repr(model_source(cfg)))
+    target = demonstrator_path(cfg)
     wing = wing_from_config(cfg.wing)
     start = time.perf_counter()
 
@@ -37,14 +51,14 @@ def build_raw_matrices(cfg) -> Path:
     meta = {"wing": wing.name, "source": "synthetic demonstrator (pipeline.model.demonstrator)",
             "config_hash": config_hash(cfg.wing), "flaps": "flap1 flap2 flap3 flap4",
             "sensors": " ".join(s.name for s in wing.sensors)}
-    save_raw_matrices(matrices, cfg.paths.raw_matrices, meta)
+    save_raw_matrices(matrices, target, meta)
     write_json(Path(cfg.paths.metrics) / "demonstrator.json", {
         "n_panels": int(len(matrices["xj"])), "n_structural_dofs": int(matrices["Mgg"].shape[0]),
         "n_modes": wing.n_modes, "n_reduced_frequencies": int(len(wing.reduced_frequencies)),
         "stage_wall_s": round(time.perf_counter() - start, 3)})
-    log.info("wrote %s (%d modes, %d panels, %d reduced frequencies) in %.1f s", cfg.paths.raw_matrices,
+    log.info("wrote %s (%d modes, %d panels, %d reduced frequencies) in %.1f s", target,
              wing.n_modes, len(matrices["xj"]), len(wing.reduced_frequencies), time.perf_counter() - start)
-    return Path(cfg.paths.raw_matrices)
+    return target
 
 
 def main() -> None:

@@ -30,13 +30,25 @@ class StageTiming:
     note: str
 
 
-def dvc_stage_metrics(dvc_yaml: Path) -> dict[str, list[str]]:
-    """Stage name -> metrics file paths it declares, with ``foreach`` stages expanded (``train@flap4``)."""
+def dvc_stage_metrics(dvc_yaml: Path, params: dict | None = None) -> dict[str, list[str]]:
+    """Stage name -> metrics file paths it declares, with ``foreach`` stages expanded (``train@flap4``).
+
+    A templated ``foreach`` list (``${model.demonstrator_runs}``) is looked up in ``params`` (default: the
+    ``params.yaml`` next to ``dvc_yaml``), as DVC does.
+    """
     doc = yaml.safe_load(Path(dvc_yaml).read_text()) or {}
     stages = {}
     for name, stage in (doc.get("stages") or {}).items():
         if "foreach" in stage:
             items = stage["foreach"]
+            if isinstance(items, str) and items.startswith("${") and items.endswith("}"):
+                if params is None:
+                    params_file = Path(dvc_yaml).with_name("params.yaml")
+                    params = (yaml.safe_load(params_file.read_text()) or {}) if params_file.exists() else {}
+                node = params
+                for part in items[2:-1].split("."):
+                    node = node.get(part) if isinstance(node, dict) else None
+                items = [] if node is None else node
             items = list(items) if isinstance(items, list) else list(items.keys())
             for item in items:
                 stages[f"{name}@{item}"] = [m.replace("${item}", str(item)) for m in _metric_paths(stage["do"])]

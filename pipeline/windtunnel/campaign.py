@@ -24,9 +24,13 @@ entries ``{"t_s": 5.0, "controller": "flap4"}`` (from ``t_s`` on, this controlle
 and ``{"t_s": 21.0, "event": "rate_limit", "flap": "flap4", "rate_limit_degs": 400}``.
 
 Any tool that writes netCDF4 groups (the plain ``netCDF4`` library, MATLAB, h5netcdf) can produce the file.
-Reading validates each run on its own: a run with a missing variable or attribute, wrong units, unequal lengths
-or non-finite samples is rejected with an :class:`InputError` naming the run and the field, and the good runs are
-kept. A campaign in which no run survives is an error.
+The root attribute ``format_version`` ("1.0") is required (``format_name``, "gla-windtunnel-campaign", is
+optional and checked when present); a file of another or no version is refused as a whole.
+Reading validates each run on its own: a run with a missing variable or attribute, wrong units, unequal lengths,
+non-finite samples or a malformed schedule is rejected with an :class:`InputError` naming the run and the field,
+and the good runs are kept. Two runs of the same test point with the same repeat index are both rejected, each
+message naming the other (which one is right cannot be told from the file). A campaign in which no run survives
+is an error.
 """
 
 from __future__ import annotations
@@ -42,10 +46,12 @@ import numpy as np
 from pipeline.io.ase_model import FLAP_NAMES, ROOT_LOAD_NAMES, SENSOR_NAMES
 from pipeline.io.atomic import atomic_path
 from pipeline.io.errors import InputError
+from pipeline.io.formats import check_format
 from pipeline.io.netcdf import open_netcdf
 
 log = logging.getLogger(__name__)
 
+FORMAT_NAME = "gla-windtunnel-campaign"
 FORMAT_VERSION = "1.0"
 SOURCES = ("measured", "synthetic")
 NO_CONTROLLER = "none"
@@ -130,7 +136,8 @@ def write_campaign(path: str | Path, runs: Sequence[CampaignRun], attrs: Mapping
         raise InputError("campaign attrs", "source", f"one of {SOURCES}", repr(attrs.get("source")))
     with atomic_path(path) as tmp:
         with netCDF4.Dataset(tmp, "w", format="NETCDF4") as nc:
-            nc.setncatts({"format_version": FORMAT_VERSION, **{k: _attr_value(v) for k, v in attrs.items()}})
+            nc.setncatts({"format_name": FORMAT_NAME, "format_version": FORMAT_VERSION,
+                          **{k: _attr_value(v) for k, v in attrs.items()}})
             for run in runs:
                 _write_run(nc, run)
 
@@ -174,6 +181,8 @@ def read_campaign(path: str | Path, strict: bool = False) -> Campaign:
     path = Path(path)
     with open_netcdf(path, "a campaign netCDF4 file (docs/windtunnel.md)") as nc:
         attrs = {k: _decode_attr(nc.getncattr(k)) for k in nc.ncattrs()}
+        check_format(path, attrs.get("format_name"), attrs.get("format_version"), FORMAT_NAME, FORMAT_VERSION,
+                     "docs/windtunnel.md, measured-data format")
         if not nc.groups:
             raise InputError(path, "(groups)", "one group per run", "no groups")
         runs, rejected = [], []
@@ -185,10 +194,42 @@ def read_campaign(path: str | Path, strict: bool = False) -> Campaign:
                     raise
                 log.warning("skipping run: %s", err)
                 rejected.append(err)
+    runs, duplicates = reject_duplicates(path, runs)
+    if duplicates and strict:
+        raise duplicates[0]
+    for err in duplicates:
+        log.warning("skipping run: %s", err)
+    rejected.extend(duplicates)
     if not runs:
         raise InputError(path, "(runs)", "at least one valid run",
                          f"all {len(rejected)} runs rejected; first: {rejected[0]}")
     return Campaign(path=path, attrs=attrs, runs=runs, rejected=rejected)
+
+
+def test_point(meta: RunMeta) -> tuple:
+    """What makes two runs repeats of one test point (everything but the repeat index)."""
+    return (meta.kind, meta.generators, round(meta.frequency_hz, 3), meta.airspeed_ms, meta.controller,
+            json.dumps(list(meta.schedule), sort_keys=True))
+
+
+def reject_duplicates(path: Path, runs: list[CampaignRun]) -> tuple[list[CampaignRun], list[InputError]]:
+    """Runs that share test point and repeat index are all rejected, each error naming the others."""
+    groups: dict[tuple, list[CampaignRun]] = {}
+    for run in runs:
+        groups.setdefault(test_point(run.meta) + (run.meta.repeat,), []).append(run)
+    kept, errors = [], []
+    for run in runs:
+        same = groups[test_point(run.meta) + (run.meta.repeat,)]
+        if len(same) == 1:
+            kept.append(run)
+            continue
+        others = ", ".join(f"'{o.run_id}'" for o in same if o is not run)
+        errors.append(InputError(f"{path}:/{run.run_id}", "repeat",
+                                 f"one run per test point and repeat index (give repeats distinct 'repeat' values)",
+                                 f"repeat {run.meta.repeat} also in run {others} ({run.meta.kind}, "
+                                 f"{run.meta.generators} generator(s), {run.meta.frequency_hz:g} Hz, "
+                                 f"controller {run.meta.controller!r})"))
+    return kept, errors
 
 
 def _read_run(path: Path, run_id: str, group) -> CampaignRun:
@@ -252,8 +293,9 @@ def _read_meta(source: str, group) -> RunMeta:
     schedule = attrs.get("schedule", "[]")
     try:
         schedule = tuple(json.loads(schedule) if isinstance(schedule, str) else schedule)
-    except json.JSONDecodeError:
+    except (json.JSONDecodeError, TypeError):
         raise InputError(source, "schedule", "a JSON list of {t_s, controller | event}", repr(schedule)) from None
+    _check_schedule(source, schedule, attrs.get("controller"))
     return RunMeta(
         generators=required("generators", int, lambda v: v >= 1, "a positive integer gust-generator count"),
         frequency_hz=required("frequency_hz", float, positive, "a positive excitation frequency [Hz]"),
@@ -266,6 +308,32 @@ def _read_meta(source: str, group) -> RunMeta:
         schedule=schedule,
         description=str(attrs.get("description", "")),
     )
+
+
+def _check_schedule(source: str, schedule: tuple, controller) -> None:
+    """Every entry ``{t_s, controller}`` or ``{t_s, event: rate_limit, flap, rate_limit_degs}``; a switching
+    ``controller`` ("a>b") needs controller entries."""
+    expected = "a JSON list of {t_s, controller} or {t_s, event: rate_limit, flap, rate_limit_degs}"
+    for i, entry in enumerate(schedule):
+        if not isinstance(entry, dict) or not _is_number(entry.get("t_s")) or entry["t_s"] < 0:
+            raise InputError(source, f"schedule[{i}]", expected, repr(entry)[:80])
+        if "controller" in entry:
+            if not isinstance(entry["controller"], str) or not entry["controller"]:
+                raise InputError(source, f"schedule[{i}].controller", "a controller name", repr(entry["controller"]))
+        elif entry.get("event") == "rate_limit":
+            if entry.get("flap") not in FLAP_NAMES or not _is_number(entry.get("rate_limit_degs")) \
+                    or entry["rate_limit_degs"] <= 0:
+                raise InputError(source, f"schedule[{i}]", f"a rate_limit event with flap in {FLAP_NAMES} and a "
+                                 "positive rate_limit_degs", repr(entry)[:80])
+        else:
+            raise InputError(source, f"schedule[{i}]", expected, repr(entry)[:80])
+    if isinstance(controller, str) and ">" in controller and not any("controller" in e for e in schedule):
+        raise InputError(source, "schedule", f"controller entries for the switching controller {controller!r}",
+                         "none")
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value)
 
 
 def _decode_attr(value):

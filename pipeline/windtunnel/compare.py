@@ -55,6 +55,49 @@ def simulation_plan(campaign: Campaign) -> tuple[list[PlannedRun], dict[str, str
     return list(plan.values()), sim_of
 
 
+def screen_runs(campaign: Campaign, cfg) -> Campaign:
+    """The campaign without the runs the comparison cannot simulate, each reported in ``rejected``.
+
+    A run is skipped (not the campaign aborted) when it is at another airspeed than ``flow.airspeed_ms`` (the
+    airspeed of the training model the comparison simulates), has a gust-generator count other than the
+    calibrated 1 or 2, or uses a controller without a policy in ``paths.policies``. No run left is an error.
+    """
+    airspeed = float(cfg.flow.airspeed_ms)
+    calibrated = (1, 2)
+    kept, rejected = [], list(campaign.rejected)
+    for run in campaign.runs:
+        source = f"{campaign.path}:/{run.run_id}"
+        problem = None
+        if not np.isclose(run.meta.airspeed_ms, airspeed, rtol=1e-3):
+            problem = InputError(source, "airspeed_ms", f"the compared airspeed flow.airspeed_ms = {airspeed:g} m/s "
+                                 "(the model the comparison simulates)", f"{run.meta.airspeed_ms:g}")
+        elif run.meta.generators not in calibrated:
+            problem = InputError(source, "generators", f"a calibrated gust-generator count {calibrated}",
+                                 str(run.meta.generators))
+        else:
+            for label in _controller_labels(run):
+                path = Path(cfg.paths.policies) / label / cfg.compare.policy_file
+                if not path.exists():
+                    problem = InputError(source, "controller", f"a controller with a policy ({path} missing)",
+                                         repr(label))
+                    break
+        if problem is None:
+            kept.append(run)
+        else:
+            log.warning("skipping run: %s", problem)
+            rejected.append(problem)
+    if not kept:
+        raise InputError(campaign.path, "(runs)", "at least one run the comparison can simulate",
+                         f"none of {len(campaign.runs) + len(campaign.rejected)}; first problem: "
+                         f"{rejected[0] if rejected else 'no runs'}")
+    return Campaign(path=campaign.path, attrs=campaign.attrs, runs=kept, rejected=rejected)
+
+
+def _controller_labels(run) -> list[str]:
+    labels = [str(e["controller"]) for e in run.meta.schedule if "controller" in e] or run.meta.controller.split(">")
+    return sorted({label for label in labels if label != NO_CONTROLLER})
+
+
 def simulate_campaign(campaign: Campaign, cfg) -> tuple[dict[str, object], float]:
     """Simulated counterparts of the campaign runs on the verification plant: ``({sim id: CampaignRun}, dt)``."""
     from pipeline.actuators.blocks import ActuatorParams
@@ -129,7 +172,7 @@ def main(params_file: str | Path | None = None) -> None:
     start = time.perf_counter()
     cfg = load_params() if params_file is None else load_params(params_file)
     cc = cfg.compare
-    campaign = read_campaign(cc.campaign)
+    campaign = screen_runs(read_campaign(cc.campaign), cfg)
     for err in campaign.rejected:
         log.warning("rejected run: %s", err)
     source = str(campaign.attrs.get("source", "unknown"))
@@ -192,19 +235,30 @@ def main(params_file: str | Path | None = None) -> None:
         histories = _histories_dataset(scheduled, sim_runs, sim_of)
         histories.attrs.update(provenance)
         write_netcdf(histories, out_dir / "time_histories.nc")
+    written = {out_dir / "sweep.nc", out_dir / "runs.nc"} | ({out_dir / "time_histories.nc"} if scheduled else set())
 
     for generators in stats.generators.values:
         name = "fig12_sweep_1gen.png" if generators == 1 else f"fig13_sweep_{generators}gen.png"
         figures.sweep_figure(stats, sim, int(generators), paper.get(int(generators)), plots / name, source)
+        written.add(plots / name)
     for run in scheduled:
         if run.meta.kind == "sequential_activation":
             figures.time_history_figure(histories, run.run_id, phases[run.run_id], plots / "fig14_sequential.png",
                                         f"Sequential activation, {run.meta.frequency_hz:g} Hz, "
                                         f"{run.meta.generators} generators", ("flap1", "flap2", "flap3", "flap4"))
+            written.add(plots / "fig14_sequential.png")
         elif run.meta.kind == "rate_limit":
             figures.time_history_figure(histories, run.run_id, phases[run.run_id], plots / "fig15_rate_limit.png",
                                         f"Rate-limit injection, {run.meta.frequency_hz:g} Hz, "
                                         f"{run.meta.generators} generator", ("flap4",), show_rate=True)
+            written.add(plots / "fig15_rate_limit.png")
+    # Outputs of an earlier campaign that this one does not produce (no scheduled runs, no two-generator runs)
+    # would otherwise be shown as this campaign's.
+    for stale in [out_dir / "time_histories.nc", plots / "fig13_sweep_2gen.png", plots / "fig14_sequential.png",
+                  plots / "fig15_rate_limit.png"]:
+        if stale not in written and stale.exists():
+            log.info("removing %s: the campaign has no runs for it", stale)
+            stale.unlink()
     metrics["stage_wall_s"] = round(time.perf_counter() - start, 3)
     write_json(Path(cfg.paths.metrics) / "compare.json", metrics)
     print(json.dumps({k: v for k, v in metrics.items() if not isinstance(v, (dict, list))}, indent=1))

@@ -1,0 +1,128 @@
+"""Flutter and divergence analysis of any wing config: the stability sweep of ``assemble``, on its own.
+
+    python -m pipeline.model.flutter wing=goland flow=goland      # the Goland benchmark (docs/model.md)
+    python -m pipeline.model.flutter                              # the demonstrator, as assemble sees it
+    python -m pipeline.model.flutter model.source=file paths.raw_matrices=data/raw/mywing.mat
+    python -m pipeline.model.flutter wing=goland flow=goland --plot vg.png --json flutter.json
+
+Arguments are Hydra overrides of ``conf/`` (composed in memory; ``params.yaml`` is not touched). With
+``model.source=demonstrator`` the raw matrices of ``wing`` are computed in memory (nothing is written), with
+``model.source=file`` they are read from ``paths.raw_matrices``. The aerodynamics are fitted with ``model.rfa``,
+the sweep runs over ``model.stability`` (airspeeds taken from the wing's ``stability_sweep``) at
+``flow.air_density_kgm3``, and the verdict of :mod:`pipeline.model.stability` is printed: flutter speed,
+frequency and mode, divergence, and the modes whose reduced frequency leaves the aerodynamic table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from pipeline.io.errors import ConfigError
+from pipeline.model.assembly import AeroFit, aeroelastic_system_matrix
+from pipeline.model.stability import StabilityResult, stability_analysis, wind_off_modes
+
+
+def _number(cfg: Mapping, key: str, where: str) -> float:
+    value = cfg.get(key) if hasattr(cfg, "get") else None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+        raise ConfigError(f"{where}.{key}", key, "a finite number", repr(value))
+    return float(value)
+
+
+def stability_airspeeds(cfg_stability: Mapping, where: str = "model.stability") -> np.ndarray:
+    """The sweep's airspeeds [m/s] from ``airspeed_min_ms``, ``airspeed_max_ms``, ``airspeed_step_ms``."""
+    lo = _number(cfg_stability, "airspeed_min_ms", where)
+    hi = _number(cfg_stability, "airspeed_max_ms", where)
+    step = _number(cfg_stability, "airspeed_step_ms", where)
+    if lo <= 0:
+        raise ConfigError(f"{where}.airspeed_min_ms", "airspeed_min_ms", "a positive airspeed [m/s]", f"{lo:g}")
+    if hi <= lo:
+        raise ConfigError(f"{where}.airspeed_max_ms", "airspeed_max_ms",
+                          f"an airspeed above airspeed_min_ms = {lo:g} m/s", f"{hi:g}")
+    if step <= 0 or (hi - lo) / step > 10000:
+        raise ConfigError(f"{where}.airspeed_step_ms", "airspeed_step_ms",
+                          f"a positive step giving at most 10000 airspeeds over {lo:g}-{hi:g} m/s", f"{step:g}")
+    return np.arange(lo, hi + 0.5 * step, step)
+
+
+def analyse_stability(raw, fit: AeroFit, air_density: float, cfg_stability: Mapping) -> StabilityResult:
+    """Flutter/divergence sweep of raw matrices ``raw`` with the fitted aerodynamics ``fit`` at
+    ``air_density`` [kg/m^3] over the airspeeds of ``cfg_stability`` (``model.stability``)."""
+    airspeeds = stability_airspeeds(cfg_stability)
+    tolerance = cfg_stability.get("damping_tolerance", 1e-4)
+    if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or not 0 <= tolerance < 0.1:
+        raise ConfigError("model.stability.damping_tolerance", "damping_tolerance",
+                          "a damping ratio in [0, 0.1)", repr(tolerance))
+    omega, shapes = wind_off_modes(raw["Mff"], raw["Kff"])
+    return stability_analysis(lambda U: aeroelastic_system_matrix(raw, fit, U, air_density), airspeeds, omega,
+                              semi_chord=0.5 * float(raw["cref"]), k_max=float(np.max(raw["kred"])),
+                              damping_tolerance=float(tolerance), wind_off_shapes=shapes)
+
+
+def _raw_for(cfg):
+    from pipeline.io.raw_matrices import RawMatrices, load_raw_matrices, validate_raw_matrices
+    from pipeline.model.raw_matrices import raw_matrices
+    from pipeline.model.inputs import model_source, raw_matrices_path
+    from pipeline.model.wing import wing_from_config
+
+    if model_source(cfg) == "file":
+        return load_raw_matrices(raw_matrices_path(cfg))
+    wing = wing_from_config(cfg.wing)
+    matrices = validate_raw_matrices(raw_matrices(wing, float(cfg.flow.mach)), f"wing {wing.name} (in memory)")
+    return RawMatrices(m=matrices, meta={"wing": wing.name}, source=f"wing={wing.name}")
+
+
+def flutter_of_config(cfg) -> tuple[Any, StabilityResult]:
+    """Raw matrices and stability verdict of a composed config (nothing is written)."""
+    from pipeline.model.inputs import check_flow, lag_poles_from_config
+    from pipeline.model.assembly import fit_aerodynamics, generalised_aero_forces
+    from pipeline.model.rfa import default_lag_poles
+
+    rho = check_flow(cfg.flow)[1]
+    stability_airspeeds(cfg.model.stability)  # bad sweep settings fail before the DLM runs
+    raw = _raw_for(cfg)
+    rfa = cfg.model.rfa
+    gaf = generalised_aero_forces(raw, int(rfa.gust_groups))
+    fit = fit_aerodynamics(gaf, lag_poles_from_config(rfa, raw["kred"]),
+                           default_lag_poles(raw["kred"], int(rfa.gust_n_lags)), float(rfa.gust_delay_tolerance))
+    return raw, analyse_stability(raw, fit, rho, cfg.model.stability)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. wing=goland flow=goland")
+    parser.add_argument("--plot", help="write the V-g / V-f diagram to this image file")
+    parser.add_argument("--json", help="write the verdict (the stability keys of metrics/model.json) here")
+    args = parser.parse_args(argv)
+
+    from pipeline.config import compose_config
+
+    cfg = compose_config(args.overrides)
+    raw, result = flutter_of_config(cfg)
+    omega, _ = wind_off_modes(raw["Mff"], raw["Kff"])
+    print(f"{raw.source}: {raw.n_modes} modes, rho = {float(cfg.flow.air_density_kgm3):g} kg/m^3, "
+          f"airspeeds {result.airspeeds[0]:g}-{result.airspeeds[-1]:g} m/s "
+          f"(step {result.airspeeds[1] - result.airspeeds[0] if len(result.airspeeds) > 1 else 0:g})")
+    print("wind-off frequencies [rad/s]: " + ", ".join(f"{w:.1f}" for w in omega))
+    print(result.summary())
+    if args.json:
+        from pipeline.io.atomic import write_json
+
+        write_json(args.json, {**result.metrics(), "wind_off_rad_s": omega.round(3).tolist(),
+                               "air_density_kgm3": float(cfg.flow.air_density_kgm3)})
+    if args.plot:
+        from pathlib import Path
+
+        from pipeline.model.figures import figure_vg_vf
+
+        figure_vg_vf(result.airspeeds, result.damping, result.frequency_hz, result.flutter_speed, Path(args.plot))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
