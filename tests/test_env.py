@@ -272,3 +272,35 @@ def test_training_chirp_amplitude_falls_back_to_the_verification_chirp(model):
     cfg = compose_config(["train.chirp_amplitude_deg=null"])
     task = task_from_config(cfg, model.dt)
     assert np.abs(task.gust).max() == pytest.approx(np.deg2rad(cfg.gust.chirp.amplitude_deg), rel=1e-3)
+
+
+# ---- actions that must not reach the plant (issue 14, finding 9; a wrong shape gave a matmul error) ----------
+@pytest.mark.parametrize("bad, words", [
+    (np.nan, "finite"), (np.inf, "finite"), (-np.inf, "finite"),
+])
+def test_non_finite_actions_raise_before_they_reach_the_plant(model, bad, words):
+    task = make_task(model)
+    vec = GLAVecEnv([training_plant(model, task)], task, 3, stagger=False)
+    vec.reset()
+    actions = np.zeros((3, task.n_actions), dtype=np.float32)
+    actions[1, 0] = bad
+    with pytest.raises(ValueError, match=rf"action: expected {words}.*copy 1, action 0"):
+        vec.step(actions)
+    obs, reward, _, _ = vec.step(np.zeros((3, task.n_actions), dtype=np.float32))  # the env is still usable
+    assert np.all(np.isfinite(obs)) and np.all(np.isfinite(reward))
+    single = GLAEnv(training_plant(model, task), task)
+    single.reset(seed=0)
+    with pytest.raises(ValueError, match=words):
+        single.step(np.full(task.n_actions, bad, dtype=np.float32))
+
+
+def test_a_wrong_action_shape_names_the_expected_shape(model):
+    task = make_task(model)  # flaps34: two actions
+    vec = GLAVecEnv([training_plant(model, task)], task, 2, stagger=False)
+    vec.reset()
+    with pytest.raises(ValueError, match=r"action: expected shape \(2, 2\).*found \(2, 3\)"):
+        vec.step(np.zeros((2, 3), dtype=np.float32))
+    single = GLAEnv(training_plant(model, task), task)
+    single.reset(seed=0)
+    with pytest.raises(ValueError, match=r"expected shape \(1, 2\)"):
+        single.step(np.zeros(4, dtype=np.float32))

@@ -140,7 +140,15 @@ def test_compare_runs_on_a_hand_written_campaign_with_a_bad_run(project, tmp_pat
                                  "compare": str(tmp_path / "c"), "plots": str(tmp_path / "p")}})
     params = tmp_path / "params.yaml"
     params.write_text(OmegaConf.to_yaml(cfg2))
+    # a previous campaign's outputs for scheduled and two-generator runs, which this campaign does not have
+    stale = [tmp_path / "c" / "time_histories.nc", tmp_path / "p" / "compare" / "fig13_sweep_2gen.png",
+             tmp_path / "p" / "compare" / "fig14_sequential.png", tmp_path / "p" / "compare" / "fig15_rate_limit.png"]
+    for path_ in stale:
+        path_.parent.mkdir(parents=True, exist_ok=True)
+        path_.write_bytes(b"previous campaign")
     compare.main(params)
+    assert [p.name for p in stale if p.exists()] == []  # issue 14, finding 6: not left to pass as this campaign's
+    assert (tmp_path / "p" / "compare" / "fig12_sweep_1gen.png").exists()
     metrics = json.loads((tmp_path / "m" / "compare.json").read_text())
     assert metrics["exp_wrbm_reduction_pct_8p6hz_1gen"] == pytest.approx(100 * (1 - 30 / 80), abs=0.5)
     assert metrics["exp_wrbm_p2p_nm_8p6hz_1gen_open"] == pytest.approx(160.0, rel=0.01)

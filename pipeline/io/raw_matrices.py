@@ -1,8 +1,9 @@
 """The raw-matrix file: the hand-off point between a wing model (ours, VarLoads, Nastran) and ``assemble``.
 
 One MATLAB ``.mat`` file (v5, readable by ``scipy.io.loadmat`` and MATLAB) per wing, with Nastran-style
-matrix names. A user with real matrices writes this file and points ``paths.raw_matrices`` at it; the
-``demonstrator`` stage is then skipped. Sizes: f = retained modes, g = structural DOFs (6 per node, root node
+matrix names, declared by ``format_version`` (required) and ``format_name`` (optional). A user with real matrices
+writes this file and selects it with ``model.source=file`` and ``paths.raw_matrices``; the ``demonstrator`` stage
+is then not part of ``dvc.yaml``. Sizes: f = retained modes, g = structural DOFs (6 per node, root node
 included, order ux uy uz rx ry rz), j = aerodynamic panels of the half wing, c = 4 flaps, s = 10 accelerometers,
 k = reduced frequencies. :data:`MATRIX_SPEC` is the documentation and the validation at once.
 """
@@ -165,10 +166,10 @@ def validate_raw_matrices(m: dict[str, np.ndarray], source: str) -> dict[str, np
     for symbol, name in _SIZE_ANCHORS.items():
         spec = MATRIX_SPEC[name]
         value = m[name]
-        if np.ndim(value) != len(spec.shape) or (len(spec.shape) == 2 and spec.shape[0] == spec.shape[1]
-                                                 and value.shape[0] != value.shape[1]):
+        square = len(spec.shape) == 2 and spec.shape[0] == spec.shape[1]
+        if np.ndim(value) != len(spec.shape) or (square and value.shape[0] != value.shape[1]):
             words = " x ".join(DIM_WORDS.get(d, d) for d in spec.shape)
-            raise InputError(source, name, f"a {len(spec.shape)}-D array ({words})",
+            raise InputError(source, name, f"a {'square ' if square else ''}{len(spec.shape)}-D array ({words})",
                              shape_problem(np.shape(value), ()))
         sizes[symbol] = value.shape[0]
     if sizes["g"] != 6 * sizes["n"]:

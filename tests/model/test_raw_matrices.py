@@ -61,7 +61,7 @@ CASES = [
 def test_bad_raw_matrices_stop_assemble_and_write_nothing(coarse_raw_file, tmp_path, label, change, matrix, words):
     bad = _write_variant(coarse_raw_file, tmp_path / "bad.mat", change)
     cfg = compose_config()
-    cfg = OmegaConf.merge(cfg, {"paths": {"raw_matrices": str(bad), "models": str(tmp_path / "models"),
+    cfg = OmegaConf.merge(cfg, {"model": {"source": "file"}, "paths": {"raw_matrices": str(bad), "models": str(tmp_path / "models"),
                                           "metrics": str(tmp_path / "metrics"), "plots": str(tmp_path / "plots")}})
     with pytest.raises(InputError) as err:
         assemble.run(cfg)
