@@ -364,6 +364,13 @@ train:
     backlash: true
     sensor_delay: false
     sensor_noise: false
+    scatter:
+      time_constant: 0.0
+      rate_limit: 0.0
+      backlash: 0.0
+      noise_scale:
+      - 1.0
+      - 1.0
   robust:
     randomise_airspeed: false
     airspeeds_ms:

@@ -174,3 +174,39 @@ def test_identified_file_round_trip_and_errors(tmp_path):
     (tmp_path / "broken.json").write_text(broken)
     with pytest.raises(InputError, match="backlash_rad"):
         read_identified_params(tmp_path / "broken.json")
+
+
+def test_per_run_parameters_equal_separate_banks():
+    """vary_runs (training's domain randomisation): each run behaves as a bank built with its own values."""
+    nominal = ActuatorParams(time_constant_s=0.011, dead_time_s=0.006, position_limit_rad=16 * DEG,
+                             rate_limit_rads=700 * DEG, backlash_rad=1.0 * DEG, scaling=None)
+    tau = np.array([[0.008, 0.011], [0.014, 0.02]])
+    rate = np.array([[300, 700], [900, 500]]) * DEG
+    play = np.array([[0.5, 1.0], [1.5, 0.0]]) * DEG
+    cmd = np.cumsum(np.random.default_rng(3).normal(0, 1.5 * DEG, size=(1500, 2)), axis=0)
+    bank = ActuatorBank(nominal, DT, n_runs=3, n_flaps=2)
+    bank.vary_runs(np.array([0, 2]), time_constant_s=tau, rate_limit_rads=rate, backlash_rad=play)
+    assert bank.varies_by_run
+    varied = np.array([bank.step(np.ascontiguousarray(np.broadcast_to(c, (3, 2)))) for c in cmd])
+    for run, row in ((0, 0), (2, 1)):
+        own = nominal.with_values(time_constant_s=tau[row], rate_limit_rads=rate[row], backlash_rad=play[row])
+        np.testing.assert_allclose(varied[:, run], run_bank(own, cmd)[:, 0], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(varied[:, 1], run_bank(nominal, cmd)[:, 0], rtol=0, atol=1e-15)
+    with pytest.raises(ValueError, match="vary_runs takes"):
+        bank.vary_runs(np.array([0]), dead_time_s=np.array([[0.01, 0.01]]))
+    with pytest.raises(ValueError, match="no compiled form"):
+        bank.step_parameters()
+
+
+def test_per_run_noise_scale_leaves_the_stream_and_the_other_runs():
+    values = np.zeros((4000, 3, 2))
+    plain = SensorBank(None, 0.5, DT, n_runs=3, n_sensors=2, rng=5)
+    scaled = SensorBank(None, 0.5, DT, n_runs=3, n_sensors=2, rng=5)
+    scaled.scale_noise(np.array([0, 2]), np.array([0.0, 2.0]))
+    a = np.array([plain.step(v) for v in values])
+    b = np.array([scaled.step(v) for v in values])
+    np.testing.assert_array_equal(b[:, 0], 0.0)
+    np.testing.assert_array_equal(b[:, 1], a[:, 1])
+    np.testing.assert_allclose(b[:, 2], 2.0 * a[:, 2], rtol=1e-15)
+    with pytest.raises(ValueError, match=">= 0"):
+        scaled.scale_noise(np.array([1]), np.array([-1.0]))

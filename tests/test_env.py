@@ -304,3 +304,29 @@ def test_a_wrong_action_shape_names_the_expected_shape(model):
     single.reset(seed=0)
     with pytest.raises(ValueError, match=r"expected shape \(1, 2\)"):
         single.step(np.zeros(4, dtype=np.float32))
+
+
+def test_effect_scatter_draws_each_episode_within_its_spread(model):
+    """Domain randomisation: each copy's episode has its own tau and noise level, inside the configured range;
+    with zero spread the env is the nominal one, number for number."""
+    from pipeline.control.simulator import EffectScatter
+
+    task = make_task(model)
+    nominal = TrainingEffects(TABLE1, 0.003, 0.5)
+    scattered = TrainingEffects(TABLE1, 0.003, 0.5, EffectScatter(time_constant=0.3, noise_scale=(0.0, 2.0)))
+    vec = GLAVecEnv([training_plant(model, task)], task, 16, stagger=False, effects=scattered, seed=1)
+    tau = -task.dt / np.log(vec.sim._actuators._pole)             # per copy and flap
+    assert tau.shape == (16, 2) and np.all(np.abs(tau / 0.011 - 1.0) <= 0.3 + 1e-12) and np.ptp(tau) > 0.002
+    scale = vec.sim._sensors._noise_scale
+    assert np.all((scale >= 0.0) & (scale <= 2.0)) and np.ptp(scale) > 0.5
+    first_draw = tau.copy()
+    vec.reset()
+    for _ in range(task.n_steps):                                  # every copy finishes one episode
+        vec.step(np.zeros((16, 2), dtype=np.float32))
+    assert not np.allclose(-task.dt / np.log(vec.sim._actuators._pole), first_draw)  # redrawn for episode 2
+
+    actor = sac_actor(task.observation_names, task.command_names, task.observation_scale, task.max_deflection,
+                      model.dt)
+    zero_spread = TrainingEffects(TABLE1, 0.003, 0.5, EffectScatter())
+    np.testing.assert_array_equal(_closed_loop_in_env(model, task, actor, zero_spread, 2),
+                                  _closed_loop_in_env(model, task, actor, nominal, 2))

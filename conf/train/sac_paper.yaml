@@ -84,6 +84,11 @@ plant:
   backlash: true
   sensor_delay: false                     # accelerometer delay actuators.sensor_delay_s
   sensor_noise: false                     # accelerometer noise actuators.sensor_noise_ms2 (1 sigma)
+  scatter:                                # domain randomisation: every episode of every copy draws its own
+    time_constant: 0.0                    #   tau x U(1 - r, 1 + r), per flap
+    rate_limit: 0.0                       #   rate limit x U(1 - r, 1 + r)
+    backlash: 0.0                         #   backlash x U(1 - r, 1 + r)
+    noise_scale: [1.0, 1.0]               #   noise level x U(lo, hi)
 
 # Robust training options (off by default: the paper trained on the linear model only).
 robust:

@@ -22,6 +22,37 @@ from pipeline.control.task import GLATask, MONITORED_ACCELERATION, WRBM, reward
 
 
 @dataclass(frozen=True)
+class EffectScatter:
+    """Domain randomisation of the implementation effects: every episode of every copy draws its own values.
+
+    Relative spreads ``r`` draw a factor uniformly in ``[1 - r, 1 + r]`` on the nominal value of each flap
+    (``time_constant``, ``rate_limit``, ``backlash``); ``noise_scale = (lo, hi)`` draws the accelerometer noise
+    level as a factor in ``[lo, hi]`` of the nominal one. Zero spreads and ``(1, 1)`` are no randomisation.
+    """
+
+    time_constant: float = 0.0
+    rate_limit: float = 0.0
+    backlash: float = 0.0
+    noise_scale: tuple[float, float] = (1.0, 1.0)
+
+    def __post_init__(self):
+        for name in ("time_constant", "rate_limit", "backlash"):
+            if not 0.0 <= getattr(self, name) < 1.0:
+                raise ValueError(f"{name} spread must lie in [0, 1), got {getattr(self, name)}")
+        lo, hi = self.noise_scale
+        if not 0.0 <= lo <= hi:
+            raise ValueError(f"noise_scale must be 0 <= lo <= hi, got {self.noise_scale}")
+
+    @property
+    def actuators_vary(self) -> bool:
+        return self.time_constant > 0 or self.rate_limit > 0 or self.backlash > 0
+
+    @property
+    def noise_varies(self) -> bool:
+        return self.noise_scale != (1.0, 1.0)
+
+
+@dataclass(frozen=True)
 class TrainingEffects:
     """The implementation effects (paper Table 1) stepped around the training plant -- the very actuator and
     sensor chains of :mod:`pipeline.sim` that verification uses.
@@ -35,6 +66,7 @@ class TrainingEffects:
     actuators: ActuatorParams | None = None
     sensor_delay_s: float = 0.0
     sensor_noise_ms2: float = 0.0
+    scatter: EffectScatter = EffectScatter()
 
     @property
     def uses_sensor_chain(self) -> bool:
@@ -132,11 +164,14 @@ class BatchedGLASimulator:
             self._lag_a = np.empty((n_copies, n_a))
             self._lag_inv_b = np.empty((n_copies, n_a))
             self._set_lags(np.arange(n_copies))
+        # own streams for the noise and the effects' scatter, so that switching either on does not change the
+        # episodes' plant draws
+        noise_seed, scatter_seed = np.random.SeedSequence(seed).spawn(3)[1:]
         if self.effects.uses_sensor_chain:
-            # its own stream, so that switching noise on does not change the episodes' plant draws
-            noise_rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[1])
             self._sensors = SensorBank(self.effects.sensor_delay_s, self.effects.sensor_noise_ms2, task.dt, n_copies,
-                                       n_s, rng=noise_rng)
+                                       n_s, rng=np.random.default_rng(noise_seed))
+        self._scatter_rng = np.random.default_rng(scatter_seed)
+        self._scatter_copies(np.arange(n_copies))
 
     @staticmethod
     def output_names(task: GLATask) -> tuple[str, ...]:
@@ -166,6 +201,8 @@ class BatchedGLASimulator:
             self._set_lags(copies)
         if self._sensors is not None:
             self._sensors.clear_runs(copies)
+        if not first:
+            self._scatter_copies(copies)
         y = self._outputs(copies)
         self.last_outputs[copies] = y
         # A reset of all copies is a measurement like any other (as the verification engine's first sample); a
@@ -236,6 +273,23 @@ class BatchedGLASimulator:
         applied = (deflection - self._lag_a * self._deflection) * self._lag_inv_b
         self._deflection = deflection
         return applied
+
+    def _scatter_copies(self, copies: np.ndarray) -> None:
+        """Draw the effects' values of the copies' next episode (:class:`EffectScatter`)."""
+        scatter = self.effects.scatter
+        rng, n = self._scatter_rng, len(copies)
+        if self._actuators is not None and scatter.actuators_vary:
+            params, n_a = self.effects.actuators, self.task.n_actions
+            factor = lambda r: rng.uniform(1.0 - r, 1.0 + r, size=(n, n_a))  # noqa: E731
+            values = {}
+            for name, spread in (("time_constant_s", scatter.time_constant), ("rate_limit_rads", scatter.rate_limit),
+                                 ("backlash_rad", scatter.backlash)):
+                nominal = params.per_flap(name, n_a)
+                if spread > 0 and nominal is not None:
+                    values[name] = nominal * factor(spread)
+            self._actuators.vary_runs(copies, **values)
+        if self._sensors is not None and scatter.noise_varies:
+            self._sensors.scale_noise(copies, rng.uniform(*scatter.noise_scale, size=n))
 
     def _set_lags(self, copies: np.ndarray) -> None:
         """The model actuator lag of each copy's plant (they differ only if the models' actuators do)."""

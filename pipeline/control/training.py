@@ -29,7 +29,7 @@ from torch import nn
 from pipeline.control.env import GLAVecEnv, training_plant
 from pipeline.control.export import numpy_actor_from_sb3
 from pipeline.control.policy import GLASACPolicy
-from pipeline.control.simulator import TrainingEffects
+from pipeline.control.simulator import EffectScatter, TrainingEffects
 from pipeline.control.task import GLATask, task_from_config
 from pipeline.io.ase_model import ASEModel
 from pipeline.io.errors import ConfigError
@@ -347,7 +347,29 @@ def training_effects(cfg, task: GLATask, identified_path=None) -> TrainingEffect
                                        if not _flag(plant, switch, f"train.plant.{switch}", default=True)})
     delay = float(cfg.actuators.sensor_delay_s) if _flag(plant, "sensor_delay", "train.plant.sensor_delay") else 0.0
     noise = float(cfg.actuators.sensor_noise_ms2) if _flag(plant, "sensor_noise", "train.plant.sensor_noise") else 0.0
-    return TrainingEffects(actuators=params, sensor_delay_s=delay, sensor_noise_ms2=noise)
+    return TrainingEffects(actuators=params, sensor_delay_s=delay, sensor_noise_ms2=noise,
+                           scatter=_effect_scatter(plant.get("scatter")))
+
+
+def _effect_scatter(node) -> EffectScatter:
+    """``train.plant.scatter`` (spreads of tau, rate limit, backlash; noise-level range) as an EffectScatter."""
+    if node is None:
+        return EffectScatter()
+    values = {}
+    for key in ("time_constant", "rate_limit", "backlash"):
+        value = node.get(key, 0.0)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value < 1.0:
+            raise ConfigError(f"train.plant.scatter.{key}", key, "a relative spread in [0, 1)", repr(value))
+        values[key] = float(value)
+    scale = node.get("noise_scale", [1.0, 1.0])
+    try:
+        lo, hi = (float(v) for v in scale)
+        if not 0.0 <= lo <= hi:
+            raise ValueError
+    except (TypeError, ValueError):
+        raise ConfigError("train.plant.scatter.noise_scale", "noise_scale", "[lo, hi] with 0 <= lo <= hi",
+                          repr(scale)) from None
+    return EffectScatter(noise_scale=(lo, hi), **values)
 
 
 def train_policy(cfg, models: list[ASEModel], actuator_set: str | None = None,

@@ -289,6 +289,8 @@ class ActuatorBank:
         ``use_rate_limit``, ``use_position_limit``, ``use_backlash`` (bool) and ``buffer_length`` (int, dead-time
         ring buffer). Copies: changing them does not change the bank.
         """
+        if self.varies_by_run:
+            raise ValueError("a bank with per-run parameters (vary_runs) has no compiled form")
         return {"delays": self._delays.copy(), "use_delay": self._use_delay, "buffer_length": self._buffer_length,
                 "pole": self._pole.copy(), "lag_gain": self._lag_input_gain.copy(), "use_lag": self._use_lag,
                 "scaling": self._scaling.copy(), "use_scaling": bool(self._use_scaling),
@@ -308,6 +310,44 @@ class ActuatorBank:
         self._flap_state = np.zeros(shape)  # flap position behind the backlash
         self._change = np.empty(shape)  # scratch arrays, so that a step allocates only its result
         self._limited = np.empty(shape)
+
+    VARIABLE_PER_RUN = ("time_constant_s", "rate_limit_rads", "backlash_rad")
+    """Parameters :meth:`vary_runs` can set run by run (the others stay per flap)."""
+
+    @property
+    def varies_by_run(self) -> bool:
+        """True once :meth:`vary_runs` gave some runs their own parameters (the compiled engine then declines)."""
+        return self._pole.ndim == 2
+
+    def vary_runs(self, runs: np.ndarray, **values: np.ndarray) -> None:
+        """Give the runs ``runs`` (index array) their own values of the :attr:`VARIABLE_PER_RUN` parameters.
+
+        Each value is an array ``(len(runs), n_flaps)`` in the parameter's units (``time_constant_s`` [s],
+        ``rate_limit_rads`` [rad/s], ``backlash_rad`` [rad, full width]) -- e.g. a training episode's draw within
+        the identification scatter (domain randomisation). Effects that are off for the bank stay off: a
+        rate limit cannot be switched on run by run, only changed. The runs' states are kept.
+        """
+        unknown = set(values) - set(self.VARIABLE_PER_RUN)
+        if unknown:
+            raise ValueError(f"vary_runs takes {self.VARIABLE_PER_RUN}, got {sorted(unknown)}")
+        shape = (self.n_runs, self.n_flaps)
+        per_run = lambda a: a if a.ndim == 2 else np.broadcast_to(a, shape).copy()  # noqa: E731
+        if "time_constant_s" in values and self._use_lag:
+            self._pole = per_run(self._pole)
+            tau = np.asarray(values["time_constant_s"], float)
+            self._pole[runs] = lag_pole(tau.ravel(), self.dt, tau.size).reshape(tau.shape)
+            self._lag_input_gain = (1.0 - self._pole) * self._scaling
+        if "rate_limit_rads" in values and self._use_rate_limit:
+            self._max_step = per_run(self._max_step)
+            self._max_step[runs] = np.where(np.isfinite(self._max_step[runs]),
+                                            np.asarray(values["rate_limit_rads"], float) * self.dt, np.inf)
+            self._negative_max_step = -self._max_step
+        if "backlash_rad" in values and self._use_backlash:
+            self._half_backlash = per_run(self._half_backlash)
+            self._half_backlash[runs] = np.where(self._half_backlash[runs] > 0,
+                                                 0.5 * np.asarray(values["backlash_rad"], float), 0.0)
+        if self._pole.ndim == 1 and (self._max_step.ndim == 2 or self._half_backlash.ndim == 2):
+            self._pole = per_run(self._pole)  # one flag (varies_by_run) for "some parameter is per run"
 
     def clear_runs(self, runs: np.ndarray) -> None:
         """Put the actuators of some runs (index array) back at rest at zero deflection; the others go on.

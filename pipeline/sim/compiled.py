@@ -116,8 +116,12 @@ def unsupported(controllers: Sequence, actuators, sensors, actuator_events: Sequ
             return f"controller of type {type(c).__name__} declares no compiled form"
     if actuators is not None and compiled_form(actuators) != "actuator_bank":
         return f"actuator bank of type {type(actuators).__name__} declares no compiled form"
+    if actuators is not None and actuators.varies_by_run:
+        return "an actuator bank with per-run parameters has no compiled form"
     if sensors is not None and compiled_form(sensors) != "sensor_bank":
         return f"sensor bank of type {type(sensors).__name__} declares no compiled form"
+    if sensors is not None and sensors.varies_by_run:
+        return "a sensor bank with per-run noise levels has no compiled form"
     for _, action in actuator_events:
         if compiled_form(action) != "rate_limit_change":
             return "actuator events other than rate_limit_event have no compiled form"

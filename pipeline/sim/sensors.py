@@ -40,6 +40,7 @@ class SensorBank:
             raise ValueError(f"noise std must be >= 0, got {std}")
         self.noise_std = std
         self._use_noise = bool(np.any(std > 0))
+        self._noise_scale = None
         self.quantisation = quantisation if quantisation else None
         self.reset()
 
@@ -63,12 +64,28 @@ class SensorBank:
 
     def reset(self, n_runs: int | None = None) -> None:
         """Empty the delay line (zeros) and discard buffered noise; the random stream continues."""
-        if n_runs is not None:
+        if n_runs is not None and int(n_runs) != self.n_runs:
             self.n_runs = int(n_runs)
+            self._noise_scale = None
         self._buffer = np.zeros((self._delay + 1, self.n_runs, self.n_sensors))
         self._write = 0
         self._noise_block = np.empty((0, self.n_runs, self.n_sensors))
         self._noise_next = 0
+
+    @property
+    def varies_by_run(self) -> bool:
+        """True once :meth:`scale_noise` gave runs their own noise level (the compiled engine then declines)."""
+        return self._noise_scale is not None
+
+    def scale_noise(self, runs: np.ndarray, factor: np.ndarray) -> None:
+        """Multiply the noise of the runs ``runs`` (index array) by ``factor`` (len(runs),) >= 0 from now on --
+        a training episode's draw of the noise level (domain randomisation). The random stream is unchanged."""
+        factor = np.asarray(factor, dtype=float)
+        if np.any(factor < 0):
+            raise ValueError(f"noise factors must be >= 0, got {factor}")
+        if self._noise_scale is None:
+            self._noise_scale = np.ones(self.n_runs)
+        self._noise_scale[runs] = factor
 
     def clear_runs(self, runs: np.ndarray) -> None:
         """Empty the delay line of some runs (index array); the noise stream goes on unchanged."""
@@ -87,7 +104,10 @@ class SensorBank:
                 self._noise_block = self.rng.standard_normal((self._NOISE_BLOCK, self.n_runs, self.n_sensors))
                 self._noise_block *= self.noise_std
                 self._noise_next = 0
-            measured += self._noise_block[self._noise_next]
+            if self._noise_scale is None:
+                measured += self._noise_block[self._noise_next]
+            else:
+                measured += self._noise_block[self._noise_next] * self._noise_scale[:, None]
             self._noise_next += 1
         if self.quantisation is not None:
             measured = quantise(measured, self.quantisation)
