@@ -156,6 +156,9 @@ stages:
         - pipeline/control/modal.py
         - pipeline/control/policy.py
         - pipeline/control/export.py
+        - pipeline/control/deploy.py
+        - pipeline/control/pyfunc_policy.py
+        - pipeline/control/tracking.py
         - pipeline/control/evaluation.py
         - pipeline/control/signals.py
         - pipeline/verification/modal_plant.py
@@ -185,6 +188,7 @@ stages:
       - data/policies/flaps1234
       - pipeline/control/latency.py
       - pipeline/control/export.py
+      - pipeline/control/deploy.py
     metrics:
       - metrics/policy_latency.json:
           cache: false

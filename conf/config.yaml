@@ -17,6 +17,13 @@ defaults:
   - report: default
   - _self_
 
+# Used by `python -m pipeline.sweep -m ...` only (the composition into params.yaml leaves `hydra` out): one line
+# per job and a summary line at the end of a sweep, and the sweep's MLflow parent runs closed.
+hydra:
+  callbacks:
+    sweep_summary:
+      _target_: pipeline.sweep.SweepSummary
+
 seed: 0
 paths:
   raw_matrices: data/raw/demonstrator/matrices.mat

@@ -17,9 +17,14 @@ and writes its policy, metrics and figures into its Hydra job folder
 ``paths.models``, so ``dvc repro assemble`` must have run.
 
 MLflow: each job is one run in ``mlflow.experiment`` of the project's store (``MLFLOW_TRACKING_URI`` when set),
-named ``<sweep id>/<job number>`` and tagged ``sweep`` (the sweep id: the name of the sweep folder, or
-``hydra.sweep.dir=multirun/<your name>``), ``sweep_job``, ``sweep_overrides`` and ``actuator_set``. Filter a
-sweep in the MLflow UI with ``tags.sweep = "<sweep id>"``.
+named ``train <set> seed<seed> <sweep id>/<job number>`` and tagged like a stage run
+(:mod:`pipeline.control.tracking`) plus ``sweep`` (the sweep id: the name of the sweep folder, or
+``hydra.sweep.dir=multirun/<your name>``), ``sweep_job``, ``sweep_overrides``. The job runs are children of one
+parent run per sweep (``sweep <id>``); when the sweep varies ``seed``, the jobs that differ only in their seed
+have a seed-group parent in between (``seeds <other overrides> <id>``). At the end of the sweep the
+:class:`SweepSummary` callback logs one line per job and a summary line and closes the parent runs with the
+median/mean/std over their children of the reference-frequency WRBM reduction. Filter a sweep in the MLflow UI
+with ``tags.sweep = "<sweep id>"``.
 """
 
 from __future__ import annotations
@@ -28,9 +33,8 @@ import os
 from pathlib import Path
 
 import hydra
+from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
-
-from pipeline.config import REPO_ROOT, config_hash
 
 
 def job_config(cfg: DictConfig, job_dir: Path) -> DictConfig:
@@ -47,25 +51,41 @@ def sweep_tags(sweep_dir: str, job_num: int, overrides: list[str], actuator_set:
             "sweep_overrides": " ".join(overrides) or "(none)", "actuator_set": actuator_set}
 
 
-def use_experiment_shared(uri: str, experiment: str, artifact_location: Path, lock_file: Path) -> str:
-    """:func:`pipeline.control.tracking.use_experiment` for parallel jobs: the first job to get the lock creates
-    the store's tables and the experiment, the others then find them (without the lock, two jobs starting on
-    a fresh SQLite store both try to create its schema and one fails)."""
-    import fcntl
+def _is_seed_override(override: str) -> bool:
+    return override.lstrip("+~").split("=", 1)[0] == "seed"
 
+
+def seed_group(overrides: list[str]) -> str | None:
+    """The overrides of a job less its seed (``None`` if the job sets no seed): jobs with the same value are
+    one seed group, i.e. the same settings trained with different seeds."""
+    if not any(_is_seed_override(o) for o in overrides):
+        return None
+    return " ".join(o for o in overrides if not _is_seed_override(o)) or "(defaults)"
+
+
+def sweep_key(sweep_dir: str | Path) -> str:
+    return f"sweep:{Path(sweep_dir).resolve()}"
+
+
+def parent_runs(experiment_id: str, tags: dict[str, str], overrides: list[str]) -> str:
+    """Find or create the sweep's parent run (``sweep <id>``) and, if the sweep varies the seed, the job's seed
+    group run under it (``seeds <overrides> <id>``); returns the id of the job's immediate parent."""
     from pipeline.control import tracking
 
-    lock_file.parent.mkdir(parents=True, exist_ok=True)
-    with open(lock_file, "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        try:
-            return tracking.use_experiment(uri, experiment, artifact_location)
-        finally:
-            fcntl.flock(lock, fcntl.LOCK_UN)
+    sweep_id = tracking.parent_run(experiment_id, sweep_key(tags["sweep_dir"]), f"sweep {tags['sweep']}",
+                                   {"stage": "sweep", "sweep": tags["sweep"], "sweep_dir": tags["sweep_dir"],
+                                    "gla.run_kind": "sweep"})
+    group = seed_group(overrides)
+    if group is None:
+        return sweep_id
+    return tracking.parent_run(experiment_id, f"{sweep_key(tags['sweep_dir'])}|{group}",
+                               f"seeds {group} {tags['sweep']}",
+                               {"stage": "sweep", "sweep": tags["sweep"], "seed_group": group,
+                                "gla.run_kind": "seed_group"}, parent_run_id=sweep_id)
 
 
-def run_job(cfg: DictConfig, job_dir: Path, tags: dict[str, str]) -> dict:
-    """Train one policy as a tagged MLflow run; returns the training metrics."""
+def run_job(cfg: DictConfig, job_dir: Path, tags: dict[str, str], overrides: list[str] | None = None) -> dict:
+    """Train one policy as a tagged MLflow run under the sweep's parent runs; returns the training metrics."""
     import mlflow
 
     from pipeline.control import tracking
@@ -80,14 +100,15 @@ def run_job(cfg: DictConfig, job_dir: Path, tags: dict[str, str]) -> dict:
 
     # The run is created here, with the sweep tags, and handed to run_stage through MLFLOW_RUN_ID, which
     # mlflow.start_run resumes: the tags are in the store from the start, even if the training fails.
-    uri = tracking.tracking_uri(job_cfg, REPO_ROOT)
-    experiment_id = use_experiment_shared(uri, str(job_cfg.mlflow.experiment),
-                                          REPO_ROOT / str(job_cfg.train.mlflow_artifacts),
-                                          Path(tags["sweep_dir"]) / ".mlflow_store.lock")
+    root = tracking.project_root()
+    uri = tracking.tracking_uri(job_cfg, root)
+    experiment_id = tracking.use_experiment(uri, str(job_cfg.mlflow.experiment), tracking.artifact_root(job_cfg, root))
+    parent_id = parent_runs(experiment_id, tags, list(overrides or []))
     client = mlflow.MlflowClient(uri)
-    run_name = f"{tags['sweep']}/{tags['sweep_job']}"
-    run = client.create_run(experiment_id, run_name=run_name,
-                            tags={**tags, "config_hash": config_hash(job_cfg)})
+    name = tracking.run_name("train", actuator_set, f"seed{int(job_cfg.seed)}", f"{tags['sweep']}/{tags['sweep_job']}")
+    run = client.create_run(experiment_id, run_name=name,
+                            tags={**tracking.run_tags(job_cfg, "train", actuator_set, tags),
+                                  "mlflow.parentRunId": parent_id})
     os.environ["MLFLOW_RUN_ID"] = run.info.run_id
     try:
         metrics = run_stage(job_cfg, actuator_set, models, params_file=params_file)
@@ -96,8 +117,74 @@ def run_job(cfg: DictConfig, job_dir: Path, tags: dict[str, str]) -> dict:
         raise
     finally:
         os.environ.pop("MLFLOW_RUN_ID", None)
-    client.update_run(run.info.run_id, name=run_name)   # run_stage names runs by actuator set
     return metrics
+
+
+def reference_key(cfg) -> str:
+    """The metric a sweep is summarised (and an optimising sweeper would maximise) by."""
+    return f"wrbm_reduction_pct_{float(cfg.gust.reference_frequency_hz):g}hz".replace(".", "p")
+
+
+def sweep_summary(sweep_dir: Path, key: str) -> tuple[list[dict], str]:
+    """Per-job results (from each job folder's ``metrics/train_*.json``) and one summary line."""
+    import json
+    import statistics
+
+    jobs = []
+    for job_dir in sorted((d for d in Path(sweep_dir).iterdir() if d.is_dir() and d.name.isdigit()),
+                          key=lambda d: int(d.name)):
+        files = sorted((job_dir / "metrics").glob("train_*.json"))
+        metrics = json.loads(files[0].read_text()) if files else {}
+        jobs.append({"job": int(job_dir.name), "finished": bool(files), "value": metrics.get(key),
+                     "train_wall_s": metrics.get("train_wall_s")})
+    values = [(j["value"], j["job"]) for j in jobs if isinstance(j["value"], (int, float))]
+    line = f"sweep {Path(sweep_dir).name}: {len(jobs)} jobs, {sum(j['finished'] for j in jobs)} finished"
+    if values:
+        best, best_job = max(values)
+        line += (f"; {key} median {statistics.median(v for v, _ in values):.2f}, best {best:.2f} (job {best_job}),"
+                 f" worst {min(values)[0]:.2f}")
+    return jobs, line
+
+
+class SweepSummary(Callback):
+    """Hydra callback (``conf/config.yaml``: ``hydra.callbacks``): at the end of a multirun, log one line per job
+    and a summary line, and close the sweep's MLflow parent runs with the summary statistics."""
+
+    def on_multirun_end(self, config: DictConfig, **kwargs) -> None:
+        import logging
+        import statistics
+
+        import mlflow
+
+        from pipeline.control import tracking
+
+        log = logging.getLogger("pipeline.sweep")
+        sweep_dir = Path(str(config.hydra.sweep.dir))
+        if not sweep_dir.is_dir():
+            return
+        key = reference_key(config)
+        jobs, line = sweep_summary(sweep_dir, key)
+        for j in jobs:
+            log.info("job %d: %s %s", j["job"], key, "failed" if not j["finished"] else j["value"])
+        log.info(line)
+        uri = tracking.tracking_uri(config, tracking.project_root())
+        client = mlflow.MlflowClient(uri)
+        experiment = client.get_experiment_by_name(str(config.mlflow.experiment))
+        if experiment is None:
+            return
+        pattern = tracking.quote(sweep_key(sweep_dir) + "%")
+        for parent in client.search_runs([experiment.experiment_id],
+                                          filter_string=f"tags.`{tracking.PARENT_KEY_TAG}` LIKE {pattern}"):
+            children = client.search_runs([experiment.experiment_id],
+                                          filter_string=f"tags.`mlflow.parentRunId` = '{parent.info.run_id}'")
+            values = [c.data.metrics[key] for c in children if key in c.data.metrics]
+            if values:
+                client.log_metric(parent.info.run_id, f"{key}_median", statistics.median(values))
+                client.log_metric(parent.info.run_id, f"{key}_mean", statistics.fmean(values))
+                if len(values) > 1:
+                    client.log_metric(parent.info.run_id, f"{key}_std", statistics.stdev(values))
+            client.set_tag(parent.info.run_id, "sweep_summary", line)
+            client.set_terminated(parent.info.run_id, status="FINISHED")
 
 
 @hydra.main(config_path="../conf", config_name="config", version_base=None)
@@ -114,9 +201,10 @@ def main(cfg: DictConfig) -> float | None:
     job_dir = Path(hc.runtime.output_dir)
     sweep_dir = hc.sweep.dir if hc.mode.name == "MULTIRUN" else str(job_dir)
     job_num = hc.job.num if hc.mode.name == "MULTIRUN" else 0
-    tags = sweep_tags(sweep_dir, job_num, list(hc.overrides.task), str(cfg.train.actuator_set))
-    metrics = run_job(cfg, job_dir, tags)
-    key = f"wrbm_reduction_pct_{float(cfg.gust.reference_frequency_hz):g}hz".replace(".", "p")
+    overrides = list(hc.overrides.task)
+    tags = sweep_tags(sweep_dir, job_num, overrides, str(cfg.train.actuator_set))
+    metrics = run_job(cfg, job_dir, tags, overrides)
+    key = reference_key(cfg)
     # The returned value is what optimising sweepers (e.g. Optuna) would maximise.
     return float(metrics[key]) if key in metrics else None
 

@@ -1,4 +1,5 @@
-"""Exported actors (NumPy controller file, TorchScript) equal SB3's deterministic prediction."""
+"""Exported actors (NumPy controller file) equal SB3's deterministic prediction; saved files are reproducible.
+The deployment forms (ONNX, C, MLflow model) are tested in ``test_deploy.py``."""
 
 import numpy as np
 import pytest
@@ -7,8 +8,8 @@ import torch as th
 from pipeline.config import compose_config
 from pipeline.control.controller import Controller, load_controller
 from pipeline.control.env import GLAVecEnv, training_plant
-from pipeline.control.export import (SACNumpyActor, numpy_actor_from_sb3, save_sb3_model, save_torchscript,
-                                     torchscript_actor, torchscript_actor_from_sb3)
+from pipeline.control.deploy import c_sources, save_onnx
+from pipeline.control.export import SACNumpyActor, numpy_actor_from_sb3, save_sb3_model
 from pipeline.control.task import task_from_config
 from pipeline.control.training import build_agent, schedule_from_config
 from pipeline.model.toy import toy_ase_model
@@ -51,30 +52,22 @@ def test_numpy_actor_equals_sb3_predict(agent_and_task, tmp_path):
     assert np.abs(expected).max() > 0.9  # the check covers the saturated range
 
 
-def test_torchscript_actor_equals_sb3_predict(agent_and_task, tmp_path):
-    agent, task = agent_and_task
-    obs = _random_physical_observations(task)
-    expected, _ = agent.predict((obs / task.observation_scale).astype(np.float32), deterministic=True)
-    save_torchscript(torchscript_actor_from_sb3(agent, task.observation_scale, task.max_deflection),
-                     tmp_path / "actor.pt")
-    scripted = th.jit.load(str(tmp_path / "actor.pt"))
-    with th.no_grad():
-        got = scripted(th.as_tensor(obs, dtype=th.float64)).numpy()
-    np.testing.assert_allclose(got / task.max_deflection, expected, atol=1e-6, rtol=0)
-
-
-
 def test_saved_policy_files_have_the_same_bytes_every_time(agent_and_task, tmp_path):
-    """The same trained model gives the same actor.pt and sac_model.zip bytes (DVC hashes the policy folder)."""
+    """The same trained model gives the same actor.onnx, C sources and sac_model.zip bytes (DVC hashes the
+    policy folder)."""
     import time
     import zipfile
 
     agent, task = agent_and_task
-    module = torchscript_actor_from_sb3(agent, task.observation_scale, task.max_deflection)
-    save_torchscript(module, tmp_path / "actor.pt")
-    first = (tmp_path / "actor.pt").read_bytes()
-    save_torchscript(module, tmp_path / "actor.pt")      # another temporary file name on the way
-    assert (tmp_path / "actor.pt").read_bytes() == first
+    actor = numpy_actor_from_sb3(agent, task.observation_scale, task.max_deflection, task.observation_names,
+                                 task.command_names, task.dt)
+    save_onnx(actor, tmp_path / "actor.onnx")
+    first = (tmp_path / "actor.onnx").read_bytes()
+    save_onnx(numpy_actor_from_sb3(agent, task.observation_scale, task.max_deflection, task.observation_names,
+                                   task.command_names, task.dt), tmp_path / "actor.onnx")
+    assert (tmp_path / "actor.onnx").read_bytes() == first
+    assert c_sources(actor) == c_sources(numpy_actor_from_sb3(agent, task.observation_scale, task.max_deflection,
+                                                              task.observation_names, task.command_names, task.dt))
 
     save_sb3_model(agent, tmp_path / "sac_model.zip")
     first = (tmp_path / "sac_model.zip").read_bytes()
@@ -88,38 +81,6 @@ def test_saved_policy_files_have_the_same_bytes_every_time(agent_and_task, tmp_p
     obs = (_random_physical_observations(task, n=50) / task.observation_scale).astype(np.float32)
     np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], agent.predict(obs, deterministic=True)[0])
 
-
-_SAVE_SMALL_ACTOR = """
-import sys
-import numpy as np
-from pipeline.control.export import save_torchscript, torchscript_actor
-rng = np.random.default_rng(0)
-layers = [(rng.standard_normal((5, 16)), rng.standard_normal(16)), (rng.standard_normal((16, 2)), rng.standard_normal(2))]
-save_torchscript(torchscript_actor(layers, np.ones(5), 0.17), sys.argv[1])
-"""
-
-
-def test_torchscript_bytes_do_not_depend_on_the_process(tmp_path):
-    """Two processes with different string hashing write the same actor.pt, without paths of the installation."""
-    import os
-    import subprocess
-    import sys
-
-    files = []
-    for hash_seed in ("1", "2"):   # nn.Linear's constants came out in either order, depending on the seed
-        files.append(tmp_path / f"actor_{hash_seed}.pt")
-        subprocess.run([sys.executable, "-c", _SAVE_SMALL_ACTOR, str(files[-1])], check=True,
-                       env={**os.environ, "PYTHONHASHSEED": hash_seed})
-    assert files[0].read_bytes() == files[1].read_bytes()
-    assert os.path.dirname(th.__file__).encode() not in files[0].read_bytes()
-    rng = np.random.default_rng(0)   # the layers the script drew
-    W0, b0 = rng.standard_normal((5, 16)), rng.standard_normal(16)
-    W1, b1 = rng.standard_normal((16, 2)), rng.standard_normal(2)
-    obs = np.random.default_rng(1).standard_normal((4, 5))
-    expected = 0.17 * np.tanh(np.maximum(obs @ W0 + b0, 0.0) @ W1 + b1)
-    with th.no_grad():
-        got = th.jit.load(str(files[0]))(th.as_tensor(obs)).numpy()
-    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-5)   # float32 network [rad]
 
 def test_odd_actor_is_odd_and_commands_nothing_at_rest(agent_and_task):
     agent, task = agent_and_task

@@ -32,17 +32,31 @@ def test_two_job_sweep_gives_two_tagged_runs(tmp_path):
     assert done.returncode == 0, done.stderr[-3000:]
 
     mlflow.set_tracking_uri(store)
-    runs = mlflow.search_runs(experiment_names=["gla-demonstrator"], filter_string="tags.sweep = 'tiny-sweep'",
-                              output_format="list")
+    runs = mlflow.search_runs(experiment_names=["gla-demonstrator"],
+                              filter_string="tags.sweep = 'tiny-sweep' and tags.stage = 'train'", output_format="list")
     assert len(runs) == 2
+    # One sweep parent, one seed group under it (the jobs differ only in their seed), the jobs under the group.
+    parents = {r.data.tags["gla.run_kind"]: r for r in mlflow.search_runs(
+        experiment_names=["gla-demonstrator"], filter_string="tags.sweep = 'tiny-sweep' and tags.stage = 'sweep'",
+        output_format="list")}
+    assert set(parents) == {"sweep", "seed_group"}
+    sweep, group = parents["sweep"], parents["seed_group"]
+    assert sweep.info.run_name == "sweep tiny-sweep" and sweep.info.status == "FINISHED"
+    assert group.data.tags["mlflow.parentRunId"] == sweep.info.run_id
+    assert {r.data.tags["mlflow.parentRunId"] for r in runs} == {group.info.run_id}
+    values = sorted(r.data.metrics["wrbm_reduction_pct_8p6hz"] for r in runs)
+    assert group.data.metrics["wrbm_reduction_pct_8p6hz_median"] == pytest.approx(sum(values) / 2)
+    # The summary line at the end of the sweep (Hydra logs it to the console and multirun.log).
+    assert "sweep tiny-sweep: 2 jobs, 2 finished; wrbm_reduction_pct_8p6hz median" in done.stdout + done.stderr
     by_job = {r.data.tags["sweep_job"]: r for r in runs}
     assert set(by_job) == {"0", "1"}
     for job, run in by_job.items():
         assert run.info.status == "FINISHED"
-        assert run.info.run_name == f"tiny-sweep/{job}"
+        assert run.info.run_name == f"train flap4 seed{job} tiny-sweep/{job}"
         assert run.data.params["seed"] == job                     # seed=0,1 in job order
         assert f"seed={job}" in run.data.tags["sweep_overrides"]
         assert run.data.tags["actuator_set"] == "flap4"
+        assert run.data.tags["seed"] == job and run.data.tags["stage"] == "train"
         assert "wrbm_reduction_pct_8p6hz" in run.data.metrics
         assert (sweep_dir / job / "policies" / "flap4" / "actor_numpy.npz").exists()
         assert (sweep_dir / job / "metrics" / "train_flap4.json").exists()

@@ -29,7 +29,8 @@ def test_short_training_logs_to_mlflow_and_exports(tmp_path, monkeypatch):
     metrics = run_stage(cfg, "flap4", [toy_ase_model()], params_file=None)
 
     policy = tmp_path / "policies" / "flap4"
-    for name in ("sac_model.zip", "actor.pt", "actor_numpy.npz", "training_history.json"):
+    for name in ("sac_model.zip", "actor.onnx", "actor_numpy.npz", "training_history.json", "c/gla_flap4.h",
+                 "c/gla_flap4.c"):
         assert (policy / name).exists(), name
     written = json.loads((tmp_path / "metrics" / "train_flap4.json").read_text())
     assert written["wrbm_reduction_pct_8p6hz"] == pytest.approx(metrics["wrbm_reduction_pct_8p6hz"])
@@ -55,8 +56,26 @@ def test_short_training_logs_to_mlflow_and_exports(tmp_path, monkeypatch):
         <= set(run.data.metrics)
     assert any(key.startswith("train_") for key in run.data.metrics)  # SB3 losses through the KVWriter
     artifacts = {a.path for folder in ("policy", "figures") for a in client.list_artifacts(run.info.run_id, folder)}
-    assert {"policy/actor.pt", "policy/actor_numpy.npz", "policy/sac_model.zip",
+    assert {"policy/actor.onnx", "policy/actor_numpy.npz", "policy/sac_model.zip",
             "figures/training_statistics.png"} <= artifacts
+    assert run.info.run_name == "train flap4 seed0"
+    assert run.data.tags["stage"] == "train" and run.data.tags["actuator_set"] == "flap4"
+    assert run.data.tags["seed"] == "0" and len(run.data.tags["config_hash"]) == 12
+    # One step axis, environment steps, for every curve; SB3's losses often enough to plot.
+    steps = {key: [m.step for m in client.get_metric_history(run.info.run_id, key)]
+             for key in ("episode_reward", "checkpoint_wrbm_p2p", "train_actor_loss")}
+    assert all(0 < s <= 8 * 500 for v in steps.values() for s in v)
+    assert steps["checkpoint_wrbm_p2p"][-1] == 8 * 500
+    assert len(steps["train_actor_loss"]) >= 10
+    # The policy as a registered MLflow model that predicts what the exported actor does.
+    actor = load_controller(policy / "actor_numpy.npz")
+    (version,) = mlflow.MlflowClient().search_model_versions("name = 'gla-flap4'")
+    assert version.run_id == run.info.run_id
+    obs = np.random.default_rng(0).standard_normal((50, len(actor.observation_names))) * actor.observation_scale
+    import pandas as pd
+    got = mlflow.pyfunc.load_model("models:/gla-flap4/latest").predict(
+        pd.DataFrame(obs, columns=list(actor.observation_names)))
+    np.testing.assert_allclose(got.to_numpy(), actor(obs), atol=1e-6, rtol=0)
 
 
 def _actor_weights(cfg):

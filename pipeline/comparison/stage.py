@@ -87,33 +87,37 @@ def _provenance(cfg, root: Path, controllers: list[ComparedController], perturba
 
 
 def log_to_mlflow(cfg, root: Path, entries: dict, controllers: list[ComparedController]) -> None:
-    """One run per controller in one experiment, so that the MLflow UI compares them column by column."""
+    """One run per controller in one experiment, so that the MLflow UI compares them column by column, under one
+    parent run of this stage execution (``controllers [<DVC experiment>]``); see :mod:`pipeline.control.tracking`.
+    The store is the project's (``root`` only locates the outputs: it is a temporary copy in ``--temp`` runs)."""
     os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
     import mlflow
 
-    from pipeline.control.tracking import tracking_uri, use_experiment
+    from pipeline.control import tracking
 
-    use_experiment(tracking_uri(cfg, root), str(cfg.controllers.mlflow_experiment),
-                   root / str(cfg.train.mlflow_artifacts))
-    for c in controllers:
-        entry = entries[c.name]
-        with mlflow.start_run(run_name=c.name):
-            mlflow.set_tags({"stage": "controllers", "kind": c.kind, "family": c.family,
-                             "actuator_set": c.actuator_set})
-            mlflow.log_params({"kind": c.kind, "family": c.family, "actuator_set": c.actuator_set,
-                               "flaps": ",".join(c.flaps), "controller_file": entry["controller_file"],
-                               "design_effort": c.design_effort, "linearisation": entry["linearisation"]})
-            numbers = {}
-            for key, value in entry.items():
-                if isinstance(value, bool):
-                    numbers[key] = float(value)
-                elif isinstance(value, (int, float)):
-                    numbers[key] = float(value)
-                elif isinstance(value, dict):
-                    numbers.update({f"{key}_{k}": float(v) for k, v in value.items()
-                                    if isinstance(v, (int, float)) and not isinstance(v, bool)})
-            mlflow.log_metrics(numbers)
-            mlflow.log_artifact(c.file, artifact_path="controller")
+    experiment = str(cfg.controllers.mlflow_experiment)
+    with tracking.stage_run(cfg, "controllers", experiment=experiment) as parent:
+        for c in controllers:
+            with tracking.stage_run(cfg, "controllers", (c.name,), actuator_set=c.actuator_set,
+                                    tags={"kind": c.kind, "family": c.family}, parent_run_id=parent.info.run_id):
+                _log_controller(mlflow, c, entries[c.name])
+
+
+def _log_controller(mlflow, c: ComparedController, entry: dict) -> None:
+    mlflow.log_params({"kind": c.kind, "family": c.family, "actuator_set": c.actuator_set,
+                       "flaps": ",".join(c.flaps), "controller_file": entry["controller_file"],
+                       "design_effort": c.design_effort, "linearisation": entry["linearisation"]})
+    numbers = {}
+    for key, value in entry.items():
+        if isinstance(value, bool):
+            numbers[key] = float(value)
+        elif isinstance(value, (int, float)):
+            numbers[key] = float(value)
+        elif isinstance(value, dict):
+            numbers.update({f"{key}_{k}": float(v) for k, v in value.items()
+                            if isinstance(v, (int, float)) and not isinstance(v, bool)})
+    mlflow.log_metrics(numbers)
+    mlflow.log_artifact(c.file, artifact_path="controller")
 
 
 def run_stage(cfg, root: Path = REPO_ROOT, use_mlflow: bool = True) -> dict:

@@ -1,20 +1,57 @@
-"""MLflow tracking of training runs: store selection, parameters, and SB3's logger routed to MLflow.
+"""MLflow tracking for every stage: one store per project, and runs that say what made them.
 
-Store: ``MLFLOW_TRACKING_URI`` if set (e.g. a tracking server), otherwise ``cfg.mlflow.tracking_uri``
-(default ``sqlite:///mlflow.db`` at the repository root). The experiment (one per study, ``cfg.mlflow.experiment``)
-is created with an explicit artifact location, because the SQLite store has no default one of its own.
+**Store.** ``MLFLOW_TRACKING_URI`` when set (e.g. a tracking server), otherwise ``cfg.mlflow.tracking_uri``
+(default ``sqlite:///mlflow.db``), a relative SQLite path being taken from the *project root*
+(:func:`project_root`), not from the folder the stage runs in: ``dvc exp run --temp`` and the experiment queue
+execute the stages in a temporary copy under ``.dvc/tmp/exps/``, which DVC deletes afterwards. The local
+artifact folder (``train.mlflow_artifacts``, relative to the project root as well) is given to experiments
+created in a local store; a tracking server's experiments get the server's own artifact location.
+
+**Runs.** :func:`stage_run` opens one run per stage execution (or per controller, under a parent run), named
+after what it is (``train flap4 seed0 <dvc experiment>``) and tagged with
+
+==========================  =======================================================================
+``stage``                   the pipeline stage (``train``, ``baselines``, ``controllers``, ``sweep``)
+``dvc.stage``               DVC's stage address (``train@flap4``), when run by DVC
+``dvc.exp.name``            the DVC experiment (``DVC_EXP_NAME``), when run by ``dvc exp run``
+``dvc.exp.baseline_rev``    the commit the experiment was started from (``DVC_EXP_BASELINE_REV``)
+``dvc.exp.rev``             the experiment's own commit, filled in by :func:`link_experiments` once
+                            DVC has made it (it does so after the last stage finished)
+``dvc.executor``            ``workspace``, ``tempdir`` (``--temp`` and the queue) or ``none``
+``mlflow.source.git.commit`` the commit whose code ran (the baseline inside an experiment)
+``config_hash``             :func:`run_config_hash` of the composed configuration
+``actuator_set``, ``seed``  where they apply
+==========================  =======================================================================
+
+Find an experiment's runs in the UI with ``tags.`dvc.exp.name` = 'my-exp'``; the runs of a plain
+``dvc repro`` have ``dvc.exp.name`` unset. Nothing here depends on the learner: training backends hand over a
+``log_metrics(dict, step)`` callable and, for SB3, :class:`MLflowOutputFormat`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
+import re
+import subprocess
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Iterator, Mapping
 
 os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
 
 import mlflow  # noqa: E402  (telemetry switch must be set before the import)
+from filelock import FileLock  # noqa: E402
 from stable_baselines3.common.logger import KVWriter  # noqa: E402
+
+from pipeline.config import REPO_ROOT, config_hash  # noqa: E402
+
+#: Environment variables DVC sets for every stage command (``dvc/env.py``; ``DVC_ROOT`` is the parent project's
+#: root also for experiments run in a temporary copy).
+DVC_ROOT, DVC_STAGE = "DVC_ROOT", "DVC_STAGE"
+DVC_EXP_NAME, DVC_EXP_BASELINE_REV = "DVC_EXP_NAME", "DVC_EXP_BASELINE_REV"
+_TEMP_EXPS = (".dvc", "tmp", "exps")
+#: Tag that identifies a parent run (a sweep, a seed group, one execution of a multi-run stage).
+PARENT_KEY_TAG = "gla.parent_key"
 
 
 class MLflowOutputFormat(KVWriter):
@@ -34,27 +71,235 @@ class MLflowOutputFormat(KVWriter):
         pass
 
 
-def tracking_uri(cfg, repo_root: Path) -> str:
-    """The store URI: environment override, else the configured one (relative SQLite paths from ``repo_root``)."""
+# ---- where the store is --------------------------------------------------------------------------------
+def project_root(cwd: str | os.PathLike | None = None, environ: Mapping[str, str] | None = None) -> Path:
+    """The root of the project whose MLflow store the runs go to.
+
+    In this order: ``DVC_ROOT`` (set by DVC for every stage it runs; for ``--temp`` and queued experiments it
+    names the parent project, not the temporary copy); the folder above ``.dvc/tmp/exps/`` when ``cwd`` lies
+    in such a copy; the nearest parent of ``cwd`` holding ``dvc.yaml`` and ``.dvc/``; the folder of the
+    installed ``pipeline`` package.
+    """
+    environ = os.environ if environ is None else environ
+    if environ.get(DVC_ROOT):
+        return Path(environ[DVC_ROOT]).resolve()
+    here = Path(cwd if cwd is not None else os.getcwd()).resolve()
+    parts = here.parts
+    for i in range(len(parts) - len(_TEMP_EXPS) + 1):
+        if parts[i:i + len(_TEMP_EXPS)] == _TEMP_EXPS:
+            return Path(*parts[:i])
+    for folder in (here, *here.parents):
+        if (folder / "dvc.yaml").is_file() and (folder / ".dvc").is_dir():
+            return folder
+    return REPO_ROOT
+
+
+def is_server(uri: str) -> bool:
+    """Whether ``uri`` is a tracking server (which has an artifact location of its own)."""
+    return uri.split(":", 1)[0].lower() in ("http", "https", "databricks")
+
+
+def tracking_uri(cfg, root: Path | None = None) -> str:
+    """The store: ``MLFLOW_TRACKING_URI`` if set, else ``cfg.mlflow.tracking_uri``; a relative SQLite path is
+    taken from ``root`` (default :func:`project_root`)."""
     uri = os.environ.get("MLFLOW_TRACKING_URI") or str(cfg.mlflow.tracking_uri)
     prefix = "sqlite:///"
     if uri.startswith(prefix) and not uri[len(prefix):].startswith("/"):
-        uri = prefix + str((repo_root / uri[len(prefix):]).resolve())
+        uri = prefix + str(((root or project_root()) / uri[len(prefix):]).resolve())
     return uri
 
 
-def use_experiment(uri: str, experiment: str, artifact_location: Path) -> str:
-    """Point MLflow at ``uri`` and make ``experiment`` active (creating it with ``artifact_location``)."""
+def artifact_root(cfg, root: Path | None = None) -> Path:
+    """The local artifact folder of a local store (``train.mlflow_artifacts``, relative to the project root)."""
+    return ((root or project_root()) / str(cfg.train.mlflow_artifacts)).resolve()
+
+
+def _store_lock(uri: str) -> contextlib.AbstractContextManager:
+    """A lock beside a SQLite store: two processes starting on a fresh store both try to create its schema,
+    and one fails. Other stores need none."""
+    prefix = "sqlite:///"
+    if uri.startswith(prefix):
+        db = Path(uri[len(prefix):])
+        db.parent.mkdir(parents=True, exist_ok=True)
+        return FileLock(str(db) + ".lock", timeout=300)
+    return contextlib.nullcontext()
+
+
+def use_experiment(uri: str, experiment: str, artifact_location: Path | None = None) -> str:
+    """Point MLflow at ``uri`` and make ``experiment`` active, creating it if needed; returns its id.
+
+    A new experiment in a local store gets ``artifact_location`` (the SQLite store has no default of its own);
+    on a tracking server the server's default location (``mlflow-artifacts:``) is kept, so that artifacts go
+    where the UI host can read them. Safe when parallel jobs start on a fresh store.
+    """
     mlflow.set_tracking_uri(uri)
-    existing = mlflow.get_experiment_by_name(experiment)
-    if existing is None:
-        experiment_id = mlflow.create_experiment(experiment, artifact_location=Path(artifact_location).resolve().as_uri())
-    else:
-        experiment_id = existing.experiment_id
+    with _store_lock(uri):
+        existing = mlflow.get_experiment_by_name(experiment)
+        if existing is not None:
+            experiment_id = existing.experiment_id
+        else:
+            location = None if is_server(uri) or artifact_location is None \
+                else Path(artifact_location).resolve().as_uri()
+            experiment_id = mlflow.create_experiment(experiment, artifact_location=location)
     mlflow.set_experiment(experiment_id=experiment_id)
     return experiment_id
 
 
+# ---- what a run is ----------------------------------------------------------------------------------------
+def run_config_hash(cfg) -> str:
+    """:func:`pipeline.config.config_hash` of the configuration less ``paths`` and ``mlflow`` (where outputs
+    and runs go does not change what is computed: a sweep job and the DVC stage with the same settings share it)."""
+    from omegaconf import DictConfig, OmegaConf
+
+    data = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
+    return config_hash({k: v for k, v in data.items() if k not in ("paths", "mlflow")})
+
+
+def _git_head(root: Path) -> str | None:
+    try:
+        done = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+                              timeout=10)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return done.stdout.strip() if done.returncode == 0 else None
+
+
+def dvc_context(cwd: str | os.PathLike | None = None, environ: Mapping[str, str] | None = None) -> dict[str, str]:
+    """The tags that say how DVC ran this process (see the module docstring); empty values are left out."""
+    environ = os.environ if environ is None else environ
+    here = Path(cwd if cwd is not None else os.getcwd()).resolve()
+    in_temp_copy = any(here.parts[i:i + 3] == _TEMP_EXPS for i in range(len(here.parts)))
+    exp = environ.get(DVC_EXP_NAME, "")
+    tags = {"dvc.stage": environ.get(DVC_STAGE, ""), "dvc.exp.name": exp,
+            "dvc.exp.baseline_rev": environ.get(DVC_EXP_BASELINE_REV, "") if exp else "",
+            "dvc.executor": "tempdir" if in_temp_copy else "workspace" if exp else "none"}
+    commit = tags["dvc.exp.baseline_rev"] or _git_head(here) or ""
+    tags["mlflow.source.git.commit"] = commit
+    return {k: v for k, v in tags.items() if v}
+
+
+def run_name(stage: str, *parts: Any, exp: str | None = None) -> str:
+    """``train flap4 seed0 <exp>``: stage, the run's distinguishing parts, and the DVC experiment if any."""
+    exp = os.environ.get(DVC_EXP_NAME) if exp is None else exp
+    return " ".join(str(p) for p in (stage, *parts, exp) if p not in (None, ""))
+
+
+def run_tags(cfg, stage: str, actuator_set: str | None = None, extra: Mapping[str, Any] | None = None) -> dict:
+    """All tags of a stage's run: stage, DVC context, config hash, seed, actuator set, and ``extra``."""
+    tags = {"stage": stage, **dvc_context(), "config_hash": run_config_hash(cfg)}
+    if "seed" in cfg:
+        tags["seed"] = str(cfg.seed)
+    if actuator_set is not None:
+        tags["actuator_set"] = actuator_set
+    tags.update({k: str(v) for k, v in (extra or {}).items()})
+    return tags
+
+
+def quote(value: str) -> str:
+    """``value`` as a string literal of MLflow's search syntax (which has no escapes: the other quote is used)."""
+    if "'" not in value:
+        return f"'{value}'"
+    if '"' in value:
+        raise ValueError(f"MLflow search: a value with both quote characters cannot be searched for: {value!r}")
+    return f'"{value}"'
+
+
+def parent_run(experiment_id: str, key: str, name: str, tags: Mapping[str, str] | None = None,
+               parent_run_id: str | None = None) -> str:
+    """Id of the parent run identified by ``key`` (tag :data:`PARENT_KEY_TAG`) in ``experiment_id``, created
+    (named ``name``, with ``tags``, itself under ``parent_run_id`` if given) when no run has that key yet.
+
+    Parallel jobs of one sweep call this with the same key; the store lock makes one of them create it.
+    """
+    client = mlflow.MlflowClient()
+    uri = mlflow.get_tracking_uri()
+    with _store_lock(uri):
+        found = client.search_runs([experiment_id], filter_string=f"tags.`{PARENT_KEY_TAG}` = {quote(key)}",
+                                   max_results=1)
+        if found:
+            return found[0].info.run_id
+        all_tags = {PARENT_KEY_TAG: key, **{k: str(v) for k, v in (tags or {}).items()}}
+        if parent_run_id:
+            all_tags["mlflow.parentRunId"] = parent_run_id
+        return client.create_run(experiment_id, run_name=name, tags=all_tags).info.run_id
+
+
+@contextlib.contextmanager
+def stage_run(cfg, stage: str, name_parts: tuple = (), *, experiment: str | None = None,
+              actuator_set: str | None = None, tags: Mapping[str, Any] | None = None,
+              parent_run_id: str | None = None, root: Path | None = None) -> Iterator[mlflow.ActiveRun]:
+    """Open the MLflow run of one stage execution in the project's store (see the module docstring).
+
+    ``experiment`` defaults to ``cfg.mlflow.experiment``. Opened while another run is active, the run is its
+    child (same experiment). A run already created by the caller and handed over in ``MLFLOW_RUN_ID`` (a sweep
+    job's) is resumed: it keeps its name and gets the stage's tags. Before a top-level run starts, the runs of
+    finished DVC experiments get their commit (:func:`link_experiments`).
+    """
+    active = mlflow.active_run()
+    all_tags = run_tags(cfg, stage, actuator_set, tags)
+    if parent_run_id:
+        all_tags["mlflow.parentRunId"] = parent_run_id
+    if active is not None:  # a child of the active run, in its experiment
+        with mlflow.start_run(experiment_id=active.info.experiment_id, run_name=run_name(stage, *name_parts),
+                              tags=all_tags, nested=True) as run:
+            yield run
+        return
+    root = root or project_root()
+    uri = tracking_uri(cfg, root)
+    experiment_id = use_experiment(uri, str(experiment or cfg.mlflow.experiment), artifact_root(cfg, root))
+    link_experiments(uri, root)
+    if os.environ.get("MLFLOW_RUN_ID"):
+        with mlflow.start_run() as run:
+            mlflow.set_tags(all_tags)
+            yield run
+        return
+    with mlflow.start_run(experiment_id=experiment_id, run_name=run_name(stage, *name_parts),
+                          tags=all_tags) as run:
+        yield run
+
+
+# ---- linking runs to DVC experiment commits ---------------------------------------------------------------
+_EXP_REF = re.compile(r"^refs/exps/([0-9a-f]{2})/([0-9a-f]{38})/(.+)$")
+
+
+def experiment_commits(root: Path) -> dict[tuple[str, str], str]:
+    """``{(baseline commit, experiment name): experiment commit}`` of the DVC experiments in ``root``'s git
+    repository (DVC keeps each as ``refs/exps/<baseline[:2]>/<baseline[2:]>/<name>``)."""
+    try:
+        done = subprocess.run(["git", "-C", str(root), "for-each-ref", "refs/exps",
+                               "--format=%(refname) %(objectname)"], capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.TimeoutExpired):
+        return {}
+    commits = {}
+    for line in done.stdout.splitlines() if done.returncode == 0 else ():
+        ref, _, sha = line.partition(" ")
+        match = _EXP_REF.match(ref)
+        if match:
+            commits[(match[1] + match[2], match[3])] = sha
+    return commits
+
+
+def link_experiments(uri: str, root: Path) -> int:
+    """Tag ``dvc.exp.rev`` (the experiment's commit) on every run in the store whose experiment DVC has
+    committed since; returns how many runs were tagged. Cheap when there is nothing to do."""
+    commits = experiment_commits(root)
+    if not commits:
+        return 0
+    client = mlflow.MlflowClient(uri)
+    experiment_ids = [e.experiment_id for e in client.search_experiments()]
+    if not experiment_ids:
+        return 0
+    tagged = 0
+    for run in client.search_runs(experiment_ids, filter_string="tags.`dvc.exp.name` LIKE '%'", max_results=5000):
+        t = run.data.tags
+        sha = commits.get((t.get("dvc.exp.baseline_rev", ""), t.get("dvc.exp.name", "")))
+        if sha and t.get("dvc.exp.rev") != sha:
+            client.set_tag(run.info.run_id, "dvc.exp.rev", sha)
+            tagged += 1
+    return tagged
+
+
+# ---- parameters ---------------------------------------------------------------------------------------------
 def flatten(config: dict, prefix: str = "") -> Iterator[tuple[str, str]]:
     """``("train.sac.gamma", "0.9999")`` pairs of a nested config dict."""
     for key, value in config.items():
@@ -70,3 +315,22 @@ def log_config(config: dict) -> None:
     items = list(flatten(config))
     for start in range(0, len(items), 100):
         mlflow.log_params(dict(items[start:start + 100]))
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python -m pipeline.control.tracking link``: tag the runs of finished DVC experiments with their commit."""
+    import argparse
+
+    from pipeline.config import load_params
+
+    parser = argparse.ArgumentParser(description=main.__doc__)
+    parser.add_argument("command", choices=["link"])
+    parser.parse_args(argv)
+    root = project_root()
+    cfg = load_params(root / "params.yaml")
+    uri = tracking_uri(cfg, root)
+    print(f"{link_experiments(uri, root)} runs tagged with their DVC experiment's commit in {uri}")
+
+
+if __name__ == "__main__":
+    main()

@@ -7,10 +7,13 @@ Usage::
 Reads ``params.yaml`` and the ASE model ``<paths.models>/ase_<train.airspeed_ms>ms.nc`` (all of
 ``train.robust.airspeeds_ms`` with airspeed randomisation). Writes, for ``<set>``:
 
-- ``<paths.policies>/<set>/``: ``sac_model.zip`` (SB3), ``actor.pt`` (TorchScript, deterministic actor),
-  ``actor_numpy.npz`` (controller file, kind ``sac_numpy_actor``), ``training_history.json``;
+- ``<paths.policies>/<set>/``: ``sac_model.zip`` (SB3), ``actor_numpy.npz`` (the deterministic actor, controller
+  file of kind ``sac_numpy_actor``), its deployment forms ``actor.onnx`` and ``c/gla_<set>.h`` + ``c/gla_<set>.c``
+  (:mod:`pipeline.control.deploy`), ``training_history.json``;
 - ``<paths.metrics>/train_<set>.json``; ``<paths.plots>/train/<set>/*.png``;
-- one MLflow run named ``<set>`` in experiment ``mlflow.experiment``.
+- one MLflow run named ``train <set> seed<seed> [<DVC experiment>]`` in experiment ``mlflow.experiment`` of the
+  project's store (:mod:`pipeline.control.tracking`), its curves on one step axis (environment steps); the
+  policy logged as an MLflow pyfunc model and registered as ``gla-<set>`` (a new version per training).
 """
 
 from __future__ import annotations
@@ -21,10 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.config import REPO_ROOT, PARAMS_FILE, config_hash, load_params
+from pipeline.config import REPO_ROOT, PARAMS_FILE, load_params
 from pipeline.control.evaluation import training_metrics
-from pipeline.control.export import (numpy_actor_from_sb3, save_sb3_model, save_torchscript,
-                                     torchscript_actor_from_sb3)
+from pipeline.control.deploy import c_export_name, log_policy_model, save_c, save_onnx
+from pipeline.control.export import numpy_actor_from_sb3, save_sb3_model
 from pipeline.control.task import task_from_config
 from pipeline.control.training import schedule_from_config, train_policy
 from pipeline.control.training_plots import plot_attenuation, plot_state_trajectories, plot_training_statistics
@@ -68,13 +71,10 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
     task_from_config(cfg, models[0].dt, actuator_set)
     schedule_from_config(cfg.train)
 
-    uri = tracking.tracking_uri(cfg, REPO_ROOT)
-    tracking.use_experiment(uri, str(cfg.mlflow.experiment), REPO_ROOT / str(cfg.train.mlflow_artifacts))
     out_dir = policy_dir(cfg, actuator_set)
     plot_dir = REPO_ROOT / cfg.paths.plots / "train" / actuator_set
-    with tracking.mlflow.start_run(run_name=actuator_set):
+    with tracking.stage_run(cfg, "train", (actuator_set, f"seed{int(cfg.seed)}"), actuator_set=actuator_set) as mlrun:
         tracking.log_config(OmegaConf.to_container(cfg, resolve=True))
-        tracking.mlflow.set_tags({"actuator_set": actuator_set, "config_hash": config_hash(cfg)})
         if check_models is None:
             check_models = load_check_models(cfg, models)
         run = train_policy(cfg, models, actuator_set, log_metrics=tracking.mlflow.log_metrics,
@@ -85,8 +85,8 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
         numpy_actor = numpy_actor_from_sb3(run.model, task.observation_scale, task.max_deflection,
                                            task.observation_names, task.command_names, task.dt)
         numpy_actor.save(out_dir / "actor_numpy.npz")
-        save_torchscript(torchscript_actor_from_sb3(run.model, task.observation_scale, task.max_deflection),
-                         out_dir / "actor.pt")
+        save_onnx(numpy_actor, out_dir / "actor.onnx")
+        c_files = save_c(numpy_actor, out_dir / "c", c_export_name(actuator_set))
         save_sb3_model(run.model, out_dir / "sac_model.zip")
         write_json(out_dir / "training_history.json", {
             "episodes": run.history,
@@ -105,8 +105,13 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
                    plot_attenuation(chirp, harmonic, plot_dir / "wrbm_attenuation.png", title)]
 
         tracking.mlflow.log_metrics({k: float(v) for k, v in metrics.items() if isinstance(v, (int, float))})
-        for path in [out_dir / "sac_model.zip", out_dir / "actor.pt", out_dir / "actor_numpy.npz"]:
+        for path in [out_dir / "sac_model.zip", out_dir / "actor.onnx", out_dir / "actor_numpy.npz"]:
             tracking.mlflow.log_artifact(str(path), artifact_path="policy")
+        for path in c_files:
+            tracking.mlflow.log_artifact(str(path), artifact_path="policy/c")
+        log_policy_model(numpy_actor, out_dir / "actor.onnx", actuator_set,
+                         tags={k: v for k, v in tracking.mlflow.get_run(mlrun.info.run_id).data.tags.items()
+                               if k in ("config_hash", "seed", "dvc.exp.name", "dvc.exp.baseline_rev")})
         for path in figures:
             tracking.mlflow.log_artifact(str(path), artifact_path="figures")
         if params_file is not None and Path(params_file).exists():

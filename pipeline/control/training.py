@@ -155,17 +155,24 @@ class TrainingMonitor(BaseCallback):
 
     Only complete episodes enter the history: with staggered starts, each copy's first episode is partial.
     ``checkpoint_fn(model) -> dict`` runs ``n_checkpoints`` times, evenly over the training (incl. the end).
+
+    Every curve handed to ``log_metrics(dict, step)`` uses one step axis, the environment steps so far:
+    episode statistics (the mean over the episodes that ended at that step), checkpoint results, and SB3's
+    own losses, which are dumped from its logger ``n_loss_points`` times over the training (SB3 itself dumps
+    only every few episodes: two points over a default training).
     """
 
     def __init__(self, run: TrainingRun, total_steps: int, progress_every_s: float, moving_average: int,
                  checkpoint_fn: Callable | None, n_checkpoints: int, log_metrics: Callable | None = None,
-                 stream=sys.stderr):
+                 stream=sys.stderr, n_loss_points: int = 200):
         super().__init__()
         self.run, self.total_steps = run, total_steps
         self.progress_every_s, self.moving_average = progress_every_s, moving_average
         self.checkpoint_fn, self.log_metrics, self.stream = checkpoint_fn, log_metrics, stream
         self.checkpoint_at = [round(total_steps * (i + 1) / n_checkpoints) for i in range(n_checkpoints)] \
             if checkpoint_fn is not None and n_checkpoints > 0 else []
+        self.loss_every = max(1, total_steps // max(1, n_loss_points))
+        self._next_loss_dump = self.loss_every
         self._start = self._last_print = 0.0
 
     def _on_training_start(self) -> None:
@@ -173,11 +180,15 @@ class TrainingMonitor(BaseCallback):
 
     def _on_step(self) -> bool:
         n_steps = self.run.task.n_steps
-        for info in self.locals["infos"]:
-            summary = info.get("gla")
-            if summary is None or summary["length"] != n_steps:
-                continue
-            self._record_episode(summary)
+        ended = [self._record_episode(info["gla"]) for info in self.locals["infos"]
+                 if info.get("gla") is not None and info["gla"]["length"] == n_steps]
+        if ended and self.log_metrics is not None:
+            keys = [k for k in ended[0] if k not in ("episode", "env_steps")]
+            self.log_metrics({f"episode_{k}": float(np.mean([e[k] for e in ended])) for k in keys},
+                             step=int(self.num_timesteps))
+        if self.num_timesteps >= self._next_loss_dump:
+            self._next_loss_dump += self.loss_every
+            self.logger.dump(step=int(self.num_timesteps))
         if self.checkpoint_at and self.num_timesteps >= self.checkpoint_at[0]:
             self.checkpoint_at.pop(0)
             self._checkpoint()
@@ -193,7 +204,7 @@ class TrainingMonitor(BaseCallback):
             self._checkpoint()
         self._print_progress(time.perf_counter())
 
-    def _record_episode(self, summary: dict) -> None:
+    def _record_episode(self, summary: dict) -> dict:
         history = self.run.history
         rewards = [h["reward"] for h in history[-(self.moving_average - 1):]] + [summary["reward"]]
         entry = {"episode": len(history) + 1, "env_steps": int(self.num_timesteps), "reward": summary["reward"],
@@ -202,16 +213,14 @@ class TrainingMonitor(BaseCallback):
                  "wrbm_p2p": summary["wrbm_p2p"], "acc_5a_p2p": summary["acc_5a_p2p"],
                  "airspeed": summary["airspeed"]}
         history.append(entry)
-        if self.log_metrics is not None:
-            self.log_metrics({f"episode_{k}": v for k, v in entry.items() if k not in ("episode",)},
-                             step=entry["episode"])
+        return entry
 
     def _checkpoint(self) -> None:
         result = self.checkpoint_fn(self.model)
         result["env_steps"] = int(self.num_timesteps)
         self.run.checkpoints.append(result)
         if self.log_metrics is not None:
-            self.log_metrics({k: v for k, v in result.items() if np.isscalar(v)}, step=len(self.run.checkpoints))
+            self.log_metrics({k: v for k, v in result.items() if np.isscalar(v)}, step=int(self.num_timesteps))
 
     def _print_progress(self, now: float) -> None:
         elapsed = now - self._start
@@ -347,7 +356,8 @@ def _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_mod
     monitor = TrainingMonitor(run, total, float(train_cfg.progress_every_s), int(train_cfg.moving_average_episodes),
                               checkpoint_fn, int(train_cfg.checkpoints), log_metrics, stream)
     start = time.perf_counter()
-    model.learn(total_timesteps=total, callback=monitor, log_interval=max(1, schedule.n_envs))
+    # SB3's own log dumps are off (log_interval=None): the monitor dumps its logger on the env-step axis.
+    model.learn(total_timesteps=total, callback=monitor, log_interval=None)
     run.train_wall_s = time.perf_counter() - start
     run.env_steps = int(model.num_timesteps)
     run.gradient_updates = int(model._n_updates)

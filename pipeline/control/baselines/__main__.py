@@ -66,34 +66,38 @@ def plot_attenuation(curves: dict[str, tuple], airspeed: float, target: Path) ->
 
 
 def log_to_mlflow(cfg, entries: dict, controller_paths: dict[str, Path]) -> None:
-    """One MLflow run per baseline in the project's experiment, tagged ``stage=baselines``."""
+    """One MLflow run per baseline in the project's experiment, tagged ``stage=baselines``, all under one parent
+    run of this stage execution (``baselines [<DVC experiment>]``); see :mod:`pipeline.control.tracking`."""
     os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
     import mlflow
 
-    from pipeline.control.tracking import tracking_uri, use_experiment
+    from pipeline.control import tracking
 
-    use_experiment(tracking_uri(cfg, REPO_ROOT), str(cfg.mlflow.experiment),
-                   REPO_ROOT / str(cfg.train.mlflow_artifacts))
-    for name, entry in entries.items():
-        design = entry["design"]
-        at_design = entry["linear"][0]
-        with mlflow.start_run(run_name=f"baseline-{name}"):
-            mlflow.set_tags({"stage": "baselines", "baselines": "true", "family": entry["family"],
-                             "actuator_set": entry["actuator_set"]})
-            mlflow.log_params({"family": entry["family"], "actuator_set": entry["actuator_set"],
-                               "config_hash": entry["config_hash"]})
-            metrics = {"design_wall_time_s": design["wall_time_s"],
-                       "wrbm_reduction_pct_at_reference": at_design["wrbm_reduction_pct_at_reference"],
-                       "max_attenuation_db": at_design["max_attenuation_db"],
-                       "max_amplification_db": at_design["max_amplification_db"]}
-            for e in entry["linear"]:
-                metrics[f"stable_{e['airspeed_ms']:g}ms"] = float(e["stable"])
-                metrics[f"wrbm_reduction_pct_{e['airspeed_ms']:g}ms"] = e["wrbm_reduction_pct_at_reference"]
-            for key, value in entry.get("verification", {}).items():
-                if isinstance(value, (int, float)) and value is not None:
-                    metrics[f"verify_{key}"] = float(value)
-            mlflow.log_metrics(metrics)
-            mlflow.log_artifact(str(controller_paths[name]))
+    with tracking.stage_run(cfg, "baselines", tags={"baselines": "true"}) as parent:
+        for name, entry in entries.items():
+            with tracking.stage_run(cfg, "baselines", (name,), actuator_set=entry["actuator_set"],
+                                    tags={"baselines": "true", "family": entry["family"]},
+                                    parent_run_id=parent.info.run_id):
+                _log_baseline(mlflow, entry, controller_paths[name])
+
+
+def _log_baseline(mlflow, entry: dict, controller_path: Path) -> None:
+    design = entry["design"]
+    at_design = entry["linear"][0]
+    mlflow.log_params({"family": entry["family"], "actuator_set": entry["actuator_set"],
+                       "config_hash": entry["config_hash"]})
+    metrics = {"design_wall_time_s": design["wall_time_s"],
+               "wrbm_reduction_pct_at_reference": at_design["wrbm_reduction_pct_at_reference"],
+               "max_attenuation_db": at_design["max_attenuation_db"],
+               "max_amplification_db": at_design["max_amplification_db"]}
+    for e in entry["linear"]:
+        metrics[f"stable_{e['airspeed_ms']:g}ms"] = float(e["stable"])
+        metrics[f"wrbm_reduction_pct_{e['airspeed_ms']:g}ms"] = e["wrbm_reduction_pct_at_reference"]
+    for key, value in entry.get("verification", {}).items():
+        if isinstance(value, (int, float)) and value is not None:
+            metrics[f"verify_{key}"] = float(value)
+    mlflow.log_metrics(metrics)
+    mlflow.log_artifact(str(controller_path))
 
 
 def main(argv=None) -> None:
