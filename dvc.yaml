@@ -51,7 +51,8 @@ stages:
       - pipeline/actuators/rig.py
       - pipeline/actuators/rig_tests.py
       - pipeline/actuators/rig_format.py
-      - pipeline/actuators/blocks.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/sensors.py
     params:
       - actuators
       - rig
@@ -69,9 +70,10 @@ stages:
       - pipeline/actuators/identify.py
       - pipeline/actuators/identification.py
       - pipeline/actuators/identify_outputs.py
-      - pipeline/actuators/identified_file.py
+      - pipeline/sim/identified_file.py
       - pipeline/actuators/rig_format.py
-      - pipeline/actuators/blocks.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/sensors.py
     params:
       - actuators.flaps
       - identify
@@ -93,10 +95,11 @@ stages:
       - pipeline/windtunnel/virtual.py
       - pipeline/windtunnel/truth.py
       - pipeline/windtunnel/campaign.py
-      - pipeline/verification/closed_loop.py
-      - pipeline/verification/compiled_loop.py
-      - pipeline/verification/modal_plant.py
-      - pipeline/actuators/blocks.py
+      - pipeline/sim/engine.py
+      - pipeline/sim/compiled.py
+      - pipeline/sim/realisation.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/sensors.py
     params:
       - windtunnel
       - gust
@@ -119,13 +122,14 @@ stages:
       - data/policies/flaps1234
       - pipeline/windtunnel/compare.py
       - pipeline/windtunnel/comparison.py
-      - pipeline/windtunnel/processing.py
+      - pipeline/sim/peak_to_peak.py
       - pipeline/windtunnel/figures.py
       - pipeline/windtunnel/campaign.py
       - pipeline/windtunnel/virtual.py
-      - pipeline/verification/closed_loop.py
-      - pipeline/verification/compiled_loop.py
-      - pipeline/actuators/blocks.py
+      - pipeline/sim/engine.py
+      - pipeline/sim/compiled.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/sensors.py
     params:
       - compare
       - gust
@@ -145,6 +149,7 @@ stages:
     do:
       cmd: python -m pipeline.control.train ${item}
       deps:
+        - data/actuators
         - data/models/ase_30ms.nc
         - data/models/ase_40ms.nc
         - data/models/ase_50ms.nc
@@ -153,19 +158,13 @@ stages:
         - pipeline/control/task.py
         - pipeline/control/simulator.py
         - pipeline/control/env.py
-        - pipeline/control/modal.py
         - pipeline/control/policy.py
+        - pipeline/sim
         - pipeline/control/export.py
         - pipeline/control/deploy.py
         - pipeline/control/pyfunc_policy.py
         - pipeline/control/tracking.py
         - pipeline/control/evaluation.py
-        - pipeline/control/signals.py
-        - pipeline/verification/modal_plant.py
-        - pipeline/verification/closed_loop.py
-        - pipeline/verification/compiled_loop.py
-        - pipeline/verification/metrics.py
-        - pipeline/verification/stability.py
       params:
         - seed
         - train
@@ -173,6 +172,8 @@ stages:
         - actuators
         - mlflow
         - flow.airspeeds_ms
+        - paths.actuators
+        - verify.identified_file
       outs:
         - data/policies/${item}
         - plots/train/${item}
@@ -187,8 +188,9 @@ stages:
       - data/policies/flaps234
       - data/policies/flaps1234
       - pipeline/control/latency.py
-      - pipeline/control/export.py
       - pipeline/control/deploy.py
+      - pipeline/sim/controller.py
+      - pipeline/sim/controllers.py
     metrics:
       - metrics/policy_latency.json:
           cache: false
@@ -204,13 +206,14 @@ stages:
       - data/policies/flaps234
       - data/policies/flaps1234
       - pipeline/verification
-      - pipeline/actuators/blocks.py
-      - pipeline/actuators/identified_file.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/sensors.py
+      - pipeline/sim/identified_file.py
       - pipeline/io/ase_model.py
-      - pipeline/control/controller.py
+      - pipeline/sim/controller.py
       - pipeline/control/export.py
-      - pipeline/control/signals.py
-      - pipeline/windtunnel/processing.py
+      - pipeline/sim/gusts.py
+      - pipeline/sim/peak_to_peak.py
     params:
       - seed
       - verify
@@ -232,12 +235,13 @@ stages:
       - data/models/ase_50ms.nc
       - data/actuators/identified.json
       - pipeline/control/baselines
-      - pipeline/control/controller.py
+      - pipeline/sim/controller.py
       - pipeline/control/tracking.py
       - pipeline/io/ase_model.py
       - pipeline/verification
-      - pipeline/actuators/blocks.py
-      - pipeline/windtunnel/processing.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/sensors.py
+      - pipeline/sim/peak_to_peak.py
     params:
       - baselines
       - gust
@@ -273,7 +277,7 @@ stages:
       - data/baselines
       - metrics/baselines.json
       - pipeline/comparison
-      - pipeline/control/controller.py
+      - pipeline/sim/controller.py
       - pipeline/control/export.py
       - pipeline/control/tracking.py
       - pipeline/control/baselines
@@ -282,9 +286,10 @@ stages:
       - pipeline/windtunnel/truth.py
       - pipeline/windtunnel/campaign.py
       - pipeline/windtunnel/comparison.py
-      - pipeline/windtunnel/processing.py
-      - pipeline/actuators/blocks.py
-      - pipeline/actuators/identified_file.py
+      - pipeline/sim/peak_to_peak.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/sensors.py
+      - pipeline/sim/identified_file.py
       - pipeline/io/ase_model.py
     params:
       - controllers

@@ -72,7 +72,7 @@ _SAVE_ONNX = """
 import sys
 import numpy as np
 from pipeline.control.deploy import save_onnx
-from pipeline.control.export import SACNumpyActor
+from pipeline.sim.controllers import SACNumpyActor
 rng = np.random.default_rng(0)
 layers = [(rng.standard_normal((5, 16)), rng.standard_normal(16)), (rng.standard_normal((16, 2)), rng.standard_normal(2))]
 save_onnx(SACNumpyActor(layers, np.ones(5), 0.17, ("acc_4a", "acc_4b", "acc_5a", "acc_5b", "flap4"),

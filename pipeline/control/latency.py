@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.config import REPO_ROOT, load_params
-from pipeline.control.controller import load_controller
 from pipeline.control.deploy import c_export_name
+from pipeline.sim.controller import load_controller
 from pipeline.io.atomic import write_json
 
 
