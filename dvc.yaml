@@ -172,6 +172,9 @@ stages:
         - pipeline/control/policy.py
         - pipeline/sim
         - pipeline/control/export.py
+        - pipeline/control/deploy.py
+        - pipeline/control/pyfunc_policy.py
+        - pipeline/control/tracking.py
         - pipeline/control/evaluation.py
       params:
         - seed
@@ -196,7 +199,9 @@ stages:
       - data/policies/flaps234
       - data/policies/flaps1234
       - pipeline/control/latency.py
-      - pipeline/control/export.py
+      - pipeline/control/deploy.py
+      - pipeline/sim/controller.py
+      - pipeline/sim/controllers.py
     metrics:
       - metrics/policy_latency.json:
           cache: false
