@@ -6,10 +6,11 @@ Pure functions from the collected content to text; every value from a file is HT
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from html import escape
 
 from pipeline.report.controller_table import ControllerTable
+from pipeline.report.findings import Finding
 from pipeline.report.headline import HeadlineRow
 from pipeline.report.inputs import Section
 from pipeline.report.timings import StageTiming
@@ -37,6 +38,7 @@ class ReportContent:
     params_yaml: str
     environment: dict
     controller_table: ControllerTable | None = None   # rendered at the top of its section
+    findings: list[Finding] = field(default_factory=list)  # the paper's findings checked on this run
 
 
 def format_number(value) -> str:
@@ -133,6 +135,15 @@ def headline_html(rows: list[HeadlineRow]) -> str:
             "<th>paper range</th><th>metrics source</th></tr>" + "".join(body) + "</table>")
 
 
+def findings_html(rows: list[Finding]) -> str:
+    verdict = {True: "agrees", False: '<span class="missing">does not agree</span>',
+               None: '<span class="missing">not measured</span>'}
+    body = "".join(f"<tr><td>{escape(r.key)}</td><td>{escape(r.finding)}</td><td>{escape(r.paper)}</td>"
+                   f"<td>{escape(r.this_run)}</td><td>{verdict[r.agrees]}</td></tr>" for r in rows)
+    return ("<table><tr><th></th><th>paper finding / requirement</th><th>paper</th><th>this run</th>"
+            "<th>agrees</th></tr>" + body + "</table>")
+
+
 def timings_html(timings: list[StageTiming]) -> str:
     rows = []
     for t in timings:
@@ -158,12 +169,17 @@ def render(content: ReportContent) -> str:
 <h1>{escape(content.title)}</h1>
 <p>Created {escape(content.created)} from commit <code>{commit}</code>.</p>
 {missing_html}
-<ul><li><a href="#headline">Headline metrics and the paper's values</a></li>{toc}
+<ul><li><a href="#headline">Headline metrics and the paper's values</a></li>
+<li><a href="#findings">The paper's findings on this run</a></li>{toc}
 <li><a href="#timings">Stage wall times</a></li><li><a href="#config">Configuration and versions</a></li></ul>
 <h2 id="headline">Headline metrics and the paper's values</h2>
 <p>The paper column quotes the values published in the paper; the other columns are this run's numbers,
 read from <code>metrics/*.json</code>.</p>
 {headline_html(content.headline)}
+<h2 id="findings">The paper's findings on this run</h2>
+<p>Each closed-loop finding of the paper (P1-P6) and each deployment check, on the nonlinear
+implementation-aware plant with sensor noise (rules in <code>pipeline/report/findings.py</code>).</p>
+{findings_html(content.findings)}
 {"".join(section_html(s, content.controller_table) for s in content.sections)}
 <h2 id="timings">Stage wall times</h2>
 <p>As recorded by the stages in their metrics files (also in <code>metrics/pipeline.json</code>).</p>

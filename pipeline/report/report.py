@@ -28,6 +28,7 @@ from pipeline.config import PARAMS_FILE, REPO_ROOT, load_params
 from pipeline.io.atomic import write_json, write_text
 from pipeline.report import plot_data
 from pipeline.report.controller_table import controller_table
+from pipeline.report.findings import check_findings, findings_summary, flatten
 from pipeline.report.headline import headline_rows
 from pipeline.report.html import ReportContent, render
 from pipeline.report.inputs import all_metrics, collect_section, section_specs
@@ -51,6 +52,12 @@ def plot_tables(cfg, root: Path) -> dict[str, str]:
     return tables
 
 
+def reference_tag(metrics: dict[str, dict]) -> str:
+    """Frequency tag of the wing's reference frequency (``metrics/model.json``), e.g. ``8p6hz``."""
+    f = metrics.get("model.json", {}).get("reference_frequency_hz", 8.6)
+    return f"{float(f):g}".replace(".", "p") + "hz"
+
+
 def build_report(cfg, root: Path = REPO_ROOT, params_file: Path = PARAMS_FILE,
                  dvc_yaml: Path | None = None) -> dict:
     """Collect, render and write everything; returns the content of ``metrics/pipeline.json``.
@@ -68,10 +75,15 @@ def build_report(cfg, root: Path = REPO_ROOT, params_file: Path = PARAMS_FILE,
     keys = [WallTimeKey(str(k.key), str(k.note)) for k in rc.wall_time_keys]
     timings = stage_timings(dvc_stage_metrics(dvc_yaml) if dvc_yaml.exists() else {}, metrics, keys)
     tables = plot_tables(cfg, root)
+    findings = check_findings(flatten(metrics.get("verify.json", {})), flatten(metrics.get("compare.json", {})),
+                              ref=reference_tag(metrics),
+                              airspeeds=[f"{float(u):g}ms" for u in cfg.flow.airspeeds_ms],
+                              nominal_airspeed=f"{float(cfg.flow.airspeed_ms):g}ms",
+                              sets=[str(s) for s in cfg.verify.actuator_sets])
     content = ReportContent(title=str(rc.title), created=datetime.now(timezone.utc).isoformat(timespec="seconds"),
                             sections=sections, headline=headline, timings=timings,
                             params_yaml=Path(params_file).read_text(), environment=run_environment(root),
-                            controller_table=table)
+                            controller_table=table, findings=findings)
     page = render(content)
 
     for name, text in tables.items():
@@ -81,7 +93,7 @@ def build_report(cfg, root: Path = REPO_ROOT, params_file: Path = PARAMS_FILE,
     # The report stage's own time is the one this process measured (up to the writing of its outputs).
     timings = [StageTiming(t.stage, report_wall_s, "pipeline.report.report", "whole stage") if t.stage == "report"
                else t for t in timings]
-    summary = pipeline_metrics(timings, report_wall_s)
+    summary = {**pipeline_metrics(timings, report_wall_s), **findings_summary(findings)}
     write_json(metrics_root / "pipeline.json", summary)
     return summary
 
