@@ -54,3 +54,24 @@ def test_the_tunnel_trend_counts_for_p2_and_missing_metrics_say_so():
     assert {r.key: r.agrees for r in check_findings(good_run(), inverted)}["P2"] is False
     rows = {r.key: r for r in check_findings({})}
     assert all(r.agrees is None for r in rows.values()) and "missing" in rows["P3"].this_run
+
+
+def test_best_baseline_is_the_stable_one_with_the_largest_reduction():
+    from pipeline.report.findings import best_baseline, sac_against_baseline
+
+    controllers = {
+        "flap4": {"family": "sac", "actuator_set": "flap4", "wrbm_reduction_pct_8p6hz_1gen": 84.0,
+                  "closed_loop_stable_all_airspeeds": True},
+        "lqg_flap4": {"family": "lqg", "actuator_set": "flap4", "wrbm_reduction_pct_8p6hz_1gen": 90.0,
+                      "closed_loop_stable_all_airspeeds": False},
+        "static_flap4": {"family": "static", "actuator_set": "flap4", "wrbm_reduction_pct_8p6hz_1gen": 85.0,
+                         "closed_loop_stable_all_airspeeds": True},
+        "damper_flap4": {"family": "damper", "actuator_set": "flap4", "wrbm_reduction_pct_8p6hz_1gen": 60.0,
+                         "closed_loop_stable_all_airspeeds": True},
+        "static_flaps34": {"family": "static", "actuator_set": "flaps34", "wrbm_reduction_pct_8p6hz_1gen": 95.0,
+                           "closed_loop_stable_all_airspeeds": True},
+    }
+    assert best_baseline(controllers, "flap4") == "static_flap4"
+    name, sac, base = sac_against_baseline(controllers)
+    assert name == "static_flap4" and len(sac) == len(base) == 8
+    assert best_baseline(controllers, "flaps234") is None

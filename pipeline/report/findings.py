@@ -133,7 +133,7 @@ def check_findings(verify: Mapping, compare: Mapping | None = None, ref: str = "
     rows.append(Finding("P6", "actuator sets: three and four flaps lower the high-frequency amplification of one "
                         "and two", "3 and 4 flaps below 1 and 2",
                         ", ".join(f"{s} {_fmt(a, ' dB')}" for s, a in amp_set.items()),
-                        None if None in few + many else max(many) <= max(few)))
+                        None if None in few + many or not few or not many else max(many) <= max(few)))
 
     # Deployment: margins of the linearised loop at every airspeed
     gms = [v(f"gain_margin_db_{u}") for u in airspeeds]
@@ -157,3 +157,33 @@ def findings_summary(rows: Sequence[Finding]) -> dict:
     """For metrics/pipeline.json: ``findings_agree.<key>`` (True/False/None) and the count that agree."""
     return {"findings_agree": {row.key: row.agrees for row in rows},
             "findings_agree_count": sum(row.agrees is True for row in rows), "findings_count": len(rows)}
+
+
+def best_baseline(controllers: Mapping[str, Mapping], actuator_set: str, ref: str = "8p6hz") -> str | None:
+    """The model-based controller of ``actuator_set`` with the largest nonlinear-plant WRBM reduction (one
+    generator) among those stable at every airspeed; None when there is none. ``controllers``: the
+    ``controllers`` stage's per-controller metrics (name -> metrics with ``family``, ``actuator_set``, ...)."""
+    best, best_value = None, -math.inf
+    for name, entry in controllers.items():
+        if entry.get("family") == "sac" or entry.get("actuator_set") != actuator_set:
+            continue
+        value = _value(entry, f"wrbm_reduction_pct_{ref}_1gen")
+        if entry.get("closed_loop_stable_all_airspeeds") and value is not None and value > best_value:
+            best, best_value = name, value
+    return best
+
+
+def sac_against_baseline(controllers: Mapping[str, Mapping], actuator_set: str = "flap4", ref: str = "8p6hz",
+                         **kwargs) -> tuple[str | None, list[Finding], list[Finding]]:
+    """The findings of the SAC policy of ``actuator_set`` and of the best baseline on the same scenarios and seeds
+    (the ``controllers`` stage): ``(baseline name, SAC rows, baseline rows)``. Rows the stage does not measure for
+    every controller (rate-limit cut, switching, actuator sets) come out as not measured for both."""
+    name = best_baseline(controllers, actuator_set, ref)
+
+    def rows(entry: Mapping) -> list[Finding]:
+        flat = flatten(entry)
+        tunnel = {f"exp_wrbm_reduction_pct_{ref}_{g}gen": flat.get(f"tunnel_wrbm_reduction_pct_{ref}_{g}gen")
+                  for g in (1, 2)}  # the stage's virtual-tunnel runs of every controller
+        return check_findings(flat, tunnel, ref=ref, sets=(actuator_set,), **kwargs)
+
+    return name, rows(controllers.get(actuator_set, {})), rows(controllers[name]) if name else []

@@ -39,6 +39,7 @@ class ReportContent:
     environment: dict
     controller_table: ControllerTable | None = None   # rendered at the top of its section
     findings: list[Finding] = field(default_factory=list)  # the paper's findings checked on this run
+    baseline_comparison: tuple | None = None  # (baseline name, SAC rows, baseline rows) of the controllers stage
 
 
 def format_number(value) -> str:
@@ -144,6 +145,17 @@ def findings_html(rows: list[Finding]) -> str:
             "<th>agrees</th></tr>" + body + "</table>")
 
 
+def baseline_comparison_html(comparison: tuple | None) -> str:
+    if not comparison or comparison[0] is None:
+        return "<p class=missing>No baseline stable at every airspeed to compare with.</p>"
+    name, sac, base = comparison
+    verdict = {True: "yes", False: "no", None: "not measured"}
+    body = "".join(f"<tr><td>{escape(s.key)}</td><td>{escape(s.this_run)}</td><td>{verdict[s.agrees]}</td>"
+                   f"<td>{escape(b.this_run)}</td><td>{verdict[b.agrees]}</td></tr>" for s, b in zip(sac, base))
+    return (f"<table><tr><th></th><th>SAC policy</th><th>agrees</th><th>best baseline ({escape(name)})</th>"
+            "<th>agrees</th></tr>" + body + "</table>")
+
+
 def timings_html(timings: list[StageTiming]) -> str:
     rows = []
     for t in timings:
@@ -180,6 +192,10 @@ read from <code>metrics/*.json</code>.</p>
 <p>Each closed-loop finding of the paper (P1-P6) and each deployment check, on the nonlinear
 implementation-aware plant with sensor noise (rules in <code>pipeline/report/findings.py</code>).</p>
 {findings_html(content.findings)}
+<p>The same checks for the SAC policy and for the best model-based baseline of the same actuator set (largest
+nonlinear-plant reduction among the baselines stable at every airspeed), on the same scenarios and noise seeds
+(the <code>controllers</code> stage).</p>
+{baseline_comparison_html(content.baseline_comparison)}
 {"".join(section_html(s, content.controller_table) for s in content.sections)}
 <h2 id="timings">Stage wall times</h2>
 <p>As recorded by the stages in their metrics files (also in <code>metrics/pipeline.json</code>).</p>

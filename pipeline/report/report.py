@@ -28,7 +28,7 @@ from pipeline.config import PARAMS_FILE, REPO_ROOT, load_params
 from pipeline.io.atomic import write_json, write_text
 from pipeline.report import plot_data
 from pipeline.report.controller_table import controller_table
-from pipeline.report.findings import check_findings, findings_summary, flatten
+from pipeline.report.findings import check_findings, findings_summary, flatten, sac_against_baseline
 from pipeline.report.headline import headline_rows
 from pipeline.report.html import ReportContent, render
 from pipeline.report.inputs import all_metrics, collect_section, section_specs
@@ -80,10 +80,15 @@ def build_report(cfg, root: Path = REPO_ROOT, params_file: Path = PARAMS_FILE,
                               airspeeds=[f"{float(u):g}ms" for u in cfg.flow.airspeeds_ms],
                               nominal_airspeed=f"{float(cfg.flow.airspeed_ms):g}ms",
                               sets=[str(s) for s in cfg.verify.actuator_sets])
+    controllers = metrics.get("controllers.json", {}).get("controllers")
+    comparison = sac_against_baseline(controllers, str(cfg.verify.nominal_set), ref=reference_tag(metrics),
+                                      airspeeds=[f"{float(u):g}ms" for u in cfg.flow.airspeeds_ms],
+                                      nominal_airspeed=f"{float(cfg.flow.airspeed_ms):g}ms") if controllers else None
     content = ReportContent(title=str(rc.title), created=datetime.now(timezone.utc).isoformat(timespec="seconds"),
                             sections=sections, headline=headline, timings=timings,
                             params_yaml=Path(params_file).read_text(), environment=run_environment(root),
-                            controller_table=table, findings=findings)
+                            controller_table=table, findings=findings,
+                            baseline_comparison=comparison)
     page = render(content)
 
     for name, text in tables.items():
