@@ -1,30 +1,39 @@
 stages:
   demonstrator:
-    cmd: python -m pipeline.model.demonstrator
-    deps:
-      - pipeline/model/demonstrator.py
-      - pipeline/model/raw_matrices.py
-      - pipeline/model/wing.py
-      - pipeline/model/structure.py
-      - pipeline/model/aerogrid.py
-      - pipeline/model/dlm.py
-      - pipeline/model/splines.py
-      - pipeline/io/raw_matrices.py
-    params:
-      - wing
-      - flow.mach
-      - paths.raw_matrices
-      - paths.metrics
-    outs:
-      - data/raw/demonstrator
-    metrics:
-      - metrics/demonstrator.json:
-          cache: false
+    # Runs once per entry of model.demonstrator_runs: once for model.source=demonstrator, not at all for
+    # model.source=file (your own matrices at paths.raw_matrices; nothing writes to them).
+    foreach: ${model.demonstrator_runs}
+    do:
+      cmd: python -m pipeline.model.demonstrator
+      deps:
+        - pipeline/model/demonstrator.py
+        - pipeline/model/inputs.py
+        - pipeline/model/raw_matrices.py
+        - pipeline/model/wing.py
+        - pipeline/model/structure.py
+        - pipeline/model/aerogrid.py
+        - pipeline/model/dlm.py
+        - pipeline/model/splines.py
+        - pipeline/io/raw_matrices.py
+        - pipeline/io/formats.py
+      params:
+        - wing
+        - flow.mach
+        - model.source
+        - paths.demonstrator_matrices
+        - paths.metrics
+      outs:
+        - ${paths.demonstrator_matrices}
+      metrics:
+        - metrics/demonstrator.json:
+            cache: false
   assemble:
     cmd: python -m pipeline.model.assemble
     deps:
-      - data/raw/demonstrator
+      - ${paths.raw_matrices}
       - pipeline/model/assemble.py
+      - pipeline/model/inputs.py
+      - pipeline/model/flutter.py
       - pipeline/model/assembly.py
       - pipeline/model/sensors.py
       - pipeline/model/rfa.py
@@ -32,12 +41,14 @@ stages:
       - pipeline/model/responses.py
       - pipeline/model/figures.py
       - pipeline/io/raw_matrices.py
+      - pipeline/io/formats.py
       - pipeline/io/ase_model.py
     params:
       - model
       - flow
       - gust
       - paths.raw_matrices
+      - paths.demonstrator_matrices
       - paths.models
     outs:
       - data/models
@@ -51,7 +62,8 @@ stages:
       - pipeline/actuators/rig.py
       - pipeline/actuators/rig_tests.py
       - pipeline/actuators/rig_format.py
-      - pipeline/actuators/blocks.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/sensors.py
     params:
       - actuators
       - rig
@@ -69,9 +81,10 @@ stages:
       - pipeline/actuators/identify.py
       - pipeline/actuators/identification.py
       - pipeline/actuators/identify_outputs.py
-      - pipeline/actuators/identified_file.py
+      - pipeline/sim/identified_file.py
       - pipeline/actuators/rig_format.py
-      - pipeline/actuators/blocks.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/sensors.py
     params:
       - actuators.flaps
       - identify
@@ -85,7 +98,7 @@ stages:
     cmd: python -m pipeline.windtunnel.virtual
     deps:
       - data/models/ase_30ms.nc
-      - data/raw/demonstrator/matrices.mat
+      - ${paths.raw_matrices}
       - data/policies/flap4
       - data/policies/flaps34
       - data/policies/flaps234
@@ -93,10 +106,11 @@ stages:
       - pipeline/windtunnel/virtual.py
       - pipeline/windtunnel/truth.py
       - pipeline/windtunnel/campaign.py
-      - pipeline/verification/closed_loop.py
-      - pipeline/verification/compiled_loop.py
-      - pipeline/verification/modal_plant.py
-      - pipeline/actuators/blocks.py
+      - pipeline/sim/engine.py
+      - pipeline/sim/compiled.py
+      - pipeline/sim/realisation.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/sensors.py
     params:
       - windtunnel
       - gust
@@ -119,13 +133,14 @@ stages:
       - data/policies/flaps1234
       - pipeline/windtunnel/compare.py
       - pipeline/windtunnel/comparison.py
-      - pipeline/windtunnel/processing.py
+      - pipeline/sim/peak_to_peak.py
       - pipeline/windtunnel/figures.py
       - pipeline/windtunnel/campaign.py
       - pipeline/windtunnel/virtual.py
-      - pipeline/verification/closed_loop.py
-      - pipeline/verification/compiled_loop.py
-      - pipeline/actuators/blocks.py
+      - pipeline/sim/engine.py
+      - pipeline/sim/compiled.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/sensors.py
     params:
       - compare
       - gust
@@ -145,34 +160,26 @@ stages:
     do:
       cmd: python -m pipeline.control.train ${item}
       deps:
+        - data/actuators
         - data/models/ase_30ms.nc
         - data/models/ase_40ms.nc
         - data/models/ase_50ms.nc
-        - data/actuators/identified.json
         - pipeline/control/train.py
         - pipeline/control/training.py
-        - pipeline/control/gates.py
-        - pipeline/control/smoothness.py
-        - pipeline/control/seeds.py
         - pipeline/control/task.py
         - pipeline/control/simulator.py
         - pipeline/control/env.py
-        - pipeline/control/modal.py
         - pipeline/control/policy.py
+        - pipeline/sim
         - pipeline/control/export.py
+        - pipeline/control/deploy.py
+        - pipeline/control/pyfunc_policy.py
+        - pipeline/control/tracking.py
         - pipeline/control/evaluation.py
-        - pipeline/control/signals.py
-        - pipeline/verification/modal_plant.py
-        - pipeline/verification/closed_loop.py
-        - pipeline/verification/compiled_loop.py
-        - pipeline/verification/metrics.py
-        - pipeline/verification/stability.py
+        - pipeline/control/gates.py
+        - pipeline/control/smoothness.py
+        - pipeline/control/seeds.py
         - pipeline/verification/scenarios.py
-        - pipeline/verification/plant.py
-        - pipeline/verification/gusts.py
-        - pipeline/windtunnel/processing.py
-        - pipeline/actuators/blocks.py
-        - pipeline/actuators/identified_file.py
       params:
         - seed
         - train
@@ -181,6 +188,7 @@ stages:
         - mlflow
         - flow.airspeeds_ms
         - flow.airspeed_ms
+        - paths.actuators
         - verify
       outs:
         - data/policies/${item}
@@ -196,7 +204,9 @@ stages:
       - data/policies/flaps234
       - data/policies/flaps1234
       - pipeline/control/latency.py
-      - pipeline/control/export.py
+      - pipeline/control/deploy.py
+      - pipeline/sim/controller.py
+      - pipeline/sim/controllers.py
     metrics:
       - metrics/policy_latency.json:
           cache: false
@@ -212,13 +222,14 @@ stages:
       - data/policies/flaps234
       - data/policies/flaps1234
       - pipeline/verification
-      - pipeline/actuators/blocks.py
-      - pipeline/actuators/identified_file.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/sensors.py
+      - pipeline/sim/identified_file.py
       - pipeline/io/ase_model.py
-      - pipeline/control/controller.py
+      - pipeline/sim/controller.py
       - pipeline/control/export.py
-      - pipeline/control/signals.py
-      - pipeline/windtunnel/processing.py
+      - pipeline/sim/gusts.py
+      - pipeline/sim/peak_to_peak.py
     params:
       - seed
       - verify
@@ -240,12 +251,13 @@ stages:
       - data/models/ase_50ms.nc
       - data/actuators/identified.json
       - pipeline/control/baselines
-      - pipeline/control/controller.py
+      - pipeline/sim/controller.py
       - pipeline/control/tracking.py
       - pipeline/io/ase_model.py
       - pipeline/verification
-      - pipeline/actuators/blocks.py
-      - pipeline/windtunnel/processing.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/sensors.py
+      - pipeline/sim/peak_to_peak.py
     params:
       - baselines
       - gust
@@ -269,7 +281,7 @@ stages:
       - data/models/ase_40ms.nc
       - data/models/ase_50ms.nc
       - data/actuators/identified.json
-      - data/raw/demonstrator/matrices.mat
+      - ${paths.raw_matrices}
       - data/policies/flap4
       - data/policies/flaps34
       - data/policies/flaps234
@@ -281,7 +293,7 @@ stages:
       - data/baselines
       - metrics/baselines.json
       - pipeline/comparison
-      - pipeline/control/controller.py
+      - pipeline/sim/controller.py
       - pipeline/control/export.py
       - pipeline/control/tracking.py
       - pipeline/control/baselines
@@ -290,9 +302,10 @@ stages:
       - pipeline/windtunnel/truth.py
       - pipeline/windtunnel/campaign.py
       - pipeline/windtunnel/comparison.py
-      - pipeline/windtunnel/processing.py
-      - pipeline/actuators/blocks.py
-      - pipeline/actuators/identified_file.py
+      - pipeline/sim/peak_to_peak.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/sensors.py
+      - pipeline/sim/identified_file.py
       - pipeline/io/ase_model.py
     params:
       - controllers

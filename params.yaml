@@ -75,6 +75,10 @@ wing:
     n_elements: 24
     n_modes: 15
     modal_damping: 0.02
+  stability_sweep:
+    airspeed_min_ms: 10.0
+    airspeed_max_ms: 80.0
+    airspeed_step_ms: 1.0
   aero:
     spanwise_panels: 28
     chordwise_panels: 8
@@ -170,6 +174,13 @@ gust:
     - 2.0
     - 2.5
 model:
+  source: demonstrator
+  demonstrator_runs:
+  - matrices
+  runs_by_source:
+    demonstrator:
+    - matrices
+    file: []
   rfa:
     n_lags: 8
     lag_poles: null
@@ -185,6 +196,7 @@ model:
     airspeed_min_ms: 10.0
     airspeed_max_ms: 80.0
     airspeed_step_ms: 1.0
+    damping_tolerance: 0.0001
   frequency_response:
     f_min_hz: 0.5
     f_max_hz: 40.0
@@ -349,8 +361,23 @@ train:
     train_freq_steps: 5
     gradient_steps: 1
     stagger_starts: true
+  plant:
+    actuators: linear
+    dead_time: true
+    lag: true
+    rate_limit: true
+    position_limit: true
+    backlash: true
+    sensor_delay: false
+    sensor_noise: false
+    scatter:
+      time_constant: 0.0
+      rate_limit: 0.0
+      backlash: 0.0
+      noise_scale:
+      - 1.0
+      - 1.0
   robust:
-    nonlinear_blocks: false
     randomise_airspeed: false
     airspeeds_ms:
     - 30.0
@@ -396,7 +423,6 @@ verify:
     - 24.0
     segment_s: 16.384
     min_coherence: 0.5
-    amplification_within_db: 20.0
   one_minus_cos:
     start_s: 0.2
     duration_s: 3.0
@@ -920,6 +946,7 @@ report:
     note: SAC training loop only (export and evaluation not included)
 seed: 0
 paths:
+  demonstrator_matrices: data/raw/demonstrator/matrices.mat
   raw_matrices: data/raw/demonstrator/matrices.mat
   models: data/models
   rig: data/raw/rig

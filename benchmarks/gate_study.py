@@ -31,8 +31,8 @@ TABLE = [("wrbm_reduction_pct_8p6hz_1gen", "red1 %"), ("wrbm_reduction_pct_8p6hz
          ("phase_margin_deg_30ms", "PM30"), ("phase_margin_deg_40ms", "PM40"), ("phase_margin_deg_50ms", "PM50"),
          ("calm_air_flap_std_deg_nonlinear", "calm std"), ("one_minus_cos_attenuation_db_max", "1-cos max"),
          ("rate_limit_wrbm_increase_pct", "P3 %"), ("sequential_max_switch_overshoot_pct", "P4 %"),
-         ("chirp_max_attenuation_db_30ms", "att30 dB"), ("chirp_max_amplification_db_gated_30ms", "amp30"),
-         ("chirp_max_amplification_db_gated_40ms", "amp40"), ("chirp_max_amplification_db_gated_50ms", "amp50")]
+         ("chirp_max_attenuation_db_30ms", "att30 dB"), ("chirp_max_amplification_db_30ms", "amp30"),
+         ("chirp_max_amplification_db_40ms", "amp40"), ("chirp_max_amplification_db_50ms", "amp50")]
 
 
 def run(args, overrides) -> dict:

@@ -21,7 +21,7 @@ def default_models(tmp_path_factory):
     from pipeline.model.demonstrator import build_raw_matrices
 
     out = tmp_path_factory.mktemp("demonstrator")
-    cfg = compose_config([f"paths.raw_matrices={out}/raw/matrices.mat", f"paths.models={out}/models",
+    cfg = compose_config([f"paths.demonstrator_matrices={out}/raw/matrices.mat", f"paths.models={out}/models",
                           f"paths.plots={out}/plots", f"paths.metrics={out}/metrics"])
     build_raw_matrices(cfg)
     assemble(cfg)
@@ -53,10 +53,10 @@ def test_default_flap4_training_meets_the_issue_acceptance(default_models, tmp_p
 
 @pytest.mark.parametrize("actuator_set", ["flaps34", "flaps234", "flaps1234"])
 def test_multi_flap_policies_alleviate_and_rest_at_zero(default_models, actuator_set, tmp_path, monkeypatch):
-    from pipeline.control.controller import load_controller
+    from pipeline.sim.controller import load_controller
     from pipeline.io.ase_model import load_ase_model, model_path
     from pipeline.verification.scenarios import jacobian_steps
-    from pipeline.verification.stability import closed_loop_matrix, pole_summary, policy_jacobian
+    from pipeline.sim.stability import closed_loop_matrix, pole_summary, policy_jacobian
 
     metrics = _train(default_models, actuator_set, tmp_path, monkeypatch)
     assert metrics["wrbm_reduction_pct_8p6hz"] >= 60.0
@@ -66,5 +66,5 @@ def test_multi_flap_policies_alleviate_and_rest_at_zero(default_models, actuator
     K, u0 = policy_jacobian(actor, jacobian_steps(actor, cfg.verify.stability))
     assert np.abs(u0).max() < 1e-6
     model = load_ase_model(model_path(out / "models", 30.0))
-    poles = pole_summary(closed_loop_matrix(model, K, actor.observation_names, actor.command_names), model.dt)
+    poles = pole_summary(closed_loop_matrix(model, actor.observation_names, actor.command_names, K), model.dt)
     assert poles.spectral_radius < 1.0  # linearised closed loop stable at the training airspeed

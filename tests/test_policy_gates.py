@@ -9,7 +9,7 @@ import pytest
 import torch as th
 from omegaconf import OmegaConf
 
-from pipeline.actuators.blocks import ActuatorParams
+from pipeline.sim.actuators import ActuatorParams
 from pipeline.config import compose_config
 from pipeline.control.gates import Gates, gate_quantities, gates_cut_config
 from pipeline.control.smoothness import SmoothnessWeights, smoothness_loss
@@ -19,7 +19,7 @@ from pipeline.control.training import (GatesNotPassed, SelectionSettings, Traini
 from pipeline.io.errors import ConfigError
 from pipeline.model.toy import toy_ase_model
 from pipeline.verification import scenarios
-from pipeline.verification.plant import VerificationPlant
+from pipeline.sim.implementation import ImplementationPlant
 
 from test_closed_loop import StaticGain
 from test_train import TINY
@@ -34,7 +34,7 @@ def good_quantities() -> dict:
          "wrbm_reduction_pct_8p6hz_1gen": 80.0, "reference_frequency_hz": 8.6}
     for u in (30, 40, 50):
         q.update({f"gain_margin_db_{u}ms": 10.0, f"phase_margin_deg_{u}ms": 60.0,
-                  f"chirp_max_amplification_db_gated_{u}ms": 2.0, f"closed_loop_spectral_radius_{u}ms": 0.99})
+                  f"chirp_max_amplification_db_{u}ms": 2.0, f"closed_loop_spectral_radius_{u}ms": 0.99})
     return q
 
 
@@ -156,7 +156,7 @@ def test_gate_quantities_equal_the_verification_scenarios():
     cfg = small_config()
     models = {u: toy_ase_model(airspeed=u) for u in (30.0, 40.0, 50.0)}
     policy = StaticGain(np.array(DAMPER), observation_names=ACC, command_names=("flap4_cmd",))
-    plant = VerificationPlant(actuators=ActuatorParams.from_config(cfg.actuators),
+    plant = ImplementationPlant(actuators=ActuatorParams.from_config(cfg.actuators),
                               sensor_delay_s=cfg.actuators.sensor_delay_s,
                               sensor_noise_ms2=cfg.actuators.sensor_noise_ms2, seed=3)
     q = gate_quantities(policy, models, plant, gates_cut_config(cfg), "flap4")
@@ -174,10 +174,8 @@ def test_gate_quantities_equal_the_verification_scenarios():
     for u in (30, 40, 50):
         assert q[f"gain_margin_db_{u}ms"] == pytest.approx(stability[f"gain_margin_db_{u}ms"], rel=1e-12)
         assert q[f"phase_margin_deg_{u}ms"] == pytest.approx(stability[f"phase_margin_deg_{u}ms"], rel=1e-12)
-        assert q[f"chirp_max_amplification_db_gated_{u}ms"] == pytest.approx(
-            spectra[f"chirp_max_amplification_db_gated_{u}ms"], rel=1e-9)
-        # the gate never counts a frequency the ungated maximum leaves out
-        assert q[f"chirp_max_amplification_db_gated_{u}ms"] <= q[f"chirp_max_amplification_db_{u}ms"] + 1e-12
+        assert q[f"chirp_max_amplification_db_{u}ms"] == pytest.approx(
+            spectra[f"chirp_max_amplification_db_{u}ms"], rel=1e-9, nan_ok=True)
     assert q["one_minus_cos_attenuation_db_max"] == pytest.approx(
         max(gusts["one_minus_cos_attenuation_db"].values()), rel=1e-9)
     assert q["calm_air_flap_std_deg_nonlinear"] == pytest.approx(stability["calm_air_flap_std_deg_nonlinear"],
@@ -191,23 +189,6 @@ def test_gate_quantities_equal_the_verification_scenarios():
     assert q["wrbm_reduction_pct_8p6hz_1gen"] > 10.0 and q["n_commands"] == 1.0
     # a second evaluation sees the same noise (each checkpoint is judged on the same realisation)
     assert gate_quantities(policy, models, plant, gates_cut_config(cfg), "flap4") == q
-
-
-def test_gated_amplification_skips_open_loop_notches():
-    """A closed/open ratio over a deep open-loop notch is excluded once the gate is on."""
-    from pipeline.verification.metrics import AttenuationSpectrum
-
-    f = np.linspace(1.0, 20.0, 20)
-    gain = np.ones(20)
-    gain[15] = 1e-3                              # a 60 dB notch of the open loop at 16 Hz
-    att = np.full(20, -3.0)
-    att[15] = 40.0                               # the controller fills the notch
-    spec = AttenuationSpectrum(f, att, open_loop_gain=gain, coherence_open=np.ones(20), coherence_closed=np.ones(20))
-    assert spec.extremes(min_coherence=0.5)["max_amplification_db"] == 40.0
-    gated = spec.extremes(min_coherence=0.5, open_loop_within_db=20.0)
-    assert gated["max_amplification_db"] == -3.0
-    gain[15] = 0.2                               # only 14 dB below the peak: counted
-    assert spec.extremes(open_loop_within_db=20.0)["max_amplification_db"] == 40.0
 
 
 # ---- CAPS smoothness terms ------------------------------------------------------------------------------------
@@ -355,7 +336,7 @@ def test_stage_trains_seeds_reports_intervals_and_exports_the_stated_seed(tmp_pa
     mlflow.set_tracking_uri(f"sqlite:///{tmp_path / 'mlflow.db'}")
     runs = mlflow.search_runs(experiment_names=[str(cfg.mlflow.experiment)], output_format="list")
     children = sorted(r.info.run_name for r in runs if "mlflow.parentRunId" in r.data.tags)
-    assert children == ["flap4/seed0", "flap4/seed1", "flap4/seed2"]
+    assert children == ["train flap4 seed0", "train flap4 seed1", "train flap4 seed2"]
     parent = next(r for r in runs if "mlflow.parentRunId" not in r.data.tags)
     assert parent.data.tags["policy_selection"] == "gates" and "selection_reason" in parent.data.tags
     assert "seeds.wrbm_reduction_pct_8p6hz.ci_high" in parent.data.metrics

@@ -10,14 +10,16 @@ import pytest
 import xarray as xr
 from omegaconf import OmegaConf
 
-from pipeline.actuators.blocks import ActuatorBank, ActuatorParams, SensorBank
+from pipeline.sim.actuators import ActuatorBank, ActuatorParams
+from pipeline.sim.sensors import SensorBank
 from pipeline.config import load_params
 from pipeline.io.ase_model import ASEModel
 from pipeline.model.toy import toy_ase_model
-from pipeline.verification import scenarios, stability
-from pipeline.verification.closed_loop import simulate
-from pipeline.verification.metrics import harmonic_peak_to_peak
-from pipeline.verification.plant import VerificationPlant
+from pipeline.verification import scenarios
+from pipeline.sim import stability
+from pipeline.sim.engine import simulate
+from pipeline.sim.response import harmonic_peak_to_peak
+from pipeline.sim.implementation import ImplementationPlant
 from pipeline.verification.verify import SCENARIO_FILES, provenance, run_scenarios, write_outputs
 
 from test_closed_loop import FirstOrderBank, StaticGain, harmonic, with_flap_feedthrough
@@ -55,7 +57,7 @@ def stage_outputs(tmp_path_factory):
     sets = {"flap4": ["flap4"], "flaps34": ["flap3", "flap4"], "flaps234": ["flap2", "flap3", "flap4"],
             "flaps1234": ["flap1", "flap2", "flap3", "flap4"]}
     policies = {name: set_controller(flaps) for name, flaps in sets.items()}
-    plant = VerificationPlant(actuators=ActuatorParams.from_config(cfg.actuators),
+    plant = ImplementationPlant(actuators=ActuatorParams.from_config(cfg.actuators),
                               sensor_delay_s=cfg.actuators.sensor_delay_s,
                               sensor_noise_ms2=cfg.actuators.sensor_noise_ms2, seed=0)
     s = scenarios.Scenario(models=models, policies=policies, plant=plant, cfg=cfg, nominal_set="flap4")
@@ -121,12 +123,28 @@ def test_gain_margin_puts_a_pole_on_the_unit_circle():
     assert np.all(u0 == 0)
     freqs = np.geomspace(0.05, 500.0, 20000)
     L = stability.loop_transfer(model, K, ctrl.observation_names, "flap4_cmd", freqs)
-    m = stability.margins(L, freqs)
-    assert np.isfinite(m["gain_margin_db"])
-    scaled = K * 10 ** (m["gain_margin_db"] / 20)
-    radius = stability.pole_summary(stability.closed_loop_matrix(model, scaled, ctrl.observation_names,
-                                                                 ctrl.command_names), model.dt).spectral_radius
+    m = stability.stability_margins(freqs, L)
+    assert np.isfinite(m.gain_margin_db)
+    scaled = K * 10 ** (m.gain_margin_db / 20)
+    radius = stability.pole_summary(stability.closed_loop_matrix(model, ctrl.observation_names,
+                                                                 ctrl.command_names, scaled), model.dt).spectral_radius
     assert radius == pytest.approx(1.0, abs=2e-4)
+
+
+def test_phase_margin_is_positive_for_a_stable_loop_with_margin():
+    """``L(s) = 1 / (s (s + 1))``: gain crossing at w^2 = (sqrt 5 - 1)/2, phase margin 90 - atan(w) = 51.83 deg,
+    no phase crossing (gain margin infinite). One convention everywhere: positive = margin."""
+    w = np.geomspace(1e-2, 1e2, 20001)
+    L = 1.0 / (1j * w * (1j * w + 1.0))
+    m = stability.stability_margins(w / (2 * np.pi), L)
+    w_c = np.sqrt((np.sqrt(5.0) - 1.0) / 2.0)
+    assert m.phase_margin_deg == pytest.approx(90.0 - np.degrees(np.arctan(w_c)), abs=1e-3)
+    assert m.phase_margin_freq_hz == pytest.approx(w_c / (2 * np.pi), rel=1e-4)
+    assert m.gain_margin_db == np.inf and np.isnan(m.gain_margin_freq_hz)
+    # 70 deg more lag: the crossing now lies 18.2 deg on the other side of -1. The margin is a phase *distance*
+    # (stability itself is decided by the closed-loop poles, reported beside it)
+    shifted = stability.stability_margins(w / (2 * np.pi), L * np.exp(-1j * np.radians(70.0)))
+    assert shifted.phase_margin_deg == pytest.approx(70.0 - m.phase_margin_deg, abs=1e-3)
 
 
 def test_loop_transfer_matches_frequency_response_with_feedthrough():
@@ -221,7 +239,7 @@ def test_calm_air_check_finds_a_flap_parked_at_saturation(stage_outputs):
     assert abs(metrics["calm_air_flap_mean_deg_nonlinear"]) < 0.5     # (sensor noise only)
     cfg = small_config()
     model = toy_ase_model()
-    plant = VerificationPlant(actuators=ActuatorParams.from_config(cfg.actuators), seed=0)
+    plant = ImplementationPlant(actuators=ActuatorParams.from_config(cfg.actuators), seed=0)
     s = scenarios.Scenario(models={30.0: model}, policies={"flap4": BiasedFlapFeedback()}, plant=plant, cfg=cfg,
                            nominal_set="flap4")
     _, calm = scenarios._calm_air(s, 2.0)

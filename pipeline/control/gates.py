@@ -9,7 +9,7 @@ a configuration cut down to what the gates need (the harmonic sweep only around 
 named, and :meth:`Gates.check` says which gates a set of quantities misses.
 
 Quantity keys are those of ``metrics/verify.json`` (``gain_margin_db_30ms``, ``calm_air_flap_std_deg_nonlinear``,
-``chirp_max_amplification_db_gated_40ms``, ``wrbm_reduction_pct_8p6hz_1gen``, ...), plus ``reference_frequency_hz``, ``one_minus_cos_attenuation_db_max`` (the largest over
+``chirp_max_amplification_db_40ms`` (gated: coherent and within 20 dB of the open-loop peak), ``wrbm_reduction_pct_8p6hz_1gen``, ...), plus ``reference_frequency_hz``, ``one_minus_cos_attenuation_db_max`` (the largest over
 the gust gradients H) and, for the single-policy sequence off -> policy -> off,
 ``sequential_max_switch_overshoot_pct`` (the verify stage switches through all actuator sets instead).
 """
@@ -28,7 +28,7 @@ from pipeline.io.errors import ConfigError
 _PER_AIRSPEED = {
     "gain_margin_db_min": ("gain_margin_db_{u}ms", "min"),
     "phase_margin_deg_min": ("phase_margin_deg_{u}ms", "min"),
-    "amplification_db_max": ("chirp_max_amplification_db_gated_{u}ms", "max"),
+    "amplification_db_max": ("chirp_max_amplification_db_{u}ms", "max"),
 }
 _SINGLE = {
     "calm_air_flap_std_deg_max": ("calm_air_flap_std_deg_nonlinear", "max"),
@@ -143,20 +143,20 @@ def gates_cut_config(cfg):
 
 
 def gate_quantities(controller, models: Mapping[float, object], plant, cfg, set_name: str) -> dict:
-    """Every gate quantity of ``controller`` on ``plant`` (a :class:`~pipeline.verification.plant.
-    VerificationPlant`, nonlinear, with noise), with ``models`` by airspeed [m/s] (must include
+    """Every gate quantity of ``controller`` on ``plant`` (a :class:`~pipeline.sim.implementation.
+    ImplementationPlant`, nonlinear, with noise), with ``models`` by airspeed [m/s] (must include
     ``cfg.flow.airspeed_ms``). ``cfg`` is the composed configuration (``gust``, ``verify``, ``flow`` are read);
     pass it through :func:`gates_cut_config` first to skip the full harmonic sweep.
 
     The plant's noise generator is re-seeded from ``plant.seed`` so that every call (every checkpoint of a
     training) sees the same noise. Returns a flat dict of floats (see the module docstring for the keys).
     """
+    from pipeline.sim.implementation import ImplementationPlant
     from pipeline.verification import scenarios
-    from pipeline.verification.plant import VerificationPlant
 
     # the single-policy sequence off -> policy -> off
     cfg = OmegaConf.merge(cfg, OmegaConf.create({"verify": {"sequential": {"order": [set_name]}}}))
-    fresh = VerificationPlant(actuators=plant.actuators, sensor_delay_s=plant.sensor_delay_s,
+    fresh = ImplementationPlant(actuators=plant.actuators, sensor_delay_s=plant.sensor_delay_s,
                               sensor_noise_ms2=plant.sensor_noise_ms2, seed=plant.seed, nonlinear=plant.nonlinear,
                               source=plant.source)
     s = scenarios.Scenario(models=dict(models), policies={set_name: controller}, plant=fresh, cfg=cfg,

@@ -5,15 +5,23 @@ Usage::
     python -m pipeline.control.train [ACTUATOR_SET]      # default: train.actuator_set of params.yaml
 
 Reads ``params.yaml`` and the ASE model ``<paths.models>/ase_<train.airspeed_ms>ms.nc`` (all of
-``train.robust.airspeeds_ms`` with airspeed randomisation), the models at ``flow.airspeeds_ms`` for the policy
-selection and, with ``train.policy_selection: gates``, the identified actuators
-(``<paths.actuators>/<verify.identified_file>``). Trains ``train.seeds.count`` seeds and exports the policy of
-the one chosen by ``train.seeds.export`` (:mod:`pipeline.control.seeds`). Writes, for ``<set>``:
+``train.robust.airspeeds_ms`` with airspeed randomisation). Writes, for ``<set>``:
 
-- ``<paths.policies>/<set>/``: ``sac_model.zip`` (SB3), ``actor.pt`` (TorchScript, deterministic actor),
-  ``actor_numpy.npz`` (controller file, kind ``sac_numpy_actor``), ``training_history.json``;
+- ``<paths.policies>/<set>/``: ``sac_model.zip`` (SB3), ``actor_numpy.npz`` (the deterministic actor, controller
+  file of kind ``sac_numpy_actor``), its deployment forms ``actor.onnx`` and ``c/gla_<set>.h`` + ``c/gla_<set>.c``
+  (:mod:`pipeline.control.deploy`), ``training_history.json``;
 - ``<paths.metrics>/train_<set>.json``; ``<paths.plots>/train/<set>/*.png``;
-- one MLflow run named ``<set>`` in experiment ``mlflow.experiment``, with a child run ``<set>/seed<k>`` per seed.
+- one MLflow run named ``train <set> seed<seed> [<DVC experiment>]`` in experiment ``mlflow.experiment`` of the
+  project's store (:mod:`pipeline.control.tracking`), its curves on one step axis (environment steps); the
+  policy logged as an MLflow pyfunc model and registered as ``gla-<set>`` (a new version per training). With
+  ``train.seeds.count`` > 1: a parent run ``train <set>`` (exported policy, seed statistics) with one child run
+  ``train <set> seed<k>`` per seed.
+
+Seeds (:mod:`pipeline.control.seeds`): ``train.seeds.count`` trainings with seeds ``seed, seed + 1, ...``; the
+exported policy is that of the seed chosen by ``train.seeds.export``; ``seeds.<metric>.median/iqm/ci_low/ci_high``
+in the metrics. Policy selection by deployment gates (``train.policy_selection: gates``,
+:mod:`pipeline.control.gates`): when no checkpoint passes, the stage exits with status 3 and one line naming the
+gates missed (``train.selection.on_no_pass: warn`` exports the closest checkpoint with a warning).
 """
 
 from __future__ import annotations
@@ -24,10 +32,10 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.config import REPO_ROOT, PARAMS_FILE, config_hash, load_params
+from pipeline.config import REPO_ROOT, PARAMS_FILE, load_params
 from pipeline.control.evaluation import training_metrics
-from pipeline.control.export import (numpy_actor_from_sb3, save_sb3_model, save_torchscript,
-                                     torchscript_actor_from_sb3)
+from pipeline.control.deploy import c_export_name, log_policy_model, save_c, save_onnx
+from pipeline.control.export import numpy_actor_from_sb3, save_sb3_model
 from pipeline.control.task import task_from_config
 from pipeline.control.seeds import SeedSettings, exported_seed, seeds_summary
 from pipeline.control.training import GatesNotPassed, schedule_from_config, selection_from_config, train_policy
@@ -46,6 +54,11 @@ def load_training_models(cfg) -> list:
     if cfg.train.robust.randomise_airspeed:
         speeds += [float(v) for v in cfg.train.robust.airspeeds_ms if float(v) != speeds[0]]
     return [load_ase_model(model_path(REPO_ROOT / cfg.paths.models, v)) for v in speeds]
+
+
+def identified_actuators_path(cfg) -> Path:
+    """The identify stage's actuator file, which ``train.plant.actuators: identified`` trains with."""
+    return REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file)
 
 
 def load_check_models(cfg, loaded: list) -> list:
@@ -68,7 +81,7 @@ SEED_METRICS = ("wrbm_reduction_pct_8p6hz", "chirp_max_attenuation_db", "rest_fl
 SEED_GATE_PREFIXES = ("wrbm_reduction_pct_", "gain_margin_db_", "phase_margin_deg_", "calm_air_flap_std_deg_nonlinear",
                       "one_minus_cos_attenuation_db_max", "rate_limit_wrbm_increase_pct",
                       "sequential_max_switch_overshoot_pct", "chirp_max_attenuation_db_",
-                      "chirp_max_amplification_db_gated_")
+                      "chirp_max_amplification_db_")
 
 
 def _seed_keys(per_seed: list[dict]) -> list[str]:
@@ -82,9 +95,9 @@ def _seed_keys(per_seed: list[dict]) -> list[str]:
 
 def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = PARAMS_FILE,
               check_models: list | None = None) -> dict:
-    """Train (``train.seeds.count`` seeds), export the policy of the seed chosen by ``train.seeds.export``,
+    """Train ``train.seeds.count`` seeds, export the policy of the seed chosen by ``train.seeds.export``,
     evaluate, plot and track; returns the metrics written. ``check_models`` (default :func:`load_check_models`):
-    the models the policy selection checks on. MLflow: one parent run named ``<set>``, one child run per seed."""
+    the models the policy selection checks on."""
     from omegaconf import OmegaConf
     from stable_baselines3.common.logger import Logger
 
@@ -95,54 +108,59 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
     schedule_from_config(cfg.train)
     selection = selection_from_config(cfg)
     seed_settings = SeedSettings.from_config(cfg.train.get("seeds"))
+    seeds = [int(cfg.seed) + i for i in range(seed_settings.count)]
 
-    uri = tracking.tracking_uri(cfg, REPO_ROOT)
-    tracking.use_experiment(uri, str(cfg.mlflow.experiment), REPO_ROOT / str(cfg.train.mlflow_artifacts))
     out_dir = policy_dir(cfg, actuator_set)
     plot_dir = REPO_ROOT / cfg.paths.plots / "train" / actuator_set
     if check_models is None:
         check_models = load_check_models(cfg, models)
     gate_plant = None
     if selection.mode == "gates":
-        from pipeline.verification.plant import verification_plant
+        from pipeline.sim.implementation import verification_plant
 
-        gate_plant = verification_plant(cfg, REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file))
-    seeds = [int(cfg.seed) + i for i in range(seed_settings.count)]
-    with tracking.mlflow.start_run(run_name=actuator_set):
+        gate_plant = verification_plant(cfg, identified_actuators_path(cfg))
+
+    def train_seed(seed: int):
+        seed_cfg = OmegaConf.merge(cfg, {"seed": seed})
+        run = train_policy(seed_cfg, models, actuator_set, log_metrics=tracking.mlflow.log_metrics,
+                           sb3_logger=Logger(folder=None, output_formats=[tracking.MLflowOutputFormat()]),
+                           check_models=check_models, identified_path=identified_actuators_path(cfg),
+                           gate_plant=gate_plant)
+        task = run.task
+        actor = numpy_actor_from_sb3(run.model, task.observation_scale, task.max_deflection,
+                                     task.observation_names, task.command_names, task.dt)
+        seed_metrics, harmonic, chirp = training_metrics(models[0], actor, cfg.gust)
+        seed_metrics.update(seed=seed, train_wall_s=run.train_wall_s,
+                            **{k: v for k, v in run.selection.items() if v is not None})
+        _log_selection(tracking.mlflow, run.selection)
+        return (run, actor, harmonic, chirp), seed_metrics
+
+    name = (actuator_set,) if len(seeds) > 1 else (actuator_set, f"seed{seeds[0]}")
+    with tracking.stage_run(cfg, "train", name, actuator_set=actuator_set) as mlrun:
         tracking.log_config(OmegaConf.to_container(cfg, resolve=True))
-        tracking.mlflow.set_tags({"actuator_set": actuator_set, "config_hash": config_hash(cfg),
-                                  "seeds": ",".join(map(str, seeds))})
         runs, per_seed = [], []
         for seed in seeds:
-            seed_cfg = OmegaConf.merge(cfg, {"seed": seed})
-            with tracking.mlflow.start_run(run_name=f"{actuator_set}/seed{seed}", nested=True):
-                tracking.mlflow.set_tags({"actuator_set": actuator_set, "seed": str(seed)})
-                run = train_policy(seed_cfg, models, actuator_set, log_metrics=tracking.mlflow.log_metrics,
-                                   sb3_logger=Logger(folder=None, output_formats=[tracking.MLflowOutputFormat()]),
-                                   check_models=check_models, gate_plant=gate_plant)
-                task = run.task
-                actor = numpy_actor_from_sb3(run.model, task.observation_scale, task.max_deflection,
-                                             task.observation_names, task.command_names, task.dt)
-                seed_metrics, harmonic, chirp = training_metrics(models[0], actor, cfg.gust)
-                seed_metrics.update(seed=seed, train_wall_s=run.train_wall_s,
-                                    **{k: v for k, v in run.selection.items() if v is not None})
-                _log_selection(tracking.mlflow, run.selection)
-                tracking.mlflow.log_metrics(_numeric(seed_metrics))
-                runs.append((run, actor, harmonic, chirp))
-                per_seed.append(seed_metrics)
+            if len(seeds) > 1:   # one child run per seed
+                with tracking.stage_run(cfg, "train", (actuator_set, f"seed{seed}"), actuator_set=actuator_set,
+                                        tags={"seed": str(seed)}):
+                    result, seed_metrics = train_seed(seed)
+                    tracking.mlflow.log_metrics(_numeric(seed_metrics))
+            else:
+                result, seed_metrics = train_seed(seed)
+            runs.append(result)
+            per_seed.append(seed_metrics)
 
         index, reason = exported_seed(per_seed, seed_settings)
         run, numpy_actor, harmonic, chirp = runs[index]
-        task = run.task
         numpy_actor.save(out_dir / "actor_numpy.npz")
-        save_torchscript(torchscript_actor_from_sb3(run.model, task.observation_scale, task.max_deflection),
-                         out_dir / "actor.pt")
+        save_onnx(numpy_actor, out_dir / "actor.onnx")
+        c_files = save_c(numpy_actor, out_dir / "c", c_export_name(actuator_set))
         save_sb3_model(run.model, out_dir / "sac_model.zip")
         write_json(out_dir / "training_history.json", {
             "seeds": seeds, "exported_seed": seeds[index], "episodes": run.history,
             "checkpoints": [_checkpoint_record(c) for c in run.checkpoints],
-            "per_seed": [{"seed": sd, "metrics": m, "checkpoints": [_checkpoint_record(c) for c in r.checkpoints]}
-                         for sd, m, (r, *_rest) in zip(seeds, per_seed, runs)]})
+            "per_seed": [{"seed": sd, "metrics": m, "checkpoints": [_checkpoint_record(c) for c in r[0].checkpoints]}
+                         for sd, m, r in zip(seeds, per_seed, runs)]})
 
         metrics = dict(per_seed[index])
         metrics.update(actuator_set=actuator_set, train_wall_s=sum(m["train_wall_s"] for m in per_seed),
@@ -163,9 +181,14 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
         tracking.mlflow.set_tags({"exported_seed": str(seeds[index]), "seed_export_reason": reason})
         tracking.mlflow.log_metrics(_numeric(metrics))
         tracking.mlflow.log_metrics({f"seeds.{k}.{stat}": float(v) for k, block in metrics["seeds"].items()
-                                     if isinstance(block, dict) for stat, v in block.items()})
-        for path in [out_dir / "sac_model.zip", out_dir / "actor.pt", out_dir / "actor_numpy.npz"]:
+                                     if isinstance(block, dict) for stat, v in block.items() if np.isfinite(v)})
+        for path in [out_dir / "sac_model.zip", out_dir / "actor.onnx", out_dir / "actor_numpy.npz"]:
             tracking.mlflow.log_artifact(str(path), artifact_path="policy")
+        for path in c_files:
+            tracking.mlflow.log_artifact(str(path), artifact_path="policy/c")
+        log_policy_model(numpy_actor, out_dir / "actor.onnx", actuator_set,
+                         tags={k: v for k, v in tracking.mlflow.get_run(mlrun.info.run_id).data.tags.items()
+                               if k in ("config_hash", "seed", "dvc.exp.name", "dvc.exp.baseline_rev")})
         for path in figures:
             tracking.mlflow.log_artifact(str(path), artifact_path="figures")
         if params_file is not None and Path(params_file).exists():
@@ -174,7 +197,8 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
 
 
 def _numeric(metrics: dict) -> dict:
-    return {k: float(v) for k, v in metrics.items() if isinstance(v, (int, float)) and np.isfinite(v)}
+    return {k: float(v) for k, v in metrics.items()
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)}
 
 
 def _checkpoint_record(checkpoint: dict) -> dict:

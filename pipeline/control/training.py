@@ -15,6 +15,7 @@ import math
 import sys
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -30,11 +31,12 @@ from pipeline.control.env import GLAVecEnv, training_plant
 from pipeline.control.export import numpy_actor_from_sb3
 from pipeline.control.policy import GLASACPolicy
 from pipeline.control.gates import Gates, gate_quantities, gates_cut_config
-from pipeline.control.simulator import NonlinearBlocks
+from pipeline.control.simulator import EffectScatter, TrainingEffects
 from pipeline.control.smoothness import SmoothnessWeights, attach_to_sb3_actor
 from pipeline.control.task import GLATask, task_from_config
 from pipeline.io.ase_model import ASEModel
 from pipeline.io.errors import ConfigError
+from pipeline.sim.actuators import ActuatorParams
 
 
 @dataclass(frozen=True)
@@ -161,17 +163,24 @@ class TrainingMonitor(BaseCallback):
 
     Only complete episodes enter the history: with staggered starts, each copy's first episode is partial.
     ``checkpoint_fn(model) -> dict`` runs ``n_checkpoints`` times, evenly over the training (incl. the end).
+
+    Every curve handed to ``log_metrics(dict, step)`` uses one step axis, the environment steps so far:
+    episode statistics (the mean over the episodes that ended at that step), checkpoint results, and SB3's
+    own losses, which are dumped from its logger ``n_loss_points`` times over the training (SB3 itself dumps
+    only every few episodes: two points over a default training).
     """
 
     def __init__(self, run: TrainingRun, total_steps: int, progress_every_s: float, moving_average: int,
                  checkpoint_fn: Callable | None, n_checkpoints: int, log_metrics: Callable | None = None,
-                 stream=sys.stderr):
+                 stream=sys.stderr, n_loss_points: int = 200):
         super().__init__()
         self.run, self.total_steps = run, total_steps
         self.progress_every_s, self.moving_average = progress_every_s, moving_average
         self.checkpoint_fn, self.log_metrics, self.stream = checkpoint_fn, log_metrics, stream
         self.checkpoint_at = [round(total_steps * (i + 1) / n_checkpoints) for i in range(n_checkpoints)] \
             if checkpoint_fn is not None and n_checkpoints > 0 else []
+        self.loss_every = max(1, total_steps // max(1, n_loss_points))
+        self._next_loss_dump = self.loss_every
         self._start = self._last_print = 0.0
 
     def _on_training_start(self) -> None:
@@ -179,11 +188,15 @@ class TrainingMonitor(BaseCallback):
 
     def _on_step(self) -> bool:
         n_steps = self.run.task.n_steps
-        for info in self.locals["infos"]:
-            summary = info.get("gla")
-            if summary is None or summary["length"] != n_steps:
-                continue
-            self._record_episode(summary)
+        ended = [self._record_episode(info["gla"]) for info in self.locals["infos"]
+                 if info.get("gla") is not None and info["gla"]["length"] == n_steps]
+        if ended and self.log_metrics is not None:
+            keys = [k for k in ended[0] if k not in ("episode", "env_steps")]
+            self.log_metrics({f"episode_{k}": float(np.mean([e[k] for e in ended])) for k in keys},
+                             step=int(self.num_timesteps))
+        if self.num_timesteps >= self._next_loss_dump:
+            self._next_loss_dump += self.loss_every
+            self.logger.dump(step=int(self.num_timesteps))
         if self.checkpoint_at and self.num_timesteps >= self.checkpoint_at[0]:
             self.checkpoint_at.pop(0)
             self._checkpoint()
@@ -199,7 +212,7 @@ class TrainingMonitor(BaseCallback):
             self._checkpoint()
         self._print_progress(time.perf_counter())
 
-    def _record_episode(self, summary: dict) -> None:
+    def _record_episode(self, summary: dict) -> dict:
         history = self.run.history
         rewards = [h["reward"] for h in history[-(self.moving_average - 1):]] + [summary["reward"]]
         entry = {"episode": len(history) + 1, "env_steps": int(self.num_timesteps), "reward": summary["reward"],
@@ -208,16 +221,14 @@ class TrainingMonitor(BaseCallback):
                  "wrbm_p2p": summary["wrbm_p2p"], "acc_5a_p2p": summary["acc_5a_p2p"],
                  "airspeed": summary["airspeed"]}
         history.append(entry)
-        if self.log_metrics is not None:
-            self.log_metrics({f"episode_{k}": v for k, v in entry.items() if k not in ("episode",)},
-                             step=entry["episode"])
+        return entry
 
     def _checkpoint(self) -> None:
         result = self.checkpoint_fn(self.model)
         result["env_steps"] = int(self.num_timesteps)
         self.run.checkpoints.append(result)
         if self.log_metrics is not None:
-            self.log_metrics({k: v for k, v in result.items() if np.isscalar(v)}, step=len(self.run.checkpoints))
+            self.log_metrics({k: v for k, v in result.items() if np.isscalar(v)}, step=int(self.num_timesteps))
 
     def _print_progress(self, now: float) -> None:
         elapsed = now - self._start
@@ -241,7 +252,7 @@ def chirp_checkpoint(ase_model: ASEModel, task: GLATask, check_models: list[ASEM
     :func:`gate_checkpoint_fn`) also the gate quantities (``gates``, a dict; flattened as ``gate_<key>``
     scalars for MLflow) and the list of gates missed (``gates_missed``)."""
     check_models = [ase_model] if not check_models else list(check_models)
-    from pipeline.verification.closed_loop import simulate
+    from pipeline.sim.engine import simulate
 
     def evaluate(model: SAC) -> dict:
         actor = numpy_actor_from_sb3(model, task.observation_scale, task.max_deflection,
@@ -290,13 +301,13 @@ _JACOBIAN_STEP_FLAP_RAD = 1e-4
 
 def linearised_spectral_radius(ase_model: ASEModel, actor) -> float:
     """Largest |pole| of the discrete closed loop of ``ase_model`` with the actor's Jacobian at zero
-    observation (< 1: the linearised loop is stable). See :mod:`pipeline.verification.stability`."""
-    from pipeline.verification.stability import closed_loop_matrix, pole_summary, policy_jacobian
+    observation (< 1: the linearised loop is stable). See :mod:`pipeline.sim.stability`."""
+    from pipeline.sim.stability import closed_loop_matrix, pole_summary, policy_jacobian
 
     steps = np.array([_JACOBIAN_STEP_ACC_MS2 if name.startswith("acc_") else _JACOBIAN_STEP_FLAP_RAD
                       for name in actor.observation_names])
     K, _ = policy_jacobian(actor, steps)
-    matrix = closed_loop_matrix(ase_model, K, actor.observation_names, actor.command_names)
+    matrix = closed_loop_matrix(ase_model, actor.observation_names, actor.command_names, K)
     return pole_summary(matrix, ase_model.dt).spectral_radius
 
 
@@ -416,9 +427,71 @@ def _select_by_gates(run: "TrainingRun", settings: SelectionSettings, stream) ->
             **{f"selected_{k}": v for k, v in c["gates"].items()}}
 
 
+TRAINING_ACTUATORS = ("linear", "identified", "table1")
+CHAIN_EFFECTS = {  # train.plant switch -> the ActuatorParams field it keeps (off: None)
+    "dead_time": "dead_time_s", "lag": "time_constant_s", "rate_limit": "rate_limit_rads",
+    "position_limit": "position_limit_rad", "backlash": "backlash_rad",
+}
+
+
+def training_effects(cfg, task: GLATask, identified_path=None) -> TrainingEffects:
+    """The implementation effects of ``cfg.train.plant`` for the task's flaps (see :class:`TrainingEffects`).
+
+    ``train.plant.actuators``: ``linear`` (the model's own actuators, the paper's training plant),
+    ``identified`` (the identify stage's file ``identified_path``) or ``table1`` (``cfg.actuators``); the
+    switches ``dead_time``, ``lag``, ``rate_limit``, ``position_limit``, ``backlash`` keep or drop each effect of
+    the chain; ``sensor_delay`` and ``sensor_noise`` (bool) take ``actuators.sensor_delay_s`` and
+    ``actuators.sensor_noise_ms2``.
+    """
+    plant = cfg.train.get("plant")
+    if plant is None:
+        return TrainingEffects()
+    source = str(plant.get("actuators", "linear"))
+    if source not in TRAINING_ACTUATORS:
+        raise ConfigError("train.plant.actuators", "actuators", f"one of {TRAINING_ACTUATORS}", repr(source))
+    params = None
+    if source != "linear":
+        if source == "identified":
+            if identified_path is None or not Path(identified_path).exists():
+                raise ConfigError("train.plant.actuators", "actuators",
+                                  "'identified' with the identify stage's file present (or 'table1'/'linear')",
+                                  f"no file {identified_path}")
+            params = ActuatorParams.from_identified(identified_path, task.flaps)
+        else:
+            params = ActuatorParams.from_config(cfg.actuators, task.flaps)
+        params = params.with_values(**{field: None for switch, field in CHAIN_EFFECTS.items()
+                                       if not _flag(plant, switch, f"train.plant.{switch}", default=True)})
+    delay = float(cfg.actuators.sensor_delay_s) if _flag(plant, "sensor_delay", "train.plant.sensor_delay") else 0.0
+    noise = float(cfg.actuators.sensor_noise_ms2) if _flag(plant, "sensor_noise", "train.plant.sensor_noise") else 0.0
+    return TrainingEffects(actuators=params, sensor_delay_s=delay, sensor_noise_ms2=noise,
+                           scatter=_effect_scatter(plant.get("scatter")))
+
+
+def _effect_scatter(node) -> EffectScatter:
+    """``train.plant.scatter`` (spreads of tau, rate limit, backlash; noise-level range) as an EffectScatter."""
+    if node is None:
+        return EffectScatter()
+    values = {}
+    for key in ("time_constant", "rate_limit", "backlash"):
+        value = node.get(key, 0.0)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value < 1.0:
+            raise ConfigError(f"train.plant.scatter.{key}", key, "a relative spread in [0, 1)", repr(value))
+        values[key] = float(value)
+    scale = node.get("noise_scale", [1.0, 1.0])
+    try:
+        lo, hi = (float(v) for v in scale)
+        if not 0.0 <= lo <= hi:
+            raise ValueError
+    except (TypeError, ValueError):
+        raise ConfigError("train.plant.scatter.noise_scale", "noise_scale", "[lo, hi] with 0 <= lo <= hi",
+                          repr(scale)) from None
+    return EffectScatter(noise_scale=(lo, hi), **values)
+
+
 def train_policy(cfg, models: list[ASEModel], actuator_set: str | None = None,
                  log_metrics: Callable | None = None, sb3_logger=None, stream=sys.stderr,
-                 check_models: list[ASEModel] | None = None, gate_plant=None) -> TrainingRun:
+                 check_models: list[ASEModel] | None = None, identified_path=None,
+                 gate_plant=None) -> TrainingRun:
     """Validate the configuration, then train one policy on ``models[0]`` (all of them with airspeed randomisation).
 
     ``log_metrics(dict, step)`` receives the per-episode and checkpoint metrics (e.g. ``mlflow.log_metrics``);
@@ -431,13 +504,14 @@ def train_policy(cfg, models: list[ASEModel], actuator_set: str | None = None,
     # Small batched matrix products: BLAS threads only add synchronisation on a shared 2-core machine.
     blas_limit = threadpoolctl.threadpool_limits(1)
     try:
-        return _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_models, gate_plant)
+        return _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_models, identified_path,
+                      gate_plant)
     finally:
         blas_limit.restore_original_limits()
 
 
 def _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_models=None,
-           gate_plant=None) -> TrainingRun:
+           identified_path=None, gate_plant=None) -> TrainingRun:
     train_cfg = cfg.train
     task = task_from_config(cfg, models[0].dt, actuator_set)
     schedule = schedule_from_config(train_cfg)
@@ -447,7 +521,7 @@ def _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_mod
         if gate_plant is None:
             from pathlib import Path
 
-            from pipeline.verification.plant import verification_plant
+            from pipeline.sim.implementation import verification_plant
 
             gate_plant = verification_plant(cfg, Path(cfg.paths.actuators) / str(cfg.verify.identified_file))
         gate_models = list(check_models or []) + [m for m in models
@@ -455,11 +529,11 @@ def _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_mod
         gate_fn = gate_checkpoint_fn(cfg, gate_models, gate_plant, selection.gates,
                                      train_cfg.actuator_set if actuator_set is None else actuator_set)
     robust = train_cfg.robust
-    nonlinear = NonlinearBlocks.from_config(cfg.actuators, task.dt) if robust.nonlinear_blocks else None
+    effects = training_effects(cfg, task, identified_path)
     plant_models = models if robust.randomise_airspeed else models[:1]
     plants = [training_plant(m, task) for m in plant_models]
     seed = int(cfg.seed)
-    env = GLAVecEnv(plants, task, schedule.n_envs, stagger=schedule.stagger_starts, nonlinear=nonlinear, seed=seed)
+    env = GLAVecEnv(plants, task, schedule.n_envs, stagger=schedule.stagger_starts, effects=effects, seed=seed)
     model = build_agent(train_cfg, env, schedule, seed)
     if sb3_logger is not None:
         model.set_logger(sb3_logger)
@@ -470,7 +544,8 @@ def _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_mod
     monitor = TrainingMonitor(run, total, float(train_cfg.progress_every_s), int(train_cfg.moving_average_episodes),
                               checkpoint_fn, int(train_cfg.checkpoints), log_metrics, stream)
     start = time.perf_counter()
-    model.learn(total_timesteps=total, callback=monitor, log_interval=max(1, schedule.n_envs))
+    # SB3's own log dumps are off (log_interval=None): the monitor dumps its logger on the env-step axis.
+    model.learn(total_timesteps=total, callback=monitor, log_interval=None)
     run.train_wall_s = time.perf_counter() - start
     run.env_steps = int(model.num_timesteps)
     run.gradient_updates = int(model._n_updates)
