@@ -8,7 +8,7 @@ import pytest
 from pipeline.sim.actuators import ActuatorBank, ActuatorParams, backlash_describing_function, simulate_actuators
 from pipeline.sim.sensors import SensorBank
 from pipeline.sim.identified_file import read_identified_params, write_identified_params
-from pipeline.config import load_params
+from pipeline.config import compose_config
 from pipeline.io.errors import InputError
 
 DT = 1e-3
@@ -151,7 +151,7 @@ def test_sensor_bank_without_delay_or_noise_is_transparent_and_quantises():
 
 
 def test_params_from_config_convert_degrees():
-    params = ActuatorParams.from_config(load_params().actuators, flaps=["flap4"])
+    params = ActuatorParams.from_config(compose_config().actuators, flaps=["flap4"])
     assert params.flaps == ("flap4",)
     np.testing.assert_allclose(params.position_limit_rad, [math.radians(16.0)])
     np.testing.assert_allclose(params.rate_limit_rads, [math.radians(700.0)])

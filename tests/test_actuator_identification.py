@@ -12,7 +12,7 @@ from pipeline.sim.actuators import ActuatorParams
 from pipeline.actuators.identification import fit_static, identify_flap
 from pipeline.actuators.identify_outputs import METRIC_PARAMETERS
 from pipeline.actuators.rig import simulate_campaign
-from pipeline.config import load_params
+from pipeline.config import compose_config
 
 # issue 3: tau 5 %, dead time 1 ms, rate limit 5 %, position limit 0.5 deg, backlash 0.2 deg, scaling 1 %
 BOUNDS = {"time_constant_s": ("rel", 0.05), "dead_time_s": ("abs", 1e-3), "rate_limit_rads": ("rel", 0.05),
@@ -21,7 +21,7 @@ BOUNDS = {"time_constant_s": ("rel", 0.05), "dead_time_s": ("abs", 1e-3), "rate_
 
 
 def identification_errors(noise_factor):
-    cfg = load_params()
+    cfg = compose_config()
     cfg.rig.sensors.noise_factor = noise_factor
     records = simulate_campaign(cfg.actuators, cfg.rig, list(cfg.actuators.flaps))
     out = {}
@@ -41,7 +41,7 @@ def test_every_flap_is_identified_within_the_bounds(noise_factor):
 
 
 def test_truth_differs_between_flaps_so_the_test_is_not_trivial():
-    cfg = load_params()
+    cfg = compose_config()
     records = simulate_campaign(cfg.actuators, cfg.rig, list(cfg.actuators.flaps))
     taus = [r.truth["time_constant_s"] for r in records]
     nominal = ActuatorParams.from_config(cfg.actuators)
@@ -66,7 +66,7 @@ def test_static_fit_recovers_scaling_backlash_and_plateaus_from_exact_levels():
 
 
 def test_rig_and_identify_stages_write_their_outputs(tmp_path):
-    cfg = load_params()
+    cfg = compose_config()
     cfg = OmegaConf.merge(cfg, {"paths": {"rig": str(tmp_path / "rig"), "actuators": str(tmp_path / "act"),
                                           "metrics": str(tmp_path / "metrics"), "plots": str(tmp_path / "plots")}})
     written = rig.run(cfg)

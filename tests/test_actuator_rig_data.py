@@ -11,7 +11,7 @@ from pipeline.actuators import identify
 from pipeline.actuators.identification import identify_flap
 from pipeline.actuators.rig import simulate_campaign
 from pipeline.actuators.rig_format import read_rig_record
-from pipeline.config import load_params
+from pipeline.config import compose_config
 from pipeline.io.errors import InputError
 
 TESTS = ("frf", "static", "step", "cyclic")
@@ -19,7 +19,7 @@ TESTS = ("frf", "static", "step", "cyclic")
 
 @pytest.fixture(scope="module")
 def flap4_record():
-    cfg = load_params()
+    cfg = compose_config()
     return simulate_campaign(cfg.actuators, cfg.rig, list(cfg.actuators.flaps))[3]
 
 
@@ -66,7 +66,7 @@ def test_a_plain_netcdf4_file_in_degrees_loads_and_identifies(flap4_record, tmp_
     record = read_rig_record(path)
     assert record.source == "measured" and record.truth is None
     np.testing.assert_allclose(record.tests["step"].laser, flap4_record.tests["step"].laser, rtol=1e-12)
-    identified = identify_flap(record, load_params().identify).params
+    identified = identify_flap(record, compose_config().identify).params
     truth = flap4_record.truth
     assert identified["time_constant_s"] == pytest.approx(truth["time_constant_s"], rel=0.05)
     assert identified["dead_time_s"] == pytest.approx(truth["dead_time_s"], abs=1e-3)
@@ -108,7 +108,7 @@ def test_bad_rig_data_names_file_test_and_problem_and_writes_nothing(flap4_recor
     rig_dir = tmp_path / "rig"
     rig_dir.mkdir()
     write_with_plain_netcdf4(flap4_record, rig_dir / "flap4.nc", **writer_options)
-    cfg = OmegaConf.merge(load_params(), {
+    cfg = OmegaConf.merge(compose_config(), {
         "actuators": {"flaps": ["flap4"]},
         "paths": {"rig": str(rig_dir), "actuators": str(tmp_path / "act"), "metrics": str(tmp_path / "metrics"),
                   "plots": str(tmp_path / "plots")}})

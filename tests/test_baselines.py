@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pipeline.config import load_params
+from pipeline.config import compose_config
 from pipeline.sim.stability import (closed_loop_matrix, controller_response, discrete_frequency_response,
                                                  input_loop_transfer, mode_near, plant_responses, spectral_radius,
                                                  stability_margins)
@@ -172,7 +172,7 @@ def test_settings_reject_unknown_sensor():
 
     from pipeline.control.baselines.design import settings_from_config
 
-    cfg = load_params()
+    cfg = compose_config()
     bad = OmegaConf.merge(cfg, {"baselines": {"sensors": ["acc_9z"]}})
     with pytest.raises(ConfigError, match="baselines.sensors"):
         settings_from_config(bad)
@@ -223,7 +223,7 @@ def test_baselines_run_through_the_verification_scenarios():
                         "harmonic": {"duration_s": 3.0, "transient_s": 1.5},
                         "rate_limit": {"duration_s": 6.0, "controller_on_s": 1.0, "controller_off_s": 5.0,
                                        "injection_s": 3.0, "settle_s": 0.5}}}
-    cfg = comparison_config(OmegaConf.merge(load_params(), short), [8.4, 8.6, 8.8])
+    cfg = comparison_config(OmegaConf.merge(compose_config(), short), [8.4, 8.6, 8.8])
     models = {v: toy_ase_model(airspeed=v, n_modes=1) for v in (30.0, 40.0, 50.0)}
     design = optimise_static_gain([_plant(m) for m in models.values()], LIMIT)
     controller = StaticGainController(design.gain, OBS, CMD, 1e-3, LIMIT)

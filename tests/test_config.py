@@ -1,27 +1,52 @@
-"""conf/ is the source of truth: params.yaml must be its current composition."""
+"""conf/ is the source of truth: the committed params.yaml must be its current composition.
 
+The checks compose the *committed* conf/ and compare it with the *committed* params.yaml, in a temporary copy of
+the commit, so that a params.yaml left modified by `dvc exp run` (DVC's Hydra composition writes it) or by
+`python -m pipeline.config compose +profile=ci` does not fail them. Outside a git checkout the working files
+are compared.
+"""
+
+import subprocess
+import tarfile
+from io import BytesIO
+from pathlib import Path
+
+import pytest
 from omegaconf import OmegaConf
 
-from pipeline.config import PARAMS_FILE, compose_config, config_hash
+from pipeline.config import REPO_ROOT, compose_config, config_hash
 
 
-def test_params_yaml_is_the_composition_of_conf():
-    composed = OmegaConf.to_container(compose_config(), resolve=True)
-    committed = OmegaConf.to_container(OmegaConf.load(PARAMS_FILE), resolve=True)
-    assert committed == composed, (
-        "params.yaml is stale: run `python -m pipeline.config compose` and commit params.yaml"
+@pytest.fixture(scope="module")
+def committed(tmp_path_factory) -> Path:
+    """A folder with the committed ``conf/`` and ``params.yaml`` (the working ones outside git)."""
+    done = subprocess.run(["git", "-C", str(REPO_ROOT), "archive", "--format=tar", "HEAD", "conf", "params.yaml"],
+                          capture_output=True)
+    if done.returncode != 0:
+        return REPO_ROOT
+    target = tmp_path_factory.mktemp("committed")
+    with tarfile.open(fileobj=BytesIO(done.stdout)) as archive:
+        archive.extractall(target, filter="data")
+    return target
+
+
+def test_params_yaml_is_the_composition_of_conf(committed):
+    composed = OmegaConf.to_container(compose_config(config_dir=committed / "conf"), resolve=True)
+    params = OmegaConf.to_container(OmegaConf.load(committed / "params.yaml"), resolve=True)
+    assert params == composed, (
+        "the committed params.yaml is stale: run `python -m pipeline.config compose` and commit params.yaml"
     )
 
 
-def test_dvc_composition_matches_ours(tmp_path):
+def test_dvc_composition_matches_ours(committed, tmp_path):
     """DVC's own Hydra composition (used by `dvc exp run`) writes the same file as our compose command."""
     from dvc.utils.hydra import compose_and_dump
 
-    from pipeline.config import CONF_DIR
-
+    conf = str(committed / "conf")
     out = tmp_path / "params.yaml"
-    compose_and_dump(out, str(CONF_DIR), None, "config", str(CONF_DIR), [])
-    assert OmegaConf.to_container(OmegaConf.load(out)) == OmegaConf.to_container(OmegaConf.load(PARAMS_FILE))
+    compose_and_dump(out, conf, None, "config", conf, [])
+    assert OmegaConf.to_container(OmegaConf.load(out)) == OmegaConf.to_container(
+        OmegaConf.load(committed / "params.yaml"))
 
 
 def test_config_hash_is_stable_and_sensitive():

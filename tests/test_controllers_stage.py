@@ -104,6 +104,20 @@ def test_the_table_has_every_controller_in_json_and_netcdf(stage):
 
 
 
+def test_the_metrics_file_is_the_headline_of_the_full_summary(stage):
+    """Every number in summary.json; metrics/controllers.json the same paths cut to the headline keys."""
+    root, _, summary = stage
+    full = json.loads((root / "controllers" / "summary.json").read_text())
+    metrics = json.loads((root / "metrics" / "controllers.json").read_text())
+    assert full["controllers"].keys() == metrics["controllers"].keys() == summary["controllers"].keys()
+    for name, entry in metrics["controllers"].items():
+        assert entry.items() <= full["controllers"][name].items()
+        assert len(entry) < len(full["controllers"][name]) / 2
+    assert any(f.endswith("controllers/summary.json") for f in metrics["data_files"])
+    assert {k: v for k, v in metrics.items() if k != "controllers"} == \
+        {k: v for k, v in full.items() if k != "controllers"}
+
+
 def test_the_data_files_name_controller_files_relative_to_the_repository(stage):
     """No absolute path in the provenance: two checkouts with the same config and seed write the same bytes."""
     root, _, _ = stage

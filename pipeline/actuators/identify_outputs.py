@@ -90,8 +90,9 @@ def accuracy_metrics(result: FlapIdentification, truth: dict[str, float] | None,
             true = truth[key] * factor
             error = entry["identified"] - true
             bound = float(bounds[label])
-            entry.update(true=true, error=error, relative_error=error / true, bound=bound, bound_kind=kind,
-                         within_bound=bool(abs(error / true if kind == "rel" else error) <= bound))
+            # "identified_minus_true", not "error": DVC reserves the key "error" in metrics files.
+            entry.update(true=true, identified_minus_true=error, relative_error=error / true, bound=bound,
+                         bound_kind=kind, within_bound=bool(abs(error / true if kind == "rel" else error) <= bound))
         out[label] = entry
     out["frf_delay_s"] = result.diagnostics["frf_delay_s"]
     out["hall_gain"] = result.diagnostics["hall_gain"]

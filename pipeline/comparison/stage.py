@@ -13,8 +13,9 @@ baselines with ``metrics/baselines.json`` (their list and synthesis time). Every
   and two generators on the nonlinear and the linear plant, the chirp at every airspeed, 1-cos gusts, calm air);
 - the virtual wind tunnel's harmonic sweeps (:mod:`.tunnel`).
 
-Writes ``metrics/controllers.json`` (one entry per controller, plus the figures written and the stage time),
-``<controllers.data_dir>/table.nc`` (the table, ``controller`` dimension), ``chirp_spectra.nc``,
+Writes ``<controllers.data_dir>/summary.json`` (one entry per controller with every number, plus the figures
+written and the stage time) and its headline ``metrics/controllers.json`` (the same, each entry cut to
+:data:`HEADLINE_ENTRY_KEYS`), ``<controllers.data_dir>/table.nc`` (the table, ``controller`` dimension), ``chirp_spectra.nc``,
 ``one_minus_cos.nc``, ``tunnel_sweeps.nc`` (the data behind the overlays), the figures under
 ``plots/controllers/`` and one MLflow run per controller in ``controllers.mlflow_experiment`` (tags ``kind``,
 ``family``, ``actuator_set``).
@@ -46,6 +47,28 @@ FIGURES = {"chirp": "chirp_attenuation_{airspeed}ms.png", "reduction": "wrbm_red
            "one_minus_cos": "one_minus_cos_wrbm.png", "tunnel": "tunnel_sweep.png"}
 DATA_FILES = {"table": "table.nc", "chirp": "chirp_spectra.nc", "one_minus_cos": "one_minus_cos.nc",
               "tunnel": "tunnel_sweeps.nc"}
+
+
+#: The full summary (every key of every controller entry); ``metrics/controllers.json`` holds its headline.
+SUMMARY_FILE = "summary.json"
+#: Per-controller keys of the headline: what the report's controller table shows (a test checks that the default
+#: report configuration needs no other key). Everything else is in :data:`SUMMARY_FILE` under the same path.
+HEADLINE_ENTRY_KEYS = (
+    "kind", "family", "actuator_set", "design_wall_s", "design_effort",
+    r"wrbm_reduction_pct_\w+hz_[12]gen(_linear_plant)?", r"tunnel_wrbm_reduction_pct_\w+hz_[12]gen",
+    r"chirp_max_(attenuation|amplification)_db_\w+ms", "one_minus_cos_peak_wrbm_reduction_pct_min",
+    "chirp_rms_flap_deg", "chirp_rms_flap_rate_degs", r"calm_air_flap_(offset|std)_deg_(linear|nonlinear)",
+    r"closed_loop_stable_\w+ms", "closed_loop_stable_all_airspeeds", r"gain_margin_db_\w+ms",
+    r"phase_margin_deg_\w+ms")
+
+
+def headline_summary(summary: dict) -> dict:
+    """The metrics file's part of the stage summary: everything but the controller entries, and of each entry
+    the :data:`HEADLINE_ENTRY_KEYS`."""
+    from pipeline.io.headline import select
+
+    return {**{k: v for k, v in summary.items() if k != "controllers"},
+            "controllers": select(summary["controllers"], {"*": HEADLINE_ENTRY_KEYS})}
 
 
 def _check_config(cfg) -> None:
@@ -188,10 +211,12 @@ def run_stage(cfg, root: Path = REPO_ROOT, use_mlflow: bool = True) -> dict:
                "controllers": entries,
                "controller_order": [c.name for c in controllers],   # SAC first (the JSON keys come out sorted)
                "figures": sorted(str(p.relative_to(root / cfg.paths.plots)) for p in written.values()),
-               "data_files": sorted(str(Path(cfg.controllers.data_dir) / f) for f in DATA_FILES.values()),
+               "data_files": sorted(str(Path(cfg.controllers.data_dir) / f)
+                                    for f in (*DATA_FILES.values(), SUMMARY_FILE)),
                "stage_wall_s": {**{k: round(v, 3) for k, v in wall.items()},
                                 "total_s": round(time.perf_counter() - start, 3)}}
-    write_json(root / cfg.paths.metrics / "controllers.json", summary)  # last: covers the whole stage
+    write_json(data_dir / SUMMARY_FILE, summary)
+    write_json(root / cfg.paths.metrics / "controllers.json", headline_summary(summary))  # last: whole stage
     return summary
 
 

@@ -2,8 +2,8 @@
 
 Reads ``params.yaml`` (``baselines``, ``gust``, ``verify``, ``actuators``, ``paths``, ``mlflow``), the ASE
 models at the check airspeeds and the identified actuator parameters; writes one controller file per
-baseline (``data/baselines/<name>.npz``), ``metrics/baselines.json`` (design, linear checks, verification
-scenarios on the nonlinear plant), the figures under ``plots/baselines/`` and one MLflow run per baseline
+baseline (``data/baselines/<name>.npz``), ``data/baselines/summary.json`` (design, linear checks, verification
+scenarios on the nonlinear plant) and its headline ``metrics/baselines.json`` (:data:`HEADLINE_ENTRY`), the figures under ``plots/baselines/`` and one MLflow run per baseline
 (tag ``stage=baselines``). Run: ``python -m pipeline.control.baselines [--no-mlflow] [--no-verification]``.
 """
 
@@ -63,6 +63,26 @@ def plot_attenuation(curves: dict[str, tuple], airspeed: float, target: Path) ->
     with atomic_path(target) as tmp:
         fig.savefig(tmp, dpi=120)
     plt.close(fig)
+
+
+#: The full summary (design details, every check, every verification number) beside the controllers.
+SUMMARY_FILE = "summary.json"
+#: What ``metrics/baselines.json`` keeps of each baseline's entry (the rest is in :data:`SUMMARY_FILE` under the
+#: same key path): what the controllers stage reads (family, set, file, synthesis time), the checks, the linear
+#: headline per airspeed and the nonlinear WRBM reductions.
+HEADLINE_ENTRY = {"family": True, "actuator_set": True, "controller_file": True, "config_hash": True,
+                  "design": ["wall_time_s"], "checks": True,
+                  "linear": {"*": ["airspeed_ms", "stable", "wrbm_reduction_pct_at_reference", "max_attenuation_db",
+                                   "max_amplification_db"]},
+                  "verification": [r"wrbm_reduction_pct_\w+hz_[12]gen(_linear_plant)?"]}
+
+
+def headline_summary(summary: dict) -> dict:
+    """The metrics file's part of the stage summary (see :data:`HEADLINE_ENTRY`)."""
+    from pipeline.io.headline import select
+
+    return {**{k: v for k, v in summary.items() if k != "controllers"},
+            "controllers": select(summary["controllers"], {"*": HEADLINE_ENTRY})}
 
 
 def log_to_mlflow(cfg, entries: dict, controller_paths: dict[str, Path]) -> None:
@@ -162,7 +182,8 @@ def main(argv=None) -> None:
     summary = {"first_mode_hz_design_airspeed": first_mode, "design_airspeed_ms": settings.design_airspeed,
                "reference_frequency_hz": settings.reference_hz, "controllers": entries,
                "stage_wall_s": round(time.perf_counter() - start, 3)}
-    write_json(REPO_ROOT / cfg.paths.metrics / "baselines.json", summary)
+    write_json(out_dir / SUMMARY_FILE, summary)
+    write_json(REPO_ROOT / cfg.paths.metrics / "baselines.json", headline_summary(summary))
     for name, e in entries.items():
         red = ", ".join(f"{x['airspeed_ms']:g}: {x['wrbm_reduction_pct_at_reference']:.1f}%" for x in e["linear"])
         ver = e.get("verification", {})
