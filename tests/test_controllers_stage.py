@@ -12,7 +12,7 @@ from omegaconf import OmegaConf
 
 from pipeline.comparison.registry import baselines, compared_controllers
 from pipeline.comparison.stage import run_stage
-from pipeline.config import load_params
+from pipeline.config import compose_config
 from pipeline.sim.stability import (closed_loop_gust_response, closed_loop_matrix, plant_responses,
                                                  spectral_radius)
 from pipeline.sim.controllers import StaticGainController
@@ -44,7 +44,7 @@ def small_config(root):
         "controllers": {"sac_sets": ["flap4"], "data_dir": str(root / "controllers"),
                         "tunnel": {"frequencies_hz": [7.0, 8.6, 11.0], "record_s": 4.0, "transient_s": 1.5}},
     }
-    return OmegaConf.merge(load_params(), OmegaConf.create(short))
+    return OmegaConf.merge(compose_config(), OmegaConf.create(short))
 
 
 def sac_actor(gain: np.ndarray) -> SACNumpyActor:
@@ -112,10 +112,15 @@ def test_the_metrics_file_is_the_headline_of_the_full_summary(stage):
     assert full["controllers"].keys() == metrics["controllers"].keys() == summary["controllers"].keys()
     for name, entry in metrics["controllers"].items():
         assert entry.items() <= full["controllers"][name].items()
-        assert len(entry) < len(full["controllers"][name]) / 2
+        assert len(entry) < len(full["controllers"][name])
     assert any(f.endswith("controllers/summary.json") for f in metrics["data_files"])
     assert {k: v for k, v in metrics.items() if k != "controllers"} == \
         {k: v for k, v in full.items() if k != "controllers"}
+    # The report's SAC-against-baseline findings read the headline only.
+    from pipeline.report.findings import sac_against_baseline
+
+    assert sac_against_baseline(metrics["controllers"]) == sac_against_baseline(full["controllers"])
+    assert sac_against_baseline(metrics["controllers"])[0] is not None
 
 
 def test_the_data_files_name_controller_files_relative_to_the_repository(stage):

@@ -12,7 +12,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from pipeline.config import PARAMS_FILE, load_params
+from omegaconf import OmegaConf
+
+from pipeline.config import compose_config, load_params
 from pipeline.io.errors import InputError
 from pipeline.report.check import parse_report, report_problems
 from pipeline.report.headline import lookup
@@ -78,7 +80,7 @@ def project(tmp_path):
     (root / "data/verify").mkdir(parents=True)
     spectra.to_netcdf(root / "data/verify/airspeed_spectra.nc")
     (root / "dvc.yaml").write_text(DVC_YAML)
-    (root / "params.yaml").write_text(PARAMS_FILE.read_text())
+    (root / "params.yaml").write_text(OmegaConf.to_yaml(compose_config()))   # not the working params.yaml
     return root, figures
 
 

@@ -12,7 +12,7 @@ from omegaconf import OmegaConf
 
 from pipeline.sim.actuators import ActuatorBank, ActuatorParams
 from pipeline.sim.sensors import SensorBank
-from pipeline.config import load_params
+from pipeline.config import compose_config
 from pipeline.io.ase_model import ASEModel
 from pipeline.model.toy import toy_ase_model
 from pipeline.verification import scenarios
@@ -36,7 +36,7 @@ def set_controller(flaps):
 
 
 def small_config():
-    cfg = load_params()
+    cfg = compose_config()
     short = {
         "gust": {"chirp": {"f0_hz": 2.0, "f1_hz": 20.0, "sweep_s": 8.0, "duration_s": 9.0}},
         "verify": {"chirp": {"band_hz": [3.0, 18.0], "segment_s": 2.048},

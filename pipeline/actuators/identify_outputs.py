@@ -73,11 +73,13 @@ def write_fits(path: str | Path, per_flap: dict[str, dict[str, xr.Dataset]], att
     """All flaps' fit datasets in one netCDF file, groups ``<flap>/<test>``, atomically."""
     from pipeline.io.atomic import atomic_path
 
+    from pipeline.io.cf import PROJECT_ATTRS, with_cf_attributes
+
     with atomic_path(path) as tmp:
-        xr.Dataset(attrs=attrs).to_netcdf(tmp, mode="w", engine="netcdf4")
+        xr.Dataset(attrs={**attrs, **PROJECT_ATTRS}).to_netcdf(tmp, mode="w", engine="netcdf4")
         for flap, datasets in per_flap.items():
             for test, dataset in datasets.items():
-                dataset.to_netcdf(tmp, mode="a", group=f"{flap}/{test}", engine="netcdf4")
+                with_cf_attributes(dataset).to_netcdf(tmp, mode="a", group=f"{flap}/{test}", engine="netcdf4")
 
 
 def accuracy_metrics(result: FlapIdentification, truth: dict[str, float] | None,

@@ -71,10 +71,13 @@ def write_rig_record(record: RigRecord, target: str | Path) -> None:
     """Write ``record`` in the rig-data format (angles in rad), atomically."""
     import netCDF4
 
+    from pipeline.io.cf import PROJECT_ATTRS
+
     with atomic_path(target) as tmp:
         with netCDF4.Dataset(tmp, "w", format="NETCDF4") as nc:
             nc.format_name = FORMAT_NAME
             nc.format_version = FORMAT_VERSION
+            nc.setncatts(PROJECT_ATTRS)   # Conventions = CF-1.11 and the project attributes
             nc.flap = record.flap
             nc.source = record.source
             nc.sample_rate_hz = float(record.sample_rate_hz)

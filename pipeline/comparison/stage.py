@@ -41,6 +41,7 @@ from pipeline.config import REPO_ROOT, config_hash, load_params
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.io.atomic import write_json, write_netcdf
 from pipeline.io.errors import ConfigError
+from pipeline.progress import logger, progress
 from pipeline.verification.verify import finite_or_none
 
 FIGURES = {"chirp": "chirp_attenuation_{airspeed}ms.png", "reduction": "wrbm_reduction_by_scenario.png",
@@ -51,12 +52,14 @@ DATA_FILES = {"table": "table.nc", "chirp": "chirp_spectra.nc", "one_minus_cos":
 
 #: The full summary (every key of every controller entry); ``metrics/controllers.json`` holds its headline.
 SUMMARY_FILE = "summary.json"
-#: Per-controller keys of the headline: what the report's controller table shows (a test checks that the default
-#: report configuration needs no other key). Everything else is in :data:`SUMMARY_FILE` under the same path.
+#: Per-controller keys of the headline: what the report's controller table and its SAC-against-baseline findings
+#: read (tests check that the default report needs no other key). Everything else is in :data:`SUMMARY_FILE`
+#: under the same path.
 HEADLINE_ENTRY_KEYS = (
     "kind", "family", "actuator_set", "design_wall_s", "design_effort",
     r"wrbm_reduction_pct_\w+hz_[12]gen(_linear_plant)?", r"tunnel_wrbm_reduction_pct_\w+hz_[12]gen",
     r"chirp_max_(attenuation|amplification)_db_\w+ms", "one_minus_cos_peak_wrbm_reduction_pct_min",
+    "one_minus_cos_attenuation_db",
     "chirp_rms_flap_deg", "chirp_rms_flap_rate_degs", r"calm_air_flap_(offset|std)_deg_(linear|nonlinear)",
     r"closed_loop_stable_\w+ms", "closed_loop_stable_all_airspeeds", r"gain_margin_db_\w+ms",
     r"phase_margin_deg_\w+ms")
@@ -146,6 +149,7 @@ def _log_controller(mlflow, c: ComparedController, entry: dict) -> None:
 def run_stage(cfg, root: Path = REPO_ROOT, use_mlflow: bool = True) -> dict:
     """Run every controller through every scenario and write the outputs; returns the metrics written."""
     start = time.perf_counter()
+    log = logger("controllers")
     root = Path(root)
     _check_config(cfg)
     controllers = compared_controllers(cfg, root)
@@ -164,16 +168,18 @@ def run_stage(cfg, root: Path = REPO_ROOT, use_mlflow: bool = True) -> dict:
         settings = settings_from_config(cfg)
         first_mode = first_bending_frequency(models[float(cfg.flow.airspeed_ms)], settings.first_mode_band_hz)
         linear = {c.name: linear_checks(c.controller, models, settings, first_mode, cfg.gust, cfg.verify.stability)
-                  for c in controllers}
+                  for c in progress(controllers, "linearised-loop checks", "controllers")}
         wall["linear_checks_s"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
+        log.info("verification scenarios of %d controllers", len(controllers))
         simulated, datasets = simulated_scenarios(by_name, models, lambda: verification_plant(cfg, identified), cfg)
         wall["simulations_s"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
         tunnel, perturbations = tunnel_from_config(cfg, models[float(cfg.windtunnel.airspeed_ms)],
                                                    root / cfg.paths.raw_matrices)
+        log.info("virtual-tunnel sweeps")
         tunnel_ds, tunnel_metrics = tunnel_sweeps(tunnel, by_name, cfg.controllers.tunnel,
                                                   float(cfg.controllers.tunnel.transient_s), reference_hz)
         wall["tunnel_s"] = time.perf_counter() - t0

@@ -12,7 +12,6 @@ from __future__ import annotations
 import copy
 
 import math
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -166,7 +165,7 @@ class TrainingMonitor(BaseCallback):
 
     def __init__(self, run: TrainingRun, total_steps: int, progress_every_s: float, moving_average: int,
                  checkpoint_fn: Callable | None, n_checkpoints: int, log_metrics: Callable | None = None,
-                 stream=sys.stderr, n_loss_points: int = 200):
+                 stream=None, n_loss_points: int = 200):
         super().__init__()
         self.run, self.total_steps = run, total_steps
         self.progress_every_s, self.moving_average = progress_every_s, moving_average
@@ -232,9 +231,15 @@ class TrainingMonitor(BaseCallback):
         n_steps = self.run.task.n_steps
         last = self.run.history[-1] if self.run.history else None
         reward = f" reward {last['reward']:.0f} WRBM p2p {last['wrbm_p2p']:.1f}" if last else ""
-        print(f"[train] episodes {done / n_steps:6.1f}/{self.total_steps / n_steps:.0f}  env steps {done:,}  "
-              f"{rate:,.0f} steps/s  updates {self.model._n_updates:,}  elapsed {elapsed:.0f} s  "
-              f"ETA {eta:.0f} s{reward}", file=self.stream, flush=True)
+        line = (f"episodes {done / n_steps:6.1f}/{self.total_steps / n_steps:.0f}  env steps {done:,}  "
+                f"{rate:,.0f} steps/s  updates {self.model._n_updates:,}  elapsed {elapsed:.0f} s  "
+                f"ETA {eta:.0f} s{reward}")
+        if self.stream is None:   # the stage's logger (stderr, or a Hydra job's log), see pipeline.progress
+            from pipeline.progress import logger
+
+            logger("train").info("%s", line)
+        else:
+            print(f"[train] {line}", file=self.stream, flush=True)
 
 
 def chirp_checkpoint(ase_model: ASEModel, task: GLATask, check_models: list[ASEModel] | None = None,
@@ -382,7 +387,7 @@ def _effect_scatter(node) -> EffectScatter:
 
 
 def train_policy(cfg, models: list[ASEModel], actuator_set: str | None = None,
-                 log_metrics: Callable | None = None, sb3_logger=None, stream=sys.stderr,
+                 log_metrics: Callable | None = None, sb3_logger=None, stream=None,
                  check_models: list[ASEModel] | None = None, identified_path=None) -> TrainingRun:
     """Validate the configuration, then train one policy on ``models[0]`` (all of them with airspeed randomisation).
 

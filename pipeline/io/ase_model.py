@@ -137,11 +137,12 @@ class ASEModel:
         return xr.Dataset(
             {
                 "A": (("state", "state_to"), self.A, {"description": "continuous system matrix", "units": "1/s"}),
-                "B": (("state", "input"), self.B, {"description": "continuous input matrix"}),
-                "C": (("output", "state"), self.C, {"description": "output matrix"}),
-                "D": (("output", "input"), self.D, {"description": "feed-through matrix"}),
-                "Ad": (("state", "state_to"), self.Ad, {"description": f"ZOH discrete system matrix, Ts={self.dt} s"}),
-                "Bd": (("state", "input"), self.Bd, {"description": "ZOH discrete input matrix"}),
+                "B": (("state", "input"), self.B, {"description": "continuous input matrix", **_MIXED}),
+                "C": (("output", "state"), self.C, {"description": "output matrix", **_MIXED}),
+                "D": (("output", "input"), self.D, {"description": "feed-through matrix", **_MIXED}),
+                "Ad": (("state", "state_to"), self.Ad, {"description": f"ZOH discrete system matrix, Ts={self.dt} s",
+                                                        "units": "1"}),
+                "Bd": (("state", "input"), self.Bd, {"description": "ZOH discrete input matrix", **_MIXED}),
             },
             coords={
                 "state": list(self.states),
@@ -154,6 +155,11 @@ class ASEModel:
             },
             attrs=attrs,
         )
+
+
+# CF units of a matrix whose entries have the units of its row and column signals (input_units, output_units).
+_MIXED = {"units": "1", "comment": "mixed units: each entry has the units of its output (output_units) over its "
+                                   "input (input_units); states are generalised coordinates"}
 
 
 def _index(names: tuple[str, ...], wanted: str | Sequence[str], kind: str):

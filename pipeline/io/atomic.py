@@ -54,9 +54,12 @@ def write_text(target: str | os.PathLike, text: str) -> None:
 
 
 def write_netcdf(dataset, target: str | os.PathLike) -> None:
-    """Write an :class:`xarray.Dataset` to netCDF4 atomically."""
+    """Write an :class:`xarray.Dataset` to netCDF4 atomically, with the CF attributes of
+    :func:`pipeline.io.cf.with_cf_attributes`."""
+    from pipeline.io.cf import with_cf_attributes
+
     with atomic_path(target) as tmp:
-        dataset.to_netcdf(tmp, engine="netcdf4")
+        with_cf_attributes(dataset).to_netcdf(tmp, engine="netcdf4")
 
 
 def _json_default(value: Any) -> Any:

@@ -163,7 +163,11 @@ def _aero_fit_dataset(gaf, fit, provenance) -> xr.Dataset:
         attrs={**provenance, "description": "generalised aerodynamic forces per unit dynamic pressure: DLM table vs RFA",
                "max_rel_error": fit.errors["max_rel_error"]},
     )
-    ds["k"].attrs["description"] = "reduced frequency omega c_ref / (2 U)"
+    ds["k"].attrs.update(description="reduced frequency omega c_ref / (2 U)", units="1")
+    for name in ds.data_vars:   # per unit dynamic pressure, in the model's generalised units; errors are ratios
+        ds[name].attrs.setdefault("units", "1")
+        if "_re" in name or "_im" in name:
+            ds[name].attrs["comment"] = "per unit dynamic pressure, in the generalised units of the modal model"
     return ds
 
 
@@ -176,7 +180,8 @@ def _stability_dataset(st, provenance) -> xr.Dataset:
             "frequency": (("airspeed", "mode"), st.frequency_hz, {"units": "Hz"}),
             "max_real_root": ("airspeed", st.max_real_root, {"units": "1/s"}),
             "outside_aero_table": (("airspeed", "mode"), st.outside_table.astype(np.int8),
-                                   {"description": "1 where the reduced frequency exceeds the aerodynamic table"}),
+                                   {"description": "1 where the reduced frequency exceeds the aerodynamic table",
+                                    "units": "1"}),
         },
         coords={"airspeed": ("airspeed", st.airspeeds, {"units": "m/s"}), "mode": np.arange(1, st.roots.shape[1] + 1)},
         attrs={**provenance, "flutter_speed_ms": st.flutter_speed if st.flutter_speed is not None else "none",

@@ -132,27 +132,33 @@ def write_campaign(path: str | Path, runs: Sequence[CampaignRun], attrs: Mapping
     """
     import netCDF4
 
+    from pipeline.io.cf import PROJECT_ATTRS
+
     if attrs.get("source") not in SOURCES:
         raise InputError("campaign attrs", "source", f"one of {SOURCES}", repr(attrs.get("source")))
     with atomic_path(path) as tmp:
         with netCDF4.Dataset(tmp, "w", format="NETCDF4") as nc:
             nc.setncatts({"format_name": FORMAT_NAME, "format_version": FORMAT_VERSION,
-                          **{k: _attr_value(v) for k, v in attrs.items()}})
+                          **{k: _attr_value(v) for k, v in attrs.items()}, **PROJECT_ATTRS})
             for run in runs:
                 _write_run(nc, run)
 
 
 def _write_run(nc, run: CampaignRun) -> None:
+    from pipeline.io.cf import long_name_for
+
     group = nc.createGroup(run.run_id)
     group.createDimension("time", len(run.time))
     time = group.createVariable("time", "f8", ("time",))
     time[:] = run.time
     time.units = "s"
+    time.long_name = "time since the start of the run"
     for name, unit in SIGNAL_UNITS.items():
         # 5 significant digits: finer than any DAQ channel's noise, and it lets zlib compress the noise.
         var = group.createVariable(name, "f4", ("time",), zlib=True, complevel=4, significant_digits=5)
         var[:] = run.signals[name]
         var.units = unit
+        var.long_name = long_name_for(name) or name
     meta = run.meta
     group.setncatts({
         "generators": np.int32(meta.generators), "frequency_hz": float(meta.frequency_hz),

@@ -23,6 +23,7 @@ from pipeline.control.baselines.evaluation import attenuation_curve, evaluate_co
 from pipeline.control.baselines.figures import plot_chirp_attenuation, plot_reduction_bars
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.io.atomic import atomic_path, write_json
+from pipeline.progress import logger, progress
 
 
 def design_checks(evaluations: list[dict], family: str, damper_cfg) -> dict:
@@ -133,6 +134,8 @@ def main(argv=None) -> None:
     models = {v: load_ase_model(model_path(REPO_ROOT / cfg.paths.models, v)) for v in settings.check_airspeeds}
     design_model = models[settings.design_airspeed]
     first_mode = first_bending_frequency(design_model, settings.first_mode_band_hz)
+    log = logger("baselines")
+    log.info("designing the baselines at %g m/s", settings.design_airspeed)
     baselines = design_all(settings, models)
 
     out_dir = REPO_ROOT / "data" / "baselines"
@@ -140,7 +143,7 @@ def main(argv=None) -> None:
     chash = config_hash(cfg.baselines)
     entries, paths = {}, {}
     curves = {v: {} for v in settings.check_airspeeds}
-    for b in baselines:
+    for b in progress(baselines, "linear checks and attenuation curves", "baselines"):
         linear = [evaluate_controller(b.controller, models[v], settings, first_mode, cfg.gust)
                   for v in settings.check_airspeeds]
         entries[b.name] = {
@@ -160,7 +163,7 @@ def main(argv=None) -> None:
 
         cmp_cfg = comparison_config(cfg, cfg.baselines.verification.harmonic_frequencies_hz)
         plant = verification_plant(cmp_cfg, REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file))
-        for b in baselines:
+        for b in progress(baselines, "nonlinear verification scenarios", "baselines"):
             scenarios_start = time.perf_counter()
             metrics, datasets = run_verification_scenarios(b.name, b.controller, models, plant, cmp_cfg)
             entries[b.name]["verification"] = {"plant": plant.describe()["plant"],
