@@ -371,6 +371,9 @@ train:
       noise_scale:
       - 1.0
       - 1.0
+      loop_gain_db:
+      - 0.0
+      - 0.0
   robust:
     randomise_airspeed: false
     airspeeds_ms:

@@ -185,11 +185,13 @@ def test_per_run_parameters_equal_separate_banks():
     play = np.array([[0.5, 1.0], [1.5, 0.0]]) * DEG
     cmd = np.cumsum(np.random.default_rng(3).normal(0, 1.5 * DEG, size=(1500, 2)), axis=0)
     bank = ActuatorBank(nominal, DT, n_runs=3, n_flaps=2)
-    bank.vary_runs(np.array([0, 2]), time_constant_s=tau, rate_limit_rads=rate, backlash_rad=play)
+    gain = np.array([[0.5, 1.0], [2.0, 1.4]])
+    bank.vary_runs(np.array([0, 2]), time_constant_s=tau, rate_limit_rads=rate, backlash_rad=play, scaling=gain)
     assert bank.varies_by_run
     varied = np.array([bank.step(np.ascontiguousarray(np.broadcast_to(c, (3, 2)))) for c in cmd])
     for run, row in ((0, 0), (2, 1)):
-        own = nominal.with_values(time_constant_s=tau[row], rate_limit_rads=rate[row], backlash_rad=play[row])
+        own = nominal.with_values(time_constant_s=tau[row], rate_limit_rads=rate[row], backlash_rad=play[row],
+                                  scaling=gain[row])
         np.testing.assert_allclose(varied[:, run], run_bank(own, cmd)[:, 0], rtol=0, atol=1e-15)
     np.testing.assert_allclose(varied[:, 1], run_bank(nominal, cmd)[:, 0], rtol=0, atol=1e-15)
     with pytest.raises(ValueError, match="vary_runs takes"):

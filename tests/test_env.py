@@ -313,10 +313,13 @@ def test_effect_scatter_draws_each_episode_within_its_spread(model):
 
     task = make_task(model)
     nominal = TrainingEffects(TABLE1, 0.003, 0.5)
-    scattered = TrainingEffects(TABLE1, 0.003, 0.5, EffectScatter(time_constant=0.3, noise_scale=(0.0, 2.0)))
+    scattered = TrainingEffects(TABLE1, 0.003, 0.5, EffectScatter(time_constant=0.3, noise_scale=(0.0, 2.0),
+                                                                  loop_gain_db=(-3.0, 6.0)))
     vec = GLAVecEnv([training_plant(model, task)], task, 16, stagger=False, effects=scattered, seed=1)
     tau = -task.dt / np.log(vec.sim._actuators._pole)             # per copy and flap
     assert tau.shape == (16, 2) and np.all(np.abs(tau / 0.011 - 1.0) <= 0.3 + 1e-12) and np.ptp(tau) > 0.002
+    gain_db = 20 * np.log10(vec.sim._actuators._scaling)
+    assert np.all((gain_db >= -3.0 - 1e-9) & (gain_db <= 6.0 + 1e-9)) and np.ptp(gain_db) > 4.0
     scale = vec.sim._sensors._noise_scale
     assert np.all((scale >= 0.0) & (scale <= 2.0)) and np.ptp(scale) > 0.5
     first_draw = tau.copy()

@@ -89,6 +89,7 @@ plant:
     rate_limit: 0.0                       #   rate limit x U(1 - r, 1 + r)
     backlash: 0.0                         #   backlash x U(1 - r, 1 + r)
     noise_scale: [1.0, 1.0]               #   noise level x U(lo, hi)
+    loop_gain_db: [0.0, 0.0]              #   actuator deflection per command x 10^(U(lo, hi)/20): gain margin
 
 # Robust training options (off by default: the paper trained on the linear model only).
 robust:

@@ -27,13 +27,17 @@ class EffectScatter:
 
     Relative spreads ``r`` draw a factor uniformly in ``[1 - r, 1 + r]`` on the nominal value of each flap
     (``time_constant``, ``rate_limit``, ``backlash``); ``noise_scale = (lo, hi)`` draws the accelerometer noise
-    level as a factor in ``[lo, hi]`` of the nominal one. Zero spreads and ``(1, 1)`` are no randomisation.
+    level as a factor in ``[lo, hi]`` of the nominal one; ``loop_gain_db = (lo, hi)`` draws the actuator's
+    deflection per command (its scaling) log-uniformly between ``lo`` and ``hi`` dB of the nominal -- a policy
+    that learns to stay stable for loop gains up to ``hi`` dB has that much gain margin by construction. Zero
+    spreads and ``(1, 1)`` / ``(0, 0)`` are no randomisation.
     """
 
     time_constant: float = 0.0
     rate_limit: float = 0.0
     backlash: float = 0.0
     noise_scale: tuple[float, float] = (1.0, 1.0)
+    loop_gain_db: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self):
         for name in ("time_constant", "rate_limit", "backlash"):
@@ -42,10 +46,13 @@ class EffectScatter:
         lo, hi = self.noise_scale
         if not 0.0 <= lo <= hi:
             raise ValueError(f"noise_scale must be 0 <= lo <= hi, got {self.noise_scale}")
+        if not self.loop_gain_db[0] <= self.loop_gain_db[1]:
+            raise ValueError(f"loop_gain_db must be lo <= hi, got {self.loop_gain_db}")
 
     @property
     def actuators_vary(self) -> bool:
-        return self.time_constant > 0 or self.rate_limit > 0 or self.backlash > 0
+        return (self.time_constant > 0 or self.rate_limit > 0 or self.backlash > 0
+                or self.loop_gain_db != (0.0, 0.0))
 
     @property
     def noise_varies(self) -> bool:
@@ -287,6 +294,10 @@ class BatchedGLASimulator:
                 nominal = params.per_flap(name, n_a)
                 if spread > 0 and nominal is not None:
                     values[name] = nominal * factor(spread)
+            if scatter.loop_gain_db != (0.0, 0.0):
+                nominal = params.per_flap("scaling", n_a)
+                gain_db = rng.uniform(*scatter.loop_gain_db, size=(n, n_a))
+                values["scaling"] = (1.0 if nominal is None else nominal) * 10.0 ** (gain_db / 20.0)
             self._actuators.vary_runs(copies, **values)
         if self._sensors is not None and scatter.noise_varies:
             self._sensors.scale_noise(copies, rng.uniform(*scatter.noise_scale, size=n))

@@ -383,7 +383,15 @@ def _effect_scatter(node) -> EffectScatter:
     except (TypeError, ValueError):
         raise ConfigError("train.plant.scatter.noise_scale", "noise_scale", "[lo, hi] with 0 <= lo <= hi",
                           repr(scale)) from None
-    return EffectScatter(noise_scale=(lo, hi), **values)
+    gain = node.get("loop_gain_db", [0.0, 0.0])
+    try:
+        g_lo, g_hi = (float(v) for v in gain)
+        if not g_lo <= g_hi:
+            raise ValueError
+    except (TypeError, ValueError):
+        raise ConfigError("train.plant.scatter.loop_gain_db", "loop_gain_db", "[lo, hi] dB with lo <= hi",
+                          repr(gain)) from None
+    return EffectScatter(noise_scale=(lo, hi), loop_gain_db=(g_lo, g_hi), **values)
 
 
 def train_policy(cfg, models: list[ASEModel], actuator_set: str | None = None,

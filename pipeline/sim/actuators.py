@@ -311,7 +311,7 @@ class ActuatorBank:
         self._change = np.empty(shape)  # scratch arrays, so that a step allocates only its result
         self._limited = np.empty(shape)
 
-    VARIABLE_PER_RUN = ("time_constant_s", "rate_limit_rads", "backlash_rad")
+    VARIABLE_PER_RUN = ("time_constant_s", "rate_limit_rads", "backlash_rad", "scaling")
     """Parameters :meth:`vary_runs` can set run by run (the others stay per flap)."""
 
     @property
@@ -332,10 +332,15 @@ class ActuatorBank:
             raise ValueError(f"vary_runs takes {self.VARIABLE_PER_RUN}, got {sorted(unknown)}")
         shape = (self.n_runs, self.n_flaps)
         per_run = lambda a: a if a.ndim == 2 else np.broadcast_to(a, shape).copy()  # noqa: E731
+        if "scaling" in values:
+            self._scaling = per_run(self._scaling)
+            self._scaling[runs] = np.asarray(values["scaling"], float)
+            self._use_scaling = True
         if "time_constant_s" in values and self._use_lag:
             self._pole = per_run(self._pole)
             tau = np.asarray(values["time_constant_s"], float)
             self._pole[runs] = lag_pole(tau.ravel(), self.dt, tau.size).reshape(tau.shape)
+        if "time_constant_s" in values or "scaling" in values:
             self._lag_input_gain = (1.0 - self._pole) * self._scaling
         if "rate_limit_rads" in values and self._use_rate_limit:
             self._max_step = per_run(self._max_step)
@@ -346,7 +351,8 @@ class ActuatorBank:
             self._half_backlash = per_run(self._half_backlash)
             self._half_backlash[runs] = np.where(self._half_backlash[runs] > 0,
                                                  0.5 * np.asarray(values["backlash_rad"], float), 0.0)
-        if self._pole.ndim == 1 and (self._max_step.ndim == 2 or self._half_backlash.ndim == 2):
+        if self._pole.ndim == 1 and (self._max_step.ndim == 2 or self._half_backlash.ndim == 2
+                                     or self._scaling.ndim == 2):
             self._pole = per_run(self._pole)  # one flag (varies_by_run) for "some parameter is per run"
 
     def clear_runs(self, runs: np.ndarray) -> None:
