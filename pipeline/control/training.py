@@ -12,7 +12,6 @@ from __future__ import annotations
 import copy
 
 import math
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -172,7 +171,7 @@ class TrainingMonitor(BaseCallback):
 
     def __init__(self, run: TrainingRun, total_steps: int, progress_every_s: float, moving_average: int,
                  checkpoint_fn: Callable | None, n_checkpoints: int, log_metrics: Callable | None = None,
-                 stream=sys.stderr, n_loss_points: int = 200):
+                 stream=None, n_loss_points: int = 200):
         super().__init__()
         self.run, self.total_steps = run, total_steps
         self.progress_every_s, self.moving_average = progress_every_s, moving_average
@@ -238,9 +237,15 @@ class TrainingMonitor(BaseCallback):
         n_steps = self.run.task.n_steps
         last = self.run.history[-1] if self.run.history else None
         reward = f" reward {last['reward']:.0f} WRBM p2p {last['wrbm_p2p']:.1f}" if last else ""
-        print(f"[train] episodes {done / n_steps:6.1f}/{self.total_steps / n_steps:.0f}  env steps {done:,}  "
-              f"{rate:,.0f} steps/s  updates {self.model._n_updates:,}  elapsed {elapsed:.0f} s  "
-              f"ETA {eta:.0f} s{reward}", file=self.stream, flush=True)
+        line = (f"episodes {done / n_steps:6.1f}/{self.total_steps / n_steps:.0f}  env steps {done:,}  "
+                f"{rate:,.0f} steps/s  updates {self.model._n_updates:,}  elapsed {elapsed:.0f} s  "
+                f"ETA {eta:.0f} s{reward}")
+        if self.stream is None:   # the stage's logger (stderr, or a Hydra job's log), see pipeline.progress
+            from pipeline.progress import logger
+
+            logger("train").info("%s", line)
+        else:
+            print(f"[train] {line}", file=self.stream, flush=True)
 
 
 def chirp_checkpoint(ase_model: ASEModel, task: GLATask, check_models: list[ASEModel] | None = None,
@@ -355,7 +360,7 @@ def selection_from_config(cfg) -> SelectionSettings:
     return SelectionSettings(mode, Gates.from_config(gates_node), str(on_no_pass))
 
 
-def select_policy(run: "TrainingRun", selection: str | SelectionSettings, stream=sys.stderr) -> dict:
+def select_policy(run: "TrainingRun", selection: str | SelectionSettings, stream=None) -> dict:
     """Choose the policy to export and load its weights into ``run.model.actor``; returns what was chosen.
 
     ``final``: the actor at the end of training. ``last_stable``: the latest checkpoint whose linearised closed
@@ -364,7 +369,8 @@ def select_policy(run: "TrainingRun", selection: str | SelectionSettings, stream
     that is unstable only at a high-frequency mode, where the limit cycle is tiny (docs/training.md).
     ``gates``: the latest checkpoint that passes every deployment gate (checkpoints carry ``gates_missed`` from
     :func:`chirp_checkpoint`); when none does, :class:`GatesNotPassed` names the gates the checkpoints missed, or
-    with ``on_no_pass: warn`` a loud warning goes to ``stream`` and the checkpoint that misses the fewest gates
+    with ``on_no_pass: warn`` a loud warning goes to ``stream`` (default: the stage's logger, shown also under
+    CI) and the checkpoint that misses the fewest gates
     (the latest of those) is exported, flagged ``selected_passes_gates: false``. The critics and the rest of the
     SB3 state stay those at the end of training.
     """
@@ -414,8 +420,14 @@ def _select_by_gates(run: "TrainingRun", settings: SelectionSettings, stream) ->
         if settings.on_no_pass == "fail":
             raise GatesNotPassed(message + " (train.selection.on_no_pass: warn exports it with a warning)")
         banner = "!" * 100
-        print(f"{banner}\nWARNING: {message}\nexporting checkpoint {i + 1} anyway "
-              f"(train.selection.on_no_pass: warn)\n{banner}", file=stream, flush=True)
+        text = (f"{banner}\nWARNING: {message}\nexporting checkpoint {i + 1} anyway "
+                f"(train.selection.on_no_pass: warn)\n{banner}")
+        if stream is None:
+            from pipeline.progress import logger
+
+            logger("train").warning("%s", text)
+        else:
+            print(text, file=stream, flush=True)
         reason = f"no checkpoint passes; fewest gates missed ({fewest}), latest of those (on_no_pass: warn)"
         passed = False
     c = checkpoints[i]
@@ -485,11 +497,19 @@ def _effect_scatter(node) -> EffectScatter:
     except (TypeError, ValueError):
         raise ConfigError("train.plant.scatter.noise_scale", "noise_scale", "[lo, hi] with 0 <= lo <= hi",
                           repr(scale)) from None
-    return EffectScatter(noise_scale=(lo, hi), **values)
+    gain = node.get("loop_gain_db", [0.0, 0.0])
+    try:
+        g_lo, g_hi = (float(v) for v in gain)
+        if not g_lo <= g_hi:
+            raise ValueError
+    except (TypeError, ValueError):
+        raise ConfigError("train.plant.scatter.loop_gain_db", "loop_gain_db", "[lo, hi] dB with lo <= hi",
+                          repr(gain)) from None
+    return EffectScatter(noise_scale=(lo, hi), loop_gain_db=(g_lo, g_hi), **values)
 
 
 def train_policy(cfg, models: list[ASEModel], actuator_set: str | None = None,
-                 log_metrics: Callable | None = None, sb3_logger=None, stream=sys.stderr,
+                 log_metrics: Callable | None = None, sb3_logger=None, stream=None,
                  check_models: list[ASEModel] | None = None, identified_path=None,
                  gate_plant=None) -> TrainingRun:
     """Validate the configuration, then train one policy on ``models[0]`` (all of them with airspeed randomisation).

@@ -2,8 +2,8 @@
 
 Reads ``params.yaml`` (``baselines``, ``gust``, ``verify``, ``actuators``, ``paths``, ``mlflow``), the ASE
 models at the check airspeeds and the identified actuator parameters; writes one controller file per
-baseline (``data/baselines/<name>.npz``), ``metrics/baselines.json`` (design, linear checks, verification
-scenarios on the nonlinear plant), the figures under ``plots/baselines/`` and one MLflow run per baseline
+baseline (``data/baselines/<name>.npz``), ``data/baselines/summary.json`` (design, linear checks, verification
+scenarios on the nonlinear plant) and its headline ``metrics/baselines.json`` (:data:`HEADLINE_ENTRY`), the figures under ``plots/baselines/`` and one MLflow run per baseline
 (tag ``stage=baselines``). Run: ``python -m pipeline.control.baselines [--no-mlflow] [--no-verification]``.
 """
 
@@ -23,6 +23,7 @@ from pipeline.control.baselines.evaluation import attenuation_curve, evaluate_co
 from pipeline.control.baselines.figures import plot_chirp_attenuation, plot_reduction_bars
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.io.atomic import atomic_path, write_json
+from pipeline.progress import logger, progress
 
 
 def design_checks(evaluations: list[dict], family: str, damper_cfg) -> dict:
@@ -63,6 +64,26 @@ def plot_attenuation(curves: dict[str, tuple], airspeed: float, target: Path) ->
     with atomic_path(target) as tmp:
         fig.savefig(tmp, dpi=120)
     plt.close(fig)
+
+
+#: The full summary (design details, every check, every verification number) beside the controllers.
+SUMMARY_FILE = "summary.json"
+#: What ``metrics/baselines.json`` keeps of each baseline's entry (the rest is in :data:`SUMMARY_FILE` under the
+#: same key path): what the controllers stage reads (family, set, file, synthesis time), the checks, the linear
+#: headline per airspeed and the nonlinear WRBM reductions.
+HEADLINE_ENTRY = {"family": True, "actuator_set": True, "controller_file": True, "config_hash": True,
+                  "design": ["wall_time_s"], "checks": True,
+                  "linear": {"*": ["airspeed_ms", "stable", "wrbm_reduction_pct_at_reference", "max_attenuation_db",
+                                   "max_amplification_db"]},
+                  "verification": [r"wrbm_reduction_pct_\w+hz_[12]gen(_linear_plant)?"]}
+
+
+def headline_summary(summary: dict) -> dict:
+    """The metrics file's part of the stage summary (see :data:`HEADLINE_ENTRY`)."""
+    from pipeline.io.headline import select
+
+    return {**{k: v for k, v in summary.items() if k != "controllers"},
+            "controllers": select(summary["controllers"], {"*": HEADLINE_ENTRY})}
 
 
 def log_to_mlflow(cfg, entries: dict, controller_paths: dict[str, Path]) -> None:
@@ -113,6 +134,8 @@ def main(argv=None) -> None:
     models = {v: load_ase_model(model_path(REPO_ROOT / cfg.paths.models, v)) for v in settings.check_airspeeds}
     design_model = models[settings.design_airspeed]
     first_mode = first_bending_frequency(design_model, settings.first_mode_band_hz)
+    log = logger("baselines")
+    log.info("designing the baselines at %g m/s", settings.design_airspeed)
     baselines = design_all(settings, models)
 
     out_dir = REPO_ROOT / "data" / "baselines"
@@ -120,7 +143,7 @@ def main(argv=None) -> None:
     chash = config_hash(cfg.baselines)
     entries, paths = {}, {}
     curves = {v: {} for v in settings.check_airspeeds}
-    for b in baselines:
+    for b in progress(baselines, "linear checks and attenuation curves", "baselines"):
         linear = [evaluate_controller(b.controller, models[v], settings, first_mode, cfg.gust)
                   for v in settings.check_airspeeds]
         entries[b.name] = {
@@ -140,7 +163,7 @@ def main(argv=None) -> None:
 
         cmp_cfg = comparison_config(cfg, cfg.baselines.verification.harmonic_frequencies_hz)
         plant = verification_plant(cmp_cfg, REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file))
-        for b in baselines:
+        for b in progress(baselines, "nonlinear verification scenarios", "baselines"):
             scenarios_start = time.perf_counter()
             metrics, datasets = run_verification_scenarios(b.name, b.controller, models, plant, cmp_cfg)
             entries[b.name]["verification"] = {"plant": plant.describe()["plant"],
@@ -162,7 +185,8 @@ def main(argv=None) -> None:
     summary = {"first_mode_hz_design_airspeed": first_mode, "design_airspeed_ms": settings.design_airspeed,
                "reference_frequency_hz": settings.reference_hz, "controllers": entries,
                "stage_wall_s": round(time.perf_counter() - start, 3)}
-    write_json(REPO_ROOT / cfg.paths.metrics / "baselines.json", summary)
+    write_json(out_dir / SUMMARY_FILE, summary)
+    write_json(REPO_ROOT / cfg.paths.metrics / "baselines.json", headline_summary(summary))
     for name, e in entries.items():
         red = ", ".join(f"{x['airspeed_ms']:g}: {x['wrbm_reduction_pct_at_reference']:.1f}%" for x in e["linear"])
         ver = e.get("verification", {})
