@@ -80,7 +80,7 @@ def test_rig_and_identify_stages_write_their_outputs(tmp_path):
         for label, *_ in METRIC_PARAMETERS:
             assert entry[label]["within_bound"], (flap, label, entry[label])
     assert sorted(p.name for p in (tmp_path / "plots" / "identify").iterdir()) == \
-        [f"{flap}.png" for flap in cfg.actuators.flaps]
+        sorted(f"{flap}.{ext}" for flap in cfg.actuators.flaps for ext in ("png", "svg"))   # PNG and SVG
     import xarray as xr
 
     frf = xr.open_dataset(tmp_path / "act" / "fits.nc", group="flap4/frf")

@@ -106,13 +106,9 @@ def accuracy_metrics(result: FlapIdentification, truth: dict[str, float] | None,
 def plot_identification(record: RigRecord, result: FlapIdentification, datasets: dict[str, xr.Dataset],
                         target: str | Path) -> None:
     """Fig. 2-style summary: FRF gain and phase, static calibration, steps, backlash hysteresis."""
-    import matplotlib
+    from pipeline.plotting import pyplot, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from pipeline.io.atomic import atomic_path
-
+    plt = pyplot()
     deg = 180.0 / math.pi
     fig, axes = plt.subplots(2, 3, figsize=(15, 8.5))
     frf = datasets["frf"]
@@ -124,14 +120,14 @@ def plot_identification(record: RigRecord, result: FlapIdentification, datasets:
     ax = axes[1, 0]
     ax.semilogx(frf.frequency, frf.measured_phase * deg, "o", label="measured")
     ax.semilogx(frf.frequency, frf.fitted_phase * deg, "-", label="fit")
-    ax.set(xlabel="frequency [Hz]", ylabel="phase_deg [deg]")
+    ax.set(xlabel="frequency [Hz]", ylabel="phase [deg]")
     static = datasets["static"]
     ax = axes[0, 1]
     ax.plot(static.command * deg, static.measured * deg, "o", ms=4, label="laser")
     ax.plot(static.command * deg, static.hall * deg, "x", ms=4, label="Hall")
     order = np.argsort(static.command.values, kind="stable")
     ax.plot(static.command[order] * deg, static.fitted[order] * deg, "-", lw=1, label="fit")
-    ax.set(xlabel="command_deg [deg]", ylabel="deflection_deg [deg]", title="static calibration")
+    ax.set(xlabel="commanded deflection [deg]", ylabel="measured deflection [deg]", title="static calibration")
     ax.legend()
     ax = axes[0, 2]
     for step in result.steps:
@@ -142,19 +138,19 @@ def plot_identification(record: RigRecord, result: FlapIdentification, datasets:
         t_ms = (rig_test.time[window] - step.step_time_s) * 1e3
         ax.plot(t_ms, getattr(rig_test, datasets["step"].attrs["deflection_sensor"])[window] * deg, lw=1)
     ax.axvline(result.params["dead_time_s"] * 1e3, color="k", ls="--", lw=0.8, label="dead time")
-    ax.set(xlabel="time after step [ms]", ylabel="deflection_deg [deg]", title="steps (rate limit, dead time)")
+    ax.set(xlabel="time after the step [ms]", ylabel="flap deflection [deg]", title="steps (rate limit, dead time)")
     ax.legend()
     step_data = datasets["step"]
     ax = axes[1, 1]
     ax.plot(step_data.time, step_data.measured * deg, lw=0.8, label="measured")
     ax.plot(step_data.time, step_data.fitted * deg, lw=0.8, ls="--", label="identified model")
-    ax.set(xlabel="time [s]", ylabel="deflection_deg [deg]", title="step test, whole record")
+    ax.set(xlabel="time [s]", ylabel="flap deflection [deg]", title="step test, whole record")
     ax.legend()
     cyclic = datasets["cyclic"]
     ax = axes[1, 2]
     ax.plot(cyclic.command * deg, cyclic.measured * deg, ".", ms=1, label="measured")
     ax.plot(cyclic.command * deg, cyclic.fitted * deg, "-", lw=0.8, label="identified model")
-    ax.set(xlabel="command_deg [deg]", ylabel="deflection_deg [deg]", title="cyclic test (backlash)")
+    ax.set(xlabel="commanded deflection [deg]", ylabel="measured deflection [deg]", title="cyclic test (backlash)")
     ax.legend()
     p = result.params
     fig.suptitle(f"{record.flap} ({record.source}): tau = {p['time_constant_s'] * 1e3:.2f} ms, "
@@ -162,6 +158,4 @@ def plot_identification(record: RigRecord, result: FlapIdentification, datasets:
                  f"rate = {p['rate_limit_rads'] * deg:.0f} deg/s, backlash = {p['backlash_rad'] * deg:.2f} deg, "
                  f"scaling = {p['scaling']:.4f}")
     fig.tight_layout()
-    with atomic_path(target) as tmp:
-        fig.savefig(tmp, dpi=110)
-    plt.close(fig)
+    save_figure(fig, target)

@@ -68,20 +68,32 @@ def reduction_bars(table: xr.Dataset, target: Path) -> None:
 
 
 def one_minus_cos_overlay(one_minus_cos: xr.Dataset, kinds, gradient_m: float, target: Path) -> None:
-    """WRBM time history of the 1-cos gust of gradient ``gradient_m``: open loop and every controller."""
+    """WRBM time history of the 1-cos gust of gradient ``gradient_m`` as small multiples: one panel per
+    controller (SAC policies first, then the baselines), each against the same open-loop response, on shared
+    axes -- twelve overlaid lines could not be told apart."""
     plt = pyplot()
     names = list(one_minus_cos.controller.values)
-    styles = _styles(names, kinds)
+    order = [n for n, k in zip(names, kinds) if k == "sac"] + [n for n, k in zip(names, kinds) if k != "sac"]
+    kind_of = dict(zip(names, kinds))
     sel = one_minus_cos.sel(gradient=gradient_m)
-    fig, ax = plt.subplots(figsize=(9, 5))
-    ax.plot(sel.time, sel.wrbm_open, color="k", lw=2.2, label="open loop")
-    for name in names:
-        ax.plot(sel.time, sel.wrbm.sel(controller=name), label=name, **styles[name])
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("WRBM [N m]")
-    ax.set_title(f"1-cos gust, H = {gradient_m:g} m, nonlinear plant (SAC solid, baselines dashed)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    n_cols = min(4, len(order))
+    n_rows = -(-len(order) // n_cols)
+    fig, axes = plt.subplots(n_rows, n_cols, figsize=(2.6 * n_cols + 0.6, 2.0 * n_rows + 0.8), sharex=True,
+                             sharey=True, squeeze=False)
+    for ax, name in zip(axes.flat, order):
+        ax.plot(sel.time, sel.wrbm_open, color="0.6", lw=1.0, label="open loop")
+        ax.plot(sel.time, sel.wrbm.sel(controller=name), color="C0" if kind_of[name] == "sac" else "C1", lw=1.2,
+                label="closed loop")
+        ax.set_title(f"{name} ({'SAC' if kind_of[name] == 'sac' else 'baseline'})", fontsize=8)
+    for ax in axes.flat[len(order):]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("root bending moment [N m]")
+    axes.flat[0].legend(loc="best")
+    fig.suptitle(f"1-cos gust of gradient H = {gradient_m:g} m on the nonlinear plant: open loop (grey) and each "
+                 "controller")
     fig.tight_layout()
     save_png(fig, target)
     plt.close(fig)

@@ -4,20 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from pipeline.plotting import pyplot, save_figure
 
-from pipeline.io.atomic import atomic_path  # noqa: E402
+plt = pyplot()   # Agg backend, the project's style (pipeline.plotting)
 
 
 def _save(fig, path: Path) -> Path:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def plot_training_statistics(history: list[dict], path: Path, title: str) -> Path:
@@ -42,20 +37,25 @@ def plot_training_statistics(history: list[dict], path: Path, title: str) -> Pat
 
 
 def plot_state_trajectories(checkpoints: list[dict], path: Path, title: str) -> Path:
-    """WRBM and acc_5a over the training chirp for the deterministic policy at each checkpoint (light = early)."""
+    """WRBM and acc_5a over the training chirp for the deterministic policy at each checkpoint (Fig. 6): one
+    colour per checkpoint on a colour ramp (viridis: dark = early, yellow = late) with a colour bar in millions of
+    environment steps."""
+    import matplotlib as mpl
+
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    n = len(checkpoints)
-    for i, c in enumerate(checkpoints):
-        shade = str(0.85 - 0.85 * (i + 1) / n)
-        label = f"{c['env_steps'] / 1e6:.1f} M steps"
-        axes[0].plot(c["time"], c["wrbm"], color=shade, lw=0.6, label=label)
-        axes[1].plot(c["time"], c["acc_5a"], color=shade, lw=0.6)
-    axes[0].set_ylabel("WRBM [N m]")
-    axes[1].set_ylabel("acc 5a [m/s^2]")
-    axes[1].set_xlabel("time [s]")
-    axes[0].legend(fontsize=7, ncol=3, loc="upper left")
-    axes[0].set_title(title)
+    steps = np.array([c["env_steps"] for c in checkpoints], dtype=float) / 1e6
+    norm = mpl.colors.Normalize(vmin=0.0, vmax=float(steps.max()) if steps.size else 1.0)
+    cmap = mpl.colormaps["viridis"]
+    for c, s in zip(checkpoints, steps):
+        axes[0].plot(c["time"], c["wrbm"], color=cmap(norm(s)), lw=0.7)
+        axes[1].plot(c["time"], c["acc_5a"], color=cmap(norm(s)), lw=0.7)
+    axes[0].set_ylabel("root bending moment [N m]")
+    axes[1].set_ylabel("acceleration at sensor 5a [m/s²]")
+    axes[1].set_xlabel("time in the training chirp [s]")
+    axes[0].set_title(f"{title}: deterministic policy at each checkpoint")
     fig.tight_layout()
+    bar = fig.colorbar(mpl.cm.ScalarMappable(norm=norm, cmap=cmap), ax=list(axes), pad=0.02)
+    bar.set_label("training progress [million environment steps]")
     return _save(fig, path)
 
 

@@ -5,21 +5,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from pipeline.io.ase_model import ASEModel, FLAP_NAMES, ROOT_LOAD_NAMES
+from pipeline.plotting import pyplot, save_figure
 
-from pipeline.io.ase_model import ASEModel, FLAP_NAMES, ROOT_LOAD_NAMES  # noqa: E402
-from pipeline.io.atomic import atomic_path  # noqa: E402
+plt = pyplot()   # Agg backend, the project's style (pipeline.plotting)
 
 
 def _save(fig, path: Path) -> Path:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def transmission_zeros(model: ASEModel, input_name: str, output_name: str) -> np.ndarray:

@@ -97,13 +97,18 @@ def controller_problems(parser: ReportParser, plots_root: Path, metrics_root: Pa
 
 
 def report_problems(html_text: str, plots_root: Path, metrics_root: Path | None = None) -> list[str]:
-    """What is wrong with a report: figures on disk that are not embedded (or differ), sections marked missing,
+    """What is wrong with a report: figures on disk that are not embedded (or differ) or have no caption, sections
+    marked missing,
     and (with ``metrics_root``) an incomplete controller comparison (:func:`controller_problems`)."""
+    from pipeline.report.captions import caption
+
     parser = parse_report(html_text)
     problems = []
     for png in sorted(Path(plots_root).rglob("*.png")):
         name = str(png.relative_to(plots_root))
         src = parser.images.get(name)
+        if caption(name) is None:
+            problems.append(f"no caption for plots/{name} (pipeline/report/captions.py)")
         if src is None:
             problems.append(f"not embedded: plots/{name}")
         elif not src.startswith(DATA_URI_PREFIX) or base64.b64decode(src[len(DATA_URI_PREFIX):]) != png.read_bytes():

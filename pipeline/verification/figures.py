@@ -8,22 +8,19 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from pipeline.plotting import pyplot, save_figure
 
-from pipeline.io.atomic import atomic_path  # noqa: E402
+plt = pyplot()   # Agg backend, the project's style (pipeline.plotting)
+
 
 OPEN_STYLE = {"color": "0.55", "lw": 0.8, "label": "GLA inactive"}
 CLOSED_STYLE = {"color": "C0", "lw": 0.8, "label": "GLA active"}
 
 
 def _save(fig, path) -> None:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def chirp_time_histories(ds, path: Path) -> None:

@@ -7,22 +7,19 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from pipeline.io.atomic import atomic_path
 from pipeline.windtunnel.comparison import CLOSED, OPEN
 
 
 def _pyplot():
-    import matplotlib
+    from pipeline.plotting import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    return pyplot()
 
 
 def _save(fig, path: Path) -> None:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, bbox_inches="tight")
+    from pipeline.plotting import save_figure
+
+    save_figure(fig, path)
 
 
 def sweep_figure(stats: xr.Dataset, sim: xr.DataArray, generators: int, paper: dict | None, path: Path,

@@ -22,7 +22,7 @@ from pipeline.control.baselines.design import design_all, first_bending_frequenc
 from pipeline.control.baselines.evaluation import attenuation_curve, evaluate_controller
 from pipeline.control.baselines.figures import plot_chirp_attenuation, plot_reduction_bars
 from pipeline.io.ase_model import load_ase_model, model_path
-from pipeline.io.atomic import atomic_path, write_json
+from pipeline.io.atomic import write_json
 from pipeline.progress import logger, progress
 
 
@@ -41,11 +41,9 @@ def design_checks(evaluations: list[dict], family: str, damper_cfg) -> dict:
 
 def plot_attenuation(curves: dict[str, tuple], airspeed: float, target: Path) -> None:
     """Open- and closed-loop |WRBM / gust| of every baseline at one airspeed (PNG)."""
-    import matplotlib
+    from pipeline.plotting import pyplot, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, (ax_mag, ax_ratio) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
     f, open_loop, _ = next(iter(curves.values()))
     ax_mag.semilogy(f, open_loop, "k", lw=2, label="open loop")
@@ -61,9 +59,7 @@ def plot_attenuation(curves: dict[str, tuple], airspeed: float, target: Path) ->
     for ax in (ax_mag, ax_ratio):
         ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    with atomic_path(target) as tmp:
-        fig.savefig(tmp, dpi=120)
-    plt.close(fig)
+    save_figure(fig, target)
 
 
 #: The full summary (design details, every check, every verification number) beside the controllers.

@@ -6,23 +6,16 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.io.atomic import atomic_path
 
 
-def pyplot():
-    """``matplotlib.pyplot`` with the non-interactive Agg backend (stages run without a display)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+from pipeline.plotting import pyplot  # noqa: E402,F401  (the figures' pyplot, project style)
 
 
 def save_png(fig, target: Path) -> None:
-    """Write ``fig`` as a 120 dpi PNG, atomically."""
-    with atomic_path(target) as tmp:
-        fig.savefig(tmp, dpi=120)
+    """Write ``fig`` as PNG and SVG in the project's style (:func:`pipeline.plotting.save_figure`)."""
+    from pipeline.plotting import save_figure
+
+    save_figure(fig, target)
 
 
 def plot_reduction_bars(entries: dict, reference_hz: float, target: Path) -> None:
