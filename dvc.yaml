@@ -150,6 +150,7 @@ stages:
         - data/models/ase_50ms.nc
         - pipeline/control/train.py
         - pipeline/control/training.py
+        - pipeline/control/fast_sac.py
         - pipeline/control/task.py
         - pipeline/control/simulator.py
         - pipeline/control/env.py

@@ -65,12 +65,65 @@ def _actor_weights(cfg):
            [p.detach().clone() for p in run.model.critic.parameters()]
 
 
-def test_same_config_and_seed_give_the_same_weights():
-    cfg = compose_config(TINY + ["train.sac.episodes=4", "train.checkpoints=0"])
+@pytest.mark.parametrize("backend", ["sb3", "fast"])
+def test_same_config_and_seed_give_the_same_weights(backend):
+    short = TINY + ["train.sac.episodes=4", "train.checkpoints=0", f"train.backend={backend}"]
+    cfg = compose_config(short)
     first, second = _actor_weights(cfg), _actor_weights(cfg)
     assert all(th.equal(a, b) for a, b in zip(first, second))
-    other = _actor_weights(compose_config(TINY + ["train.sac.episodes=4", "train.checkpoints=0", "seed=1"]))
+    other = _actor_weights(compose_config(short + ["seed=1"]))
     assert not all(th.equal(a, b) for a, b in zip(first, other))
+
+
+def test_fast_backend_stage_logs_and_exports_the_same_bytes_twice(tmp_path, monkeypatch):
+    """train.backend=fast through the stage: SB3's loss keys reach MLflow, the exports load, and the same
+    config and seed give byte-identical policy files."""
+    import mlflow
+
+    from pipeline.control.train import run_stage
+
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
+    files = {}
+    for name in ("a", "b"):
+        out = tmp_path / name
+        cfg = compose_config(TINY + ["train.backend=fast", f"paths.policies={out / 'policies'}",
+                                     f"paths.metrics={out / 'metrics'}", f"paths.plots={out / 'plots'}",
+                                     f"train.mlflow_artifacts={tmp_path / 'artifacts'}"])
+        metrics = run_stage(cfg, "flap4", [toy_ase_model()], params_file=None)
+        assert metrics["env_steps"] == 8 * 500 and metrics["gradient_updates"] > 0
+        policy = out / "policies" / "flap4"
+        files[name] = {f: (policy / f).read_bytes() for f in ("sac_model.zip", "actor_numpy.npz")}
+        files[name]["actor.pt"] = th.jit.load(policy / "actor.pt").state_dict()
+    # (actor.pt's bytes repeat across processes; inside one, TorchScript numbers re-scripted classes)
+    actor_a, actor_b = files["a"].pop("actor.pt"), files["b"].pop("actor.pt")
+    assert all(th.equal(actor_a[k], actor_b[k]) for k in actor_a)
+    assert files["a"] == files["b"]
+    assert load_controller(tmp_path / "a" / "policies" / "flap4" / "actor_numpy.npz").command_names == \
+        ("flap4_cmd",)
+    mlflow.set_tracking_uri(f"sqlite:///{tmp_path / 'mlflow.db'}")
+    run = mlflow.search_runs(experiment_names=[str(cfg.mlflow.experiment)], output_format="list")[0]
+    assert {"train_actor_loss", "train_critic_loss", "train_ent_coef", "train_ent_coef_loss",
+            "episode_reward", "episode_q0"} <= set(run.data.metrics)
+
+
+def test_fast_backend_trains_several_seeds_together_and_saves_a_loadable_sb3_model(tmp_path):
+    from pipeline.control.export import save_sb3_model
+    from pipeline.control.training import GLASAC, train_policies
+
+    cfg = compose_config(TINY + ["train.backend=fast", "train.checkpoints=1"])
+    runs = train_policies(cfg, [toy_ase_model()], "flap4", [0, 1, 2], stream=open("/dev/null", "w"))
+    assert [r.ensemble_size for r in runs] == [3, 3, 3]
+    assert all(r.env_steps == 8 * 500 and len(r.history) >= 4 and len(r.checkpoints) == 1 for r in runs)
+    weights = [th.cat([p.flatten() for p in r.model.actor.parameters()]) for r in runs]
+    assert not th.equal(weights[0], weights[1]) and not th.equal(weights[1], weights[2])
+    # the seed-0 member alone: a different (but equally valid) random stream, same initial networks
+    alone = train_policies(cfg, [toy_ase_model()], "flap4", [0], stream=open("/dev/null", "w"))[0]
+    assert alone.ensemble_size == 1 and alone.gradient_updates == runs[0].gradient_updates
+    save_sb3_model(runs[1].model, tmp_path / "model.zip")
+    loaded = GLASAC.load(tmp_path / "model.zip", device="cpu")
+    assert loaded._n_updates == runs[1].gradient_updates and loaded.num_timesteps == 8 * 500
+    assert all(th.equal(a, b) for a, b in zip(loaded.critic_target.parameters(),
+                                              runs[1].model.critic_target.parameters()))
 
 
 @pytest.mark.parametrize("override, key", [
@@ -82,10 +135,12 @@ def test_same_config_and_seed_give_the_same_weights():
     ("train.sac.initial_std=0", "train.sac.initial_std"),
     ("train.sac.odd_actor=maybe", "train.sac.odd_actor"),
     ("train.policy_selection=best", "train.policy_selection"),
+    ("train.backend=jax", "train.backend"),
+    ("train.backend=fast train.sac.n_step_returns=3", "train.sac.n_step_returns"),
 ])
 def test_bad_training_config_fails_before_training(override, key):
     with pytest.raises(ConfigError) as excinfo:
-        train_policy(compose_config(TINY + [override]), [toy_ase_model()], "flap4")
+        train_policy(compose_config(TINY + override.split()), [toy_ase_model()], "flap4")
     assert key in str(excinfo.value)
 
 

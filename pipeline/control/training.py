@@ -25,10 +25,11 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.utils import update_learning_rate
 from torch import nn
 
-from pipeline.control.env import GLAVecEnv, training_plant
+from pipeline.control.env import GLAVecEnv, staggered_offsets, training_plant
 from pipeline.control.export import numpy_actor_from_sb3
+from pipeline.control.fast_sac import LoopSchedule, SACEnsemble, train_ensemble
 from pipeline.control.policy import GLASACPolicy
-from pipeline.control.simulator import NonlinearBlocks
+from pipeline.control.simulator import BatchedGLASimulator, NonlinearBlocks
 from pipeline.control.task import GLATask, task_from_config
 from pipeline.io.ase_model import ASEModel
 from pipeline.io.errors import ConfigError
@@ -148,6 +149,7 @@ class TrainingRun:
     gradient_updates: int = 0
     episodes: float = 0.0
     selection: dict = field(default_factory=dict)   # which policy is exported (select_policy)
+    ensemble_size: int = 1                           # seeds trained together (train_wall_s is their total)
 
 
 class TrainingMonitor(BaseCallback):
@@ -155,15 +157,18 @@ class TrainingMonitor(BaseCallback):
 
     Only complete episodes enter the history: with staggered starts, each copy's first episode is partial.
     ``checkpoint_fn(model) -> dict`` runs ``n_checkpoints`` times, evenly over the training (incl. the end).
+    ``refresh_model()``, if given, is called before the monitor reads the model's networks (the fast backend
+    writes its current weights into the SB3 model then); ``label`` prefixes the progress lines.
     """
 
     def __init__(self, run: TrainingRun, total_steps: int, progress_every_s: float, moving_average: int,
                  checkpoint_fn: Callable | None, n_checkpoints: int, log_metrics: Callable | None = None,
-                 stream=sys.stderr):
+                 stream=sys.stderr, refresh_model: Callable | None = None, label: str = "train"):
         super().__init__()
         self.run, self.total_steps = run, total_steps
         self.progress_every_s, self.moving_average = progress_every_s, moving_average
         self.checkpoint_fn, self.log_metrics, self.stream = checkpoint_fn, log_metrics, stream
+        self.refresh_model, self.label = refresh_model, label
         self.checkpoint_at = [round(total_steps * (i + 1) / n_checkpoints) for i in range(n_checkpoints)] \
             if checkpoint_fn is not None and n_checkpoints > 0 else []
         self._start = self._last_print = 0.0
@@ -193,7 +198,12 @@ class TrainingMonitor(BaseCallback):
             self._checkpoint()
         self._print_progress(time.perf_counter())
 
+    def _refresh(self) -> None:
+        if self.refresh_model is not None:
+            self.refresh_model()
+
     def _record_episode(self, summary: dict) -> None:
+        self._refresh()
         history = self.run.history
         rewards = [h["reward"] for h in history[-(self.moving_average - 1):]] + [summary["reward"]]
         entry = {"episode": len(history) + 1, "env_steps": int(self.num_timesteps), "reward": summary["reward"],
@@ -207,6 +217,7 @@ class TrainingMonitor(BaseCallback):
                              step=entry["episode"])
 
     def _checkpoint(self) -> None:
+        self._refresh()
         result = self.checkpoint_fn(self.model)
         result["env_steps"] = int(self.num_timesteps)
         self.run.checkpoints.append(result)
@@ -221,7 +232,7 @@ class TrainingMonitor(BaseCallback):
         n_steps = self.run.task.n_steps
         last = self.run.history[-1] if self.run.history else None
         reward = f" reward {last['reward']:.0f} WRBM p2p {last['wrbm_p2p']:.1f}" if last else ""
-        print(f"[train] episodes {done / n_steps:6.1f}/{self.total_steps / n_steps:.0f}  env steps {done:,}  "
+        print(f"[{self.label}] episodes {done / n_steps:6.1f}/{self.total_steps / n_steps:.0f}  env steps {done:,}  "
               f"{rate:,.0f} steps/s  updates {self.model._n_updates:,}  elapsed {elapsed:.0f} s  "
               f"ETA {eta:.0f} s{reward}", file=self.stream, flush=True)
 
@@ -309,48 +320,204 @@ def select_policy(run: "TrainingRun", selection: str) -> dict:
             "selected_env_steps": checkpoints[i]["env_steps"]}
 
 
+BACKENDS = ("sb3", "fast")
+
+
+def check_backend(train_cfg) -> str:
+    """``train.backend`` (default ``sb3``) if it is one of :data:`BACKENDS`, else a :class:`ConfigError`."""
+    backend = train_cfg.get("backend", "sb3")
+    if backend not in BACKENDS:
+        raise ConfigError("train.backend", "backend", f"one of {BACKENDS}", repr(backend))
+    return str(backend)
+
+
 def train_policy(cfg, models: list[ASEModel], actuator_set: str | None = None,
                  log_metrics: Callable | None = None, sb3_logger=None, stream=sys.stderr,
                  check_models: list[ASEModel] | None = None) -> TrainingRun:
     """Validate the configuration, then train one policy on ``models[0]`` (all of them with airspeed randomisation).
 
     ``log_metrics(dict, step)`` receives the per-episode and checkpoint metrics (e.g. ``mlflow.log_metrics``);
-    ``sb3_logger`` (an SB3 ``Logger``) receives SB3's own losses and entropy coefficient.
+    ``sb3_logger`` (an SB3 ``Logger``) receives SB3's own losses and entropy coefficient. ``train.backend``
+    selects the learner: ``sb3`` (SB3's SAC) or ``fast`` (:mod:`pipeline.control.fast_sac`, the same SAC).
     """
+    return train_policies(cfg, models, actuator_set, [int(cfg.seed)], [log_metrics], [sb3_logger], stream,
+                          check_models)[0]
+
+
+def train_policies(cfg, models: list[ASEModel], actuator_set: str | None, seeds: list[int],
+                   log_metrics: list[Callable | None] | None = None, sb3_loggers: list | None = None,
+                   stream=sys.stderr, check_models: list[ASEModel] | None = None) -> list[TrainingRun]:
+    """One policy per seed of ``seeds`` (same configuration otherwise), as :func:`train_policy`.
+
+    With ``train.backend: fast`` the K seeds train together as one vectorised ensemble (one batched update
+    for all K agents, K x ``n_envs`` environment copies stepped together), which costs much less than K
+    separate trainings; with ``sb3`` they train one after the other. ``log_metrics`` and ``sb3_loggers``: one
+    entry per seed (or ``None``). Each run's ``train_wall_s`` is the wall time of the whole (ensemble)
+    training, ``ensemble_size`` the number of seeds trained together.
+    """
+    seeds = [int(v) for v in seeds]
+    if not seeds or len(set(seeds)) != len(seeds):
+        raise ValueError(f"seeds must be distinct and at least one: {seeds}")
+    log_metrics = list(log_metrics) if log_metrics is not None else [None] * len(seeds)
+    sb3_loggers = list(sb3_loggers) if sb3_loggers is not None else [None] * len(seeds)
+    if len(log_metrics) != len(seeds) or len(sb3_loggers) != len(seeds):
+        raise ValueError("log_metrics and sb3_loggers need one entry per seed")
     th.set_num_threads(1)
     # Small batched matrix products: BLAS threads only add synchronisation on a shared 2-core machine.
     blas_limit = threadpoolctl.threadpool_limits(1)
     try:
-        return _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_models)
+        setup = _TrainingSetup.from_config(cfg, models, actuator_set, check_models)
+        if setup.backend == "fast":
+            return _train_fast(setup, seeds, log_metrics, sb3_loggers, stream)
+        return [_train_sb3(setup, seed, log, logger, stream)
+                for seed, log, logger in zip(seeds, log_metrics, sb3_loggers)]
     finally:
         blas_limit.restore_original_limits()
 
 
-def _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_models=None) -> TrainingRun:
-    train_cfg = cfg.train
-    task = task_from_config(cfg, models[0].dt, actuator_set)
-    schedule = schedule_from_config(train_cfg)
-    selection = check_policy_selection(str(train_cfg.get("policy_selection", "final")))
-    robust = train_cfg.robust
-    nonlinear = NonlinearBlocks.from_config(cfg.actuators, task.dt) if robust.nonlinear_blocks else None
-    plant_models = models if robust.randomise_airspeed else models[:1]
-    plants = [training_plant(m, task) for m in plant_models]
-    seed = int(cfg.seed)
-    env = GLAVecEnv(plants, task, schedule.n_envs, stagger=schedule.stagger_starts, nonlinear=nonlinear, seed=seed)
-    model = build_agent(train_cfg, env, schedule, seed)
+@dataclass
+class _TrainingSetup:
+    """Everything a training needs from the configuration, validated before anything is trained."""
+
+    train_cfg: object
+    task: GLATask
+    schedule: Schedule
+    selection: str
+    backend: str
+    nonlinear: NonlinearBlocks | None
+    plants: list
+    checkpoint_fn: Callable
+
+    @classmethod
+    def from_config(cls, cfg, models, actuator_set, check_models) -> "_TrainingSetup":
+        train_cfg = cfg.train
+        task = task_from_config(cfg, models[0].dt, actuator_set)
+        schedule = schedule_from_config(train_cfg)
+        selection = check_policy_selection(str(train_cfg.get("policy_selection", "final")))
+        backend = check_backend(train_cfg)
+        robust = train_cfg.robust
+        nonlinear = NonlinearBlocks.from_config(cfg.actuators, task.dt) if robust.nonlinear_blocks else None
+        plant_models = models if robust.randomise_airspeed else models[:1]
+        plants = [training_plant(m, task) for m in plant_models]
+        return cls(train_cfg, task, schedule, selection, backend, nonlinear, plants,
+                   chirp_checkpoint(models[0], task, check_models))
+
+    def vec_env(self, seed: int) -> GLAVecEnv:
+        return GLAVecEnv(self.plants, self.task, self.schedule.n_envs, stagger=self.schedule.stagger_starts,
+                         nonlinear=self.nonlinear, seed=seed)
+
+    def monitor(self, run: TrainingRun, log_metrics, stream, **kwargs) -> "TrainingMonitor":
+        t = self.train_cfg
+        return TrainingMonitor(run, self.schedule.total_env_steps(self.task.n_steps), float(t.progress_every_s),
+                               int(t.moving_average_episodes), self.checkpoint_fn, int(t.checkpoints),
+                               log_metrics, stream, **kwargs)
+
+
+def _train_sb3(setup: _TrainingSetup, seed: int, log_metrics, sb3_logger, stream) -> TrainingRun:
+    env = setup.vec_env(seed)
+    model = build_agent(setup.train_cfg, env, setup.schedule, seed)
     if sb3_logger is not None:
         model.set_logger(sb3_logger)
-
-    run = TrainingRun(model=model, task=task)
-    total = schedule.total_env_steps(task.n_steps)
-    checkpoint_fn = chirp_checkpoint(models[0], task, check_models)
-    monitor = TrainingMonitor(run, total, float(train_cfg.progress_every_s), int(train_cfg.moving_average_episodes),
-                              checkpoint_fn, int(train_cfg.checkpoints), log_metrics, stream)
+    run = TrainingRun(model=model, task=setup.task)
+    monitor = setup.monitor(run, log_metrics, stream)
     start = time.perf_counter()
-    model.learn(total_timesteps=total, callback=monitor, log_interval=max(1, schedule.n_envs))
+    model.learn(total_timesteps=setup.schedule.total_env_steps(setup.task.n_steps), callback=monitor,
+                log_interval=max(1, setup.schedule.n_envs))
     run.train_wall_s = time.perf_counter() - start
     run.env_steps = int(model.num_timesteps)
     run.gradient_updates = int(model._n_updates)
-    run.episodes = run.env_steps / task.n_steps
-    run.selection = select_policy(run, selection)
+    run.episodes = run.env_steps / setup.task.n_steps
+    run.selection = select_policy(run, setup.selection)
     return run
+
+
+def _train_fast(setup: _TrainingSetup, seeds: list[int], log_metrics, sb3_loggers, stream) -> list[TrainingRun]:
+    """The K seeds as one :class:`pipeline.control.fast_sac.SACEnsemble`. SB3 builds and initialises each
+    agent (same networks, initial weights and hyper-parameters as the ``sb3`` backend for that seed) and
+    receives the trained state, so export and policy selection are those of the SB3 path."""
+    task, schedule, K, N = setup.task, setup.schedule, len(seeds), setup.schedule.n_envs
+    if setup.train_cfg.sac.get("n_step_returns", 1) != 1:
+        raise ConfigError("train.sac.n_step_returns", "n_step_returns", "1 with train.backend: fast "
+                          "(n-step returns: train.backend: sb3)", repr(setup.train_cfg.sac.n_step_returns))
+    agents = [build_agent(setup.train_cfg, setup.vec_env(seed), schedule, seed) for seed in seeds]
+    learner = SACEnsemble.from_sb3(agents)
+    runs = [TrainingRun(model=agent, task=task) for agent in agents]
+    label = (lambda k: "train") if K == 1 else (lambda k: f"train seed {seeds[k]}")
+    monitors = [setup.monitor(run, log, stream, label=label(k),
+                              refresh_model=lambda k=k: learner.to_sb3(agents, [k], weights_only=True))
+                for k, (run, log) in enumerate(zip(runs, log_metrics))]
+    offsets = staggered_offsets(N, task.n_steps) if schedule.stagger_starts else np.zeros(N, dtype=int)
+    entropy = np.random.SeedSequence(seeds)
+    env = BatchedGLASimulator(setup.plants, task, K * N, start_offsets=np.tile(offsets, K),
+                              nonlinear=setup.nonlinear, seed=int(entropy.generate_state(1)[0]))
+    sac = setup.train_cfg.sac
+    loop = LoopSchedule(total_steps=schedule.total_env_steps(task.n_steps), n_copies=N,
+                        train_freq=schedule.train_freq_steps, gradient_steps=schedule.gradient_steps,
+                        learning_starts=int(sac.learning_starts), buffer_size=int(sac.buffer_size))
+    callback = _FastCallback(agents, monitors, sb3_loggers, log_interval=max(1, N))
+    start = time.perf_counter()
+    steps = train_ensemble(learner, env, loop, np.random.default_rng(entropy.spawn(1)[0]), callback)
+    wall = time.perf_counter() - start
+    learner.to_sb3(agents)
+    for run, agent in zip(runs, agents):
+        agent.num_timesteps = steps
+        run.train_wall_s, run.ensemble_size = wall, K
+        run.env_steps, run.gradient_updates, run.episodes = steps, learner.n_updates, steps / task.n_steps
+        run.selection = select_policy(run, setup.selection)
+    return runs
+
+
+class _FastCallback:
+    """Drives the SB3-path monitors (:class:`TrainingMonitor`) and SB3 loggers from the fast training loop:
+    per batched step the monitors see each agent's finished episodes (as SB3's ``infos``); every
+    ``log_interval`` finished episodes of an agent (SB3's ``log_interval``) its logger gets the ``train/*``
+    losses of the last training round and the ``rollout/*`` and ``time/*`` entries SB3 writes."""
+
+    def __init__(self, agents, monitors, loggers, log_interval: int):
+        self.agents, self.monitors, self.loggers, self.log_interval = agents, monitors, loggers, log_interval
+        self.episodes = [0] * len(agents)
+        self.recent = [[] for _ in agents]    # (reward, length) of the last 100 episodes, as SB3's ep_info_buffer
+        self._start = 0.0
+
+    def on_start(self, learner) -> None:
+        self._start = time.perf_counter()
+        for monitor, agent in zip(self.monitors, self.agents):
+            monitor.init_callback(agent)
+            monitor.on_training_start({}, {})
+
+    def on_step(self, learner, env_steps: int, finished: list[list[dict]]) -> None:
+        for k, (monitor, agent) in enumerate(zip(self.monitors, self.agents)):
+            agent.num_timesteps, agent._n_updates = env_steps, learner.n_updates
+            monitor.update_locals({"infos": [{"gla": summary} for summary in finished[k]]})
+            monitor.on_step()
+            for summary in finished[k]:
+                self.episodes[k] += 1
+                self.recent[k] = (self.recent[k] + [(summary["reward"], summary["length"])])[-100:]
+                if self.loggers[k] is not None and self.episodes[k] % self.log_interval == 0:
+                    self._dump(k, learner, env_steps)
+
+    def _dump(self, k: int, learner, env_steps: int) -> None:
+        logger, agent = self.loggers[k], self.agents[k]
+        elapsed = max(time.perf_counter() - self._start, 1e-9)
+        logger.record("time/episodes", self.episodes[k], exclude="tensorboard")
+        rewards, lengths = zip(*self.recent[k])
+        logger.record("rollout/ep_rew_mean", float(np.mean(rewards)))
+        logger.record("rollout/ep_len_mean", float(np.mean(lengths)))
+        logger.record("time/fps", int(env_steps / elapsed))
+        logger.record("time/time_elapsed", int(elapsed), exclude="tensorboard")
+        logger.record("time/total_timesteps", env_steps, exclude="tensorboard")
+        losses = learner.round_losses()
+        if losses is not None:
+            logger.record("train/learning_rate", learner.settings.learning_rate)
+            logger.record("train/n_updates", learner.n_updates, exclude="tensorboard")
+            logger.record("train/ent_coef", float(losses.ent_coef[k]))
+            logger.record("train/actor_loss", float(losses.actor[k]))
+            logger.record("train/critic_loss", float(losses.critic[k]))
+            if learner.settings.learn_ent_coef:
+                logger.record("train/ent_coef_loss", float(losses.ent_coef_loss[k]))
+        logger.dump(step=env_steps)
+
+    def on_end(self, learner, env_steps: int) -> None:
+        for k, (monitor, agent) in enumerate(zip(self.monitors, self.agents)):
+            agent.num_timesteps, agent._n_updates = env_steps, learner.n_updates
+            monitor.on_training_end()

@@ -1,0 +1,185 @@
+"""The fast SAC learner (pipeline/control/fast_sac.py) against SB3's SAC: same losses, gradients and updated
+state on the same batch, noise and parameters; state transfer; acting."""
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.logger import Logger
+from stable_baselines3.common.type_aliases import ReplayBufferSamples
+
+from pipeline.config import compose_config
+from pipeline.control.env import GLAVecEnv, training_plant
+from pipeline.control.fast_sac import SACEnsemble
+from pipeline.control.task import task_from_config
+from pipeline.control.training import build_agent, schedule_from_config
+from pipeline.model.toy import toy_ase_model
+
+RTOL = 1e-5
+
+
+def _agent(actuator_set="flap4", seed=0, overrides=()):
+    model = toy_ase_model()
+    cfg = compose_config(["train.schedule.n_envs=2", "train.sac.batch_size=64", *overrides])
+    task = task_from_config(cfg, model.dt, actuator_set)
+    env = GLAVecEnv([training_plant(model, task)], task, 2)
+    agent = build_agent(cfg.train, env, schedule_from_config(cfg.train), seed=seed)
+    agent.set_logger(Logger(folder=None, output_formats=[]))
+    return agent
+
+
+def _batch(agent, rng):
+    """A replay batch with observations of the size the GLA task produces and actions inside (-1, 1)."""
+    B, n_o, n_a = agent.batch_size, agent.observation_space.shape[0], agent.action_space.shape[0]
+    f = lambda *shape: th.as_tensor(rng.standard_normal(shape).astype(np.float32))  # noqa: E731
+    actions = th.as_tensor(rng.uniform(-0.99, 0.99, (B, n_a)).astype(np.float32))
+    rewards = th.as_tensor(rng.uniform(0, 1, (B, 1)).astype(np.float32))
+    return ReplayBufferSamples(f(B, n_o), actions, f(B, n_o), th.zeros(B, 1), rewards)
+
+
+class _Recorder:
+    """Wraps an optimiser's step to keep a copy of the gradients it applies."""
+
+    def __init__(self, optimizer):
+        self.grads = None
+        step = optimizer.step
+
+        def recording_step(*args, **kwargs):
+            self.grads = [p.grad.detach().clone() for group in optimizer.param_groups for p in group["params"]]
+            return step(*args, **kwargs)
+
+        optimizer.step = recording_step
+
+
+def _sb3_update(agent, batch, seed):
+    """One SB3 update on ``batch`` with the torch RNG at ``seed``; returns losses and applied gradients."""
+    agent.replay_buffer.sample = lambda *args, **kwargs: batch
+    recorders = {name: _Recorder(opt) for name, opt in (("actor", agent.actor.optimizer),
+                                                          ("critic", agent.critic.optimizer),
+                                                          ("ent", agent.ent_coef_optimizer))}
+    th.manual_seed(seed)
+    agent.train(gradient_steps=1, batch_size=agent.batch_size)
+    logged = agent.logger.name_to_value
+    losses = {"critic": logged["train/critic_loss"], "actor": logged["train/actor_loss"],
+              "ent_coef": logged["train/ent_coef"], "ent_coef_loss": logged["train/ent_coef_loss"]}
+    return losses, {name: r.grads for name, r in recorders.items()}
+
+
+def _noise(seed, B, n_a):
+    """The standard-normal draws SB3's two ``action_log_prob`` calls make after ``th.manual_seed(seed)``."""
+    th.manual_seed(seed)
+    first = th.empty(B, n_a).normal_()
+    return first, th.empty(B, n_a).normal_()
+
+
+def _rel(a, b):
+    a, b = th.as_tensor(a, dtype=th.float64), th.as_tensor(b, dtype=th.float64)
+    return float((a - b).norm() / max(float(b.norm()), 1e-30))
+
+
+def _sb3_grads_in_fast_layout(ensemble, agent, grads):
+    """SB3's per-parameter gradients, written into flat buffers of the ensemble's layout (agent 0)."""
+    actor_g, critic_g = th.zeros_like(ensemble.actor_flat), th.zeros_like(ensemble.critic_flat)
+    for buffer, flat, pairs, g in ((actor_g, ensemble.actor_flat, ensemble._actor_pairs(0, agent.actor),
+                                    grads["actor"]),
+                                   (critic_g, ensemble.critic_flat,
+                                    ensemble._critic_pairs(0, agent.critic, ensemble.critic_layers), grads["critic"])):
+        params = {id(p): gp for p, gp in zip([p for lin, _ in pairs for p in (lin.weight, lin.bias)], g)}
+        assert len(params) == len(g)
+        from pipeline.control.fast_sac import _view_like
+        for lin, (W, b) in pairs:
+            _view_like(buffer, flat, W).copy_(params[id(lin.weight)].T)
+            _view_like(buffer, flat, b).copy_(params[id(lin.bias)])
+    return actor_g, critic_g
+
+
+@pytest.mark.parametrize("actuator_set, odd", [("flap4", True), ("flap4", False), ("flaps34", True)])
+def test_update_matches_sb3(actuator_set, odd):
+    """Losses, gradients and the updated state of one update agree with SB3's to <= 1e-5 (relative), after
+    a few SB3 updates so that Adam's moments and the targets are not at their initial values."""
+    agent = _agent(actuator_set, overrides=[f"train.sac.odd_actor={str(odd).lower()}"])
+    rng = np.random.default_rng(1)
+    for i in range(3):
+        _sb3_update(agent, _batch(agent, rng), seed=100 + i)
+    ensemble = SACEnsemble.from_sb3([agent])
+    batch = _batch(agent, rng)
+    losses, grads = _sb3_update(agent, batch, seed=7)
+    e1, e2 = _noise(7, agent.batch_size, agent.action_space.shape[0])
+    fast = ensemble.update(batch.observations[None], batch.actions[None], batch.rewards[:, 0][None],
+                           batch.next_observations[None], e1[None], e2[None]).losses()
+
+    for name in ("critic", "actor", "ent_coef", "ent_coef_loss"):
+        assert float(getattr(fast, name)[0]) == pytest.approx(losses[name], rel=RTOL, abs=1e-7), name
+    actor_g, critic_g = _sb3_grads_in_fast_layout(ensemble, agent, grads)
+    assert _rel(ensemble.actor_grad, actor_g) <= RTOL
+    assert _rel(ensemble.critic_grad, critic_g) <= RTOL
+    assert float(ensemble.log_ent_coef_grad[0]) == pytest.approx(float(grads["ent"][0][0]), rel=RTOL)
+
+    # The state after the update: weights, targets, temperature and Adam moments, back in SB3 form.
+    reference = {k: v.clone() for k, v in agent.policy.state_dict().items()}
+    ensemble.to_sb3([agent])
+    # The odd actor's output bias cancels in (g(o) - g(-o)) / 2: its gradient is round-off in both learners,
+    # and Adam turns round-off into steps of up to ~lr. Everything else must agree.
+    output_bias = f"actor.mu.{len(agent.actor.mu) - 1}.bias"
+    for key, value in agent.policy.state_dict().items():
+        if odd and key == output_bias:
+            assert float((value - reference[key]).abs().max()) <= 3 * agent.learning_rate
+        else:
+            assert _rel(value, reference[key]) <= RTOL, key
+    assert agent.actor.optimizer.state_dict()["state"][0]["step"] == 4
+
+
+def test_state_transfer_round_trip_is_exact():
+    agents = [_agent(seed=s) for s in (0, 1)]
+    rng = np.random.default_rng(0)
+    for agent in agents:
+        _sb3_update(agent, _batch(agent, rng), seed=3)
+    ensemble = SACEnsemble.from_sb3(agents)
+    fresh = [_agent(seed=5) for _ in agents]
+    ensemble.to_sb3(fresh)
+    for agent, copy in zip(agents, fresh):
+        for (key, a), b in zip(agent.policy.state_dict().items(), copy.policy.state_dict().values()):
+            assert th.equal(a, b), key
+        for opt, opt_copy in ((agent.actor.optimizer, copy.actor.optimizer),
+                              (agent.critic.optimizer, copy.critic.optimizer),
+                              (agent.ent_coef_optimizer, copy.ent_coef_optimizer)):
+            for s, s_copy in zip(opt.state_dict()["state"].values(), opt_copy.state_dict()["state"].values()):
+                assert all(th.equal(s[k], s_copy[k]) for k in ("step", "exp_avg", "exp_avg_sq"))
+        assert th.equal(agent.log_ent_coef, copy.log_ent_coef)
+
+
+def test_ensemble_update_equals_separate_updates():
+    """K agents updated together give what each gives alone (the ensemble only batches the arithmetic)."""
+    agents = [_agent(seed=s) for s in (0, 1, 2)]
+    together = SACEnsemble.from_sb3(agents)
+    alone = [SACEnsemble.from_sb3([a]) for a in agents]
+    rng = np.random.default_rng(4)
+    B, n_o, n_a = 64, agents[0].observation_space.shape[0], 1
+    for _ in range(3):
+        obs, next_obs = (th.as_tensor(rng.standard_normal((3, B, n_o)).astype(np.float32)) for _ in range(2))
+        act = th.as_tensor(rng.uniform(-1, 1, (3, B, n_a)).astype(np.float32))
+        rew = th.as_tensor(rng.uniform(0, 1, (3, B)).astype(np.float32))
+        e1, e2 = (th.as_tensor(rng.standard_normal((3, B, n_a)).astype(np.float32)) for _ in range(2))
+        together.update(obs, act, rew, next_obs, e1, e2)
+        for k, one in enumerate(alone):
+            one.update(obs[k:k + 1], act[k:k + 1], rew[k:k + 1], next_obs[k:k + 1], e1[k:k + 1], e2[k:k + 1])
+    for k, one in enumerate(alone):
+        members = [_agent(seed=9) for _ in agents]
+        single = _agent(seed=9)
+        together.to_sb3(members)
+        one.to_sb3([single])
+        for (key, x), y in zip(members[k].policy.state_dict().items(), single.policy.state_dict().values()):
+            assert _rel(x, y) <= 1e-6, (key, _rel(x, y))
+
+
+def test_numpy_acting_matches_sb3_actor():
+    agent = _agent("flaps34", overrides=["train.sac.odd_actor=true"])
+    ensemble = SACEnsemble.from_sb3([agent])
+    rng = np.random.default_rng(2)
+    obs = rng.standard_normal((1, 16, agent.observation_space.shape[0])).astype(np.float32)
+    with th.no_grad():
+        deterministic = agent.actor(th.as_tensor(obs[0]), deterministic=True).numpy()
+        mean, log_std, _ = agent.actor.get_action_dist_params(th.as_tensor(obs[0]))
+    np.testing.assert_allclose(ensemble.act(obs)[0], deterministic, rtol=1e-5, atol=1e-6)
+    noise = rng.standard_normal((1, 16, 2)).astype(np.float32)
+    expected = np.tanh(mean.numpy() + np.exp(log_std.numpy()) * noise[0])
+    np.testing.assert_allclose(ensemble.act(obs, noise)[0], expected, rtol=1e-5, atol=1e-6)
