@@ -167,6 +167,7 @@ stages:
         - pipeline/control/train.py
         - pipeline/control/training.py
         - pipeline/control/fast_sac.py
+        - pipeline/control/sac_kernels.py
         - pipeline/control/task.py
         - pipeline/control/simulator.py
         - pipeline/control/env.py

@@ -1,6 +1,8 @@
 """The fast SAC learner (pipeline/control/fast_sac.py) against SB3's SAC: same losses, gradients and updated
 state on the same batch, noise and parameters; state transfer; acting."""
 
+from functools import lru_cache
+
 import numpy as np
 import pytest
 import torch as th
@@ -17,9 +19,14 @@ from pipeline.model.toy import toy_ase_model
 RTOL = 1e-5
 
 
+@lru_cache(maxsize=None)
+def _config(overrides: tuple):
+    return compose_config(["train.schedule.n_envs=2", "train.sac.batch_size=64", *overrides])
+
+
 def _agent(actuator_set="flap4", seed=0, overrides=()):
     model = toy_ase_model()
-    cfg = compose_config(["train.schedule.n_envs=2", "train.sac.batch_size=64", *overrides])
+    cfg = _config(tuple(overrides))
     task = task_from_config(cfg, model.dt, actuator_set)
     env = GLAVecEnv([training_plant(model, task)], task, 2)
     agent = build_agent(cfg.train, env, schedule_from_config(cfg.train), seed=seed)
@@ -77,18 +84,20 @@ def _rel(a, b):
 
 
 def _sb3_grads_in_fast_layout(ensemble, agent, grads):
-    """SB3's per-parameter gradients, written into flat buffers of the ensemble's layout (agent 0)."""
-    actor_g, critic_g = th.zeros_like(ensemble.actor_flat), th.zeros_like(ensemble.critic_flat)
-    for buffer, flat, pairs, g in ((actor_g, ensemble.actor_flat, ensemble._actor_pairs(0, agent.actor),
-                                    grads["actor"]),
-                                   (critic_g, ensemble.critic_flat,
-                                    ensemble._critic_pairs(0, agent.critic, ensemble.critic_layers), grads["critic"])):
-        params = {id(p): gp for p, gp in zip([p for lin, _ in pairs for p in (lin.weight, lin.bias)], g)}
-        assert len(params) == len(g)
-        from pipeline.control.fast_sac import _view_like
+    """SB3's per-parameter gradients (in its optimisers' parameter order), written into buffers of the
+    ensemble's layout (agent 0)."""
+    actor_g, critic_g = np.zeros_like(ensemble.actor), np.zeros_like(ensemble.critic)
+    for optimizer, g, pairs in (
+            (agent.actor.optimizer, grads["actor"],
+             list(zip(ensemble.actor_linears(agent.actor), ensemble.actor_views(0, actor_g)))),
+            (agent.critic.optimizer, grads["critic"],
+             [p for c, q in enumerate(agent.critic.q_networks)
+              for p in zip(ensemble.critic_linears(q), ensemble.critic_views(0, c, critic_g))])):
+        by_param = {id(p): gp for group in optimizer.param_groups for p, gp in zip(group["params"], g)}
+        assert len(by_param) == 2 * len(pairs)
         for lin, (W, b) in pairs:
-            _view_like(buffer, flat, W).copy_(params[id(lin.weight)].T)
-            _view_like(buffer, flat, b).copy_(params[id(lin.bias)])
+            W[:] = by_param[id(lin.weight)].numpy().T
+            b[:] = by_param[id(lin.bias)].numpy()
     return actor_g, critic_g
 
 
@@ -104,15 +113,15 @@ def test_update_matches_sb3(actuator_set, odd):
     batch = _batch(agent, rng)
     losses, grads = _sb3_update(agent, batch, seed=7)
     e1, e2 = _noise(7, agent.batch_size, agent.action_space.shape[0])
-    fast = ensemble.update(batch.observations[None], batch.actions[None], batch.rewards[:, 0][None],
-                           batch.next_observations[None], e1[None], e2[None]).losses()
+    fast = ensemble.update_on(batch.observations[None], batch.actions[None], batch.rewards[:, 0][None],
+                              batch.next_observations[None], e1[None], e2[None])
 
     for name in ("critic", "actor", "ent_coef", "ent_coef_loss"):
         assert float(getattr(fast, name)[0]) == pytest.approx(losses[name], rel=RTOL, abs=1e-7), name
     actor_g, critic_g = _sb3_grads_in_fast_layout(ensemble, agent, grads)
     assert _rel(ensemble.actor_grad, actor_g) <= RTOL
     assert _rel(ensemble.critic_grad, critic_g) <= RTOL
-    assert float(ensemble.log_ent_coef_grad[0]) == pytest.approx(float(grads["ent"][0][0]), rel=RTOL)
+    assert float(ensemble.log_ent_grad[0]) == pytest.approx(float(grads["ent"][0][0]), rel=RTOL)
 
     # The state after the update: weights, targets, temperature and Adam moments, back in SB3 form.
     reference = {k: v.clone() for k, v in agent.policy.state_dict().items()}
@@ -148,27 +157,23 @@ def test_state_transfer_round_trip_is_exact():
 
 
 def test_ensemble_update_equals_separate_updates():
-    """K agents updated together give what each gives alone (the ensemble only batches the arithmetic)."""
+    """K agents updated together give exactly what each gives alone: the ensemble computes every agent
+    separately, in the same order (so a seed's training does not depend on the ensemble it is part of)."""
     agents = [_agent(seed=s) for s in (0, 1, 2)]
     together = SACEnsemble.from_sb3(agents)
     alone = [SACEnsemble.from_sb3([a]) for a in agents]
     rng = np.random.default_rng(4)
     B, n_o, n_a = 64, agents[0].observation_space.shape[0], 1
     for _ in range(3):
-        obs, next_obs = (th.as_tensor(rng.standard_normal((3, B, n_o)).astype(np.float32)) for _ in range(2))
-        act = th.as_tensor(rng.uniform(-1, 1, (3, B, n_a)).astype(np.float32))
-        rew = th.as_tensor(rng.uniform(0, 1, (3, B)).astype(np.float32))
-        e1, e2 = (th.as_tensor(rng.standard_normal((3, B, n_a)).astype(np.float32)) for _ in range(2))
-        together.update(obs, act, rew, next_obs, e1, e2)
+        obs, next_obs = (rng.standard_normal((3, B, n_o)).astype(np.float32) for _ in range(2))
+        act = rng.uniform(-1, 1, (3, B, n_a)).astype(np.float32)
+        rew = rng.uniform(0, 1, (3, B)).astype(np.float32)
+        e1, e2 = (rng.standard_normal((3, B, n_a)).astype(np.float32) for _ in range(2))
+        together.update_on(obs, act, rew, next_obs, e1, e2)
         for k, one in enumerate(alone):
-            one.update(obs[k:k + 1], act[k:k + 1], rew[k:k + 1], next_obs[k:k + 1], e1[k:k + 1], e2[k:k + 1])
-    for k, one in enumerate(alone):
-        members = [_agent(seed=9) for _ in agents]
-        single = _agent(seed=9)
-        together.to_sb3(members)
-        one.to_sb3([single])
-        for (key, x), y in zip(members[k].policy.state_dict().items(), single.policy.state_dict().values()):
-            assert _rel(x, y) <= 1e-6, (key, _rel(x, y))
+            one.update_on(obs[k:k + 1], act[k:k + 1], rew[k:k + 1], next_obs[k:k + 1], e1[k:k + 1], e2[k:k + 1])
+    for name in ("actor", "critic", "target", "log_ent", "actor_m", "critic_v", "ent_v"):
+        assert np.array_equal(getattr(together, name), np.concatenate([getattr(one, name) for one in alone])), name
 
 
 def test_numpy_acting_matches_sb3_actor():
@@ -183,3 +188,38 @@ def test_numpy_acting_matches_sb3_actor():
     noise = rng.standard_normal((1, 16, 2)).astype(np.float32)
     expected = np.tanh(mean.numpy() + np.exp(log_std.numpy()) * noise[0])
     np.testing.assert_allclose(ensemble.act(obs, noise)[0], expected, rtol=1e-5, atol=1e-6)
+
+
+SHORT_TRAINING = ["gust.chirp.sweep_s=0.8", "gust.chirp.duration_s=1.0", "gust.chirp.f0_hz=5.0",
+                  "gust.chirp.f1_hz=12.0", "train.sac.episodes=20", "train.schedule.n_envs=4",
+                  "train.sac.learning_starts=500", "train.sac.batch_size=64", "train.checkpoints=1",
+                  "train.progress_every_s=1000", "train.sac.learning_rate=1e-3",
+                  "train.sac.ent_coef_learning_rate=1e-3", "train.policy_selection=final"]
+
+
+@pytest.mark.slow
+def test_short_training_of_both_backends_reaches_the_same_reduction():
+    """Five seeds per backend, 20 one-second episodes on the toy wing (~1000 updates each): the WRBM
+    reduction at 8.6 Hz of both is high, and the two sets of seeds are not separated (measured: fast 89.7-93.9 %,
+    sb3 90.7-93.6 %). SB3 takes ~55 s of CPU here, the fast backend ~3 s."""
+    from pipeline.control.evaluation import training_metrics
+    from pipeline.control.export import numpy_actor_from_sb3
+    from pipeline.control.training import train_policies
+
+    model = toy_ase_model()
+    reductions = {}
+    for backend in ("sb3", "fast"):
+        cfg = compose_config(SHORT_TRAINING + [f"train.backend={backend}"])
+        runs = train_policies(cfg, [model], "flap4", [0, 1, 2, 3, 4], stream=open("/dev/null", "w"))
+        values = []
+        for run in runs:
+            t = run.task
+            actor = numpy_actor_from_sb3(run.model, t.observation_scale, t.max_deflection, t.observation_names,
+                                         t.command_names, t.dt)
+            values.append(training_metrics(model, actor, cfg.gust)[0]["wrbm_reduction_pct_8p6hz"])
+        reductions[backend] = np.array(values)
+    sb3, fast = reductions["sb3"], reductions["fast"]
+    assert np.median(sb3) > 80 and np.median(fast) > 80, reductions
+    assert not (fast.max() < sb3.min() or sb3.max() < fast.min()), reductions   # not separated
+    spread = max(sb3.max(), fast.max()) - min(sb3.min(), fast.min())
+    assert abs(np.median(fast) - np.median(sb3)) <= spread / 2, reductions

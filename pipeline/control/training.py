@@ -489,16 +489,18 @@ def _train_fast(setup: _TrainingSetup, seeds: list[int], log_metrics, sb3_logger
                               refresh_model=lambda k=k: learner.to_sb3(agents, [k], weights_only=True))
                 for k, (run, log) in enumerate(zip(runs, log_metrics))]
     offsets = staggered_offsets(N, task.n_steps) if schedule.stagger_starts else np.zeros(N, dtype=int)
-    entropy = np.random.SeedSequence(seeds)
+    # The environment's own randomness (sensor noise, airspeed draws) comes from one generator for all copies:
+    # the seed's own with one seed, one derived from all of them for an ensemble.
+    env_seed = seeds[0] if K == 1 else int(np.random.SeedSequence(seeds).generate_state(1)[0])
     env = BatchedGLASimulator(setup.plants, task, K * N, start_offsets=np.tile(offsets, K),
-                              effects=setup.effects, seed=int(entropy.generate_state(1)[0]))
+                              effects=setup.effects, seed=env_seed)
     sac = setup.train_cfg.sac
     loop = LoopSchedule(total_steps=schedule.total_env_steps(task.n_steps), n_copies=N,
                         train_freq=schedule.train_freq_steps, gradient_steps=schedule.gradient_steps,
                         learning_starts=int(sac.learning_starts), buffer_size=int(sac.buffer_size))
     callback = _FastCallback(agents, monitors, sb3_loggers, log_interval=max(1, N))
     start = time.perf_counter()
-    steps = train_ensemble(learner, env, loop, np.random.default_rng(entropy.spawn(1)[0]), callback)
+    steps = train_ensemble(learner, env, loop, [np.random.default_rng(seed) for seed in seeds], callback)
     wall = time.perf_counter() - start
     learner.to_sb3(agents)
     for run, agent in zip(runs, agents):
