@@ -23,6 +23,7 @@ import threadpoolctl
 import torch as th
 from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.utils import update_learning_rate
 from torch import nn
 
@@ -30,7 +31,7 @@ from pipeline.control.env import GLAVecEnv, staggered_offsets, training_plant
 from pipeline.control.export import numpy_actor_from_sb3
 from pipeline.control.fast_sac import LoopSchedule, SACEnsemble, train_ensemble
 from pipeline.control.policy import GLASACPolicy
-from pipeline.control.simulator import BatchedGLASimulator, TrainingEffects
+from pipeline.control.simulator import BatchedGLASimulator, EffectScatter, TrainingEffects
 from pipeline.control.task import GLATask, task_from_config
 from pipeline.io.ase_model import ASEModel
 from pipeline.io.errors import ConfigError
@@ -159,20 +160,30 @@ class TrainingMonitor(BaseCallback):
 
     Only complete episodes enter the history: with staggered starts, each copy's first episode is partial.
     ``checkpoint_fn(model) -> dict`` runs ``n_checkpoints`` times, evenly over the training (incl. the end).
-    ``refresh_model()``, if given, is called before the monitor reads the model's networks (the fast backend
-    writes its current weights into the SB3 model then); ``label`` prefixes the progress lines.
+
+    Every curve handed to ``log_metrics(dict, step)`` uses one step axis, the environment steps so far:
+    episode statistics (the mean over the episodes that ended at that step), checkpoint results, and SB3's
+    own losses, which are dumped from its logger ``n_loss_points`` times over the training (SB3 itself dumps
+    only every few episodes: two points over a default training).
+
+    ``refresh_model()``, if given, is called before the monitor reads the model's networks and
+    ``before_dump()`` before it dumps the model's logger (the fast backend writes its current weights into the
+    SB3 model and its losses into the logger then); ``label`` prefixes the progress lines.
     """
 
     def __init__(self, run: TrainingRun, total_steps: int, progress_every_s: float, moving_average: int,
                  checkpoint_fn: Callable | None, n_checkpoints: int, log_metrics: Callable | None = None,
-                 stream=sys.stderr, refresh_model: Callable | None = None, label: str = "train"):
+                 stream=sys.stderr, n_loss_points: int = 200, refresh_model: Callable | None = None,
+                 before_dump: Callable | None = None, label: str = "train"):
         super().__init__()
         self.run, self.total_steps = run, total_steps
         self.progress_every_s, self.moving_average = progress_every_s, moving_average
         self.checkpoint_fn, self.log_metrics, self.stream = checkpoint_fn, log_metrics, stream
-        self.refresh_model, self.label = refresh_model, label
+        self.refresh_model, self.before_dump, self.label = refresh_model, before_dump, label
         self.checkpoint_at = [round(total_steps * (i + 1) / n_checkpoints) for i in range(n_checkpoints)] \
             if checkpoint_fn is not None and n_checkpoints > 0 else []
+        self.loss_every = max(1, total_steps // max(1, n_loss_points))
+        self._next_loss_dump = self.loss_every
         self._start = self._last_print = 0.0
 
     def _on_training_start(self) -> None:
@@ -180,11 +191,17 @@ class TrainingMonitor(BaseCallback):
 
     def _on_step(self) -> bool:
         n_steps = self.run.task.n_steps
-        for info in self.locals["infos"]:
-            summary = info.get("gla")
-            if summary is None or summary["length"] != n_steps:
-                continue
-            self._record_episode(summary)
+        ended = [self._record_episode(info["gla"]) for info in self.locals["infos"]
+                 if info.get("gla") is not None and info["gla"]["length"] == n_steps]
+        if ended and self.log_metrics is not None:
+            keys = [k for k in ended[0] if k not in ("episode", "env_steps")]
+            self.log_metrics({f"episode_{k}": float(np.mean([e[k] for e in ended])) for k in keys},
+                             step=int(self.num_timesteps))
+        if self.num_timesteps >= self._next_loss_dump:
+            self._next_loss_dump += self.loss_every
+            if self.before_dump is not None:
+                self.before_dump()
+            self.logger.dump(step=int(self.num_timesteps))
         if self.checkpoint_at and self.num_timesteps >= self.checkpoint_at[0]:
             self.checkpoint_at.pop(0)
             self._checkpoint()
@@ -204,7 +221,7 @@ class TrainingMonitor(BaseCallback):
         if self.refresh_model is not None:
             self.refresh_model()
 
-    def _record_episode(self, summary: dict) -> None:
+    def _record_episode(self, summary: dict) -> dict:
         self._refresh()
         history = self.run.history
         rewards = [h["reward"] for h in history[-(self.moving_average - 1):]] + [summary["reward"]]
@@ -214,9 +231,7 @@ class TrainingMonitor(BaseCallback):
                  "wrbm_p2p": summary["wrbm_p2p"], "acc_5a_p2p": summary["acc_5a_p2p"],
                  "airspeed": summary["airspeed"]}
         history.append(entry)
-        if self.log_metrics is not None:
-            self.log_metrics({f"episode_{k}": v for k, v in entry.items() if k not in ("episode",)},
-                             step=entry["episode"])
+        return entry
 
     def _checkpoint(self) -> None:
         self._refresh()
@@ -224,7 +239,7 @@ class TrainingMonitor(BaseCallback):
         result["env_steps"] = int(self.num_timesteps)
         self.run.checkpoints.append(result)
         if self.log_metrics is not None:
-            self.log_metrics({k: v for k, v in result.items() if np.isscalar(v)}, step=len(self.run.checkpoints))
+            self.log_metrics({k: v for k, v in result.items() if np.isscalar(v)}, step=int(self.num_timesteps))
 
     def _print_progress(self, now: float) -> None:
         elapsed = now - self._start
@@ -358,7 +373,29 @@ def training_effects(cfg, task: GLATask, identified_path=None) -> TrainingEffect
                                        if not _flag(plant, switch, f"train.plant.{switch}", default=True)})
     delay = float(cfg.actuators.sensor_delay_s) if _flag(plant, "sensor_delay", "train.plant.sensor_delay") else 0.0
     noise = float(cfg.actuators.sensor_noise_ms2) if _flag(plant, "sensor_noise", "train.plant.sensor_noise") else 0.0
-    return TrainingEffects(actuators=params, sensor_delay_s=delay, sensor_noise_ms2=noise)
+    return TrainingEffects(actuators=params, sensor_delay_s=delay, sensor_noise_ms2=noise,
+                           scatter=_effect_scatter(plant.get("scatter")))
+
+
+def _effect_scatter(node) -> EffectScatter:
+    """``train.plant.scatter`` (spreads of tau, rate limit, backlash; noise-level range) as an EffectScatter."""
+    if node is None:
+        return EffectScatter()
+    values = {}
+    for key in ("time_constant", "rate_limit", "backlash"):
+        value = node.get(key, 0.0)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value < 1.0:
+            raise ConfigError(f"train.plant.scatter.{key}", key, "a relative spread in [0, 1)", repr(value))
+        values[key] = float(value)
+    scale = node.get("noise_scale", [1.0, 1.0])
+    try:
+        lo, hi = (float(v) for v in scale)
+        if not 0.0 <= lo <= hi:
+            raise ValueError
+    except (TypeError, ValueError):
+        raise ConfigError("train.plant.scatter.noise_scale", "noise_scale", "[lo, hi] with 0 <= lo <= hi",
+                          repr(scale)) from None
+    return EffectScatter(noise_scale=(lo, hi), **values)
 
 
 BACKENDS = ("sb3", "fast")
@@ -463,8 +500,9 @@ def _train_sb3(setup: _TrainingSetup, seed: int, log_metrics, sb3_logger, stream
     run = TrainingRun(model=model, task=setup.task)
     monitor = setup.monitor(run, log_metrics, stream)
     start = time.perf_counter()
+    # SB3's own log dumps are off (log_interval=None): the monitor dumps its logger on the env-step axis.
     model.learn(total_timesteps=setup.schedule.total_env_steps(setup.task.n_steps), callback=monitor,
-                log_interval=max(1, setup.schedule.n_envs))
+                log_interval=None)
     run.train_wall_s = time.perf_counter() - start
     run.env_steps = int(model.num_timesteps)
     run.gradient_updates = int(model._n_updates)
@@ -482,11 +520,14 @@ def _train_fast(setup: _TrainingSetup, seeds: list[int], log_metrics, sb3_logger
         raise ConfigError("train.sac.n_step_returns", "n_step_returns", "1 with train.backend: fast "
                           "(n-step returns: train.backend: sb3)", repr(setup.train_cfg.sac.n_step_returns))
     agents = [build_agent(setup.train_cfg, setup.vec_env(seed), schedule, seed) for seed in seeds]
+    for agent, logger in zip(agents, sb3_loggers):
+        agent.set_logger(logger if logger is not None else Logger(folder=None, output_formats=[]))
     learner = SACEnsemble.from_sb3(agents)
     runs = [TrainingRun(model=agent, task=task) for agent in agents]
     label = (lambda k: "train") if K == 1 else (lambda k: f"train seed {seeds[k]}")
     monitors = [setup.monitor(run, log, stream, label=label(k),
-                              refresh_model=lambda k=k: learner.to_sb3(agents, [k], weights_only=True))
+                              refresh_model=lambda k=k: learner.to_sb3(agents, [k], weights_only=True),
+                              before_dump=lambda k=k: callback.record_losses(k))
                 for k, (run, log) in enumerate(zip(runs, log_metrics))]
     offsets = staggered_offsets(N, task.n_steps) if schedule.stagger_starts else np.zeros(N, dtype=int)
     # The environment's own randomness (sensor noise, airspeed draws) comes from one generator for all copies:
@@ -498,7 +539,7 @@ def _train_fast(setup: _TrainingSetup, seeds: list[int], log_metrics, sb3_logger
     loop = LoopSchedule(total_steps=schedule.total_env_steps(task.n_steps), n_copies=N,
                         train_freq=schedule.train_freq_steps, gradient_steps=schedule.gradient_steps,
                         learning_starts=int(sac.learning_starts), buffer_size=int(sac.buffer_size))
-    callback = _FastCallback(agents, monitors, sb3_loggers, log_interval=max(1, N))
+    callback = _FastCallback(agents, monitors)
     start = time.perf_counter()
     steps = train_ensemble(learner, env, loop, [np.random.default_rng(seed) for seed in seeds], callback)
     wall = time.perf_counter() - start
@@ -512,19 +553,16 @@ def _train_fast(setup: _TrainingSetup, seeds: list[int], log_metrics, sb3_logger
 
 
 class _FastCallback:
-    """Drives the SB3-path monitors (:class:`TrainingMonitor`) and SB3 loggers from the fast training loop:
-    per batched step the monitors see each agent's finished episodes (as SB3's ``infos``); every
-    ``log_interval`` finished episodes of an agent (SB3's ``log_interval``) its logger gets the ``train/*``
-    losses of the last training round and the ``rollout/*`` and ``time/*`` entries SB3 writes."""
+    """Drives the SB3-path monitors (:class:`TrainingMonitor`) from the fast training loop: per batched step
+    each agent's monitor sees that agent's finished episodes (as SB3's ``infos``); before a monitor dumps its
+    agent's logger, the logger gets the ``train/*`` entries SB3's ``train`` records (the losses of the last
+    training round)."""
 
-    def __init__(self, agents, monitors, loggers, log_interval: int):
-        self.agents, self.monitors, self.loggers, self.log_interval = agents, monitors, loggers, log_interval
-        self.episodes = [0] * len(agents)
-        self.recent = [[] for _ in agents]    # (reward, length) of the last 100 episodes, as SB3's ep_info_buffer
-        self._start = 0.0
+    def __init__(self, agents, monitors):
+        self.agents, self.monitors = agents, monitors
 
     def on_start(self, learner) -> None:
-        self._start = time.perf_counter()
+        self.learner = learner
         for monitor, agent in zip(self.monitors, self.agents):
             monitor.init_callback(agent)
             monitor.on_training_start({}, {})
@@ -534,34 +572,21 @@ class _FastCallback:
             agent.num_timesteps, agent._n_updates = env_steps, learner.n_updates
             monitor.update_locals({"infos": [{"gla": summary} for summary in finished[k]]})
             monitor.on_step()
-            for summary in finished[k]:
-                self.episodes[k] += 1
-                self.recent[k] = (self.recent[k] + [(summary["reward"], summary["length"])])[-100:]
-                if self.loggers[k] is not None and self.episodes[k] % self.log_interval == 0:
-                    self._dump(k, learner, env_steps)
 
-    def _dump(self, k: int, learner, env_steps: int) -> None:
-        logger, agent = self.loggers[k], self.agents[k]
-        elapsed = max(time.perf_counter() - self._start, 1e-9)
-        logger.record("time/episodes", self.episodes[k], exclude="tensorboard")
-        rewards, lengths = zip(*self.recent[k])
-        logger.record("rollout/ep_rew_mean", float(np.mean(rewards)))
-        logger.record("rollout/ep_len_mean", float(np.mean(lengths)))
-        logger.record("time/fps", int(env_steps / elapsed))
-        logger.record("time/time_elapsed", int(elapsed), exclude="tensorboard")
-        logger.record("time/total_timesteps", env_steps, exclude="tensorboard")
+    def record_losses(self, k: int) -> None:
+        learner, logger = self.learner, self.agents[k].logger
         losses = learner.round_losses()
-        if losses is not None:
-            logger.record("train/learning_rate", learner.settings.learning_rate)
-            logger.record("train/n_updates", learner.n_updates, exclude="tensorboard")
-            logger.record("train/ent_coef", float(losses.ent_coef[k]))
-            logger.record("train/actor_loss", float(losses.actor[k]))
-            logger.record("train/critic_loss", float(losses.critic[k]))
-            if learner.settings.learn_ent_coef:
-                logger.record("train/ent_coef_loss", float(losses.ent_coef_loss[k]))
-        logger.dump(step=env_steps)
+        if losses is None:
+            return
+        logger.record("train/learning_rate", learner.settings.learning_rate)
+        logger.record("train/n_updates", learner.n_updates, exclude="tensorboard")
+        logger.record("train/ent_coef", float(losses.ent_coef[k]))
+        logger.record("train/actor_loss", float(losses.actor[k]))
+        logger.record("train/critic_loss", float(losses.critic[k]))
+        if learner.settings.learn_ent_coef:
+            logger.record("train/ent_coef_loss", float(losses.ent_coef_loss[k]))
 
     def on_end(self, learner, env_steps: int) -> None:
-        for k, (monitor, agent) in enumerate(zip(self.monitors, self.agents)):
+        for monitor, agent in zip(self.monitors, self.agents):
             agent.num_timesteps, agent._n_updates = env_steps, learner.n_updates
             monitor.on_training_end()
