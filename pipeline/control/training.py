@@ -12,7 +12,6 @@ from __future__ import annotations
 import copy
 
 import math
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -173,7 +172,7 @@ class TrainingMonitor(BaseCallback):
 
     def __init__(self, run: TrainingRun, total_steps: int, progress_every_s: float, moving_average: int,
                  checkpoint_fn: Callable | None, n_checkpoints: int, log_metrics: Callable | None = None,
-                 stream=sys.stderr, n_loss_points: int = 200, refresh_model: Callable | None = None,
+                 stream=None, n_loss_points: int = 200, refresh_model: Callable | None = None,
                  before_dump: Callable | None = None, label: str = "train"):
         super().__init__()
         self.run, self.total_steps = run, total_steps
@@ -249,9 +248,15 @@ class TrainingMonitor(BaseCallback):
         n_steps = self.run.task.n_steps
         last = self.run.history[-1] if self.run.history else None
         reward = f" reward {last['reward']:.0f} WRBM p2p {last['wrbm_p2p']:.1f}" if last else ""
-        print(f"[{self.label}] episodes {done / n_steps:6.1f}/{self.total_steps / n_steps:.0f}  env steps {done:,}  "
-              f"{rate:,.0f} steps/s  updates {self.model._n_updates:,}  elapsed {elapsed:.0f} s  "
-              f"ETA {eta:.0f} s{reward}", file=self.stream, flush=True)
+        line = (f"episodes {done / n_steps:6.1f}/{self.total_steps / n_steps:.0f}  env steps {done:,}  "
+                f"{rate:,.0f} steps/s  updates {self.model._n_updates:,}  elapsed {elapsed:.0f} s  "
+                f"ETA {eta:.0f} s{reward}")
+        if self.stream is None:   # the stage's logger (stderr, or a Hydra job's log), see pipeline.progress
+            from pipeline.progress import logger
+
+            logger("train").info("%s%s", "" if self.label == "train" else f"{self.label}: ", line)
+        else:
+            print(f"[{self.label}] {line}", file=self.stream, flush=True)
 
 
 def chirp_checkpoint(ase_model: ASEModel, task: GLATask, check_models: list[ASEModel] | None = None,
@@ -395,7 +400,15 @@ def _effect_scatter(node) -> EffectScatter:
     except (TypeError, ValueError):
         raise ConfigError("train.plant.scatter.noise_scale", "noise_scale", "[lo, hi] with 0 <= lo <= hi",
                           repr(scale)) from None
-    return EffectScatter(noise_scale=(lo, hi), **values)
+    gain = node.get("loop_gain_db", [0.0, 0.0])
+    try:
+        g_lo, g_hi = (float(v) for v in gain)
+        if not g_lo <= g_hi:
+            raise ValueError
+    except (TypeError, ValueError):
+        raise ConfigError("train.plant.scatter.loop_gain_db", "loop_gain_db", "[lo, hi] dB with lo <= hi",
+                          repr(gain)) from None
+    return EffectScatter(noise_scale=(lo, hi), loop_gain_db=(g_lo, g_hi), **values)
 
 
 BACKENDS = ("sb3", "fast")
@@ -410,7 +423,7 @@ def check_backend(train_cfg) -> str:
 
 
 def train_policy(cfg, models: list[ASEModel], actuator_set: str | None = None,
-                 log_metrics: Callable | None = None, sb3_logger=None, stream=sys.stderr,
+                 log_metrics: Callable | None = None, sb3_logger=None, stream=None,
                  check_models: list[ASEModel] | None = None, identified_path=None) -> TrainingRun:
     """Validate the configuration, then train one policy on ``models[0]`` (all of them with airspeed randomisation).
 
@@ -424,7 +437,7 @@ def train_policy(cfg, models: list[ASEModel], actuator_set: str | None = None,
 
 def train_policies(cfg, models: list[ASEModel], actuator_set: str | None, seeds: list[int],
                    log_metrics: list[Callable | None] | None = None, sb3_loggers: list | None = None,
-                   stream=sys.stderr, check_models: list[ASEModel] | None = None,
+                   stream=None, check_models: list[ASEModel] | None = None,
                    identified_path=None) -> list[TrainingRun]:
     """One policy per seed of ``seeds`` (same configuration otherwise), as :func:`train_policy`.
 
