@@ -327,6 +327,7 @@ train:
     w_flap_total: 0.1
   episode_s: 55.0
   chirp_amplitude_deg: 0.2
+  backend: sb3
   sac:
     learning_rate: 0.0001
     ent_coef_learning_rate: 0.0003
@@ -371,6 +372,9 @@ train:
       noise_scale:
       - 1.0
       - 1.0
+      loop_gain_db:
+      - 0.0
+      - 0.0
   robust:
     randomise_airspeed: false
     airspeeds_ms:
