@@ -71,7 +71,7 @@ def c_compiler() -> str | None:
     return shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
 
 
-def c_step_time_us(c_dir: Path, name: str, n_calls: int = 200_000) -> float | None:
+def c_step_time_us(c_dir: Path, name: str, n_calls: int = 20_000) -> float | None:
     """Median over 7 repeats of the mean time [us] of one ``<name>_step`` call, timed inside a C program built
     with the system compiler (``-O2``) from the exported sources in ``c_dir``; ``None`` without a compiler."""
     import subprocess
