@@ -328,6 +328,7 @@ train:
     w_flap_rate_total: 0.0
   episode_s: 55.0
   chirp_amplitude_deg: 0.2
+  backend: sb3
   sac:
     learning_rate: 0.0001
     ent_coef_learning_rate: 0.0003

@@ -377,3 +377,33 @@ def test_bad_seed_setting_names_its_key(key, value):
 
     with pytest.raises(ConfigError, match=f"train.seeds.{key}"):
         SeedSettings.from_config(OmegaConf.create({key: value}))
+
+
+def test_stage_trains_seeds_as_one_fast_ensemble_with_child_runs(tmp_path, monkeypatch):
+    import json
+
+    import mlflow
+
+    from pipeline.control.train import run_stage
+
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
+    cfg = _stage_config(tmp_path, ["train.seeds.count=3", "train.selection.on_no_pass=warn", "train.backend=fast"])
+    models = [toy_ase_model(airspeed=u) for u in (30.0, 40.0, 50.0)]
+    metrics = run_stage(cfg, "flap4", models[:1], params_file=None, check_models=models)
+    history = json.loads((tmp_path / "policies" / "flap4" / "training_history.json").read_text())
+    assert [s["seed"] for s in history["per_seed"]] == [0, 1, 2]
+    assert metrics["seeds"]["count"] == 3 and metrics["seeds"]["wrbm_reduction_pct_8p6hz"]["n_seeds"] == 3
+    assert metrics["train_wall_s"] == history["per_seed"][0]["metrics"]["train_wall_s"]   # one ensemble
+    mlflow.set_tracking_uri(f"sqlite:///{tmp_path / 'mlflow.db'}")
+    runs = mlflow.search_runs(experiment_names=[str(cfg.mlflow.experiment)], output_format="list")
+    children = {r.info.run_name: r for r in runs if "mlflow.parentRunId" in r.data.tags}
+    assert sorted(children) == ["train flap4 seed0", "train flap4 seed1", "train flap4 seed2"]
+    for child in children.values():     # each seed's curves and selection on its own run
+        assert "episode_reward" in child.data.metrics or "checkpoint_spectral_radius" in child.data.metrics
+        assert child.data.tags["policy_selection"] == "gates" and "selection_reason" in child.data.tags
+
+
+def test_smoothness_terms_need_the_sb3_backend():
+    cfg = compose_config(TINY + ["train.backend=fast", "train.sac.smoothness.spatial_weight=0.1"])
+    with pytest.raises(ConfigError, match="train.sac.smoothness"):
+        train_policy(cfg, [toy_ase_model()], "flap4")

@@ -27,6 +27,7 @@ gates missed (``train.selection.on_no_pass: warn`` exports the closest checkpoin
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 from pathlib import Path
 
@@ -38,7 +39,8 @@ from pipeline.control.deploy import c_export_name, log_policy_model, save_c, sav
 from pipeline.control.export import numpy_actor_from_sb3, save_sb3_model
 from pipeline.control.task import task_from_config
 from pipeline.control.seeds import SeedSettings, exported_seed, seeds_summary
-from pipeline.control.training import GatesNotPassed, schedule_from_config, selection_from_config, train_policy
+from pipeline.control.training import (GatesNotPassed, check_backend, schedule_from_config, selection_from_config,
+                                       train_policies, train_policy)
 from pipeline.control.training_plots import plot_attenuation, plot_state_trajectories, plot_training_statistics
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.io.atomic import write_json
@@ -120,35 +122,55 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
 
         gate_plant = verification_plant(cfg, identified_actuators_path(cfg))
 
-    def train_seed(seed: int):
-        seed_cfg = OmegaConf.merge(cfg, {"seed": seed})
-        run = train_policy(seed_cfg, models, actuator_set, log_metrics=tracking.mlflow.log_metrics,
-                           sb3_logger=Logger(folder=None, output_formats=[tracking.MLflowOutputFormat()]),
-                           check_models=check_models, identified_path=identified_actuators_path(cfg),
-                           gate_plant=gate_plant)
+    def evaluate_seed(seed: int, run):
         task = run.task
         actor = numpy_actor_from_sb3(run.model, task.observation_scale, task.max_deflection,
                                      task.observation_names, task.command_names, task.dt)
         seed_metrics, harmonic, chirp = training_metrics(models[0], actor, cfg.gust)
         seed_metrics.update(seed=seed, train_wall_s=run.train_wall_s,
                             **{k: v for k, v in run.selection.items() if v is not None})
-        _log_selection(tracking.mlflow, run.selection)
         return (run, actor, harmonic, chirp), seed_metrics
+
+    def train_one(seed: int):
+        run = train_policy(OmegaConf.merge(cfg, {"seed": seed}), models, actuator_set,
+                           log_metrics=tracking.mlflow.log_metrics,
+                           sb3_logger=Logger(folder=None, output_formats=[tracking.MLflowOutputFormat()]),
+                           check_models=check_models, identified_path=identified_actuators_path(cfg),
+                           gate_plant=gate_plant)
+        _log_selection(tracking.mlflow, run.selection)
+        return evaluate_seed(seed, run)
 
     name = (actuator_set,) if len(seeds) > 1 else (actuator_set, f"seed{seeds[0]}")
     with tracking.stage_run(cfg, "train", name, actuator_set=actuator_set) as mlrun:
         tracking.log_config(OmegaConf.to_container(cfg, resolve=True))
         runs, per_seed = [], []
-        for seed in seeds:
-            if len(seeds) > 1:   # one child run per seed
+        if len(seeds) == 1:
+            result, seed_metrics = train_one(seeds[0])
+            runs.append(result), per_seed.append(seed_metrics)
+        elif check_backend(cfg.train) == "fast":
+            # one ensemble for all seeds; each seed's curves go to its own child run (by id: the runs are not
+            # active while the ensemble trains)
+            child_ids = []
+            for seed in seeds:
+                with tracking.stage_run(cfg, "train", (actuator_set, f"seed{seed}"), actuator_set=actuator_set,
+                                        tags={"seed": str(seed)}) as child:
+                    child_ids.append(child.info.run_id)
+            trained = train_policies(cfg, models, actuator_set, seeds,
+                                     [functools.partial(_log_to_run, rid) for rid in child_ids],
+                                     check_models=check_models, identified_path=identified_actuators_path(cfg),
+                                     gate_plant=gate_plant)
+            for seed, rid, run in zip(seeds, child_ids, trained):
+                result, seed_metrics = evaluate_seed(seed, run)
+                tracking.mlflow.log_metrics(_numeric(seed_metrics), run_id=rid)
+                _log_selection(tracking.mlflow.MlflowClient(), run.selection, run_id=rid)
+                runs.append(result), per_seed.append(seed_metrics)
+        else:
+            for seed in seeds:   # one child run per seed, trained one after the other
                 with tracking.stage_run(cfg, "train", (actuator_set, f"seed{seed}"), actuator_set=actuator_set,
                                         tags={"seed": str(seed)}):
-                    result, seed_metrics = train_seed(seed)
+                    result, seed_metrics = train_one(seed)
                     tracking.mlflow.log_metrics(_numeric(seed_metrics))
-            else:
-                result, seed_metrics = train_seed(seed)
-            runs.append(result)
-            per_seed.append(seed_metrics)
+                runs.append(result), per_seed.append(seed_metrics)
 
         index, reason = exported_seed(per_seed, seed_settings)
         run, numpy_actor, harmonic, chirp = runs[index]
@@ -163,7 +185,10 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
                          for sd, m, r in zip(seeds, per_seed, runs)]})
 
         metrics = dict(per_seed[index])
-        metrics.update(actuator_set=actuator_set, train_wall_s=sum(m["train_wall_s"] for m in per_seed),
+        # an ensemble trains all seeds in one go: each seed reports the wall time of the whole ensemble
+        ensemble = getattr(run, "ensemble_size", 1) > 1
+        train_wall = per_seed[0]["train_wall_s"] if ensemble else sum(m["train_wall_s"] for m in per_seed)
+        metrics.update(actuator_set=actuator_set, train_wall_s=train_wall,
                        env_steps=run.env_steps, gradient_updates=run.gradient_updates, episodes=run.episodes,
                        complete_episodes=len(run.history), n_envs=schedule_from_config(cfg.train).n_envs)
         metrics["seeds"] = {"count": len(seeds), "exported_seed": seeds[index], "export_rule": seed_settings.export,
@@ -209,13 +234,25 @@ def _checkpoint_record(checkpoint: dict) -> dict:
     return record
 
 
-def _log_selection(mlflow, selection: dict) -> None:
-    """Why this policy: the selection rule, its reason and the gates missed, as tags of the active run."""
+def _log_selection(mlflow, selection: dict, run_id: str | None = None) -> None:
+    """Why this policy: the selection rule, its reason and the gates missed, as tags of the active run (or,
+    with ``mlflow`` an ``MlflowClient``, of run ``run_id``)."""
     tags = {"policy_selection": str(selection.get("policy_selection"))}
     if "selection_reason" in selection:
         tags["selection_reason"] = selection["selection_reason"]
         tags["selected_gates_missed"] = "; ".join(selection.get("selected_gates_missed", [])) or "none"
-    mlflow.set_tags(tags)
+    if run_id is None:
+        mlflow.set_tags(tags)
+    else:
+        for key, value in tags.items():
+            mlflow.set_tag(run_id, key, value)
+
+
+def _log_to_run(run_id: str, metrics: dict, step: int | None = None) -> None:
+    """``log_metrics`` of one seed of an ensemble: to that seed's child run."""
+    import mlflow
+
+    mlflow.log_metrics(metrics, step=step, run_id=run_id)
 
 
 def main(argv: list[str] | None = None) -> None:
