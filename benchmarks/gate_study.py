@@ -1,6 +1,7 @@
 """Train one policy variant for one seed and record the deployment-gate quantities of every checkpoint (JSON).
 
     python benchmarks/gate_study.py --name caps --seed 0 --out study/caps_s0.json -- train.sac.episodes=25 ...
+    python benchmarks/gate_study.py --name robust --seeds 0 1 2 --out 'study/robust_s{seed}.json' -- train.backend=fast ...
 
 Everything after ``--`` is a Hydra override of ``conf/``. The selection is forced to ``gates`` with
 ``on_no_pass: warn`` so that the run never fails; the JSON holds, per checkpoint, the gate quantities on the
@@ -23,7 +24,7 @@ import numpy as np
 from pipeline.config import REPO_ROOT, compose_config
 from pipeline.control.evaluation import training_metrics
 from pipeline.control.export import numpy_actor_from_sb3
-from pipeline.control.training import train_policy
+from pipeline.control.training import train_policies
 from pipeline.io.ase_model import load_ase_model, model_path
 
 TABLE = [("wrbm_reduction_pct_8p6hz_1gen", "red1 %"), ("wrbm_reduction_pct_8p6hz_2gen", "red2 %"),
@@ -35,8 +36,11 @@ TABLE = [("wrbm_reduction_pct_8p6hz_1gen", "red1 %"), ("wrbm_reduction_pct_8p6hz
          ("chirp_max_amplification_db_40ms", "amp40"), ("chirp_max_amplification_db_50ms", "amp50")]
 
 
-def run(args, overrides) -> dict:
-    cfg = compose_config(list(overrides) + [f"seed={args.seed}", "train.policy_selection=gates",
+def run(args, overrides) -> list[dict]:
+    """Train the seeds ``args.seeds`` (one ensemble with ``train.backend=fast``, one after the other with
+    ``sb3``) and return one record per seed."""
+    seeds = args.seeds if args.seeds else [args.seed]
+    cfg = compose_config(list(overrides) + [f"seed={seeds[0]}", "train.policy_selection=gates",
                                             "train.selection.on_no_pass=warn", "train.progress_every_s=120"])
     speeds = [float(v) for v in cfg.flow.airspeeds_ms]
     models = {u: load_ase_model(model_path(REPO_ROOT / cfg.paths.models, u)) for u in speeds}
@@ -44,14 +48,19 @@ def run(args, overrides) -> dict:
     train_models = [models[nominal]] + ([models[u] for u in speeds if u != nominal]
                                         if cfg.train.robust.randomise_airspeed else [])
     start = time.perf_counter()
-    result = train_policy(cfg, train_models, args.actuator_set, stream=sys.stderr,
-                          check_models=[models[u] for u in speeds])
+    results = train_policies(cfg, train_models, args.actuator_set, seeds, stream=sys.stderr,
+                             check_models=[models[u] for u in speeds],
+                             identified_path=REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file))
     wall = time.perf_counter() - start
-    task = result.task
-    actor = numpy_actor_from_sb3(result.model, task.observation_scale, task.max_deflection, task.observation_names,
-                                 task.command_names, task.dt)
-    linear, _, _ = training_metrics(models[nominal], actor, cfg.gust)
-    return {"name": args.name, "seed": args.seed, "actuator_set": args.actuator_set, "overrides": list(overrides),
+    out = []
+    for seed, result in zip(seeds, results):
+        task = result.task
+        actor = numpy_actor_from_sb3(result.model, task.observation_scale, task.max_deflection,
+                                     task.observation_names, task.command_names, task.dt)
+        linear, _, _ = training_metrics(models[nominal], actor, cfg.gust)
+        out.append({
+            "name": args.name, "seed": seed, "actuator_set": args.actuator_set, "overrides": list(overrides),
+            "backend": str(cfg.train.get("backend", "sb3")), "ensemble_size": getattr(result, "ensemble_size", 1),
             "train_wall_s": result.train_wall_s, "wall_s": wall, "gradient_updates": result.gradient_updates,
             "selection": {k: v for k, v in result.selection.items() if not k.startswith("selected_") or
                           k in ("selected_checkpoint", "selected_passes_gates", "selected_gates_missed")},
@@ -59,18 +68,23 @@ def run(args, overrides) -> dict:
                          if k.startswith("selected_") and isinstance(v, float)},
             "linear": {k: v for k, v in linear.items() if isinstance(v, (int, float))},
             "checkpoints": [{"env_steps": c["env_steps"], "gates_missed": c["gates_missed"], **c["gates"]}
-                            for c in result.checkpoints]}
+                            for c in result.checkpoints]})
+    return out
 
 
 def summarise(paths: list[Path], which: str) -> None:
-    """Median over seeds, per variant name, of the exported (``selected``) or the ``final`` checkpoint."""
+    """Median over seeds, per variant name, of the exported (``selected``) or the ``final`` checkpoint; ``pass``
+    counts the seeds whose checkpoint passes the gates of the current ``conf/`` (``train.selection.gates``)."""
+    from pipeline.control.training import selection_from_config
+
+    gates = selection_from_config(compose_config(["train.policy_selection=gates"])).gates
     by_name: dict[str, list[dict]] = {}
     for p in paths:
         d = json.loads(p.read_text())
         q = d["selected"] if which == "selected" else d["checkpoints"][-1]
+        q = {"n_commands": 1.0, "reference_frequency_hz": 8.6, **q}
         by_name.setdefault(d["name"], []).append({**q, "train_wall_s": d["train_wall_s"],
-                                                  "pass": d["selection"].get("selected_passes_gates")
-                                                  if which == "selected" else not d["checkpoints"][-1]["gates_missed"]})
+                                                  "pass": not gates.check(q)})
     print("| variant | seeds | pass | " + " | ".join(h for _, h in TABLE) + " | train s |")
     print("|" + "---|" * (len(TABLE) + 4))
     for name, rows in by_name.items():
@@ -88,21 +102,22 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--name", default="default")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seeds", type=int, nargs="*", help="several seeds (one ensemble with train.backend=fast)")
     parser.add_argument("--actuator-set", default="flap4")
-    parser.add_argument("--out", type=Path)
+    parser.add_argument("--out", type=Path, help="JSON file per seed; '{seed}' in the name is the seed")
     parser.add_argument("--summarise", nargs="*", type=Path, help="JSON files of earlier runs: print the table")
     parser.add_argument("--which", choices=("selected", "final"), default="selected")
     args = parser.parse_args(argv)
     if args.summarise:
         summarise(args.summarise, args.which)
         return
-    out = run(args, overrides)
-    text = json.dumps(out, indent=1, default=float)
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text)
-    print(json.dumps({k: out[k] for k in ("name", "seed", "train_wall_s")} | {"selected": out["selected"]},
-                     default=float))
+    for record in run(args, overrides):
+        if args.out:
+            path = Path(str(args.out).replace("{seed}", str(record["seed"])))
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps(record, indent=1, default=float))
+        print(json.dumps({k: record[k] for k in ("name", "seed", "train_wall_s")}
+                         | {"selected_checkpoint": record["selection"].get("selected_checkpoint")}, default=float))
 
 
 if __name__ == "__main__":

@@ -393,7 +393,7 @@ def test_stage_trains_seeds_as_one_fast_ensemble_with_child_runs(tmp_path, monke
     history = json.loads((tmp_path / "policies" / "flap4" / "training_history.json").read_text())
     assert [s["seed"] for s in history["per_seed"]] == [0, 1, 2]
     assert metrics["seeds"]["count"] == 3 and metrics["seeds"]["wrbm_reduction_pct_8p6hz"]["n_seeds"] == 3
-    assert metrics["train_wall_s"] == history["per_seed"][0]["metrics"]["train_wall_s"]   # one ensemble
+    assert "train_wall_s" not in history["per_seed"][0]["metrics"]          # no wall times in a cached output
     mlflow.set_tracking_uri(f"sqlite:///{tmp_path / 'mlflow.db'}")
     runs = mlflow.search_runs(experiment_names=[str(cfg.mlflow.experiment)], output_format="list")
     children = {r.info.run_name: r for r in runs if "mlflow.parentRunId" in r.data.tags}

@@ -181,7 +181,9 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
         write_json(out_dir / "training_history.json", {
             "seeds": seeds, "exported_seed": seeds[index], "episodes": run.history,
             "checkpoints": [_checkpoint_record(c) for c in run.checkpoints],
-            "per_seed": [{"seed": sd, "metrics": m, "checkpoints": [_checkpoint_record(c) for c in r[0].checkpoints]}
+            # no wall times in a cached output: the same config and seed give the same bytes
+            "per_seed": [{"seed": sd, "metrics": {k: v for k, v in m.items() if k != "train_wall_s"},
+                          "checkpoints": [_checkpoint_record(c) for c in r[0].checkpoints]}
                          for sd, m, r in zip(seeds, per_seed, runs)]})
 
         metrics = dict(per_seed[index])
