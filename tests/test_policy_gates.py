@@ -407,3 +407,13 @@ def test_smoothness_terms_need_the_sb3_backend():
     cfg = compose_config(TINY + ["train.backend=fast", "train.sac.smoothness.spatial_weight=0.1"])
     with pytest.raises(ConfigError, match="train.sac.smoothness"):
         train_policy(cfg, [toy_ase_model()], "flap4")
+
+
+def test_the_deploy_recipe_composes_into_valid_settings():
+    cfg = compose_config(["train=sac_deploy"])
+    settings = selection_from_config(cfg)
+    assert settings.mode == "gates" and settings.gates.phase_margin_deg_min == 30.0
+    assert settings.gates.reduction_pct_1gen_min == 65.0 and settings.gates.gain_margin_db_min == 6.0
+    weights = SmoothnessWeights.from_config(cfg.train.sac.smoothness)
+    assert weights.squared and weights.spatial == weights.temporal == 2.0
+    assert cfg.train.get("backend", "sb3") == "sb3"      # the CAPS terms exist in the SB3 learner only
