@@ -101,6 +101,7 @@ stages:
       - windtunnel
       - gust
       - actuators
+      - flow.airspeed_ms
       - paths.metrics
     outs:
       - data/raw/windtunnel
@@ -130,6 +131,7 @@ stages:
       - compare
       - gust
       - actuators
+      - flow.airspeed_ms
     outs:
       - data/compare
       - plots/compare
@@ -169,6 +171,7 @@ stages:
         - gust
         - actuators
         - mlflow
+        - flow.airspeed_ms
         - flow.airspeeds_ms
       outs:
         - data/policies/${item}
@@ -335,6 +338,8 @@ stages:
       - report
       - paths
       - train.actuator_sets
+      - flow.airspeed_ms
+      - flow.airspeeds_ms
     outs:
       - data/report
     metrics:

@@ -152,7 +152,8 @@ flow:
   speed_of_sound_ms: 340.0
   mach: 0.088
 gust:
-  reference_frequency_hz: 8.6
+  reference_frequency_hz: null
+  reference_frequency_resolution_hz: 0.1
   one_generator_amplitude_deg: 1.138
   two_generator_amplitude_deg: 1.454
   chirp:
@@ -299,7 +300,6 @@ train:
     - flap2
     - flap3
     - flap4
-  airspeed_ms: 30.0
   observation:
     sensors:
     - acc_4a
@@ -397,7 +397,7 @@ verify:
     duration_s: 12.0
     transient_s: 6.0
   sequential:
-    frequency_hz: 8.6
+    frequency_hz: null
     generators: 2
     order:
     - flap4
@@ -407,7 +407,7 @@ verify:
     segment_s: 6.0
     settle_s: 2.0
   rate_limit:
-    frequency_hz: 8.6
+    frequency_hz: null
     generators: 1
     flap: flap4
     duration_s: 40.0
@@ -426,7 +426,6 @@ verify:
     n_frequencies: 20000
     calm_air_s: 6.0
 windtunnel:
-  airspeed_ms: 30.0
   seed: 6
   policy_file: actor_numpy.npz
   sweep:
@@ -456,7 +455,7 @@ windtunnel:
     record_s: 6.0
   sequential:
     generators: 2
-    frequency_hz: 8.6
+    frequency_hz: null
     record_s: 30.0
     phases:
     - - 0.0
@@ -473,7 +472,7 @@ windtunnel:
       - none
   rate_limit:
     generators: 1
-    frequency_hz: 8.6
+    frequency_hz: null
     record_s: 40.0
     phases:
     - - 0.0
@@ -508,7 +507,6 @@ compare:
   policy_file: actor_numpy.npz
   identified_actuators: data/actuators/identified.json
   transient_s: 2.0
-  reference_frequency_hz: 8.6
   resonance_band_hz:
   - 8.4
   - 8.8
@@ -526,7 +524,6 @@ compare:
       closed_nm: 105.0
       reduction_pct: 51.0
 baselines:
-  design_airspeed_ms: 30.0
   check_airspeeds_ms:
   - 30.0
   - 40.0
@@ -543,7 +540,6 @@ baselines:
     - flap3
     - flap4
   command_limit_deg: 10.0
-  reference_frequency_hz: 8.6
   first_mode_band_hz:
   - 4.0
   - 15.0
@@ -708,45 +704,44 @@ report:
     metrics_file: controllers.json
     columns:
     - label: kind
+      unit: ''
       keys:
       - kind
     - label: family
+      unit: ''
       keys:
       - family
     - label: flaps
+      unit: ''
       keys:
       - actuator_set
-    - label: WRBM reduction 8.6 Hz, linear plant
+    - label: WRBM reduction {ref_hz} Hz, linear plant
       unit: '%'
       keys:
-      - wrbm_reduction_pct_8p6hz_1gen_linear_plant
-    - label: WRBM reduction 8.6 Hz, nonlinear plant, 1 / 2 generators
+      - wrbm_reduction_pct_{ref}_1gen_linear_plant
+    - label: WRBM reduction {ref_hz} Hz, nonlinear plant, 1 / 2 generators
       unit: '%'
       keys:
-      - wrbm_reduction_pct_8p6hz_1gen
-      - wrbm_reduction_pct_8p6hz_2gen
-    - label: WRBM reduction 8.6 Hz, virtual tunnel, 1 / 2 generators
+      - wrbm_reduction_pct_{ref}_1gen
+      - wrbm_reduction_pct_{ref}_2gen
+    - label: WRBM reduction {ref_hz} Hz, virtual tunnel, 1 / 2 generators
       unit: '%'
       keys:
-      - tunnel_wrbm_reduction_pct_8p6hz_1gen
-      - tunnel_wrbm_reduction_pct_8p6hz_2gen
-    - label: max chirp attenuation 30 / 40 / 50 m/s
+      - tunnel_wrbm_reduction_pct_{ref}_1gen
+      - tunnel_wrbm_reduction_pct_{ref}_2gen
+    - label: max chirp attenuation {airspeeds_ms} m/s
       unit: dB
       keys:
-      - chirp_max_attenuation_db_30ms
-      - chirp_max_attenuation_db_40ms
-      - chirp_max_attenuation_db_50ms
-    - label: max chirp amplification 30 / 40 / 50 m/s
+      - chirp_max_attenuation_db_{U}
+    - label: max chirp amplification {airspeeds_ms} m/s
       unit: dB
       keys:
-      - chirp_max_amplification_db_30ms
-      - chirp_max_amplification_db_40ms
-      - chirp_max_amplification_db_50ms
+      - chirp_max_amplification_db_{U}
     - label: 1-cos peak WRBM reduction, worst gradient
       unit: '%'
       keys:
       - one_minus_cos_peak_wrbm_reduction_pct_min
-    - label: RMS flap deflection / rate, chirp 30 m/s
+    - label: RMS flap deflection / rate, chirp {U_design_ms} m/s
       unit: deg, deg/s
       keys:
       - chirp_rms_flap_deg
@@ -760,121 +755,144 @@ report:
       unit: deg
       keys:
       - calm_air_flap_std_deg_nonlinear
-    - label: linearised loop stable 30 / 40 / 50 m/s
+    - label: linearised loop stable {airspeeds_ms} m/s
+      unit: ''
       keys:
-      - closed_loop_stable_30ms
-      - closed_loop_stable_40ms
-      - closed_loop_stable_50ms
-    - label: gain margin 30 / 40 / 50 m/s
+      - closed_loop_stable_{U}
+    - label: gain margin {airspeeds_ms} m/s
       unit: dB
       keys:
-      - gain_margin_db_30ms
-      - gain_margin_db_40ms
-      - gain_margin_db_50ms
-    - label: phase margin 30 / 40 / 50 m/s
+      - gain_margin_db_{U}
+    - label: phase margin {airspeeds_ms} m/s
       unit: deg
       keys:
-      - phase_margin_deg_30ms
-      - phase_margin_deg_40ms
-      - phase_margin_deg_50ms
+      - phase_margin_deg_{U}
     - label: design effort
       unit: s
       keys:
       - design_wall_s
     - label: design effort measures
+      unit: ''
       keys:
       - design_effort
   headline:
-  - quantity: WRBM reduction, harmonic gust 8.6 Hz, one generator (Flap 4)
+  - quantity: 'Reference frequency: first bending of the wing (harmonic-gust test
+      point)'
+    paper: 8.6 Hz
+    paper_range: null
+    unit: Hz
+    scale: 1.0
+    sources:
+    - label: linear model (assemble)
+      metric: model.json:reference_frequency_hz
+  - quantity: WRBM reduction, harmonic gust {ref_hz} Hz, one generator (Flap 4)
     paper: 65 %
+    paper_range: null
     unit: '%'
+    scale: 1.0
     sources:
     - label: virtual wind tunnel
-      metric: compare.json:exp_wrbm_reduction_pct_8p6hz_1gen
+      metric: compare.json:exp_wrbm_reduction_pct_{ref}_1gen
     - label: nonlinear simulation
-      metric: verify.json:wrbm_reduction_pct_8p6hz_1gen
+      metric: verify.json:wrbm_reduction_pct_{ref}_1gen
     - label: linear training model
-      metric: train_flap4.json:wrbm_reduction_pct_8p6hz
-  - quantity: WRBM reduction, harmonic gust 8.6 Hz, two generators (Flap 4)
+      metric: train_flap4.json:wrbm_reduction_pct_{ref}
+  - quantity: WRBM reduction, harmonic gust {ref_hz} Hz, two generators (Flap 4)
     paper: 51 %
+    paper_range: null
     unit: '%'
+    scale: 1.0
     sources:
     - label: virtual wind tunnel
-      metric: compare.json:exp_wrbm_reduction_pct_8p6hz_2gen
+      metric: compare.json:exp_wrbm_reduction_pct_{ref}_2gen
     - label: nonlinear simulation
-      metric: verify.json:wrbm_reduction_pct_8p6hz_2gen
-  - quantity: Open-loop peak-to-peak WRBM, 8.6 Hz, one generator
+      metric: verify.json:wrbm_reduction_pct_{ref}_2gen
+  - quantity: Open-loop peak-to-peak WRBM, {ref_hz} Hz, one generator
     paper: 165–170 N m
     paper_range:
     - 165.0
     - 170.0
     unit: N m
+    scale: 1.0
     sources:
     - label: linear model (assemble)
-      metric: model.json:wrbm_p2p_nm_1gen_8p6hz
+      metric: model.json:wrbm_p2p_open_nm_{ref}_1gen
     - label: virtual wind tunnel
-      metric: compare.json:exp_wrbm_p2p_nm_8p6hz_1gen_open
+      metric: compare.json:exp_wrbm_p2p_open_nm_{ref}_1gen
     - label: nonlinear simulation
-      metric: verify.json:wrbm_p2p_open_nm_8p6hz_1gen
-  - quantity: Closed-loop peak-to-peak WRBM, 8.6 Hz, one generator
+      metric: verify.json:wrbm_p2p_open_nm_{ref}_1gen
+  - quantity: Closed-loop peak-to-peak WRBM, {ref_hz} Hz, one generator
     paper: about 60 N m
+    paper_range: null
     unit: N m
+    scale: 1.0
     sources:
     - label: virtual wind tunnel
-      metric: compare.json:exp_wrbm_p2p_nm_8p6hz_1gen_closed
+      metric: compare.json:exp_wrbm_p2p_closed_nm_{ref}_1gen
     - label: nonlinear simulation
-      metric: verify.json:wrbm_p2p_closed_nm_8p6hz_1gen
-  - quantity: Open-loop peak-to-peak WRBM, 8.6 Hz, two generators
+      metric: verify.json:wrbm_p2p_closed_nm_{ref}_1gen
+  - quantity: Open-loop peak-to-peak WRBM, {ref_hz} Hz, two generators
     paper: 214 N m
+    paper_range: null
     unit: N m
+    scale: 1.0
     sources:
     - label: linear model (assemble)
-      metric: model.json:wrbm_p2p_nm_2gen_8p6hz
+      metric: model.json:wrbm_p2p_open_nm_{ref}_2gen
     - label: virtual wind tunnel
-      metric: compare.json:exp_wrbm_p2p_nm_8p6hz_2gen_open
-  - quantity: Closed-loop peak-to-peak WRBM, 8.6 Hz, two generators
+      metric: compare.json:exp_wrbm_p2p_open_nm_{ref}_2gen
+  - quantity: Closed-loop peak-to-peak WRBM, {ref_hz} Hz, two generators
     paper: 105 N m
+    paper_range: null
     unit: N m
+    scale: 1.0
     sources:
     - label: virtual wind tunnel
-      metric: compare.json:exp_wrbm_p2p_nm_8p6hz_2gen_closed
+      metric: compare.json:exp_wrbm_p2p_closed_nm_{ref}_2gen
     - label: nonlinear simulation
-      metric: verify.json:wrbm_p2p_closed_nm_8p6hz_2gen
-  - quantity: Largest chirp WRBM attenuation at 30 m/s
+      metric: verify.json:wrbm_p2p_closed_nm_{ref}_2gen
+  - quantity: Largest chirp WRBM attenuation at {U_design_ms} m/s
     paper: 18–19 dB
     paper_range:
     - 18.0
     - 19.0
     unit: dB
+    scale: 1.0
     sources:
     - label: nonlinear simulation
-      metric: verify.json:chirp_max_attenuation_db_30ms
+      metric: verify.json:chirp_max_attenuation_db_{U_design}
     - label: linear training model
       metric: train_flap4.json:chirp_max_attenuation_db
-  - quantity: Largest chirp WRBM amplification at 50 m/s
+  - quantity: Largest chirp WRBM amplification at {U_max_ms} m/s
     paper: about 7 dB
+    paper_range: null
     unit: dB
+    scale: 1.0
     sources:
     - label: nonlinear simulation
-      metric: verify.json:chirp_max_amplification_db_50ms
-  - quantity: Frequency of that amplification at 50 m/s
+      metric: verify.json:chirp_max_amplification_db_{U_max}
+  - quantity: Frequency of that amplification at {U_max_ms} m/s
     paper: 12–13 Hz
     paper_range:
     - 12.0
     - 13.0
     unit: Hz
+    scale: 1.0
     sources:
     - label: nonlinear simulation
-      metric: verify.json:chirp_max_amplification_frequency_hz_50ms
+      metric: verify.json:chirp_max_amplification_frequency_hz_{U_max}
   - quantity: 'Classical reference: WRBM reduction with two flaps (paper: mu-synthesis;
       here LQG, linear model)'
     paper: 66 %
+    paper_range: null
     unit: '%'
+    scale: 1.0
     sources:
     - label: LQG, flaps 3+4
       metric: baselines.json:controllers.lqg_flaps34.linear.0.wrbm_reduction_pct_at_reference
   - quantity: Training time of one policy
     paper: < 3 h
+    paper_range: null
     unit: h
     scale: 0.0002777777777777778
     sources:

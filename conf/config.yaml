@@ -1,6 +1,9 @@
 # Root of the Hydra configuration. `conf/` is the single source of truth; `params.yaml` is its composed,
 # resolved form (DVC's Hydra composition; regenerate with `python -m pipeline.config compose`).
+# The typed schema (pipeline/settings, registered by pipeline.config / by .dvc/config's hydra.plugins_path for DVC)
+# comes first: every group below is merged onto it, so unknown keys and wrong types fail at composition.
 defaults:
+  - gla_pipeline_schema
   - wing: demonstrator
   - flow: windtunnel
   - gust: generators

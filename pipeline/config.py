@@ -6,7 +6,10 @@ in sync (``tests/test_config.py`` fails when it is stale). Regenerate it with::
 
     python -m pipeline.config compose [override ...]
 
-Stages call :func:`load_params` and receive an :class:`omegaconf.DictConfig`.
+Both validate against the typed schema of :mod:`pipeline.settings`: an unknown key, a wrong type, a missing or
+out-of-range value is a :class:`~pipeline.io.errors.ConfigError` naming the key, at composition and again when a
+stage loads ``params.yaml``. Stages call :func:`load_params` (a typed :class:`omegaconf.DictConfig`) or
+:func:`load_settings` (the typed dataclasses of :mod:`pipeline.settings`).
 """
 
 from __future__ import annotations
@@ -18,6 +21,10 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+
+from pipeline import settings
+from pipeline.io.errors import ConfigError
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 CONF_DIR = REPO_ROOT / "conf"
@@ -25,12 +32,21 @@ PARAMS_FILE = REPO_ROOT / "params.yaml"
 
 
 def compose_config(overrides: Sequence[str] = (), config_dir: Path = CONF_DIR) -> DictConfig:
-    """Compose ``conf/config.yaml`` with Hydra overrides and resolve all interpolations."""
-    from hydra import compose, initialize_config_dir
+    """Compose ``conf/config.yaml`` with Hydra overrides, resolve all interpolations and validate the result.
 
-    with initialize_config_dir(config_dir=str(Path(config_dir).resolve()), version_base=None):
-        cfg = compose(config_name="config", overrides=list(overrides))
-    OmegaConf.resolve(cfg)
+    Raises :class:`ConfigError` naming the key for an unknown key (``+train.sac.learning_rat=1``), a wrong type
+    (``model.dt_s=fast``), a missing value or a value out of range (``flow.airspeed_ms=0``)."""
+    from hydra import compose, initialize_config_dir
+    from hydra.errors import HydraException
+
+    settings.register()
+    try:
+        with initialize_config_dir(config_dir=str(Path(config_dir).resolve()), version_base=None):
+            cfg = compose(config_name="config", overrides=list(overrides))
+        OmegaConf.resolve(cfg)
+    except (HydraException, OmegaConfBaseException) as exc:
+        raise settings.config_error(exc, f"{config_dir} with overrides {list(overrides)}") from None
+    settings.validate(cfg, "conf/")
     return cfg
 
 
@@ -43,11 +59,23 @@ def write_params(overrides: Sequence[str] = (), target: Path = PARAMS_FILE) -> P
 
 
 def load_params(path: str | Path = PARAMS_FILE) -> DictConfig:
-    """Load the composed parameters a stage runs with."""
+    """Load the composed parameters a stage runs with, validated against the schema (typed, read-only keys:
+    an unknown key raises instead of reading as None)."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no composed parameters; run `python -m pipeline.config compose`")
-    return OmegaConf.load(path)
+    try:
+        loaded = OmegaConf.load(path)
+    except Exception as exc:  # YAML syntax
+        raise ConfigError(str(path), "(file)", "a YAML mapping", str(exc).splitlines()[0]) from None
+    cfg = settings.structured(loaded, str(path))
+    settings.checked(cfg, str(path))
+    return cfg
+
+
+def load_settings(path: str | Path = PARAMS_FILE) -> settings.RootConfig:
+    """The composed parameters as the typed, validated dataclasses of :mod:`pipeline.settings`."""
+    return settings.checked(load_params(path), str(path))
 
 
 def config_hash(cfg: Any) -> str:

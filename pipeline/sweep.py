@@ -30,11 +30,17 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
+from pipeline import settings
 from pipeline.config import REPO_ROOT, config_hash
+from pipeline.io import metric_keys
+
+settings.register()   # conf/config.yaml composes onto the typed schema; @hydra.main below needs it registered
 
 
 def job_config(cfg: DictConfig, job_dir: Path) -> DictConfig:
-    """The composed job config, resolved, with the policy/metrics/plot outputs moved into the job folder."""
+    """The composed job config, resolved and validated (:mod:`pipeline.settings`), with the policy/metrics/plot
+    outputs moved into the job folder."""
+    settings.validate(cfg, "sweep job")
     job_cfg = OmegaConf.create(OmegaConf.to_container(cfg, resolve=True))
     job_cfg.paths.policies = str(job_dir / "policies")
     job_cfg.paths.metrics = str(job_dir / "metrics")
@@ -116,7 +122,7 @@ def main(cfg: DictConfig) -> float | None:
     job_num = hc.job.num if hc.mode.name == "MULTIRUN" else 0
     tags = sweep_tags(sweep_dir, job_num, list(hc.overrides.task), str(cfg.train.actuator_set))
     metrics = run_job(cfg, job_dir, tags)
-    key = f"wrbm_reduction_pct_{float(cfg.gust.reference_frequency_hz):g}hz".replace(".", "p")
+    key = metric_keys.wrbm_reduction(metrics["reference_frequency_hz"])
     # The returned value is what optimising sweepers (e.g. Optuna) would maximise.
     return float(metrics[key]) if key in metrics else None
 

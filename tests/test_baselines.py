@@ -179,7 +179,7 @@ def test_settings_reject_unknown_sensor():
     cfg = load_params()
     bad = OmegaConf.merge(cfg, {"baselines": {"sensors": ["acc_9z"]}})
     with pytest.raises(ConfigError, match="baselines.sensors"):
-        settings_from_config(bad)
+        settings_from_config(bad, 8.6)
 
 
 def test_balanced_residualisation_is_exact_at_dc_and_respects_the_error_bound():

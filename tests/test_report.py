@@ -15,6 +15,8 @@ import xarray as xr
 from pipeline.config import PARAMS_FILE, load_params
 from pipeline.io.errors import InputError
 from pipeline.report.check import parse_report, report_problems
+from pipeline.io.metric_keys import KeyContext
+from pipeline.report.controller_table import table_columns
 from pipeline.report.headline import lookup
 from pipeline.report.report import build_report
 
@@ -64,8 +66,8 @@ def project(tmp_path):
                "verify/fig10_airspeed_attenuation.png", "compare/fig12_sweep_1gen.png"]
     for i, name in enumerate(figures):
         tiny_png(root / "plots" / name, float(i))
-    write_json(root / "metrics/model.json", {"n_states": 235, "first_bending_hz": 8.61,
-                                             "wrbm_p2p_nm_1gen_8p6hz": 167.1, "stage_wall_s": {"total_s": 12.5}})
+    write_json(root / "metrics/model.json", {"n_states": 255, "first_bending_hz": 8.61, "reference_frequency_hz": 8.6,
+                                             "wrbm_p2p_open_nm_8p6hz_1gen": 167.1, "stage_wall_s": {"total_s": 12.5}})
     write_json(root / "metrics/actuators.json", {"source": "synthetic"})
     write_json(root / "metrics/train_flap4.json", {"train_wall_s": 600.0, "wrbm_reduction_pct_8p6hz": 61.0})
     write_json(root / "metrics/verify.json", {"chirp_max_attenuation_db_30ms": 17.2})
@@ -178,7 +180,8 @@ def test_lookup_follows_dicts_and_list_indices():
 
 def controllers_metrics(cfg) -> dict:
     """A ``metrics/controllers.json`` with every key the configured table shows, for two controllers."""
-    keys = {k for c in cfg.report.controller_table.columns for k in c["keys"]}
+    context = KeyContext(reference_hz=8.6, airspeeds_ms=(30.0, 40.0, 50.0), design_airspeed_ms=30.0)
+    keys = {k for c in table_columns(cfg.report.controller_table, context) for k in c.keys}
     entry = {k: 1.5 for k in keys} | {"kind": "sac", "family": "sac", "actuator_set": "flap4",
                                       "design_effort": "SAC training loop", "closed_loop_stable_30ms": True,
                                       "gain_margin_db_50ms": None}

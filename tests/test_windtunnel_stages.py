@@ -87,7 +87,7 @@ def test_compare_runs_and_writes_the_metrics(project):
     assert metrics["paper_published_values"]["1gen"]["reduction_pct"] == 65.0
     assert metrics["rate_limit_wrbm_p2p_nm"]["gla_off"] > metrics["rate_limit_wrbm_p2p_nm"]["gla_on"]
     # the tunnel differs from the model: stiffer and more damped, with a weaker gust field
-    assert metrics["exp_wrbm_p2p_nm_8p6hz_1gen_open"] < metrics["sim_wrbm_p2p_nm_8p6hz_1gen_open"]
+    assert metrics["exp_wrbm_p2p_open_nm_8p6hz_1gen"] < metrics["sim_wrbm_p2p_open_nm_8p6hz_1gen"]
     for name in ("fig12_sweep_1gen.png", "fig13_sweep_2gen.png", "fig14_sequential.png", "fig15_rate_limit.png"):
         assert (root / "plots" / "compare" / name).stat().st_size > 10_000
     for name in ("sweep.nc", "runs.nc", "time_histories.nc"):
@@ -142,5 +142,5 @@ def test_compare_runs_on_a_hand_written_campaign_with_a_bad_run(project, tmp_pat
     compare.main(params)
     metrics = json.loads((tmp_path / "m" / "compare.json").read_text())
     assert metrics["exp_wrbm_reduction_pct_8p6hz_1gen"] == pytest.approx(100 * (1 - 30 / 80), abs=0.5)
-    assert metrics["exp_wrbm_p2p_nm_8p6hz_1gen_open"] == pytest.approx(160.0, rel=0.01)
+    assert metrics["exp_wrbm_p2p_open_nm_8p6hz_1gen"] == pytest.approx(160.0, rel=0.01)
     assert metrics["n_rejected"] == 1 and "run_broken" in metrics["rejected_runs"][0]

@@ -1,12 +1,11 @@
 # Model-based baseline controllers on the SAC policies' plant and interface (issue 8). The observations,
 # authority and reward weights are the training task's (cfg.train), so the baselines optimise the same
 # objective the SAC agent is rewarded for.
-design_airspeed_ms: ${flow.airspeed_ms}        # the training model
+# Design model: the training model at flow.airspeed_ms.
 check_airspeeds_ms: ${flow.airspeeds_ms}       # closed-loop stability and robustness checks
 sensors: ${train.observation.sensors}
 actuator_sets: {flap4: [flap4], flaps34: [flap3, flap4]}
 command_limit_deg: ${train.max_deflection_deg}
-reference_frequency_hz: ${gust.reference_frequency_hz}
 first_mode_band_hz: [4.0, 15.0]                # where the first bending peak of gust -> WRBM is searched
 analysis_band_hz: ["${gust.chirp.f0_hz}", "${gust.chirp.f1_hz}"]
 margin_grid: {f_min_hz: 0.01, f_max_hz: 499.0, points: 4000}   # log grid for margins (up to Nyquist)
@@ -22,8 +21,8 @@ static_gain:
   # on the flap-command channel
   # (0.5 and 2 demand stability for a +/-6 dB gain error at the plant input).
   variants:
-    nominal: {design_airspeeds_ms: [30.0, 40.0, 50.0], input_gain_factors: [1.0]}
-    robust: {design_airspeeds_ms: [30.0, 40.0, 50.0], input_gain_factors: [0.5, 1.0, 2.0]}
+    nominal: {design_airspeeds_ms: "${flow.airspeeds_ms}", input_gain_factors: [1.0]}
+    robust: {design_airspeeds_ms: "${flow.airspeeds_ms}", input_gain_factors: [0.5, 1.0, 2.0]}
   max_iter: 400
   design_order: 48       # balanced-residualised states the gains are optimised on (checked on the full model)
 

@@ -3,7 +3,6 @@ campaign: ${paths.campaign}/campaign.nc     # a campaign file in the measured-da
 policy_file: actor_numpy.npz                # <paths.policies>/<controller label>/<policy_file>
 identified_actuators: ${paths.actuators}/identified.json   # used when present, else conf/actuators (Table 1)
 transient_s: 2.0                            # start of each harmonic record discarded before peak-to-peak
-reference_frequency_hz: 8.6                 # headline test point (first bending mode)
 resonance_band_hz: [8.4, 8.8]               # "at resonance" for the agreement metrics
 gust_onset_s: 0.5                           # start-up ramp of the simulated gust generators
 seed: 12                                    # sensor noise of the simulated plant

@@ -24,6 +24,9 @@ sections:
 
 # The side-by-side table of one section: a row per controller of metrics/<metrics_file> (its `controllers`, in
 # the order of `controller_order`), a column per entry; `keys` of one column are shown joined by " / ".
+# Labels and keys are templates of pipeline/io/metric_keys.py: {ref} is the reference-frequency tag (8p6hz for
+# the demonstrator), {ref_hz} its value; {U} stands for one key per airspeed of flow.airspeeds_ms, {airspeeds_ms}
+# lists them; {U_design}/{U_max} are the design and the highest airspeed ({U_design_ms}/{U_max_ms} in m/s).
 controller_table:
   section: controllers
   metrics_file: controllers.json
@@ -31,89 +34,91 @@ controller_table:
     - {label: "kind", keys: [kind]}
     - {label: "family", keys: [family]}
     - {label: "flaps", keys: [actuator_set]}
-    - {label: "WRBM reduction 8.6 Hz, linear plant", unit: "%", keys: [wrbm_reduction_pct_8p6hz_1gen_linear_plant]}
-    - {label: "WRBM reduction 8.6 Hz, nonlinear plant, 1 / 2 generators", unit: "%",
-       keys: [wrbm_reduction_pct_8p6hz_1gen, wrbm_reduction_pct_8p6hz_2gen]}
-    - {label: "WRBM reduction 8.6 Hz, virtual tunnel, 1 / 2 generators", unit: "%",
-       keys: [tunnel_wrbm_reduction_pct_8p6hz_1gen, tunnel_wrbm_reduction_pct_8p6hz_2gen]}
-    - {label: "max chirp attenuation 30 / 40 / 50 m/s", unit: "dB",
-       keys: [chirp_max_attenuation_db_30ms, chirp_max_attenuation_db_40ms, chirp_max_attenuation_db_50ms]}
-    - {label: "max chirp amplification 30 / 40 / 50 m/s", unit: "dB",
-       keys: [chirp_max_amplification_db_30ms, chirp_max_amplification_db_40ms, chirp_max_amplification_db_50ms]}
+    - {label: "WRBM reduction {ref_hz} Hz, linear plant", unit: "%", keys: ["wrbm_reduction_pct_{ref}_1gen_linear_plant"]}
+    - {label: "WRBM reduction {ref_hz} Hz, nonlinear plant, 1 / 2 generators", unit: "%",
+       keys: ["wrbm_reduction_pct_{ref}_1gen", "wrbm_reduction_pct_{ref}_2gen"]}
+    - {label: "WRBM reduction {ref_hz} Hz, virtual tunnel, 1 / 2 generators", unit: "%",
+       keys: ["tunnel_wrbm_reduction_pct_{ref}_1gen", "tunnel_wrbm_reduction_pct_{ref}_2gen"]}
+    - {label: "max chirp attenuation {airspeeds_ms} m/s", unit: "dB", keys: ["chirp_max_attenuation_db_{U}"]}
+    - {label: "max chirp amplification {airspeeds_ms} m/s", unit: "dB", keys: ["chirp_max_amplification_db_{U}"]}
     - {label: "1-cos peak WRBM reduction, worst gradient", unit: "%", keys: [one_minus_cos_peak_wrbm_reduction_pct_min]}
-    - {label: "RMS flap deflection / rate, chirp 30 m/s", unit: "deg, deg/s",
+    - {label: "RMS flap deflection / rate, chirp {U_design_ms} m/s", unit: "deg, deg/s",
        keys: [chirp_rms_flap_deg, chirp_rms_flap_rate_degs]}
     - {label: "calm-air flap offset, linear / nonlinear", unit: "deg",
        keys: [calm_air_flap_offset_deg_linear, calm_air_flap_offset_deg_nonlinear]}
     - {label: "calm-air flap std, nonlinear (limit cycle)", unit: "deg", keys: [calm_air_flap_std_deg_nonlinear]}
-    - {label: "linearised loop stable 30 / 40 / 50 m/s",
-       keys: [closed_loop_stable_30ms, closed_loop_stable_40ms, closed_loop_stable_50ms]}
-    - {label: "gain margin 30 / 40 / 50 m/s", unit: "dB", keys: [gain_margin_db_30ms, gain_margin_db_40ms, gain_margin_db_50ms]}
-    - {label: "phase margin 30 / 40 / 50 m/s", unit: "deg",
-       keys: [phase_margin_deg_30ms, phase_margin_deg_40ms, phase_margin_deg_50ms]}
+    - {label: "linearised loop stable {airspeeds_ms} m/s", keys: ["closed_loop_stable_{U}"]}
+    - {label: "gain margin {airspeeds_ms} m/s", unit: "dB", keys: ["gain_margin_db_{U}"]}
+    - {label: "phase margin {airspeeds_ms} m/s", unit: "deg", keys: ["phase_margin_deg_{U}"]}
     - {label: "design effort", unit: "s", keys: [design_wall_s]}
     - {label: "design effort measures", keys: [design_effort]}
 
 # Headline table: the paper's published values (quoted as text) next to this run's metrics
 # ("<metrics file>:<dotted key>"). paper_range, where the paper gives one, adds a within/outside column.
+# Quantities and metrics are templates as above; the paper's values are at its 8.6 Hz first bending and 30/50 m/s.
 headline:
-  - quantity: "WRBM reduction, harmonic gust 8.6 Hz, one generator (Flap 4)"
+  - quantity: "Reference frequency: first bending of the wing (harmonic-gust test point)"
+    paper: "8.6 Hz"
+    unit: "Hz"
+    sources:
+      - {label: "linear model (assemble)", metric: "model.json:reference_frequency_hz"}
+  - quantity: "WRBM reduction, harmonic gust {ref_hz} Hz, one generator (Flap 4)"
     paper: "65 %"
     unit: "%"
     sources:
-      - {label: "virtual wind tunnel", metric: "compare.json:exp_wrbm_reduction_pct_8p6hz_1gen"}
-      - {label: "nonlinear simulation", metric: "verify.json:wrbm_reduction_pct_8p6hz_1gen"}
-      - {label: "linear training model", metric: "train_flap4.json:wrbm_reduction_pct_8p6hz"}
-  - quantity: "WRBM reduction, harmonic gust 8.6 Hz, two generators (Flap 4)"
+      - {label: "virtual wind tunnel", metric: "compare.json:exp_wrbm_reduction_pct_{ref}_1gen"}
+      - {label: "nonlinear simulation", metric: "verify.json:wrbm_reduction_pct_{ref}_1gen"}
+      - {label: "linear training model", metric: "train_flap4.json:wrbm_reduction_pct_{ref}"}
+  - quantity: "WRBM reduction, harmonic gust {ref_hz} Hz, two generators (Flap 4)"
     paper: "51 %"
     unit: "%"
     sources:
-      - {label: "virtual wind tunnel", metric: "compare.json:exp_wrbm_reduction_pct_8p6hz_2gen"}
-      - {label: "nonlinear simulation", metric: "verify.json:wrbm_reduction_pct_8p6hz_2gen"}
-  - quantity: "Open-loop peak-to-peak WRBM, 8.6 Hz, one generator"
+      - {label: "virtual wind tunnel", metric: "compare.json:exp_wrbm_reduction_pct_{ref}_2gen"}
+      - {label: "nonlinear simulation", metric: "verify.json:wrbm_reduction_pct_{ref}_2gen"}
+  - quantity: "Open-loop peak-to-peak WRBM, {ref_hz} Hz, one generator"
     paper: "165–170 N m"
     paper_range: [165.0, 170.0]
     unit: "N m"
     sources:
-      - {label: "linear model (assemble)", metric: "model.json:wrbm_p2p_nm_1gen_8p6hz"}
-      - {label: "virtual wind tunnel", metric: "compare.json:exp_wrbm_p2p_nm_8p6hz_1gen_open"}
-      - {label: "nonlinear simulation", metric: "verify.json:wrbm_p2p_open_nm_8p6hz_1gen"}
-  - quantity: "Closed-loop peak-to-peak WRBM, 8.6 Hz, one generator"
+      - {label: "linear model (assemble)", metric: "model.json:wrbm_p2p_open_nm_{ref}_1gen"}
+      - {label: "virtual wind tunnel", metric: "compare.json:exp_wrbm_p2p_open_nm_{ref}_1gen"}
+      - {label: "nonlinear simulation", metric: "verify.json:wrbm_p2p_open_nm_{ref}_1gen"}
+  - quantity: "Closed-loop peak-to-peak WRBM, {ref_hz} Hz, one generator"
     paper: "about 60 N m"
     unit: "N m"
     sources:
-      - {label: "virtual wind tunnel", metric: "compare.json:exp_wrbm_p2p_nm_8p6hz_1gen_closed"}
-      - {label: "nonlinear simulation", metric: "verify.json:wrbm_p2p_closed_nm_8p6hz_1gen"}
-  - quantity: "Open-loop peak-to-peak WRBM, 8.6 Hz, two generators"
+      - {label: "virtual wind tunnel", metric: "compare.json:exp_wrbm_p2p_closed_nm_{ref}_1gen"}
+      - {label: "nonlinear simulation", metric: "verify.json:wrbm_p2p_closed_nm_{ref}_1gen"}
+  - quantity: "Open-loop peak-to-peak WRBM, {ref_hz} Hz, two generators"
     paper: "214 N m"
     unit: "N m"
     sources:
-      - {label: "linear model (assemble)", metric: "model.json:wrbm_p2p_nm_2gen_8p6hz"}
-      - {label: "virtual wind tunnel", metric: "compare.json:exp_wrbm_p2p_nm_8p6hz_2gen_open"}
-  - quantity: "Closed-loop peak-to-peak WRBM, 8.6 Hz, two generators"
+      - {label: "linear model (assemble)", metric: "model.json:wrbm_p2p_open_nm_{ref}_2gen"}
+      - {label: "virtual wind tunnel", metric: "compare.json:exp_wrbm_p2p_open_nm_{ref}_2gen"}
+  - quantity: "Closed-loop peak-to-peak WRBM, {ref_hz} Hz, two generators"
     paper: "105 N m"
     unit: "N m"
     sources:
-      - {label: "virtual wind tunnel", metric: "compare.json:exp_wrbm_p2p_nm_8p6hz_2gen_closed"}
-      - {label: "nonlinear simulation", metric: "verify.json:wrbm_p2p_closed_nm_8p6hz_2gen"}
-  - quantity: "Largest chirp WRBM attenuation at 30 m/s"
+      - {label: "virtual wind tunnel", metric: "compare.json:exp_wrbm_p2p_closed_nm_{ref}_2gen"}
+      - {label: "nonlinear simulation", metric: "verify.json:wrbm_p2p_closed_nm_{ref}_2gen"}
+  - quantity: "Largest chirp WRBM attenuation at {U_design_ms} m/s"
     paper: "18–19 dB"
     paper_range: [18.0, 19.0]
     unit: "dB"
     sources:
-      - {label: "nonlinear simulation", metric: "verify.json:chirp_max_attenuation_db_30ms"}
+      - {label: "nonlinear simulation", metric: "verify.json:chirp_max_attenuation_db_{U_design}"}
       - {label: "linear training model", metric: "train_flap4.json:chirp_max_attenuation_db"}
-  - quantity: "Largest chirp WRBM amplification at 50 m/s"
+  - quantity: "Largest chirp WRBM amplification at {U_max_ms} m/s"
     paper: "about 7 dB"
     unit: "dB"
     sources:
-      - {label: "nonlinear simulation", metric: "verify.json:chirp_max_amplification_db_50ms"}
-  - quantity: "Frequency of that amplification at 50 m/s"
+      - {label: "nonlinear simulation", metric: "verify.json:chirp_max_amplification_db_{U_max}"}
+  - quantity: "Frequency of that amplification at {U_max_ms} m/s"
     paper: "12–13 Hz"
     paper_range: [12.0, 13.0]
     unit: "Hz"
     sources:
-      - {label: "nonlinear simulation", metric: "verify.json:chirp_max_amplification_frequency_hz_50ms"}
+      - {label: "nonlinear simulation", metric: "verify.json:chirp_max_amplification_frequency_hz_{U_max}"}
   - quantity: "Classical reference: WRBM reduction with two flaps (paper: mu-synthesis; here LQG, linear model)"
     paper: "66 %"
     unit: "%"

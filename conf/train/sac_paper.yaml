@@ -6,7 +6,7 @@ actuator_sets:
   flaps34: [flap3, flap4]
   flaps234: [flap2, flap3, flap4]
   flaps1234: [flap1, flap2, flap3, flap4]
-airspeed_ms: ${flow.airspeed_ms}          # training model (linear ASE model at this airspeed)
+# The training model is the linear ASE model at flow.airspeed_ms (one airspeed source for all stages).
 
 # Observation (Eqs. 16/18): accelerations [m/s^2] and measured active-flap deflections [rad], each divided by a
 # fixed scale so that the network sees O(1) inputs.

@@ -1,4 +1,5 @@
-# Parameters of the `verify` stage (issue 5; paper Secs. 2.5, 4.2, 4.4). Gust amplitudes come from cfg.gust,
+# Parameters of the `verify` stage (issue 5; paper Secs. 2.5, 4.2, 4.4). Gust amplitudes and the reference
+# frequency (always added to harmonic.frequencies_hz) come from cfg.gust,
 # actuator/sensor nominal values from cfg.actuators, airspeeds from cfg.flow.airspeeds_ms.
 nominal_set: flap4                 # the single-actuator policy analysed in scenarios 1-3 and 5-8
 actuator_sets: [flap4, flaps34, flaps234, flaps1234]   # policies compared in scenarios 4 and 6
@@ -18,13 +19,13 @@ harmonic:
   duration_s: 12.0
   transient_s: 6.0                 # discarded start-up before the steady peak-to-peak
 sequential:
-  frequency_hz: 8.6
+  frequency_hz: null               # null: the reference frequency (gust.reference_frequency_hz)
   generators: 2
   order: [flap4, flaps34, flaps234, flaps1234]   # off -> these in turn -> off
   segment_s: 6.0
   settle_s: 2.0                    # cut after each switch before the segment's steady peak-to-peak
 rate_limit:
-  frequency_hz: 8.6
+  frequency_hz: null               # null: the reference frequency (gust.reference_frequency_hz)
   generators: 1
   flap: flap4
   duration_s: 40.0

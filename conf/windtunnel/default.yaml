@@ -1,6 +1,6 @@
 # Parameters of the `windtunnel` stage: the virtual wind tunnel that records a synthetic test campaign
 # (paper Sec. 4.3-4.4). Replaced by a real campaign file in the same format (docs/windtunnel.md).
-airspeed_ms: 30.0
+# The tunnel runs at flow.airspeed_ms (the design airspeed of the policies; one airspeed source for all stages).
 seed: 6
 policy_file: actor_numpy.npz      # exported NumPy actor inside <paths.policies>/<set>/
 # Test matrix
@@ -14,12 +14,12 @@ sweep:                            # Figs. 12 and 13
   record_s: 6.0
 sequential:                       # Fig. 14: policies switched on one after the other in one run
   generators: 2
-  frequency_hz: 8.6
+  frequency_hz: null             # null: the reference frequency (gust.reference_frequency_hz)
   record_s: 30.0
   phases: [[0.0, none], [5.0, flap4], [10.0, flaps34], [15.0, flaps234], [20.0, flaps1234], [25.0, none]]
 rate_limit:                       # Fig. 15: Flap-4 rate limit cut at the command interface mid-run
   generators: 1
-  frequency_hz: 8.6
+  frequency_hz: null             # null: the reference frequency (gust.reference_frequency_hz)
   record_s: 40.0
   phases: [[0.0, none], [6.0, flap4], [34.0, none]]
   injection_s: 21.0

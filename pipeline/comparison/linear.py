@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.control.baselines.evaluation import evaluate_controller
+from pipeline.io import metric_keys as keys
 from pipeline.verification.scenarios import jacobian_steps
 from pipeline.verification.stability import policy_jacobian
 
@@ -56,12 +57,12 @@ def linear_checks(controller, models: dict, settings, first_mode_hz: float, gust
     evaluations = [evaluate_controller(linear, models[u], settings, first_mode_hz, gust_cfg) for u in sorted(models)]
     summary = {}
     for e in evaluations:
-        tag = f"{e['airspeed_ms']:g}ms"
+        u = e["airspeed_ms"]
         worst = worst_margins(e["margins_at_plant_input"])
-        summary[f"closed_loop_stable_{tag}"] = e["stable"]
-        summary[f"spectral_radius_{tag}"] = e["spectral_radius"]
-        summary[f"gain_margin_db_{tag}"] = worst["gain_margin_db"]
-        summary[f"phase_margin_deg_{tag}"] = worst["phase_margin_deg"]
-        summary[f"first_mode_damping_{tag}"] = e["first_mode_closed_loop"]["damping_ratio"]
+        summary[keys.per_airspeed("closed_loop_stable", u)] = e["stable"]
+        summary[keys.per_airspeed("spectral_radius", u)] = e["spectral_radius"]
+        summary[keys.per_airspeed("gain_margin_db", u)] = worst["gain_margin_db"]
+        summary[keys.per_airspeed("phase_margin_deg", u)] = worst["phase_margin_deg"]
+        summary[keys.per_airspeed("first_mode_damping", u)] = e["first_mode_closed_loop"]["damping_ratio"]
     summary["closed_loop_stable_all_airspeeds"] = all(e["stable"] for e in evaluations)
     return {"linearisation": linear.source, "airspeeds": evaluations, "summary": summary}

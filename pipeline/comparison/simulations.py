@@ -81,7 +81,7 @@ def simulated_scenarios(controllers: Mapping[str, object], models: dict, make_pl
     closed_cos, open_cos = [], None
     for name in names:
         one = scenarios.Scenario(models=models, policies={name: controllers[name]}, plant=make_plant(),
-                                 cfg=harmonic_cfg, nominal_set=name)
+                                 cfg=harmonic_cfg, nominal_set=name, reference=everyone.reference_hz)
         _, harmonic = scenarios.harmonic_sweep(one)
         cos, cos_metrics = scenarios.one_minus_cos_gusts(one)
         closed_cos.append(cos.wrbm.sel(loop="closed", drop=True))

@@ -37,9 +37,11 @@ from pipeline.comparison.simulations import simulated_scenarios
 from pipeline.comparison.table import comparison_table
 from pipeline.comparison.tunnel import tunnel_from_config, tunnel_sweeps
 from pipeline.config import REPO_ROOT, config_hash, load_params
+from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.io.atomic import write_json, write_netcdf
 from pipeline.io.errors import ConfigError
+from pipeline.model.responses import reference_frequency
 from pipeline.verification.verify import finite_or_none
 
 FIGURES = {"chirp": "chirp_attenuation_{airspeed}ms.png", "reduction": "wrbm_reduction_by_scenario.png",
@@ -55,10 +57,9 @@ def _check_config(cfg) -> None:
                           f"one of gust.one_minus_cos.gradients_m {gradients}",
                           str(cfg.controllers.one_minus_cos_plot_gradient_m))
     speeds = [float(u) for u in cfg.flow.airspeeds_ms]   # the models loaded
-    for key, value in (("flow.airspeed_ms", cfg.flow.airspeed_ms),
-                       ("windtunnel.airspeed_ms", cfg.windtunnel.airspeed_ms)):
-        if float(value) not in speeds:
-            raise ConfigError(key, key.split(".")[-1], f"one of flow.airspeeds_ms {speeds}", str(value))
+    if float(cfg.flow.airspeed_ms) not in speeds:
+        raise ConfigError("flow.airspeed_ms", "airspeed_ms", f"one of flow.airspeeds_ms {speeds}",
+                          str(cfg.flow.airspeed_ms))
 
 
 def controller_entry(c: ComparedController, root: Path, linear: dict, simulated: dict, tunnel: dict) -> dict:
@@ -125,7 +126,9 @@ def run_stage(cfg, root: Path = REPO_ROOT, use_mlflow: bool = True) -> dict:
     models = {float(u): load_ase_model(model_path(root / cfg.paths.models, float(u))) for u in cfg.flow.airspeeds_ms}
     by_name = {c.name: c.controller for c in controllers}
     kinds = [c.kind for c in controllers]
-    reference_hz = float(cfg.gust.reference_frequency_hz)
+    nominal = float(cfg.flow.airspeed_ms)
+    reference_hz = reference_frequency(models[nominal], cfg.gust.reference_frequency_hz,
+                                       cfg.gust.reference_frequency_resolution_hz)
     wall = {}
 
     from pipeline.control.baselines.design import first_bending_frequency, settings_from_config
@@ -134,8 +137,8 @@ def run_stage(cfg, root: Path = REPO_ROOT, use_mlflow: bool = True) -> dict:
     identified = root / cfg.paths.actuators / str(cfg.verify.identified_file)
     with threadpool_limits(1):  # small products: a second BLAS thread on a shared machine only slows them down
         t0 = time.perf_counter()
-        settings = settings_from_config(cfg)
-        first_mode = first_bending_frequency(models[float(cfg.flow.airspeed_ms)], settings.first_mode_band_hz)
+        settings = settings_from_config(cfg, reference_hz)
+        first_mode = first_bending_frequency(models[nominal], settings.first_mode_band_hz)
         linear = {c.name: linear_checks(c.controller, models, settings, first_mode, cfg.gust, cfg.verify.stability)
                   for c in controllers}
         wall["linear_checks_s"] = time.perf_counter() - t0
@@ -145,8 +148,7 @@ def run_stage(cfg, root: Path = REPO_ROOT, use_mlflow: bool = True) -> dict:
         wall["simulations_s"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
-        tunnel, perturbations = tunnel_from_config(cfg, models[float(cfg.windtunnel.airspeed_ms)],
-                                                   root / cfg.paths.raw_matrices)
+        tunnel, perturbations = tunnel_from_config(cfg, models[nominal], root / cfg.paths.raw_matrices, reference_hz)
         tunnel_ds, tunnel_metrics = tunnel_sweeps(tunnel, by_name, cfg.controllers.tunnel,
                                                   float(cfg.controllers.tunnel.transient_s), reference_hz)
         wall["tunnel_s"] = time.perf_counter() - t0
@@ -167,7 +169,6 @@ def run_stage(cfg, root: Path = REPO_ROOT, use_mlflow: bool = True) -> dict:
         write_netcdf(ds, data_dir / DATA_FILES[key])
 
     plots = root / cfg.paths.plots / "controllers"
-    nominal = float(cfg.flow.airspeed_ms)
     written = {key: plots / name.format(airspeed=f"{nominal:g}") for key, name in FIGURES.items()}
     figures.chirp_attenuation_overlay(datasets["chirp"], kinds, nominal, written["chirp"])
     figures.reduction_bars(table, written["reduction"])
@@ -180,7 +181,7 @@ def run_stage(cfg, root: Path = REPO_ROOT, use_mlflow: bool = True) -> dict:
         wall["mlflow_s"] = time.perf_counter() - t0
 
     summary = {"reference_frequency_hz": reference_hz, "airspeeds_ms": sorted(models),
-               "tunnel_airspeed_ms": float(cfg.windtunnel.airspeed_ms),
+               "tunnel_airspeed_ms": nominal,
                "controllers": entries,
                "controller_order": [c.name for c in controllers],   # SAC first (the JSON keys come out sorted)
                "figures": sorted(str(p.relative_to(root / cfg.paths.plots)) for p in written.values()),
@@ -193,19 +194,24 @@ def run_stage(cfg, root: Path = REPO_ROOT, use_mlflow: bool = True) -> dict:
 
 def print_table(summary: dict) -> None:
     """A short text version of the table on stdout."""
-    tag = f"{summary['reference_frequency_hz']:g}".replace(".", "p") + "hz"
+    f_ref = summary["reference_frequency_hz"]
+    reduction = {case: keys.wrbm_reduction(f_ref, g, source=source, linear_plant=linear)
+                 for case, (g, source, linear) in {"lin1": (1, None, True), "nl1": (1, None, False),
+                                                   "nl2": (2, None, False), "wt1": (1, "tunnel", False),
+                                                   "wt2": (2, "tunnel", False)}.items()}
+    design, top = summary["tunnel_airspeed_ms"], max(summary["airspeeds_ms"])
+    nominal = keys.per_airspeed("chirp_max_attenuation_db", design)
+    fastest = keys.per_airspeed("chirp_max_amplification_db", top)
     print(f"{'controller':24s} {'kind':8s} {'lin1':>6s} {'nl1':>6s} {'nl2':>6s} {'wt1':>6s} {'wt2':>6s} "
-          f"{'att30':>6s} {'amp50':>6s} {'stable':>6s} {'design_s':>9s}")
+          f"{'att' + f'{design:g}':>6s} {'amp' + f'{top:g}':>6s} {'stable':>6s} {'design_s':>9s}")
 
     def fmt(v, width=6):
         return f"{v:{width}.1f}" if isinstance(v, (int, float)) else f"{'-':>{width}s}"
 
     for name, e in summary["controllers"].items():
-        print(f"{name:24s} {e['kind']:8s} {fmt(e.get(f'wrbm_reduction_pct_{tag}_1gen_linear_plant'))} "
-              f"{fmt(e.get(f'wrbm_reduction_pct_{tag}_1gen'))} {fmt(e.get(f'wrbm_reduction_pct_{tag}_2gen'))} "
-              f"{fmt(e.get(f'tunnel_wrbm_reduction_pct_{tag}_1gen'))} "
-              f"{fmt(e.get(f'tunnel_wrbm_reduction_pct_{tag}_2gen'))} "
-              f"{fmt(e.get('chirp_max_attenuation_db_30ms'))} {fmt(e.get('chirp_max_amplification_db_50ms'))} "
+        print(f"{name:24s} {e['kind']:8s} "
+              + " ".join(fmt(e.get(reduction[case])) for case in ("lin1", "nl1", "nl2", "wt1", "wt2"))
+              + f" {fmt(e.get(nominal))} {fmt(e.get(fastest))} "
               f"{str(e['closed_loop_stable_all_airspeeds']):>6s} {fmt(e['design_wall_s'], 9)}")
     print(f"stage wall time {summary['stage_wall_s']}")
 

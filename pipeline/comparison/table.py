@@ -10,17 +10,18 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
+from pipeline.io import metric_keys as keys
+
 ATTRIBUTES = ("kind", "family", "actuator_set", "design_effort")
 
 
 def reduction_cases(reference_hz: float) -> dict[str, str]:
     """Case label -> metric key of the WRBM reduction at the reference frequency, in table order."""
-    tag = f"{reference_hz:g}".replace(".", "p") + "hz"
-    return {"linear_1gen": f"wrbm_reduction_pct_{tag}_1gen_linear_plant",
-            "nonlinear_1gen": f"wrbm_reduction_pct_{tag}_1gen",
-            "nonlinear_2gen": f"wrbm_reduction_pct_{tag}_2gen",
-            "tunnel_1gen": f"tunnel_wrbm_reduction_pct_{tag}_1gen",
-            "tunnel_2gen": f"tunnel_wrbm_reduction_pct_{tag}_2gen"}
+    return {"linear_1gen": keys.wrbm_reduction(reference_hz, 1, linear_plant=True),
+            "nonlinear_1gen": keys.wrbm_reduction(reference_hz, 1),
+            "nonlinear_2gen": keys.wrbm_reduction(reference_hz, 2),
+            "tunnel_1gen": keys.wrbm_reduction(reference_hz, 1, source="tunnel"),
+            "tunnel_2gen": keys.wrbm_reduction(reference_hz, 2, source="tunnel")}
 
 
 def _value(entry: dict, key: str) -> float:
@@ -35,34 +36,35 @@ def comparison_table(entries: dict[str, dict], airspeeds, gradient_keys, referen
     speeds = [float(u) for u in airspeeds]
     cases = reduction_cases(reference_hz)
 
-    def per_speed(fmt: str) -> np.ndarray:
-        return np.array([[_value(entries[n], fmt.format(u=f"{u:g}ms")) for u in speeds] for n in names])
+    def per_speed(name: str) -> np.ndarray:
+        return np.array([[_value(entries[n], keys.per_airspeed(name, u)) for u in speeds] for n in names])
 
     def var(dims, values, units, description):
         return (dims, np.asarray(values), {"units": units, "description": description})
 
-    stable = np.array([[bool(entries[n][f"closed_loop_stable_{u:g}ms"]) for u in speeds] for n in names], np.int8)
+    stable = np.array([[bool(entries[n][keys.per_airspeed("closed_loop_stable", u)]) for u in speeds]
+                       for n in names], np.int8)
     data = {
         "wrbm_reduction_pct": var(("controller", "case"),
                                   [[_value(entries[n], key) for key in cases.values()] for n in names], "%",
                                   f"WRBM peak-to-peak reduction at {reference_hz:g} Hz, harmonic gust"),
-        "chirp_max_attenuation_db": var(("controller", "airspeed"), per_speed("chirp_max_attenuation_db_{u}"), "dB",
+        "chirp_max_attenuation_db": var(("controller", "airspeed"), per_speed("chirp_max_attenuation_db"), "dB",
                                         "largest WRBM attenuation over the training chirp (coherence-gated)"),
         "chirp_max_attenuation_frequency_hz": var(("controller", "airspeed"),
-                                                  per_speed("chirp_max_attenuation_frequency_hz_{u}"), "Hz",
+                                                  per_speed("chirp_max_attenuation_frequency_hz"), "Hz",
                                                   "frequency of the largest attenuation"),
-        "chirp_max_amplification_db": var(("controller", "airspeed"), per_speed("chirp_max_amplification_db_{u}"),
+        "chirp_max_amplification_db": var(("controller", "airspeed"), per_speed("chirp_max_amplification_db"),
                                           "dB", "largest WRBM amplification over the training chirp"),
         "chirp_max_amplification_frequency_hz": var(("controller", "airspeed"),
-                                                    per_speed("chirp_max_amplification_frequency_hz_{u}"), "Hz",
+                                                    per_speed("chirp_max_amplification_frequency_hz"), "Hz",
                                                     "frequency of the largest amplification"),
         "closed_loop_stable": var(("controller", "airspeed"), stable, "1",
                                   "linearised closed loop stable (1) or unstable (0)"),
-        "spectral_radius": var(("controller", "airspeed"), per_speed("spectral_radius_{u}"), "1",
+        "spectral_radius": var(("controller", "airspeed"), per_speed("spectral_radius"), "1",
                                "largest closed-loop pole magnitude (linearised, discrete)"),
-        "gain_margin_db": var(("controller", "airspeed"), per_speed("gain_margin_db_{u}"), "dB",
+        "gain_margin_db": var(("controller", "airspeed"), per_speed("gain_margin_db"), "dB",
                               "smallest loop-at-a-time gain margin at the plant input (NaN: no phase crossing)"),
-        "phase_margin_deg": var(("controller", "airspeed"), per_speed("phase_margin_deg_{u}"), "deg",
+        "phase_margin_deg": var(("controller", "airspeed"), per_speed("phase_margin_deg"), "deg",
                                 "smallest loop-at-a-time phase margin at the plant input (NaN: no gain crossing)"),
         "one_minus_cos_peak_wrbm_reduction_pct": var(
             ("controller", "gradient"),

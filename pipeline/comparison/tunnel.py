@@ -21,6 +21,7 @@ from typing import Mapping
 import numpy as np
 import xarray as xr
 
+from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import ASEModel
 from pipeline.io.errors import ConfigError
 from pipeline.windtunnel.campaign import NO_CONTROLLER
@@ -53,27 +54,27 @@ class VirtualTunnel:
                             make_actuators, make_sensors)
 
 
-def _plan(sweep: Mapping, label: str) -> list:
-    return [run for g in sweep["generators"] for run in sweep_runs(sweep, label, int(g))]
+def _plan(sweep: Mapping, label: str, reference_hz: float) -> list:
+    return [run for g in sweep["generators"] for run in sweep_runs(sweep, label, int(g), reference_hz)]
 
 
 def tunnel_sweeps(tunnel: VirtualTunnel, controllers: Mapping[str, object], sweep: Mapping,
                   transient_s: float, reference_hz: float) -> tuple[xr.Dataset, dict[str, dict]]:
     """Harmonic sweeps of ``sweep`` (``generators``, ``frequencies_hz``, repeats, ``record_s``) with GLA off and
-    with every controller; returns the sweep dataset and per controller the metrics at ``reference_hz``.
+    with every controller (``reference_hz`` added to the frequencies); returns the sweep dataset and per
+    controller the metrics at ``reference_hz``.
 
     Dataset: ``wrbm_p2p_mean``, ``wrbm_p2p_std`` (controller, generators, frequency) and the GLA-off
     ``wrbm_p2p_open_mean``/``_std`` (generators, frequency) [N m], ``wrbm_reduction_pct`` (controller,
-    generators, frequency). Metrics: ``tunnel_wrbm_reduction_pct_<f>hz_<g>gen`` and the open/closed
-    peak-to-peak behind it, ``tunnel_wrbm_p2p_nm_<f>hz_<g>gen_{open,closed}``.
+    generators, frequency). Metrics (:mod:`pipeline.io.metric_keys`): ``tunnel_wrbm_reduction_pct_<f>hz_<g>gen``
+    and the open/closed peak-to-peak behind it, ``tunnel_wrbm_p2p_{open,closed}_nm_<f>hz_<g>gen``.
     """
-    open_values, problems = harmonic_run_values(tunnel.record({}, _plan(sweep, NO_CONTROLLER), OPEN_LOOP_STREAM),
-                                                transient_s)
+    open_runs = tunnel.record({}, _plan(sweep, NO_CONTROLLER, reference_hz), OPEN_LOOP_STREAM)
+    open_values, problems = harmonic_run_values(open_runs, transient_s)
     names = list(controllers)
     stats, metrics = [], {}
-    tag = f"{reference_hz:g}".replace(".", "p")
     for name in names:
-        runs = tunnel.record({name: controllers[name]}, _plan(sweep, name), CONTROLLER_STREAM)
+        runs = tunnel.record({name: controllers[name]}, _plan(sweep, name, reference_hz), CONTROLLER_STREAM)
         closed_values, more = harmonic_run_values(runs, transient_s)
         problems += more
         s = sweep_statistics(open_values + closed_values)
@@ -82,9 +83,9 @@ def tunnel_sweeps(tunnel: VirtualTunnel, controllers: Mapping[str, object], swee
         for g in s.generators.values:
             point = reduction_at(s, int(g), reference_hz)
             if point:
-                metrics[name][f"tunnel_wrbm_reduction_pct_{tag}hz_{g}gen"] = point["reduction_pct"]
-                metrics[name][f"tunnel_wrbm_p2p_nm_{tag}hz_{g}gen_open"] = point["open_nm"]
-                metrics[name][f"tunnel_wrbm_p2p_nm_{tag}hz_{g}gen_closed"] = point["closed_nm"]
+                metrics[name][keys.wrbm_reduction(reference_hz, int(g), source="tunnel")] = point["reduction_pct"]
+                metrics[name][keys.wrbm_p2p("open", reference_hz, int(g), source="tunnel")] = point["open_nm"]
+                metrics[name][keys.wrbm_p2p("closed", reference_hz, int(g), source="tunnel")] = point["closed_nm"]
     if problems:
         raise ConfigError("controllers.tunnel", "record_s", "records with a steady part after transient_s",
                           "; ".join(problems))
@@ -103,14 +104,15 @@ def tunnel_sweeps(tunnel: VirtualTunnel, controllers: Mapping[str, object], swee
     return ds, metrics
 
 
-def tunnel_from_config(cfg, model: ASEModel, raw_matrices) -> tuple[VirtualTunnel, dict]:
-    """The ``windtunnel`` stage's tunnel on ``model`` (its airspeed), seeded by ``controllers.tunnel.seed``;
-    also returns the record of the perturbations (as stored in a campaign file)."""
+def tunnel_from_config(cfg, model: ASEModel, raw_matrices, reference_hz: float) -> tuple[VirtualTunnel, dict]:
+    """The ``windtunnel`` stage's tunnel on ``model`` (its airspeed), seeded by ``controllers.tunnel.seed``, its
+    generators calibrated at ``reference_hz`` [Hz]; also returns the record of the perturbations (as stored in
+    a campaign file)."""
     from pipeline.actuators.blocks import ActuatorParams
     from pipeline.windtunnel.virtual import build_truth_model, tunnel_generators_and_daq
 
     truth, perturbations = build_truth_model(model, cfg.windtunnel, raw_matrices)
-    gusts, daq = tunnel_generators_and_daq(cfg.windtunnel, cfg.gust)
+    gusts, daq = tunnel_generators_and_daq(cfg.windtunnel, cfg.gust, reference_hz)
     tunnel = VirtualTunnel(truth=truth, gusts=gusts, daq=daq, actuator_params=ActuatorParams.from_config(cfg.actuators),
                            actuators_cfg=cfg.actuators, airspeed_ms=float(model.airspeed),
                            seed=int(cfg.controllers.tunnel.seed))

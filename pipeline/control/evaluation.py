@@ -22,6 +22,7 @@ import numpy as np
 
 from pipeline.control.controller import Controller
 from pipeline.control.signals import harmonic, linear_chirp
+from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import ASEModel
 from pipeline.verification.closed_loop import OFF, simulate
 from pipeline.verification.metrics import chirp_attenuation_spectrum, harmonic_peak_to_peak, reduction_pct
@@ -100,21 +101,22 @@ def rest_flap_offset(model: ASEModel, controller: Controller, duration_s: float 
     return float(np.abs(result.outputs[0, :, -last_second:]).max())
 
 
-def training_metrics(model: ASEModel, controller: Controller, gust_cfg):
+def training_metrics(model: ASEModel, controller: Controller, gust_cfg, reference_hz: float):
     """``(metrics, harmonic, chirp)``: the entries of ``metrics/train_<set>.json`` and the underlying results.
 
-    ``gust_cfg`` is ``cfg.gust`` (reference frequency, one-generator amplitude, chirp).
+    ``gust_cfg`` is ``cfg.gust`` (one-generator amplitude, chirp); ``reference_hz`` the run's reference frequency
+    (:func:`pipeline.model.responses.reference_frequency` of the training model) [Hz].
     """
     amplitude = np.deg2rad(float(gust_cfg.one_generator_amplitude_deg))
-    harmonic_result = harmonic_wrbm_reduction(model, controller, float(gust_cfg.reference_frequency_hz), amplitude)
+    harmonic_result = harmonic_wrbm_reduction(model, controller, float(reference_hz), amplitude)
     chirp = gust_cfg.chirp
     chirp_result = chirp_attenuation(model, controller, float(chirp.f0_hz), float(chirp.f1_hz),
                                      float(chirp.sweep_s), np.deg2rad(float(chirp.amplitude_deg)))
-    key = f"{float(gust_cfg.reference_frequency_hz):g}".replace(".", "p")
     return {
-        f"wrbm_reduction_pct_{key}hz": harmonic_result.reduction_pct,
-        f"wrbm_p2p_open_{key}hz_nm": harmonic_result.wrbm_p2p_open,
-        f"wrbm_p2p_closed_{key}hz_nm": harmonic_result.wrbm_p2p_closed,
+        "reference_frequency_hz": float(reference_hz),
+        keys.wrbm_reduction(reference_hz): harmonic_result.reduction_pct,
+        keys.wrbm_p2p("open", reference_hz): harmonic_result.wrbm_p2p_open,
+        keys.wrbm_p2p("closed", reference_hz): harmonic_result.wrbm_p2p_closed,
         "chirp_max_attenuation_db": chirp_result.max_attenuation_db,
         "chirp_max_attenuation_hz": chirp_result.max_attenuation_frequency_hz,
         "open_loop_wrbm_peak_hz": chirp_result.open_loop_peak_hz,

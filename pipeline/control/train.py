@@ -4,7 +4,7 @@ Usage::
 
     python -m pipeline.control.train [ACTUATOR_SET]      # default: train.actuator_set of params.yaml
 
-Reads ``params.yaml`` and the ASE model ``<paths.models>/ase_<train.airspeed_ms>ms.nc`` (all of
+Reads ``params.yaml`` and the ASE model ``<paths.models>/ase_<flow.airspeed_ms>ms.nc`` (all of
 ``train.robust.airspeeds_ms`` with airspeed randomisation). Writes, for ``<set>``:
 
 - ``<paths.policies>/<set>/``: ``sac_model.zip`` (SB3), ``actor.pt`` (TorchScript, deterministic actor),
@@ -28,8 +28,10 @@ from pipeline.control.export import (numpy_actor_from_sb3, save_sb3_model, save_
 from pipeline.control.task import task_from_config
 from pipeline.control.training import schedule_from_config, train_policy
 from pipeline.control.training_plots import plot_attenuation, plot_state_trajectories, plot_training_statistics
+from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.io.atomic import write_json
+from pipeline.model.responses import reference_frequency
 
 
 def policy_dir(cfg, actuator_set: str) -> Path:
@@ -38,7 +40,7 @@ def policy_dir(cfg, actuator_set: str) -> Path:
 
 def load_training_models(cfg) -> list:
     """The training model first, then (with airspeed randomisation) the other airspeeds."""
-    speeds = [float(cfg.train.airspeed_ms)]
+    speeds = [float(cfg.flow.airspeed_ms)]
     if cfg.train.robust.randomise_airspeed:
         speeds += [float(v) for v in cfg.train.robust.airspeeds_ms if float(v) != speeds[0]]
     return [load_ase_model(model_path(REPO_ROOT / cfg.paths.models, v)) for v in speeds]
@@ -92,7 +94,9 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
             "episodes": run.history,
             "checkpoints": [{k: v for k, v in c.items() if np.isscalar(v)} for c in run.checkpoints]})
 
-        metrics, harmonic, chirp = training_metrics(models[0], numpy_actor, cfg.gust)
+        reference_hz = reference_frequency(models[0], cfg.gust.reference_frequency_hz,
+                                           cfg.gust.reference_frequency_resolution_hz)
+        metrics, harmonic, chirp = training_metrics(models[0], numpy_actor, cfg.gust, reference_hz)
         metrics.update(actuator_set=actuator_set, train_wall_s=run.train_wall_s, env_steps=run.env_steps,
                        gradient_updates=run.gradient_updates, episodes=run.episodes,
                        complete_episodes=len(run.history), n_envs=schedule_from_config(cfg.train).n_envs,
@@ -121,7 +125,8 @@ def main(argv: list[str] | None = None) -> None:
     cfg = load_params()
     actuator_set = args.actuator_set or str(cfg.train.actuator_set)
     metrics = run_stage(cfg, actuator_set, load_training_models(cfg))
-    print({k: metrics[k] for k in ("wrbm_reduction_pct_8p6hz", "chirp_max_attenuation_db",
+    reduction = keys.wrbm_reduction(metrics["reference_frequency_hz"])
+    print({k: metrics[k] for k in (reduction, "chirp_max_attenuation_db",
                                    "chirp_max_attenuation_hz", "train_wall_s") if k in metrics}, file=sys.stderr)
 
 

@@ -21,12 +21,14 @@ import xarray as xr
 from pipeline.config import config_hash, load_params
 from pipeline.io.ase_model import model_path, save_ase_model
 from pipeline.io.atomic import write_json, write_netcdf
+from pipeline.io import metric_keys as keys
 from pipeline.io.errors import ConfigError
 from pipeline.io.raw_matrices import load_raw_matrices
 from pipeline.model import figures
 from pipeline.model.assembly import (aeroelastic_system_matrix, ase_state_space, fit_aerodynamics,
                                      generalised_aero_forces)
-from pipeline.model.responses import first_bending_frequency, flap_wrbm_authority, harmonic_wrbm_peak_to_peak
+from pipeline.model.responses import (first_bending_frequency, flap_wrbm_authority, harmonic_wrbm_peak_to_peak,
+                                      reference_frequency)
 from pipeline.model.rfa import default_lag_poles
 from pipeline.model.sensors import SensorFilter
 from pipeline.model.stability import stability_analysis
@@ -95,7 +97,7 @@ def run(cfg) -> dict:
              stability.divergence_speed)
 
     design = models[float(cfg.flow.airspeed_ms)]
-    f_ref = float(cfg.gust.reference_frequency_hz)
+    f_ref = reference_frequency(design, cfg.gust.reference_frequency_hz, cfg.gust.reference_frequency_resolution_hz)
     provenance = {"source": raw.meta.get("source", raw.source), "raw_matrices": str(cfg.paths.raw_matrices),
                   "config_hash": config_hash({"model": cfg.model, "flow": cfg.flow}), "created_by": "pipeline.model.assemble"}
     metrics = {
@@ -103,15 +105,18 @@ def run(cfg) -> dict:
         "state_breakdown": design.state_breakdown(),
         "modes_hz": (wind_off / (2 * np.pi)).round(4).tolist(),
         "first_bending_hz": first_bending_frequency(design),
-        "wrbm_p2p_nm_1gen_8p6hz": harmonic_wrbm_peak_to_peak(design, f_ref, np.deg2rad(cfg.gust.one_generator_amplitude_deg)),
-        "wrbm_p2p_nm_2gen_8p6hz": harmonic_wrbm_peak_to_peak(design, f_ref, np.deg2rad(cfg.gust.two_generator_amplitude_deg)),
+        "reference_frequency_hz": f_ref,
+        keys.wrbm_p2p("open", f_ref, 1): harmonic_wrbm_peak_to_peak(design, f_ref,
+                                                                   np.deg2rad(cfg.gust.one_generator_amplitude_deg)),
+        keys.wrbm_p2p("open", f_ref, 2): harmonic_wrbm_peak_to_peak(design, f_ref,
+                                                                   np.deg2rad(cfg.gust.two_generator_amplitude_deg)),
         "rfa_max_rel_error": fit.errors["max_rel_error"],
         "rfa_rel_error_per_k": {name: fit.errors[name]["per_k"] for name in ("modes", "flaps", "gust")},
         "flutter_speed_ms": stability.flutter_speed,
         "flutter_frequency_hz": stability.flutter_frequency_hz,
         "divergence_speed_ms": stability.divergence_speed,
         "stability_range_ms": [float(airspeeds[0]), float(airspeeds[-1])],
-        "flap_wrbm_authority_8p6hz": flap_wrbm_authority(design, f_ref),
+        keys.flap_wrbm_authority(f_ref): flap_wrbm_authority(design, f_ref),
         "first_bending_hz_by_airspeed": {f"{U:g}": first_bending_frequency(m) for U, m in models.items()},
     }
 
@@ -189,9 +194,10 @@ def _stability_dataset(st, provenance) -> xr.Dataset:
 def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     metrics = run(load_params())
-    log.info("first bending %.2f Hz; WRBM p2p 1 gen %.1f N m, 2 gen %.1f N m; %d states %s",
-             metrics["first_bending_hz"], metrics["wrbm_p2p_nm_1gen_8p6hz"], metrics["wrbm_p2p_nm_2gen_8p6hz"],
-             metrics["n_states"], metrics["state_breakdown"])
+    f_ref = metrics["reference_frequency_hz"]
+    log.info("first bending %.2f Hz; WRBM p2p at %g Hz: 1 gen %.1f N m, 2 gen %.1f N m; %d states %s",
+             metrics["first_bending_hz"], f_ref, metrics[keys.wrbm_p2p("open", f_ref, 1)],
+             metrics[keys.wrbm_p2p("open", f_ref, 2)], metrics["n_states"], metrics["state_breakdown"])
 
 
 if __name__ == "__main__":

@@ -3,7 +3,8 @@
 ``report.controller_table`` names the section it belongs to, the metrics file (``controllers.json`` of the
 ``controllers`` stage: ``controllers.<name>`` entries, ``controller_order``) and the columns, each a ``label``,
 an optional ``unit`` and the entry ``keys`` shown in it (several joined by " / "). A key an entry does not have
-is shown as *missing*; a ``null`` value (e.g. a margin without a crossing) as "none".
+is shown as *missing*; a ``null`` value (e.g. a margin without a crossing) as "none". Labels and keys are
+templates of :mod:`pipeline.io.metric_keys` (``{ref}``, ``{U}`` for one key per airspeed, ...).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import math
 from dataclasses import dataclass
 
 from pipeline.io.errors import InputError
+from pipeline.io.metric_keys import KeyContext, expand, expand_per_airspeed
 
 MISSING = "missing"
 
@@ -47,18 +49,20 @@ def cell_text(value) -> str:
     return MISSING
 
 
-def table_columns(table_cfg) -> list[TableColumn]:
+def table_columns(table_cfg, context: KeyContext) -> list[TableColumn]:
+    """The configured columns with their templates expanded for ``context``."""
     columns = []
     for i, c in enumerate(table_cfg.columns):
         keys = c.get("keys")
+        where = f"report.controller_table.columns[{i}]"
         if "label" not in c or not keys:
-            raise InputError(f"report.controller_table.columns[{i}]", "label/keys", "a label and a non-empty keys list",
-                             str(dict(c)))
-        columns.append(TableColumn(str(c.label), str(c.get("unit", "")), tuple(str(k) for k in keys)))
+            raise InputError(where, "label/keys", "a label and a non-empty keys list", str(dict(c)))
+        columns.append(TableColumn(expand(str(c.label), context, f"{where}.label"), str(c.get("unit", "")),
+                                   tuple(expand_per_airspeed([str(k) for k in keys], context, f"{where}.keys"))))
     return columns
 
 
-def controller_table(table_cfg, metrics: dict[str, dict]) -> ControllerTable | None:
+def controller_table(table_cfg, metrics: dict[str, dict], context: KeyContext) -> ControllerTable | None:
     """The table from ``metrics`` (file name -> JSON), or None when its metrics file is absent."""
     source = str(table_cfg.metrics_file)
     payload = metrics.get(source)
@@ -72,7 +76,7 @@ def controller_table(table_cfg, metrics: dict[str, dict]) -> ControllerTable | N
     if unknown:
         raise InputError(f"metrics/{source}", "controller_order", "names of its controllers entries", str(unknown))
     order += [n for n in entries if n not in order]
-    columns = table_columns(table_cfg)
+    columns = table_columns(table_cfg, context)
     rows = [(name, [" / ".join(cell_text(entries[name][k]) if k in entries[name] else MISSING for k in c.keys)
                     for c in columns]) for name in order]
     return ControllerTable(section=str(table_cfg.section), source=source, columns=columns, rows=rows)

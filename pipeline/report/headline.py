@@ -4,6 +4,8 @@ Each row of ``report.headline`` names a quantity, the paper's value (text, as pu
 numeric ``paper_range`` [low, high]) and one or more sources in this pipeline, each ``"<file>:<dotted.key>"``
 into ``metrics/<file>`` (e.g. ``"verify.json:chirp_max_attenuation_db_30ms"``; integer parts index lists). Values are multiplied by the
 row's ``scale`` (e.g. seconds -> hours). A source whose file or key is absent is reported as missing.
+Quantities, labels and metric keys are templates of :mod:`pipeline.io.metric_keys` (``{ref}``, ``{ref_hz}``,
+``{U_design}``, ...), filled from the run's :class:`~pipeline.io.metric_keys.KeyContext`.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import math
 from dataclasses import dataclass
 
 from pipeline.io.errors import InputError
+from pipeline.io.metric_keys import KeyContext, expand
 
 
 @dataclass(frozen=True)
@@ -49,7 +52,9 @@ def lookup(metrics: dict[str, dict], reference: str) -> float | None:
     return float(node)
 
 
-def headline_rows(rows_cfg, metrics: dict[str, dict]) -> list[HeadlineRow]:
+def headline_rows(rows_cfg, metrics: dict[str, dict], context: KeyContext) -> list[HeadlineRow]:
+    """The rows of ``report.headline`` with their templates expanded for ``context`` and their values looked up
+    in ``metrics`` (file name -> JSON)."""
     rows = []
     for i, row in enumerate(rows_cfg):
         for key in ("quantity", "paper", "sources"):
@@ -64,11 +69,15 @@ def headline_rows(rows_cfg, metrics: dict[str, dict]) -> list[HeadlineRow]:
             paper_range = (low, high)
         scale = float(row.get("scale", 1.0))
         values = []
+        where = f"report.headline[{i}]"
         for source in row.sources:
-            value = lookup(metrics, str(source.metric))
+            metric = expand(str(source.metric), context, f"{where}.sources.metric")
+            value = lookup(metrics, metric)
             if value is not None:
                 value *= scale
             inside = None if value is None or paper_range is None else paper_range[0] <= value <= paper_range[1]
-            values.append(HeadlineValue(str(source.label), str(source.metric), value, inside))
-        rows.append(HeadlineRow(str(row.quantity), str(row.get("unit", "")), str(row.paper), paper_range, values))
+            values.append(HeadlineValue(expand(str(source.label), context, f"{where}.sources.label"), metric, value,
+                                        inside))
+        rows.append(HeadlineRow(expand(str(row.quantity), context, f"{where}.quantity"), str(row.get("unit", "")),
+                                str(row.paper), paper_range, values))
     return rows

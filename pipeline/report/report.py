@@ -26,6 +26,8 @@ from pathlib import Path
 
 from pipeline.config import PARAMS_FILE, REPO_ROOT, load_params
 from pipeline.io.atomic import write_json, write_text
+from pipeline.io.errors import InputError
+from pipeline.io.metric_keys import KeyContext
 from pipeline.report import plot_data
 from pipeline.report.controller_table import controller_table
 from pipeline.report.headline import headline_rows
@@ -51,6 +53,17 @@ def plot_tables(cfg, root: Path) -> dict[str, str]:
     return tables
 
 
+def key_context(cfg, metrics: dict[str, dict]) -> KeyContext:
+    """What the report's key templates refer to: the reference frequency ``assemble`` used
+    (``metrics/model.json``: ``reference_frequency_hz``) and the airspeeds of ``flow``."""
+    value = metrics.get("model.json", {}).get("reference_frequency_hz")
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(f"{cfg.paths.metrics}/model.json", "reference_frequency_hz",
+                         "the reference frequency [Hz] written by the assemble stage", repr(value))
+    return KeyContext(reference_hz=float(value), airspeeds_ms=tuple(float(u) for u in cfg.flow.airspeeds_ms),
+                      design_airspeed_ms=float(cfg.flow.airspeed_ms))
+
+
 def build_report(cfg, root: Path = REPO_ROOT, params_file: Path = PARAMS_FILE,
                  dvc_yaml: Path | None = None) -> dict:
     """Collect, render and write everything; returns the content of ``metrics/pipeline.json``.
@@ -62,8 +75,9 @@ def build_report(cfg, root: Path = REPO_ROOT, params_file: Path = PARAMS_FILE,
     plots_root, metrics_root = root / cfg.paths.plots, root / cfg.paths.metrics
     sections = [collect_section(spec, plots_root, metrics_root) for spec in section_specs(rc)]
     metrics = all_metrics(metrics_root)
-    headline = headline_rows(rc.headline, metrics)
-    table = controller_table(rc.controller_table, metrics) if rc.get("controller_table") else None
+    context = key_context(cfg, metrics)
+    headline = headline_rows(rc.headline, metrics, context)
+    table = controller_table(rc.controller_table, metrics, context) if rc.get("controller_table") else None
     dvc_yaml = root / "dvc.yaml" if dvc_yaml is None else dvc_yaml
     keys = [WallTimeKey(str(k.key), str(k.note)) for k in rc.wall_time_keys]
     timings = stage_timings(dvc_stage_metrics(dvc_yaml) if dvc_yaml.exists() else {}, metrics, keys)

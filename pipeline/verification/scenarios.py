@@ -8,12 +8,15 @@ every variable and coordinate, and provenance attributes (added by the stage).
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 import xarray as xr
 
 from pipeline.control.controller import Controller
+from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import ASEModel, FLAP_NAMES
+from pipeline.model.responses import reference_frequency, with_frequency
 from pipeline.verification import stability
 from pipeline.verification.closed_loop import OFF, SimulationResult, rate_limit_event
 from pipeline.verification.gusts import harmonic, linear_chirp, one_minus_cos
@@ -36,11 +39,24 @@ class Scenario:
     plant: VerificationPlant
     cfg: object            # the composed config (gust, verify, flow groups are read)
     nominal_set: str
+    reference: float | None = None   # the reference frequency [Hz] when known (else from the nominal model)
     _chirp_runs: SimulationResult | None = field(default=None, init=False, repr=False)
 
     @property
     def nominal_model(self) -> ASEModel:
         return self.models[float(self.cfg.flow.airspeed_ms)]
+
+    @cached_property
+    def reference_hz(self) -> float:
+        """The reference test frequency [Hz] (first bending of the nominal model unless configured)."""
+        if self.reference is not None:
+            return float(self.reference)
+        return reference_frequency(self.nominal_model, self.cfg.gust.reference_frequency_hz,
+                                   self.cfg.gust.reference_frequency_resolution_hz)
+
+    def frequency(self, configured_hz) -> float:
+        """A scenario frequency [Hz] of the config: ``null`` is the reference frequency."""
+        return self.reference_hz if configured_hz is None else float(configured_hz)
 
     @property
     def nominal_policy(self) -> Controller:
@@ -191,7 +207,7 @@ def airspeed_spectra(s: Scenario):
         spec = _spectrum(s, gust, r)
         spectra.append(spec)
         for key, value in spec.extremes(min_coherence=s.min_coherence).items():
-            metrics[f"chirp_{key}_{u:g}ms"] = value
+            metrics[keys.per_airspeed(f"chirp_{key}", u)] = value
     ds = xr.Dataset(
         {"wrbm_attenuation": _var(("airspeed", "frequency"), np.stack([sp.attenuation_db for sp in spectra]), "dB",
                                   "20 log10 |H_closed / H_open|, gust -> WRBM, H1 from the chirp"),
@@ -261,7 +277,7 @@ def policy_chirp_spectra(s: Scenario):
         deflection.append(rms_deflection), rate.append(rms_flap_rate)
         for name, sp in zip(names, spectra):
             for key, value in sp.extremes(min_coherence=s.min_coherence).items():
-                metrics[name][f"chirp_{key}_{u:g}ms"] = value
+                metrics[name][keys.per_airspeed(f"chirp_{key}", u)] = value
 
     def stacked(attr: str) -> np.ndarray:
         """A spectrum attribute of every policy at every airspeed, (controller, airspeed, frequency)."""
@@ -291,7 +307,8 @@ def policy_chirp_spectra(s: Scenario):
 def harmonic_sweep(s: Scenario):
     v = s.cfg.verify.harmonic
     model = s.nominal_model
-    freqs = [float(f) for f in v.frequencies_hz]
+    f_ref = s.reference_hz
+    freqs = with_frequency([float(f) for f in v.frequencies_hz], f_ref)
     n_t = s.steps(v.duration_s)
     gens = [1, 2]
     gusts = np.stack([harmonic(n_t, model.dt, f, s.amplitude(g)) for g in gens for f in freqs])
@@ -304,7 +321,6 @@ def harmonic_sweep(s: Scenario):
         p2p[:, i] = harmonic_peak_to_peak(wrbm[:, i], model.dt, f, transient_s=float(v.transient_s))
 
     # The same at the reference frequency on the linear training plant, for the linear-vs-nonlinear comparison.
-    f_ref = float(s.cfg.gust.reference_frequency_hz)
     ref = np.stack([harmonic(n_t, model.dt, f_ref, s.amplitude(g)) for g in gens])
     lin = s.plant.linear().simulate(model, s.nominal_policy, ref, outputs=(WRBM,))
     lin_p2p = harmonic_peak_to_peak(lin.output(WRBM), model.dt, f_ref, transient_s=float(v.transient_s))
@@ -322,11 +338,10 @@ def harmonic_sweep(s: Scenario):
     for gi, g in enumerate(gens):
         sel = ds.wrbm_p2p.sel(generators=g).interp(frequency=f_ref)
         ol, cl = float(sel.sel(loop="open")), float(sel.sel(loop="closed"))
-        tag = f"{f_ref:g}".replace(".", "p") + f"hz_{g}gen"
-        metrics[f"wrbm_p2p_open_nm_{tag}"] = ol
-        metrics[f"wrbm_p2p_closed_nm_{tag}"] = cl
-        metrics[f"wrbm_reduction_pct_{tag}"] = float(reduction_pct(ol, cl))
-        metrics[f"wrbm_reduction_pct_{tag}_linear_plant"] = float(reduction_pct(ol, lin_p2p[gi]))
+        metrics[keys.wrbm_p2p("open", f_ref, g)] = ol
+        metrics[keys.wrbm_p2p("closed", f_ref, g)] = cl
+        metrics[keys.wrbm_reduction(f_ref, g)] = float(reduction_pct(ol, cl))
+        metrics[keys.wrbm_reduction(f_ref, g, linear_plant=True)] = float(reduction_pct(ol, lin_p2p[gi]))
     return ds, metrics
 
 
@@ -339,7 +354,7 @@ def sequential_activation(s: Scenario):
     sched = np.concatenate([np.full(segment_n, OFF)] + [np.full(segment_n, i) for i in range(len(order))]
                            + [np.full(segment_n + 1, OFF)])
     n_t = sched.size
-    f = float(v.frequency_hz)
+    f = s.frequency(v.frequency_hz)
     gust = harmonic(n_t, model.dt, f, s.amplitude(int(v.generators)))
     r = s.plant.simulate(model, [s.policies[n] for n in order], gust, outputs=(WRBM,) + FLAP_OUTPUTS,
                          schedule=sched)
@@ -397,7 +412,7 @@ def rate_limit_injection(s: Scenario):
     n_t = s.steps(v.duration_s)
     t = np.arange(n_t) * model.dt
     on = (t >= v.controller_on_s) & (t < v.controller_off_s)
-    f = float(v.frequency_hz)
+    f = s.frequency(v.frequency_hz)
     gust = harmonic(n_t, model.dt, f, s.amplitude(int(v.generators)))
     if not s.plant.nonlinear:
         raise ValueError("rate-limit injection needs the nonlinear actuator model")
@@ -458,24 +473,24 @@ def linearised_stability(s: Scenario):
         poles.append(closed.poles), dampings.append(closed.damping), pole_freqs.append(closed.frequency_hz)
         zeta_cl, f_cl = closed.min_damping(band)
         zeta_ol, f_ol = open_.min_damping(band)
-        metrics[f"closed_loop_spectral_radius_{u:g}ms"] = closed.spectral_radius
+        metrics[keys.per_airspeed("closed_loop_spectral_radius", u)] = closed.spectral_radius
         # where the least stable pole sits says what to fix (a flap loop near Nyquist, a structural mode, ...)
-        metrics[f"closed_loop_largest_pole_frequency_hz_{u:g}ms"] = float(
+        metrics[keys.per_airspeed("closed_loop_largest_pole_frequency_hz", u)] = float(
             closed.frequency_hz[int(np.argmax(np.abs(closed.poles)))])
-        metrics[f"closed_loop_stable_{u:g}ms"] = bool(closed.spectral_radius < 1.0)
-        metrics[f"closed_loop_min_damping_{u:g}ms"] = zeta_cl
-        metrics[f"closed_loop_min_damping_frequency_hz_{u:g}ms"] = f_cl
-        metrics[f"open_loop_min_damping_{u:g}ms"] = zeta_ol
+        metrics[keys.per_airspeed("closed_loop_stable", u)] = bool(closed.spectral_radius < 1.0)
+        metrics[keys.per_airspeed("closed_loop_min_damping", u)] = zeta_cl
+        metrics[keys.per_airspeed("closed_loop_min_damping_frequency_hz", u)] = f_cl
+        metrics[keys.per_airspeed("open_loop_min_damping", u)] = zeta_ol
         if len(policy.command_names) == 1:
             L = stability.loop_transfer(model, K, policy.observation_names, policy.command_names[0], freqs)
             loop.append(L)
             m = stability.margins(L, freqs)
             for key, value in m.items():
-                metrics[f"{key}_{u:g}ms"] = value
-    nominal = f"{float(s.cfg.flow.airspeed_ms):g}ms"
-    if f"gain_margin_db_{nominal}" in metrics:
-        metrics["gain_margin_db"] = metrics[f"gain_margin_db_{nominal}"]
-        metrics["phase_margin_deg"] = metrics[f"phase_margin_deg_{nominal}"]
+                metrics[keys.per_airspeed(key, u)] = value
+    nominal = float(s.cfg.flow.airspeed_ms)
+    if keys.per_airspeed("gain_margin_db", nominal) in metrics:
+        metrics["gain_margin_db"] = metrics[keys.per_airspeed("gain_margin_db", nominal)]
+        metrics["phase_margin_deg"] = metrics[keys.per_airspeed("phase_margin_deg", nominal)]
     order = [np.argsort(-np.abs(p)) for p in poles]
     data = {
         "jacobian": _var(("command", "observation"), K, "rad per observation unit", "policy Jacobian at y = 0"),

@@ -58,6 +58,7 @@ def run_scenarios(s: scenarios.Scenario) -> tuple[dict, dict]:
                      ("stability", scenarios.linearised_stability)):
         datasets[name], m = timed(name, fn)
         metrics.update(m)
+    metrics["reference_frequency_hz"] = s.reference_hz
     metrics["scenario_wall_s"] = timing
     return datasets, metrics
 

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from pipeline.io import metric_keys as keys
 from pipeline.io.errors import InputError
 from pipeline.windtunnel.campaign import NO_CONTROLLER, Campaign, read_campaign
 from pipeline.windtunnel.comparison import (CLOSED, OPEN, agreement, harmonic_run_values, phase_peak_to_peak,
@@ -55,8 +56,9 @@ def simulation_plan(campaign: Campaign) -> tuple[list[PlannedRun], dict[str, str
     return list(plan.values()), sim_of
 
 
-def simulate_campaign(campaign: Campaign, cfg) -> tuple[dict[str, object], float]:
-    """Simulated counterparts of the campaign runs on the verification plant: ``({sim id: CampaignRun}, dt)``."""
+def simulate_campaign(campaign: Campaign, cfg, reference_hz: float) -> tuple[dict[str, object], dict]:
+    """Simulated counterparts of the campaign runs on the verification plant: ``({sim id: CampaignRun}, info)``;
+    the simulated gust generators are calibrated at ``reference_hz`` [Hz]."""
     from pipeline.actuators.blocks import ActuatorParams
     from pipeline.control.controller import load_controller
     from pipeline.io.ase_model import load_ase_model, model_path
@@ -81,7 +83,8 @@ def simulate_campaign(campaign: Campaign, cfg) -> tuple[dict[str, object], float
     identified = Path(cfg.compare.identified_actuators)
     act_params = (ActuatorParams.from_identified(identified) if identified.exists()
                   else ActuatorParams.from_config(cfg.actuators))
-    gusts = calibrated_generators(cfg.gust, frequency_exponent=0.0, run_scatter=0.0, onset_s=cfg.compare.gust_onset_s)
+    gusts = calibrated_generators(cfg.gust, frequency_exponent=0.0, run_scatter=0.0, onset_s=cfg.compare.gust_onset_s,
+                                  reference_hz=reference_hz)
     daq = DataAcquisition(sample_rate_hz=1.0 / model.dt,
                           noise={k: 0.0 for k in ("force", "moment", "acceleration", "flap", "gust")})
     rng = np.random.default_rng(int(cfg.compare.seed))
@@ -109,6 +112,18 @@ def simulated_sweep(stats: xr.Dataset, sim_runs: dict, transient_s: float) -> xr
 
 
 # ---- the stage ------------------------------------------------------------------------------------------------
+def design_reference_frequency(cfg) -> float:
+    """The run's reference frequency [Hz] from the design model (``flow.airspeed_ms``), as every stage has it."""
+    from pipeline.io.ase_model import load_ase_model, model_path
+    from pipeline.model.responses import reference_frequency
+
+    path = model_path(cfg.paths.models, float(cfg.flow.airspeed_ms))
+    if not path.exists():
+        raise InputError(path, "(file)", "the ASE model at the design airspeed flow.airspeed_ms", "missing")
+    return reference_frequency(load_ase_model(path), cfg.gust.reference_frequency_hz,
+                               cfg.gust.reference_frequency_resolution_hz)
+
+
 def paper_values(cfg_paper) -> dict:
     """The paper's published values (Sec. 4.3), kept apart from ours and labelled as the paper's."""
     out = {}
@@ -137,26 +152,27 @@ def main(params_file: str | Path | None = None) -> None:
     if not values:
         raise InputError(campaign.path, "(runs)", "harmonic runs with a steady part", "none")
     stats = sweep_statistics(values)
-    sim_runs, sim_info = simulate_campaign(campaign, cfg)
+    f_ref = design_reference_frequency(cfg)
+    sim_runs, sim_info = simulate_campaign(campaign, cfg, f_ref)
     sim = simulated_sweep(stats, sim_runs, float(cc.transient_s))
     band = tuple(cc.resonance_band_hz)
-    f_ref = float(cc.reference_frequency_hz)
     paper = paper_values(cc.paper)
 
     sim_stats = xr.Dataset({"wrbm_p2p_mean": sim})
     metrics: dict = {"campaign": str(campaign.path), "campaign_source": source,
                      "n_runs": len(campaign.runs), "n_rejected": len(campaign.rejected),
-                     "rejected_runs": [str(e) for e in campaign.rejected] + problems}
-    tag = f"{f_ref:g}".replace(".", "p")
+                     "rejected_runs": [str(e) for e in campaign.rejected] + problems,
+                     "reference_frequency_hz": f_ref}
     for generators in stats.generators.values:
-        exp_point = reduction_at(stats, int(generators), f_ref)
-        sim_point = reduction_at(sim_stats, int(generators), f_ref)
+        g = int(generators)
+        exp_point = reduction_at(stats, g, f_ref)
+        sim_point = reduction_at(sim_stats, g, f_ref)
         for side, point in (("exp", exp_point), ("sim", sim_point)):
             if point:
-                metrics[f"{side}_wrbm_reduction_pct_{tag}hz_{generators}gen"] = point["reduction_pct"]
-                metrics[f"{side}_wrbm_p2p_nm_{tag}hz_{generators}gen_open"] = point["open_nm"]
-                metrics[f"{side}_wrbm_p2p_nm_{tag}hz_{generators}gen_closed"] = point["closed_nm"]
-    one, two = (metrics.get(f"exp_wrbm_reduction_pct_{tag}hz_{g}gen") for g in (1, 2))
+                metrics[keys.wrbm_reduction(f_ref, g, source=side)] = point["reduction_pct"]
+                metrics[keys.wrbm_p2p("open", f_ref, g, source=side)] = point["open_nm"]
+                metrics[keys.wrbm_p2p("closed", f_ref, g, source=side)] = point["closed_nm"]
+    one, two = (metrics.get(keys.wrbm_reduction(f_ref, g, source="exp")) for g in (1, 2))
     if one is not None and two is not None:
         metrics["exp_reduction_lower_with_2gen"] = bool(two < one)
     fit = agreement(sim, stats.wrbm_p2p_mean, band)

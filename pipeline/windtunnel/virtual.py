@@ -8,9 +8,9 @@ its own sample rate and noise. The test matrix is the paper's (Sec. 4.3-4.4):
 
 - harmonic sweeps with one and two gust generators, GLA off and on, two repeats per frequency and three in the
   first-bending band (Figs. 12, 13);
-- one run at 8.6 Hz with two generators in which the four policies are switched on one after the other
+- one run at the reference frequency (first bending; 8.6 Hz for the demonstrator) with two generators in which the four policies are switched on one after the other
   (flap4 -> flaps34 -> flaps234 -> flaps1234) between GLA-off phases (Fig. 14);
-- one run at 8.6 Hz with one generator, GLA on, the Flap-4 rate limit cut to 400 deg/s mid-run (Fig. 15).
+- one run at the reference frequency with one generator, GLA on, the Flap-4 rate limit cut to 400 deg/s mid-run (Fig. 15).
 
 Every file says ``source = synthetic`` and lists the perturbations it applied.
 
@@ -30,6 +30,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from pipeline.io.ase_model import ASEModel, FLAP_NAMES, ROOT_LOAD_NAMES
+from pipeline.model.responses import reference_frequency, with_frequency
 from pipeline.windtunnel.campaign import (ACCELERATION_NAMES, FLAP_COMMAND_NAMES, NO_CONTROLLER, CampaignRun,
                                           RunMeta)
 
@@ -61,15 +62,18 @@ class PlannedRun:
         return ">".join(active) if active else NO_CONTROLLER
 
 
-def sweep_runs(sweep: Mapping, label: str, generators: int) -> list[PlannedRun]:
+def sweep_runs(sweep: Mapping, label: str, generators: int, reference_hz: float | None = None) -> list[PlannedRun]:
     """Harmonic sweep runs of one controller (``label``, or ``none`` for GLA off) with ``generators`` running.
 
     ``sweep``: ``frequencies_hz``, ``repeats``, ``resonance_band_hz``, ``resonance_repeats`` (repeats inside the
-    band) and ``record_s``, as in the ``windtunnel.sweep`` config group. Runs in frequency, then repeat order.
+    band) and ``record_s``, as in the ``windtunnel.sweep`` config group; ``reference_hz`` [Hz], when given, is
+    added to the frequencies (the metrics' test point). Runs in ascending frequency, then repeat order.
     """
     band_lo, band_hi = sweep["resonance_band_hz"]
+    frequencies = (sorted(float(f) for f in sweep["frequencies_hz"]) if reference_hz is None
+                   else with_frequency(sweep["frequencies_hz"], reference_hz))
     runs: list[PlannedRun] = []
-    for f in sweep["frequencies_hz"]:
+    for f in frequencies:
         repeats = sweep["resonance_repeats"] if band_lo <= f <= band_hi else sweep["repeats"]
         for r in range(1, repeats + 1):
             runs.append(PlannedRun(
@@ -79,22 +83,28 @@ def sweep_runs(sweep: Mapping, label: str, generators: int) -> list[PlannedRun]:
     return runs
 
 
-def build_test_matrix(wt_cfg: Mapping) -> list[PlannedRun]:
-    """The runs of the campaign, from the ``windtunnel`` config group."""
+def build_test_matrix(wt_cfg: Mapping, reference_hz: float) -> list[PlannedRun]:
+    """The runs of the campaign, from the ``windtunnel`` config group; ``reference_hz`` [Hz] is the run's
+    reference frequency: always in the sweeps, and the frequency of the scheduled runs whose ``frequency_hz``
+    is null."""
     sweep = wt_cfg["sweep"]
     runs: list[PlannedRun] = []
     for generators in sweep["generators"]:
         for label in (NO_CONTROLLER, sweep["controller"]):
-            runs += sweep_runs(sweep, label, generators)
+            runs += sweep_runs(sweep, label, generators, reference_hz)
+
+    def frequency(configured) -> float:
+        return float(reference_hz) if configured is None else float(configured)
+
     seq = wt_cfg["sequential"]
     runs.append(PlannedRun(
         run_id="sequential_activation", kind="sequential_activation", generators=int(seq["generators"]),
-        frequency_hz=float(seq["frequency_hz"]), repeat=1, duration_s=float(seq["record_s"]),
+        frequency_hz=frequency(seq["frequency_hz"]), repeat=1, duration_s=float(seq["record_s"]),
         phases=tuple((float(t), str(label)) for t, label in seq["phases"])))
     rl = wt_cfg["rate_limit"]
     runs.append(PlannedRun(
         run_id="rate_limit_injection", kind="rate_limit", generators=int(rl["generators"]),
-        frequency_hz=float(rl["frequency_hz"]), repeat=1, duration_s=float(rl["record_s"]),
+        frequency_hz=frequency(rl["frequency_hz"]), repeat=1, duration_s=float(rl["record_s"]),
         phases=tuple((float(t), str(label)) for t, label in rl["phases"]),
         rate_limit=(float(rl["injection_s"]), str(rl["flap"]), math.radians(rl["rate_limit_degs"]))))
     return runs
@@ -243,21 +253,24 @@ def _run_meta(run: PlannedRun, daq: DataAcquisition, airspeed_ms: float) -> RunM
                    source="synthetic", kind=run.kind, schedule=tuple(schedule))
 
 
-def tunnel_generators_and_daq(wt_cfg: Mapping, gust_cfg: Mapping) -> tuple[GustGenerators, DataAcquisition]:
-    """The tunnel's gust generators (calibrated amplitudes, frequency law, run scatter, start-up ramp of
-    ``windtunnel.truth.gust_field``) and its data acquisition (``windtunnel.daq``)."""
+def tunnel_generators_and_daq(wt_cfg: Mapping, gust_cfg: Mapping,
+                              reference_hz: float) -> tuple[GustGenerators, DataAcquisition]:
+    """The tunnel's gust generators (calibrated amplitudes at ``reference_hz``, frequency law, run scatter,
+    start-up ramp of ``windtunnel.truth.gust_field``) and its data acquisition (``windtunnel.daq``)."""
     field = wt_cfg["truth"]["gust_field"]
-    gusts = calibrated_generators(gust_cfg, field["frequency_exponent"], field["run_scatter"], field["onset_s"])
+    gusts = calibrated_generators(gust_cfg, field["frequency_exponent"], field["run_scatter"], field["onset_s"],
+                                  reference_hz)
     daq = DataAcquisition(sample_rate_hz=float(wt_cfg["daq"]["sample_rate_hz"]), noise=dict(wt_cfg["daq"]["noise"]))
     return gusts, daq
 
 
 def calibrated_generators(gust_cfg: Mapping, frequency_exponent: float, run_scatter: float,
-                          onset_s: float) -> GustGenerators:
-    """Gust generators with the calibrated amplitudes of the ``gust`` config group (one and two generators)."""
+                          onset_s: float, reference_hz: float) -> GustGenerators:
+    """Gust generators with the calibrated amplitudes of the ``gust`` config group (one and two generators),
+    calibrated at ``reference_hz`` [Hz] (the run's reference frequency)."""
     return GustGenerators(amplitude_rad={1: math.radians(gust_cfg["one_generator_amplitude_deg"]),
                                          2: math.radians(gust_cfg["two_generator_amplitude_deg"])},
-                          reference_hz=float(gust_cfg["reference_frequency_hz"]),
+                          reference_hz=float(reference_hz),
                           frequency_exponent=float(frequency_exponent), run_scatter=float(run_scatter),
                           onset_s=float(onset_s))
 
@@ -354,15 +367,17 @@ def main(params_file: str | Path | None = None) -> None:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     cfg = load_params() if params_file is None else load_params(params_file)
     wt = cfg.windtunnel
-    airspeed = float(wt.airspeed_ms)
+    airspeed = float(cfg.flow.airspeed_ms)     # the tunnel runs at the design airspeed of the policies
     model = load_ase_model(model_path(cfg.paths.models, airspeed))
+    reference_hz = reference_frequency(model, cfg.gust.reference_frequency_hz,
+                                       cfg.gust.reference_frequency_resolution_hz)
     truth, perturbations = build_truth_model(model, wt, Path(cfg.paths.raw_matrices))
-    plan = build_test_matrix(wt)
+    plan = build_test_matrix(wt, reference_hz)
     labels = sorted({label for run in plan for _, label in run.phases} - {NO_CONTROLLER})
     controllers = {label: load_controller(Path(cfg.paths.policies) / label / wt.policy_file) for label in labels}
     rng = np.random.default_rng(int(wt.seed))
 
-    gusts, daq = tunnel_generators_and_daq(wt, cfg.gust)
+    gusts, daq = tunnel_generators_and_daq(wt, cfg.gust, reference_hz)
     make_actuators, make_sensors = nonlinear_block_factories(ActuatorParams.from_config(cfg.actuators),
                                                              cfg.actuators, truth.dt, rng)
 
@@ -377,7 +392,7 @@ def main(params_file: str | Path | None = None) -> None:
     })
     log.info("wrote %s (%d runs)", out, len(runs))
     write_json(Path(cfg.paths.metrics) / "windtunnel.json", {
-        "runs": len(runs), "airspeed_ms": airspeed, "controllers": labels,
+        "runs": len(runs), "airspeed_ms": airspeed, "reference_frequency_hz": reference_hz, "controllers": labels,
         "stage_wall_s": round(time.perf_counter() - start, 3)})
     print(json.dumps({"campaign": str(out), "runs": len(runs), "perturbations": perturbations}, indent=1))
 

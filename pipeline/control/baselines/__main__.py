@@ -21,7 +21,9 @@ from pipeline.control.baselines.comparison import comparison_config, run_verific
 from pipeline.control.baselines.design import design_all, first_bending_frequency, settings_from_config
 from pipeline.control.baselines.evaluation import attenuation_curve, evaluate_controller
 from pipeline.control.baselines.figures import plot_chirp_attenuation, plot_reduction_bars
+from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import load_ase_model, model_path
+from pipeline.model.responses import reference_frequency
 from pipeline.io.atomic import atomic_path, write_json
 
 
@@ -87,8 +89,8 @@ def log_to_mlflow(cfg, entries: dict, controller_paths: dict[str, Path]) -> None
                        "max_attenuation_db": at_design["max_attenuation_db"],
                        "max_amplification_db": at_design["max_amplification_db"]}
             for e in entry["linear"]:
-                metrics[f"stable_{e['airspeed_ms']:g}ms"] = float(e["stable"])
-                metrics[f"wrbm_reduction_pct_{e['airspeed_ms']:g}ms"] = e["wrbm_reduction_pct_at_reference"]
+                metrics[keys.per_airspeed("stable", e["airspeed_ms"])] = float(e["stable"])
+                metrics[keys.per_airspeed("wrbm_reduction_pct", e["airspeed_ms"])] = e["wrbm_reduction_pct_at_reference"]
             for key, value in entry.get("verification", {}).items():
                 if isinstance(value, (int, float)) and value is not None:
                     metrics[f"verify_{key}"] = float(value)
@@ -105,7 +107,10 @@ def main(argv=None) -> None:
     start = time.perf_counter()
 
     cfg = load_params()
-    settings = settings_from_config(cfg)
+    design_path = model_path(REPO_ROOT / cfg.paths.models, float(cfg.flow.airspeed_ms))
+    reference_hz = reference_frequency(load_ase_model(design_path), cfg.gust.reference_frequency_hz,
+                                       cfg.gust.reference_frequency_resolution_hz)
+    settings = settings_from_config(cfg, reference_hz)
     models = {v: load_ase_model(model_path(REPO_ROOT / cfg.paths.models, v)) for v in settings.check_airspeeds}
     design_model = models[settings.design_airspeed]
     first_mode = first_bending_frequency(design_model, settings.first_mode_band_hz)
@@ -138,7 +143,8 @@ def main(argv=None) -> None:
         plant = verification_plant(cmp_cfg, REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file))
         for b in baselines:
             scenarios_start = time.perf_counter()
-            metrics, datasets = run_verification_scenarios(b.name, b.controller, models, plant, cmp_cfg)
+            metrics, datasets = run_verification_scenarios(b.name, b.controller, models, plant, cmp_cfg,
+                                                           settings.reference_hz)
             entries[b.name]["verification"] = {"plant": plant.describe()["plant"],
                                                "actuator_source": plant.source,
                                                "wall_time_s": time.perf_counter() - scenarios_start, **metrics}
@@ -149,7 +155,8 @@ def main(argv=None) -> None:
         b.controller.save(paths[b.name])
     for v, c in curves.items():
         plot_attenuation(c, v, plots_dir / f"wrbm_attenuation_{v:g}ms.png")
-    plot_reduction_bars(entries, settings.reference_hz, plots_dir / "wrbm_reduction_8p6hz.png")
+    plot_reduction_bars(entries, settings.reference_hz,
+                        plots_dir / f"wrbm_reduction_{keys.frequency_tag(settings.reference_hz)}.png")
     if spectra:
         plot_chirp_attenuation(spectra, plots_dir / "chirp_attenuation_nonlinear.png")
     if not args.no_mlflow:
@@ -162,8 +169,8 @@ def main(argv=None) -> None:
     for name, e in entries.items():
         red = ", ".join(f"{x['airspeed_ms']:g}: {x['wrbm_reduction_pct_at_reference']:.1f}%" for x in e["linear"])
         ver = e.get("verification", {})
-        nonlinear = (f"  nonlinear 8.6 Hz 1gen {ver.get('wrbm_reduction_pct_8p6hz_1gen', float('nan')):.1f}% "
-                     f"2gen {ver.get('wrbm_reduction_pct_8p6hz_2gen', float('nan')):.1f}%") if ver else ""
+        one, two = (ver.get(keys.wrbm_reduction(settings.reference_hz, g), float("nan")) for g in (1, 2))
+        nonlinear = (f"  nonlinear {settings.reference_hz:g} Hz 1gen {one:.1f}% 2gen {two:.1f}%") if ver else ""
         print(f"{name:24s} checks {'pass' if e['checks']['passed'] else 'FAIL'}  WRBM reduction {red}  "
               f"design {e['design']['wall_time_s']:.2f} s{nonlinear}")
 

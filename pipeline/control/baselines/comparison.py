@@ -4,10 +4,10 @@ Each baseline runs, on the verification plant (linear ASE model + identified non
 :mod:`pipeline.verification.plant`), through the verification stage's own scenario functions
 (:mod:`pipeline.verification.scenarios`), so its numbers are computed exactly like the policies':
 
-- ``harmonic_sweep`` restricted to the configured frequencies (default: the 8.6 Hz reference), one and two
+- ``harmonic_sweep`` restricted to the configured frequencies (and the reference frequency), one and two
   gust generators, plus the same on the linear plant;
 - ``airspeed_spectra``: the training chirp at every model airspeed (30/40/50 m/s), H1 attenuation spectra;
-- ``rate_limit_injection``: the flap rate limit cut during an 8.6 Hz harmonic gust.
+- ``rate_limit_injection``: the flap rate limit cut during a harmonic gust at the reference frequency.
 """
 
 from __future__ import annotations
@@ -24,15 +24,18 @@ def comparison_config(cfg, harmonic_frequencies_hz):
                                                                            harmonic_frequencies_hz]}}})
 
 
-def run_verification_scenarios(name: str, controller, models: dict, plant, cfg) -> tuple[dict, dict]:
+def run_verification_scenarios(name: str, controller, models: dict, plant, cfg,
+                               reference_hz: float | None = None) -> tuple[dict, dict]:
     """Run one controller through the comparison scenarios.
 
     ``models``: ASE models by airspeed [m/s]; ``plant``: a nonlinear
     :class:`~pipeline.verification.plant.VerificationPlant`; ``cfg``: the composed config as returned by
-    :func:`comparison_config`. Returns ``(metrics, datasets)``: flat JSON-ready metrics (the scenario
+    :func:`comparison_config`; ``reference_hz``: the reference frequency [Hz] (default: from the nominal model).
+    Returns ``(metrics, datasets)``: flat JSON-ready metrics (the scenario
     functions' keys) and the xarray datasets by scenario name (``airspeeds`` holds the attenuation spectra).
     """
-    s = scenarios.Scenario(models=models, policies={name: controller}, plant=plant, cfg=cfg, nominal_set=name)
+    s = scenarios.Scenario(models=models, policies={name: controller}, plant=plant, cfg=cfg, nominal_set=name,
+                           reference=reference_hz)
     metrics, datasets = {}, {}
     for key, scenario in (("harmonic", scenarios.harmonic_sweep), ("airspeeds", scenarios.airspeed_spectra),
                           ("rate_limit", scenarios.rate_limit_injection)):

@@ -56,8 +56,9 @@ class BaselineSettings:
     check_airspeeds: tuple[float, ...]
 
 
-def settings_from_config(cfg) -> BaselineSettings:
-    """Validate ``cfg.baselines`` (and the gust chirp it takes its band and amplitude from)."""
+def settings_from_config(cfg, reference_hz: float) -> BaselineSettings:
+    """Validate ``cfg.baselines`` (and the gust chirp it takes its band and amplitude from); ``reference_hz``
+    [Hz] is the run's reference frequency (:func:`pipeline.model.responses.reference_frequency`)."""
     from omegaconf import OmegaConf
 
     b = OmegaConf.to_container(cfg.baselines, resolve=True)
@@ -89,18 +90,18 @@ def settings_from_config(cfg) -> BaselineSettings:
                                 w_flap=float(o["w_flap_total"]), integrator_leak_hz=float(o["integrator_leak_hz"]),
                                 band_hz=band, gust_amplitude_rad=np.deg2rad(float(cfg.gust.chirp.amplitude_deg)))
     check = tuple(float(v) for v in b["check_airspeeds_ms"])
-    design = float(b["design_airspeed_ms"])
+    design = float(cfg.flow.airspeed_ms)
     for name, variant in b["static_gain"]["variants"].items():
         missing = [v for v in variant["design_airspeeds_ms"] if float(v) not in check]
         if missing:
             raise ConfigError(f"baselines.static_gain.variants.{name}", "design_airspeeds_ms",
                               f"airspeeds among check_airspeeds_ms {list(check)}", str(missing))
     if design not in check:
-        raise ConfigError("baselines.design_airspeed_ms", "design_airspeed_ms",
-                          f"one of check_airspeeds_ms {list(check)}", str(design))
+        raise ConfigError("flow.airspeed_ms", "airspeed_ms",
+                          f"one of baselines.check_airspeeds_ms {list(check)}", str(design))
     return BaselineSettings(
         sensors=sensors, actuator_sets=sets, command_limit=np.deg2rad(limit),
-        reference_hz=float(b["reference_frequency_hz"]),
+        reference_hz=float(reference_hz),
         first_mode_band_hz=tuple(float(x) for x in b["first_mode_band_hz"]), analysis_band_hz=band,
         margin_freqs_hz=np.geomspace(float(grid["f_min_hz"]), float(grid["f_max_hz"]), int(grid["points"])),
         objective=objective, static_variants=b["static_gain"]["variants"],

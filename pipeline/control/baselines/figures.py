@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.io import metric_keys as keys
 from pipeline.io.atomic import atomic_path
 
 
@@ -35,9 +36,8 @@ def plot_reduction_bars(entries: dict, reference_hz: float, target: Path) -> Non
         v = e["airspeed_ms"]
         series[f"linear {v:g} m/s"] = [next(x for x in entries[n]["linear"] if x["airspeed_ms"] == v)
                                        ["wrbm_reduction_pct_at_reference"] for n in names]
-    tag = f"{reference_hz:g}".replace(".", "p")
     for g in (1, 2):
-        key = f"wrbm_reduction_pct_{tag}hz_{g}gen"
+        key = keys.wrbm_reduction(reference_hz, g)
         values = [entries[n].get("verification", {}).get(key) for n in names]
         if any(v is not None for v in values):
             series[f"nonlinear, {g} generator{'s' if g > 1 else ''}"] = [np.nan if v is None else v for v in values]

@@ -1,0 +1,168 @@
+"""Metric keys: the one place where the names in ``metrics/*.json`` are spelled.
+
+Metric keys are an interface (people script against them, ``dvc exp show`` and the report select them), so every
+stage and the report configuration build them here. The grammar::
+
+    [<source>_]wrbm_p2p_<loop>_nm_<frequency tag>[_<g>gen][_linear_plant]      peak-to-peak WRBM [N m]
+    [<source>_]wrbm_reduction_pct_<frequency tag>[_<g>gen][_linear_plant]      1 - closed / open [%]
+    <name>_<airspeed tag>                                                      a value per airspeed
+
+- ``<frequency tag>``: :func:`frequency_tag`, e.g. ``8p6hz`` for 8.6 Hz (``.`` cannot appear in a DVC metric
+  path, so it is spelled ``p``);
+- ``<airspeed tag>``: :func:`airspeed_tag`, e.g. ``30ms`` for 30 m/s;
+- ``<loop>``: ``open`` (GLA off) or ``closed`` (GLA on);
+- ``<source>``: none for the pipeline's own simulation (``verify``, ``train``, ``controllers``), ``exp`` for a
+  wind-tunnel campaign, ``sim`` for the simulation of that campaign's test points (``compare``), ``tunnel`` for
+  the virtual tunnel of the ``controllers`` stage;
+- ``_<g>gen``: one or two gust generators (the gust amplitude), absent where only one amplitude is run;
+- ``_linear_plant``: the linear training plant instead of the nonlinear verification plant.
+
+The reference frequency in the keys is the wing's first bending frequency (``reference_frequency_hz`` of
+``metrics/model.json``), so a wing with another first bending frequency gets other keys; 8.6 Hz for the built-in
+demonstrator. Renamed keys are listed in ``docs/metric_keys.md``.
+
+Templates (:func:`expand`) let configuration name keys without knowing the wing: ``{ref}`` is the frequency tag
+of the reference frequency, ``{ref_hz}`` its value in Hz for labels, ``{U_design}``/``{U_max}`` the airspeed tags
+of the design and the highest assembled airspeed (``{U_design_ms}``/``{U_max_ms}`` their values in m/s), and a
+template with ``{U}`` stands for one key per assembled airspeed (:func:`expand_per_airspeed`).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import string
+from dataclasses import dataclass
+from typing import Sequence
+
+from pipeline.io.errors import ConfigError
+
+LOOPS = ("open", "closed")
+SOURCES = (None, "exp", "sim", "tunnel")
+
+
+def _number(value: float, what: str) -> float:
+    value = float(value)
+    if not math.isfinite(value) or value < 0:
+        raise ValueError(f"{what}: expected a finite non-negative number, found {value!r}")
+    return value
+
+
+def frequency_tag(frequency_hz: float) -> str:
+    """``8.6 -> "8p6hz"``, ``12.0 -> "12hz"``: the frequency as in ``f"{f:g}"``, ``.`` spelled ``p``."""
+    return f"{_number(frequency_hz, 'frequency_hz'):g}".replace(".", "p") + "hz"
+
+
+def airspeed_tag(airspeed_ms: float) -> str:
+    """``30.0 -> "30ms"``, ``32.5 -> "32p5ms"``."""
+    return f"{_number(airspeed_ms, 'airspeed_ms'):g}".replace(".", "p") + "ms"
+
+
+def per_airspeed(name: str, airspeed_ms: float) -> str:
+    """``per_airspeed("gain_margin_db", 30) -> "gain_margin_db_30ms"``."""
+    return f"{name}_{airspeed_tag(airspeed_ms)}"
+
+
+def _suffix(generators: int | None, linear_plant: bool) -> str:
+    out = ""
+    if generators is not None:
+        if int(generators) not in (1, 2):
+            raise ValueError(f"generators: expected 1 or 2, found {generators!r}")
+        out += f"_{int(generators)}gen"
+    if linear_plant:
+        out += "_linear_plant"
+    return out
+
+
+def _prefix(source: str | None) -> str:
+    if source not in SOURCES:
+        raise ValueError(f"source: expected one of {SOURCES}, found {source!r}")
+    return "" if source is None else f"{source}_"
+
+
+def wrbm_p2p(loop: str, frequency_hz: float, generators: int | None = None, *, source: str | None = None,
+             linear_plant: bool = False) -> str:
+    """Key of a steady peak-to-peak WRBM [N m], e.g. ``wrbm_p2p_open_nm_8p6hz_1gen``."""
+    if loop not in LOOPS:
+        raise ValueError(f"loop: expected one of {LOOPS}, found {loop!r}")
+    return f"{_prefix(source)}wrbm_p2p_{loop}_nm_{frequency_tag(frequency_hz)}{_suffix(generators, linear_plant)}"
+
+
+def wrbm_reduction(frequency_hz: float, generators: int | None = None, *, source: str | None = None,
+                   linear_plant: bool = False) -> str:
+    """Key of a WRBM peak-to-peak reduction [%], e.g. ``wrbm_reduction_pct_8p6hz_1gen``."""
+    return f"{_prefix(source)}wrbm_reduction_pct_{frequency_tag(frequency_hz)}{_suffix(generators, linear_plant)}"
+
+
+def flap_wrbm_authority(frequency_hz: float) -> str:
+    """Key of the per-flap |WRBM / flap command| at one frequency (``metrics/model.json``)."""
+    return f"flap_wrbm_authority_{frequency_tag(frequency_hz)}"
+
+
+# ---- templates for configuration (the report) -------------------------------------------------------------
+@dataclass(frozen=True)
+class KeyContext:
+    """What a key template may refer to: the run's reference frequency and its airspeeds."""
+
+    reference_hz: float
+    airspeeds_ms: tuple[float, ...]
+    design_airspeed_ms: float
+
+    def fields(self) -> dict[str, str]:
+        return {"ref": frequency_tag(self.reference_hz), "ref_hz": f"{self.reference_hz:g}",
+                "U_design": airspeed_tag(self.design_airspeed_ms), "U_design_ms": f"{self.design_airspeed_ms:g}",
+                "U_max": airspeed_tag(max(self.airspeeds_ms)), "U_max_ms": f"{max(self.airspeeds_ms):g}",
+                "airspeeds_ms": " / ".join(f"{u:g}" for u in self.airspeeds_ms)}
+
+
+def _placeholders(template: str) -> list[str]:
+    return [name for _, name, _, _ in string.Formatter().parse(template) if name is not None]
+
+
+def expand(template: str, context: KeyContext, source: str = "template") -> str:
+    """``template`` with its ``{placeholders}`` filled from ``context`` (see the module docstring).
+
+    An unknown placeholder is a :class:`ConfigError` naming ``source`` (the config key of the template)."""
+    values = context.fields()
+    try:
+        names = _placeholders(template)
+    except ValueError as exc:
+        raise ConfigError(source, "template", "balanced {placeholders}", f"{template!r} ({exc})") from None
+    unknown = [n for n in names if n not in values]
+    if unknown:
+        raise ConfigError(source, "template", f"placeholders among {sorted(values) + ['U']}",
+                          f"{template!r} uses {unknown}")
+    return template.format(**values)
+
+
+def expand_per_airspeed(templates: Sequence[str], context: KeyContext, source: str = "template") -> list[str]:
+    """Each template, expanded; one containing ``{U}`` becomes one key per airspeed of ``context`` (ascending)."""
+    out = []
+    for template in templates:
+        if "U" in _placeholders(template):
+            for u in sorted(context.airspeeds_ms):
+                out.append(expand(template.replace("{U}", airspeed_tag(u)), context, source))
+        else:
+            out.append(expand(template, context, source))
+    return out
+
+
+# ---- history -------------------------------------------------------------------------------------------------
+WRBM_KEY = re.compile(r"^((exp|sim|tunnel)_)?wrbm_(p2p_(open|closed)_nm|reduction_pct)_\d+(p\d+)?hz(_[12]gen)?"
+                      r"(_linear_plant)?$")
+"""Every WRBM peak-to-peak and reduction key at a frequency, as :func:`wrbm_p2p` and :func:`wrbm_reduction`
+spell them."""
+
+RENAMED = {
+    # metrics file: {old key: new key}, for the demonstrator's reference frequency 8.6 Hz (issue 12)
+    "model.json": {"wrbm_p2p_nm_1gen_8p6hz": "wrbm_p2p_open_nm_8p6hz_1gen",
+                   "wrbm_p2p_nm_2gen_8p6hz": "wrbm_p2p_open_nm_8p6hz_2gen"},
+    "train_<set>.json": {"wrbm_p2p_open_8p6hz_nm": "wrbm_p2p_open_nm_8p6hz",
+                         "wrbm_p2p_closed_8p6hz_nm": "wrbm_p2p_closed_nm_8p6hz"},
+    "compare.json": {f"{side}_wrbm_p2p_nm_8p6hz_{g}gen_{loop}": f"{side}_wrbm_p2p_{loop}_nm_8p6hz_{g}gen"
+                     for side in ("exp", "sim") for g in (1, 2) for loop in LOOPS},
+    "controllers.json (controllers.<name>)": {f"tunnel_wrbm_p2p_nm_8p6hz_{g}gen_{loop}":
+                                              f"tunnel_wrbm_p2p_{loop}_nm_8p6hz_{g}gen"
+                                              for g in (1, 2) for loop in LOOPS},
+}
+"""Metric keys renamed when the keys got one builder (old -> new); documented in ``docs/metric_keys.md``."""

@@ -1,0 +1,130 @@
+"""Schemas of ``conf/actuators`` (Table 1), ``conf/rig`` (synthetic ground tests) and ``conf/identify``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import List
+
+from pipeline.settings.fields import fraction, non_negative, positive, value
+
+FLAPS = ("flap1", "flap2", "flap3", "flap4")
+
+
+@dataclass
+class ActuatorsConfig:
+    flaps: List[str] = value(choices=FLAPS, nonempty=True)
+    time_constant_s: float = positive("first-order lag tau [s]")
+    dead_time_s: float = non_negative("[s]")
+    position_limit_deg: float = positive("+/- saturation [deg]")
+    rate_limit_degs: float = positive("+/- rate limit [deg/s]")
+    backlash_deg: float = non_negative("deadband width [deg]")
+    sensor_delay_s: float = non_negative("accelerometer delay [s]")
+    sensor_noise_ms2: float = non_negative("accelerometer noise, 1 sigma [m/s^2]")
+    controller_dt_s: float = positive("[s]")
+
+
+@dataclass
+class TruthSpreadConfig:
+    time_constant_rel: float = non_negative()
+    dead_time_s: float = non_negative("[s]")
+    position_limit_deg: float = non_negative("[deg]")
+    rate_limit_rel: float = non_negative()
+    backlash_deg: float = non_negative("[deg]")
+    scaling_rel: float = non_negative()
+    hall_gain_rel: float = non_negative()
+
+
+@dataclass
+class RigSensorsConfig:
+    noise_factor: float = non_negative()
+    laser_noise_deg: float = non_negative("[deg]")
+    hall_noise_deg: float = non_negative("[deg]")
+    hall_resolution_deg: float = non_negative("[deg]")
+
+
+@dataclass
+class FrfTestConfig:
+    frequencies_hz: List[float] = positive("[Hz]", nonempty=True)
+    amplitude_deg: float = positive("[deg]")
+    fade_in_min_s: float = non_negative("[s]")
+    settle_min_s: float = non_negative("[s]")
+    analysis_min_s: float = positive("[s]")
+    analysis_min_periods: int = positive()
+
+
+@dataclass
+class StaticTestConfig:
+    range_deg: float = positive("[deg]")
+    increment_deg: float = positive("[deg]")
+    hold_s: float = positive("[s]")
+
+
+@dataclass
+class StepTestConfig:
+    amplitudes_deg: List[float] = positive("[deg]", nonempty=True)
+    preload_deg: float = non_negative("[deg]")
+    ramp_rate_degs: float = positive("[deg/s]")
+    hold_before_s: float = positive("[s]")
+    hold_after_s: float = positive("[s]")
+
+
+@dataclass
+class CyclicTestConfig:
+    amplitude_deg: float = positive("[deg]")
+    frequency_hz: float = positive("[Hz]")
+    periods: int = positive()
+    settle_periods: int = non_negative()
+
+
+@dataclass
+class RigConfig:
+    sample_rate_hz: float = positive("[Hz]")
+    seed: int = non_negative()
+    truth_spread: TruthSpreadConfig = field(default_factory=TruthSpreadConfig)
+    sensors: RigSensorsConfig = field(default_factory=RigSensorsConfig)
+    frf: FrfTestConfig = field(default_factory=FrfTestConfig)
+    static: StaticTestConfig = field(default_factory=StaticTestConfig)
+    step: StepTestConfig = field(default_factory=StepTestConfig)
+    cyclic: CyclicTestConfig = field(default_factory=CyclicTestConfig)
+
+
+@dataclass
+class IdentifyStaticConfig:
+    jump_threshold_deg: float = positive("[deg]")
+    settled_fraction: float = value(gt=0, le=1)
+    saturation_tolerance_deg: float = positive("[deg]")
+
+
+@dataclass
+class IdentifyStepConfig:
+    jump_threshold_deg: float = positive("[deg]")
+    pre_window_s: float = positive("[s]")
+    settled_fraction: float = value(gt=0, le=1)
+    settle_tolerance_deg: float = positive("[deg]")
+    ramp_window: List[float] = fraction(increasing=True)
+    rate_steps_min_amplitude_deg: float = positive("[deg]")
+
+
+@dataclass
+class IdentifyCyclicConfig:
+    central_fraction: float = value(gt=0, le=1)
+
+
+@dataclass
+class AcceptanceConfig:
+    time_constant_s: float = positive("relative")
+    dead_time_s: float = positive("absolute [s]")
+    position_limit_deg: float = positive("[deg]")
+    rate_limit_degs: float = positive("relative")
+    backlash_deg: float = positive("[deg]")
+    scaling: float = positive("relative")
+
+
+@dataclass
+class IdentifyConfig:
+    deflection_sensor: str = value(choices=("laser", "hall"))
+    iterations: int = positive()
+    static: IdentifyStaticConfig = field(default_factory=IdentifyStaticConfig)
+    step: IdentifyStepConfig = field(default_factory=IdentifyStepConfig)
+    cyclic: IdentifyCyclicConfig = field(default_factory=IdentifyCyclicConfig)
+    acceptance: AcceptanceConfig = field(default_factory=AcceptanceConfig)

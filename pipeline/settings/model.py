@@ -1,0 +1,60 @@
+"""Schema of ``conf/model`` (the ``assemble`` stage)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import List, Optional
+
+from pipeline.io.errors import ConfigError
+from pipeline.settings.fields import non_negative, positive, value
+
+
+@dataclass
+class RfaConfig:
+    n_lags: int = non_negative("Roger lag terms per column")
+    lag_poles: Optional[List[float]] = positive("explicit reduced lag roots; null: geometric over the k table")
+    gust_groups: int = positive("panel groups along x with their own Pade delay")
+    gust_n_lags: int = non_negative()
+    gust_delay_tolerance: float = positive("largest error of each Pade delay over the k table")
+
+
+@dataclass
+class SensorFilterConfig:
+    order: int = positive("Butterworth order")
+    cutoff_hz: float = positive("[Hz]")
+
+
+@dataclass
+class StabilityConfig:
+    airspeed_min_ms: float = positive("[m/s]")
+    airspeed_max_ms: float = positive("[m/s]")
+    airspeed_step_ms: float = positive("[m/s]")
+
+    def check(self, path: str) -> None:
+        if not self.airspeed_min_ms < self.airspeed_max_ms:
+            raise ConfigError(f"{path}.airspeed_max_ms", "airspeed_max_ms",
+                              f"above airspeed_min_ms = {self.airspeed_min_ms:g}", repr(self.airspeed_max_ms))
+
+
+@dataclass
+class FrequencyResponseConfig:
+    f_min_hz: float = non_negative("[Hz]")
+    f_max_hz: float = positive("[Hz]")
+    n_points: int = positive()
+
+
+@dataclass
+class ModelConfig:
+    rfa: RfaConfig = field(default_factory=RfaConfig)
+    dt_s: float = value(gt=0, le=0.1, doc="ZOH discretisation = controller sampling time [s]")
+    actuator_time_constant_s: float = positive("[s]")
+    sensor_filter: Optional[SensorFilterConfig] = None
+    stability: StabilityConfig = field(default_factory=StabilityConfig)
+    frequency_response: FrequencyResponseConfig = field(default_factory=FrequencyResponseConfig)
+
+    def check(self, path: str) -> None:
+        nyquist = 0.5 / self.dt_s
+        if self.sensor_filter is not None and not self.sensor_filter.cutoff_hz < nyquist:
+            raise ConfigError(f"{path}.sensor_filter.cutoff_hz", "cutoff_hz",
+                              f"a frequency below the Nyquist frequency {nyquist:g} Hz",
+                              repr(self.sensor_filter.cutoff_hz))

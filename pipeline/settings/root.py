@@ -1,0 +1,108 @@
+"""The root schema: one typed node per config group of ``conf/config.yaml``, plus the cross-group checks."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from pipeline.io.errors import ConfigError
+from pipeline.settings.actuators import ActuatorsConfig, IdentifyConfig, RigConfig
+from pipeline.settings.comparison import BaselinesConfig, ControllersConfig
+from pipeline.settings.fields import non_negative, value
+from pipeline.settings.flow import FlowConfig, GustConfig
+from pipeline.settings.model import ModelConfig
+from pipeline.settings.report import ReportConfig
+from pipeline.settings.train import TrainConfig
+from pipeline.settings.verify import VerifyConfig
+from pipeline.settings.windtunnel import CompareConfig, WindtunnelConfig
+from pipeline.settings.wing import WingConfig
+
+
+@dataclass
+class PathsConfig:
+    raw_matrices: str = value()
+    models: str = value()
+    rig: str = value()
+    actuators: str = value()
+    policies: str = value()
+    verify: str = value()
+    campaign: str = value()
+    compare: str = value()
+    report: str = value()
+    metrics: str = value()
+    plots: str = value()
+
+
+@dataclass
+class MlflowConfig:
+    tracking_uri: str = value()
+    experiment: str = value()
+
+
+@dataclass
+class RootConfig:
+    """The composed configuration (``params.yaml``)."""
+
+    wing: WingConfig = field(default_factory=WingConfig)
+    flow: FlowConfig = field(default_factory=FlowConfig)
+    gust: GustConfig = field(default_factory=GustConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    actuators: ActuatorsConfig = field(default_factory=ActuatorsConfig)
+    rig: RigConfig = field(default_factory=RigConfig)
+    identify: IdentifyConfig = field(default_factory=IdentifyConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    verify: VerifyConfig = field(default_factory=VerifyConfig)
+    windtunnel: WindtunnelConfig = field(default_factory=WindtunnelConfig)
+    compare: CompareConfig = field(default_factory=CompareConfig)
+    baselines: BaselinesConfig = field(default_factory=BaselinesConfig)
+    controllers: ControllersConfig = field(default_factory=ControllersConfig)
+    report: ReportConfig = field(default_factory=ReportConfig)
+    seed: int = non_negative()
+    paths: PathsConfig = field(default_factory=PathsConfig)
+    mlflow: MlflowConfig = field(default_factory=MlflowConfig)
+
+    def check(self, path: str = "") -> None:
+        """Checks across groups (each group checked its own fields before)."""
+        speeds = [float(u) for u in self.flow.airspeeds_ms]
+
+        def among_models(key: str, values) -> None:
+            missing = [float(v) for v in values if float(v) not in speeds]
+            if missing:
+                raise ConfigError(key, key.rsplit(".", 1)[-1],
+                                  f"airspeeds with an assembled model (flow.airspeeds_ms {speeds})", str(missing))
+
+        among_models("train.robust.airspeeds_ms", self.train.robust.airspeeds_ms)
+        among_models("baselines.check_airspeeds_ms", self.baselines.check_airspeeds_ms)
+        for name, variant in self.baselines.static_gain.variants.items():
+            among_models(f"baselines.static_gain.variants.{name}.design_airspeeds_ms", variant.design_airspeeds_ms)
+        flaps = list(self.actuators.flaps)
+        for name, set_flaps in self.train.actuator_sets.items():
+            unknown = [f for f in set_flaps if f not in flaps]
+            if unknown:
+                raise ConfigError(f"train.actuator_sets.{name}", name, f"flaps of actuators.flaps {flaps}",
+                                  str(unknown))
+        sets = sorted(self.train.actuator_sets)
+        for key, names in (("verify.actuator_sets", self.verify.actuator_sets),
+                           ("verify.sequential.order", self.verify.sequential.order),
+                           ("controllers.sac_sets", self.controllers.sac_sets)):
+            unknown = [n for n in names if n not in self.train.actuator_sets]
+            if unknown:
+                raise ConfigError(key, key.rsplit(".", 1)[-1], f"actuator sets of train.actuator_sets {sets}",
+                                  str(unknown))
+        wt_labels = [self.windtunnel.sweep.controller] + [
+            str(p[1]) for phases in (self.windtunnel.sequential.phases, self.windtunnel.rate_limit.phases)
+            for p in phases]
+        unknown = sorted({n for n in wt_labels if n != "none" and n not in self.train.actuator_sets})
+        if unknown:
+            raise ConfigError("windtunnel", "controller", f"'none' or actuator sets of train.actuator_sets {sets}",
+                              str(unknown))
+        gradients = [float(h) for h in self.gust.one_minus_cos.gradients_m]
+        if float(self.controllers.one_minus_cos_plot_gradient_m) not in gradients:
+            raise ConfigError("controllers.one_minus_cos_plot_gradient_m", "one_minus_cos_plot_gradient_m",
+                              f"one of gust.one_minus_cos.gradients_m {gradients}",
+                              repr(self.controllers.one_minus_cos_plot_gradient_m))
+        plant_rate = 1.0 / float(self.model.dt_s)
+        ratio = plant_rate / float(self.windtunnel.daq.sample_rate_hz)
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ConfigError("windtunnel.daq.sample_rate_hz", "sample_rate_hz",
+                              f"a rate that divides the plant rate 1 / model.dt_s = {plant_rate:g} Hz",
+                              repr(self.windtunnel.daq.sample_rate_hz))

@@ -1,0 +1,106 @@
+"""Schema of ``conf/train`` (SAC training, paper Sec. 3, Table 2). Add a key here and in the yaml together."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional
+
+from pipeline.io.errors import ConfigError
+from pipeline.settings.actuators import FLAPS
+from pipeline.settings.fields import non_negative, positive, value
+
+SENSOR_OUTPUTS = tuple(f"acc_{station}{side}" for station in range(1, 6) for side in "ab")
+POLICY_SELECTIONS = ("final", "last_stable")
+
+
+@dataclass
+class ObservationConfig:
+    sensors: List[str] = value(choices=SENSOR_OUTPUTS, nonempty=True)
+    acceleration_scale_ms2: float = positive("[m/s^2]")
+    flap_scale_deg: float = positive("[deg]")
+
+
+@dataclass
+class RewardConfig:
+    w_acceleration: float = non_negative()
+    w_integrated_acceleration: float = non_negative()
+    w_flap_total: float = non_negative("divided by the number of active flaps (Eq. 22)")
+
+
+@dataclass
+class SACConfig:
+    learning_rate: float = value(gt=0, le=1)
+    ent_coef_learning_rate: Optional[float] = value(gt=0, le=1, doc="null: SB3's (learning_rate)")
+    gamma: float = value(gt=0, le=1)
+    tau: float = value(gt=0, le=1)
+    batch_size: int = positive()
+    buffer_size: int = positive()
+    learning_starts: int = non_negative("warm-start steps with random actions")
+    episodes: int = positive("budget in equivalent episodes")
+    ent_coef: Any = "auto"
+    n_step_returns: int = positive()
+    actor_trunk: List[int] = positive(nonempty=True)
+    actor_mean_hidden: List[int] = positive()
+    initial_std: Optional[float] = positive()
+    initial_mean_scale: Optional[float] = positive()
+    odd_actor: bool = False
+    critic: List[int] = positive(nonempty=True)
+    n_critics: int = positive()
+
+    def check(self, path: str) -> None:
+        c = self.ent_coef
+        ok = ((isinstance(c, (int, float)) and not isinstance(c, bool) and c > 0)
+              or (isinstance(c, str) and (c == "auto" or (c.startswith("auto_") and _positive_number(c[5:])))))
+        if not ok:
+            raise ConfigError(f"{path}.ent_coef", "ent_coef", "a number > 0, 'auto' or 'auto_<initial value>'",
+                              repr(c))
+
+
+def _positive_number(text: str) -> bool:
+    try:
+        return float(text) > 0
+    except ValueError:
+        return False
+
+
+@dataclass
+class ScheduleConfig:
+    n_envs: int = positive()
+    train_freq_steps: int = positive()
+    gradient_steps: int = positive()
+    stagger_starts: bool = True
+
+
+@dataclass
+class RobustConfig:
+    nonlinear_blocks: bool = False
+    randomise_airspeed: bool = False
+    airspeeds_ms: List[float] = positive("[m/s]", nonempty=True)
+
+
+@dataclass
+class TrainConfig:
+    actuator_set: str = value(doc="key of actuator_sets that a plain run trains")
+    actuator_sets: Dict[str, List[str]] = value(nonempty=True)
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    max_deflection_deg: float = value(gt=0, le=90, doc="flap command at |action| = 1 [deg]")
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    episode_s: float = positive("[s]")
+    chirp_amplitude_deg: Optional[float] = positive("[deg]; null: gust.chirp.amplitude_deg")
+    sac: SACConfig = field(default_factory=SACConfig)
+    schedule: ScheduleConfig = field(default_factory=ScheduleConfig)
+    robust: RobustConfig = field(default_factory=RobustConfig)
+    progress_every_s: float = positive("[s]")
+    moving_average_episodes: int = positive()
+    mlflow_artifacts: str = value()
+    checkpoints: int = positive()
+    policy_selection: str = value(choices=POLICY_SELECTIONS)
+
+    def check(self, path: str) -> None:
+        if self.actuator_set not in self.actuator_sets:
+            raise ConfigError(f"{path}.actuator_set", "actuator_set", f"a key of {path}.actuator_sets "
+                              f"{sorted(self.actuator_sets)}", repr(self.actuator_set))
+        for name, flaps in self.actuator_sets.items():
+            if not flaps or any(f not in FLAPS for f in flaps) or len(set(flaps)) != len(flaps):
+                raise ConfigError(f"{path}.actuator_sets.{name}", name, f"distinct flaps from {list(FLAPS)}",
+                                  repr(list(flaps)))
