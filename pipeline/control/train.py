@@ -23,8 +23,7 @@ import numpy as np
 
 from pipeline.config import REPO_ROOT, PARAMS_FILE, config_hash, load_params
 from pipeline.control.evaluation import training_metrics
-from pipeline.control.export import (numpy_actor_from_sb3, save_sb3_model, save_torchscript,
-                                     torchscript_actor_from_sb3)
+from pipeline.control.export import numpy_actor_from_sb3, save_sb3_model, save_torchscript, torchscript_actor_from_sb3
 from pipeline.control.task import task_from_config
 from pipeline.control.training import schedule_from_config, train_policy
 from pipeline.control.training_plots import plot_attenuation, plot_state_trajectories, plot_training_statistics
@@ -44,6 +43,11 @@ def load_training_models(cfg) -> list:
     if cfg.train.robust.randomise_airspeed:
         speeds += [float(v) for v in cfg.train.robust.airspeeds_ms if float(v) != speeds[0]]
     return [load_ase_model(model_path(REPO_ROOT / cfg.paths.models, v)) for v in speeds]
+
+
+def identified_actuators_path(cfg) -> Path:
+    """The identify stage's actuator file, which ``train.plant.actuators: identified`` trains with."""
+    return REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file)
 
 
 def load_check_models(cfg, loaded: list) -> list:
@@ -81,7 +85,7 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
             check_models = load_check_models(cfg, models)
         run = train_policy(cfg, models, actuator_set, log_metrics=tracking.mlflow.log_metrics,
                            sb3_logger=Logger(folder=None, output_formats=[tracking.MLflowOutputFormat()]),
-                           check_models=check_models)
+                           check_models=check_models, identified_path=identified_actuators_path(cfg))
         task = run.task
 
         numpy_actor = numpy_actor_from_sb3(run.model, task.observation_scale, task.max_deflection,

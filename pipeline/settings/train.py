@@ -72,8 +72,21 @@ class ScheduleConfig:
 
 
 @dataclass
+class TrainingPlantConfig:
+    """The plant the policy learns on: the simulation core's actuator and sensor chains, each effect switchable."""
+
+    actuators: str = value(choices=("linear", "identified", "table1"))
+    dead_time: bool = True
+    lag: bool = True
+    rate_limit: bool = True
+    position_limit: bool = True
+    backlash: bool = True
+    sensor_delay: bool = False
+    sensor_noise: bool = False
+
+
+@dataclass
 class RobustConfig:
-    nonlinear_blocks: bool = False
     randomise_airspeed: bool = False
     airspeeds_ms: List[float] = positive("[m/s]", nonempty=True)
 
@@ -89,6 +102,7 @@ class TrainConfig:
     chirp_amplitude_deg: Optional[float] = positive("[deg]; null: gust.chirp.amplitude_deg")
     sac: SACConfig = field(default_factory=SACConfig)
     schedule: ScheduleConfig = field(default_factory=ScheduleConfig)
+    plant: TrainingPlantConfig = field(default_factory=TrainingPlantConfig)
     robust: RobustConfig = field(default_factory=RobustConfig)
     progress_every_s: float = positive("[s]")
     moving_average_episodes: int = positive()
