@@ -1,5 +1,5 @@
 # Harmonic gusts from the rotating-slotted-cylinder gust generators, as a uniform gust angle alpha_G at the
-# wing (paper Eq. 7). The amplitudes are the demonstrator's calibration of the generator output (DESIGN.md 5):
+# wing (paper Eq. 7). The amplitudes are the demonstrator's calibration of the generator output (docs/model.md, calibration):
 # they set the open-loop peak-to-peak WRBM at 8.6 Hz. Two generators do not double the gust angle.
 # Reference test frequency of the headline metrics and of the metric keys (e.g. wrbm_reduction_pct_8p6hz_1gen):
 # null = the first bending frequency of the design model (flow.airspeed_ms) rounded to the resolution below,

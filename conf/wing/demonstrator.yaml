@@ -1,6 +1,6 @@
 # The built-in demonstrator: a cantilevered half-wing of a scaled transport wing (aspect ratio about 10,
 # semi-span fitting the 2.8 m tunnel height) with four trailing-edge flaps on the outer span; our stand-in for
-# the DLR wind-tunnel wing. Calibrated to DESIGN.md section 5 (first bending 8.4-8.8 Hz in the gust->WRBM
+# the DLR wind-tunnel wing. Calibrated to the targets of docs/model.md (first bending 8.4-8.8 Hz in the gust->WRBM
 # response at 30 m/s; see metrics/model.json). Coordinates: x downstream, y spanwise from the wall (root),
 # z up; metres, kilograms, seconds. Chord positions are fractions of the local chord from the leading edge.
 name: demonstrator

@@ -1,6 +1,6 @@
 """The ASE state-space model file: one netCDF per airspeed, written by ``assemble``, read by everything after it.
 
-Layout (documented for users in ``docs/formats/ase_model.md``)::
+Layout (this docstring is the format's documentation; ``docs/model.md`` links here)::
 
     dims    state, state_to (= state, for square matrices), input, output
     coords  state  (str)  state names, e.g. q01, qd01, lag_q01_1, lag_flap1_1, gust01, act1

@@ -4,7 +4,8 @@
 upwash) to the pressure-coefficient jump Delta c_p (positive = lift along the panel normal). The wall is a
 reflection plane: we compute the mirrored full-span grid and fold the result onto the half wing,
 ``Q_half = Q_RR + Q_RL P`` (symmetric motion: the mirror panel sees the same downwash). panelaero's own half-model
-option is not used because it gives wrong unsteady results (see DESIGN.md).
+option is not used because it gives wrong unsteady results (k_red = 0.1: CL 5.02+0.17j against 4.77-0.41j for
+the full wing; docs/model.md, "Aerodynamics").
 
 Facts about panelaero this module relies on: ``DLM.calc_Qjj(aerogrid, Ma, k)`` takes ``k = omega / U`` in 1/m
 (so the reduced frequency is divided by the reference semi-chord), and importing it switches numpy's floating
@@ -32,7 +33,7 @@ def full_span_Qjj(full_grid: PanelGrid, mach: float, k_per_m: float) -> np.ndarr
 
     panelaero returns ``-inv(A)`` with ``A`` the downwash-from-pressure influence matrix; with its sign
     convention a positive normalwash means flow *into* the panel from below, i.e. upwash. The sign is fixed by
-    the steady lift-curve-slope test in ``tests/test_aero.py``.
+    the steady lift-curve-slope test in ``tests/model/test_aero.py``.
     """
     DLM, _ = _import_panelaero()
     saved = np.geterr()

@@ -1,4 +1,4 @@
-"""Frequency-domain characteristics of an ASE model used as calibration metrics (DESIGN.md section 5)."""
+"""Frequency-domain characteristics of an ASE model used as calibration metrics (docs/model.md, "Calibration of the demonstrator")."""
 
 from __future__ import annotations
 

@@ -40,7 +40,7 @@ def horseshoe_vlm_lift_slope(grid, reference_area):
 
 @pytest.fixture(scope="module")
 def rectangular():
-    """The DESIGN.md check case: a 1.6 m x 0.3 m rectangular semi-span, 20 x 8 panels."""
+    """The project's check case (docs/model.md): a 1.6 m x 0.3 m rectangular semi-span, 20 x 8 panels."""
     wing = uniform_wing(span=1.6, chord=0.3, spanwise_panels=20, chordwise_panels=8)
     grid = half_wing_grid(wing)
     return wing, grid
@@ -52,7 +52,7 @@ def test_steady_lift_slope_matches_an_independent_vortex_lattice(rectangular):
     cla = steady_lift_slope(grid, Q, 1.6 * 0.3)
     full, _ = mirrored_full_span(grid)
     cla_vlm = horseshoe_vlm_lift_slope(full, 2 * 1.6 * 0.3)
-    assert cla == pytest.approx(4.98, abs=0.02)  # the value measured in DESIGN.md
+    assert cla == pytest.approx(4.98, abs=0.02)  # the value measured when the DLM chain was built
     assert cla == pytest.approx(cla_vlm, rel=0.03)
     # aspect ratio 10.7: Helmbold's lifting-line estimate 5.22/rad, a few per cent above a vortex lattice
     assert 4.7 < cla < 5.3

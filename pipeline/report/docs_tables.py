@@ -1,0 +1,195 @@
+"""Tables in the docs generated from the committed metrics, so that the numbers the docs quote cannot drift.
+
+A block in a Markdown file::
+
+    <!-- generated: verify-headline -->
+    ... (written by this module) ...
+    <!-- end generated -->
+
+is the table :data:`TABLES` ``[name]`` rendered from ``metrics/*.json``. ``tests/test_docs.py`` fails when a block
+differs from what the committed metrics give; after a ``dvc repro`` that changed them, regenerate with::
+
+    python -m pipeline.report.docs_tables            # rewrite the blocks of README.md and docs/*.md
+    python -m pipeline.report.docs_tables --check    # exit status 1 if a block is stale
+
+Keys are templates of :mod:`pipeline.io.metric_keys` (``{ref}``, ``{U}``, ...), filled with the run's reference
+frequency (``reference_frequency_hz`` of the metrics) and the airspeeds of ``params.yaml``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from pipeline.config import PARAMS_FILE, REPO_ROOT, load_params
+from pipeline.io.errors import InputError
+from pipeline.io.metric_keys import RENAMED, KeyContext, expand, expand_per_airspeed
+from pipeline.report.controller_table import controller_table
+from pipeline.report.inputs import all_metrics
+
+BLOCK = re.compile(r"(<!-- generated: ([\w-]+) -->\n)(.*?)(<!-- end generated -->)", re.S)
+
+
+@dataclass(frozen=True)
+class Row:
+    label: str        # template
+    file: str         # metrics file
+    keys: tuple[str, ...]   # templates; several are shown joined by " / "; {U} gives one per airspeed
+    unit: str = ""
+    digits: int = 1
+
+
+TABLES: dict[str, tuple[Row, ...]] = {
+    "model-calibration": (
+        Row("first bending frequency, gust -> WRBM, {U_design_ms} m/s", "model.json", ("first_bending_hz",), "Hz", 2),
+        Row("reference frequency (harmonic-gust test point)", "model.json", ("reference_frequency_hz",), "Hz", 1),
+        Row("open-loop peak-to-peak WRBM at {ref_hz} Hz, 1 / 2 gust generators", "model.json",
+            ("wrbm_p2p_open_nm_{ref}_1gen", "wrbm_p2p_open_nm_{ref}_2gen"), "N m", 1),
+        Row("flap authority (WRBM amplitude per flap angle) at {ref_hz} Hz, flaps 1 / 2 / 3 / 4", "model.json",
+            tuple(f"flap_wrbm_authority_{{ref}}.flap{i}" for i in range(1, 5)), "N m/rad", 0),
+        Row("flutter / divergence speed in the analysed range", "model.json",
+            ("flutter_speed_ms", "divergence_speed_ms"), "m/s", 1),
+        Row("states of the ASE model", "model.json", ("n_states",), "", 0),
+        Row("largest RFA fit error (relative)", "model.json", ("rfa_max_rel_error",), "", 4),
+    ),
+    "verify-headline": (
+        Row("WRBM reduction at {ref_hz} Hz, nonlinear plant, 1 / 2 generators", "verify.json",
+            ("wrbm_reduction_pct_{ref}_1gen", "wrbm_reduction_pct_{ref}_2gen"), "%", 1),
+        Row("the same on the linear training plant, 1 / 2 generators", "verify.json",
+            ("wrbm_reduction_pct_{ref}_1gen_linear_plant", "wrbm_reduction_pct_{ref}_2gen_linear_plant"), "%", 1),
+        Row("training metric (linear model, flap4)", "train_flap4.json", ("wrbm_reduction_pct_{ref}",), "%", 1),
+        Row("max chirp attenuation, {airspeeds_ms} m/s", "verify.json", ("chirp_max_attenuation_db_{U}",), "dB", 1),
+        Row("its frequency", "verify.json", ("chirp_max_attenuation_frequency_hz_{U}",), "Hz", 1),
+        Row("max chirp amplification, {airspeeds_ms} m/s", "verify.json", ("chirp_max_amplification_db_{U}",),
+            "dB", 1),
+        Row("its frequency", "verify.json", ("chirp_max_amplification_frequency_hz_{U}",), "Hz", 1),
+        Row("linearised loop stable, {airspeeds_ms} m/s", "verify.json", ("closed_loop_stable_{U}",)),
+        Row("gain margin, {airspeeds_ms} m/s", "verify.json", ("gain_margin_db_{U}",), "dB", 1),
+        Row("phase margin, {airspeeds_ms} m/s", "verify.json", ("phase_margin_deg_{U}",), "deg", 1),
+        Row("calm air: flap mean / std, nonlinear plant", "verify.json",
+            ("calm_air_flap_mean_deg_nonlinear", "calm_air_flap_std_deg_nonlinear"), "deg", 2),
+        Row("sequential activation: largest switching overshoot", "verify.json",
+            ("sequential_max_switch_overshoot_pct",), "%", 1),
+        Row("rate-limit injection: WRBM change", "verify.json", ("rate_limit_wrbm_increase_pct",), "%", 1),
+    ),
+}
+CONTROLLER_TABLES = {"controllers-table"}   # the report's controller table (conf/report: controller_table)
+
+
+def key_context(cfg, metrics: dict[str, dict]) -> KeyContext:
+    """The run's reference frequency (the first metrics file that records it) and the configured airspeeds."""
+    for file in ("model.json", "verify.json", "controllers.json", "baselines.json", "compare.json"):
+        value = metrics.get(file, {}).get("reference_frequency_hz")
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return KeyContext(float(value), tuple(float(u) for u in cfg.flow.airspeeds_ms),
+                              float(cfg.flow.airspeed_ms))
+    raise InputError(str(cfg.paths.metrics), "reference_frequency_hz", "a metrics file that records it", "none")
+
+
+MISSING = object()
+
+
+def _lookup(payload: dict, key: str):
+    """The value at a dotted ``key`` of one metrics file (:data:`MISSING` where absent); a key of
+    :data:`RENAMED` is also found under its old name (metrics of a run made before the renaming)."""
+    old = {new: old for table in RENAMED.values() for old, new in table.items()}
+    for candidate in (key, old.get(key)):
+        node = payload
+        for part in (candidate or "").split("."):
+            node = node.get(part, MISSING) if isinstance(node, dict) else MISSING
+        if candidate and node is not MISSING:
+            return node
+    return MISSING
+
+
+def _cell(value, digits: int) -> str:
+    if value is MISSING:
+        return "missing"
+    if value is None:
+        return "none"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, (int, float)):
+        return f"{value:.{digits}f}" if math.isfinite(value) else str(value)
+    return str(value)
+
+
+def render_rows(rows: tuple[Row, ...], metrics: dict[str, dict], context: KeyContext) -> str:
+    lines = ["| quantity | value | unit | metrics file |", "|---|---|---|---|"]
+    for row in rows:
+        keys = expand_per_airspeed(list(row.keys), context, f"docs table row {row.label!r}")
+        payload = metrics.get(row.file, {})
+        values = " / ".join(_cell(_lookup(payload, k), row.digits) for k in keys)
+        lines.append(f"| {expand(row.label, context)} | {values} | {row.unit} | `{row.file}` |")
+    return "\n".join(lines)
+
+
+def render_controllers(cfg, metrics: dict[str, dict], context: KeyContext) -> str:
+    table = controller_table(cfg.report.controller_table, metrics, context)
+    if table is None:
+        return "(no `metrics/controllers.json`)"
+    head = ["controller"] + [f"{c.label} [{c.unit}]" if c.unit else c.label for c in table.columns]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join([f"`{name}`"] + cells) + " |" for name, cells in table.rows]
+    return "\n".join(lines)
+
+
+def render(name: str, cfg, metrics: dict[str, dict]) -> str:
+    """The text of block ``name`` (ending in a newline)."""
+    context = key_context(cfg, metrics)
+    if name in TABLES:
+        body = render_rows(TABLES[name], metrics, context)
+    elif name in CONTROLLER_TABLES:
+        body = render_controllers(cfg, metrics, context)
+    else:
+        raise InputError("docs", f"<!-- generated: {name} -->", f"one of {sorted(TABLES) + sorted(CONTROLLER_TABLES)}",
+                         repr(name))
+    return (f"{body}\n\n*Generated from `metrics/` by `python -m pipeline.report.docs_tables` "
+            f"(reference frequency {context.reference_hz:g} Hz); `tests/test_docs.py` keeps it current.*\n")
+
+
+def documents(root: Path = REPO_ROOT) -> list[Path]:
+    return [root / "README.md", *sorted((root / "docs").rglob("*.md"))]
+
+
+def regenerate(text: str, cfg, metrics: dict[str, dict]) -> str:
+    return BLOCK.sub(lambda m: m.group(1) + render(m.group(2), cfg, metrics) + m.group(4), text)
+
+
+def stale_blocks(root: Path = REPO_ROOT, params_file: Path = PARAMS_FILE) -> list[str]:
+    """``"<file>: <block>"`` for every generated block that differs from the committed metrics."""
+    cfg = load_params(params_file)
+    metrics = all_metrics(root / cfg.paths.metrics)
+    stale = []
+    for doc in documents(root):
+        for m in BLOCK.finditer(doc.read_text()):
+            if m.group(3) != render(m.group(2), cfg, metrics):
+                stale.append(f"{doc.relative_to(root)}: {m.group(2)}")
+    return stale
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--check", action="store_true", help="only report stale blocks (exit status 1)")
+    args = parser.parse_args(argv)
+    if args.check:
+        stale = stale_blocks()
+        for s in stale:
+            print(f"stale generated block: {s}", file=sys.stderr)
+        sys.exit(1 if stale else 0)
+    cfg = load_params()
+    metrics = all_metrics(REPO_ROOT / cfg.paths.metrics)
+    for doc in documents():
+        text = doc.read_text()
+        new = regenerate(text, cfg, metrics)
+        if new != text:
+            doc.write_text(new)
+            print(f"rewrote {doc.relative_to(REPO_ROOT)}")
+
+
+if __name__ == "__main__":
+    main()
