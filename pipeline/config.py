@@ -15,6 +15,7 @@ stage loads ``params.yaml``. Stages call :func:`load_params` (a typed :class:`om
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import json
 from pathlib import Path
@@ -80,10 +81,20 @@ def load_settings(path: str | Path = PARAMS_FILE) -> settings.RootConfig:
 
 def config_hash(cfg: Any) -> str:
     """Short, stable hash of a (sub-)config, stored as provenance in every dataset."""
-    if isinstance(cfg, DictConfig):
-        cfg = OmegaConf.to_container(cfg, resolve=True)
+    cfg = _plain(cfg)
     text = json.dumps(cfg, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def _plain(cfg: Any) -> Any:
+    """A (sub-)config -- DictConfig, typed settings dataclass, or mappings of them -- as plain containers."""
+    if isinstance(cfg, DictConfig):
+        return OmegaConf.to_container(cfg, resolve=True)
+    if dataclasses.is_dataclass(cfg) and not isinstance(cfg, type):
+        return dataclasses.asdict(cfg)
+    if isinstance(cfg, dict):
+        return {k: _plain(v) for k, v in cfg.items()}
+    return cfg
 
 
 def main(argv: Sequence[str] | None = None) -> None:

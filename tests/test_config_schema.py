@@ -43,6 +43,7 @@ VALUE_CASES = [
     ("wing.structure.n_modes=0", "wing.structure.n_modes", "> 0"),
     ("controllers.one_minus_cos_plot_gradient_m=3.0", "controllers.one_minus_cos_plot_gradient_m", "gradients_m"),
     ("train.sac.learning_rat=1e-3", "train.sac.learning_rat", "unknown key"),
+    ("train.plant.lag=2", "train.plant.lag", "true or false"),       # OmegaConf's bool would read it as true
 ]
 
 
@@ -131,3 +132,13 @@ def test_dvc_composition_uses_the_schema_through_the_configured_plugin_path(tmp_
                           "train.sac.learning_rat=1e-3"], capture_output=True, text=True, cwd=tmp_path)
     assert bad.returncode != 0 and "learning_rat" in bad.stderr
     assert not Path(tmp_path / "q.yaml").exists()
+
+
+def test_typed_settings_hash_like_the_config_they_came_from():
+    """Provenance hashes do not change when a stage passes typed settings instead of the DictConfig."""
+    from pipeline.config import config_hash
+
+    cfg, s = load_params(), load_settings()
+    assert config_hash({"actuators": s.actuators, "rig": s.rig}) == config_hash({"actuators": cfg.actuators,
+                                                                                "rig": cfg.rig})
+    assert config_hash(s.identify) == config_hash(cfg.identify)

@@ -249,9 +249,8 @@ def test_training_effects_from_config_follow_the_switches(model, tmp_path):
     ("train.observation.sensors=[acc_9z]", "train.observation.sensors"),
 ])
 def test_bad_config_fails_naming_the_key(model, override, key):
-    cfg = compose_config(SHORT_EPISODE + [override])
-    with pytest.raises(ConfigError) as excinfo:
-        task_from_config(cfg, model.dt)
+    with pytest.raises(ConfigError) as excinfo:   # at composition (pipeline/settings) or when the task is built
+        task_from_config(compose_config(SHORT_EPISODE + [override]), model.dt)
     assert key in str(excinfo.value)
 
 

@@ -30,6 +30,7 @@ from scipy.optimize import least_squares
 from pipeline.sim.actuators import ActuatorParams, backlash_describing_function, simulate_actuators
 from pipeline.actuators.rig_format import RigRecord, RigTest
 from pipeline.io.errors import InputError
+from pipeline.settings.actuators import IdentifyConfig, IdentifyStepConfig
 
 
 # ---- static calibration -------------------------------------------------------------------------------------
@@ -154,7 +155,7 @@ class StepResult:
     onset_delay_s: float
 
 
-def analyse_steps(test: RigTest, deflection: np.ndarray, cfg: Any, source: str) -> list[StepResult]:
+def analyse_steps(test: RigTest, deflection: np.ndarray, cfg: IdentifyStepConfig, source: str) -> list[StepResult]:
     """Every command jump: pre-/post-step levels, ramp slope and onset delay; checks that each step settles."""
     dt = float(test.time[1] - test.time[0])
     jump_threshold = math.radians(cfg.jump_threshold_deg)
@@ -256,7 +257,7 @@ class FlapIdentification:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
-def identify_flap(record: RigRecord, cfg: Any) -> FlapIdentification:
+def identify_flap(record: RigRecord, cfg: IdentifyConfig) -> FlapIdentification:
     """Run the four analyses on one flap's rig record (see module docstring)."""
     source = str(record.path or record.flap)
     sensor = str(cfg.deflection_sensor)

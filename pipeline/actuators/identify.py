@@ -23,11 +23,12 @@ from pipeline.actuators.identification import FlapIdentification, identify_flap
 from pipeline.sim.identified_file import write_identified_params
 from pipeline.actuators.identify_outputs import accuracy_metrics, fit_datasets, plot_identification, write_fits
 from pipeline.actuators.rig_format import RigRecord, read_rig_record
-from pipeline.config import config_hash, load_params
+from pipeline.config import config_hash, load_settings
 from pipeline.io.atomic import write_json
+from pipeline.settings import IdentifyConfig, RootConfig
 
 
-def identify_campaign(rig_dir: str | Path, flaps: list[str], identify_cfg: Any
+def identify_campaign(rig_dir: str | Path, flaps: list[str], identify_cfg: IdentifyConfig
                       ) -> list[tuple[RigRecord, FlapIdentification]]:
     """Read and identify every flap's rig file (nothing is written)."""
     results = []
@@ -42,8 +43,8 @@ def campaign_source(records: list[RigRecord]) -> str:
     return sources[0] if len(sources) == 1 else "mixed"
 
 
-def run(cfg: Any) -> dict[str, Any]:
-    """Run the stage for a composed config; returns the metrics it wrote."""
+def run(cfg: RootConfig) -> dict[str, Any]:
+    """Run the stage for the typed settings (or the composed DictConfig); returns the metrics it wrote."""
     start = time.perf_counter()
     flaps = list(cfg.actuators.flaps)
     results = identify_campaign(cfg.paths.rig, flaps, cfg.identify)
@@ -74,7 +75,7 @@ def run(cfg: Any) -> dict[str, Any]:
 
 
 def main() -> None:
-    run(load_params())
+    run(load_settings())
 
 
 if __name__ == "__main__":

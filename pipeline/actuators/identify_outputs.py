@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from pipeline.settings.actuators import AcceptanceConfig
 from pipeline.sim.actuators import ActuatorParams, simulate_actuators
 from pipeline.actuators.identification import FlapIdentification, frf_model
 from pipeline.actuators.rig_format import RigRecord
@@ -81,7 +82,7 @@ def write_fits(path: str | Path, per_flap: dict[str, dict[str, xr.Dataset]], att
 
 
 def accuracy_metrics(result: FlapIdentification, truth: dict[str, float] | None,
-                     bounds: Any) -> dict[str, Any]:
+                     bounds: AcceptanceConfig) -> dict[str, Any]:
     """Identified values (display units); with synthetic truth also true values, errors and bound checks."""
     out: dict[str, Any] = {}
     for label, key, factor, kind in METRIC_PARAMETERS:
@@ -89,7 +90,7 @@ def accuracy_metrics(result: FlapIdentification, truth: dict[str, float] | None,
         if truth is not None and key in truth:
             true = truth[key] * factor
             error = entry["identified"] - true
-            bound = float(bounds[label])
+            bound = float(getattr(bounds, label))
             entry.update(true=true, error=error, relative_error=error / true, bound=bound, bound_kind=kind,
                          within_bound=bool(abs(error / true if kind == "rel" else error) <= bound))
         out[label] = entry

@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 import time
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -21,11 +20,13 @@ from pipeline.sim.actuators import ActuatorParams, simulate_actuators
 from pipeline.sim.sensors import quantise
 from pipeline.actuators.rig_format import RigRecord, RigTest, write_rig_record
 from pipeline.actuators.rig_tests import TEST_TYPES, TestCommand, all_test_commands
-from pipeline.config import config_hash, load_params
+from pipeline.config import config_hash, load_settings
 from pipeline.io.atomic import write_json
+from pipeline.settings import ActuatorsConfig, RigConfig, RootConfig
+from pipeline.settings.actuators import RigSensorsConfig, TruthSpreadConfig
 
 
-def sample_true_parameters(actuators_cfg: Any, spread_cfg: Any, n_flaps: int, sample_rate_hz: float,
+def sample_true_parameters(actuators_cfg: ActuatorsConfig, spread_cfg: TruthSpreadConfig, n_flaps: int, sample_rate_hz: float,
                            rng: np.random.Generator) -> dict[str, np.ndarray]:
     """Per-flap "true" parameters (SI, shape ``(n_flaps,)``): nominal values with uniform random spreads.
 
@@ -42,12 +43,12 @@ def sample_true_parameters(actuators_cfg: Any, spread_cfg: Any, n_flaps: int, sa
         "position_limit_rad": np.radians(actuators_cfg.position_limit_deg + spread(spread_cfg.position_limit_deg)),
         "rate_limit_rads": np.radians(actuators_cfg.rate_limit_degs) * (1.0 + spread(spread_cfg.rate_limit_rel)),
         "backlash_rad": np.radians(actuators_cfg.backlash_deg + spread(spread_cfg.backlash_deg)),
-        "scaling": actuators_cfg.get("scaling", 1.0) * (1.0 + spread(spread_cfg.scaling_rel)),
+        "scaling": getattr(actuators_cfg, "scaling", 1.0) * (1.0 + spread(spread_cfg.scaling_rel)),
         "hall_gain": 1.0 + spread(spread_cfg.hall_gain_rel),
     }
 
 
-def measure(deflection: np.ndarray, truth: dict[str, np.ndarray], sensors_cfg: Any,
+def measure(deflection: np.ndarray, truth: dict[str, np.ndarray], sensors_cfg: RigSensorsConfig,
             rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Laser and Hall readings ``(n_t, n_flaps)`` [rad] of true deflections ``(n_t, n_flaps)``."""
     factor = float(sensors_cfg.noise_factor)
@@ -57,7 +58,7 @@ def measure(deflection: np.ndarray, truth: dict[str, np.ndarray], sensors_cfg: A
     return laser, quantise(hall_noisy, math.radians(sensors_cfg.hall_resolution_deg))
 
 
-def simulate_campaign(actuators_cfg: Any, rig_cfg: Any, flaps: list[str]) -> list[RigRecord]:
+def simulate_campaign(actuators_cfg: ActuatorsConfig, rig_cfg: RigConfig, flaps: list[str]) -> list[RigRecord]:
     """Simulate every test on every flap; returns one :class:`RigRecord` per flap (nothing written)."""
     fs = float(rig_cfg.sample_rate_hz)
     rng = np.random.default_rng(int(rig_cfg.seed))
@@ -82,8 +83,8 @@ def simulate_campaign(actuators_cfg: Any, rig_cfg: Any, flaps: list[str]) -> lis
     return records
 
 
-def run(cfg: Any) -> list[Path]:
-    """Run the stage for a composed config; returns the rig-data files written."""
+def run(cfg: RootConfig) -> list[Path]:
+    """Run the stage for the typed settings (or the composed DictConfig); returns the rig-data files written."""
     start = time.perf_counter()
     records = simulate_campaign(cfg.actuators, cfg.rig, list(cfg.actuators.flaps))
     provenance = {"config_hash": config_hash({"actuators": cfg.actuators, "rig": cfg.rig}),
@@ -103,7 +104,7 @@ def run(cfg: Any) -> list[Path]:
 
 
 def main() -> None:
-    run(load_params())
+    run(load_settings())
 
 
 if __name__ == "__main__":

@@ -17,6 +17,9 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from pipeline.settings.actuators import (CyclicTestConfig, FrfTestConfig, RigConfig, StaticTestConfig,
+                                         StepTestConfig)
+
 import numpy as np
 
 TEST_TYPES = ("frf", "static", "step", "cyclic")
@@ -36,7 +39,7 @@ def _whole_periods(duration_s: float, frequency_hz: float, minimum: int) -> int:
     return max(minimum, math.ceil(duration_s * frequency_hz - 1e-9))
 
 
-def frf_command(cfg: Any, sample_rate_hz: float) -> TestCommand:
+def frf_command(cfg: FrfTestConfig, sample_rate_hz: float) -> TestCommand:
     """Sine dwells; the analysis window of each dwell starts after fade-in and settling, on a period boundary."""
     amplitude = math.radians(cfg.amplitude_deg)
     pieces, frequencies, starts, stops = [], [], [], []
@@ -58,7 +61,7 @@ def frf_command(cfg: Any, sample_rate_hz: float) -> TestCommand:
     return TestCommand("frf", np.concatenate(pieces), {"amplitude_rad": amplitude}, dwells)
 
 
-def static_command(cfg: Any, sample_rate_hz: float) -> TestCommand:
+def static_command(cfg: StaticTestConfig, sample_rate_hz: float) -> TestCommand:
     """Staircase 0 -> +range -> -range -> 0 in increments, each level held ``hold_s``."""
     top, increment = cfg.range_deg, cfg.increment_deg
     up = np.arange(0.0, top + 1e-9, increment)
@@ -72,7 +75,7 @@ def _ramp(start: float, stop: float, rate: float, sample_rate_hz: float) -> np.n
     return np.linspace(start, stop, n + 1)[1:]
 
 
-def step_command(cfg: Any, sample_rate_hz: float) -> TestCommand:
+def step_command(cfg: StepTestConfig, sample_rate_hz: float) -> TestCommand:
     """Preloaded steps of each amplitude, positive and negative, from zero."""
     ramp_rate = math.radians(cfg.ramp_rate_degs)
     preload = math.radians(cfg.preload_deg)
@@ -92,7 +95,7 @@ def step_command(cfg: Any, sample_rate_hz: float) -> TestCommand:
     return TestCommand("step", np.concatenate(pieces), {"hold_after_s": float(cfg.hold_after_s)})
 
 
-def cyclic_command(cfg: Any, sample_rate_hz: float) -> TestCommand:
+def cyclic_command(cfg: CyclicTestConfig, sample_rate_hz: float) -> TestCommand:
     """Low-amplitude sine; the analysis starts after ``settle_periods``."""
     n = int(round(cfg.periods / cfg.frequency_hz * sample_rate_hz))
     t = np.arange(n) / sample_rate_hz
@@ -100,7 +103,7 @@ def cyclic_command(cfg: Any, sample_rate_hz: float) -> TestCommand:
     return TestCommand("cyclic", command, {"analysis_start_s": cfg.settle_periods / cfg.frequency_hz})
 
 
-def all_test_commands(rig_cfg: Any) -> dict[str, TestCommand]:
+def all_test_commands(rig_cfg: RigConfig) -> dict[str, TestCommand]:
     """The four tests' commands for the rig config group."""
     fs = float(rig_cfg.sample_rate_hz)
     return {

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 from pipeline.io.errors import InputError
 from pipeline.io.metric_keys import KeyContext, expand, expand_per_airspeed
+from pipeline.settings import typed
+from pipeline.settings.report import ControllerTableConfig
 
 MISSING = "missing"
 
@@ -49,20 +51,20 @@ def cell_text(value) -> str:
     return MISSING
 
 
-def table_columns(table_cfg, context: KeyContext) -> list[TableColumn]:
-    """The configured columns with their templates expanded for ``context``."""
+def table_columns(table_cfg: ControllerTableConfig, context: KeyContext) -> list[TableColumn]:
+    """The configured columns (typed by :mod:`pipeline.settings`) with their templates expanded for ``context``."""
     columns = []
-    for i, c in enumerate(table_cfg.columns):
-        keys = c.get("keys")
+    for i, c in enumerate(typed(table_cfg).columns):
         where = f"report.controller_table.columns[{i}]"
-        if "label" not in c or not keys:
-            raise InputError(where, "label/keys", "a label and a non-empty keys list", str(dict(c)))
-        columns.append(TableColumn(expand(str(c.label), context, f"{where}.label"), str(c.get("unit", "")),
-                                   tuple(expand_per_airspeed([str(k) for k in keys], context, f"{where}.keys"))))
+        if not str(c.label) or not c.keys:
+            raise InputError(where, "label/keys", "a label and a non-empty keys list", f"{c.label!r}, {c.keys!r}")
+        columns.append(TableColumn(expand(str(c.label), context, f"{where}.label"), str(c.unit),
+                                   tuple(expand_per_airspeed([str(k) for k in c.keys], context, f"{where}.keys"))))
     return columns
 
 
-def controller_table(table_cfg, metrics: dict[str, dict], context: KeyContext) -> ControllerTable | None:
+def controller_table(table_cfg: ControllerTableConfig, metrics: dict[str, dict],
+                     context: KeyContext) -> ControllerTable | None:
     """The table from ``metrics`` (file name -> JSON), or None when its metrics file is absent."""
     source = str(table_cfg.metrics_file)
     payload = metrics.get(source)

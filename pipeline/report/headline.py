@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 from pipeline.io.errors import InputError
 from pipeline.io.metric_keys import KeyContext, expand
+from pipeline.settings.report import HeadlineRowConfig
 
 
 @dataclass(frozen=True)
@@ -52,22 +53,20 @@ def lookup(metrics: dict[str, dict], reference: str) -> float | None:
     return float(node)
 
 
-def headline_rows(rows_cfg, metrics: dict[str, dict], context: KeyContext) -> list[HeadlineRow]:
-    """The rows of ``report.headline`` with their templates expanded for ``context`` and their values looked up
-    in ``metrics`` (file name -> JSON)."""
+def headline_rows(rows_cfg: list[HeadlineRowConfig], metrics: dict[str, dict],
+                  context: KeyContext) -> list[HeadlineRow]:
+    """The rows of ``report.headline`` (typed by :mod:`pipeline.settings`) with their templates expanded for
+    ``context`` and their values looked up in ``metrics`` (file name -> JSON)."""
     rows = []
     for i, row in enumerate(rows_cfg):
-        for key in ("quantity", "paper", "sources"):
-            if key not in row:
-                raise InputError(f"report.headline[{i}]", key, "present", "missing")
         paper_range = None
-        if row.get("paper_range") is not None:
+        if row.paper_range is not None:
             low, high = (float(v) for v in row.paper_range)
             if low > high:
                 raise InputError(f"report.headline[{i}]", "paper_range", "[low, high] with low <= high",
                                  str(list(row.paper_range)))
             paper_range = (low, high)
-        scale = float(row.get("scale", 1.0))
+        scale = float(row.scale)
         values = []
         where = f"report.headline[{i}]"
         for source in row.sources:
@@ -78,6 +77,6 @@ def headline_rows(rows_cfg, metrics: dict[str, dict], context: KeyContext) -> li
             inside = None if value is None or paper_range is None else paper_range[0] <= value <= paper_range[1]
             values.append(HeadlineValue(expand(str(source.label), context, f"{where}.sources.label"), metric, value,
                                         inside))
-        rows.append(HeadlineRow(expand(str(row.quantity), context, f"{where}.quantity"), str(row.get("unit", "")),
+        rows.append(HeadlineRow(expand(str(row.quantity), context, f"{where}.quantity"), str(row.unit),
                                 str(row.paper), paper_range, values))
     return rows

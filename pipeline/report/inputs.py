@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from pipeline.io.errors import InputError
+from pipeline.settings.report import ReportConfig
 
 
 @dataclass(frozen=True)
@@ -46,16 +47,15 @@ class Section:
         return not self.figures and not self.metrics
 
 
-def section_specs(report_cfg) -> list[SectionSpec]:
-    """Validated section specifications from ``cfg.report.sections`` (a list of mappings)."""
+def section_specs(report_cfg: ReportConfig) -> list[SectionSpec]:
+    """Validated section specifications from ``cfg.report.sections`` (typed by :mod:`pipeline.settings`)."""
     specs = []
     for i, s in enumerate(report_cfg.sections):
         for key in ("key", "title", "plots"):
-            if key not in s or not str(s[key]):
-                raise InputError(f"report.sections[{i}]", key, "a non-empty string", repr(s.get(key)))
-        specs.append(SectionSpec(key=str(s.key), title=str(s.title), paper=str(s.get("paper", "")),
-                                 plots=str(s.plots), metrics=tuple(str(m) for m in s.get("metrics", [])),
-                                 required=bool(s.get("required", False))))
+            if not str(getattr(s, key)):
+                raise InputError(f"report.sections[{i}]", key, "a non-empty string", repr(getattr(s, key)))
+        specs.append(SectionSpec(key=str(s.key), title=str(s.title), paper=str(s.paper), plots=str(s.plots),
+                                 metrics=tuple(str(m) for m in s.metrics), required=bool(s.required)))
     keys = [s.key for s in specs]
     if len(set(keys)) != len(keys):
         raise InputError("report.sections", "key", "unique section keys", str(keys))

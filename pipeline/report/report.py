@@ -24,10 +24,11 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-from pipeline.config import PARAMS_FILE, REPO_ROOT, load_params
+from pipeline.config import PARAMS_FILE, REPO_ROOT, load_settings
 from pipeline.io.atomic import write_json, write_text
 from pipeline.io.errors import InputError
 from pipeline.io.metric_keys import KeyContext
+from pipeline.settings import RootConfig
 from pipeline.report import plot_data
 from pipeline.report.controller_table import controller_table
 from pipeline.report.headline import headline_rows
@@ -64,7 +65,7 @@ def key_context(cfg, metrics: dict[str, dict]) -> KeyContext:
                       design_airspeed_ms=float(cfg.flow.airspeed_ms))
 
 
-def build_report(cfg, root: Path = REPO_ROOT, params_file: Path = PARAMS_FILE,
+def build_report(cfg: RootConfig, root: Path = REPO_ROOT, params_file: Path = PARAMS_FILE,
                  dvc_yaml: Path | None = None) -> dict:
     """Collect, render and write everything; returns the content of ``metrics/pipeline.json``.
 
@@ -77,7 +78,7 @@ def build_report(cfg, root: Path = REPO_ROOT, params_file: Path = PARAMS_FILE,
     metrics = all_metrics(metrics_root)
     context = key_context(cfg, metrics)
     headline = headline_rows(rc.headline, metrics, context)
-    table = controller_table(rc.controller_table, metrics, context) if rc.get("controller_table") else None
+    table = controller_table(rc.controller_table, metrics, context) if rc.controller_table is not None else None
     dvc_yaml = root / "dvc.yaml" if dvc_yaml is None else dvc_yaml
     keys = [WallTimeKey(str(k.key), str(k.note)) for k in rc.wall_time_keys]
     timings = stage_timings(dvc_stage_metrics(dvc_yaml) if dvc_yaml.exists() else {}, metrics, keys)
@@ -101,7 +102,7 @@ def build_report(cfg, root: Path = REPO_ROOT, params_file: Path = PARAMS_FILE,
 
 
 def main() -> None:
-    cfg = load_params()
+    cfg = load_settings()
     summary = build_report(cfg)
     missing = summary["stages_without_wall_time"]
     print(f"report: {cfg.report.output}; recorded stage time {summary['recorded_wall_s_total']:.0f} s; "

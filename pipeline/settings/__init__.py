@@ -46,7 +46,7 @@ REMOVED_KEYS = {
 __all__ = ["RootConfig", "WingConfig", "FlowConfig", "GustConfig", "ModelConfig", "ActuatorsConfig", "RigConfig",
            "IdentifyConfig", "TrainConfig", "VerifyConfig", "WindtunnelConfig", "CompareConfig", "BaselinesConfig",
            "ControllersConfig", "ReportConfig", "PathsConfig", "MlflowConfig", "SCHEMA_NAME", "register",
-           "structured", "validate", "checked", "config_error"]
+           "structured", "typed", "validate", "checked", "config_error"]
 
 
 def register() -> None:
@@ -93,6 +93,14 @@ def _close_keys(key: str) -> list[str]:
     except OmegaConfBaseException:
         return []
     return [f"{parent}.{n}" if parent else n for n in difflib.get_close_matches(leaf, names, n=2)]
+
+
+def typed(node: Any) -> Any:
+    """A schema node as its dataclass (a typed DictConfig of :func:`structured` or :func:`pipeline.config.load_params`,
+    or already a dataclass); library functions that take typed settings call it on what they are given."""
+    if isinstance(node, DictConfig) and OmegaConf.get_type(node) not in (None, dict):
+        return OmegaConf.to_object(node)
+    return node
 
 
 def structured(cfg: Any, source: str = "config") -> DictConfig:

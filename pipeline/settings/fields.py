@@ -15,7 +15,7 @@ from omegaconf import MISSING
 
 from pipeline.io.errors import ConfigError
 
-_CHECKS = ("gt", "ge", "lt", "le", "choices", "nonempty", "increasing")
+_CHECKS = ("gt", "ge", "lt", "le", "choices", "nonempty", "increasing", "bool")
 
 
 def value(*, gt: float | None = None, ge: float | None = None, lt: float | None = None, le: float | None = None,
@@ -30,6 +30,12 @@ def value(*, gt: float | None = None, ge: float | None = None, lt: float | None 
         meta["increasing"] = True
     meta["doc"] = doc
     return dataclasses.field(default=default, metadata=meta)
+
+
+def flag(default: Any = MISSING, doc: str = ""):
+    """A boolean field, checked strictly (declare it ``Any``: OmegaConf's ``bool`` would read 1, 2 or "yes" as
+    true)."""
+    return dataclasses.field(default=default, metadata={"bool": True, "doc": doc})
 
 
 def positive(doc: str = "", **kw):
@@ -56,6 +62,10 @@ def _describe(meta: dict) -> str:
 
 
 def _check_scalar(path: str, name: str, x: Any, meta: dict) -> None:
+    if meta.get("bool"):
+        if not isinstance(x, bool):
+            raise ConfigError(path, name, "true or false", repr(x))
+        return
     if "choices" in meta:
         if x not in meta["choices"]:
             raise ConfigError(path, name, f"one of {list(meta['choices'])}", repr(x))

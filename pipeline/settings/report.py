@@ -4,10 +4,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import List, Optional
+from typing import Any, List, Optional
 
 from pipeline.io.errors import ConfigError
-from pipeline.settings.fields import positive, value
+from pipeline.settings.fields import flag, positive, value
 
 
 @dataclass
@@ -17,7 +17,7 @@ class SectionConfig:
     paper: str = ""
     plots: str = value()
     metrics: List[str] = value()
-    required: bool = False
+    required: Any = flag(False)
 
 
 @dataclass

@@ -7,7 +7,7 @@ from typing import Any, Dict, List, Optional
 
 from pipeline.io.errors import ConfigError
 from pipeline.settings.actuators import FLAPS
-from pipeline.settings.fields import non_negative, positive, value
+from pipeline.settings.fields import flag, non_negative, positive, value
 
 SENSOR_OUTPUTS = tuple(f"acc_{station}{side}" for station in range(1, 6) for side in "ab")
 POLICY_SELECTIONS = ("final", "last_stable")
@@ -43,7 +43,7 @@ class SACConfig:
     actor_mean_hidden: List[int] = positive()
     initial_std: Optional[float] = positive()
     initial_mean_scale: Optional[float] = positive()
-    odd_actor: bool = False
+    odd_actor: Any = flag(False)
     critic: List[int] = positive(nonempty=True)
     n_critics: int = positive()
 
@@ -68,7 +68,7 @@ class ScheduleConfig:
     n_envs: int = positive()
     train_freq_steps: int = positive()
     gradient_steps: int = positive()
-    stagger_starts: bool = True
+    stagger_starts: Any = flag(True)
 
 
 @dataclass
@@ -76,18 +76,18 @@ class TrainingPlantConfig:
     """The plant the policy learns on: the simulation core's actuator and sensor chains, each effect switchable."""
 
     actuators: str = value(choices=("linear", "identified", "table1"))
-    dead_time: bool = True
-    lag: bool = True
-    rate_limit: bool = True
-    position_limit: bool = True
-    backlash: bool = True
-    sensor_delay: bool = False
-    sensor_noise: bool = False
+    dead_time: Any = flag(True)
+    lag: Any = flag(True)
+    rate_limit: Any = flag(True)
+    position_limit: Any = flag(True)
+    backlash: Any = flag(True)
+    sensor_delay: Any = flag(False)
+    sensor_noise: Any = flag(False)
 
 
 @dataclass
 class RobustConfig:
-    randomise_airspeed: bool = False
+    randomise_airspeed: Any = flag(False)
     airspeeds_ms: List[float] = positive("[m/s]", nonempty=True)
 
 
@@ -107,7 +107,7 @@ class TrainConfig:
     progress_every_s: float = positive("[s]")
     moving_average_episodes: int = positive()
     mlflow_artifacts: str = value()
-    checkpoints: int = positive()
+    checkpoints: int = non_negative("deterministic chirp evaluations during training (0: none)")
     policy_selection: str = value(choices=POLICY_SELECTIONS)
 
     def check(self, path: str) -> None:

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import List, Optional
+from typing import Any, List, Optional
 
 from pipeline.io.errors import ConfigError
 from pipeline.settings.actuators import FLAPS
-from pipeline.settings.fields import fraction, positive, value
+from pipeline.settings.fields import flag, fraction, positive, value
 
 
 @dataclass
@@ -81,7 +81,7 @@ class VerifyConfig:
     policy_file: str = value()
     actuator_source: str = value(choices=("identified", "table1"))
     identified_file: str = value()
-    sensor_noise: bool = True
+    sensor_noise: Any = flag(True)
     chirp: VerifyChirpConfig = field(default_factory=VerifyChirpConfig)
     one_minus_cos: VerifyOneMinusCosConfig = field(default_factory=VerifyOneMinusCosConfig)
     harmonic: HarmonicConfig = field(default_factory=HarmonicConfig)

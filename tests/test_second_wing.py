@@ -1,0 +1,104 @@
+"""A second wing through the whole tiny-profile pipeline: the Goland wing (first bending 7.9 Hz, 120 m/s).
+
+In a copy of the checkout (like `.ci/run pipeline`), `python -m pipeline.config compose +profile=ci wing=goland
+flow=goland` and every stage of `dvc.yaml` in dependency order (the stage commands themselves; DVC's bookkeeping
+is the CI job's business). The metrics must carry the wing's own reference frequency and the report must show it.
+Several minutes on two cores: marked slow.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from pipeline.io import metric_keys as keys
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def stage_commands(dvc_yaml: Path) -> list[tuple[str, str]]:
+    """``(stage name, cmd)`` of every stage (``foreach`` expanded) in an order where each runs after the stages
+    whose outputs it depends on."""
+    doc = yaml.safe_load(dvc_yaml.read_text())["stages"]
+    stages = {}
+    for name, stage in doc.items():
+        if "foreach" in stage:
+            for item in stage["foreach"]:
+                text = yaml.safe_dump(stage["do"]).replace("${item}", str(item))
+                stages[f"{name}@{item}"] = yaml.safe_load(text)
+        else:
+            stages[name] = stage
+
+    def outs(stage):
+        return [e if isinstance(e, str) else next(iter(e)) for key in ("outs", "metrics", "plots")
+                for e in stage.get(key, [])]
+
+    def needs(stage, other) -> bool:
+        return any(d == o or d.startswith(o + "/") or o.startswith(d + "/")
+                   for d in stage.get("deps", []) for o in outs(other))
+
+    order: list[str] = []
+    while len(order) < len(stages):
+        ready = [n for n, s in stages.items() if n not in order
+                 and not any(needs(s, stages[m]) for m in stages if m != n and m not in order)]
+        if not ready:
+            raise AssertionError(f"dependency cycle among {sorted(set(stages) - set(order))}")
+        order += ready
+    return [(n, stages[n]["cmd"]) for n in order]
+
+
+def copy_checkout(target: Path) -> None:
+    """The tracked and untracked-not-ignored files of the checkout (the working tree as it is), no outputs."""
+    files = subprocess.run(["git", "-C", str(ROOT), "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
+                           capture_output=True, check=True).stdout.split(b"\0")
+    for name in filter(None, files):
+        rel = Path(name.decode())
+        if rel.parts[0] in ("data", "plots", "metrics") or not (ROOT / rel).is_file():
+            continue
+        (target / rel).parent.mkdir(parents=True, exist_ok=True)
+        (target / rel).write_bytes((ROOT / rel).read_bytes())
+
+
+def test_stage_order_follows_the_dependencies():
+    order = [name for name, _ in stage_commands(ROOT / "dvc.yaml")]
+    assert order.index("assemble") < order.index("train@flap4") < order.index("verify") < order.index("report")
+    assert order.index("identify") < order.index("compare") and order.index("windtunnel") < order.index("compare")
+
+
+@pytest.mark.slow
+def test_the_goland_wing_runs_the_tiny_pipeline_with_its_own_reference_frequency(tmp_path):
+    copy = tmp_path / "checkout"
+    copy_checkout(copy)
+    env = {**os.environ, "PYTHONPATH": str(copy), "MLFLOW_DISABLE_TELEMETRY": "true"}
+
+    def run(args: list[str]) -> None:
+        done = subprocess.run([sys.executable, *args], cwd=copy, env=env, capture_output=True, text=True)
+        assert done.returncode == 0, f"{' '.join(args)}:\n{done.stdout[-3000:]}\n{done.stderr[-3000:]}"
+
+    run(["-m", "pipeline.config", "compose", "+profile=ci", "wing=goland", "flow=goland"])
+    for _, cmd in stage_commands(copy / "dvc.yaml"):
+        assert cmd.startswith("python ")
+        run(cmd.split()[1:])
+    run(["-m", "pipeline.report.check"])
+
+    metrics = {p.name: json.loads(p.read_text()) for p in (copy / "metrics").glob("*.json")}
+    model = metrics["model.json"]
+    f_ref = model["reference_frequency_hz"]
+    assert f_ref == pytest.approx(round(model["first_bending_hz"], 1)) and abs(f_ref - 8.6) > 0.3
+    for file in ("train_flap4.json", "verify.json", "compare.json", "controllers.json", "baselines.json"):
+        assert metrics[file]["reference_frequency_hz"] == f_ref, file
+    assert keys.wrbm_p2p("open", f_ref, 1) in model
+    assert keys.wrbm_reduction(f_ref) in metrics["train_flap4.json"]
+    assert keys.wrbm_reduction(f_ref, 1) in metrics["verify.json"]
+    assert keys.wrbm_reduction(f_ref, 2, source="exp") in metrics["compare.json"]
+    assert keys.per_airspeed("gain_margin_db", 120.0) in metrics["verify.json"]
+    flap4 = metrics["controllers.json"]["controllers"]["flap4"]
+    assert keys.wrbm_reduction(f_ref, 1, source="tunnel") in flap4
+    html = (copy / "data" / "report" / "report.html").read_text()
+    assert f"harmonic gust {f_ref:g} Hz" in html and "8.6 Hz, one generator" not in html
