@@ -75,6 +75,10 @@ wing:
     n_elements: 24
     n_modes: 15
     modal_damping: 0.02
+  stability_sweep:
+    airspeed_min_ms: 10.0
+    airspeed_max_ms: 80.0
+    airspeed_step_ms: 1.0
   aero:
     spanwise_panels: 28
     chordwise_panels: 8
@@ -171,6 +175,13 @@ gust:
     - 2.0
     - 2.5
 model:
+  source: demonstrator
+  demonstrator_runs:
+  - matrices
+  runs_by_source:
+    demonstrator:
+    - matrices
+    file: []
   rfa:
     n_lags: 8
     lag_poles: null
@@ -186,6 +197,7 @@ model:
     airspeed_min_ms: 10.0
     airspeed_max_ms: 80.0
     airspeed_step_ms: 1.0
+    damping_tolerance: 0.0001
   frequency_response:
     f_min_hz: 0.5
     f_max_hz: 40.0
@@ -352,6 +364,13 @@ train:
     backlash: true
     sensor_delay: false
     sensor_noise: false
+    scatter:
+      time_constant: 0.0
+      rate_limit: 0.0
+      backlash: 0.0
+      noise_scale:
+      - 1.0
+      - 1.0
   robust:
     randomise_airspeed: false
     airspeeds_ms:
@@ -921,6 +940,7 @@ report:
     note: SAC training loop only (export and evaluation not included)
 seed: 0
 paths:
+  demonstrator_matrices: data/raw/demonstrator/matrices.mat
   raw_matrices: data/raw/demonstrator/matrices.mat
   models: data/models
   rig: data/raw/rig

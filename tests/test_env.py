@@ -271,3 +271,61 @@ def test_training_chirp_amplitude_falls_back_to_the_verification_chirp(model):
     cfg = compose_config(["train.chirp_amplitude_deg=null"])
     task = task_from_config(cfg, model.dt)
     assert np.abs(task.gust).max() == pytest.approx(np.deg2rad(cfg.gust.chirp.amplitude_deg), rel=1e-3)
+
+
+# ---- actions that must not reach the plant (issue 14, finding 9; a wrong shape gave a matmul error) ----------
+@pytest.mark.parametrize("bad, words", [
+    (np.nan, "finite"), (np.inf, "finite"), (-np.inf, "finite"),
+])
+def test_non_finite_actions_raise_before_they_reach_the_plant(model, bad, words):
+    task = make_task(model)
+    vec = GLAVecEnv([training_plant(model, task)], task, 3, stagger=False)
+    vec.reset()
+    actions = np.zeros((3, task.n_actions), dtype=np.float32)
+    actions[1, 0] = bad
+    with pytest.raises(ValueError, match=rf"action: expected {words}.*copy 1, action 0"):
+        vec.step(actions)
+    obs, reward, _, _ = vec.step(np.zeros((3, task.n_actions), dtype=np.float32))  # the env is still usable
+    assert np.all(np.isfinite(obs)) and np.all(np.isfinite(reward))
+    single = GLAEnv(training_plant(model, task), task)
+    single.reset(seed=0)
+    with pytest.raises(ValueError, match=words):
+        single.step(np.full(task.n_actions, bad, dtype=np.float32))
+
+
+def test_a_wrong_action_shape_names_the_expected_shape(model):
+    task = make_task(model)  # flaps34: two actions
+    vec = GLAVecEnv([training_plant(model, task)], task, 2, stagger=False)
+    vec.reset()
+    with pytest.raises(ValueError, match=r"action: expected shape \(2, 2\).*found \(2, 3\)"):
+        vec.step(np.zeros((2, 3), dtype=np.float32))
+    single = GLAEnv(training_plant(model, task), task)
+    single.reset(seed=0)
+    with pytest.raises(ValueError, match=r"expected shape \(1, 2\)"):
+        single.step(np.zeros(4, dtype=np.float32))
+
+
+def test_effect_scatter_draws_each_episode_within_its_spread(model):
+    """Domain randomisation: each copy's episode has its own tau and noise level, inside the configured range;
+    with zero spread the env is the nominal one, number for number."""
+    from pipeline.control.simulator import EffectScatter
+
+    task = make_task(model)
+    nominal = TrainingEffects(TABLE1, 0.003, 0.5)
+    scattered = TrainingEffects(TABLE1, 0.003, 0.5, EffectScatter(time_constant=0.3, noise_scale=(0.0, 2.0)))
+    vec = GLAVecEnv([training_plant(model, task)], task, 16, stagger=False, effects=scattered, seed=1)
+    tau = -task.dt / np.log(vec.sim._actuators._pole)             # per copy and flap
+    assert tau.shape == (16, 2) and np.all(np.abs(tau / 0.011 - 1.0) <= 0.3 + 1e-12) and np.ptp(tau) > 0.002
+    scale = vec.sim._sensors._noise_scale
+    assert np.all((scale >= 0.0) & (scale <= 2.0)) and np.ptp(scale) > 0.5
+    first_draw = tau.copy()
+    vec.reset()
+    for _ in range(task.n_steps):                                  # every copy finishes one episode
+        vec.step(np.zeros((16, 2), dtype=np.float32))
+    assert not np.allclose(-task.dt / np.log(vec.sim._actuators._pole), first_draw)  # redrawn for episode 2
+
+    actor = sac_actor(task.observation_names, task.command_names, task.observation_scale, task.max_deflection,
+                      model.dt)
+    zero_spread = TrainingEffects(TABLE1, 0.003, 0.5, EffectScatter())
+    np.testing.assert_array_equal(_closed_loop_in_env(model, task, actor, zero_spread, 2),
+                                  _closed_loop_in_env(model, task, actor, nominal, 2))

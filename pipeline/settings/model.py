@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import List, Optional
+from typing import Dict, List, Optional
 
 from pipeline.io.errors import ConfigError
 from pipeline.settings.fields import non_negative, positive, value
@@ -29,6 +29,7 @@ class StabilityConfig:
     airspeed_min_ms: float = positive("[m/s]")
     airspeed_max_ms: float = positive("[m/s]")
     airspeed_step_ms: float = positive("[m/s]")
+    damping_tolerance: float = non_negative("a root is unstable below -damping_tolerance (numerical neutral band)")
 
     def check(self, path: str) -> None:
         if not self.airspeed_min_ms < self.airspeed_max_ms:
@@ -45,6 +46,9 @@ class FrequencyResponseConfig:
 
 @dataclass
 class ModelConfig:
+    source: str = value(choices=("demonstrator", "file"), doc="where the raw matrices come from")
+    demonstrator_runs: List[str] = value(doc="derived from source (dvc.yaml's foreach): do not set")
+    runs_by_source: Dict[str, List[str]] = value()
     rfa: RfaConfig = field(default_factory=RfaConfig)
     dt_s: float = value(gt=0, le=0.1, doc="ZOH discretisation = controller sampling time [s]")
     actuator_time_constant_s: float = positive("[s]")

@@ -19,7 +19,8 @@ from pipeline.settings.wing import WingConfig
 
 @dataclass
 class PathsConfig:
-    raw_matrices: str = value()
+    demonstrator_matrices: str = value(doc="the demonstrator stage's only output")
+    raw_matrices: str = value(doc="the matrices the model stages read")
     models: str = value()
     rig: str = value()
     actuators: str = value()

@@ -72,6 +72,20 @@ class ScheduleConfig:
 
 
 @dataclass
+class ScatterConfig:
+    """Domain randomisation: every episode of every copy draws its own values (relative half-widths r)."""
+
+    time_constant: float = value(ge=0, lt=1, doc="tau x U(1 - r, 1 + r), per flap")
+    rate_limit: float = value(ge=0, lt=1, doc="rate limit x U(1 - r, 1 + r)")
+    backlash: float = value(ge=0, lt=1, doc="backlash x U(1 - r, 1 + r)")
+    noise_scale: List[float] = non_negative("noise level x U(lo, hi)")
+
+    def check(self, path: str) -> None:
+        if len(self.noise_scale) != 2 or self.noise_scale[0] > self.noise_scale[1]:
+            raise ConfigError(f"{path}.noise_scale", "noise_scale", "[lo, hi] with lo <= hi", repr(self.noise_scale))
+
+
+@dataclass
 class TrainingPlantConfig:
     """The plant the policy learns on: the simulation core's actuator and sensor chains, each effect switchable."""
 
@@ -83,6 +97,7 @@ class TrainingPlantConfig:
     backlash: Any = flag(True)
     sensor_delay: Any = flag(False)
     sensor_noise: Any = flag(False)
+    scatter: ScatterConfig = field(default_factory=ScatterConfig)
 
 
 @dataclass

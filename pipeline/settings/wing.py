@@ -68,6 +68,15 @@ class SensorConfig:
 
 
 @dataclass
+class StabilitySweepConfig:
+    """Airspeeds of this wing's flutter/divergence sweep (model.stability)."""
+
+    airspeed_min_ms: float = positive("[m/s]")
+    airspeed_max_ms: float = positive("[m/s]")
+    airspeed_step_ms: float = positive("[m/s]")
+
+
+@dataclass
 class WingConfig:
     name: str = MISSING
     reference_chord_m: float = positive("c_ref of the reduced frequency [m]")
@@ -75,6 +84,7 @@ class WingConfig:
     stations: StationsConfig = field(default_factory=StationsConfig)
     non_structural_masses: List[PointMassConfig] = MISSING
     structure: StructureConfig = field(default_factory=StructureConfig)
+    stability_sweep: StabilitySweepConfig = field(default_factory=StabilitySweepConfig)
     aero: AeroConfig = field(default_factory=AeroConfig)
     flaps: List[FlapConfig] = value(nonempty=True)
     sensors: List[SensorConfig] = value(nonempty=True)

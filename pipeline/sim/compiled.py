@@ -116,8 +116,12 @@ def unsupported(controllers: Sequence, actuators, sensors, actuator_events: Sequ
             return f"controller of type {type(c).__name__} declares no compiled form"
     if actuators is not None and compiled_form(actuators) != "actuator_bank":
         return f"actuator bank of type {type(actuators).__name__} declares no compiled form"
+    if actuators is not None and actuators.varies_by_run:
+        return "an actuator bank with per-run parameters has no compiled form"
     if sensors is not None and compiled_form(sensors) != "sensor_bank":
         return f"sensor bank of type {type(sensors).__name__} declares no compiled form"
+    if sensors is not None and sensors.varies_by_run:
+        return "a sensor bank with per-run noise levels has no compiled form"
     for _, action in actuator_events:
         if compiled_form(action) != "rate_limit_change":
             return "actuator events other than rate_limit_event have no compiled form"
@@ -417,6 +421,25 @@ def _linear(c, i, obs, x, x_offset, x_new, out):
                 x_new[s] += c.E[oe + s * n_cmd + q] * error
     for s in range(n_x):
         x[x_offset + s] = x_new[s]
+
+
+def actuator_record(bank: ActuatorBank, commands: np.ndarray) -> np.ndarray:
+    """A whole command record ``(n_t, n_flaps)`` [rad] through the bank's chain, from rest: deflections, same
+    shape. The compiled step of the closed loop (:func:`_actuator_step`), looped over the record."""
+    n_flaps = bank.n_flaps
+    packed = pack_actuators(bank, (np.zeros(n_flaps), np.ones(n_flaps)), (), (), n_flaps)
+    return _actuator_record(packed, np.ascontiguousarray(commands, dtype=np.float64))
+
+
+@njit(cache=True)
+def _actuator_record(a, commands):
+    n_t, n_flaps = commands.shape
+    buffer = np.zeros((a.buffer_length, n_flaps))
+    lag_state, servo, flap = np.zeros(n_flaps), np.zeros(n_flaps), np.zeros(n_flaps)
+    out = np.empty((n_t, n_flaps))
+    for k in range(n_t):
+        _actuator_step(a, commands[k], k, buffer, lag_state, servo, flap, a.max_step, a.use_rate_limit, out[k])
+    return out
 
 
 @njit(cache=True, inline="always")

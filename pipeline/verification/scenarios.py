@@ -249,6 +249,7 @@ def actuator_set_comparison(s: Scenario):
         ext = sp.extremes(min_coherence=s.min_coherence)
         metrics[f"set_{name}_max_attenuation_db"] = ext["max_attenuation_db"]
         metrics[f"set_{name}_max_amplification_db"] = ext["max_amplification_db"]
+        metrics[f"set_{name}_max_amplification_raw_db"] = ext["max_amplification_raw_db"]
     return ds, metrics
 
 
@@ -467,7 +468,7 @@ def linearised_stability(s: Scenario):
     for u in speeds:
         model = s.models[u]
         closed = stability.pole_summary(
-            stability.closed_loop_matrix(model, K, policy.observation_names, policy.command_names), model.dt)
+            stability.closed_loop_matrix(model, policy.observation_names, policy.command_names, K), model.dt)
         open_ = stability.pole_summary(model.Ad, model.dt)
         poles.append(closed.poles), dampings.append(closed.damping), pole_freqs.append(closed.frequency_hz)
         zeta_cl, f_cl = closed.min_damping(band)
@@ -483,9 +484,11 @@ def linearised_stability(s: Scenario):
         if len(policy.command_names) == 1:
             L = stability.loop_transfer(model, K, policy.observation_names, policy.command_names[0], freqs)
             loop.append(L)
-            m = stability.margins(L, freqs)
-            for key, value in m.items():
-                metrics[keys.per_airspeed(key, u)] = value
+            m = stability.stability_margins(freqs, L)
+            metrics[keys.per_airspeed("gain_margin_db", u)] = m.gain_margin_db
+            metrics[keys.per_airspeed("gain_margin_frequency_hz", u)] = m.gain_margin_freq_hz
+            metrics[keys.per_airspeed("phase_margin_deg", u)] = m.phase_margin_deg
+            metrics[keys.per_airspeed("phase_margin_frequency_hz", u)] = m.phase_margin_freq_hz
     nominal = float(s.cfg.flow.airspeed_ms)
     if keys.per_airspeed("gain_margin_db", nominal) in metrics:
         metrics["gain_margin_db"] = metrics[keys.per_airspeed("gain_margin_db", nominal)]
