@@ -170,12 +170,15 @@ def test_saved_and_reloaded_baselines_give_the_same_commands(tmp_path):
 def test_settings_reject_unknown_sensor():
     from omegaconf import OmegaConf
 
-    from pipeline.control.baselines.design import settings_from_config
+    from pipeline import settings
 
-    cfg = load_params()
-    bad = OmegaConf.merge(cfg, {"baselines": {"sensors": ["acc_9z"]}})
+    cfg = OmegaConf.to_container(load_params())
+    cfg["baselines"]["sensors"] = ["acc_9z"]
     with pytest.raises(ConfigError, match="baselines.sensors"):
-        settings_from_config(bad, 8.6)
+        settings.validate(cfg)
+    cfg["baselines"]["sensors"] = ["acc_5a"]        # the damper's tip blend needs acc_5b too
+    with pytest.raises(ConfigError, match="baselines.damper.sensor_weights"):
+        settings.validate(cfg)
 
 
 def test_balanced_residualisation_is_exact_at_dc_and_respects_the_error_bound():

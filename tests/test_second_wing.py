@@ -1,9 +1,11 @@
 """A second wing through the whole tiny-profile pipeline: the Goland wing (first bending 7.9 Hz, 120 m/s).
 
 In a copy of the checkout (like `.ci/run pipeline`), `python -m pipeline.config compose +profile=ci wing=goland
-flow=goland` and every stage of `dvc.yaml` in dependency order (the stage commands themselves; DVC's bookkeeping
+flow=goland wing.structure.modal_damping=0.01` and every stage of `dvc.yaml` in dependency order (the stage commands themselves; DVC's bookkeeping
 is the CI job's business). The metrics must carry the wing's own reference frequency and the report must show it.
-Several minutes on two cores: marked slow.
+Several minutes on two cores: marked slow. The benchmark wing has no structural damping; its in-plane bending
+modes (no aerodynamic damping either) are then undamped and the baselines' balanced reduction, which needs a
+Hurwitz plant, refuses the model -- hence 1 % modal damping here.
 """
 
 from __future__ import annotations
@@ -81,7 +83,8 @@ def test_the_goland_wing_runs_the_tiny_pipeline_with_its_own_reference_frequency
         done = subprocess.run([sys.executable, *args], cwd=copy, env=env, capture_output=True, text=True)
         assert done.returncode == 0, f"{' '.join(args)}:\n{done.stdout[-3000:]}\n{done.stderr[-3000:]}"
 
-    run(["-m", "pipeline.config", "compose", "+profile=ci", "wing=goland", "flow=goland"])
+    run(["-m", "pipeline.config", "compose", "+profile=ci", "wing=goland", "flow=goland",
+         "wing.structure.modal_damping=0.01"])
     for _, cmd in stage_commands(copy / "dvc.yaml"):
         assert cmd.startswith("python ")
         run(cmd.split()[1:])

@@ -40,7 +40,6 @@ from pipeline.config import REPO_ROOT, config_hash, load_params
 from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.io.atomic import write_json, write_netcdf
-from pipeline.io.errors import ConfigError
 from pipeline.model.responses import reference_frequency
 from pipeline.verification.verify import finite_or_none
 
@@ -48,18 +47,6 @@ FIGURES = {"chirp": "chirp_attenuation_{airspeed}ms.png", "reduction": "wrbm_red
            "one_minus_cos": "one_minus_cos_wrbm.png", "tunnel": "tunnel_sweep.png"}
 DATA_FILES = {"table": "table.nc", "chirp": "chirp_spectra.nc", "one_minus_cos": "one_minus_cos.nc",
               "tunnel": "tunnel_sweeps.nc"}
-
-
-def _check_config(cfg) -> None:
-    gradients = [float(h) for h in cfg.gust.one_minus_cos.gradients_m]
-    if float(cfg.controllers.one_minus_cos_plot_gradient_m) not in gradients:
-        raise ConfigError("controllers.one_minus_cos_plot_gradient_m", "one_minus_cos_plot_gradient_m",
-                          f"one of gust.one_minus_cos.gradients_m {gradients}",
-                          str(cfg.controllers.one_minus_cos_plot_gradient_m))
-    speeds = [float(u) for u in cfg.flow.airspeeds_ms]   # the models loaded
-    if float(cfg.flow.airspeed_ms) not in speeds:
-        raise ConfigError("flow.airspeed_ms", "airspeed_ms", f"one of flow.airspeeds_ms {speeds}",
-                          str(cfg.flow.airspeed_ms))
 
 
 def controller_entry(c: ComparedController, root: Path, linear: dict, simulated: dict, tunnel: dict) -> dict:
@@ -125,7 +112,6 @@ def run_stage(cfg, root: Path = REPO_ROOT, use_mlflow: bool = True) -> dict:
     """Run every controller through every scenario and write the outputs; returns the metrics written."""
     start = time.perf_counter()
     root = Path(root)
-    _check_config(cfg)
     controllers = compared_controllers(cfg, root)
     models = {float(u): load_ase_model(model_path(root / cfg.paths.models, float(u))) for u in cfg.flow.airspeeds_ms}
     by_name = {c.name: c.controller for c in controllers}
@@ -141,7 +127,7 @@ def run_stage(cfg, root: Path = REPO_ROOT, use_mlflow: bool = True) -> dict:
     identified = root / cfg.paths.actuators / str(cfg.verify.identified_file)
     with threadpool_limits(1):  # small products: a second BLAS thread on a shared machine only slows them down
         t0 = time.perf_counter()
-        settings = settings_from_config(cfg, reference_hz)
+        settings = settings_from_config(cfg.baselines, cfg.gust, nominal, reference_hz)
         first_mode = first_bending_frequency(models[nominal], settings.first_mode_band_hz)
         linear = {c.name: linear_checks(c.controller, models, settings, first_mode, cfg.gust, cfg.verify.stability)
                   for c in controllers}

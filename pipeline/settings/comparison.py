@@ -7,7 +7,9 @@ from dataclasses import dataclass, field
 from typing import Dict, List
 
 from pipeline.io.errors import ConfigError
+from pipeline.settings.actuators import FLAPS
 from pipeline.settings.fields import non_negative, positive, value
+from pipeline.settings.train import SENSOR_OUTPUTS
 
 
 @dataclass
@@ -79,7 +81,7 @@ class BaselinesVerificationConfig:
 @dataclass
 class BaselinesConfig:
     check_airspeeds_ms: List[float] = positive("[m/s]", nonempty=True)
-    sensors: List[str] = value(nonempty=True)
+    sensors: List[str] = value(choices=SENSOR_OUTPUTS, nonempty=True)
     actuator_sets: Dict[str, List[str]] = value(nonempty=True)
     command_limit_deg: float = value(gt=0, le=30, doc="[deg]")
     first_mode_band_hz: List[float] = positive("[Hz]", increasing=True)
@@ -90,6 +92,26 @@ class BaselinesConfig:
     damper: DamperConfig = field(default_factory=DamperConfig)
     lqg: LqgConfig = field(default_factory=LqgConfig)
     verification: BaselinesVerificationConfig = field(default_factory=BaselinesVerificationConfig)
+
+    def check(self, path: str) -> None:
+        for name, flaps in self.actuator_sets.items():
+            if not flaps or any(f not in FLAPS for f in flaps) or len(set(flaps)) != len(flaps):
+                raise ConfigError(f"{path}.actuator_sets.{name}", name, f"distinct flaps from {list(FLAPS)}",
+                                  repr(list(flaps)))
+        damper_set = self.damper.actuator_set
+        if damper_set not in self.actuator_sets or len(self.actuator_sets[damper_set]) != 1:
+            raise ConfigError(f"{path}.damper.actuator_set", "actuator_set",
+                              f"a one-flap set of {path}.actuator_sets", repr(damper_set))
+        unknown = sorted(set(self.damper.sensor_weights) - set(self.sensors))
+        if unknown:
+            raise ConfigError(f"{path}.damper.sensor_weights", "sensor_weights",
+                              f"sensors among {path}.sensors {list(self.sensors)}", str(unknown))
+        check = [float(v) for v in self.check_airspeeds_ms]
+        for name, variant in self.static_gain.variants.items():
+            missing = [float(v) for v in variant.design_airspeeds_ms if float(v) not in check]
+            if missing:
+                raise ConfigError(f"{path}.static_gain.variants.{name}.design_airspeeds_ms", "design_airspeeds_ms",
+                                  f"airspeeds among {path}.check_airspeeds_ms {check}", str(missing))
 
 
 @dataclass

@@ -73,6 +73,14 @@ class RootConfig:
 
         among_models("train.robust.airspeeds_ms", self.train.robust.airspeeds_ms)
         among_models("baselines.check_airspeeds_ms", self.baselines.check_airspeeds_ms)
+        if float(self.flow.airspeed_ms) not in [float(v) for v in self.baselines.check_airspeeds_ms]:
+            raise ConfigError("baselines.check_airspeeds_ms", "check_airspeeds_ms",
+                              f"a list with the design airspeed flow.airspeed_ms = {self.flow.airspeed_ms:g}",
+                              str(list(self.baselines.check_airspeeds_ms)))
+        if self.train.episode_s < self.gust.chirp.sweep_s:
+            raise ConfigError("train.episode_s", "episode_s",
+                              f">= the chirp sweep gust.chirp.sweep_s = {self.gust.chirp.sweep_s:g} s",
+                              repr(self.train.episode_s))
         for name, variant in self.baselines.static_gain.variants.items():
             among_models(f"baselines.static_gain.variants.{name}.design_airspeeds_ms", variant.design_airspeeds_ms)
         flaps = list(self.actuators.flaps)

@@ -114,7 +114,7 @@ def main(argv=None) -> None:
     design_path = model_path(REPO_ROOT / cfg.paths.models, float(cfg.flow.airspeed_ms))
     reference_hz = reference_frequency(load_ase_model(design_path), cfg.gust.reference_frequency_hz,
                                        cfg.gust.reference_frequency_resolution_hz)
-    settings = settings_from_config(cfg, reference_hz)
+    settings = settings_from_config(cfg.baselines, cfg.gust, float(cfg.flow.airspeed_ms), reference_hz)
     models = {v: load_ase_model(model_path(REPO_ROOT / cfg.paths.models, v)) for v in settings.check_airspeeds}
     design_model = models[settings.design_airspeed]
     first_mode = first_bending_frequency(design_model, settings.first_mode_band_hz)

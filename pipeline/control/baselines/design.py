@@ -19,8 +19,7 @@ from pipeline.control.baselines.damper import tune_damper
 from pipeline.control.baselines.lqg import design_lqg, reduced_design_plant
 from pipeline.control.baselines.objective import RewardObjective, design_plant_from_model
 from pipeline.control.baselines.static_gain import h2_cost_and_gradient, optimise_static_gain
-from pipeline.io.ase_model import FLAP_NAMES, SENSOR_NAMES
-from pipeline.io.errors import ConfigError
+from pipeline.settings import BaselinesConfig, GustConfig
 
 
 @dataclass(frozen=True)
@@ -56,49 +55,26 @@ class BaselineSettings:
     check_airspeeds: tuple[float, ...]
 
 
-def settings_from_config(cfg, reference_hz: float) -> BaselineSettings:
-    """Validate ``cfg.baselines`` (and the gust chirp it takes its band and amplitude from); ``reference_hz``
-    [Hz] is the run's reference frequency (:func:`pipeline.model.responses.reference_frequency`)."""
+def settings_from_config(baselines: BaselinesConfig, gust: GustConfig, design_airspeed_ms: float,
+                         reference_hz: float) -> BaselineSettings:
+    """The baselines' settings in SI units from the typed ``baselines`` and ``gust`` groups (validated by
+    :mod:`pipeline.settings` when the config was loaded; a DictConfig of them works too), the design airspeed
+    ``flow.airspeed_ms`` [m/s] and the run's reference frequency [Hz]
+    (:func:`pipeline.model.responses.reference_frequency`)."""
     from omegaconf import OmegaConf
 
-    b = OmegaConf.to_container(cfg.baselines, resolve=True)
+    b = OmegaConf.to_container(OmegaConf.structured(baselines), resolve=True)
     sensors = tuple(b["sensors"])
-    for s in sensors:
-        if not (s.startswith("acc_") and s.removeprefix("acc_") in SENSOR_NAMES):
-            raise ConfigError("baselines.sensors", "sensor", "accelerometer outputs acc_1a .. acc_5b", repr(s))
     sets = {name: tuple(flaps) for name, flaps in b["actuator_sets"].items()}
-    for name, flaps in sets.items():
-        if not flaps or any(f not in FLAP_NAMES for f in flaps):
-            raise ConfigError(f"baselines.actuator_sets.{name}", "flaps", f"names from {list(FLAP_NAMES)}",
-                              str(list(flaps)))
-    if b["damper"]["actuator_set"] not in sets or len(sets[b["damper"]["actuator_set"]]) != 1:
-        raise ConfigError("baselines.damper.actuator_set", "actuator_set", "a one-flap set of baselines.actuator_sets",
-                          repr(b["damper"]["actuator_set"]))
-    unknown = set(b["damper"]["sensor_weights"]) - set(sensors)
-    if unknown:
-        raise ConfigError("baselines.damper.sensor_weights", "sensor", f"among baselines.sensors {list(sensors)}",
-                          str(sorted(unknown)))
     limit = float(b["command_limit_deg"])
-    if not 0 < limit <= 30:
-        raise ConfigError("baselines.command_limit_deg", "command_limit_deg", "a value in (0, 30] deg", str(limit))
     band = tuple(float(x) for x in b["analysis_band_hz"])
-    if not 0 < band[0] < band[1]:
-        raise ConfigError("baselines.analysis_band_hz", "analysis_band_hz", "0 < f_low < f_high", str(band))
     grid = b["margin_grid"]
     o = b["objective"]
     objective = RewardObjective(w_acc=float(o["w_acc"]), w_int_acc=float(o["w_int_acc"]),
                                 w_flap=float(o["w_flap_total"]), integrator_leak_hz=float(o["integrator_leak_hz"]),
-                                band_hz=band, gust_amplitude_rad=np.deg2rad(float(cfg.gust.chirp.amplitude_deg)))
+                                band_hz=band, gust_amplitude_rad=np.deg2rad(float(gust.chirp.amplitude_deg)))
     check = tuple(float(v) for v in b["check_airspeeds_ms"])
-    design = float(cfg.flow.airspeed_ms)
-    for name, variant in b["static_gain"]["variants"].items():
-        missing = [v for v in variant["design_airspeeds_ms"] if float(v) not in check]
-        if missing:
-            raise ConfigError(f"baselines.static_gain.variants.{name}", "design_airspeeds_ms",
-                              f"airspeeds among check_airspeeds_ms {list(check)}", str(missing))
-    if design not in check:
-        raise ConfigError("flow.airspeed_ms", "airspeed_ms",
-                          f"one of baselines.check_airspeeds_ms {list(check)}", str(design))
+    design = float(design_airspeed_ms)
     return BaselineSettings(
         sensors=sensors, actuator_sets=sets, command_limit=np.deg2rad(limit),
         reference_hz=float(reference_hz),
