@@ -46,17 +46,32 @@ def patterns(cited: str) -> list[str]:
     return _braces(cited)
 
 
+def _param(params: dict, dotted: str):
+    node = params
+    for part in dotted.split("."):
+        node = node[part]
+    return node
+
+
 def dvc_outputs() -> list[str]:
-    """Output paths (and metrics files) declared by the stages, ``foreach`` items expanded."""
+    """Output paths (and metrics files) declared by the stages, ``foreach`` items and ``${params}`` expanded."""
     doc = yaml.safe_load((ROOT / "dvc.yaml").read_text())
+    params = yaml.safe_load((ROOT / "params.yaml").read_text())
+
+    def resolve(text: str, item=None) -> str:
+        text = text.replace("${item}", str(item)) if item is not None else text
+        return re.sub(r"\$\{([\w.]+)\}", lambda m: str(_param(params, m.group(1))), text)
+
     out = []
     for stage in doc["stages"].values():
         body, items = (stage["do"], stage["foreach"]) if "foreach" in stage else (stage, [None])
+        if isinstance(items, str):
+            items = _param(params, items.strip("${}"))
         for item in items:
             for key in ("outs", "metrics", "plots"):
                 for entry in body.get(key, []):
                     path = next(iter(entry)) if isinstance(entry, dict) else entry
-                    out.append(path if item is None else path.replace("${item}", str(item)))
+                    out.append(resolve(path, item))
     return out
 
 

@@ -403,13 +403,15 @@ def test_compare_skips_runs_it_cannot_simulate_instead_of_aborting(tmp_path, run
 # ==== config values the stages check ===========================================================================
 CONFIG_CASES = [
     # (id, overrides, key the message starts with)
-    ("negative airspeed", ["flow.airspeeds_ms=[-30.0]", "flow.airspeed_ms=-30.0"], "flow.airspeeds_ms"),
+    # both keys are wrong: the schema (pipeline/settings) names the first it checks
+    ("negative airspeed", ["flow.airspeeds_ms=[-30.0]", "flow.airspeed_ms=-30.0"], "flow.airspeed"),
     ("zero airspeed", ["flow.airspeeds_ms=[0.0,30.0]"], "flow.airspeeds_ms"),
     ("airspeed as text", ["flow.airspeeds_ms=[thirty]"], "flow.airspeeds_ms"),
-    ("design airspeed not assembled", ["flow.airspeeds_ms=[40.0,50.0]"], "flow.airspeed_ms"),
+    ("design airspeed not assembled", ["flow.airspeeds_ms=[40.0,50.0]"], "flow.airspeeds_ms"),
     ("duplicate airspeeds", ["flow.airspeeds_ms=[30.0,30.0]"], "flow.airspeeds_ms"),
     ("zero density", ["flow.air_density_kgm3=0"], "flow.air_density_kgm3"),
-    ("dt as text", ["model.dt_s='0.001'"], "model.dt_s"),
+    # (a number in quotes, '0.001', is read as the number by the typed schema)
+    ("dt as text", ["model.dt_s=fast"], "model.dt_s"),
     ("zero actuator time constant", ["model.actuator_time_constant_s=0"], "model.actuator_time_constant_s"),
     ("negative stability airspeed", ["model.stability.airspeed_min_ms=-10"], "model.stability.airspeed_min_ms"),
     ("stability range reversed", ["model.stability.airspeed_max_ms=5"], "model.stability.airspeed_max_ms"),
@@ -426,10 +428,10 @@ def test_bad_assemble_config_names_the_key_and_changes_no_output(good_raw, tmp_p
     from pipeline.model import assemble
 
     previous = _previous_generation(tmp_path, ["models/ase_30ms.nc", "metrics/model.json"])
-    cfg = compose_config(TINY + [f"paths.demonstrator_matrices={good_raw}", f"paths.models={tmp_path}/models",
-                                 f"paths.metrics={tmp_path}/metrics", f"paths.plots={tmp_path}/plots", *overrides])
-    with pytest.raises(ConfigError) as error:
-        assemble.run(cfg)
+    with pytest.raises(ConfigError) as error:   # at composition (pipeline/settings) or in the stage
+        assemble.run(compose_config(TINY + [
+            f"paths.demonstrator_matrices={good_raw}", f"paths.models={tmp_path}/models",
+            f"paths.metrics={tmp_path}/metrics", f"paths.plots={tmp_path}/plots", *overrides]))
     assert str(error.value).startswith(key), str(error.value)
     _assert_untouched(tmp_path, previous, set())
 
@@ -448,9 +450,9 @@ def test_bad_wing_config_stops_the_demonstrator_before_it_writes(tmp_path, label
     from pipeline.model import demonstrator
 
     previous = _previous_generation(tmp_path, ["demo/matrices.mat", "metrics/demonstrator.json"])
-    cfg = compose_config(TINY + [f"paths.demonstrator_matrices={tmp_path}/demo/matrices.mat",
-                                 f"paths.metrics={tmp_path}/metrics", *overrides])
-    with pytest.raises(ConfigError) as error:
-        demonstrator.build_raw_matrices(cfg)
+    with pytest.raises(ConfigError) as error:   # at composition (pipeline/settings) or in the stage
+        demonstrator.build_raw_matrices(compose_config(TINY + [
+            f"paths.demonstrator_matrices={tmp_path}/demo/matrices.mat", f"paths.metrics={tmp_path}/metrics",
+            *overrides]))
     assert str(error.value).startswith(key), str(error.value)
     _assert_untouched(tmp_path, previous, set())

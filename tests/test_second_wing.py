@@ -1,11 +1,13 @@
 """A second wing through the whole tiny-profile pipeline: the Goland wing (first bending 7.9 Hz, 120 m/s).
 
 In a copy of the checkout (like `.ci/run pipeline`), `python -m pipeline.config compose +profile=ci wing=goland
-flow=goland wing.structure.modal_damping=0.01` and every stage of `dvc.yaml` in dependency order (the stage commands themselves; DVC's bookkeeping
-is the CI job's business). The metrics must carry the wing's own reference frequency and the report must show it.
-Several minutes on two cores: marked slow. The benchmark wing has no structural damping; its in-plane bending
-modes (no aerodynamic damping either) are then undamped and the baselines' balanced reduction, which needs a
-Hurwitz plant, refuses the model -- hence 1 % modal damping here.
+flow=goland wing.structure.modal_damping=0.01` and every stage of `dvc.yaml` in dependency order (the stage
+commands themselves; DVC's bookkeeping is the CI job's business). The metrics must carry the wing's own reference frequency and the report must show it.
+Several minutes on two cores: marked slow. Two overrides make the benchmark wing a GLA plant: 1 % modal damping
+(the benchmark has none; its in-plane bending modes, without aerodynamic damping either, are then undamped and the
+baselines' balanced reduction, which needs a Hurwitz plant, refuses the model), and two gust panel groups (its
+unswept leading edge puts a whole row of control points at the first x: with the tiny profile's four chordwise
+panels, four groups leave the first one without penetration delay, which assemble refuses).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import yaml
 from pipeline.io import metric_keys as keys
 
 ROOT = Path(__file__).resolve().parents[1]
+GOLAND = ["+profile=ci", "wing=goland", "flow=goland", "wing.structure.modal_damping=0.01", "model.rfa.gust_groups=2"]
 
 
 def stage_commands(dvc_yaml: Path) -> list[tuple[str, str]]:
@@ -67,6 +70,23 @@ def copy_checkout(target: Path) -> None:
         (target / rel).write_bytes((ROOT / rel).read_bytes())
 
 
+def test_a_gust_group_without_penetration_delay_is_refused_naming_the_key(tmp_path):
+    """The Goland wing's unswept leading edge: with four groups over four chordwise panels the first group is the
+    first row of control points alone (delay 0, a state without dynamics); two groups each have a delay."""
+    from pipeline.config import compose_config
+    from pipeline.io.errors import ConfigError
+    from pipeline.io.raw_matrices import load_raw_matrices
+    from pipeline.model.assembly import generalised_aero_forces
+    from pipeline.model.demonstrator import build_raw_matrices
+
+    cfg = compose_config(GOLAND[:3] + [f"paths.demonstrator_matrices={tmp_path}/m.mat",
+                                       f"paths.metrics={tmp_path}/metrics"])
+    raw = load_raw_matrices(build_raw_matrices(cfg))
+    with pytest.raises(ConfigError, match="model.rfa.gust_groups"):
+        generalised_aero_forces(raw, 4)
+    assert (generalised_aero_forces(raw, 2).group_delays > 0).all()
+
+
 def test_stage_order_follows_the_dependencies():
     order = [name for name, _ in stage_commands(ROOT / "dvc.yaml")]
     assert order.index("assemble") < order.index("train@flap4") < order.index("verify") < order.index("report")
@@ -83,8 +103,7 @@ def test_the_goland_wing_runs_the_tiny_pipeline_with_its_own_reference_frequency
         done = subprocess.run([sys.executable, *args], cwd=copy, env=env, capture_output=True, text=True)
         assert done.returncode == 0, f"{' '.join(args)}:\n{done.stdout[-3000:]}\n{done.stderr[-3000:]}"
 
-    run(["-m", "pipeline.config", "compose", "+profile=ci", "wing=goland", "flow=goland",
-         "wing.structure.modal_damping=0.01"])
+    run(["-m", "pipeline.config", "compose", *GOLAND])
     for _, cmd in stage_commands(copy / "dvc.yaml"):
         assert cmd.startswith("python ")
         run(cmd.split()[1:])

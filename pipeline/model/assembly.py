@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.io.errors import ConfigError
 from pipeline.io.ase_model import ASEModel, FLAP_NAMES, ROOT_LOAD_NAMES, SENSOR_NAMES, discretise_zoh
 from pipeline.io.raw_matrices import RawMatrices
 from pipeline.model.sensors import SensorFilter, append_output_filters
@@ -64,6 +65,13 @@ def generalised_aero_forces(raw: RawMatrices, gust_groups: int = 4) -> Generalis
     x = raw["xj"]
     x_rel_b = (x - x.min()) / b  # the gust reaches the most upstream control point at t = 0
     group, delays = gust_panel_groups(x_rel_b, gust_groups)
+    if np.any(delays <= 0.0):
+        # a group of only the most upstream control points (an unswept leading edge, few chordwise panels) has no
+        # penetration delay: its Pade "delay" is a state without dynamics, a pole at 0 that no later analysis takes
+        raise ConfigError("model.rfa.gust_groups", "gust_groups",
+                          "groups that each reach behind the most upstream control points (fewer groups for this "
+                          "panelling: every group needs a mean penetration delay > 0)",
+                          f"{gust_groups}, mean delays {np.round(delays, 3).tolist()} semi-chords")
     onehot = np.eye(len(delays))[group]  # (j, n_groups)
     modes, flaps, grouped = [], [], []
     for i, kk in enumerate(k):

@@ -72,7 +72,8 @@ def config_error(exc: Exception, source: str = "config") -> ConfigError:
             expected = f"no '{key}': it was removed, use {replacement}"
         else:
             close = _close_keys(str(key))
-            expected = f"a key of the schema (pipeline/settings){'; did you mean ' + ' or '.join(close) if close else ''}"
+            hint = f"; did you mean {' or '.join(close)}" if close else ""
+            expected = f"a key of the schema (pipeline/settings){hint}"
         return ConfigError(str(key), leaf, expected, "an unknown key")
     if isinstance(cause, MissingMandatoryValue):
         return ConfigError(str(key), leaf, "a value", "none (missing)")
