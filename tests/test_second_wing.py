@@ -18,6 +18,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -76,15 +77,22 @@ def test_a_gust_group_without_penetration_delay_is_refused_naming_the_key(tmp_pa
     from pipeline.config import compose_config
     from pipeline.io.errors import ConfigError
     from pipeline.io.raw_matrices import load_raw_matrices
-    from pipeline.model.assembly import generalised_aero_forces
+    from pipeline.model.assembly import ase_state_space, fit_aerodynamics, generalised_aero_forces
     from pipeline.model.demonstrator import build_raw_matrices
+    from pipeline.model.rfa import default_lag_poles
 
     cfg = compose_config(GOLAND[:3] + [f"paths.demonstrator_matrices={tmp_path}/m.mat",
                                        f"paths.metrics={tmp_path}/metrics"])
     raw = load_raw_matrices(build_raw_matrices(cfg))
+    poles = default_lag_poles(raw["kred"], 2)
+
+    def model(groups: int):
+        fit = fit_aerodynamics(generalised_aero_forces(raw, groups), poles, poles, 0.03)
+        return ase_state_space(raw, fit, 120.0, 1.02, 0.011, 1e-3)
+
     with pytest.raises(ConfigError, match="model.rfa.gust_groups"):
-        generalised_aero_forces(raw, 4)
-    assert (generalised_aero_forces(raw, 2).group_delays > 0).all()
+        model(4)
+    assert not np.any(np.all(model(2).A == 0.0, axis=1))    # every state has dynamics
 
 
 def test_stage_order_follows_the_dependencies():

@@ -65,13 +65,6 @@ def generalised_aero_forces(raw: RawMatrices, gust_groups: int = 4) -> Generalis
     x = raw["xj"]
     x_rel_b = (x - x.min()) / b  # the gust reaches the most upstream control point at t = 0
     group, delays = gust_panel_groups(x_rel_b, gust_groups)
-    if np.any(delays <= 0.0):
-        # a group of only the most upstream control points (an unswept leading edge, few chordwise panels) has no
-        # penetration delay: its Pade "delay" is a state without dynamics, a pole at 0 that no later analysis takes
-        raise ConfigError("model.rfa.gust_groups", "gust_groups",
-                          "groups that each reach behind the most upstream control points (fewer groups for this "
-                          "panelling: every group needs a mean penetration delay > 0)",
-                          f"{gust_groups}, mean delays {np.round(delays, 3).tolist()} semi-chords")
     onehot = np.eye(len(delays))[group]  # (j, n_groups)
     modes, flaps, grouped = [], [], []
     for i, kk in enumerate(k):
@@ -111,6 +104,15 @@ def ase_state_space(raw: RawMatrices, fit: AeroFit, airspeed: float, air_density
                     sensor_filter: SensorFilter | None = None) -> ASEModel:
     """The continuous and ZOH-discrete ASE model at one airspeed; with ``sensor_filter`` every ``acc_*``
     output is the accelerometer signal after its analogue anti-aliasing low-pass (:mod:`pipeline.model.sensors`)."""
+    delays = np.asarray(fit.gust.group_delays, dtype=float)
+    if np.any(delays <= 0.0):
+        # a group of only the most upstream control points (an unswept leading edge, few chordwise panels) has no
+        # penetration delay: its Pade "delay" would be a state without dynamics, a pole at 0 that the later
+        # analyses (balanced reduction, margins) cannot take
+        raise ConfigError("model.rfa.gust_groups", "gust_groups",
+                          "groups that each reach behind the most upstream control points (fewer groups for this "
+                          "panelling: every group needs a mean penetration delay > 0)",
+                          f"{len(delays)} groups, mean delays {np.round(delays, 3).tolist()} semi-chords")
     parts = _continuous_ase(raw, fit, airspeed, air_density, actuator_time_constant)
     if sensor_filter is not None:
         accelerometers = [name for name in parts["outputs"] if name.startswith("acc_")]
