@@ -33,6 +33,11 @@ episode_s: ${gust.chirp.duration_s}
 # and at the one-generator amplitude still 92.9 % WRBM reduction (linear) / 87.1 % (nonlinear plant).
 chirp_amplitude_deg: 0.2
 
+# Learner: `sb3` (stable-baselines3's SAC, the reference) or `fast` (pipeline/control/fast_sac.py: the same
+# SAC update, losses and gradients equal to SB3's to round-off, written as batched matrix products over
+# stacked parameters; several seeds train as one vectorised ensemble). See docs/training.md.
+backend: sb3
+
 # SAC hyper-parameters (Table 2). SB3 uses one learning rate for actor and critic (both 1e-4 in the paper).
 sac:
   learning_rate: 1.0e-4
@@ -89,6 +94,7 @@ plant:
     rate_limit: 0.0                       #   rate limit x U(1 - r, 1 + r)
     backlash: 0.0                         #   backlash x U(1 - r, 1 + r)
     noise_scale: [1.0, 1.0]               #   noise level x U(lo, hi)
+    loop_gain_db: [0.0, 0.0]              #   actuator deflection per command x 10^(U(lo, hi)/20): gain margin
 
 # Robust training options (off by default: the paper trained on the linear model only).
 robust:

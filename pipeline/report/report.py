@@ -27,10 +27,11 @@ from pathlib import Path
 from pipeline.config import PARAMS_FILE, REPO_ROOT, load_settings
 from pipeline.io.atomic import write_json, write_text
 from pipeline.io.errors import InputError
-from pipeline.io.metric_keys import KeyContext
+from pipeline.io.metric_keys import KeyContext, airspeed_tag, frequency_tag
 from pipeline.settings import RootConfig
 from pipeline.report import plot_data
 from pipeline.report.controller_table import controller_table
+from pipeline.report.findings import check_findings, findings_summary, flatten, sac_against_baseline
 from pipeline.report.headline import headline_rows
 from pipeline.report.html import ReportContent, render
 from pipeline.report.inputs import all_metrics, collect_section, section_specs
@@ -83,10 +84,20 @@ def build_report(cfg: RootConfig, root: Path = REPO_ROOT, params_file: Path = PA
     keys = [WallTimeKey(str(k.key), str(k.note)) for k in rc.wall_time_keys]
     timings = stage_timings(dvc_stage_metrics(dvc_yaml) if dvc_yaml.exists() else {}, metrics, keys)
     tables = plot_tables(cfg, root)
+    ref = frequency_tag(context.reference_hz)
+    airspeeds = [airspeed_tag(u) for u in context.airspeeds_ms]
+    nominal = airspeed_tag(context.design_airspeed_ms)
+    findings = check_findings(flatten(metrics.get("verify.json", {})), flatten(metrics.get("compare.json", {})),
+                              ref=ref, airspeeds=airspeeds, nominal_airspeed=nominal,
+                              sets=[str(s) for s in cfg.verify.actuator_sets])
+    controllers = metrics.get("controllers.json", {}).get("controllers")
+    comparison = sac_against_baseline(controllers, str(cfg.verify.nominal_set), ref=ref, airspeeds=airspeeds,
+                                      nominal_airspeed=nominal) if controllers else None
     content = ReportContent(title=str(rc.title), created=datetime.now(timezone.utc).isoformat(timespec="seconds"),
                             sections=sections, headline=headline, timings=timings,
                             params_yaml=Path(params_file).read_text(), environment=run_environment(root),
-                            controller_table=table)
+                            controller_table=table, findings=findings,
+                            baseline_comparison=comparison)
     page = render(content)
 
     for name, text in tables.items():
@@ -96,7 +107,7 @@ def build_report(cfg: RootConfig, root: Path = REPO_ROOT, params_file: Path = PA
     # The report stage's own time is the one this process measured (up to the writing of its outputs).
     timings = [StageTiming(t.stage, report_wall_s, "pipeline.report.report", "whole stage") if t.stage == "report"
                else t for t in timings]
-    summary = pipeline_metrics(timings, report_wall_s)
+    summary = {**pipeline_metrics(timings, report_wall_s), **findings_summary(findings)}
     write_json(metrics_root / "pipeline.json", summary)
     return summary
 

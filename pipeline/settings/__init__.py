@@ -14,6 +14,7 @@ key: add the field (with its range) to the group's dataclass here and the value 
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
@@ -62,7 +63,14 @@ def config_error(exc: Exception, source: str = "config") -> ConfigError:
     while not isinstance(cause, OmegaConfBaseException) and cause.__cause__ is not None:
         cause = cause.__cause__
     key = getattr(cause, "full_key", None) or ""
-    text = str(getattr(cause, "msg", None) or cause).splitlines()[0]
+    full_text = str(getattr(cause, "msg", None) or cause)
+    text = full_text.splitlines()[0]
+    if not key:   # Hydra's composition errors carry OmegaConf's message as text: "... full_key: train.x ..."
+        found = re.search(r"full_key: (\S+)", full_text)
+        if found:
+            key = found.group(1)
+            unknown = re.search(r"Key '[^']+' not in '[^']+'", full_text)
+            text = unknown.group(0) if unknown else text
     if not key:
         return ConfigError(source, "(config)", "a valid configuration", text)
     leaf = str(key).rsplit(".", 1)[-1]

@@ -79,10 +79,13 @@ class ScatterConfig:
     rate_limit: float = value(ge=0, lt=1, doc="rate limit x U(1 - r, 1 + r)")
     backlash: float = value(ge=0, lt=1, doc="backlash x U(1 - r, 1 + r)")
     noise_scale: List[float] = non_negative("noise level x U(lo, hi)")
+    loop_gain_db: List[float] = value(doc="actuator deflection per command x 10^(U(lo, hi)/20) [dB]")
 
     def check(self, path: str) -> None:
-        if len(self.noise_scale) != 2 or self.noise_scale[0] > self.noise_scale[1]:
-            raise ConfigError(f"{path}.noise_scale", "noise_scale", "[lo, hi] with lo <= hi", repr(self.noise_scale))
+        for name in ("noise_scale", "loop_gain_db"):
+            pair = list(getattr(self, name))
+            if len(pair) != 2 or pair[0] > pair[1]:
+                raise ConfigError(f"{path}.{name}", name, "[lo, hi] with lo <= hi", repr(pair))
 
 
 @dataclass
@@ -115,6 +118,7 @@ class TrainConfig:
     reward: RewardConfig = field(default_factory=RewardConfig)
     episode_s: float = positive("[s]")
     chirp_amplitude_deg: Optional[float] = positive("[deg]; null: gust.chirp.amplitude_deg")
+    backend: str = value(choices=("sb3", "fast"), doc="the learner: stable-baselines3's SAC or pipeline's fast SAC")
     sac: SACConfig = field(default_factory=SACConfig)
     schedule: ScheduleConfig = field(default_factory=ScheduleConfig)
     plant: TrainingPlantConfig = field(default_factory=TrainingPlantConfig)
