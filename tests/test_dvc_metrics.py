@@ -35,8 +35,12 @@ def test_the_default_report_table_needs_only_headline_keys():
     """Every key the report's controller table shows survives the cut of metrics/controllers.json."""
     from pipeline.comparison.stage import HEADLINE_ENTRY_KEYS
 
+    from pipeline.io.metric_keys import KeyContext
+    from pipeline.report.controller_table import table_columns
+
     cfg = compose_config()
-    shown = {k for column in cfg.report.controller_table.columns for k in column["keys"]}
+    context = KeyContext(8.6, tuple(cfg.flow.airspeeds_ms), float(cfg.flow.airspeed_ms))   # the keys are templates
+    shown = {k for column in table_columns(cfg.report.controller_table, context) for k in column.keys}
     entry = {k: 1.0 for k in shown} | {"chirp_max_attenuation_frequency_hz_30ms": 9.0, "verification_detail": {}}
     kept = select(entry, HEADLINE_ENTRY_KEYS)
     assert set(kept) == shown
