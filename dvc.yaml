@@ -2,37 +2,57 @@ stages:
   demonstrator:
     cmd: python -m pipeline.model.demonstrator
     deps:
-      - pipeline/model/demonstrator.py
-      - pipeline/model/raw_matrices.py
-      - pipeline/model/wing.py
-      - pipeline/model/structure.py
-      - pipeline/model/aerogrid.py
-      - pipeline/model/dlm.py
-      - pipeline/model/splines.py
+      - pipeline/__init__.py
+      - pipeline/config.py
+      - pipeline/io/__init__.py
+      - pipeline/io/ase_model.py
+      - pipeline/io/atomic.py
+      - pipeline/io/errors.py
       - pipeline/io/raw_matrices.py
+      - pipeline/io/stage.py
+      - pipeline/model/__init__.py
+      - pipeline/model/aerogrid.py
+      - pipeline/model/demonstrator.py
+      - pipeline/model/dlm.py
+      - pipeline/model/raw_matrices.py
+      - pipeline/model/splines.py
+      - pipeline/model/structure.py
+      - pipeline/model/wing.py
     params:
       - wing
       - flow.mach
       - paths.raw_matrices
       - paths.metrics
     outs:
-      - data/raw/demonstrator
+      - data/raw/demonstrator:
+          persist: true
+      - metrics/timings/demonstrator.json:
+          cache: false
+          persist: true
     metrics:
       - metrics/demonstrator.json:
           cache: false
+          persist: true
   assemble:
     cmd: python -m pipeline.model.assemble
     deps:
       - data/raw/demonstrator
+      - pipeline/__init__.py
+      - pipeline/config.py
+      - pipeline/io/__init__.py
+      - pipeline/io/ase_model.py
+      - pipeline/io/atomic.py
+      - pipeline/io/errors.py
+      - pipeline/io/raw_matrices.py
+      - pipeline/io/stage.py
+      - pipeline/model/__init__.py
       - pipeline/model/assemble.py
       - pipeline/model/assembly.py
-      - pipeline/model/sensors.py
-      - pipeline/model/rfa.py
-      - pipeline/model/stability.py
-      - pipeline/model/responses.py
       - pipeline/model/figures.py
-      - pipeline/io/raw_matrices.py
-      - pipeline/io/ase_model.py
+      - pipeline/model/responses.py
+      - pipeline/model/rfa.py
+      - pipeline/model/sensors.py
+      - pipeline/model/stability.py
     params:
       - model
       - flow
@@ -40,47 +60,82 @@ stages:
       - paths.raw_matrices
       - paths.models
     outs:
-      - data/models
-      - plots/model
+      - data/models:
+          persist: true
+      - plots/model:
+          persist: true
+      - metrics/timings/assemble.json:
+          cache: false
+          persist: true
     metrics:
       - metrics/model.json:
           cache: false
+          persist: true
   rig:
     cmd: python -m pipeline.actuators.rig
     deps:
-      - pipeline/actuators/rig.py
-      - pipeline/actuators/rig_tests.py
-      - pipeline/actuators/rig_format.py
+      - pipeline/__init__.py
+      - pipeline/actuators/__init__.py
       - pipeline/actuators/blocks.py
+      - pipeline/actuators/identified_file.py
+      - pipeline/actuators/rig.py
+      - pipeline/actuators/rig_format.py
+      - pipeline/actuators/rig_tests.py
+      - pipeline/config.py
+      - pipeline/io/__init__.py
+      - pipeline/io/atomic.py
+      - pipeline/io/errors.py
+      - pipeline/io/netcdf.py
+      - pipeline/io/stage.py
     params:
       - actuators
       - rig
       - paths.rig
       - paths.metrics
     outs:
-      - data/raw/rig
+      - data/raw/rig:
+          persist: true
+      - metrics/timings/rig.json:
+          cache: false
+          persist: true
     metrics:
       - metrics/rig.json:
           cache: false
+          persist: true
   identify:
     cmd: python -m pipeline.actuators.identify
     deps:
       - data/raw/rig
-      - pipeline/actuators/identify.py
-      - pipeline/actuators/identification.py
-      - pipeline/actuators/identify_outputs.py
-      - pipeline/actuators/identified_file.py
-      - pipeline/actuators/rig_format.py
+      - pipeline/__init__.py
+      - pipeline/actuators/__init__.py
       - pipeline/actuators/blocks.py
+      - pipeline/actuators/identification.py
+      - pipeline/actuators/identified_file.py
+      - pipeline/actuators/identify.py
+      - pipeline/actuators/identify_outputs.py
+      - pipeline/actuators/rig_format.py
+      - pipeline/actuators/rig_tests.py
+      - pipeline/config.py
+      - pipeline/io/__init__.py
+      - pipeline/io/atomic.py
+      - pipeline/io/errors.py
+      - pipeline/io/netcdf.py
+      - pipeline/io/stage.py
     params:
       - actuators.flaps
       - identify
     outs:
-      - data/actuators
-      - plots/identify
+      - data/actuators:
+          persist: true
+      - plots/identify:
+          persist: true
+      - metrics/timings/identify.json:
+          cache: false
+          persist: true
     metrics:
       - metrics/actuators.json:
           cache: false
+          persist: true
   windtunnel:
     cmd: python -m pipeline.windtunnel.virtual
     deps:
@@ -90,23 +145,48 @@ stages:
       - data/policies/flaps34
       - data/policies/flaps234
       - data/policies/flaps1234
-      - pipeline/windtunnel/virtual.py
-      - pipeline/windtunnel/truth.py
-      - pipeline/windtunnel/campaign.py
+      - pipeline/__init__.py
+      - pipeline/actuators/__init__.py
+      - pipeline/actuators/blocks.py
+      - pipeline/actuators/identified_file.py
+      - pipeline/config.py
+      - pipeline/control/__init__.py
+      - pipeline/control/baselines/__init__.py
+      - pipeline/control/baselines/controllers.py
+      - pipeline/control/controller.py
+      - pipeline/control/export.py
+      - pipeline/control/policy.py
+      - pipeline/io/__init__.py
+      - pipeline/io/ase_model.py
+      - pipeline/io/atomic.py
+      - pipeline/io/errors.py
+      - pipeline/io/netcdf.py
+      - pipeline/io/stage.py
+      - pipeline/model/__init__.py
+      - pipeline/model/sensors.py
+      - pipeline/verification/__init__.py
       - pipeline/verification/closed_loop.py
       - pipeline/verification/compiled_loop.py
       - pipeline/verification/modal_plant.py
-      - pipeline/actuators/blocks.py
+      - pipeline/windtunnel/__init__.py
+      - pipeline/windtunnel/campaign.py
+      - pipeline/windtunnel/truth.py
+      - pipeline/windtunnel/virtual.py
     params:
       - windtunnel
       - gust
       - actuators
       - paths.metrics
     outs:
-      - data/raw/windtunnel
+      - data/raw/windtunnel:
+          persist: true
+      - metrics/timings/windtunnel.json:
+          cache: false
+          persist: true
     metrics:
       - metrics/windtunnel.json:
           cache: false
+          persist: true
   compare:
     cmd: python -m pipeline.windtunnel.compare
     deps:
@@ -117,25 +197,53 @@ stages:
       - data/policies/flaps34
       - data/policies/flaps234
       - data/policies/flaps1234
-      - pipeline/windtunnel/compare.py
-      - pipeline/windtunnel/comparison.py
-      - pipeline/windtunnel/processing.py
-      - pipeline/windtunnel/figures.py
-      - pipeline/windtunnel/campaign.py
-      - pipeline/windtunnel/virtual.py
+      - pipeline/__init__.py
+      - pipeline/actuators/__init__.py
+      - pipeline/actuators/blocks.py
+      - pipeline/actuators/identified_file.py
+      - pipeline/config.py
+      - pipeline/control/__init__.py
+      - pipeline/control/baselines/__init__.py
+      - pipeline/control/baselines/controllers.py
+      - pipeline/control/controller.py
+      - pipeline/control/export.py
+      - pipeline/control/policy.py
+      - pipeline/io/__init__.py
+      - pipeline/io/ase_model.py
+      - pipeline/io/atomic.py
+      - pipeline/io/errors.py
+      - pipeline/io/netcdf.py
+      - pipeline/io/stage.py
+      - pipeline/model/__init__.py
+      - pipeline/model/sensors.py
+      - pipeline/verification/__init__.py
       - pipeline/verification/closed_loop.py
       - pipeline/verification/compiled_loop.py
-      - pipeline/actuators/blocks.py
+      - pipeline/verification/modal_plant.py
+      - pipeline/windtunnel/__init__.py
+      - pipeline/windtunnel/campaign.py
+      - pipeline/windtunnel/compare.py
+      - pipeline/windtunnel/comparison.py
+      - pipeline/windtunnel/figures.py
+      - pipeline/windtunnel/processing.py
+      - pipeline/windtunnel/truth.py
+      - pipeline/windtunnel/virtual.py
     params:
       - compare
       - gust
       - actuators
     outs:
-      - data/compare
-      - plots/compare
+      - data/compare:
+          persist: true
+      - plots/compare:
+          persist: true
+      - metrics/timings/compare.json:
+          cache: false
+          persist: true
     metrics:
       - metrics/compare.json:
           cache: false
+          persist: true
   train:
     foreach:
       - flap4
@@ -148,21 +256,40 @@ stages:
         - data/models/ase_30ms.nc
         - data/models/ase_40ms.nc
         - data/models/ase_50ms.nc
-        - pipeline/control/train.py
-        - pipeline/control/training.py
-        - pipeline/control/task.py
-        - pipeline/control/simulator.py
+        - pipeline/__init__.py
+        - pipeline/actuators/__init__.py
+        - pipeline/actuators/blocks.py
+        - pipeline/actuators/identified_file.py
+        - pipeline/config.py
+        - pipeline/control/__init__.py
+        - pipeline/control/baselines/__init__.py
+        - pipeline/control/baselines/controllers.py
+        - pipeline/control/controller.py
         - pipeline/control/env.py
+        - pipeline/control/evaluation.py
+        - pipeline/control/export.py
         - pipeline/control/modal.py
         - pipeline/control/policy.py
-        - pipeline/control/export.py
-        - pipeline/control/evaluation.py
         - pipeline/control/signals.py
-        - pipeline/verification/modal_plant.py
+        - pipeline/control/simulator.py
+        - pipeline/control/task.py
+        - pipeline/control/tracking.py
+        - pipeline/control/train.py
+        - pipeline/control/training.py
+        - pipeline/control/training_plots.py
+        - pipeline/io/__init__.py
+        - pipeline/io/ase_model.py
+        - pipeline/io/atomic.py
+        - pipeline/io/errors.py
+        - pipeline/io/stage.py
+        - pipeline/verification/__init__.py
         - pipeline/verification/closed_loop.py
         - pipeline/verification/compiled_loop.py
         - pipeline/verification/metrics.py
+        - pipeline/verification/modal_plant.py
         - pipeline/verification/stability.py
+        - pipeline/windtunnel/__init__.py
+        - pipeline/windtunnel/processing.py
       params:
         - seed
         - train
@@ -171,11 +298,17 @@ stages:
         - mlflow
         - flow.airspeeds_ms
       outs:
-        - data/policies/${item}
-        - plots/train/${item}
+        - data/policies/${item}:
+            persist: true
+        - plots/train/${item}:
+            persist: true
+        - metrics/timings/train_${item}.json:
+            cache: false
+            persist: true
       metrics:
         - metrics/train_${item}.json:
             cache: false
+            persist: true
   policy_latency:
     cmd: python -m pipeline.control.latency
     deps:
@@ -183,11 +316,27 @@ stages:
       - data/policies/flaps34
       - data/policies/flaps234
       - data/policies/flaps1234
-      - pipeline/control/latency.py
+      - pipeline/__init__.py
+      - pipeline/config.py
+      - pipeline/control/__init__.py
+      - pipeline/control/baselines/__init__.py
+      - pipeline/control/baselines/controllers.py
+      - pipeline/control/controller.py
       - pipeline/control/export.py
-    metrics:
-      - metrics/policy_latency.json:
+      - pipeline/control/latency.py
+      - pipeline/control/policy.py
+      - pipeline/io/__init__.py
+      - pipeline/io/atomic.py
+      - pipeline/io/errors.py
+      - pipeline/io/stage.py
+    params:
+      - train.actuator_sets
+      - paths.policies
+      - paths.metrics
+    outs:
+      - metrics/timings/policy_latency.json:
           cache: false
+          persist: true
   verify:
     cmd: python -m pipeline.verification.verify
     deps:
@@ -199,13 +348,35 @@ stages:
       - data/policies/flaps34
       - data/policies/flaps234
       - data/policies/flaps1234
-      - pipeline/verification
+      - pipeline/__init__.py
+      - pipeline/actuators/__init__.py
       - pipeline/actuators/blocks.py
       - pipeline/actuators/identified_file.py
-      - pipeline/io/ase_model.py
+      - pipeline/config.py
+      - pipeline/control/__init__.py
+      - pipeline/control/baselines/__init__.py
+      - pipeline/control/baselines/controllers.py
       - pipeline/control/controller.py
       - pipeline/control/export.py
+      - pipeline/control/policy.py
       - pipeline/control/signals.py
+      - pipeline/io/__init__.py
+      - pipeline/io/ase_model.py
+      - pipeline/io/atomic.py
+      - pipeline/io/errors.py
+      - pipeline/io/stage.py
+      - pipeline/verification/__init__.py
+      - pipeline/verification/closed_loop.py
+      - pipeline/verification/compiled_loop.py
+      - pipeline/verification/figures.py
+      - pipeline/verification/gusts.py
+      - pipeline/verification/metrics.py
+      - pipeline/verification/modal_plant.py
+      - pipeline/verification/plant.py
+      - pipeline/verification/scenarios.py
+      - pipeline/verification/stability.py
+      - pipeline/verification/verify.py
+      - pipeline/windtunnel/__init__.py
       - pipeline/windtunnel/processing.py
     params:
       - seed
@@ -215,11 +386,17 @@ stages:
       - flow
       - paths
     outs:
-      - data/verify
-      - plots/verify
+      - data/verify:
+          persist: true
+      - plots/verify:
+          persist: true
+      - metrics/timings/verify.json:
+          cache: false
+          persist: true
     metrics:
       - metrics/verify.json:
           cache: false
+          persist: true
   baselines:
     cmd: python -m pipeline.control.baselines
     deps:
@@ -227,12 +404,45 @@ stages:
       - data/models/ase_40ms.nc
       - data/models/ase_50ms.nc
       - data/actuators/identified.json
-      - pipeline/control/baselines
-      - pipeline/control/controller.py
-      - pipeline/control/tracking.py
-      - pipeline/io/ase_model.py
-      - pipeline/verification
+      - pipeline/__init__.py
+      - pipeline/actuators/__init__.py
       - pipeline/actuators/blocks.py
+      - pipeline/actuators/identified_file.py
+      - pipeline/config.py
+      - pipeline/control/__init__.py
+      - pipeline/control/baselines/__init__.py
+      - pipeline/control/baselines/__main__.py
+      - pipeline/control/baselines/analysis.py
+      - pipeline/control/baselines/comparison.py
+      - pipeline/control/baselines/controllers.py
+      - pipeline/control/baselines/damper.py
+      - pipeline/control/baselines/design.py
+      - pipeline/control/baselines/evaluation.py
+      - pipeline/control/baselines/figures.py
+      - pipeline/control/baselines/lqg.py
+      - pipeline/control/baselines/objective.py
+      - pipeline/control/baselines/reduction.py
+      - pipeline/control/baselines/static_gain.py
+      - pipeline/control/controller.py
+      - pipeline/control/export.py
+      - pipeline/control/policy.py
+      - pipeline/control/signals.py
+      - pipeline/control/tracking.py
+      - pipeline/io/__init__.py
+      - pipeline/io/ase_model.py
+      - pipeline/io/atomic.py
+      - pipeline/io/errors.py
+      - pipeline/io/stage.py
+      - pipeline/verification/__init__.py
+      - pipeline/verification/closed_loop.py
+      - pipeline/verification/compiled_loop.py
+      - pipeline/verification/gusts.py
+      - pipeline/verification/metrics.py
+      - pipeline/verification/modal_plant.py
+      - pipeline/verification/plant.py
+      - pipeline/verification/scenarios.py
+      - pipeline/verification/stability.py
+      - pipeline/windtunnel/__init__.py
       - pipeline/windtunnel/processing.py
     params:
       - baselines
@@ -245,11 +455,17 @@ stages:
       - mlflow
       - train.mlflow_artifacts
     outs:
-      - data/baselines
-      - plots/baselines
+      - data/baselines:
+          persist: true
+      - plots/baselines:
+          persist: true
+      - metrics/timings/baselines.json:
+          cache: false
+          persist: true
     metrics:
       - metrics/baselines.json:
           cache: false
+          persist: true
   controllers:
     cmd: python -m pipeline.comparison
     deps:
@@ -262,26 +478,67 @@ stages:
       - data/policies/flaps34
       - data/policies/flaps234
       - data/policies/flaps1234
-      - metrics/train_flap4.json
-      - metrics/train_flaps34.json
-      - metrics/train_flaps234.json
-      - metrics/train_flaps1234.json
       - data/baselines
       - metrics/baselines.json
-      - pipeline/comparison
+      - pipeline/__init__.py
+      - pipeline/actuators/__init__.py
+      - pipeline/actuators/blocks.py
+      - pipeline/actuators/identified_file.py
+      - pipeline/comparison/__init__.py
+      - pipeline/comparison/__main__.py
+      - pipeline/comparison/figures.py
+      - pipeline/comparison/linear.py
+      - pipeline/comparison/registry.py
+      - pipeline/comparison/simulations.py
+      - pipeline/comparison/stage.py
+      - pipeline/comparison/table.py
+      - pipeline/comparison/tunnel.py
+      - pipeline/config.py
+      - pipeline/control/__init__.py
+      - pipeline/control/baselines/__init__.py
+      - pipeline/control/baselines/analysis.py
+      - pipeline/control/baselines/comparison.py
+      - pipeline/control/baselines/controllers.py
+      - pipeline/control/baselines/damper.py
+      - pipeline/control/baselines/design.py
+      - pipeline/control/baselines/evaluation.py
+      - pipeline/control/baselines/figures.py
+      - pipeline/control/baselines/lqg.py
+      - pipeline/control/baselines/objective.py
+      - pipeline/control/baselines/reduction.py
+      - pipeline/control/baselines/static_gain.py
       - pipeline/control/controller.py
       - pipeline/control/export.py
+      - pipeline/control/policy.py
+      - pipeline/control/signals.py
       - pipeline/control/tracking.py
-      - pipeline/control/baselines
-      - pipeline/verification
-      - pipeline/windtunnel/virtual.py
-      - pipeline/windtunnel/truth.py
+      - pipeline/io/__init__.py
+      - pipeline/io/ase_model.py
+      - pipeline/io/atomic.py
+      - pipeline/io/errors.py
+      - pipeline/io/netcdf.py
+      - pipeline/io/stage.py
+      - pipeline/model/__init__.py
+      - pipeline/model/sensors.py
+      - pipeline/report/__init__.py
+      - pipeline/report/inputs.py
+      - pipeline/verification/__init__.py
+      - pipeline/verification/closed_loop.py
+      - pipeline/verification/compiled_loop.py
+      - pipeline/verification/figures.py
+      - pipeline/verification/gusts.py
+      - pipeline/verification/metrics.py
+      - pipeline/verification/modal_plant.py
+      - pipeline/verification/plant.py
+      - pipeline/verification/scenarios.py
+      - pipeline/verification/stability.py
+      - pipeline/verification/verify.py
+      - pipeline/windtunnel/__init__.py
       - pipeline/windtunnel/campaign.py
       - pipeline/windtunnel/comparison.py
       - pipeline/windtunnel/processing.py
-      - pipeline/actuators/blocks.py
-      - pipeline/actuators/identified_file.py
-      - pipeline/io/ase_model.py
+      - pipeline/windtunnel/truth.py
+      - pipeline/windtunnel/virtual.py
     params:
       - controllers
       - baselines
@@ -296,11 +553,17 @@ stages:
       - mlflow
       - train.mlflow_artifacts
     outs:
-      - data/controllers
-      - plots/controllers
+      - data/controllers:
+          persist: true
+      - plots/controllers:
+          persist: true
+      - metrics/timings/controllers.json:
+          cache: false
+          persist: true
     metrics:
       - metrics/controllers.json:
           cache: false
+          persist: true
   report:
     cmd: python -m pipeline.report.report
     deps:
@@ -320,26 +583,57 @@ stages:
       - metrics/train_flaps34.json
       - metrics/train_flaps234.json
       - metrics/train_flaps1234.json
-      - metrics/policy_latency.json
       - metrics/verify.json
       - metrics/compare.json
       - metrics/baselines.json
       - metrics/controllers.json
+      - metrics/timings/demonstrator.json
+      - metrics/timings/assemble.json
+      - metrics/timings/rig.json
+      - metrics/timings/identify.json
+      - metrics/timings/windtunnel.json
+      - metrics/timings/compare.json
+      - metrics/timings/train_flap4.json
+      - metrics/timings/train_flaps34.json
+      - metrics/timings/train_flaps234.json
+      - metrics/timings/train_flaps1234.json
+      - metrics/timings/policy_latency.json
+      - metrics/timings/verify.json
+      - metrics/timings/baselines.json
+      - metrics/timings/controllers.json
       - data/policies/flap4
       - data/policies/flaps34
       - data/policies/flaps234
       - data/policies/flaps1234
       - data/verify
-      - pipeline/report
+      - pipeline/__init__.py
+      - pipeline/config.py
+      - pipeline/io/__init__.py
+      - pipeline/io/atomic.py
+      - pipeline/io/errors.py
+      - pipeline/io/stage.py
+      - pipeline/report/__init__.py
+      - pipeline/report/controller_table.py
+      - pipeline/report/headline.py
+      - pipeline/report/html.py
+      - pipeline/report/inputs.py
+      - pipeline/report/plot_data.py
+      - pipeline/report/provenance.py
+      - pipeline/report/report.py
+      - pipeline/report/timings.py
     params:
       - report
       - paths
       - train.actuator_sets
     outs:
-      - data/report
-    metrics:
-      - metrics/pipeline.json:
+      - data/report:
+          persist: true
+      - metrics/timings/pipeline.json:
           cache: false
+          persist: true
+      - metrics/timings/report.json:
+          cache: false
+          persist: true
 
 # `dvc plots show` / `dvc plots diff`: tables exported by the report stage from the train and verify outputs.
 plots:

@@ -673,7 +673,7 @@ report:
     plots: train
     metrics:
     - train_*.json
-    - policy_latency.json
+    - timings/policy_latency.json
     required: true
   - key: verify
     title: Nonlinear verification
@@ -779,8 +779,7 @@ report:
       - phase_margin_deg_50ms
     - label: design effort
       unit: s
-      keys:
-      - design_wall_s
+      referenced_by: design_source
     - label: design effort measures
       keys:
       - design_effort
@@ -879,20 +878,13 @@ report:
     scale: 0.0002777777777777778
     sources:
     - label: flap4
-      metric: train_flap4.json:train_wall_s
+      metric: timings/train_flap4.json:train_wall_s
     - label: flaps34
-      metric: train_flaps34.json:train_wall_s
+      metric: timings/train_flaps34.json:train_wall_s
     - label: flaps234
-      metric: train_flaps234.json:train_wall_s
+      metric: timings/train_flaps234.json:train_wall_s
     - label: flaps1234
-      metric: train_flaps1234.json:train_wall_s
-  wall_time_keys:
-  - key: stage_wall_s.total_s
-    note: whole stage
-  - key: stage_wall_s
-    note: whole stage
-  - key: train_wall_s
-    note: SAC training loop only (export and evaluation not included)
+      metric: timings/train_flaps1234.json:train_wall_s
 seed: 0
 paths:
   raw_matrices: data/raw/demonstrator/matrices.mat

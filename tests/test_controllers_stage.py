@@ -57,7 +57,7 @@ def write_baselines(root, controllers: dict) -> None:
     for name, c in controllers.items():
         c.save(root / "baselines" / f"{name}.npz")
         entries[name] = {"family": "static_gain", "actuator_set": "flap4",
-                         "controller_file": f"baselines/{name}.npz", "design": {"wall_time_s": 0.5}}
+                         "controller_file": f"baselines/{name}.npz", "design": {}}
     (root / "metrics").mkdir(parents=True, exist_ok=True)
     (root / "metrics" / "baselines.json").write_text(json.dumps({"controllers": entries}))
 
@@ -69,7 +69,6 @@ def stage(tmp_path_factory):
         save_ase_model(toy_ase_model(airspeed=u, n_modes=1), root / "models" / f"ase_{u:g}ms.nc")
     sac_actor(0.5 * DAMPING_GAIN).save(root / "policies" / "flap4" / "actor_numpy.npz")
     (root / "metrics").mkdir()
-    (root / "metrics" / "train_flap4.json").write_text(json.dumps({"train_wall_s": 123.0}))
     write_baselines(root, {"zero_flap4": StaticGainController(np.zeros((1, 5)), OBS, CMD, 1e-3, LIMIT),
                            "damping_flap4": StaticGainController(DAMPING_GAIN, OBS, CMD, 1e-3, LIMIT)})
     cfg = small_config(root)
@@ -93,9 +92,16 @@ def test_the_table_has_every_controller_in_json_and_netcdf(stage):
     assert float(row.wrbm_reduction_pct.sel(case="tunnel_2gen")) == pytest.approx(
         e["tunnel_wrbm_reduction_pct_8p6hz_2gen"])
     assert float(row.chirp_max_attenuation_db.sel(airspeed=40.0)) == pytest.approx(e["chirp_max_attenuation_db_40ms"])
-    assert written["controllers"]["flap4"]["design_wall_s"] == 123.0
+    # the design effort is a wall time: named (timings file and key), not held, so reruns give the same bytes
     assert written["controllers"]["flap4"]["design_effort"] == "SAC training loop"
-    assert e["design_wall_s"] == 0.5 and e["design_effort"] == "synthesis"
+    assert written["controllers"]["flap4"]["design_source"] == "metrics/timings/train_flap4.json:train_wall_s"
+    assert e["design_effort"] == "synthesis" and e["design_source"] == (
+        "metrics/timings/baselines.json:controllers.damping_flap4.design_wall_time_s")
+    assert not any("wall" in key for entry in written["controllers"].values() for key in entry)
+    assert "design_wall_s" not in table and list(table.design_source.values)[0].startswith("metrics/timings/")
+    timings = json.loads((root / "metrics" / "timings" / "controllers.json").read_text())
+    assert timings["stage_wall_s"] > 0 and set(timings["parts_s"]) == {"linear_checks_s", "simulations_s",
+                                                                        "tunnel_s"}
     assert sorted(summary["figures"]) == sorted(f"controllers/{f}" for f in (
         "chirp_attenuation_30ms.png", "wrbm_reduction_by_scenario.png", "one_minus_cos_wrbm.png",
         "tunnel_sweep.png"))
@@ -171,8 +177,11 @@ def test_a_controller_file_of_unknown_kind_is_named(tmp_path):
         baselines(tmp_path / "metrics" / "baselines.json", tmp_path)
 
 
-def test_a_policy_without_training_metrics_is_named(tmp_path):
+def test_a_missing_policy_is_named_and_training_metrics_are_not_needed(tmp_path):
     cfg = small_config(tmp_path)
-    sac_actor(DAMPING_GAIN).save(tmp_path / "policies" / "flap4" / "actor_numpy.npz")
-    with pytest.raises(InputError, match=r"train_flap4\.json.*no such file"):
+    write_baselines(tmp_path, {"ok": StaticGainController(np.zeros((1, 5)), OBS, CMD, 1e-3, LIMIT)})
+    with pytest.raises(InputError, match=r"policies/flap4/actor_numpy\.npz.*no such file"):
         compared_controllers(cfg, tmp_path)
+    sac_actor(DAMPING_GAIN).save(tmp_path / "policies" / "flap4" / "actor_numpy.npz")
+    names = [c.name for c in compared_controllers(cfg, tmp_path)]   # no metrics/train_flap4.json: not read
+    assert names == ["flap4", "ok"]

@@ -7,7 +7,8 @@ import torch as th
 from pipeline.config import compose_config
 from pipeline.control.controller import Controller, load_controller
 from pipeline.control.env import GLAVecEnv, training_plant
-from pipeline.control.export import (SACNumpyActor, numpy_actor_from_sb3, save_sb3_model, save_torchscript,
+from pipeline.control.export import (SACNumpyActor, machine_independent_system_info, numpy_actor_from_sb3,
+                                     save_sb3_model, save_torchscript,
                                      torchscript_actor, torchscript_actor_from_sb3)
 from pipeline.control.task import task_from_config
 from pipeline.control.training import build_agent, schedule_from_config
@@ -83,6 +84,14 @@ def test_saved_policy_files_have_the_same_bytes_every_time(agent_and_task, tmp_p
     assert (tmp_path / "sac_model.zip").read_bytes() == first
     with zipfile.ZipFile(tmp_path / "sac_model.zip") as archive:   # no memory address, which differs by process
         assert b" at 0x" not in archive.read("data") and b"GLASACPolicy" in archive.read("data")
+        info = archive.read("system_info.txt").decode()             # nor anything of the machine
+    import platform
+
+    assert platform.release() not in info and "OS:" not in info and "GPU" not in info
+    assert info.splitlines()[0] == f"- Python: {platform.python_version_tuple()[0]}.{platform.python_version_tuple()[1]}"
+    assert "- PyTorch: " + th.__version__.split("+")[0] in info
+    assert machine_independent_system_info("- OS: Linux-6.1-x86_64 #1 SMP\n- PyTorch: 2.13.0+cu121\n"
+                                           "- GPU Enabled: True\n- OpenAI Gym: 0.26.2\n") == "- PyTorch: 2.13.0\n"
 
     loaded = type(agent).load(tmp_path / "sac_model.zip", device="cpu")
     obs = (_random_physical_observations(task, n=50) / task.observation_scale).astype(np.float32)

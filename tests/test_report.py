@@ -65,9 +65,11 @@ def project(tmp_path):
     for i, name in enumerate(figures):
         tiny_png(root / "plots" / name, float(i))
     write_json(root / "metrics/model.json", {"n_states": 235, "first_bending_hz": 8.61,
-                                             "wrbm_p2p_nm_1gen_8p6hz": 167.1, "stage_wall_s": {"total_s": 12.5}})
+                                             "wrbm_p2p_nm_1gen_8p6hz": 167.1})
+    write_json(root / "metrics/timings/assemble.json", {"stage_wall_s": 12.5, "parts_s": {"rfa_s": 1.0}})
     write_json(root / "metrics/actuators.json", {"source": "synthetic"})
-    write_json(root / "metrics/train_flap4.json", {"train_wall_s": 600.0, "wrbm_reduction_pct_8p6hz": 61.0})
+    write_json(root / "metrics/train_flap4.json", {"wrbm_reduction_pct_8p6hz": 61.0})
+    write_json(root / "metrics/timings/train_flap4.json", {"stage_wall_s": 600.0, "train_wall_s": 590.0})
     write_json(root / "metrics/verify.json", {"chirp_max_attenuation_db_30ms": 17.2})
     write_json(root / "metrics/compare.json", {"exp_wrbm_reduction_pct_8p6hz_1gen": 63.5})
     history = [{"episode": k + 1, "env_steps": 1000 * (k + 1), "reward": 10.0 + k, "reward_moving_average": 10.0,
@@ -123,15 +125,19 @@ def test_headline_table_and_missing_parts(project):
     assert "torch" in parser.section_text["config"]                     # package versions
 
 
-def test_pipeline_metrics_read_only_recorded_wall_times(project):
+def test_pipeline_timings_read_only_recorded_wall_times(project):
     root, _ = project
-    _, summary, _ = render(root)
-    written = json.loads((root / "metrics/pipeline.json").read_text())
+    _, summary, parser = render(root)
+    written = json.loads((root / "metrics/timings/pipeline.json").read_text())
     assert written["stage_wall_s"] == {"assemble": 12.5, "rig": None, "train@flap4": 600.0, "train@flaps34": None}
     assert written["stages_without_wall_time"] == ["rig", "train@flaps34"]
     assert written["recorded_wall_s_total"] == pytest.approx(612.5)
-    assert written["stage_wall_s_source"]["train@flap4"]["source"] == "metrics/train_flap4.json:train_wall_s"
+    assert written["stage_wall_s_source"]["train@flap4"]["source"] == "metrics/timings/train_flap4.json:stage_wall_s"
     assert summary == written
+    assert not (root / "metrics/pipeline.json").exists()                 # timings are not DVC metrics
+    own = json.loads((root / "metrics/timings/report.json").read_text())  # the runner's file of the report stage
+    assert own["stage"] == "report" and own["stage_wall_s"] > 0
+    assert "0.1639 h" in parser.section_text["headline"]                  # training time: 590 s from the timings
 
 
 def test_plot_data_for_dvc_plots(project):
@@ -155,7 +161,8 @@ def test_required_section_missing_stops_before_writing(project):
     with pytest.raises(InputError, match="verify"):
         build_report(cfg, root, root / "params.yaml")
     assert not (root / cfg.report.output).exists()
-    assert not (root / "metrics/pipeline.json").exists()
+    assert not (root / "metrics/timings/pipeline.json").exists()
+    assert not list(root.rglob(".gla-staging"))
 
 
 def test_a_broken_figure_is_refused(project):
@@ -178,13 +185,14 @@ def test_lookup_follows_dicts_and_list_indices():
 
 def controllers_metrics(cfg) -> dict:
     """A ``metrics/controllers.json`` with every key the configured table shows, for two controllers."""
-    keys = {k for c in cfg.report.controller_table.columns for k in c["keys"]}
+    keys = {k for c in cfg.report.controller_table.columns for k in (c.get("keys") or [])}
     entry = {k: 1.5 for k in keys} | {"kind": "sac", "family": "sac", "actuator_set": "flap4",
                                       "design_effort": "SAC training loop", "closed_loop_stable_30ms": True,
-                                      "gain_margin_db_50ms": None}
-    return {"controllers": {"static_flap4": entry | {"kind": "baseline", "family": "static_gain",
-                                                     "design_effort": "synthesis"},
-                            "flap4": entry},
+                                      "gain_margin_db_50ms": None,
+                                      "design_source": "metrics/timings/train_flap4.json:train_wall_s"}
+    static = entry | {"kind": "baseline", "family": "static_gain", "design_effort": "synthesis",
+                      "design_source": "metrics/timings/baselines.json:controllers.static_flap4.design_wall_time_s"}
+    return {"controllers": {"static_flap4": static, "flap4": entry},
             "controller_order": ["flap4", "static_flap4"],
             "figures": ["controllers/chirp_attenuation_30ms.png", "controllers/tunnel_sweep.png"]}
 
@@ -194,12 +202,14 @@ def test_controller_table_has_a_row_per_controller_and_the_check_sees_gaps(proje
     cfg = load_params(root / "params.yaml")
     payload = controllers_metrics(cfg)
     write_json(root / "metrics/controllers.json", payload)
+    write_json(root / "metrics/timings/baselines.json", {"controllers": {"static_flap4": {"design_wall_time_s": 0.25}}})
     for figure in payload["figures"]:
         tiny_png(root / "plots" / figure, 1.0)
     _, _, parser = render(root)
     assert list(parser.controller_rows) == ["flap4", "static_flap4"]          # controller_order, SAC first
     flap4 = parser.controller_rows["flap4"]
     assert flap4[:4] == ["flap4", "sac", "sac", "flap4"]
+    assert "590" in flap4 and "0.25" in parser.controller_rows["static_flap4"]  # design effort from the timings
     assert "yes / 1.5 / 1.5" in flap4                                          # stable 30 / 40 / 50 m/s
     assert "1.5 / 1.5 / none" in flap4                                         # a margin without a crossing
     html_text = (root / cfg.report.output).read_text()
@@ -219,6 +229,7 @@ def test_controller_table_cells_of_absent_keys_are_missing_and_flagged(project):
     payload = controllers_metrics(cfg)
     del payload["controllers"]["static_flap4"]["tunnel_wrbm_reduction_pct_8p6hz_2gen"]
     write_json(root / "metrics/controllers.json", payload)
+    write_json(root / "metrics/timings/baselines.json", {"controllers": {"static_flap4": {"design_wall_time_s": 0.25}}})
     for figure in payload["figures"]:
         tiny_png(root / "plots" / figure, 1.0)
     _, _, parser = render(root)

@@ -34,8 +34,11 @@ def test_short_training_logs_to_mlflow_and_exports(tmp_path, monkeypatch):
     written = json.loads((tmp_path / "metrics" / "train_flap4.json").read_text())
     assert written["wrbm_reduction_pct_8p6hz"] == pytest.approx(metrics["wrbm_reduction_pct_8p6hz"])
     for key in ("wrbm_reduction_pct_8p6hz", "chirp_max_attenuation_db", "chirp_max_attenuation_hz",
-                "train_wall_s", "env_steps", "gradient_updates", "episodes"):
+                "env_steps", "gradient_updates", "episodes"):
         assert key in written
+    assert not [key for key in written if "wall" in key]                 # wall times are not results
+    timings = json.loads((tmp_path / "metrics" / "timings" / "train_flap4.json").read_text())
+    assert 0 < timings["train_wall_s"] <= timings["stage_wall_s"] and timings["stage"] == "train@flap4"
     assert written["env_steps"] == 8 * 500
     assert written["episodes"] == pytest.approx(8.0)
     assert written["gradient_updates"] > 0
@@ -48,6 +51,8 @@ def test_short_training_logs_to_mlflow_and_exports(tmp_path, monkeypatch):
     assert len(runs) == 1
     run = runs[0]
     assert run.data.params["train.sac.gamma"] == "0.9999"
+    assert run.info.status == "FINISHED" and run.data.tags["gla.pid"].isdigit()
+    assert run.data.metrics["train_wall_s"] == pytest.approx(timings["train_wall_s"], abs=1e-3)
     client = mlflow.MlflowClient()
     episode_rewards = client.get_metric_history(run.info.run_id, "episode_reward")
     assert len(episode_rewards) >= 1

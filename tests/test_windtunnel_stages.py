@@ -48,7 +48,8 @@ def test_campaign_has_the_paper_test_matrix_and_says_synthetic(project):
     campaign = read_campaign(root / "campaign" / "campaign.nc", strict=True)
     assert campaign.attrs["source"] == "synthetic"
     stage_metrics = json.loads((root / "metrics" / "windtunnel.json").read_text())
-    assert stage_metrics["runs"] == len(campaign.runs) and stage_metrics["stage_wall_s"] > 0
+    assert stage_metrics["runs"] == len(campaign.runs) and "stage_wall_s" not in stage_metrics
+    assert json.loads((root / "metrics" / "timings" / "windtunnel.json").read_text())["stage_wall_s"] > 0
     perturbations = json.loads(campaign.attrs["perturbations"])
     assert perturbations["stiffness_scale"] == cfg.windtunnel.truth.structure.stiffness_scale
     assert 0 < perturbations["spanwise_gust_factor"] < 1

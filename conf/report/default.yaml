@@ -11,7 +11,7 @@ sections:
   - {key: identify, title: "Actuator identification", paper: "Sec. 2.4, Fig. 2", plots: identify,
      metrics: [actuators.json], required: true}
   - {key: train, title: "SAC training", paper: "Sec. 3, Figs. 5-6", plots: train,
-     metrics: ["train_*.json", policy_latency.json], required: true}
+     metrics: ["train_*.json", timings/policy_latency.json], required: true}
   - {key: verify, title: "Nonlinear verification", paper: "Sec. 4, Figs. 8-11, 15", plots: verify,
      metrics: [verify.json], required: true}
   - {key: compare, title: "Wind-tunnel comparison", paper: "Sec. 4.3, Figs. 12-14", plots: compare,
@@ -51,7 +51,7 @@ controller_table:
     - {label: "gain margin 30 / 40 / 50 m/s", unit: "dB", keys: [gain_margin_db_30ms, gain_margin_db_40ms, gain_margin_db_50ms]}
     - {label: "phase margin 30 / 40 / 50 m/s", unit: "deg",
        keys: [phase_margin_deg_30ms, phase_margin_deg_40ms, phase_margin_deg_50ms]}
-    - {label: "design effort", unit: "s", keys: [design_wall_s]}
+    - {label: "design effort", unit: "s", referenced_by: design_source}   # a wall time in metrics/timings/
     - {label: "design effort measures", keys: [design_effort]}
 
 # Headline table: the paper's published values (quoted as text) next to this run's metrics
@@ -124,13 +124,7 @@ headline:
     unit: "h"
     scale: 2.777777777777778e-4     # seconds -> hours
     sources:
-      - {label: "flap4", metric: "train_flap4.json:train_wall_s"}
-      - {label: "flaps34", metric: "train_flaps34.json:train_wall_s"}
-      - {label: "flaps234", metric: "train_flaps234.json:train_wall_s"}
-      - {label: "flaps1234", metric: "train_flaps1234.json:train_wall_s"}
-
-# Keys, tried in order, under which a stage's own metrics file records how long it ran (metrics/pipeline.json).
-wall_time_keys:
-  - {key: stage_wall_s.total_s, note: "whole stage"}
-  - {key: stage_wall_s, note: "whole stage"}
-  - {key: train_wall_s, note: "SAC training loop only (export and evaluation not included)"}
+      - {label: "flap4", metric: "timings/train_flap4.json:train_wall_s"}
+      - {label: "flaps34", metric: "timings/train_flaps34.json:train_wall_s"}
+      - {label: "flaps234", metric: "timings/train_flaps234.json:train_wall_s"}
+      - {label: "flaps1234", metric: "timings/train_flaps1234.json:train_wall_s"}

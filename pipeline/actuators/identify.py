@@ -10,12 +10,13 @@ of :mod:`pipeline.actuators.rig_format`) and writes
 - ``<paths.metrics>/actuators.json``: identified values, and for synthetic data true values and errors;
 - ``<paths.plots>/identify/<flap>.png``: one Fig. 2-style figure per flap.
 
-Every file is read and identified before anything is written, so bad rig data leaves all outputs untouched.
+Every file is read and identified before anything is written, and the outputs appear together
+(:class:`~pipeline.io.stage.Stage`), so bad rig data leaves all outputs untouched. Wall time:
+``<paths.metrics>/timings/identify.json``.
 """
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +26,7 @@ from pipeline.actuators.identify_outputs import accuracy_metrics, fit_datasets, 
 from pipeline.actuators.rig_format import RigRecord, read_rig_record
 from pipeline.config import config_hash, load_params
 from pipeline.io.atomic import write_json
+from pipeline.io.stage import Stage, stage_main
 
 
 def identify_campaign(rig_dir: str | Path, flaps: list[str], identify_cfg: Any
@@ -44,7 +46,19 @@ def campaign_source(records: list[RigRecord]) -> str:
 
 def run(cfg: Any) -> dict[str, Any]:
     """Run the stage for a composed config; returns the metrics it wrote."""
-    start = time.perf_counter()
+    metrics_dir = Path(cfg.paths.metrics)
+    plots = Path(cfg.paths.plots) / "identify"
+    with Stage("identify", dirs=[cfg.paths.actuators, plots], files=[metrics_dir / "actuators.json"],
+               timings_dir=metrics_dir / "timings") as stage:
+        metrics = _run(cfg, stage, plots, metrics_dir / "actuators.json")
+    for flap, entry in metrics.items():
+        summary = ", ".join(f"{label} {value['identified']:.5g}" for label, value in entry.items()
+                            if isinstance(value, dict))
+        print(f"{flap}: {summary}")
+    return metrics
+
+
+def _run(cfg: Any, stage: Stage, plots: Path, metrics_file: Path) -> dict[str, Any]:
     flaps = list(cfg.actuators.flaps)
     results = identify_campaign(cfg.paths.rig, flaps, cfg.identify)
     records = [record for record, _ in results]
@@ -56,25 +70,19 @@ def run(cfg: Any) -> dict[str, Any]:
     fits = {record.flap: fit_datasets(record, result, sensor) for record, result in results}
     metrics = {record.flap: accuracy_metrics(result, record.truth, cfg.identify.acceptance)
                for record, result in results}
-    out_dir = Path(cfg.paths.actuators)
+    out_dir = stage.out(cfg.paths.actuators)
     write_identified_params(out_dir / "identified.json",
                             {result.flap: dict(result.params, **result.diagnostics) for _, result in results},
                             source=source, extra={"provenance": provenance})
     write_fits(out_dir / "fits.nc", fits, {key: str(value) for key, value in provenance.items()})
-    write_json(Path(cfg.paths.metrics) / "actuators.json",
-               {"source": source, "flaps": metrics, "stage_wall_s": round(time.perf_counter() - start, 3)})
+    write_json(stage.out(metrics_file), {"source": source, "flaps": metrics})
     for record, result in results:
-        plot_identification(record, result, fits[record.flap], Path(cfg.paths.plots) / "identify" /
-                            f"{record.flap}.png")
-    for flap, entry in metrics.items():
-        summary = ", ".join(f"{label} {value['identified']:.5g}" for label, value in entry.items()
-                            if isinstance(value, dict))
-        print(f"{flap}: {summary}")
+        plot_identification(record, result, fits[record.flap], stage.out(plots) / f"{record.flap}.png")
     return metrics
 
 
 def main() -> None:
-    run(load_params())
+    stage_main("identify", lambda: run(load_params()))
 
 
 if __name__ == "__main__":

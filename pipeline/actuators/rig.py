@@ -5,13 +5,13 @@
 Reads ``params.yaml`` (groups ``actuators`` for the nominal Table 1 values, ``rig`` for spreads, sensors and test
 definitions) and writes ``<paths.rig>/<flap>.nc`` in the rig-data format of :mod:`pipeline.actuators.rig_format`
 with ``source = synthetic`` and the true parameters as ``truth_*`` attributes, and ``<paths.metrics>/rig.json``
-(what was recorded and the stage wall time). Real rig data replaces these files.
+(what was recorded), all together (:class:`~pipeline.io.stage.Stage`; wall time in
+``<paths.metrics>/timings/rig.json``). Real rig data replaces these files.
 """
 
 from __future__ import annotations
 
 import math
-import time
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +22,7 @@ from pipeline.actuators.rig_format import RigRecord, RigTest, write_rig_record
 from pipeline.actuators.rig_tests import TEST_TYPES, TestCommand, all_test_commands
 from pipeline.config import config_hash, load_params
 from pipeline.io.atomic import write_json
+from pipeline.io.stage import Stage, stage_main
 
 
 def sample_true_parameters(actuators_cfg: Any, spread_cfg: Any, n_flaps: int, sample_rate_hz: float,
@@ -83,26 +84,29 @@ def simulate_campaign(actuators_cfg: Any, rig_cfg: Any, flaps: list[str]) -> lis
 
 def run(cfg: Any) -> list[Path]:
     """Run the stage for a composed config; returns the rig-data files written."""
-    start = time.perf_counter()
-    records = simulate_campaign(cfg.actuators, cfg.rig, list(cfg.actuators.flaps))
-    provenance = {"config_hash": config_hash({"actuators": cfg.actuators, "rig": cfg.rig}),
-                  "created_by": "pipeline.actuators.rig"}
-    written = []
-    for record in records:
-        record.attrs = provenance
-        written.append(Path(cfg.paths.rig) / f"{record.flap}.nc")
-        write_rig_record(record, written[-1])
-        print(f"wrote {written[-1]}")
-    first = records[0].tests
-    write_json(Path(cfg.paths.metrics) / "rig.json", {
-        "flaps": [record.flap for record in records], "tests": list(first),
-        "samples_per_flap": int(sum(test.time.size for test in first.values())),
-        "sample_rate_hz": float(records[0].sample_rate_hz), "stage_wall_s": round(time.perf_counter() - start, 3)})
+    metrics_dir = Path(cfg.paths.metrics)
+    with Stage("rig", dirs=[cfg.paths.rig], files=[metrics_dir / "rig.json"],
+               timings_dir=metrics_dir / "timings") as stage:
+        records = simulate_campaign(cfg.actuators, cfg.rig, list(cfg.actuators.flaps))
+        provenance = {"config_hash": config_hash({"actuators": cfg.actuators, "rig": cfg.rig}),
+                      "created_by": "pipeline.actuators.rig"}
+        written = []
+        for record in records:
+            record.attrs = provenance
+            written.append(Path(cfg.paths.rig) / f"{record.flap}.nc")
+            write_rig_record(record, stage.out(written[-1]))
+        first = records[0].tests
+        write_json(stage.out(metrics_dir / "rig.json"), {
+            "flaps": [record.flap for record in records], "tests": list(first),
+            "samples_per_flap": int(sum(test.time.size for test in first.values())),
+            "sample_rate_hz": float(records[0].sample_rate_hz)})
+    for path in written:
+        print(f"wrote {path}")
     return written
 
 
 def main() -> None:
-    run(load_params())
+    stage_main("rig", lambda: run(load_params()))
 
 
 if __name__ == "__main__":

@@ -3,9 +3,11 @@
 A :class:`ComparedController` is a controller (:class:`~pipeline.control.controller.Controller`, loaded with
 :func:`~pipeline.control.controller.load_controller` whatever its file kind) with what the table needs beside
 its behaviour: ``kind`` (``sac`` or ``baseline``), ``family`` (``sac``, ``static_gain``, ``damper``, ``lqg``),
-the actuator set, the file it came from and the design effort -- the wall time of the SAC training loop
-(``train_wall_s`` of ``metrics/train_<set>.json``) or of the baseline's synthesis (``design.wall_time_s`` of
-``metrics/baselines.json``, the baselines stage's list of its controllers).
+the actuator set, the file it came from and where its design effort is recorded -- the wall time of the SAC
+training loop (``train_wall_s`` of ``metrics/timings/train_<set>.json``) or of the baseline's synthesis
+(``controllers.<name>.design_wall_time_s`` of ``metrics/timings/baselines.json``). Wall times are timings,
+not results: the comparison names the file and key (``design_source``) and does not read them, so a rerun
+with the same results gives the same comparison (the report reads them).
 """
 
 from __future__ import annotations
@@ -22,8 +24,8 @@ SAC, BASELINE = "sac", "baseline"
 
 @dataclass(frozen=True)
 class ComparedController:
-    """One controller of the comparison and its provenance. ``design_wall_s`` [s]; ``design_source`` names
-    the metrics file and key it was read from."""
+    """One controller of the comparison and its provenance. ``design_source``: ``<timings file>:<key>`` of the
+    wall time [s] that ``design_effort`` describes."""
 
     name: str
     kind: str              # "sac" | "baseline"
@@ -31,8 +33,7 @@ class ComparedController:
     actuator_set: str
     controller: Controller
     file: str
-    design_wall_s: float
-    design_effort: str     # what design_wall_s measures
+    design_effort: str     # what the wall time at design_source measures
     design_source: str
 
     @property
@@ -46,34 +47,24 @@ def _read_json(path: Path) -> dict:
     return load_metrics_file(path)
 
 
-def _number(path: Path, payload: dict, dotted: str) -> float:
-    node = payload
-    for part in dotted.split("."):
-        if not isinstance(node, dict) or part not in node:
-            raise InputError(path, dotted, "a number", "missing")
-        node = node[part]
-    if isinstance(node, bool) or not isinstance(node, (int, float)):
-        raise InputError(path, dotted, "a number", repr(node))
-    return float(node)
-
-
-def sac_policies(sets, policies_dir: Path, policy_file: str, metrics_dir: Path) -> list[ComparedController]:
-    """The exported SAC actors ``<policies_dir>/<set>/<policy_file>`` with the training time of each."""
+def sac_policies(sets, policies_dir: Path, policy_file: str, timings_dir: Path) -> list[ComparedController]:
+    """The exported SAC actors ``<policies_dir>/<set>/<policy_file>``, each with where its training time is."""
     out = []
     for name in sets:
         path = Path(policies_dir) / str(name) / policy_file
-        train_metrics = Path(metrics_dir) / f"train_{name}.json"
-        wall = _number(train_metrics, _read_json(train_metrics), "train_wall_s")
         out.append(ComparedController(
             name=str(name), kind=SAC, family=SAC, actuator_set=str(name), controller=load_controller(path),
-            file=str(path), design_wall_s=wall, design_effort="SAC training loop",
-            design_source=f"{train_metrics}:train_wall_s"))
+            file=str(path), design_effort="SAC training loop",
+            design_source=f"{Path(timings_dir) / f'train_{name}.json'}:train_wall_s"))
     return out
 
 
-def baselines(metrics_file: Path, root: Path) -> list[ComparedController]:
+def baselines(metrics_file: Path, root: Path, timings_file: Path | None = None) -> list[ComparedController]:
     """Every controller listed in the baselines stage's metrics (``controllers.<name>``: ``family``,
-    ``actuator_set``, ``controller_file`` relative to ``root``, ``design.wall_time_s``)."""
+    ``actuator_set``, ``controller_file`` relative to ``root``), each with where its synthesis time is in
+    ``timings_file`` (default ``timings/baselines.json`` beside the metrics file)."""
+    if timings_file is None:
+        timings_file = Path(metrics_file).parent / "timings" / "baselines.json"
     payload = _read_json(Path(metrics_file))
     listed = payload.get("controllers")
     if not isinstance(listed, dict) or not listed:
@@ -84,11 +75,10 @@ def baselines(metrics_file: Path, root: Path) -> list[ComparedController]:
             if not isinstance(entry.get(key), str):
                 raise InputError(metrics_file, f"controllers.{name}.{key}", "a string", repr(entry.get(key)))
         path = Path(root) / entry["controller_file"]
-        wall = _number(Path(metrics_file), payload, f"controllers.{name}.design.wall_time_s")
         out.append(ComparedController(
             name=str(name), kind=BASELINE, family=entry["family"], actuator_set=entry["actuator_set"],
-            controller=load_controller(path), file=str(path), design_wall_s=wall, design_effort="synthesis",
-            design_source=f"{metrics_file}:controllers.{name}.design.wall_time_s"))
+            controller=load_controller(path), file=str(path), design_effort="synthesis",
+            design_source=f"{timings_file}:controllers.{name}.design_wall_time_s"))
     return out
 
 
@@ -97,8 +87,9 @@ def compared_controllers(cfg, root: Path) -> list[ComparedController]:
     be unique because they label the table rows and the MLflow runs."""
     c = cfg.controllers
     metrics_dir = Path(root) / cfg.paths.metrics
-    found = (sac_policies(list(c.sac_sets), Path(root) / cfg.paths.policies, str(c.policy_file), metrics_dir)
-             + baselines(metrics_dir / str(c.baselines_metrics), Path(root)))
+    timings_dir = metrics_dir / "timings"
+    found = (sac_policies(list(c.sac_sets), Path(root) / cfg.paths.policies, str(c.policy_file), timings_dir)
+             + baselines(metrics_dir / str(c.baselines_metrics), Path(root), timings_dir / "baselines.json"))
     names = [entry.name for entry in found]
     duplicated = sorted({n for n in names if names.count(n) > 1})
     if duplicated:

@@ -13,11 +13,13 @@ baselines with ``metrics/baselines.json`` (their list and synthesis time). Every
   and two generators on the nonlinear and the linear plant, the chirp at every airspeed, 1-cos gusts, calm air);
 - the virtual wind tunnel's harmonic sweeps (:mod:`.tunnel`).
 
-Writes ``metrics/controllers.json`` (one entry per controller, plus the figures written and the stage time),
+Writes, all together or none (:class:`~pipeline.io.stage.Stage`), ``metrics/controllers.json`` (one entry per
+controller, plus the figures written),
 ``<controllers.data_dir>/table.nc`` (the table, ``controller`` dimension), ``chirp_spectra.nc``,
 ``one_minus_cos.nc``, ``tunnel_sweeps.nc`` (the data behind the overlays), the figures under
 ``plots/controllers/`` and one MLflow run per controller in ``controllers.mlflow_experiment`` (tags ``kind``,
-``family``, ``actuator_set``).
+``family``, ``actuator_set``). Wall times (the stage and its parts) go to ``metrics/timings/controllers.json``;
+each controller's design effort is named by ``design_source`` (a timings file and key) and read by the report.
 """
 
 from __future__ import annotations
@@ -25,7 +27,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import time
 from pathlib import Path
 
 from threadpoolctl import threadpool_limits
@@ -40,6 +41,7 @@ from pipeline.config import REPO_ROOT, config_hash, load_params
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.io.atomic import write_json, write_netcdf
 from pipeline.io.errors import ConfigError
+from pipeline.io.stage import Stage, stage_main
 from pipeline.verification.verify import finite_or_none
 
 FIGURES = {"chirp": "chirp_attenuation_{airspeed}ms.png", "reduction": "wrbm_reduction_by_scenario.png",
@@ -66,7 +68,7 @@ def controller_entry(c: ComparedController, root: Path, linear: dict, simulated:
     file = Path(c.file)
     shown = file.relative_to(root) if file.is_absolute() and file.is_relative_to(root) else file
     entry = {"kind": c.kind, "family": c.family, "actuator_set": c.actuator_set, "flaps": list(c.flaps),
-             "controller_file": str(shown), "design_wall_s": c.design_wall_s, "design_effort": c.design_effort,
+             "controller_file": str(shown), "design_effort": c.design_effort,
              "design_source": str(c.design_source).replace(f"{root}/", ""),
              "linearisation": linear["linearisation"], **linear["summary"], **simulated, **tunnel,
              "linear_analysis": linear["airspeeds"]}
@@ -95,9 +97,11 @@ def log_to_mlflow(cfg, root: Path, entries: dict, controllers: list[ComparedCont
 
     use_experiment(tracking_uri(cfg, root), str(cfg.controllers.mlflow_experiment),
                    root / str(cfg.train.mlflow_artifacts))
+    from pipeline.control.tracking import start_run
+
     for c in controllers:
         entry = entries[c.name]
-        with mlflow.start_run(run_name=c.name):
+        with start_run(c.name):
             mlflow.set_tags({"stage": "controllers", "kind": c.kind, "family": c.family,
                              "actuator_set": c.actuator_set})
             mlflow.log_params({"kind": c.kind, "family": c.family, "actuator_set": c.actuator_set,
@@ -118,45 +122,50 @@ def log_to_mlflow(cfg, root: Path, entries: dict, controllers: list[ComparedCont
 
 def run_stage(cfg, root: Path = REPO_ROOT, use_mlflow: bool = True) -> dict:
     """Run every controller through every scenario and write the outputs; returns the metrics written."""
-    start = time.perf_counter()
     root = Path(root)
+    data_dir, plots = root / cfg.controllers.data_dir, root / cfg.paths.plots / "controllers"
+    metrics_file = root / cfg.paths.metrics / "controllers.json"
+    with Stage("controllers", dirs=[data_dir, plots], files=[metrics_file],
+               timings_dir=root / cfg.paths.metrics / "timings") as stage:
+        return _run_stage(cfg, root, use_mlflow, stage, data_dir, plots, metrics_file)
+
+
+def _run_stage(cfg, root: Path, use_mlflow: bool, stage: Stage, data_dir: Path, plots: Path,
+               metrics_file: Path) -> dict:
     _check_config(cfg)
     controllers = compared_controllers(cfg, root)
     models = {float(u): load_ase_model(model_path(root / cfg.paths.models, float(u))) for u in cfg.flow.airspeeds_ms}
     by_name = {c.name: c.controller for c in controllers}
     kinds = [c.kind for c in controllers]
     reference_hz = float(cfg.gust.reference_frequency_hz)
-    wall = {}
 
     from pipeline.control.baselines.design import first_bending_frequency, settings_from_config
     from pipeline.verification.plant import verification_plant
 
     identified = root / cfg.paths.actuators / str(cfg.verify.identified_file)
     with threadpool_limits(1):  # small products: a second BLAS thread on a shared machine only slows them down
-        t0 = time.perf_counter()
-        settings = settings_from_config(cfg)
-        first_mode = first_bending_frequency(models[float(cfg.flow.airspeed_ms)], settings.first_mode_band_hz)
-        linear = {c.name: linear_checks(c.controller, models, settings, first_mode, cfg.gust, cfg.verify.stability)
-                  for c in controllers}
-        wall["linear_checks_s"] = time.perf_counter() - t0
+        with stage.timed("linear_checks_s"):
+            settings = settings_from_config(cfg)
+            first_mode = first_bending_frequency(models[float(cfg.flow.airspeed_ms)], settings.first_mode_band_hz)
+            linear = {c.name: linear_checks(c.controller, models, settings, first_mode, cfg.gust,
+                                            cfg.verify.stability)
+                      for c in controllers}
 
-        t0 = time.perf_counter()
-        simulated, datasets = simulated_scenarios(by_name, models, lambda: verification_plant(cfg, identified), cfg)
-        wall["simulations_s"] = time.perf_counter() - t0
+        with stage.timed("simulations_s"):
+            simulated, datasets = simulated_scenarios(by_name, models, lambda: verification_plant(cfg, identified),
+                                                      cfg)
 
-        t0 = time.perf_counter()
-        tunnel, perturbations = tunnel_from_config(cfg, models[float(cfg.windtunnel.airspeed_ms)],
-                                                   root / cfg.paths.raw_matrices)
-        tunnel_ds, tunnel_metrics = tunnel_sweeps(tunnel, by_name, cfg.controllers.tunnel,
-                                                  float(cfg.controllers.tunnel.transient_s), reference_hz)
-        wall["tunnel_s"] = time.perf_counter() - t0
+        with stage.timed("tunnel_s"):
+            tunnel, perturbations = tunnel_from_config(cfg, models[float(cfg.windtunnel.airspeed_ms)],
+                                                       root / cfg.paths.raw_matrices)
+            tunnel_ds, tunnel_metrics = tunnel_sweeps(tunnel, by_name, cfg.controllers.tunnel,
+                                                      float(cfg.controllers.tunnel.transient_s), reference_hz)
 
     entries = {c.name: controller_entry(c, root, linear[c.name], simulated[c.name], tunnel_metrics[c.name])
                for c in controllers}
     gradient_keys = [f"H{float(h):g}m" for h in cfg.gust.one_minus_cos.gradients_m]
     table = comparison_table(entries, sorted(models), gradient_keys, reference_hz)
     attrs = _provenance(cfg, root, controllers, perturbations)
-    data_dir = root / cfg.controllers.data_dir
     outputs = {"table": table, "chirp": datasets["chirp"], "one_minus_cos": datasets["one_minus_cos"],
                "tunnel": tunnel_ds}
     for key, ds in outputs.items():
@@ -164,30 +173,27 @@ def run_stage(cfg, root: Path = REPO_ROOT, use_mlflow: bool = True) -> dict:
         ds.attrs = {**ds.attrs, **attrs, "content": key}
         for var in ds.data_vars:
             ds[var].encoding.update({"zlib": True, "complevel": 4})
-        write_netcdf(ds, data_dir / DATA_FILES[key])
+        write_netcdf(ds, stage.out(data_dir / DATA_FILES[key]))
 
-    plots = root / cfg.paths.plots / "controllers"
     nominal = float(cfg.flow.airspeed_ms)
     written = {key: plots / name.format(airspeed=f"{nominal:g}") for key, name in FIGURES.items()}
-    figures.chirp_attenuation_overlay(datasets["chirp"], kinds, nominal, written["chirp"])
-    figures.reduction_bars(table, written["reduction"])
+    figures.chirp_attenuation_overlay(datasets["chirp"], kinds, nominal, stage.out(written["chirp"]))
+    figures.reduction_bars(table, stage.out(written["reduction"]))
     figures.one_minus_cos_overlay(datasets["one_minus_cos"], kinds,
-                                  float(cfg.controllers.one_minus_cos_plot_gradient_m), written["one_minus_cos"])
-    figures.tunnel_sweep_overlay(tunnel_ds, kinds, written["tunnel"])
+                                  float(cfg.controllers.one_minus_cos_plot_gradient_m),
+                                  stage.out(written["one_minus_cos"]))
+    figures.tunnel_sweep_overlay(tunnel_ds, kinds, stage.out(written["tunnel"]))
     if use_mlflow:
-        t0 = time.perf_counter()
-        log_to_mlflow(cfg, root, entries, controllers)
-        wall["mlflow_s"] = time.perf_counter() - t0
+        with stage.timed("mlflow_s"):
+            log_to_mlflow(cfg, root, entries, controllers)
 
     summary = {"reference_frequency_hz": reference_hz, "airspeeds_ms": sorted(models),
                "tunnel_airspeed_ms": float(cfg.windtunnel.airspeed_ms),
                "controllers": entries,
                "controller_order": [c.name for c in controllers],   # SAC first (the JSON keys come out sorted)
                "figures": sorted(str(p.relative_to(root / cfg.paths.plots)) for p in written.values()),
-               "data_files": sorted(str(Path(cfg.controllers.data_dir) / f) for f in DATA_FILES.values()),
-               "stage_wall_s": {**{k: round(v, 3) for k, v in wall.items()},
-                                "total_s": round(time.perf_counter() - start, 3)}}
-    write_json(root / cfg.paths.metrics / "controllers.json", summary)  # last: covers the whole stage
+               "data_files": sorted(str(Path(cfg.controllers.data_dir) / f) for f in DATA_FILES.values())}
+    write_json(stage.out(metrics_file), summary)
     return summary
 
 
@@ -195,7 +201,7 @@ def print_table(summary: dict) -> None:
     """A short text version of the table on stdout."""
     tag = f"{summary['reference_frequency_hz']:g}".replace(".", "p") + "hz"
     print(f"{'controller':24s} {'kind':8s} {'lin1':>6s} {'nl1':>6s} {'nl2':>6s} {'wt1':>6s} {'wt2':>6s} "
-          f"{'att30':>6s} {'amp50':>6s} {'stable':>6s} {'design_s':>9s}")
+          f"{'att30':>6s} {'amp50':>6s} {'stable':>6s}")
 
     def fmt(v, width=6):
         return f"{v:{width}.1f}" if isinstance(v, (int, float)) else f"{'-':>{width}s}"
@@ -206,15 +212,14 @@ def print_table(summary: dict) -> None:
               f"{fmt(e.get(f'tunnel_wrbm_reduction_pct_{tag}_1gen'))} "
               f"{fmt(e.get(f'tunnel_wrbm_reduction_pct_{tag}_2gen'))} "
               f"{fmt(e.get('chirp_max_attenuation_db_30ms'))} {fmt(e.get('chirp_max_amplification_db_50ms'))} "
-              f"{str(e['closed_loop_stable_all_airspeeds']):>6s} {fmt(e['design_wall_s'], 9)}")
-    print(f"stage wall time {summary['stage_wall_s']}")
+              f"{str(e['closed_loop_stable_all_airspeeds']):>6s}")
 
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--no-mlflow", action="store_true", help="skip MLflow logging")
     args = parser.parse_args(argv)
-    print_table(run_stage(load_params(), REPO_ROOT, use_mlflow=not args.no_mlflow))
+    print_table(stage_main("controllers", lambda: run_stage(load_params(), REPO_ROOT, use_mlflow=not args.no_mlflow)))
 
 
 if __name__ == "__main__":

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-ATTRIBUTES = ("kind", "family", "actuator_set", "design_effort")
+ATTRIBUTES = ("kind", "family", "actuator_set", "design_effort", "design_source")
 
 
 def reduction_cases(reference_hz: float) -> dict[str, str]:
@@ -81,8 +81,6 @@ def comparison_table(entries: dict[str, dict], airspeeds, gradient_keys, referen
                                      [[_value(entries[n], f"calm_air_flap_std_deg_{p}")
                                        for p in ("linear", "nonlinear")] for n in names], "deg",
                                      "largest standard deviation of a flap deflection in calm air"),
-        "design_wall_s": var(("controller",), [_value(entries[n], "design_wall_s") for n in names], "s",
-                             "design effort: SAC training loop or baseline synthesis wall time"),
     }
     coords = {"controller": ("controller", names, {"units": "1"}),
               "case": ("case", list(cases), {"units": "1", "description": "plant and generator count"}),

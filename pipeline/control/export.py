@@ -10,6 +10,7 @@ holding the layer weights; :class:`SACNumpyActor` implements the ``Controller`` 
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -105,6 +106,29 @@ def torchscript_actor(layers: list[tuple[np.ndarray, np.ndarray]], observation_s
     import torch as th
     from torch import nn
 
+    Linear, DeterministicActor = _torchscript_classes()
+    modules: list[nn.Module] = []
+    for i, (W, b) in enumerate(layers):
+        linear = Linear(W.shape[0], W.shape[1])
+        with th.no_grad():
+            linear.weight.copy_(th.as_tensor(W.T, dtype=th.float32))
+            linear.bias.copy_(th.as_tensor(b, dtype=th.float32))
+        modules += [linear] if i == len(layers) - 1 else [linear, nn.ReLU()]
+    module = DeterministicActor(nn.Sequential(*modules),
+                                th.as_tensor(np.asarray(observation_scale), dtype=th.float64),
+                                float(max_deflection))
+    return th.jit.script(module.eval())
+
+
+@functools.lru_cache(maxsize=None)
+def _torchscript_classes():
+    """The module classes of the scripted actor, created once per process (torch is imported only when an actor
+    is exported): TorchScript gives a class it has compiled before under another Python class object a mangled
+    name (``___torch_mangle_N``), so classes defined anew in every call made a second export in the same process
+    differ in bytes from the first."""
+    import torch as th
+    from torch import nn
+
     class Linear(nn.Linear):
         # nn.Linear's TorchScript constants are written in set order, which follows Python's per-process string
         # hashing: without them (plain int attributes) the saved code is the same in every process.
@@ -122,17 +146,7 @@ def torchscript_actor(layers: list[tuple[np.ndarray, np.ndarray]], observation_s
             normalised = (obs.to(th.float64) / self.scale).to(th.float32)
             return th.tanh(self.network(normalised)).to(th.float64) * self.max_deflection
 
-    modules: list[nn.Module] = []
-    for i, (W, b) in enumerate(layers):
-        linear = Linear(W.shape[0], W.shape[1])
-        with th.no_grad():
-            linear.weight.copy_(th.as_tensor(W.T, dtype=th.float32))
-            linear.bias.copy_(th.as_tensor(b, dtype=th.float32))
-        modules += [linear] if i == len(layers) - 1 else [linear, nn.ReLU()]
-    module = DeterministicActor(nn.Sequential(*modules),
-                                th.as_tensor(np.asarray(observation_scale), dtype=th.float64),
-                                float(max_deflection))
-    return th.jit.script(module.eval())
+    return Linear, DeterministicActor
 
 
 def save_torchscript(module, path: str | Path) -> None:
@@ -168,6 +182,28 @@ def save_torchscript(module, path: str | Path) -> None:
 _ZIP_EPOCH = (1980, 1, 1, 0, 0, 0)
 
 
+# system_info.txt lines kept by save_sb3_model: the versions that decide a saved model's bytes (all pinned in
+# constraints.txt). OS (kernel version), GPU Enabled and OpenAI Gym (present or not) describe the machine.
+_SYSTEM_INFO_KEPT = ("Python", "Stable-Baselines3", "PyTorch", "Numpy", "Cloudpickle", "Gymnasium")
+
+
+def machine_independent_system_info(text: str) -> str:
+    """SB3's ``system_info.txt`` (``- Key: value`` lines) without the machine: only :data:`_SYSTEM_INFO_KEPT`,
+    Python as major.minor and torch without its build tag (``2.13.0+cpu`` and ``2.13.0+cu121`` compute the
+    same on the CPU)."""
+    kept = []
+    for line in text.splitlines():
+        key, _, value = line.removeprefix("- ").partition(": ")
+        if key not in _SYSTEM_INFO_KEPT:
+            continue
+        if key == "Python":
+            value = ".".join(value.split(".")[:2])
+        elif key == "PyTorch":
+            value = value.split("+")[0]
+        kept.append(f"- {key}: {value}")
+    return "\n".join(kept) + "\n"
+
+
 def save_sb3_model(model, path: str | Path) -> None:
     """Write an SB3 model (``model.save``) so that the same trained model gives the same bytes.
 
@@ -175,6 +211,9 @@ def save_sb3_model(model, path: str | Path) -> None:
     model has 0 and ``learn`` sets it again), the write time of its text members in the zip directory (set to
     1980-01-01 here) and, in the ``data`` member, the ``repr`` of class attributes (``<function ... at
     0x7f...>``: memory addresses; removed, SB3 loads the classes from their ``:serialized:`` entries).
+    And one machine-dependent member, ``system_info.txt``: the kernel's version string, the Python patch level,
+    whether a GPU is present and torch's build tag; it keeps only what decides the model's bytes
+    (:func:`machine_independent_system_info`). SB3 reads it only to print it (``load(print_system_info=True)``).
     Everything else (weights, optimiser states, last observations, episode buffer) follows from config and seed.
     """
     import io
@@ -191,6 +230,8 @@ def save_sb3_model(model, path: str | Path) -> None:
             payload = src.read(info)
             if info.filename == "data":
                 payload = re.sub(rb" at 0x[0-9a-fA-F]+", b"", payload)
+            elif info.filename == "system_info.txt":
+                payload = machine_independent_system_info(payload.decode()).encode()
             member = zipfile.ZipInfo(info.filename, date_time=_ZIP_EPOCH)
             member.compress_type, member.external_attr = info.compress_type, info.external_attr
             dst.writestr(member, payload)

@@ -1,8 +1,9 @@
 """Stage ``policy_latency``: time one single-observation inference of each exported actor form.
 
-Usage: ``python -m pipeline.control.latency`` -> ``<paths.metrics>/policy_latency.json`` with, per actuator set
-of ``train.actuator_sets`` that has a trained policy, the median time [us] of one call of the NumPy controller
-(physical observation in, rad out) and of the TorchScript module (one thread, no autograd); ``stage_wall_s``.
+Usage: ``python -m pipeline.control.latency`` -> ``<paths.metrics>/timings/policy_latency.json`` with, per
+actuator set of ``train.actuator_sets`` that has a trained policy, the median time [us] of one call of the NumPy
+controller (physical observation in, rad out) and of the TorchScript module (one thread, no autograd), and
+``stage_wall_s``. Latencies change from run to run and machine to machine, so they are timings, not DVC metrics.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import numpy as np
 
 from pipeline.config import REPO_ROOT, load_params
 from pipeline.control.controller import load_controller
-from pipeline.io.atomic import write_json
+from pipeline.io.stage import Stage, stage_main
 
 
 def median_call_time_us(call, n_calls: int = 2000, n_repeats: int = 7) -> float:
@@ -47,17 +48,20 @@ def actor_latency(policy_dir: Path) -> dict:
             "torchscript_us": median_call_time_us(torchscript_call, n_calls=500)}
 
 
-def main() -> None:
-    start = time.perf_counter()
-    cfg = load_params()
+def run(cfg) -> dict:
+    """Time every exported actor; returns ``{set: {numpy_us, torchscript_us}}`` (also in the timings file)."""
     results: dict = {}
-    for name in cfg.train.actuator_sets:
-        directory = REPO_ROOT / cfg.paths.policies / name
-        if (directory / "actor_numpy.npz").exists():
-            results[name] = actor_latency(directory)
-    results["stage_wall_s"] = round(time.perf_counter() - start, 3)
-    write_json(REPO_ROOT / cfg.paths.metrics / "policy_latency.json", results)
-    print(results)
+    with Stage("policy_latency", timings_dir=REPO_ROOT / cfg.paths.metrics / "timings") as stage:
+        for name in cfg.train.actuator_sets:
+            directory = REPO_ROOT / cfg.paths.policies / name
+            if (directory / "actor_numpy.npz").exists():
+                results[name] = actor_latency(directory)
+        stage.record(**results)
+    return results
+
+
+def main() -> None:
+    print(stage_main("policy_latency", lambda: run(load_params())))
 
 
 if __name__ == "__main__":

@@ -10,7 +10,12 @@ Reads ``params.yaml`` and the ASE model ``<paths.models>/ase_<train.airspeed_ms>
 - ``<paths.policies>/<set>/``: ``sac_model.zip`` (SB3), ``actor.pt`` (TorchScript, deterministic actor),
   ``actor_numpy.npz`` (controller file, kind ``sac_numpy_actor``), ``training_history.json``;
 - ``<paths.metrics>/train_<set>.json``; ``<paths.plots>/train/<set>/*.png``;
+- ``<paths.metrics>/timings/train_<set>.json``: the wall time of the stage and of the training loop
+  (``train_wall_s``), which are not results and so not in the metrics;
 - one MLflow run named ``<set>`` in experiment ``mlflow.experiment``.
+
+The files appear together or not at all (:class:`~pipeline.io.stage.Stage`): a failed or killed training
+leaves the previous policy, figures and metrics as they were; its MLflow run ends ``FAILED`` or ``KILLED``.
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ from pipeline.control.training import schedule_from_config, train_policy
 from pipeline.control.training_plots import plot_attenuation, plot_state_trajectories, plot_training_statistics
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.io.atomic import write_json
+from pipeline.io.stage import Stage, stage_main
 
 
 def policy_dir(cfg, actuator_set: str) -> Path:
@@ -70,9 +76,13 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
 
     uri = tracking.tracking_uri(cfg, REPO_ROOT)
     tracking.use_experiment(uri, str(cfg.mlflow.experiment), REPO_ROOT / str(cfg.train.mlflow_artifacts))
-    out_dir = policy_dir(cfg, actuator_set)
-    plot_dir = REPO_ROOT / cfg.paths.plots / "train" / actuator_set
-    with tracking.mlflow.start_run(run_name=actuator_set):
+    metrics_file = REPO_ROOT / cfg.paths.metrics / f"train_{actuator_set}.json"
+    with Stage(f"train@{actuator_set}", dirs=[policy_dir(cfg, actuator_set),
+                                            REPO_ROOT / cfg.paths.plots / "train" / actuator_set],
+               files=[metrics_file], timings_dir=REPO_ROOT / cfg.paths.metrics / "timings") as stage, \
+            tracking.start_run(actuator_set):
+        out_dir = stage.out(policy_dir(cfg, actuator_set))
+        plot_dir = stage.out(REPO_ROOT / cfg.paths.plots / "train" / actuator_set)
         tracking.log_config(OmegaConf.to_container(cfg, resolve=True))
         tracking.mlflow.set_tags({"actuator_set": actuator_set, "config_hash": config_hash(cfg)})
         if check_models is None:
@@ -93,11 +103,12 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
             "checkpoints": [{k: v for k, v in c.items() if np.isscalar(v)} for c in run.checkpoints]})
 
         metrics, harmonic, chirp = training_metrics(models[0], numpy_actor, cfg.gust)
-        metrics.update(actuator_set=actuator_set, train_wall_s=run.train_wall_s, env_steps=run.env_steps,
+        metrics.update(actuator_set=actuator_set, env_steps=run.env_steps,
                        gradient_updates=run.gradient_updates, episodes=run.episodes,
                        complete_episodes=len(run.history), n_envs=schedule_from_config(cfg.train).n_envs,
                        **{k: v for k, v in run.selection.items() if v is not None})
-        write_json(REPO_ROOT / cfg.paths.metrics / f"train_{actuator_set}.json", metrics)
+        write_json(stage.out(metrics_file), metrics)
+        stage.record(train_wall_s=round(run.train_wall_s, 3))
 
         title = f"SAC GLA, {actuator_set}"
         figures = [plot_training_statistics(run.history, plot_dir / "training_statistics.png", title),
@@ -105,22 +116,27 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
                    plot_attenuation(chirp, harmonic, plot_dir / "wrbm_attenuation.png", title)]
 
         tracking.mlflow.log_metrics({k: float(v) for k, v in metrics.items() if isinstance(v, (int, float))})
+        tracking.mlflow.log_metric("train_wall_s", float(run.train_wall_s))
         for path in [out_dir / "sac_model.zip", out_dir / "actor.pt", out_dir / "actor_numpy.npz"]:
             tracking.mlflow.log_artifact(str(path), artifact_path="policy")
         for path in figures:
             tracking.mlflow.log_artifact(str(path), artifact_path="figures")
         if params_file is not None and Path(params_file).exists():
             tracking.mlflow.log_artifact(str(params_file), artifact_path="config")
-    return metrics
+    return {**metrics, "train_wall_s": run.train_wall_s}
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("actuator_set", nargs="?", help="key of train.actuator_sets (default train.actuator_set)")
     args = parser.parse_args(argv)
-    cfg = load_params()
-    actuator_set = args.actuator_set or str(cfg.train.actuator_set)
-    metrics = run_stage(cfg, actuator_set, load_training_models(cfg))
+
+    def body() -> dict:
+        cfg = load_params()
+        actuator_set = args.actuator_set or str(cfg.train.actuator_set)
+        return run_stage(cfg, actuator_set, load_training_models(cfg))
+
+    metrics = stage_main(f"train@{args.actuator_set}" if args.actuator_set else "train", body)
     print({k: metrics[k] for k in ("wrbm_reduction_pct_8p6hz", "chirp_max_attenuation_db",
                                    "chirp_max_attenuation_hz", "train_wall_s") if k in metrics}, file=sys.stderr)
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -42,9 +43,32 @@ def atomic_path(target: str | os.PathLike, suffix: str | None = None) -> Iterato
 
 
 def write_json(target: str | os.PathLike, payload: Any) -> None:
-    """Write ``payload`` as indented JSON, atomically."""
+    """Write ``payload`` as indented JSON with sorted keys, atomically.
+
+    JSON has no NaN or infinity: non-finite numbers (Python or NumPy floats, also inside arrays) are written as
+    ``null``, so every reader -- DVC's metrics, ``jq``, a browser -- parses the file.
+    """
+    text = json.dumps(json_safe(payload), indent=2, sort_keys=True, allow_nan=False)
     with atomic_path(target) as tmp:
-        tmp.write_text(json.dumps(payload, indent=2, sort_keys=True, default=_json_default) + "\n")
+        tmp.write_text(text + "\n")
+
+
+def json_safe(value: Any) -> Any:
+    """``value`` with NumPy scalars and arrays as Python numbers and lists, paths as strings, tuples as lists
+    and every non-finite float as ``None``, recursively. Raises ``TypeError`` for anything else JSON cannot hold."""
+    if isinstance(value, dict):
+        return {_json_key(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, bool) or value is None or isinstance(value, (str, int)):
+        return value
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    return json_safe(_json_default(value))
+
+
+def _json_key(key: Any) -> Any:
+    return key if isinstance(key, (str, int, float, bool)) or key is None else str(json_safe(key))
 
 
 def write_text(target: str | os.PathLike, text: str) -> None:
@@ -62,6 +86,8 @@ def write_netcdf(dataset, target: str | os.PathLike) -> None:
 def _json_default(value: Any) -> Any:
     import numpy as np
 
+    if isinstance(value, (np.generic, np.ndarray)) and np.iscomplexobj(value):
+        raise TypeError(f"not JSON serialisable: complex value {value!r}")
     if isinstance(value, np.generic):
         return value.item()
     if isinstance(value, np.ndarray):

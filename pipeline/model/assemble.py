@@ -5,14 +5,14 @@ characteristics (RFA fit quality, stability over airspeed, Fig. 1) and ``metrics
 
 Reads ``paths.raw_matrices`` (ours from the ``demonstrator`` stage, or a user's own file in the same format),
 ``model``, ``flow``, ``gust``. Writes ``data/models/ase_<U>ms.nc`` per airspeed, ``data/models/aero_fit.nc``,
-``data/models/stability.nc``, ``plots/model/*.png``, ``metrics/model.json``. Input problems stop the stage before
-anything is written.
+``data/models/stability.nc``, ``plots/model/*.png``, ``metrics/model.json`` -- all together or none
+(:class:`~pipeline.io.stage.Stage`); the wall times of its parts go to ``metrics/timings/assemble.json``.
+Input problems stop the stage before anything is written.
 """
 
 from __future__ import annotations
 
 import logging
-import time
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +23,7 @@ from pipeline.io.ase_model import model_path, save_ase_model
 from pipeline.io.atomic import write_json, write_netcdf
 from pipeline.io.errors import ConfigError
 from pipeline.io.raw_matrices import load_raw_matrices
+from pipeline.io.stage import Stage, stage_main
 from pipeline.model import figures
 from pipeline.model.assembly import (aeroelastic_system_matrix, ase_state_space, fit_aerodynamics,
                                      generalised_aero_forces)
@@ -62,35 +63,40 @@ def sensor_filter_from_config(cfg_model) -> SensorFilter | None:
 
 
 def run(cfg) -> dict:
-    timings = {}
-    t0 = time.perf_counter()
-    raw = load_raw_matrices(cfg.paths.raw_matrices)
-    timings["load_s"] = time.perf_counter() - t0
+    """Run the stage for a composed config; returns the metrics written."""
+    plots = Path(cfg.paths.plots) / "model"
+    metrics_file = Path(cfg.paths.metrics) / "model.json"
+    with Stage("assemble", dirs=[cfg.paths.models, plots], files=[metrics_file],
+               timings_dir=Path(cfg.paths.metrics) / "timings") as stage:
+        return _run(cfg, stage, plots, metrics_file)
 
-    t = time.perf_counter()
-    rfa_cfg = cfg.model.rfa
-    gaf = generalised_aero_forces(raw, int(rfa_cfg.gust_groups))
-    poles = lag_poles_from_config(rfa_cfg, raw["kred"])
-    fit = fit_aerodynamics(gaf, poles, default_lag_poles(raw["kred"], int(rfa_cfg.gust_n_lags)),
-                           float(rfa_cfg.gust_delay_tolerance))
-    timings["rfa_s"] = time.perf_counter() - t
+
+def _run(cfg, stage: Stage, plots: Path, metrics_file: Path) -> dict:
+    with stage.timed("load_s"):
+        raw = load_raw_matrices(cfg.paths.raw_matrices)
+
+    with stage.timed("rfa_s"):
+        rfa_cfg = cfg.model.rfa
+        gaf = generalised_aero_forces(raw, int(rfa_cfg.gust_groups))
+        poles = lag_poles_from_config(rfa_cfg, raw["kred"])
+        fit = fit_aerodynamics(gaf, poles, default_lag_poles(raw["kred"], int(rfa_cfg.gust_n_lags)),
+                               float(rfa_cfg.gust_delay_tolerance))
     log.info("RFA: %d lag poles, max relative error %.4f", len(poles), fit.errors["max_rel_error"])
 
-    t = time.perf_counter()
-    tau = float(cfg.model.actuator_time_constant_s)
-    rho = float(cfg.flow.air_density_kgm3)
-    sensor_filter = sensor_filter_from_config(cfg.model)
-    models = {float(U): ase_state_space(raw, fit, float(U), rho, tau, float(cfg.model.dt_s), sensor_filter)
-              for U in cfg.flow.airspeeds_ms}
-    timings["assembly_s"] = time.perf_counter() - t
+    with stage.timed("assembly_s"):
+        tau = float(cfg.model.actuator_time_constant_s)
+        rho = float(cfg.flow.air_density_kgm3)
+        sensor_filter = sensor_filter_from_config(cfg.model)
+        models = {float(U): ase_state_space(raw, fit, float(U), rho, tau, float(cfg.model.dt_s), sensor_filter)
+                  for U in cfg.flow.airspeeds_ms}
 
-    t = time.perf_counter()
-    st = cfg.model.stability
-    airspeeds = np.arange(st.airspeed_min_ms, st.airspeed_max_ms + 0.5 * st.airspeed_step_ms, st.airspeed_step_ms)
-    wind_off = np.sqrt(np.clip(np.diag(raw["Kff"]) / np.diag(raw["Mff"]), 0, None))
-    stability = stability_analysis(lambda U: aeroelastic_system_matrix(raw, fit, U, rho), airspeeds, wind_off,
-                                   semi_chord=0.5 * float(raw["cref"]), k_max=float(raw["kred"].max()))
-    timings["stability_s"] = time.perf_counter() - t
+    with stage.timed("stability_s"):
+        st = cfg.model.stability
+        airspeeds = np.arange(st.airspeed_min_ms, st.airspeed_max_ms + 0.5 * st.airspeed_step_ms,
+                              st.airspeed_step_ms)
+        wind_off = np.sqrt(np.clip(np.diag(raw["Kff"]) / np.diag(raw["Mff"]), 0, None))
+        stability = stability_analysis(lambda U: aeroelastic_system_matrix(raw, fit, U, rho), airspeeds, wind_off,
+                                       semi_chord=0.5 * float(raw["cref"]), k_max=float(raw["kred"].max()))
     log.info("stability 10-80 m/s: flutter %s m/s, divergence %s m/s", stability.flutter_speed,
              stability.divergence_speed)
 
@@ -115,15 +121,21 @@ def run(cfg) -> dict:
         "first_bending_hz_by_airspeed": {f"{U:g}": first_bending_frequency(m) for U, m in models.items()},
     }
 
-    # ---- write (everything computed; inputs validated) ----
-    t = time.perf_counter()
-    models_dir = Path(cfg.paths.models)
+    # ---- write (everything computed; inputs validated) into the stage's staging folders ----
+    with stage.timed("write_s"):
+        _write(cfg, stage, raw, gaf, fit, models, design, airspeeds, stability, provenance, plots)
+    write_json(stage.out(metrics_file), metrics)
+    return metrics
+
+
+def _write(cfg, stage: Stage, raw, gaf, fit, models, design, airspeeds, stability, provenance, plots) -> None:
+    models_dir = stage.out(cfg.paths.models)
+    plots = stage.out(plots)
     for U, model in models.items():
         model.attrs.update(provenance)
         save_ase_model(model, model_path(models_dir, U))
     write_netcdf(_aero_fit_dataset(gaf, fit, provenance), models_dir / "aero_fit.nc")
     write_netcdf(_stability_dataset(stability, provenance), models_dir / "stability.nc")
-    plots = Path(cfg.paths.plots) / "model"
     fr = cfg.model.frequency_response
     freqs = np.linspace(fr.f_min_hz, fr.f_max_hz, int(fr.n_points))
     figures.figure_model_overview(design, freqs, plots / "fig1_model_overview.png")
@@ -138,11 +150,6 @@ def run(cfg) -> dict:
          "gust -> WRBM": lambda k: fit.gust.evaluate(k)[:, nf + 3]},
         plots / "rfa_fit.png")
     figures.figure_wing_layout(raw, plots / "wing_layout.png")
-    timings["write_s"] = time.perf_counter() - t
-    timings["total_s"] = time.perf_counter() - t0
-    metrics["stage_wall_s"] = {k: round(v, 3) for k, v in timings.items()}
-    write_json(Path(cfg.paths.metrics) / "model.json", metrics)
-    return metrics
 
 
 def _aero_fit_dataset(gaf, fit, provenance) -> xr.Dataset:
@@ -188,7 +195,7 @@ def _stability_dataset(st, provenance) -> xr.Dataset:
 
 def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
-    metrics = run(load_params())
+    metrics = stage_main("assemble", lambda: run(load_params()))
     log.info("first bending %.2f Hz; WRBM p2p 1 gen %.1f N m, 2 gen %.1f N m; %d states %s",
              metrics["first_bending_hz"], metrics["wrbm_p2p_nm_1gen_8p6hz"], metrics["wrbm_p2p_nm_2gen_8p6hz"],
              metrics["n_states"], metrics["state_breakdown"])

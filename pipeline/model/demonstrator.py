@@ -16,6 +16,7 @@ from pathlib import Path
 from pipeline.config import config_hash, load_params
 from pipeline.io.atomic import write_json
 from pipeline.io.raw_matrices import save_raw_matrices
+from pipeline.io.stage import Stage, stage_main
 from pipeline.model.raw_matrices import raw_matrices
 from pipeline.model.wing import wing_from_config
 
@@ -24,7 +25,16 @@ log = logging.getLogger("demonstrator")
 
 def build_raw_matrices(cfg) -> Path:
     """Raw matrices of the wing in ``cfg.wing`` -> ``cfg.paths.raw_matrices`` and
-    ``<cfg.paths.metrics>/demonstrator.json``; returns the matrices file."""
+    ``<cfg.paths.metrics>/demonstrator.json`` (wall time: ``<cfg.paths.metrics>/timings/demonstrator.json``),
+    written together (:class:`~pipeline.io.stage.Stage`); returns the matrices file."""
+    metrics_dir = Path(cfg.paths.metrics)
+    with Stage("demonstrator", files=[cfg.paths.raw_matrices, metrics_dir / "demonstrator.json"],
+               timings_dir=metrics_dir / "timings") as stage:
+        _build(cfg, stage)
+    return Path(cfg.paths.raw_matrices)
+
+
+def _build(cfg, stage: Stage) -> None:
     wing = wing_from_config(cfg.wing)
     start = time.perf_counter()
 
@@ -37,19 +47,17 @@ def build_raw_matrices(cfg) -> Path:
     meta = {"wing": wing.name, "source": "synthetic demonstrator (pipeline.model.demonstrator)",
             "config_hash": config_hash(cfg.wing), "flaps": "flap1 flap2 flap3 flap4",
             "sensors": " ".join(s.name for s in wing.sensors)}
-    save_raw_matrices(matrices, cfg.paths.raw_matrices, meta)
-    write_json(Path(cfg.paths.metrics) / "demonstrator.json", {
+    save_raw_matrices(matrices, stage.out(cfg.paths.raw_matrices), meta)
+    write_json(stage.out(Path(cfg.paths.metrics) / "demonstrator.json"), {
         "n_panels": int(len(matrices["xj"])), "n_structural_dofs": int(matrices["Mgg"].shape[0]),
-        "n_modes": wing.n_modes, "n_reduced_frequencies": int(len(wing.reduced_frequencies)),
-        "stage_wall_s": round(time.perf_counter() - start, 3)})
+        "n_modes": wing.n_modes, "n_reduced_frequencies": int(len(wing.reduced_frequencies))})
     log.info("wrote %s (%d modes, %d panels, %d reduced frequencies) in %.1f s", cfg.paths.raw_matrices,
              wing.n_modes, len(matrices["xj"]), len(wing.reduced_frequencies), time.perf_counter() - start)
-    return Path(cfg.paths.raw_matrices)
 
 
 def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
-    build_raw_matrices(load_params())
+    stage_main("demonstrator", lambda: build_raw_matrices(load_params()))
 
 
 if __name__ == "__main__":

@@ -166,7 +166,8 @@ read from <code>metrics/*.json</code>.</p>
 {headline_html(content.headline)}
 {"".join(section_html(s, content.controller_table) for s in content.sections)}
 <h2 id="timings">Stage wall times</h2>
-<p>As recorded by the stages in their metrics files (also in <code>metrics/pipeline.json</code>).</p>
+<p>As recorded by the stage runner in <code>metrics/timings/&lt;stage&gt;.json</code> (collected in
+<code>metrics/timings/pipeline.json</code>); wall times are not results, so they are not DVC metrics.</p>
 {timings_html(content.timings)}
 <h2 id="config">Configuration and versions</h2>
 <table><tr><th>component</th><th>version</th></tr>{versions}

@@ -97,5 +97,9 @@ def collect_section(spec: SectionSpec, plots_root: Path, metrics_root: Path) -> 
 
 
 def all_metrics(metrics_root: Path) -> dict[str, dict]:
-    """Every ``*.json`` under the metrics root, by file name (the headline table may cite any of them)."""
-    return {p.name: load_metrics_file(p) for p in sorted(Path(metrics_root).glob("*.json"))}
+    """Every ``*.json`` under the metrics root, by file name, and every timings file under its ``timings/``
+    folder as ``timings/<name>`` (the headline table may cite any of them)."""
+    root = Path(metrics_root)
+    found = {p.name: load_metrics_file(p) for p in sorted(root.glob("*.json"))}
+    found.update({f"timings/{p.name}": load_metrics_file(p) for p in sorted(root.glob("timings/*.json"))})
+    return found

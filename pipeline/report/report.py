@@ -11,28 +11,32 @@ the verification spectra ``<paths.verify>/{airspeed_spectra,actuator_sets}.nc``.
 - ``<report.output>`` (default ``data/report/report.html``): figures embedded as base64 PNG, the headline table
   next to the paper's values, the composed configuration and the package versions;
 - ``<report.plot_data_dir>/*.csv``: training curves and attenuation spectra for ``dvc plots``;
-- ``<paths.metrics>/pipeline.json``: the stage wall times the stages recorded.
+- ``<paths.metrics>/timings/pipeline.json``: the stage wall times the stages recorded
+  (``<paths.metrics>/timings/<stage>.json``, see :mod:`pipeline.report.timings`).
 
-Absent inputs of optional sections are listed as missing in the report; a required section without any
-figure or metrics file stops the stage before anything is written.
+The report reads the timings files too (stage times, training time, design effort): it is the one output that
+holds run-to-run values (and its creation time), so its bytes differ between two runs of the same config;
+nothing downstream reads it. Absent inputs of optional sections are listed as missing in the report; a required
+section without any figure or metrics file stops the stage before anything is written. The outputs appear
+together (:class:`~pipeline.io.stage.Stage`).
 """
 
 from __future__ import annotations
 
 import sys
-import time
 from datetime import datetime, timezone
 from pathlib import Path
 
 from pipeline.config import PARAMS_FILE, REPO_ROOT, load_params
 from pipeline.io.atomic import write_json, write_text
+from pipeline.io.stage import Stage, stage_main
 from pipeline.report import plot_data
 from pipeline.report.controller_table import controller_table
 from pipeline.report.headline import headline_rows
 from pipeline.report.html import ReportContent, render
 from pipeline.report.inputs import all_metrics, collect_section, section_specs
 from pipeline.report.provenance import run_environment
-from pipeline.report.timings import StageTiming, WallTimeKey, dvc_stage_metrics, pipeline_metrics, stage_timings
+from pipeline.report.timings import StageTiming, dvc_stages, pipeline_timings, stage_timings
 
 
 def plot_tables(cfg, root: Path) -> dict[str, str]:
@@ -53,20 +57,30 @@ def plot_tables(cfg, root: Path) -> dict[str, str]:
 
 def build_report(cfg, root: Path = REPO_ROOT, params_file: Path = PARAMS_FILE,
                  dvc_yaml: Path | None = None) -> dict:
-    """Collect, render and write everything; returns the content of ``metrics/pipeline.json``.
+    """Collect, render and write everything; returns the content of ``metrics/timings/pipeline.json``.
 
     All inputs are read and checked before the first file is written.
     """
-    start = time.perf_counter()
+    rc = cfg.report
+    timings_dir = root / cfg.paths.metrics / "timings"
+    outputs = sorted({(root / rc.output).parent, root / rc.plot_data_dir})
+    outputs = [p for p in outputs if not any(p != q and p.is_relative_to(q) for q in outputs)]
+    with Stage("report", dirs=outputs, files=[timings_dir / "pipeline.json"], timings_dir=timings_dir) as stage:
+        return _build(cfg, root, params_file, dvc_yaml, stage)
+
+
+def _build(cfg, root: Path, params_file: Path, dvc_yaml: Path | None, stage: Stage) -> dict:
     rc = cfg.report
     plots_root, metrics_root = root / cfg.paths.plots, root / cfg.paths.metrics
     sections = [collect_section(spec, plots_root, metrics_root) for spec in section_specs(rc)]
     metrics = all_metrics(metrics_root)
     headline = headline_rows(rc.headline, metrics)
-    table = controller_table(rc.controller_table, metrics) if rc.get("controller_table") else None
+    table = (controller_table(rc.controller_table, metrics, f"{cfg.paths.metrics}/")
+             if rc.get("controller_table") else None)
     dvc_yaml = root / "dvc.yaml" if dvc_yaml is None else dvc_yaml
-    keys = [WallTimeKey(str(k.key), str(k.note)) for k in rc.wall_time_keys]
-    timings = stage_timings(dvc_stage_metrics(dvc_yaml) if dvc_yaml.exists() else {}, metrics, keys)
+    timings = stage_timings(dvc_stages(dvc_yaml) if dvc_yaml.exists() else [],
+                            {name.split("/", 1)[1]: payload for name, payload in metrics.items()
+                             if name.startswith("timings/")}, f"{cfg.paths.metrics}/timings")
     tables = plot_tables(cfg, root)
     content = ReportContent(title=str(rc.title), created=datetime.now(timezone.utc).isoformat(timespec="seconds"),
                             sections=sections, headline=headline, timings=timings,
@@ -75,22 +89,21 @@ def build_report(cfg, root: Path = REPO_ROOT, params_file: Path = PARAMS_FILE,
     page = render(content)
 
     for name, text in tables.items():
-        write_text(root / rc.plot_data_dir / name, text)
-    write_text(root / rc.output, page)
-    report_wall_s = time.perf_counter() - start
+        write_text(stage.out(root / rc.plot_data_dir / name), text)
+    write_text(stage.out(root / rc.output), page)
+    report_wall_s = stage.elapsed_s
     # The report stage's own time is the one this process measured (up to the writing of its outputs).
     timings = [StageTiming(t.stage, report_wall_s, "pipeline.report.report", "whole stage") if t.stage == "report"
                else t for t in timings]
-    summary = pipeline_metrics(timings, report_wall_s)
-    write_json(metrics_root / "pipeline.json", summary)
+    summary = pipeline_timings(timings, report_wall_s)
+    write_json(stage.out(metrics_root / "timings" / "pipeline.json"), summary)
     return summary
 
 
 def main() -> None:
-    cfg = load_params()
-    summary = build_report(cfg)
+    summary = stage_main("report", lambda: build_report(load_params()))
     missing = summary["stages_without_wall_time"]
-    print(f"report: {cfg.report.output}; recorded stage time {summary['recorded_wall_s_total']:.0f} s; "
+    print(f"report: written; recorded stage time {summary['recorded_wall_s_total']:.0f} s; "
           f"stages without a recorded time: {', '.join(missing) or 'none'}", file=sys.stderr)
 
 

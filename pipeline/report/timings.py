@@ -1,78 +1,63 @@
-"""Stage wall times for ``metrics/pipeline.json``, as the stages themselves recorded them.
+"""Stage wall times for the report and ``metrics/timings/pipeline.json``, as the stages recorded them.
 
-DVC does not record how long a stage ran, so this module reads what each stage wrote: for every stage of
-``dvc.yaml`` (``foreach`` stages expanded to ``<stage>@<item>``) it looks into the metrics files the stage
-declares for the first of ``report.wall_time_keys`` that holds a number. Stages that record no wall time are
-listed as such — nothing is estimated — so the sum of the recorded times is a lower bound of a full run.
+DVC does not record how long a stage ran; the stage runner (:class:`pipeline.io.stage.Stage`) does, in
+``<paths.metrics>/timings/<stage>.json`` (``train@flap4`` -> ``train_flap4.json``), key ``stage_wall_s`` (from
+the stage's start to the moment its outputs are complete, MLflow logging included). This module reads that file
+for every stage of ``dvc.yaml`` (``foreach`` stages expanded to ``<stage>@<item>``). Stages without a timings file
+are listed as such -- nothing is estimated -- so the sum of the recorded times is a lower bound of a full run.
+Timings are not results: they are neither DVC metrics nor inside cached outputs (DESIGN.md section 3).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
 
-from pipeline.report.headline import lookup
+from pipeline.io.stage import timings_file_name
 
-
-@dataclass(frozen=True)
-class WallTimeKey:
-    key: str    # dotted key inside a metrics file
-    note: str   # what the number covers (whole stage, training loop only, ...)
+WALL_TIME_KEY = "stage_wall_s"
 
 
 @dataclass(frozen=True)
 class StageTiming:
     stage: str
     wall_s: float | None
-    source: str | None   # "<metrics file>:<key>" it was read from; None when not recorded
+    source: str | None   # "<timings file>:stage_wall_s" it was read from; None when not recorded
     note: str
 
 
-def dvc_stage_metrics(dvc_yaml: Path) -> dict[str, list[str]]:
-    """Stage name -> metrics file paths it declares, with ``foreach`` stages expanded (``train@flap4``)."""
+def dvc_stages(dvc_yaml: Path) -> list[str]:
+    """The stage names of ``dvc.yaml``, ``foreach`` stages expanded (``train@flap4``), in file order."""
     doc = yaml.safe_load(Path(dvc_yaml).read_text()) or {}
-    stages = {}
+    names = []
     for name, stage in (doc.get("stages") or {}).items():
         if "foreach" in stage:
             items = stage["foreach"]
-            items = list(items) if isinstance(items, list) else list(items.keys())
-            for item in items:
-                stages[f"{name}@{item}"] = [m.replace("${item}", str(item)) for m in _metric_paths(stage["do"])]
+            names += [f"{name}@{item}" for item in (items if isinstance(items, list) else items.keys())]
         else:
-            stages[name] = _metric_paths(stage)
-    return stages
+            names.append(name)
+    return names
 
 
-def _metric_paths(stage: dict) -> list[str]:
-    paths = []
-    for entry in stage.get("metrics") or []:
-        paths.extend(entry.keys() if isinstance(entry, dict) else [entry])
-    return [str(p) for p in paths]
+def stage_timings(stages: list[str], timings: dict[str, dict], timings_dir: str = "metrics/timings"
+                  ) -> list[StageTiming]:
+    """The recorded wall time of every stage (``timings`` maps timings file names to their JSON)."""
+    out = []
+    for stage in stages:
+        name = timings_file_name(stage)
+        value = (timings.get(name) or {}).get(WALL_TIME_KEY)
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
+            out.append(StageTiming(stage, float(value), f"{timings_dir}/{name}:{WALL_TIME_KEY}", "whole stage"))
+        else:
+            out.append(StageTiming(stage, None, None, "no timings file (the stage has not run here)"))
+    return out
 
 
-def stage_timings(stage_metrics: dict[str, list[str]], metrics: dict[str, dict],
-                  keys: list[WallTimeKey]) -> list[StageTiming]:
-    """The recorded wall time of every stage (``metrics`` maps metrics file names to their JSON)."""
-    timings = []
-    for stage, paths in stage_metrics.items():
-        found = None
-        for path in paths:
-            for key in keys:
-                reference = f"{Path(path).name}:{key.key}"
-                value = lookup(metrics, reference)
-                if value is not None:
-                    found = StageTiming(stage, value, f"{path}:{key.key}", key.note)
-                    break
-            if found:
-                break
-        timings.append(found or StageTiming(stage, None, None, "the stage records no wall time"))
-    return timings
-
-
-def pipeline_metrics(timings: list[StageTiming], report_wall_s: float) -> dict:
-    """The content of ``metrics/pipeline.json``."""
+def pipeline_timings(timings: list[StageTiming], report_wall_s: float) -> dict:
+    """The content of ``metrics/timings/pipeline.json``."""
     recorded = [t for t in timings if t.wall_s is not None]
     return {
         "stage_wall_s": {t.stage: (round(t.wall_s, 3) if t.wall_s is not None else None) for t in timings},
@@ -80,6 +65,6 @@ def pipeline_metrics(timings: list[StageTiming], report_wall_s: float) -> dict:
         "stages_without_wall_time": [t.stage for t in timings if t.wall_s is None],
         "recorded_wall_s_total": round(sum(t.wall_s for t in recorded), 3),
         "report_wall_s": round(report_wall_s, 3),
-        "note": "read from the stages' own metrics files; the total is a lower bound of a full `dvc repro` "
-                "(stages without a recorded time, and DVC's own overhead, are not included)",
+        "note": "read from the stages' timings files (metrics/timings/<stage>.json); the total is a lower bound "
+                "of a full `dvc repro` (stages without a recorded time, and DVC's own overhead, are not included)",
     }

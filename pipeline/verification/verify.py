@@ -6,7 +6,9 @@ Reads the ASE models at ``cfg.flow.airspeeds_ms`` (``${paths.models}/ase_<U>ms.n
 (``${paths.actuators}/${verify.identified_file}``, or Table 1 with ``verify.actuator_source=table1``) and the
 exported policies (``${paths.policies}/<set>/${verify.policy_file}``); runs the eight scenarios of
 :mod:`pipeline.verification.scenarios`; writes one netCDF per scenario to ``${paths.verify}/``, the figures to
-``${paths.plots}/verify/`` and the headline numbers to ``${paths.metrics}/verify.json``.
+``${paths.plots}/verify/`` and the headline numbers to ``${paths.metrics}/verify.json``, all together or none
+(:class:`~pipeline.io.stage.Stage`); the wall time per scenario and of the stage go to
+``${paths.metrics}/timings/verify.json``.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from pipeline.control.controller import load_controller
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.io.atomic import write_json, write_netcdf
 from pipeline.io.errors import InputError
+from pipeline.io.stage import Stage, stage_main
 from pipeline.verification import figures, scenarios
 from pipeline.verification.plant import VerificationPlant, verification_plant
 
@@ -40,7 +43,8 @@ SCENARIO_FILES = {
 
 
 def run_scenarios(s: scenarios.Scenario) -> tuple[dict, dict]:
-    """All eight scenarios: ``({name: dataset}, metrics)``; metrics also holds the wall time per scenario."""
+    """All eight scenarios: ``({name: dataset}, metrics)``; ``metrics["scenario_wall_s"]`` holds the wall time
+    per scenario (a timing, which :func:`main` moves to the timings file)."""
     datasets, metrics, timing = {}, {}, {}
 
     def timed(name, fn):
@@ -135,19 +139,26 @@ def load_inputs(cfg):
     return models, model_files, policies, policy_files, plant
 
 
+def run(cfg) -> dict:
+    """Run the stage for a composed config; returns the metrics written."""
+    plots, metrics_file = Path(cfg.paths.plots) / "verify", Path(cfg.paths.metrics) / "verify.json"
+    with Stage("verify", dirs=[cfg.paths.verify, plots], files=[metrics_file],
+               timings_dir=Path(cfg.paths.metrics) / "timings") as stage:
+        models, model_files, policies, policy_files, plant = load_inputs(cfg)
+        s = scenarios.Scenario(models=models, policies=policies, plant=plant, cfg=cfg,
+                               nominal_set=str(cfg.verify.nominal_set))
+        # One BLAS thread: the eigen-decompositions and small products here are many times slower with two
+        # threads competing for a shared 2-core machine.
+        with threadpool_limits(1):
+            datasets, metrics = run_scenarios(s)
+        stage.record(scenario_wall_s=metrics.pop("scenario_wall_s"))
+        write_outputs(datasets, metrics, provenance(cfg, plant, policy_files, model_files),
+                      stage.out(cfg.paths.verify), stage.out(plots), stage.out(metrics_file))
+    return metrics
+
+
 def main() -> None:
-    cfg = load_params()
-    start = time.perf_counter()
-    models, model_files, policies, policy_files, plant = load_inputs(cfg)
-    s = scenarios.Scenario(models=models, policies=policies, plant=plant, cfg=cfg,
-                           nominal_set=str(cfg.verify.nominal_set))
-    # One BLAS thread: the eigen-decompositions and small products here are many times slower with two
-    # threads competing for a shared 2-core machine.
-    with threadpool_limits(1):
-        datasets, metrics = run_scenarios(s)
-    metrics["stage_wall_s"] = round(time.perf_counter() - start, 2)
-    write_outputs(datasets, metrics, provenance(cfg, plant, policy_files, model_files), Path(cfg.paths.verify),
-                  Path(cfg.paths.plots) / "verify", Path(cfg.paths.metrics) / "verify.json")
+    metrics = stage_main("verify", lambda: run(load_params()))
     print(json.dumps({k: v for k, v in finite_or_none(metrics).items() if not isinstance(v, dict)}, indent=1))
 
 

@@ -16,7 +16,6 @@ run, rejected runs listed), ``time_histories.nc`` (scheduled runs), figures unde
 from __future__ import annotations
 
 import json
-import time
 import logging
 from pathlib import Path
 
@@ -120,14 +119,30 @@ def paper_values(cfg_paper) -> dict:
 
 
 def main(params_file: str | Path | None = None) -> None:
-    """Run the stage with the composed parameters (``params.yaml`` by default)."""
-    from pipeline.config import config_hash, load_params
+    """Run the stage with the composed parameters (``params.yaml`` by default): the comparison data, figures
+    and ``compare.json`` appear together (:class:`~pipeline.io.stage.Stage`), wall time in ``timings/``."""
+    from pipeline.config import load_params
+    from pipeline.io.stage import Stage, stage_main
+
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+
+    def body() -> None:
+        cfg = load_params() if params_file is None else load_params(params_file)
+        plots, metrics_file = Path(cfg.paths.plots) / "compare", Path(cfg.paths.metrics) / "compare.json"
+        with Stage("compare", dirs=[cfg.paths.compare, plots], files=[metrics_file],
+                   timings_dir=Path(cfg.paths.metrics) / "timings") as stage:
+            metrics = _run(cfg, stage, stage.out(plots), stage.out(cfg.paths.compare), metrics_file)
+        print(json.dumps({k: v for k, v in metrics.items() if not isinstance(v, (dict, list))}, indent=1))
+
+    stage_main("compare", body)
+
+
+def _run(cfg, stage, plots: Path, out_dir: Path, metrics_file: Path) -> dict:
+    """The stage's work; ``plots`` and ``out_dir`` are the staged output folders (see :func:`main`)."""
+    from pipeline.config import config_hash
     from pipeline.io.atomic import write_json, write_netcdf
     from pipeline.windtunnel import figures
 
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    start = time.perf_counter()
-    cfg = load_params() if params_file is None else load_params(params_file)
     cc = cfg.compare
     campaign = read_campaign(cc.campaign)
     for err in campaign.rejected:
@@ -176,8 +191,6 @@ def main(params_file: str | Path | None = None) -> None:
     for run in scheduled:
         if run.meta.kind == "rate_limit":
             metrics.update(_rate_limit_metrics(phases[run.run_id]))
-    plots = Path(cfg.paths.plots) / "compare"
-    out_dir = Path(cfg.paths.compare)
 
     provenance = {"source": f"comparison of a {source} campaign with simulation", "campaign": str(campaign.path),
                   "config_hash": config_hash(cc), "created_by": "pipeline.windtunnel.compare",
@@ -205,9 +218,8 @@ def main(params_file: str | Path | None = None) -> None:
             figures.time_history_figure(histories, run.run_id, phases[run.run_id], plots / "fig15_rate_limit.png",
                                         f"Rate-limit injection, {run.meta.frequency_hz:g} Hz, "
                                         f"{run.meta.generators} generator", ("flap4",), show_rate=True)
-    metrics["stage_wall_s"] = round(time.perf_counter() - start, 3)
-    write_json(Path(cfg.paths.metrics) / "compare.json", metrics)
-    print(json.dumps({k: v for k, v in metrics.items() if not isinstance(v, (dict, list))}, indent=1))
+    write_json(stage.out(metrics_file), metrics)
+    return metrics
 
 
 def _reduction(p2p: xr.DataArray) -> xr.DataArray:

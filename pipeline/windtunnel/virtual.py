@@ -22,7 +22,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Mapping, Sequence
@@ -341,18 +340,32 @@ def _raw_structure(model: ASEModel, raw_matrices: Path | None):
 
 
 def main(params_file: str | Path | None = None) -> None:
-    """Run the stage with the composed parameters (``params.yaml`` by default)."""
+    """Run the stage with the composed parameters (``params.yaml`` by default): the campaign file and
+    ``windtunnel.json`` appear together (:class:`~pipeline.io.stage.Stage`), wall time in ``timings/``."""
+    from pipeline.config import load_params
+    from pipeline.io.stage import Stage, stage_main
+
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+
+    def body() -> None:
+        cfg = load_params() if params_file is None else load_params(params_file)
+        metrics_file = Path(cfg.paths.metrics) / "windtunnel.json"
+        with Stage("windtunnel", dirs=[cfg.paths.campaign], files=[metrics_file],
+                   timings_dir=Path(cfg.paths.metrics) / "timings") as stage:
+            _run(cfg, stage, metrics_file)
+
+    stage_main("windtunnel", body)
+
+
+def _run(cfg, stage, metrics_file: Path) -> None:
+    """The stage's work; every output goes through ``stage.out`` (see :func:`main`)."""
     from pipeline.actuators.blocks import ActuatorParams
-    from pipeline.config import config_hash, load_params
+    from pipeline.config import config_hash
     from pipeline.control.controller import load_controller
     from pipeline.io.ase_model import load_ase_model, model_path
+    from pipeline.io.atomic import write_json
     from pipeline.windtunnel.campaign import write_campaign
 
-    from pipeline.io.atomic import write_json
-
-    start = time.perf_counter()
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    cfg = load_params() if params_file is None else load_params(params_file)
     wt = cfg.windtunnel
     airspeed = float(wt.airspeed_ms)
     model = load_ase_model(model_path(cfg.paths.models, airspeed))
@@ -368,7 +381,7 @@ def main(params_file: str | Path | None = None) -> None:
 
     runs = run_campaign(truth, controllers, plan, gusts, daq, airspeed, rng, make_actuators, make_sensors)
     out = Path(cfg.paths.campaign) / CAMPAIGN_FILE
-    write_campaign(out, runs, {
+    write_campaign(stage.out(out), runs, {
         "source": "synthetic", "campaign": "virtual wind tunnel (stage windtunnel)",
         "created_by": "pipeline.windtunnel.virtual", "config_hash": config_hash(wt),
         "training_model": str(model_path(cfg.paths.models, airspeed)), "perturbations": perturbations,
@@ -376,9 +389,7 @@ def main(params_file: str | Path | None = None) -> None:
                                                                               for k in labels},
     })
     log.info("wrote %s (%d runs)", out, len(runs))
-    write_json(Path(cfg.paths.metrics) / "windtunnel.json", {
-        "runs": len(runs), "airspeed_ms": airspeed, "controllers": labels,
-        "stage_wall_s": round(time.perf_counter() - start, 3)})
+    write_json(stage.out(metrics_file), {"runs": len(runs), "airspeed_ms": airspeed, "controllers": labels})
     print(json.dumps({"campaign": str(out), "runs": len(runs), "perturbations": perturbations}, indent=1))
 
 

@@ -3,8 +3,10 @@
 Reads ``params.yaml`` (``baselines``, ``gust``, ``verify``, ``actuators``, ``paths``, ``mlflow``), the ASE
 models at the check airspeeds and the identified actuator parameters; writes one controller file per
 baseline (``data/baselines/<name>.npz``), ``metrics/baselines.json`` (design, linear checks, verification
-scenarios on the nonlinear plant), the figures under ``plots/baselines/`` and one MLflow run per baseline
-(tag ``stage=baselines``). Run: ``python -m pipeline.control.baselines [--no-mlflow] [--no-verification]``.
+scenarios on the nonlinear plant), the figures under ``plots/baselines/`` -- together or not at all
+(:class:`~pipeline.io.stage.Stage`) -- and one MLflow run per baseline (tag ``stage=baselines``). The wall
+times (stage; design and verification per baseline) go to ``metrics/timings/baselines.json``.
+Run: ``python -m pipeline.control.baselines [--no-mlflow] [--no-verification]``.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from pipeline.control.baselines.evaluation import attenuation_curve, evaluate_co
 from pipeline.control.baselines.figures import plot_chirp_attenuation, plot_reduction_bars
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.io.atomic import atomic_path, write_json
+from pipeline.io.stage import Stage, stage_main
 
 
 def design_checks(evaluations: list[dict], family: str, damper_cfg) -> dict:
@@ -65,24 +68,24 @@ def plot_attenuation(curves: dict[str, tuple], airspeed: float, target: Path) ->
     plt.close(fig)
 
 
-def log_to_mlflow(cfg, entries: dict, controller_paths: dict[str, Path]) -> None:
-    """One MLflow run per baseline in the project's experiment, tagged ``stage=baselines``."""
+def log_to_mlflow(cfg, entries: dict, controller_paths: dict[str, Path], timings: dict[str, dict]) -> None:
+    """One MLflow run per baseline in the project's experiment, tagged ``stage=baselines``; ``timings``:
+    per baseline, ``design_wall_time_s`` (logged with the run's metrics)."""
     os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
     import mlflow
 
-    from pipeline.control.tracking import tracking_uri, use_experiment
+    from pipeline.control.tracking import start_run, tracking_uri, use_experiment
 
     use_experiment(tracking_uri(cfg, REPO_ROOT), str(cfg.mlflow.experiment),
                    REPO_ROOT / str(cfg.train.mlflow_artifacts))
     for name, entry in entries.items():
-        design = entry["design"]
         at_design = entry["linear"][0]
-        with mlflow.start_run(run_name=f"baseline-{name}"):
+        with start_run(f"baseline-{name}"):
             mlflow.set_tags({"stage": "baselines", "baselines": "true", "family": entry["family"],
                              "actuator_set": entry["actuator_set"]})
             mlflow.log_params({"family": entry["family"], "actuator_set": entry["actuator_set"],
                                "config_hash": entry["config_hash"]})
-            metrics = {"design_wall_time_s": design["wall_time_s"],
+            metrics = {"design_wall_time_s": timings[name]["design_wall_time_s"],
                        "wrbm_reduction_pct_at_reference": at_design["wrbm_reduction_pct_at_reference"],
                        "max_attenuation_db": at_design["max_attenuation_db"],
                        "max_amplification_db": at_design["max_amplification_db"]}
@@ -102,19 +105,36 @@ def main(argv=None) -> None:
     parser.add_argument("--no-verification", action="store_true",
                         help="skip the nonlinear verification scenarios (linear design checks only)")
     args = parser.parse_args(argv)
-    start = time.perf_counter()
+    entries = stage_main("baselines", lambda: run(load_params(), use_mlflow=not args.no_mlflow,
+                                                  verification=not args.no_verification))
+    for name, e in entries.items():
+        red = ", ".join(f"{x['airspeed_ms']:g}: {x['wrbm_reduction_pct_at_reference']:.1f}%" for x in e["linear"])
+        ver = e.get("verification", {})
+        nonlinear = (f"  nonlinear 8.6 Hz 1gen {ver.get('wrbm_reduction_pct_8p6hz_1gen', float('nan')):.1f}% "
+                     f"2gen {ver.get('wrbm_reduction_pct_8p6hz_2gen', float('nan')):.1f}%") if ver else ""
+        print(f"{name:24s} checks {'pass' if e['checks']['passed'] else 'FAIL'}  WRBM reduction {red}{nonlinear}")
 
-    cfg = load_params()
+
+def run(cfg, use_mlflow: bool = True, verification: bool = True) -> dict:
+    """Design, check and write every baseline; returns the ``controllers`` entries of the metrics."""
+    out_dir = REPO_ROOT / "data" / "baselines"
+    plots_dir = REPO_ROOT / cfg.paths.plots / "baselines"
+    metrics_file = REPO_ROOT / cfg.paths.metrics / "baselines.json"
+    with Stage("baselines", dirs=[out_dir, plots_dir], files=[metrics_file],
+               timings_dir=REPO_ROOT / cfg.paths.metrics / "timings") as stage:
+        return _run(cfg, stage, use_mlflow, verification, out_dir, plots_dir, metrics_file)
+
+
+def _run(cfg, stage: Stage, use_mlflow: bool, verification: bool, out_dir: Path, plots_dir: Path,
+         metrics_file: Path) -> dict:
     settings = settings_from_config(cfg)
     models = {v: load_ase_model(model_path(REPO_ROOT / cfg.paths.models, v)) for v in settings.check_airspeeds}
     design_model = models[settings.design_airspeed]
     first_mode = first_bending_frequency(design_model, settings.first_mode_band_hz)
     baselines = design_all(settings, models)
 
-    out_dir = REPO_ROOT / "data" / "baselines"
-    plots_dir = REPO_ROOT / cfg.paths.plots / "baselines"
     chash = config_hash(cfg.baselines)
-    entries, paths = {}, {}
+    entries, paths, timings = {}, {}, {}
     curves = {v: {} for v in settings.check_airspeeds}
     for b in baselines:
         linear = [evaluate_controller(b.controller, models[v], settings, first_mode, cfg.gust)
@@ -122,16 +142,17 @@ def main(argv=None) -> None:
         entries[b.name] = {
             "family": b.family, "actuator_set": b.actuator_set, "config_hash": chash,
             "controller_file": f"data/baselines/{b.name}.npz",
-            "design": {"wall_time_s": b.design_wall_time_s, **b.design_info},
+            "design": dict(b.design_info),
             "checks": design_checks(linear, b.family, settings.damper),
             "linear": linear,
         }
         for v in settings.check_airspeeds:
             curves[v][b.name] = attenuation_curve(b.controller, models[v], settings)
-        paths[b.name] = out_dir / f"{b.name}.npz"
+        paths[b.name] = stage.out(out_dir) / f"{b.name}.npz"
+        timings[b.name] = {"design_wall_time_s": round(b.design_wall_time_s, 4)}
 
     spectra = {}
-    if not args.no_verification:
+    if verification:
         from pipeline.verification.plant import verification_plant
 
         cmp_cfg = comparison_config(cfg, cfg.baselines.verification.harmonic_frequencies_hz)
@@ -140,32 +161,27 @@ def main(argv=None) -> None:
             scenarios_start = time.perf_counter()
             metrics, datasets = run_verification_scenarios(b.name, b.controller, models, plant, cmp_cfg)
             entries[b.name]["verification"] = {"plant": plant.describe()["plant"],
-                                               "actuator_source": plant.source,
-                                               "wall_time_s": time.perf_counter() - scenarios_start, **metrics}
+                                               "actuator_source": plant.source, **metrics}
+            timings[b.name]["verification_wall_time_s"] = round(time.perf_counter() - scenarios_start, 3)
             spectra[b.name] = datasets["airspeeds"]
 
-    # Write everything only after every design and check has run (a failure leaves the old outputs).
+    # Written into the stage's staging folders after every design and check has run; they replace the old
+    # outputs together when the stage ends (a failure leaves the old outputs).
+    plots = stage.out(plots_dir)
     for b in baselines:
         b.controller.save(paths[b.name])
     for v, c in curves.items():
-        plot_attenuation(c, v, plots_dir / f"wrbm_attenuation_{v:g}ms.png")
-    plot_reduction_bars(entries, settings.reference_hz, plots_dir / "wrbm_reduction_8p6hz.png")
+        plot_attenuation(c, v, plots / f"wrbm_attenuation_{v:g}ms.png")
+    plot_reduction_bars(entries, settings.reference_hz, plots / "wrbm_reduction_8p6hz.png")
     if spectra:
-        plot_chirp_attenuation(spectra, plots_dir / "chirp_attenuation_nonlinear.png")
-    if not args.no_mlflow:
-        log_to_mlflow(cfg, entries, paths)
-    # written last, so that stage_wall_s covers the whole stage (MLflow logging included)
+        plot_chirp_attenuation(spectra, plots / "chirp_attenuation_nonlinear.png")
+    if use_mlflow:
+        log_to_mlflow(cfg, entries, paths, timings)
     summary = {"first_mode_hz_design_airspeed": first_mode, "design_airspeed_ms": settings.design_airspeed,
-               "reference_frequency_hz": settings.reference_hz, "controllers": entries,
-               "stage_wall_s": round(time.perf_counter() - start, 3)}
-    write_json(REPO_ROOT / cfg.paths.metrics / "baselines.json", summary)
-    for name, e in entries.items():
-        red = ", ".join(f"{x['airspeed_ms']:g}: {x['wrbm_reduction_pct_at_reference']:.1f}%" for x in e["linear"])
-        ver = e.get("verification", {})
-        nonlinear = (f"  nonlinear 8.6 Hz 1gen {ver.get('wrbm_reduction_pct_8p6hz_1gen', float('nan')):.1f}% "
-                     f"2gen {ver.get('wrbm_reduction_pct_8p6hz_2gen', float('nan')):.1f}%") if ver else ""
-        print(f"{name:24s} checks {'pass' if e['checks']['passed'] else 'FAIL'}  WRBM reduction {red}  "
-              f"design {e['design']['wall_time_s']:.2f} s{nonlinear}")
+               "reference_frequency_hz": settings.reference_hz, "controllers": entries}
+    write_json(stage.out(metrics_file), summary)
+    stage.record(controllers=timings)
+    return entries
 
 
 if __name__ == "__main__":
