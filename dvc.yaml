@@ -1,63 +1,81 @@
 stages:
   demonstrator:
-    cmd: python -m pipeline.model.demonstrator
+    # Runs once per entry of model.demonstrator_runs: once for model.source=demonstrator, not at all for
+    # model.source=file (your own matrices at paths.raw_matrices; nothing writes to them).
+    foreach: ${model.demonstrator_runs}
+    do:
+      cmd: python -m pipeline.model.demonstrator
+      deps:
+        - pipeline/__init__.py
+        - pipeline/config.py
+        - pipeline/io/__init__.py
+        - pipeline/io/ase_model.py
+        - pipeline/io/atomic.py
+        - pipeline/io/errors.py
+        - pipeline/io/formats.py
+        - pipeline/io/raw_matrices.py
+        - pipeline/io/stage.py
+        - pipeline/model/__init__.py
+        - pipeline/model/aerogrid.py
+        - pipeline/model/demonstrator.py
+        - pipeline/model/dlm.py
+        - pipeline/model/inputs.py
+        - pipeline/model/raw_matrices.py
+        - pipeline/model/rfa.py
+        - pipeline/model/splines.py
+        - pipeline/model/structure.py
+        - pipeline/model/wing.py
+      params:
+        - wing
+        - flow.mach
+        - model.source
+        - paths.demonstrator_matrices
+        - paths.metrics
+      outs:
+        - ${paths.demonstrator_matrices}:
+            persist: true
+        - metrics/timings/demonstrator.json:
+            cache: false
+            persist: true
+      metrics:
+        - metrics/demonstrator.json:
+            cache: false
+            persist: true
+  assemble:
+    cmd: python -m pipeline.model.assemble
     deps:
+      - ${paths.raw_matrices}
       - pipeline/__init__.py
       - pipeline/config.py
       - pipeline/io/__init__.py
       - pipeline/io/ase_model.py
       - pipeline/io/atomic.py
       - pipeline/io/errors.py
+      - pipeline/io/formats.py
       - pipeline/io/raw_matrices.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/aerogrid.py
-      - pipeline/model/demonstrator.py
-      - pipeline/model/dlm.py
-      - pipeline/model/raw_matrices.py
-      - pipeline/model/splines.py
-      - pipeline/model/structure.py
-      - pipeline/model/wing.py
-    params:
-      - wing
-      - flow.mach
-      - paths.raw_matrices
-      - paths.metrics
-    outs:
-      - data/raw/demonstrator:
-          persist: true
-      - metrics/timings/demonstrator.json:
-          cache: false
-          persist: true
-    metrics:
-      - metrics/demonstrator.json:
-          cache: false
-          persist: true
-  assemble:
-    cmd: python -m pipeline.model.assemble
-    deps:
-      - data/raw/demonstrator
-      - pipeline/__init__.py
-      - pipeline/config.py
-      - pipeline/io/__init__.py
-      - pipeline/io/ase_model.py
-      - pipeline/io/atomic.py
-      - pipeline/io/errors.py
-      - pipeline/io/raw_matrices.py
-      - pipeline/io/stage.py
-      - pipeline/model/__init__.py
       - pipeline/model/assemble.py
       - pipeline/model/assembly.py
+      - pipeline/model/dlm.py
       - pipeline/model/figures.py
+      - pipeline/model/flutter.py
+      - pipeline/model/inputs.py
+      - pipeline/model/raw_matrices.py
       - pipeline/model/responses.py
       - pipeline/model/rfa.py
       - pipeline/model/sensors.py
+      - pipeline/model/splines.py
       - pipeline/model/stability.py
+      - pipeline/model/structure.py
+      - pipeline/model/wing.py
     params:
       - model
       - flow
       - gust
       - paths.raw_matrices
+      - paths.demonstrator_matrices
       - paths.models
     outs:
       - data/models:
@@ -76,17 +94,27 @@ stages:
     deps:
       - pipeline/__init__.py
       - pipeline/actuators/__init__.py
-      - pipeline/actuators/blocks.py
-      - pipeline/actuators/identified_file.py
       - pipeline/actuators/rig.py
       - pipeline/actuators/rig_format.py
       - pipeline/actuators/rig_tests.py
       - pipeline/config.py
       - pipeline/io/__init__.py
+      - pipeline/io/ase_model.py
       - pipeline/io/atomic.py
       - pipeline/io/errors.py
+      - pipeline/io/formats.py
       - pipeline/io/netcdf.py
       - pipeline/io/stage.py
+      - pipeline/sim/__init__.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/compiled.py
+      - pipeline/sim/controller.py
+      - pipeline/sim/controllers.py
+      - pipeline/sim/engine.py
+      - pipeline/sim/identified_file.py
+      - pipeline/sim/realisation.py
+      - pipeline/sim/sensors.py
+      - pipeline/sim/stability.py
     params:
       - actuators
       - rig
@@ -108,19 +136,29 @@ stages:
       - data/raw/rig
       - pipeline/__init__.py
       - pipeline/actuators/__init__.py
-      - pipeline/actuators/blocks.py
       - pipeline/actuators/identification.py
-      - pipeline/actuators/identified_file.py
       - pipeline/actuators/identify.py
       - pipeline/actuators/identify_outputs.py
       - pipeline/actuators/rig_format.py
       - pipeline/actuators/rig_tests.py
       - pipeline/config.py
       - pipeline/io/__init__.py
+      - pipeline/io/ase_model.py
       - pipeline/io/atomic.py
       - pipeline/io/errors.py
+      - pipeline/io/formats.py
       - pipeline/io/netcdf.py
       - pipeline/io/stage.py
+      - pipeline/sim/__init__.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/compiled.py
+      - pipeline/sim/controller.py
+      - pipeline/sim/controllers.py
+      - pipeline/sim/engine.py
+      - pipeline/sim/identified_file.py
+      - pipeline/sim/realisation.py
+      - pipeline/sim/sensors.py
+      - pipeline/sim/stability.py
     params:
       - actuators.flaps
       - identify
@@ -140,34 +178,32 @@ stages:
     cmd: python -m pipeline.windtunnel.virtual
     deps:
       - data/models/ase_30ms.nc
-      - data/raw/demonstrator/matrices.mat
+      - ${paths.raw_matrices}
       - data/policies/flap4
       - data/policies/flaps34
       - data/policies/flaps234
       - data/policies/flaps1234
       - pipeline/__init__.py
-      - pipeline/actuators/__init__.py
-      - pipeline/actuators/blocks.py
-      - pipeline/actuators/identified_file.py
       - pipeline/config.py
-      - pipeline/control/__init__.py
-      - pipeline/control/baselines/__init__.py
-      - pipeline/control/baselines/controllers.py
-      - pipeline/control/controller.py
-      - pipeline/control/export.py
-      - pipeline/control/policy.py
       - pipeline/io/__init__.py
       - pipeline/io/ase_model.py
       - pipeline/io/atomic.py
       - pipeline/io/errors.py
+      - pipeline/io/formats.py
       - pipeline/io/netcdf.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/sensors.py
-      - pipeline/verification/__init__.py
-      - pipeline/verification/closed_loop.py
-      - pipeline/verification/compiled_loop.py
-      - pipeline/verification/modal_plant.py
+      - pipeline/sim/__init__.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/compiled.py
+      - pipeline/sim/controller.py
+      - pipeline/sim/controllers.py
+      - pipeline/sim/engine.py
+      - pipeline/sim/identified_file.py
+      - pipeline/sim/realisation.py
+      - pipeline/sim/sensors.py
+      - pipeline/sim/stability.py
       - pipeline/windtunnel/__init__.py
       - pipeline/windtunnel/campaign.py
       - pipeline/windtunnel/truth.py
@@ -198,34 +234,32 @@ stages:
       - data/policies/flaps234
       - data/policies/flaps1234
       - pipeline/__init__.py
-      - pipeline/actuators/__init__.py
-      - pipeline/actuators/blocks.py
-      - pipeline/actuators/identified_file.py
       - pipeline/config.py
-      - pipeline/control/__init__.py
-      - pipeline/control/baselines/__init__.py
-      - pipeline/control/baselines/controllers.py
-      - pipeline/control/controller.py
-      - pipeline/control/export.py
-      - pipeline/control/policy.py
       - pipeline/io/__init__.py
       - pipeline/io/ase_model.py
       - pipeline/io/atomic.py
       - pipeline/io/errors.py
+      - pipeline/io/formats.py
       - pipeline/io/netcdf.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/sensors.py
-      - pipeline/verification/__init__.py
-      - pipeline/verification/closed_loop.py
-      - pipeline/verification/compiled_loop.py
-      - pipeline/verification/modal_plant.py
+      - pipeline/sim/__init__.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/compiled.py
+      - pipeline/sim/controller.py
+      - pipeline/sim/controllers.py
+      - pipeline/sim/engine.py
+      - pipeline/sim/identified_file.py
+      - pipeline/sim/peak_to_peak.py
+      - pipeline/sim/realisation.py
+      - pipeline/sim/sensors.py
+      - pipeline/sim/stability.py
       - pipeline/windtunnel/__init__.py
       - pipeline/windtunnel/campaign.py
       - pipeline/windtunnel/compare.py
       - pipeline/windtunnel/comparison.py
       - pipeline/windtunnel/figures.py
-      - pipeline/windtunnel/processing.py
       - pipeline/windtunnel/truth.py
       - pipeline/windtunnel/virtual.py
     params:
@@ -253,24 +287,18 @@ stages:
     do:
       cmd: python -m pipeline.control.train ${item}
       deps:
+        - data/actuators
         - data/models/ase_30ms.nc
         - data/models/ase_40ms.nc
         - data/models/ase_50ms.nc
         - pipeline/__init__.py
-        - pipeline/actuators/__init__.py
-        - pipeline/actuators/blocks.py
-        - pipeline/actuators/identified_file.py
         - pipeline/config.py
         - pipeline/control/__init__.py
-        - pipeline/control/baselines/__init__.py
-        - pipeline/control/baselines/controllers.py
-        - pipeline/control/controller.py
+        - pipeline/control/deploy.py
         - pipeline/control/env.py
         - pipeline/control/evaluation.py
         - pipeline/control/export.py
-        - pipeline/control/modal.py
         - pipeline/control/policy.py
-        - pipeline/control/signals.py
         - pipeline/control/simulator.py
         - pipeline/control/task.py
         - pipeline/control/tracking.py
@@ -282,14 +310,20 @@ stages:
         - pipeline/io/atomic.py
         - pipeline/io/errors.py
         - pipeline/io/stage.py
-        - pipeline/verification/__init__.py
-        - pipeline/verification/closed_loop.py
-        - pipeline/verification/compiled_loop.py
-        - pipeline/verification/metrics.py
-        - pipeline/verification/modal_plant.py
-        - pipeline/verification/stability.py
-        - pipeline/windtunnel/__init__.py
-        - pipeline/windtunnel/processing.py
+        - pipeline/sim/__init__.py
+        - pipeline/sim/actuators.py
+        - pipeline/sim/compiled.py
+        - pipeline/sim/controller.py
+        - pipeline/sim/controllers.py
+        - pipeline/sim/engine.py
+        - pipeline/sim/gusts.py
+        - pipeline/sim/identified_file.py
+        - pipeline/sim/peak_to_peak.py
+        - pipeline/sim/plant.py
+        - pipeline/sim/realisation.py
+        - pipeline/sim/response.py
+        - pipeline/sim/sensors.py
+        - pipeline/sim/stability.py
       params:
         - seed
         - train
@@ -297,6 +331,8 @@ stages:
         - actuators
         - mlflow
         - flow.airspeeds_ms
+        - paths.actuators
+        - verify.identified_file
       outs:
         - data/policies/${item}:
             persist: true
@@ -319,16 +355,17 @@ stages:
       - pipeline/__init__.py
       - pipeline/config.py
       - pipeline/control/__init__.py
-      - pipeline/control/baselines/__init__.py
-      - pipeline/control/baselines/controllers.py
-      - pipeline/control/controller.py
-      - pipeline/control/export.py
+      - pipeline/control/deploy.py
       - pipeline/control/latency.py
-      - pipeline/control/policy.py
       - pipeline/io/__init__.py
+      - pipeline/io/ase_model.py
       - pipeline/io/atomic.py
       - pipeline/io/errors.py
       - pipeline/io/stage.py
+      - pipeline/sim/__init__.py
+      - pipeline/sim/controller.py
+      - pipeline/sim/controllers.py
+      - pipeline/sim/stability.py
     params:
       - train.actuator_sets
       - paths.policies
@@ -349,35 +386,30 @@ stages:
       - data/policies/flaps234
       - data/policies/flaps1234
       - pipeline/__init__.py
-      - pipeline/actuators/__init__.py
-      - pipeline/actuators/blocks.py
-      - pipeline/actuators/identified_file.py
       - pipeline/config.py
-      - pipeline/control/__init__.py
-      - pipeline/control/baselines/__init__.py
-      - pipeline/control/baselines/controllers.py
-      - pipeline/control/controller.py
-      - pipeline/control/export.py
-      - pipeline/control/policy.py
-      - pipeline/control/signals.py
       - pipeline/io/__init__.py
       - pipeline/io/ase_model.py
       - pipeline/io/atomic.py
       - pipeline/io/errors.py
       - pipeline/io/stage.py
+      - pipeline/sim/__init__.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/compiled.py
+      - pipeline/sim/controller.py
+      - pipeline/sim/controllers.py
+      - pipeline/sim/engine.py
+      - pipeline/sim/gusts.py
+      - pipeline/sim/identified_file.py
+      - pipeline/sim/implementation.py
+      - pipeline/sim/peak_to_peak.py
+      - pipeline/sim/realisation.py
+      - pipeline/sim/response.py
+      - pipeline/sim/sensors.py
+      - pipeline/sim/stability.py
       - pipeline/verification/__init__.py
-      - pipeline/verification/closed_loop.py
-      - pipeline/verification/compiled_loop.py
       - pipeline/verification/figures.py
-      - pipeline/verification/gusts.py
-      - pipeline/verification/metrics.py
-      - pipeline/verification/modal_plant.py
-      - pipeline/verification/plant.py
       - pipeline/verification/scenarios.py
-      - pipeline/verification/stability.py
       - pipeline/verification/verify.py
-      - pipeline/windtunnel/__init__.py
-      - pipeline/windtunnel/processing.py
     params:
       - seed
       - verify
@@ -405,16 +437,11 @@ stages:
       - data/models/ase_50ms.nc
       - data/actuators/identified.json
       - pipeline/__init__.py
-      - pipeline/actuators/__init__.py
-      - pipeline/actuators/blocks.py
-      - pipeline/actuators/identified_file.py
       - pipeline/config.py
       - pipeline/control/__init__.py
       - pipeline/control/baselines/__init__.py
       - pipeline/control/baselines/__main__.py
-      - pipeline/control/baselines/analysis.py
       - pipeline/control/baselines/comparison.py
-      - pipeline/control/baselines/controllers.py
       - pipeline/control/baselines/damper.py
       - pipeline/control/baselines/design.py
       - pipeline/control/baselines/evaluation.py
@@ -423,27 +450,28 @@ stages:
       - pipeline/control/baselines/objective.py
       - pipeline/control/baselines/reduction.py
       - pipeline/control/baselines/static_gain.py
-      - pipeline/control/controller.py
-      - pipeline/control/export.py
-      - pipeline/control/policy.py
-      - pipeline/control/signals.py
       - pipeline/control/tracking.py
       - pipeline/io/__init__.py
       - pipeline/io/ase_model.py
       - pipeline/io/atomic.py
       - pipeline/io/errors.py
       - pipeline/io/stage.py
+      - pipeline/sim/__init__.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/compiled.py
+      - pipeline/sim/controller.py
+      - pipeline/sim/controllers.py
+      - pipeline/sim/engine.py
+      - pipeline/sim/gusts.py
+      - pipeline/sim/identified_file.py
+      - pipeline/sim/implementation.py
+      - pipeline/sim/peak_to_peak.py
+      - pipeline/sim/realisation.py
+      - pipeline/sim/response.py
+      - pipeline/sim/sensors.py
+      - pipeline/sim/stability.py
       - pipeline/verification/__init__.py
-      - pipeline/verification/closed_loop.py
-      - pipeline/verification/compiled_loop.py
-      - pipeline/verification/gusts.py
-      - pipeline/verification/metrics.py
-      - pipeline/verification/modal_plant.py
-      - pipeline/verification/plant.py
       - pipeline/verification/scenarios.py
-      - pipeline/verification/stability.py
-      - pipeline/windtunnel/__init__.py
-      - pipeline/windtunnel/processing.py
     params:
       - baselines
       - gust
@@ -473,7 +501,7 @@ stages:
       - data/models/ase_40ms.nc
       - data/models/ase_50ms.nc
       - data/actuators/identified.json
-      - data/raw/demonstrator/matrices.mat
+      - ${paths.raw_matrices}
       - data/policies/flap4
       - data/policies/flaps34
       - data/policies/flaps234
@@ -481,9 +509,6 @@ stages:
       - data/baselines
       - metrics/baselines.json
       - pipeline/__init__.py
-      - pipeline/actuators/__init__.py
-      - pipeline/actuators/blocks.py
-      - pipeline/actuators/identified_file.py
       - pipeline/comparison/__init__.py
       - pipeline/comparison/__main__.py
       - pipeline/comparison/figures.py
@@ -496,9 +521,7 @@ stages:
       - pipeline/config.py
       - pipeline/control/__init__.py
       - pipeline/control/baselines/__init__.py
-      - pipeline/control/baselines/analysis.py
       - pipeline/control/baselines/comparison.py
-      - pipeline/control/baselines/controllers.py
       - pipeline/control/baselines/damper.py
       - pipeline/control/baselines/design.py
       - pipeline/control/baselines/evaluation.py
@@ -507,36 +530,39 @@ stages:
       - pipeline/control/baselines/objective.py
       - pipeline/control/baselines/reduction.py
       - pipeline/control/baselines/static_gain.py
-      - pipeline/control/controller.py
-      - pipeline/control/export.py
-      - pipeline/control/policy.py
-      - pipeline/control/signals.py
       - pipeline/control/tracking.py
       - pipeline/io/__init__.py
       - pipeline/io/ase_model.py
       - pipeline/io/atomic.py
       - pipeline/io/errors.py
+      - pipeline/io/formats.py
       - pipeline/io/netcdf.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/sensors.py
       - pipeline/report/__init__.py
       - pipeline/report/inputs.py
+      - pipeline/sim/__init__.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/compiled.py
+      - pipeline/sim/controller.py
+      - pipeline/sim/controllers.py
+      - pipeline/sim/engine.py
+      - pipeline/sim/gusts.py
+      - pipeline/sim/identified_file.py
+      - pipeline/sim/implementation.py
+      - pipeline/sim/peak_to_peak.py
+      - pipeline/sim/realisation.py
+      - pipeline/sim/response.py
+      - pipeline/sim/sensors.py
+      - pipeline/sim/stability.py
       - pipeline/verification/__init__.py
-      - pipeline/verification/closed_loop.py
-      - pipeline/verification/compiled_loop.py
       - pipeline/verification/figures.py
-      - pipeline/verification/gusts.py
-      - pipeline/verification/metrics.py
-      - pipeline/verification/modal_plant.py
-      - pipeline/verification/plant.py
       - pipeline/verification/scenarios.py
-      - pipeline/verification/stability.py
       - pipeline/verification/verify.py
       - pipeline/windtunnel/__init__.py
       - pipeline/windtunnel/campaign.py
       - pipeline/windtunnel/comparison.py
-      - pipeline/windtunnel/processing.py
       - pipeline/windtunnel/truth.py
       - pipeline/windtunnel/virtual.py
     params:
@@ -614,6 +640,7 @@ stages:
       - pipeline/io/stage.py
       - pipeline/report/__init__.py
       - pipeline/report/controller_table.py
+      - pipeline/report/findings.py
       - pipeline/report/headline.py
       - pipeline/report/html.py
       - pipeline/report/inputs.py
@@ -634,8 +661,12 @@ stages:
       - metrics/timings/report.json:
           cache: false
           persist: true
+    metrics:
+      - metrics/pipeline.json:
+          cache: false
 
 # `dvc plots show` / `dvc plots diff`: tables exported by the report stage from the train and verify outputs.
+          persist: true
 plots:
   - Training reward per episode (Fig. 5):
       x: episode

@@ -17,9 +17,17 @@ defaults:
   - report: default
   - _self_
 
+# Used by `python -m pipeline.sweep -m ...` only (the composition into params.yaml leaves `hydra` out): one line
+# per job and a summary line at the end of a sweep, and the sweep's MLflow parent runs closed.
+hydra:
+  callbacks:
+    sweep_summary:
+      _target_: pipeline.sweep.SweepSummary
+
 seed: 0
 paths:
-  raw_matrices: data/raw/demonstrator/matrices.mat
+  demonstrator_matrices: data/raw/demonstrator/matrices.mat   # the demonstrator stage's only output
+  raw_matrices: ${paths.demonstrator_matrices}   # the matrices the model stages read; your own with model.source=file
   models: data/models
   rig: data/raw/rig
   actuators: data/actuators

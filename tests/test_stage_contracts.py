@@ -56,8 +56,6 @@ def test_the_deps_tool_finds_a_missing_file_and_writes_it(tmp_path):
     assert yaml.safe_load(dvc_yaml.read_text()) == DVC   # --write restores exactly the committed deps
 
 
-@pytest.mark.xfail(strict=True, reason="control -> verification -> control and verification -> windtunnel -> "
-                   "verification: removed by moving the closed-loop core into pipeline/sim (issue 12, the lead)")
 def test_no_import_cycle_between_subpackages():
     cycles = import_cycles()
     assert not cycles, "\n".join(line for group in cycles for line in stage_deps.cycle_edges(group))
@@ -88,8 +86,7 @@ def test_every_stage_writes_its_timings_outside_the_metrics_and_keeps_its_output
     for name, stage in stage_definitions(DVC).items():
         outputs = _outputs(stage)
         timings = [p for p in outputs if p.startswith("metrics/timings/")]
-        own = "metrics/timings/train_${item}.json" if name == "train" else f"metrics/timings/{name}.json"
-        assert own in timings, name
+        assert {f"metrics/timings/{name}.json", f"metrics/timings/{name}_${{item}}.json"} & set(timings), name
         for path in timings:
             assert outputs[path]["kind"] == "outs" and outputs[path].get("cache") is False, (name, path)
         for path, flags in outputs.items():

@@ -5,8 +5,8 @@ Run: ``python -m pipeline.comparison [--no-mlflow]``.
 Reads ``params.yaml`` (``controllers``; the scenario settings of ``verify``, ``gust``, ``flow``; ``actuators``;
 the tunnel of ``windtunnel``; ``compare.transient_s`` through ``controllers.tunnel``; the linear-analysis grids of
 ``baselines``; ``seed``, ``paths``, ``mlflow``), the ASE models, the identified actuators, the raw matrices (the
-tunnel's load recovery), the exported policies with ``metrics/train_<set>.json`` (training time) and the
-baselines with ``metrics/baselines.json`` (their list and synthesis time). Every controller goes through:
+tunnel's load recovery), the exported policies, and the baselines with ``metrics/baselines.json`` (their
+list). Every controller goes through:
 
 - the linearised loop checks at every airspeed (:mod:`.linear`: stability, margins);
 - the verify stage's scenarios on the verification plant (:mod:`.simulations`: harmonic gust at 8.6 Hz with one
@@ -18,8 +18,9 @@ controller, plus the figures written),
 ``<controllers.data_dir>/table.nc`` (the table, ``controller`` dimension), ``chirp_spectra.nc``,
 ``one_minus_cos.nc``, ``tunnel_sweeps.nc`` (the data behind the overlays), the figures under
 ``plots/controllers/`` and one MLflow run per controller in ``controllers.mlflow_experiment`` (tags ``kind``,
-``family``, ``actuator_set``). Wall times (the stage and its parts) go to ``metrics/timings/controllers.json``;
-each controller's design effort is named by ``design_source`` (a timings file and key) and read by the report.
+``family``, ``actuator_set``). Wall times (the stage and its parts) go to
+``metrics/timings/controllers.json``; each controller's design effort is named by ``design_source`` (a timings
+file and key) and read by the report.
 """
 
 from __future__ import annotations
@@ -89,35 +90,37 @@ def _provenance(cfg, root: Path, controllers: list[ComparedController], perturba
 
 
 def log_to_mlflow(cfg, root: Path, entries: dict, controllers: list[ComparedController]) -> None:
-    """One run per controller in one experiment, so that the MLflow UI compares them column by column."""
+    """One run per controller in one experiment, so that the MLflow UI compares them column by column, under one
+    parent run of this stage execution (``controllers [<DVC experiment>]``); see :mod:`pipeline.control.tracking`.
+    The store is the project's (``root`` only locates the outputs: it is a temporary copy in ``--temp`` runs)."""
     os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
     import mlflow
 
-    from pipeline.control.tracking import tracking_uri, use_experiment
+    from pipeline.control import tracking
 
-    use_experiment(tracking_uri(cfg, root), str(cfg.controllers.mlflow_experiment),
-                   root / str(cfg.train.mlflow_artifacts))
-    from pipeline.control.tracking import start_run
+    experiment = str(cfg.controllers.mlflow_experiment)
+    with tracking.stage_run(cfg, "controllers", experiment=experiment) as parent:
+        for c in controllers:
+            with tracking.stage_run(cfg, "controllers", (c.name,), actuator_set=c.actuator_set,
+                                    tags={"kind": c.kind, "family": c.family}, parent_run_id=parent.info.run_id):
+                _log_controller(mlflow, c, entries[c.name])
 
-    for c in controllers:
-        entry = entries[c.name]
-        with start_run(c.name):
-            mlflow.set_tags({"stage": "controllers", "kind": c.kind, "family": c.family,
-                             "actuator_set": c.actuator_set})
-            mlflow.log_params({"kind": c.kind, "family": c.family, "actuator_set": c.actuator_set,
-                               "flaps": ",".join(c.flaps), "controller_file": entry["controller_file"],
-                               "design_effort": c.design_effort, "linearisation": entry["linearisation"]})
-            numbers = {}
-            for key, value in entry.items():
-                if isinstance(value, bool):
-                    numbers[key] = float(value)
-                elif isinstance(value, (int, float)):
-                    numbers[key] = float(value)
-                elif isinstance(value, dict):
-                    numbers.update({f"{key}_{k}": float(v) for k, v in value.items()
-                                    if isinstance(v, (int, float)) and not isinstance(v, bool)})
-            mlflow.log_metrics(numbers)
-            mlflow.log_artifact(c.file, artifact_path="controller")
+
+def _log_controller(mlflow, c: ComparedController, entry: dict) -> None:
+    mlflow.log_params({"kind": c.kind, "family": c.family, "actuator_set": c.actuator_set,
+                       "flaps": ",".join(c.flaps), "controller_file": entry["controller_file"],
+                       "design_effort": c.design_effort, "linearisation": entry["linearisation"]})
+    numbers = {}
+    for key, value in entry.items():
+        if isinstance(value, bool):
+            numbers[key] = float(value)
+        elif isinstance(value, (int, float)):
+            numbers[key] = float(value)
+        elif isinstance(value, dict):
+            numbers.update({f"{key}_{k}": float(v) for k, v in value.items()
+                            if isinstance(v, (int, float)) and not isinstance(v, bool)})
+    mlflow.log_metrics(numbers)
+    mlflow.log_artifact(c.file, artifact_path="controller")
 
 
 def run_stage(cfg, root: Path = REPO_ROOT, use_mlflow: bool = True) -> dict:
@@ -140,7 +143,7 @@ def _run_stage(cfg, root: Path, use_mlflow: bool, stage: Stage, data_dir: Path, 
     reference_hz = float(cfg.gust.reference_frequency_hz)
 
     from pipeline.control.baselines.design import first_bending_frequency, settings_from_config
-    from pipeline.verification.plant import verification_plant
+    from pipeline.sim.implementation import verification_plant
 
     identified = root / cfg.paths.actuators / str(cfg.verify.identified_file)
     with threadpool_limits(1):  # small products: a second BLAS thread on a shared machine only slows them down

@@ -16,8 +16,8 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from pipeline.control.modal import ModalPlant, modal_form
-from pipeline.control.simulator import BatchedGLASimulator, NonlinearBlocks
+from pipeline.sim.plant import ModalPlant, modal_form
+from pipeline.control.simulator import BatchedGLASimulator, TrainingEffects
 from pipeline.control.task import GLATask
 from pipeline.io.ase_model import ASEModel
 
@@ -37,6 +37,21 @@ def _spaces(task: GLATask) -> tuple[spaces.Box, spaces.Box]:
     return observation_space, action_space
 
 
+def checked_actions(actions, n_copies: int, n_actions: int) -> np.ndarray:
+    """``actions`` as a float array (n_copies, n_actions); a wrong shape or a NaN/inf entry is a ValueError
+    before it reaches the plant (a NaN would poison that copy's state for the rest of its episode)."""
+    actions = np.asarray(actions, dtype=float)
+    if actions.size != n_copies * n_actions or (actions.ndim == 2 and actions.shape != (n_copies, n_actions)):
+        raise ValueError(f"action: expected shape ({n_copies}, {n_actions}) (copies x flaps), found {actions.shape}")
+    actions = actions.reshape(n_copies, n_actions)
+    bad = ~np.isfinite(actions)
+    if bad.any():
+        copy, flap = np.argwhere(bad)[0]
+        raise ValueError(f"action: expected finite values in [-1, 1], found {actions[copy, flap]} "
+                         f"(copy {copy}, action {flap}; {int(bad.sum())} non-finite entries)")
+    return actions
+
+
 def staggered_offsets(n_copies: int, n_steps: int) -> np.ndarray:
     """Start indices spreading ``n_copies`` evenly over an episode of ``n_steps`` (copy 0 starts at 0)."""
     return (np.arange(n_copies) * n_steps) // n_copies
@@ -52,11 +67,11 @@ class GLAVecEnv(VecEnv):
     render_mode = None
 
     def __init__(self, plants: Sequence[ModalPlant], task: GLATask, n_envs: int, stagger: bool = True,
-                 nonlinear: NonlinearBlocks | None = None, seed: int = 0):
+                 effects: TrainingEffects | None = None, seed: int = 0):
         observation_space, action_space = _spaces(task)
         super().__init__(n_envs, observation_space, action_space)
         offsets = staggered_offsets(n_envs, task.n_steps) if stagger else None
-        self.sim = BatchedGLASimulator(list(plants), task, n_envs, start_offsets=offsets, nonlinear=nonlinear,
+        self.sim = BatchedGLASimulator(list(plants), task, n_envs, start_offsets=offsets, effects=effects,
                                        seed=seed)
         self.task = task
         self._actions = np.zeros((n_envs, task.n_actions))
@@ -68,7 +83,7 @@ class GLAVecEnv(VecEnv):
         return self.sim.reset().astype(np.float32)
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions, dtype=float).reshape(self.num_envs, -1)
+        self._actions = checked_actions(actions, self.num_envs, self.task.n_actions)
 
     def step_wait(self):
         result = self.sim.step(self._actions)
@@ -113,13 +128,13 @@ class GLAEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, plant: ModalPlant, task: GLATask, start_offset: int = 0,
-                 nonlinear: NonlinearBlocks | None = None):
+                 effects: TrainingEffects | None = None):
         self.observation_space, self.action_space = _spaces(task)
         self.task = task
-        self._plant, self._nonlinear = plant, nonlinear
+        self._plant, self._effects = plant, effects
         self._start_offset = start_offset
         self.sim = BatchedGLASimulator([plant], task, 1, start_offsets=np.array([start_offset]),
-                                       nonlinear=nonlinear)
+                                       effects=effects)
         self._started = False
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -127,7 +142,7 @@ class GLAEnv(gym.Env):
         if seed is not None or not self._started:
             self.sim = BatchedGLASimulator([self._plant], self.task, 1,
                                            start_offsets=np.array([self._start_offset]),
-                                           nonlinear=self._nonlinear, seed=0 if seed is None else seed)
+                                           effects=self._effects, seed=0 if seed is None else seed)
             obs = self.sim.reset()
             self._started = True
         else:
@@ -135,7 +150,7 @@ class GLAEnv(gym.Env):
         return obs[0].astype(np.float32), {}
 
     def step(self, action):
-        result = self.sim.step(np.asarray(action, dtype=float).reshape(1, -1))
+        result = self.sim.step(checked_actions(action, 1, self.task.n_actions))
         truncated = bool(result.done[0])
         obs = result.terminal_observation[0] if truncated else result.observation[0]
         info = {"gla": result.finished[0]} if truncated else {}

@@ -7,12 +7,15 @@ Usage::
 Reads ``params.yaml`` and the ASE model ``<paths.models>/ase_<train.airspeed_ms>ms.nc`` (all of
 ``train.robust.airspeeds_ms`` with airspeed randomisation). Writes, for ``<set>``:
 
-- ``<paths.policies>/<set>/``: ``sac_model.zip`` (SB3), ``actor.pt`` (TorchScript, deterministic actor),
-  ``actor_numpy.npz`` (controller file, kind ``sac_numpy_actor``), ``training_history.json``;
+- ``<paths.policies>/<set>/``: ``sac_model.zip`` (SB3), ``actor_numpy.npz`` (the deterministic actor, controller
+  file of kind ``sac_numpy_actor``), its deployment forms ``actor.onnx`` and ``c/gla_<set>.h`` + ``c/gla_<set>.c``
+  (:mod:`pipeline.control.deploy`), ``training_history.json``;
 - ``<paths.metrics>/train_<set>.json``; ``<paths.plots>/train/<set>/*.png``;
+- one MLflow run named ``train <set> seed<seed> [<DVC experiment>]`` in experiment ``mlflow.experiment`` of the
+  project's store (:mod:`pipeline.control.tracking`), its curves on one step axis (environment steps); the
+  policy logged as an MLflow pyfunc model and registered as ``gla-<set>`` (a new version per training);
 - ``<paths.metrics>/timings/train_<set>.json``: the wall time of the stage and of the training loop
-  (``train_wall_s``), which are not results and so not in the metrics;
-- one MLflow run named ``<set>`` in experiment ``mlflow.experiment``.
+  (``train_wall_s``), which are not results and so not in the metrics.
 
 The files appear together or not at all (:class:`~pipeline.io.stage.Stage`): a failed or killed training
 leaves the previous policy, figures and metrics as they were; its MLflow run ends ``FAILED`` or ``KILLED``.
@@ -26,10 +29,10 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.config import REPO_ROOT, PARAMS_FILE, config_hash, load_params
+from pipeline.config import REPO_ROOT, PARAMS_FILE, load_params
 from pipeline.control.evaluation import training_metrics
-from pipeline.control.export import (numpy_actor_from_sb3, save_sb3_model, save_torchscript,
-                                     torchscript_actor_from_sb3)
+from pipeline.control.deploy import c_export_name, log_policy_model, save_c, save_onnx
+from pipeline.control.export import numpy_actor_from_sb3, save_sb3_model
 from pipeline.control.task import task_from_config
 from pipeline.control.training import schedule_from_config, train_policy
 from pipeline.control.training_plots import plot_attenuation, plot_state_trajectories, plot_training_statistics
@@ -48,6 +51,11 @@ def load_training_models(cfg) -> list:
     if cfg.train.robust.randomise_airspeed:
         speeds += [float(v) for v in cfg.train.robust.airspeeds_ms if float(v) != speeds[0]]
     return [load_ase_model(model_path(REPO_ROOT / cfg.paths.models, v)) for v in speeds]
+
+
+def identified_actuators_path(cfg) -> Path:
+    """The identify stage's actuator file, which ``train.plant.actuators: identified`` trains with."""
+    return REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file)
 
 
 def load_check_models(cfg, loaded: list) -> list:
@@ -74,29 +82,26 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
     task_from_config(cfg, models[0].dt, actuator_set)
     schedule_from_config(cfg.train)
 
-    uri = tracking.tracking_uri(cfg, REPO_ROOT)
-    tracking.use_experiment(uri, str(cfg.mlflow.experiment), REPO_ROOT / str(cfg.train.mlflow_artifacts))
     metrics_file = REPO_ROOT / cfg.paths.metrics / f"train_{actuator_set}.json"
     with Stage(f"train@{actuator_set}", dirs=[policy_dir(cfg, actuator_set),
                                             REPO_ROOT / cfg.paths.plots / "train" / actuator_set],
                files=[metrics_file], timings_dir=REPO_ROOT / cfg.paths.metrics / "timings") as stage, \
-            tracking.start_run(actuator_set):
+            tracking.stage_run(cfg, "train", (actuator_set, f"seed{int(cfg.seed)}"), actuator_set=actuator_set) as mlrun:
         out_dir = stage.out(policy_dir(cfg, actuator_set))
         plot_dir = stage.out(REPO_ROOT / cfg.paths.plots / "train" / actuator_set)
         tracking.log_config(OmegaConf.to_container(cfg, resolve=True))
-        tracking.mlflow.set_tags({"actuator_set": actuator_set, "config_hash": config_hash(cfg)})
         if check_models is None:
             check_models = load_check_models(cfg, models)
         run = train_policy(cfg, models, actuator_set, log_metrics=tracking.mlflow.log_metrics,
                            sb3_logger=Logger(folder=None, output_formats=[tracking.MLflowOutputFormat()]),
-                           check_models=check_models)
+                           check_models=check_models, identified_path=identified_actuators_path(cfg))
         task = run.task
 
         numpy_actor = numpy_actor_from_sb3(run.model, task.observation_scale, task.max_deflection,
                                            task.observation_names, task.command_names, task.dt)
         numpy_actor.save(out_dir / "actor_numpy.npz")
-        save_torchscript(torchscript_actor_from_sb3(run.model, task.observation_scale, task.max_deflection),
-                         out_dir / "actor.pt")
+        save_onnx(numpy_actor, out_dir / "actor.onnx")
+        c_files = save_c(numpy_actor, out_dir / "c", c_export_name(actuator_set))
         save_sb3_model(run.model, out_dir / "sac_model.zip")
         write_json(out_dir / "training_history.json", {
             "episodes": run.history,
@@ -117,8 +122,13 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
 
         tracking.mlflow.log_metrics({k: float(v) for k, v in metrics.items() if isinstance(v, (int, float))})
         tracking.mlflow.log_metric("train_wall_s", float(run.train_wall_s))
-        for path in [out_dir / "sac_model.zip", out_dir / "actor.pt", out_dir / "actor_numpy.npz"]:
+        for path in [out_dir / "sac_model.zip", out_dir / "actor.onnx", out_dir / "actor_numpy.npz"]:
             tracking.mlflow.log_artifact(str(path), artifact_path="policy")
+        for path in c_files:
+            tracking.mlflow.log_artifact(str(path), artifact_path="policy/c")
+        log_policy_model(numpy_actor, out_dir / "actor.onnx", actuator_set,
+                         tags={k: v for k, v in tracking.mlflow.get_run(mlrun.info.run_id).data.tags.items()
+                               if k in ("config_hash", "seed", "dvc.exp.name", "dvc.exp.baseline_rev")})
         for path in figures:
             tracking.mlflow.log_artifact(str(path), artifact_path="figures")
         if params_file is not None and Path(params_file).exists():

@@ -11,6 +11,7 @@ the verification spectra ``<paths.verify>/{airspeed_spectra,actuator_sets}.nc``.
 - ``<report.output>`` (default ``data/report/report.html``): figures embedded as base64 PNG, the headline table
   next to the paper's values, the composed configuration and the package versions;
 - ``<report.plot_data_dir>/*.csv``: training curves and attenuation spectra for ``dvc plots``;
+- ``<paths.metrics>/pipeline.json``: which of the paper's findings this run reproduces (a DVC metric);
 - ``<paths.metrics>/timings/pipeline.json``: the stage wall times the stages recorded
   (``<paths.metrics>/timings/<stage>.json``, see :mod:`pipeline.report.timings`).
 
@@ -32,6 +33,7 @@ from pipeline.io.atomic import write_json, write_text
 from pipeline.io.stage import Stage, stage_main
 from pipeline.report import plot_data
 from pipeline.report.controller_table import controller_table
+from pipeline.report.findings import check_findings, findings_summary, flatten, sac_against_baseline
 from pipeline.report.headline import headline_rows
 from pipeline.report.html import ReportContent, render
 from pipeline.report.inputs import all_metrics, collect_section, section_specs
@@ -55,17 +57,26 @@ def plot_tables(cfg, root: Path) -> dict[str, str]:
     return tables
 
 
+def reference_tag(metrics: dict[str, dict]) -> str:
+    """Frequency tag of the wing's reference frequency (``metrics/model.json``), e.g. ``8p6hz``."""
+    f = metrics.get("model.json", {}).get("reference_frequency_hz", 8.6)
+    return f"{float(f):g}".replace(".", "p") + "hz"
+
+
 def build_report(cfg, root: Path = REPO_ROOT, params_file: Path = PARAMS_FILE,
                  dvc_yaml: Path | None = None) -> dict:
-    """Collect, render and write everything; returns the content of ``metrics/timings/pipeline.json``.
+    """Collect, render and write everything; returns the contents of ``metrics/timings/pipeline.json`` and
+    ``metrics/pipeline.json`` in one dict.
 
-    All inputs are read and checked before the first file is written.
+    All inputs are read and checked before the first file is written; the outputs appear together.
     """
     rc = cfg.report
-    timings_dir = root / cfg.paths.metrics / "timings"
+    metrics_root = root / cfg.paths.metrics
+    timings_dir = metrics_root / "timings"
     outputs = sorted({(root / rc.output).parent, root / rc.plot_data_dir})
     outputs = [p for p in outputs if not any(p != q and p.is_relative_to(q) for q in outputs)]
-    with Stage("report", dirs=outputs, files=[timings_dir / "pipeline.json"], timings_dir=timings_dir) as stage:
+    with Stage("report", dirs=outputs, files=[metrics_root / "pipeline.json", timings_dir / "pipeline.json"],
+               timings_dir=timings_dir) as stage:
         return _build(cfg, root, params_file, dvc_yaml, stage)
 
 
@@ -82,10 +93,20 @@ def _build(cfg, root: Path, params_file: Path, dvc_yaml: Path | None, stage: Sta
                             {name.split("/", 1)[1]: payload for name, payload in metrics.items()
                              if name.startswith("timings/")}, f"{cfg.paths.metrics}/timings")
     tables = plot_tables(cfg, root)
+    findings = check_findings(flatten(metrics.get("verify.json", {})), flatten(metrics.get("compare.json", {})),
+                              ref=reference_tag(metrics),
+                              airspeeds=[f"{float(u):g}ms" for u in cfg.flow.airspeeds_ms],
+                              nominal_airspeed=f"{float(cfg.flow.airspeed_ms):g}ms",
+                              sets=[str(s) for s in cfg.verify.actuator_sets])
+    controllers = metrics.get("controllers.json", {}).get("controllers")
+    comparison = sac_against_baseline(controllers, str(cfg.verify.nominal_set), ref=reference_tag(metrics),
+                                      airspeeds=[f"{float(u):g}ms" for u in cfg.flow.airspeeds_ms],
+                                      nominal_airspeed=f"{float(cfg.flow.airspeed_ms):g}ms") if controllers else None
     content = ReportContent(title=str(rc.title), created=datetime.now(timezone.utc).isoformat(timespec="seconds"),
                             sections=sections, headline=headline, timings=timings,
                             params_yaml=Path(params_file).read_text(), environment=run_environment(root),
-                            controller_table=table)
+                            controller_table=table, findings=findings,
+                            baseline_comparison=comparison)
     page = render(content)
 
     for name, text in tables.items():
@@ -96,8 +117,10 @@ def _build(cfg, root: Path, params_file: Path, dvc_yaml: Path | None, stage: Sta
     timings = [StageTiming(t.stage, report_wall_s, "pipeline.report.report", "whole stage") if t.stage == "report"
                else t for t in timings]
     summary = pipeline_timings(timings, report_wall_s)
+    results = findings_summary(findings)
     write_json(stage.out(metrics_root / "timings" / "pipeline.json"), summary)
-    return summary
+    write_json(stage.out(metrics_root / "pipeline.json"), results)
+    return {**summary, **results}
 
 
 def main() -> None:

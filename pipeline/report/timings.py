@@ -29,13 +29,25 @@ class StageTiming:
     note: str
 
 
-def dvc_stages(dvc_yaml: Path) -> list[str]:
-    """The stage names of ``dvc.yaml``, ``foreach`` stages expanded (``train@flap4``), in file order."""
+def dvc_stages(dvc_yaml: Path, params: dict | None = None) -> list[str]:
+    """The stage names of ``dvc.yaml``, ``foreach`` stages expanded (``train@flap4``), in file order.
+
+    A templated ``foreach`` list (``${model.demonstrator_runs}``) is looked up in ``params`` (default: the
+    ``params.yaml`` next to ``dvc_yaml``), as DVC does.
+    """
     doc = yaml.safe_load(Path(dvc_yaml).read_text()) or {}
     names = []
     for name, stage in (doc.get("stages") or {}).items():
         if "foreach" in stage:
             items = stage["foreach"]
+            if isinstance(items, str) and items.startswith("${") and items.endswith("}"):
+                if params is None:
+                    params_file = Path(dvc_yaml).with_name("params.yaml")
+                    params = (yaml.safe_load(params_file.read_text()) or {}) if params_file.exists() else {}
+                node = params
+                for part in items[2:-1].split("."):
+                    node = node.get(part) if isinstance(node, dict) else None
+                items = [] if node is None else node
             names += [f"{name}@{item}" for item in (items if isinstance(items, list) else items.keys())]
         else:
             names.append(name)

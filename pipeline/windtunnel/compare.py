@@ -26,7 +26,7 @@ from pipeline.io.errors import InputError
 from pipeline.windtunnel.campaign import NO_CONTROLLER, Campaign, read_campaign
 from pipeline.windtunnel.comparison import (CLOSED, OPEN, agreement, harmonic_run_values, phase_peak_to_peak,
                                             reduction_at, repeatability, sweep_statistics)
-from pipeline.windtunnel.processing import steady_peak_to_peak
+from pipeline.sim.peak_to_peak import steady_peak_to_peak
 from pipeline.windtunnel.virtual import (DataAcquisition, PlannedRun, calibrated_generators,
                                          nonlinear_block_factories, planned_run_from_meta, run_campaign)
 
@@ -54,10 +54,53 @@ def simulation_plan(campaign: Campaign) -> tuple[list[PlannedRun], dict[str, str
     return list(plan.values()), sim_of
 
 
+def screen_runs(campaign: Campaign, cfg) -> Campaign:
+    """The campaign without the runs the comparison cannot simulate, each reported in ``rejected``.
+
+    A run is skipped (not the campaign aborted) when it is at another airspeed than ``flow.airspeed_ms`` (the
+    airspeed of the training model the comparison simulates), has a gust-generator count other than the
+    calibrated 1 or 2, or uses a controller without a policy in ``paths.policies``. No run left is an error.
+    """
+    airspeed = float(cfg.flow.airspeed_ms)
+    calibrated = (1, 2)
+    kept, rejected = [], list(campaign.rejected)
+    for run in campaign.runs:
+        source = f"{campaign.path}:/{run.run_id}"
+        problem = None
+        if not np.isclose(run.meta.airspeed_ms, airspeed, rtol=1e-3):
+            problem = InputError(source, "airspeed_ms", f"the compared airspeed flow.airspeed_ms = {airspeed:g} m/s "
+                                 "(the model the comparison simulates)", f"{run.meta.airspeed_ms:g}")
+        elif run.meta.generators not in calibrated:
+            problem = InputError(source, "generators", f"a calibrated gust-generator count {calibrated}",
+                                 str(run.meta.generators))
+        else:
+            for label in _controller_labels(run):
+                path = Path(cfg.paths.policies) / label / cfg.compare.policy_file
+                if not path.exists():
+                    problem = InputError(source, "controller", f"a controller with a policy ({path} missing)",
+                                         repr(label))
+                    break
+        if problem is None:
+            kept.append(run)
+        else:
+            log.warning("skipping run: %s", problem)
+            rejected.append(problem)
+    if not kept:
+        raise InputError(campaign.path, "(runs)", "at least one run the comparison can simulate",
+                         f"none of {len(campaign.runs) + len(campaign.rejected)}; first problem: "
+                         f"{rejected[0] if rejected else 'no runs'}")
+    return Campaign(path=campaign.path, attrs=campaign.attrs, runs=kept, rejected=rejected)
+
+
+def _controller_labels(run) -> list[str]:
+    labels = [str(e["controller"]) for e in run.meta.schedule if "controller" in e] or run.meta.controller.split(">")
+    return sorted({label for label in labels if label != NO_CONTROLLER})
+
+
 def simulate_campaign(campaign: Campaign, cfg) -> tuple[dict[str, object], float]:
     """Simulated counterparts of the campaign runs on the verification plant: ``({sim id: CampaignRun}, dt)``."""
-    from pipeline.actuators.blocks import ActuatorParams
-    from pipeline.control.controller import load_controller
+    from pipeline.sim.actuators import ActuatorParams
+    from pipeline.sim.controller import load_controller
     from pipeline.io.ase_model import load_ase_model, model_path
 
     airspeeds = {run.meta.airspeed_ms for run in campaign.runs}
@@ -138,13 +181,15 @@ def main(params_file: str | Path | None = None) -> None:
 
 
 def _run(cfg, stage, plots: Path, out_dir: Path, metrics_file: Path) -> dict:
-    """The stage's work; ``plots`` and ``out_dir`` are the staged output folders (see :func:`main`)."""
+    """The stage's work; ``plots`` and ``out_dir`` are the staged output folders (see :func:`main`), which
+    replace the old ones as a whole: an output of an earlier campaign that this one does not produce (no
+    scheduled runs, no two-generator runs) cannot be shown as this campaign's."""
     from pipeline.config import config_hash
     from pipeline.io.atomic import write_json, write_netcdf
     from pipeline.windtunnel import figures
 
     cc = cfg.compare
-    campaign = read_campaign(cc.campaign)
+    campaign = screen_runs(read_campaign(cc.campaign), cfg)
     for err in campaign.rejected:
         log.warning("rejected run: %s", err)
     source = str(campaign.attrs.get("source", "unknown"))

@@ -4,9 +4,8 @@ Reads ``params.yaml`` (``baselines``, ``gust``, ``verify``, ``actuators``, ``pat
 models at the check airspeeds and the identified actuator parameters; writes one controller file per
 baseline (``data/baselines/<name>.npz``), ``metrics/baselines.json`` (design, linear checks, verification
 scenarios on the nonlinear plant), the figures under ``plots/baselines/`` -- together or not at all
-(:class:`~pipeline.io.stage.Stage`) -- and one MLflow run per baseline (tag ``stage=baselines``). The wall
-times (stage; design and verification per baseline) go to ``metrics/timings/baselines.json``.
-Run: ``python -m pipeline.control.baselines [--no-mlflow] [--no-verification]``.
+(:class:`~pipeline.io.stage.Stage`; wall times in ``metrics/timings/baselines.json``) -- and one MLflow run per baseline
+(tag ``stage=baselines``). Run: ``python -m pipeline.control.baselines [--no-mlflow] [--no-verification]``.
 """
 
 from __future__ import annotations
@@ -69,34 +68,37 @@ def plot_attenuation(curves: dict[str, tuple], airspeed: float, target: Path) ->
 
 
 def log_to_mlflow(cfg, entries: dict, controller_paths: dict[str, Path], timings: dict[str, dict]) -> None:
-    """One MLflow run per baseline in the project's experiment, tagged ``stage=baselines``; ``timings``:
-    per baseline, ``design_wall_time_s`` (logged with the run's metrics)."""
+    """One MLflow run per baseline in the project's experiment, tagged ``stage=baselines``, all under one parent
+    run of this stage execution (``baselines [<DVC experiment>]``); see :mod:`pipeline.control.tracking`."""
     os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
     import mlflow
 
-    from pipeline.control.tracking import start_run, tracking_uri, use_experiment
+    from pipeline.control import tracking
 
-    use_experiment(tracking_uri(cfg, REPO_ROOT), str(cfg.mlflow.experiment),
-                   REPO_ROOT / str(cfg.train.mlflow_artifacts))
-    for name, entry in entries.items():
-        at_design = entry["linear"][0]
-        with start_run(f"baseline-{name}"):
-            mlflow.set_tags({"stage": "baselines", "baselines": "true", "family": entry["family"],
-                             "actuator_set": entry["actuator_set"]})
-            mlflow.log_params({"family": entry["family"], "actuator_set": entry["actuator_set"],
-                               "config_hash": entry["config_hash"]})
-            metrics = {"design_wall_time_s": timings[name]["design_wall_time_s"],
-                       "wrbm_reduction_pct_at_reference": at_design["wrbm_reduction_pct_at_reference"],
-                       "max_attenuation_db": at_design["max_attenuation_db"],
-                       "max_amplification_db": at_design["max_amplification_db"]}
-            for e in entry["linear"]:
-                metrics[f"stable_{e['airspeed_ms']:g}ms"] = float(e["stable"])
-                metrics[f"wrbm_reduction_pct_{e['airspeed_ms']:g}ms"] = e["wrbm_reduction_pct_at_reference"]
-            for key, value in entry.get("verification", {}).items():
-                if isinstance(value, (int, float)) and value is not None:
-                    metrics[f"verify_{key}"] = float(value)
-            mlflow.log_metrics(metrics)
-            mlflow.log_artifact(str(controller_paths[name]))
+    with tracking.stage_run(cfg, "baselines", tags={"baselines": "true"}) as parent:
+        for name, entry in entries.items():
+            with tracking.stage_run(cfg, "baselines", (name,), actuator_set=entry["actuator_set"],
+                                    tags={"baselines": "true", "family": entry["family"]},
+                                    parent_run_id=parent.info.run_id):
+                _log_baseline(mlflow, entry, controller_paths[name], timings[name]["design_wall_time_s"])
+
+
+def _log_baseline(mlflow, entry: dict, controller_path: Path, design_wall_time_s: float) -> None:
+    at_design = entry["linear"][0]
+    mlflow.log_params({"family": entry["family"], "actuator_set": entry["actuator_set"],
+                       "config_hash": entry["config_hash"]})
+    metrics = {"design_wall_time_s": design_wall_time_s,
+               "wrbm_reduction_pct_at_reference": at_design["wrbm_reduction_pct_at_reference"],
+               "max_attenuation_db": at_design["max_attenuation_db"],
+               "max_amplification_db": at_design["max_amplification_db"]}
+    for e in entry["linear"]:
+        metrics[f"stable_{e['airspeed_ms']:g}ms"] = float(e["stable"])
+        metrics[f"wrbm_reduction_pct_{e['airspeed_ms']:g}ms"] = e["wrbm_reduction_pct_at_reference"]
+    for key, value in entry.get("verification", {}).items():
+        if isinstance(value, (int, float)) and value is not None:
+            metrics[f"verify_{key}"] = float(value)
+    mlflow.log_metrics(metrics)
+    mlflow.log_artifact(str(controller_path))
 
 
 def main(argv=None) -> None:
@@ -153,7 +155,7 @@ def _run(cfg, stage: Stage, use_mlflow: bool, verification: bool, out_dir: Path,
 
     spectra = {}
     if verification:
-        from pipeline.verification.plant import verification_plant
+        from pipeline.sim.implementation import verification_plant
 
         cmp_cfg = comparison_config(cfg, cfg.baselines.verification.harmonic_frequencies_hz)
         plant = verification_plant(cmp_cfg, REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file))
