@@ -49,9 +49,11 @@ def test_the_closure_follows_every_kind_of_import(tmp_path):
 
 def test_the_deps_tool_finds_a_missing_file_and_writes_it(tmp_path):
     dvc_yaml = tmp_path / "dvc.yaml"
-    text = (REPO / "dvc.yaml").read_text().replace("      - pipeline/model/rfa.py\n", "", 1)
-    dvc_yaml.write_text(text)
-    assert "pipeline/model/rfa.py" in missing_deps(load_dvc_yaml(dvc_yaml))["assemble"]
+    lines = (REPO / "dvc.yaml").read_text().splitlines(keepends=True)
+    start = lines.index("  assemble:\n")
+    drop = next(i for i in range(start, len(lines)) if lines[i].strip() == "- pipeline/model/rfa.py")
+    dvc_yaml.write_text("".join(lines[:drop] + lines[drop + 1:]))
+    assert missing_deps(load_dvc_yaml(dvc_yaml)) == {"assemble": ["pipeline/model/rfa.py"]}
     assert stage_deps.write_deps(dvc_yaml) and not missing_deps(load_dvc_yaml(dvc_yaml))
     assert yaml.safe_load(dvc_yaml.read_text()) == DVC   # --write restores exactly the committed deps
 
