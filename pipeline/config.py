@@ -66,7 +66,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     compose_cmd.add_argument("--output", type=Path, default=PARAMS_FILE)
     args = parser.parse_args(argv)
     if args.command == "compose":
-        print(write_params(args.overrides, args.output))
+        from pipeline.io.stage import stage_main
+
+        print(stage_main("compose", lambda: write_params(args.overrides, args.output)))
 
 
 if __name__ == "__main__":

@@ -195,6 +195,9 @@ def test_each_error_class_has_its_own_status_and_one_line():
                                           "  hint: rerun with GLA_DEBUG=1 for the traceback"]
     assert lines["StageInterrupted"] == ["assemble: interrupted by SIGTERM; outputs left as they were"]
     assert all(len(v) <= 2 and v[0].startswith("assemble: ") for v in lines.values())
+    from omegaconf.errors import ConfigKeyError   # Hydra's and OmegaConf's own errors are configuration errors
+
+    assert exit_status(ConfigKeyError("Missing key gama")) == 3
 
 
 ENTRY = textwrap.dedent("""

@@ -87,7 +87,7 @@ class StageInterrupted(BaseException):
 
 # Exit status per error class (the first class in the error's MRO found here); 2 stays argparse's usage error.
 EXIT_STATUS: dict[type, int] = {
-    ConfigError: 3,            # a configuration value (params.yaml / conf/) is wrong
+    ConfigError: 3,            # a configuration value (params.yaml / conf/) is wrong; also Hydra's and OmegaConf's errors
     InputError: 4,             # an input file is malformed or inconsistent
     FileNotFoundError: 5,      # an input file is missing
     StageOutputError: 6,       # the stage broke its output contract (a bug: please report)
@@ -103,6 +103,11 @@ _HINTS: dict[type, str] = {
 }
 
 
+def _is_config_library_error(error: BaseException) -> bool:
+    """Hydra's and OmegaConf's own errors (a bad override, a missing or mistyped key): configuration errors."""
+    return any(cls.__module__.split(".")[0] in ("hydra", "omegaconf") for cls in type(error).__mro__)
+
+
 def exit_status(error: BaseException) -> int:
     """The exit status a stage ends with for ``error`` (see :data:`EXIT_STATUS`)."""
     if isinstance(error, StageInterrupted):
@@ -110,6 +115,8 @@ def exit_status(error: BaseException) -> int:
     for cls in type(error).__mro__:
         if cls in EXIT_STATUS:
             return EXIT_STATUS[cls]
+    if _is_config_library_error(error):
+        return EXIT_STATUS[ConfigError]
     return INTERNAL_ERROR_STATUS
 
 
@@ -121,6 +128,8 @@ def error_lines(stage: str, error: BaseException) -> list[str]:
     hint = getattr(error, "hint", None)
     if hint is None:
         hint = next((h for cls, h in _HINTS.items() if isinstance(error, cls)), None)
+    if hint is None and _is_config_library_error(error):
+        hint = _HINTS[ConfigError]
     status = exit_status(error)
     if isinstance(error, (StageInterrupted, KeyboardInterrupt)):
         how = message if isinstance(error, StageInterrupted) else "interrupted by SIGINT"

@@ -99,7 +99,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--plot", help="write the V-g / V-f diagram to this image file")
     parser.add_argument("--json", help="write the verdict (the stability keys of metrics/model.json) here")
     args = parser.parse_args(argv)
+    from pipeline.io.stage import stage_main
 
+    return stage_main("flutter", lambda: _analyse(args))
+
+
+def _analyse(args) -> int:
     from pipeline.config import compose_config
 
     cfg = compose_config(args.overrides)
