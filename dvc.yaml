@@ -613,7 +613,6 @@ stages:
       - metrics/compare.json
       - metrics/baselines.json
       - metrics/controllers.json
-      - metrics/timings/demonstrator.json
       - metrics/timings/assemble.json
       - metrics/timings/rig.json
       - metrics/timings/identify.json

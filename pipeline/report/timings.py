@@ -59,7 +59,10 @@ def stage_timings(stages: list[str], timings: dict[str, dict], timings_dir: str 
     """The recorded wall time of every stage (``timings`` maps timings file names to their JSON)."""
     out = []
     for stage in stages:
-        name = timings_file_name(stage)
+        # a foreach stage's runner names its file after the stage with its item (train@flap4 -> train_flap4.json)
+        # or, when the item only switches the stage on (demonstrator@matrices), after the stage alone
+        names = [timings_file_name(stage), timings_file_name(stage.split("@")[0])]
+        name = next((n for n in names if n in timings), names[0])
         value = (timings.get(name) or {}).get(WALL_TIME_KEY)
         if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
             out.append(StageTiming(stage, float(value), f"{timings_dir}/{name}:{WALL_TIME_KEY}", "whole stage"))
