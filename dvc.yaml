@@ -625,7 +625,7 @@ stages:
       - metrics/timings/policy_latency.json
       - metrics/timings/verify.json
       - metrics/timings/baselines.json
-      - metrics/timings/controllers.json
+      - metrics/timings/controllers.json   # (not the demonstrator's: with model.source=file it does not run)
       - data/policies/flap4
       - data/policies/flaps34
       - data/policies/flaps234

@@ -184,11 +184,15 @@ def write_deps(path: Path = REPO_ROOT / "dvc.yaml", root: Path = REPO_ROOT) -> b
     text = path.read_text()
     doc = _yaml().load(text)
     for stage in stage_definitions(doc).values():
-        deps = stage["deps"]   # edited in place: comments attached to the list stay where they are
+        deps = stage["deps"]
         closure = sorted(str(f) for f in import_closure(entry_module(stage["cmd"]), root))
-        kept = [d for d in deps if not is_code_dep(_dep_path(d))]
-        del deps[:]
-        deps.extend(kept + closure)
+        if [_dep_path(d) for d in deps if is_code_dep(_dep_path(d))] == closure:
+            continue
+        # edited item by item, so that the comments on the other deps stay with them
+        for i in reversed(range(len(deps))):
+            if is_code_dep(_dep_path(deps[i])):
+                del deps[i]
+        deps.extend(closure)
     buffer = StringIO()
     _yaml().dump(doc, buffer)
     if buffer.getvalue() == text:
