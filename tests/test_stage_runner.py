@@ -238,3 +238,36 @@ def test_an_entry_point_prints_one_line_and_exits_with_the_status(tmp_path, case
                            env={**env, "GLA_DEBUG": "1"})
     assert debug.returncode == status
     assert "Traceback" in debug.stderr and debug.stderr.strip().endswith(lines[-1])
+
+
+def test_sigterm_while_committing_waits_until_the_outputs_are_complete(tmp_path, monkeypatch):
+    """A SIGTERM arriving between the renames of the commit is delivered after the last one: the new generation
+    is complete, the interruption still ends the stage."""
+    import signal
+
+    from pipeline.io import stage as runner
+
+    old_generation(tmp_path)
+    original = runner._roll_forward
+
+    def interrupted_roll_forward(pairs):
+        original(pairs[:1])
+        os.kill(os.getpid(), signal.SIGTERM)                                  # mid-commit
+        original(pairs[1:])
+
+    def handler(signum, frame):
+        raise StageInterrupted(signum)
+
+    monkeypatch.setattr(runner, "_roll_forward", interrupted_roll_forward)
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        with pytest.raises(StageInterrupted):
+            with stage(tmp_path) as s:
+                s.out(tmp_path / "data/models/ase_30ms.nc").write_bytes(b"new 30")
+                s.out(tmp_path / "plots/model/fig.png").write_bytes(b"new figure")
+                write_json(s.out(tmp_path / "metrics/model.json"), {"new": True})
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert sorted(tree(tmp_path)) == ["data/models/ase_30ms.nc", "metrics/model.json",
+                                      "metrics/timings/assemble.json", "plots/model/fig.png"]
+    assert (tmp_path / "plots/model/fig.png").read_bytes() == b"new figure"

@@ -304,10 +304,11 @@ class Stage:
             return
         try:
             self._write_timings()
-            self._commit()
+            self._check_complete()
         except BaseException:
             self._discard(failed=True)
             raise
+        self._commit()
 
     def out(self, path: str | os.PathLike) -> Path:
         """Where to write the declared output ``path`` (or a path inside a declared folder) in this run."""
@@ -353,16 +354,21 @@ class Stage:
         write_json(self._staged(self.timings_path), payload)
 
     # -- commit, discard, recovery ----------------------------------------------------------------------------
-    def _commit(self) -> None:
-        outputs = self.dirs + self.files
+    def _check_complete(self) -> None:
         missing = [str(p) for p in self.files if not self._staged(p).exists()]
         if missing:
             raise StageOutputError(f"stage {self.name} did not write its declared outputs {missing}")
+
+    def _commit(self) -> None:
+        """Journal, then rename. SIGTERM/SIGINT/SIGHUP wait until it is done (a handler raising in the middle
+        would leave a mixed generation); should a rename fail, the journal stays for the next run to finish."""
+        outputs = self.dirs + self.files
         pairs = [(str(self._staged(p)), str(p)) for p in outputs]
         primary = self._staging[outputs[0].parent]
-        write_json(primary / _JOURNAL, {"stage": self.name, "pairs": pairs})
-        _roll_forward(pairs)
-        self._discard()
+        with _signals_deferred():
+            write_json(primary / _JOURNAL, {"stage": self.name, "pairs": pairs})
+            _roll_forward(pairs)
+            self._discard()
 
     def _discard(self, failed: bool = False) -> None:
         for folder in self._staging.values():
@@ -400,6 +406,22 @@ class Stage:
         for folder in leftovers:
             _remove(folder)
             _rmdir_if_empty(folder.parent)
+
+
+@contextlib.contextmanager
+def _signals_deferred() -> Iterator[None]:
+    """Hold back SIGTERM, SIGINT and SIGHUP (delivered when the block ends); SIGKILL cannot be held back, the
+    next run's recovery covers it."""
+    held = {signal.SIGTERM, signal.SIGINT, signal.SIGHUP}
+    try:
+        previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    except (AttributeError, OSError, ValueError):   # no POSIX signal masks here
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def _roll_forward(pairs: list[tuple[str, str]]) -> None:
