@@ -410,18 +410,25 @@ class Stage:
 
 @contextlib.contextmanager
 def _signals_deferred() -> Iterator[None]:
-    """Hold back SIGTERM, SIGINT and SIGHUP (delivered when the block ends); SIGKILL cannot be held back, the
-    next run's recovery covers it."""
-    held = {signal.SIGTERM, signal.SIGINT, signal.SIGHUP}
-    try:
-        previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
-    except (AttributeError, OSError, ValueError):   # no POSIX signal masks here
+    """Hold back SIGTERM, SIGINT and SIGHUP: their handlers run when the block ends (Python runs signal handlers
+    in the main thread only, so elsewhere nothing is held). SIGKILL cannot be held back; the next run's
+    recovery covers it."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
+    pending: list[int] = []
+    previous = {}
+    for signum in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
+        previous[signum] = signal.signal(signum, lambda number, frame: pending.append(number))
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, signal.SIG_DFL if handler is None else handler)
+        for signum in pending:
+            signal.raise_signal(signum)
 
 
 def _roll_forward(pairs: list[tuple[str, str]]) -> None:
