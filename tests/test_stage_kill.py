@@ -176,7 +176,8 @@ def test_sigkill_of_train_leaves_the_old_policy_and_no_running_mlflow_run(tmp_pa
     run_stage(cfg, "flap4", [toy_ase_model()], params_file=None)        # the previous, complete generation
     outputs = train_outputs(root)
     before = snapshot(outputs)
-    assert len(before) == 4 + 3 + 2
+    assert {str(root / "policies" / "flap4" / "actor_numpy.npz"), str(root / "metrics" / "train_flap4.json"),
+            str(root / "metrics" / "timings" / "train_flap4.json")} <= set(before)
     command = [sys.executable, "-c", TRAIN, str(root / "params.yaml"), str(model_file)]
 
     # killed while training: its staging folder exists, nothing is in place yet
