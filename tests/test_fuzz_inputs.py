@@ -306,7 +306,7 @@ def test_bad_campaign_files_stop_compare_and_change_no_output(tmp_path, label, c
     params = tmp_path / "params.yaml"
     OmegaConf.save(cfg, params)
     with pytest.raises(InputError) as error:
-        compare.main(params)
+        compare.run(params)
     message = str(error.value)
     assert message.startswith(str(bad)) and f"field '{field}'" in message and words in message, message
     _assert_untouched(tmp_path, previous, {"campaign.nc", "params.yaml"})

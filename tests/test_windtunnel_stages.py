@@ -39,7 +39,7 @@ def project(tmp_path_factory):
     ])
     params = root / "params.yaml"
     params.write_text(OmegaConf.to_yaml(cfg))
-    virtual.main(params)
+    virtual.run(params)
     return root, params, cfg
 
 
@@ -78,7 +78,7 @@ def test_sequence_uses_the_flaps_of_each_phase(project):
 
 def test_compare_runs_and_writes_the_metrics(project):
     root, params, _ = project
-    compare.main(params)
+    compare.run(params)
     metrics = json.loads((root / "metrics" / "compare.json").read_text())
     for key in ("exp_wrbm_reduction_pct_8p6hz_1gen", "exp_wrbm_reduction_pct_8p6hz_2gen",
                 "sim_wrbm_reduction_pct_8p6hz_1gen", "sim_wrbm_reduction_pct_8p6hz_2gen"):
@@ -147,7 +147,7 @@ def test_compare_runs_on_a_hand_written_campaign_with_a_bad_run(project, tmp_pat
     for path_ in stale:
         path_.parent.mkdir(parents=True, exist_ok=True)
         path_.write_bytes(b"previous campaign")
-    compare.main(params)
+    compare.run(params)
     assert [p.name for p in stale if p.exists()] == []  # issue 14, finding 6: not left to pass as this campaign's
     assert (tmp_path / "p" / "compare" / "fig12_sweep_1gen.png").exists()
     metrics = json.loads((tmp_path / "m" / "compare.json").read_text())

@@ -161,24 +161,27 @@ def paper_values(cfg_paper) -> dict:
     return out
 
 
-def main(params_file: str | Path | None = None) -> None:
+def run(params_file: str | Path | None = None) -> dict:
     """Run the stage with the composed parameters (``params.yaml`` by default): the comparison data, figures
-    and ``compare.json`` appear together (:class:`~pipeline.io.stage.Stage`), wall time in ``timings/``."""
+    and ``compare.json`` appear together (:class:`~pipeline.io.stage.Stage`), wall time in ``timings/``;
+    returns the metrics. Errors propagate (:func:`main` turns them into one line and an exit status)."""
     from pipeline.config import load_params
-    from pipeline.io.stage import Stage, stage_main
+    from pipeline.io.stage import Stage
+
+    cfg = load_params() if params_file is None else load_params(params_file)
+    plots, metrics_file = Path(cfg.paths.plots) / "compare", Path(cfg.paths.metrics) / "compare.json"
+    with Stage("compare", dirs=[cfg.paths.compare, plots], files=[metrics_file],
+               timings_dir=Path(cfg.paths.metrics) / "timings") as stage:
+        return _run(cfg, stage, stage.out(plots), stage.out(cfg.paths.compare), metrics_file)
+
+
+def main(params_file: str | Path | None = None) -> None:
+    """The entry point: :func:`run`, its errors as one line and an exit status."""
+    from pipeline.io.stage import stage_main
 
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-
-    def body() -> None:
-        cfg = load_params() if params_file is None else load_params(params_file)
-        plots, metrics_file = Path(cfg.paths.plots) / "compare", Path(cfg.paths.metrics) / "compare.json"
-        with Stage("compare", dirs=[cfg.paths.compare, plots], files=[metrics_file],
-                   timings_dir=Path(cfg.paths.metrics) / "timings") as stage:
-            metrics = _run(cfg, stage, stage.out(plots), stage.out(cfg.paths.compare), metrics_file)
-        print(json.dumps({k: v for k, v in metrics.items() if not isinstance(v, (dict, list))}, indent=1))
-
-    stage_main("compare", body)
-
+    metrics = stage_main("compare", lambda: run(params_file))
+    print(json.dumps({k: v for k, v in metrics.items() if not isinstance(v, (dict, list))}, indent=1))
 
 def _run(cfg, stage, plots: Path, out_dir: Path, metrics_file: Path) -> dict:
     """The stage's work; ``plots`` and ``out_dir`` are the staged output folders (see :func:`main`), which

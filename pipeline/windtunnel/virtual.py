@@ -340,23 +340,26 @@ def _raw_structure(model: ASEModel, raw_matrices: Path | None):
     return omega, dense["Rwr"] @ dense["Mgg"] @ dense["PHIgf"]
 
 
-def main(params_file: str | Path | None = None) -> None:
+def run(params_file: str | Path | None = None) -> None:
     """Run the stage with the composed parameters (``params.yaml`` by default): the campaign file and
-    ``windtunnel.json`` appear together (:class:`~pipeline.io.stage.Stage`), wall time in ``timings/``."""
+    ``windtunnel.json`` appear together (:class:`~pipeline.io.stage.Stage`), wall time in ``timings/``.
+    Errors propagate (:func:`main` turns them into one line and an exit status)."""
     from pipeline.config import load_params
-    from pipeline.io.stage import Stage, stage_main
+    from pipeline.io.stage import Stage
+
+    cfg = load_params() if params_file is None else load_params(params_file)
+    metrics_file = Path(cfg.paths.metrics) / "windtunnel.json"
+    with Stage("windtunnel", dirs=[cfg.paths.campaign], files=[metrics_file],
+               timings_dir=Path(cfg.paths.metrics) / "timings") as stage:
+        _run(cfg, stage, metrics_file)
+
+
+def main(params_file: str | Path | None = None) -> None:
+    """The entry point: :func:`run`, its errors as one line and an exit status."""
+    from pipeline.io.stage import stage_main
 
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-
-    def body() -> None:
-        cfg = load_params() if params_file is None else load_params(params_file)
-        metrics_file = Path(cfg.paths.metrics) / "windtunnel.json"
-        with Stage("windtunnel", dirs=[cfg.paths.campaign], files=[metrics_file],
-                   timings_dir=Path(cfg.paths.metrics) / "timings") as stage:
-            _run(cfg, stage, metrics_file)
-
-    stage_main("windtunnel", body)
-
+    stage_main("windtunnel", lambda: run(params_file))
 
 def _run(cfg, stage, metrics_file: Path) -> None:
     """The stage's work; every output goes through ``stage.out`` (see :func:`main`)."""
