@@ -133,8 +133,9 @@ def test_pipeline_timings_read_only_recorded_wall_times(project):
     assert written["stages_without_wall_time"] == ["rig", "train@flaps34"]
     assert written["recorded_wall_s_total"] == pytest.approx(612.5)
     assert written["stage_wall_s_source"]["train@flap4"]["source"] == "metrics/timings/train_flap4.json:stage_wall_s"
-    assert summary == written
-    assert not (root / "metrics/pipeline.json").exists()                 # timings are not DVC metrics
+    assert {k: summary[k] for k in written} == written
+    results = json.loads((root / "metrics/pipeline.json").read_text())  # the DVC metric: findings only
+    assert not [key for key in results if "wall" in key] and "findings_agree" in results
     own = json.loads((root / "metrics/timings/report.json").read_text())  # the runner's file of the report stage
     assert own["stage"] == "report" and own["stage_wall_s"] > 0
     assert "0.1639 h" in parser.section_text["headline"]                  # training time: 590 s from the timings

@@ -111,8 +111,8 @@ def test_sigkill_of_assemble_leaves_the_old_outputs_or_none(tmp_path):
     from pipeline.model.demonstrator import build_raw_matrices
 
     root = tmp_path
-    cfg = compose_config(["+profile=ci", f"paths.raw_matrices={root}/raw/matrices.mat", f"paths.models={root}/models",
-                          f"paths.plots={root}/plots", f"paths.metrics={root}/metrics"])
+    cfg = compose_config(["+profile=ci", f"paths.demonstrator_matrices={root}/raw/matrices.mat",
+                          f"paths.models={root}/models", f"paths.plots={root}/plots", f"paths.metrics={root}/metrics"])
     build_raw_matrices(cfg)
     (root / "params.yaml").write_text(OmegaConf.to_yaml(cfg))
     outputs = assemble_outputs(root)
@@ -206,13 +206,20 @@ def test_sigkill_of_train_leaves_the_old_policy_and_no_running_mlflow_run(tmp_pa
 
 
 def test_a_run_left_running_by_a_killed_process_is_marked_killed(tmp_path, monkeypatch):
-    """The MLflow half of the train test above, without training: a RUNNING run whose process is gone (a pid
-    that has exited) becomes KILLED when a stage next uses the experiment; a live one is left alone."""
+    """The MLflow half of the train test above, without training: a run interrupted by SIGINT ends KILLED; a
+    RUNNING run whose process is gone (a pid that has exited) becomes KILLED when a stage next uses the
+    experiment; a live one and one without process tags are left alone."""
     import mlflow
 
     from pipeline.control import tracking
 
     uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
+    cfg = compose_config([f"train.mlflow_artifacts={tmp_path / 'artifacts'}", "mlflow.experiment=orphans"])
+    with pytest.raises(KeyboardInterrupt):
+        with tracking.stage_run(cfg, "train", ("interrupted",)) as run:
+            interrupted = run.info.run_id
+            raise KeyboardInterrupt
     experiment = tracking.use_experiment(uri, "orphans", tmp_path / "artifacts")
     gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
     client = mlflow.MlflowClient()
@@ -220,12 +227,6 @@ def test_a_run_left_running_by_a_killed_process_is_marked_killed(tmp_path, monke
                                                "gla.process_start": "None"}).info.run_id
     live = client.create_run(experiment, tags=tracking.process_tags()).info.run_id
     untagged = client.create_run(experiment).info.run_id
-    with tracking.start_run("interrupted"):
-        pass
-    with pytest.raises(KeyboardInterrupt):
-        with tracking.start_run("interrupted") as run:
-            interrupted = run.info.run_id
-            raise KeyboardInterrupt
     assert tracking.close_orphaned_runs(experiment) == [dead]
     status = {run_id: client.get_run(run_id).info.status for run_id in (dead, live, untagged, interrupted)}
     assert status == {dead: "KILLED", live: "RUNNING", untagged: "RUNNING", interrupted: "KILLED"}
