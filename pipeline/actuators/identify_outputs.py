@@ -73,11 +73,13 @@ def write_fits(path: str | Path, per_flap: dict[str, dict[str, xr.Dataset]], att
     """All flaps' fit datasets in one netCDF file, groups ``<flap>/<test>``, atomically."""
     from pipeline.io.atomic import atomic_path
 
+    from pipeline.io.cf import PROJECT_ATTRS, with_cf_attributes
+
     with atomic_path(path) as tmp:
-        xr.Dataset(attrs=attrs).to_netcdf(tmp, mode="w", engine="netcdf4")
+        xr.Dataset(attrs={**attrs, **PROJECT_ATTRS}).to_netcdf(tmp, mode="w", engine="netcdf4")
         for flap, datasets in per_flap.items():
             for test, dataset in datasets.items():
-                dataset.to_netcdf(tmp, mode="a", group=f"{flap}/{test}", engine="netcdf4")
+                with_cf_attributes(dataset).to_netcdf(tmp, mode="a", group=f"{flap}/{test}", engine="netcdf4")
 
 
 def accuracy_metrics(result: FlapIdentification, truth: dict[str, float] | None,
@@ -90,8 +92,9 @@ def accuracy_metrics(result: FlapIdentification, truth: dict[str, float] | None,
             true = truth[key] * factor
             error = entry["identified"] - true
             bound = float(bounds[label])
-            entry.update(true=true, error=error, relative_error=error / true, bound=bound, bound_kind=kind,
-                         within_bound=bool(abs(error / true if kind == "rel" else error) <= bound))
+            # "identified_minus_true", not "error": DVC reserves the key "error" in metrics files.
+            entry.update(true=true, identified_minus_true=error, relative_error=error / true, bound=bound,
+                         bound_kind=kind, within_bound=bool(abs(error / true if kind == "rel" else error) <= bound))
         out[label] = entry
     out["frf_delay_s"] = result.diagnostics["frf_delay_s"]
     out["hall_gain"] = result.diagnostics["hall_gain"]

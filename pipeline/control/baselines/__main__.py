@@ -2,9 +2,10 @@
 
 Reads ``params.yaml`` (``baselines``, ``gust``, ``verify``, ``actuators``, ``paths``, ``mlflow``), the ASE
 models at the check airspeeds and the identified actuator parameters; writes one controller file per
-baseline (``data/baselines/<name>.npz``), ``metrics/baselines.json`` (design, linear checks, verification
-scenarios on the nonlinear plant), the figures under ``plots/baselines/`` -- together or not at all
-(:class:`~pipeline.io.stage.Stage`; wall times in ``metrics/timings/baselines.json``) -- and one MLflow run per baseline
+baseline (``data/baselines/<name>.npz``), ``data/baselines/summary.json`` (design, linear checks, verification
+scenarios on the nonlinear plant) and its headline ``metrics/baselines.json`` (:data:`HEADLINE_ENTRY`), the figures
+under ``plots/baselines/`` -- together or not at all (:class:`~pipeline.io.stage.Stage`; wall times in
+``metrics/timings/baselines.json``) -- and one MLflow run per baseline
 (tag ``stage=baselines``). Run: ``python -m pipeline.control.baselines [--no-mlflow] [--no-verification]``.
 """
 
@@ -25,6 +26,7 @@ from pipeline.control.baselines.figures import plot_chirp_attenuation, plot_redu
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.io.atomic import atomic_path, write_json
 from pipeline.io.stage import Stage, stage_main
+from pipeline.progress import logger, progress
 
 
 def design_checks(evaluations: list[dict], family: str, damper_cfg) -> dict:
@@ -65,6 +67,26 @@ def plot_attenuation(curves: dict[str, tuple], airspeed: float, target: Path) ->
     with atomic_path(target) as tmp:
         fig.savefig(tmp, dpi=120)
     plt.close(fig)
+
+
+#: The full summary (design details, every check, every verification number) beside the controllers.
+SUMMARY_FILE = "summary.json"
+#: What ``metrics/baselines.json`` keeps of each baseline's entry (the rest is in :data:`SUMMARY_FILE` under the
+#: same key path): what the controllers stage reads (family, set, file), the checks, the linear headline per
+#: airspeed and the nonlinear WRBM reductions. (The synthesis time is in metrics/timings/baselines.json.)
+HEADLINE_ENTRY = {"family": True, "actuator_set": True, "controller_file": True, "config_hash": True,
+                  "checks": True,
+                  "linear": {"*": ["airspeed_ms", "stable", "wrbm_reduction_pct_at_reference", "max_attenuation_db",
+                                   "max_amplification_db"]},
+                  "verification": [r"wrbm_reduction_pct_\w+hz_[12]gen(_linear_plant)?"]}
+
+
+def headline_summary(summary: dict) -> dict:
+    """The metrics file's part of the stage summary (see :data:`HEADLINE_ENTRY`)."""
+    from pipeline.io.headline import select
+
+    return {**{k: v for k, v in summary.items() if k != "controllers"},
+            "controllers": select(summary["controllers"], {"*": HEADLINE_ENTRY})}
 
 
 def log_to_mlflow(cfg, entries: dict, controller_paths: dict[str, Path], timings: dict[str, dict]) -> None:
@@ -118,7 +140,7 @@ def main(argv=None) -> None:
 
 
 def run(cfg, use_mlflow: bool = True, verification: bool = True) -> dict:
-    """Design, check and write every baseline; returns the ``controllers`` entries of the metrics."""
+    """Design, check and write every baseline; returns the ``controllers`` entries of the summary."""
     out_dir = REPO_ROOT / "data" / "baselines"
     plots_dir = REPO_ROOT / cfg.paths.plots / "baselines"
     metrics_file = REPO_ROOT / cfg.paths.metrics / "baselines.json"
@@ -133,12 +155,14 @@ def _run(cfg, stage: Stage, use_mlflow: bool, verification: bool, out_dir: Path,
     models = {v: load_ase_model(model_path(REPO_ROOT / cfg.paths.models, v)) for v in settings.check_airspeeds}
     design_model = models[settings.design_airspeed]
     first_mode = first_bending_frequency(design_model, settings.first_mode_band_hz)
+    log = logger("baselines")
+    log.info("designing the baselines at %g m/s", settings.design_airspeed)
     baselines = design_all(settings, models)
 
     chash = config_hash(cfg.baselines)
     entries, paths, timings = {}, {}, {}
     curves = {v: {} for v in settings.check_airspeeds}
-    for b in baselines:
+    for b in progress(baselines, "linear checks and attenuation curves", "baselines"):
         linear = [evaluate_controller(b.controller, models[v], settings, first_mode, cfg.gust)
                   for v in settings.check_airspeeds]
         entries[b.name] = {
@@ -159,7 +183,7 @@ def _run(cfg, stage: Stage, use_mlflow: bool, verification: bool, out_dir: Path,
 
         cmp_cfg = comparison_config(cfg, cfg.baselines.verification.harmonic_frequencies_hz)
         plant = verification_plant(cmp_cfg, REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file))
-        for b in baselines:
+        for b in progress(baselines, "nonlinear verification scenarios", "baselines"):
             scenarios_start = time.perf_counter()
             metrics, datasets = run_verification_scenarios(b.name, b.controller, models, plant, cmp_cfg)
             entries[b.name]["verification"] = {"plant": plant.describe()["plant"],
@@ -181,7 +205,8 @@ def _run(cfg, stage: Stage, use_mlflow: bool, verification: bool, out_dir: Path,
         log_to_mlflow(cfg, entries, paths, timings)
     summary = {"first_mode_hz_design_airspeed": first_mode, "design_airspeed_ms": settings.design_airspeed,
                "reference_frequency_hz": settings.reference_hz, "controllers": entries}
-    write_json(stage.out(metrics_file), summary)
+    write_json(stage.out(out_dir / SUMMARY_FILE), summary)
+    write_json(stage.out(metrics_file), headline_summary(summary))
     stage.record(controllers=timings)
     return entries
 
