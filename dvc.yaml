@@ -11,6 +11,7 @@ stages:
         - pipeline/io/__init__.py
         - pipeline/io/ase_model.py
         - pipeline/io/atomic.py
+        - pipeline/io/cf.py
         - pipeline/io/errors.py
         - pipeline/io/formats.py
         - pipeline/io/raw_matrices.py
@@ -50,6 +51,7 @@ stages:
       - pipeline/io/__init__.py
       - pipeline/io/ase_model.py
       - pipeline/io/atomic.py
+      - pipeline/io/cf.py
       - pipeline/io/errors.py
       - pipeline/io/formats.py
       - pipeline/io/raw_matrices.py
@@ -101,6 +103,7 @@ stages:
       - pipeline/io/__init__.py
       - pipeline/io/ase_model.py
       - pipeline/io/atomic.py
+      - pipeline/io/cf.py
       - pipeline/io/errors.py
       - pipeline/io/formats.py
       - pipeline/io/netcdf.py
@@ -145,6 +148,7 @@ stages:
       - pipeline/io/__init__.py
       - pipeline/io/ase_model.py
       - pipeline/io/atomic.py
+      - pipeline/io/cf.py
       - pipeline/io/errors.py
       - pipeline/io/formats.py
       - pipeline/io/netcdf.py
@@ -188,6 +192,7 @@ stages:
       - pipeline/io/__init__.py
       - pipeline/io/ase_model.py
       - pipeline/io/atomic.py
+      - pipeline/io/cf.py
       - pipeline/io/errors.py
       - pipeline/io/formats.py
       - pipeline/io/netcdf.py
@@ -238,6 +243,7 @@ stages:
       - pipeline/io/__init__.py
       - pipeline/io/ase_model.py
       - pipeline/io/atomic.py
+      - pipeline/io/cf.py
       - pipeline/io/errors.py
       - pipeline/io/formats.py
       - pipeline/io/netcdf.py
@@ -308,8 +314,10 @@ stages:
         - pipeline/io/__init__.py
         - pipeline/io/ase_model.py
         - pipeline/io/atomic.py
+        - pipeline/io/cf.py
         - pipeline/io/errors.py
         - pipeline/io/stage.py
+        - pipeline/progress.py
         - pipeline/sim/__init__.py
         - pipeline/sim/actuators.py
         - pipeline/sim/compiled.py
@@ -360,6 +368,7 @@ stages:
       - pipeline/io/__init__.py
       - pipeline/io/ase_model.py
       - pipeline/io/atomic.py
+      - pipeline/io/cf.py
       - pipeline/io/errors.py
       - pipeline/io/stage.py
       - pipeline/sim/__init__.py
@@ -390,6 +399,7 @@ stages:
       - pipeline/io/__init__.py
       - pipeline/io/ase_model.py
       - pipeline/io/atomic.py
+      - pipeline/io/cf.py
       - pipeline/io/errors.py
       - pipeline/io/stage.py
       - pipeline/sim/__init__.py
@@ -454,8 +464,11 @@ stages:
       - pipeline/io/__init__.py
       - pipeline/io/ase_model.py
       - pipeline/io/atomic.py
+      - pipeline/io/cf.py
       - pipeline/io/errors.py
+      - pipeline/io/headline.py
       - pipeline/io/stage.py
+      - pipeline/progress.py
       - pipeline/sim/__init__.py
       - pipeline/sim/actuators.py
       - pipeline/sim/compiled.py
@@ -534,12 +547,15 @@ stages:
       - pipeline/io/__init__.py
       - pipeline/io/ase_model.py
       - pipeline/io/atomic.py
+      - pipeline/io/cf.py
       - pipeline/io/errors.py
       - pipeline/io/formats.py
+      - pipeline/io/headline.py
       - pipeline/io/netcdf.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/sensors.py
+      - pipeline/progress.py
       - pipeline/report/__init__.py
       - pipeline/report/inputs.py
       - pipeline/sim/__init__.py
@@ -635,6 +651,7 @@ stages:
       - pipeline/config.py
       - pipeline/io/__init__.py
       - pipeline/io/atomic.py
+      - pipeline/io/cf.py
       - pipeline/io/errors.py
       - pipeline/io/stage.py
       - pipeline/report/__init__.py
