@@ -304,7 +304,10 @@ stages:
         - pipeline/control/env.py
         - pipeline/control/evaluation.py
         - pipeline/control/export.py
+        - pipeline/control/fast_sac.py
         - pipeline/control/policy.py
+        - pipeline/control/pyfunc_policy.py
+        - pipeline/control/sac_kernels.py
         - pipeline/control/simulator.py
         - pipeline/control/task.py
         - pipeline/control/tracking.py
@@ -365,6 +368,7 @@ stages:
       - pipeline/control/__init__.py
       - pipeline/control/deploy.py
       - pipeline/control/latency.py
+      - pipeline/control/pyfunc_policy.py
       - pipeline/io/__init__.py
       - pipeline/io/ase_model.py
       - pipeline/io/atomic.py

@@ -25,13 +25,15 @@ def test_every_stage_import_closure_is_covered_by_its_deps():
 
 def test_the_closure_follows_every_kind_of_import(tmp_path):
     """Function-level, relative and ``from package import module`` imports, module names in strings (a registry
-    of importlib targets) and the packages' ``__init__`` files; modules never imported stay out."""
+    of importlib targets), sibling files named in strings (loaded by path) and the packages' ``__init__``
+    files; modules never imported stay out."""
     files = {
         "pipeline/__init__.py": "",
         "pipeline/a/__init__.py": "",
         "pipeline/a/stage.py": "from pipeline.a import helper\n\ndef main():\n    from .lazy import f\n",
         "pipeline/a/helper.py": "import pipeline.b.deep\n",
-        "pipeline/a/lazy.py": "KINDS = {'x': 'pipeline.c.plugin'}\n",
+        "pipeline/a/lazy.py": "KINDS = {'x': 'pipeline.c.plugin'}\nMODEL_CODE = 'loaded_by_path.py'\n",
+        "pipeline/a/loaded_by_path.py": "",
         "pipeline/a/unused.py": "",
         "pipeline/b/__init__.py": "",
         "pipeline/b/deep.py": "from ..a.helper import something\n",

@@ -22,13 +22,15 @@ import threadpoolctl
 import torch as th
 from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.utils import update_learning_rate
 from torch import nn
 
-from pipeline.control.env import GLAVecEnv, training_plant
+from pipeline.control.env import GLAVecEnv, staggered_offsets, training_plant
 from pipeline.control.export import numpy_actor_from_sb3
+from pipeline.control.fast_sac import LoopSchedule, SACEnsemble, train_ensemble
 from pipeline.control.policy import GLASACPolicy
-from pipeline.control.simulator import EffectScatter, TrainingEffects
+from pipeline.control.simulator import BatchedGLASimulator, EffectScatter, TrainingEffects
 from pipeline.control.task import GLATask, task_from_config
 from pipeline.io.ase_model import ASEModel
 from pipeline.io.errors import ConfigError
@@ -149,6 +151,7 @@ class TrainingRun:
     gradient_updates: int = 0
     episodes: float = 0.0
     selection: dict = field(default_factory=dict)   # which policy is exported (select_policy)
+    ensemble_size: int = 1                           # seeds trained together (train_wall_s is their total)
 
 
 class TrainingMonitor(BaseCallback):
@@ -161,15 +164,21 @@ class TrainingMonitor(BaseCallback):
     episode statistics (the mean over the episodes that ended at that step), checkpoint results, and SB3's
     own losses, which are dumped from its logger ``n_loss_points`` times over the training (SB3 itself dumps
     only every few episodes: two points over a default training).
+
+    ``refresh_model()``, if given, is called before the monitor reads the model's networks and
+    ``before_dump()`` before it dumps the model's logger (the fast backend writes its current weights into the
+    SB3 model and its losses into the logger then); ``label`` prefixes the progress lines.
     """
 
     def __init__(self, run: TrainingRun, total_steps: int, progress_every_s: float, moving_average: int,
                  checkpoint_fn: Callable | None, n_checkpoints: int, log_metrics: Callable | None = None,
-                 stream=None, n_loss_points: int = 200):
+                 stream=None, n_loss_points: int = 200, refresh_model: Callable | None = None,
+                 before_dump: Callable | None = None, label: str = "train"):
         super().__init__()
         self.run, self.total_steps = run, total_steps
         self.progress_every_s, self.moving_average = progress_every_s, moving_average
         self.checkpoint_fn, self.log_metrics, self.stream = checkpoint_fn, log_metrics, stream
+        self.refresh_model, self.before_dump, self.label = refresh_model, before_dump, label
         self.checkpoint_at = [round(total_steps * (i + 1) / n_checkpoints) for i in range(n_checkpoints)] \
             if checkpoint_fn is not None and n_checkpoints > 0 else []
         self.loss_every = max(1, total_steps // max(1, n_loss_points))
@@ -189,6 +198,8 @@ class TrainingMonitor(BaseCallback):
                              step=int(self.num_timesteps))
         if self.num_timesteps >= self._next_loss_dump:
             self._next_loss_dump += self.loss_every
+            if self.before_dump is not None:
+                self.before_dump()
             self.logger.dump(step=int(self.num_timesteps))
         if self.checkpoint_at and self.num_timesteps >= self.checkpoint_at[0]:
             self.checkpoint_at.pop(0)
@@ -205,7 +216,12 @@ class TrainingMonitor(BaseCallback):
             self._checkpoint()
         self._print_progress(time.perf_counter())
 
+    def _refresh(self) -> None:
+        if self.refresh_model is not None:
+            self.refresh_model()
+
     def _record_episode(self, summary: dict) -> dict:
+        self._refresh()
         history = self.run.history
         rewards = [h["reward"] for h in history[-(self.moving_average - 1):]] + [summary["reward"]]
         entry = {"episode": len(history) + 1, "env_steps": int(self.num_timesteps), "reward": summary["reward"],
@@ -217,6 +233,7 @@ class TrainingMonitor(BaseCallback):
         return entry
 
     def _checkpoint(self) -> None:
+        self._refresh()
         result = self.checkpoint_fn(self.model)
         result["env_steps"] = int(self.num_timesteps)
         self.run.checkpoints.append(result)
@@ -237,9 +254,9 @@ class TrainingMonitor(BaseCallback):
         if self.stream is None:   # the stage's logger (stderr, or a Hydra job's log), see pipeline.progress
             from pipeline.progress import logger
 
-            logger("train").info("%s", line)
+            logger("train").info("%s%s", "" if self.label == "train" else f"{self.label}: ", line)
         else:
-            print(f"[train] {line}", file=self.stream, flush=True)
+            print(f"[{self.label}] {line}", file=self.stream, flush=True)
 
 
 def chirp_checkpoint(ase_model: ASEModel, task: GLATask, check_models: list[ASEModel] | None = None,
@@ -394,50 +411,195 @@ def _effect_scatter(node) -> EffectScatter:
     return EffectScatter(noise_scale=(lo, hi), loop_gain_db=(g_lo, g_hi), **values)
 
 
+BACKENDS = ("sb3", "fast")
+
+
+def check_backend(train_cfg) -> str:
+    """``train.backend`` (default ``sb3``) if it is one of :data:`BACKENDS`, else a :class:`ConfigError`."""
+    backend = train_cfg.get("backend", "sb3")
+    if backend not in BACKENDS:
+        raise ConfigError("train.backend", "backend", f"one of {BACKENDS}", repr(backend))
+    return str(backend)
+
+
 def train_policy(cfg, models: list[ASEModel], actuator_set: str | None = None,
                  log_metrics: Callable | None = None, sb3_logger=None, stream=None,
                  check_models: list[ASEModel] | None = None, identified_path=None) -> TrainingRun:
     """Validate the configuration, then train one policy on ``models[0]`` (all of them with airspeed randomisation).
 
     ``log_metrics(dict, step)`` receives the per-episode and checkpoint metrics (e.g. ``mlflow.log_metrics``);
-    ``sb3_logger`` (an SB3 ``Logger``) receives SB3's own losses and entropy coefficient.
+    ``sb3_logger`` (an SB3 ``Logger``) receives SB3's own losses and entropy coefficient. ``train.backend``
+    selects the learner: ``sb3`` (SB3's SAC) or ``fast`` (:mod:`pipeline.control.fast_sac`, the same SAC).
     """
+    return train_policies(cfg, models, actuator_set, [int(cfg.seed)], [log_metrics], [sb3_logger], stream,
+                          check_models, identified_path)[0]
+
+
+def train_policies(cfg, models: list[ASEModel], actuator_set: str | None, seeds: list[int],
+                   log_metrics: list[Callable | None] | None = None, sb3_loggers: list | None = None,
+                   stream=None, check_models: list[ASEModel] | None = None,
+                   identified_path=None) -> list[TrainingRun]:
+    """One policy per seed of ``seeds`` (same configuration otherwise), as :func:`train_policy`.
+
+    With ``train.backend: fast`` the K seeds train together as one vectorised ensemble (one batched update
+    for all K agents, K x ``n_envs`` environment copies stepped together), which costs much less than K
+    separate trainings; with ``sb3`` they train one after the other. ``log_metrics`` and ``sb3_loggers``: one
+    entry per seed (or ``None``). Each run's ``train_wall_s`` is the wall time of the whole (ensemble)
+    training, ``ensemble_size`` the number of seeds trained together.
+    """
+    seeds = [int(v) for v in seeds]
+    if not seeds or len(set(seeds)) != len(seeds):
+        raise ValueError(f"seeds must be distinct and at least one: {seeds}")
+    log_metrics = list(log_metrics) if log_metrics is not None else [None] * len(seeds)
+    sb3_loggers = list(sb3_loggers) if sb3_loggers is not None else [None] * len(seeds)
+    if len(log_metrics) != len(seeds) or len(sb3_loggers) != len(seeds):
+        raise ValueError("log_metrics and sb3_loggers need one entry per seed")
     th.set_num_threads(1)
     # Small batched matrix products: BLAS threads only add synchronisation on a shared 2-core machine.
     blas_limit = threadpoolctl.threadpool_limits(1)
     try:
-        return _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_models, identified_path)
+        setup = _TrainingSetup.from_config(cfg, models, actuator_set, check_models, identified_path)
+        if setup.backend == "fast":
+            return _train_fast(setup, seeds, log_metrics, sb3_loggers, stream)
+        return [_train_sb3(setup, seed, log, logger, stream)
+                for seed, log, logger in zip(seeds, log_metrics, sb3_loggers)]
     finally:
         blas_limit.restore_original_limits()
 
 
-def _train(cfg, models, actuator_set, log_metrics, sb3_logger, stream, check_models=None,
-           identified_path=None) -> TrainingRun:
-    train_cfg = cfg.train
-    task = task_from_config(cfg, models[0].dt, actuator_set)
-    schedule = schedule_from_config(train_cfg)
-    selection = check_policy_selection(str(train_cfg.get("policy_selection", "final")))
-    robust = train_cfg.robust
-    effects = training_effects(cfg, task, identified_path)
-    plant_models = models if robust.randomise_airspeed else models[:1]
-    plants = [training_plant(m, task) for m in plant_models]
-    seed = int(cfg.seed)
-    env = GLAVecEnv(plants, task, schedule.n_envs, stagger=schedule.stagger_starts, effects=effects, seed=seed)
-    model = build_agent(train_cfg, env, schedule, seed)
+@dataclass
+class _TrainingSetup:
+    """Everything a training needs from the configuration, validated before anything is trained."""
+
+    train_cfg: object
+    task: GLATask
+    schedule: Schedule
+    selection: str
+    backend: str
+    effects: TrainingEffects
+    plants: list
+    checkpoint_fn: Callable
+
+    @classmethod
+    def from_config(cls, cfg, models, actuator_set, check_models, identified_path) -> "_TrainingSetup":
+        train_cfg = cfg.train
+        task = task_from_config(cfg, models[0].dt, actuator_set)
+        schedule = schedule_from_config(train_cfg)
+        selection = check_policy_selection(str(train_cfg.get("policy_selection", "final")))
+        backend = check_backend(train_cfg)
+        robust = train_cfg.robust
+        effects = training_effects(cfg, task, identified_path)
+        plant_models = models if robust.randomise_airspeed else models[:1]
+        plants = [training_plant(m, task) for m in plant_models]
+        return cls(train_cfg, task, schedule, selection, backend, effects, plants,
+                   chirp_checkpoint(models[0], task, check_models))
+
+    def vec_env(self, seed: int) -> GLAVecEnv:
+        return GLAVecEnv(self.plants, self.task, self.schedule.n_envs, stagger=self.schedule.stagger_starts,
+                         effects=self.effects, seed=seed)
+
+    def monitor(self, run: TrainingRun, log_metrics, stream, **kwargs) -> "TrainingMonitor":
+        t = self.train_cfg
+        return TrainingMonitor(run, self.schedule.total_env_steps(self.task.n_steps), float(t.progress_every_s),
+                               int(t.moving_average_episodes), self.checkpoint_fn, int(t.checkpoints),
+                               log_metrics, stream, **kwargs)
+
+
+def _train_sb3(setup: _TrainingSetup, seed: int, log_metrics, sb3_logger, stream) -> TrainingRun:
+    env = setup.vec_env(seed)
+    model = build_agent(setup.train_cfg, env, setup.schedule, seed)
     if sb3_logger is not None:
         model.set_logger(sb3_logger)
-
-    run = TrainingRun(model=model, task=task)
-    total = schedule.total_env_steps(task.n_steps)
-    checkpoint_fn = chirp_checkpoint(models[0], task, check_models)
-    monitor = TrainingMonitor(run, total, float(train_cfg.progress_every_s), int(train_cfg.moving_average_episodes),
-                              checkpoint_fn, int(train_cfg.checkpoints), log_metrics, stream)
+    run = TrainingRun(model=model, task=setup.task)
+    monitor = setup.monitor(run, log_metrics, stream)
     start = time.perf_counter()
     # SB3's own log dumps are off (log_interval=None): the monitor dumps its logger on the env-step axis.
-    model.learn(total_timesteps=total, callback=monitor, log_interval=None)
+    model.learn(total_timesteps=setup.schedule.total_env_steps(setup.task.n_steps), callback=monitor,
+                log_interval=None)
     run.train_wall_s = time.perf_counter() - start
     run.env_steps = int(model.num_timesteps)
     run.gradient_updates = int(model._n_updates)
-    run.episodes = run.env_steps / task.n_steps
-    run.selection = select_policy(run, selection)
+    run.episodes = run.env_steps / setup.task.n_steps
+    run.selection = select_policy(run, setup.selection)
     return run
+
+
+def _train_fast(setup: _TrainingSetup, seeds: list[int], log_metrics, sb3_loggers, stream) -> list[TrainingRun]:
+    """The K seeds as one :class:`pipeline.control.fast_sac.SACEnsemble`. SB3 builds and initialises each
+    agent (same networks, initial weights and hyper-parameters as the ``sb3`` backend for that seed) and
+    receives the trained state, so export and policy selection are those of the SB3 path."""
+    task, schedule, K, N = setup.task, setup.schedule, len(seeds), setup.schedule.n_envs
+    if setup.train_cfg.sac.get("n_step_returns", 1) != 1:
+        raise ConfigError("train.sac.n_step_returns", "n_step_returns", "1 with train.backend: fast "
+                          "(n-step returns: train.backend: sb3)", repr(setup.train_cfg.sac.n_step_returns))
+    agents = [build_agent(setup.train_cfg, setup.vec_env(seed), schedule, seed) for seed in seeds]
+    for agent, logger in zip(agents, sb3_loggers):
+        agent.set_logger(logger if logger is not None else Logger(folder=None, output_formats=[]))
+    learner = SACEnsemble.from_sb3(agents)
+    runs = [TrainingRun(model=agent, task=task) for agent in agents]
+    label = (lambda k: "train") if K == 1 else (lambda k: f"train seed {seeds[k]}")
+    monitors = [setup.monitor(run, log, stream, label=label(k),
+                              refresh_model=lambda k=k: learner.to_sb3(agents, [k], weights_only=True),
+                              before_dump=lambda k=k: callback.record_losses(k))
+                for k, (run, log) in enumerate(zip(runs, log_metrics))]
+    offsets = staggered_offsets(N, task.n_steps) if schedule.stagger_starts else np.zeros(N, dtype=int)
+    # The environment's own randomness (sensor noise, airspeed draws) comes from one generator for all copies:
+    # the seed's own with one seed, one derived from all of them for an ensemble.
+    env_seed = seeds[0] if K == 1 else int(np.random.SeedSequence(seeds).generate_state(1)[0])
+    env = BatchedGLASimulator(setup.plants, task, K * N, start_offsets=np.tile(offsets, K),
+                              effects=setup.effects, seed=env_seed)
+    sac = setup.train_cfg.sac
+    loop = LoopSchedule(total_steps=schedule.total_env_steps(task.n_steps), n_copies=N,
+                        train_freq=schedule.train_freq_steps, gradient_steps=schedule.gradient_steps,
+                        learning_starts=int(sac.learning_starts), buffer_size=int(sac.buffer_size))
+    callback = _FastCallback(agents, monitors)
+    start = time.perf_counter()
+    steps = train_ensemble(learner, env, loop, [np.random.default_rng(seed) for seed in seeds], callback)
+    wall = time.perf_counter() - start
+    learner.to_sb3(agents)
+    for run, agent in zip(runs, agents):
+        agent.num_timesteps = steps
+        run.train_wall_s, run.ensemble_size = wall, K
+        run.env_steps, run.gradient_updates, run.episodes = steps, learner.n_updates, steps / task.n_steps
+        run.selection = select_policy(run, setup.selection)
+    return runs
+
+
+class _FastCallback:
+    """Drives the SB3-path monitors (:class:`TrainingMonitor`) from the fast training loop: per batched step
+    each agent's monitor sees that agent's finished episodes (as SB3's ``infos``); before a monitor dumps its
+    agent's logger, the logger gets the ``train/*`` entries SB3's ``train`` records (the losses of the last
+    training round)."""
+
+    def __init__(self, agents, monitors):
+        self.agents, self.monitors = agents, monitors
+
+    def on_start(self, learner) -> None:
+        self.learner = learner
+        for monitor, agent in zip(self.monitors, self.agents):
+            monitor.init_callback(agent)
+            monitor.on_training_start({}, {})
+
+    def on_step(self, learner, env_steps: int, finished: list[list[dict]]) -> None:
+        for k, (monitor, agent) in enumerate(zip(self.monitors, self.agents)):
+            agent.num_timesteps, agent._n_updates = env_steps, learner.n_updates
+            monitor.update_locals({"infos": [{"gla": summary} for summary in finished[k]]})
+            monitor.on_step()
+
+    def record_losses(self, k: int) -> None:
+        learner, logger = self.learner, self.agents[k].logger
+        losses = learner.round_losses()
+        if losses is None:
+            return
+        logger.record("train/learning_rate", learner.settings.learning_rate)
+        logger.record("train/n_updates", learner.n_updates, exclude="tensorboard")
+        logger.record("train/ent_coef", float(losses.ent_coef[k]))
+        logger.record("train/actor_loss", float(losses.actor[k]))
+        logger.record("train/critic_loss", float(losses.critic[k]))
+        if learner.settings.learn_ent_coef:
+            logger.record("train/ent_coef_loss", float(losses.ent_coef_loss[k]))
+
+    def on_end(self, learner, env_steps: int) -> None:
+        for monitor, agent in zip(self.monitors, self.agents):
+            agent.num_timesteps, agent._n_updates = env_steps, learner.n_updates
+            monitor.on_training_end()

@@ -6,7 +6,8 @@ closure statically (AST, no import is executed):
 
 - ``import pipeline.a.b`` and ``from pipeline.a import b`` (relative imports resolved), wherever they are;
 - a string constant that names a ``pipeline`` module (e.g. the controller-kind registry's
-  ``"pipeline.control.baselines"``, imported with :func:`importlib.import_module`);
+  ``"pipeline.control.baselines"``, imported with :func:`importlib.import_module`), or a ``.py`` file beside the
+  file that holds it (e.g. ``"pyfunc_policy.py"``, which MLflow loads by path);
 - the ``__init__.py`` of every package on the way (Python runs them on import).
 
 Usage::
@@ -32,6 +33,7 @@ from pathlib import Path
 REPO_ROOT = Path(__file__).resolve().parents[2]
 PACKAGE = "pipeline"
 _MODULE_NAME = re.compile(r"^pipeline(\.[A-Za-z_][A-Za-z0-9_]*)+$")
+_SIBLING_FILE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*\.py$")
 
 
 # ---- modules and their files ---------------------------------------------------------------------------------
@@ -95,6 +97,9 @@ def imported_modules(path: Path, root: Path = REPO_ROOT) -> frozenset[str]:
                     add(base)
         elif isinstance(node, ast.Constant) and isinstance(node.value, str) and _MODULE_NAME.match(node.value):
             add(node.value)
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str) and _SIBLING_FILE.match(node.value) \
+                and (path.parent / node.value).is_file():
+            add(module_name(path.parent / node.value, root))   # a module loaded by file name (MLflow pyfunc)
     found.discard(here)
     return frozenset(found)
 
