@@ -72,6 +72,7 @@ stages:
       - pipeline/model/stability.py
       - pipeline/model/structure.py
       - pipeline/model/wing.py
+      - pipeline/plotting.py
     params:
       - model
       - flow
@@ -153,6 +154,7 @@ stages:
       - pipeline/io/formats.py
       - pipeline/io/netcdf.py
       - pipeline/io/stage.py
+      - pipeline/plotting.py
       - pipeline/sim/__init__.py
       - pipeline/sim/actuators.py
       - pipeline/sim/compiled.py
@@ -250,6 +252,7 @@ stages:
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/sensors.py
+      - pipeline/plotting.py
       - pipeline/sim/__init__.py
       - pipeline/sim/actuators.py
       - pipeline/sim/compiled.py
@@ -320,6 +323,7 @@ stages:
         - pipeline/io/cf.py
         - pipeline/io/errors.py
         - pipeline/io/stage.py
+        - pipeline/plotting.py
         - pipeline/progress.py
         - pipeline/sim/__init__.py
         - pipeline/sim/actuators.py
@@ -406,6 +410,7 @@ stages:
       - pipeline/io/cf.py
       - pipeline/io/errors.py
       - pipeline/io/stage.py
+      - pipeline/plotting.py
       - pipeline/sim/__init__.py
       - pipeline/sim/actuators.py
       - pipeline/sim/compiled.py
@@ -472,6 +477,7 @@ stages:
       - pipeline/io/errors.py
       - pipeline/io/headline.py
       - pipeline/io/stage.py
+      - pipeline/plotting.py
       - pipeline/progress.py
       - pipeline/sim/__init__.py
       - pipeline/sim/actuators.py
@@ -559,6 +565,7 @@ stages:
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/sensors.py
+      - pipeline/plotting.py
       - pipeline/progress.py
       - pipeline/report/__init__.py
       - pipeline/report/inputs.py
@@ -659,6 +666,7 @@ stages:
       - pipeline/io/errors.py
       - pipeline/io/stage.py
       - pipeline/report/__init__.py
+      - pipeline/report/captions.py
       - pipeline/report/controller_table.py
       - pipeline/report/findings.py
       - pipeline/report/headline.py
