@@ -6,16 +6,38 @@ stages:
     do:
       cmd: python -m pipeline.model.demonstrator
       deps:
+        - pipeline/__init__.py
+        - pipeline/config.py
+        - pipeline/io/__init__.py
+        - pipeline/io/ase_model.py
+        - pipeline/io/atomic.py
+        - pipeline/io/cf.py
+        - pipeline/io/errors.py
+        - pipeline/io/formats.py
+        - pipeline/io/raw_matrices.py
+        - pipeline/io/stage.py
+        - pipeline/model/__init__.py
+        - pipeline/model/aerogrid.py
         - pipeline/model/demonstrator.py
+        - pipeline/model/dlm.py
         - pipeline/model/inputs.py
         - pipeline/model/raw_matrices.py
-        - pipeline/model/wing.py
-        - pipeline/model/structure.py
-        - pipeline/model/aerogrid.py
-        - pipeline/model/dlm.py
+        - pipeline/model/rfa.py
         - pipeline/model/splines.py
-        - pipeline/io/raw_matrices.py
-        - pipeline/io/formats.py
+        - pipeline/model/structure.py
+        - pipeline/model/wing.py
+        - pipeline/settings/__init__.py
+        - pipeline/settings/actuators.py
+        - pipeline/settings/comparison.py
+        - pipeline/settings/fields.py
+        - pipeline/settings/flow.py
+        - pipeline/settings/model.py
+        - pipeline/settings/report.py
+        - pipeline/settings/root.py
+        - pipeline/settings/train.py
+        - pipeline/settings/verify.py
+        - pipeline/settings/windtunnel.py
+        - pipeline/settings/wing.py
       params:
         - wing
         - flow.mach
@@ -23,26 +45,59 @@ stages:
         - paths.demonstrator_matrices
         - paths.metrics
       outs:
-        - ${paths.demonstrator_matrices}
+        - ${paths.demonstrator_matrices}:
+            persist: true
+        - metrics/timings/demonstrator.json:
+            cache: false
+            persist: true
       metrics:
         - metrics/demonstrator.json:
             cache: false
+            persist: true
   assemble:
     cmd: python -m pipeline.model.assemble
     deps:
       - ${paths.raw_matrices}
-      - pipeline/model/assemble.py
-      - pipeline/model/inputs.py
-      - pipeline/model/flutter.py
-      - pipeline/model/assembly.py
-      - pipeline/model/sensors.py
-      - pipeline/model/rfa.py
-      - pipeline/model/stability.py
-      - pipeline/model/responses.py
-      - pipeline/model/figures.py
-      - pipeline/io/raw_matrices.py
-      - pipeline/io/formats.py
+      - pipeline/__init__.py
+      - pipeline/config.py
+      - pipeline/io/__init__.py
       - pipeline/io/ase_model.py
+      - pipeline/io/atomic.py
+      - pipeline/io/cf.py
+      - pipeline/io/errors.py
+      - pipeline/io/formats.py
+      - pipeline/io/metric_keys.py
+      - pipeline/io/raw_matrices.py
+      - pipeline/io/stage.py
+      - pipeline/model/__init__.py
+      - pipeline/model/aerogrid.py
+      - pipeline/model/assemble.py
+      - pipeline/model/assembly.py
+      - pipeline/model/dlm.py
+      - pipeline/model/figures.py
+      - pipeline/model/flutter.py
+      - pipeline/model/inputs.py
+      - pipeline/model/raw_matrices.py
+      - pipeline/model/responses.py
+      - pipeline/model/rfa.py
+      - pipeline/model/sensors.py
+      - pipeline/model/splines.py
+      - pipeline/model/stability.py
+      - pipeline/model/structure.py
+      - pipeline/model/wing.py
+      - pipeline/plotting.py
+      - pipeline/settings/__init__.py
+      - pipeline/settings/actuators.py
+      - pipeline/settings/comparison.py
+      - pipeline/settings/fields.py
+      - pipeline/settings/flow.py
+      - pipeline/settings/model.py
+      - pipeline/settings/report.py
+      - pipeline/settings/root.py
+      - pipeline/settings/train.py
+      - pipeline/settings/verify.py
+      - pipeline/settings/windtunnel.py
+      - pipeline/settings/wing.py
     params:
       - model
       - flow
@@ -51,49 +106,129 @@ stages:
       - paths.demonstrator_matrices
       - paths.models
     outs:
-      - data/models
-      - plots/model
+      - data/models:
+          persist: true
+      - plots/model:
+          persist: true
+      - metrics/timings/assemble.json:
+          cache: false
+          persist: true
     metrics:
       - metrics/model.json:
           cache: false
+          persist: true
   rig:
     cmd: python -m pipeline.actuators.rig
     deps:
+      - pipeline/__init__.py
+      - pipeline/actuators/__init__.py
       - pipeline/actuators/rig.py
-      - pipeline/actuators/rig_tests.py
       - pipeline/actuators/rig_format.py
+      - pipeline/actuators/rig_tests.py
+      - pipeline/config.py
+      - pipeline/io/__init__.py
+      - pipeline/io/ase_model.py
+      - pipeline/io/atomic.py
+      - pipeline/io/cf.py
+      - pipeline/io/errors.py
+      - pipeline/io/formats.py
+      - pipeline/io/netcdf.py
+      - pipeline/io/stage.py
+      - pipeline/settings/__init__.py
+      - pipeline/settings/actuators.py
+      - pipeline/settings/comparison.py
+      - pipeline/settings/fields.py
+      - pipeline/settings/flow.py
+      - pipeline/settings/model.py
+      - pipeline/settings/report.py
+      - pipeline/settings/root.py
+      - pipeline/settings/train.py
+      - pipeline/settings/verify.py
+      - pipeline/settings/windtunnel.py
+      - pipeline/settings/wing.py
+      - pipeline/sim/__init__.py
       - pipeline/sim/actuators.py
+      - pipeline/sim/compiled.py
+      - pipeline/sim/controller.py
+      - pipeline/sim/controllers.py
+      - pipeline/sim/engine.py
+      - pipeline/sim/identified_file.py
+      - pipeline/sim/realisation.py
       - pipeline/sim/sensors.py
+      - pipeline/sim/stability.py
     params:
       - actuators
       - rig
       - paths.rig
       - paths.metrics
     outs:
-      - data/raw/rig
+      - data/raw/rig:
+          persist: true
+      - metrics/timings/rig.json:
+          cache: false
+          persist: true
     metrics:
       - metrics/rig.json:
           cache: false
+          persist: true
   identify:
     cmd: python -m pipeline.actuators.identify
     deps:
       - data/raw/rig
-      - pipeline/actuators/identify.py
+      - pipeline/__init__.py
+      - pipeline/actuators/__init__.py
       - pipeline/actuators/identification.py
+      - pipeline/actuators/identify.py
       - pipeline/actuators/identify_outputs.py
-      - pipeline/sim/identified_file.py
       - pipeline/actuators/rig_format.py
+      - pipeline/actuators/rig_tests.py
+      - pipeline/config.py
+      - pipeline/io/__init__.py
+      - pipeline/io/ase_model.py
+      - pipeline/io/atomic.py
+      - pipeline/io/cf.py
+      - pipeline/io/errors.py
+      - pipeline/io/formats.py
+      - pipeline/io/netcdf.py
+      - pipeline/io/stage.py
+      - pipeline/plotting.py
+      - pipeline/settings/__init__.py
+      - pipeline/settings/actuators.py
+      - pipeline/settings/comparison.py
+      - pipeline/settings/fields.py
+      - pipeline/settings/flow.py
+      - pipeline/settings/model.py
+      - pipeline/settings/report.py
+      - pipeline/settings/root.py
+      - pipeline/settings/train.py
+      - pipeline/settings/verify.py
+      - pipeline/settings/windtunnel.py
+      - pipeline/settings/wing.py
+      - pipeline/sim/__init__.py
       - pipeline/sim/actuators.py
+      - pipeline/sim/compiled.py
+      - pipeline/sim/controller.py
+      - pipeline/sim/controllers.py
+      - pipeline/sim/engine.py
+      - pipeline/sim/identified_file.py
+      - pipeline/sim/realisation.py
       - pipeline/sim/sensors.py
+      - pipeline/sim/stability.py
     params:
       - actuators.flaps
       - identify
     outs:
-      - data/actuators
-      - plots/identify
+      - data/actuators:
+          persist: true
+      - plots/identify:
+          persist: true
+      - metrics/timings/identify.json:
+          cache: false
+          persist: true
     metrics:
       - metrics/actuators.json:
           cache: false
+          persist: true
   windtunnel:
     cmd: python -m pipeline.windtunnel.virtual
     deps:
@@ -103,14 +238,45 @@ stages:
       - data/policies/flaps34
       - data/policies/flaps234
       - data/policies/flaps1234
-      - pipeline/windtunnel/virtual.py
-      - pipeline/windtunnel/truth.py
-      - pipeline/windtunnel/campaign.py
-      - pipeline/sim/engine.py
-      - pipeline/sim/compiled.py
-      - pipeline/sim/realisation.py
+      - pipeline/__init__.py
+      - pipeline/config.py
+      - pipeline/io/__init__.py
+      - pipeline/io/ase_model.py
+      - pipeline/io/atomic.py
+      - pipeline/io/cf.py
+      - pipeline/io/errors.py
+      - pipeline/io/formats.py
+      - pipeline/io/netcdf.py
+      - pipeline/io/stage.py
+      - pipeline/model/__init__.py
+      - pipeline/model/responses.py
+      - pipeline/model/sensors.py
+      - pipeline/settings/__init__.py
+      - pipeline/settings/actuators.py
+      - pipeline/settings/comparison.py
+      - pipeline/settings/fields.py
+      - pipeline/settings/flow.py
+      - pipeline/settings/model.py
+      - pipeline/settings/report.py
+      - pipeline/settings/root.py
+      - pipeline/settings/train.py
+      - pipeline/settings/verify.py
+      - pipeline/settings/windtunnel.py
+      - pipeline/settings/wing.py
+      - pipeline/sim/__init__.py
       - pipeline/sim/actuators.py
+      - pipeline/sim/compiled.py
+      - pipeline/sim/controller.py
+      - pipeline/sim/controllers.py
+      - pipeline/sim/engine.py
+      - pipeline/sim/identified_file.py
+      - pipeline/sim/realisation.py
       - pipeline/sim/sensors.py
+      - pipeline/sim/stability.py
+      - pipeline/windtunnel/__init__.py
+      - pipeline/windtunnel/campaign.py
+      - pipeline/windtunnel/truth.py
+      - pipeline/windtunnel/virtual.py
     params:
       - windtunnel
       - gust
@@ -118,10 +284,15 @@ stages:
       - flow.airspeed_ms
       - paths.metrics
     outs:
-      - data/raw/windtunnel
+      - data/raw/windtunnel:
+          persist: true
+      - metrics/timings/windtunnel.json:
+          cache: false
+          persist: true
     metrics:
       - metrics/windtunnel.json:
           cache: false
+          persist: true
   compare:
     cmd: python -m pipeline.windtunnel.compare
     deps:
@@ -132,27 +303,68 @@ stages:
       - data/policies/flaps34
       - data/policies/flaps234
       - data/policies/flaps1234
+      - pipeline/__init__.py
+      - pipeline/config.py
+      - pipeline/io/__init__.py
+      - pipeline/io/ase_model.py
+      - pipeline/io/atomic.py
+      - pipeline/io/cf.py
+      - pipeline/io/errors.py
+      - pipeline/io/formats.py
+      - pipeline/io/metric_keys.py
+      - pipeline/io/netcdf.py
+      - pipeline/io/stage.py
+      - pipeline/model/__init__.py
+      - pipeline/model/responses.py
+      - pipeline/model/sensors.py
+      - pipeline/plotting.py
+      - pipeline/settings/__init__.py
+      - pipeline/settings/actuators.py
+      - pipeline/settings/comparison.py
+      - pipeline/settings/fields.py
+      - pipeline/settings/flow.py
+      - pipeline/settings/model.py
+      - pipeline/settings/report.py
+      - pipeline/settings/root.py
+      - pipeline/settings/train.py
+      - pipeline/settings/verify.py
+      - pipeline/settings/windtunnel.py
+      - pipeline/settings/wing.py
+      - pipeline/sim/__init__.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/compiled.py
+      - pipeline/sim/controller.py
+      - pipeline/sim/controllers.py
+      - pipeline/sim/engine.py
+      - pipeline/sim/identified_file.py
+      - pipeline/sim/peak_to_peak.py
+      - pipeline/sim/realisation.py
+      - pipeline/sim/sensors.py
+      - pipeline/sim/stability.py
+      - pipeline/windtunnel/__init__.py
+      - pipeline/windtunnel/campaign.py
       - pipeline/windtunnel/compare.py
       - pipeline/windtunnel/comparison.py
-      - pipeline/sim/peak_to_peak.py
       - pipeline/windtunnel/figures.py
-      - pipeline/windtunnel/campaign.py
+      - pipeline/windtunnel/truth.py
       - pipeline/windtunnel/virtual.py
-      - pipeline/sim/engine.py
-      - pipeline/sim/compiled.py
-      - pipeline/sim/actuators.py
-      - pipeline/sim/sensors.py
     params:
       - compare
       - gust
       - actuators
       - flow.airspeed_ms
     outs:
-      - data/compare
-      - plots/compare
+      - data/compare:
+          persist: true
+      - plots/compare:
+          persist: true
+      - metrics/timings/compare.json:
+          cache: false
+          persist: true
     metrics:
       - metrics/compare.json:
           cache: false
+          persist: true
   train:
     foreach:
       - flap4
@@ -166,20 +378,60 @@ stages:
         - data/models/ase_30ms.nc
         - data/models/ase_40ms.nc
         - data/models/ase_50ms.nc
+        - pipeline/__init__.py
+        - pipeline/config.py
+        - pipeline/control/__init__.py
+        - pipeline/control/deploy.py
+        - pipeline/control/env.py
+        - pipeline/control/evaluation.py
+        - pipeline/control/export.py
+        - pipeline/control/fast_sac.py
+        - pipeline/control/policy.py
+        - pipeline/control/pyfunc_policy.py
+        - pipeline/control/sac_kernels.py
+        - pipeline/control/simulator.py
+        - pipeline/control/task.py
+        - pipeline/control/tracking.py
         - pipeline/control/train.py
         - pipeline/control/training.py
-        - pipeline/control/fast_sac.py
-        - pipeline/control/sac_kernels.py
-        - pipeline/control/task.py
-        - pipeline/control/simulator.py
-        - pipeline/control/env.py
-        - pipeline/control/policy.py
-        - pipeline/sim
-        - pipeline/control/export.py
-        - pipeline/control/deploy.py
-        - pipeline/control/pyfunc_policy.py
-        - pipeline/control/tracking.py
-        - pipeline/control/evaluation.py
+        - pipeline/control/training_plots.py
+        - pipeline/io/__init__.py
+        - pipeline/io/ase_model.py
+        - pipeline/io/atomic.py
+        - pipeline/io/cf.py
+        - pipeline/io/errors.py
+        - pipeline/io/metric_keys.py
+        - pipeline/io/stage.py
+        - pipeline/model/__init__.py
+        - pipeline/model/responses.py
+        - pipeline/plotting.py
+        - pipeline/progress.py
+        - pipeline/settings/__init__.py
+        - pipeline/settings/actuators.py
+        - pipeline/settings/comparison.py
+        - pipeline/settings/fields.py
+        - pipeline/settings/flow.py
+        - pipeline/settings/model.py
+        - pipeline/settings/report.py
+        - pipeline/settings/root.py
+        - pipeline/settings/train.py
+        - pipeline/settings/verify.py
+        - pipeline/settings/windtunnel.py
+        - pipeline/settings/wing.py
+        - pipeline/sim/__init__.py
+        - pipeline/sim/actuators.py
+        - pipeline/sim/compiled.py
+        - pipeline/sim/controller.py
+        - pipeline/sim/controllers.py
+        - pipeline/sim/engine.py
+        - pipeline/sim/gusts.py
+        - pipeline/sim/identified_file.py
+        - pipeline/sim/peak_to_peak.py
+        - pipeline/sim/plant.py
+        - pipeline/sim/realisation.py
+        - pipeline/sim/response.py
+        - pipeline/sim/sensors.py
+        - pipeline/sim/stability.py
       params:
         - seed
         - train
@@ -191,11 +443,17 @@ stages:
         - paths.actuators
         - verify.identified_file
       outs:
-        - data/policies/${item}
-        - plots/train/${item}
+        - data/policies/${item}:
+            persist: true
+        - plots/train/${item}:
+            persist: true
+        - metrics/timings/train_${item}.json:
+            cache: false
+            persist: true
       metrics:
         - metrics/train_${item}.json:
             cache: false
+            persist: true
   policy_latency:
     cmd: python -m pipeline.control.latency
     deps:
@@ -203,13 +461,42 @@ stages:
       - data/policies/flaps34
       - data/policies/flaps234
       - data/policies/flaps1234
-      - pipeline/control/latency.py
+      - pipeline/__init__.py
+      - pipeline/config.py
+      - pipeline/control/__init__.py
       - pipeline/control/deploy.py
+      - pipeline/control/latency.py
+      - pipeline/control/pyfunc_policy.py
+      - pipeline/io/__init__.py
+      - pipeline/io/ase_model.py
+      - pipeline/io/atomic.py
+      - pipeline/io/cf.py
+      - pipeline/io/errors.py
+      - pipeline/io/stage.py
+      - pipeline/settings/__init__.py
+      - pipeline/settings/actuators.py
+      - pipeline/settings/comparison.py
+      - pipeline/settings/fields.py
+      - pipeline/settings/flow.py
+      - pipeline/settings/model.py
+      - pipeline/settings/report.py
+      - pipeline/settings/root.py
+      - pipeline/settings/train.py
+      - pipeline/settings/verify.py
+      - pipeline/settings/windtunnel.py
+      - pipeline/settings/wing.py
+      - pipeline/sim/__init__.py
       - pipeline/sim/controller.py
       - pipeline/sim/controllers.py
-    metrics:
-      - metrics/policy_latency.json:
+      - pipeline/sim/stability.py
+    params:
+      - train.actuator_sets
+      - paths.policies
+      - paths.metrics
+    outs:
+      - metrics/timings/policy_latency.json:
           cache: false
+          persist: true
   verify:
     cmd: python -m pipeline.verification.verify
     deps:
@@ -221,15 +508,48 @@ stages:
       - data/policies/flaps34
       - data/policies/flaps234
       - data/policies/flaps1234
-      - pipeline/verification
-      - pipeline/sim/actuators.py
-      - pipeline/sim/sensors.py
-      - pipeline/sim/identified_file.py
+      - pipeline/__init__.py
+      - pipeline/config.py
+      - pipeline/io/__init__.py
       - pipeline/io/ase_model.py
+      - pipeline/io/atomic.py
+      - pipeline/io/cf.py
+      - pipeline/io/errors.py
+      - pipeline/io/metric_keys.py
+      - pipeline/io/stage.py
+      - pipeline/model/__init__.py
+      - pipeline/model/responses.py
+      - pipeline/plotting.py
+      - pipeline/settings/__init__.py
+      - pipeline/settings/actuators.py
+      - pipeline/settings/comparison.py
+      - pipeline/settings/fields.py
+      - pipeline/settings/flow.py
+      - pipeline/settings/model.py
+      - pipeline/settings/report.py
+      - pipeline/settings/root.py
+      - pipeline/settings/train.py
+      - pipeline/settings/verify.py
+      - pipeline/settings/windtunnel.py
+      - pipeline/settings/wing.py
+      - pipeline/sim/__init__.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/compiled.py
       - pipeline/sim/controller.py
-      - pipeline/control/export.py
+      - pipeline/sim/controllers.py
+      - pipeline/sim/engine.py
       - pipeline/sim/gusts.py
+      - pipeline/sim/identified_file.py
+      - pipeline/sim/implementation.py
       - pipeline/sim/peak_to_peak.py
+      - pipeline/sim/realisation.py
+      - pipeline/sim/response.py
+      - pipeline/sim/sensors.py
+      - pipeline/sim/stability.py
+      - pipeline/verification/__init__.py
+      - pipeline/verification/figures.py
+      - pipeline/verification/scenarios.py
+      - pipeline/verification/verify.py
     params:
       - seed
       - verify
@@ -238,11 +558,17 @@ stages:
       - flow
       - paths
     outs:
-      - data/verify
-      - plots/verify
+      - data/verify:
+          persist: true
+      - plots/verify:
+          persist: true
+      - metrics/timings/verify.json:
+          cache: false
+          persist: true
     metrics:
       - metrics/verify.json:
           cache: false
+          persist: true
   baselines:
     cmd: python -m pipeline.control.baselines
     deps:
@@ -250,14 +576,61 @@ stages:
       - data/models/ase_40ms.nc
       - data/models/ase_50ms.nc
       - data/actuators/identified.json
-      - pipeline/control/baselines
-      - pipeline/sim/controller.py
+      - pipeline/__init__.py
+      - pipeline/config.py
+      - pipeline/control/__init__.py
+      - pipeline/control/baselines/__init__.py
+      - pipeline/control/baselines/__main__.py
+      - pipeline/control/baselines/comparison.py
+      - pipeline/control/baselines/damper.py
+      - pipeline/control/baselines/design.py
+      - pipeline/control/baselines/evaluation.py
+      - pipeline/control/baselines/figures.py
+      - pipeline/control/baselines/lqg.py
+      - pipeline/control/baselines/objective.py
+      - pipeline/control/baselines/reduction.py
+      - pipeline/control/baselines/static_gain.py
       - pipeline/control/tracking.py
+      - pipeline/io/__init__.py
       - pipeline/io/ase_model.py
-      - pipeline/verification
+      - pipeline/io/atomic.py
+      - pipeline/io/cf.py
+      - pipeline/io/errors.py
+      - pipeline/io/headline.py
+      - pipeline/io/metric_keys.py
+      - pipeline/io/stage.py
+      - pipeline/model/__init__.py
+      - pipeline/model/responses.py
+      - pipeline/plotting.py
+      - pipeline/progress.py
+      - pipeline/settings/__init__.py
+      - pipeline/settings/actuators.py
+      - pipeline/settings/comparison.py
+      - pipeline/settings/fields.py
+      - pipeline/settings/flow.py
+      - pipeline/settings/model.py
+      - pipeline/settings/report.py
+      - pipeline/settings/root.py
+      - pipeline/settings/train.py
+      - pipeline/settings/verify.py
+      - pipeline/settings/windtunnel.py
+      - pipeline/settings/wing.py
+      - pipeline/sim/__init__.py
       - pipeline/sim/actuators.py
-      - pipeline/sim/sensors.py
+      - pipeline/sim/compiled.py
+      - pipeline/sim/controller.py
+      - pipeline/sim/controllers.py
+      - pipeline/sim/engine.py
+      - pipeline/sim/gusts.py
+      - pipeline/sim/identified_file.py
+      - pipeline/sim/implementation.py
       - pipeline/sim/peak_to_peak.py
+      - pipeline/sim/realisation.py
+      - pipeline/sim/response.py
+      - pipeline/sim/sensors.py
+      - pipeline/sim/stability.py
+      - pipeline/verification/__init__.py
+      - pipeline/verification/scenarios.py
     params:
       - baselines
       - gust
@@ -269,11 +642,17 @@ stages:
       - mlflow
       - train.mlflow_artifacts
     outs:
-      - data/baselines
-      - plots/baselines
+      - data/baselines:
+          persist: true
+      - plots/baselines:
+          persist: true
+      - metrics/timings/baselines.json:
+          cache: false
+          persist: true
     metrics:
       - metrics/baselines.json:
           cache: false
+          persist: true
   controllers:
     cmd: python -m pipeline.comparison
     deps:
@@ -286,27 +665,83 @@ stages:
       - data/policies/flaps34
       - data/policies/flaps234
       - data/policies/flaps1234
-      - metrics/train_flap4.json
-      - metrics/train_flaps34.json
-      - metrics/train_flaps234.json
-      - metrics/train_flaps1234.json
       - data/baselines
       - metrics/baselines.json
-      - pipeline/comparison
-      - pipeline/sim/controller.py
-      - pipeline/control/export.py
+      - pipeline/__init__.py
+      - pipeline/comparison/__init__.py
+      - pipeline/comparison/__main__.py
+      - pipeline/comparison/figures.py
+      - pipeline/comparison/linear.py
+      - pipeline/comparison/registry.py
+      - pipeline/comparison/simulations.py
+      - pipeline/comparison/stage.py
+      - pipeline/comparison/table.py
+      - pipeline/comparison/tunnel.py
+      - pipeline/config.py
+      - pipeline/control/__init__.py
+      - pipeline/control/baselines/__init__.py
+      - pipeline/control/baselines/comparison.py
+      - pipeline/control/baselines/damper.py
+      - pipeline/control/baselines/design.py
+      - pipeline/control/baselines/evaluation.py
+      - pipeline/control/baselines/figures.py
+      - pipeline/control/baselines/lqg.py
+      - pipeline/control/baselines/objective.py
+      - pipeline/control/baselines/reduction.py
+      - pipeline/control/baselines/static_gain.py
       - pipeline/control/tracking.py
-      - pipeline/control/baselines
-      - pipeline/verification
-      - pipeline/windtunnel/virtual.py
-      - pipeline/windtunnel/truth.py
+      - pipeline/io/__init__.py
+      - pipeline/io/ase_model.py
+      - pipeline/io/atomic.py
+      - pipeline/io/cf.py
+      - pipeline/io/errors.py
+      - pipeline/io/formats.py
+      - pipeline/io/headline.py
+      - pipeline/io/metric_keys.py
+      - pipeline/io/netcdf.py
+      - pipeline/io/stage.py
+      - pipeline/model/__init__.py
+      - pipeline/model/responses.py
+      - pipeline/model/sensors.py
+      - pipeline/plotting.py
+      - pipeline/progress.py
+      - pipeline/report/__init__.py
+      - pipeline/report/inputs.py
+      - pipeline/settings/__init__.py
+      - pipeline/settings/actuators.py
+      - pipeline/settings/comparison.py
+      - pipeline/settings/fields.py
+      - pipeline/settings/flow.py
+      - pipeline/settings/model.py
+      - pipeline/settings/report.py
+      - pipeline/settings/root.py
+      - pipeline/settings/train.py
+      - pipeline/settings/verify.py
+      - pipeline/settings/windtunnel.py
+      - pipeline/settings/wing.py
+      - pipeline/sim/__init__.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/compiled.py
+      - pipeline/sim/controller.py
+      - pipeline/sim/controllers.py
+      - pipeline/sim/engine.py
+      - pipeline/sim/gusts.py
+      - pipeline/sim/identified_file.py
+      - pipeline/sim/implementation.py
+      - pipeline/sim/peak_to_peak.py
+      - pipeline/sim/realisation.py
+      - pipeline/sim/response.py
+      - pipeline/sim/sensors.py
+      - pipeline/sim/stability.py
+      - pipeline/verification/__init__.py
+      - pipeline/verification/figures.py
+      - pipeline/verification/scenarios.py
+      - pipeline/verification/verify.py
+      - pipeline/windtunnel/__init__.py
       - pipeline/windtunnel/campaign.py
       - pipeline/windtunnel/comparison.py
-      - pipeline/sim/peak_to_peak.py
-      - pipeline/sim/actuators.py
-      - pipeline/sim/sensors.py
-      - pipeline/sim/identified_file.py
-      - pipeline/io/ase_model.py
+      - pipeline/windtunnel/truth.py
+      - pipeline/windtunnel/virtual.py
     params:
       - controllers
       - baselines
@@ -321,11 +756,17 @@ stages:
       - mlflow
       - train.mlflow_artifacts
     outs:
-      - data/controllers
-      - plots/controllers
+      - data/controllers:
+          persist: true
+      - plots/controllers:
+          persist: true
+      - metrics/timings/controllers.json:
+          cache: false
+          persist: true
     metrics:
       - metrics/controllers.json:
           cache: false
+          persist: true
   report:
     cmd: python -m pipeline.report.report
     deps:
@@ -345,17 +786,59 @@ stages:
       - metrics/train_flaps34.json
       - metrics/train_flaps234.json
       - metrics/train_flaps1234.json
-      - metrics/policy_latency.json
       - metrics/verify.json
       - metrics/compare.json
       - metrics/baselines.json
       - metrics/controllers.json
+      - metrics/timings/assemble.json
+      - metrics/timings/rig.json
+      - metrics/timings/identify.json
+      - metrics/timings/windtunnel.json
+      - metrics/timings/compare.json
+      - metrics/timings/train_flap4.json
+      - metrics/timings/train_flaps34.json
+      - metrics/timings/train_flaps234.json
+      - metrics/timings/train_flaps1234.json
+      - metrics/timings/policy_latency.json
+      - metrics/timings/verify.json
+      - metrics/timings/baselines.json
+      - metrics/timings/controllers.json   # (not the demonstrator's: with model.source=file it does not run)
       - data/policies/flap4
       - data/policies/flaps34
       - data/policies/flaps234
       - data/policies/flaps1234
       - data/verify
-      - pipeline/report
+      - pipeline/__init__.py
+      - pipeline/config.py
+      - pipeline/io/__init__.py
+      - pipeline/io/atomic.py
+      - pipeline/io/cf.py
+      - pipeline/io/errors.py
+      - pipeline/io/metric_keys.py
+      - pipeline/io/stage.py
+      - pipeline/report/__init__.py
+      - pipeline/report/captions.py
+      - pipeline/report/controller_table.py
+      - pipeline/report/findings.py
+      - pipeline/report/headline.py
+      - pipeline/report/html.py
+      - pipeline/report/inputs.py
+      - pipeline/report/plot_data.py
+      - pipeline/report/provenance.py
+      - pipeline/report/report.py
+      - pipeline/report/timings.py
+      - pipeline/settings/__init__.py
+      - pipeline/settings/actuators.py
+      - pipeline/settings/comparison.py
+      - pipeline/settings/fields.py
+      - pipeline/settings/flow.py
+      - pipeline/settings/model.py
+      - pipeline/settings/report.py
+      - pipeline/settings/root.py
+      - pipeline/settings/train.py
+      - pipeline/settings/verify.py
+      - pipeline/settings/windtunnel.py
+      - pipeline/settings/wing.py
     params:
       - report
       - paths
@@ -363,12 +846,20 @@ stages:
       - flow.airspeed_ms
       - flow.airspeeds_ms
     outs:
-      - data/report
+      - data/report:
+          persist: true
+      - metrics/timings/pipeline.json:
+          cache: false
+          persist: true
+      - metrics/timings/report.json:
+          cache: false
+          persist: true
     metrics:
       - metrics/pipeline.json:
           cache: false
 
 # `dvc plots show` / `dvc plots diff`: tables exported by the report stage from the train and verify outputs.
+          persist: true
 plots:
   - Training reward per episode (Fig. 5):
       x: episode

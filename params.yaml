@@ -700,7 +700,7 @@ report:
     plots: train
     metrics:
     - train_*.json
-    - policy_latency.json
+    - timings/policy_latency.json
     required: true
   - key: verify
     title: Nonlinear verification
@@ -738,74 +738,90 @@ report:
       unit: ''
       keys:
       - kind
+      referenced_by: null
     - label: family
       unit: ''
       keys:
       - family
+      referenced_by: null
     - label: flaps
       unit: ''
       keys:
       - actuator_set
+      referenced_by: null
     - label: WRBM reduction {ref_hz} Hz, linear plant
       unit: '%'
       keys:
       - wrbm_reduction_pct_{ref}_1gen_linear_plant
+      referenced_by: null
     - label: WRBM reduction {ref_hz} Hz, nonlinear plant, 1 / 2 generators
       unit: '%'
       keys:
       - wrbm_reduction_pct_{ref}_1gen
       - wrbm_reduction_pct_{ref}_2gen
+      referenced_by: null
     - label: WRBM reduction {ref_hz} Hz, virtual tunnel, 1 / 2 generators
       unit: '%'
       keys:
       - tunnel_wrbm_reduction_pct_{ref}_1gen
       - tunnel_wrbm_reduction_pct_{ref}_2gen
+      referenced_by: null
     - label: max chirp attenuation {airspeeds_ms} m/s
       unit: dB
       keys:
       - chirp_max_attenuation_db_{U}
+      referenced_by: null
     - label: max chirp amplification {airspeeds_ms} m/s
       unit: dB
       keys:
       - chirp_max_amplification_db_{U}
+      referenced_by: null
     - label: 1-cos peak WRBM reduction, worst gradient
       unit: '%'
       keys:
       - one_minus_cos_peak_wrbm_reduction_pct_min
+      referenced_by: null
     - label: RMS flap deflection / rate, chirp {U_design_ms} m/s
       unit: deg, deg/s
       keys:
       - chirp_rms_flap_deg
       - chirp_rms_flap_rate_degs
+      referenced_by: null
     - label: calm-air flap offset, linear / nonlinear
       unit: deg
       keys:
       - calm_air_flap_offset_deg_linear
       - calm_air_flap_offset_deg_nonlinear
+      referenced_by: null
     - label: calm-air flap std, nonlinear (limit cycle)
       unit: deg
       keys:
       - calm_air_flap_std_deg_nonlinear
+      referenced_by: null
     - label: linearised loop stable {airspeeds_ms} m/s
       unit: ''
       keys:
       - closed_loop_stable_{U}
+      referenced_by: null
     - label: gain margin {airspeeds_ms} m/s
       unit: dB
       keys:
       - gain_margin_db_{U}
+      referenced_by: null
     - label: phase margin {airspeeds_ms} m/s
       unit: deg
       keys:
       - phase_margin_deg_{U}
+      referenced_by: null
     - label: design effort
       unit: s
-      keys:
-      - design_wall_s
+      keys: []
+      referenced_by: design_source
     - label: design effort measures
       unit: ''
       keys:
       - design_effort
+      referenced_by: null
   headline:
   - quantity: 'Reference frequency: first bending of the wing (harmonic-gust test
       point)'
@@ -928,20 +944,13 @@ report:
     scale: 0.0002777777777777778
     sources:
     - label: flap4
-      metric: train_flap4.json:train_wall_s
+      metric: timings/train_flap4.json:train_wall_s
     - label: flaps34
-      metric: train_flaps34.json:train_wall_s
+      metric: timings/train_flaps34.json:train_wall_s
     - label: flaps234
-      metric: train_flaps234.json:train_wall_s
+      metric: timings/train_flaps234.json:train_wall_s
     - label: flaps1234
-      metric: train_flaps1234.json:train_wall_s
-  wall_time_keys:
-  - key: stage_wall_s.total_s
-    note: whole stage
-  - key: stage_wall_s
-    note: whole stage
-  - key: train_wall_s
-    note: SAC training loop only (export and evaluation not included)
+      metric: timings/train_flaps1234.json:train_wall_s
 seed: 0
 paths:
   demonstrator_matrices: data/raw/demonstrator/matrices.mat

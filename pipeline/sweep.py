@@ -149,8 +149,10 @@ def sweep_summary(sweep_dir: Path, key: str) -> tuple[list[dict], str]:
                           key=lambda d: int(d.name)):
         files = sorted((job_dir / "metrics").glob("train_*.json"))
         metrics = json.loads(files[0].read_text()) if files else {}
+        timings = job_dir / "metrics" / "timings" / files[0].name if files else None   # wall times: not metrics
+        timing = json.loads(timings.read_text()) if timings is not None and timings.exists() else {}
         jobs.append({"job": int(job_dir.name), "finished": bool(files), "value": metrics.get(key),
-                     "train_wall_s": metrics.get("train_wall_s")})
+                     "train_wall_s": timing.get("train_wall_s")})
     values = [(j["value"], j["job"]) for j in jobs if isinstance(j["value"], (int, float))]
     line = f"sweep {Path(sweep_dir).name}: {len(jobs)} jobs, {sum(j['finished'] for j in jobs)} finished"
     if values:

@@ -5,14 +5,14 @@ characteristics (RFA fit quality, stability over airspeed, Fig. 1) and ``metrics
 
 Reads ``paths.raw_matrices`` (ours from the ``demonstrator`` stage, or a user's own file in the same format),
 ``model``, ``flow``, ``gust``. Writes ``data/models/ase_<U>ms.nc`` per airspeed, ``data/models/aero_fit.nc``,
-``data/models/stability.nc``, ``plots/model/*.png``, ``metrics/model.json``. Input problems stop the stage before
-anything is written.
+``data/models/stability.nc``, ``plots/model/*.png``, ``metrics/model.json`` -- all together or none
+(:class:`~pipeline.io.stage.Stage`); the wall times of its parts go to ``metrics/timings/assemble.json``.
+Input problems stop the stage before anything is written.
 """
 
 from __future__ import annotations
 
 import logging
-import time
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +24,7 @@ from pipeline.io.atomic import write_json, write_netcdf
 from pipeline.io import metric_keys as keys
 from pipeline.io.errors import ConfigError
 from pipeline.io.raw_matrices import load_raw_matrices
+from pipeline.io.stage import Stage, stage_main
 from pipeline.model import figures
 from pipeline.model.assembly import ase_state_space, fit_aerodynamics, generalised_aero_forces
 from pipeline.model.responses import (first_bending_frequency, flap_wrbm_authority, harmonic_wrbm_peak_to_peak,
@@ -67,32 +68,36 @@ def check_model_config(cfg) -> tuple[list[float], float, float]:
 
 
 def run(cfg) -> dict:
-    timings = {}
-    t0 = time.perf_counter()
-    airspeed_list, rho, dt = check_model_config(cfg)
-    raw = load_raw_matrices(raw_matrices_path(cfg))
-    timings["load_s"] = time.perf_counter() - t0
+    """Run the stage for a composed config; returns the metrics written."""
+    plots = Path(cfg.paths.plots) / "model"
+    metrics_file = Path(cfg.paths.metrics) / "model.json"
+    with Stage("assemble", dirs=[cfg.paths.models, plots], files=[metrics_file],
+               timings_dir=Path(cfg.paths.metrics) / "timings") as stage:
+        return _run(cfg, stage, plots, metrics_file)
 
-    t = time.perf_counter()
-    rfa_cfg = cfg.model.rfa
-    gaf = generalised_aero_forces(raw, int(rfa_cfg.gust_groups))
-    poles = lag_poles_from_config(rfa_cfg, raw["kred"])
-    fit = fit_aerodynamics(gaf, poles, default_lag_poles(raw["kred"], int(rfa_cfg.gust_n_lags)),
-                           float(rfa_cfg.gust_delay_tolerance))
-    timings["rfa_s"] = time.perf_counter() - t
+
+def _run(cfg, stage: Stage, plots: Path, metrics_file: Path) -> dict:
+    with stage.timed("load_s"):
+        airspeed_list, rho, dt = check_model_config(cfg)
+        raw = load_raw_matrices(raw_matrices_path(cfg))
+
+    with stage.timed("rfa_s"):
+        rfa_cfg = cfg.model.rfa
+        gaf = generalised_aero_forces(raw, int(rfa_cfg.gust_groups))
+        poles = lag_poles_from_config(rfa_cfg, raw["kred"])
+        fit = fit_aerodynamics(gaf, poles, default_lag_poles(raw["kred"], int(rfa_cfg.gust_n_lags)),
+                               float(rfa_cfg.gust_delay_tolerance))
     log.info("RFA: %d lag poles, max relative error %.4f", len(poles), fit.errors["max_rel_error"])
 
-    t = time.perf_counter()
-    tau = float(cfg.model.actuator_time_constant_s)
-    sensor_filter = sensor_filter_from_config(cfg.model)
-    models = {U: ase_state_space(raw, fit, U, rho, tau, dt, sensor_filter) for U in airspeed_list}
-    timings["assembly_s"] = time.perf_counter() - t
+    with stage.timed("assembly_s"):
+        tau = float(cfg.model.actuator_time_constant_s)
+        sensor_filter = sensor_filter_from_config(cfg.model)
+        models = {U: ase_state_space(raw, fit, U, rho, tau, dt, sensor_filter) for U in airspeed_list}
 
-    t = time.perf_counter()
-    stability = analyse_stability(raw, fit, rho, cfg.model.stability)
-    airspeeds = stability.airspeeds
-    wind_off = np.sqrt(np.clip(np.diag(raw["Kff"]) / np.diag(raw["Mff"]), 0, None))
-    timings["stability_s"] = time.perf_counter() - t
+    with stage.timed("stability_s"):
+        stability = analyse_stability(raw, fit, rho, cfg.model.stability)
+        airspeeds = stability.airspeeds
+        wind_off = np.sqrt(np.clip(np.diag(raw["Kff"]) / np.diag(raw["Mff"]), 0, None))
     log.info("stability: %s", stability.summary())
 
     design = models[float(cfg.flow.airspeed_ms)]
@@ -116,15 +121,21 @@ def run(cfg) -> dict:
         "first_bending_hz_by_airspeed": {f"{U:g}": first_bending_frequency(m) for U, m in models.items()},
     }
 
-    # ---- write (everything computed; inputs validated) ----
-    t = time.perf_counter()
-    models_dir = Path(cfg.paths.models)
+    # ---- write (everything computed; inputs validated) into the stage's staging folders ----
+    with stage.timed("write_s"):
+        _write(cfg, stage, raw, gaf, fit, models, design, airspeeds, stability, provenance, plots)
+    write_json(stage.out(metrics_file), metrics)
+    return metrics
+
+
+def _write(cfg, stage: Stage, raw, gaf, fit, models, design, airspeeds, stability, provenance, plots) -> None:
+    models_dir = stage.out(cfg.paths.models)
+    plots = stage.out(plots)
     for U, model in models.items():
         model.attrs.update(provenance)
         save_ase_model(model, model_path(models_dir, U))
     write_netcdf(_aero_fit_dataset(gaf, fit, provenance), models_dir / "aero_fit.nc")
     write_netcdf(_stability_dataset(stability, provenance), models_dir / "stability.nc")
-    plots = Path(cfg.paths.plots) / "model"
     fr = cfg.model.frequency_response
     freqs = np.linspace(fr.f_min_hz, fr.f_max_hz, int(fr.n_points))
     figures.figure_model_overview(design, freqs, plots / "fig1_model_overview.png")
@@ -139,11 +150,6 @@ def run(cfg) -> dict:
          "gust -> WRBM": lambda k: fit.gust.evaluate(k)[:, nf + 3]},
         plots / "rfa_fit.png")
     figures.figure_wing_layout(raw, plots / "wing_layout.png")
-    timings["write_s"] = time.perf_counter() - t
-    timings["total_s"] = time.perf_counter() - t0
-    metrics["stage_wall_s"] = {k: round(v, 3) for k, v in timings.items()}
-    write_json(Path(cfg.paths.metrics) / "model.json", metrics)
-    return metrics
 
 
 def _aero_fit_dataset(gaf, fit, provenance) -> xr.Dataset:
@@ -202,7 +208,7 @@ def _stability_dataset(st, provenance) -> xr.Dataset:
 
 def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
-    metrics = run(load_params())
+    metrics = stage_main("assemble", lambda: run(load_params()))
     f_ref = metrics["reference_frequency_hz"]
     log.info("first bending %.2f Hz; WRBM p2p at %g Hz: 1 gen %.1f N m, 2 gen %.1f N m; %d states %s",
              metrics["first_bending_hz"], f_ref, metrics[keys.wrbm_p2p("open", f_ref, 1)],

@@ -18,6 +18,7 @@ from pathlib import Path
 from pipeline.config import config_hash, load_params
 from pipeline.io.atomic import write_json
 from pipeline.io.raw_matrices import save_raw_matrices
+from pipeline.io.stage import Stage, stage_main
 from pipeline.io.errors import ConfigError
 from pipeline.model.inputs import demonstrator_path, model_source
 from pipeline.model.raw_matrices import raw_matrices
@@ -28,7 +29,8 @@ log = logging.getLogger("demonstrator")
 
 def build_raw_matrices(cfg) -> Path:
     """Raw matrices of the wing in ``cfg.wing`` -> ``cfg.paths.demonstrator_matrices`` and
-    ``<cfg.paths.metrics>/demonstrator.json``; returns the matrices file.
+    ``<cfg.paths.metrics>/demonstrator.json``, written together (:class:`~pipeline.io.stage.Stage`; wall time in
+    ``<cfg.paths.metrics>/timings/demonstrator.json``); returns the matrices file.
 
     Refused (before anything is computed) with ``model.source=file``: the model stages then read the user's
     file, and building the demonstrator would only be mistaken for it.
@@ -39,6 +41,14 @@ def build_raw_matrices(cfg) -> Path:
                           f"your file {cfg.paths.raw_matrices} and this stage is not part of dvc.yaml)",
                           repr(model_source(cfg)))
     target = demonstrator_path(cfg)
+    metrics_dir = Path(cfg.paths.metrics)
+    with Stage("demonstrator", files=[target, metrics_dir / "demonstrator.json"],
+               timings_dir=metrics_dir / "timings") as stage:
+        _build(cfg, stage, target)
+    return target
+
+
+def _build(cfg, stage: Stage, target: Path) -> None:
     wing = wing_from_config(cfg.wing)
     start = time.perf_counter()
 
@@ -51,19 +61,17 @@ def build_raw_matrices(cfg) -> Path:
     meta = {"wing": wing.name, "source": "synthetic demonstrator (pipeline.model.demonstrator)",
             "config_hash": config_hash(cfg.wing), "flaps": "flap1 flap2 flap3 flap4",
             "sensors": " ".join(s.name for s in wing.sensors)}
-    save_raw_matrices(matrices, target, meta)
-    write_json(Path(cfg.paths.metrics) / "demonstrator.json", {
+    save_raw_matrices(matrices, stage.out(target), meta)
+    write_json(stage.out(Path(cfg.paths.metrics) / "demonstrator.json"), {
         "n_panels": int(len(matrices["xj"])), "n_structural_dofs": int(matrices["Mgg"].shape[0]),
-        "n_modes": wing.n_modes, "n_reduced_frequencies": int(len(wing.reduced_frequencies)),
-        "stage_wall_s": round(time.perf_counter() - start, 3)})
+        "n_modes": wing.n_modes, "n_reduced_frequencies": int(len(wing.reduced_frequencies))})
     log.info("wrote %s (%d modes, %d panels, %d reduced frequencies) in %.1f s", target,
              wing.n_modes, len(matrices["xj"]), len(wing.reduced_frequencies), time.perf_counter() - start)
-    return target
 
 
 def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
-    build_raw_matrices(load_params())
+    stage_main("demonstrator", lambda: build_raw_matrices(load_params()))
 
 
 if __name__ == "__main__":

@@ -24,7 +24,12 @@ class SectionConfig:
 class ColumnConfig:
     label: str = value()
     unit: str = ""
-    keys: List[str] = value(nonempty=True)
+    keys: List[str] = field(default_factory=list)
+    referenced_by: Optional[str] = value(default=None, doc="entry key holding '<file>:<dotted.key>' of the value shown")
+
+    def check(self, path: str) -> None:
+        if not self.keys and not self.referenced_by:
+            raise ConfigError(path, "keys", "a non-empty keys list or referenced_by", "neither")
 
 
 @dataclass
@@ -55,12 +60,6 @@ class HeadlineRowConfig:
 
 
 @dataclass
-class WallTimeKeyConfig:
-    key: str = value()
-    note: str = ""
-
-
-@dataclass
 class ReportConfig:
     title: str = value()
     output: str = value()
@@ -68,4 +67,3 @@ class ReportConfig:
     sections: List[SectionConfig] = value(nonempty=True)
     controller_table: Optional[ControllerTableConfig] = None
     headline: List[HeadlineRowConfig] = value()
-    wall_time_keys: List[WallTimeKeyConfig] = value()
