@@ -26,8 +26,12 @@ PATH = re.compile(r"(?<![\w./~$-])((?:" + _TOP + r")/[\w./<>*{},-]*[\w>*}]|(?:"
 LINK = re.compile(r"\[[^\]]+\]\(([^)\s#]+)(#[^)]*)?\)")
 
 
+HISTORY = {"docs/metric-keys.md"}   # the renaming record: its "old" column names what no longer exists
+
+
 def cited_files() -> list[Path]:
-    files = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+    files = [ROOT / "README.md", *[p for p in sorted((ROOT / "docs").rglob("*.md"))
+                                   if str(p.relative_to(ROOT)) not in HISTORY]]
     files += sorted((ROOT / "pipeline").rglob("*.py")) + sorted((ROOT / "conf").rglob("*.yaml"))
     return files
 

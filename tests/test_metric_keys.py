@@ -11,7 +11,7 @@ from pipeline.io.metric_keys import KeyContext
 from pipeline.model.responses import reference_frequency, with_frequency
 from pipeline.model.toy import toy_ase_model
 
-DOC = Path(__file__).resolve().parents[1] / "docs" / "metric_keys.md"
+DOC = Path(__file__).resolve().parents[1] / "docs" / "metric-keys.md"
 
 
 def test_tags():
@@ -56,7 +56,8 @@ def test_every_builder_output_matches_the_grammar_and_the_old_spellings_do_not()
 
 
 def test_the_renaming_table_in_docs_is_the_one_in_the_code():
-    rows = re.findall(r"^\| (.+?) \| `([a-z0-9_]+)` \| `([a-z0-9_]+)` \|$", DOC.read_text(), flags=re.M)
+    section = DOC.read_text().split("## issue 12: one metric-key builder", 1)[1].split("\n## ", 1)[0]
+    rows = re.findall(r"^\| (.+?) \| `([a-z0-9_]+)` \| `([a-z0-9_]+)` \|$", section, flags=re.M)
     documented = {}
     for file, old, new in rows:
         documented.setdefault(file, {})[old] = new

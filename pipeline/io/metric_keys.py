@@ -19,7 +19,7 @@ stage and the report configuration build them here. The grammar::
 
 The reference frequency in the keys is the wing's first bending frequency (``reference_frequency_hz`` of
 ``metrics/model.json``), so a wing with another first bending frequency gets other keys; 8.6 Hz for the built-in
-demonstrator. Renamed keys are listed in ``docs/metric_keys.md``.
+demonstrator. Renamed keys are listed in ``docs/metric-keys.md``.
 
 Templates (:func:`expand`) let configuration name keys without knowing the wing: ``{ref}`` is the frequency tag
 of the reference frequency, ``{ref_hz}`` its value in Hz for labels, ``{U_design}``/``{U_max}`` the airspeed tags
@@ -165,4 +165,4 @@ RENAMED = {
                                               f"tunnel_wrbm_p2p_{loop}_nm_8p6hz_{g}gen"
                                               for g in (1, 2) for loop in LOOPS},
 }
-"""Metric keys renamed when the keys got one builder (old -> new); documented in ``docs/metric_keys.md``."""
+"""Metric keys renamed when the keys got one builder (old -> new); documented in ``docs/metric-keys.md``."""

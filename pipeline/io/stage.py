@@ -14,7 +14,7 @@ outputs with :class:`Stage` and writes every one of them through :meth:`Stage.ou
     def main() -> None:
         stage_main("assemble", lambda: run(load_params()))
 
-Contract (DESIGN.md section 3):
+Contract (docs/stage_contracts.md):
 
 - **Atomic per stage.** :meth:`Stage.out` maps a declared output to a path in a staging folder
   ``<parent>/.gla-staging/<stage>.<pid>/`` next to it (so on the same file system). Only when the body

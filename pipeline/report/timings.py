@@ -5,7 +5,7 @@ DVC does not record how long a stage ran; the stage runner (:class:`pipeline.io.
 the stage's start to the moment its outputs are complete, MLflow logging included). This module reads that file
 for every stage of ``dvc.yaml`` (``foreach`` stages expanded to ``<stage>@<item>``). Stages without a timings file
 are listed as such -- nothing is estimated -- so the sum of the recorded times is a lower bound of a full run.
-Timings are not results: they are neither DVC metrics nor inside cached outputs (DESIGN.md section 3).
+Timings are not results: they are neither DVC metrics nor inside cached outputs (docs/stage_contracts.md).
 """
 
 from __future__ import annotations
