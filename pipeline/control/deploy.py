@@ -178,7 +178,7 @@ static const double observation_scale[{n_obs}] = {{{", ".join(f"{float(v)!r}" fo
                      f"static const float b{i}[{W.shape[1]}] = {_c_float_array(b)};\n")
     body = [f"void {name}_step(const double observation[{upper}_N_OBSERVATIONS], double command[{upper}_N_COMMANDS])",
             "{",
-            f"    float a[{max_width}], z[{max_width}];",
+            f"    float a[{max(max_width, n_obs)}], z[{max_width}];",
             "    int i, j;",
             f"    for (i = 0; i < {n_obs}; ++i) {{",
             "        a[i] = (float)(observation[i] / observation_scale[i]);",
@@ -186,16 +186,19 @@ static const double observation_scale[{n_obs}] = {{{", ".join(f"{float(v)!r}" fo
     for k, (W, _) in enumerate(layers):
         n_in, n_out = W.shape
         last = k == len(layers) - 1
-        body += [f"    for (j = 0; j < {n_out}; ++j) {{",
-                 "        float acc = 0.0f;",
-                 f"        for (i = 0; i < {n_in}; ++i) {{",
-                 f"            acc += a[i] * W{k}[i][j];",
+        # Row by row (contiguous weights, the inner loop vectorises); each output still sums its inputs in
+        # input order and adds the bias last, as the NumPy actor does.
+        body += [f"    for (j = 0; j < {n_out}; ++j) {{", "        z[j] = 0.0f;", "    }",
+                 f"    for (i = 0; i < {n_in}; ++i) {{",
+                 "        const float ai = a[i];",
+                 f"        for (j = 0; j < {n_out}; ++j) {{",
+                 f"            z[j] += ai * W{k}[i][j];",
                  "        }",
-                 f"        acc += b{k}[j];",
-                 "        z[j] = acc;" if last else "        z[j] = acc > 0.0f ? acc : 0.0f;",
+                 "    }",
+                 f"    for (j = 0; j < {n_out}; ++j) {{",
+                 f"        z[j] += b{k}[j];" if last else f"        const float zj = z[j] + b{k}[j];",
+                 *([] if last else ["        a[j] = zj > 0.0f ? zj : 0.0f;"]),
                  "    }"]
-        if not last:
-            body += [f"    for (j = 0; j < {n_out}; ++j) {{", "        a[j] = z[j];", "    }"]
     body += [f"    for (j = 0; j < {n_cmd}; ++j) {{",
              f"        command[j] = (double)tanhf(z[j]) * {upper}_MAX_DEFLECTION_RAD;",
              "    }",

@@ -30,8 +30,8 @@ _CAPTIONS: list[tuple[str, Caption]] = [
         "Rational function approximation of the unsteady aerodynamics: DLM table against Roger's fit over the "
         "reduced frequency, with the relative fit error", "")),
     (r"model/vg_vf\.png", Caption(
-        "Damping and frequency of the aeroelastic modes over airspeed (V-g/V-f): no flutter or divergence in the "
-        "tunnel's speed range", "")),
+        "Damping and frequency of the aeroelastic modes over airspeed (V-g/V-f), the search for flutter and "
+        "divergence", "")),
     (r"model/wing_layout\.png", Caption(
         "The demonstrator wing: beam structure, aerodynamic panels, the four trailing-edge flaps and the ten "
         "accelerometers", "")),
