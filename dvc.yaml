@@ -43,6 +43,8 @@ stages:
       - pipeline/io/raw_matrices.py
       - pipeline/io/formats.py
       - pipeline/io/ase_model.py
+      - pipeline/plotting.py
+      - pipeline/io/cf.py
     params:
       - model
       - flow
@@ -64,6 +66,7 @@ stages:
       - pipeline/actuators/rig_format.py
       - pipeline/sim/actuators.py
       - pipeline/sim/sensors.py
+      - pipeline/io/cf.py
     params:
       - actuators
       - rig
@@ -85,6 +88,8 @@ stages:
       - pipeline/actuators/rig_format.py
       - pipeline/sim/actuators.py
       - pipeline/sim/sensors.py
+      - pipeline/plotting.py
+      - pipeline/io/cf.py
     params:
       - actuators.flaps
       - identify
@@ -111,6 +116,7 @@ stages:
       - pipeline/sim/realisation.py
       - pipeline/sim/actuators.py
       - pipeline/sim/sensors.py
+      - pipeline/io/cf.py
     params:
       - windtunnel
       - gust
@@ -141,6 +147,8 @@ stages:
       - pipeline/sim/compiled.py
       - pipeline/sim/actuators.py
       - pipeline/sim/sensors.py
+      - pipeline/plotting.py
+      - pipeline/io/cf.py
     params:
       - compare
       - gust
@@ -178,6 +186,8 @@ stages:
         - pipeline/control/pyfunc_policy.py
         - pipeline/control/tracking.py
         - pipeline/control/evaluation.py
+        - pipeline/plotting.py
+        - pipeline/progress.py
       params:
         - seed
         - train
@@ -227,6 +237,8 @@ stages:
       - pipeline/control/export.py
       - pipeline/sim/gusts.py
       - pipeline/sim/peak_to_peak.py
+      - pipeline/plotting.py
+      - pipeline/io/cf.py
     params:
       - seed
       - verify
@@ -255,6 +267,9 @@ stages:
       - pipeline/sim/actuators.py
       - pipeline/sim/sensors.py
       - pipeline/sim/peak_to_peak.py
+      - pipeline/plotting.py
+      - pipeline/progress.py
+      - pipeline/io/headline.py
     params:
       - baselines
       - gust
@@ -304,6 +319,10 @@ stages:
       - pipeline/sim/sensors.py
       - pipeline/sim/identified_file.py
       - pipeline/io/ase_model.py
+      - pipeline/plotting.py
+      - pipeline/progress.py
+      - pipeline/io/headline.py
+      - pipeline/io/cf.py
     params:
       - controllers
       - baselines

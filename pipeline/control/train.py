@@ -71,6 +71,9 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
     from stable_baselines3.common.logger import Logger
 
     from pipeline.control import tracking
+    from pipeline.progress import logger
+
+    log = logger("train")
 
     # Validate everything before the (long) training starts.
     task_from_config(cfg, models[0].dt, actuator_set)
@@ -97,6 +100,7 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
             "episodes": run.history,
             "checkpoints": [{k: v for k, v in c.items() if np.isscalar(v)} for c in run.checkpoints]})
 
+        log.info("exported %s; evaluating it on the training model (harmonic gust, chirp)", actuator_set)
         metrics, harmonic, chirp = training_metrics(models[0], numpy_actor, cfg.gust)
         metrics.update(actuator_set=actuator_set, train_wall_s=run.train_wall_s, env_steps=run.env_steps,
                        gradient_updates=run.gradient_updates, episodes=run.episodes,
@@ -114,6 +118,7 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
             tracking.mlflow.log_artifact(str(path), artifact_path="policy")
         for path in c_files:
             tracking.mlflow.log_artifact(str(path), artifact_path="policy/c")
+        log.info("logging the run and registering the policy as MLflow model gla-%s", actuator_set)
         log_policy_model(numpy_actor, out_dir / "actor.onnx", actuator_set,
                          tags={k: v for k, v in tracking.mlflow.get_run(mlrun.info.run_id).data.tags.items()
                                if k in ("config_hash", "seed", "dvc.exp.name", "dvc.exp.baseline_rev")})
