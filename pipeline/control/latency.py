@@ -1,11 +1,12 @@
 """Stage ``policy_latency``: time one single-observation inference of each exported actor form.
 
-Usage: ``python -m pipeline.control.latency`` -> ``<paths.metrics>/policy_latency.json`` with, per actuator set
-of ``train.actuator_sets`` that has a trained policy, the median time [us] of one call (physical observation
+Usage: ``python -m pipeline.control.latency`` -> ``<paths.metrics>/timings/policy_latency.json`` with, per
+actuator set of ``train.actuator_sets`` that has a trained policy, the median time [us] of one call (physical observation
 in, rad out) of the NumPy controller (``numpy_us``), of the ONNX file under onnxruntime with one thread
 (``onnxruntime_us``; Python call overhead included) and of the C export's ``step`` function timed in a C
 program built with the system compiler at ``-O2`` (``c_us``; left out where no C compiler is found);
-``stage_wall_s``.
+``stage_wall_s``. Latencies change from run to run and machine to machine, so they are timings (written by the
+stage runner, :class:`~pipeline.io.stage.Stage`), not DVC metrics.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 from pipeline.config import REPO_ROOT, load_params
 from pipeline.control.deploy import c_export_name
 from pipeline.sim.controller import load_controller
-from pipeline.io.atomic import write_json
+from pipeline.io.stage import Stage, stage_main
 
 
 def median_call_time_us(call, n_calls: int = 2000, n_repeats: int = 7) -> float:
@@ -111,17 +112,20 @@ def actor_latency(policy_dir: Path, c_name: str | None = None) -> dict:
     return result
 
 
-def main() -> None:
-    start = time.perf_counter()
-    cfg = load_params()
+def run(cfg) -> dict:
+    """Time every exported actor; returns ``{set: {numpy_us, onnxruntime_us, c_us}}`` (also in the timings file)."""
     results: dict = {}
-    for name in cfg.train.actuator_sets:
-        directory = REPO_ROOT / cfg.paths.policies / name
-        if (directory / "actor_numpy.npz").exists():
-            results[name] = actor_latency(directory, c_export_name(name))
-    results["stage_wall_s"] = round(time.perf_counter() - start, 3)
-    write_json(REPO_ROOT / cfg.paths.metrics / "policy_latency.json", results)
-    print(results)
+    with Stage("policy_latency", timings_dir=REPO_ROOT / cfg.paths.metrics / "timings") as stage:
+        for name in cfg.train.actuator_sets:
+            directory = REPO_ROOT / cfg.paths.policies / name
+            if (directory / "actor_numpy.npz").exists():
+                results[name] = actor_latency(directory, c_export_name(name))
+        stage.record(**results)
+    return results
+
+
+def main() -> None:
+    print(stage_main("policy_latency", lambda: run(load_params())))
 
 
 if __name__ == "__main__":

@@ -23,7 +23,8 @@ _SENSOR = r"(?P<station>[1-5][ab])"
 _EXACT = {
     "time": "time", "sim_time": "time of the simulation", "frequency": "frequency", "frequency_hz": "frequency",
     "airspeed": "airspeed", "controller": "controller name", "kind": "controller kind (sac or baseline)",
-    "family": "controller family", "design_effort": "what the design time measures", "actuator_set":
+    "family": "controller family", "design_effort": "what the design time measures",
+    "design_source": "timings file and key of the design time", "actuator_set":
     "actuator set (active flaps)", "flap": "flap", "loop": "loop (open or closed)", "plant": "plant model",
     "case": "scenario case", "generators": "number of gust generators", "run": "run", "repeat": "repeat",
     "n_repeats": "number of repeats", "schedule": "activation schedule", "segment": "segment",

@@ -16,7 +16,6 @@ run, rejected runs listed), ``time_histories.nc`` (scheduled runs), figures unde
 from __future__ import annotations
 
 import json
-import time
 import logging
 from pathlib import Path
 
@@ -162,15 +161,36 @@ def paper_values(cfg_paper) -> dict:
     return out
 
 
+def run(params_file: str | Path | None = None) -> dict:
+    """Run the stage with the composed parameters (``params.yaml`` by default): the comparison data, figures
+    and ``compare.json`` appear together (:class:`~pipeline.io.stage.Stage`), wall time in ``timings/``;
+    returns the metrics. Errors propagate (:func:`main` turns them into one line and an exit status)."""
+    from pipeline.config import load_params
+    from pipeline.io.stage import Stage
+
+    cfg = load_params() if params_file is None else load_params(params_file)
+    plots, metrics_file = Path(cfg.paths.plots) / "compare", Path(cfg.paths.metrics) / "compare.json"
+    with Stage("compare", dirs=[cfg.paths.compare, plots], files=[metrics_file],
+               timings_dir=Path(cfg.paths.metrics) / "timings") as stage:
+        return _run(cfg, stage, stage.out(plots), stage.out(cfg.paths.compare), metrics_file)
+
+
 def main(params_file: str | Path | None = None) -> None:
-    """Run the stage with the composed parameters (``params.yaml`` by default)."""
-    from pipeline.config import config_hash, load_params
+    """The entry point: :func:`run`, its errors as one line and an exit status."""
+    from pipeline.io.stage import stage_main
+
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    metrics = stage_main("compare", lambda: run(params_file))
+    print(json.dumps({k: v for k, v in metrics.items() if not isinstance(v, (dict, list))}, indent=1))
+
+def _run(cfg, stage, plots: Path, out_dir: Path, metrics_file: Path) -> dict:
+    """The stage's work; ``plots`` and ``out_dir`` are the staged output folders (see :func:`main`), which
+    replace the old ones as a whole: an output of an earlier campaign that this one does not produce (no
+    scheduled runs, no two-generator runs) cannot be shown as this campaign's."""
+    from pipeline.config import config_hash
     from pipeline.io.atomic import write_json, write_netcdf
     from pipeline.windtunnel import figures
 
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    start = time.perf_counter()
-    cfg = load_params() if params_file is None else load_params(params_file)
     cc = cfg.compare
     campaign = screen_runs(read_campaign(cc.campaign), cfg)
     for err in campaign.rejected:
@@ -219,8 +239,6 @@ def main(params_file: str | Path | None = None) -> None:
     for run in scheduled:
         if run.meta.kind == "rate_limit":
             metrics.update(_rate_limit_metrics(phases[run.run_id]))
-    plots = Path(cfg.paths.plots) / "compare"
-    out_dir = Path(cfg.paths.compare)
 
     provenance = {"source": f"comparison of a {source} campaign with simulation", "campaign": str(campaign.path),
                   "config_hash": config_hash(cc), "created_by": "pipeline.windtunnel.compare",
@@ -235,33 +253,21 @@ def main(params_file: str | Path | None = None) -> None:
         histories = _histories_dataset(scheduled, sim_runs, sim_of)
         histories.attrs.update(provenance)
         write_netcdf(histories, out_dir / "time_histories.nc")
-    written = {out_dir / "sweep.nc", out_dir / "runs.nc"} | ({out_dir / "time_histories.nc"} if scheduled else set())
 
     for generators in stats.generators.values:
         name = "fig12_sweep_1gen.png" if generators == 1 else f"fig13_sweep_{generators}gen.png"
         figures.sweep_figure(stats, sim, int(generators), paper.get(int(generators)), plots / name, source)
-        written.add(plots / name)
     for run in scheduled:
         if run.meta.kind == "sequential_activation":
             figures.time_history_figure(histories, run.run_id, phases[run.run_id], plots / "fig14_sequential.png",
                                         f"Sequential activation, {run.meta.frequency_hz:g} Hz, "
                                         f"{run.meta.generators} generators", ("flap1", "flap2", "flap3", "flap4"))
-            written.add(plots / "fig14_sequential.png")
         elif run.meta.kind == "rate_limit":
             figures.time_history_figure(histories, run.run_id, phases[run.run_id], plots / "fig15_rate_limit.png",
                                         f"Rate-limit injection, {run.meta.frequency_hz:g} Hz, "
                                         f"{run.meta.generators} generator", ("flap4",), show_rate=True)
-            written.add(plots / "fig15_rate_limit.png")
-    # Outputs of an earlier campaign that this one does not produce (no scheduled runs, no two-generator runs)
-    # would otherwise be shown as this campaign's.
-    for stale in [out_dir / "time_histories.nc", plots / "fig13_sweep_2gen.png", plots / "fig14_sequential.png",
-                  plots / "fig15_rate_limit.png"]:
-        if stale not in written and stale.exists():
-            log.info("removing %s: the campaign has no runs for it", stale)
-            stale.unlink()
-    metrics["stage_wall_s"] = round(time.perf_counter() - start, 3)
-    write_json(Path(cfg.paths.metrics) / "compare.json", metrics)
-    print(json.dumps({k: v for k, v in metrics.items() if not isinstance(v, (dict, list))}, indent=1))
+    write_json(stage.out(metrics_file), metrics)
+    return metrics
 
 
 def _reduction(p2p: xr.DataArray) -> xr.DataArray:
