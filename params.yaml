@@ -327,7 +327,7 @@ train:
     w_flap_total: 0.1
   episode_s: 55.0
   chirp_amplitude_deg: 0.2
-  backend: sb3
+  backend: fast
   sac:
     learning_rate: 0.0001
     ent_coef_learning_rate: 0.0003

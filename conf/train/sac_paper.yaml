@@ -33,10 +33,11 @@ episode_s: ${gust.chirp.duration_s}
 # and at the one-generator amplitude still 92.9 % WRBM reduction (linear) / 87.1 % (nonlinear plant).
 chirp_amplitude_deg: 0.2
 
-# Learner: `sb3` (stable-baselines3's SAC, the reference) or `fast` (pipeline/control/fast_sac.py: the same
-# SAC update, losses and gradients equal to SB3's to round-off, written as batched matrix products over
-# stacked parameters; several seeds train as one vectorised ensemble). See docs/training.md.
-backend: sb3
+# Learner: `fast` (pipeline/control/fast_sac.py: SB3's SAC update as compiled kernels; losses and gradients
+# equal to SB3's to <= 2e-7 relative, ~10x faster; several seeds train as one ensemble) or `sb3`
+# (stable-baselines3's SAC, the reference). Measured flap4 with `fast`, 5 seeds: median 95.7 % WRBM reduction,
+# 32.2 dB; seed 0 96.9 % / 32.3 dB (SB3 seed 0: 97.0 % / 32.5 dB). See docs/training.md.
+backend: fast
 
 # SAC hyper-parameters (Table 2). SB3 uses one learning rate for actor and critic (both 1e-4 in the paper).
 sac:

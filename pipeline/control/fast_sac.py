@@ -332,6 +332,13 @@ class SACEnsemble:
                             "exp_avg": th.tensor([self.ent_m[k]]), "exp_avg_sq": th.tensor([self.ent_v[k]])}
                 if not weights_only:
                     model._n_updates = self.n_updates
+                    # the rates the updates used (SB3's train() would set them: GLASAC._update_learning_rate)
+                    for optimizer, rate in ((model.actor.optimizer, self.settings.learning_rate),
+                                            (model.critic.optimizer, self.settings.learning_rate),
+                                            (model.ent_coef_optimizer, self.settings.ent_coef_learning_rate)):
+                        if optimizer is not None:
+                            for group in optimizer.param_groups:
+                                group["lr"] = rate
 
 
 def _adam_steps(state) -> int:
