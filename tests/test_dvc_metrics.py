@@ -36,7 +36,8 @@ def test_the_default_report_table_needs_only_headline_keys():
     from pipeline.comparison.stage import HEADLINE_ENTRY_KEYS
 
     cfg = compose_config()
-    shown = {k for column in cfg.report.controller_table.columns for k in column["keys"]}
+    shown = {k for column in cfg.report.controller_table.columns
+             for k in (column.get("keys") or [column.get("referenced_by")])}
     entry = {k: 1.0 for k in shown} | {"chirp_max_attenuation_frequency_hz_30ms": 9.0, "verification_detail": {}}
     kept = select(entry, HEADLINE_ENTRY_KEYS)
     assert set(kept) == shown

@@ -5,20 +5,21 @@ Run: ``python -m pipeline.comparison [--no-mlflow]``.
 Reads ``params.yaml`` (``controllers``; the scenario settings of ``verify``, ``gust``, ``flow``; ``actuators``;
 the tunnel of ``windtunnel``; ``compare.transient_s`` through ``controllers.tunnel``; the linear-analysis grids of
 ``baselines``; ``seed``, ``paths``, ``mlflow``), the ASE models, the identified actuators, the raw matrices (the
-tunnel's load recovery), the exported policies with ``metrics/train_<set>.json`` (training time) and the
-baselines with ``metrics/baselines.json`` (their list and synthesis time). Every controller goes through:
+tunnel's load recovery), the exported policies, and the baselines with ``metrics/baselines.json`` (their
+list). Every controller goes through:
 
 - the linearised loop checks at every airspeed (:mod:`.linear`: stability, margins);
 - the verify stage's scenarios on the verification plant (:mod:`.simulations`: harmonic gust at 8.6 Hz with one
   and two generators on the nonlinear and the linear plant, the chirp at every airspeed, 1-cos gusts, calm air);
 - the virtual wind tunnel's harmonic sweeps (:mod:`.tunnel`).
 
-Writes ``<controllers.data_dir>/summary.json`` (one entry per controller with every number, plus the figures
-written and the stage time) and its headline ``metrics/controllers.json`` (the same, each entry cut to
+Writes, all together or none (:class:`~pipeline.io.stage.Stage`), ``<controllers.data_dir>/summary.json`` (one
+entry per controller with every number, plus the figures written) and its headline ``metrics/controllers.json`` (the same, each entry cut to
 :data:`HEADLINE_ENTRY_KEYS`), ``<controllers.data_dir>/table.nc`` (the table, ``controller`` dimension), ``chirp_spectra.nc``,
 ``one_minus_cos.nc``, ``tunnel_sweeps.nc`` (the data behind the overlays), the figures under
 ``plots/controllers/`` and one MLflow run per controller in ``controllers.mlflow_experiment`` (tags ``kind``,
-``family``, ``actuator_set``).
+``family``, ``actuator_set``). Wall times (the stage and its parts) go to ``metrics/timings/controllers.json``;
+each controller's design effort is named by ``design_source`` (a timings file and key) and read by the report.
 """
 
 from __future__ import annotations
@@ -26,7 +27,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import time
 from pathlib import Path
 
 from threadpoolctl import threadpool_limits
@@ -41,6 +41,7 @@ from pipeline.config import REPO_ROOT, config_hash, load_params
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.io.atomic import write_json, write_netcdf
 from pipeline.io.errors import ConfigError
+from pipeline.io.stage import Stage, stage_main
 from pipeline.progress import logger, progress
 from pipeline.verification.verify import finite_or_none
 
@@ -56,7 +57,7 @@ SUMMARY_FILE = "summary.json"
 #: read (tests check that the default report needs no other key). Everything else is in :data:`SUMMARY_FILE`
 #: under the same path.
 HEADLINE_ENTRY_KEYS = (
-    "kind", "family", "actuator_set", "design_wall_s", "design_effort",
+    "kind", "family", "actuator_set", "design_effort", "design_source",
     r"wrbm_reduction_pct_\w+hz_[12]gen(_linear_plant)?", r"tunnel_wrbm_reduction_pct_\w+hz_[12]gen",
     r"chirp_max_(attenuation|amplification)_db_\w+ms", "one_minus_cos_peak_wrbm_reduction_pct_min",
     "one_minus_cos_attenuation_db",
@@ -92,7 +93,7 @@ def controller_entry(c: ComparedController, root: Path, linear: dict, simulated:
     file = Path(c.file)
     shown = file.relative_to(root) if file.is_absolute() and file.is_relative_to(root) else file
     entry = {"kind": c.kind, "family": c.family, "actuator_set": c.actuator_set, "flaps": list(c.flaps),
-             "controller_file": str(shown), "design_wall_s": c.design_wall_s, "design_effort": c.design_effort,
+             "controller_file": str(shown), "design_effort": c.design_effort,
              "design_source": str(c.design_source).replace(f"{root}/", ""),
              "linearisation": linear["linearisation"], **linear["summary"], **simulated, **tunnel,
              "linear_analysis": linear["airspeeds"]}
@@ -147,49 +148,54 @@ def _log_controller(mlflow, c: ComparedController, entry: dict) -> None:
 
 
 def run_stage(cfg, root: Path = REPO_ROOT, use_mlflow: bool = True) -> dict:
-    """Run every controller through every scenario and write the outputs; returns the metrics written."""
-    start = time.perf_counter()
-    log = logger("controllers")
+    """Run every controller through every scenario and write the outputs; returns the summary written."""
     root = Path(root)
+    data_dir, plots = root / cfg.controllers.data_dir, root / cfg.paths.plots / "controllers"
+    metrics_file = root / cfg.paths.metrics / "controllers.json"
+    with Stage("controllers", dirs=[data_dir, plots], files=[metrics_file],
+               timings_dir=root / cfg.paths.metrics / "timings") as stage:
+        return _run_stage(cfg, root, use_mlflow, stage, data_dir, plots, metrics_file)
+
+
+def _run_stage(cfg, root: Path, use_mlflow: bool, stage: Stage, data_dir: Path, plots: Path,
+               metrics_file: Path) -> dict:
+    log = logger("controllers")
     _check_config(cfg)
     controllers = compared_controllers(cfg, root)
     models = {float(u): load_ase_model(model_path(root / cfg.paths.models, float(u))) for u in cfg.flow.airspeeds_ms}
     by_name = {c.name: c.controller for c in controllers}
     kinds = [c.kind for c in controllers]
     reference_hz = float(cfg.gust.reference_frequency_hz)
-    wall = {}
 
     from pipeline.control.baselines.design import first_bending_frequency, settings_from_config
     from pipeline.sim.implementation import verification_plant
 
     identified = root / cfg.paths.actuators / str(cfg.verify.identified_file)
     with threadpool_limits(1):  # small products: a second BLAS thread on a shared machine only slows them down
-        t0 = time.perf_counter()
-        settings = settings_from_config(cfg)
-        first_mode = first_bending_frequency(models[float(cfg.flow.airspeed_ms)], settings.first_mode_band_hz)
-        linear = {c.name: linear_checks(c.controller, models, settings, first_mode, cfg.gust, cfg.verify.stability)
-                  for c in progress(controllers, "linearised-loop checks", "controllers")}
-        wall["linear_checks_s"] = time.perf_counter() - t0
+        with stage.timed("linear_checks_s"):
+            settings = settings_from_config(cfg)
+            first_mode = first_bending_frequency(models[float(cfg.flow.airspeed_ms)], settings.first_mode_band_hz)
+            linear = {c.name: linear_checks(c.controller, models, settings, first_mode, cfg.gust,
+                                            cfg.verify.stability)
+                      for c in progress(controllers, "linearised-loop checks", "controllers")}
 
-        t0 = time.perf_counter()
-        log.info("verification scenarios of %d controllers", len(controllers))
-        simulated, datasets = simulated_scenarios(by_name, models, lambda: verification_plant(cfg, identified), cfg)
-        wall["simulations_s"] = time.perf_counter() - t0
+        with stage.timed("simulations_s"):
+            log.info("verification scenarios of %d controllers", len(controllers))
+            simulated, datasets = simulated_scenarios(by_name, models, lambda: verification_plant(cfg, identified),
+                                                      cfg)
 
-        t0 = time.perf_counter()
-        tunnel, perturbations = tunnel_from_config(cfg, models[float(cfg.windtunnel.airspeed_ms)],
-                                                   root / cfg.paths.raw_matrices)
-        log.info("virtual-tunnel sweeps")
-        tunnel_ds, tunnel_metrics = tunnel_sweeps(tunnel, by_name, cfg.controllers.tunnel,
-                                                  float(cfg.controllers.tunnel.transient_s), reference_hz)
-        wall["tunnel_s"] = time.perf_counter() - t0
+        with stage.timed("tunnel_s"):
+            tunnel, perturbations = tunnel_from_config(cfg, models[float(cfg.windtunnel.airspeed_ms)],
+                                                       root / cfg.paths.raw_matrices)
+            log.info("virtual-tunnel sweeps")
+            tunnel_ds, tunnel_metrics = tunnel_sweeps(tunnel, by_name, cfg.controllers.tunnel,
+                                                      float(cfg.controllers.tunnel.transient_s), reference_hz)
 
     entries = {c.name: controller_entry(c, root, linear[c.name], simulated[c.name], tunnel_metrics[c.name])
                for c in controllers}
     gradient_keys = [f"H{float(h):g}m" for h in cfg.gust.one_minus_cos.gradients_m]
     table = comparison_table(entries, sorted(models), gradient_keys, reference_hz)
     attrs = _provenance(cfg, root, controllers, perturbations)
-    data_dir = root / cfg.controllers.data_dir
     outputs = {"table": table, "chirp": datasets["chirp"], "one_minus_cos": datasets["one_minus_cos"],
                "tunnel": tunnel_ds}
     for key, ds in outputs.items():
@@ -197,20 +203,19 @@ def run_stage(cfg, root: Path = REPO_ROOT, use_mlflow: bool = True) -> dict:
         ds.attrs = {**ds.attrs, **attrs, "content": key}
         for var in ds.data_vars:
             ds[var].encoding.update({"zlib": True, "complevel": 4})
-        write_netcdf(ds, data_dir / DATA_FILES[key])
+        write_netcdf(ds, stage.out(data_dir / DATA_FILES[key]))
 
-    plots = root / cfg.paths.plots / "controllers"
     nominal = float(cfg.flow.airspeed_ms)
     written = {key: plots / name.format(airspeed=f"{nominal:g}") for key, name in FIGURES.items()}
-    figures.chirp_attenuation_overlay(datasets["chirp"], kinds, nominal, written["chirp"])
-    figures.reduction_bars(table, written["reduction"])
+    figures.chirp_attenuation_overlay(datasets["chirp"], kinds, nominal, stage.out(written["chirp"]))
+    figures.reduction_bars(table, stage.out(written["reduction"]))
     figures.one_minus_cos_overlay(datasets["one_minus_cos"], kinds,
-                                  float(cfg.controllers.one_minus_cos_plot_gradient_m), written["one_minus_cos"])
-    figures.tunnel_sweep_overlay(tunnel_ds, kinds, written["tunnel"])
+                                  float(cfg.controllers.one_minus_cos_plot_gradient_m),
+                                  stage.out(written["one_minus_cos"]))
+    figures.tunnel_sweep_overlay(tunnel_ds, kinds, stage.out(written["tunnel"]))
     if use_mlflow:
-        t0 = time.perf_counter()
-        log_to_mlflow(cfg, root, entries, controllers)
-        wall["mlflow_s"] = time.perf_counter() - t0
+        with stage.timed("mlflow_s"):
+            log_to_mlflow(cfg, root, entries, controllers)
 
     summary = {"reference_frequency_hz": reference_hz, "airspeeds_ms": sorted(models),
                "tunnel_airspeed_ms": float(cfg.windtunnel.airspeed_ms),
@@ -218,11 +223,9 @@ def run_stage(cfg, root: Path = REPO_ROOT, use_mlflow: bool = True) -> dict:
                "controller_order": [c.name for c in controllers],   # SAC first (the JSON keys come out sorted)
                "figures": sorted(str(p.relative_to(root / cfg.paths.plots)) for p in written.values()),
                "data_files": sorted(str(Path(cfg.controllers.data_dir) / f)
-                                    for f in (*DATA_FILES.values(), SUMMARY_FILE)),
-               "stage_wall_s": {**{k: round(v, 3) for k, v in wall.items()},
-                                "total_s": round(time.perf_counter() - start, 3)}}
-    write_json(data_dir / SUMMARY_FILE, summary)
-    write_json(root / cfg.paths.metrics / "controllers.json", headline_summary(summary))  # last: whole stage
+                                    for f in (*DATA_FILES.values(), SUMMARY_FILE))}
+    write_json(stage.out(data_dir / SUMMARY_FILE), summary)
+    write_json(stage.out(metrics_file), headline_summary(summary))
     return summary
 
 
@@ -230,7 +233,7 @@ def print_table(summary: dict) -> None:
     """A short text version of the table on stdout."""
     tag = f"{summary['reference_frequency_hz']:g}".replace(".", "p") + "hz"
     print(f"{'controller':24s} {'kind':8s} {'lin1':>6s} {'nl1':>6s} {'nl2':>6s} {'wt1':>6s} {'wt2':>6s} "
-          f"{'att30':>6s} {'amp50':>6s} {'stable':>6s} {'design_s':>9s}")
+          f"{'att30':>6s} {'amp50':>6s} {'stable':>6s}")
 
     def fmt(v, width=6):
         return f"{v:{width}.1f}" if isinstance(v, (int, float)) else f"{'-':>{width}s}"
@@ -241,15 +244,14 @@ def print_table(summary: dict) -> None:
               f"{fmt(e.get(f'tunnel_wrbm_reduction_pct_{tag}_1gen'))} "
               f"{fmt(e.get(f'tunnel_wrbm_reduction_pct_{tag}_2gen'))} "
               f"{fmt(e.get('chirp_max_attenuation_db_30ms'))} {fmt(e.get('chirp_max_amplification_db_50ms'))} "
-              f"{str(e['closed_loop_stable_all_airspeeds']):>6s} {fmt(e['design_wall_s'], 9)}")
-    print(f"stage wall time {summary['stage_wall_s']}")
+              f"{str(e['closed_loop_stable_all_airspeeds']):>6s}")
 
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--no-mlflow", action="store_true", help="skip MLflow logging")
     args = parser.parse_args(argv)
-    print_table(run_stage(load_params(), REPO_ROOT, use_mlflow=not args.no_mlflow))
+    print_table(stage_main("controllers", lambda: run_stage(load_params(), REPO_ROOT, use_mlflow=not args.no_mlflow)))
 
 
 if __name__ == "__main__":

@@ -24,7 +24,13 @@ after what it is (``train flap4 seed0 <dvc experiment>``) and tagged with
 ==========================  =======================================================================
 
 Find an experiment's runs in the UI with ``tags.`dvc.exp.name` = 'my-exp'``; the runs of a plain
-``dvc repro`` have ``dvc.exp.name`` unset. Nothing here depends on the learner: training backends hand over a
+``dvc repro`` have ``dvc.exp.name`` unset.
+
+**Killed stages.** Every run is also tagged with its process (``gla.host``, ``gla.pid``, ``gla.process_start``)
+and ended ``KILLED`` when the stage is interrupted (SIGINT, SIGTERM; MLflow ends it ``FAILED`` on an error). A
+SIGKILLed process cannot end its run: :func:`use_experiment` marks every ``RUNNING`` run whose process is gone
+``KILLED`` the next time a stage uses the experiment (:func:`close_orphaned_runs`), so no run of a killed stage
+stays ``RUNNING``. Runs without those tags (parent runs, older runs) are left alone. Nothing here depends on the learner: training backends hand over a
 ``log_metrics(dict, step)`` callable and, for SB3, :class:`MLflowOutputFormat`.
 """
 
@@ -44,6 +50,7 @@ from filelock import FileLock  # noqa: E402
 from stable_baselines3.common.logger import KVWriter  # noqa: E402
 
 from pipeline.config import REPO_ROOT, config_hash  # noqa: E402
+from pipeline.io.stage import StageInterrupted, process_alive, process_identity  # noqa: E402
 
 #: Environment variables DVC sets for every stage command (``dvc/env.py``; ``DVC_ROOT`` is the parent project's
 #: root also for experiments run in a temporary copy).
@@ -142,7 +149,47 @@ def use_experiment(uri: str, experiment: str, artifact_location: Path | None = N
                 else Path(artifact_location).resolve().as_uri()
             experiment_id = mlflow.create_experiment(experiment, artifact_location=location)
     mlflow.set_experiment(experiment_id=experiment_id)
+    close_orphaned_runs(experiment_id)
     return experiment_id
+
+
+def process_tags() -> dict[str, str]:
+    """The tags that let a later process see whether a run's process is still alive."""
+    me = process_identity()
+    return {"gla.host": str(me["host"]), "gla.pid": str(me["pid"]), "gla.process_start": str(me["started"])}
+
+
+def close_orphaned_runs(experiment_id: str) -> list[str]:
+    """Mark ``KILLED`` every ``RUNNING`` run of the experiment whose process (:func:`process_tags`) is gone;
+    returns their ids. Runs without those tags are left alone."""
+    import logging
+
+    client = mlflow.MlflowClient()
+    closed = []
+    for run in client.search_runs([experiment_id], filter_string="attributes.status = 'RUNNING'"):
+        tags = run.data.tags
+        if "gla.pid" not in tags:
+            continue
+        started = tags.get("gla.process_start")
+        owner = {"host": tags.get("gla.host"), "pid": tags["gla.pid"],
+                 "started": None if started in (None, "None") else started}
+        if owner["pid"] == str(os.getpid()) or process_alive(owner):
+            continue
+        client.set_terminated(run.info.run_id, status="KILLED")
+        closed.append(run.info.run_id)
+        logging.getLogger(__name__).warning("MLflow run %s (%s) was left RUNNING by the killed process %s; "
+                                            "marked KILLED", run.info.run_id, run.info.run_name, owner["pid"])
+    return closed
+
+
+@contextlib.contextmanager
+def _killed_when_interrupted(run: mlflow.ActiveRun) -> Iterator[mlflow.ActiveRun]:
+    """End ``run`` ``KILLED`` on SIGINT/SIGTERM (MLflow's own context ends it ``FAILED`` on other errors)."""
+    try:
+        yield run
+    except (KeyboardInterrupt, StageInterrupted):
+        mlflow.end_run(status="KILLED")
+        raise
 
 
 # ---- what a run is ----------------------------------------------------------------------------------------
@@ -186,7 +233,7 @@ def run_name(stage: str, *parts: Any, exp: str | None = None) -> str:
 
 def run_tags(cfg, stage: str, actuator_set: str | None = None, extra: Mapping[str, Any] | None = None) -> dict:
     """All tags of a stage's run: stage, DVC context, config hash, seed, actuator set, and ``extra``."""
-    tags = {"stage": stage, **dvc_context(), "config_hash": run_config_hash(cfg)}
+    tags = {"stage": stage, **dvc_context(), "config_hash": run_config_hash(cfg), **process_tags()}
     if "seed" in cfg:
         tags["seed"] = str(cfg.seed)
     if actuator_set is not None:
@@ -241,7 +288,7 @@ def stage_run(cfg, stage: str, name_parts: tuple = (), *, experiment: str | None
         all_tags["mlflow.parentRunId"] = parent_run_id
     if active is not None:  # a child of the active run, in its experiment
         with mlflow.start_run(experiment_id=active.info.experiment_id, run_name=run_name(stage, *name_parts),
-                              tags=all_tags, nested=True) as run:
+                              tags=all_tags, nested=True) as run, _killed_when_interrupted(run):
             yield run
         return
     root = root or project_root()
@@ -249,12 +296,12 @@ def stage_run(cfg, stage: str, name_parts: tuple = (), *, experiment: str | None
     experiment_id = use_experiment(uri, str(experiment or cfg.mlflow.experiment), artifact_root(cfg, root))
     link_experiments(uri, root)
     if os.environ.get("MLFLOW_RUN_ID"):
-        with mlflow.start_run() as run:
+        with mlflow.start_run() as run, _killed_when_interrupted(run):
             mlflow.set_tags(all_tags)
             yield run
         return
     with mlflow.start_run(experiment_id=experiment_id, run_name=run_name(stage, *name_parts),
-                          tags=all_tags) as run:
+                          tags=all_tags) as run, _killed_when_interrupted(run):
         yield run
 
 
