@@ -18,7 +18,7 @@ from threadpoolctl import threadpool_limits
 
 from pipeline.config import REPO_ROOT, compose_config
 from pipeline.control.baselines.design import design_static_gains, settings_from_config
-from pipeline.control.gates import gate_quantities, gates_cut_config
+from pipeline.control.gates import gate_quantities
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.sim.controllers import StaticGainController
 from pipeline.sim.implementation import verification_plant
@@ -40,10 +40,9 @@ def main() -> None:
     plant = verification_plant(cfg, REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file))
     design = next(b for b in design_static_gains(settings_from_config(cfg), models) if b.actuator_set == "flap4")
     K = design.controller
-    cut = gates_cut_config(cfg)
     for c in factors:
         scaled = StaticGainController(c * K.gain, K.observation_names, K.command_names, K.dt, K.command_limit)
-        q = gate_quantities(scaled, models, plant, cut, "flap4")
+        q = gate_quantities(scaled, models, plant, cfg, "flap4")
         print(json.dumps({"factor": c, "gain": (c * K.gain).tolist()[0], **{k: q[k] for k in KEYS}}), flush=True)
 
 

@@ -36,9 +36,17 @@ import hydra
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
+from pipeline import settings
+from pipeline.config import REPO_ROOT, config_hash
+from pipeline.io import metric_keys
+
+settings.register()   # conf/config.yaml composes onto the typed schema; @hydra.main below needs it registered
+
 
 def job_config(cfg: DictConfig, job_dir: Path) -> DictConfig:
-    """The composed job config, resolved, with the policy/metrics/plot outputs moved into the job folder."""
+    """The composed job config, resolved and validated (:mod:`pipeline.settings`), with the policy/metrics/plot
+    outputs moved into the job folder."""
+    settings.validate(cfg, "sweep job")
     job_cfg = OmegaConf.create(OmegaConf.to_container(cfg, resolve=True))
     job_cfg.paths.policies = str(job_dir / "policies")
     job_cfg.paths.metrics = str(job_dir / "metrics")
@@ -121,8 +129,14 @@ def run_job(cfg: DictConfig, job_dir: Path, tags: dict[str, str], overrides: lis
 
 
 def reference_key(cfg) -> str:
-    """The metric a sweep is summarised (and an optimising sweeper would maximise) by."""
-    return f"wrbm_reduction_pct_{float(cfg.gust.reference_frequency_hz):g}hz".replace(".", "p")
+    """The metric a sweep is summarised (and an optimising sweeper would maximise) by: the WRBM reduction at the
+    run's reference frequency (first bending of the design model unless ``gust.reference_frequency_hz``)."""
+    from pipeline.io.ase_model import load_ase_model, model_path
+    from pipeline.model.responses import reference_frequency
+
+    model = load_ase_model(model_path(REPO_ROOT / str(cfg.paths.models), float(cfg.flow.airspeed_ms)))
+    return metric_keys.wrbm_reduction(reference_frequency(model, cfg.gust.reference_frequency_hz,
+                                                          cfg.gust.reference_frequency_resolution_hz))
 
 
 def sweep_summary(sweep_dir: Path, key: str) -> tuple[list[dict], str]:
@@ -135,8 +149,10 @@ def sweep_summary(sweep_dir: Path, key: str) -> tuple[list[dict], str]:
                           key=lambda d: int(d.name)):
         files = sorted((job_dir / "metrics").glob("train_*.json"))
         metrics = json.loads(files[0].read_text()) if files else {}
+        timings = job_dir / "metrics" / "timings" / files[0].name if files else None   # wall times: not metrics
+        timing = json.loads(timings.read_text()) if timings is not None and timings.exists() else {}
         jobs.append({"job": int(job_dir.name), "finished": bool(files), "value": metrics.get(key),
-                     "train_wall_s": metrics.get("train_wall_s")})
+                     "train_wall_s": timing.get("train_wall_s")})
     values = [(j["value"], j["job"]) for j in jobs if isinstance(j["value"], (int, float))]
     line = f"sweep {Path(sweep_dir).name}: {len(jobs)} jobs, {sum(j['finished'] for j in jobs)} finished"
     if values:
@@ -204,7 +220,7 @@ def main(cfg: DictConfig) -> float | None:
     overrides = list(hc.overrides.task)
     tags = sweep_tags(sweep_dir, job_num, overrides, str(cfg.train.actuator_set))
     metrics = run_job(cfg, job_dir, tags, overrides)
-    key = reference_key(cfg)
+    key = metric_keys.wrbm_reduction(metrics["reference_frequency_hz"])
     # The returned value is what optimising sweepers (e.g. Optuna) would maximise.
     return float(metrics[key]) if key in metrics else None
 

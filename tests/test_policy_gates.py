@@ -11,7 +11,7 @@ from omegaconf import OmegaConf
 
 from pipeline.sim.actuators import ActuatorParams
 from pipeline.config import compose_config
-from pipeline.control.gates import Gates, gate_quantities, gates_cut_config
+from pipeline.control.gates import HARMONIC_NEIGHBOURS_HZ, Gates, gate_quantities
 from pipeline.control.smoothness import SmoothnessWeights, smoothness_loss
 from pipeline.control.task import RewardWeights, reward
 from pipeline.control.training import (GatesNotPassed, SelectionSettings, TrainingRun, select_policy,
@@ -93,11 +93,17 @@ def test_a_bad_gate_value_names_its_key(name, value):
 
 
 def test_selection_config_is_validated_with_the_key_named():
-    cfg = compose_config(["train.policy_selection=gates", "train.selection.on_no_pass=ignore"])
+    # at composition (the schema, pipeline/settings) ...
+    for override, key in (("train.selection.on_no_pass=ignore", "train.selection.on_no_pass"),
+                          ("train.selection.gates.gain_margin_db_min=abc", "train.selection.gates.gain_margin_db_min"),
+                          ("train.policy_selection=best", "train.policy_selection"),
+                          ("train.seeds.export=best", "train.seeds.export")):
+        with pytest.raises(ConfigError, match=key):
+            compose_config(["train.policy_selection=gates", override])
+    # ... and by the library for a node built elsewhere
+    cfg = compose_config(["train.policy_selection=gates"])
+    cfg.train.selection.on_no_pass = "ignore"
     with pytest.raises(ConfigError, match="train.selection.on_no_pass"):
-        selection_from_config(cfg)
-    cfg = compose_config(["train.policy_selection=gates", "train.selection.gates.gain_margin_db_min=abc"])
-    with pytest.raises(ConfigError, match="train.selection.gates.gain_margin_db_min"):
         selection_from_config(cfg)
     settings = selection_from_config(compose_config(["train.policy_selection=gates"]))
     assert settings.gates.airspeeds_ms == (30.0, 40.0, 50.0)     # null: flow.airspeeds_ms
@@ -159,10 +165,13 @@ def test_gate_quantities_equal_the_verification_scenarios():
     plant = ImplementationPlant(actuators=ActuatorParams.from_config(cfg.actuators),
                               sensor_delay_s=cfg.actuators.sensor_delay_s,
                               sensor_noise_ms2=cfg.actuators.sensor_noise_ms2, seed=3)
-    q = gate_quantities(policy, models, plant, gates_cut_config(cfg), "flap4")
+    q = gate_quantities(policy, models, plant, cfg, "flap4")
     # the same scenarios run directly (with the plant seeded alike) give the same numbers
+    f_ref = scenarios.Scenario(models=models, policies={}, plant=plant, cfg=cfg, nominal_set="flap4").reference_hz
+    cut = OmegaConf.merge(cfg, OmegaConf.create({"verify": {"harmonic": {"frequencies_hz": [
+        f_ref - HARMONIC_NEIGHBOURS_HZ, f_ref + HARMONIC_NEIGHBOURS_HZ]}}}))
     s = scenarios.Scenario(models=models, policies={"flap4": policy}, plant=copy.deepcopy(plant),
-                           cfg=gates_cut_config(cfg), nominal_set="flap4")
+                           cfg=cut, nominal_set="flap4")
     # in the order gate_quantities runs them, so that the noise streams match
     scenarios.chirp_time_histories(s)
     _, spectra = scenarios.airspeed_spectra(s)
@@ -188,7 +197,7 @@ def test_gate_quantities_equal_the_verification_scenarios():
         sequential["sequential_max_switch_overshoot_pct"], rel=1e-9, abs=1e-12)
     assert q["wrbm_reduction_pct_8p6hz_1gen"] > 10.0 and q["n_commands"] == 1.0
     # a second evaluation sees the same noise (each checkpoint is judged on the same realisation)
-    assert gate_quantities(policy, models, plant, gates_cut_config(cfg), "flap4") == q
+    assert gate_quantities(policy, models, plant, cfg, "flap4") == q
 
 
 # ---- CAPS smoothness terms ------------------------------------------------------------------------------------

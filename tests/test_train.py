@@ -23,7 +23,9 @@ def test_short_training_logs_to_mlflow_and_exports(tmp_path, monkeypatch):
     from pipeline.control.train import run_stage
 
     monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
-    cfg = compose_config(TINY + [f"paths.policies={tmp_path / 'policies'}", f"paths.metrics={tmp_path / 'metrics'}",
+    # The SB3 backend through the stage (the fast one: test_fast_backend_stage_logs_and_exports_the_same_bytes_twice)
+    cfg = compose_config(TINY + ["train.backend=sb3", f"paths.policies={tmp_path / 'policies'}",
+                                 f"paths.metrics={tmp_path / 'metrics'}",
                                  f"paths.plots={tmp_path / 'plots'}",
                                  f"train.mlflow_artifacts={tmp_path / 'artifacts'}"])
     metrics = run_stage(cfg, "flap4", [toy_ase_model()], params_file=None)
@@ -35,8 +37,11 @@ def test_short_training_logs_to_mlflow_and_exports(tmp_path, monkeypatch):
     written = json.loads((tmp_path / "metrics" / "train_flap4.json").read_text())
     assert written["wrbm_reduction_pct_8p6hz"] == pytest.approx(metrics["wrbm_reduction_pct_8p6hz"])
     for key in ("wrbm_reduction_pct_8p6hz", "chirp_max_attenuation_db", "chirp_max_attenuation_hz",
-                "train_wall_s", "env_steps", "gradient_updates", "episodes"):
+                "env_steps", "gradient_updates", "episodes"):
         assert key in written
+    assert not [key for key in written if "wall" in key]                 # wall times are not results
+    timings = json.loads((tmp_path / "metrics" / "timings" / "train_flap4.json").read_text())
+    assert 0 < timings["train_wall_s"] <= timings["stage_wall_s"] and timings["stage"] == "train@flap4"
     assert written["env_steps"] == 8 * 500
     assert written["episodes"] == pytest.approx(8.0)
     assert written["gradient_updates"] > 0
@@ -49,6 +54,8 @@ def test_short_training_logs_to_mlflow_and_exports(tmp_path, monkeypatch):
     assert len(runs) == 1
     run = runs[0]
     assert run.data.params["train.sac.gamma"] == "0.9999"
+    assert run.info.status == "FINISHED" and run.data.tags["gla.pid"].isdigit()
+    assert run.data.metrics["train_wall_s"] == pytest.approx(timings["train_wall_s"], abs=1e-3)
     # one seed: one run, no child runs; the selection rule and the exported seed are tagged
     assert run.data.tags["policy_selection"] == "last_stable" and run.data.tags["exported_seed"] == "0"
     assert "seeds.wrbm_reduction_pct_8p6hz.median" in run.data.metrics
@@ -172,21 +179,22 @@ def test_episode_history_tracks_complete_episodes_only():
     assert len(run.checkpoints) == 1 and run.checkpoints[0]["env_steps"] == 8 * 500
 
 
-def _temperature_change(overrides):
+def _temperature_change(overrides, backend):
     """|change of log(entropy coefficient)| over a tiny training, and the optimisers' final learning rates."""
-    cfg = compose_config(TINY + ["train.checkpoints=0"] + overrides)
+    cfg = compose_config(TINY + ["train.checkpoints=0", f"train.backend={backend}"] + overrides)
     run = train_policy(cfg, [toy_ase_model()], "flap4", stream=open("/dev/null", "w"))
     model = run.model
     return (abs(float(model.log_ent_coef.detach())), model.ent_coef_optimizer.param_groups[0]["lr"],
             model.actor.optimizer.param_groups[0]["lr"], model.critic.optimizer.param_groups[0]["lr"])
 
 
-def test_entropy_coefficient_learns_at_its_own_rate():
+@pytest.mark.parametrize("backend", ["sb3", "fast"])
+def test_entropy_coefficient_learns_at_its_own_rate(backend):
     own, own_rate, actor_rate, critic_rate = _temperature_change(
-        ["train.sac.learning_rate=1e-4", "train.sac.ent_coef_learning_rate=3e-4"])
+        ["train.sac.learning_rate=1e-4", "train.sac.ent_coef_learning_rate=3e-4"], backend)
     assert (own_rate, actor_rate, critic_rate) == (3e-4, 1e-4, 1e-4)
     shared, shared_rate, _, _ = _temperature_change(
-        ["train.sac.learning_rate=1e-4", "train.sac.ent_coef_learning_rate=null"])
+        ["train.sac.learning_rate=1e-4", "train.sac.ent_coef_learning_rate=null"], backend)
     assert shared_rate == 1e-4
     # Early in training the entropy is far above its target, so Adam moves log(alpha) by about one learning
     # rate per update in the same direction: three times the rate gives about three times the change.

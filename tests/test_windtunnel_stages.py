@@ -39,7 +39,7 @@ def project(tmp_path_factory):
     ])
     params = root / "params.yaml"
     params.write_text(OmegaConf.to_yaml(cfg))
-    virtual.main(params)
+    virtual.run(params)
     return root, params, cfg
 
 
@@ -48,7 +48,8 @@ def test_campaign_has_the_paper_test_matrix_and_says_synthetic(project):
     campaign = read_campaign(root / "campaign" / "campaign.nc", strict=True)
     assert campaign.attrs["source"] == "synthetic"
     stage_metrics = json.loads((root / "metrics" / "windtunnel.json").read_text())
-    assert stage_metrics["runs"] == len(campaign.runs) and stage_metrics["stage_wall_s"] > 0
+    assert stage_metrics["runs"] == len(campaign.runs) and "stage_wall_s" not in stage_metrics
+    assert json.loads((root / "metrics" / "timings" / "windtunnel.json").read_text())["stage_wall_s"] > 0
     perturbations = json.loads(campaign.attrs["perturbations"])
     assert perturbations["stiffness_scale"] == cfg.windtunnel.truth.structure.stiffness_scale
     assert 0 < perturbations["spanwise_gust_factor"] < 1
@@ -77,7 +78,7 @@ def test_sequence_uses_the_flaps_of_each_phase(project):
 
 def test_compare_runs_and_writes_the_metrics(project):
     root, params, _ = project
-    compare.main(params)
+    compare.run(params)
     metrics = json.loads((root / "metrics" / "compare.json").read_text())
     for key in ("exp_wrbm_reduction_pct_8p6hz_1gen", "exp_wrbm_reduction_pct_8p6hz_2gen",
                 "sim_wrbm_reduction_pct_8p6hz_1gen", "sim_wrbm_reduction_pct_8p6hz_2gen"):
@@ -87,7 +88,7 @@ def test_compare_runs_and_writes_the_metrics(project):
     assert metrics["paper_published_values"]["1gen"]["reduction_pct"] == 65.0
     assert metrics["rate_limit_wrbm_p2p_nm"]["gla_off"] > metrics["rate_limit_wrbm_p2p_nm"]["gla_on"]
     # the tunnel differs from the model: stiffer and more damped, with a weaker gust field
-    assert metrics["exp_wrbm_p2p_nm_8p6hz_1gen_open"] < metrics["sim_wrbm_p2p_nm_8p6hz_1gen_open"]
+    assert metrics["exp_wrbm_p2p_open_nm_8p6hz_1gen"] < metrics["sim_wrbm_p2p_open_nm_8p6hz_1gen"]
     for name in ("fig12_sweep_1gen.png", "fig13_sweep_2gen.png", "fig14_sequential.png", "fig15_rate_limit.png"):
         assert (root / "plots" / "compare" / name).stat().st_size > 10_000
     for name in ("sweep.nc", "runs.nc", "time_histories.nc"):
@@ -146,10 +147,10 @@ def test_compare_runs_on_a_hand_written_campaign_with_a_bad_run(project, tmp_pat
     for path_ in stale:
         path_.parent.mkdir(parents=True, exist_ok=True)
         path_.write_bytes(b"previous campaign")
-    compare.main(params)
+    compare.run(params)
     assert [p.name for p in stale if p.exists()] == []  # issue 14, finding 6: not left to pass as this campaign's
     assert (tmp_path / "p" / "compare" / "fig12_sweep_1gen.png").exists()
     metrics = json.loads((tmp_path / "m" / "compare.json").read_text())
     assert metrics["exp_wrbm_reduction_pct_8p6hz_1gen"] == pytest.approx(100 * (1 - 30 / 80), abs=0.5)
-    assert metrics["exp_wrbm_p2p_nm_8p6hz_1gen_open"] == pytest.approx(160.0, rel=0.01)
+    assert metrics["exp_wrbm_p2p_open_nm_8p6hz_1gen"] == pytest.approx(160.0, rel=0.01)
     assert metrics["n_rejected"] == 1 and "run_broken" in metrics["rejected_runs"][0]

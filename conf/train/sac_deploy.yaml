@@ -8,6 +8,7 @@
 defaults:
   - sac_fast
   - _self_
+backend: sb3                              # the CAPS terms are in the SB3 learner only
 sac:
   smoothness:
     temporal_weight: 2.0

@@ -6,7 +6,7 @@ actuator_sets:
   flaps34: [flap3, flap4]
   flaps234: [flap2, flap3, flap4]
   flaps1234: [flap1, flap2, flap3, flap4]
-airspeed_ms: ${flow.airspeed_ms}          # training model (linear ASE model at this airspeed)
+# The training model is the linear ASE model at flow.airspeed_ms (one airspeed source for all stages).
 
 # Observation (Eqs. 16/18): accelerations [m/s^2] and measured active-flap deflections [rad], each divided by a
 # fixed scale so that the network sees O(1) inputs.
@@ -35,10 +35,11 @@ episode_s: ${gust.chirp.duration_s}
 # and at the one-generator amplitude still 92.9 % WRBM reduction (linear) / 87.1 % (nonlinear plant).
 chirp_amplitude_deg: 0.2
 
-# Learner: `sb3` (stable-baselines3's SAC, the reference) or `fast` (pipeline/control/fast_sac.py: the same
-# SAC update, losses and gradients equal to SB3's to round-off, written as batched matrix products over
-# stacked parameters; several seeds train as one vectorised ensemble). See docs/training.md.
-backend: sb3
+# Learner: `fast` (pipeline/control/fast_sac.py: SB3's SAC update as compiled kernels; losses and gradients
+# equal to SB3's to <= 2e-7 relative, ~10x faster; several seeds train as one ensemble) or `sb3`
+# (stable-baselines3's SAC, the reference). Measured flap4 with `fast`, 5 seeds: median 95.7 % WRBM reduction,
+# 32.2 dB; seed 0 96.9 % / 32.3 dB (SB3 seed 0: 97.0 % / 32.5 dB). See docs/training.md.
+backend: fast
 
 # SAC hyper-parameters (Table 2). SB3 uses one learning rate for actor and critic (both 1e-4 in the paper).
 sac:
@@ -130,7 +131,8 @@ policy_selection: last_stable
 seeds:
   count: 1
   export: median
-  rank_metric: wrbm_reduction_pct_8p6hz     # linear training metric; with gates e.g. selected_wrbm_reduction_pct_8p6hz_1gen
+  rank_metric: null                       # null: the linear training reduction at the reference frequency; with
+                                          # gates e.g. selected_wrbm_reduction_pct_8p6hz_1gen (verification plant)
   confidence: 0.95
   resamples: 2000
 # Deployment gates for `policy_selection: gates` (pipeline/control/gates.py): every checkpoint is verified on the

@@ -22,6 +22,7 @@ from typing import Mapping
 import numpy as np
 from omegaconf import OmegaConf
 
+from pipeline.io import metric_keys as keys
 from pipeline.io.errors import ConfigError
 
 # gate name -> (quantity key template, "min" | "max"); {u} is the airspeed tag (30, 40, 50)
@@ -33,7 +34,7 @@ _PER_AIRSPEED = {
 _SINGLE = {
     "calm_air_flap_std_deg_max": ("calm_air_flap_std_deg_nonlinear", "max"),
     "one_minus_cos_attenuation_db_max": ("one_minus_cos_attenuation_db_max", "max"),
-    "reduction_pct_1gen_min": ("wrbm_reduction_pct_{tag}_1gen", "min"),
+    "reduction_pct_1gen_min": (None, "min"),      # keys.wrbm_reduction(reference frequency, 1)
     "rate_limit_increase_pct_min": ("rate_limit_wrbm_increase_pct", "min"),
     "switch_overshoot_pct_max": ("sequential_max_switch_overshoot_pct", "max"),
 }
@@ -117,11 +118,15 @@ class Gates:
                         missed.append(f"{gate}: {key} = {value} (< 1, margins need one flap)")
                     continue
                 test(gate, template.format(u=f"{u:g}"), sense, limit)
-        tag = reduction_tag(quantities.get("reference_frequency_hz", 8.6))
         for gate, (key, sense) in _SINGLE.items():
             limit = getattr(self, gate)
             if limit is not None:
-                test(gate, key.format(tag=tag), sense, limit)
+                if key is None:
+                    if "reference_frequency_hz" not in quantities:
+                        missed.append(f"{gate}: reference_frequency_hz missing")
+                        continue
+                    key = keys.wrbm_reduction(quantities["reference_frequency_hz"], 1)
+                test(gate, key, sense, limit)
         if self.rate_limit_increase_pct_min is not None:
             after, open_ = quantities.get("rate_limit_wrbm_p2p_after_nm"), quantities.get("rate_limit_wrbm_p2p_open_nm")
             if after is None or open_ is None or not after < open_:
@@ -130,32 +135,33 @@ class Gates:
         return missed
 
 
-def reduction_tag(frequency_hz: float) -> str:
-    """The frequency tag of the harmonic-reduction keys, e.g. ``8p6hz`` (as the verify stage writes them)."""
-    return f"{float(frequency_hz):g}".replace(".", "p") + "hz"
+HARMONIC_NEIGHBOURS_HZ = 0.2
+"""The harmonic gusts of the gates: the reference frequency and this far either side (the verify stage
+interpolates its sweep at the reference frequency; three points make that exact)."""
 
 
-def gates_cut_config(cfg):
-    """``cfg`` with the harmonic sweep cut to the reference frequency and its neighbours (what the gates use)."""
-    f_ref = float(cfg.gust.reference_frequency_hz)
-    return OmegaConf.merge(cfg, OmegaConf.create(
-        {"verify": {"harmonic": {"frequencies_hz": [f_ref - 0.2, f_ref, f_ref + 0.2]}}}))
-
-
-def gate_quantities(controller, models: Mapping[float, object], plant, cfg, set_name: str) -> dict:
+def gate_quantities(controller, models: Mapping[float, object], plant, cfg, set_name: str,
+                    full_harmonic_sweep: bool = False) -> dict:
     """Every gate quantity of ``controller`` on ``plant`` (a :class:`~pipeline.sim.implementation.
     ImplementationPlant`, nonlinear, with noise), with ``models`` by airspeed [m/s] (must include
-    ``cfg.flow.airspeed_ms``). ``cfg`` is the composed configuration (``gust``, ``verify``, ``flow`` are read);
-    pass it through :func:`gates_cut_config` first to skip the full harmonic sweep.
+    ``cfg.flow.airspeed_ms``). ``cfg`` is the composed configuration (``gust``, ``verify``, ``flow`` are read).
+    The harmonic gusts are only the reference frequency (the model's first bending, as in the verify stage) and
+    its neighbours ``HARMONIC_NEIGHBOURS_HZ`` either side, unless ``full_harmonic_sweep``.
 
     The plant's noise generator is re-seeded from ``plant.seed`` so that every call (every checkpoint of a
     training) sees the same noise. Returns a flat dict of floats (see the module docstring for the keys).
     """
+    from pipeline.model.responses import reference_frequency
     from pipeline.sim.implementation import ImplementationPlant
     from pipeline.verification import scenarios
 
-    # the single-policy sequence off -> policy -> off
-    cfg = OmegaConf.merge(cfg, OmegaConf.create({"verify": {"sequential": {"order": [set_name]}}}))
+    f_ref = reference_frequency(models[float(cfg.flow.airspeed_ms)], cfg.gust.reference_frequency_hz,
+                                cfg.gust.reference_frequency_resolution_hz)
+    # the single-policy sequence off -> policy -> off; the harmonic gusts around the reference frequency
+    cut = {"verify": {"sequential": {"order": [set_name]}}}
+    if not full_harmonic_sweep:
+        cut["verify"]["harmonic"] = {"frequencies_hz": [f_ref - HARMONIC_NEIGHBOURS_HZ, f_ref + HARMONIC_NEIGHBOURS_HZ]}
+    cfg = OmegaConf.merge(cfg, OmegaConf.create(cut))
     fresh = ImplementationPlant(actuators=plant.actuators, sensor_delay_s=plant.sensor_delay_s,
                               sensor_noise_ms2=plant.sensor_noise_ms2, seed=plant.seed, nonlinear=plant.nonlinear,
                               source=plant.source)
@@ -170,11 +176,10 @@ def gate_quantities(controller, models: Mapping[float, object], plant, cfg, set_
     q["one_minus_cos_attenuation_db_max"] = max(m["one_minus_cos_attenuation_db"].values())
     q.update({f"one_minus_cos_attenuation_db_{h}": v for h, v in m["one_minus_cos_attenuation_db"].items()})
     _, m = scenarios.harmonic_sweep(s)
-    q["reference_frequency_hz"] = float(cfg.gust.reference_frequency_hz)
-    tag = reduction_tag(q["reference_frequency_hz"])
+    q["reference_frequency_hz"] = float(s.reference_hz)
     for g in (1, 2):
-        for suffix in ("", "_linear_plant"):
-            key = f"wrbm_reduction_pct_{tag}_{g}gen{suffix}"
+        for linear_plant in (False, True):
+            key = keys.wrbm_reduction(s.reference_hz, g, linear_plant=linear_plant)
             q[key] = m[key]
     if plant.nonlinear:
         _, m = scenarios.rate_limit_injection(s)

@@ -31,11 +31,12 @@ EXPORT_RULES = ("median", "first")
 @dataclass(frozen=True)
 class SeedSettings:
     """``count`` seeds ``seed, seed + 1, ...``; ``export`` rule; ``rank_metric`` (a key of the per-seed
-    metrics) for the ``median`` rule; ``confidence`` level and ``resamples`` of the bootstrap interval."""
+    metrics; ``None``: the caller's default, the train stage's linear reduction at the reference frequency) for
+    the ``median`` rule; ``confidence`` level and ``resamples`` of the bootstrap interval."""
 
     count: int = 1
     export: str = "median"
-    rank_metric: str = "wrbm_reduction_pct_8p6hz_1gen"
+    rank_metric: str | None = None
     confidence: float = 0.95
     resamples: int = 2000
 
@@ -56,8 +57,8 @@ class SeedSettings:
         if isinstance(resamples, bool) or not isinstance(resamples, int) or resamples < 100:
             raise ConfigError("train.seeds.resamples", "resamples", "an integer >= 100", repr(resamples))
         rank = node.get("rank_metric", cls.rank_metric)
-        if not isinstance(rank, str) or not rank:
-            raise ConfigError("train.seeds.rank_metric", "rank_metric", "a metric name", repr(rank))
+        if rank is not None and (not isinstance(rank, str) or not rank):
+            raise ConfigError("train.seeds.rank_metric", "rank_metric", "a metric name or null", repr(rank))
         return cls(count, str(export), rank, float(confidence), int(resamples))
 
 
@@ -98,6 +99,8 @@ def exported_seed(per_seed: Sequence[Mapping], settings: SeedSettings) -> tuple[
     Each entry may carry ``selected_passes_gates`` (bool) and must carry ``settings.rank_metric`` for ``median``."""
     if not per_seed:
         raise ValueError("no seeds to choose from")
+    if settings.export == "median" and settings.rank_metric is None and len(per_seed) > 1:
+        raise ValueError("the median rule needs a rank_metric")
     if settings.export == "first" or len(per_seed) == 1:
         return 0, "first seed" if len(per_seed) > 1 else "only seed"
     passing = [i for i, m in enumerate(per_seed) if m.get("selected_passes_gates") is True]

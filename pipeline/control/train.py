@@ -4,7 +4,7 @@ Usage::
 
     python -m pipeline.control.train [ACTUATOR_SET]      # default: train.actuator_set of params.yaml
 
-Reads ``params.yaml`` and the ASE model ``<paths.models>/ase_<train.airspeed_ms>ms.nc`` (all of
+Reads ``params.yaml`` and the ASE model ``<paths.models>/ase_<flow.airspeed_ms>ms.nc`` (all of
 ``train.robust.airspeeds_ms`` with airspeed randomisation). Writes, for ``<set>``:
 
 - ``<paths.policies>/<set>/``: ``sac_model.zip`` (SB3), ``actor_numpy.npz`` (the deterministic actor, controller
@@ -13,20 +13,26 @@ Reads ``params.yaml`` and the ASE model ``<paths.models>/ase_<train.airspeed_ms>
 - ``<paths.metrics>/train_<set>.json``; ``<paths.plots>/train/<set>/*.png``;
 - one MLflow run named ``train <set> seed<seed> [<DVC experiment>]`` in experiment ``mlflow.experiment`` of the
   project's store (:mod:`pipeline.control.tracking`), its curves on one step axis (environment steps); the
-  policy logged as an MLflow pyfunc model and registered as ``gla-<set>`` (a new version per training). With
-  ``train.seeds.count`` > 1: a parent run ``train <set>`` (exported policy, seed statistics) with one child run
-  ``train <set> seed<k>`` per seed.
+  policy logged as an MLflow pyfunc model and registered as ``gla-<set>`` (a new version per training);
+- ``<paths.metrics>/timings/train_<set>.json``: the wall time of the stage and of the training loop
+  (``train_wall_s``; per seed ``train_wall_s_seed<k>``), which are not results and so not in the metrics.
 
-Seeds (:mod:`pipeline.control.seeds`): ``train.seeds.count`` trainings with seeds ``seed, seed + 1, ...``; the
-exported policy is that of the seed chosen by ``train.seeds.export``; ``seeds.<metric>.median/iqm/ci_low/ci_high``
-in the metrics. Policy selection by deployment gates (``train.policy_selection: gates``,
-:mod:`pipeline.control.gates`): when no checkpoint passes, the stage exits with status 3 and one line naming the
-gates missed (``train.selection.on_no_pass: warn`` exports the closest checkpoint with a warning).
+Seeds (:mod:`pipeline.control.seeds`): ``train.seeds.count`` trainings with seeds ``seed, seed + 1, ...`` (one
+ensemble with ``train.backend: fast``); the exported policy is that of the seed chosen by ``train.seeds.export``;
+``seeds.<metric>.median/iqm/ci_low/ci_high`` in the metrics; with several seeds a parent MLflow run
+``train <set>`` with one child run ``train <set> seed<k>`` per seed. Policy selection by deployment gates
+(``train.policy_selection: gates``, :mod:`pipeline.control.gates`): when no checkpoint passes, the stage ends with
+exit status 8 and one line naming the gates missed (``train.selection.on_no_pass: warn`` exports the closest
+checkpoint with a loud warning instead).
+
+The files appear together or not at all (:class:`~pipeline.io.stage.Stage`): a failed or killed training
+leaves the previous policy, figures and metrics as they were; its MLflow run ends ``FAILED`` or ``KILLED``.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import functools
 import sys
 from pathlib import Path
@@ -42,8 +48,32 @@ from pipeline.control.seeds import SeedSettings, exported_seed, seeds_summary
 from pipeline.control.training import (GatesNotPassed, check_backend, schedule_from_config, selection_from_config,
                                        train_policies, train_policy)
 from pipeline.control.training_plots import plot_attenuation, plot_state_trajectories, plot_training_statistics
+from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.io.atomic import write_json
+from pipeline.io.stage import EXIT_STATUS, Stage, stage_main
+from pipeline.model.responses import reference_frequency
+
+
+EXIT_GATES_NOT_PASSED = 8
+"""Exit status of the stage when no checkpoint passes the deployment gates (``train.selection.on_no_pass: fail``)."""
+EXIT_STATUS.setdefault(GatesNotPassed, EXIT_GATES_NOT_PASSED)
+
+# Per-seed metrics summarised over the seeds (median, IQM, bootstrap interval) in ``seeds.<key>``: the linear
+# training metrics and, with gate selection, the gate quantities of each seed's exported checkpoint.
+SEED_GATE_PREFIXES = ("wrbm_reduction_pct_", "gain_margin_db_", "phase_margin_deg_", "calm_air_flap_std_deg_nonlinear",
+                      "one_minus_cos_attenuation_db_max", "rate_limit_wrbm_increase_pct",
+                      "sequential_max_switch_overshoot_pct", "chirp_max_attenuation_db_",
+                      "chirp_max_amplification_db_")
+
+
+def _seed_keys(per_seed: list[dict], reference_hz: float) -> list[str]:
+    keys_ = [keys.wrbm_reduction(reference_hz), "chirp_max_attenuation_db", "rest_flap_offset_deg"]
+    for key in per_seed[0]:
+        gate_key = key.removeprefix("selected_")
+        if key.startswith("selected_") and gate_key.startswith(SEED_GATE_PREFIXES) and "frequency" not in gate_key:
+            keys_.append(key)
+    return keys_
 
 
 def policy_dir(cfg, actuator_set: str) -> Path:
@@ -52,7 +82,7 @@ def policy_dir(cfg, actuator_set: str) -> Path:
 
 def load_training_models(cfg) -> list:
     """The training model first, then (with airspeed randomisation) the other airspeeds."""
-    speeds = [float(cfg.train.airspeed_ms)]
+    speeds = [float(cfg.flow.airspeed_ms)]
     if cfg.train.robust.randomise_airspeed:
         speeds += [float(v) for v in cfg.train.robust.airspeeds_ms if float(v) != speeds[0]]
     return [load_ase_model(model_path(REPO_ROOT / cfg.paths.models, v)) for v in speeds]
@@ -74,36 +104,18 @@ def load_check_models(cfg, loaded: list) -> list:
     return [by_speed[v] for v in sorted(by_speed)]
 
 
-EXIT_GATES_NOT_PASSED = 3
-"""Exit status of the stage when no checkpoint passes the deployment gates (``train.selection.on_no_pass: fail``)."""
-
-# Per-seed metrics summarised over the seeds (median, IQM, bootstrap interval) in ``seeds.<key>``: the linear
-# training metrics and, with gate selection, the gate quantities of each seed's exported checkpoint.
-SEED_METRICS = ("wrbm_reduction_pct_8p6hz", "chirp_max_attenuation_db", "rest_flap_offset_deg")
-SEED_GATE_PREFIXES = ("wrbm_reduction_pct_", "gain_margin_db_", "phase_margin_deg_", "calm_air_flap_std_deg_nonlinear",
-                      "one_minus_cos_attenuation_db_max", "rate_limit_wrbm_increase_pct",
-                      "sequential_max_switch_overshoot_pct", "chirp_max_attenuation_db_",
-                      "chirp_max_amplification_db_")
-
-
-def _seed_keys(per_seed: list[dict]) -> list[str]:
-    keys = list(SEED_METRICS)
-    for key in per_seed[0]:
-        gate_key = key.removeprefix("selected_")
-        if key.startswith("selected_") and gate_key.startswith(SEED_GATE_PREFIXES) and "frequency" not in gate_key:
-            keys.append(key)
-    return keys
-
-
 def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = PARAMS_FILE,
               check_models: list | None = None) -> dict:
     """Train ``train.seeds.count`` seeds, export the policy of the seed chosen by ``train.seeds.export``,
-    evaluate, plot and track; returns the metrics written. ``check_models`` (default :func:`load_check_models`):
-    the models the policy selection checks on."""
+    evaluate, plot and track; returns the metrics written (plus ``train_wall_s``). ``check_models`` (default
+    :func:`load_check_models`): the models the policy selection checks on."""
     from omegaconf import OmegaConf
     from stable_baselines3.common.logger import Logger
 
     from pipeline.control import tracking
+    from pipeline.progress import logger
+
+    log = logger("train")
 
     # Validate everything before the (long) training starts.
     task_from_config(cfg, models[0].dt, actuator_set)
@@ -111,9 +123,10 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
     selection = selection_from_config(cfg)
     seed_settings = SeedSettings.from_config(cfg.train.get("seeds"))
     seeds = [int(cfg.seed) + i for i in range(seed_settings.count)]
-
-    out_dir = policy_dir(cfg, actuator_set)
-    plot_dir = REPO_ROOT / cfg.paths.plots / "train" / actuator_set
+    reference_hz = reference_frequency(models[0], cfg.gust.reference_frequency_hz,
+                                       cfg.gust.reference_frequency_resolution_hz)
+    if seed_settings.rank_metric is None:   # the linear training reduction at the wing's reference frequency
+        seed_settings = dataclasses.replace(seed_settings, rank_metric=keys.wrbm_reduction(reference_hz))
     if check_models is None:
         check_models = load_check_models(cfg, models)
     gate_plant = None
@@ -126,9 +139,8 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
         task = run.task
         actor = numpy_actor_from_sb3(run.model, task.observation_scale, task.max_deflection,
                                      task.observation_names, task.command_names, task.dt)
-        seed_metrics, harmonic, chirp = training_metrics(models[0], actor, cfg.gust)
-        seed_metrics.update(seed=seed, train_wall_s=run.train_wall_s,
-                            **{k: v for k, v in run.selection.items() if v is not None})
+        seed_metrics, harmonic, chirp = training_metrics(models[0], actor, cfg.gust, reference_hz)
+        seed_metrics.update(seed=seed, **{k: v for k, v in run.selection.items() if v is not None})
         return (run, actor, harmonic, chirp), seed_metrics
 
     def train_one(seed: int):
@@ -140,8 +152,14 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
         _log_selection(tracking.mlflow, run.selection)
         return evaluate_seed(seed, run)
 
+    metrics_file = REPO_ROOT / cfg.paths.metrics / f"train_{actuator_set}.json"
     name = (actuator_set,) if len(seeds) > 1 else (actuator_set, f"seed{seeds[0]}")
-    with tracking.stage_run(cfg, "train", name, actuator_set=actuator_set) as mlrun:
+    with Stage(f"train@{actuator_set}", dirs=[policy_dir(cfg, actuator_set),
+                                            REPO_ROOT / cfg.paths.plots / "train" / actuator_set],
+               files=[metrics_file], timings_dir=REPO_ROOT / cfg.paths.metrics / "timings") as stage, \
+            tracking.stage_run(cfg, "train", name, actuator_set=actuator_set) as mlrun:
+        out_dir = stage.out(policy_dir(cfg, actuator_set))
+        plot_dir = stage.out(REPO_ROOT / cfg.paths.plots / "train" / actuator_set)
         tracking.log_config(OmegaConf.to_container(cfg, resolve=True))
         runs, per_seed = [], []
         if len(seeds) == 1:
@@ -171,9 +189,15 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
                     result, seed_metrics = train_one(seed)
                     tracking.mlflow.log_metrics(_numeric(seed_metrics))
                 runs.append(result), per_seed.append(seed_metrics)
+        walls = [r[0].train_wall_s for r in runs]
+        # an ensemble trains all seeds in one go: each seed reports the wall time of the whole ensemble
+        train_wall = walls[0] if getattr(runs[0][0], "ensemble_size", 1) > 1 else sum(walls)
+        stage.record(train_wall_s=round(train_wall, 3),
+                     **{f"train_wall_s_seed{sd}": round(w, 3) for sd, w in zip(seeds, walls) if len(seeds) > 1})
 
         index, reason = exported_seed(per_seed, seed_settings)
         run, numpy_actor, harmonic, chirp = runs[index]
+        log.info("exporting seed %d of %s (%s)", seeds[index], actuator_set, reason)
         numpy_actor.save(out_dir / "actor_numpy.npz")
         save_onnx(numpy_actor, out_dir / "actor.onnx")
         c_files = save_c(numpy_actor, out_dir / "c", c_export_name(actuator_set))
@@ -181,23 +205,18 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
         write_json(out_dir / "training_history.json", {
             "seeds": seeds, "exported_seed": seeds[index], "episodes": run.history,
             "checkpoints": [_checkpoint_record(c) for c in run.checkpoints],
-            # no wall times in a cached output: the same config and seed give the same bytes
-            "per_seed": [{"seed": sd, "metrics": {k: v for k, v in m.items() if k != "train_wall_s"},
-                          "checkpoints": [_checkpoint_record(c) for c in r[0].checkpoints]}
+            "per_seed": [{"seed": sd, "metrics": m, "checkpoints": [_checkpoint_record(c) for c in r[0].checkpoints]}
                          for sd, m, r in zip(seeds, per_seed, runs)]})
 
         metrics = dict(per_seed[index])
-        # an ensemble trains all seeds in one go: each seed reports the wall time of the whole ensemble
-        ensemble = getattr(run, "ensemble_size", 1) > 1
-        train_wall = per_seed[0]["train_wall_s"] if ensemble else sum(m["train_wall_s"] for m in per_seed)
-        metrics.update(actuator_set=actuator_set, train_wall_s=train_wall,
-                       env_steps=run.env_steps, gradient_updates=run.gradient_updates, episodes=run.episodes,
-                       complete_episodes=len(run.history), n_envs=schedule_from_config(cfg.train).n_envs)
+        metrics.update(actuator_set=actuator_set, env_steps=run.env_steps, gradient_updates=run.gradient_updates,
+                       episodes=run.episodes, complete_episodes=len(run.history),
+                       n_envs=schedule_from_config(cfg.train).n_envs)
         metrics["seeds"] = {"count": len(seeds), "exported_seed": seeds[index], "export_rule": seed_settings.export,
                             "export_reason": reason,
                             "passing_gates": sum(m.get("selected_passes_gates") is True for m in per_seed),
-                            **seeds_summary(per_seed, _seed_keys(per_seed), seed_settings)}
-        write_json(REPO_ROOT / cfg.paths.metrics / f"train_{actuator_set}.json", metrics)
+                            **seeds_summary(per_seed, _seed_keys(per_seed, reference_hz), seed_settings)}
+        write_json(stage.out(metrics_file), metrics)
 
         title = f"SAC GLA, {actuator_set}"
         figures = [plot_training_statistics(run.history, plot_dir / "training_statistics.png", title),
@@ -209,10 +228,12 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
         tracking.mlflow.log_metrics(_numeric(metrics))
         tracking.mlflow.log_metrics({f"seeds.{k}.{stat}": float(v) for k, block in metrics["seeds"].items()
                                      if isinstance(block, dict) for stat, v in block.items() if np.isfinite(v)})
+        tracking.mlflow.log_metric("train_wall_s", float(train_wall))
         for path in [out_dir / "sac_model.zip", out_dir / "actor.onnx", out_dir / "actor_numpy.npz"]:
             tracking.mlflow.log_artifact(str(path), artifact_path="policy")
         for path in c_files:
             tracking.mlflow.log_artifact(str(path), artifact_path="policy/c")
+        log.info("logging the run and registering the policy as MLflow model gla-%s", actuator_set)
         log_policy_model(numpy_actor, out_dir / "actor.onnx", actuator_set,
                          tags={k: v for k, v in tracking.mlflow.get_run(mlrun.info.run_id).data.tags.items()
                                if k in ("config_hash", "seed", "dvc.exp.name", "dvc.exp.baseline_rev")})
@@ -220,7 +241,7 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
             tracking.mlflow.log_artifact(str(path), artifact_path="figures")
         if params_file is not None and Path(params_file).exists():
             tracking.mlflow.log_artifact(str(params_file), artifact_path="config")
-    return metrics
+    return {**metrics, "train_wall_s": train_wall}
 
 
 def _numeric(metrics: dict) -> dict:
@@ -261,15 +282,15 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("actuator_set", nargs="?", help="key of train.actuator_sets (default train.actuator_set)")
     args = parser.parse_args(argv)
-    cfg = load_params()
-    actuator_set = args.actuator_set or str(cfg.train.actuator_set)
-    try:
-        metrics = run_stage(cfg, actuator_set, load_training_models(cfg))
-    except GatesNotPassed as err:
-        # a result, not a bug: one line and its own exit status
-        print(f"train {actuator_set}: {err}", file=sys.stderr)
-        sys.exit(EXIT_GATES_NOT_PASSED)
-    print({k: metrics[k] for k in ("wrbm_reduction_pct_8p6hz", "chirp_max_attenuation_db",
+
+    def body() -> dict:
+        cfg = load_params()
+        actuator_set = args.actuator_set or str(cfg.train.actuator_set)
+        return run_stage(cfg, actuator_set, load_training_models(cfg))
+
+    metrics = stage_main(f"train@{args.actuator_set}" if args.actuator_set else "train", body)
+    reduction = keys.wrbm_reduction(metrics["reference_frequency_hz"])
+    print({k: metrics[k] for k in (reduction, "chirp_max_attenuation_db",
                                    "chirp_max_attenuation_hz", "train_wall_s") if k in metrics}, file=sys.stderr)
 
 

@@ -30,7 +30,7 @@ from torch import nn
 from pipeline.control.env import GLAVecEnv, staggered_offsets, training_plant
 from pipeline.control.export import numpy_actor_from_sb3
 from pipeline.control.fast_sac import LoopSchedule, SACEnsemble, train_ensemble
-from pipeline.control.gates import Gates, gate_quantities, gates_cut_config
+from pipeline.control.gates import Gates, gate_quantities
 from pipeline.control.policy import GLASACPolicy
 from pipeline.control.simulator import BatchedGLASimulator, EffectScatter, TrainingEffects
 from pipeline.control.smoothness import SmoothnessWeights, attach_to_sb3_actor
@@ -306,10 +306,8 @@ def gate_checkpoint_fn(cfg, models: list[ASEModel], plant, gates: Gates, set_nam
     if missing:
         raise ConfigError("train.selection.gates.airspeeds_ms", "airspeeds_ms",
                           f"airspeeds with a model (have {sorted(by_speed)})", str(missing))
-    cut = gates_cut_config(cfg)
-
     def gate_fn(actor):
-        quantities = gate_quantities(actor, by_speed, plant, cut, set_name)
+        quantities = gate_quantities(actor, by_speed, plant, cfg, set_name)
         return quantities, gates.check(quantities)
 
     return gate_fn

@@ -4,6 +4,8 @@ Each row of ``report.headline`` names a quantity, the paper's value (text, as pu
 numeric ``paper_range`` [low, high]) and one or more sources in this pipeline, each ``"<file>:<dotted.key>"``
 into ``metrics/<file>`` (e.g. ``"verify.json:chirp_max_attenuation_db_30ms"``; integer parts index lists). Values are multiplied by the
 row's ``scale`` (e.g. seconds -> hours). A source whose file or key is absent is reported as missing.
+Quantities, labels and metric keys are templates of :mod:`pipeline.io.metric_keys` (``{ref}``, ``{ref_hz}``,
+``{U_design}``, ...), filled from the run's :class:`~pipeline.io.metric_keys.KeyContext`.
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ import math
 from dataclasses import dataclass
 
 from pipeline.io.errors import InputError
+from pipeline.io.metric_keys import KeyContext, expand
+from pipeline.settings.report import HeadlineRowConfig
 
 
 @dataclass(frozen=True)
@@ -49,26 +53,30 @@ def lookup(metrics: dict[str, dict], reference: str) -> float | None:
     return float(node)
 
 
-def headline_rows(rows_cfg, metrics: dict[str, dict]) -> list[HeadlineRow]:
+def headline_rows(rows_cfg: list[HeadlineRowConfig], metrics: dict[str, dict],
+                  context: KeyContext) -> list[HeadlineRow]:
+    """The rows of ``report.headline`` (typed by :mod:`pipeline.settings`) with their templates expanded for
+    ``context`` and their values looked up in ``metrics`` (file name -> JSON)."""
     rows = []
     for i, row in enumerate(rows_cfg):
-        for key in ("quantity", "paper", "sources"):
-            if key not in row:
-                raise InputError(f"report.headline[{i}]", key, "present", "missing")
         paper_range = None
-        if row.get("paper_range") is not None:
+        if row.paper_range is not None:
             low, high = (float(v) for v in row.paper_range)
             if low > high:
                 raise InputError(f"report.headline[{i}]", "paper_range", "[low, high] with low <= high",
                                  str(list(row.paper_range)))
             paper_range = (low, high)
-        scale = float(row.get("scale", 1.0))
+        scale = float(row.scale)
         values = []
+        where = f"report.headline[{i}]"
         for source in row.sources:
-            value = lookup(metrics, str(source.metric))
+            metric = expand(str(source.metric), context, f"{where}.sources.metric")
+            value = lookup(metrics, metric)
             if value is not None:
                 value *= scale
             inside = None if value is None or paper_range is None else paper_range[0] <= value <= paper_range[1]
-            values.append(HeadlineValue(str(source.label), str(source.metric), value, inside))
-        rows.append(HeadlineRow(str(row.quantity), str(row.get("unit", "")), str(row.paper), paper_range, values))
+            values.append(HeadlineValue(expand(str(source.label), context, f"{where}.sources.label"), metric, value,
+                                        inside))
+        rows.append(HeadlineRow(expand(str(row.quantity), context, f"{where}.quantity"), str(row.unit),
+                                str(row.paper), paper_range, values))
     return rows

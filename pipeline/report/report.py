@@ -11,21 +11,29 @@ the verification spectra ``<paths.verify>/{airspeed_spectra,actuator_sets}.nc``.
 - ``<report.output>`` (default ``data/report/report.html``): figures embedded as base64 PNG, the headline table
   next to the paper's values, the composed configuration and the package versions;
 - ``<report.plot_data_dir>/*.csv``: training curves and attenuation spectra for ``dvc plots``;
-- ``<paths.metrics>/pipeline.json``: the stage wall times the stages recorded.
+- ``<paths.metrics>/pipeline.json``: which of the paper's findings this run reproduces (a DVC metric);
+- ``<paths.metrics>/timings/pipeline.json``: the stage wall times the stages recorded
+  (``<paths.metrics>/timings/<stage>.json``, see :mod:`pipeline.report.timings`).
 
-Absent inputs of optional sections are listed as missing in the report; a required section without any
-figure or metrics file stops the stage before anything is written.
+The report reads the timings files too (stage times, training time, design effort): it is the one output that
+holds run-to-run values (and its creation time), so its bytes differ between two runs of the same config;
+nothing downstream reads it. Absent inputs of optional sections are listed as missing in the report; a required
+section without any figure or metrics file stops the stage before anything is written. The outputs appear
+together (:class:`~pipeline.io.stage.Stage`).
 """
 
 from __future__ import annotations
 
 import sys
-import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-from pipeline.config import PARAMS_FILE, REPO_ROOT, load_params
+from pipeline.config import PARAMS_FILE, REPO_ROOT, load_settings
 from pipeline.io.atomic import write_json, write_text
+from pipeline.io.errors import InputError
+from pipeline.io.metric_keys import KeyContext, airspeed_tag, frequency_tag
+from pipeline.settings import RootConfig
+from pipeline.io.stage import Stage, stage_main
 from pipeline.report import plot_data
 from pipeline.report.controller_table import controller_table
 from pipeline.report.findings import check_findings, findings_summary, flatten, sac_against_baseline
@@ -33,7 +41,7 @@ from pipeline.report.headline import headline_rows
 from pipeline.report.html import ReportContent, render
 from pipeline.report.inputs import all_metrics, collect_section, section_specs
 from pipeline.report.provenance import run_environment
-from pipeline.report.timings import StageTiming, WallTimeKey, dvc_stage_metrics, pipeline_metrics, stage_timings
+from pipeline.report.timings import StageTiming, dvc_stages, pipeline_timings, stage_timings
 
 
 def plot_tables(cfg, root: Path) -> dict[str, str]:
@@ -52,38 +60,57 @@ def plot_tables(cfg, root: Path) -> dict[str, str]:
     return tables
 
 
-def reference_tag(metrics: dict[str, dict]) -> str:
-    """Frequency tag of the wing's reference frequency (``metrics/model.json``), e.g. ``8p6hz``."""
-    f = metrics.get("model.json", {}).get("reference_frequency_hz", 8.6)
-    return f"{float(f):g}".replace(".", "p") + "hz"
+def key_context(cfg, metrics: dict[str, dict]) -> KeyContext:
+    """What the report's key templates refer to: the reference frequency ``assemble`` used
+    (``metrics/model.json``: ``reference_frequency_hz``) and the airspeeds of ``flow``."""
+    value = metrics.get("model.json", {}).get("reference_frequency_hz")
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(f"{cfg.paths.metrics}/model.json", "reference_frequency_hz",
+                         "the reference frequency [Hz] written by the assemble stage", repr(value))
+    return KeyContext(reference_hz=float(value), airspeeds_ms=tuple(float(u) for u in cfg.flow.airspeeds_ms),
+                      design_airspeed_ms=float(cfg.flow.airspeed_ms))
 
 
-def build_report(cfg, root: Path = REPO_ROOT, params_file: Path = PARAMS_FILE,
+def build_report(cfg: RootConfig, root: Path = REPO_ROOT, params_file: Path = PARAMS_FILE,
                  dvc_yaml: Path | None = None) -> dict:
-    """Collect, render and write everything; returns the content of ``metrics/pipeline.json``.
+    """Collect, render and write everything; returns the contents of ``metrics/timings/pipeline.json`` and
+    ``metrics/pipeline.json`` in one dict.
 
-    All inputs are read and checked before the first file is written.
+    All inputs are read and checked before the first file is written; the outputs appear together.
     """
-    start = time.perf_counter()
+    rc = cfg.report
+    metrics_root = root / cfg.paths.metrics
+    timings_dir = metrics_root / "timings"
+    outputs = sorted({(root / rc.output).parent, root / rc.plot_data_dir})
+    outputs = [p for p in outputs if not any(p != q and p.is_relative_to(q) for q in outputs)]
+    with Stage("report", dirs=outputs, files=[metrics_root / "pipeline.json", timings_dir / "pipeline.json"],
+               timings_dir=timings_dir) as stage:
+        return _build(cfg, root, params_file, dvc_yaml, stage)
+
+
+def _build(cfg, root: Path, params_file: Path, dvc_yaml: Path | None, stage: Stage) -> dict:
     rc = cfg.report
     plots_root, metrics_root = root / cfg.paths.plots, root / cfg.paths.metrics
     sections = [collect_section(spec, plots_root, metrics_root) for spec in section_specs(rc)]
     metrics = all_metrics(metrics_root)
-    headline = headline_rows(rc.headline, metrics)
-    table = controller_table(rc.controller_table, metrics) if rc.get("controller_table") else None
+    context = key_context(cfg, metrics)
+    headline = headline_rows(rc.headline, metrics, context)
+    table = (controller_table(rc.controller_table, metrics, context, f"{cfg.paths.metrics}/")
+             if rc.controller_table is not None else None)
     dvc_yaml = root / "dvc.yaml" if dvc_yaml is None else dvc_yaml
-    keys = [WallTimeKey(str(k.key), str(k.note)) for k in rc.wall_time_keys]
-    timings = stage_timings(dvc_stage_metrics(dvc_yaml) if dvc_yaml.exists() else {}, metrics, keys)
+    timings = stage_timings(dvc_stages(dvc_yaml) if dvc_yaml.exists() else [],
+                            {name.split("/", 1)[1]: payload for name, payload in metrics.items()
+                             if name.startswith("timings/")}, f"{cfg.paths.metrics}/timings")
     tables = plot_tables(cfg, root)
+    ref = frequency_tag(context.reference_hz)
+    airspeeds = [airspeed_tag(u) for u in context.airspeeds_ms]
+    nominal = airspeed_tag(context.design_airspeed_ms)
     findings = check_findings(flatten(metrics.get("verify.json", {})), flatten(metrics.get("compare.json", {})),
-                              ref=reference_tag(metrics),
-                              airspeeds=[f"{float(u):g}ms" for u in cfg.flow.airspeeds_ms],
-                              nominal_airspeed=f"{float(cfg.flow.airspeed_ms):g}ms",
+                              ref=ref, airspeeds=airspeeds, nominal_airspeed=nominal,
                               sets=[str(s) for s in cfg.verify.actuator_sets])
     controllers = metrics.get("controllers.json", {}).get("controllers")
-    comparison = sac_against_baseline(controllers, str(cfg.verify.nominal_set), ref=reference_tag(metrics),
-                                      airspeeds=[f"{float(u):g}ms" for u in cfg.flow.airspeeds_ms],
-                                      nominal_airspeed=f"{float(cfg.flow.airspeed_ms):g}ms") if controllers else None
+    comparison = sac_against_baseline(controllers, str(cfg.verify.nominal_set), ref=ref, airspeeds=airspeeds,
+                                      nominal_airspeed=nominal) if controllers else None
     content = ReportContent(title=str(rc.title), created=datetime.now(timezone.utc).isoformat(timespec="seconds"),
                             sections=sections, headline=headline, timings=timings,
                             params_yaml=Path(params_file).read_text(), environment=run_environment(root),
@@ -92,22 +119,23 @@ def build_report(cfg, root: Path = REPO_ROOT, params_file: Path = PARAMS_FILE,
     page = render(content)
 
     for name, text in tables.items():
-        write_text(root / rc.plot_data_dir / name, text)
-    write_text(root / rc.output, page)
-    report_wall_s = time.perf_counter() - start
+        write_text(stage.out(root / rc.plot_data_dir / name), text)
+    write_text(stage.out(root / rc.output), page)
+    report_wall_s = stage.elapsed_s
     # The report stage's own time is the one this process measured (up to the writing of its outputs).
     timings = [StageTiming(t.stage, report_wall_s, "pipeline.report.report", "whole stage") if t.stage == "report"
                else t for t in timings]
-    summary = {**pipeline_metrics(timings, report_wall_s), **findings_summary(findings)}
-    write_json(metrics_root / "pipeline.json", summary)
-    return summary
+    summary = pipeline_timings(timings, report_wall_s)
+    results = findings_summary(findings)
+    write_json(stage.out(metrics_root / "timings" / "pipeline.json"), summary)
+    write_json(stage.out(metrics_root / "pipeline.json"), results)
+    return {**summary, **results}
 
 
 def main() -> None:
-    cfg = load_params()
-    summary = build_report(cfg)
+    summary = stage_main("report", lambda: build_report(load_settings()))
     missing = summary["stages_without_wall_time"]
-    print(f"report: {cfg.report.output}; recorded stage time {summary['recorded_wall_s_total']:.0f} s; "
+    print(f"report: written; recorded stage time {summary['recorded_wall_s_total']:.0f} s; "
           f"stages without a recorded time: {', '.join(missing) or 'none'}", file=sys.stderr)
 
 

@@ -16,13 +16,13 @@ run, rejected runs listed), ``time_histories.nc`` (scheduled runs), figures unde
 from __future__ import annotations
 
 import json
-import time
 import logging
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
+from pipeline.io import metric_keys as keys
 from pipeline.io.errors import InputError
 from pipeline.windtunnel.campaign import NO_CONTROLLER, Campaign, read_campaign
 from pipeline.windtunnel.comparison import (CLOSED, OPEN, agreement, harmonic_run_values, phase_peak_to_peak,
@@ -98,8 +98,9 @@ def _controller_labels(run) -> list[str]:
     return sorted({label for label in labels if label != NO_CONTROLLER})
 
 
-def simulate_campaign(campaign: Campaign, cfg) -> tuple[dict[str, object], float]:
-    """Simulated counterparts of the campaign runs on the verification plant: ``({sim id: CampaignRun}, dt)``."""
+def simulate_campaign(campaign: Campaign, cfg, reference_hz: float) -> tuple[dict[str, object], dict]:
+    """Simulated counterparts of the campaign runs on the verification plant: ``({sim id: CampaignRun}, info)``;
+    the simulated gust generators are calibrated at ``reference_hz`` [Hz]."""
     from pipeline.sim.actuators import ActuatorParams
     from pipeline.sim.controller import load_controller
     from pipeline.io.ase_model import load_ase_model, model_path
@@ -124,7 +125,8 @@ def simulate_campaign(campaign: Campaign, cfg) -> tuple[dict[str, object], float
     identified = Path(cfg.compare.identified_actuators)
     act_params = (ActuatorParams.from_identified(identified) if identified.exists()
                   else ActuatorParams.from_config(cfg.actuators))
-    gusts = calibrated_generators(cfg.gust, frequency_exponent=0.0, run_scatter=0.0, onset_s=cfg.compare.gust_onset_s)
+    gusts = calibrated_generators(cfg.gust, frequency_exponent=0.0, run_scatter=0.0, onset_s=cfg.compare.gust_onset_s,
+                                  reference_hz=reference_hz)
     daq = DataAcquisition(sample_rate_hz=1.0 / model.dt,
                           noise={k: 0.0 for k in ("force", "moment", "acceleration", "flap", "gust")})
     rng = np.random.default_rng(int(cfg.compare.seed))
@@ -152,6 +154,18 @@ def simulated_sweep(stats: xr.Dataset, sim_runs: dict, transient_s: float) -> xr
 
 
 # ---- the stage ------------------------------------------------------------------------------------------------
+def design_reference_frequency(cfg) -> float:
+    """The run's reference frequency [Hz] from the design model (``flow.airspeed_ms``), as every stage has it."""
+    from pipeline.io.ase_model import load_ase_model, model_path
+    from pipeline.model.responses import reference_frequency
+
+    path = model_path(cfg.paths.models, float(cfg.flow.airspeed_ms))
+    if not path.exists():
+        raise InputError(path, "(file)", "the ASE model at the design airspeed flow.airspeed_ms", "missing")
+    return reference_frequency(load_ase_model(path), cfg.gust.reference_frequency_hz,
+                               cfg.gust.reference_frequency_resolution_hz)
+
+
 def paper_values(cfg_paper) -> dict:
     """The paper's published values (Sec. 4.3), kept apart from ours and labelled as the paper's."""
     out = {}
@@ -162,15 +176,36 @@ def paper_values(cfg_paper) -> dict:
     return out
 
 
+def run(params_file: str | Path | None = None) -> dict:
+    """Run the stage with the composed parameters (``params.yaml`` by default): the comparison data, figures
+    and ``compare.json`` appear together (:class:`~pipeline.io.stage.Stage`), wall time in ``timings/``;
+    returns the metrics. Errors propagate (:func:`main` turns them into one line and an exit status)."""
+    from pipeline.config import load_params
+    from pipeline.io.stage import Stage
+
+    cfg = load_params() if params_file is None else load_params(params_file)
+    plots, metrics_file = Path(cfg.paths.plots) / "compare", Path(cfg.paths.metrics) / "compare.json"
+    with Stage("compare", dirs=[cfg.paths.compare, plots], files=[metrics_file],
+               timings_dir=Path(cfg.paths.metrics) / "timings") as stage:
+        return _run(cfg, stage, stage.out(plots), stage.out(cfg.paths.compare), metrics_file)
+
+
 def main(params_file: str | Path | None = None) -> None:
-    """Run the stage with the composed parameters (``params.yaml`` by default)."""
-    from pipeline.config import config_hash, load_params
+    """The entry point: :func:`run`, its errors as one line and an exit status."""
+    from pipeline.io.stage import stage_main
+
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    metrics = stage_main("compare", lambda: run(params_file))
+    print(json.dumps({k: v for k, v in metrics.items() if not isinstance(v, (dict, list))}, indent=1))
+
+def _run(cfg, stage, plots: Path, out_dir: Path, metrics_file: Path) -> dict:
+    """The stage's work; ``plots`` and ``out_dir`` are the staged output folders (see :func:`main`), which
+    replace the old ones as a whole: an output of an earlier campaign that this one does not produce (no
+    scheduled runs, no two-generator runs) cannot be shown as this campaign's."""
+    from pipeline.config import config_hash
     from pipeline.io.atomic import write_json, write_netcdf
     from pipeline.windtunnel import figures
 
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    start = time.perf_counter()
-    cfg = load_params() if params_file is None else load_params(params_file)
     cc = cfg.compare
     campaign = screen_runs(read_campaign(cc.campaign), cfg)
     for err in campaign.rejected:
@@ -180,26 +215,27 @@ def main(params_file: str | Path | None = None) -> None:
     if not values:
         raise InputError(campaign.path, "(runs)", "harmonic runs with a steady part", "none")
     stats = sweep_statistics(values)
-    sim_runs, sim_info = simulate_campaign(campaign, cfg)
+    f_ref = design_reference_frequency(cfg)
+    sim_runs, sim_info = simulate_campaign(campaign, cfg, f_ref)
     sim = simulated_sweep(stats, sim_runs, float(cc.transient_s))
     band = tuple(cc.resonance_band_hz)
-    f_ref = float(cc.reference_frequency_hz)
     paper = paper_values(cc.paper)
 
     sim_stats = xr.Dataset({"wrbm_p2p_mean": sim})
     metrics: dict = {"campaign": str(campaign.path), "campaign_source": source,
                      "n_runs": len(campaign.runs), "n_rejected": len(campaign.rejected),
-                     "rejected_runs": [str(e) for e in campaign.rejected] + problems}
-    tag = f"{f_ref:g}".replace(".", "p")
+                     "rejected_runs": [str(e) for e in campaign.rejected] + problems,
+                     "reference_frequency_hz": f_ref}
     for generators in stats.generators.values:
-        exp_point = reduction_at(stats, int(generators), f_ref)
-        sim_point = reduction_at(sim_stats, int(generators), f_ref)
+        g = int(generators)
+        exp_point = reduction_at(stats, g, f_ref)
+        sim_point = reduction_at(sim_stats, g, f_ref)
         for side, point in (("exp", exp_point), ("sim", sim_point)):
             if point:
-                metrics[f"{side}_wrbm_reduction_pct_{tag}hz_{generators}gen"] = point["reduction_pct"]
-                metrics[f"{side}_wrbm_p2p_nm_{tag}hz_{generators}gen_open"] = point["open_nm"]
-                metrics[f"{side}_wrbm_p2p_nm_{tag}hz_{generators}gen_closed"] = point["closed_nm"]
-    one, two = (metrics.get(f"exp_wrbm_reduction_pct_{tag}hz_{g}gen") for g in (1, 2))
+                metrics[keys.wrbm_reduction(f_ref, g, source=side)] = point["reduction_pct"]
+                metrics[keys.wrbm_p2p("open", f_ref, g, source=side)] = point["open_nm"]
+                metrics[keys.wrbm_p2p("closed", f_ref, g, source=side)] = point["closed_nm"]
+    one, two = (metrics.get(keys.wrbm_reduction(f_ref, g, source="exp")) for g in (1, 2))
     if one is not None and two is not None:
         metrics["exp_reduction_lower_with_2gen"] = bool(two < one)
     fit = agreement(sim, stats.wrbm_p2p_mean, band)
@@ -219,8 +255,6 @@ def main(params_file: str | Path | None = None) -> None:
     for run in scheduled:
         if run.meta.kind == "rate_limit":
             metrics.update(_rate_limit_metrics(phases[run.run_id]))
-    plots = Path(cfg.paths.plots) / "compare"
-    out_dir = Path(cfg.paths.compare)
 
     provenance = {"source": f"comparison of a {source} campaign with simulation", "campaign": str(campaign.path),
                   "config_hash": config_hash(cc), "created_by": "pipeline.windtunnel.compare",
@@ -235,33 +269,21 @@ def main(params_file: str | Path | None = None) -> None:
         histories = _histories_dataset(scheduled, sim_runs, sim_of)
         histories.attrs.update(provenance)
         write_netcdf(histories, out_dir / "time_histories.nc")
-    written = {out_dir / "sweep.nc", out_dir / "runs.nc"} | ({out_dir / "time_histories.nc"} if scheduled else set())
 
     for generators in stats.generators.values:
         name = "fig12_sweep_1gen.png" if generators == 1 else f"fig13_sweep_{generators}gen.png"
         figures.sweep_figure(stats, sim, int(generators), paper.get(int(generators)), plots / name, source)
-        written.add(plots / name)
     for run in scheduled:
         if run.meta.kind == "sequential_activation":
             figures.time_history_figure(histories, run.run_id, phases[run.run_id], plots / "fig14_sequential.png",
                                         f"Sequential activation, {run.meta.frequency_hz:g} Hz, "
                                         f"{run.meta.generators} generators", ("flap1", "flap2", "flap3", "flap4"))
-            written.add(plots / "fig14_sequential.png")
         elif run.meta.kind == "rate_limit":
             figures.time_history_figure(histories, run.run_id, phases[run.run_id], plots / "fig15_rate_limit.png",
                                         f"Rate-limit injection, {run.meta.frequency_hz:g} Hz, "
                                         f"{run.meta.generators} generator", ("flap4",), show_rate=True)
-            written.add(plots / "fig15_rate_limit.png")
-    # Outputs of an earlier campaign that this one does not produce (no scheduled runs, no two-generator runs)
-    # would otherwise be shown as this campaign's.
-    for stale in [out_dir / "time_histories.nc", plots / "fig13_sweep_2gen.png", plots / "fig14_sequential.png",
-                  plots / "fig15_rate_limit.png"]:
-        if stale not in written and stale.exists():
-            log.info("removing %s: the campaign has no runs for it", stale)
-            stale.unlink()
-    metrics["stage_wall_s"] = round(time.perf_counter() - start, 3)
-    write_json(Path(cfg.paths.metrics) / "compare.json", metrics)
-    print(json.dumps({k: v for k, v in metrics.items() if not isinstance(v, (dict, list))}, indent=1))
+    write_json(stage.out(metrics_file), metrics)
+    return metrics
 
 
 def _reduction(p2p: xr.DataArray) -> xr.DataArray:

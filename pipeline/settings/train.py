@@ -1,0 +1,185 @@
+"""Schema of ``conf/train`` (SAC training, paper Sec. 3, Table 2). Add a key here and in the yaml together."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional
+
+from pipeline.io.errors import ConfigError
+from pipeline.settings.actuators import FLAPS
+from pipeline.settings.fields import flag, non_negative, positive, value
+
+SENSOR_OUTPUTS = tuple(f"acc_{station}{side}" for station in range(1, 6) for side in "ab")
+POLICY_SELECTIONS = ("final", "last_stable", "gates")
+
+
+@dataclass
+class ObservationConfig:
+    sensors: List[str] = value(choices=SENSOR_OUTPUTS, nonempty=True)
+    acceleration_scale_ms2: float = positive("[m/s^2]")
+    flap_scale_deg: float = positive("[deg]")
+
+
+@dataclass
+class RewardConfig:
+    w_acceleration: float = non_negative()
+    w_integrated_acceleration: float = non_negative()
+    w_flap_total: float = non_negative("divided by the number of active flaps (Eq. 22)")
+    w_flap_rate_total: float = non_negative("[1/(deg/s)^2] squared measured flap rate, divided by n_a (0: Eq. 22)")
+
+
+@dataclass
+class SmoothnessConfig:
+    """CAPS terms on the actor loss (pipeline/control/smoothness.py)."""
+
+    temporal_weight: float = non_negative("||mu(o_t) - mu(o_t+1)||, actions in [-1, 1]")
+    spatial_weight: float = non_negative("||mu(o) - mu(o + spatial_std n)||")
+    spatial_std: float = positive("normalised observation units (0.1 = 1 m/s^2)")
+    squared: Any = flag(False, "squared distances instead of the norms")
+
+
+@dataclass
+class SACConfig:
+    learning_rate: float = value(gt=0, le=1)
+    ent_coef_learning_rate: Optional[float] = value(gt=0, le=1, doc="null: SB3's (learning_rate)")
+    gamma: float = value(gt=0, le=1)
+    tau: float = value(gt=0, le=1)
+    batch_size: int = positive()
+    buffer_size: int = positive()
+    learning_starts: int = non_negative("warm-start steps with random actions")
+    episodes: int = positive("budget in equivalent episodes")
+    ent_coef: Any = "auto"
+    n_step_returns: int = positive()
+    actor_trunk: List[int] = positive(nonempty=True)
+    actor_mean_hidden: List[int] = positive()
+    initial_std: Optional[float] = positive()
+    initial_mean_scale: Optional[float] = positive()
+    odd_actor: Any = flag(False)
+    critic: List[int] = positive(nonempty=True)
+    n_critics: int = positive()
+    smoothness: SmoothnessConfig = field(default_factory=SmoothnessConfig)
+
+    def check(self, path: str) -> None:
+        c = self.ent_coef
+        ok = ((isinstance(c, (int, float)) and not isinstance(c, bool) and c > 0)
+              or (isinstance(c, str) and (c == "auto" or (c.startswith("auto_") and _positive_number(c[5:])))))
+        if not ok:
+            raise ConfigError(f"{path}.ent_coef", "ent_coef", "a number > 0, 'auto' or 'auto_<initial value>'",
+                              repr(c))
+
+
+def _positive_number(text: str) -> bool:
+    try:
+        return float(text) > 0
+    except ValueError:
+        return False
+
+
+@dataclass
+class ScheduleConfig:
+    n_envs: int = positive()
+    train_freq_steps: int = positive()
+    gradient_steps: int = positive()
+    stagger_starts: Any = flag(True)
+
+
+@dataclass
+class ScatterConfig:
+    """Domain randomisation: every episode of every copy draws its own values (relative half-widths r)."""
+
+    time_constant: float = value(ge=0, lt=1, doc="tau x U(1 - r, 1 + r), per flap")
+    rate_limit: float = value(ge=0, lt=1, doc="rate limit x U(1 - r, 1 + r)")
+    backlash: float = value(ge=0, lt=1, doc="backlash x U(1 - r, 1 + r)")
+    noise_scale: List[float] = non_negative("noise level x U(lo, hi)")
+    loop_gain_db: List[float] = value(doc="actuator deflection per command x 10^(U(lo, hi)/20) [dB]")
+
+    def check(self, path: str) -> None:
+        for name in ("noise_scale", "loop_gain_db"):
+            pair = list(getattr(self, name))
+            if len(pair) != 2 or pair[0] > pair[1]:
+                raise ConfigError(f"{path}.{name}", name, "[lo, hi] with lo <= hi", repr(pair))
+
+
+@dataclass
+class TrainingPlantConfig:
+    """The plant the policy learns on: the simulation core's actuator and sensor chains, each effect switchable."""
+
+    actuators: str = value(choices=("linear", "identified", "table1"))
+    dead_time: Any = flag(True)
+    lag: Any = flag(True)
+    rate_limit: Any = flag(True)
+    position_limit: Any = flag(True)
+    backlash: Any = flag(True)
+    sensor_delay: Any = flag(False)
+    sensor_noise: Any = flag(False)
+    scatter: ScatterConfig = field(default_factory=ScatterConfig)
+
+
+@dataclass
+class RobustConfig:
+    randomise_airspeed: Any = flag(False)
+    airspeeds_ms: List[float] = positive("[m/s]", nonempty=True)
+
+
+@dataclass
+class SeedsConfig:
+    """Several seeds per policy and the rule that picks the exported one (pipeline/control/seeds.py)."""
+
+    count: int = positive("trainings with seeds seed, seed + 1, ...")
+    export: str = value(choices=("median", "first"))
+    rank_metric: Optional[str] = value(default=None, doc="per-seed metric of the median rule; null: linear reduction")
+    confidence: float = value(gt=0, lt=1, doc="level of the bootstrap interval")
+    resamples: int = value(ge=100, doc="bootstrap resamples")
+
+
+@dataclass
+class GatesConfig:
+    """Deployment gates (pipeline/control/gates.py); every limit may be null (not gated)."""
+
+    airspeeds_ms: Optional[List[float]] = positive("[m/s]; null: flow.airspeeds_ms")
+    gain_margin_db_min: Optional[float] = value(default=None, doc="[dB] at every airspeed")
+    phase_margin_deg_min: Optional[float] = value(default=None, doc="[deg] at every airspeed")
+    amplification_db_max: Optional[float] = value(default=None, doc="[dB] gated chirp amplification")
+    calm_air_flap_std_deg_max: Optional[float] = value(default=None, doc="[deg] calm air with sensor noise")
+    one_minus_cos_attenuation_db_max: Optional[float] = value(default=None, doc="[dB] every 1-cos gust")
+    reduction_pct_1gen_min: Optional[float] = value(default=None, doc="[%] harmonic, reference frequency")
+    rate_limit_increase_pct_min: Optional[float] = value(default=None, doc="[%] P3")
+    switch_overshoot_pct_max: Optional[float] = value(default=None, doc="[%] P4, off -> policy -> off")
+
+
+@dataclass
+class SelectionConfig:
+    on_no_pass: str = value(choices=("fail", "warn"))
+    gates: GatesConfig = field(default_factory=GatesConfig)
+
+
+@dataclass
+class TrainConfig:
+    actuator_set: str = value(doc="key of actuator_sets that a plain run trains")
+    actuator_sets: Dict[str, List[str]] = value(nonempty=True)
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    max_deflection_deg: float = value(gt=0, le=90, doc="flap command at |action| = 1 [deg]")
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    episode_s: float = positive("[s]")
+    chirp_amplitude_deg: Optional[float] = positive("[deg]; null: gust.chirp.amplitude_deg")
+    backend: str = value(choices=("sb3", "fast"), doc="the learner: stable-baselines3's SAC or pipeline's fast SAC")
+    sac: SACConfig = field(default_factory=SACConfig)
+    schedule: ScheduleConfig = field(default_factory=ScheduleConfig)
+    plant: TrainingPlantConfig = field(default_factory=TrainingPlantConfig)
+    robust: RobustConfig = field(default_factory=RobustConfig)
+    progress_every_s: float = positive("[s]")
+    moving_average_episodes: int = positive()
+    mlflow_artifacts: str = value()
+    checkpoints: int = non_negative("deterministic chirp evaluations during training (0: none)")
+    policy_selection: str = value(choices=POLICY_SELECTIONS)
+    seeds: SeedsConfig = field(default_factory=SeedsConfig)
+    selection: SelectionConfig = field(default_factory=SelectionConfig)
+
+    def check(self, path: str) -> None:
+        if self.actuator_set not in self.actuator_sets:
+            raise ConfigError(f"{path}.actuator_set", "actuator_set", f"a key of {path}.actuator_sets "
+                              f"{sorted(self.actuator_sets)}", repr(self.actuator_set))
+        for name, flaps in self.actuator_sets.items():
+            if not flaps or any(f not in FLAPS for f in flaps) or len(set(flaps)) != len(flaps):
+                raise ConfigError(f"{path}.actuator_sets.{name}", name, f"distinct flaps from {list(FLAPS)}",
+                                  repr(list(flaps)))
