@@ -426,3 +426,13 @@ def test_the_deploy_recipe_composes_into_valid_settings():
     weights = SmoothnessWeights.from_config(cfg.train.sac.smoothness)
     assert weights.squared and weights.spatial == weights.temporal == 2.0
     assert cfg.train.get("backend", "sb3") == "sb3"      # the CAPS terms exist in the SB3 learner only
+
+
+def test_no_passing_checkpoint_ends_the_stage_with_its_own_exit_status():
+    from pipeline.control.train import EXIT_GATES_NOT_PASSED
+    from pipeline.io.stage import EXIT_STATUS, error_lines, exit_status
+
+    error = GatesNotPassed("no checkpoint of 10 passes the deployment gates: gain_margin_db_min: ...")
+    assert exit_status(error) == EXIT_GATES_NOT_PASSED == 8
+    assert EXIT_GATES_NOT_PASSED not in {v for k, v in EXIT_STATUS.items() if k is not GatesNotPassed}
+    assert error_lines("train@flap4", error)[0].startswith("train@flap4: no checkpoint of 10 passes")
