@@ -62,10 +62,12 @@ _CAPTIONS: list[tuple[str, Caption]] = [
         "Harmonic gusts over frequency with one and two generators, simulated: peak-to-peak WRBM with GLA off "
         "and on", "Figs. 12-13 (simulation)")),
     (r"verify/fig14_sequential_activation\.png", Caption(
-        "Sequential activation of the actuator sets 4 -> 34 -> 234 -> 1234 under the 8.6 Hz gust, simulated",
+        "Sequential activation of the actuator sets 4 -> 34 -> 234 -> 1234 under the harmonic gust at the "
+        "reference frequency (the first bending mode), simulated",
         "Fig. 14 (simulation)")),
     (r"verify/fig15_rate_limit_injection\.png", Caption(
-        "Flap 4 rate limit cut to 400 deg/s during the 8.6 Hz gust, simulated", "Fig. 15 (simulation)")),
+        "Flap 4 rate limit cut to 400 deg/s during the harmonic gust at the reference frequency, simulated",
+        "Fig. 15 (simulation)")),
     (r"verify/stability_poles_nyquist\.png", Caption(
         "Linearised closed loop at every airspeed: poles and the Nyquist plot of the broken loop (margins)", "")),
     (r"compare/fig12_sweep_1gen\.png", Caption(
@@ -75,15 +77,18 @@ _CAPTIONS: list[tuple[str, Caption]] = [
         "Virtual wind tunnel, two gust generators: mean peak-to-peak WRBM over frequency, GLA off and on, against "
         "the simulation", "Fig. 13")),
     (r"compare/fig14_sequential\.png", Caption(
-        "Virtual wind tunnel: the four actuator sets activated one after the other at 8.6 Hz with two generators",
+        "Virtual wind tunnel: the four actuator sets activated one after the other at the reference frequency "
+        "with two generators",
         "Fig. 14")),
     (r"compare/fig15_rate_limit\.png", Caption(
-        "Virtual wind tunnel: Flap 4 rate limit cut to 400 deg/s at 8.6 Hz with one generator", "Fig. 15")),
+        "Virtual wind tunnel: Flap 4 rate limit cut to 400 deg/s at the reference frequency with one generator",
+        "Fig. 15")),
     (r"baselines/wrbm_attenuation_(?P<n>[\d.]+)ms\.png", Caption(
         "Model-based baselines on the linear model at {n} m/s: open- and closed-loop |WRBM/gust| and their "
         "ratio", "")),
-    (r"baselines/wrbm_reduction_8p6hz\.png", Caption(
-        "WRBM reduction of each baseline at the reference frequency, linear model and nonlinear plant", "")),
+    (r"baselines/wrbm_reduction_(?P<f>\d+(p\d+)?)hz\.png", Caption(   # the tag of pipeline/io/metric_keys.py
+        "WRBM reduction of each baseline at the reference frequency ({f} Hz), linear model and nonlinear plant",
+        "")),
     (r"baselines/chirp_attenuation_nonlinear\.png", Caption(
         "Chirp attenuation of each baseline on the nonlinear plant", "")),
     (r"controllers/chirp_attenuation_(?P<n>[\d.]+)ms\.png", Caption(
@@ -104,5 +109,6 @@ def caption(path: str) -> Caption | None:
     for pattern, entry in _CAPTIONS:
         match = re.fullmatch(pattern, str(path))
         if match:
-            return Caption(entry.text.format(**match.groupdict()), entry.paper)
+            fields = {k: v.replace("p", ".") if k == "f" else v for k, v in match.groupdict().items() if v}
+            return Caption(entry.text.format(**fields), entry.paper)
     return None
