@@ -137,6 +137,63 @@ def test_update_matches_sb3(actuator_set, odd):
     assert agent.actor.optimizer.state_dict()["state"][0]["step"] == 4
 
 
+@pytest.mark.parametrize("odd, squared, temporal, spatial", [(True, True, 2.0, 2.0), (False, True, 0.0, 3.0),
+                                                            (True, False, 1.0, 0.5)])
+def test_update_with_smoothness_terms_matches_sb3(odd, squared, temporal, spatial):
+    """With the CAPS terms (pipeline/control/smoothness.py, attached to SB3's actor step) the fast update's
+    actor gradient and smoothness loss agree with SB3's to <= 1e-5 on the same batch, noise and perturbation."""
+    from pipeline.control.smoothness import SmoothnessWeights, attach_to_sb3_actor, smoothness_loss
+
+    agent = _agent("flap4", overrides=[f"train.sac.odd_actor={str(odd).lower()}"])
+    rng = np.random.default_rng(3)
+    for i in range(3):
+        _sb3_update(agent, _batch(agent, rng), seed=200 + i)
+    weights = SmoothnessWeights(temporal=temporal, spatial=spatial, spatial_std=0.1, squared=squared)
+    batch = _batch(agent, rng)
+    agent.replay_buffer.sample = lambda *args, **kwargs: batch
+    recorders = {name: _Recorder(opt) for name, opt in (("actor", agent.actor.optimizer),
+                                                          ("critic", agent.critic.optimizer))}
+    plain = SACEnsemble.from_sb3([agent])        # the same state without the terms
+    attach_to_sb3_actor(agent, weights)          # wraps the recorder: its gradient includes the CAPS terms
+    ensemble = SACEnsemble.from_sb3([agent])
+    assert ensemble.settings.smoothness == weights
+    B, n_o, n_a = agent.batch_size, agent.observation_space.shape[0], agent.action_space.shape[0]
+    th.manual_seed(11)
+    e1, e2 = th.empty(B, n_a).normal_(), th.empty(B, n_a).normal_()
+    perturbation = th.randn_like(batch.observations)     # SB3's third draw: the spatial term's
+    with th.no_grad():
+        expected_smoothness = float(smoothness_loss(lambda o: agent.actor(o, deterministic=True),
+                                                    batch.observations, batch.next_observations, weights,
+                                                    perturbation))
+    th.manual_seed(11)
+    agent.train(gradient_steps=1, batch_size=B)
+    fast = ensemble.update_on(batch.observations[None], batch.actions[None], batch.rewards[:, 0][None],
+                              batch.next_observations[None], e1[None], e2[None], perturbation[None])
+    assert float(fast.smoothness[0]) == pytest.approx(agent.smoothness_last, rel=RTOL)
+    assert float(fast.smoothness[0]) == pytest.approx(expected_smoothness, rel=RTOL)
+    assert float(fast.actor[0]) == pytest.approx(agent.logger.name_to_value["train/actor_loss"], rel=RTOL)
+    actor_g, critic_g = _sb3_grads_in_fast_layout(ensemble, agent, {n: r.grads for n, r in recorders.items()})
+    assert _rel(ensemble.actor_grad, actor_g) <= RTOL
+    assert _rel(ensemble.critic_grad, critic_g) <= RTOL
+    # the terms matter in this comparison: without them the actor gradient is far from SB3's
+    plain.update_on(batch.observations[None], batch.actions[None], batch.rewards[:, 0][None],
+                    batch.next_observations[None], e1[None], e2[None])
+    assert not plain.settings.smoothness.active and _rel(plain.actor_grad, actor_g) > 100 * RTOL
+
+
+def test_smoothness_update_without_perturbation_is_refused():
+    from pipeline.control.smoothness import SmoothnessWeights
+
+    agent = _agent()
+    agent.smoothness_weights = SmoothnessWeights(spatial=1.0)
+    ensemble = SACEnsemble.from_sb3([agent])
+    rng = np.random.default_rng(0)
+    B, n_o = 64, agent.observation_space.shape[0]
+    data = rng.standard_normal((1, B, 2 * n_o + 2)).astype(np.float32)
+    with pytest.raises(ValueError, match="perturbation"):
+        ensemble.update(data, np.arange(B)[None], np.zeros((1, 2, B, 1), np.float32))
+
+
 def test_state_transfer_round_trip_is_exact():
     agents = [_agent(seed=s) for s in (0, 1)]
     rng = np.random.default_rng(0)

@@ -412,10 +412,24 @@ def test_stage_trains_seeds_as_one_fast_ensemble_with_child_runs(tmp_path, monke
         assert child.data.tags["policy_selection"] == "gates" and "selection_reason" in child.data.tags
 
 
-def test_smoothness_terms_need_the_sb3_backend():
-    cfg = compose_config(TINY + ["train.backend=fast", "train.sac.smoothness.spatial_weight=0.1"])
-    with pytest.raises(ConfigError, match="train.sac.smoothness"):
-        train_policy(cfg, [toy_ase_model()], "flap4")
+def test_smoothness_terms_train_with_the_fast_backend_and_are_logged():
+    """The fast learner runs the CAPS terms (its gradients are SB3's: tests/test_fast_sac.py) and logs their
+    loss as SB3's ``train/smoothness_loss``."""
+    cfg = compose_config(TINY + ["train.backend=fast", "train.sac.smoothness.spatial_weight=0.5",
+                                 "train.sac.smoothness.squared=true"])
+    from stable_baselines3.common.logger import KVWriter, Logger
+
+    class Capture(KVWriter):
+        def __init__(self):
+            self.values = []
+
+        def write(self, key_values, key_excluded, step=0):
+            self.values += [v for k, v in key_values.items() if k == "train/smoothness_loss"]
+
+    capture = Capture()
+    run = train_policy(cfg, [toy_ase_model()], "flap4", sb3_logger=Logger(folder=None, output_formats=[capture]))
+    assert run.model.smoothness_weights.spatial == 0.5
+    assert capture.values and all(v > 0.0 for v in capture.values)
 
 
 def test_the_deploy_recipe_composes_into_valid_settings():

@@ -4,11 +4,12 @@
 # GM >= 10.6 dB, PM 42.9/37.4/33.4 deg at 30/40/50 m/s, calm-air flap std <= 0.1 deg, every 1-cos gust reduced,
 # P3 +1.3 % -- and the exported checkpoint is chosen by the deployment gates. The phase-margin gate is the issue's
 # fallback (30 deg): 45 deg together with 65 % was not reached by a trained policy (2 of 3 seeds pass at 30 deg).
-# The budget is the measured one (12 episodes, 6 checkpoints); the CAPS terms need train.backend: sb3.
+# The budget is the measured one (12 episodes, 6 checkpoints); measured with train.backend: sb3, which the fast
+# backend now equals (CAPS terms in its compiled update).
 defaults:
   - sac_fast
   - _self_
-backend: sb3                              # the CAPS terms are in the SB3 learner only
+backend: fast
 checkpoints: 6
 sac:
   episodes: 12

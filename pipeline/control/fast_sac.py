@@ -36,6 +36,7 @@ from torch import nn
 
 from pipeline.control import sac_kernels as kernels
 from pipeline.control.policy import _STD_FLOOR, GLAActor
+from pipeline.control.smoothness import SmoothnessWeights
 
 # The kernels' constants are SB3's and the policy's (asserted, so that a change there cannot go unnoticed).
 from stable_baselines3.sac.policies import LOG_STD_MAX, LOG_STD_MIN  # noqa: E402
@@ -91,13 +92,16 @@ class SACSettings:
     target_update_interval: int = 1
     adam_betas: tuple[float, float] = (0.9, 0.999)   # torch.optim.Adam's defaults, as SB3 uses them
     adam_eps: float = 1e-8
+    smoothness: SmoothnessWeights = SmoothnessWeights()   # CAPS terms on the actor loss (off by default)
 
     def vector(self) -> np.ndarray:
-        h = np.zeros(8)
+        h = np.zeros(kernels.N_HYPER)
+        c = self.smoothness
         h[[kernels.H_GAMMA, kernels.H_TAU, kernels.H_LR, kernels.H_LR_ENT, kernels.H_BETA1, kernels.H_BETA2,
-           kernels.H_EPS, kernels.H_TARGET_ENTROPY]] = (
+           kernels.H_EPS, kernels.H_TARGET_ENTROPY, kernels.H_CAPS_TEMPORAL, kernels.H_CAPS_SPATIAL,
+           kernels.H_CAPS_STD, kernels.H_CAPS_SQUARED]] = (
             self.gamma, self.tau, self.learning_rate, self.ent_coef_learning_rate, *self.adam_betas,
-            self.adam_eps, self.target_entropy)
+            self.adam_eps, self.target_entropy, c.temporal, c.spatial, c.spatial_std, float(c.squared))
         return h
 
 
@@ -106,13 +110,14 @@ class UpdateLosses:
     """Per-agent values of an update or a round of updates, (K,) arrays (what SB3 logs as ``train/*``)."""
 
     critic: np.ndarray
-    actor: np.ndarray
+    actor: np.ndarray             # the SAC actor loss, without the smoothness terms (as SB3 logs it)
     ent_coef: np.ndarray         # exp(log_ent_coef) used in the update
     ent_coef_loss: np.ndarray
+    smoothness: np.ndarray        # the CAPS terms (0 when off)
 
     @classmethod
     def from_array(cls, losses: np.ndarray) -> "UpdateLosses":
-        return cls(*(losses[:, i].copy() for i in range(4)))
+        return cls(*(losses[:, i].copy() for i in range(5)))
 
 
 class SACEnsemble:
@@ -144,18 +149,26 @@ class SACEnsemble:
         self._round: list[np.ndarray] = []
 
     # ---- update -----------------------------------------------------------------------------------
-    def update(self, data: np.ndarray, index: np.ndarray, noise: np.ndarray, round_step: int = 0) -> np.ndarray:
+    def update(self, data: np.ndarray, index: np.ndarray, noise: np.ndarray, round_step: int = 0,
+               perturbation: np.ndarray | None = None) -> np.ndarray:
         """One SAC gradient step of every agent (:func:`pipeline.control.sac_kernels.sac_update`).
 
         data (K, capacity, row) replay rows ``[obs, action, next_obs, reward]`` (:class:`ReplayBuffer`);
         index (K, B) the rows of the batch; noise (K, 2, B, n_a) standard-normal draws of the reparameterised
         actions at obs and next_obs; ``round_step``: the update's index in its round (SB3's ``gradient_step``,
-        for the target update interval). Returns the losses (K, 4): critic, actor, entropy coefficient, its loss.
+        for the target update interval); ``perturbation`` (K, B, n_o) standard-normal draws of the spatial
+        smoothness term (needed only when ``settings.smoothness`` is active). Returns the losses (K, 5):
+        critic, actor, entropy coefficient, its loss, smoothness.
         """
         s = self.settings
-        losses = np.empty((self.K, 4))
+        if s.smoothness.active and perturbation is None:
+            raise ValueError("the smoothness terms need the observation perturbation (K, B, n_obs)")
+        perturbation = np.zeros((1, 1, 1), np.float32) if perturbation is None else \
+            np.ascontiguousarray(perturbation, np.float32)
+        losses = np.empty((self.K, 5))
         self.adam_steps += 1
         kernels.sac_update(data, np.ascontiguousarray(index, dtype=np.int64), np.ascontiguousarray(noise, np.float32),
+                           perturbation,
                            self.actor, self.actor_grad, self.actor_m, self.actor_v, self.actor_block,
                            self.actor_layout.table, self.n_trunk, self.n_mean,
                            self.critic, self.critic_grad, self.critic_m, self.critic_v, self.target,
@@ -167,15 +180,17 @@ class SACEnsemble:
         self._round.append(losses)
         return losses
 
-    def update_on(self, obs, actions, rewards, next_obs, noise, next_noise) -> UpdateLosses:
+    def update_on(self, obs, actions, rewards, next_obs, noise, next_noise, perturbation=None) -> UpdateLosses:
         """:meth:`update` on an explicit batch: obs, next_obs (K, B, n_o), actions, noise, next_noise
-        (K, B, n_a), rewards (K, B) (arrays or tensors)."""
+        (K, B, n_a), rewards (K, B), perturbation (K, B, n_o) or None (arrays or tensors)."""
         obs, actions, rewards, next_obs, noise, next_noise = (
             np.asarray(v, dtype=np.float32) for v in (obs, actions, rewards, next_obs, noise, next_noise))
         K, B = rewards.shape
         data = np.concatenate([obs, actions, next_obs, rewards[..., None]], axis=2)
         index = np.broadcast_to(np.arange(B), (K, B))
-        return UpdateLosses.from_array(self.update(data, index, np.stack([noise, next_noise], axis=1)))
+        perturbation = None if perturbation is None else np.asarray(perturbation, dtype=np.float32)
+        return UpdateLosses.from_array(self.update(data, index, np.stack([noise, next_noise], axis=1),
+                                                   perturbation=perturbation))
 
     def begin_round(self) -> None:
         """Start a training round (SB3: one ``train`` call); :meth:`round_losses` averages over its updates."""
@@ -259,7 +274,8 @@ class SACEnsemble:
             ent_coef_learning_rate=float(first.learning_rate if ent_rate is None else ent_rate),
             target_entropy=float(first.target_entropy), learn_ent_coef=first.ent_coef_optimizer is not None,
             odd_actor=bool(actor.odd_mean), target_update_interval=int(first.target_update_interval),
-            adam_betas=tuple(float(b) for b in optimizer["betas"]), adam_eps=float(optimizer["eps"]))
+            adam_betas=tuple(float(b) for b in optimizer["betas"]), adam_eps=float(optimizer["eps"]),
+            smoothness=getattr(first, "smoothness_weights", SmoothnessWeights()))
         n_obs, n_actions = int(first.observation_space.shape[0]), int(first.action_space.shape[0])
         ensemble = cls(len(models), n_obs, n_actions, trunk, mean_hidden, critic_hidden,
                        len(first.critic.q_networks), settings)
@@ -375,6 +391,8 @@ def _check_same(first, model) -> None:
             raise ValueError(f"ensemble members differ in {name}: {getattr(first, name)} vs {getattr(model, name)}")
     if first.actor.odd_mean != model.actor.odd_mean:
         raise ValueError("ensemble members differ in odd_actor")
+    if getattr(first, "smoothness_weights", None) != getattr(model, "smoothness_weights", None):
+        raise ValueError("ensemble members differ in the smoothness weights")
 
 
 # ---- replay buffer and training loop ---------------------------------------------------------------------
@@ -448,6 +466,10 @@ def train_ensemble(learner: SACEnsemble, env, schedule: LoopSchedule, rngs: Sequ
     noise = np.empty((K, N, n_a), dtype=np.float32)
     index = np.empty((K, B), dtype=np.int64)
     update_noise = np.empty((K, 2, B, n_a), dtype=np.float32)
+    # the spatial smoothness term's draws come after the update noise, and only when it is on (the plain
+    # update draws exactly what it drew before the smoothness terms existed)
+    caps = learner.settings.smoothness.active
+    perturbation = np.empty((K, B, n_o), dtype=np.float32) if caps else None
     steps = 0
     no_finished = [[] for _ in range(K)]
     if callback is not None:
@@ -478,7 +500,9 @@ def train_ensemble(learner: SACEnsemble, env, schedule: LoopSchedule, rngs: Sequ
                 for k, rng in enumerate(rngs):
                     index[k] = rng.integers(0, buffer.size, size=B)
                     rng.standard_normal(dtype=np.float32, out=update_noise[k])
-                learner.update(buffer.data, index, update_noise, g)
+                    if caps:
+                        rng.standard_normal(dtype=np.float32, out=perturbation[k])
+                learner.update(buffer.data, index, update_noise, g, perturbation)
     if callback is not None:
         callback.on_end(learner, steps)
     return steps

@@ -33,8 +33,11 @@ LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
 STD_FLOOR = 1e-6
 SOFTPLUS_THRESHOLD = 20.0
 
-# hyper-parameter vector of sac_update
-H_GAMMA, H_TAU, H_LR, H_LR_ENT, H_BETA1, H_BETA2, H_EPS, H_TARGET_ENTROPY = range(8)
+# hyper-parameter vector of sac_update; the last four are the CAPS smoothness terms
+# (pipeline.control.smoothness: temporal and spatial weight, perturbation std, 1.0 for squared distances)
+(H_GAMMA, H_TAU, H_LR, H_LR_ENT, H_BETA1, H_BETA2, H_EPS, H_TARGET_ENTROPY,
+ H_CAPS_TEMPORAL, H_CAPS_SPATIAL, H_CAPS_STD, H_CAPS_SQUARED) = range(12)
+N_HYPER = 12
 
 
 # ---- MLP pieces --------------------------------------------------------------------------------------
@@ -220,9 +223,53 @@ def q_values(critic, critic_block, layers, n_critics, x):
     return q
 
 
+@njit(cache=True)
+def _add_smoothness_gradient(mean_raw, s_raw, B, n_a, odd, w_temporal, w_spatial, squared, d_mean_net):
+    """The CAPS terms on the deterministic actions mu_p = tanh(mean) of blocks p = 0 (obs), 1 (next_obs),
+    2 (perturbed obs): ``w_T mean_i f(|mu_0 - mu_1|) + w_S mean_i f(|mu_0 - mu_2|)``, f(d) = d or d^2
+    (``squared``). Adds its gradient with respect to the mean network's outputs to ``d_mean_net`` (rows of
+    all three blocks, odd-symmetric layout as :func:`_mean_std`) and returns the loss. The plain norm's
+    gradient at d = 0 is taken as 0 (torch's subgradient of vector_norm)."""
+    loss = 0.0
+    mu = np.empty((3, n_a))
+    d_mu = np.empty((3, n_a))
+    for i in range(B):
+        for p in range(3):
+            for j in range(n_a):
+                mean, _ = _mean_std(mean_raw, s_raw, p, B, i, j, odd)
+                mu[p, j] = math.tanh(mean)
+                d_mu[p, j] = 0.0
+        for q, w in ((1, w_temporal), (2, w_spatial)):
+            if w <= 0.0:
+                continue
+            dist2 = 0.0
+            for j in range(n_a):
+                dist2 += (mu[0, j] - mu[q, j]) ** 2
+            if squared:
+                loss += w * dist2 / B
+                g = 2.0 * w / B
+            else:
+                dist = math.sqrt(dist2)
+                loss += w * dist / B
+                g = w / (B * dist) if dist > 0.0 else 0.0
+            for j in range(n_a):
+                diff = g * (mu[0, j] - mu[q, j])
+                d_mu[0, j] += diff
+                d_mu[q, j] -= diff
+        for p in range(3):
+            for j in range(n_a):
+                d_mean = d_mu[p, j] * (1.0 - mu[p, j] * mu[p, j])
+                if odd:
+                    d_mean_net[(2 * p) * B + i, j] += 0.5 * d_mean
+                    d_mean_net[(2 * p + 1) * B + i, j] -= 0.5 * d_mean
+                else:
+                    d_mean_net[p * B + i, j] += d_mean
+    return loss
+
+
 # ---- the update -----------------------------------------------------------------------------------------
 @njit(cache=True)
-def sac_update(data, index, noise,
+def sac_update(data, index, noise, perturbation,
                actor, actor_grad, actor_m, actor_v, actor_block, actor_layers, n_trunk, n_mean,
                critic, critic_grad, critic_m, critic_v, target, critic_block, critic_layers, n_critics,
                log_ent, log_ent_grad, ent_m, ent_v,
@@ -234,9 +281,15 @@ def sac_update(data, index, noise,
     data (K, capacity, row) replay rows ``[obs, action, next_obs, reward]``; index (K, B) rows to use;
     noise (K, 2, B, n_a) standard-normal draws at obs and next_obs. Parameters, gradients and Adam moments are
     updated in place; ``step``: Adam's step number of this update (all three optimisers step together);
-    ``polyak``: whether the targets move this update. ``losses`` (K, 4) receives critic loss, actor loss,
-    entropy coefficient and entropy-coefficient loss. All transitions are bootstrapped: the GLA task ends
-    episodes by time limit only (SB3 stores them with ``dones = 0``).
+    ``polyak``: whether the targets move this update. ``losses`` (K, 5) receives critic loss, actor loss,
+    entropy coefficient, entropy-coefficient loss and the smoothness loss. All transitions are bootstrapped:
+    the GLA task ends episodes by time limit only (SB3 stores them with ``dones = 0``).
+
+    CAPS smoothness terms (``hyper[H_CAPS_TEMPORAL]`` or ``hyper[H_CAPS_SPATIAL]`` > 0; the same loss as
+    :func:`pipeline.control.smoothness.smoothness_loss`, added to the actor's gradient before its step):
+    the deterministic action tanh(mean) is evaluated at obs, next_obs and obs + std * ``perturbation``
+    (K, B, n_o) standard normal -- a third block of network rows, back-propagated with the first two. With
+    both weights 0 the perturbation is not read and the update is the plain SAC update.
     """
     K, B = index.shape
     n_a = noise.shape[3]
@@ -246,11 +299,14 @@ def sac_update(data, index, noise,
     gamma, tau, lr, lr_ent = hyper[H_GAMMA], hyper[H_TAU], hyper[H_LR], hyper[H_LR_ENT]
     beta1, beta2, eps, target_entropy = hyper[H_BETA1], hyper[H_BETA2], hyper[H_EPS], hyper[H_TARGET_ENTROPY]
     G = 2 if odd else 1
-    R = 2 * G * B                     # network rows: obs and next_obs blocks (and their mirror images)
+    w_temporal, w_spatial = hyper[H_CAPS_TEMPORAL], hyper[H_CAPS_SPATIAL]
+    caps = w_temporal > 0.0 or w_spatial > 0.0
+    P = 3 if caps else 2              # observation blocks: obs, next_obs (and the perturbed obs for CAPS)
+    R = P * G * B                     # network rows: the blocks and their mirror images
     n_cl = critic_layers.shape[0]
     std_layer = n_trunk + n_mean
 
-    obs_parts = np.empty((2, B, n_o), np.float32)
+    obs_parts = np.empty((P, B, n_o), np.float32)
     actions = np.empty((B, n_a), np.float32)
     rewards = np.empty(B, np.float64)
     ws_trunk = np.empty(_workspace_size(actor_layers, 0, n_trunk, R), np.float32)
@@ -275,6 +331,8 @@ def sac_update(data, index, noise,
             for j in range(n_o):
                 obs_parts[0, i, j] = data[k, r, j]
                 obs_parts[1, i, j] = data[k, r, n_o + n_a + j]
+                if caps:
+                    obs_parts[2, i, j] = obs_parts[0, i, j] + hyper[H_CAPS_STD] * perturbation[k, i, j]
             for j in range(n_a):
                 actions[i, j] = data[k, r, n_o + j]
             rewards[i] = data[k, r, 2 * n_o + n_a]
@@ -374,9 +432,10 @@ def sac_update(data, index, noise,
                     d_a[i, j] += d_x[i, n_o + j]
 
         # -- actor backward: tanh squashing, reparameterisation, clamp, log, odd symmetry, softplus
-        rows = G * B
-        d_mean_net = np.empty((rows, n_a), np.float32)
-        d_s = np.empty((rows, n_a), np.float32)
+        rows_sac = G * B                  # the obs block carries the SAC loss's gradient
+        rows = P * G * B if caps else rows_sac
+        d_mean_net = np.zeros((rows, n_a), np.float32)
+        d_s = np.empty((rows_sac, n_a), np.float32)
         alpha_b = alpha / B
         for i in range(B):
             for j in range(n_a):
@@ -396,24 +455,29 @@ def sac_update(data, index, noise,
                     d_mean_net[i, j] = d_u
                     s = s_raw[i, j]
                     d_s[i, j] = d_std * (1.0 if s > SOFTPLUS_THRESHOLD else 1.0 / (1.0 + math.exp(-s)))
+        losses[k, 4] = _add_smoothness_gradient(mean_raw, s_raw, B, n_a, odd, w_temporal, w_spatial,
+                                                hyper[H_CAPS_SQUARED] > 0.0, d_mean_net) if caps else 0.0
         d_latent = _mlp_backward(actor, actor_grad, a_base, actor_layers, n_trunk, n_trunk + n_mean, latent,
                                  ws_mean, rows, d_mean_net, True, True)
         w_off, b_off = actor_layers[std_layer, 0], actor_layers[std_layer, 1]
         n_lat = actor_layers[std_layer, 2]
         gW = actor_grad[a_base + w_off:a_base + w_off + n_lat * n_a].reshape(n_lat, n_a)
-        latent_rows = latent[:rows]
+        latent_rows = latent[:rows_sac]
         np.dot(latent_rows.T, d_s, gW)
         W_std = actor[a_base + w_off:a_base + w_off + n_lat * n_a].reshape(n_lat, n_a)
-        d_latent_std = np.empty((rows, n_lat), np.float32)
+        d_latent_std = np.empty((rows_sac, n_lat), np.float32)
         np.dot(d_s, W_std.T, d_latent_std)
         for j in range(n_a):
             s = 0.0
-            for i in range(rows):
+            for i in range(rows_sac):
                 s += d_s[i, j]
             actor_grad[a_base + b_off + j] = s
         for i in range(rows):
             for j in range(n_lat):
-                d_latent[i, j] = d_latent[i, j] + d_latent_std[i, j] if latent_rows[i, j] > 0 else 0.0
+                if latent[i, j] <= 0:
+                    d_latent[i, j] = 0.0
+                elif i < rows_sac:
+                    d_latent[i, j] = d_latent[i, j] + d_latent_std[i, j]
         _mlp_backward(actor, actor_grad, a_base, actor_layers, 0, n_trunk, x, ws_trunk, rows, d_latent, True, False)
         if odd:
             # the mean's output bias cancels in (g(o) - g(-o)) / 2: its gradient is zero

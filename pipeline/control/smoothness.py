@@ -66,10 +66,12 @@ class SmoothnessWeights:
 
 
 def smoothness_loss(mean_action: Callable[[th.Tensor], th.Tensor], observations: th.Tensor,
-                    next_observations: th.Tensor, weights: SmoothnessWeights) -> th.Tensor:
+                    next_observations: th.Tensor, weights: SmoothnessWeights,
+                    perturbation: th.Tensor | None = None) -> th.Tensor:
     """The CAPS terms (scalar tensor) for ``mean_action(obs) -> actions`` (batch, n_a) on a batch of
-    observations (batch, n_obs) and their successors. The spatial perturbation is drawn from torch's global
-    generator (seeded by the learner), so a seeded training stays reproducible."""
+    observations (batch, n_obs) and their successors. The spatial perturbation is ``spatial_std`` times
+    ``perturbation`` (standard-normal draws, batch x n_obs), by default drawn from torch's global generator
+    (seeded by the learner), so a seeded training stays reproducible."""
     def distance(a, b):
         d = th.linalg.vector_norm(a - b, dim=-1)
         return (d * d if weights.squared else d).mean()
@@ -79,7 +81,8 @@ def smoothness_loss(mean_action: Callable[[th.Tensor], th.Tensor], observations:
     if weights.temporal > 0.0:
         loss = loss + weights.temporal * distance(action, mean_action(next_observations))
     if weights.spatial > 0.0:
-        perturbed = observations + weights.spatial_std * th.randn_like(observations)
+        draws = th.randn_like(observations) if perturbation is None else perturbation
+        perturbed = observations + weights.spatial_std * draws
         loss = loss + weights.spatial * distance(action, mean_action(perturbed))
     return loss
 
@@ -92,6 +95,7 @@ def attach_to_sb3_actor(model, weights: SmoothnessWeights) -> None:
     batch into the actor's gradients (which then hold the gradient of the sum). Nothing is copied from SB3's
     update, so the rest of the algorithm stays SB3's. The last loss value is kept in ``model.smoothness_last``.
     """
+    model.smoothness_weights = weights      # read by the fast learner (pipeline.control.fast_sac)
     if not weights.active:
         return
     buffer, actor = model.replay_buffer, model.actor

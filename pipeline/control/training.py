@@ -605,10 +605,6 @@ class _TrainingSetup:
         schedule = schedule_from_config(train_cfg)
         selection = selection_from_config(cfg)
         backend = check_backend(train_cfg)
-        if backend == "fast" and SmoothnessWeights.from_config(train_cfg.sac.get("smoothness")).active:
-            raise ConfigError("train.sac.smoothness", "temporal_weight/spatial_weight",
-                              "0 with train.backend: fast (the CAPS terms are in the sb3 backend only)",
-                              "a non-zero weight")
         gate_fn = None
         if selection.mode == "gates":
             if gate_plant is None:
@@ -732,6 +728,8 @@ class _FastCallback:
         logger.record("train/critic_loss", float(losses.critic[k]))
         if learner.settings.learn_ent_coef:
             logger.record("train/ent_coef_loss", float(losses.ent_coef_loss[k]))
+        if learner.settings.smoothness.active:
+            logger.record("train/smoothness_loss", float(losses.smoothness[k]))
 
     def on_end(self, learner, env_steps: int) -> None:
         for monitor, agent in zip(self.monitors, self.agents):
