@@ -42,7 +42,7 @@ from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.io.atomic import write_json, write_netcdf
 from pipeline.io.stage import Stage, stage_main
-from pipeline.model.responses import reference_frequency
+from pipeline.model.responses import first_bending_frequency, reference_frequency
 from pipeline.progress import logger, progress
 from pipeline.verification.verify import finite_or_none
 
@@ -156,14 +156,15 @@ def _run_stage(cfg, root: Path, use_mlflow: bool, stage: Stage, data_dir: Path, 
     reference_hz = reference_frequency(models[nominal], cfg.gust.reference_frequency_hz,
                                        cfg.gust.reference_frequency_resolution_hz)
 
-    from pipeline.control.baselines.design import first_bending_frequency, settings_from_config
+    from pipeline.control.baselines.design import settings_from_config
     from pipeline.sim.implementation import verification_plant
 
     identified = root / cfg.paths.actuators / str(cfg.verify.identified_file)
     with threadpool_limits(1):  # small products: a second BLAS thread on a shared machine only slows them down
         with stage.timed("linear_checks_s"):
             settings = settings_from_config(cfg.baselines, cfg.gust, nominal, reference_hz)
-            first_mode = first_bending_frequency(models[nominal], settings.first_mode_band_hz)
+            first_mode = first_bending_frequency(models[nominal], settings.first_mode_band_hz,
+                                                 settings.first_mode_step_hz)
             linear = {c.name: linear_checks(c.controller, models, settings, first_mode, cfg.gust,
                                             cfg.verify.stability)
                       for c in progress(controllers, "linearised-loop checks", "controllers")}

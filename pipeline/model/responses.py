@@ -12,11 +12,24 @@ def gust_to_wrbm_frf(model: ASEModel, freqs_hz: np.ndarray) -> np.ndarray:
     return model.frequency_response(freqs_hz, ["gust_angle"], ["Mx"])[:, 0, 0]
 
 
-def first_bending_frequency(model: ASEModel, f_min_hz: float = 2.0, f_max_hz: float = 20.0,
-                            n_points: int = 2000) -> float:
-    """Frequency of the largest gust -> WRBM response peak in [f_min, f_max] [Hz]."""
-    f = np.linspace(f_min_hz, f_max_hz, n_points)
-    return float(f[np.argmax(np.abs(gust_to_wrbm_frf(model, f)))])
+FIRST_BENDING_BAND_HZ = (2.0, 20.0)
+
+
+def first_bending_frequency(model: ASEModel, band_hz: tuple[float, float] = FIRST_BENDING_BAND_HZ,
+                            step_hz: float | None = None, n_points: int = 2000) -> float:
+    """Frequency [Hz] of the largest gust -> WRBM response peak inside ``band_hz`` (the first bending mode of a
+    wing whose WRBM is dominated by it; the one definition, used by the model metrics, the reference frequency,
+    the baselines and the comparison).
+
+    The search grid is ``np.arange(f_min, f_max, step_hz)`` when ``step_hz`` is given (the baselines'
+    ``first_mode_band_hz`` at 0.01 Hz), else ``n_points`` points of ``np.linspace(f_min, f_max, n_points)``
+    (the model metrics' 2-20 Hz grid): both grids are kept so that the committed metrics stay bit for bit.
+    """
+    f_min, f_max = (float(x) for x in band_hz)
+    if not 0.0 <= f_min < f_max:
+        raise ValueError(f"first_bending_frequency: band_hz must be increasing and non-negative, got {band_hz!r}")
+    f = np.arange(f_min, f_max, float(step_hz)) if step_hz is not None else np.linspace(f_min, f_max, n_points)
+    return float(f[int(np.argmax(np.abs(gust_to_wrbm_frf(model, f))))])
 
 
 def reference_frequency(model: ASEModel, configured_hz: float | None = None, resolution_hz: float = 0.1) -> float:

@@ -20,12 +20,12 @@ import numpy as np
 
 from pipeline.config import REPO_ROOT, config_hash, load_params
 from pipeline.control.baselines.comparison import comparison_config, run_verification_scenarios
-from pipeline.control.baselines.design import design_all, first_bending_frequency, settings_from_config
+from pipeline.control.baselines.design import design_all, settings_from_config
 from pipeline.control.baselines.evaluation import attenuation_curve, evaluate_controller
 from pipeline.control.baselines.figures import plot_chirp_attenuation, plot_reduction_bars
 from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import load_ase_model, model_path
-from pipeline.model.responses import reference_frequency
+from pipeline.model.responses import first_bending_frequency, reference_frequency
 from pipeline.io.atomic import atomic_path, write_json
 from pipeline.io.stage import Stage, stage_main
 from pipeline.progress import logger, progress
@@ -157,7 +157,7 @@ def _run(cfg, stage: Stage, use_mlflow: bool, verification: bool, out_dir: Path,
     settings = settings_from_config(cfg.baselines, cfg.gust, float(cfg.flow.airspeed_ms), reference_hz)
     models = {v: load_ase_model(model_path(REPO_ROOT / cfg.paths.models, v)) for v in settings.check_airspeeds}
     design_model = models[settings.design_airspeed]
-    first_mode = first_bending_frequency(design_model, settings.first_mode_band_hz)
+    first_mode = first_bending_frequency(design_model, settings.first_mode_band_hz, settings.first_mode_step_hz)
     log = logger("baselines")
     log.info("designing the baselines at %g m/s", settings.design_airspeed)
     baselines = design_all(settings, models)

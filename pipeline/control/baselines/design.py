@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.model.responses import first_bending_frequency
 from pipeline.sim.stability import closed_loop_matrix, spectral_radius
 from pipeline.sim.controllers import LinearStateSpaceController, StaticGainController
 from pipeline.control.baselines.damper import tune_damper
@@ -53,6 +54,9 @@ class BaselineSettings:
     lqg: dict
     design_airspeed: float
     check_airspeeds: tuple[float, ...]
+    # search grid of the first-bending peak inside first_mode_band_hz
+    # (pipeline.model.responses.first_bending_frequency) [Hz]
+    first_mode_step_hz: float = 0.01
 
 
 def settings_from_config(baselines: BaselinesConfig, gust: GustConfig, design_airspeed_ms: float,
@@ -84,13 +88,6 @@ def settings_from_config(baselines: BaselinesConfig, gust: GustConfig, design_ai
         static_max_iter=int(b["static_gain"]["max_iter"]),
         static_design_order=int(b["static_gain"]["design_order"]), damper=b["damper"], lqg=b["lqg"],
         design_airspeed=design, check_airspeeds=check)
-
-
-def first_bending_frequency(model, band_hz: tuple[float, float]) -> float:
-    """Frequency [Hz] of the largest gust -> WRBM response inside ``band_hz`` (0.01 Hz resolution)."""
-    f = np.arange(band_hz[0], band_hz[1], 0.01)
-    G = model.frequency_response(f, ["gust_angle"], ["Mx"])[:, 0, 0]
-    return float(f[int(np.argmax(np.abs(G)))])
 
 
 def _names(settings: BaselineSettings, set_name: str) -> tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]:
@@ -165,7 +162,7 @@ def design_damper(settings: BaselineSettings, model) -> Baseline:
     set_name = d["actuator_set"]
     obs, cmds, _ = _names(settings, set_name)
     weights = np.array([float(d["sensor_weights"].get(n, 0.0)) for n in obs])
-    f1 = first_bending_frequency(model, settings.first_mode_band_hz)
+    f1 = first_bending_frequency(model, settings.first_mode_band_hz, settings.first_mode_step_hz)
     g = d["gain_grid"]
     design = tune_damper(model, obs, cmds[0], weights, f1, settings.reference_hz, float(d["bandpass_damping"]),
                          float(d["integrator_leak_hz"]), float(d["min_gain_margin_db"]),
