@@ -386,10 +386,13 @@ stages:
         - pipeline/control/evaluation.py
         - pipeline/control/export.py
         - pipeline/control/fast_sac.py
+        - pipeline/control/gates.py
         - pipeline/control/policy.py
         - pipeline/control/pyfunc_policy.py
         - pipeline/control/sac_kernels.py
+        - pipeline/control/seeds.py
         - pipeline/control/simulator.py
+        - pipeline/control/smoothness.py
         - pipeline/control/task.py
         - pipeline/control/tracking.py
         - pipeline/control/train.py
@@ -426,12 +429,15 @@ stages:
         - pipeline/sim/engine.py
         - pipeline/sim/gusts.py
         - pipeline/sim/identified_file.py
+        - pipeline/sim/implementation.py
         - pipeline/sim/peak_to_peak.py
         - pipeline/sim/plant.py
         - pipeline/sim/realisation.py
         - pipeline/sim/response.py
         - pipeline/sim/sensors.py
         - pipeline/sim/stability.py
+        - pipeline/verification/__init__.py
+        - pipeline/verification/scenarios.py
       params:
         - seed
         - train
@@ -441,7 +447,7 @@ stages:
         - flow.airspeed_ms
         - flow.airspeeds_ms
         - paths.actuators
-        - verify.identified_file
+        - verify                              # train.policy_selection: gates verifies every checkpoint
       outs:
         - data/policies/${item}:
             persist: true

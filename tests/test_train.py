@@ -56,6 +56,9 @@ def test_short_training_logs_to_mlflow_and_exports(tmp_path, monkeypatch):
     assert run.data.params["train.sac.gamma"] == "0.9999"
     assert run.info.status == "FINISHED" and run.data.tags["gla.pid"].isdigit()
     assert run.data.metrics["train_wall_s"] == pytest.approx(timings["train_wall_s"], abs=1e-3)
+    # one seed: one run, no child runs; the selection rule and the exported seed are tagged
+    assert run.data.tags["policy_selection"] == "last_stable" and run.data.tags["exported_seed"] == "0"
+    assert "seeds.wrbm_reduction_pct_8p6hz.median" in run.data.metrics
     client = mlflow.MlflowClient()
     episode_rewards = client.get_metric_history(run.info.run_id, "episode_reward")
     assert len(episode_rewards) >= 1

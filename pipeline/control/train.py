@@ -15,7 +15,15 @@ Reads ``params.yaml`` and the ASE model ``<paths.models>/ase_<flow.airspeed_ms>m
   project's store (:mod:`pipeline.control.tracking`), its curves on one step axis (environment steps); the
   policy logged as an MLflow pyfunc model and registered as ``gla-<set>`` (a new version per training);
 - ``<paths.metrics>/timings/train_<set>.json``: the wall time of the stage and of the training loop
-  (``train_wall_s``), which are not results and so not in the metrics.
+  (``train_wall_s``; per seed ``train_wall_s_seed<k>``), which are not results and so not in the metrics.
+
+Seeds (:mod:`pipeline.control.seeds`): ``train.seeds.count`` trainings with seeds ``seed, seed + 1, ...`` (one
+ensemble with ``train.backend: fast``); the exported policy is that of the seed chosen by ``train.seeds.export``;
+``seeds.<metric>.median/iqm/ci_low/ci_high`` in the metrics; with several seeds a parent MLflow run
+``train <set>`` with one child run ``train <set> seed<k>`` per seed. Policy selection by deployment gates
+(``train.policy_selection: gates``, :mod:`pipeline.control.gates`): when no checkpoint passes, the stage ends with
+exit status 8 and one line naming the gates missed (``train.selection.on_no_pass: warn`` exports the closest
+checkpoint with a loud warning instead).
 
 The files appear together or not at all (:class:`~pipeline.io.stage.Stage`): a failed or killed training
 leaves the previous policy, figures and metrics as they were; its MLflow run ends ``FAILED`` or ``KILLED``.
@@ -24,6 +32,8 @@ leaves the previous policy, figures and metrics as they were; its MLflow run end
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import functools
 import sys
 from pathlib import Path
 
@@ -34,13 +44,36 @@ from pipeline.control.evaluation import training_metrics
 from pipeline.control.deploy import c_export_name, log_policy_model, save_c, save_onnx
 from pipeline.control.export import numpy_actor_from_sb3, save_sb3_model
 from pipeline.control.task import task_from_config
-from pipeline.control.training import schedule_from_config, train_policy
+from pipeline.control.seeds import SeedSettings, exported_seed, seeds_summary
+from pipeline.control.training import (GatesNotPassed, check_backend, schedule_from_config, selection_from_config,
+                                       train_policies, train_policy)
 from pipeline.control.training_plots import plot_attenuation, plot_state_trajectories, plot_training_statistics
 from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.io.atomic import write_json
-from pipeline.io.stage import Stage, stage_main
+from pipeline.io.stage import EXIT_STATUS, Stage, stage_main
 from pipeline.model.responses import reference_frequency
+
+
+EXIT_GATES_NOT_PASSED = 8
+"""Exit status of the stage when no checkpoint passes the deployment gates (``train.selection.on_no_pass: fail``)."""
+EXIT_STATUS.setdefault(GatesNotPassed, EXIT_GATES_NOT_PASSED)
+
+# Per-seed metrics summarised over the seeds (median, IQM, bootstrap interval) in ``seeds.<key>``: the linear
+# training metrics and, with gate selection, the gate quantities of each seed's exported checkpoint.
+SEED_GATE_PREFIXES = ("wrbm_reduction_pct_", "gain_margin_db_", "phase_margin_deg_", "calm_air_flap_std_deg_nonlinear",
+                      "one_minus_cos_attenuation_db_max", "rate_limit_wrbm_increase_pct",
+                      "sequential_max_switch_overshoot_pct", "chirp_max_attenuation_db_",
+                      "chirp_max_amplification_db_")
+
+
+def _seed_keys(per_seed: list[dict], reference_hz: float) -> list[str]:
+    keys_ = [keys.wrbm_reduction(reference_hz), "chirp_max_attenuation_db", "rest_flap_offset_deg"]
+    for key in per_seed[0]:
+        gate_key = key.removeprefix("selected_")
+        if key.startswith("selected_") and gate_key.startswith(SEED_GATE_PREFIXES) and "frequency" not in gate_key:
+            keys_.append(key)
+    return keys_
 
 
 def policy_dir(cfg, actuator_set: str) -> Path:
@@ -73,8 +106,9 @@ def load_check_models(cfg, loaded: list) -> list:
 
 def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = PARAMS_FILE,
               check_models: list | None = None) -> dict:
-    """Train, export, evaluate, plot and track one policy; returns the metrics written. ``check_models``
-    (default :func:`load_check_models`): the models the policy selection checks stability on."""
+    """Train ``train.seeds.count`` seeds, export the policy of the seed chosen by ``train.seeds.export``,
+    evaluate, plot and track; returns the metrics written (plus ``train_wall_s``). ``check_models`` (default
+    :func:`load_check_models`): the models the policy selection checks on."""
     from omegaconf import OmegaConf
     from stable_baselines3.common.logger import Logger
 
@@ -86,50 +120,115 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
     # Validate everything before the (long) training starts.
     task_from_config(cfg, models[0].dt, actuator_set)
     schedule_from_config(cfg.train)
+    selection = selection_from_config(cfg)
+    seed_settings = SeedSettings.from_config(cfg.train.get("seeds"))
+    seeds = [int(cfg.seed) + i for i in range(seed_settings.count)]
+    reference_hz = reference_frequency(models[0], cfg.gust.reference_frequency_hz,
+                                       cfg.gust.reference_frequency_resolution_hz)
+    if seed_settings.rank_metric is None:   # the linear training reduction at the wing's reference frequency
+        seed_settings = dataclasses.replace(seed_settings, rank_metric=keys.wrbm_reduction(reference_hz))
+    if check_models is None:
+        check_models = load_check_models(cfg, models)
+    gate_plant = None
+    if selection.mode == "gates":
+        from pipeline.sim.implementation import verification_plant
+
+        gate_plant = verification_plant(cfg, identified_actuators_path(cfg))
+
+    def evaluate_seed(seed: int, run):
+        task = run.task
+        actor = numpy_actor_from_sb3(run.model, task.observation_scale, task.max_deflection,
+                                     task.observation_names, task.command_names, task.dt)
+        seed_metrics, harmonic, chirp = training_metrics(models[0], actor, cfg.gust, reference_hz)
+        seed_metrics.update(seed=seed, **{k: v for k, v in run.selection.items() if v is not None})
+        return (run, actor, harmonic, chirp), seed_metrics
+
+    def train_one(seed: int):
+        run = train_policy(OmegaConf.merge(cfg, {"seed": seed}), models, actuator_set,
+                           log_metrics=tracking.mlflow.log_metrics,
+                           sb3_logger=Logger(folder=None, output_formats=[tracking.MLflowOutputFormat()]),
+                           check_models=check_models, identified_path=identified_actuators_path(cfg),
+                           gate_plant=gate_plant)
+        _log_selection(tracking.mlflow, run.selection)
+        return evaluate_seed(seed, run)
 
     metrics_file = REPO_ROOT / cfg.paths.metrics / f"train_{actuator_set}.json"
+    name = (actuator_set,) if len(seeds) > 1 else (actuator_set, f"seed{seeds[0]}")
     with Stage(f"train@{actuator_set}", dirs=[policy_dir(cfg, actuator_set),
                                             REPO_ROOT / cfg.paths.plots / "train" / actuator_set],
                files=[metrics_file], timings_dir=REPO_ROOT / cfg.paths.metrics / "timings") as stage, \
-            tracking.stage_run(cfg, "train", (actuator_set, f"seed{int(cfg.seed)}"), actuator_set=actuator_set) as mlrun:
+            tracking.stage_run(cfg, "train", name, actuator_set=actuator_set) as mlrun:
         out_dir = stage.out(policy_dir(cfg, actuator_set))
         plot_dir = stage.out(REPO_ROOT / cfg.paths.plots / "train" / actuator_set)
         tracking.log_config(OmegaConf.to_container(cfg, resolve=True))
-        if check_models is None:
-            check_models = load_check_models(cfg, models)
-        run = train_policy(cfg, models, actuator_set, log_metrics=tracking.mlflow.log_metrics,
-                           sb3_logger=Logger(folder=None, output_formats=[tracking.MLflowOutputFormat()]),
-                           check_models=check_models, identified_path=identified_actuators_path(cfg))
-        task = run.task
+        runs, per_seed = [], []
+        if len(seeds) == 1:
+            result, seed_metrics = train_one(seeds[0])
+            runs.append(result), per_seed.append(seed_metrics)
+        elif check_backend(cfg.train) == "fast":
+            # one ensemble for all seeds; each seed's curves go to its own child run (by id: the runs are not
+            # active while the ensemble trains)
+            child_ids = []
+            for seed in seeds:
+                with tracking.stage_run(cfg, "train", (actuator_set, f"seed{seed}"), actuator_set=actuator_set,
+                                        tags={"seed": str(seed)}) as child:
+                    child_ids.append(child.info.run_id)
+            trained = train_policies(cfg, models, actuator_set, seeds,
+                                     [functools.partial(_log_to_run, rid) for rid in child_ids],
+                                     check_models=check_models, identified_path=identified_actuators_path(cfg),
+                                     gate_plant=gate_plant)
+            for seed, rid, run in zip(seeds, child_ids, trained):
+                result, seed_metrics = evaluate_seed(seed, run)
+                tracking.mlflow.log_metrics(_numeric(seed_metrics), run_id=rid)
+                _log_selection(tracking.mlflow.MlflowClient(), run.selection, run_id=rid)
+                runs.append(result), per_seed.append(seed_metrics)
+        else:
+            for seed in seeds:   # one child run per seed, trained one after the other
+                with tracking.stage_run(cfg, "train", (actuator_set, f"seed{seed}"), actuator_set=actuator_set,
+                                        tags={"seed": str(seed)}):
+                    result, seed_metrics = train_one(seed)
+                    tracking.mlflow.log_metrics(_numeric(seed_metrics))
+                runs.append(result), per_seed.append(seed_metrics)
+        walls = [r[0].train_wall_s for r in runs]
+        # an ensemble trains all seeds in one go: each seed reports the wall time of the whole ensemble
+        train_wall = walls[0] if getattr(runs[0][0], "ensemble_size", 1) > 1 else sum(walls)
+        stage.record(train_wall_s=round(train_wall, 3),
+                     **{f"train_wall_s_seed{sd}": round(w, 3) for sd, w in zip(seeds, walls) if len(seeds) > 1})
 
-        numpy_actor = numpy_actor_from_sb3(run.model, task.observation_scale, task.max_deflection,
-                                           task.observation_names, task.command_names, task.dt)
+        index, reason = exported_seed(per_seed, seed_settings)
+        run, numpy_actor, harmonic, chirp = runs[index]
+        log.info("exporting seed %d of %s (%s)", seeds[index], actuator_set, reason)
         numpy_actor.save(out_dir / "actor_numpy.npz")
         save_onnx(numpy_actor, out_dir / "actor.onnx")
         c_files = save_c(numpy_actor, out_dir / "c", c_export_name(actuator_set))
         save_sb3_model(run.model, out_dir / "sac_model.zip")
         write_json(out_dir / "training_history.json", {
-            "episodes": run.history,
-            "checkpoints": [{k: v for k, v in c.items() if np.isscalar(v)} for c in run.checkpoints]})
+            "seeds": seeds, "exported_seed": seeds[index], "episodes": run.history,
+            "checkpoints": [_checkpoint_record(c) for c in run.checkpoints],
+            "per_seed": [{"seed": sd, "metrics": m, "checkpoints": [_checkpoint_record(c) for c in r[0].checkpoints]}
+                         for sd, m, r in zip(seeds, per_seed, runs)]})
 
-        log.info("exported %s; evaluating it on the training model (harmonic gust, chirp)", actuator_set)
-        reference_hz = reference_frequency(models[0], cfg.gust.reference_frequency_hz,
-                                           cfg.gust.reference_frequency_resolution_hz)
-        metrics, harmonic, chirp = training_metrics(models[0], numpy_actor, cfg.gust, reference_hz)
-        metrics.update(actuator_set=actuator_set, env_steps=run.env_steps,
-                       gradient_updates=run.gradient_updates, episodes=run.episodes,
-                       complete_episodes=len(run.history), n_envs=schedule_from_config(cfg.train).n_envs,
-                       **{k: v for k, v in run.selection.items() if v is not None})
+        metrics = dict(per_seed[index])
+        metrics.update(actuator_set=actuator_set, env_steps=run.env_steps, gradient_updates=run.gradient_updates,
+                       episodes=run.episodes, complete_episodes=len(run.history),
+                       n_envs=schedule_from_config(cfg.train).n_envs)
+        metrics["seeds"] = {"count": len(seeds), "exported_seed": seeds[index], "export_rule": seed_settings.export,
+                            "export_reason": reason,
+                            "passing_gates": sum(m.get("selected_passes_gates") is True for m in per_seed),
+                            **seeds_summary(per_seed, _seed_keys(per_seed, reference_hz), seed_settings)}
         write_json(stage.out(metrics_file), metrics)
-        stage.record(train_wall_s=round(run.train_wall_s, 3))
 
         title = f"SAC GLA, {actuator_set}"
         figures = [plot_training_statistics(run.history, plot_dir / "training_statistics.png", title),
                    plot_state_trajectories(run.checkpoints, plot_dir / "state_trajectories.png", title),
                    plot_attenuation(chirp, harmonic, plot_dir / "wrbm_attenuation.png", title)]
 
-        tracking.mlflow.log_metrics({k: float(v) for k, v in metrics.items() if isinstance(v, (int, float))})
-        tracking.mlflow.log_metric("train_wall_s", float(run.train_wall_s))
+        _log_selection(tracking.mlflow, run.selection)
+        tracking.mlflow.set_tags({"exported_seed": str(seeds[index]), "seed_export_reason": reason})
+        tracking.mlflow.log_metrics(_numeric(metrics))
+        tracking.mlflow.log_metrics({f"seeds.{k}.{stat}": float(v) for k, block in metrics["seeds"].items()
+                                     if isinstance(block, dict) for stat, v in block.items() if np.isfinite(v)})
+        tracking.mlflow.log_metric("train_wall_s", float(train_wall))
         for path in [out_dir / "sac_model.zip", out_dir / "actor.onnx", out_dir / "actor_numpy.npz"]:
             tracking.mlflow.log_artifact(str(path), artifact_path="policy")
         for path in c_files:
@@ -142,7 +241,41 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
             tracking.mlflow.log_artifact(str(path), artifact_path="figures")
         if params_file is not None and Path(params_file).exists():
             tracking.mlflow.log_artifact(str(params_file), artifact_path="config")
-    return {**metrics, "train_wall_s": run.train_wall_s}
+    return {**metrics, "train_wall_s": train_wall}
+
+
+def _numeric(metrics: dict) -> dict:
+    return {k: float(v) for k, v in metrics.items()
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)}
+
+
+def _checkpoint_record(checkpoint: dict) -> dict:
+    """The JSON-able part of a checkpoint: its scalars and the list of gates it missed."""
+    record = {k: v for k, v in checkpoint.items() if np.isscalar(v)}
+    if "gates_missed" in checkpoint:
+        record["gates_missed"] = list(checkpoint["gates_missed"])
+    return record
+
+
+def _log_selection(mlflow, selection: dict, run_id: str | None = None) -> None:
+    """Why this policy: the selection rule, its reason and the gates missed, as tags of the active run (or,
+    with ``mlflow`` an ``MlflowClient``, of run ``run_id``)."""
+    tags = {"policy_selection": str(selection.get("policy_selection"))}
+    if "selection_reason" in selection:
+        tags["selection_reason"] = selection["selection_reason"]
+        tags["selected_gates_missed"] = "; ".join(selection.get("selected_gates_missed", [])) or "none"
+    if run_id is None:
+        mlflow.set_tags(tags)
+    else:
+        for key, value in tags.items():
+            mlflow.set_tag(run_id, key, value)
+
+
+def _log_to_run(run_id: str, metrics: dict, step: int | None = None) -> None:
+    """``log_metrics`` of one seed of an ensemble: to that seed's child run."""
+    import mlflow
+
+    mlflow.log_metrics(metrics, step=step, run_id=run_id)
 
 
 def main(argv: list[str] | None = None) -> None:

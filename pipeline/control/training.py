@@ -24,13 +24,16 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.utils import update_learning_rate
+from omegaconf import OmegaConf
 from torch import nn
 
 from pipeline.control.env import GLAVecEnv, staggered_offsets, training_plant
 from pipeline.control.export import numpy_actor_from_sb3
 from pipeline.control.fast_sac import LoopSchedule, SACEnsemble, train_ensemble
+from pipeline.control.gates import Gates, gate_quantities
 from pipeline.control.policy import GLASACPolicy
 from pipeline.control.simulator import BatchedGLASimulator, EffectScatter, TrainingEffects
+from pipeline.control.smoothness import SmoothnessWeights, attach_to_sb3_actor
 from pipeline.control.task import GLATask, task_from_config
 from pipeline.io.ase_model import ASEModel
 from pipeline.io.errors import ConfigError
@@ -107,12 +110,15 @@ def build_agent(train_cfg, env: GLAVecEnv, schedule: Schedule, seed: int) -> GLA
     n_step = sac.get("n_step_returns", 1)
     if not isinstance(n_step, int) or n_step < 1:
         raise ConfigError("train.sac.n_step_returns", "n_step_returns", "an integer >= 1", repr(n_step))
-    return GLASAC(GLASACPolicy, env, learning_rate=float(sac.learning_rate), buffer_size=int(sac.buffer_size),
-                  learning_starts=int(sac.learning_starts), batch_size=int(sac.batch_size), tau=float(sac.tau),
-                  gamma=float(sac.gamma), train_freq=(schedule.train_freq_steps, "step"),
-                  gradient_steps=schedule.gradient_steps, ent_coef=ent_coef, policy_kwargs=policy_kwargs,
-                  n_steps=n_step, seed=seed, device="cpu", verbose=0,
-                  ent_coef_learning_rate=None if ent_rate is None else float(ent_rate))
+    smoothness = SmoothnessWeights.from_config(sac.get("smoothness"))
+    model = GLASAC(GLASACPolicy, env, learning_rate=float(sac.learning_rate), buffer_size=int(sac.buffer_size),
+                   learning_starts=int(sac.learning_starts), batch_size=int(sac.batch_size), tau=float(sac.tau),
+                   gamma=float(sac.gamma), train_freq=(schedule.train_freq_steps, "step"),
+                   gradient_steps=schedule.gradient_steps, ent_coef=ent_coef, policy_kwargs=policy_kwargs,
+                   n_steps=n_step, seed=seed, device="cpu", verbose=0,
+                   ent_coef_learning_rate=None if ent_rate is None else float(ent_rate))
+    attach_to_sb3_actor(model, smoothness)
+    return model
 
 
 def _flag(node, key: str, name: str, default: bool = False) -> bool:
@@ -260,11 +266,13 @@ class TrainingMonitor(BaseCallback):
 
 
 def chirp_checkpoint(ase_model: ASEModel, task: GLATask, check_models: list[ASEModel] | None = None,
-                     decimation: int = 10) -> Callable:
+                     decimation: int = 10, gate_fn: Callable | None = None) -> Callable:
     """A checkpoint function: deterministic policy on the training chirp, WRBM and acc_5a traces (decimated),
     the spectral radius of its linearised closed loop on the training model and the largest one over
     ``check_models`` (default: the training model only), and a copy of the actor's weights (key
-    ``actor_state``, for :func:`select_policy`)."""
+    ``actor_state``, for :func:`select_policy`). With ``gate_fn(actor) -> (quantities, missed)`` (see
+    :func:`gate_checkpoint_fn`) also the gate quantities (``gates``, a dict; flattened as ``gate_<key>``
+    scalars for MLflow) and the list of gates missed (``gates_missed``)."""
     check_models = [ase_model] if not check_models else list(check_models)
     from pipeline.sim.engine import simulate
 
@@ -275,12 +283,34 @@ def chirp_checkpoint(ase_model: ASEModel, task: GLATask, check_models: list[ASEM
         wrbm, acc = result.output("Mx")[0], result.output("acc_5a")[0]
         own = linearised_spectral_radius(ase_model, actor)
         others = [linearised_spectral_radius(m, actor) for m in check_models if m is not ase_model]
-        return {"checkpoint_wrbm_p2p": float(np.ptp(wrbm)), "checkpoint_acc_5a_p2p": float(np.ptp(acc)),
-                "checkpoint_spectral_radius": own, "checkpoint_spectral_radius_max": max([own] + others),
-                "time": result.time[::decimation], "wrbm": wrbm[::decimation], "acc_5a": acc[::decimation],
-                "actor_state": copy.deepcopy(model.actor.state_dict())}
+        out = {"checkpoint_wrbm_p2p": float(np.ptp(wrbm)), "checkpoint_acc_5a_p2p": float(np.ptp(acc)),
+               "checkpoint_spectral_radius": own, "checkpoint_spectral_radius_max": max([own] + others),
+               "time": result.time[::decimation], "wrbm": wrbm[::decimation], "acc_5a": acc[::decimation],
+               "actor_state": copy.deepcopy(model.actor.state_dict())}
+        if gate_fn is not None:
+            quantities, missed = gate_fn(actor)
+            out["gates"], out["gates_missed"] = quantities, missed
+            out["checkpoint_gates_missed"] = len(missed)
+            out.update({f"gate_{k}": v for k, v in quantities.items()})
+        return out
 
     return evaluate
+
+
+def gate_checkpoint_fn(cfg, models: list[ASEModel], plant, gates: Gates, set_name: str) -> Callable:
+    """``gate_fn(actor) -> (quantities, missed)`` for :func:`chirp_checkpoint`: the gate quantities of the actor on
+    the verification ``plant`` with ``models`` (all airspeeds; the nominal one ``cfg.flow.airspeed_ms`` must be
+    among them) and the gates it misses (:meth:`Gates.check`)."""
+    by_speed = {float(m.airspeed): m for m in models}
+    missing = [u for u in gates.airspeeds_ms + (float(cfg.flow.airspeed_ms),) if u not in by_speed]
+    if missing:
+        raise ConfigError("train.selection.gates.airspeeds_ms", "airspeeds_ms",
+                          f"airspeeds with a model (have {sorted(by_speed)})", str(missing))
+    def gate_fn(actor):
+        quantities = gate_quantities(actor, by_speed, plant, cfg, set_name)
+        return quantities, gates.check(quantities)
+
+    return gate_fn
 
 
 # Finite-difference steps of the policy Jacobian at the origin for the policy selection. (The verify stage
@@ -301,7 +331,12 @@ def linearised_spectral_radius(ase_model: ASEModel, actor) -> float:
     return pole_summary(matrix, ase_model.dt).spectral_radius
 
 
-POLICY_SELECTIONS = ("final", "last_stable")
+POLICY_SELECTIONS = ("final", "last_stable", "gates")
+ON_NO_PASS = ("fail", "warn")
+
+
+class GatesNotPassed(RuntimeError):
+    """No checkpoint of a training passed the deployment gates (``train.selection.on_no_pass: fail``)."""
 
 
 def check_policy_selection(selection: str) -> str:
@@ -312,19 +347,56 @@ def check_policy_selection(selection: str) -> str:
     return selection
 
 
-def select_policy(run: "TrainingRun", selection: str) -> dict:
+@dataclass(frozen=True)
+class SelectionSettings:
+    """``train.policy_selection`` with, for ``gates``, the limits and what to do when no checkpoint passes."""
+
+    mode: str
+    gates: Gates | None = None
+    on_no_pass: str = "fail"
+
+
+def selection_from_config(cfg) -> SelectionSettings:
+    """Validate ``train.policy_selection`` and ``train.selection`` (gates, on_no_pass); airspeeds of the gates
+    default to ``flow.airspeeds_ms``."""
+    train = cfg.train
+    mode = check_policy_selection(str(train.get("policy_selection", "final")))
+    if mode != "gates":
+        return SelectionSettings(mode)
+    node = train.get("selection")
+    if node is None or node.get("gates") is None:
+        raise ConfigError("train.selection.gates", "gates", "the gate limits for policy_selection: gates", "none")
+    on_no_pass = node.get("on_no_pass", "fail")
+    if on_no_pass not in ON_NO_PASS:
+        raise ConfigError("train.selection.on_no_pass", "on_no_pass", f"one of {ON_NO_PASS}", repr(on_no_pass))
+    gates_node = dict(OmegaConf.to_container(node.gates, resolve=True))
+    if gates_node.get("airspeeds_ms") is None:
+        gates_node["airspeeds_ms"] = [float(v) for v in cfg.flow.airspeeds_ms]
+    return SelectionSettings(mode, Gates.from_config(gates_node), str(on_no_pass))
+
+
+def select_policy(run: "TrainingRun", selection: str | SelectionSettings, stream=None) -> dict:
     """Choose the policy to export and load its weights into ``run.model.actor``; returns what was chosen.
 
     ``final``: the actor at the end of training. ``last_stable``: the latest checkpoint whose linearised closed
     loop is stable (spectral radius < 1) on every check model (the verification airspeeds); without one, the
     latest that is stable on the training model; without that, the final actor. The reward hardly sees a loop
-    that is unstable only at a high-frequency mode, where the limit cycle is tiny (docs/training.md). The
-    critics and the rest of the SB3 state stay those at the end of training.
+    that is unstable only at a high-frequency mode, where the limit cycle is tiny (docs/training.md).
+    ``gates``: the latest checkpoint that passes every deployment gate (checkpoints carry ``gates_missed`` from
+    :func:`chirp_checkpoint`); when none does, :class:`GatesNotPassed` names the gates the checkpoints missed, or
+    with ``on_no_pass: warn`` a loud warning goes to ``stream`` (default: the stage's logger, shown also under
+    CI) and the checkpoint that misses the fewest gates
+    (the latest of those) is exported, flagged ``selected_passes_gates: false``. The critics and the rest of the
+    SB3 state stay those at the end of training.
     """
-    check_policy_selection(selection)
+    settings = selection if isinstance(selection, SelectionSettings) else SelectionSettings(
+        check_policy_selection(selection))
     checkpoints = run.checkpoints
     final = {"selected_checkpoint": len(checkpoints), "n_checkpoints": len(checkpoints),
              "selected_spectral_radius": checkpoints[-1]["checkpoint_spectral_radius"] if checkpoints else None}
+    if settings.mode == "gates":
+        return _select_by_gates(run, settings, stream)
+    selection = settings.mode
     if selection == "final" or not checkpoints:
         return {**final, "policy_selection": selection}
     robust = [i for i, c in enumerate(checkpoints)
@@ -340,6 +412,46 @@ def select_policy(run: "TrainingRun", selection: str) -> dict:
             "selected_spectral_radius_max": checkpoints[i].get("checkpoint_spectral_radius_max"),
             "selected_is_stable": True, "selected_is_stable_at_all_check_airspeeds": bool(robust),
             "selected_env_steps": checkpoints[i]["env_steps"]}
+
+
+def _select_by_gates(run: "TrainingRun", settings: SelectionSettings, stream) -> dict:
+    checkpoints = run.checkpoints
+    if not checkpoints or any("gates_missed" not in c for c in checkpoints):
+        raise ValueError("policy_selection 'gates' needs checkpoints evaluated with a gate function")
+    base = {"policy_selection": "gates", "n_checkpoints": len(checkpoints),
+            "gates_checked": settings.gates.active(),
+            "checkpoint_gates_missed": [len(c["gates_missed"]) for c in checkpoints]}
+    passing = [i for i, c in enumerate(checkpoints) if not c["gates_missed"]]
+    if passing:
+        i = passing[-1]
+        reason = f"latest of {len(checkpoints)} checkpoints passing all gates ({len(passing)} pass)"
+        passed = True
+    else:
+        fewest = min(len(c["gates_missed"]) for c in checkpoints)
+        i = max(j for j, c in enumerate(checkpoints) if len(c["gates_missed"]) == fewest)
+        missed = "; ".join(checkpoints[i]["gates_missed"])
+        message = (f"no checkpoint of {len(checkpoints)} passes the deployment gates (train.selection.gates); "
+                   f"the closest, checkpoint {i + 1}, misses {fewest}: {missed}")
+        if settings.on_no_pass == "fail":
+            raise GatesNotPassed(message + " (train.selection.on_no_pass: warn exports it with a warning)")
+        banner = "!" * 100
+        text = (f"{banner}\nWARNING: {message}\nexporting checkpoint {i + 1} anyway "
+                f"(train.selection.on_no_pass: warn)\n{banner}")
+        if stream is None:
+            from pipeline.progress import logger
+
+            logger("train").warning("%s", text)
+        else:
+            print(text, file=stream, flush=True)
+        reason = f"no checkpoint passes; fewest gates missed ({fewest}), latest of those (on_no_pass: warn)"
+        passed = False
+    c = checkpoints[i]
+    run.model.actor.load_state_dict(c["actor_state"])
+    return {**base, "selected_checkpoint": i + 1, "selected_env_steps": c["env_steps"],
+            "selected_passes_gates": passed, "selected_gates_missed": list(c["gates_missed"]),
+            "selection_reason": reason, "selected_spectral_radius": c["checkpoint_spectral_radius"],
+            "selected_spectral_radius_max": c.get("checkpoint_spectral_radius_max"),
+            **{f"selected_{k}": v for k, v in c["gates"].items()}}
 
 
 TRAINING_ACTUATORS = ("linear", "identified", "table1")
@@ -424,21 +536,26 @@ def check_backend(train_cfg) -> str:
 
 def train_policy(cfg, models: list[ASEModel], actuator_set: str | None = None,
                  log_metrics: Callable | None = None, sb3_logger=None, stream=None,
-                 check_models: list[ASEModel] | None = None, identified_path=None) -> TrainingRun:
+                 check_models: list[ASEModel] | None = None, identified_path=None,
+                 gate_plant=None) -> TrainingRun:
     """Validate the configuration, then train one policy on ``models[0]`` (all of them with airspeed randomisation).
 
     ``log_metrics(dict, step)`` receives the per-episode and checkpoint metrics (e.g. ``mlflow.log_metrics``);
     ``sb3_logger`` (an SB3 ``Logger``) receives SB3's own losses and entropy coefficient. ``train.backend``
     selects the learner: ``sb3`` (SB3's SAC) or ``fast`` (:mod:`pipeline.control.fast_sac`, the same SAC).
+    ``check_models``: the models at the verification airspeeds (selection checks). ``gate_plant``: the
+    verification plant of the gates (``train.policy_selection: gates``; default: the verify stage's plant from
+    ``cfg``, identified actuators read from ``<paths.actuators>/<verify.identified_file>`` relative to the
+    working directory).
     """
     return train_policies(cfg, models, actuator_set, [int(cfg.seed)], [log_metrics], [sb3_logger], stream,
-                          check_models, identified_path)[0]
+                          check_models, identified_path, gate_plant)[0]
 
 
 def train_policies(cfg, models: list[ASEModel], actuator_set: str | None, seeds: list[int],
                    log_metrics: list[Callable | None] | None = None, sb3_loggers: list | None = None,
                    stream=None, check_models: list[ASEModel] | None = None,
-                   identified_path=None) -> list[TrainingRun]:
+                   identified_path=None, gate_plant=None) -> list[TrainingRun]:
     """One policy per seed of ``seeds`` (same configuration otherwise), as :func:`train_policy`.
 
     With ``train.backend: fast`` the K seeds train together as one vectorised ensemble (one batched update
@@ -458,7 +575,7 @@ def train_policies(cfg, models: list[ASEModel], actuator_set: str | None, seeds:
     # Small batched matrix products: BLAS threads only add synchronisation on a shared 2-core machine.
     blas_limit = threadpoolctl.threadpool_limits(1)
     try:
-        setup = _TrainingSetup.from_config(cfg, models, actuator_set, check_models, identified_path)
+        setup = _TrainingSetup.from_config(cfg, models, actuator_set, check_models, identified_path, gate_plant)
         if setup.backend == "fast":
             return _train_fast(setup, seeds, log_metrics, sb3_loggers, stream)
         return [_train_sb3(setup, seed, log, logger, stream)
@@ -474,25 +591,42 @@ class _TrainingSetup:
     train_cfg: object
     task: GLATask
     schedule: Schedule
-    selection: str
+    selection: SelectionSettings
     backend: str
     effects: TrainingEffects
     plants: list
     checkpoint_fn: Callable
 
     @classmethod
-    def from_config(cls, cfg, models, actuator_set, check_models, identified_path) -> "_TrainingSetup":
+    def from_config(cls, cfg, models, actuator_set, check_models, identified_path,
+                    gate_plant=None) -> "_TrainingSetup":
         train_cfg = cfg.train
         task = task_from_config(cfg, models[0].dt, actuator_set)
         schedule = schedule_from_config(train_cfg)
-        selection = check_policy_selection(str(train_cfg.get("policy_selection", "final")))
+        selection = selection_from_config(cfg)
         backend = check_backend(train_cfg)
+        if backend == "fast" and SmoothnessWeights.from_config(train_cfg.sac.get("smoothness")).active:
+            raise ConfigError("train.sac.smoothness", "temporal_weight/spatial_weight",
+                              "0 with train.backend: fast (the CAPS terms are in the sb3 backend only)",
+                              "a non-zero weight")
+        gate_fn = None
+        if selection.mode == "gates":
+            if gate_plant is None:
+                from pathlib import Path
+
+                from pipeline.sim.implementation import verification_plant
+
+                gate_plant = verification_plant(cfg, Path(cfg.paths.actuators) / str(cfg.verify.identified_file))
+            gate_models = list(check_models or []) + [
+                m for m in models if all(m.airspeed != c.airspeed for c in (check_models or []))]
+            gate_fn = gate_checkpoint_fn(cfg, gate_models, gate_plant, selection.gates,
+                                         train_cfg.actuator_set if actuator_set is None else actuator_set)
         robust = train_cfg.robust
         effects = training_effects(cfg, task, identified_path)
         plant_models = models if robust.randomise_airspeed else models[:1]
         plants = [training_plant(m, task) for m in plant_models]
         return cls(train_cfg, task, schedule, selection, backend, effects, plants,
-                   chirp_checkpoint(models[0], task, check_models))
+                   chirp_checkpoint(models[0], task, check_models, gate_fn=gate_fn))
 
     def vec_env(self, seed: int) -> GLAVecEnv:
         return GLAVecEnv(self.plants, self.task, self.schedule.n_envs, stagger=self.schedule.stagger_starts,
@@ -520,7 +654,7 @@ def _train_sb3(setup: _TrainingSetup, seed: int, log_metrics, sb3_logger, stream
     run.env_steps = int(model.num_timesteps)
     run.gradient_updates = int(model._n_updates)
     run.episodes = run.env_steps / setup.task.n_steps
-    run.selection = select_policy(run, setup.selection)
+    run.selection = select_policy(run, setup.selection, stream)
     return run
 
 
@@ -561,7 +695,7 @@ def _train_fast(setup: _TrainingSetup, seeds: list[int], log_metrics, sb3_logger
         agent.num_timesteps = steps
         run.train_wall_s, run.ensemble_size = wall, K
         run.env_steps, run.gradient_updates, run.episodes = steps, learner.n_updates, steps / task.n_steps
-        run.selection = select_policy(run, setup.selection)
+        run.selection = select_policy(run, setup.selection, stream)
     return runs
 
 

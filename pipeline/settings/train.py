@@ -10,7 +10,7 @@ from pipeline.settings.actuators import FLAPS
 from pipeline.settings.fields import flag, non_negative, positive, value
 
 SENSOR_OUTPUTS = tuple(f"acc_{station}{side}" for station in range(1, 6) for side in "ab")
-POLICY_SELECTIONS = ("final", "last_stable")
+POLICY_SELECTIONS = ("final", "last_stable", "gates")
 
 
 @dataclass
@@ -25,6 +25,17 @@ class RewardConfig:
     w_acceleration: float = non_negative()
     w_integrated_acceleration: float = non_negative()
     w_flap_total: float = non_negative("divided by the number of active flaps (Eq. 22)")
+    w_flap_rate_total: float = non_negative("[1/(deg/s)^2] squared measured flap rate, divided by n_a (0: Eq. 22)")
+
+
+@dataclass
+class SmoothnessConfig:
+    """CAPS terms on the actor loss (pipeline/control/smoothness.py)."""
+
+    temporal_weight: float = non_negative("||mu(o_t) - mu(o_t+1)||, actions in [-1, 1]")
+    spatial_weight: float = non_negative("||mu(o) - mu(o + spatial_std n)||")
+    spatial_std: float = positive("normalised observation units (0.1 = 1 m/s^2)")
+    squared: Any = flag(False, "squared distances instead of the norms")
 
 
 @dataclass
@@ -46,6 +57,7 @@ class SACConfig:
     odd_actor: Any = flag(False)
     critic: List[int] = positive(nonempty=True)
     n_critics: int = positive()
+    smoothness: SmoothnessConfig = field(default_factory=SmoothnessConfig)
 
     def check(self, path: str) -> None:
         c = self.ent_coef
@@ -110,6 +122,38 @@ class RobustConfig:
 
 
 @dataclass
+class SeedsConfig:
+    """Several seeds per policy and the rule that picks the exported one (pipeline/control/seeds.py)."""
+
+    count: int = positive("trainings with seeds seed, seed + 1, ...")
+    export: str = value(choices=("median", "first"))
+    rank_metric: Optional[str] = value(default=None, doc="per-seed metric of the median rule; null: linear reduction")
+    confidence: float = value(gt=0, lt=1, doc="level of the bootstrap interval")
+    resamples: int = value(ge=100, doc="bootstrap resamples")
+
+
+@dataclass
+class GatesConfig:
+    """Deployment gates (pipeline/control/gates.py); every limit may be null (not gated)."""
+
+    airspeeds_ms: Optional[List[float]] = positive("[m/s]; null: flow.airspeeds_ms")
+    gain_margin_db_min: Optional[float] = value(default=None, doc="[dB] at every airspeed")
+    phase_margin_deg_min: Optional[float] = value(default=None, doc="[deg] at every airspeed")
+    amplification_db_max: Optional[float] = value(default=None, doc="[dB] gated chirp amplification")
+    calm_air_flap_std_deg_max: Optional[float] = value(default=None, doc="[deg] calm air with sensor noise")
+    one_minus_cos_attenuation_db_max: Optional[float] = value(default=None, doc="[dB] every 1-cos gust")
+    reduction_pct_1gen_min: Optional[float] = value(default=None, doc="[%] harmonic, reference frequency")
+    rate_limit_increase_pct_min: Optional[float] = value(default=None, doc="[%] P3")
+    switch_overshoot_pct_max: Optional[float] = value(default=None, doc="[%] P4, off -> policy -> off")
+
+
+@dataclass
+class SelectionConfig:
+    on_no_pass: str = value(choices=("fail", "warn"))
+    gates: GatesConfig = field(default_factory=GatesConfig)
+
+
+@dataclass
 class TrainConfig:
     actuator_set: str = value(doc="key of actuator_sets that a plain run trains")
     actuator_sets: Dict[str, List[str]] = value(nonempty=True)
@@ -128,6 +172,8 @@ class TrainConfig:
     mlflow_artifacts: str = value()
     checkpoints: int = non_negative("deterministic chirp evaluations during training (0: none)")
     policy_selection: str = value(choices=POLICY_SELECTIONS)
+    seeds: SeedsConfig = field(default_factory=SeedsConfig)
+    selection: SelectionConfig = field(default_factory=SelectionConfig)
 
     def check(self, path: str) -> None:
         if self.actuator_set not in self.actuator_sets:
