@@ -75,3 +75,87 @@ def test_best_baseline_is_the_stable_one_with_the_largest_reduction():
     name, sac, base = sac_against_baseline(controllers)
     assert name == "static_flap4" and len(sac) == len(base) == 8
     assert best_baseline(controllers, "flaps234") is None
+
+
+class _Recording(dict):
+    """A metrics mapping that records every key looked up."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.read = set()
+
+    def get(self, key, default=None):
+        self.read.add(key)
+        return super().get(key, default)
+
+    def __getitem__(self, key):
+        self.read.add(key)
+        return super().__getitem__(key)
+
+
+PLAIN_NAMES = {"rate_limit_wrbm_increase_pct", "rate_limit_wrbm_p2p_after_nm", "rate_limit_wrbm_p2p_open_nm",
+               "sequential_max_switch_overshoot_pct"}
+"""Keys without a frequency, airspeed or actuator set in them (one spelling, written once by the stage)."""
+
+
+def _built_keys(reference_hz, airspeeds_ms, sets):
+    """Every key the findings may read, as :mod:`pipeline.io.metric_keys` builds it for this run."""
+    from pipeline.io import metric_keys as keys
+
+    out = {keys.wrbm_reduction(reference_hz, g, source=s) for g in (1, 2) for s in (None, "exp", "tunnel")}
+    for name in ("chirp_max_attenuation_db", "chirp_max_amplification_db", "gain_margin_db", "phase_margin_deg"):
+        out |= {keys.per_airspeed(name, u) for u in airspeeds_ms}
+    out |= {keys.per_actuator_set("max_amplification_db", s) for s in sets}
+    out |= {keys.calm_air("flap_std_deg", "nonlinear", None if i == 0 else s) for i, s in enumerate(sets)}
+    return out
+
+
+def _good_run_for(reference_hz, airspeeds_ms, sets) -> dict:
+    """:func:`good_run` with its keys built by metric_keys for another reference frequency and airspeeds."""
+    from pipeline.io import metric_keys as keys
+
+    m = {"one_minus_cos_attenuation_db.H0.5m": -6.0, "one_minus_cos_attenuation_db.H2.5m": -1.0,
+         keys.wrbm_reduction(reference_hz, 1): 70.0, keys.wrbm_reduction(reference_hz, 2): 55.0,
+         "rate_limit_wrbm_increase_pct": 40.0, "rate_limit_wrbm_p2p_after_nm": 70.0,
+         "rate_limit_wrbm_p2p_open_nm": 167.0, "sequential_max_switch_overshoot_pct": 4.0,
+         keys.per_airspeed("chirp_max_attenuation_db", airspeeds_ms[0]): 18.5}
+    for u in airspeeds_ms:
+        m.update({keys.per_airspeed("chirp_max_amplification_db", u): 3.0,
+                  keys.per_airspeed("gain_margin_db", u): 8.0, keys.per_airspeed("phase_margin_deg", u): 50.0})
+    for i, (s, amp) in enumerate(zip(sets, (6.0, 5.0, 2.0, 1.0))):
+        m[keys.per_actuator_set("max_amplification_db", s)] = amp
+        m[keys.calm_air("flap_std_deg", "nonlinear", None if i == 0 else s)] = 0.2
+    return m
+
+
+@pytest.mark.parametrize("reference_hz, airspeeds_ms", [(8.6, (30.0, 40.0, 50.0)), (7.9, (120.0, 137.5))])
+def test_every_key_the_findings_read_is_one_metric_keys_builds(reference_hz, airspeeds_ms):
+    """The demonstrator's 8.6 Hz and the Goland wing's 7.9 Hz: the findings read only keys that
+    pipeline.io.metric_keys builds (as the stages write them), and with them every row agrees."""
+    from pipeline.report.findings import sac_against_baseline
+
+    sets = ("flap4", "flaps34", "flaps234", "flaps1234")
+    verify = _Recording(_good_run_for(reference_hz, airspeeds_ms, sets))
+    from pipeline.io import metric_keys as keys
+    compare = _Recording({keys.wrbm_reduction(reference_hz, 1, source="exp"): 66.0,
+                          keys.wrbm_reduction(reference_hz, 2, source="exp"): 52.0})
+    where = dict(reference_hz=reference_hz, airspeeds_ms=airspeeds_ms, nominal_airspeed_ms=airspeeds_ms[0])
+    rows = check_findings(verify, compare, sets=sets, **where)
+    assert all(r.agrees is True for r in rows), [(r.key, r.this_run) for r in rows if not r.agrees]
+    built = _built_keys(reference_hz, airspeeds_ms, sets)
+    # found by iterating over the metrics, not built: the 1-cos block's gust lengths, a key's seed statistics
+    nested = {k for k in verify.read if k.startswith(("one_minus_cos_attenuation_db.", "seeds."))}
+    assert verify.read - nested <= built | PLAIN_NAMES, sorted(verify.read - nested - built - PLAIN_NAMES)
+    assert compare.read <= built
+    if reference_hz != 8.6:
+        assert not any("8p6hz" in k for k in verify.read | compare.read)
+
+    # the controllers' comparison reads the same grammar (tunnel_ keys and the nominal set's calm air)
+    entry = _Recording({**_good_run_for(reference_hz, airspeeds_ms, ("flap4",)), "family": "sac",
+                        "actuator_set": "flap4", keys.wrbm_reduction(reference_hz, 1, source="tunnel"): 66.0,
+                        keys.wrbm_reduction(reference_hz, 2, source="tunnel"): 52.0})
+    baseline = {**entry, "family": "static", "closed_loop_stable_all_airspeeds": True}
+    name, sac, base = sac_against_baseline({"flap4": entry, "static_flap4": baseline}, "flap4", **where)
+    assert name == "static_flap4"
+    assert {r.key: r.agrees for r in sac}["P2"] is True and {r.key: r.agrees for r in base}["margins"] is True
+    assert entry.read <= built | PLAIN_NAMES | {"family", "actuator_set", "closed_loop_stable_all_airspeeds"}

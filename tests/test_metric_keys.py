@@ -37,6 +37,13 @@ def test_the_keys_people_script_against_keep_their_names():
     assert keys.wrbm_p2p("open", f, 1) == "wrbm_p2p_open_nm_8p6hz_1gen"
     assert keys.wrbm_p2p("closed", f, 2) == "wrbm_p2p_closed_nm_8p6hz_2gen"
     assert keys.flap_wrbm_authority(f) == "flap_wrbm_authority_8p6hz"
+    assert keys.per_actuator_set("max_amplification_db", "flaps34") == "set_flaps34_max_amplification_db"
+    assert keys.calm_air("flap_std_deg", "nonlinear") == "calm_air_flap_std_deg_nonlinear"
+    assert keys.calm_air("flap_mean_deg", "linear", "flaps234") == "calm_air_flap_mean_deg_linear_flaps234"
+    with pytest.raises(ValueError):
+        keys.calm_air("flap_std_deg", "measured")
+    with pytest.raises(ValueError):
+        keys.per_actuator_set("max_amplification_db", "flaps.34")
     with pytest.raises(ValueError):
         keys.wrbm_p2p("shut", f)
     with pytest.raises(ValueError):

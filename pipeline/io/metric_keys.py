@@ -6,6 +6,8 @@ stage and the report configuration build them here. The grammar::
     [<source>_]wrbm_p2p_<loop>_nm_<frequency tag>[_<g>gen][_linear_plant]      peak-to-peak WRBM [N m]
     [<source>_]wrbm_reduction_pct_<frequency tag>[_<g>gen][_linear_plant]      1 - closed / open [%]
     <name>_<airspeed tag>                                                      a value per airspeed
+    set_<actuator set>_<name>                                                  a value per actuator set (chirp)
+    calm_air_<quantity>_<plant>[_<actuator set>]                               calm air, per plant and set
 
 - ``<frequency tag>``: :func:`frequency_tag`, e.g. ``8p6hz`` for 8.6 Hz (``.`` cannot appear in a DVC metric
   path, so it is spelled ``p``);
@@ -15,7 +17,8 @@ stage and the report configuration build them here. The grammar::
   wind-tunnel campaign, ``sim`` for the simulation of that campaign's test points (``compare``), ``tunnel`` for
   the virtual tunnel of the ``controllers`` stage;
 - ``_<g>gen``: one or two gust generators (the gust amplitude), absent where only one amplitude is run;
-- ``_linear_plant``: the linear training plant instead of the nonlinear verification plant.
+- ``_linear_plant``: the linear training plant instead of the nonlinear verification plant;
+- ``<plant>``: ``linear`` or ``nonlinear``; ``_<actuator set>`` is absent for the nominal set.
 
 The reference frequency in the keys is the wing's first bending frequency (``reference_frequency_hz`` of
 ``metrics/model.json``), so a wing with another first bending frequency gets other keys; 8.6 Hz for the built-in
@@ -61,6 +64,29 @@ def airspeed_tag(airspeed_ms: float) -> str:
 def per_airspeed(name: str, airspeed_ms: float) -> str:
     """``per_airspeed("gain_margin_db", 30) -> "gain_margin_db_30ms"``."""
     return f"{name}_{airspeed_tag(airspeed_ms)}"
+
+
+def per_actuator_set(name: str, actuator_set: str) -> str:
+    """``per_actuator_set("max_amplification_db", "flaps34") -> "set_flaps34_max_amplification_db"``."""
+    return f"set_{_name(actuator_set, 'actuator_set')}_{name}"
+
+
+PLANTS = ("linear", "nonlinear")
+
+
+def calm_air(quantity: str, plant: str, actuator_set: str | None = None) -> str:
+    """Key of a calm-air metric: ``calm_air("flap_std_deg", "nonlinear") -> "calm_air_flap_std_deg_nonlinear"``;
+    a policy other than the nominal one gets its set appended (``..._nonlinear_flaps34``)."""
+    if plant not in PLANTS:
+        raise ValueError(f"plant: expected one of {PLANTS}, found {plant!r}")
+    suffix = "" if actuator_set is None else f"_{_name(actuator_set, 'actuator_set')}"
+    return f"calm_air_{quantity}_{plant}{suffix}"
+
+
+def _name(value: str, what: str) -> str:
+    if not isinstance(value, str) or not value or re.search(r"[.\s]", value):
+        raise ValueError(f"{what}: expected a name without '.' or spaces (a DVC metric path), found {value!r}")
+    return value
 
 
 def _suffix(generators: int | None, linear_plant: bool) -> str:

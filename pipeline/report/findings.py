@@ -5,8 +5,9 @@ asks for are rules over the metrics of the ``verify`` and ``compare`` stages. Ea
 as a small pure function of a flat metrics mapping, so the report, its check and the tests read the same
 verdict. A row whose metrics are missing says so (``agrees = None``) instead of guessing.
 
-Keys are built with the reference-frequency tag of the wing in use (``ref``, e.g. ``"8p6hz"``) and the
-verification airspeed tags (``"30ms"``, ...), so another wing gets its own rows.
+Every key is built by :mod:`pipeline.io.metric_keys` (the stages write them with it) from the reference
+frequency of the wing in use (e.g. 8.6 Hz) and the verification airspeeds, so another wing gets its own rows and a
+change of the key grammar cannot leave this table reading keys nobody writes.
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence
+
+from pipeline.io import metric_keys as keys
 
 PHASE_MARGIN_MIN_DEG = 45.0
 GAIN_MARGIN_MIN_DB = 6.0
@@ -71,16 +74,18 @@ def _all(values: Sequence[float | None], test: Callable[[float], bool]) -> bool 
     return None if any(v is None for v in values) or not values else all(test(v) for v in values)
 
 
-def check_findings(verify: Mapping, compare: Mapping | None = None, ref: str = "8p6hz",
-                   airspeeds: Sequence[str] = ("30ms", "40ms", "50ms"), nominal_airspeed: str = "30ms",
+def check_findings(verify: Mapping, compare: Mapping | None = None, reference_hz: float = 8.6,
+                   airspeeds_ms: Sequence[float] = (30.0, 40.0, 50.0), nominal_airspeed_ms: float = 30.0,
                    sets: Sequence[str] = ("flap4", "flaps34", "flaps234", "flaps1234")) -> list[Finding]:
     """Every finding of the paper and every deployment check on the ``verify`` (and ``compare``) metrics.
 
-    ``verify``, ``compare``: flat metrics (see :func:`flatten`); ``ref``: the reference-frequency tag;
-    ``airspeeds``: the verification airspeed tags, ``nominal_airspeed`` the design one; ``sets``: the actuator
-    sets from one flap to four, in that order.
+    ``verify``, ``compare``: flat metrics (see :func:`flatten`); ``reference_hz``: the run's reference frequency
+    [Hz]; ``airspeeds_ms``: the verification airspeeds [m/s], ``nominal_airspeed_ms`` the design one; ``sets``:
+    the actuator sets from one flap to four, in that order (the first is the nominal one).
     """
     compare = compare or {}
+    airspeeds = [keys.airspeed_tag(u) for u in airspeeds_ms]   # as the rows print them
+    nominal_airspeed = keys.airspeed_tag(nominal_airspeed_ms)
     rows = []
     v = lambda key: _value(verify, key)  # noqa: E731
 
@@ -93,13 +98,13 @@ def check_findings(verify: Mapping, compare: Mapping | None = None, ref: str = "
                         ", ".join(f"{h} {_fmt(one_cos[h], ' dB')}" for h in lengths) or "missing", agrees))
 
     # P2: finite authority -- a lower relative reduction with two gust generators than with one
-    r1, r2 = v(f"wrbm_reduction_pct_{ref}_1gen"), v(f"wrbm_reduction_pct_{ref}_2gen")
-    e1, e2 = (_value(compare, f"exp_wrbm_reduction_pct_{ref}_{g}gen") for g in (1, 2))
+    r1, r2 = v(keys.wrbm_reduction(reference_hz, 1)), v(keys.wrbm_reduction(reference_hz, 2))
+    e1, e2 = (_value(compare, keys.wrbm_reduction(reference_hz, g, source="exp")) for g in (1, 2))
     sim_ok = None if None in (r1, r2) else r2 < r1 and r1 >= REDUCTION_MIN_PCT
     tunnel_ok = None if None in (e1, e2) else e2 < e1
     rows.append(Finding("P2", "harmonic gust at the reference frequency: the reduction drops from one to "
                         "two gust generators (finite flap authority)", "65 % -> 51 %",
-                        f"simulation {_with_interval(verify, f'wrbm_reduction_pct_{ref}_1gen', ' %')} -> "
+                        f"simulation {_with_interval(verify, keys.wrbm_reduction(reference_hz, 1), ' %')} -> "
                         f"{_fmt(r2, ' %')}; tunnel {_fmt(e1, ' %')} -> {_fmt(e2, ' %')}",
                         None if sim_ok is None else sim_ok and tunnel_ok is not False))
 
@@ -118,8 +123,8 @@ def check_findings(verify: Mapping, compare: Mapping | None = None, ref: str = "
                         None if over is None else over <= OVERSHOOT_MAX_PCT))
 
     # P5: attenuation at the design airspeed, no spill-over off design
-    att = v(f"chirp_max_attenuation_db_{nominal_airspeed}")
-    amps = [v(f"chirp_max_amplification_db_{u}") for u in airspeeds]
+    att = v(keys.per_airspeed("chirp_max_attenuation_db", nominal_airspeed_ms))
+    amps = [v(keys.per_airspeed("chirp_max_amplification_db", u)) for u in airspeeds_ms]
     rows.append(Finding("P5", "chirp at 30/40/50 m/s: strong attenuation at the design speed, no spill-over",
                         "18-19 dB at 30 m/s; ~7 dB spill-over at 50 m/s (12-13 Hz)",
                         f"{_fmt(att, ' dB')} at {nominal_airspeed}; amplification " +
@@ -128,7 +133,7 @@ def check_findings(verify: Mapping, compare: Mapping | None = None, ref: str = "
                         att >= ATTENUATION_MIN_DB and all(a <= AMPLIFICATION_MAX_DB for a in amps)))
 
     # P6: three and four flaps reduce the high-frequency amplification of one and two
-    amp_set = {s: v(f"set_{s}_max_amplification_db") for s in sets}
+    amp_set = {s: v(keys.per_actuator_set("max_amplification_db", s)) for s in sets}
     few, many = [amp_set[s] for s in sets[:2]], [amp_set[s] for s in sets[2:]]
     rows.append(Finding("P6", "actuator sets: three and four flaps lower the high-frequency amplification of one "
                         "and two", "3 and 4 flaps below 1 and 2",
@@ -136,8 +141,8 @@ def check_findings(verify: Mapping, compare: Mapping | None = None, ref: str = "
                         None if None in few + many or not few or not many else max(many) <= max(few)))
 
     # Deployment: margins of the linearised loop at every airspeed
-    gms = [v(f"gain_margin_db_{u}") for u in airspeeds]
-    pms = [v(f"phase_margin_deg_{u}") for u in airspeeds]
+    gms = [v(keys.per_airspeed("gain_margin_db", u)) for u in airspeeds_ms]
+    pms = [v(keys.per_airspeed("phase_margin_deg", u)) for u in airspeeds_ms]
     rows.append(Finding("margins", "linearised loop at every airspeed: GM >= 6 dB, PM >= 45 deg (MIL-F-9490D)",
                         "(deployed without retuning)",
                         "; ".join(f"{u} GM {_fmt(g, ' dB')} PM {_fmt(p, ' deg')}" for u, g, p in zip(airspeeds, gms, pms)),
@@ -145,7 +150,7 @@ def check_findings(verify: Mapping, compare: Mapping | None = None, ref: str = "
                         all(g >= GAIN_MARGIN_MIN_DB for g in gms) and all(p >= PHASE_MARGIN_MIN_DEG for p in pms)))
 
     # Deployment: calm air with sensor noise
-    stds = {s: v("calm_air_flap_std_deg_nonlinear" + ("" if i == 0 else f"_{s}")) for i, s in enumerate(sets)}
+    stds = {s: v(keys.calm_air("flap_std_deg", "nonlinear", None if i == 0 else s)) for i, s in enumerate(sets)}
     rows.append(Finding("calm air", "calm air with 1 m/s^2 accelerometer noise: flap std <= 0.5 deg, every set",
                         "small flap signals",
                         ", ".join(f"{s} {_fmt(x, ' deg', 2)}" for s, x in stds.items()),
@@ -159,7 +164,7 @@ def findings_summary(rows: Sequence[Finding]) -> dict:
             "findings_agree_count": sum(row.agrees is True for row in rows), "findings_count": len(rows)}
 
 
-def best_baseline(controllers: Mapping[str, Mapping], actuator_set: str, ref: str = "8p6hz") -> str | None:
+def best_baseline(controllers: Mapping[str, Mapping], actuator_set: str, reference_hz: float = 8.6) -> str | None:
     """The model-based controller of ``actuator_set`` with the largest nonlinear-plant WRBM reduction (one
     generator) among those stable at every airspeed; None when there is none. ``controllers``: the
     ``controllers`` stage's per-controller metrics (name -> metrics with ``family``, ``actuator_set``, ...)."""
@@ -167,23 +172,24 @@ def best_baseline(controllers: Mapping[str, Mapping], actuator_set: str, ref: st
     for name, entry in controllers.items():
         if entry.get("family") == "sac" or entry.get("actuator_set") != actuator_set:
             continue
-        value = _value(entry, f"wrbm_reduction_pct_{ref}_1gen")
+        value = _value(entry, keys.wrbm_reduction(reference_hz, 1))
         if entry.get("closed_loop_stable_all_airspeeds") and value is not None and value > best_value:
             best, best_value = name, value
     return best
 
 
-def sac_against_baseline(controllers: Mapping[str, Mapping], actuator_set: str = "flap4", ref: str = "8p6hz",
+def sac_against_baseline(controllers: Mapping[str, Mapping], actuator_set: str = "flap4", reference_hz: float = 8.6,
                          **kwargs) -> tuple[str | None, list[Finding], list[Finding]]:
     """The findings of the SAC policy of ``actuator_set`` and of the best baseline on the same scenarios and seeds
     (the ``controllers`` stage): ``(baseline name, SAC rows, baseline rows)``. Rows the stage does not measure for
     every controller (rate-limit cut, switching, actuator sets) come out as not measured for both."""
-    name = best_baseline(controllers, actuator_set, ref)
+    name = best_baseline(controllers, actuator_set, reference_hz)
 
     def rows(entry: Mapping) -> list[Finding]:
         flat = flatten(entry)
-        tunnel = {f"exp_wrbm_reduction_pct_{ref}_{g}gen": flat.get(f"tunnel_wrbm_reduction_pct_{ref}_{g}gen")
+        tunnel = {keys.wrbm_reduction(reference_hz, g, source="exp"):
+                  flat.get(keys.wrbm_reduction(reference_hz, g, source="tunnel"))
                   for g in (1, 2)}  # the stage's virtual-tunnel runs of every controller
-        return check_findings(flat, tunnel, ref=ref, sets=(actuator_set,), **kwargs)
+        return check_findings(flat, tunnel, reference_hz=reference_hz, sets=(actuator_set,), **kwargs)
 
     return name, rows(controllers.get(actuator_set, {})), rows(controllers[name]) if name else []

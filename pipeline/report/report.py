@@ -31,7 +31,7 @@ from pathlib import Path
 from pipeline.config import PARAMS_FILE, REPO_ROOT, load_settings
 from pipeline.io.atomic import write_json, write_text
 from pipeline.io.errors import InputError
-from pipeline.io.metric_keys import KeyContext, airspeed_tag, frequency_tag
+from pipeline.io.metric_keys import KeyContext
 from pipeline.settings import RootConfig
 from pipeline.io.stage import Stage, stage_main
 from pipeline.report import plot_data
@@ -102,15 +102,13 @@ def _build(cfg, root: Path, params_file: Path, dvc_yaml: Path | None, stage: Sta
                             {name.split("/", 1)[1]: payload for name, payload in metrics.items()
                              if name.startswith("timings/")}, f"{cfg.paths.metrics}/timings")
     tables = plot_tables(cfg, root)
-    ref = frequency_tag(context.reference_hz)
-    airspeeds = [airspeed_tag(u) for u in context.airspeeds_ms]
-    nominal = airspeed_tag(context.design_airspeed_ms)
+    where = dict(reference_hz=context.reference_hz, airspeeds_ms=context.airspeeds_ms,
+                 nominal_airspeed_ms=context.design_airspeed_ms)
     findings = check_findings(flatten(metrics.get("verify.json", {})), flatten(metrics.get("compare.json", {})),
-                              ref=ref, airspeeds=airspeeds, nominal_airspeed=nominal,
-                              sets=[str(s) for s in cfg.verify.actuator_sets])
+                              sets=[str(s) for s in cfg.verify.actuator_sets], **where)
     controllers = metrics.get("controllers.json", {}).get("controllers")
-    comparison = sac_against_baseline(controllers, str(cfg.verify.nominal_set), ref=ref, airspeeds=airspeeds,
-                                      nominal_airspeed=nominal) if controllers else None
+    comparison = (sac_against_baseline(controllers, str(cfg.verify.nominal_set), **where)
+                  if controllers else None)
     content = ReportContent(title=str(rc.title), created=datetime.now(timezone.utc).isoformat(timespec="seconds"),
                             sections=sections, headline=headline, timings=timings,
                             params_yaml=Path(params_file).read_text(), environment=run_environment(root),

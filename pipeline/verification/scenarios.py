@@ -247,9 +247,8 @@ def actuator_set_comparison(s: Scenario):
     metrics = {}
     for name, sp in zip(sets, spectra):
         ext = sp.extremes(min_coherence=s.min_coherence)
-        metrics[f"set_{name}_max_attenuation_db"] = ext["max_attenuation_db"]
-        metrics[f"set_{name}_max_amplification_db"] = ext["max_amplification_db"]
-        metrics[f"set_{name}_max_amplification_raw_db"] = ext["max_amplification_raw_db"]
+        for key in ("max_attenuation_db", "max_amplification_db", "max_amplification_raw_db"):
+            metrics[keys.per_actuator_set(key, name)] = ext[key]
     return ds, metrics
 
 
@@ -552,10 +551,10 @@ def _calm_air(s: Scenario, duration_s: float):
         mean.append(flaps.mean(axis=-1)), spread.append(flaps.std(axis=-1))
         for i, name in enumerate(sets):
             worst = int(np.argmax(np.abs(flaps[i]).max(axis=-1)))
-            suffix = label if name == s.nominal_set else f"{label}_{name}"
-            metrics[f"calm_air_flap_mean_deg_{suffix}"] = float(np.degrees(flaps[i, worst].mean()))
-            metrics[f"calm_air_flap_std_deg_{suffix}"] = float(np.degrees(flaps[i, worst].std()))
-            metrics[f"calm_air_wrbm_mean_nm_{suffix}"] = float(r.output(WRBM)[i, half].mean())
+            other = None if name == s.nominal_set else name
+            metrics[keys.calm_air("flap_mean_deg", label, other)] = float(np.degrees(flaps[i, worst].mean()))
+            metrics[keys.calm_air("flap_std_deg", label, other)] = float(np.degrees(flaps[i, worst].std()))
+            metrics[keys.calm_air("wrbm_mean_nm", label, other)] = float(r.output(WRBM)[i, half].mean())
     dims = ("plant", "actuator_set", "flap")
     data = {"calm_air_flap_mean": _var(dims, np.stack(mean), "rad",
                                        "mean flap deflection in calm air, second half of the record"),
