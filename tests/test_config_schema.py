@@ -105,6 +105,40 @@ def test_stages_get_typed_settings():
         cfg.train.sac.learning_rat   # a typo in code is an error, not None
 
 
+@pytest.mark.parametrize("override,key,words", [
+    ("train.observation.acceleration_scale_ms2=0", "train.observation.acceleration_scale_ms2", "> 0"),
+    ("train.actuator_sets.flap4=[flap5]", "train.actuator_sets.flap4", "distinct flaps"),
+    ("train.observation.sensors=[acc_9z]", "train.observation.sensors[0]", "acc_4a"),
+    ("train.reward.w_flpa=1", "train.reward.w_flpa", "unknown key"),
+    ("gust.chirp.f1_hz=0.05", "gust.chirp.f1_hz", "above f0_hz"),
+])
+def test_a_group_given_as_a_plain_mapping_gets_the_schemas_checks(override, key, words, composed):
+    """settings.group: library code given an untyped group (not loaded through the schema) checks it as at load."""
+    edited = _edited(copy.deepcopy(composed), override)
+    group, schema = ("gust", settings.GustConfig) if key.startswith("gust") else ("train", settings.TrainConfig)
+    with pytest.raises(ConfigError) as err:
+        settings.group(OmegaConf.create(edited[group]), schema, group)
+    assert err.value.source == key
+    assert words in str(err.value)
+    typed = settings.group(OmegaConf.create(composed["train"]), settings.TrainConfig, "train")
+    assert isinstance(typed, settings.TrainConfig)
+    assert settings.group(typed, settings.TrainConfig, "train") is typed
+    assert isinstance(settings.group(load_params().train, settings.TrainConfig, "train"), settings.TrainConfig)
+
+
+def test_the_training_task_checks_what_its_arguments_decide():
+    """task_from_config: the actuator set it is asked for, and the chirp below the Nyquist frequency of dt."""
+    from pipeline.control.task import task_from_config
+
+    cfg = load_params()
+    with pytest.raises(ConfigError) as err:
+        task_from_config(cfg, 1e-3, "flaps9")
+    assert err.value.source == "train.actuator_set"
+    with pytest.raises(ConfigError) as err:
+        task_from_config(cfg, 0.5 / float(cfg.gust.chirp.f1_hz))
+    assert err.value.source == "gust.chirp.f1_hz" and "Nyquist" in str(err.value)
+
+
 def test_one_airspeed_source():
     """`-S flow.airspeed_ms=40` moves training, baselines and the tunnel together: no second airspeed key."""
     cfg = compose_config(["flow.airspeed_ms=40.0"])

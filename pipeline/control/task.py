@@ -1,8 +1,8 @@
 """The GLA training task: which signals the agent sees and drives, its reward, and its episode.
 
 :class:`GLATask` is the validated, unit-converted form of ``cfg.train`` (plus ``cfg.gust.chirp``): SI and
-radians only. :func:`task_from_config` checks every key before anything is built, so a bad configuration
-fails with a :class:`~pipeline.io.errors.ConfigError` that names the key.
+radians only. :func:`task_from_config` builds it from the typed settings (:mod:`pipeline.settings`, which
+names the key of a bad value when the config is loaded).
 """
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.io.ase_model import FLAP_NAMES, SENSOR_NAMES
 from pipeline.io.errors import ConfigError
+from pipeline.settings import GustConfig, TrainConfig, group
 
 WRBM = "Mx"
 MONITORED_ACCELERATION = "acc_5a"
@@ -97,68 +97,37 @@ def reward(accelerations: np.ndarray, integrated_accelerations: np.ndarray, flap
 
 
 def task_from_config(cfg, dt: float, actuator_set: str | None = None) -> GLATask:
-    """Validate ``cfg.train`` / ``cfg.gust.chirp`` and build the task for ``actuator_set`` (default: the configured one)."""
+    """The task for ``actuator_set`` (default: ``train.actuator_set``) from the typed ``train`` and ``gust``
+    groups of ``cfg`` (:class:`~pipeline.settings.TrainConfig`, :class:`~pipeline.settings.GustConfig`).
+
+    The keys' types, ranges and relations (flap and sensor names, positive scales, ``train.episode_s`` >= the
+    chirp sweep, ...) are the schema's, checked when the config was loaded (:mod:`pipeline.settings`); what
+    depends on the arguments is checked here: ``actuator_set`` among ``train.actuator_sets`` and the chirp below
+    the Nyquist frequency of ``dt``.
+    """
     from pipeline.sim.gusts import linear_chirp
 
-    train = cfg.train
+    train: TrainConfig = group(cfg.train, TrainConfig, "train")
+    chirp = group(cfg.gust, GustConfig, "gust").chirp
     name = train.actuator_set if actuator_set is None else actuator_set
-    sets = train.actuator_sets
-    if name not in sets:
-        raise ConfigError("train.actuator_set", "actuator_set", f"one of {list(sets)}", repr(name))
-    flaps = tuple(sets[name])
-    for flap in flaps:
-        if flap not in FLAP_NAMES:
-            raise ConfigError(f"train.actuator_sets.{name}", "flap", f"flap names from {list(FLAP_NAMES)}", repr(flap))
-    if not flaps or len(set(flaps)) != len(flaps):
-        raise ConfigError(f"train.actuator_sets.{name}", "flaps", "a non-empty list without repeats", str(list(flaps)))
+    if name not in train.actuator_sets:
+        raise ConfigError("train.actuator_set", "actuator_set", f"one of {list(train.actuator_sets)}", repr(name))
+    flaps = tuple(train.actuator_sets[name])
     sensors = tuple(train.observation.sensors)
-    for sensor in sensors:
-        if sensor.removeprefix("acc_") not in SENSOR_NAMES or not sensor.startswith("acc_"):
-            raise ConfigError("train.observation.sensors", "sensor",
-                              f"accelerometer outputs acc_1a .. acc_5b", repr(sensor))
-
-    acc_scale = _positive(train.observation.acceleration_scale_ms2, "train.observation.acceleration_scale_ms2")
-    flap_scale = np.deg2rad(_positive(train.observation.flap_scale_deg, "train.observation.flap_scale_deg"))
-    max_deflection = np.deg2rad(_positive(train.max_deflection_deg, "train.max_deflection_deg"))
-    weights = RewardWeights(
-        acceleration=_non_negative(train.reward.w_acceleration, "train.reward.w_acceleration"),
-        integrated_acceleration=_non_negative(train.reward.w_integrated_acceleration,
-                                              "train.reward.w_integrated_acceleration"),
-        flap=_non_negative(train.reward.w_flap_total, "train.reward.w_flap_total") / len(flaps),
-        flap_rate=_non_negative(train.reward.get("w_flap_rate_total", 0.0), "train.reward.w_flap_rate_total")
-        / len(flaps),
-    )
-
-    chirp = cfg.gust.chirp
-    sweep_s = _positive(chirp.sweep_s, "gust.chirp.sweep_s")
-    episode_s = _positive(train.episode_s, "train.episode_s")
-    if episode_s < sweep_s:
-        raise ConfigError("train.episode_s", "episode_s", f">= the chirp sweep gust.chirp.sweep_s = {sweep_s} s",
-                          str(episode_s))
+    n_flaps = len(flaps)
+    r = train.reward
+    weights = RewardWeights(acceleration=float(r.w_acceleration),
+                            integrated_acceleration=float(r.w_integrated_acceleration),
+                            flap=float(r.w_flap_total) / n_flaps, flap_rate=float(r.w_flap_rate_total) / n_flaps)
     f0, f1 = float(chirp.f0_hz), float(chirp.f1_hz)
-    if not 0 < f0 < f1 < 0.5 / dt:
-        raise ConfigError("gust.chirp", "f0_hz/f1_hz", f"0 < f0 < f1 < Nyquist ({0.5 / dt:g} Hz)", f"{f0}, {f1}")
+    if not f1 < 0.5 / dt:
+        raise ConfigError("gust.chirp.f1_hz", "f1_hz", f"a frequency below the Nyquist frequency {0.5 / dt:g} Hz "
+                          f"of the model's dt = {dt:g} s", repr(f1))
     # The training chirp may be weaker than the verification chirp (train.chirp_amplitude_deg, null = the
     # verification chirp's gust.chirp.amplitude_deg): see conf/train/sac_paper.yaml for why.
-    if train.get("chirp_amplitude_deg") is not None:
-        amplitude = np.deg2rad(_positive(train.chirp_amplitude_deg, "train.chirp_amplitude_deg"))
-    else:
-        amplitude = np.deg2rad(_positive(chirp.amplitude_deg, "gust.chirp.amplitude_deg"))
-    n_steps = int(round(episode_s / dt))
-    gust = linear_chirp(n_steps, dt, f0, f1, sweep_s, amplitude)
-    return GLATask(sensors=sensors, flaps=flaps, acceleration_scale=acc_scale, flap_scale=flap_scale,
-                   max_deflection=max_deflection, reward=weights, gust=gust, dt=dt)
-
-
-def _positive(value, key: str) -> float:
-    value = float(value)
-    if not np.isfinite(value) or value <= 0:
-        raise ConfigError(key, key.rsplit(".", 1)[-1], "a finite value > 0", str(value))
-    return value
-
-
-def _non_negative(value, key: str) -> float:
-    value = float(value)
-    if not np.isfinite(value) or value < 0:
-        raise ConfigError(key, key.rsplit(".", 1)[-1], "a finite value >= 0", str(value))
-    return value
+    amplitude_deg = chirp.amplitude_deg if train.chirp_amplitude_deg is None else train.chirp_amplitude_deg
+    n_steps = int(round(float(train.episode_s) / dt))
+    gust = linear_chirp(n_steps, dt, f0, f1, float(chirp.sweep_s), np.deg2rad(float(amplitude_deg)))
+    return GLATask(sensors=sensors, flaps=flaps, acceleration_scale=float(train.observation.acceleration_scale_ms2),
+                   flap_scale=np.deg2rad(float(train.observation.flap_scale_deg)),
+                   max_deflection=np.deg2rad(float(train.max_deflection_deg)), reward=weights, gust=gust, dt=dt)

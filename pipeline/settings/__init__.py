@@ -47,7 +47,7 @@ REMOVED_KEYS = {
 __all__ = ["RootConfig", "WingConfig", "FlowConfig", "GustConfig", "ModelConfig", "ActuatorsConfig", "RigConfig",
            "IdentifyConfig", "TrainConfig", "VerifyConfig", "WindtunnelConfig", "CompareConfig", "BaselinesConfig",
            "ControllersConfig", "ReportConfig", "PathsConfig", "MlflowConfig", "SCHEMA_NAME", "register",
-           "structured", "typed", "validate", "checked", "config_error"]
+           "structured", "typed", "group", "validate", "checked", "config_error"]
 
 
 def register() -> None:
@@ -110,6 +110,29 @@ def typed(node: Any) -> Any:
     if isinstance(node, DictConfig) and OmegaConf.get_type(node) not in (None, dict):
         return OmegaConf.to_object(node)
     return node
+
+
+def group(node: Any, schema: type, key: str) -> Any:
+    """The config group ``node`` at ``key`` (e.g. ``"train"``, ``"gust.chirp"``) as its validated ``schema``
+    dataclass, for library functions that take typed settings.
+
+    The dataclass itself or a typed node (:func:`pipeline.config.load_params`, ``compose_config``: validated when
+    the config was loaded) is returned as the dataclass; a plain mapping is merged onto the schema and checked as
+    at load, so its errors are the schema's and name the full key."""
+    if isinstance(node, schema):
+        return node
+    if isinstance(node, DictConfig) and OmegaConf.get_type(node) is schema:
+        return OmegaConf.to_object(node)
+    plain = OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node
+    base: Any = OmegaConf.structured(schema)
+    for part in reversed(key.split(".")):
+        base, plain = OmegaConf.create({part: base}), {part: plain}
+    try:
+        obj = OmegaConf.to_object(OmegaConf.select(OmegaConf.merge(base, plain), key))
+    except OmegaConfBaseException as exc:
+        raise config_error(exc, key) from None
+    check_fields(obj, key)
+    return obj
 
 
 def structured(cfg: Any, source: str = "config") -> DictConfig:
