@@ -44,6 +44,9 @@ VALUE_CASES = [
     ("controllers.one_minus_cos_plot_gradient_m=3.0", "controllers.one_minus_cos_plot_gradient_m", "gradients_m"),
     ("train.sac.learning_rat=1e-3", "train.sac.learning_rat", "unknown key"),
     ("train.plant.lag=2", "train.plant.lag", "true or false"),       # OmegaConf's bool would read it as true
+    ("model.stability.airspeed_step_ms=0.001", "model.stability.airspeed_step_ms", "at most 10000 airspeeds"),
+    ("model.stability.damping_tolerance=0.2", "model.stability.damping_tolerance", "< 0.1"),
+    ("model.rfa.lag_poles=[0.1,-0.2]", "model.rfa.lag_poles[1]", "> 0"),
 ]
 
 

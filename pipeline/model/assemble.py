@@ -22,7 +22,6 @@ from pipeline.config import config_hash, load_params
 from pipeline.io.ase_model import model_path, save_ase_model
 from pipeline.io.atomic import write_json, write_netcdf
 from pipeline.io import metric_keys as keys
-from pipeline.io.errors import ConfigError
 from pipeline.io.raw_matrices import load_raw_matrices
 from pipeline.io.stage import Stage, stage_main
 from pipeline.model import figures
@@ -33,38 +32,25 @@ from pipeline.model.flutter import analyse_stability, stability_airspeeds
 from pipeline.model.inputs import check_flow, lag_poles_from_config, raw_matrices_path
 from pipeline.model.rfa import default_lag_poles
 from pipeline.model.sensors import SensorFilter
+from pipeline.settings import ModelConfig, group
 
 log = logging.getLogger("assemble")
 
 
 def sensor_filter_from_config(cfg_model) -> SensorFilter | None:
-    """``model.sensor_filter`` ({order, cutoff_hz} or null) as a :class:`SensorFilter`; bad values name the key."""
-    node = cfg_model.get("sensor_filter")
-    if node is None:
-        return None
-    order, cutoff = node.get("order"), node.get("cutoff_hz")
-    if not isinstance(order, int) or order < 1:
-        raise ConfigError("model.sensor_filter.order", "order", "an integer >= 1", repr(order))
-    nyquist = 0.5 / float(cfg_model.dt_s)
-    if not isinstance(cutoff, (int, float)) or not 0 < float(cutoff) < nyquist:
-        raise ConfigError("model.sensor_filter.cutoff_hz", "cutoff_hz",
-                          f"a frequency in (0, {nyquist:g}) Hz (below the Nyquist frequency)", repr(cutoff))
-    return SensorFilter(order, float(cutoff))
+    """``model.sensor_filter`` ({order, cutoff_hz} or null; the typed ``model`` group, whose schema checks the
+    order and the cutoff below the Nyquist frequency) as a :class:`SensorFilter`."""
+    node = group(cfg_model, ModelConfig, "model").sensor_filter
+    return None if node is None else SensorFilter(int(node.order), float(node.cutoff_hz))
 
 
 def check_model_config(cfg) -> tuple[list[float], float, float]:
-    """The config checks of the stage, before any file is read: ``(airspeeds, density, dt)``."""
+    """``(airspeeds, density, dt)`` of the typed ``flow`` and ``model`` groups, before any file is read (the
+    schema checked their values when the config was loaded; a plain mapping is checked here the same way)."""
     airspeeds, rho = check_flow(cfg.flow)
-    dt = cfg.model.get("dt_s")
-    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not 0 < dt < 1:
-        raise ConfigError("model.dt_s", "dt_s", "a sampling time in (0, 1) s", repr(dt))
-    tau = cfg.model.get("actuator_time_constant_s")
-    if isinstance(tau, bool) or not isinstance(tau, (int, float)) or not tau > 0:
-        raise ConfigError("model.actuator_time_constant_s", "actuator_time_constant_s", "a positive time [s]",
-                          repr(tau))
-    stability_airspeeds(cfg.model.stability)
-    sensor_filter_from_config(cfg.model)
-    return airspeeds, rho, float(dt)
+    model = group(cfg.model, ModelConfig, "model")
+    stability_airspeeds(model.stability)
+    return airspeeds, rho, float(model.dt_s)
 
 
 def run(cfg) -> dict:

@@ -18,46 +18,29 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import Any, Mapping, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
-from pipeline.io.errors import ConfigError
+from pipeline.settings import group
+from pipeline.settings.model import StabilityConfig
 from pipeline.model.assembly import AeroFit, aeroelastic_system_matrix
 from pipeline.model.stability import StabilityResult, stability_analysis, wind_off_modes
 
 
-def _number(cfg: Mapping, key: str, where: str) -> float:
-    value = cfg.get(key) if hasattr(cfg, "get") else None
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
-        raise ConfigError(f"{where}.{key}", key, "a finite number", repr(value))
-    return float(value)
-
-
-def stability_airspeeds(cfg_stability: Mapping, where: str = "model.stability") -> np.ndarray:
-    """The sweep's airspeeds [m/s] from ``airspeed_min_ms``, ``airspeed_max_ms``, ``airspeed_step_ms``."""
-    lo = _number(cfg_stability, "airspeed_min_ms", where)
-    hi = _number(cfg_stability, "airspeed_max_ms", where)
-    step = _number(cfg_stability, "airspeed_step_ms", where)
-    if lo <= 0:
-        raise ConfigError(f"{where}.airspeed_min_ms", "airspeed_min_ms", "a positive airspeed [m/s]", f"{lo:g}")
-    if hi <= lo:
-        raise ConfigError(f"{where}.airspeed_max_ms", "airspeed_max_ms",
-                          f"an airspeed above airspeed_min_ms = {lo:g} m/s", f"{hi:g}")
-    if step <= 0 or (hi - lo) / step > 10000:
-        raise ConfigError(f"{where}.airspeed_step_ms", "airspeed_step_ms",
-                          f"a positive step giving at most 10000 airspeeds over {lo:g}-{hi:g} m/s", f"{step:g}")
+def stability_airspeeds(cfg_stability) -> np.ndarray:
+    """The sweep's airspeeds [m/s] from ``airspeed_min_ms``, ``airspeed_max_ms``, ``airspeed_step_ms`` of the
+    typed ``model.stability`` group (:class:`~pipeline.settings.model.StabilityConfig`, which checks them)."""
+    st = group(cfg_stability, StabilityConfig, "model.stability")
+    lo, hi, step = float(st.airspeed_min_ms), float(st.airspeed_max_ms), float(st.airspeed_step_ms)
     return np.arange(lo, hi + 0.5 * step, step)
 
 
-def analyse_stability(raw, fit: AeroFit, air_density: float, cfg_stability: Mapping) -> StabilityResult:
+def analyse_stability(raw, fit: AeroFit, air_density: float, cfg_stability: StabilityConfig) -> StabilityResult:
     """Flutter/divergence sweep of raw matrices ``raw`` with the fitted aerodynamics ``fit`` at
     ``air_density`` [kg/m^3] over the airspeeds of ``cfg_stability`` (``model.stability``)."""
     airspeeds = stability_airspeeds(cfg_stability)
-    tolerance = cfg_stability.get("damping_tolerance", 1e-4)
-    if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or not 0 <= tolerance < 0.1:
-        raise ConfigError("model.stability.damping_tolerance", "damping_tolerance",
-                          "a damping ratio in [0, 0.1)", repr(tolerance))
+    tolerance = group(cfg_stability, StabilityConfig, "model.stability").damping_tolerance
     omega, shapes = wind_off_modes(raw["Mff"], raw["Kff"])
     return stability_analysis(lambda U: aeroelastic_system_matrix(raw, fit, U, air_density), airspeeds, omega,
                               semi_chord=0.5 * float(raw["cref"]), k_max=float(np.max(raw["kred"])),

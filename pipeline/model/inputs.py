@@ -14,21 +14,18 @@ Every inconsistency is a :class:`ConfigError` naming the key, raised before anyt
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Mapping
-
 import numpy as np
 
 from pipeline.io.errors import ConfigError
+from pipeline.settings import FlowConfig, ModelConfig, group
+from pipeline.settings.model import RfaConfig
 
 SOURCES = ("demonstrator", "file")
 
 
 def model_source(cfg) -> str:
-    """``model.source`` of a composed config, checked."""
-    source = cfg.model.get("source", "demonstrator")
-    if source not in SOURCES:
-        raise ConfigError("model.source", "source", f"one of {SOURCES}", repr(source))
-    return str(source)
+    """``model.source`` of a composed config (one of :data:`SOURCES`, checked by the schema)."""
+    return str(group(cfg.model, ModelConfig, "model").source)
 
 
 def demonstrator_path(cfg) -> Path:
@@ -62,42 +59,19 @@ def _same_file(a: Path, b: Path) -> bool:
     return a.resolve() == b.resolve()
 
 
-def check_flow(flow: Mapping) -> tuple[list[float], float]:
-    """``flow.airspeeds_ms`` (positive, distinct, containing ``flow.airspeed_ms``) and a positive
-    ``flow.air_density_kgm3``; returns ``(airspeeds [m/s], density [kg/m^3])``."""
-    airspeeds = flow.get("airspeeds_ms")
-    if airspeeds is None or isinstance(airspeeds, (str, bytes)) or not hasattr(airspeeds, "__len__") \
-            or len(airspeeds) == 0:
-        raise ConfigError("flow.airspeeds_ms", "airspeeds_ms", "a non-empty list of airspeeds [m/s]",
-                          repr(airspeeds))
-    values = []
-    for value in airspeeds:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
-            raise ConfigError("flow.airspeeds_ms", "airspeeds_ms", "positive airspeeds [m/s]", repr(value))
-        values.append(float(value))
-    if len(set(values)) != len(values):
-        raise ConfigError("flow.airspeeds_ms", "airspeeds_ms", "distinct airspeeds", str(values))
-    design = flow.get("airspeed_ms")
-    if isinstance(design, bool) or not isinstance(design, (int, float)) or float(design) not in values:
-        raise ConfigError("flow.airspeed_ms", "airspeed_ms",
-                          f"the design airspeed, one of flow.airspeeds_ms = {values}", repr(design))
-    rho = flow.get("air_density_kgm3")
-    if isinstance(rho, bool) or not isinstance(rho, (int, float)) or not np.isfinite(rho) or rho <= 0:
-        raise ConfigError("flow.air_density_kgm3", "air_density_kgm3", "a positive air density [kg/m^3]",
-                          repr(rho))
-    return values, float(rho)
+def check_flow(flow) -> tuple[list[float], float]:
+    """``(airspeeds [m/s], density [kg/m^3])`` of the typed ``flow`` group (:class:`~pipeline.settings.FlowConfig`:
+    positive, distinct airspeeds containing ``flow.airspeed_ms``, a positive density, checked by the schema)."""
+    flow = group(flow, FlowConfig, "flow")
+    return [float(u) for u in flow.airspeeds_ms], float(flow.air_density_kgm3)
 
 
 def lag_poles_from_config(cfg_rfa, k: np.ndarray) -> np.ndarray:
-    """``model.rfa.lag_poles`` (explicit) or ``n_lags`` geometric poles over the k table."""
+    """``model.rfa.lag_poles`` (explicit) or ``n_lags`` geometric poles over the k table (typed ``model.rfa``:
+    positive poles, ``n_lags`` >= 0, checked by the schema)."""
     from pipeline.model.rfa import default_lag_poles
 
-    if cfg_rfa.get("lag_poles") is not None:
-        poles = np.asarray(list(cfg_rfa.lag_poles), dtype=float)
-        if np.any(poles <= 0):
-            raise ConfigError("model.rfa", "lag_poles", "positive reduced lag roots", str(poles.tolist()))
-        return poles
-    n = int(cfg_rfa.n_lags)
-    if n < 0:
-        raise ConfigError("model.rfa", "n_lags", "a non-negative integer", str(n))
-    return default_lag_poles(k, n)
+    rfa = group(cfg_rfa, RfaConfig, "model.rfa")
+    if rfa.lag_poles is not None:
+        return np.asarray(list(rfa.lag_poles), dtype=float)
+    return default_lag_poles(k, int(rfa.n_lags))

@@ -116,21 +116,23 @@ def group(node: Any, schema: type, key: str) -> Any:
     """The config group ``node`` at ``key`` (e.g. ``"train"``, ``"gust.chirp"``) as its validated ``schema``
     dataclass, for library functions that take typed settings.
 
-    The dataclass itself or a typed node (:func:`pipeline.config.load_params`, ``compose_config``: validated when
-    the config was loaded) is returned as the dataclass; a plain mapping is merged onto the schema and checked as
-    at load, so its errors are the schema's and name the full key."""
+    The dataclass itself or a typed node (:func:`pipeline.config.load_params`, ``compose_config``) is taken as it
+    is, a plain mapping is merged onto the schema (unknown keys, wrong types fail); either way the group's ranges
+    and relations are checked again (about a millisecond: a config changed in place after loading fails too), so
+    the errors are the schema's and name the full key. Relations across groups are checked at load only."""
     if isinstance(node, schema):
-        return node
-    if isinstance(node, DictConfig) and OmegaConf.get_type(node) is schema:
-        return OmegaConf.to_object(node)
-    plain = OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node
-    base: Any = OmegaConf.structured(schema)
-    for part in reversed(key.split(".")):
-        base, plain = OmegaConf.create({part: base}), {part: plain}
-    try:
-        obj = OmegaConf.to_object(OmegaConf.select(OmegaConf.merge(base, plain), key))
-    except OmegaConfBaseException as exc:
-        raise config_error(exc, key) from None
+        obj = node
+    elif isinstance(node, DictConfig) and OmegaConf.get_type(node) is schema:
+        obj = OmegaConf.to_object(node)
+    else:
+        plain = OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node
+        base: Any = OmegaConf.structured(schema)
+        for part in reversed(key.split(".")):
+            base, plain = OmegaConf.create({part: base}), {part: plain}
+        try:
+            obj = OmegaConf.to_object(OmegaConf.select(OmegaConf.merge(base, plain), key))
+        except OmegaConfBaseException as exc:
+            raise config_error(exc, key) from None
     check_fields(obj, key)
     return obj
 

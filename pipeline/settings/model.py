@@ -29,12 +29,17 @@ class StabilityConfig:
     airspeed_min_ms: float = positive("[m/s]")
     airspeed_max_ms: float = positive("[m/s]")
     airspeed_step_ms: float = positive("[m/s]")
-    damping_tolerance: float = non_negative("a root is unstable below -damping_tolerance (numerical neutral band)")
+    damping_tolerance: float = value(ge=0, lt=0.1, default=1e-4, doc="a damping ratio: a root is unstable below "
+                                     "-damping_tolerance (numerical neutral band)")
 
     def check(self, path: str) -> None:
-        if not self.airspeed_min_ms < self.airspeed_max_ms:
-            raise ConfigError(f"{path}.airspeed_max_ms", "airspeed_max_ms",
-                              f"above airspeed_min_ms = {self.airspeed_min_ms:g}", repr(self.airspeed_max_ms))
+        lo, hi, step = self.airspeed_min_ms, self.airspeed_max_ms, self.airspeed_step_ms
+        if not lo < hi:
+            raise ConfigError(f"{path}.airspeed_max_ms", "airspeed_max_ms", f"above airspeed_min_ms = {lo:g}",
+                              repr(hi))
+        if (hi - lo) / step > 10000:
+            raise ConfigError(f"{path}.airspeed_step_ms", "airspeed_step_ms",
+                              f"a step giving at most 10000 airspeeds over {lo:g}-{hi:g} m/s", repr(step))
 
 
 @dataclass
