@@ -44,7 +44,7 @@ def run(args, overrides) -> list[dict]:
                                             "train.selection.on_no_pass=warn", "train.progress_every_s=120"])
     speeds = [float(v) for v in cfg.flow.airspeeds_ms]
     models = {u: load_ase_model(model_path(REPO_ROOT / cfg.paths.models, u)) for u in speeds}
-    nominal = float(cfg.train.airspeed_ms)
+    nominal = float(cfg.flow.airspeed_ms)
     train_models = [models[nominal]] + ([models[u] for u in speeds if u != nominal]
                                         if cfg.train.robust.randomise_airspeed else [])
     start = time.perf_counter()

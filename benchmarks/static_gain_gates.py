@@ -20,6 +20,7 @@ from pipeline.config import REPO_ROOT, compose_config
 from pipeline.control.baselines.design import design_static_gains, settings_from_config
 from pipeline.control.gates import gate_quantities
 from pipeline.io.ase_model import load_ase_model, model_path
+from pipeline.model.responses import reference_frequency
 from pipeline.sim.controllers import StaticGainController
 from pipeline.sim.implementation import verification_plant
 
@@ -38,7 +39,11 @@ def main() -> None:
     models = {float(u): load_ase_model(model_path(REPO_ROOT / cfg.paths.models, float(u)))
               for u in cfg.flow.airspeeds_ms}
     plant = verification_plant(cfg, REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file))
-    design = next(b for b in design_static_gains(settings_from_config(cfg), models) if b.actuator_set == "flap4")
+    nominal = float(cfg.flow.airspeed_ms)
+    reference_hz = reference_frequency(models[nominal], cfg.gust.reference_frequency_hz,
+                                       cfg.gust.reference_frequency_resolution_hz)
+    settings = settings_from_config(cfg.baselines, cfg.gust, nominal, reference_hz)
+    design = next(b for b in design_static_gains(settings, models) if b.actuator_set == "flap4")
     K = design.controller
     for c in factors:
         scaled = StaticGainController(c * K.gain, K.observation_names, K.command_names, K.dt, K.command_limit)

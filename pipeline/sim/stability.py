@@ -24,6 +24,7 @@ verdict (:func:`closed_loop_matrix`, :func:`pole_summary`), which every caller r
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -64,7 +65,38 @@ class PlantResponses:
 
 
 def plant_responses(model, observation_names, command_names, evaluation_names, freqs_hz) -> PlantResponses:
-    """Discrete (ZOH) responses of an :class:`~pipeline.io.ase_model.ASEModel` for one actuator set."""
+    """Discrete (ZOH) responses of an :class:`~pipeline.io.ase_model.ASEModel` for one actuator set.
+
+    The responses depend on the model alone, not on any controller, yet a training evaluates the margins of
+    every checkpoint on the same models: each result is kept (read-only arrays) for the lifetime of the model
+    object, keyed by the names and the frequencies -- an ASE model's ``A`` is defective (the gust-delay chain),
+    so each evaluation is a linear solve per frequency, ~10 s for the verification grid.
+    """
+    key = (tuple(observation_names), tuple(command_names), tuple(evaluation_names),
+           np.asarray(freqs_hz, dtype=float).tobytes())
+    cache = _model_cache(model)
+    if key not in cache:
+        if len(cache) >= _CACHE_ENTRIES_PER_MODEL:
+            cache.pop(next(iter(cache)))
+        cache[key] = _plant_responses(model, observation_names, command_names, evaluation_names, freqs_hz)
+    return cache[key]
+
+
+_CACHE_ENTRIES_PER_MODEL = 16
+_RESPONSE_CACHES: dict[int, tuple[weakref.ref, dict]] = {}
+
+
+def _model_cache(model) -> dict:
+    """The response cache of ``model`` (by identity; dropped when the model is garbage-collected)."""
+    entry = _RESPONSE_CACHES.get(id(model))
+    if entry is None or entry[0]() is not model:
+        entry = (weakref.ref(model), {})
+        _RESPONSE_CACHES[id(model)] = entry
+        weakref.finalize(model, _RESPONSE_CACHES.pop, id(model), None)
+    return entry[1]
+
+
+def _plant_responses(model, observation_names, command_names, evaluation_names, freqs_hz) -> PlantResponses:
     iu = np.atleast_1d(model.input_index(list(command_names))).astype(int)
     iw = np.atleast_1d(model.input_index(["gust_angle"])).astype(int)
     iy = np.atleast_1d(model.output_index(list(observation_names))).astype(int)
@@ -78,8 +110,10 @@ def plant_responses(model, observation_names, command_names, evaluation_names, f
     # The sensors see the command feed-through one sample late (closed-loop simulator convention).
     z = np.exp(2j * np.pi * np.asarray(freqs_hz, dtype=float) * model.dt)
     G[:, :ny, :nu] += model.D[np.ix_(iy, iu)][None] * (1.0 / z - 1.0)[:, None, None]
-    return PlantResponses(np.asarray(freqs_hz, float), G[:, :ny, :nu], G[:, :ny, nu:], G[:, ny:, :nu],
-                          G[:, ny:, nu:])
+    G.flags.writeable = False          # shared through the cache of plant_responses
+    freqs = np.array(freqs_hz, dtype=float)
+    freqs.flags.writeable = False
+    return PlantResponses(freqs, G[:, :ny, :nu], G[:, :ny, nu:], G[:, ny:, :nu], G[:, ny:, nu:])
 
 
 def controller_response(controller_ss, freqs_hz, dt) -> np.ndarray:
