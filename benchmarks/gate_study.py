@@ -26,6 +26,7 @@ from pipeline.control.evaluation import training_metrics
 from pipeline.control.export import numpy_actor_from_sb3
 from pipeline.control.training import train_policies
 from pipeline.io.ase_model import load_ase_model, model_path
+from pipeline.model.responses import reference_frequency
 
 TABLE = [("wrbm_reduction_pct_8p6hz_1gen", "red1 %"), ("wrbm_reduction_pct_8p6hz_2gen", "red2 %"),
          ("gain_margin_db_30ms", "GM30"), ("gain_margin_db_40ms", "GM40"), ("gain_margin_db_50ms", "GM50"),
@@ -47,6 +48,8 @@ def run(args, overrides) -> list[dict]:
     nominal = float(cfg.flow.airspeed_ms)
     train_models = [models[nominal]] + ([models[u] for u in speeds if u != nominal]
                                         if cfg.train.robust.randomise_airspeed else [])
+    reference_hz = reference_frequency(models[nominal], cfg.gust.reference_frequency_hz,
+                                       cfg.gust.reference_frequency_resolution_hz)
     start = time.perf_counter()
     results = train_policies(cfg, train_models, args.actuator_set, seeds, stream=sys.stderr,
                              check_models=[models[u] for u in speeds],
@@ -57,7 +60,7 @@ def run(args, overrides) -> list[dict]:
         task = result.task
         actor = numpy_actor_from_sb3(result.model, task.observation_scale, task.max_deflection,
                                      task.observation_names, task.command_names, task.dt)
-        linear, _, _ = training_metrics(models[nominal], actor, cfg.gust)
+        linear, _, _ = training_metrics(models[nominal], actor, cfg.gust, reference_hz)
         out.append({
             "name": args.name, "seed": seed, "actuator_set": args.actuator_set, "overrides": list(overrides),
             "backend": str(cfg.train.get("backend", "sb3")), "ensemble_size": getattr(result, "ensemble_size", 1),
