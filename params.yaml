@@ -394,6 +394,7 @@ train:
   policy_selection: last_stable
   seeds:
     count: 1
+    count_by_set: {}
     export: median
     rank_metric: null
     confidence: 0.95

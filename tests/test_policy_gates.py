@@ -388,6 +388,20 @@ def test_bad_seed_setting_names_its_key(key, value):
         SeedSettings.from_config(OmegaConf.create({key: value}))
 
 
+def test_seed_count_per_actuator_set():
+    """``count_by_set`` overrides ``count`` for the sets it names; an unknown set or a bad count names its key."""
+    from pipeline.control.seeds import SeedSettings
+
+    cfg = compose_config(["train.seeds.count=3", "+train.seeds.count_by_set.flap4=5"])
+    assert SeedSettings.from_config(cfg.train.seeds, "flap4").count == 5
+    assert SeedSettings.from_config(cfg.train.seeds, "flaps34").count == 3
+    assert SeedSettings.from_config(cfg.train.seeds).count == 3
+    with pytest.raises(ConfigError, match="train.seeds.count_by_set.flap5"):
+        compose_config(["+train.seeds.count_by_set.flap5=2"])
+    with pytest.raises(ConfigError, match="train.seeds.count_by_set.flap4"):
+        SeedSettings.from_config(OmegaConf.create({"count": 1, "count_by_set": {"flap4": 0}}), "flap4")
+
+
 def test_stage_trains_seeds_as_one_fast_ensemble_with_child_runs(tmp_path, monkeypatch):
     import json
 

@@ -130,6 +130,7 @@ policy_selection: last_stable
 # when none does) the one with the median `rank_metric` (the lower middle one for an even count), `first` = seed.
 seeds:
   count: 1
+  count_by_set: {}                        # actuator set -> its count, e.g. {flap4: 5} (sets not listed: count)
   export: median
   rank_metric: null                       # null: the linear training reduction at the reference frequency; with
                                           # gates e.g. selected_wrbm_reduction_pct_8p6hz_1gen (verification plant)

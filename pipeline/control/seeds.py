@@ -41,12 +41,16 @@ class SeedSettings:
     resamples: int = 2000
 
     @classmethod
-    def from_config(cls, node) -> "SeedSettings":
+    def from_config(cls, node, actuator_set: str | None = None) -> "SeedSettings":
+        """From ``train.seeds``; ``count_by_set[actuator_set]``, where given, overrides ``count``."""
         if node is None:
             return cls()
-        count = node.get("count", 1)
+        count, key = node.get("count", 1), "train.seeds.count"
+        by_set = node.get("count_by_set") or {}
+        if actuator_set is not None and actuator_set in by_set:
+            count, key = by_set[actuator_set], f"train.seeds.count_by_set.{actuator_set}"
         if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-            raise ConfigError("train.seeds.count", "count", "an integer >= 1", repr(count))
+            raise ConfigError(key, key.rsplit(".", 1)[-1], "an integer >= 1", repr(count))
         export = node.get("export", "median")
         if export not in EXPORT_RULES:
             raise ConfigError("train.seeds.export", "export", f"one of {EXPORT_RULES}", repr(export))

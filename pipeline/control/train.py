@@ -121,7 +121,7 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
     task_from_config(cfg, models[0].dt, actuator_set)
     schedule_from_config(cfg.train)
     selection = selection_from_config(cfg)
-    seed_settings = SeedSettings.from_config(cfg.train.get("seeds"))
+    seed_settings = SeedSettings.from_config(cfg.train.get("seeds"), actuator_set)
     seeds = [int(cfg.seed) + i for i in range(seed_settings.count)]
     reference_hz = reference_frequency(models[0], cfg.gust.reference_frequency_hz,
                                        cfg.gust.reference_frequency_resolution_hz)

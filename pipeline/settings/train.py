@@ -126,6 +126,7 @@ class SeedsConfig:
     """Several seeds per policy and the rule that picks the exported one (pipeline/control/seeds.py)."""
 
     count: int = positive("trainings with seeds seed, seed + 1, ...")
+    count_by_set: Dict[str, int] = value(doc="actuator set -> its seed count (sets not listed: count)")
     export: str = value(choices=("median", "first"))
     rank_metric: Optional[str] = value(default=None, doc="per-seed metric of the median rule; null: linear reduction")
     confidence: float = value(gt=0, lt=1, doc="level of the bootstrap interval")
@@ -183,3 +184,9 @@ class TrainConfig:
             if not flaps or any(f not in FLAPS for f in flaps) or len(set(flaps)) != len(flaps):
                 raise ConfigError(f"{path}.actuator_sets.{name}", name, f"distinct flaps from {list(FLAPS)}",
                                   repr(list(flaps)))
+        for name, count in self.seeds.count_by_set.items():
+            if name not in self.actuator_sets:
+                raise ConfigError(f"{path}.seeds.count_by_set.{name}", name,
+                                  f"a key of {path}.actuator_sets {sorted(self.actuator_sets)}", "an unknown set")
+            if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+                raise ConfigError(f"{path}.seeds.count_by_set.{name}", name, "an integer >= 1", repr(count))
