@@ -238,6 +238,12 @@ def test_training_effects_from_config_follow_the_switches(model, tmp_path):
         training_effects(compose_config(SHORT_EPISODE + ["train.plant.actuators=nonlinear"]), task)
     with pytest.raises(ConfigError, match="train.plant.lag"):
         training_effects(compose_config(SHORT_EPISODE + ["train.plant.actuators=table1", "train.plant.lag=1"]), task)
+    # a scatter of an effect the training plant does not have would silently train on the nominal plant
+    with pytest.raises(ConfigError, match="train.plant.scatter"):
+        training_effects(compose_config(SHORT_EPISODE + ["train.plant.scatter.loop_gain_db=[-2.0,4.0]"]), task)
+    with pytest.raises(ConfigError, match="train.plant.scatter.noise_scale"):
+        training_effects(compose_config(SHORT_EPISODE + ["train.plant.actuators=table1",
+                                                         "train.plant.scatter.noise_scale=[0.5,2.0]"]), task)
 
 
 @pytest.mark.parametrize("override, key", [

@@ -490,8 +490,16 @@ def training_effects(cfg, task: GLATask, identified_path=None) -> TrainingEffect
                                        if not _flag(plant, switch, f"train.plant.{switch}", default=True)})
     delay = float(cfg.actuators.sensor_delay_s) if _flag(plant, "sensor_delay", "train.plant.sensor_delay") else 0.0
     noise = float(cfg.actuators.sensor_noise_ms2) if _flag(plant, "sensor_noise", "train.plant.sensor_noise") else 0.0
-    return TrainingEffects(actuators=params, sensor_delay_s=delay, sensor_noise_ms2=noise,
-                           scatter=_effect_scatter(plant.get("scatter")))
+    scatter = _effect_scatter(plant.get("scatter"))
+    # a scatter without the effect it varies would train on the nominal plant without a word
+    if scatter.actuators_vary and params is None:
+        raise ConfigError("train.plant.scatter", "scatter", "no actuator scatter (time_constant, rate_limit, "
+                          "backlash, loop_gain_db) unless train.plant.actuators is identified or table1",
+                          "actuator scatter with train.plant.actuators: linear (the model's actuators do not vary)")
+    if scatter.noise_varies and noise == 0.0:
+        raise ConfigError("train.plant.scatter.noise_scale", "noise_scale",
+                          "[1.0, 1.0] unless train.plant.sensor_noise is true", "a noise scale without sensor noise")
+    return TrainingEffects(actuators=params, sensor_delay_s=delay, sensor_noise_ms2=noise, scatter=scatter)
 
 
 def _effect_scatter(node) -> EffectScatter:
