@@ -330,14 +330,14 @@ train:
   chirp_amplitude_deg: 0.2
   backend: fast
   sac:
-    learning_rate: 0.0001
-    ent_coef_learning_rate: 0.0003
+    learning_rate: 0.001
+    ent_coef_learning_rate: 0.001
     gamma: 0.9999
     tau: 0.001
     batch_size: 128
     buffer_size: 1000000
     learning_starts: 1000
-    episodes: 50
+    episodes: 25
     ent_coef: auto
     n_step_returns: 1
     actor_trunk:
@@ -353,10 +353,10 @@ train:
     - 32
     n_critics: 2
     smoothness:
-      temporal_weight: 0.0
-      spatial_weight: 0.0
+      temporal_weight: 2.0
+      spatial_weight: 2.0
       spatial_std: 0.1
-      squared: false
+      squared: true
   schedule:
     n_envs: 20
     train_freq_steps: 5
@@ -391,26 +391,27 @@ train:
   moving_average_episodes: 20
   mlflow_artifacts: mlartifacts
   checkpoints: 10
-  policy_selection: last_stable
+  policy_selection: gates
   seeds:
-    count: 1
-    count_by_set: {}
+    count: 3
+    count_by_set:
+      flap4: 5
     export: median
     rank_metric: null
     confidence: 0.95
     resamples: 2000
   selection:
-    on_no_pass: fail
+    on_no_pass: warn
     gates:
       airspeeds_ms: null
       gain_margin_db_min: 6.0
-      phase_margin_deg_min: 45.0
+      phase_margin_deg_min: 30.0
       amplification_db_max: 7.0
       calm_air_flap_std_deg_max: 0.5
       one_minus_cos_attenuation_db_max: 0.0
       reduction_pct_1gen_min: 65.0
-      rate_limit_increase_pct_min: null
-      switch_overshoot_pct_max: null
+      rate_limit_increase_pct_min: 0.5
+      switch_overshoot_pct_max: 10.0
 verify:
   nominal_set: flap4
   actuator_sets:

@@ -11,7 +11,7 @@ defaults:
   - actuators: table1
   - rig: default
   - identify: default
-  - train: sac_paper
+  - train: sac_deploy
   - verify: default
   - windtunnel: default
   - compare: default

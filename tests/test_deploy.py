@@ -29,7 +29,7 @@ def agent_actor(request):
     """An untrained agent with enlarged random weights (tanh saturation exercised) and its NumPy actor."""
     actuator_set, odd = request.param
     th.set_num_threads(1)
-    cfg = compose_config(["gust.chirp.sweep_s=0.25", "gust.chirp.duration_s=0.3", "train.schedule.n_envs=2",
+    cfg = compose_config(["train=sac_paper", "gust.chirp.sweep_s=0.25", "gust.chirp.duration_s=0.3", "train.schedule.n_envs=2",
                           f"train.sac.odd_actor={str(odd).lower()}"])
     model = toy_ase_model()
     task = task_from_config(cfg, model.dt, actuator_set)

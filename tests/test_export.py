@@ -20,7 +20,7 @@ from pipeline.model.toy import toy_ase_model
 def agent_and_task(request):
     """An untrained agent with randomised weights (export must not depend on training); plain and odd actor."""
     th.set_num_threads(1)
-    cfg = compose_config(["gust.chirp.sweep_s=0.25", "gust.chirp.duration_s=0.3", "train.schedule.n_envs=2",
+    cfg = compose_config(["train=sac_paper", "gust.chirp.sweep_s=0.25", "gust.chirp.duration_s=0.3", "train.schedule.n_envs=2",
                           f"train.sac.odd_actor={str(request.param).lower()}"])
     model = toy_ase_model()
     task = task_from_config(cfg, model.dt, "flaps234")

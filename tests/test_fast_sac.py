@@ -21,7 +21,7 @@ RTOL = 1e-5
 
 @lru_cache(maxsize=None)
 def _config(overrides: tuple):
-    return compose_config(["train.schedule.n_envs=2", "train.sac.batch_size=64", *overrides])
+    return compose_config(["train=sac_paper", "train.schedule.n_envs=2", "train.sac.batch_size=64", *overrides])
 
 
 def _agent(actuator_set="flap4", seed=0, overrides=()):
@@ -247,7 +247,7 @@ def test_numpy_acting_matches_sb3_actor():
     np.testing.assert_allclose(ensemble.act(obs, noise)[0], expected, rtol=1e-5, atol=1e-6)
 
 
-SHORT_TRAINING = ["gust.chirp.sweep_s=0.8", "gust.chirp.duration_s=1.0", "gust.chirp.f0_hz=5.0",
+SHORT_TRAINING = ["train=sac_paper", "gust.chirp.sweep_s=0.8", "gust.chirp.duration_s=1.0", "gust.chirp.f0_hz=5.0",
                   "gust.chirp.f1_hz=12.0", "train.sac.episodes=20", "train.schedule.n_envs=4",
                   "train.sac.learning_starts=500", "train.sac.batch_size=64", "train.checkpoints=1",
                   "train.progress_every_s=1000", "train.sac.learning_rate=1e-3",

@@ -105,9 +105,10 @@ def test_selection_config_is_validated_with_the_key_named():
     cfg.train.selection.on_no_pass = "ignore"
     with pytest.raises(ConfigError, match="train.selection.on_no_pass"):
         selection_from_config(cfg)
-    settings = selection_from_config(compose_config(["train.policy_selection=gates"]))
+    settings = selection_from_config(compose_config(["train=sac_paper", "train.policy_selection=gates"]))
     assert settings.gates.airspeeds_ms == (30.0, 40.0, 50.0)     # null: flow.airspeeds_ms
     assert settings.gates.gain_margin_db_min == 6.0 and settings.on_no_pass == "fail"
+    assert settings.gates.phase_margin_deg_min == 45.0
 
 
 # ---- selection on a synthetic history ---------------------------------------------------------------------
@@ -446,14 +447,16 @@ def test_smoothness_terms_train_with_the_fast_backend_and_are_logged():
     assert capture.values and all(v > 0.0 for v in capture.values)
 
 
-def test_the_deploy_recipe_composes_into_valid_settings():
+def test_the_deploy_recipe_is_the_default_and_composes_into_valid_settings():
+    assert compose_config().train == compose_config(["train=sac_deploy"]).train
     cfg = compose_config(["train=sac_deploy"])
     settings = selection_from_config(cfg)
     assert settings.mode == "gates" and settings.gates.phase_margin_deg_min == 30.0
     assert settings.gates.reduction_pct_1gen_min == 65.0 and settings.gates.gain_margin_db_min == 6.0
     weights = SmoothnessWeights.from_config(cfg.train.sac.smoothness)
     assert weights.squared and weights.spatial == weights.temporal == 2.0
-    assert cfg.train.get("backend", "sb3") == "sb3"      # the CAPS terms exist in the SB3 learner only
+    assert cfg.train.backend == "fast"            # the CAPS terms are in both learners
+    assert cfg.train.seeds.count_by_set["flap4"] >= 5 and cfg.train.seeds.count >= 3
 
 
 def test_no_passing_checkpoint_ends_the_stage_with_its_own_exit_status():

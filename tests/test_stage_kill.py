@@ -142,7 +142,7 @@ def test_sigkill_of_assemble_leaves_the_old_outputs_or_none(tmp_path):
 
 
 # ---- train -----------------------------------------------------------------------------------------------------
-TINY = ["+profile=ci", "gust.chirp.sweep_s=0.4", "gust.chirp.duration_s=0.5", "gust.chirp.f0_hz=5.0",
+TINY = ["train=sac_paper", "+profile=ci", "gust.chirp.sweep_s=0.4", "gust.chirp.duration_s=0.5", "gust.chirp.f0_hz=5.0",
         "gust.chirp.f1_hz=12.0", "train.sac.episodes=8", "train.schedule.n_envs=4", "train.sac.learning_starts=200",
         "train.sac.batch_size=32", "train.checkpoints=2", "train.progress_every_s=1000"]
 TRAIN = ("import sys; from pipeline.config import load_params; from pipeline.control.train import run_stage; "

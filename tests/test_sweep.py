@@ -12,7 +12,7 @@ from pipeline.config import REPO_ROOT
 from pipeline.io.ase_model import save_ase_model
 from pipeline.model.toy import toy_ase_model
 
-TINY = ["gust.chirp.sweep_s=0.4", "gust.chirp.duration_s=0.5", "gust.chirp.f0_hz=5.0", "gust.chirp.f1_hz=12.0",
+TINY = ["train=sac_paper", "gust.chirp.sweep_s=0.4", "gust.chirp.duration_s=0.5", "gust.chirp.f0_hz=5.0", "gust.chirp.f1_hz=12.0",
         "train.sac.episodes=4", "train.schedule.n_envs=4", "train.sac.learning_starts=200",
         "train.sac.batch_size=32", "train.checkpoints=1", "train.progress_every_s=1000",
         "train.sac.buffer_size=10000"]

@@ -12,7 +12,7 @@ from pipeline.control.training import train_policy
 from pipeline.io.errors import ConfigError
 from pipeline.model.toy import toy_ase_model
 
-TINY = ["gust.chirp.sweep_s=0.4", "gust.chirp.duration_s=0.5", "gust.chirp.f0_hz=5.0", "gust.chirp.f1_hz=12.0",
+TINY = ["train=sac_paper", "gust.chirp.sweep_s=0.4", "gust.chirp.duration_s=0.5", "gust.chirp.f0_hz=5.0", "gust.chirp.f1_hz=12.0",
         "train.sac.episodes=8", "train.schedule.n_envs=4", "train.sac.learning_starts=200",
         "train.sac.batch_size=32", "train.checkpoints=2", "train.progress_every_s=1000"]
 

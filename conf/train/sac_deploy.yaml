@@ -1,25 +1,35 @@
-# Candidate recipe for policies fit to deploy (issue 13; select with `train=sac_deploy`). Measured on flap4 at
-# sac_fast's learning rates with 12 episodes, 3 seeds (docs/training.md, "Findings"): squared CAPS smoothness terms
-# keep the loop gain moderate -- median 81 % / 76 % at 8.6 Hz with one / two generators on the verification plant,
-# GM >= 10.6 dB, PM 42.9/37.4/33.4 deg at 30/40/50 m/s, calm-air flap std <= 0.1 deg, every 1-cos gust reduced,
-# P3 +1.3 % -- and the exported checkpoint is chosen by the deployment gates. The phase-margin gate is the issue's
-# fallback (30 deg): 45 deg together with 65 % was not reached by a trained policy (2 of 3 seeds pass at 30 deg).
-# The budget is the measured one (12 episodes, 6 checkpoints); measured with train.backend: sb3, which the fast
-# backend now equals (CAPS terms in its compiled update).
+# The default training recipe: policies fit to deploy (issue 13; docs/training.md, "Findings"). The paper's SAC
+# (sac_paper: networks, reward, schedule, odd actor) at sac_fast's learning rates (1e-3), with
+# - squared CAPS smoothness terms on the actor (temporal and spatial, weight 2): the command variance that
+#   1 m/s^2 of observation noise causes through the policy is penalised, so the policy stays quiet in calm air
+#   and its loop gain moderate;
+# - selection by verification: every one of 10 checkpoints is verified on the verify stage's plant (identified
+#   actuators, sensor delay and noise) and the latest that passes every deployment gate is exported;
+# - several seeds per actuator set (5 for flap4, 3 for the others), the exported one the median passing seed.
+# Measured (flap4, 5 seeds, 25 episodes, checkpoints every 2.5 episodes, verification plant): the reduction-
+# phase margin front rises to ~80-87 % at PM 30-43 deg (GM 7-9 dB) around episodes 15-20 and falls off later
+# (GM -> 4-6 dB), hence gate selection over checkpoints. The phase-margin gate is the issue's fallback (30 deg):
+# no checkpoint of any seed reached 45 deg at 50 m/s together with 65 % (the front is in docs/training.md).
 defaults:
   - sac_fast
   - _self_
 backend: fast
-checkpoints: 6
+checkpoints: 10
 sac:
-  episodes: 12
+  episodes: 25
   smoothness:
     temporal_weight: 2.0
     spatial_weight: 2.0
     spatial_std: 0.1
     squared: true
 policy_selection: gates
+seeds:
+  count: 3
+  count_by_set:
+    flap4: 5
 selection:
-  on_no_pass: warn
+  on_no_pass: warn                        # a loud warning (and selected_passes_gates: false in the metrics)
   gates:
-    phase_margin_deg_min: 30.0
+    phase_margin_deg_min: 30.0            # the fallback of the issue: 45 deg is not reached with 65 %
+    rate_limit_increase_pct_min: 0.5      # P3: the 400 deg/s cut must raise WRBM (and stay below GLA-off)
+    switch_overshoot_pct_max: 10.0        # P4: off -> policy -> off without a switching transient
