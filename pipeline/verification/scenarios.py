@@ -154,12 +154,17 @@ def chirp_time_histories(s: Scenario):
     j4 = FLAP_NAMES.index("flap4")
     # After the sweep the gust is calm: a sound closed loop decays to sensor-noise level within a second,
     # a loop caught in a limit cycle keeps the flaps (and the loads) moving.
-    calm = r.time >= float(s.cfg.gust.chirp.sweep_s) + 1.0
+    # The settling allowance is 1 s, or half the calm tail where a short record has less; no tail: NaN.
+    sweep_s = float(s.cfg.gust.chirp.sweep_s)
+    settle_s = min(1.0, 0.5 * max(float(r.time[-1]) - sweep_s, 0.0))
+    calm = r.time >= sweep_s + settle_s
+    residual_flap = float(np.degrees(rms(deflection[1][:, calm])).max()) if calm.any() else float("nan")
+    residual_wrbm = float(rms(r.output(WRBM)[1][calm])) if calm.any() else float("nan")
     metrics = {"chirp_wrbm_p2p_open_nm": float(peak_to_peak(r.output(WRBM)[0])),
                "chirp_wrbm_p2p_closed_nm": float(peak_to_peak(r.output(WRBM)[1])),
                "chirp_flap4_max_abs_deg": float(np.degrees(np.abs(deflection[1, j4]).max())),
-               "chirp_residual_flap_rms_deg": float(np.degrees(rms(deflection[1][:, calm])).max()),
-               "chirp_residual_wrbm_rms_nm": float(rms(r.output(WRBM)[1][calm]))}
+               "chirp_residual_flap_rms_deg": residual_flap,
+               "chirp_residual_wrbm_rms_nm": residual_wrbm}
     return ds, metrics, spec, ext
 
 
