@@ -393,7 +393,7 @@ def test_seed_count_per_actuator_set():
     """``count_by_set`` overrides ``count`` for the sets it names; an unknown set or a bad count names its key."""
     from pipeline.control.seeds import SeedSettings
 
-    cfg = compose_config(["train.seeds.count=3", "+train.seeds.count_by_set.flap4=5"])
+    cfg = compose_config(["train=sac_paper", "train.seeds.count=3", "+train.seeds.count_by_set.flap4=5"])
     assert SeedSettings.from_config(cfg.train.seeds, "flap4").count == 5
     assert SeedSettings.from_config(cfg.train.seeds, "flaps34").count == 3
     assert SeedSettings.from_config(cfg.train.seeds).count == 3

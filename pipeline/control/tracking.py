@@ -40,12 +40,17 @@ import contextlib
 import os
 import re
 import subprocess
+import warnings
 from pathlib import Path
 from typing import Any, Iterator, Mapping
 
 os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
 
 import mlflow  # noqa: E402  (telemetry switch must be set before the import)
+
+# MLflow's SQLite store maps its tables with a SQLAlchemy loader option that SQLAlchemy 2.x deprecates; the
+# warning is MLflow's to fix (nothing here uses that option), and it would print in every stage's log.
+warnings.filterwarnings("ignore", message=r".*``noload`` loader strategy is deprecated", module=r"mlflow\.")
 from filelock import FileLock  # noqa: E402
 from stable_baselines3.common.logger import KVWriter  # noqa: E402
 
