@@ -387,7 +387,7 @@ train:
     - 30.0
     - 40.0
     - 50.0
-  progress_every_s: 30.0
+  progress_every_s: 20.0
   moving_average_episodes: 20
   mlflow_artifacts: mlartifacts
   checkpoints: 10

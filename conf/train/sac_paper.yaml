@@ -114,7 +114,7 @@ robust:
   airspeeds_ms: ${flow.airspeeds_ms}
 
 # Monitoring.
-progress_every_s: 30.0
+progress_every_s: 20.0                    # a progress line at least this often (no stage silent > 30 s)
 moving_average_episodes: 20
 mlflow_artifacts: mlartifacts            # artifact location of a newly created MLflow experiment
 checkpoints: 10                           # deterministic chirp evaluations during training (Fig. 6)

@@ -134,6 +134,10 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
         from pipeline.sim.implementation import verification_plant
 
         gate_plant = verification_plant(cfg, identified_actuators_path(cfg))
+    # the plan, before the first progress line (which comes after train.progress_every_s)
+    log.info(f"training {actuator_set}: {len(seeds)} seed(s) {seeds[0]}..{seeds[-1]}, {cfg.train.sac.episodes} "
+             f"episodes, {cfg.train.get('backend', 'sb3')} backend, {cfg.train.checkpoints} checkpoints, "
+             f"selection {selection.mode}")
 
     def evaluate_seed(seed: int, run):
         task = run.task
