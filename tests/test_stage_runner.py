@@ -187,7 +187,11 @@ def test_each_error_class_has_its_own_status_and_one_line():
              (StageInterrupted(15), 143), (ZeroDivisionError("division by zero"), 1)]
     statuses = [exit_status(error) for error, _ in cases]
     assert statuses == [status for _, status in cases] and len(set(statuses)) == len(statuses)
-    assert set(EXIT_STATUS.values()) | {1, 143} == set(statuses)
+    # every class its own status, the ones stage modules register too (the train stage's GatesNotPassed: 8)
+    import pipeline.control.train  # noqa: F401
+
+    assert set(statuses) - {1, 143} <= set(EXIT_STATUS.values())
+    assert len(set(EXIT_STATUS.values())) == len(EXIT_STATUS) and not {1, 2, 143} & set(EXIT_STATUS.values())
     lines = {type(e).__name__: error_lines("assemble", e) for e, _ in cases}
     assert lines["InputError"] == ["assemble: data/raw/m.mat: field 'kred': expected real numbers, found complex"]
     assert lines["ConfigError"][1].startswith("  hint: ")
