@@ -82,6 +82,9 @@ def test_rate_limit_gate_needs_a_rise_below_gla_off():
     assert gates.check(q) == []
     assert len(gates.check({**q, "rate_limit_wrbm_increase_pct": -36.0})) == 1
     assert len(gates.check({**q, "rate_limit_wrbm_p2p_after_nm": 170.0})) == 1
+    # P3 is the nominal set's scenario: a set it does not apply to is not gated on it, a missing value is
+    assert gates.check({"rate_limit_gate_applies": 0.0}) == []
+    assert len(gates.check({"rate_limit_gate_applies": 1.0})) == 2
 
 
 @pytest.mark.parametrize("name, value", [("gain_margin_db_min", "six"), ("phase_margin_deg_min", float("inf")),

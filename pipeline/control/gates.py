@@ -51,7 +51,9 @@ class Gates:
     ``one_minus_cos_attenuation_db_max`` [dB]: every 1-cos gust's closed/open peak-to-peak ratio;
     ``reduction_pct_1gen_min`` [%]: the harmonic WRBM reduction at the reference frequency, one generator;
     ``rate_limit_increase_pct_min`` [%]: WRBM change when the rate limit is cut (P3: it must rise, so > 0;
-    the check also requires it to stay below the open loop); ``switch_overshoot_pct_max`` [%]: P4.
+    the check also requires it to stay below the open loop) -- for the nominal set only (quantities with
+    ``rate_limit_gate_applies`` = 0 are not gated on it, as verify runs P3 for ``verify.nominal_set`` only);
+    ``switch_overshoot_pct_max`` [%]: P4.
     """
 
     airspeeds_ms: tuple[float, ...]
@@ -118,8 +120,11 @@ class Gates:
                         missed.append(f"{gate}: {key} = {value} (< 1, margins need one flap)")
                     continue
                 test(gate, template.format(u=f"{u:g}"), sense, limit)
+        p3_applies = quantities.get("rate_limit_gate_applies", 1.0) != 0.0
         for gate, (key, sense) in _SINGLE.items():
             limit = getattr(self, gate)
+            if gate == "rate_limit_increase_pct_min" and not p3_applies:
+                continue
             if limit is not None:
                 if key is None:
                     if "reference_frequency_hz" not in quantities:
@@ -127,7 +132,7 @@ class Gates:
                         continue
                     key = keys.wrbm_reduction(quantities["reference_frequency_hz"], 1)
                 test(gate, key, sense, limit)
-        if self.rate_limit_increase_pct_min is not None:
+        if self.rate_limit_increase_pct_min is not None and p3_applies:
             after, open_ = quantities.get("rate_limit_wrbm_p2p_after_nm"), quantities.get("rate_limit_wrbm_p2p_open_nm")
             if after is None or open_ is None or not after < open_:
                 missed.append(f"rate_limit_increase_pct_min: rate_limit_wrbm_p2p_after_nm = {after} "
@@ -181,7 +186,10 @@ def gate_quantities(controller, models: Mapping[float, object], plant, cfg, set_
         for linear_plant in (False, True):
             key = keys.wrbm_reduction(s.reference_hz, g, linear_plant=linear_plant)
             q[key] = m[key]
-    if plant.nonlinear:
+    # P3 is the nominal policy's scenario (verify runs it for verify.nominal_set only; its rate cut acts on
+    # verify.rate_limit.flap): other sets are not gated on it
+    q["rate_limit_gate_applies"] = float(plant.nonlinear and set_name == str(cfg.verify.nominal_set))
+    if q["rate_limit_gate_applies"]:
         _, m = scenarios.rate_limit_injection(s)
         q.update({k: m[k] for k in ("rate_limit_wrbm_increase_pct", "rate_limit_wrbm_p2p_after_nm",
                                     "rate_limit_wrbm_p2p_before_nm", "rate_limit_wrbm_p2p_open_nm",
