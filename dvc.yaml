@@ -387,6 +387,7 @@ stages:
         - pipeline/control/export.py
         - pipeline/control/fast_sac.py
         - pipeline/control/gates.py
+        - pipeline/control/gust_mix.py
         - pipeline/control/policy.py
         - pipeline/control/pyfunc_policy.py
         - pipeline/control/sac_kernels.py

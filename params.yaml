@@ -381,12 +381,45 @@ train:
       loop_gain_db:
       - 0.0
       - 0.0
+      dead_time_steps:
+      - 0
+      - 0
+      sensor_delay_steps:
+      - 0
+      - 0
   robust:
     randomise_airspeed: false
     airspeeds_ms:
     - 30.0
     - 40.0
     - 50.0
+  gust_mix:
+    chirp_amplitude_scale:
+    - 1.0
+    - 1.0
+    calm_probability: 0.0
+    one_minus_cos:
+      probability: 0.0
+      gradient_m:
+      - 0.5
+      - 2.5
+      amplitude_deg:
+      - 0.1
+      - 0.2
+      interval_s: 2.5
+    harmonic:
+      probability: 0.0
+      frequency_hz:
+      - 4.0
+      - 20.0
+      amplitude_deg:
+      - 0.1
+      - 0.2
+      segment_s: 5.0
+    initial_state:
+      probability: 0.0
+      gust_std_deg: 0.2
+      preroll_s: 1.0
   progress_every_s: 20.0
   moving_average_episodes: 20
   mlflow_artifacts: mlartifacts

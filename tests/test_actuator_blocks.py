@@ -195,9 +195,36 @@ def test_per_run_parameters_equal_separate_banks():
         np.testing.assert_allclose(varied[:, run], run_bank(own, cmd)[:, 0], rtol=0, atol=1e-15)
     np.testing.assert_allclose(varied[:, 1], run_bank(nominal, cmd)[:, 0], rtol=0, atol=1e-15)
     with pytest.raises(ValueError, match="vary_runs takes"):
-        bank.vary_runs(np.array([0]), dead_time_s=np.array([[0.01, 0.01]]))
+        bank.vary_runs(np.array([0]), position_limit_rad=np.array([[0.1, 0.1]]))
     with pytest.raises(ValueError, match="no compiled form"):
         bank.step_parameters()
+
+
+def test_per_run_dead_time_equals_separate_banks_within_the_buffers_room():
+    """vary_runs(dead_time_s=...) (training's delay scatter): each run behaves as a bank built with that dead time,
+    rounded to whole samples like the nominal one; the other runs and effects are untouched."""
+    nominal = ActuatorParams(time_constant_s=0.011, dead_time_s=0.006, position_limit_rad=16 * DEG,
+                             rate_limit_rads=700 * DEG, backlash_rad=1.0 * DEG, scaling=None)
+    cmd = np.cumsum(np.random.default_rng(4).normal(0, 1.5 * DEG, size=(800, 2)), axis=0)
+    bank = ActuatorBank(nominal, DT, n_runs=3, n_flaps=2, max_delay_samples=9)
+    dead = np.array([[0.009, 0.009], [0.0, 0.0021]])   # 9 samples each; 0 and 2 samples
+    bank.vary_runs(np.array([0, 2]), dead_time_s=dead)
+    assert bank.varies_by_run
+    np.testing.assert_array_equal(bank.delay_samples, [[9, 9], [6, 6], [0, 2]])
+    varied = np.array([bank.step(np.ascontiguousarray(np.broadcast_to(c, (3, 2)))) for c in cmd])
+    for run, row in ((0, 0), (2, 1)):
+        own = run_bank(nominal.with_values(dead_time_s=np.rint(dead[row] / DT) * DT), cmd)[:, 0]
+        np.testing.assert_array_equal(varied[:, run], own)
+    np.testing.assert_array_equal(varied[:, 1], run_bank(nominal, cmd)[:, 0])
+    assert np.abs(varied[:, 0] - varied[:, 1]).max() > 0.1 * DEG     # the delay changes the deflection
+    with pytest.raises(ValueError, match="max_delay_samples"):
+        bank.vary_runs(np.array([1]), dead_time_s=np.array([[0.010, 0.006]]))
+    with pytest.raises(ValueError, match="no compiled form"):
+        bank.step_parameters()
+    # a bank without a dead time keeps none (the training config refuses such a scatter: tests/test_env.py)
+    off = ActuatorBank(nominal.with_values(dead_time_s=None), DT, n_runs=1, n_flaps=2, max_delay_samples=4)
+    off.vary_runs(np.array([0]), dead_time_s=np.array([[0.003, 0.003]]))
+    np.testing.assert_array_equal(off.delay_samples, [0, 0])
 
 
 def test_per_run_noise_scale_leaves_the_stream_and_the_other_runs():
@@ -212,3 +239,23 @@ def test_per_run_noise_scale_leaves_the_stream_and_the_other_runs():
     np.testing.assert_allclose(b[:, 2], 2.0 * a[:, 2], rtol=1e-15)
     with pytest.raises(ValueError, match=">= 0"):
         scaled.scale_noise(np.array([1]), np.array([-1.0]))
+
+
+def test_per_run_sensor_delay_equals_separate_banks_and_keeps_the_noise_stream():
+    """vary_delay (training's sensor-delay scatter): each run measures as a bank built with its own delay, with
+    the same noise; the default delay line is unchanged by the room reserved for longer delays."""
+    values = np.cumsum(np.random.default_rng(6).normal(size=(300, 3, 2)), axis=0)
+    def measure(bank):
+        return np.array([bank.step(v) for v in values])
+
+    plain = [measure(SensorBank(d * DT, 0.3, DT, 3, 2, rng=8)) for d in (3, 5, 0)]
+    bank = SensorBank(0.003, 0.3, DT, 3, 2, rng=8, max_delay_samples=6)
+    reserved_only = measure(SensorBank(0.003, 0.3, DT, 3, 2, rng=8, max_delay_samples=6))
+    np.testing.assert_array_equal(reserved_only, plain[0])
+    bank.vary_delay(np.array([1, 2]), np.array([5, 0]))
+    assert bank.varies_by_run and list(bank.run_delay_samples) == [3, 5, 0]
+    measured = measure(bank)
+    for run in range(3):
+        np.testing.assert_array_equal(measured[:, run], plain[run][:, run])
+    with pytest.raises(ValueError, match="max_delay_samples"):
+        bank.vary_delay(np.array([0]), np.array([7]))

@@ -338,3 +338,107 @@ def test_effect_scatter_draws_each_episode_within_its_spread(model):
     zero_spread = TrainingEffects(TABLE1, 0.003, 0.5, EffectScatter())
     np.testing.assert_array_equal(_closed_loop_in_env(model, task, actor, zero_spread, 2),
                                   _closed_loop_in_env(model, task, actor, nominal, 2))
+
+
+# ---- delay scatter: whole samples added to the nominal delays, through the core's chains ------------------------
+def _closed_loop_copies(model, task, actor, effects, n_copies, seed):
+    """Observations (n_t, n_copies, n_obs) [physical units] of n copies in closed loop with ``actor``, and the env."""
+    vec = GLAVecEnv([training_plant(model, task)], task, n_copies, stagger=False, effects=effects, seed=seed)
+    obs = vec.reset()
+    history = [obs * task.observation_scale]
+    for _ in range(task.n_steps - 1):
+        obs, _, _, _ = vec.step(actor.action(obs.astype(float)).astype(np.float32))
+        history.append(obs * task.observation_scale)
+    return np.array(history), vec
+
+
+@pytest.mark.parametrize("which", ["dead_time", "sensor_delay"])
+def test_delay_scatter_steps_each_copy_as_the_verification_engine_with_that_delay(model, which):
+    """Each copy's drawn delay (nominal + lo..hi samples) gives the measurements that the verification engine
+    gives with an actuator (sensor) chain of that delay: same core, same numbers (to the env's float32 flap path,
+    as in the one-effect test above)."""
+    from pipeline.control.simulator import EffectScatter
+    from pipeline.sim.engine import simulate
+
+    task = make_task(model, "gust.chirp.duration_s=0.4", "gust.chirp.sweep_s=0.35")
+    actor = sac_actor(task.observation_names, task.command_names, task.observation_scale, task.max_deflection,
+                      model.dt)
+    if which == "dead_time":
+        params = ONLY["dead_time"][0]                                   # 6 ms = 6 samples nominal
+        effects = TrainingEffects(params, 0.0, 0.0, EffectScatter(dead_time_steps=(-4, 5)))
+    else:
+        params = None
+        effects = TrainingEffects(None, 0.003, 0.0, EffectScatter(sensor_delay_steps=(-3, 4)))
+    n = 10
+    env_obs, vec = _closed_loop_copies(model, task, actor, effects, n, seed=4)
+    if which == "dead_time":
+        drawn = vec.sim._actuators.delay_samples                       # (copies, flaps): one number per copy
+        assert drawn.shape == (n, 2) and np.all(drawn[:, 0] == drawn[:, 1])
+        drawn = drawn[:, 0]
+        assert np.all((drawn >= 2) & (drawn <= 11))
+    else:
+        drawn = vec.sim._sensors.run_delay_samples
+        assert np.all((drawn >= 0) & (drawn <= 7))
+    assert len(set(drawn.tolist())) >= 4                                 # they do scatter
+    scale = None
+    for i, d in enumerate(drawn):
+        banks = {}
+        if params is not None:
+            full = ActuatorParams(**{name: _four_flaps(getattr(params, name)) for name in PARAMETER_NAMES},
+                                  flaps=FLAP_NAMES).with_values(dead_time_s=np.full(4, d * model.dt))
+            banks["actuators"] = ActuatorBank(full, model.dt, 1, 4)
+        else:
+            banks["sensors"] = SensorBank(d * model.dt, 0.0, model.dt, 1, len(task.sensors))
+        engine_obs = simulate(model, actor, task.gust, outputs=(), engine="numpy", **banks).observations[0].T
+        scale = np.abs(engine_obs).max(axis=0) if scale is None else scale
+        np.testing.assert_allclose(env_obs[:, i] / scale, engine_obs / scale, rtol=0, atol=2e-4)
+    # and the delays differ in what they do: the longest and shortest drawn delay are far apart
+    longest, shortest = np.argmax(drawn), np.argmin(drawn)
+    assert np.abs((env_obs[:, longest] - env_obs[:, shortest]) / scale).max() > 50 * 2e-4
+
+
+def test_zero_delay_scatter_is_the_nominal_env_number_for_number(model):
+    from pipeline.control.simulator import EffectScatter
+
+    task = make_task(model)
+    actor = sac_actor(task.observation_names, task.command_names, task.observation_scale, task.max_deflection,
+                      model.dt)
+    nominal = TrainingEffects(TABLE1, 0.003, 0.5)
+    zero = TrainingEffects(TABLE1, 0.003, 0.5, EffectScatter(dead_time_steps=(0, 0), sensor_delay_steps=(0, 0)))
+    np.testing.assert_array_equal(_closed_loop_copies(model, task, actor, zero, 3, 2)[0],
+                                  _closed_loop_copies(model, task, actor, nominal, 3, 2)[0])
+    # a scatter fixed at +2 samples is the nominal env with the delays 2 samples longer
+    plus = TrainingEffects(TABLE1, 0.003, 0.5, EffectScatter(dead_time_steps=(2, 2), sensor_delay_steps=(2, 2)))
+    longer = TrainingEffects(TABLE1.with_values(dead_time_s=0.008), 0.005, 0.5)
+    np.testing.assert_array_equal(_closed_loop_copies(model, task, actor, plus, 3, 2)[0],
+                                  _closed_loop_copies(model, task, actor, longer, 3, 2)[0])
+
+
+@pytest.mark.parametrize("overrides, key", [
+    (["train.plant.scatter.dead_time_steps=[0,2]"], "train.plant.scatter.dead_time_steps"),          # linear plant
+    (["train.plant.actuators=table1", "train.plant.dead_time=false", "train.plant.scatter.dead_time_steps=[0,2]"],
+     "train.plant.scatter.dead_time_steps"),                                                          # switched off
+    (["train.plant.actuators=table1", "train.plant.scatter.dead_time_steps=[-7,2]"],
+     "train.plant.scatter.dead_time_steps"),                                                          # below 0 s
+    (["train.plant.scatter.sensor_delay_steps=[0,2]"], "train.plant.scatter.sensor_delay_steps"),    # no delay
+    (["train.plant.sensor_delay=true", "train.plant.scatter.sensor_delay_steps=[-4,0]"],
+     "train.plant.scatter.sensor_delay_steps"),
+])
+def test_a_delay_scatter_without_its_delay_is_a_config_error(model, overrides, key):
+    from pipeline.control.training import training_effects
+
+    task = make_task(model)
+    with pytest.raises(ConfigError) as excinfo:
+        training_effects(compose_config(SHORT_EPISODE + overrides), task)
+    assert key in str(excinfo.value)
+
+
+@pytest.mark.parametrize("override, key", [
+    ("train.plant.scatter.dead_time_steps=[2,1]", "train.plant.scatter.dead_time_steps"),
+    ("train.plant.scatter.dead_time_steps=[0.5,1]", "train.plant.scatter.dead_time_steps"),
+    ("train.plant.scatter.sensor_delay_steps=[0,1,2]", "train.plant.scatter.sensor_delay_steps"),
+])
+def test_bad_delay_scatter_values_name_their_key(override, key):
+    with pytest.raises(ConfigError) as excinfo:
+        compose_config(SHORT_EPISODE + [override])
+    assert key in str(excinfo.value)

@@ -107,11 +107,42 @@ plant:
     backlash: 0.0                         #   backlash x U(1 - r, 1 + r)
     noise_scale: [1.0, 1.0]               #   noise level x U(lo, hi)
     loop_gain_db: [0.0, 0.0]              #   actuator deflection per command x 10^(U(lo, hi)/20): gain margin
+    # Delays in whole samples of the model's dt (1 ms): the chains step in samples and round the nominal delays
+    # to them, so a delay scatter adds an integer number of samples drawn from lo..hi (both included); lo may be
+    # negative down to minus the nominal delay. Dead time: the same number for every flap of a copy (the
+    # loop's latency); needs actuators identified/table1 with dead_time true. Sensor delay: needs sensor_delay.
+    dead_time_steps: [0, 0]               #   actuator dead time + U{lo..hi} samples (nominal 6 ms = 6 samples)
+    sensor_delay_steps: [0, 0]            #   accelerometer delay + U{lo..hi} samples (nominal 3 ms = 3 samples)
 
 # Robust training options (off by default: the paper trained on the linear model only).
 robust:
   randomise_airspeed: false               # each episode on a model drawn from `airspeeds_ms`
   airspeeds_ms: ${flow.airspeeds_ms}
+
+# Gust-mix randomisation (pipeline/control/gust_mix.py; off by default: every episode is the chirp above, from
+# rest, the paper's training). Each episode of each copy draws its kind -- a 1-cos gust train, harmonic
+# segments or calm air with the probabilities below, else the chirp -- and the kind's values; independently, with
+# initial_state.probability, it starts from the state a white-noise gust pre-roll left the wing in. The gusts are
+# the simulation core's (pipeline/sim/gusts.py), amplitudes in gust angle [deg] as chirp_amplitude_deg. Both
+# backends step the same simulator, so both honour every key.
+gust_mix:
+  chirp_amplitude_scale: [1.0, 1.0]       # chirp episodes: chirp_amplitude_deg x U(lo, hi)
+  calm_probability: 0.0                   # calm-air episodes (no gust: the sensor noise alone drives the loop)
+  one_minus_cos:
+    probability: 0.0
+    gradient_m: [0.5, 2.5]                # H ~ U(lo, hi) per gust (gust.one_minus_cos.gradients_m's range)
+    amplitude_deg: [0.1, 0.2]             # alpha_hat of Eq. 10 ~ U(lo, hi) per gust (peak 2 alpha_hat)
+    interval_s: 2.5                       # one gust every interval_s, centred in its interval (22 per episode)
+  harmonic:
+    probability: 0.0
+    frequency_hz: [4.0, 20.0]             # ~ U(lo, hi) per segment
+    amplitude_deg: [0.1, 0.2]             # ~ U(lo, hi) per segment
+    segment_s: 5.0                        # a new frequency and amplitude every segment_s (zero phase at its start)
+  initial_state:
+    probability: 0.0                      # of an episode starting from a random state instead of rest
+    gust_std_deg: 0.2                     # 1 sigma of the pre-roll's white-noise gust angle (one sample per step)
+    preroll_s: 1.0                        # pre-roll length (flaps at rest): the wing "has just flown through
+                                          # turbulence"; the state decays freely once the episode starts
 
 # Monitoring.
 progress_every_s: 20.0                    # a progress line at least this often (no stage silent > 30 s)

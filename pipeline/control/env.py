@@ -17,6 +17,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from pipeline.sim.plant import ModalPlant, modal_form
+from pipeline.control.gust_mix import GustMix
 from pipeline.control.simulator import BatchedGLASimulator, TrainingEffects
 from pipeline.control.task import GLATask
 from pipeline.io.ase_model import ASEModel
@@ -67,12 +68,12 @@ class GLAVecEnv(VecEnv):
     render_mode = None
 
     def __init__(self, plants: Sequence[ModalPlant], task: GLATask, n_envs: int, stagger: bool = True,
-                 effects: TrainingEffects | None = None, seed: int = 0):
+                 effects: TrainingEffects | None = None, seed: int = 0, gust_mix: GustMix | None = None):
         observation_space, action_space = _spaces(task)
         super().__init__(n_envs, observation_space, action_space)
         offsets = staggered_offsets(n_envs, task.n_steps) if stagger else None
         self.sim = BatchedGLASimulator(list(plants), task, n_envs, start_offsets=offsets, effects=effects,
-                                       seed=seed)
+                                       seed=seed, gust_mix=gust_mix)
         self.task = task
         self._actions = np.zeros((n_envs, task.n_actions))
         # One empty info dict per copy, reused every step: SB3 only reads them, and building n_envs fresh dicts
@@ -128,13 +129,13 @@ class GLAEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, plant: ModalPlant, task: GLATask, start_offset: int = 0,
-                 effects: TrainingEffects | None = None):
+                 effects: TrainingEffects | None = None, gust_mix: GustMix | None = None):
         self.observation_space, self.action_space = _spaces(task)
         self.task = task
-        self._plant, self._effects = plant, effects
+        self._plant, self._effects, self._gust_mix = plant, effects, gust_mix
         self._start_offset = start_offset
         self.sim = BatchedGLASimulator([plant], task, 1, start_offsets=np.array([start_offset]),
-                                       effects=effects)
+                                       effects=effects, gust_mix=gust_mix)
         self._started = False
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -142,7 +143,8 @@ class GLAEnv(gym.Env):
         if seed is not None or not self._started:
             self.sim = BatchedGLASimulator([self._plant], self.task, 1,
                                            start_offsets=np.array([self._start_offset]),
-                                           effects=self._effects, seed=0 if seed is None else seed)
+                                           effects=self._effects, seed=0 if seed is None else seed,
+                                           gust_mix=self._gust_mix)
             obs = self.sim.reset()
             self._started = True
         else:

@@ -15,9 +15,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.sim.actuators import ActuatorBank, ActuatorParams
+from pipeline.sim.actuators import ActuatorBank, ActuatorParams, delay_in_samples
 from pipeline.sim.plant import ModalPlant
 from pipeline.sim.sensors import SensorBank
+from pipeline.control.gust_mix import EpisodeGust, GustMix, draw_episode_gust, episode_gust_response
 from pipeline.control.task import GLATask, MONITORED_ACCELERATION, WRBM, reward
 
 
@@ -29,8 +30,13 @@ class EffectScatter:
     (``time_constant``, ``rate_limit``, ``backlash``); ``noise_scale = (lo, hi)`` draws the accelerometer noise
     level as a factor in ``[lo, hi]`` of the nominal one; ``loop_gain_db = (lo, hi)`` draws the actuator's
     deflection per command (its scaling) log-uniformly between ``lo`` and ``hi`` dB of the nominal -- a policy
-    that learns to stay stable for loop gains up to ``hi`` dB has that much gain margin by construction. Zero
-    spreads and ``(1, 1)`` / ``(0, 0)`` are no randomisation.
+    that learns to stay stable for loop gains up to ``hi`` dB has that much gain margin by construction.
+    ``dead_time_steps = (lo, hi)`` and ``sensor_delay_steps = (lo, hi)`` add a whole number of samples, drawn
+    uniformly from ``lo .. hi`` (both included), to the nominal actuator dead time (every flap of the copy the
+    same number: the delay of the loop, not of one servo) and to the nominal accelerometer delay: the chains step
+    in whole samples of the model's ``dt`` (the nominal delays are rounded to them), so a delay scatter is a
+    number of samples, not a factor; ``lo`` may be negative down to minus the nominal delay. Zero spreads,
+    ``(1, 1)`` / ``(0, 0)`` are no randomisation.
     """
 
     time_constant: float = 0.0
@@ -38,6 +44,8 @@ class EffectScatter:
     backlash: float = 0.0
     noise_scale: tuple[float, float] = (1.0, 1.0)
     loop_gain_db: tuple[float, float] = (0.0, 0.0)
+    dead_time_steps: tuple[int, int] = (0, 0)
+    sensor_delay_steps: tuple[int, int] = (0, 0)
 
     def __post_init__(self):
         for name in ("time_constant", "rate_limit", "backlash"):
@@ -48,6 +56,11 @@ class EffectScatter:
             raise ValueError(f"noise_scale must be 0 <= lo <= hi, got {self.noise_scale}")
         if not self.loop_gain_db[0] <= self.loop_gain_db[1]:
             raise ValueError(f"loop_gain_db must be lo <= hi, got {self.loop_gain_db}")
+        for name in ("dead_time_steps", "sensor_delay_steps"):
+            lo, hi = getattr(self, name)
+            if not (isinstance(lo, (int, np.integer)) and isinstance(hi, (int, np.integer)) and lo <= hi):
+                raise ValueError(f"{name} must be whole samples lo <= hi, got {getattr(self, name)}")
+            object.__setattr__(self, name, (int(lo), int(hi)))
 
     @property
     def actuators_vary(self) -> bool:
@@ -57,6 +70,14 @@ class EffectScatter:
     @property
     def noise_varies(self) -> bool:
         return self.noise_scale != (1.0, 1.0)
+
+    @property
+    def dead_time_varies(self) -> bool:
+        return self.dead_time_steps != (0, 0)
+
+    @property
+    def sensor_delay_varies(self) -> bool:
+        return self.sensor_delay_steps != (0, 0)
 
 
 @dataclass(frozen=True)
@@ -120,7 +141,10 @@ class BatchedGLASimulator:
     ``start_offsets`` (n_copies,) int: time index at which each copy's first episode starts (staggering spreads
     the copies over the chirp); later episodes start at 0. With several plants, every episode of every copy
     draws its plant uniformly with ``rng`` (airspeed randomisation). ``effects``: the implementation effects
-    (actuator and sensor chains of :mod:`pipeline.sim`); None = the linear model.
+    (actuator and sensor chains of :mod:`pipeline.sim`); None = the linear model. ``gust_mix``: each episode of
+    each copy draws its own gust (:mod:`pipeline.control.gust_mix`, own random stream; the plants must keep
+    their gust path, :func:`pipeline.sim.plant.modal_form`); None or an inactive mix = every episode the task's
+    chirp (``episode_gusts`` stays None).
 
     With an actuator chain, the chain's deflection replaces the model's own first-order actuator exactly as in
     :func:`pipeline.sim.engine.simulate`: the model input of each step is chosen such that the model's actuator
@@ -129,7 +153,7 @@ class BatchedGLASimulator:
 
     def __init__(self, plants: list[ModalPlant], task: GLATask, n_copies: int,
                  start_offsets: np.ndarray | None = None, effects: TrainingEffects | None = None,
-                 seed: int = 0):
+                 seed: int = 0, gust_mix: GustMix | None = None):
         self.task = task
         self.n_copies = n_copies
         self.rng = np.random.default_rng(seed)
@@ -163,22 +187,39 @@ class BatchedGLASimulator:
         self.stats = EpisodeStats.zeros(n_copies)
         self.last_outputs = np.zeros((n_copies, len(expected_outputs)))
         self._actuators = self._sensors = None
+        scatter = self.effects.scatter
         if self.effects.actuators is not None:
             if any(plant.actuator_lag is None for plant in self.plants):
                 raise ValueError("an actuator chain needs models whose actuators are decoupled first-order lags")
-            self._actuators = ActuatorBank(self.effects.actuators, task.dt, n_copies, n_a)
+            # room in the dead-time buffer for the longest drawn dead time
+            room = (int(self._nominal_dead_time().max()) + scatter.dead_time_steps[1]
+                    if scatter.dead_time_varies else None)
+            self._actuators = ActuatorBank(self.effects.actuators, task.dt, n_copies, n_a, max_delay_samples=room)
             self._deflection = np.zeros((n_copies, n_a))   # the chain's output, = the model's actuator state
             self._lag_a = np.empty((n_copies, n_a))
             self._lag_inv_b = np.empty((n_copies, n_a))
             self._set_lags(np.arange(n_copies))
         # own streams for the noise and the effects' scatter, so that switching either on does not change the
         # episodes' plant draws
-        noise_seed, scatter_seed = np.random.SeedSequence(seed).spawn(3)[1:]
+        # (SeedSequence children depend on their index only: child 3, the gust mix's, leaves 1 and 2 as they were)
+        noise_seed, scatter_seed, gust_seed = np.random.SeedSequence(seed).spawn(4)[1:]
         if self.effects.uses_sensor_chain:
+            room = (self._nominal_sensor_delay() + scatter.sensor_delay_steps[1]
+                    if scatter.sensor_delay_varies else None)
             self._sensors = SensorBank(self.effects.sensor_delay_s, self.effects.sensor_noise_ms2, task.dt, n_copies,
-                                       n_s, rng=np.random.default_rng(noise_seed))
+                                       n_s, rng=np.random.default_rng(noise_seed), max_delay_samples=room)
         self._scatter_rng = np.random.default_rng(scatter_seed)
         self._scatter_copies(np.arange(n_copies))
+        # Gust mix: each copy's episode gust response (n_copies, n_steps + 1, n_y), drawn at every reset.
+        self.gust_mix = gust_mix if gust_mix is not None and gust_mix.active else None
+        self.episode_gusts: list[EpisodeGust | None] | None = None
+        self._gust_response = None
+        if self.gust_mix is not None:
+            if any(plant.gust_path is None for plant in self.plants):
+                raise ValueError("a gust mix needs plants that keep their gust path (pipeline.sim.plant.modal_form)")
+            self._gust_rng = np.random.default_rng(gust_seed)
+            self._gust_response = np.zeros((n_copies, task.n_steps + 1, len(expected_outputs)))
+            self.episode_gusts = [None] * n_copies
 
     @staticmethod
     def output_names(task: GLATask) -> tuple[str, ...]:
@@ -202,6 +243,8 @@ class BatchedGLASimulator:
         self.stats.clear(copies)
         if len(self.plants) > 1:
             self.plant_index[copies] = self.rng.integers(len(self.plants), size=len(copies))
+        if self.gust_mix is not None:
+            self._draw_gusts(copies)
         if self._actuators is not None:
             self._actuators.clear_runs(copies)
             self._deflection[copies] = 0.0
@@ -257,6 +300,8 @@ class BatchedGLASimulator:
     def _outputs(self, copies: np.ndarray | None = None) -> np.ndarray:
         rows_all = slice(None) if copies is None else copies
         command, time = self.command[rows_all], self.time[rows_all]
+        if self._gust_response is not None:
+            return self._mixed_outputs(rows_all, command, time)
         if len(self.plants) == 1:
             return self.plants[0].output(self.z[0][rows_all], command, time)
         index = self.plant_index[rows_all]
@@ -265,6 +310,35 @@ class BatchedGLASimulator:
             rows = index == p
             y[rows] = plant.output(self.z[p][rows_all][rows], command[rows], time[rows])
         return y
+
+    def _mixed_outputs(self, rows_all, command: np.ndarray, time: np.ndarray) -> np.ndarray:
+        """:meth:`_outputs` with each copy's own episode gust: flap path plus the copy's gust response."""
+        gust = self._gust_response[np.arange(self.n_copies)[rows_all], time]
+        if len(self.plants) == 1:
+            return self.plants[0].flap_output(self.z[0][rows_all], command) + gust
+        index = self.plant_index[rows_all]
+        y = np.empty((len(command), len(self.plants[0].outputs)))
+        for p, plant in enumerate(self.plants):
+            rows = index == p
+            y[rows] = plant.flap_output(self.z[p][rows_all][rows], command[rows])
+        return y + gust
+
+    def _draw_gusts(self, copies: np.ndarray) -> None:
+        """Each copy's gust for its next episode (:func:`pipeline.control.gust_mix.draw_episode_gust`) and the
+        outputs due to it, on the copy's plant (its airspeed sets the 1-cos gusts' length in time)."""
+        task = self.task
+        for i in np.atleast_1d(copies):
+            plant = self.plants[self.plant_index[i]]
+            episode = draw_episode_gust(self.gust_mix, self._gust_rng, task.n_steps, task.dt, plant.airspeed)
+            self.episode_gusts[i] = episode
+            self._gust_response[i] = episode_gust_response(plant, episode, task.n_steps)
+
+    def episode_gust_angle(self, copy: int) -> np.ndarray:
+        """The gust angle history (n_steps,) [rad] of the copy's current episode (the task's chirp without a
+        gust mix)."""
+        if self.episode_gusts is None:
+            return self.task.gust
+        return self.episode_gusts[copy].angle(self.task.gust)
 
     def _observe(self, y: np.ndarray, measure: bool = False) -> np.ndarray:
         """Normalised observation from the outputs ``y``. ``measure``: the step's measurement, through the sensor
@@ -303,6 +377,22 @@ class BatchedGLASimulator:
             self._actuators.vary_runs(copies, **values)
         if self._sensors is not None and scatter.noise_varies:
             self._sensors.scale_noise(copies, rng.uniform(*scatter.noise_scale, size=n))
+        # the delays' draws come after the others, and only when they are on (the other draws stay as they were)
+        if self._actuators is not None and scatter.dead_time_varies:
+            steps = rng.integers(scatter.dead_time_steps[0], scatter.dead_time_steps[1] + 1, size=(n, 1))
+            samples = np.maximum(self._nominal_dead_time()[None, :] + steps, 0)
+            self._actuators.vary_runs(copies, dead_time_s=samples * self.task.dt)
+        if self._sensors is not None and scatter.sensor_delay_varies:
+            steps = rng.integers(scatter.sensor_delay_steps[0], scatter.sensor_delay_steps[1] + 1, size=n)
+            self._sensors.vary_delay(copies, np.maximum(self._nominal_sensor_delay() + steps, 0))
+
+    def _nominal_dead_time(self) -> np.ndarray:
+        """The actuators' nominal dead time in whole samples, (n_a,) (as the chain rounds it)."""
+        return delay_in_samples(self.effects.actuators.dead_time_s, self.task.dt, self.task.n_actions)
+
+    def _nominal_sensor_delay(self) -> int:
+        """The accelerometers' nominal delay in whole samples (as the sensor chain rounds it)."""
+        return int(delay_in_samples(self.effects.sensor_delay_s, self.task.dt, 1)[0])
 
     def _set_lags(self, copies: np.ndarray) -> None:
         """The model actuator lag of each copy's plant (they differ only if the models' actuators do)."""

@@ -31,13 +31,15 @@ from pipeline.control.env import GLAVecEnv, staggered_offsets, training_plant
 from pipeline.control.export import numpy_actor_from_sb3
 from pipeline.control.fast_sac import LoopSchedule, SACEnsemble, train_ensemble
 from pipeline.control.gates import Gates, gate_quantities
+from pipeline.control.gust_mix import GustMix, gust_mix_from_config
 from pipeline.control.policy import GLASACPolicy
 from pipeline.control.simulator import BatchedGLASimulator, EffectScatter, TrainingEffects
 from pipeline.control.smoothness import SmoothnessWeights, attach_to_sb3_actor
 from pipeline.control.task import GLATask, task_from_config
 from pipeline.io.ase_model import ASEModel
 from pipeline.io.errors import ConfigError
-from pipeline.sim.actuators import ActuatorParams
+from pipeline.settings import TrainConfig, group
+from pipeline.sim.actuators import ActuatorParams, delay_in_samples
 
 
 @dataclass(frozen=True)
@@ -499,7 +501,28 @@ def training_effects(cfg, task: GLATask, identified_path=None) -> TrainingEffect
     if scatter.noise_varies and noise == 0.0:
         raise ConfigError("train.plant.scatter.noise_scale", "noise_scale",
                           "[1.0, 1.0] unless train.plant.sensor_noise is true", "a noise scale without sensor noise")
+    if scatter.dead_time_varies:
+        if params is None or params.dead_time_s is None:
+            raise ConfigError("train.plant.scatter.dead_time_steps", "dead_time_steps",
+                              "[0, 0] unless train.plant.actuators is identified or table1 with train.plant.dead_time "
+                              "true", "a dead-time scatter without the actuator dead time")
+        _check_delay_floor("train.plant.scatter.dead_time_steps", "dead_time_steps", scatter.dead_time_steps[0],
+                           int(delay_in_samples(params.dead_time_s, task.dt, task.n_actions).min()), task.dt)
+    if scatter.sensor_delay_varies:
+        if delay == 0.0:
+            raise ConfigError("train.plant.scatter.sensor_delay_steps", "sensor_delay_steps",
+                              "[0, 0] unless train.plant.sensor_delay is true (and actuators.sensor_delay_s > 0)",
+                              "a sensor-delay scatter without the sensor delay")
+        _check_delay_floor("train.plant.scatter.sensor_delay_steps", "sensor_delay_steps",
+                           scatter.sensor_delay_steps[0], int(delay_in_samples(delay, task.dt, 1)[0]), task.dt)
     return TrainingEffects(actuators=params, sensor_delay_s=delay, sensor_noise_ms2=noise, scatter=scatter)
+
+
+def _check_delay_floor(key: str, name: str, lo: int, nominal: int, dt: float) -> None:
+    """A delay scatter may not draw a negative delay: ``nominal + lo >= 0`` (samples of ``dt``)."""
+    if nominal + lo < 0:
+        raise ConfigError(key, name, f"lo >= -{nominal} (the nominal delay is {nominal} samples of {dt:g} s)",
+                          repr(lo))
 
 
 def _effect_scatter(node) -> EffectScatter:
@@ -528,6 +551,17 @@ def _effect_scatter(node) -> EffectScatter:
     except (TypeError, ValueError):
         raise ConfigError("train.plant.scatter.loop_gain_db", "loop_gain_db", "[lo, hi] dB with lo <= hi",
                           repr(gain)) from None
+    for key in ("dead_time_steps", "sensor_delay_steps"):
+        pair = node.get(key, [0, 0])
+        try:
+            d_lo, d_hi = pair
+            if isinstance(d_lo, bool) or isinstance(d_hi, bool) or not (isinstance(d_lo, int) and isinstance(d_hi, int)
+                                                                         and d_lo <= d_hi):
+                raise ValueError
+        except (TypeError, ValueError):
+            raise ConfigError(f"train.plant.scatter.{key}", key, "[lo, hi] whole samples with lo <= hi",
+                              repr(pair)) from None
+        values[key] = (d_lo, d_hi)
     return EffectScatter(noise_scale=(lo, hi), loop_gain_db=(g_lo, g_hi), **values)
 
 
@@ -604,6 +638,7 @@ class _TrainingSetup:
     effects: TrainingEffects
     plants: list
     checkpoint_fn: Callable
+    gust_mix: GustMix | None = None
 
     @classmethod
     def from_config(cls, cfg, models, actuator_set, check_models, identified_path,
@@ -627,14 +662,16 @@ class _TrainingSetup:
                                          train_cfg.actuator_set if actuator_set is None else actuator_set)
         robust = train_cfg.robust
         effects = training_effects(cfg, task, identified_path)
+        gust_mix = gust_mix_from_config(group(train_cfg, TrainConfig, "train").gust_mix, task.dt)
         plant_models = models if robust.randomise_airspeed else models[:1]
         plants = [training_plant(m, task) for m in plant_models]
         return cls(train_cfg, task, schedule, selection, backend, effects, plants,
-                   chirp_checkpoint(models[0], task, check_models, gate_fn=gate_fn))
+                   chirp_checkpoint(models[0], task, check_models, gate_fn=gate_fn),
+                   gust_mix if gust_mix.active else None)
 
     def vec_env(self, seed: int) -> GLAVecEnv:
         return GLAVecEnv(self.plants, self.task, self.schedule.n_envs, stagger=self.schedule.stagger_starts,
-                         effects=self.effects, seed=seed)
+                         effects=self.effects, seed=seed, gust_mix=self.gust_mix)
 
     def monitor(self, run: TrainingRun, log_metrics, stream, **kwargs) -> "TrainingMonitor":
         t = self.train_cfg
@@ -685,7 +722,7 @@ def _train_fast(setup: _TrainingSetup, seeds: list[int], log_metrics, sb3_logger
     # the seed's own with one seed, one derived from all of them for an ensemble.
     env_seed = seeds[0] if K == 1 else int(np.random.SeedSequence(seeds).generate_state(1)[0])
     env = BatchedGLASimulator(setup.plants, task, K * N, start_offsets=np.tile(offsets, K),
-                              effects=setup.effects, seed=env_seed)
+                              effects=setup.effects, seed=env_seed, gust_mix=setup.gust_mix)
     sac = setup.train_cfg.sac
     loop = LoopSchedule(total_steps=schedule.total_env_steps(task.n_steps), n_copies=N,
                         train_freq=schedule.train_freq_steps, gradient_steps=schedule.gradient_steps,

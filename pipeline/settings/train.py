@@ -92,12 +92,20 @@ class ScatterConfig:
     backlash: float = value(ge=0, lt=1, doc="backlash x U(1 - r, 1 + r)")
     noise_scale: List[float] = non_negative("noise level x U(lo, hi)")
     loop_gain_db: List[float] = value(doc="actuator deflection per command x 10^(U(lo, hi)/20) [dB]")
+    dead_time_steps: List[int] = value(doc="actuator dead time + U{lo..hi} whole samples of the model's dt, "
+                                           "the same for every flap of a copy")
+    sensor_delay_steps: List[int] = value(doc="accelerometer delay + U{lo..hi} whole samples of the model's dt")
 
     def check(self, path: str) -> None:
-        for name in ("noise_scale", "loop_gain_db"):
-            pair = list(getattr(self, name))
-            if len(pair) != 2 or pair[0] > pair[1]:
-                raise ConfigError(f"{path}.{name}", name, "[lo, hi] with lo <= hi", repr(pair))
+        for name in ("noise_scale", "loop_gain_db", "dead_time_steps", "sensor_delay_steps"):
+            _check_pair(path, name, getattr(self, name))
+
+
+def _check_pair(path: str, name: str, pair) -> None:
+    """``pair`` is ``[lo, hi]`` with ``lo <= hi``, else a ConfigError naming ``<path>.<name>``."""
+    pair = list(pair)
+    if len(pair) != 2 or pair[0] > pair[1]:
+        raise ConfigError(f"{path}.{name}", name, "[lo, hi] with lo <= hi", repr(pair))
 
 
 @dataclass
@@ -113,6 +121,62 @@ class TrainingPlantConfig:
     sensor_delay: Any = flag(False)
     sensor_noise: Any = flag(False)
     scatter: ScatterConfig = field(default_factory=ScatterConfig)
+
+
+@dataclass
+class OneMinusCosMixConfig:
+    """1-cos gust trains of the gust mix (pipeline/control/gust_mix.py)."""
+
+    probability: float = value(ge=0, le=1, doc="of an episode being a 1-cos gust train")
+    gradient_m: List[float] = positive("[m] gradient length H ~ U(lo, hi), per gust")
+    amplitude_deg: List[float] = non_negative("[deg] alpha_hat of Eq. 10 ~ U(lo, hi), per gust (peak 2 alpha_hat)")
+    interval_s: float = positive("[s] one gust every interval_s, centred in its interval")
+
+    def check(self, path: str) -> None:
+        for name in ("gradient_m", "amplitude_deg"):
+            _check_pair(path, name, getattr(self, name))
+
+
+@dataclass
+class HarmonicMixConfig:
+    """Harmonic segments of the gust mix."""
+
+    probability: float = value(ge=0, le=1, doc="of an episode being harmonic segments")
+    frequency_hz: List[float] = positive("[Hz] ~ U(lo, hi), per segment")
+    amplitude_deg: List[float] = non_negative("[deg] ~ U(lo, hi), per segment")
+    segment_s: float = positive("[s] a new frequency and amplitude every segment_s")
+
+    def check(self, path: str) -> None:
+        for name in ("frequency_hz", "amplitude_deg"):
+            _check_pair(path, name, getattr(self, name))
+
+
+@dataclass
+class InitialStateMixConfig:
+    """Random initial states: the state a white-noise gust pre-roll leaves the wing in."""
+
+    probability: float = value(ge=0, le=1, doc="of an episode starting from a random state")
+    gust_std_deg: float = non_negative("[deg] 1 sigma of the pre-roll's gust angle, one sample per step")
+    preroll_s: float = positive("[s] length of the pre-roll")
+
+
+@dataclass
+class GustMixConfig:
+    """Gust of each training episode (pipeline/control/gust_mix.py); the defaults are every episode the chirp."""
+
+    chirp_amplitude_scale: List[float] = non_negative("training chirp amplitude x U(lo, hi)")
+    calm_probability: float = value(ge=0, le=1, doc="of an episode in calm air (no gust)")
+    one_minus_cos: OneMinusCosMixConfig = field(default_factory=OneMinusCosMixConfig)
+    harmonic: HarmonicMixConfig = field(default_factory=HarmonicMixConfig)
+    initial_state: InitialStateMixConfig = field(default_factory=InitialStateMixConfig)
+
+    def check(self, path: str) -> None:
+        _check_pair(path, "chirp_amplitude_scale", self.chirp_amplitude_scale)
+        total = self.calm_probability + self.one_minus_cos.probability + self.harmonic.probability
+        if total > 1.0 + 1e-12:
+            raise ConfigError(f"{path}.calm_probability", "calm_probability",
+                              "calm + one_minus_cos + harmonic probabilities <= 1 (the chirp has the rest)",
+                              f"{total:g} in all")
 
 
 @dataclass
@@ -168,6 +232,7 @@ class TrainConfig:
     schedule: ScheduleConfig = field(default_factory=ScheduleConfig)
     plant: TrainingPlantConfig = field(default_factory=TrainingPlantConfig)
     robust: RobustConfig = field(default_factory=RobustConfig)
+    gust_mix: GustMixConfig = field(default_factory=GustMixConfig)
     progress_every_s: float = positive("[s]")
     moving_average_episodes: int = positive()
     mlflow_artifacts: str = value()

@@ -227,7 +227,10 @@ class ActuatorBank:
 
     compiled_form = "actuator_bank"
 
-    def __init__(self, params: ActuatorParams, dt: float, n_runs: int, n_flaps: int):
+    def __init__(self, params: ActuatorParams, dt: float, n_runs: int, n_flaps: int,
+                 max_delay_samples: int | None = None):
+        """``max_delay_samples``: room in the dead-time buffer for per-run dead times up to that many samples
+        (:meth:`vary_runs`); None = the nominal dead times only."""
         if dt <= 0:
             raise ValueError(f"dt must be > 0, got {dt}")
         self.params = params
@@ -240,7 +243,10 @@ class ActuatorBank:
         self._use_delay = bool(np.any(self._delays > 0))
         self._uniform_delay = bool(np.all(self._delays == self._delays[0]))
         self._common_delay = int(self._delays[0])
-        self._buffer_length = int(self._delays.max()) + 1
+        reserve = 0 if max_delay_samples is None else int(max_delay_samples)
+        if reserve < 0:
+            raise ValueError(f"max_delay_samples must be >= 0, got {max_delay_samples}")
+        self._buffer_length = max(int(self._delays.max()), reserve) + 1
         self._flap_index = np.arange(n)
 
         scaling = params.per_flap("scaling", n)
@@ -311,7 +317,7 @@ class ActuatorBank:
         self._change = np.empty(shape)  # scratch arrays, so that a step allocates only its result
         self._limited = np.empty(shape)
 
-    VARIABLE_PER_RUN = ("time_constant_s", "rate_limit_rads", "backlash_rad", "scaling")
+    VARIABLE_PER_RUN = ("time_constant_s", "rate_limit_rads", "backlash_rad", "scaling", "dead_time_s")
     """Parameters :meth:`vary_runs` can set run by run (the others stay per flap)."""
 
     @property
@@ -319,13 +325,22 @@ class ActuatorBank:
         """True once :meth:`vary_runs` gave some runs their own parameters (the compiled engine then declines)."""
         return self._pole.ndim == 2
 
+    @property
+    def delay_samples(self) -> np.ndarray:
+        """Dead time in whole samples: (n_flaps,), or (n_runs, n_flaps) once runs have their own (a copy)."""
+        return self._delays.copy()
+
     def vary_runs(self, runs: np.ndarray, **values: np.ndarray) -> None:
         """Give the runs ``runs`` (index array) their own values of the :attr:`VARIABLE_PER_RUN` parameters.
 
         Each value is an array ``(len(runs), n_flaps)`` in the parameter's units (``time_constant_s`` [s],
-        ``rate_limit_rads`` [rad/s], ``backlash_rad`` [rad, full width]) -- e.g. a training episode's draw within
-        the identification scatter (domain randomisation). Effects that are off for the bank stay off: a
-        rate limit cannot be switched on run by run, only changed. The runs' states are kept.
+        ``rate_limit_rads`` [rad/s], ``backlash_rad`` [rad, full width], ``dead_time_s`` [s], rounded to whole
+        samples as the nominal one) -- e.g. a training episode's draw within the identification scatter (domain
+        randomisation). Effects that are off for the bank stay off: a rate limit cannot be switched on run by
+        run, only changed, and a dead time only where the parameters have one (``dead_time_s`` not None; a
+        nominal one that rounds to 0 samples may grow). A dead time longer than the buffer's room
+        (``max_delay_samples``) is a ValueError. The runs' states are kept (a run's commands already in the
+        buffer are read at its new delay).
         """
         unknown = set(values) - set(self.VARIABLE_PER_RUN)
         if unknown:
@@ -351,8 +366,18 @@ class ActuatorBank:
             self._half_backlash = per_run(self._half_backlash)
             self._half_backlash[runs] = np.where(self._half_backlash[runs] > 0,
                                                  0.5 * np.asarray(values["backlash_rad"], float), 0.0)
+        if "dead_time_s" in values and self.params.dead_time_s is not None:
+            delay = np.asarray(values["dead_time_s"], float)
+            samples = delay_in_samples(delay.ravel(), self.dt, delay.size).reshape(delay.shape)
+            if np.any(samples > self._buffer_length - 1):
+                raise ValueError(f"dead time of {samples.max()} samples exceeds the buffer's room of "
+                                 f"{self._buffer_length - 1} (ActuatorBank max_delay_samples)")
+            self._delays = per_run(self._delays)
+            self._delays[runs] = samples
+            self._use_delay = True
+            self._run_index = np.arange(self.n_runs)[:, None]
         if self._pole.ndim == 1 and (self._max_step.ndim == 2 or self._half_backlash.ndim == 2
-                                     or self._scaling.ndim == 2):
+                                     or self._scaling.ndim == 2 or self._delays.ndim == 2):
             self._pole = per_run(self._pole)  # one flag (varies_by_run) for "some parameter is per run"
 
     def clear_runs(self, runs: np.ndarray) -> None:
@@ -373,7 +398,10 @@ class ActuatorBank:
         x = cmd
         if self._use_delay:
             self._buffer[self._write] = x
-            if self._uniform_delay:
+            if self._delays.ndim == 2:   # per-run dead times (vary_runs)
+                read = (self._write - self._delays) % self._buffer_length
+                x = self._buffer[read, self._run_index, self._flap_index]
+            elif self._uniform_delay:
                 x = self._buffer[(self._write - self._common_delay) % self._buffer_length]
             else:
                 read = (self._write - self._delays) % self._buffer_length

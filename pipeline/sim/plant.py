@@ -123,11 +123,15 @@ class ModalPlant:
     (n_cmd,); None when the model's actuators are not decoupled first-order lags. An actuator chain in front of
     the plant uses it to put the model's actuator state on the chain's deflection (see
     :func:`pipeline.sim.engine.actuator_lag_coefficients`)."""
+    gust_path: object = None
+    """The realisation from the gust angle to the outputs (with the gust states) that ``gust_response`` came
+    from; None when not kept. :meth:`response_to_gust` needs it."""
 
     def __post_init__(self):
         stepper = (SinglePrecisionModalStepper(self.realisation) if isinstance(self.realisation, ModalRealisation)
                    else DoublePrecisionStepper(self.realisation))
         object.__setattr__(self, "_stepper", stepper)
+        object.__setattr__(self, "_impulse", None)
 
     @property
     def command_names(self) -> tuple[str, ...]:
@@ -154,6 +158,34 @@ class ModalPlant:
         y += self.gust_response[time_index]
         return y
 
+    def flap_output(self, z: np.ndarray, command: np.ndarray) -> np.ndarray:
+        """The flap-path part of the outputs (n_copies, n_y): :meth:`output` without the gust response, for a
+        caller that adds the response to a gust of its own (:meth:`response_to_gust`)."""
+        return self._stepper.observe(z, command)
+
+    def response_to_gust(self, gust: np.ndarray) -> np.ndarray:
+        """Outputs due to the gust history ``gust`` (n,) [rad] alone, from rest: (n + 1, n_y), one extra sample of
+        no gust at the end (the layout of ``gust_response``).
+
+        The gust path is linear and time-invariant with one input, so the response is the convolution of the
+        gust with the path's impulse response (computed once by the realisation's own recursion, extended when a
+        longer history asks for it; FFT convolution, equal to the recursion to round-off: ~1e-12 of the peak).
+        A random episode gust costs one convolution instead of a pass of every mode over the episode.
+        """
+        if self.gust_path is None:
+            raise ValueError("this plant keeps no gust path (build it with modal_form)")
+        from scipy.signal import fftconvolve
+
+        padded = np.append(np.asarray(gust, dtype=float), 0.0)
+        n = len(padded)
+        if self._impulse is None or len(self._impulse) < n:
+            impulse = np.zeros((1, 1, n))
+            impulse[0, 0, 0] = 1.0
+            object.__setattr__(self, "_impulse", np.ascontiguousarray(self.gust_path.response(impulse)[0].T))
+        if not np.any(padded):
+            return np.zeros((n, self._impulse.shape[1]))
+        return fftconvolve(padded[:, None], self._impulse[:n], axes=0)[:n]
+
 
 def modal_form(model: ASEModel, commands: Sequence[str], outputs: Sequence[str], gust: np.ndarray) -> ModalPlant:
     """``model`` from flap ``commands`` to ``outputs`` (modal), plus its response to the gust history (n_steps,)."""
@@ -163,7 +195,7 @@ def modal_form(model: ASEModel, commands: Sequence[str], outputs: Sequence[str],
     gust_path = modal_realisation(model, (GUST_INPUT,), outputs)
     gust_response = np.ascontiguousarray(gust_path.response(padded[None, None, :])[0].T)
     return ModalPlant(flap_path, gust_response, dt=model.dt, airspeed=model.airspeed,
-                      actuator_lag=_command_lags(model, commands))
+                      actuator_lag=_command_lags(model, commands), gust_path=gust_path)
 
 
 def _command_lags(model: ASEModel, commands: Sequence[str]) -> tuple[np.ndarray, np.ndarray] | None:

@@ -28,12 +28,20 @@ class SensorBank:
     _NOISE_BLOCK = 1024
 
     def __init__(self, delay_s: float | None, noise_std: ParamValue, dt: float, n_runs: int, n_sensors: int,
-                 rng: np.random.Generator | int | None = None, quantisation: float | None = None):
+                 rng: np.random.Generator | int | None = None, quantisation: float | None = None,
+                 max_delay_samples: int | None = None):
+        """``max_delay_samples``: room in the delay line for per-run delays up to that many samples
+        (:meth:`vary_delay`); None = the nominal delay only."""
         self.dt = float(dt)
         self.n_runs = int(n_runs)
         self.n_sensors = int(n_sensors)
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         self._delay = int(delay_in_samples(delay_s, dt, 1)[0])
+        reserve = 0 if max_delay_samples is None else int(max_delay_samples)
+        if reserve < 0:
+            raise ValueError(f"max_delay_samples must be >= 0, got {max_delay_samples}")
+        self._length = max(self._delay, reserve) + 1   # delay-line length (the nominal delay + 1 by default)
+        self._run_delays = None                         # (n_runs,) samples once runs have their own delay
         std = np.zeros(n_sensors) if noise_std is None else np.broadcast_to(
             np.asarray(noise_std, dtype=float), (n_sensors,)).copy()
         if np.any(std < 0):
@@ -66,16 +74,35 @@ class SensorBank:
         """Empty the delay line (zeros) and discard buffered noise; the random stream continues."""
         if n_runs is not None and int(n_runs) != self.n_runs:
             self.n_runs = int(n_runs)
-            self._noise_scale = None
-        self._buffer = np.zeros((self._delay + 1, self.n_runs, self.n_sensors))
+            self._noise_scale = self._run_delays = None
+        self._buffer = np.zeros((self._length, self.n_runs, self.n_sensors))
         self._write = 0
         self._noise_block = np.empty((0, self.n_runs, self.n_sensors))
         self._noise_next = 0
 
     @property
     def varies_by_run(self) -> bool:
-        """True once :meth:`scale_noise` gave runs their own noise level (the compiled engine then declines)."""
-        return self._noise_scale is not None
+        """True once :meth:`scale_noise` or :meth:`vary_delay` gave runs their own noise level or delay (the
+        compiled engine then declines)."""
+        return self._noise_scale is not None or self._run_delays is not None
+
+    @property
+    def run_delay_samples(self) -> np.ndarray:
+        """The measurement delay of each run in whole samples, (n_runs,) (a copy)."""
+        return (np.full(self.n_runs, self._delay) if self._run_delays is None else self._run_delays.copy())
+
+    def vary_delay(self, runs: np.ndarray, delay_samples: np.ndarray) -> None:
+        """Give the runs ``runs`` (index array) their own measurement delay ``delay_samples`` (len(runs),) [whole
+        samples, 0 .. max_delay_samples] from now on -- a training episode's draw (domain randomisation). The
+        values already in a run's delay line are read at its new delay; the noise stream is unchanged."""
+        samples = np.asarray(delay_samples)
+        if samples.dtype.kind not in "iu" or np.any(samples < 0) or np.any(samples > self._length - 1):
+            raise ValueError(f"delays must be whole samples in [0, {self._length - 1}] (SensorBank "
+                             f"max_delay_samples), got {samples}")
+        if self._run_delays is None:
+            self._run_delays = np.full(self.n_runs, self._delay)
+            self._run_index = np.arange(self.n_runs)
+        self._run_delays[runs] = samples
 
     def scale_noise(self, runs: np.ndarray, factor: np.ndarray) -> None:
         """Multiply the noise of the runs ``runs`` (index array) by ``factor`` (len(runs),) >= 0 from now on --
@@ -93,10 +120,14 @@ class SensorBank:
 
     def step(self, values: np.ndarray) -> np.ndarray:
         """Measured values ``(n_runs, n_sensors)`` for true ``values`` of the same shape."""
-        if self._delay:
+        if self._run_delays is not None:   # per-run delays (vary_delay): the entry written d_r samples ago
             self._buffer[self._write] = values
-            self._write = (self._write + 1) % (self._delay + 1)
-            measured = self._buffer[self._write].copy()  # the oldest entry: written delay samples ago
+            measured = self._buffer[(self._write - self._run_delays) % self._length, self._run_index]
+            self._write = (self._write + 1) % self._length
+        elif self._delay:
+            self._buffer[self._write] = values
+            measured = self._buffer[(self._write - self._delay) % self._length].copy()  # written delay samples ago
+            self._write = (self._write + 1) % self._length
         else:
             measured = np.array(values, dtype=float, copy=True)
         if self._use_noise:
