@@ -124,7 +124,9 @@ robust:
 # segments or calm air with the probabilities below, else the chirp -- and the kind's values; independently, with
 # initial_state.probability, it starts from the state a white-noise gust pre-roll left the wing in. The gusts are
 # the simulation core's (pipeline/sim/gusts.py), amplitudes in gust angle [deg] as chirp_amplitude_deg. Both
-# backends step the same simulator, so both honour every key.
+# backends step the same simulator, so both honour every key. Measured on sac_deploy (flap4, 3 seeds; docs/
+# training.md, "Gust mix and delay scatter"): a mix of all kinds leaves the selected policies' PM50 and reduction
+# where they were (37.4 vs 38.0 deg, 79.4 vs 78.2 %), so it stays off.
 gust_mix:
   chirp_amplitude_scale: [1.0, 1.0]       # chirp episodes: chirp_amplitude_deg x U(lo, hi)
   calm_probability: 0.0                   # calm-air episodes (no gust: the sensor noise alone drives the loop)
