@@ -75,17 +75,32 @@ def run(args, overrides) -> list[dict]:
     return out
 
 
+def _checkpoint(record: dict, which: str, gates) -> dict:
+    """The gate quantities of one seed's checkpoint: the one its run exported (``selected``, chosen by the gates
+    of that run's config), the ``final`` one, or (``gated``) the latest one passing ``gates`` -- the gates of the
+    current ``conf/``, so that files recorded under older gates compare on the same rule (the last checkpoint
+    when none passes)."""
+    fixed = {"n_commands": 1.0, "reference_frequency_hz": 8.6}
+    if which == "selected":
+        return {**fixed, **record["selected"]}
+    checkpoints = [{**fixed, **c} for c in record["checkpoints"]]
+    if which == "gated":
+        passing = [c for c in checkpoints if not gates.check(c)]
+        return passing[-1] if passing else checkpoints[-1]
+    return checkpoints[-1]
+
+
 def summarise(paths: list[Path], which: str) -> None:
-    """Median over seeds, per variant name, of the exported (``selected``) or the ``final`` checkpoint; ``pass``
-    counts the seeds whose checkpoint passes the gates of the current ``conf/`` (``train.selection.gates``)."""
+    """Median over seeds, per variant name, of the checkpoint ``which`` (:func:`_checkpoint`) of each seed;
+    ``pass`` counts the seeds whose checkpoint passes the gates of the current ``conf/``
+    (``train.selection.gates``)."""
     from pipeline.control.training import selection_from_config
 
     gates = selection_from_config(compose_config(["train.policy_selection=gates"])).gates
     by_name: dict[str, list[dict]] = {}
     for p in paths:
         d = json.loads(p.read_text())
-        q = d["selected"] if which == "selected" else d["checkpoints"][-1]
-        q = {"n_commands": 1.0, "reference_frequency_hz": 8.6, **q}
+        q = _checkpoint(d, which, gates)
         by_name.setdefault(d["name"], []).append({**q, "train_wall_s": d["train_wall_s"],
                                                   "pass": not gates.check(q)})
     print("| variant | seeds | pass | " + " | ".join(h for _, h in TABLE) + " | train s |")
@@ -109,7 +124,8 @@ def main() -> None:
     parser.add_argument("--actuator-set", default="flap4")
     parser.add_argument("--out", type=Path, help="JSON file per seed; '{seed}' in the name is the seed")
     parser.add_argument("--summarise", nargs="*", type=Path, help="JSON files of earlier runs: print the table")
-    parser.add_argument("--which", choices=("selected", "final"), default="selected")
+    parser.add_argument("--which", choices=("selected", "final", "gated"), default="selected",
+                        help="exported checkpoint, final one, or the latest passing the current conf/ gates")
     args = parser.parse_args(argv)
     if args.summarise:
         summarise(args.summarise, args.which)
