@@ -26,6 +26,7 @@ stages:
         - pipeline/model/splines.py
         - pipeline/model/structure.py
         - pipeline/model/wing.py
+        - pipeline/numerics.py
         - pipeline/settings/__init__.py
         - pipeline/settings/actuators.py
         - pipeline/settings/comparison.py
@@ -85,6 +86,7 @@ stages:
       - pipeline/model/stability.py
       - pipeline/model/structure.py
       - pipeline/model/wing.py
+      - pipeline/numerics.py
       - pipeline/plotting.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
@@ -134,6 +136,7 @@ stages:
       - pipeline/io/formats.py
       - pipeline/io/netcdf.py
       - pipeline/io/stage.py
+      - pipeline/numerics.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
       - pipeline/settings/comparison.py
@@ -191,6 +194,7 @@ stages:
       - pipeline/io/formats.py
       - pipeline/io/netcdf.py
       - pipeline/io/stage.py
+      - pipeline/numerics.py
       - pipeline/plotting.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
@@ -251,6 +255,7 @@ stages:
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
       - pipeline/model/sensors.py
+      - pipeline/numerics.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
       - pipeline/settings/comparison.py
@@ -317,6 +322,7 @@ stages:
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
       - pipeline/model/sensors.py
+      - pipeline/numerics.py
       - pipeline/plotting.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
@@ -407,6 +413,7 @@ stages:
         - pipeline/io/stage.py
         - pipeline/model/__init__.py
         - pipeline/model/responses.py
+        - pipeline/numerics.py
         - pipeline/plotting.py
         - pipeline/progress.py
         - pipeline/settings/__init__.py
@@ -479,6 +486,7 @@ stages:
       - pipeline/io/cf.py
       - pipeline/io/errors.py
       - pipeline/io/stage.py
+      - pipeline/numerics.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
       - pipeline/settings/comparison.py
@@ -525,6 +533,7 @@ stages:
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
+      - pipeline/numerics.py
       - pipeline/plotting.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
@@ -607,6 +616,7 @@ stages:
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
+      - pipeline/numerics.py
       - pipeline/plotting.py
       - pipeline/progress.py
       - pipeline/settings/__init__.py
@@ -709,6 +719,7 @@ stages:
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
       - pipeline/model/sensors.py
+      - pipeline/numerics.py
       - pipeline/plotting.py
       - pipeline/progress.py
       - pipeline/report/__init__.py
@@ -822,6 +833,7 @@ stages:
       - pipeline/io/errors.py
       - pipeline/io/metric_keys.py
       - pipeline/io/stage.py
+      - pipeline/numerics.py
       - pipeline/report/__init__.py
       - pipeline/report/captions.py
       - pipeline/report/controller_table.py

@@ -11,14 +11,11 @@ Sub-packages, one per domain:
 - :mod:`pipeline.report` -- the self-contained HTML report
 """
 
-import os
+from pipeline.numerics import pin_numerical_kernels
 
 __version__ = "0.1.0"
 
-# Reproducible numbers: a multi-threaded BLAS sums in an order that depends on the thread count, which moves
-# e.g. the mode shapes by ~1e-10 and, through the chaotic RL training, the trained policy itself. Stages are
-# started as `python -m pipeline....`, so this runs before NumPy loads its BLAS: one thread unless the user
-# sets the variables (then the numbers are reproducible for that setting). The stages' hot loops are
-# single-threaded anyway (small matrices, many steps).
-for _variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_variable, "1")
+# Reproducible numbers on any machine: one BLAS thread and one SIMD code path (pipeline/numerics.py says why).
+# Stages are started as `python -m pipeline....`, so this runs before NumPy, SciPy or PyTorch load their
+# libraries; variables the user has set are kept.
+pin_numerical_kernels()
