@@ -412,6 +412,7 @@ train:
       reduction_pct_1gen_min: 65.0
       rate_limit_increase_pct_min: 0.5
       switch_overshoot_pct_max: 10.0
+      attenuation_db_min: 15.0
 verify:
   nominal_set: flap4
   actuator_sets:

@@ -80,7 +80,7 @@ def _checkpoint(record: dict, which: str, gates) -> dict:
     of that run's config), the ``final`` one, or (``gated``) the latest one passing ``gates`` -- the gates of the
     current ``conf/``, so that files recorded under older gates compare on the same rule (the last checkpoint
     when none passes)."""
-    fixed = {"n_commands": 1.0, "reference_frequency_hz": 8.6}
+    fixed = {"n_commands": 1.0, "reference_frequency_hz": 8.6, "nominal_airspeed_ms": 30.0}
     if which == "selected":
         return {**fixed, **record["selected"]}
     checkpoints = [{**fixed, **c} for c in record["checkpoints"]]

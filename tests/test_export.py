@@ -48,8 +48,11 @@ def test_numpy_actor_equals_sb3_predict(agent_and_task, tmp_path):
     assert isinstance(loaded, SACNumpyActor) and isinstance(loaded, Controller)
     assert loaded.observation_names == task.observation_names
     assert loaded.command_names == ("flap2_cmd", "flap3_cmd", "flap4_cmd")
+    # SB3 predicts in float32 (eps 1.2e-7), the NumPy actor in float64: ~10 roundings of order-1 values per
+    # output through three layers, doubled by the odd actor's (g(o) - g(-o)) / 2, give up to ~1e-6 (measured
+    # 1.01e-6 with PyTorch's AVX2 kernels, pipeline/numerics.py); 2e-6 still catches any wrong weight or layer
     for form in (actor, loaded):
-        np.testing.assert_allclose(form(obs) / task.max_deflection, expected, atol=1e-6, rtol=0)
+        np.testing.assert_allclose(form(obs) / task.max_deflection, expected, atol=2e-6, rtol=0)
     assert np.abs(expected).max() > 0.9  # the check covers the saturated range
 
 

@@ -87,8 +87,19 @@ def test_rate_limit_gate_needs_a_rise_below_gla_off():
     assert len(gates.check({"rate_limit_gate_applies": 1.0})) == 2
 
 
+def test_attenuation_gate_reads_the_nominal_airspeeds_key():
+    gates = Gates.from_config({"airspeeds_ms": [30.0, 40.0, 50.0], "attenuation_db_min": 15.0})
+    q = {"nominal_airspeed_ms": 30.0, "chirp_max_attenuation_db_30ms": 15.6, "chirp_max_attenuation_db_50ms": 9.0}
+    assert gates.check(q) == []                     # 50 m/s is not gated: P5 is about the nominal airspeed
+    assert gates.check({**q, "chirp_max_attenuation_db_30ms": 13.8}) == [
+        "attenuation_db_min: chirp_max_attenuation_db_30ms = 13.8 (>= 15)"]
+    assert gates.check({**q, "nominal_airspeed_ms": 40.0}) == [
+        "attenuation_db_min: chirp_max_attenuation_db_40ms = missing (>= 15)"]
+    assert gates.check({"chirp_max_attenuation_db_30ms": 20.0}) == ["attenuation_db_min: nominal_airspeed_ms missing"]
+
+
 @pytest.mark.parametrize("name, value", [("gain_margin_db_min", "six"), ("phase_margin_deg_min", float("inf")),
-                                         ("calm_air_flap_std_deg_max", True), ("airspeeds_ms", []),
+                                         ("calm_air_flap_std_deg_max", True), ("attenuation_db_min", "15 dB"), ("airspeeds_ms", []),
                                          ("airspeeds_ms", [30.0, -40.0]), ("margin_db", 6.0)])
 def test_a_bad_gate_value_names_its_key(name, value):
     with pytest.raises(ConfigError, match=f"train.selection.gates.{name}"):
@@ -200,6 +211,7 @@ def test_gate_quantities_equal_the_verification_scenarios():
     assert q["sequential_max_switch_overshoot_pct"] == pytest.approx(
         sequential["sequential_max_switch_overshoot_pct"], rel=1e-9, abs=1e-12)
     assert q["wrbm_reduction_pct_8p6hz_1gen"] > 10.0 and q["n_commands"] == 1.0
+    assert q["nominal_airspeed_ms"] == float(cfg.flow.airspeed_ms)
     # a second evaluation sees the same noise (each checkpoint is judged on the same realisation)
     assert gate_quantities(policy, models, plant, cfg, "flap4") == q
 

@@ -33,3 +33,4 @@ selection:
     phase_margin_deg_min: 30.0            # the fallback of the issue: 45 deg is not reached with 65 %
     rate_limit_increase_pct_min: 0.5      # P3: the 400 deg/s cut must raise WRBM (and stay below GLA-off)
     switch_overshoot_pct_max: 10.0        # P4: off -> policy -> off without a switching transient
+    attenuation_db_min: 15.0              # P5: >= 15 dB chirp attenuation at the nominal 30 m/s (paper 18-19)

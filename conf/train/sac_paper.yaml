@@ -154,3 +154,4 @@ selection:
                                           # that does nothing passes every other gate)
     rate_limit_increase_pct_min: null
     switch_overshoot_pct_max: null
+    attenuation_db_min: null              # P5: largest chirp attenuation of the WRBM at flow.airspeed_ms [dB]

@@ -37,6 +37,7 @@ _SINGLE = {
     "reduction_pct_1gen_min": (None, "min"),      # keys.wrbm_reduction(reference frequency, 1)
     "rate_limit_increase_pct_min": ("rate_limit_wrbm_increase_pct", "min"),
     "switch_overshoot_pct_max": ("sequential_max_switch_overshoot_pct", "max"),
+    "attenuation_db_min": (None, "min"),          # chirp_max_attenuation_db_<nominal airspeed>ms
 }
 
 
@@ -53,7 +54,9 @@ class Gates:
     ``rate_limit_increase_pct_min`` [%]: WRBM change when the rate limit is cut (P3: it must rise, so > 0;
     the check also requires it to stay below the open loop) -- for the nominal set only (quantities with
     ``rate_limit_gate_applies`` = 0 are not gated on it, as verify runs P3 for ``verify.nominal_set`` only);
-    ``switch_overshoot_pct_max`` [%]: P4.
+    ``switch_overshoot_pct_max`` [%]: P4;
+    ``attenuation_db_min`` [dB]: the largest chirp attenuation of the WRBM (open/closed) at the nominal airspeed
+    ``nominal_airspeed_ms`` of the quantities (P5: the paper's 18-19 dB at 30 m/s).
     """
 
     airspeeds_ms: tuple[float, ...]
@@ -65,6 +68,7 @@ class Gates:
     reduction_pct_1gen_min: float | None = None
     rate_limit_increase_pct_min: float | None = None
     switch_overshoot_pct_max: float | None = None
+    attenuation_db_min: float | None = None
 
     @classmethod
     def from_config(cls, node, key: str = "train.selection.gates") -> "Gates":
@@ -126,7 +130,12 @@ class Gates:
             if gate == "rate_limit_increase_pct_min" and not p3_applies:
                 continue
             if limit is not None:
-                if key is None:
+                if gate == "attenuation_db_min":
+                    if "nominal_airspeed_ms" not in quantities:
+                        missed.append(f"{gate}: nominal_airspeed_ms missing")
+                        continue
+                    key = f"chirp_max_attenuation_db_{quantities['nominal_airspeed_ms']:g}ms"
+                elif key is None:
                     if "reference_frequency_hz" not in quantities:
                         missed.append(f"{gate}: reference_frequency_hz missing")
                         continue
@@ -172,7 +181,7 @@ def gate_quantities(controller, models: Mapping[float, object], plant, cfg, set_
                               source=plant.source)
     s = scenarios.Scenario(models=dict(models), policies={set_name: controller}, plant=fresh, cfg=cfg,
                            nominal_set=set_name)
-    q: dict = {"n_commands": len(controller.command_names)}
+    q: dict = {"n_commands": len(controller.command_names), "nominal_airspeed_ms": float(cfg.flow.airspeed_ms)}
     _, m, _, _ = scenarios.chirp_time_histories(s)
     q["chirp_residual_flap_rms_deg"] = m["chirp_residual_flap_rms_deg"]
     _, m = scenarios.airspeed_spectra(s)

@@ -146,6 +146,7 @@ class GatesConfig:
     reduction_pct_1gen_min: Optional[float] = value(default=None, doc="[%] harmonic, reference frequency")
     rate_limit_increase_pct_min: Optional[float] = value(default=None, doc="[%] P3")
     switch_overshoot_pct_max: Optional[float] = value(default=None, doc="[%] P4, off -> policy -> off")
+    attenuation_db_min: Optional[float] = value(default=None, doc="[dB] P5, max chirp attenuation, nominal airspeed")
 
 
 @dataclass
