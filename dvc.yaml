@@ -863,9 +863,10 @@ stages:
     metrics:
       - metrics/pipeline.json:
           cache: false
-
-# `dvc plots show` / `dvc plots diff`: tables exported by the report stage from the train and verify outputs.
           persist: true
+
+# `dvc plots show` / `dvc plots diff`: tables exported by the report stage from the train and verify outputs, and
+# the controllers stage's tidy per-airspeed table (one line per controller: template .dvc/plots/per_controller.json).
 plots:
   - Training reward per episode (Fig. 5):
       x: episode
@@ -897,3 +898,38 @@ plots:
         data/report/plot_data/attenuation_actuator_sets.csv: [attenuation_db_flap4, attenuation_db_flaps34, attenuation_db_flaps234, attenuation_db_flaps1234]
       x_label: frequency [Hz]
       y_label: closed / open WRBM [dB]
+  - WRBM reduction at the reference frequency over airspeed, linearised loop:
+      template: per_controller
+      x: airspeed_ms
+      y:
+        data/controllers/per_airspeed.csv: linear_wrbm_reduction_pct_at_reference
+      x_label: airspeed [m/s]
+      y_label: WRBM reduction at the reference frequency [%]
+  - Largest WRBM attenuation over the chirp per airspeed (the peaks of Fig. 10):
+      template: per_controller
+      x: airspeed_ms
+      y:
+        data/controllers/per_airspeed.csv: chirp_max_attenuation_db
+      x_label: airspeed [m/s]
+      y_label: largest attenuation, open / closed WRBM [dB]
+  - Largest WRBM amplification over the chirp per airspeed (spillover):
+      template: per_controller
+      x: airspeed_ms
+      y:
+        data/controllers/per_airspeed.csv: chirp_max_amplification_db
+      x_label: airspeed [m/s]
+      y_label: largest amplification, closed / open WRBM [dB]
+  - Gain margin over airspeed (worst channel, plant input):
+      template: per_controller
+      x: airspeed_ms
+      y:
+        data/controllers/per_airspeed.csv: gain_margin_db
+      x_label: airspeed [m/s]
+      y_label: gain margin [dB]
+  - Phase margin over airspeed (worst channel, plant input):
+      template: per_controller
+      x: airspeed_ms
+      y:
+        data/controllers/per_airspeed.csv: phase_margin_deg
+      x_label: airspeed [m/s]
+      y_label: phase margin [deg]

@@ -237,3 +237,46 @@ def test_baselines_run_through_the_verification_scenarios():
     assert metrics["chirp_max_attenuation_db_30ms"] > 3
     assert set(datasets["airspeeds"].airspeed.values) == {30.0, 40.0, 50.0}
     assert metrics["rate_limit_flap_rate_max_after_degs"] <= float(cfg.verify.rate_limit.rate_limit_degs) + 1e-6
+
+
+def test_the_stage_writes_its_linear_checks_as_tidy_tables(tmp_path, monkeypatch):
+    """The baselines stage on the single-mode toy models (linear checks only): linear_checks.csv and margins.csv
+    beside summary.json, one row per baseline and airspeed (and channel), every cell the summary's number."""
+    import csv
+    import json
+
+    from omegaconf import OmegaConf
+
+    import pipeline.control.baselines.__main__ as stage
+    from pipeline.control.baselines.evaluation import EVALUATION_COLUMNS, MARGIN_COLUMNS
+    from pipeline.io.ase_model import save_ase_model
+
+    cfg = OmegaConf.merge(compose_config(), OmegaConf.create(
+        {"paths": {k: str(tmp_path / k) for k in ("models", "metrics", "plots")}}))
+    speeds = [float(u) for u in cfg.flow.airspeeds_ms]
+    for u in speeds:
+        save_ase_model(toy_ase_model(airspeed=u, n_modes=1), tmp_path / "models" / f"ase_{u:g}ms.nc")
+    monkeypatch.setattr(stage, "REPO_ROOT", tmp_path)
+    stage.run(cfg, use_mlflow=False, verification=False)
+    out = tmp_path / "data" / "baselines"
+    entries = json.loads((out / "summary.json").read_text())["controllers"]
+    rows = list(csv.DictReader((out / "linear_checks.csv").open()))
+    assert sorted((r["controller"], float(r["airspeed_ms"])) for r in rows) == [(n, u) for n in sorted(entries)
+                                                                               for u in speeds]
+
+    def cell(v):
+        return "" if v is None else str(v).lower() if isinstance(v, bool) else repr(v)
+
+    for r in rows:
+        e = next(x for x in entries[r["controller"]]["linear"] if x["airspeed_ms"] == float(r["airspeed_ms"]))
+        assert r["wrbm_reduction_pct_at_reference"] == cell(e["wrbm_reduction_pct_at_reference"])
+        assert r["stable"] == cell(e["stable"]) and r["spectral_radius"] == cell(e["spectral_radius"])
+        assert r["first_mode_closed_loop_damping_ratio"] == cell(e["first_mode_closed_loop"]["damping_ratio"])
+        assert set(r) == {"controller", "family", "actuator_set", *EVALUATION_COLUMNS}
+    margins = list(csv.DictReader((out / "margins.csv").open()))
+    n_channels = {n: len(e["linear"][0]["margins_at_plant_input"]) for n, e in entries.items()}
+    assert len(margins) == sum(n_channels.values()) * len(speeds) and max(n_channels.values()) == 2
+    for r in margins:
+        e = next(x for x in entries[r["controller"]]["linear"] if x["airspeed_ms"] == float(r["airspeed_ms"]))
+        assert {c: r[c] for c in MARGIN_COLUMNS} == {c: cell(e["margins_at_plant_input"][r["channel"]][c])
+                                                     for c in MARGIN_COLUMNS}

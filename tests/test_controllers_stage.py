@@ -3,7 +3,9 @@ reads 0 % / 0 dB everywhere, a static gain reads its exact linear values, bad co
 
 from __future__ import annotations
 
+import csv
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +14,8 @@ from omegaconf import OmegaConf
 
 from pipeline.comparison.registry import baselines, compared_controllers
 from pipeline.comparison.stage import run_stage
+from pipeline.comparison.table import LINEAR_ANALYSIS_KEYS, PER_AIRSPEED_STEMS
+from pipeline.control.baselines.evaluation import MARGIN_COLUMNS
 from pipeline.config import compose_config
 from pipeline.sim.stability import (closed_loop_gust_response, closed_loop_matrix, plant_responses,
                                                  spectral_radius)
@@ -127,6 +131,42 @@ def test_the_metrics_file_is_the_headline_of_the_full_summary(stage):
 
     assert sac_against_baseline(metrics["controllers"]) == sac_against_baseline(full["controllers"])
     assert sac_against_baseline(metrics["controllers"])[0] is not None
+
+
+def cell(value) -> str:
+    """How the tidy CSV writes ``value`` (pipeline.io.atomic.csv_cell): empty for None, true/false, repr."""
+    return "" if value is None else str(value).lower() if isinstance(value, bool) else repr(value)
+
+
+def test_the_tidy_tables_hold_the_summary_numbers_per_controller_and_airspeed(stage):
+    """per_airspeed.csv: one row per controller (in controller order) and airspeed, each cell the summary's number
+    to the last bit; margins.csv: one row per controller, airspeed and channel, the linear analysis' margins."""
+    root, _, summary = stage
+    rows = list(csv.DictReader((root / "controllers" / "per_airspeed.csv").open()))
+    assert [(r["controller"], float(r["airspeed_ms"])) for r in rows] == \
+        [(n, u) for n in summary["controller_order"] for u in SPEEDS]
+    for r in rows:
+        e, u = summary["controllers"][r["controller"]], float(r["airspeed_ms"])
+        assert (r["kind"], r["family"], r["actuator_set"]) == (e["kind"], e["family"], e["actuator_set"])
+        assert {s: r[s] for s in PER_AIRSPEED_STEMS} == {s: cell(e[f"{s}_{u:g}ms"]) for s in PER_AIRSPEED_STEMS}
+        linear = next(x for x in e["linear_analysis"] if x["airspeed_ms"] == u)
+        assert {k: r[f"linear_{k}"] for k in LINEAR_ANALYSIS_KEYS} == {k: cell(linear[k]) for k in LINEAR_ANALYSIS_KEYS}
+    zero = [r for r in rows if r["controller"] == "zero_flap4"]
+    assert all(r["gain_margin_db"] == "" and r["closed_loop_stable"] == "true" for r in zero)   # never crosses
+    assert all(float(r["linear_wrbm_reduction_pct_at_reference"]) == 0.0 for r in zero)
+    damping = [float(r["linear_wrbm_reduction_pct_at_reference"]) for r in rows if r["controller"] == "damping_flap4"]
+    assert min(damping) > 20.0                                   # the test gain alleviates at every airspeed
+
+    margins = list(csv.DictReader((root / "controllers" / "margins.csv").open()))
+    assert len(margins) == len(summary["controllers"]) * len(SPEEDS) * len(CMD)
+    for r in margins:
+        linear = next(x for x in summary["controllers"][r["controller"]]["linear_analysis"]
+                      if x["airspeed_ms"] == float(r["airspeed_ms"]))
+        assert r["channel"] == "flap4_cmd"
+        assert {c: r[c] for c in MARGIN_COLUMNS} == {c: cell(linear["margins_at_plant_input"]["flap4_cmd"][c])
+                                                     for c in MARGIN_COLUMNS}
+    assert {"controllers/per_airspeed.csv", "controllers/margins.csv"} <= \
+        {str(Path(f).relative_to(root)) for f in summary["data_files"]}
 
 
 def test_the_data_files_name_controller_files_relative_to_the_repository(stage):

@@ -52,3 +52,112 @@ def test_select_keeps_the_named_paths():
     spec = {"controllers": {"*": {r"x_\w+ms": True, "design": ["wall_time_s"], "linear": {"*": ["airspeed_ms"]}}}}
     assert select(summary, spec) == {"controllers": {"a": {"x_30ms": 1, "x_40ms": 2, "design": {"wall_time_s": 4},
                                                            "linear": [{"airspeed_ms": 30}, {"airspeed_ms": 40}]}}}
+
+
+# ---- per-airspeed tables for `dvc plots` -------------------------------------------------------------------
+
+def _plots_project(root):
+    """``dvc.yaml``, ``params.yaml`` and the plot templates of this checkout in ``root``, a DVC project without
+    git of its own, so that ``dvc plots show`` there reads only the tables a test writes."""
+    import shutil
+
+    from pipeline.config import REPO_ROOT
+
+    (root / ".dvc").mkdir(parents=True)
+    (root / ".dvc" / "config").write_text("")
+    shutil.copytree(REPO_ROOT / ".dvc" / "plots", root / ".dvc" / "plots")
+    for name in ("dvc.yaml", "params.yaml"):
+        shutil.copy(REPO_ROOT / name, root / name)
+    return root
+
+
+def _committed(name: str) -> dict:
+    import json
+
+    from pipeline.config import REPO_ROOT
+
+    return json.loads((REPO_ROOT / "metrics" / name).read_text())
+
+
+def test_dvc_plots_draw_the_per_airspeed_table_of_the_committed_run(tmp_path):
+    """The controllers stage's writer on the committed headline metrics/controllers.json, then `dvc plots show
+    --json`: every plot over data/controllers/per_airspeed.csv renders with one point per controller and
+    airspeed, coloured by controller, and its numbers are the metrics' (the full summary's linear_* columns
+    are empty in a headline: that plot has only empty cells here; tests/test_controllers_stage.py fills it)."""
+    import json
+    import subprocess
+    import sys
+
+    import yaml
+
+    from pipeline.comparison.stage import write_tables
+
+    root = _plots_project(tmp_path / "project")
+    summary = _committed("controllers.json")
+    write_tables(summary, root / "data" / "controllers")
+    shown = subprocess.run([sys.executable, "-m", "dvc", "plots", "show", "--json"], cwd=root, check=True,
+                           capture_output=True, text=True, env={**__import__("os").environ,
+                                                                "DVC_NO_ANALYTICS": "1"})
+    result = json.loads(shown.stdout)
+    assert not [e for e in result.get("errors", []) if e["source"].startswith("data/controllers/")]
+    declared = [(name, spec) for entry in yaml.safe_load((root / "dvc.yaml").read_text())["plots"]
+                for name, spec in entry.items() if "data/controllers/per_airspeed.csv" in spec["y"]]
+    assert len(declared) >= 4
+    names, speeds = summary["controller_order"], summary["airspeeds_ms"]
+    for name, spec in declared:
+        y = spec["y"]["data/controllers/per_airspeed.csv"]
+        content = result["data"][name][0]["content"]
+        values = content["data"]["values"]
+        assert [(v["controller"], float(v["airspeed_ms"])) for v in values] == [(n, u) for n in names for u in speeds]
+        assert content["encoding"]["y"]["field"] == y and content["encoding"]["color"]["field"] == "controller"
+        assert content["encoding"]["x"]["title"] == "airspeed [m/s]"
+        for v in values:
+            expected = summary["controllers"][v["controller"]].get(f"{y}_{float(v['airspeed_ms']):g}ms")
+            assert (v[y] == "") if expected is None else (float(v[y]) == expected), (name, v)
+    plotted = {spec["y"]["data/controllers/per_airspeed.csv"] for _, spec in declared}
+    assert {"gain_margin_db", "phase_margin_deg", "chirp_max_attenuation_db",
+            "linear_wrbm_reduction_pct_at_reference"} <= plotted
+
+
+def test_baseline_tables_hold_the_linear_checks_per_airspeed_and_channel():
+    """linear_checks.csv / margins.csv of the baselines stage: from the committed headline (no margins there)
+    and from a full entry."""
+    from pipeline.control.baselines.__main__ import linear_tables
+    from pipeline.control.baselines.evaluation import EVALUATION_COLUMNS
+
+    entries = _committed("baselines.json")["controllers"]
+    tables = linear_tables(entries)
+    columns, rows = tables["linear_checks.csv"]
+    assert columns == ["controller", "family", "actuator_set", *EVALUATION_COLUMNS]
+    assert len(rows) == sum(len(e["linear"]) for e in entries.values()) and tables["margins.csv"][1] == []
+    by_key = {(r[0], r[columns.index("airspeed_ms")]): dict(zip(columns, r)) for r in rows}
+    damper = by_key[("damper_flap4", 50.0)]
+    expected = next(x for x in entries["damper_flap4"]["linear"] if x["airspeed_ms"] == 50.0)
+    assert damper["wrbm_reduction_pct_at_reference"] == expected["wrbm_reduction_pct_at_reference"]
+    assert damper["spectral_radius"] is None                    # not in the headline: an empty cell
+
+    full = {"family": "damper", "actuator_set": "flaps34",
+            "linear": [{"airspeed_ms": u, "stable": True, "first_mode_closed_loop": {"damping_ratio": 0.1 * u},
+                        "margins_at_plant_input": {c: {"gain_margin_db": u, "gain_margin_freq_hz": 9.0,
+                                                       "phase_margin_deg": None, "phase_margin_freq_hz": None}
+                                                   for c in ("flap3_cmd", "flap4_cmd")}} for u in (30.0, 50.0)]}
+    tables = linear_tables({"d": full})
+    columns, rows = tables["linear_checks.csv"]
+    assert [r[columns.index("first_mode_closed_loop_damping_ratio")] for r in rows] == [3.0, 5.0]
+    columns, rows = tables["margins.csv"]
+    assert [(r[3], r[4], r[5], r[7]) for r in rows] == [(30.0, "flap3_cmd", 30.0, None), (30.0, "flap4_cmd", 30.0, None),
+                                                        (50.0, "flap3_cmd", 50.0, None), (50.0, "flap4_cmd", 50.0, None)]
+
+
+def test_csv_cells_read_back_to_the_same_numbers():
+    import csv
+    import io
+
+    import numpy as np
+
+    from pipeline.io.atomic import csv_text
+
+    values = [0.1 + 0.2, np.float64(1 / 3), np.int64(7), True, None, float("nan"), np.inf, "flap4"]
+    (row,) = list(csv.reader(io.StringIO(csv_text(["a"] * len(values), [values]))))[1:]
+    assert row == [repr(0.1 + 0.2), repr(1 / 3), "7", "true", "", "", "", "flap4"]
+    assert float(row[0]) == 0.1 + 0.2 and float(row[1]) == 1 / 3

@@ -16,7 +16,9 @@ list). Every controller goes through:
 Writes, all together or none (:class:`~pipeline.io.stage.Stage`), ``<controllers.data_dir>/summary.json`` (one
 entry per controller with every number, plus the figures written) and its headline ``metrics/controllers.json`` (the same, each entry cut to
 :data:`HEADLINE_ENTRY_KEYS`), ``<controllers.data_dir>/table.nc`` (the table, ``controller`` dimension), ``chirp_spectra.nc``,
-``one_minus_cos.nc``, ``tunnel_sweeps.nc`` (the data behind the overlays), the figures under
+``one_minus_cos.nc``, ``tunnel_sweeps.nc`` (the data behind the overlays), the tidy tables
+``per_airspeed.csv`` and ``margins.csv`` (one row per controller and airspeed, and channel; what ``dvc plots``
+draws over airspeed, :func:`~pipeline.comparison.table.per_airspeed_table`), the figures under
 ``plots/controllers/`` and one MLflow run per controller in ``controllers.mlflow_experiment`` (tags ``kind``,
 ``family``, ``actuator_set``). Wall times (the stage and its parts) go to ``metrics/timings/controllers.json``;
 each controller's design effort is named by ``design_source`` (a timings file and key) and read by the report.
@@ -35,12 +37,12 @@ from pipeline.comparison import figures
 from pipeline.comparison.linear import linear_checks
 from pipeline.comparison.registry import ComparedController, compared_controllers
 from pipeline.comparison.simulations import simulated_scenarios
-from pipeline.comparison.table import comparison_table
+from pipeline.comparison.table import comparison_table, margins_table, per_airspeed_table
 from pipeline.comparison.tunnel import tunnel_from_config, tunnel_sweeps
 from pipeline.config import REPO_ROOT, config_hash, load_params
 from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import load_ase_model, model_path
-from pipeline.io.atomic import write_json, write_netcdf
+from pipeline.io.atomic import write_csv, write_json, write_netcdf
 from pipeline.io.stage import Stage, stage_main
 from pipeline.model.responses import first_bending_frequency, reference_frequency
 from pipeline.progress import logger, progress
@@ -50,6 +52,8 @@ FIGURES = {"chirp": "chirp_attenuation_{airspeed}ms.png", "reduction": "wrbm_red
            "one_minus_cos": "one_minus_cos_wrbm.png", "tunnel": "tunnel_sweep.png"}
 DATA_FILES = {"table": "table.nc", "chirp": "chirp_spectra.nc", "one_minus_cos": "one_minus_cos.nc",
               "tunnel": "tunnel_sweeps.nc"}
+#: The tidy per-airspeed tables (CSV, for ``dvc plots``) and the function that builds each from the summary.
+TABLE_FILES = {"per_airspeed.csv": per_airspeed_table, "margins.csv": margins_table}
 
 
 #: The full summary (every key of every controller entry); ``metrics/controllers.json`` holds its headline.
@@ -212,10 +216,22 @@ def _run_stage(cfg, root: Path, use_mlflow: bool, stage: Stage, data_dir: Path, 
                "controller_order": [c.name for c in controllers],   # SAC first (the JSON keys come out sorted)
                "figures": sorted(str(p.relative_to(root / cfg.paths.plots)) for p in written.values()),
                "data_files": sorted(str(Path(cfg.controllers.data_dir) / f)
-                                    for f in (*DATA_FILES.values(), SUMMARY_FILE))}
+                                    for f in (*DATA_FILES.values(), *TABLE_FILES, SUMMARY_FILE))}
     write_json(stage.out(data_dir / SUMMARY_FILE), summary)
+    write_tables(summary, stage.out(data_dir))
     write_json(stage.out(metrics_file), headline_summary(summary))
     return summary
+
+
+def write_tables(summary: dict, folder: Path) -> list[Path]:
+    """Write the :data:`TABLE_FILES` of ``summary`` (the stage's, or a summary read back from JSON) into
+    ``folder``; returns the paths written."""
+    written = []
+    for name, table in TABLE_FILES.items():
+        columns, rows = table(summary)
+        write_csv(folder / name, columns, rows)
+        written.append(folder / name)
+    return written
 
 
 def print_table(summary: dict) -> None:

@@ -1,8 +1,10 @@
-"""The comparison table: one row per controller, as an xarray dataset (``controller`` dimension) for netCDF.
+"""The comparison table: one row per controller, as an xarray dataset (``controller`` dimension) for netCDF, and
+the tidy per-airspeed tables (one row per controller and airspeed, and per channel for the margins) as CSV for
+``dvc plots``.
 
-Built from the per-controller metrics entries the stage writes to ``metrics/controllers.json`` (flat keys
-of the scenario functions, the tunnel and the linear checks), so the JSON and the netCDF hold the same numbers.
-Missing values (no crossing for a margin, a scenario not run) are NaN.
+Built from the per-controller entries of the stage's summary (flat keys of the scenario functions, the tunnel
+and the linear checks), so the JSON, the netCDF and the CSV hold the same numbers. Missing values (no crossing
+for a margin, a scenario not run) are NaN in the netCDF and empty cells in the CSV.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
+from pipeline.control.baselines.evaluation import MARGIN_COLUMNS, margin_rows
 from pipeline.io import metric_keys as keys
 
 ATTRIBUTES = ("kind", "family", "actuator_set", "design_effort", "design_source")
@@ -92,3 +95,55 @@ def comparison_table(entries: dict[str, dict], airspeeds, gradient_keys, referen
     for attr in ATTRIBUTES:
         coords[attr] = ("controller", [str(entries[n][attr]) for n in names], {"units": "1"})
     return xr.Dataset(data, coords=coords)
+
+
+# ---- tidy tables for `dvc plots` -----------------------------------------------------------------------------
+
+#: The identifying columns after ``controller``.
+IDENTITY_COLUMNS = ("kind", "family", "actuator_set")
+#: Per-airspeed keys ``<stem>_<U>ms`` of a controller entry: columns of :func:`per_airspeed_table`.
+PER_AIRSPEED_STEMS = ("closed_loop_stable", "spectral_radius", "gain_margin_db", "phase_margin_deg",
+                      "first_mode_damping", "chirp_max_attenuation_db", "chirp_max_attenuation_frequency_hz",
+                      "chirp_max_amplification_db", "chirp_max_amplification_frequency_hz")
+#: Keys of the exact linearised-loop evaluation per airspeed (``linear_analysis``), as columns ``linear_<key>``.
+LINEAR_ANALYSIS_KEYS = ("wrbm_reduction_pct_at_reference", "max_attenuation_db", "max_amplification_db")
+
+
+def _ordered(summary: dict) -> list[tuple[str, dict]]:
+    entries = summary["controllers"]
+    order = summary.get("controller_order") or list(entries)
+    return [(name, entries[name]) for name in order]
+
+
+def per_airspeed_table(summary: dict) -> tuple[list[str], list[list]]:
+    """``(columns, rows)``: one row per controller (in ``controller_order``) and airspeed of ``summary``
+    (the stage's summary, or its headline ``metrics/controllers.json``: the ``linear_*`` columns are then empty).
+
+    Columns: ``controller``, :data:`IDENTITY_COLUMNS`, ``airspeed_ms`` [m/s], :data:`PER_AIRSPEED_STEMS`
+    (closed-loop stability of the linearised loop, its spectral radius, the worst loop-at-a-time gain [dB] and
+    phase [deg] margins, first-mode damping ratio, the largest WRBM attenuation and amplification [dB] over the
+    chirp on the verification plant and their frequencies [Hz]) and ``linear_<key>`` for
+    :data:`LINEAR_ANALYSIS_KEYS` (WRBM reduction [%] at the reference frequency, largest attenuation and
+    amplification [dB] of the exact linearised loop).
+    """
+    columns = ["controller", *IDENTITY_COLUMNS, "airspeed_ms", *PER_AIRSPEED_STEMS,
+               *(f"linear_{k}" for k in LINEAR_ANALYSIS_KEYS)]
+    rows = []
+    for name, e in _ordered(summary):
+        linear = {float(x["airspeed_ms"]): x for x in e.get("linear_analysis", [])}
+        for u in (float(u) for u in summary["airspeeds_ms"]):
+            rows.append([name, *(e.get(k) for k in IDENTITY_COLUMNS), u,
+                         *(e.get(keys.per_airspeed(stem, u)) for stem in PER_AIRSPEED_STEMS),
+                         *(linear.get(u, {}).get(k) for k in LINEAR_ANALYSIS_KEYS)])
+    return columns, rows
+
+
+def margins_table(summary: dict) -> tuple[list[str], list[list]]:
+    """``(columns, rows)``: the loop-at-a-time margins at the plant input, one row per controller, airspeed and
+    command channel (``controller``, :data:`IDENTITY_COLUMNS`, ``airspeed_ms``, ``channel``, then gain margin
+    [dB] and its frequency [Hz], phase margin [deg] and its frequency [Hz]; empty where the loop does not cross).
+    Read from the full summary's ``linear_analysis``; the headline has none (no rows)."""
+    columns = ["controller", *IDENTITY_COLUMNS, "airspeed_ms", "channel", *MARGIN_COLUMNS]
+    rows = [[name, *(e.get(k) for k in IDENTITY_COLUMNS), *row]
+            for name, e in _ordered(summary) for row in margin_rows(e.get("linear_analysis", []))]
+    return columns, rows

@@ -77,6 +77,35 @@ def write_text(target: str | os.PathLike, text: str) -> None:
         tmp.write_text(text)
 
 
+def csv_text(columns: list[str], rows: list[list]) -> str:
+    """A CSV table (header row, then ``rows``; ``\\n`` line ends), cells as :func:`csv_cell` writes them."""
+    import csv
+    import io
+
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(columns)
+    writer.writerows([csv_cell(v) for v in row] for row in rows)
+    return buffer.getvalue()
+
+
+def csv_cell(value: Any) -> str:
+    """One CSV cell: an empty cell for ``None`` and non-finite numbers (what ``dvc plots`` and pandas read as
+    missing), ``true``/``false`` for booleans, floats as the shortest text that reads back to the same float."""
+    value = json_safe(value)            # NumPy scalars -> Python numbers, NaN/inf -> None
+    if value is None or isinstance(value, str):
+        return value or ""
+    if isinstance(value, bool):
+        return str(value).lower()
+    # float() / int(): a np.float64 passes json_safe unchanged (a float subclass), and its repr names the type
+    return repr(float(value)) if isinstance(value, float) else str(int(value))
+
+
+def write_csv(target: str | os.PathLike, columns: list[str], rows: list[list]) -> None:
+    """Write a CSV table (:func:`csv_text`) atomically."""
+    write_text(target, csv_text(columns, rows))
+
+
 def write_netcdf(dataset, target: str | os.PathLike) -> None:
     """Write an :class:`xarray.Dataset` to netCDF4 atomically, with the CF attributes of
     :func:`pipeline.io.cf.with_cf_attributes`."""

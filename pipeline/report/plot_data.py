@@ -6,24 +6,15 @@ stage its spectra in netCDF; ``dvc plots`` reads flat CSV/JSON tables, so these 
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 from pathlib import Path
 
 import numpy as np
 
+from pipeline.io.atomic import csv_text
 from pipeline.io.errors import InputError
 
 TRAINING_COLUMNS = ("episode", "env_steps", "reward", "reward_moving_average", "q0", "wrbm_p2p", "acc_5a_p2p")
-
-
-def csv_text(columns: list[str], rows: list[list]) -> str:
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(columns)
-    writer.writerows(rows)
-    return buffer.getvalue()
 
 
 def training_curve_csv(history_file: Path) -> str:

@@ -3,7 +3,8 @@
 Reads ``params.yaml`` (``baselines``, ``gust``, ``verify``, ``actuators``, ``paths``, ``mlflow``), the ASE
 models at the check airspeeds and the identified actuator parameters; writes one controller file per
 baseline (``data/baselines/<name>.npz``), ``data/baselines/summary.json`` (design, linear checks, verification
-scenarios on the nonlinear plant) and its headline ``metrics/baselines.json`` (:data:`HEADLINE_ENTRY`), the figures
+scenarios on the nonlinear plant) and its headline ``metrics/baselines.json`` (:data:`HEADLINE_ENTRY`), the linear
+checks as tidy tables ``data/baselines/linear_checks.csv`` and ``margins.csv`` (:func:`linear_tables`), the figures
 under ``plots/baselines/`` -- together or not at all (:class:`~pipeline.io.stage.Stage`; wall times in
 ``metrics/timings/baselines.json``) -- and one MLflow run per baseline
 (tag ``stage=baselines``). Run: ``python -m pipeline.control.baselines [--no-mlflow] [--no-verification]``.
@@ -21,12 +22,13 @@ import numpy as np
 from pipeline.config import REPO_ROOT, config_hash, load_params
 from pipeline.control.baselines.comparison import comparison_config, run_verification_scenarios
 from pipeline.control.baselines.design import design_all, settings_from_config
-from pipeline.control.baselines.evaluation import attenuation_curve, evaluate_controller
+from pipeline.control.baselines.evaluation import (EVALUATION_COLUMNS, MARGIN_COLUMNS, attenuation_curve,
+                                                   evaluate_controller, evaluation_rows, margin_rows)
 from pipeline.control.baselines.figures import plot_chirp_attenuation, plot_reduction_bars
 from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.model.responses import first_bending_frequency, reference_frequency
-from pipeline.io.atomic import atomic_path, write_json
+from pipeline.io.atomic import atomic_path, write_csv, write_json
 from pipeline.io.stage import Stage, stage_main
 from pipeline.progress import logger, progress
 
@@ -77,6 +79,19 @@ HEADLINE_ENTRY = {"family": True, "actuator_set": True, "controller_file": True,
                   "linear": {"*": ["airspeed_ms", "stable", "wrbm_reduction_pct_at_reference", "max_attenuation_db",
                                    "max_amplification_db"]},
                   "verification": [r"wrbm_reduction_pct_\w+hz_[12]gen(_linear_plant)?"]}
+
+
+def linear_tables(entries: dict) -> dict[str, tuple[list[str], list[list]]]:
+    """``{file name: (columns, rows)}`` of the baselines' linear checks (``entries``: the summary's or the
+    headline's ``controllers``): ``linear_checks.csv``, one row per baseline and check airspeed
+    (:data:`~pipeline.control.baselines.evaluation.EVALUATION_COLUMNS`), and ``margins.csv``, one row per
+    baseline, airspeed and command channel (none from a headline, which has no margins)."""
+    ident = ("family", "actuator_set")
+    front = {name: [name, *(e.get(k) for k in ident)] for name, e in entries.items()}
+    return {"linear_checks.csv": (["controller", *ident, *EVALUATION_COLUMNS],
+                                  [front[n] + row for n, e in entries.items() for row in evaluation_rows(e["linear"])]),
+            "margins.csv": (["controller", *ident, "airspeed_ms", "channel", *MARGIN_COLUMNS],
+                            [front[n] + row for n, e in entries.items() for row in margin_rows(e["linear"])])}
 
 
 def headline_summary(summary: dict) -> dict:
@@ -211,6 +226,8 @@ def _run(cfg, stage: Stage, use_mlflow: bool, verification: bool, out_dir: Path,
     summary = {"first_mode_hz_design_airspeed": first_mode, "design_airspeed_ms": settings.design_airspeed,
                "reference_frequency_hz": settings.reference_hz, "controllers": entries}
     write_json(stage.out(out_dir / SUMMARY_FILE), summary)
+    for name, (columns, rows) in linear_tables(entries).items():
+        write_csv(stage.out(out_dir) / name, columns, rows)
     write_json(stage.out(metrics_file), headline_summary(summary))
     stage.record(controllers=timings)
     return entries

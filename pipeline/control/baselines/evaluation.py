@@ -82,3 +82,35 @@ def attenuation_curve(controller, model, settings) -> tuple[np.ndarray, np.ndarr
     plant = plant_responses(model, controller.observation_names, controller.command_names, ("Mx",), f)
     K = controller_response(controller.state_space(), f, model.dt)
     return f, np.abs(plant.ew[:, 0, 0]), np.abs(closed_loop_gust_response(plant, K)[:, 0, 0])
+
+
+# ---- tidy tables (CSV for ``dvc plots``) ---------------------------------------------------------------------
+
+#: Columns of :func:`evaluation_rows`: keys of :func:`evaluate_controller`'s result, nested ones joined by ``_``.
+EVALUATION_COLUMNS = ("airspeed_ms", "stable", "spectral_radius", "wrbm_reduction_pct_at_reference",
+                      "max_attenuation_db", "max_attenuation_frequency_hz", "max_amplification_db",
+                      "max_amplification_frequency_hz", "first_mode_closed_loop_frequency_hz",
+                      "first_mode_closed_loop_damping_ratio", "first_mode_open_loop_damping_ratio")
+#: Columns of :func:`margin_rows` after ``airspeed_ms`` and ``channel``: :class:`~pipeline.sim.stability.Margins`.
+MARGIN_COLUMNS = ("gain_margin_db", "gain_margin_freq_hz", "phase_margin_deg", "phase_margin_freq_hz")
+
+
+def _flattened(entry: dict, prefix: str = "") -> dict:
+    """``{"a": {"b": 1}}`` -> ``{"a_b": 1}``."""
+    flat = {}
+    for key, value in entry.items():
+        flat.update(_flattened(value, f"{prefix}{key}_") if isinstance(value, dict) else {prefix + key: value})
+    return flat
+
+
+def evaluation_rows(evaluations: list[dict]) -> list[list]:
+    """One row per airspeed of :func:`evaluate_controller` results (JSON-read or fresh), in
+    :data:`EVALUATION_COLUMNS` order; ``None`` where a value is missing (written as an empty cell)."""
+    return [[_flattened(e).get(c) for c in EVALUATION_COLUMNS] for e in evaluations]
+
+
+def margin_rows(evaluations: list[dict]) -> list[list]:
+    """One row per airspeed and command channel: ``[airspeed_ms, channel, *MARGIN_COLUMNS]`` (dB, Hz, deg, Hz;
+    ``None`` where the loop does not cross); none for an evaluation without margins (a headline entry)."""
+    return [[e["airspeed_ms"], channel, *(m.get(c) for c in MARGIN_COLUMNS)]
+            for e in evaluations for channel, m in e.get("margins_at_plant_input", {}).items()]
