@@ -120,7 +120,11 @@ def measured_frf(test: RigTest, deflection: np.ndarray) -> dict[str, np.ndarray]
 
 def frf_model(frequency_hz: np.ndarray, command_amplitude: np.ndarray, time_constant_s: float, delay_s: float,
               scaling: float, backlash_rad: float) -> np.ndarray:
-    """First-harmonic response of delay -> scaling -> lag -> backlash to sines of the given amplitudes."""
+    """First-harmonic response of delay -> scaling -> lag -> backlash to sines of the given amplitudes.
+
+    Written out rather than through ``scipy.signal.freqs``: the delay enters exactly as ``exp(-j w delay)`` (a
+    rational approximation would bias the fitted dead time) and the backlash as its describing function.
+    """
     omega = 2.0 * np.pi * np.asarray(frequency_hz)
     lag = 1.0 / (1.0 + 1j * omega * time_constant_s)
     response = scaling * lag * np.exp(-1j * omega * delay_s)

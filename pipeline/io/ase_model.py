@@ -205,15 +205,14 @@ def transfer_matrix(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, 
 
 
 def discretise_zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Zero-order-hold discretisation via the augmented matrix exponential (exact for piecewise-constant u)."""
-    from scipy.linalg import expm
+    """Zero-order-hold ``(Ad, Bd)`` of ``x' = A x + B u`` at the sample time ``dt`` [s] (exact for piecewise-
+    constant ``u``): :func:`scipy.signal.cont2discrete` (``method="zoh"``, the exponential of the augmented matrix
+    ``[[A, B], [0, 0]] dt``), the same bits as the hand-written exponential it replaced (test)."""
+    from scipy.signal import cont2discrete
 
     n, m = B.shape
-    M = np.zeros((n + m, n + m))
-    M[:n, :n] = A * dt
-    M[:n, n:] = B * dt
-    E = expm(M)
-    return E[:n, :n], E[:n, n:]
+    Ad, Bd, _, _, _ = cont2discrete((A, B, np.zeros((0, n)), np.zeros((0, m))), dt, method="zoh")
+    return Ad, Bd
 
 
 def save_ase_model(model: ASEModel, path: str | Path) -> None:

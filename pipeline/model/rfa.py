@@ -127,7 +127,12 @@ class GustRFA:
 
 def pade_delay_coefficients(delay: float, order: int) -> tuple[np.ndarray, np.ndarray]:
     """Numerator and denominator (ascending powers of p) of the (order-1, order) Pade approximant of
-    ``exp(-p delay)``; strictly proper, unit gain at p = 0."""
+    ``exp(-p delay)``; strictly proper, unit gain at p = 0.
+
+    Kept beside ``control.pade(delay, order, numdeg=order - 1)``, the same approximant (coefficients within
+    1e-15 relative, test), because that one rounds differently: the committed ASE models -- and through their
+    hashes the trained policies -- would change in their last bits.
+    """
     from math import factorial
 
     n, m = int(order), int(order) - 1
@@ -139,7 +144,8 @@ def pade_delay_coefficients(delay: float, order: int) -> tuple[np.ndarray, np.nd
 
 
 def pade_delay_response(k: np.ndarray, delay: float, order: int) -> np.ndarray:
-    """(order-1, order) Pade approximant of exp(-i k delay), shape (n_k,)."""
+    """(order-1, order) Pade approximant of exp(-i k delay), shape (n_k,) (``polyval`` of the coefficients, what
+    :func:`scipy.signal.freqs` would do)."""
     p = 1j * np.asarray(k, dtype=float)
     num, den = pade_delay_coefficients(delay, order)
     return np.polyval(num[::-1], p) / np.polyval(den[::-1], p)

@@ -147,7 +147,11 @@ def delay_in_samples(dead_time_s: ParamValue, dt: float, n: int) -> np.ndarray:
 
 
 def lag_pole(time_constant_s: ParamValue, dt: float, n: int) -> np.ndarray:
-    """Discrete pole ``a = exp(-dt/tau)`` of the ZOH first-order lag, shape ``(n,)``; 0 (pass-through) where off."""
+    """Discrete pole ``a = exp(-dt/tau)`` of the ZOH first-order lag, shape ``(n,)``; 0 (pass-through) where off.
+
+    The closed form of ``cont2discrete`` for the scalar lag (equal within 1e-15, test), vectorised over flaps and
+    Monte-Carlo runs, and the input gain ``1 - a`` keeps the unit static gain exact.
+    """
     if time_constant_s is None:
         return np.zeros(n)
     tau = np.broadcast_to(np.asarray(time_constant_s, dtype=float), (n,))

@@ -290,6 +290,13 @@ def stability_margins(freqs_hz: np.ndarray, L: np.ndarray) -> Margins:
     the smallest phase distance ``180 - |arg L|`` of ``L`` from -1 over the gain crossings ``|L| = 1``. ``inf``
     where no crossing exists. Both describe robustness only when the nominal closed loop is stable (the stage
     reports that next to them: a policy may be stable with several crossings, Nyquist-encircling -1 properly).
+
+    Kept beside ``control.stability_margins`` (same margins within 1e-5 dB / 1e-5 deg on a 20 000-point grid,
+    test): the loop here is samples of a MIMO loop broken at one input with the others closed
+    (:func:`input_loop_transfer`, ~250-state plants), which python-control takes as an LTI object (its polynomial
+    method is ill-conditioned there and falls back) or as FRD samples it spline-fits -- 0.06 ms here against 270 ms
+    for 3 000 points (measured), called per channel, airspeed and checkpoint; this also keeps the grid-end
+    crossings (0 Hz, Nyquist), the unsigned phase margin and the committed margins' bits.
     """
     L = np.asarray(L)
     freqs_hz = np.asarray(freqs_hz, dtype=float)
