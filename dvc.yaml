@@ -26,6 +26,7 @@ stages:
         - pipeline/model/splines.py
         - pipeline/model/structure.py
         - pipeline/model/wing.py
+        - pipeline/numerics.py
         - pipeline/settings/__init__.py
         - pipeline/settings/actuators.py
         - pipeline/settings/comparison.py
@@ -85,6 +86,7 @@ stages:
       - pipeline/model/stability.py
       - pipeline/model/structure.py
       - pipeline/model/wing.py
+      - pipeline/numerics.py
       - pipeline/plotting.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
@@ -134,6 +136,7 @@ stages:
       - pipeline/io/formats.py
       - pipeline/io/netcdf.py
       - pipeline/io/stage.py
+      - pipeline/numerics.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
       - pipeline/settings/comparison.py
@@ -191,6 +194,7 @@ stages:
       - pipeline/io/formats.py
       - pipeline/io/netcdf.py
       - pipeline/io/stage.py
+      - pipeline/numerics.py
       - pipeline/plotting.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
@@ -251,6 +255,7 @@ stages:
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
       - pipeline/model/sensors.py
+      - pipeline/numerics.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
       - pipeline/settings/comparison.py
@@ -317,6 +322,7 @@ stages:
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
       - pipeline/model/sensors.py
+      - pipeline/numerics.py
       - pipeline/plotting.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
@@ -408,6 +414,7 @@ stages:
         - pipeline/io/stage.py
         - pipeline/model/__init__.py
         - pipeline/model/responses.py
+        - pipeline/numerics.py
         - pipeline/plotting.py
         - pipeline/progress.py
         - pipeline/settings/__init__.py
@@ -480,6 +487,7 @@ stages:
       - pipeline/io/cf.py
       - pipeline/io/errors.py
       - pipeline/io/stage.py
+      - pipeline/numerics.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
       - pipeline/settings/comparison.py
@@ -526,6 +534,7 @@ stages:
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
+      - pipeline/numerics.py
       - pipeline/plotting.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
@@ -608,6 +617,7 @@ stages:
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
+      - pipeline/numerics.py
       - pipeline/plotting.py
       - pipeline/progress.py
       - pipeline/settings/__init__.py
@@ -710,6 +720,7 @@ stages:
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
       - pipeline/model/sensors.py
+      - pipeline/numerics.py
       - pipeline/plotting.py
       - pipeline/progress.py
       - pipeline/report/__init__.py
@@ -823,6 +834,7 @@ stages:
       - pipeline/io/errors.py
       - pipeline/io/metric_keys.py
       - pipeline/io/stage.py
+      - pipeline/numerics.py
       - pipeline/report/__init__.py
       - pipeline/report/captions.py
       - pipeline/report/controller_table.py
@@ -864,9 +876,10 @@ stages:
     metrics:
       - metrics/pipeline.json:
           cache: false
-
-# `dvc plots show` / `dvc plots diff`: tables exported by the report stage from the train and verify outputs.
           persist: true
+
+# `dvc plots show` / `dvc plots diff`: tables exported by the report stage from the train and verify outputs, and
+# the controllers stage's tidy per-airspeed table (one line per controller: template .dvc/plots/per_controller.json).
 plots:
   - Training reward per episode (Fig. 5):
       x: episode
@@ -898,3 +911,38 @@ plots:
         data/report/plot_data/attenuation_actuator_sets.csv: [attenuation_db_flap4, attenuation_db_flaps34, attenuation_db_flaps234, attenuation_db_flaps1234]
       x_label: frequency [Hz]
       y_label: closed / open WRBM [dB]
+  - WRBM reduction at the reference frequency over airspeed, linearised loop:
+      template: per_controller
+      x: airspeed_ms
+      y:
+        data/controllers/per_airspeed.csv: linear_wrbm_reduction_pct_at_reference
+      x_label: airspeed [m/s]
+      y_label: WRBM reduction at the reference frequency [%]
+  - Largest WRBM attenuation over the chirp per airspeed (the peaks of Fig. 10):
+      template: per_controller
+      x: airspeed_ms
+      y:
+        data/controllers/per_airspeed.csv: chirp_max_attenuation_db
+      x_label: airspeed [m/s]
+      y_label: largest attenuation, open / closed WRBM [dB]
+  - Largest WRBM amplification over the chirp per airspeed (spillover):
+      template: per_controller
+      x: airspeed_ms
+      y:
+        data/controllers/per_airspeed.csv: chirp_max_amplification_db
+      x_label: airspeed [m/s]
+      y_label: largest amplification, closed / open WRBM [dB]
+  - Gain margin over airspeed (worst channel, plant input):
+      template: per_controller
+      x: airspeed_ms
+      y:
+        data/controllers/per_airspeed.csv: gain_margin_db
+      x_label: airspeed [m/s]
+      y_label: gain margin [dB]
+  - Phase margin over airspeed (worst channel, plant input):
+      template: per_controller
+      x: airspeed_ms
+      y:
+        data/controllers/per_airspeed.csv: phase_margin_deg
+      x_label: airspeed [m/s]
+      y_label: phase margin [deg]
