@@ -14,7 +14,8 @@ from pipeline.config import compose_config
 from pipeline.control.gates import HARMONIC_NEIGHBOURS_HZ, Gates, gate_quantities
 from pipeline.control.smoothness import SmoothnessWeights, smoothness_loss
 from pipeline.control.task import RewardWeights, reward
-from pipeline.control.training import (GatesNotPassed, SelectionSettings, TrainingRun, select_policy,
+from pipeline.control.training import (GatesNotPassed, SelectionSettings, TrainingRun, gates_not_passed_message,
+                                       report_gates_not_passed, select_policy,
                                        selection_from_config, train_policy)
 from pipeline.io.errors import ConfigError
 from pipeline.model.toy import toy_ase_model
@@ -170,6 +171,18 @@ def test_selection_fails_naming_the_gates_missed_or_warns_loudly(capsys):
     assert chosen["selected_gates_missed"] == run.checkpoints[1]["gates_missed"]
     assert run.model.actor.loaded == {"id": 2}
     assert "WARNING: no checkpoint of 3 passes" in capsys.readouterr().err
+
+
+def test_selection_can_leave_the_report_to_the_caller(capsys):
+    """With several seeds the stage reports only for the exported seed: a seed's own selection stays silent."""
+    run = synthetic_run([["a"], ["b", "c"]])
+    chosen = select_policy(run, SelectionSettings("gates", Gates.from_config(GATES), "fail"), report_no_pass=False)
+    assert chosen["selected_checkpoint"] == 1 and chosen["selected_passes_gates"] is False
+    assert capsys.readouterr().err == ""
+    assert gates_not_passed_message(chosen) == ("no checkpoint of 2 passes the deployment gates "
+                                                "(train.selection.gates); the closest, checkpoint 1, misses 1: a")
+    with pytest.raises(GatesNotPassed, match="seed 3: no checkpoint of 2 passes"):
+        report_gates_not_passed(chosen, "fail", prefix="seed 3: ")
 
 
 # ---- gate quantities are the verification scenarios' numbers -------------------------------------------------
@@ -374,6 +387,18 @@ def test_stage_fails_naming_the_gates_no_checkpoint_passes(tmp_path, monkeypatch
     cfg = _stage_config(tmp_path, ["train.selection.gates.gain_margin_db_min=1000", "train.checkpoints=1"])
     models = [toy_ase_model(airspeed=u) for u in (30.0, 40.0, 50.0)]
     with pytest.raises(GatesNotPassed, match="gain_margin_db_min: gain_margin_db_30ms"):
+        run_stage(cfg, "flap4", models[:1], params_file=None, check_models=models)
+    assert not (tmp_path / "policies" / "flap4" / "actor_numpy.npz").exists()
+
+
+def test_with_several_seeds_the_stage_fails_only_when_no_seed_passes(tmp_path, monkeypatch):
+    from pipeline.control.train import run_stage
+
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
+    cfg = _stage_config(tmp_path, ["train.selection.gates.gain_margin_db_min=1000", "train.checkpoints=1",
+                                   "train.seeds.count=2"])
+    models = [toy_ase_model(airspeed=u) for u in (30.0, 40.0, 50.0)]
+    with pytest.raises(GatesNotPassed, match="no seed of 2 has a passing checkpoint; seed [01]: no checkpoint of 1"):
         run_stage(cfg, "flap4", models[:1], params_file=None, check_models=models)
     assert not (tmp_path / "policies" / "flap4" / "actor_numpy.npz").exists()
 

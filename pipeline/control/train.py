@@ -21,9 +21,10 @@ Seeds (:mod:`pipeline.control.seeds`): ``train.seeds.count`` trainings with seed
 ensemble with ``train.backend: fast``); the exported policy is that of the seed chosen by ``train.seeds.export``;
 ``seeds.<metric>.median/iqm/ci_low/ci_high`` in the metrics; with several seeds a parent MLflow run
 ``train <set>`` with one child run ``train <set> seed<k>`` per seed. Policy selection by deployment gates
-(``train.policy_selection: gates``, :mod:`pipeline.control.gates`): when no checkpoint passes, the stage ends with
-exit status 8 and one line naming the gates missed (``train.selection.on_no_pass: warn`` exports the closest
-checkpoint with a loud warning instead).
+(``train.policy_selection: gates``, :mod:`pipeline.control.gates`): when no checkpoint passes -- with several
+seeds, when no seed has a passing checkpoint (a seed without one is a statistic, logged, and not exported) --,
+the stage ends with exit status 8 and one line naming the gates missed (``train.selection.on_no_pass: warn``
+exports the closest checkpoint with a loud warning instead).
 
 The files appear together or not at all (:class:`~pipeline.io.stage.Stage`): a failed or killed training
 leaves the previous policy, figures and metrics as they were; its MLflow run ends ``FAILED`` or ``KILLED``.
@@ -45,7 +46,8 @@ from pipeline.control.deploy import c_export_name, log_policy_model, save_c, sav
 from pipeline.control.export import numpy_actor_from_sb3, save_sb3_model
 from pipeline.control.task import task_from_config
 from pipeline.control.seeds import SeedSettings, exported_seed, seeds_summary
-from pipeline.control.training import (GatesNotPassed, check_backend, schedule_from_config, selection_from_config,
+from pipeline.control.training import (GatesNotPassed, check_backend, gates_not_passed_message,
+                                       report_gates_not_passed, schedule_from_config, selection_from_config,
                                        train_policies, train_policy)
 from pipeline.control.training_plots import plot_attenuation, plot_state_trajectories, plot_training_statistics
 from pipeline.io import metric_keys as keys
@@ -152,7 +154,7 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
                            log_metrics=tracking.mlflow.log_metrics,
                            sb3_logger=Logger(folder=None, output_formats=[tracking.MLflowOutputFormat()]),
                            check_models=check_models, identified_path=identified_actuators_path(cfg),
-                           gate_plant=gate_plant)
+                           gate_plant=gate_plant, report_no_pass=len(seeds) == 1)
         _log_selection(tracking.mlflow, run.selection)
         return evaluate_seed(seed, run)
 
@@ -180,7 +182,7 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
             trained = train_policies(cfg, models, actuator_set, seeds,
                                      [functools.partial(_log_to_run, rid) for rid in child_ids],
                                      check_models=check_models, identified_path=identified_actuators_path(cfg),
-                                     gate_plant=gate_plant)
+                                     gate_plant=gate_plant, report_no_pass=False)
             for seed, rid, run in zip(seeds, child_ids, trained):
                 result, seed_metrics = evaluate_seed(seed, run)
                 tracking.mlflow.log_metrics(_numeric(seed_metrics), run_id=rid)
@@ -201,6 +203,14 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
 
         index, reason = exported_seed(per_seed, seed_settings)
         run, numpy_actor, harmonic, chirp = runs[index]
+        if len(seeds) > 1 and selection.mode == "gates":
+            # only the exported seed's selection decides: a seed without a passing checkpoint is a statistic
+            for seed, (other, *_) in zip(seeds, runs):
+                if other is not run and other.selection.get("selected_passes_gates") is False:
+                    log.info("seed %d (not exported): %s", seed, gates_not_passed_message(other.selection))
+            if run.selection.get("selected_passes_gates") is False:
+                report_gates_not_passed(run.selection, selection.on_no_pass,
+                                        prefix=f"no seed of {len(seeds)} has a passing checkpoint; seed {seeds[index]}: ")
         log.info("exporting seed %d of %s (%s)", seeds[index], actuator_set, reason)
         numpy_actor.save(out_dir / "actor_numpy.npz")
         save_onnx(numpy_actor, out_dir / "actor.onnx")

@@ -377,7 +377,8 @@ def selection_from_config(cfg) -> SelectionSettings:
     return SelectionSettings(mode, Gates.from_config(gates_node), str(on_no_pass))
 
 
-def select_policy(run: "TrainingRun", selection: str | SelectionSettings, stream=None) -> dict:
+def select_policy(run: "TrainingRun", selection: str | SelectionSettings, stream=None,
+                  report_no_pass: bool = True) -> dict:
     """Choose the policy to export and load its weights into ``run.model.actor``; returns what was chosen.
 
     ``final``: the actor at the end of training. ``last_stable``: the latest checkpoint whose linearised closed
@@ -388,8 +389,9 @@ def select_policy(run: "TrainingRun", selection: str | SelectionSettings, stream
     :func:`chirp_checkpoint`); when none does, :class:`GatesNotPassed` names the gates the checkpoints missed, or
     with ``on_no_pass: warn`` a loud warning goes to ``stream`` (default: the stage's logger, shown also under
     CI) and the checkpoint that misses the fewest gates
-    (the latest of those) is exported, flagged ``selected_passes_gates: false``. The critics and the rest of the
-    SB3 state stay those at the end of training.
+    (the latest of those) is exported, flagged ``selected_passes_gates: false``. ``report_no_pass=False``
+    leaves that report to the caller (:func:`report_gates_not_passed`): with several seeds only the exported
+    seed's selection decides. The critics and the rest of the SB3 state stay those at the end of training.
     """
     settings = selection if isinstance(selection, SelectionSettings) else SelectionSettings(
         check_policy_selection(selection))
@@ -397,7 +399,7 @@ def select_policy(run: "TrainingRun", selection: str | SelectionSettings, stream
     final = {"selected_checkpoint": len(checkpoints), "n_checkpoints": len(checkpoints),
              "selected_spectral_radius": checkpoints[-1]["checkpoint_spectral_radius"] if checkpoints else None}
     if settings.mode == "gates":
-        return _select_by_gates(run, settings, stream)
+        return _select_by_gates(run, settings, stream, report_no_pass)
     selection = settings.mode
     if selection == "final" or not checkpoints:
         return {**final, "policy_selection": selection}
@@ -416,7 +418,31 @@ def select_policy(run: "TrainingRun", selection: str | SelectionSettings, stream
             "selected_env_steps": checkpoints[i]["env_steps"]}
 
 
-def _select_by_gates(run: "TrainingRun", settings: SelectionSettings, stream) -> dict:
+def gates_not_passed_message(selection: dict) -> str:
+    """One line on a selection (:func:`select_policy`, ``gates``) whose checkpoint misses gates: which, by how much."""
+    missed = selection["selected_gates_missed"]
+    return (f"no checkpoint of {selection['n_checkpoints']} passes the deployment gates (train.selection.gates); "
+            f"the closest, checkpoint {selection['selected_checkpoint']}, misses {len(missed)}: {'; '.join(missed)}")
+
+
+def report_gates_not_passed(selection: dict, on_no_pass: str, stream=None, prefix: str = "") -> None:
+    """A selection that passes no gate: ``on_no_pass: fail`` raises :class:`GatesNotPassed`, ``warn`` prints a
+    loud warning to ``stream`` (default: the train stage's logger)."""
+    message = prefix + gates_not_passed_message(selection)
+    if on_no_pass == "fail":
+        raise GatesNotPassed(message + " (train.selection.on_no_pass: warn exports it with a warning)")
+    banner = "!" * 100
+    text = (f"{banner}\nWARNING: {message}\nexporting checkpoint {selection['selected_checkpoint']} anyway "
+            f"(train.selection.on_no_pass: warn)\n{banner}")
+    if stream is None:
+        from pipeline.progress import logger
+
+        logger("train").warning("%s", text)
+    else:
+        print(text, file=stream, flush=True)
+
+
+def _select_by_gates(run: "TrainingRun", settings: SelectionSettings, stream, report_no_pass: bool = True) -> dict:
     checkpoints = run.checkpoints
     if not checkpoints or any("gates_missed" not in c for c in checkpoints):
         raise ValueError("policy_selection 'gates' needs checkpoints evaluated with a gate function")
@@ -431,20 +457,10 @@ def _select_by_gates(run: "TrainingRun", settings: SelectionSettings, stream) ->
     else:
         fewest = min(len(c["gates_missed"]) for c in checkpoints)
         i = max(j for j, c in enumerate(checkpoints) if len(c["gates_missed"]) == fewest)
-        missed = "; ".join(checkpoints[i]["gates_missed"])
-        message = (f"no checkpoint of {len(checkpoints)} passes the deployment gates (train.selection.gates); "
-                   f"the closest, checkpoint {i + 1}, misses {fewest}: {missed}")
-        if settings.on_no_pass == "fail":
-            raise GatesNotPassed(message + " (train.selection.on_no_pass: warn exports it with a warning)")
-        banner = "!" * 100
-        text = (f"{banner}\nWARNING: {message}\nexporting checkpoint {i + 1} anyway "
-                f"(train.selection.on_no_pass: warn)\n{banner}")
-        if stream is None:
-            from pipeline.progress import logger
-
-            logger("train").warning("%s", text)
-        else:
-            print(text, file=stream, flush=True)
+        if report_no_pass:
+            report_gates_not_passed({"n_checkpoints": len(checkpoints), "selected_checkpoint": i + 1,
+                                     "selected_gates_missed": checkpoints[i]["gates_missed"]},
+                                    settings.on_no_pass, stream)
         reason = f"no checkpoint passes; fewest gates missed ({fewest}), latest of those (on_no_pass: warn)"
         passed = False
     c = checkpoints[i]
@@ -579,7 +595,7 @@ def check_backend(train_cfg) -> str:
 def train_policy(cfg, models: list[ASEModel], actuator_set: str | None = None,
                  log_metrics: Callable | None = None, sb3_logger=None, stream=None,
                  check_models: list[ASEModel] | None = None, identified_path=None,
-                 gate_plant=None) -> TrainingRun:
+                 gate_plant=None, report_no_pass: bool = True) -> TrainingRun:
     """Validate the configuration, then train one policy on ``models[0]`` (all of them with airspeed randomisation).
 
     ``log_metrics(dict, step)`` receives the per-episode and checkpoint metrics (e.g. ``mlflow.log_metrics``);
@@ -591,20 +607,20 @@ def train_policy(cfg, models: list[ASEModel], actuator_set: str | None = None,
     working directory).
     """
     return train_policies(cfg, models, actuator_set, [int(cfg.seed)], [log_metrics], [sb3_logger], stream,
-                          check_models, identified_path, gate_plant)[0]
+                          check_models, identified_path, gate_plant, report_no_pass)[0]
 
 
 def train_policies(cfg, models: list[ASEModel], actuator_set: str | None, seeds: list[int],
                    log_metrics: list[Callable | None] | None = None, sb3_loggers: list | None = None,
                    stream=None, check_models: list[ASEModel] | None = None,
-                   identified_path=None, gate_plant=None) -> list[TrainingRun]:
+                   identified_path=None, gate_plant=None, report_no_pass: bool = True) -> list[TrainingRun]:
     """One policy per seed of ``seeds`` (same configuration otherwise), as :func:`train_policy`.
 
     With ``train.backend: fast`` the K seeds train together as one vectorised ensemble (one batched update
     for all K agents, K x ``n_envs`` environment copies stepped together), which costs much less than K
     separate trainings; with ``sb3`` they train one after the other. ``log_metrics`` and ``sb3_loggers``: one
     entry per seed (or ``None``). Each run's ``train_wall_s`` is the wall time of the whole (ensemble)
-    training, ``ensemble_size`` the number of seeds trained together.
+    training, ``ensemble_size`` the number of seeds trained together. ``report_no_pass``: see :func:`select_policy`.
     """
     seeds = [int(v) for v in seeds]
     if not seeds or len(set(seeds)) != len(seeds):
@@ -619,8 +635,8 @@ def train_policies(cfg, models: list[ASEModel], actuator_set: str | None, seeds:
     try:
         setup = _TrainingSetup.from_config(cfg, models, actuator_set, check_models, identified_path, gate_plant)
         if setup.backend == "fast":
-            return _train_fast(setup, seeds, log_metrics, sb3_loggers, stream)
-        return [_train_sb3(setup, seed, log, logger, stream)
+            return _train_fast(setup, seeds, log_metrics, sb3_loggers, stream, report_no_pass)
+        return [_train_sb3(setup, seed, log, logger, stream, report_no_pass)
                 for seed, log, logger in zip(seeds, log_metrics, sb3_loggers)]
     finally:
         blas_limit.restore_original_limits()
@@ -680,7 +696,8 @@ class _TrainingSetup:
                                log_metrics, stream, **kwargs)
 
 
-def _train_sb3(setup: _TrainingSetup, seed: int, log_metrics, sb3_logger, stream) -> TrainingRun:
+def _train_sb3(setup: _TrainingSetup, seed: int, log_metrics, sb3_logger, stream,
+               report_no_pass: bool = True) -> TrainingRun:
     env = setup.vec_env(seed)
     model = build_agent(setup.train_cfg, env, setup.schedule, seed)
     if sb3_logger is not None:
@@ -695,11 +712,12 @@ def _train_sb3(setup: _TrainingSetup, seed: int, log_metrics, sb3_logger, stream
     run.env_steps = int(model.num_timesteps)
     run.gradient_updates = int(model._n_updates)
     run.episodes = run.env_steps / setup.task.n_steps
-    run.selection = select_policy(run, setup.selection, stream)
+    run.selection = select_policy(run, setup.selection, stream, report_no_pass)
     return run
 
 
-def _train_fast(setup: _TrainingSetup, seeds: list[int], log_metrics, sb3_loggers, stream) -> list[TrainingRun]:
+def _train_fast(setup: _TrainingSetup, seeds: list[int], log_metrics, sb3_loggers, stream,
+                report_no_pass: bool = True) -> list[TrainingRun]:
     """The K seeds as one :class:`pipeline.control.fast_sac.SACEnsemble`. SB3 builds and initialises each
     agent (same networks, initial weights and hyper-parameters as the ``sb3`` backend for that seed) and
     receives the trained state, so export and policy selection are those of the SB3 path."""
@@ -736,7 +754,7 @@ def _train_fast(setup: _TrainingSetup, seeds: list[int], log_metrics, sb3_logger
         agent.num_timesteps = steps
         run.train_wall_s, run.ensemble_size = wall, K
         run.env_steps, run.gradient_updates, run.episodes = steps, learner.n_updates, steps / task.n_steps
-        run.selection = select_policy(run, setup.selection, stream)
+        run.selection = select_policy(run, setup.selection, stream, report_no_pass)
     return runs
 
 
