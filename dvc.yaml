@@ -9,7 +9,6 @@ stages:
         - pipeline/__init__.py
         - pipeline/config.py
         - pipeline/io/__init__.py
-        - pipeline/io/ase_model.py
         - pipeline/io/atomic.py
         - pipeline/io/cf.py
         - pipeline/io/errors.py

@@ -47,6 +47,22 @@ VALUE_CASES = [
     ("model.stability.airspeed_step_ms=0.001", "model.stability.airspeed_step_ms", "at most 10000 airspeeds"),
     ("model.stability.damping_tolerance=0.2", "model.stability.damping_tolerance", "< 0.1"),
     ("model.rfa.lag_poles=[0.1,-0.2]", "model.rfa.lag_poles[1]", "> 0"),
+    # the wing's geometry (was checked by wing_from_config only when the demonstrator ran)
+    ("wing.structure.n_elements=1", "wing.structure.n_elements", ">= 2"),
+    ("wing.structure.n_modes=145", "wing.structure.n_modes", "at most 6 n_elements = 144"),
+    ("wing.aero.reduced_frequencies=[0.0,0.1]", "wing.aero.reduced_frequencies", "at least three"),
+    ("wing.aero.reduced_frequencies=[0.1,0.2,0.4]", "wing.aero.reduced_frequencies", "the first 0"),
+    ("wing.stations.chord_m=[0.45,0.3]", "wing.stations.chord_m", "one per station"),
+    ("wing.stations.y_m=[0.1,0.875,1.75]", "wing.stations.y_m", "at the root"),
+    ("wing.flaps=[{name: flap1, y_start_m: 0.7, y_end_m: 0.6, chord_fraction: 0.25}]", "wing.flaps[0].y_end_m",
+     "greater than y_start_m"),
+    ("wing.flaps=[{name: flap1, y_start_m: 0.7, y_end_m: 0.95, chord_fraction: 0.7}]",
+     "wing.flaps[0].chord_fraction", "< 0.6"),
+    ("wing.flaps=[{name: flap1, y_start_m: 0.7, y_end_m: 0.95, chord_fraction: 0.25}]", "wing.flaps",
+     "the four flaps"),
+    ("wing.sensors=[{name: 1a, y_m: 2.0, chord_position: 0.15}]", "wing.sensors[0].y_m", "span position"),
+    ("wing.non_structural_masses=[{y_m: 1.8, chord_position: 0.7, mass_kg: 0.1}]",
+     "wing.non_structural_masses[0].y_m", "span position"),
 ]
 
 

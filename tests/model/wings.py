@@ -27,6 +27,7 @@ def uniform_wing_config(span=2.0, chord=0.3, EI=1000.0, EI_in=1.0e5, GJ=500.0, E
             "inertia_about_ea_kgm": both(I_ea),
         },
         "structure": {"n_elements": n_elements, "n_modes": n_modes, "modal_damping": 0.02},
+        "stability_sweep": {"airspeed_min_ms": 10.0, "airspeed_max_ms": 80.0, "airspeed_step_ms": 1.0},
         "aero": {"spanwise_panels": spanwise_panels, "chordwise_panels": chordwise_panels,
                  "reduced_frequencies": list(kred)},
         "flaps": [{"name": f"flap{i + 1}", "y_start_m": span * (0.3 + 0.15 * i), "y_end_m": span * (0.45 + 0.15 * i),
