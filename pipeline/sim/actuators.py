@@ -44,6 +44,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from pipeline.settings import ActuatorsConfig, group
+
 ParamValue = float | np.ndarray | None
 
 PARAMETER_NAMES = (  # the model parameters of ActuatorParams (its other field is `flaps`)
@@ -83,25 +85,28 @@ class ActuatorParams:
     flaps: tuple[str, ...] | None = None
 
     @classmethod
-    def from_config(cls, actuators_cfg: Any, flaps: Sequence[str] | None = None) -> "ActuatorParams":
-        """Nominal parameters from the ``actuators`` config group (degrees there, radians here).
+    def from_config(cls, actuators_cfg: ActuatorsConfig, flaps: Sequence[str] | None = None) -> "ActuatorParams":
+        """Nominal parameters from the typed ``actuators`` group (:class:`~pipeline.settings.ActuatorsConfig`, a
+        typed node of it or a plain mapping checked by the schema; degrees there, radians here).
 
         ``flaps`` selects flaps by name (default: all flaps listed in the config); the nominal values are the
-        same for every flap.
+        same for every flap, and the scaling is 1 (Table 1 has none: the identified and the tunnel's truth
+        parameters carry their own).
         """
-        names = tuple(flaps) if flaps is not None else tuple(actuators_cfg["flaps"])
+        a = group(actuators_cfg, ActuatorsConfig, "actuators")
+        names = tuple(flaps) if flaps is not None else tuple(a.flaps)
         n = len(names)
 
         def per_flap(value: float) -> np.ndarray:
             return np.full(n, float(value))
 
         return cls(
-            time_constant_s=per_flap(actuators_cfg["time_constant_s"]),
-            dead_time_s=per_flap(actuators_cfg["dead_time_s"]),
-            position_limit_rad=per_flap(math.radians(actuators_cfg["position_limit_deg"])),
-            rate_limit_rads=per_flap(math.radians(actuators_cfg["rate_limit_degs"])),
-            backlash_rad=per_flap(math.radians(actuators_cfg["backlash_deg"])),
-            scaling=per_flap(actuators_cfg.get("scaling", 1.0)),
+            time_constant_s=per_flap(a.time_constant_s),
+            dead_time_s=per_flap(a.dead_time_s),
+            position_limit_rad=per_flap(math.radians(a.position_limit_deg)),
+            rate_limit_rads=per_flap(math.radians(a.rate_limit_degs)),
+            backlash_rad=per_flap(math.radians(a.backlash_deg)),
+            scaling=per_flap(1.0),
             flaps=names,
         )
 

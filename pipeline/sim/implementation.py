@@ -20,6 +20,7 @@ from pipeline.sim.sensors import SensorBank
 from pipeline.io.ase_model import ASEModel, FLAP_NAMES
 from pipeline.io.errors import InputError
 from pipeline.sim.engine import measured_accelerometers, simulate
+from pipeline.settings import ActuatorsConfig, VerifyConfig, group
 
 
 @dataclass
@@ -72,18 +73,21 @@ class ImplementationPlant:
 
 
 def verification_plant(cfg, identified_path: str | Path | None) -> ImplementationPlant:
-    """The plant of the ``verify`` stage: identified actuators if ``cfg.verify.actuator_source`` is
-    ``identified`` (file ``identified_path``), Table 1 values from ``cfg.actuators`` if ``table1``."""
-    source = str(cfg.verify.actuator_source)
+    """The plant of the ``verify`` stage from the typed ``verify`` and ``actuators`` groups of ``cfg``
+    (:class:`~pipeline.settings.VerifyConfig`, :class:`~pipeline.settings.ActuatorsConfig`) and its ``seed``:
+    identified actuators (file ``identified_path``) if ``verify.actuator_source`` is ``identified``, the Table 1
+    values of ``actuators`` if ``table1`` (the schema allows only these two); the accelerometer noise only if
+    ``verify.sensor_noise``."""
+    verify = group(cfg.verify, VerifyConfig, "verify")
+    actuators = group(cfg.actuators, ActuatorsConfig, "actuators")
+    source = verify.actuator_source
     if source == "identified":
         if identified_path is None or not Path(identified_path).exists():
             raise InputError(identified_path, "(file)", "identified actuator parameters from the identify stage "
                              "(or set verify.actuator_source=table1)", "no such file")
         params = ActuatorParams.from_identified(identified_path, FLAP_NAMES)
-    elif source == "table1":
-        params = ActuatorParams.from_config(cfg.actuators, FLAP_NAMES)
     else:
-        raise InputError("verify.actuator_source", "actuator_source", "'identified' or 'table1'", repr(source))
-    return ImplementationPlant(actuators=params, sensor_delay_s=float(cfg.actuators.sensor_delay_s),
-                             sensor_noise_ms2=float(cfg.actuators.sensor_noise_ms2) * bool(cfg.verify.sensor_noise),
-                             seed=int(cfg.seed), source=source)
+        params = ActuatorParams.from_config(actuators, FLAP_NAMES)
+    return ImplementationPlant(actuators=params, sensor_delay_s=float(actuators.sensor_delay_s),
+                               sensor_noise_ms2=float(actuators.sensor_noise_ms2) * bool(verify.sensor_noise),
+                               seed=int(cfg.seed), source=source)
