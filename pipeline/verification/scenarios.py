@@ -7,7 +7,7 @@ every variable and coordinate, and provenance attributes (added by the stage).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import InitVar, dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -23,6 +23,8 @@ from pipeline.sim.gusts import harmonic, linear_chirp, one_minus_cos
 from pipeline.sim.response import (attenuation_db, chirp_attenuation_spectrum, harmonic_peak_to_peak, peak_to_peak, reduction_pct, rms, rms_rate)
 from pipeline.sim.implementation import ImplementationPlant
 from pipeline.sim.peak_to_peak import interval_peak_to_peak
+from pipeline.settings import FlowConfig, GustConfig, VerifyConfig, group
+from pipeline.settings.verify import VerifyStabilityConfig
 
 WRBM = "Mx"
 FLAP_OUTPUTS = tuple(FLAP_NAMES)
@@ -31,27 +33,39 @@ LOOPS = ("open", "closed")
 
 @dataclass
 class Scenario:
-    """What every scenario needs: models by airspeed, policies by actuator set, the plant, the settings."""
+    """What every scenario needs: models by airspeed, policies by actuator set, the plant, the settings.
+
+    ``cfg``, the composed config, is read once: its typed ``flow``, ``gust`` and ``verify`` groups
+    (:class:`~pipeline.settings.FlowConfig`, :class:`~pipeline.settings.GustConfig`,
+    :class:`~pipeline.settings.VerifyConfig`) are what the scenarios use."""
 
     models: dict[float, ASEModel]
     policies: dict[str, Controller]
     plant: ImplementationPlant
-    cfg: object            # the composed config (gust, verify, flow groups are read)
+    cfg: InitVar[object]
     nominal_set: str
     reference: float | None = None   # the reference frequency [Hz] when known (else from the nominal model)
+    flow: FlowConfig = field(init=False, repr=False)
+    gust: GustConfig = field(init=False, repr=False)
+    verify: VerifyConfig = field(init=False, repr=False)
     _chirp_runs: SimulationResult | None = field(default=None, init=False, repr=False)
+
+    def __post_init__(self, cfg) -> None:
+        self.flow = group(cfg.flow, FlowConfig, "flow")
+        self.gust = group(cfg.gust, GustConfig, "gust")
+        self.verify = group(cfg.verify, VerifyConfig, "verify")
 
     @property
     def nominal_model(self) -> ASEModel:
-        return self.models[float(self.cfg.flow.airspeed_ms)]
+        return self.models[float(self.flow.airspeed_ms)]
 
     @cached_property
     def reference_hz(self) -> float:
         """The reference test frequency [Hz] (first bending of the nominal model unless configured)."""
         if self.reference is not None:
             return float(self.reference)
-        return reference_frequency(self.nominal_model, self.cfg.gust.reference_frequency_hz,
-                                   self.cfg.gust.reference_frequency_resolution_hz)
+        return reference_frequency(self.nominal_model, self.gust.reference_frequency_hz,
+                                   self.gust.reference_frequency_resolution_hz)
 
     def frequency(self, configured_hz) -> float:
         """A scenario frequency [Hz] of the config: ``null`` is the reference frequency."""
@@ -65,21 +79,21 @@ class Scenario:
         return int(round(duration_s / self.nominal_model.dt)) + 1
 
     def chirp(self) -> np.ndarray:
-        c = self.cfg.gust.chirp
+        c = self.gust.chirp
         return linear_chirp(self.steps(c.duration_s), self.nominal_model.dt, c.f0_hz, c.f1_hz, c.sweep_s,
                             np.radians(c.amplitude_deg))
 
     def chirp_band(self) -> tuple[float, float]:
-        return tuple(float(f) for f in self.cfg.verify.chirp.band_hz)
+        return tuple(float(f) for f in self.verify.chirp.band_hz)
 
     @property
     def min_coherence(self) -> float:
         """Coherence below which a chirp frequency does not count for the spectrum extremes."""
-        return float(self.cfg.verify.chirp.min_coherence)
+        return float(self.verify.chirp.min_coherence)
 
     def amplitude(self, generators: int) -> float:
-        key = {1: "one_generator_amplitude_deg", 2: "two_generator_amplitude_deg"}[generators]
-        return float(np.radians(self.cfg.gust[key]))
+        degrees = {1: self.gust.one_generator_amplitude_deg, 2: self.gust.two_generator_amplitude_deg}[generators]
+        return float(np.radians(degrees))
 
     def chirp_runs(self, model: ASEModel) -> SimulationResult:
         """The chirp on ``model``, open loop (run 0) and every policy (run ``1 + i`` for the i-th entry of
@@ -125,7 +139,7 @@ def _var(dims, values, units, description):
 def _spectrum(s: Scenario, gust, result, open_run=0, closed_run=1):
     y = result.output(WRBM)
     return chirp_attenuation_spectrum(gust, y[open_run], y[closed_run], result.time[1] - result.time[0],
-                                      s.chirp_band(), segment_s=float(s.cfg.verify.chirp.segment_s))
+                                      s.chirp_band(), segment_s=float(s.verify.chirp.segment_s))
 
 
 def _coherence_vars(dims, spectra) -> dict:
@@ -155,7 +169,7 @@ def chirp_time_histories(s: Scenario):
     # After the sweep the gust is calm: a sound closed loop decays to sensor-noise level within a second,
     # a loop caught in a limit cycle keeps the flaps (and the loads) moving.
     # The settling allowance is 1 s, or half the calm tail where a short record has less; no tail: NaN.
-    sweep_s = float(s.cfg.gust.chirp.sweep_s)
+    sweep_s = float(s.gust.chirp.sweep_s)
     settle_s = min(1.0, 0.5 * max(float(r.time[-1]) - sweep_s, 0.0))
     calm = r.time >= sweep_s + settle_s
     residual_flap = float(np.degrees(rms(deflection[1][:, calm])).max()) if calm.any() else float("nan")
@@ -170,8 +184,8 @@ def chirp_time_histories(s: Scenario):
 
 # ---- 2. discrete 1-cos gusts (Fig. 9) -----------------------------------------------------------------------
 def one_minus_cos_gusts(s: Scenario):
-    c = s.cfg.gust.one_minus_cos
-    v = s.cfg.verify.one_minus_cos
+    c = s.gust.one_minus_cos
+    v = s.verify.one_minus_cos
     model = s.nominal_model
     gradients = [float(h) for h in c.gradients_m]
     n_t = s.steps(v.duration_s)
@@ -229,7 +243,7 @@ def _policy_chirp_statistics(s: Scenario, gust: np.ndarray, r: SimulationResult)
     dt = r.time[1]
     deflection = np.stack([r.output(f) for f in FLAP_OUTPUTS], axis=1)[1:]   # (policy, flap, time)
     spectra = [chirp_attenuation_spectrum(gust, r.output(WRBM)[0], r.output(WRBM)[i + 1], dt, s.chirp_band(),
-                                          segment_s=float(s.cfg.verify.chirp.segment_s))
+                                          segment_s=float(s.verify.chirp.segment_s))
                for i in range(len(s.policies))]
     return spectra, np.degrees(rms(deflection)), np.degrees(rms_rate(deflection, dt))
 
@@ -309,7 +323,7 @@ def policy_chirp_spectra(s: Scenario):
 
 # ---- 5. harmonic gusts over frequency, one and two generators (Figs. 12/13, simulation) --------------------
 def harmonic_sweep(s: Scenario):
-    v = s.cfg.verify.harmonic
+    v = s.verify.harmonic
     model = s.nominal_model
     f_ref = s.reference_hz
     freqs = with_frequency([float(f) for f in v.frequencies_hz], f_ref)
@@ -351,7 +365,7 @@ def harmonic_sweep(s: Scenario):
 
 # ---- 6. sequential activation (Fig. 14) ---------------------------------------------------------------------
 def sequential_activation(s: Scenario):
-    v = s.cfg.verify.sequential
+    v = s.verify.sequential
     model = s.nominal_model
     order = [name for name in v.order if name in s.policies]
     segment_n = int(round(v.segment_s / model.dt))
@@ -411,7 +425,7 @@ def _switch_overshoot(t, wrbm, f, v, p2p) -> float:
 
 # ---- 7. rate-limit injection (Fig. 15) ----------------------------------------------------------------------
 def rate_limit_injection(s: Scenario):
-    v = s.cfg.verify.rate_limit
+    v = s.verify.rate_limit
     model = s.nominal_model
     n_t = s.steps(v.duration_s)
     t = np.arange(n_t) * model.dt
@@ -454,15 +468,16 @@ def rate_limit_injection(s: Scenario):
 
 
 # ---- 8. linearised stability ----------------------------------------------------------------------------------
-def jacobian_steps(policy: Controller, stability_cfg) -> np.ndarray:
+def jacobian_steps(policy: Controller, stability_cfg: VerifyStabilityConfig) -> np.ndarray:
     """Finite-difference steps (n_obs,) of the policy Jacobian: ``fd_step_acc_ms2`` [m/s^2] for the
-    accelerometers, ``fd_step_flap_rad`` [rad] for the flap deflections (``cfg.verify.stability``)."""
-    return np.array([float(stability_cfg.fd_step_acc_ms2) if n.startswith("acc_")
-                     else float(stability_cfg.fd_step_flap_rad) for n in policy.observation_names])
+    accelerometers, ``fd_step_flap_rad`` [rad] for the flap deflections (the typed ``verify.stability``)."""
+    st = group(stability_cfg, VerifyStabilityConfig, "verify.stability")
+    return np.array([float(st.fd_step_acc_ms2) if n.startswith("acc_") else float(st.fd_step_flap_rad)
+                     for n in policy.observation_names])
 
 
 def linearised_stability(s: Scenario):
-    v = s.cfg.verify.stability
+    v = s.verify.stability
     policy = s.nominal_policy
     K, u0 = stability.policy_jacobian(policy, jacobian_steps(policy, v))
     speeds = sorted(s.models)
@@ -493,7 +508,7 @@ def linearised_stability(s: Scenario):
             metrics[keys.per_airspeed("gain_margin_frequency_hz", u)] = m.gain_margin_freq_hz
             metrics[keys.per_airspeed("phase_margin_deg", u)] = m.phase_margin_deg
             metrics[keys.per_airspeed("phase_margin_frequency_hz", u)] = m.phase_margin_freq_hz
-    nominal = float(s.cfg.flow.airspeed_ms)
+    nominal = float(s.flow.airspeed_ms)
     if keys.per_airspeed("gain_margin_db", nominal) in metrics:
         metrics["gain_margin_db"] = metrics[keys.per_airspeed("gain_margin_db", nominal)]
         metrics["phase_margin_deg"] = metrics[keys.per_airspeed("phase_margin_deg", nominal)]
