@@ -78,15 +78,19 @@ def test_the_tunnel_refuses_an_unstable_truth_plant():
     from omegaconf import OmegaConf
 
     from pipeline.config import compose_config
+    from pipeline.io.errors import ConfigError
     from pipeline.windtunnel.virtual import build_truth_model
 
     wt = compose_config().windtunnel
-    OmegaConf.update(wt, "truth.structure.damping_ratio_add", -0.2)  # negative damping: unstable
-    with pytest.raises(ValueError, match="unstable"):
-        build_truth_model(toy_ase_model(), wt, None)
-    OmegaConf.update(wt, "truth.structure.damping_ratio_add", 0.004)
+    with pytest.raises(ValueError, match="unstable"):   # a negatively damped first mode the +0.4 % cannot mend
+        build_truth_model(toy_ase_model(damping=(-0.01, 0.03)), wt, None)
     truth, record = build_truth_model(toy_ase_model(), wt, None)
     assert record["stiffness_scale"] == wt.truth.structure.stiffness_scale
+    # negative added damping is the schema's to refuse, also in a config changed after loading
+    OmegaConf.update(wt, "truth.structure.damping_ratio_add", -0.2)
+    with pytest.raises(ConfigError) as err:
+        build_truth_model(toy_ase_model(), wt, None)
+    assert err.value.source == "windtunnel.truth.structure.damping_ratio_add"
 
 
 def _with_sensor_filters(model):

@@ -24,6 +24,8 @@ import xarray as xr
 
 from pipeline.io import metric_keys as keys
 from pipeline.io.errors import InputError
+from pipeline.settings import CompareConfig, FlowConfig, GustConfig, PathsConfig, group
+from pipeline.settings.windtunnel import PaperConfig
 from pipeline.windtunnel.campaign import NO_CONTROLLER, Campaign, read_campaign
 from pipeline.windtunnel.comparison import (CLOSED, OPEN, agreement, harmonic_run_values, phase_peak_to_peak,
                                             reduction_at, repeatability, sweep_statistics)
@@ -60,9 +62,11 @@ def screen_runs(campaign: Campaign, cfg) -> Campaign:
 
     A run is skipped (not the campaign aborted) when it is at another airspeed than ``flow.airspeed_ms`` (the
     airspeed of the training model the comparison simulates), has a gust-generator count other than the
-    calibrated 1 or 2, or uses a controller without a policy in ``paths.policies``. No run left is an error.
+    calibrated 1 or 2, or uses a controller without a policy ``compare.policy_file`` in ``paths.policies``
+    (the typed ``flow``, ``compare`` and ``paths`` groups of ``cfg``). No run left is an error.
     """
-    airspeed = float(cfg.flow.airspeed_ms)
+    airspeed = float(group(cfg.flow, FlowConfig, "flow").airspeed_ms)
+    policies, policy_file = Path(group(cfg.paths, PathsConfig, "paths").policies), _compare(cfg).policy_file
     calibrated = (1, 2)
     kept, rejected = [], list(campaign.rejected)
     for run in campaign.runs:
@@ -76,7 +80,7 @@ def screen_runs(campaign: Campaign, cfg) -> Campaign:
                                  str(run.meta.generators))
         else:
             for label in _controller_labels(run):
-                path = Path(cfg.paths.policies) / label / cfg.compare.policy_file
+                path = policies / label / policy_file
                 if not path.exists():
                     problem = InputError(source, "controller", f"a controller with a policy ({path} missing)",
                                          repr(label))
@@ -98,18 +102,24 @@ def _controller_labels(run) -> list[str]:
     return sorted({label for label in labels if label != NO_CONTROLLER})
 
 
+def _compare(cfg) -> CompareConfig:
+    return group(cfg.compare, CompareConfig, "compare")
+
+
 def simulate_campaign(campaign: Campaign, cfg, reference_hz: float) -> tuple[dict[str, object], dict]:
     """Simulated counterparts of the campaign runs on the verification plant: ``({sim id: CampaignRun}, info)``;
-    the simulated gust generators are calibrated at ``reference_hz`` [Hz]."""
+    the simulated gust generators are calibrated at ``reference_hz`` [Hz]. Reads the typed ``compare``,
+    ``paths``, ``gust`` and ``actuators`` groups of ``cfg``."""
     from pipeline.sim.actuators import ActuatorParams
     from pipeline.sim.controller import load_controller
     from pipeline.io.ase_model import load_ase_model, model_path
 
+    cc, paths = _compare(cfg), group(cfg.paths, PathsConfig, "paths")
     airspeeds = {run.meta.airspeed_ms for run in campaign.runs}
     if len(airspeeds) != 1:
         raise InputError(campaign.path, "airspeed_ms", "one airspeed for the whole campaign", sorted(airspeeds))
     airspeed = airspeeds.pop()
-    model_file = model_path(cfg.paths.models, airspeed)
+    model_file = model_path(paths.models, airspeed)
     if not model_file.exists():
         raise InputError(campaign.path, "airspeed_ms", f"an airspeed with an ASE model ({model_file})", airspeed)
     model = load_ase_model(model_file)
@@ -117,24 +127,24 @@ def simulate_campaign(campaign: Campaign, cfg, reference_hz: float) -> tuple[dic
     labels = sorted({label for p in plan for _, label in p.phases} - {NO_CONTROLLER})
     controllers = {}
     for label in labels:
-        path = Path(cfg.paths.policies) / label / cfg.compare.policy_file
+        path = Path(paths.policies) / label / cc.policy_file
         if not path.exists():
             raise InputError(campaign.path, "controller", f"a policy {path} for controller '{label}'", "missing")
         controllers[label] = load_controller(path)
 
-    identified = Path(cfg.compare.identified_actuators)
+    identified = Path(cc.identified_actuators)
     act_params = (ActuatorParams.from_identified(identified) if identified.exists()
                   else ActuatorParams.from_config(cfg.actuators))
-    gusts = calibrated_generators(cfg.gust, frequency_exponent=0.0, run_scatter=0.0, onset_s=cfg.compare.gust_onset_s,
+    gusts = calibrated_generators(cfg.gust, frequency_exponent=0.0, run_scatter=0.0, onset_s=cc.gust_onset_s,
                                   reference_hz=reference_hz)
     daq = DataAcquisition(sample_rate_hz=1.0 / model.dt,
                           noise={k: 0.0 for k in ("force", "moment", "acceleration", "flap", "gust")})
-    rng = np.random.default_rng(int(cfg.compare.seed))
+    rng = np.random.default_rng(int(cc.seed))
     make_actuators, make_sensors = nonlinear_block_factories(act_params, cfg.actuators, model.dt, rng)
 
     sim_runs = run_campaign(model, controllers, plan, gusts, daq, airspeed, rng, make_actuators, make_sensors)
     info = {"model": str(model_file), "actuators": str(identified) if identified.exists() else "conf/actuators",
-            "policies": {k: str(Path(cfg.paths.policies) / k / cfg.compare.policy_file) for k in labels}}
+            "policies": {k: str(Path(paths.policies) / k / cc.policy_file) for k in labels}}
     return {r.run_id: r for r in sim_runs}, info
 
 
@@ -155,22 +165,26 @@ def simulated_sweep(stats: xr.Dataset, sim_runs: dict, transient_s: float) -> xr
 
 # ---- the stage ------------------------------------------------------------------------------------------------
 def design_reference_frequency(cfg) -> float:
-    """The run's reference frequency [Hz] from the design model (``flow.airspeed_ms``), as every stage has it."""
+    """The run's reference frequency [Hz] from the design model (``flow.airspeed_ms``), as every stage has it
+    (the typed ``flow``, ``gust`` and ``paths`` groups of ``cfg``)."""
     from pipeline.io.ase_model import load_ase_model, model_path
     from pipeline.model.responses import reference_frequency
 
-    path = model_path(cfg.paths.models, float(cfg.flow.airspeed_ms))
+    gust = group(cfg.gust, GustConfig, "gust")
+    airspeed = float(group(cfg.flow, FlowConfig, "flow").airspeed_ms)
+    path = model_path(group(cfg.paths, PathsConfig, "paths").models, airspeed)
     if not path.exists():
         raise InputError(path, "(file)", "the ASE model at the design airspeed flow.airspeed_ms", "missing")
-    return reference_frequency(load_ase_model(path), cfg.gust.reference_frequency_hz,
-                               cfg.gust.reference_frequency_resolution_hz)
+    return reference_frequency(load_ase_model(path), gust.reference_frequency_hz,
+                               gust.reference_frequency_resolution_hz)
 
 
-def paper_values(cfg_paper) -> dict:
-    """The paper's published values (Sec. 4.3), kept apart from ours and labelled as the paper's."""
+def paper_values(cfg_paper: PaperConfig) -> dict:
+    """The paper's published values (Sec. 4.3; the typed ``compare.paper`` group), kept apart from ours and
+    labelled as the paper's."""
+    paper = group(cfg_paper, PaperConfig, "compare.paper")
     out = {}
-    for gen_key, generators in (("one_generator", 1), ("two_generators", 2)):
-        p = cfg_paper[gen_key]
+    for p, generators in ((paper.one_generator, 1), (paper.two_generators, 2)):
         out[generators] = {"frequency_hz": float(p.frequency_hz), "open_nm": float(p.open_nm),
                            "closed_nm": float(p.closed_nm), "reduction_pct": float(p.reduction_pct)}
     return out

@@ -19,6 +19,7 @@ Run: ``python -m pipeline.windtunnel.virtual`` (reads ``params.yaml``; writes ``
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import math
@@ -30,6 +31,9 @@ import numpy as np
 
 from pipeline.io.ase_model import ASEModel, FLAP_NAMES, ROOT_LOAD_NAMES
 from pipeline.model.responses import reference_frequency, with_frequency
+from pipeline.settings import ActuatorsConfig, GustConfig, WindtunnelConfig, group
+from pipeline.settings.comparison import TunnelSweepConfig
+from pipeline.settings.windtunnel import SweepConfig
 from pipeline.windtunnel.campaign import (ACCELERATION_NAMES, FLAP_COMMAND_NAMES, NO_CONTROLLER, CampaignRun,
                                           RunMeta)
 
@@ -61,51 +65,55 @@ class PlannedRun:
         return ">".join(active) if active else NO_CONTROLLER
 
 
-def sweep_runs(sweep: Mapping, label: str, generators: int, reference_hz: float | None = None) -> list[PlannedRun]:
+def sweep_runs(sweep: SweepConfig | TunnelSweepConfig, label: str, generators: int,
+               reference_hz: float | None = None) -> list[PlannedRun]:
     """Harmonic sweep runs of one controller (``label``, or ``none`` for GLA off) with ``generators`` running.
 
-    ``sweep``: ``frequencies_hz``, ``repeats``, ``resonance_band_hz``, ``resonance_repeats`` (repeats inside the
-    band) and ``record_s``, as in the ``windtunnel.sweep`` config group; ``reference_hz`` [Hz], when given, is
-    added to the frequencies (the metrics' test point). Runs in ascending frequency, then repeat order.
+    ``sweep``: a typed sweep group (``windtunnel.sweep`` or ``controllers.tunnel``): ``frequencies_hz``,
+    ``repeats``, ``resonance_band_hz``, ``resonance_repeats`` (repeats inside the band) and ``record_s``;
+    ``reference_hz`` [Hz], when given, is added to the frequencies (the metrics' test point). Runs in ascending
+    frequency, then repeat order.
     """
-    band_lo, band_hi = sweep["resonance_band_hz"]
-    frequencies = (sorted(float(f) for f in sweep["frequencies_hz"]) if reference_hz is None
-                   else with_frequency(sweep["frequencies_hz"], reference_hz))
+    band_lo, band_hi = sweep.resonance_band_hz
+    frequencies = (sorted(float(f) for f in sweep.frequencies_hz) if reference_hz is None
+                   else with_frequency(sweep.frequencies_hz, reference_hz))
     runs: list[PlannedRun] = []
     for f in frequencies:
-        repeats = sweep["resonance_repeats"] if band_lo <= f <= band_hi else sweep["repeats"]
+        repeats = sweep.resonance_repeats if band_lo <= f <= band_hi else sweep.repeats
         for r in range(1, repeats + 1):
             runs.append(PlannedRun(
                 run_id=f"sweep_{generators}gen_{label}_{f:05.2f}hz_r{r}".replace(".", "p"),
                 kind="harmonic", generators=int(generators), frequency_hz=float(f), repeat=r,
-                duration_s=float(sweep["record_s"]), phases=((0.0, label),)))
+                duration_s=float(sweep.record_s), phases=((0.0, label),)))
     return runs
 
 
-def build_test_matrix(wt_cfg: Mapping, reference_hz: float) -> list[PlannedRun]:
-    """The runs of the campaign, from the ``windtunnel`` config group; ``reference_hz`` [Hz] is the run's
-    reference frequency: always in the sweeps, and the frequency of the scheduled runs whose ``frequency_hz``
-    is null."""
-    sweep = wt_cfg["sweep"]
+def build_test_matrix(wt_cfg: WindtunnelConfig, reference_hz: float) -> list[PlannedRun]:
+    """The runs of the campaign, from the typed ``windtunnel`` group (:class:`~pipeline.settings.WindtunnelConfig`:
+    phases in time order from 0 inside the record, the injection inside it, checked by the schema);
+    ``reference_hz`` [Hz] is the run's reference frequency: always in the sweeps, and the frequency of the
+    scheduled runs whose ``frequency_hz`` is null."""
+    wt = group(wt_cfg, WindtunnelConfig, "windtunnel")
+    sweep = wt.sweep
     runs: list[PlannedRun] = []
-    for generators in sweep["generators"]:
-        for label in (NO_CONTROLLER, sweep["controller"]):
+    for generators in sweep.generators:
+        for label in (NO_CONTROLLER, sweep.controller):
             runs += sweep_runs(sweep, label, generators, reference_hz)
 
     def frequency(configured) -> float:
         return float(reference_hz) if configured is None else float(configured)
 
-    seq = wt_cfg["sequential"]
+    seq = wt.sequential
     runs.append(PlannedRun(
-        run_id="sequential_activation", kind="sequential_activation", generators=int(seq["generators"]),
-        frequency_hz=frequency(seq["frequency_hz"]), repeat=1, duration_s=float(seq["record_s"]),
-        phases=tuple((float(t), str(label)) for t, label in seq["phases"])))
-    rl = wt_cfg["rate_limit"]
+        run_id="sequential_activation", kind="sequential_activation", generators=int(seq.generators),
+        frequency_hz=frequency(seq.frequency_hz), repeat=1, duration_s=float(seq.record_s),
+        phases=tuple((float(t), str(label)) for t, label in seq.phases)))
+    rl = wt.rate_limit
     runs.append(PlannedRun(
-        run_id="rate_limit_injection", kind="rate_limit", generators=int(rl["generators"]),
-        frequency_hz=frequency(rl["frequency_hz"]), repeat=1, duration_s=float(rl["record_s"]),
-        phases=tuple((float(t), str(label)) for t, label in rl["phases"]),
-        rate_limit=(float(rl["injection_s"]), str(rl["flap"]), math.radians(rl["rate_limit_degs"]))))
+        run_id="rate_limit_injection", kind="rate_limit", generators=int(rl.generators),
+        frequency_hz=frequency(rl.frequency_hz), repeat=1, duration_s=float(rl.record_s),
+        phases=tuple((float(t), str(label)) for t, label in rl.phases),
+        rate_limit=(float(rl.injection_s), str(rl.flap), math.radians(rl.rate_limit_degs))))
     return runs
 
 
@@ -252,51 +260,63 @@ def _run_meta(run: PlannedRun, daq: DataAcquisition, airspeed_ms: float) -> RunM
                    source="synthetic", kind=run.kind, schedule=tuple(schedule))
 
 
-def tunnel_generators_and_daq(wt_cfg: Mapping, gust_cfg: Mapping,
+def tunnel_generators_and_daq(wt_cfg: WindtunnelConfig, gust_cfg: GustConfig,
                               reference_hz: float) -> tuple[GustGenerators, DataAcquisition]:
-    """The tunnel's gust generators (calibrated amplitudes at ``reference_hz``, frequency law, run scatter,
-    start-up ramp of ``windtunnel.truth.gust_field``) and its data acquisition (``windtunnel.daq``)."""
-    field = wt_cfg["truth"]["gust_field"]
-    gusts = calibrated_generators(gust_cfg, field["frequency_exponent"], field["run_scatter"], field["onset_s"],
+    """The tunnel's gust generators (calibrated amplitudes of the typed ``gust`` group at ``reference_hz``,
+    frequency law, run scatter, start-up ramp of ``windtunnel.truth.gust_field``) and its data acquisition
+    (``windtunnel.daq``) from the typed ``windtunnel`` group."""
+    wt = group(wt_cfg, WindtunnelConfig, "windtunnel")
+    field = wt.truth.gust_field
+    gusts = calibrated_generators(gust_cfg, field.frequency_exponent, field.run_scatter, field.onset_s,
                                   reference_hz)
-    daq = DataAcquisition(sample_rate_hz=float(wt_cfg["daq"]["sample_rate_hz"]), noise=dict(wt_cfg["daq"]["noise"]))
+    daq = DataAcquisition(sample_rate_hz=float(wt.daq.sample_rate_hz), noise=_daq_noise(wt))
     return gusts, daq
 
 
-def calibrated_generators(gust_cfg: Mapping, frequency_exponent: float, run_scatter: float,
+def _daq_noise(wt: WindtunnelConfig) -> dict[str, float]:
+    """``windtunnel.daq.noise`` as ``{signal family: 1 sigma}`` (force, moment, acceleration, flap, gust)."""
+    return {f.name: getattr(wt.daq.noise, f.name) for f in dataclasses.fields(wt.daq.noise)}
+
+
+def calibrated_generators(gust_cfg: GustConfig, frequency_exponent: float, run_scatter: float,
                           onset_s: float, reference_hz: float) -> GustGenerators:
-    """Gust generators with the calibrated amplitudes of the ``gust`` config group (one and two generators),
+    """Gust generators with the calibrated amplitudes of the typed ``gust`` group (one and two generators),
     calibrated at ``reference_hz`` [Hz] (the run's reference frequency)."""
-    return GustGenerators(amplitude_rad={1: math.radians(gust_cfg["one_generator_amplitude_deg"]),
-                                         2: math.radians(gust_cfg["two_generator_amplitude_deg"])},
+    gust = group(gust_cfg, GustConfig, "gust")
+    return GustGenerators(amplitude_rad={1: math.radians(gust.one_generator_amplitude_deg),
+                                         2: math.radians(gust.two_generator_amplitude_deg)},
                           reference_hz=float(reference_hz),
                           frequency_exponent=float(frequency_exponent), run_scatter=float(run_scatter),
                           onset_s=float(onset_s))
 
 
-def nonlinear_block_factories(actuator_params, actuators_cfg: Mapping, dt: float, rng: np.random.Generator):
+def nonlinear_block_factories(actuator_params, actuators_cfg: ActuatorsConfig, dt: float,
+                              rng: np.random.Generator):
     """``(make_actuators, make_sensors)`` for :func:`run_campaign`: the Table 1 chain with ``actuator_params``
-    and the accelerometer delay and noise of the ``actuators`` config group."""
+    and the accelerometer delay and noise of the typed ``actuators`` group."""
     from pipeline.sim.actuators import ActuatorBank
     from pipeline.sim.sensors import SensorBank
+
+    actuators = group(actuators_cfg, ActuatorsConfig, "actuators")
 
     def make_actuators(n_runs: int):
         return ActuatorBank(actuator_params, dt, n_runs, len(FLAP_NAMES))
 
     def make_sensors(n_runs: int, n_sensors: int):
-        return SensorBank(actuators_cfg["sensor_delay_s"], actuators_cfg["sensor_noise_ms2"], dt, n_runs, n_sensors,
-                          rng=rng)
+        return SensorBank(actuators.sensor_delay_s, actuators.sensor_noise_ms2, dt, n_runs, n_sensors, rng=rng)
 
     return make_actuators, make_sensors
 
 
 # ---- the stage ------------------------------------------------------------------------------------------------
-def build_truth_model(model: ASEModel, wt_cfg: Mapping, raw_matrices: Path | None) -> tuple[ASEModel, dict]:
-    """The perturbed plant and the record of what was perturbed (stored in the campaign file)."""
+def build_truth_model(model: ASEModel, wt_cfg: WindtunnelConfig, raw_matrices: Path | None) -> tuple[ASEModel, dict]:
+    """The perturbed plant (``windtunnel.truth`` of the typed ``windtunnel`` group) and the record of what was
+    perturbed (stored in the campaign file)."""
     from pipeline.windtunnel.truth import (accelerometer_qdd_gain, perturb_structure, scale_gust_input,
                                            spanwise_gust_factor, wind_off_mode_frequencies)
 
-    structure = wt_cfg["truth"]["structure"]
+    wt = group(wt_cfg, WindtunnelConfig, "windtunnel")
+    structure = wt.truth.structure
     raw = _raw_structure(model, raw_matrices)
     gain = accelerometer_qdd_gain(model)
     if raw is None:
@@ -309,25 +329,25 @@ def build_truth_model(model: ASEModel, wt_cfg: Mapping, raw_matrices: Path | Non
         for k, name in enumerate(ROOT_LOAD_NAMES):
             gain[model.outputs.index(name)] = -inertia_map[k]
         loads_source = f"inertial force summation Rwr Mgg PHIgf from {raw_matrices}"
-    perturbed = perturb_structure(model, structure["stiffness_scale"], structure["damping_ratio_add"], omega, gain)
+    perturbed = perturb_structure(model, structure.stiffness_scale, structure.damping_ratio_add, omega, gain)
     radius = float(np.max(np.abs(np.linalg.eigvals(perturbed.Ad))))
     if radius >= 1.0:
         raise ValueError(f"the perturbed tunnel plant is unstable (spectral radius of Ad {radius:.6f}); "
                          "check windtunnel.truth.structure and the model")
-    field = wt_cfg["truth"]["gust_field"]
-    kappa = spanwise_gust_factor(field["tip_ratio"], field["profile_exponent"])
+    field = wt.truth.gust_field
+    kappa = spanwise_gust_factor(field.tip_ratio, field.profile_exponent)
     perturbed = scale_gust_input(perturbed, kappa)
     record = {
-        "stiffness_scale": float(structure["stiffness_scale"]),
-        "damping_ratio_add": float(structure["damping_ratio_add"]),
+        "stiffness_scale": float(structure.stiffness_scale),
+        "damping_ratio_add": float(structure.damping_ratio_add),
         "mode_frequencies_from": omega_source,
         "perturbed_load_recovery": loads_source,
-        "spanwise_gust_profile": f"s(eta) = 1 - (1 - {field['tip_ratio']}) eta^{field['profile_exponent']}",
+        "spanwise_gust_profile": f"s(eta) = 1 - (1 - {field.tip_ratio}) eta^{field.profile_exponent}",
         "spanwise_gust_factor": kappa,
-        "gust_amplitude_law": f"a(f) = a_ref (f_ref/f)^{field['frequency_exponent']}",
-        "gust_run_scatter_rel": float(field["run_scatter"]),
-        "daq_sample_rate_hz": float(wt_cfg["daq"]["sample_rate_hz"]),
-        "daq_noise": {k: float(v) for k, v in wt_cfg["daq"]["noise"].items()},
+        "gust_amplitude_law": f"a(f) = a_ref (f_ref/f)^{field.frequency_exponent}",
+        "gust_run_scatter_rel": float(field.run_scatter),
+        "daq_sample_rate_hz": float(wt.daq.sample_rate_hz),
+        "daq_noise": {k: float(v) for k, v in _daq_noise(wt).items()},
     }
     return perturbed, record
 
