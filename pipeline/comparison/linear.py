@@ -17,12 +17,14 @@ from pipeline.control.baselines.evaluation import evaluate_controller
 from pipeline.io import metric_keys as keys
 from pipeline.verification.scenarios import jacobian_steps
 from pipeline.sim.stability import policy_jacobian
+from pipeline.settings import GustConfig
+from pipeline.settings.verify import VerifyStabilityConfig
 
 
 class LinearisedController:
     """The linear part of a controller for the analysis: names and ``state_space()`` (A, B, C, D)."""
 
-    def __init__(self, controller, stability_cfg):
+    def __init__(self, controller, stability_cfg: VerifyStabilityConfig):
         self.observation_names = tuple(controller.observation_names)
         self.command_names = tuple(controller.command_names)
         if hasattr(controller, "state_space"):
@@ -46,8 +48,10 @@ def worst_margins(margins_by_channel: dict) -> dict:
             "phase_margin_deg": min(pms, key=abs) if pms else None}
 
 
-def linear_checks(controller, models: dict, settings, first_mode_hz: float, gust_cfg, stability_cfg) -> dict:
-    """Per airspeed [m/s] of ``models``: the baselines' linear evaluation of the (linearised) controller.
+def linear_checks(controller, models: dict, settings, first_mode_hz: float, gust_cfg: GustConfig,
+                  stability_cfg: VerifyStabilityConfig) -> dict:
+    """Per airspeed [m/s] of ``models``: the baselines' linear evaluation of the (linearised) controller
+    (``gust_cfg``, ``stability_cfg``: the typed ``gust`` and ``verify.stability`` groups).
 
     Returns ``{"linearisation": <how>, "airspeeds": [evaluation dict per airspeed, ascending], "summary":
     {closed_loop_stable_<U>ms, spectral_radius_<U>ms, gain_margin_db_<U>ms, phase_margin_deg_<U>ms,

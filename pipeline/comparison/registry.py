@@ -17,6 +17,7 @@ from pathlib import Path
 
 from pipeline.sim.controller import Controller, active_flaps, load_controller
 from pipeline.io.errors import InputError
+from pipeline.settings import ControllersConfig, PathsConfig, group
 from pipeline.report.inputs import load_metrics_file
 
 SAC, BASELINE = "sac", "baseline"
@@ -83,12 +84,14 @@ def baselines(metrics_file: Path, root: Path, timings_file: Path | None = None) 
 
 
 def compared_controllers(cfg, root: Path) -> list[ComparedController]:
-    """SAC policies (``controllers.sac_sets``) then baselines (``controllers.baselines_metrics``); names must
-    be unique because they label the table rows and the MLflow runs."""
-    c = cfg.controllers
-    metrics_dir = Path(root) / cfg.paths.metrics
+    """SAC policies (``controllers.sac_sets``) then baselines (``controllers.baselines_metrics``), from the typed
+    ``controllers`` and ``paths`` groups of ``cfg``; names must be unique because they label the table rows and
+    the MLflow runs."""
+    c = group(cfg.controllers, ControllersConfig, "controllers")
+    paths = group(cfg.paths, PathsConfig, "paths")
+    metrics_dir = Path(root) / paths.metrics
     timings_dir = metrics_dir / "timings"
-    found = (sac_policies(list(c.sac_sets), Path(root) / cfg.paths.policies, str(c.policy_file), timings_dir)
+    found = (sac_policies(list(c.sac_sets), Path(root) / paths.policies, str(c.policy_file), timings_dir)
              + baselines(metrics_dir / str(c.baselines_metrics), Path(root), timings_dir / "baselines.json"))
     names = [entry.name for entry in found]
     duplicated = sorted({n for n in names if names.count(n) > 1})

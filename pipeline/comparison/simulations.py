@@ -27,6 +27,7 @@ import xarray as xr
 from pipeline.control.baselines.comparison import comparison_config
 from pipeline.verification import scenarios
 from pipeline.sim.response import reduction_pct
+from pipeline.settings import ControllersConfig, group
 
 WRBM = scenarios.WRBM
 
@@ -64,19 +65,21 @@ def simulated_scenarios(controllers: Mapping[str, object], models: dict, make_pl
     """Run the scenarios of the module docstring for every controller.
 
     ``controllers``: name -> Controller; ``models``: ASE models by airspeed [m/s] (the nominal one is
-    ``cfg.flow.airspeed_ms``); ``make_plant()``: a fresh verification plant. Returns per controller a flat
+    ``flow.airspeed_ms``); ``make_plant()``: a fresh verification plant; ``cfg``: the composed config (its typed
+    ``flow``, ``gust``, ``verify`` and ``controllers`` groups are read). Returns per controller a flat
     metrics dict, and the datasets ``chirp`` (:func:`policy_chirp_spectra`), ``calm_air`` and
     ``one_minus_cos`` (``wrbm`` (controller, gradient, time) closed loop, ``wrbm_open`` (gradient, time)).
     """
     names = list(controllers)
-    nominal = float(cfg.flow.airspeed_ms)
     everyone = scenarios.Scenario(models=models, policies=dict(controllers), plant=make_plant(), cfg=cfg,
                                   nominal_set=names[0])
+    nominal = float(everyone.flow.airspeed_ms)
     chirp, chirp_metrics = scenarios.policy_chirp_spectra(everyone)
-    calm, _ = scenarios.calm_air_settling(everyone, float(cfg.verify.stability.calm_air_s))
+    calm, _ = scenarios.calm_air_settling(everyone, float(everyone.verify.stability.calm_air_s))
     at_nominal = chirp.sel(airspeed=nominal)
 
-    harmonic_cfg = comparison_config(cfg, cfg.controllers.harmonic_frequencies_hz)
+    frequencies = group(cfg.controllers, ControllersConfig, "controllers").harmonic_frequencies_hz
+    harmonic_cfg = comparison_config(cfg, frequencies)
     metrics: dict[str, dict] = {}
     closed_cos, open_cos = [], None
     for name in names:

@@ -24,6 +24,8 @@ import xarray as xr
 from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import ASEModel
 from pipeline.io.errors import ConfigError
+from pipeline.settings import ActuatorsConfig, ControllersConfig, group
+from pipeline.settings.comparison import TunnelSweepConfig
 from pipeline.windtunnel.campaign import NO_CONTROLLER
 from pipeline.windtunnel.comparison import CLOSED, OPEN, harmonic_run_values, reduction_at, sweep_statistics
 from pipeline.windtunnel.virtual import (DataAcquisition, GustGenerators, nonlinear_block_factories, run_campaign,
@@ -35,13 +37,13 @@ OPEN_LOOP_STREAM, CONTROLLER_STREAM = 0, 1
 @dataclass(frozen=True)
 class VirtualTunnel:
     """The tunnel's plant and instruments; ``actuator_params`` are the Table 1 blocks, ``actuators_cfg`` the
-    ``actuators`` config group (accelerometer delay and noise)."""
+    typed ``actuators`` group (accelerometer delay and noise)."""
 
     truth: ASEModel
     gusts: GustGenerators
     daq: DataAcquisition
     actuator_params: object
-    actuators_cfg: Mapping
+    actuators_cfg: ActuatorsConfig
     airspeed_ms: float
     seed: int
 
@@ -54,21 +56,22 @@ class VirtualTunnel:
                             make_actuators, make_sensors)
 
 
-def _plan(sweep: Mapping, label: str, reference_hz: float) -> list:
-    return [run for g in sweep["generators"] for run in sweep_runs(sweep, label, int(g), reference_hz)]
+def _plan(sweep: TunnelSweepConfig, label: str, reference_hz: float) -> list:
+    return [run for g in sweep.generators for run in sweep_runs(sweep, label, int(g), reference_hz)]
 
 
-def tunnel_sweeps(tunnel: VirtualTunnel, controllers: Mapping[str, object], sweep: Mapping,
+def tunnel_sweeps(tunnel: VirtualTunnel, controllers: Mapping[str, object], sweep: TunnelSweepConfig,
                   transient_s: float, reference_hz: float) -> tuple[xr.Dataset, dict[str, dict]]:
-    """Harmonic sweeps of ``sweep`` (``generators``, ``frequencies_hz``, repeats, ``record_s``) with GLA off and
-    with every controller (``reference_hz`` added to the frequencies); returns the sweep dataset and per
-    controller the metrics at ``reference_hz``.
+    """Harmonic sweeps of the typed ``controllers.tunnel`` group ``sweep`` (``generators``, ``frequencies_hz``,
+    repeats, ``record_s``) with GLA off and with every controller (``reference_hz`` added to the frequencies);
+    returns the sweep dataset and per controller the metrics at ``reference_hz``.
 
     Dataset: ``wrbm_p2p_mean``, ``wrbm_p2p_std`` (controller, generators, frequency) and the GLA-off
     ``wrbm_p2p_open_mean``/``_std`` (generators, frequency) [N m], ``wrbm_reduction_pct`` (controller,
     generators, frequency). Metrics (:mod:`pipeline.io.metric_keys`): ``tunnel_wrbm_reduction_pct_<f>hz_<g>gen``
     and the open/closed peak-to-peak behind it, ``tunnel_wrbm_p2p_{open,closed}_nm_<f>hz_<g>gen``.
     """
+    sweep = group(sweep, TunnelSweepConfig, "controllers.tunnel")
     open_runs = tunnel.record({}, _plan(sweep, NO_CONTROLLER, reference_hz), OPEN_LOOP_STREAM)
     open_values, problems = harmonic_run_values(open_runs, transient_s)
     names = list(controllers)
@@ -106,14 +109,16 @@ def tunnel_sweeps(tunnel: VirtualTunnel, controllers: Mapping[str, object], swee
 
 def tunnel_from_config(cfg, model: ASEModel, raw_matrices, reference_hz: float) -> tuple[VirtualTunnel, dict]:
     """The ``windtunnel`` stage's tunnel on ``model`` (its airspeed), seeded by ``controllers.tunnel.seed``, its
-    generators calibrated at ``reference_hz`` [Hz]; also returns the record of the perturbations (as stored in
-    a campaign file)."""
+    generators calibrated at ``reference_hz`` [Hz] (the typed ``windtunnel``, ``gust``, ``actuators`` and
+    ``controllers`` groups of ``cfg``); also returns the record of the perturbations (as stored in a campaign
+    file)."""
     from pipeline.sim.actuators import ActuatorParams
     from pipeline.windtunnel.virtual import build_truth_model, tunnel_generators_and_daq
 
+    actuators = group(cfg.actuators, ActuatorsConfig, "actuators")
     truth, perturbations = build_truth_model(model, cfg.windtunnel, raw_matrices)
     gusts, daq = tunnel_generators_and_daq(cfg.windtunnel, cfg.gust, reference_hz)
-    tunnel = VirtualTunnel(truth=truth, gusts=gusts, daq=daq, actuator_params=ActuatorParams.from_config(cfg.actuators),
-                           actuators_cfg=cfg.actuators, airspeed_ms=float(model.airspeed),
-                           seed=int(cfg.controllers.tunnel.seed))
+    tunnel = VirtualTunnel(truth=truth, gusts=gusts, daq=daq, actuator_params=ActuatorParams.from_config(actuators),
+                           actuators_cfg=actuators, airspeed_ms=float(model.airspeed),
+                           seed=int(group(cfg.controllers, ControllersConfig, "controllers").tunnel.seed))
     return tunnel, perturbations

@@ -24,6 +24,7 @@ from pipeline.sim.controller import Controller
 from pipeline.sim.gusts import harmonic, linear_chirp
 from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import ASEModel
+from pipeline.settings import GustConfig, group
 from pipeline.sim.engine import OFF, simulate
 from pipeline.sim.response import chirp_attenuation_spectrum, harmonic_peak_to_peak, reduction_pct
 
@@ -101,15 +102,16 @@ def rest_flap_offset(model: ASEModel, controller: Controller, duration_s: float 
     return float(np.abs(result.outputs[0, :, -last_second:]).max())
 
 
-def training_metrics(model: ASEModel, controller: Controller, gust_cfg, reference_hz: float):
+def training_metrics(model: ASEModel, controller: Controller, gust_cfg: GustConfig, reference_hz: float):
     """``(metrics, harmonic, chirp)``: the entries of ``metrics/train_<set>.json`` and the underlying results.
 
-    ``gust_cfg`` is ``cfg.gust`` (one-generator amplitude, chirp); ``reference_hz`` the run's reference frequency
-    (:func:`pipeline.model.responses.reference_frequency` of the training model) [Hz].
+    ``gust_cfg`` is the typed ``gust`` group (one-generator amplitude, chirp); ``reference_hz`` the run's
+    reference frequency (:func:`pipeline.model.responses.reference_frequency` of the training model) [Hz].
     """
-    amplitude = np.deg2rad(float(gust_cfg.one_generator_amplitude_deg))
+    gust = group(gust_cfg, GustConfig, "gust")
+    amplitude = np.deg2rad(float(gust.one_generator_amplitude_deg))
     harmonic_result = harmonic_wrbm_reduction(model, controller, float(reference_hz), amplitude)
-    chirp = gust_cfg.chirp
+    chirp = gust.chirp
     chirp_result = chirp_attenuation(model, controller, float(chirp.f0_hz), float(chirp.f1_hz),
                                      float(chirp.sweep_s), np.deg2rad(float(chirp.amplitude_deg)))
     return {

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pipeline.settings import GustConfig, group
 from pipeline.sim.response import spectrum_extremes
 from pipeline.sim.stability import (closed_loop_command_response, closed_loop_gust_response,
                                                  closed_loop_matrix, controller_response, input_loop_transfer,
@@ -29,8 +30,10 @@ def frequency_grid(band_hz: tuple[float, float], margin_freqs_hz: np.ndarray, re
     return grid, in_band
 
 
-def evaluate_controller(controller, model, settings, open_loop_mode_hz: float, gust_cfg) -> dict:
-    """Metrics of ``controller`` on one airspeed's ``model`` (see the module docstring); JSON-ready dict."""
+def evaluate_controller(controller, model, settings, open_loop_mode_hz: float, gust_cfg: GustConfig) -> dict:
+    """Metrics of ``controller`` on one airspeed's ``model`` (see the module docstring; the gust generators'
+    amplitudes from the typed ``gust`` group); JSON-ready dict."""
+    gust = group(gust_cfg, GustConfig, "gust")
     obs, cmds = controller.observation_names, controller.command_names
     flaps = tuple(c.removesuffix("_cmd") for c in cmds)
     freqs, in_band = frequency_grid(settings.analysis_band_hz, settings.margin_freqs_hz, settings.reference_hz)
@@ -50,8 +53,8 @@ def evaluate_controller(controller, model, settings, open_loop_mode_hz: float, g
     flap_resp = T[in_band, 1:, 0]
     rate_resp = flap_resp * ((1 - 1 / z) / model.dt)[:, None]
     chirp_rms = lambda R: np.sqrt(0.5 * a**2 * np.mean(np.abs(R) ** 2, axis=0))  # noqa: E731
-    amp1 = np.deg2rad(float(gust_cfg.one_generator_amplitude_deg))
-    amp2 = np.deg2rad(float(gust_cfg.two_generator_amplitude_deg))
+    amp1 = np.deg2rad(float(gust.one_generator_amplitude_deg))
+    amp2 = np.deg2rad(float(gust.two_generator_amplitude_deg))
     freq_cl, zeta_cl = mode_near(Acl, model.dt, open_loop_mode_hz)
     freq_ol, zeta_ol = mode_near(model.Ad, model.dt, open_loop_mode_hz)
     margins = {cmd: stability_margins(freqs, input_loop_transfer(plant.yu, K, j)).as_dict()
