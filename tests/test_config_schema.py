@@ -63,6 +63,7 @@ VALUE_CASES = [
     ("wing.sensors=[{name: 1a, y_m: 2.0, chord_position: 0.15}]", "wing.sensors[0].y_m", "span position"),
     ("wing.non_structural_masses=[{y_m: 1.8, chord_position: 0.7, mass_kg: 0.1}]",
      "wing.non_structural_masses[0].y_m", "span position"),
+    ("paths.raw_matrices=''", "paths.raw_matrices", "not empty"),    # was checked by model.inputs only
 ]
 
 

@@ -22,7 +22,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from pipeline.settings import group
+from pipeline.settings import FlowConfig, ModelConfig, group
 from pipeline.settings.model import StabilityConfig
 from pipeline.model.assembly import AeroFit, aeroelastic_system_matrix
 from pipeline.model.stability import StabilityResult, stability_analysis, wind_off_modes
@@ -56,24 +56,26 @@ def _raw_for(cfg):
     if model_source(cfg) == "file":
         return load_raw_matrices(raw_matrices_path(cfg))
     wing = wing_from_config(cfg.wing)
-    matrices = validate_raw_matrices(raw_matrices(wing, float(cfg.flow.mach)), f"wing {wing.name} (in memory)")
+    mach = float(group(cfg.flow, FlowConfig, "flow").mach)
+    matrices = validate_raw_matrices(raw_matrices(wing, mach), f"wing {wing.name} (in memory)")
     return RawMatrices(m=matrices, meta={"wing": wing.name}, source=f"wing={wing.name}")
 
 
 def flutter_of_config(cfg) -> tuple[Any, StabilityResult]:
-    """Raw matrices and stability verdict of a composed config (nothing is written)."""
+    """Raw matrices and stability verdict of a composed config (its typed ``wing``, ``flow`` and ``model``
+    groups; nothing is written)."""
     from pipeline.model.inputs import check_flow, lag_poles_from_config
     from pipeline.model.assembly import fit_aerodynamics, generalised_aero_forces
     from pipeline.model.rfa import default_lag_poles
 
     rho = check_flow(cfg.flow)[1]
-    stability_airspeeds(cfg.model.stability)  # bad sweep settings fail before the DLM runs
+    model = group(cfg.model, ModelConfig, "model")
     raw = _raw_for(cfg)
-    rfa = cfg.model.rfa
+    rfa = model.rfa
     gaf = generalised_aero_forces(raw, int(rfa.gust_groups))
     fit = fit_aerodynamics(gaf, lag_poles_from_config(rfa, raw["kred"]),
                            default_lag_poles(raw["kred"], int(rfa.gust_n_lags)), float(rfa.gust_delay_tolerance))
-    return raw, analyse_stability(raw, fit, rho, cfg.model.stability)
+    return raw, analyse_stability(raw, fit, rho, model.stability)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

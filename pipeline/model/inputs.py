@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.io.errors import ConfigError
-from pipeline.settings import FlowConfig, ModelConfig, group
+from pipeline.settings import FlowConfig, ModelConfig, PathsConfig, group
 from pipeline.settings.model import RfaConfig
 
 SOURCES = ("demonstrator", "file")
@@ -29,20 +29,17 @@ def model_source(cfg) -> str:
 
 
 def demonstrator_path(cfg) -> Path:
-    """Where the demonstrator stage writes its raw matrices (and nothing else): ``paths.demonstrator_matrices``."""
-    path = cfg.paths.get("demonstrator_matrices")
-    if not isinstance(path, str) or not path:
-        raise ConfigError("paths.demonstrator_matrices", "demonstrator_matrices", "a file path", repr(path))
-    return Path(path)
+    """Where the demonstrator stage writes its raw matrices (and nothing else): ``paths.demonstrator_matrices``
+    of the typed ``paths`` group (a non-empty path, checked by the schema)."""
+    return Path(group(cfg.paths, PathsConfig, "paths").demonstrator_matrices)
 
 
 def raw_matrices_path(cfg) -> Path:
-    """The raw-matrix file the model stages read, after checking it agrees with ``model.source``."""
+    """The raw-matrix file the model stages read (``paths.raw_matrices``), after checking it agrees with
+    ``model.source``."""
     source = model_source(cfg)
     own = demonstrator_path(cfg)
-    path = cfg.paths.get("raw_matrices")
-    if not isinstance(path, str) or not path:
-        raise ConfigError("paths.raw_matrices", "raw_matrices", "a file path", repr(path))
+    path = group(cfg.paths, PathsConfig, "paths").raw_matrices
     same = _same_file(Path(path), own)
     if source == "demonstrator" and not same:
         raise ConfigError("paths.raw_matrices", "raw_matrices",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 from pipeline.io.errors import ConfigError
@@ -31,6 +32,11 @@ class PathsConfig:
     report: str = value()
     metrics: str = value()
     plots: str = value()
+
+    def check(self, path: str) -> None:
+        for f in dataclasses.fields(self):
+            if not getattr(self, f.name):
+                raise ConfigError(f"{path}.{f.name}", f.name, "a path (not empty)", repr(getattr(self, f.name)))
 
 
 @dataclass
