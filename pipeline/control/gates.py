@@ -24,6 +24,7 @@ from omegaconf import OmegaConf
 
 from pipeline.io import metric_keys as keys
 from pipeline.io.errors import ConfigError
+from pipeline.settings import FlowConfig, GustConfig, group
 
 # gate name -> (quantity key template, "min" | "max"); {u} is the airspeed tag (30, 40, 50)
 _PER_AIRSPEED = {
@@ -149,7 +150,8 @@ def gate_quantities(controller, models: Mapping[float, object], plant, cfg, set_
                     full_harmonic_sweep: bool = False) -> dict:
     """Every gate quantity of ``controller`` on ``plant`` (a :class:`~pipeline.sim.implementation.
     ImplementationPlant`, nonlinear, with noise), with ``models`` by airspeed [m/s] (must include
-    ``cfg.flow.airspeed_ms``). ``cfg`` is the composed configuration (``gust``, ``verify``, ``flow`` are read).
+    ``flow.airspeed_ms``). ``cfg`` is the composed configuration (its typed ``gust``, ``verify`` and ``flow``
+    groups are read).
     The harmonic gusts are only the reference frequency (the model's first bending, as in the verify stage) and
     its neighbours ``HARMONIC_NEIGHBOURS_HZ`` either side, unless ``full_harmonic_sweep``.
 
@@ -160,8 +162,9 @@ def gate_quantities(controller, models: Mapping[float, object], plant, cfg, set_
     from pipeline.sim.implementation import ImplementationPlant
     from pipeline.verification import scenarios
 
-    f_ref = reference_frequency(models[float(cfg.flow.airspeed_ms)], cfg.gust.reference_frequency_hz,
-                                cfg.gust.reference_frequency_resolution_hz)
+    gust = group(cfg.gust, GustConfig, "gust")
+    f_ref = reference_frequency(models[float(group(cfg.flow, FlowConfig, "flow").airspeed_ms)],
+                                gust.reference_frequency_hz, gust.reference_frequency_resolution_hz)
     # the single-policy sequence off -> policy -> off; the harmonic gusts around the reference frequency
     cut = {"verify": {"sequential": {"order": [set_name]}}}
     if not full_harmonic_sweep:
@@ -188,7 +191,7 @@ def gate_quantities(controller, models: Mapping[float, object], plant, cfg, set_
             q[key] = m[key]
     # P3 is the nominal policy's scenario (verify runs it for verify.nominal_set only; its rate cut acts on
     # verify.rate_limit.flap): other sets are not gated on it
-    q["rate_limit_gate_applies"] = float(plant.nonlinear and set_name == str(cfg.verify.nominal_set))
+    q["rate_limit_gate_applies"] = float(plant.nonlinear and set_name == str(s.verify.nominal_set))
     if q["rate_limit_gate_applies"]:
         _, m = scenarios.rate_limit_injection(s)
         q.update({k: m[k] for k in ("rate_limit_wrbm_increase_pct", "rate_limit_wrbm_p2p_after_nm",
