@@ -30,6 +30,7 @@ from pipeline.io.errors import InputError
 from pipeline.io.metric_keys import RENAMED, KeyContext, expand, expand_per_airspeed
 from pipeline.report.controller_table import controller_table
 from pipeline.report.inputs import all_metrics
+from pipeline.settings import FlowConfig, PathsConfig, ReportConfig, group
 
 BLOCK = re.compile(r"(<!-- generated: ([\w-]+) -->\n)(.*?)(<!-- end generated -->)", re.S)
 
@@ -81,13 +82,15 @@ CONTROLLER_TABLES = {"controllers-table"}   # the report's controller table (con
 
 
 def key_context(cfg, metrics: dict[str, dict]) -> KeyContext:
-    """The run's reference frequency (the first metrics file that records it) and the configured airspeeds."""
+    """The run's reference frequency (the first metrics file that records it) and the airspeeds of the typed
+    ``flow`` group of ``cfg``."""
+    flow = group(cfg.flow, FlowConfig, "flow")
     for file in ("model.json", "verify.json", "controllers.json", "baselines.json", "compare.json"):
         value = metrics.get(file, {}).get("reference_frequency_hz")
         if isinstance(value, (int, float)) and not isinstance(value, bool):
-            return KeyContext(float(value), tuple(float(u) for u in cfg.flow.airspeeds_ms),
-                              float(cfg.flow.airspeed_ms))
-    raise InputError(str(cfg.paths.metrics), "reference_frequency_hz", "a metrics file that records it", "none")
+            return KeyContext(float(value), tuple(float(u) for u in flow.airspeeds_ms), float(flow.airspeed_ms))
+    raise InputError(str(group(cfg.paths, PathsConfig, "paths").metrics), "reference_frequency_hz",
+                     "a metrics file that records it", "none")
 
 
 MISSING = object()
@@ -129,7 +132,7 @@ def render_rows(rows: tuple[Row, ...], metrics: dict[str, dict], context: KeyCon
 
 
 def render_controllers(cfg, metrics: dict[str, dict], context: KeyContext) -> str:
-    table = controller_table(cfg.report.controller_table, metrics, context)
+    table = controller_table(group(cfg.report, ReportConfig, "report").controller_table, metrics, context)
     if table is None:
         return "(no `metrics/controllers.json`)"
     head = ["controller"] + [f"{c.label} [{c.unit}]" if c.unit else c.label for c in table.columns]
