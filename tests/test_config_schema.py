@@ -64,6 +64,11 @@ VALUE_CASES = [
     ("wing.non_structural_masses=[{y_m: 1.8, chord_position: 0.7, mass_kg: 0.1}]",
      "wing.non_structural_masses[0].y_m", "span position"),
     ("paths.raw_matrices=''", "paths.raw_matrices", "not empty"),    # was checked by model.inputs only
+    # what control.training checked and the schema lacked
+    ("train.sac.initial_std=6.0", "train.sac.initial_std", "<= 5"),
+    ("train.sac.initial_mean_scale=1.5", "train.sac.initial_mean_scale", "<= 1"),
+    ("train.plant.scatter.loop_gain_db=[-2.0,4.0]", "train.plant.scatter", "actuators: linear"),
+    ("train.plant.scatter.noise_scale=[0.5,2.0]", "train.plant.scatter.noise_scale", "sensor_noise is true"),
 ]
 
 

@@ -228,8 +228,9 @@ def test_smoothness_terms_of_a_linear_map():
 @pytest.mark.parametrize("key, value", [("temporal_weight", -1.0), ("spatial_weight", "x"), ("spatial_std", 0.0),
                                         ("squared", "yes")])
 def test_bad_smoothness_value_names_its_key(key, value):
+    node = OmegaConf.to_container(compose_config().train.sac.smoothness)
     with pytest.raises(ConfigError, match=f"train.sac.smoothness.{key}"):
-        SmoothnessWeights.from_config(OmegaConf.create({key: value}))
+        SmoothnessWeights.from_config(OmegaConf.create({**node, key: value}))
 
 
 def test_smoothness_regularisation_enters_the_actor_update_and_lowers_the_gain():

@@ -210,7 +210,8 @@ def test_n_step_returns_select_sb3s_n_step_buffer():
 
     model = toy_ase_model()
     for n_step, expected in ((1, False), (4, True)):
-        cfg = compose_config(TINY + [f"train.sac.n_step_returns={n_step}"])
+        # n-step returns are the sb3 backend's (the schema refuses them with train.backend: fast)
+        cfg = compose_config(TINY + ["train.backend=sb3", f"train.sac.n_step_returns={n_step}"])
         task = task_from_config(cfg, model.dt, "flap4")
         env = GLAVecEnv([training_plant(model, task)], task, 2)
         agent = build_agent(cfg.train, env, schedule_from_config(cfg.train), seed=0)

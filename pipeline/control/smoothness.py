@@ -26,7 +26,8 @@ from typing import Callable
 
 import torch as th
 
-from pipeline.io.errors import ConfigError
+from pipeline.settings import group
+from pipeline.settings.train import SmoothnessConfig
 
 
 @dataclass(frozen=True)
@@ -44,25 +45,14 @@ class SmoothnessWeights:
         return self.temporal > 0.0 or self.spatial > 0.0
 
     @classmethod
-    def from_config(cls, node) -> "SmoothnessWeights":
-        """From ``train.sac.smoothness`` (``temporal_weight``, ``spatial_weight``, ``spatial_std``); ``None``
-        or a missing node gives no regularisation."""
+    def from_config(cls, node: SmoothnessConfig | None) -> "SmoothnessWeights":
+        """From the typed ``train.sac.smoothness`` group (``temporal_weight``, ``spatial_weight`` >= 0,
+        ``spatial_std`` > 0, ``squared``: checked by the schema); ``None`` gives no regularisation."""
         if node is None:
             return cls()
-        values = {}
-        for key, name, positive in (("temporal_weight", "temporal", False), ("spatial_weight", "spatial", False),
-                                    ("spatial_std", "spatial_std", True)):
-            value = node.get(key, getattr(cls, name))
-            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and value == value \
-                and abs(value) != float("inf") and (value > 0 if positive else value >= 0)
-            if not ok:
-                raise ConfigError(f"train.sac.smoothness.{key}", key,
-                                  "a finite value > 0" if positive else "a finite value >= 0", repr(value))
-            values[name] = float(value)
-        squared = node.get("squared", False)
-        if not isinstance(squared, bool):
-            raise ConfigError("train.sac.smoothness.squared", "squared", "true or false", repr(squared))
-        return cls(**values, squared=squared)
+        s = group(node, SmoothnessConfig, "train.sac.smoothness")
+        return cls(temporal=float(s.temporal_weight), spatial=float(s.spatial_weight),
+                   spatial_std=float(s.spatial_std), squared=s.squared)
 
 
 def smoothness_loss(mean_action: Callable[[th.Tensor], th.Tensor], observations: th.Tensor,

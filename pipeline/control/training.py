@@ -13,7 +13,7 @@ import copy
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Callable
 
@@ -24,7 +24,6 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.utils import update_learning_rate
-from omegaconf import OmegaConf
 from torch import nn
 
 from pipeline.control.env import GLAVecEnv, staggered_offsets, training_plant
@@ -37,6 +36,8 @@ from pipeline.control.smoothness import SmoothnessWeights, attach_to_sb3_actor
 from pipeline.control.task import GLATask, task_from_config
 from pipeline.io.ase_model import ASEModel
 from pipeline.io.errors import ConfigError
+from pipeline.settings import ActuatorsConfig, FlowConfig, PathsConfig, TrainConfig, VerifyConfig, group
+from pipeline.settings.train import POLICY_SELECTIONS
 from pipeline.sim.actuators import ActuatorParams
 
 
@@ -56,18 +57,14 @@ class Schedule:
         return (batched_steps - math.ceil(learning_starts / self.n_envs)) // self.train_freq_steps * self.gradient_steps
 
 
-def schedule_from_config(train_cfg) -> Schedule:
-    s = train_cfg.schedule
-    values = {}
-    for key in ("n_envs", "train_freq_steps", "gradient_steps"):
-        value = s[key]
-        if not isinstance(value, int) or value < 1:
-            raise ConfigError(f"train.schedule.{key}", key, "an integer >= 1", repr(value))
-        values[key] = value
-    episodes = train_cfg.sac.episodes
-    if not isinstance(episodes, int) or episodes < 1:
-        raise ConfigError("train.sac.episodes", "episodes", "an integer >= 1", repr(episodes))
-    return Schedule(stagger_starts=bool(s.stagger_starts), episodes=episodes, **values)
+def schedule_from_config(train_cfg: TrainConfig) -> Schedule:
+    """``train.schedule`` and ``train.sac.episodes`` of the typed ``train`` group (integers >= 1, checked by the
+    schema) as a :class:`Schedule`."""
+    train = group(train_cfg, TrainConfig, "train")
+    s = train.schedule
+    return Schedule(n_envs=int(s.n_envs), train_freq_steps=int(s.train_freq_steps),
+                    gradient_steps=int(s.gradient_steps), stagger_starts=bool(s.stagger_starts),
+                    episodes=int(train.sac.episodes))
 
 
 class GLASAC(SAC):
@@ -91,26 +88,21 @@ class GLASAC(SAC):
             update_learning_rate(self.ent_coef_optimizer, self.ent_coef_learning_rate)
 
 
-def build_agent(train_cfg, env: GLAVecEnv, schedule: Schedule, seed: int) -> GLASAC:
-    """SB3 SAC with the paper's networks (Fig. 4) and Table 2 hyper-parameters from ``train_cfg.sac``."""
-    sac = train_cfg.sac
-    for key in ("learning_rate", "gamma", "tau"):
-        if not 0 < float(sac[key]) <= 1:
-            raise ConfigError(f"train.sac.{key}", key, "a value in (0, 1]", str(sac[key]))
-    ent_rate = sac.get("ent_coef_learning_rate")
-    if ent_rate is not None and not 0 < float(ent_rate) <= 1:
-        raise ConfigError("train.sac.ent_coef_learning_rate", "ent_coef_learning_rate",
-                          "null or a value in (0, 1]", str(ent_rate))
+def build_agent(train_cfg: TrainConfig, env: GLAVecEnv, schedule: Schedule, seed: int) -> GLASAC:
+    """SB3 SAC with the paper's networks (Fig. 4) and Table 2 hyper-parameters from ``train.sac`` of the typed
+    ``train`` group (rates in (0, 1], the initial std in (0, 5] and mean scale in (0, 1] or null, checked by the
+    schema)."""
+    sac = group(train_cfg, TrainConfig, "train").sac
+    ent_rate = sac.ent_coef_learning_rate
     policy_kwargs = dict(net_arch=dict(pi=list(sac.actor_trunk), qf=list(sac.critic)),
                          actor_mean_hidden=list(sac.actor_mean_hidden), n_critics=int(sac.n_critics),
-                         activation_fn=nn.ReLU, odd_actor=_flag(sac, "odd_actor", "train.sac.odd_actor"),
-                         actor_initial_std=_positive_or_null(sac, "initial_std", 5.0),
-                         actor_initial_mean_scale=_positive_or_null(sac, "initial_mean_scale", 1.0))
+                         activation_fn=nn.ReLU, odd_actor=sac.odd_actor,
+                         actor_initial_std=None if sac.initial_std is None else float(sac.initial_std),
+                         actor_initial_mean_scale=(None if sac.initial_mean_scale is None
+                                                   else float(sac.initial_mean_scale)))
     ent_coef = sac.ent_coef if isinstance(sac.ent_coef, str) else float(sac.ent_coef)
-    n_step = sac.get("n_step_returns", 1)
-    if not isinstance(n_step, int) or n_step < 1:
-        raise ConfigError("train.sac.n_step_returns", "n_step_returns", "an integer >= 1", repr(n_step))
-    smoothness = SmoothnessWeights.from_config(sac.get("smoothness"))
+    n_step = int(sac.n_step_returns)
+    smoothness = SmoothnessWeights.from_config(sac.smoothness)
     model = GLASAC(GLASACPolicy, env, learning_rate=float(sac.learning_rate), buffer_size=int(sac.buffer_size),
                    learning_starts=int(sac.learning_starts), batch_size=int(sac.batch_size), tau=float(sac.tau),
                    gamma=float(sac.gamma), train_freq=(schedule.train_freq_steps, "step"),
@@ -119,20 +111,6 @@ def build_agent(train_cfg, env: GLAVecEnv, schedule: Schedule, seed: int) -> GLA
                    ent_coef_learning_rate=None if ent_rate is None else float(ent_rate))
     attach_to_sb3_actor(model, smoothness)
     return model
-
-
-def _flag(node, key: str, name: str, default: bool = False) -> bool:
-    value = node.get(key, default)
-    if not isinstance(value, bool):
-        raise ConfigError(name, key, "true or false", repr(value))
-    return value
-
-
-def _positive_or_null(sac, key: str, upper: float) -> float | None:
-    value = sac.get(key)
-    if value is not None and not (isinstance(value, (int, float)) and 0 < float(value) <= upper):
-        raise ConfigError(f"train.sac.{key}", key, f"null or a value in (0, {upper:g}]", repr(value))
-    return None if value is None else float(value)
 
 
 def initial_value(model: SAC, n_obs: int) -> float:
@@ -299,10 +277,11 @@ def chirp_checkpoint(ase_model: ASEModel, task: GLATask, check_models: list[ASEM
 
 def gate_checkpoint_fn(cfg, models: list[ASEModel], plant, gates: Gates, set_name: str) -> Callable:
     """``gate_fn(actor) -> (quantities, missed)`` for :func:`chirp_checkpoint`: the gate quantities of the actor on
-    the verification ``plant`` with ``models`` (all airspeeds; the nominal one ``cfg.flow.airspeed_ms`` must be
-    among them) and the gates it misses (:meth:`Gates.check`)."""
+    the verification ``plant`` with ``models`` (all airspeeds; the nominal one ``flow.airspeed_ms`` of the typed
+    ``flow`` group must be among them) and the gates it misses (:meth:`Gates.check`)."""
     by_speed = {float(m.airspeed): m for m in models}
-    missing = [u for u in gates.airspeeds_ms + (float(cfg.flow.airspeed_ms),) if u not in by_speed]
+    nominal = float(group(cfg.flow, FlowConfig, "flow").airspeed_ms)
+    missing = [u for u in gates.airspeeds_ms + (nominal,) if u not in by_speed]
     if missing:
         raise ConfigError("train.selection.gates.airspeeds_ms", "airspeeds_ms",
                           f"airspeeds with a model (have {sorted(by_speed)})", str(missing))
@@ -331,16 +310,13 @@ def linearised_spectral_radius(ase_model: ASEModel, actor) -> float:
     return pole_summary(matrix, ase_model.dt).spectral_radius
 
 
-POLICY_SELECTIONS = ("final", "last_stable", "gates")
-ON_NO_PASS = ("fail", "warn")
-
-
 class GatesNotPassed(RuntimeError):
     """No checkpoint of a training passed the deployment gates (``train.selection.on_no_pass: fail``)."""
 
 
 def check_policy_selection(selection: str) -> str:
-    """``selection`` if it is one of :data:`POLICY_SELECTIONS`, else a :class:`ConfigError` naming the key."""
+    """``selection`` (an argument of :func:`select_policy`) if it is one of the schema's
+    :data:`~pipeline.settings.train.POLICY_SELECTIONS`, else a :class:`ConfigError` naming the key."""
     if selection not in POLICY_SELECTIONS:
         raise ConfigError("train.policy_selection", "policy_selection", f"one of {POLICY_SELECTIONS}",
                           repr(selection))
@@ -357,22 +333,15 @@ class SelectionSettings:
 
 
 def selection_from_config(cfg) -> SelectionSettings:
-    """Validate ``train.policy_selection`` and ``train.selection`` (gates, on_no_pass); airspeeds of the gates
-    default to ``flow.airspeeds_ms``."""
-    train = cfg.train
-    mode = check_policy_selection(str(train.get("policy_selection", "final")))
-    if mode != "gates":
-        return SelectionSettings(mode)
-    node = train.get("selection")
-    if node is None or node.get("gates") is None:
-        raise ConfigError("train.selection.gates", "gates", "the gate limits for policy_selection: gates", "none")
-    on_no_pass = node.get("on_no_pass", "fail")
-    if on_no_pass not in ON_NO_PASS:
-        raise ConfigError("train.selection.on_no_pass", "on_no_pass", f"one of {ON_NO_PASS}", repr(on_no_pass))
-    gates_node = dict(OmegaConf.to_container(node.gates, resolve=True))
-    if gates_node.get("airspeeds_ms") is None:
-        gates_node["airspeeds_ms"] = [float(v) for v in cfg.flow.airspeeds_ms]
-    return SelectionSettings(mode, Gates.from_config(gates_node), str(on_no_pass))
+    """``train.policy_selection`` and ``train.selection`` (gates, on_no_pass) of the typed ``train`` group (the
+    schema checks the choices and the limits); airspeeds of the gates default to ``flow.airspeeds_ms``."""
+    train = group(cfg.train, TrainConfig, "train")
+    if train.policy_selection != "gates":
+        return SelectionSettings(str(train.policy_selection))
+    gates_node = {f.name: getattr(train.selection.gates, f.name) for f in fields(train.selection.gates)}
+    if gates_node["airspeeds_ms"] is None:
+        gates_node["airspeeds_ms"] = [float(v) for v in group(cfg.flow, FlowConfig, "flow").airspeeds_ms]
+    return SelectionSettings("gates", Gates.from_config(gates_node), str(train.selection.on_no_pass))
 
 
 def select_policy(run: "TrainingRun", selection: str | SelectionSettings, stream=None) -> dict:
@@ -454,7 +423,6 @@ def _select_by_gates(run: "TrainingRun", settings: SelectionSettings, stream) ->
             **{f"selected_{k}": v for k, v in c["gates"].items()}}
 
 
-TRAINING_ACTUATORS = ("linear", "identified", "table1")
 CHAIN_EFFECTS = {  # train.plant switch -> the ActuatorParams field it keeps (off: None)
     "dead_time": "dead_time_s", "lag": "time_constant_s", "rate_limit": "rate_limit_rads",
     "position_limit": "position_limit_rad", "backlash": "backlash_rad",
@@ -462,20 +430,19 @@ CHAIN_EFFECTS = {  # train.plant switch -> the ActuatorParams field it keeps (of
 
 
 def training_effects(cfg, task: GLATask, identified_path=None) -> TrainingEffects:
-    """The implementation effects of ``cfg.train.plant`` for the task's flaps (see :class:`TrainingEffects`).
+    """The implementation effects of ``train.plant`` for the task's flaps (see :class:`TrainingEffects`), from
+    the typed ``train`` and ``actuators`` groups of ``cfg``.
 
     ``train.plant.actuators``: ``linear`` (the model's own actuators, the paper's training plant),
-    ``identified`` (the identify stage's file ``identified_path``) or ``table1`` (``cfg.actuators``); the
+    ``identified`` (the identify stage's file ``identified_path``) or ``table1`` (``actuators``); the
     switches ``dead_time``, ``lag``, ``rate_limit``, ``position_limit``, ``backlash`` keep or drop each effect of
     the chain; ``sensor_delay`` and ``sensor_noise`` (bool) take ``actuators.sensor_delay_s`` and
-    ``actuators.sensor_noise_ms2``.
+    ``actuators.sensor_noise_ms2``. The schema checks the choices, the switches, the scatter and that a scatter
+    has the effect it varies; what is checked here is the argument: the identified file exists.
     """
-    plant = cfg.train.get("plant")
-    if plant is None:
-        return TrainingEffects()
-    source = str(plant.get("actuators", "linear"))
-    if source not in TRAINING_ACTUATORS:
-        raise ConfigError("train.plant.actuators", "actuators", f"one of {TRAINING_ACTUATORS}", repr(source))
+    plant = group(cfg.train, TrainConfig, "train").plant
+    actuators = group(cfg.actuators, ActuatorsConfig, "actuators")
+    source = str(plant.actuators)
     params = None
     if source != "linear":
         if source == "identified":
@@ -485,61 +452,21 @@ def training_effects(cfg, task: GLATask, identified_path=None) -> TrainingEffect
                                   f"no file {identified_path}")
             params = ActuatorParams.from_identified(identified_path, task.flaps)
         else:
-            params = ActuatorParams.from_config(cfg.actuators, task.flaps)
+            params = ActuatorParams.from_config(actuators, task.flaps)
         params = params.with_values(**{field: None for switch, field in CHAIN_EFFECTS.items()
-                                       if not _flag(plant, switch, f"train.plant.{switch}", default=True)})
-    delay = float(cfg.actuators.sensor_delay_s) if _flag(plant, "sensor_delay", "train.plant.sensor_delay") else 0.0
-    noise = float(cfg.actuators.sensor_noise_ms2) if _flag(plant, "sensor_noise", "train.plant.sensor_noise") else 0.0
-    scatter = _effect_scatter(plant.get("scatter"))
-    # a scatter without the effect it varies would train on the nominal plant without a word
-    if scatter.actuators_vary and params is None:
-        raise ConfigError("train.plant.scatter", "scatter", "no actuator scatter (time_constant, rate_limit, "
-                          "backlash, loop_gain_db) unless train.plant.actuators is identified or table1",
-                          "actuator scatter with train.plant.actuators: linear (the model's actuators do not vary)")
-    if scatter.noise_varies and noise == 0.0:
-        raise ConfigError("train.plant.scatter.noise_scale", "noise_scale",
-                          "[1.0, 1.0] unless train.plant.sensor_noise is true", "a noise scale without sensor noise")
+                                       if not getattr(plant, switch)})
+    delay = float(actuators.sensor_delay_s) if plant.sensor_delay else 0.0
+    noise = float(actuators.sensor_noise_ms2) if plant.sensor_noise else 0.0
+    sc = plant.scatter
+    scatter = EffectScatter(time_constant=float(sc.time_constant), rate_limit=float(sc.rate_limit),
+                            backlash=float(sc.backlash), noise_scale=tuple(float(v) for v in sc.noise_scale),
+                            loop_gain_db=tuple(float(v) for v in sc.loop_gain_db))
     return TrainingEffects(actuators=params, sensor_delay_s=delay, sensor_noise_ms2=noise, scatter=scatter)
 
 
-def _effect_scatter(node) -> EffectScatter:
-    """``train.plant.scatter`` (spreads of tau, rate limit, backlash; noise-level range) as an EffectScatter."""
-    if node is None:
-        return EffectScatter()
-    values = {}
-    for key in ("time_constant", "rate_limit", "backlash"):
-        value = node.get(key, 0.0)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value < 1.0:
-            raise ConfigError(f"train.plant.scatter.{key}", key, "a relative spread in [0, 1)", repr(value))
-        values[key] = float(value)
-    scale = node.get("noise_scale", [1.0, 1.0])
-    try:
-        lo, hi = (float(v) for v in scale)
-        if not 0.0 <= lo <= hi:
-            raise ValueError
-    except (TypeError, ValueError):
-        raise ConfigError("train.plant.scatter.noise_scale", "noise_scale", "[lo, hi] with 0 <= lo <= hi",
-                          repr(scale)) from None
-    gain = node.get("loop_gain_db", [0.0, 0.0])
-    try:
-        g_lo, g_hi = (float(v) for v in gain)
-        if not g_lo <= g_hi:
-            raise ValueError
-    except (TypeError, ValueError):
-        raise ConfigError("train.plant.scatter.loop_gain_db", "loop_gain_db", "[lo, hi] dB with lo <= hi",
-                          repr(gain)) from None
-    return EffectScatter(noise_scale=(lo, hi), loop_gain_db=(g_lo, g_hi), **values)
-
-
-BACKENDS = ("sb3", "fast")
-
-
-def check_backend(train_cfg) -> str:
-    """``train.backend`` (default ``sb3``) if it is one of :data:`BACKENDS`, else a :class:`ConfigError`."""
-    backend = train_cfg.get("backend", "sb3")
-    if backend not in BACKENDS:
-        raise ConfigError("train.backend", "backend", f"one of {BACKENDS}", repr(backend))
-    return str(backend)
+def check_backend(train_cfg: TrainConfig) -> str:
+    """``train.backend`` of the typed ``train`` group (``sb3`` or ``fast``, checked by the schema)."""
+    return str(group(train_cfg, TrainConfig, "train").backend)
 
 
 def train_policy(cfg, models: list[ASEModel], actuator_set: str | None = None,
@@ -596,7 +523,7 @@ def train_policies(cfg, models: list[ASEModel], actuator_set: str | None, seeds:
 class _TrainingSetup:
     """Everything a training needs from the configuration, validated before anything is trained."""
 
-    train_cfg: object
+    train: TrainConfig
     task: GLATask
     schedule: Schedule
     selection: SelectionSettings
@@ -608,11 +535,11 @@ class _TrainingSetup:
     @classmethod
     def from_config(cls, cfg, models, actuator_set, check_models, identified_path,
                     gate_plant=None) -> "_TrainingSetup":
-        train_cfg = cfg.train
+        train = group(cfg.train, TrainConfig, "train")
         task = task_from_config(cfg, models[0].dt, actuator_set)
-        schedule = schedule_from_config(train_cfg)
+        schedule = schedule_from_config(train)
         selection = selection_from_config(cfg)
-        backend = check_backend(train_cfg)
+        backend = check_backend(train)
         gate_fn = None
         if selection.mode == "gates":
             if gate_plant is None:
@@ -620,16 +547,18 @@ class _TrainingSetup:
 
                 from pipeline.sim.implementation import verification_plant
 
-                gate_plant = verification_plant(cfg, Path(cfg.paths.actuators) / str(cfg.verify.identified_file))
+                identified = group(cfg.verify, VerifyConfig, "verify").identified_file
+                gate_plant = verification_plant(cfg, Path(group(cfg.paths, PathsConfig, "paths").actuators)
+                                                / str(identified))
             gate_models = list(check_models or []) + [
                 m for m in models if all(m.airspeed != c.airspeed for c in (check_models or []))]
             gate_fn = gate_checkpoint_fn(cfg, gate_models, gate_plant, selection.gates,
-                                         train_cfg.actuator_set if actuator_set is None else actuator_set)
-        robust = train_cfg.robust
+                                         train.actuator_set if actuator_set is None else actuator_set)
+        robust = train.robust
         effects = training_effects(cfg, task, identified_path)
         plant_models = models if robust.randomise_airspeed else models[:1]
         plants = [training_plant(m, task) for m in plant_models]
-        return cls(train_cfg, task, schedule, selection, backend, effects, plants,
+        return cls(train, task, schedule, selection, backend, effects, plants,
                    chirp_checkpoint(models[0], task, check_models, gate_fn=gate_fn))
 
     def vec_env(self, seed: int) -> GLAVecEnv:
@@ -637,7 +566,7 @@ class _TrainingSetup:
                          effects=self.effects, seed=seed)
 
     def monitor(self, run: TrainingRun, log_metrics, stream, **kwargs) -> "TrainingMonitor":
-        t = self.train_cfg
+        t = self.train
         return TrainingMonitor(run, self.schedule.total_env_steps(self.task.n_steps), float(t.progress_every_s),
                                int(t.moving_average_episodes), self.checkpoint_fn, int(t.checkpoints),
                                log_metrics, stream, **kwargs)
@@ -645,7 +574,7 @@ class _TrainingSetup:
 
 def _train_sb3(setup: _TrainingSetup, seed: int, log_metrics, sb3_logger, stream) -> TrainingRun:
     env = setup.vec_env(seed)
-    model = build_agent(setup.train_cfg, env, setup.schedule, seed)
+    model = build_agent(setup.train, env, setup.schedule, seed)
     if sb3_logger is not None:
         model.set_logger(sb3_logger)
     run = TrainingRun(model=model, task=setup.task)
@@ -667,10 +596,7 @@ def _train_fast(setup: _TrainingSetup, seeds: list[int], log_metrics, sb3_logger
     agent (same networks, initial weights and hyper-parameters as the ``sb3`` backend for that seed) and
     receives the trained state, so export and policy selection are those of the SB3 path."""
     task, schedule, K, N = setup.task, setup.schedule, len(seeds), setup.schedule.n_envs
-    if setup.train_cfg.sac.get("n_step_returns", 1) != 1:
-        raise ConfigError("train.sac.n_step_returns", "n_step_returns", "1 with train.backend: fast "
-                          "(n-step returns: train.backend: sb3)", repr(setup.train_cfg.sac.n_step_returns))
-    agents = [build_agent(setup.train_cfg, setup.vec_env(seed), schedule, seed) for seed in seeds]
+    agents = [build_agent(setup.train, setup.vec_env(seed), schedule, seed) for seed in seeds]
     for agent, logger in zip(agents, sb3_loggers):
         agent.set_logger(logger if logger is not None else Logger(folder=None, output_formats=[]))
     learner = SACEnsemble.from_sb3(agents)
@@ -686,7 +612,7 @@ def _train_fast(setup: _TrainingSetup, seeds: list[int], log_metrics, sb3_logger
     env_seed = seeds[0] if K == 1 else int(np.random.SeedSequence(seeds).generate_state(1)[0])
     env = BatchedGLASimulator(setup.plants, task, K * N, start_offsets=np.tile(offsets, K),
                               effects=setup.effects, seed=env_seed)
-    sac = setup.train_cfg.sac
+    sac = setup.train.sac
     loop = LoopSchedule(total_steps=schedule.total_env_steps(task.n_steps), n_copies=N,
                         train_freq=schedule.train_freq_steps, gradient_steps=schedule.gradient_steps,
                         learning_starts=int(sac.learning_starts), buffer_size=int(sac.buffer_size))

@@ -115,6 +115,12 @@ class RootConfig:
             raise ConfigError("controllers.one_minus_cos_plot_gradient_m", "one_minus_cos_plot_gradient_m",
                               f"one of gust.one_minus_cos.gradients_m {gradients}",
                               repr(self.controllers.one_minus_cos_plot_gradient_m))
+        scatter = self.train.plant.scatter
+        if (self.train.plant.sensor_noise and [float(v) for v in scatter.noise_scale] != [1.0, 1.0]
+                and float(self.actuators.sensor_noise_ms2) == 0.0):
+            raise ConfigError("train.plant.scatter.noise_scale", "noise_scale",
+                              "[1.0, 1.0] unless there is sensor noise (actuators.sensor_noise_ms2 > 0)",
+                              "a noise scale without sensor noise")
         plant_rate = 1.0 / float(self.model.dt_s)
         ratio = plant_rate / float(self.windtunnel.daq.sample_rate_hz)
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:

@@ -52,8 +52,8 @@ class SACConfig:
     n_step_returns: int = positive()
     actor_trunk: List[int] = positive(nonempty=True)
     actor_mean_hidden: List[int] = positive()
-    initial_std: Optional[float] = positive()
-    initial_mean_scale: Optional[float] = positive()
+    initial_std: Optional[float] = value(gt=0, le=5, doc="pre-tanh exploration std at the start; null: as initialised")
+    initial_mean_scale: Optional[float] = value(gt=0, le=1, doc="scale of the mean's initial output layer; null: 1")
     odd_actor: Any = flag(False)
     critic: List[int] = positive(nonempty=True)
     n_critics: int = positive()
@@ -113,6 +113,19 @@ class TrainingPlantConfig:
     sensor_delay: Any = flag(False)
     sensor_noise: Any = flag(False)
     scatter: ScatterConfig = field(default_factory=ScatterConfig)
+
+    def check(self, path: str) -> None:
+        # a scatter without the effect it varies would train on the nominal plant without a word
+        sc = self.scatter
+        actuators_vary = (sc.time_constant > 0 or sc.rate_limit > 0 or sc.backlash > 0
+                          or [float(v) for v in sc.loop_gain_db] != [0.0, 0.0])
+        if actuators_vary and self.actuators == "linear":
+            raise ConfigError(f"{path}.scatter", "scatter", "no actuator scatter (time_constant, rate_limit, "
+                              f"backlash, loop_gain_db) unless {path}.actuators is identified or table1",
+                              f"actuator scatter with {path}.actuators: linear (the model's actuators do not vary)")
+        if [float(v) for v in sc.noise_scale] != [1.0, 1.0] and not self.sensor_noise:
+            raise ConfigError(f"{path}.scatter.noise_scale", "noise_scale",
+                              f"[1.0, 1.0] unless {path}.sensor_noise is true", "a noise scale without sensor noise")
 
 
 @dataclass
@@ -177,6 +190,10 @@ class TrainConfig:
     selection: SelectionConfig = field(default_factory=SelectionConfig)
 
     def check(self, path: str) -> None:
+        if self.backend == "fast" and self.sac.n_step_returns != 1:
+            raise ConfigError(f"{path}.sac.n_step_returns", "n_step_returns",
+                              f"1 with {path}.backend: fast (n-step returns: {path}.backend: sb3)",
+                              repr(self.sac.n_step_returns))
         if self.actuator_set not in self.actuator_sets:
             raise ConfigError(f"{path}.actuator_set", "actuator_set", f"a key of {path}.actuator_sets "
                               f"{sorted(self.actuator_sets)}", repr(self.actuator_set))
