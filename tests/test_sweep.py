@@ -18,6 +18,8 @@ TINY = ["train=sac_paper", "gust.chirp.sweep_s=0.4", "gust.chirp.duration_s=0.5"
         "train.sac.buffer_size=10000"]
 
 
+# 28 s of two Hydra/joblib processes (the slowest default test, 2026-12-21): in .ci/run's third job instead
+@pytest.mark.slow
 def test_two_job_sweep_gives_two_tagged_runs(tmp_path):
     import mlflow
 
