@@ -421,23 +421,20 @@ def _select_by_gates(run: "TrainingRun", settings: SelectionSettings, stream, re
     if passing:
         i = passing[-1]
         reason = f"latest of {len(checkpoints)} checkpoints passing all gates ({len(passing)} pass)"
-        passed = True
     else:
         fewest = min(len(c["gates_missed"]) for c in checkpoints)
         i = max(j for j, c in enumerate(checkpoints) if len(c["gates_missed"]) == fewest)
-        if report_no_pass:
-            report_gates_not_passed({"n_checkpoints": len(checkpoints), "selected_checkpoint": i + 1,
-                                     "selected_gates_missed": checkpoints[i]["gates_missed"]},
-                                    settings.on_no_pass, stream)
         reason = f"no checkpoint passes; fewest gates missed ({fewest}), latest of those (on_no_pass: warn)"
-        passed = False
     c = checkpoints[i]
+    chosen = {**base, "selected_checkpoint": i + 1, "selected_env_steps": c["env_steps"],
+              "selected_passes_gates": bool(passing), "selected_gates_missed": list(c["gates_missed"]),
+              "selection_reason": reason, "selected_spectral_radius": c["checkpoint_spectral_radius"],
+              "selected_spectral_radius_max": c.get("checkpoint_spectral_radius_max"),
+              **{f"selected_{k}": v for k, v in c["gates"].items()}}
+    if not passing and report_no_pass:
+        report_gates_not_passed(chosen, settings.on_no_pass, stream)   # raises with on_no_pass: fail
     run.model.actor.load_state_dict(c["actor_state"])
-    return {**base, "selected_checkpoint": i + 1, "selected_env_steps": c["env_steps"],
-            "selected_passes_gates": passed, "selected_gates_missed": list(c["gates_missed"]),
-            "selection_reason": reason, "selected_spectral_radius": c["checkpoint_spectral_radius"],
-            "selected_spectral_radius_max": c.get("checkpoint_spectral_radius_max"),
-            **{f"selected_{k}": v for k, v in c["gates"].items()}}
+    return chosen
 
 
 CHAIN_EFFECTS = {  # train.plant switch -> the ActuatorParams field it keeps (off: None)
