@@ -131,6 +131,41 @@ def test_generated_tables_are_those_of_the_committed_metrics():
     assert stale == [], f"regenerate with `python -m pipeline.report.docs_tables`: {stale}"
 
 
+def _git(root: Path, *args: str) -> None:
+    subprocess.run(["git", "-C", str(root), *args], check=True, capture_output=True)
+
+
+def test_a_users_own_repro_does_not_make_the_generated_tables_stale_but_a_wrong_number_does(tmp_path):
+    """The blocks are checked against the committed metrics and against the working tree's: a rerun that
+    changes a wall time (design effort, another machine) leaves them current; a doc whose number matches
+    neither is stale."""
+    import json
+    import shutil
+
+    from pipeline.report.docs_tables import stale_blocks
+
+    shutil.copytree(ROOT / "metrics", tmp_path / "metrics")
+    (tmp_path / "docs").mkdir()
+    shutil.copy(ROOT / "docs" / "baselines.md", tmp_path / "docs" / "baselines.md")
+    (tmp_path / "README.md").write_text("no generated blocks\n")
+    _git(tmp_path, "init", "-q")
+    _git(tmp_path, "add", ".")
+    _git(tmp_path, "-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "committed run")
+    params = ROOT / "params.yaml"
+    assert stale_blocks(tmp_path, params) == []
+
+    timings = tmp_path / "metrics" / "timings" / "train_flap4.json"
+    payload = json.loads(timings.read_text())
+    payload["train_wall_s"] = payload["train_wall_s"] * 3 + 17.0     # the user's slower machine
+    timings.write_text(json.dumps(payload))
+    assert stale_blocks(tmp_path, params) == []
+
+    doc = tmp_path / "docs" / "baselines.md"
+    row = next(line for line in doc.read_text().splitlines() if line.startswith("| `flap4` |"))
+    doc.write_text(doc.read_text().replace(row, row.replace("| 82.8 |", "| 12.3 |", 1)))
+    assert stale_blocks(tmp_path, params) == ["docs/baselines.md: controllers-table"]
+
+
 def _git_has(commit: str) -> bool:
     return subprocess.run(["git", "-C", str(ROOT), "cat-file", "-e", f"{commit}^{{commit}}"],
                           capture_output=True).returncode == 0

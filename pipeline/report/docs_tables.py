@@ -7,7 +7,10 @@ A block in a Markdown file::
     <!-- end generated -->
 
 is the table :data:`TABLES` ``[name]`` rendered from ``metrics/*.json``. ``tests/test_docs.py`` fails when a block
-differs from what the committed metrics give; after a ``dvc repro`` that changed them, regenerate with::
+differs both from what the committed metrics give (``HEAD`` of the git checkout) and from what the metrics in
+the working tree give: a user's own ``dvc repro`` (other wall times, another machine) does not make the tests
+fail, and a developer who regenerated the blocks from new metrics passes before committing both. After a
+``dvc repro`` that changed the metrics to be committed, regenerate with::
 
     python -m pipeline.report.docs_tables            # rewrite the blocks of README.md and docs/*.md
     python -m pipeline.report.docs_tables --check    # exit status 1 if a block is stale
@@ -19,8 +22,10 @@ frequency (``reference_frequency_hz`` of the metrics) and the airspeeds of ``par
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import re
+import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -163,14 +168,43 @@ def regenerate(text: str, cfg, metrics: dict[str, dict]) -> str:
     return BLOCK.sub(lambda m: m.group(1) + render(m.group(2), cfg, metrics) + m.group(4), text)
 
 
+def committed_metrics(root: Path, metrics_root: Path) -> dict[str, dict] | None:
+    """The metrics files of ``metrics_root`` as committed at ``HEAD`` of the git checkout ``root``, keyed like
+    :func:`~pipeline.report.inputs.all_metrics`; ``None`` outside a git checkout or where none is committed."""
+    folder = Path(metrics_root).resolve().relative_to(Path(root).resolve()).as_posix()
+    listed = subprocess.run(["git", "-C", str(root), "ls-tree", "-r", "--name-only", "HEAD", "--", folder],
+                            capture_output=True, text=True)
+    if listed.returncode != 0:
+        return None
+    found = {}
+    for path in listed.stdout.split():
+        name = path[len(folder) + 1:]
+        if not name.endswith(".json") or name.count("/") > (1 if name.startswith("timings/") else 0):
+            continue
+        shown = subprocess.run(["git", "-C", str(root), "show", f"HEAD:{path}"], capture_output=True, text=True)
+        try:
+            payload = json.loads(shown.stdout)
+        except json.JSONDecodeError as err:
+            raise InputError(f"HEAD:{path}", "(JSON)", "valid JSON", str(err)) from None
+        if not isinstance(payload, dict):
+            raise InputError(f"HEAD:{path}", "(top level)", "a JSON object", type(payload).__name__)
+        found[name] = payload
+    return found or None
+
+
 def stale_blocks(root: Path = REPO_ROOT, params_file: Path = PARAMS_FILE) -> list[str]:
-    """``"<file>: <block>"`` for every generated block that differs from the committed metrics."""
+    """``"<file>: <block>"`` for every generated block that differs both from the metrics of the working tree
+    and from the committed ones (see the module's docstring)."""
     cfg = load_params(params_file)
-    metrics = all_metrics(root / cfg.paths.metrics)
+    metrics_root = root / cfg.paths.metrics
+    candidates = [all_metrics(metrics_root)]
+    committed = committed_metrics(root, metrics_root)
+    if committed is not None and committed != candidates[0]:
+        candidates.append(committed)
     stale = []
     for doc in documents(root):
         for m in BLOCK.finditer(doc.read_text()):
-            if m.group(3) != render(m.group(2), cfg, metrics):
+            if all(m.group(3) != render(m.group(2), cfg, metrics) for metrics in candidates):
                 stale.append(f"{doc.relative_to(root)}: {m.group(2)}")
     return stale
 
