@@ -25,6 +25,7 @@ from omegaconf import OmegaConf
 from pipeline.io import metric_keys as keys
 from pipeline.io.errors import ConfigError
 from pipeline.settings import FlowConfig, GustConfig, group
+from pipeline.settings.train import GatesConfig
 
 # gate name -> (quantity key template, "min" | "max"); {u} is the airspeed tag (30, 40, 50)
 _PER_AIRSPEED = {
@@ -73,25 +74,17 @@ class Gates:
 
     @classmethod
     def from_config(cls, node, key: str = "train.selection.gates") -> "Gates":
-        """Validate a gates node (mapping): every value a finite number or null, unknown names rejected."""
-        data = OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else dict(node)
-        known = {f.name for f in fields(cls)}
-        for name in data:
-            if name not in known:
-                raise ConfigError(f"{key}.{name}", name, f"one of {sorted(known)}", "an unknown gate")
-        speeds = data.get("airspeeds_ms")
-        if not isinstance(speeds, (list, tuple)) or not speeds or not all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 for v in speeds):
+        """From a gates node (a mapping, a DictConfig or the typed :class:`~pipeline.settings.train.GatesConfig`)
+        checked by the schema -- unknown names, non-numbers, non-finite values fail with the key named; the
+        airspeeds must be given (:func:`~pipeline.control.training.selection_from_config` fills them from
+        ``flow.airspeeds_ms``)."""
+        settings = group(node, GatesConfig, key)
+        if not settings.airspeeds_ms:
             raise ConfigError(f"{key}.airspeeds_ms", "airspeeds_ms", "a non-empty list of airspeeds > 0 [m/s]",
-                              repr(speeds))
-        values = {"airspeeds_ms": tuple(float(v) for v in speeds)}
-        for name in known - {"airspeeds_ms"}:
-            value = data.get(name)
-            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
-                                      or not np.isfinite(value)):
-                raise ConfigError(f"{key}.{name}", name, "a finite number or null", repr(value))
-            values[name] = None if value is None else float(value)
-        return cls(**values)
+                              repr(settings.airspeeds_ms))
+        values = {f.name: getattr(settings, f.name) for f in fields(cls)}
+        return cls(**{name: (tuple(float(u) for u in v) if name == "airspeeds_ms" else
+                             None if v is None else float(v)) for name, v in values.items()})
 
     def active(self) -> list[str]:
         """Names of the gates that are set."""

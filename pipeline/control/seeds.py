@@ -23,9 +23,10 @@ from typing import Mapping, Sequence
 import numpy as np
 from scipy import stats
 
-from pipeline.io.errors import ConfigError
+from omegaconf import OmegaConf
 
-EXPORT_RULES = ("median", "first")
+from pipeline.settings import group
+from pipeline.settings.train import SeedsConfig
 
 
 @dataclass(frozen=True)
@@ -42,28 +43,20 @@ class SeedSettings:
 
     @classmethod
     def from_config(cls, node, actuator_set: str | None = None) -> "SeedSettings":
-        """From ``train.seeds``; ``count_by_set[actuator_set]``, where given, overrides ``count``."""
+        """From ``train.seeds`` (a mapping, a DictConfig or the typed :class:`~pipeline.settings.train.SeedsConfig`;
+        the schema checks every value with the key named, keys not given take its defaults);
+        ``count_by_set[actuator_set]``, where given, overrides ``count``."""
         if node is None:
             return cls()
-        count, key = node.get("count", 1), "train.seeds.count"
-        by_set = node.get("count_by_set") or {}
-        if actuator_set is not None and actuator_set in by_set:
-            count, key = by_set[actuator_set], f"train.seeds.count_by_set.{actuator_set}"
-        if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-            raise ConfigError(key, key.rsplit(".", 1)[-1], "an integer >= 1", repr(count))
-        export = node.get("export", "median")
-        if export not in EXPORT_RULES:
-            raise ConfigError("train.seeds.export", "export", f"one of {EXPORT_RULES}", repr(export))
-        confidence = node.get("confidence", 0.95)
-        if isinstance(confidence, bool) or not isinstance(confidence, float) or not 0.0 < confidence < 1.0:
-            raise ConfigError("train.seeds.confidence", "confidence", "a value in (0, 1)", repr(confidence))
-        resamples = node.get("resamples", 2000)
-        if isinstance(resamples, bool) or not isinstance(resamples, int) or resamples < 100:
-            raise ConfigError("train.seeds.resamples", "resamples", "an integer >= 100", repr(resamples))
-        rank = node.get("rank_metric", cls.rank_metric)
-        if rank is not None and (not isinstance(rank, str) or not rank):
-            raise ConfigError("train.seeds.rank_metric", "rank_metric", "a metric name or null", repr(rank))
-        return cls(count, str(export), rank, float(confidence), int(resamples))
+        defaults = {"count": cls.count, "export": cls.export, "rank_metric": cls.rank_metric,
+                    "confidence": cls.confidence, "resamples": cls.resamples, "count_by_set": {}}
+        if not isinstance(node, SeedsConfig):
+            plain = OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else dict(node)
+            node = {**defaults, **plain}
+        settings = group(node, SeedsConfig, "train.seeds")
+        count = settings.count_by_set.get(actuator_set, settings.count) if actuator_set else settings.count
+        return cls(int(count), str(settings.export), settings.rank_metric, float(settings.confidence),
+                   int(settings.resamples))
 
 
 def iqm(values: Sequence[float]) -> float:

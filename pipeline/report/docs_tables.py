@@ -22,7 +22,6 @@ frequency (``reference_frequency_hz`` of the metrics) and the airspeeds of ``par
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import re
 import subprocess
@@ -34,7 +33,7 @@ from pipeline.config import PARAMS_FILE, REPO_ROOT, load_params
 from pipeline.io.errors import InputError
 from pipeline.io.metric_keys import RENAMED, KeyContext, expand, expand_per_airspeed
 from pipeline.report.controller_table import controller_table
-from pipeline.report.inputs import all_metrics
+from pipeline.report.inputs import all_metrics, key_context, parse_metrics
 from pipeline.settings import FlowConfig, PathsConfig, ReportConfig, group
 
 BLOCK = re.compile(r"(<!-- generated: ([\w-]+) -->\n)(.*?)(<!-- end generated -->)", re.S)
@@ -84,18 +83,6 @@ TABLES: dict[str, tuple[Row, ...]] = {
     ),
 }
 CONTROLLER_TABLES = {"controllers-table"}   # the report's controller table (conf/report: controller_table)
-
-
-def key_context(cfg, metrics: dict[str, dict]) -> KeyContext:
-    """The run's reference frequency (the first metrics file that records it) and the airspeeds of the typed
-    ``flow`` group of ``cfg``."""
-    flow = group(cfg.flow, FlowConfig, "flow")
-    for file in ("model.json", "verify.json", "controllers.json", "baselines.json", "compare.json"):
-        value = metrics.get(file, {}).get("reference_frequency_hz")
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            return KeyContext(float(value), tuple(float(u) for u in flow.airspeeds_ms), float(flow.airspeed_ms))
-    raise InputError(str(group(cfg.paths, PathsConfig, "paths").metrics), "reference_frequency_hz",
-                     "a metrics file that records it", "none")
 
 
 MISSING = object()
@@ -148,7 +135,8 @@ def render_controllers(cfg, metrics: dict[str, dict], context: KeyContext) -> st
 
 def render(name: str, cfg, metrics: dict[str, dict]) -> str:
     """The text of block ``name`` (ending in a newline)."""
-    context = key_context(cfg, metrics)
+    context = key_context(group(cfg.flow, FlowConfig, "flow"), metrics,
+                          str(group(cfg.paths, PathsConfig, "paths").metrics))
     if name in TABLES:
         body = render_rows(TABLES[name], metrics, context)
     elif name in CONTROLLER_TABLES:
@@ -182,13 +170,7 @@ def committed_metrics(root: Path, metrics_root: Path) -> dict[str, dict] | None:
         if not name.endswith(".json") or name.count("/") > (1 if name.startswith("timings/") else 0):
             continue
         shown = subprocess.run(["git", "-C", str(root), "show", f"HEAD:{path}"], capture_output=True, text=True)
-        try:
-            payload = json.loads(shown.stdout)
-        except json.JSONDecodeError as err:
-            raise InputError(f"HEAD:{path}", "(JSON)", "valid JSON", str(err)) from None
-        if not isinstance(payload, dict):
-            raise InputError(f"HEAD:{path}", "(top level)", "a JSON object", type(payload).__name__)
-        found[name] = payload
+        found[name] = parse_metrics(shown.stdout, f"HEAD:{path}")
     return found or None
 
 

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from pipeline.io.errors import InputError
+from pipeline.io.metric_keys import KeyContext
+from pipeline.settings import FlowConfig
 from pipeline.settings.report import ReportConfig
 
 
@@ -70,14 +72,19 @@ def encode_png(path: Path) -> str:
     return base64.b64encode(data).decode("ascii")
 
 
-def load_metrics_file(path: Path) -> dict:
+def parse_metrics(text: str, source: str) -> dict:
+    """One metrics file's JSON object; ``source`` names it in the error (a path, ``HEAD:metrics/model.json``)."""
     try:
-        payload = json.loads(Path(path).read_text())
+        payload = json.loads(text)
     except json.JSONDecodeError as err:
-        raise InputError(str(path), "(JSON)", "valid JSON", str(err)) from None
+        raise InputError(source, "(JSON)", "valid JSON", str(err)) from None
     if not isinstance(payload, dict):
-        raise InputError(str(path), "(top level)", "a JSON object", type(payload).__name__)
+        raise InputError(source, "(top level)", "a JSON object", type(payload).__name__)
     return payload
+
+
+def load_metrics_file(path: Path) -> dict:
+    return parse_metrics(Path(path).read_text(), str(path))
 
 
 def collect_section(spec: SectionSpec, plots_root: Path, metrics_root: Path) -> Section:
@@ -103,3 +110,21 @@ def all_metrics(metrics_root: Path) -> dict[str, dict]:
     found = {p.name: load_metrics_file(p) for p in sorted(root.glob("*.json"))}
     found.update({f"timings/{p.name}": load_metrics_file(p) for p in sorted(root.glob("timings/*.json"))})
     return found
+
+
+# Metrics files that record the reference frequency, in the order they are asked: the assemble stage's first
+# (the frequency it found on the wing), then the stages that repeat it (a checkout with only some of them).
+REFERENCE_FREQUENCY_FILES = ("model.json", "verify.json", "controllers.json", "baselines.json", "compare.json")
+
+
+def key_context(flow: FlowConfig, metrics: dict[str, dict], metrics_root: str = "metrics") -> KeyContext:
+    """What the key templates of the report and the docs tables refer to: the run's reference frequency
+    ``reference_frequency_hz`` (from the first file of :data:`REFERENCE_FREQUENCY_FILES` that records it) and
+    the airspeeds of the typed ``flow`` group."""
+    for file in REFERENCE_FREQUENCY_FILES:
+        value = metrics.get(file, {}).get("reference_frequency_hz")
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return KeyContext(reference_hz=float(value), airspeeds_ms=tuple(float(u) for u in flow.airspeeds_ms),
+                              design_airspeed_ms=float(flow.airspeed_ms))
+    raise InputError(f"{metrics_root}/model.json", "reference_frequency_hz",
+                     "the reference frequency [Hz] written by the assemble stage", "none")

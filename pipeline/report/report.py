@@ -30,16 +30,14 @@ from pathlib import Path
 
 from pipeline.config import PARAMS_FILE, REPO_ROOT, load_settings
 from pipeline.io.atomic import write_json, write_text
-from pipeline.io.errors import InputError
-from pipeline.io.metric_keys import KeyContext
-from pipeline.settings import RootConfig
+from pipeline.settings import FlowConfig, RootConfig, group
 from pipeline.io.stage import Stage, stage_main
 from pipeline.report import plot_data
 from pipeline.report.controller_table import controller_table
 from pipeline.report.findings import check_findings, findings_summary, flatten, sac_against_baseline
 from pipeline.report.headline import headline_rows
 from pipeline.report.html import ReportContent, render
-from pipeline.report.inputs import all_metrics, collect_section, section_specs
+from pipeline.report.inputs import all_metrics, collect_section, key_context, section_specs
 from pipeline.report.provenance import run_environment
 from pipeline.report.timings import StageTiming, dvc_stages, pipeline_timings, stage_timings
 
@@ -58,17 +56,6 @@ def plot_tables(cfg, root: Path) -> dict[str, str]:
         if path.exists():
             tables[csv_name] = plot_data.attenuation_csv(path, dim, fmt)
     return tables
-
-
-def key_context(cfg, metrics: dict[str, dict]) -> KeyContext:
-    """What the report's key templates refer to: the reference frequency ``assemble`` used
-    (``metrics/model.json``: ``reference_frequency_hz``) and the airspeeds of ``flow``."""
-    value = metrics.get("model.json", {}).get("reference_frequency_hz")
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InputError(f"{cfg.paths.metrics}/model.json", "reference_frequency_hz",
-                         "the reference frequency [Hz] written by the assemble stage", repr(value))
-    return KeyContext(reference_hz=float(value), airspeeds_ms=tuple(float(u) for u in cfg.flow.airspeeds_ms),
-                      design_airspeed_ms=float(cfg.flow.airspeed_ms))
 
 
 def build_report(cfg: RootConfig, root: Path = REPO_ROOT, params_file: Path = PARAMS_FILE,
@@ -93,7 +80,7 @@ def _build(cfg, root: Path, params_file: Path, dvc_yaml: Path | None, stage: Sta
     plots_root, metrics_root = root / cfg.paths.plots, root / cfg.paths.metrics
     sections = [collect_section(spec, plots_root, metrics_root) for spec in section_specs(rc)]
     metrics = all_metrics(metrics_root)
-    context = key_context(cfg, metrics)
+    context = key_context(group(cfg.flow, FlowConfig, "flow"), metrics, str(cfg.paths.metrics))
     headline = headline_rows(rc.headline, metrics, context)
     table = (controller_table(rc.controller_table, metrics, context, f"{cfg.paths.metrics}/")
              if rc.controller_table is not None else None)

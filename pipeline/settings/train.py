@@ -203,7 +203,7 @@ class SeedsConfig:
     """Several seeds per policy and the rule that picks the exported one (pipeline/control/seeds.py)."""
 
     count: int = positive("trainings with seeds seed, seed + 1, ...")
-    count_by_set: Dict[str, int] = value(doc="actuator set -> its seed count (sets not listed: count)")
+    count_by_set: Dict[str, int] = value(gt=0, doc="actuator set -> its seed count (sets not listed: count)")
     export: str = value(choices=("median", "first"))
     rank_metric: Optional[str] = value(default=None, doc="per-seed metric of the median rule; null: linear reduction")
     confidence: float = value(gt=0, lt=1, doc="level of the bootstrap interval")
