@@ -59,9 +59,8 @@ def write_params(overrides: Sequence[str] = (), target: Path = PARAMS_FILE) -> P
     return target
 
 
-def load_params(path: str | Path = PARAMS_FILE) -> DictConfig:
-    """Load the composed parameters a stage runs with, validated against the schema (typed, read-only keys:
-    an unknown key raises instead of reading as None)."""
+def _load_typed(path: str | Path) -> tuple[DictConfig, settings.RootConfig]:
+    """The composed parameters at ``path`` as a typed node and as the validated dataclasses (one validation)."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no composed parameters; run `python -m pipeline.config compose`")
@@ -70,13 +69,18 @@ def load_params(path: str | Path = PARAMS_FILE) -> DictConfig:
     except Exception as exc:  # YAML syntax
         raise ConfigError(str(path), "(file)", "a YAML mapping", str(exc).splitlines()[0]) from None
     cfg = settings.structured(loaded, str(path))
-    settings.checked(cfg, str(path))
-    return cfg
+    return cfg, settings.checked(cfg, str(path))
+
+
+def load_params(path: str | Path = PARAMS_FILE) -> DictConfig:
+    """Load the composed parameters a stage runs with, validated against the schema (typed, read-only keys:
+    an unknown key raises instead of reading as None)."""
+    return _load_typed(path)[0]
 
 
 def load_settings(path: str | Path = PARAMS_FILE) -> settings.RootConfig:
     """The composed parameters as the typed, validated dataclasses of :mod:`pipeline.settings`."""
-    return settings.checked(load_params(path), str(path))
+    return _load_typed(path)[1]
 
 
 def config_hash(cfg: Any) -> str:
