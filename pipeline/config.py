@@ -15,9 +15,11 @@ stage loads ``params.yaml``. Stages call :func:`load_params` (a typed :class:`om
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import hashlib
 import json
+from collections import OrderedDict
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -32,17 +34,47 @@ CONF_DIR = REPO_ROOT / "conf"
 PARAMS_FILE = REPO_ROOT / "params.yaml"
 
 
+# Composition is a pure function of the overrides and the files of the config folder (the schema is code, and
+# conf/ reads no environment), and it costs ~1 s (Hydra's merges, then the schema's): tests and sweeps compose
+# the same configurations again and again, so the validated results are kept per process, keyed by the
+# folder's content, and handed out as copies that callers may change.
+_COMPOSED: "OrderedDict[tuple, DictConfig]" = OrderedDict()
+_COMPOSED_MAX = 64
+
+
+def _config_dir_digest(config_dir: Path) -> str:
+    """SHA-256 of every file's relative path and bytes under ``config_dir`` (~1 ms for conf/)."""
+    digest = hashlib.sha256()
+    for path in sorted(p for p in config_dir.rglob("*") if p.is_file()):
+        digest.update(path.relative_to(config_dir).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
 def compose_config(overrides: Sequence[str] = (), config_dir: Path = CONF_DIR) -> DictConfig:
     """Compose ``conf/config.yaml`` with Hydra overrides, resolve all interpolations and validate the result.
 
     Raises :class:`ConfigError` naming the key for an unknown key (``+train.sac.learning_rat=1``), a wrong type
-    (``model.dt_s=fast``), a missing value or a value out of range (``flow.airspeed_ms=0``)."""
+    (``model.dt_s=fast``), a missing value or a value out of range (``flow.airspeed_ms=0``). The same overrides
+    on the same folder content give an equal, independent copy of an earlier result (see ``_COMPOSED``)."""
+    config_dir = Path(config_dir).resolve()
+    key = (tuple(overrides), str(config_dir), _config_dir_digest(config_dir))
+    if key in _COMPOSED:
+        _COMPOSED.move_to_end(key)
+        return copy.deepcopy(_COMPOSED[key])
+    cfg = _compose_and_validate(overrides, config_dir)
+    _COMPOSED[key] = copy.deepcopy(cfg)
+    if len(_COMPOSED) > _COMPOSED_MAX:
+        _COMPOSED.popitem(last=False)
+    return cfg
+
+
+def _compose_and_validate(overrides: Sequence[str], config_dir: Path) -> DictConfig:
     from hydra import compose, initialize_config_dir
     from hydra.errors import HydraException
 
     settings.register()
     try:
-        with initialize_config_dir(config_dir=str(Path(config_dir).resolve()), version_base=None):
+        with initialize_config_dir(config_dir=str(config_dir), version_base=None):
             cfg = compose(config_name="config", overrides=list(overrides))
         OmegaConf.resolve(cfg)
     except (HydraException, OmegaConfBaseException) as exc:

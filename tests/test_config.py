@@ -53,3 +53,21 @@ def test_config_hash_is_stable_and_sensitive():
     a = {"x": 1, "y": [1, 2]}
     assert config_hash(a) == config_hash({"y": [1, 2], "x": 1})
     assert config_hash(a) != config_hash({"x": 2, "y": [1, 2]})
+
+
+def test_composition_is_kept_per_folder_content_and_handed_out_as_copies(tmp_path):
+    """A repeated composition is an equal, independent copy; an edit of a file of the folder composes anew."""
+    import shutil
+
+    conf = tmp_path / "conf"
+    shutil.copytree(REPO_ROOT / "conf", conf)
+    first = compose_config(["seed=3"], config_dir=conf)
+    again = compose_config(["seed=3"], config_dir=conf)
+    assert OmegaConf.to_container(again) == OmegaConf.to_container(first) and again is not first
+    assert OmegaConf.get_type(again.train) is OmegaConf.get_type(first.train)
+    again.seed = 7                                                       # a caller's change stays its own
+    assert compose_config(["seed=3"], config_dir=conf).seed == 3
+    assert compose_config(config_dir=conf).flow.airspeed_ms == 30.0
+    flow = conf / "flow" / "windtunnel.yaml"
+    flow.write_text(flow.read_text().replace("airspeed_ms: 30.0", "airspeed_ms: 40.0", 1))
+    assert compose_config(config_dir=conf).flow.airspeed_ms == 40.0
