@@ -25,6 +25,7 @@ COMPOSE_CASES = [
     ("+train.sac.learning_rat=1e-3", "train.sac.learning_rat", "did you mean train.sac.learning_rate"),
     ("train.airspeed_ms=-30", "train.airspeed_ms", "use flow.airspeed_ms"),
     ("+windtunnel.airspeed_ms=40", "windtunnel.airspeed_ms", "use flow.airspeed_ms"),
+    ("+train.selection.gates.margin_db=6", "train.selection.gates.margin_db", "a key of the schema"),   # deep
 ]
 # The same checks on a composed config changed in place (no Hydra call: fast).
 VALUE_CASES = [

@@ -14,10 +14,11 @@ key: add the field (with its range) to the group's dataclass here and the value 
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from typing import Any
 
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, ListConfig, OmegaConf
 from omegaconf.errors import (ConfigKeyError, MissingMandatoryValue, OmegaConfBaseException, ValidationError)
 
 from pipeline.io.errors import ConfigError
@@ -145,13 +146,34 @@ def structured(cfg: Any, source: str = "config") -> DictConfig:
         raise config_error(exc, source) from None
 
 
+def _appended_keys(node: Any) -> bool:
+    """Whether a typed node holds a key its dataclass does not declare, anywhere below it (Hydra's
+    ``+key=value`` appends one even to a structured node)."""
+    if isinstance(node, DictConfig):
+        schema = OmegaConf.get_type(node)
+        if dataclasses.is_dataclass(schema) and not set(node.keys()) <= {f.name for f in dataclasses.fields(schema)}:
+            return True
+        return any(_appended_keys(node[k]) for k in node.keys() if isinstance(node[k], (DictConfig, ListConfig)))
+    if isinstance(node, ListConfig):
+        return any(_appended_keys(item) for item in node if isinstance(item, (DictConfig, ListConfig)))
+    return False
+
+
 def validate(cfg: Any, source: str = "config") -> RootConfig:
     """Check types, ranges and cross-key relations of a composed config; the typed :class:`RootConfig`.
 
     Raises :class:`ConfigError` naming the key (``source``: where the config came from, for errors without a
-    key)."""
+    key). A node Hydra composed onto the schema (types checked by its merges) with no appended key is checked
+    as it is; anything else -- a mapping, or a node with a ``+key`` the schema does not know -- is merged onto a
+    fresh schema first, whose error names the key (the merge is ~0.4 s, most of a validation)."""
+    if isinstance(cfg, DictConfig) and OmegaConf.get_type(cfg) is RootConfig:
+        try:
+            appended = _appended_keys(cfg)
+        except OmegaConfBaseException:   # e.g. a missing value: the fresh merge below names it
+            appended = True
+        if not appended:
+            return checked(cfg, source)
     if isinstance(cfg, DictConfig):
-        # a plain copy: Hydra's `+key=value` appends a key even to a structured node, the fresh merge sees it
         cfg = OmegaConf.to_container(cfg, resolve=True)
     return checked(structured(cfg, source), source)
 
