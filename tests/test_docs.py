@@ -144,13 +144,14 @@ def test_a_users_own_repro_does_not_make_the_generated_tables_stale_but_a_wrong_
 
     from pipeline.report.docs_tables import stale_blocks
 
+    repo, tmp_path = tmp_path, tmp_path / "project"          # the project in a folder below the repository's top
     shutil.copytree(ROOT / "metrics", tmp_path / "metrics")
     (tmp_path / "docs").mkdir()
     shutil.copy(ROOT / "docs" / "baselines.md", tmp_path / "docs" / "baselines.md")
     (tmp_path / "README.md").write_text("no generated blocks\n")
-    _git(tmp_path, "init", "-q")
-    _git(tmp_path, "add", ".")
-    _git(tmp_path, "-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "committed run")
+    _git(repo, "init", "-q")
+    _git(repo, "add", ".")
+    _git(repo, "-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "committed run")
     params = ROOT / "params.yaml"
     assert stale_blocks(tmp_path, params) == []
 

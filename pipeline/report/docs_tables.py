@@ -169,7 +169,9 @@ def committed_metrics(root: Path, metrics_root: Path) -> dict[str, dict] | None:
         name = path[len(folder) + 1:]
         if not name.endswith(".json") or name.count("/") > (1 if name.startswith("timings/") else 0):
             continue
-        shown = subprocess.run(["git", "-C", str(root), "show", f"HEAD:{path}"], capture_output=True, text=True)
+        # ls-tree names paths relative to root; "HEAD:./<path>" reads them relative to it too (root may be a
+        # folder below the repository's top)
+        shown = subprocess.run(["git", "-C", str(root), "show", f"HEAD:./{path}"], capture_output=True, text=True)
         found[name] = parse_metrics(shown.stdout, f"HEAD:{path}")
     return found or None
 
