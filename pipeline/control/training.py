@@ -13,7 +13,7 @@ import copy
 
 import math
 import time
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
@@ -339,10 +339,10 @@ def selection_from_config(cfg) -> SelectionSettings:
     train = group(cfg.train, TrainConfig, "train")
     if train.policy_selection != "gates":
         return SelectionSettings(str(train.policy_selection))
-    gates_node = {f.name: getattr(train.selection.gates, f.name) for f in fields(train.selection.gates)}
-    if gates_node["airspeeds_ms"] is None:
-        gates_node["airspeeds_ms"] = [float(v) for v in group(cfg.flow, FlowConfig, "flow").airspeeds_ms]
-    return SelectionSettings("gates", Gates.from_config(gates_node), str(train.selection.on_no_pass))
+    gates = train.selection.gates
+    if gates.airspeeds_ms is None:
+        gates = replace(gates, airspeeds_ms=[float(v) for v in group(cfg.flow, FlowConfig, "flow").airspeeds_ms])
+    return SelectionSettings("gates", Gates.from_config(gates), str(train.selection.on_no_pass))
 
 
 def select_policy(run: "TrainingRun", selection: str | SelectionSettings, stream=None,
