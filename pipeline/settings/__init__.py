@@ -153,10 +153,10 @@ def _appended_keys(node: Any) -> bool:
         schema = OmegaConf.get_type(node)
         if dataclasses.is_dataclass(schema) and not set(node.keys()) <= {f.name for f in dataclasses.fields(schema)}:
             return True
-        return any(_appended_keys(node[k]) for k in node.keys() if isinstance(node[k], (DictConfig, ListConfig)))
+        return any(_appended_keys(value) for value in node.values())
     if isinstance(node, ListConfig):
-        return any(_appended_keys(item) for item in node if isinstance(item, (DictConfig, ListConfig)))
-    return False
+        return any(_appended_keys(item) for item in node)
+    return False   # a leaf
 
 
 def validate(cfg: Any, source: str = "config") -> RootConfig:
