@@ -165,7 +165,7 @@ def committed_metrics(root: Path, metrics_root: Path) -> dict[str, dict] | None:
     if listed.returncode != 0:
         return None
     found = {}
-    for path in listed.stdout.split():
+    for path in listed.stdout.splitlines():
         name = path[len(folder) + 1:]
         if not name.endswith(".json") or name.count("/") > (1 if name.startswith("timings/") else 0):
             continue
