@@ -152,6 +152,12 @@ flow:
   - 30.0
   - 40.0
   - 50.0
+  envelope_airspeeds_ms:
+  - 30.0
+  - 35.0
+  - 40.0
+  - 45.0
+  - 50.0
   air_density_kgm3: 1.2
   speed_of_sound_ms: 340.0
   mach: 0.088
@@ -446,6 +452,8 @@ train:
       rate_limit_increase_pct_min: 0.5
       switch_overshoot_pct_max: 10.0
       attenuation_db_min: 15.0
+      limit_cycle_flap_std_deg_max: 0.3
+      limit_cycle_hf_flap_rms_deg_max: 0.1
 verify:
   nominal_set: flap4
   actuator_sets:
@@ -516,6 +524,11 @@ verify:
     frequency_min_hz: 0.05
     n_frequencies: 20000
     calm_air_s: 6.0
+  limit_cycles:
+    calm_air_s: 20.0
+    settle_s: 2.0
+    tail_settle_s: 1.0
+    high_pass_factor: 2.0
 windtunnel:
   seed: 6
   policy_file: actor_numpy.npz

@@ -34,3 +34,7 @@ selection:
     rate_limit_increase_pct_min: 0.5      # P3: the 400 deg/s cut must raise WRBM (and stay below GLA-off)
     switch_overshoot_pct_max: 10.0        # P4: off -> policy -> off without a switching transient
     attenuation_db_min: 15.0              # P5: >= 15 dB chirp attenuation at the nominal 30 m/s (paper 18-19)
+    # The deployed loop (issue 20): margins above are of the implementation loop (identified dead time, lag and
+    # scaling, sensor delay) at every flow.envelope_airspeeds_ms; no limit cycle in any probe.
+    limit_cycle_flap_std_deg_max: 0.3     # calm air with 1 m/s^2 noise over the envelope, chirp and 1-cos tails
+    limit_cycle_hf_flap_rms_deg_max: 0.1  # flap RMS above twice the reference frequency

@@ -41,3 +41,8 @@ stability:
   frequency_min_hz: 0.05
   n_frequencies: 20000             # log grid up to Nyquist for the margins
   calm_air_s: 6.0                  # closed loop without gust: where does it settle?
+limit_cycles:                      # probes of the deployed loop for self-sustained oscillations (issue 20)
+  calm_air_s: 20.0                 # calm air with sensor noise at every flow.envelope_airspeeds_ms
+  settle_s: 2.0                    # statistics after this
+  tail_settle_s: 1.0               # chirp and 1-cos tails: from this long after the gust has passed
+  high_pass_factor: 2.0            # "high-frequency" = above this times the reference frequency

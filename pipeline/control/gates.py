@@ -40,6 +40,8 @@ _SINGLE = {
     "rate_limit_increase_pct_min": ("rate_limit_wrbm_increase_pct", "min"),
     "switch_overshoot_pct_max": ("sequential_max_switch_overshoot_pct", "max"),
     "attenuation_db_min": (None, "min"),          # chirp_max_attenuation_db_<nominal airspeed>ms
+    "limit_cycle_flap_std_deg_max": (keys.limit_cycle("flap_std_deg", "max"), "max"),
+    "limit_cycle_hf_flap_rms_deg_max": (keys.limit_cycle("hf_flap_rms_deg", "max"), "max"),
 }
 
 
@@ -58,7 +60,13 @@ class Gates:
     ``rate_limit_gate_applies`` = 0 are not gated on it, as verify runs P3 for ``verify.nominal_set`` only);
     ``switch_overshoot_pct_max`` [%]: P4;
     ``attenuation_db_min`` [dB]: the largest chirp attenuation of the WRBM (open/closed) at the nominal airspeed
-    ``nominal_airspeed_ms`` of the quantities (P5: the paper's 18-19 dB at 30 m/s).
+    ``nominal_airspeed_ms`` of the quantities (P5: the paper's 18-19 dB at 30 m/s);
+    ``limit_cycle_flap_std_deg_max`` / ``limit_cycle_hf_flap_rms_deg_max`` [deg]: the largest flap standard
+    deviation / high-frequency RMS over the limit-cycle probes (calm air with noise at every envelope airspeed,
+    the chirp and 1-cos tails).
+
+    Margins and stability are those of the implementation loop (:meth:`~pipeline.sim.implementation.
+    ImplementationPlant.loop_model`): a loop that is unstable there has no margin and misses the margin gates.
     """
 
     airspeeds_ms: tuple[float, ...]
@@ -71,6 +79,8 @@ class Gates:
     rate_limit_increase_pct_min: float | None = None
     switch_overshoot_pct_max: float | None = None
     attenuation_db_min: float | None = None
+    limit_cycle_flap_std_deg_max: float | None = None
+    limit_cycle_hf_flap_rms_deg_max: float | None = None
 
     @classmethod
     def from_config(cls, node, key: str = "train.selection.gates") -> "Gates":
@@ -110,7 +120,13 @@ class Gates:
             limit = getattr(self, gate)
             if limit is None:
                 continue
-            for u in self.airspeeds_ms:
+            speeds = self.airspeeds_ms
+            if gate == "amplification_db_max":
+                # the chirp runs at the verification airspeeds only: the gate airspeeds that have one (at least
+                # the nominal airspeed must, else the gate misses)
+                speeds = [u for u in self.airspeeds_ms if template.format(u=f"{u:g}") in quantities] or \
+                    [quantities.get("nominal_airspeed_ms", self.airspeeds_ms[0])]
+            for u in speeds:
                 if gate != "amplification_db_max" and not single_flap:
                     key = f"closed_loop_spectral_radius_{u:g}ms"
                     value = quantities.get(key)
@@ -175,8 +191,11 @@ def gate_quantities(controller, models: Mapping[float, object], plant, cfg, set_
     fresh = ImplementationPlant(actuators=plant.actuators, sensor_delay_s=plant.sensor_delay_s,
                               sensor_noise_ms2=plant.sensor_noise_ms2, seed=plant.seed, nonlinear=plant.nonlinear,
                               source=plant.source)
-    s = scenarios.Scenario(models=dict(models), policies={set_name: controller}, plant=fresh, cfg=cfg,
-                           nominal_set=set_name)
+    flow = group(cfg.flow, FlowConfig, "flow")
+    verification = {float(u): models[float(u)] for u in flow.airspeeds_ms if float(u) in models}
+    envelope = {float(u): models[float(u)] for u in flow.envelope_airspeeds_ms if float(u) in models}
+    s = scenarios.Scenario(models=verification, policies={set_name: controller}, plant=fresh, cfg=cfg,
+                           nominal_set=set_name, envelope_models=envelope)
     q: dict = {"n_commands": len(controller.command_names), "nominal_airspeed_ms": float(cfg.flow.airspeed_ms)}
     _, m, _, _ = scenarios.chirp_time_histories(s)
     q["chirp_residual_flap_rms_deg"] = m["chirp_residual_flap_rms_deg"]
@@ -203,5 +222,9 @@ def gate_quantities(controller, models: Mapping[float, object], plant, cfg, set_
     q["sequential_max_switch_overshoot_pct"] = m["sequential_max_switch_overshoot_pct"]
     _, m = scenarios.linearised_stability(s)
     q.update({k: v for k, v in m.items() if k.startswith(("gain_margin_db_", "phase_margin_deg_",
-                                                           "closed_loop_spectral_radius_", "calm_air_flap_std_deg_"))})
-    return {k: float(v) for k, v in q.items()}
+                                                           "closed_loop_spectral_radius_", "calm_air_flap_std_deg_",
+                                                           "disk_"))})
+    _, m = scenarios.limit_cycles(s)
+    q.update(m)
+    # an unstable loop has no margin: None -> NaN, which misses every margin gate
+    return {k: float("nan") if v is None else float(v) for k, v in q.items()}

@@ -52,6 +52,7 @@ from pipeline.control.training import (GatesNotPassed, check_backend, gates_not_
 from pipeline.control.training_plots import plot_attenuation, plot_state_trajectories, plot_training_statistics
 from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import load_ase_model, model_path
+from pipeline.settings import FlowConfig, group
 from pipeline.io.atomic import write_json
 from pipeline.io.stage import EXIT_STATUS, Stage, stage_main
 from pipeline.model.responses import reference_frequency
@@ -96,10 +97,11 @@ def identified_actuators_path(cfg) -> Path:
 
 
 def load_check_models(cfg, loaded: list) -> list:
-    """The models at the verification airspeeds (``flow.airspeeds_ms``) that the policy selection checks the
-    linearised loop on; models already in ``loaded`` are reused, missing files are skipped."""
+    """The models at the verification airspeeds and the envelope grid (``flow.airspeeds_ms``,
+    ``flow.envelope_airspeeds_ms``) that the policy selection checks the loop on; models already in ``loaded``
+    are reused, missing files are skipped."""
     by_speed = {float(m.airspeed): m for m in loaded}
-    for v in cfg.flow.airspeeds_ms:
+    for v in group(cfg.flow, FlowConfig, "flow").assembled_airspeeds():
         path = model_path(REPO_ROOT / cfg.paths.models, float(v))
         if float(v) not in by_speed and Path(path).exists():
             by_speed[float(v)] = load_ase_model(path)

@@ -335,13 +335,14 @@ class SelectionSettings:
 
 def selection_from_config(cfg) -> SelectionSettings:
     """``train.policy_selection`` and ``train.selection`` (gates, on_no_pass) of the typed ``train`` group (the
-    schema checks the choices and the limits); airspeeds of the gates default to ``flow.airspeeds_ms``."""
+    schema checks the choices and the limits); airspeeds of the gates default to ``flow.envelope_airspeeds_ms``."""
     train = group(cfg.train, TrainConfig, "train")
     if train.policy_selection != "gates":
         return SelectionSettings(str(train.policy_selection))
     gates = train.selection.gates
     if gates.airspeeds_ms is None:
-        gates = replace(gates, airspeeds_ms=[float(v) for v in group(cfg.flow, FlowConfig, "flow").airspeeds_ms])
+        gates = replace(gates, airspeeds_ms=[float(v) for v in
+                                             group(cfg.flow, FlowConfig, "flow").envelope_airspeeds_ms])
     return SelectionSettings("gates", Gates.from_config(gates), str(train.selection.on_no_pass))
 
 

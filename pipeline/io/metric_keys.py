@@ -83,6 +83,25 @@ def calm_air(quantity: str, plant: str, actuator_set: str | None = None) -> str:
     return f"calm_air_{quantity}_{plant}{suffix}"
 
 
+def training_model(key: str) -> str:
+    """The same quantity on the training model's loop (the ASE model's own actuators, ideal sensors) instead of
+    the implementation loop: ``training_model("gain_margin_db_30ms") -> "training_model_gain_margin_db_30ms"``
+    (issue 20: margins without a prefix are those of the deployed loop)."""
+    return f"training_model_{key}"
+
+
+def limit_cycle(quantity: str, probe: str) -> str:
+    """Key of a limit-cycle probe (issue 20): ``limit_cycle("flap_std_deg", "calm_40ms") ->
+    "limit_cycle_flap_std_deg_calm_40ms"``; probes ``calm_<U>ms``, ``calm_max``, ``chirp_tail``,
+    ``tail_H<h>m``, ``max`` (the largest of them all)."""
+    return f"limit_cycle_{_name(quantity, 'quantity')}_{_name(probe, 'probe')}"
+
+
+def gradient_tag(gradient_m: float) -> str:
+    """``0.5 -> "H0p5m"``: a 1-cos gust gradient H [m] in a key."""
+    return "H" + f"{_number(gradient_m, 'gradient_m'):g}".replace(".", "p") + "m"
+
+
 def _name(value: str, what: str) -> str:
     if not isinstance(value, str) or not value or re.search(r"[.\s]", value):
         raise ValueError(f"{what}: expected a name without '.' or spaces (a DVC metric path), found {value!r}")

@@ -58,9 +58,10 @@ def _same_file(a: Path, b: Path) -> bool:
 
 def check_flow(flow) -> tuple[list[float], float]:
     """``(airspeeds [m/s], density [kg/m^3])`` of the typed ``flow`` group (:class:`~pipeline.settings.FlowConfig`:
-    positive, distinct airspeeds containing ``flow.airspeed_ms``, a positive density, checked by the schema)."""
+    positive, distinct airspeeds containing ``flow.airspeed_ms``, a positive density, checked by the schema); the
+    airspeeds are every one with a model (:meth:`~pipeline.settings.FlowConfig.assembled_airspeeds`)."""
     flow = group(flow, FlowConfig, "flow")
-    return [float(u) for u in flow.airspeeds_ms], float(flow.air_density_kgm3)
+    return flow.assembled_airspeeds(), float(flow.air_density_kgm3)
 
 
 def lag_poles_from_config(cfg_rfa, k: np.ndarray) -> np.ndarray:

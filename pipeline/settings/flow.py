@@ -12,10 +12,14 @@ from pipeline.settings.fields import positive, value
 @dataclass
 class FlowConfig:
     """The one airspeed source: ``airspeed_ms`` is the design airspeed of every stage (training model, baselines'
-    design model, virtual tunnel); ``airspeeds_ms`` the models assembled (verification, checks)."""
+    design model, virtual tunnel); ``airspeeds_ms`` the verification airspeeds (scenarios, comparisons);
+    ``envelope_airspeeds_ms`` the airspeed grid of the deployment checks (the implementation loop's stability and
+    margins, the limit-cycle probes, the training gates), which must span the verification airspeeds. The
+    ``assemble`` stage writes a model for every airspeed of both lists (:meth:`assembled_airspeeds`)."""
 
     airspeed_ms: float = positive("design airspeed U_inf [m/s]")
-    airspeeds_ms: List[float] = positive("airspeeds of the assembled models [m/s]", nonempty=True)
+    airspeeds_ms: List[float] = positive("airspeeds of the verification models [m/s]", nonempty=True)
+    envelope_airspeeds_ms: List[float] = positive("airspeed grid of the deployment checks [m/s]", nonempty=True)
     air_density_kgm3: float = positive("[kg/m^3]")
     speed_of_sound_ms: float = positive("[m/s]")
     mach: float = value(ge=0, lt=1, doc="Mach number of the DLM tables")
@@ -28,6 +32,16 @@ class FlowConfig:
                               str(speeds))
         if len(set(speeds)) != len(speeds):
             raise ConfigError(f"{path}.airspeeds_ms", "airspeeds_ms", "distinct airspeeds", str(speeds))
+        grid = [float(u) for u in self.envelope_airspeeds_ms]
+        if len(set(grid)) != len(grid) or min(grid) > min(speeds) or max(grid) < max(speeds) \
+                or float(self.airspeed_ms) not in grid:
+            raise ConfigError(f"{path}.envelope_airspeeds_ms", "envelope_airspeeds_ms",
+                              f"distinct airspeeds from {min(speeds):g} to {max(speeds):g} m/s (the span of "
+                              f"{path}.airspeeds_ms) including the design airspeed {self.airspeed_ms:g}", str(grid))
+
+    def assembled_airspeeds(self) -> list[float]:
+        """Every airspeed [m/s] with a model: the verification airspeeds and the envelope grid, ascending."""
+        return sorted({float(u) for u in self.airspeeds_ms} | {float(u) for u in self.envelope_airspeeds_ms})
 
 
 @dataclass

@@ -214,7 +214,7 @@ class SeedsConfig:
 class GatesConfig:
     """Deployment gates (pipeline/control/gates.py); every limit may be null (not gated)."""
 
-    airspeeds_ms: Optional[List[float]] = positive("[m/s]; null: flow.airspeeds_ms")
+    airspeeds_ms: Optional[List[float]] = positive("[m/s]; null: flow.envelope_airspeeds_ms")
     gain_margin_db_min: Optional[float] = value(default=None, doc="[dB] at every airspeed")
     phase_margin_deg_min: Optional[float] = value(default=None, doc="[deg] at every airspeed")
     amplification_db_max: Optional[float] = value(default=None, doc="[dB] gated chirp amplification")
@@ -224,6 +224,10 @@ class GatesConfig:
     rate_limit_increase_pct_min: Optional[float] = value(default=None, doc="[%] P3")
     switch_overshoot_pct_max: Optional[float] = value(default=None, doc="[%] P4, off -> policy -> off")
     attenuation_db_min: Optional[float] = value(default=None, doc="[dB] P5, max chirp attenuation, nominal airspeed")
+    limit_cycle_flap_std_deg_max: Optional[float] = value(
+        default=None, doc="[deg] flap std in every limit-cycle probe (calm air over the envelope, gust tails)")
+    limit_cycle_hf_flap_rms_deg_max: Optional[float] = value(
+        default=None, doc="[deg] flap RMS above verify.limit_cycles.high_pass_factor x the reference frequency")
 
 
 @dataclass

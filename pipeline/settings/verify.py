@@ -75,6 +75,24 @@ class VerifyStabilityConfig:
 
 
 @dataclass
+class LimitCycleConfig:
+    """The limit-cycle probes (issue 20): calm air with the sensor noise at every airspeed of
+    ``flow.envelope_airspeeds_ms`` for ``calm_air_s`` (statistics after ``settle_s``), and the tails after the
+    chirp and after each 1-cos gust (from ``tail_settle_s`` after the gust has passed). High-frequency content is
+    that above ``high_pass_factor`` times the reference frequency."""
+
+    calm_air_s: float = positive("[s]; at least 20 s to see a slow limit cycle build up")
+    settle_s: float = value(ge=0, doc="[s]")
+    tail_settle_s: float = value(ge=0, doc="[s]")
+    high_pass_factor: float = positive("times the reference frequency")
+
+    def check(self, path: str) -> None:
+        if not self.settle_s < self.calm_air_s:
+            raise ConfigError(f"{path}.settle_s", "settle_s", f"less than calm_air_s = {self.calm_air_s:g}",
+                              repr(self.settle_s))
+
+
+@dataclass
 class VerifyConfig:
     nominal_set: str = value()
     actuator_sets: List[str] = value(nonempty=True)
@@ -88,6 +106,7 @@ class VerifyConfig:
     sequential: SequentialConfig = field(default_factory=SequentialConfig)
     rate_limit: RateLimitConfig = field(default_factory=RateLimitConfig)
     stability: VerifyStabilityConfig = field(default_factory=VerifyStabilityConfig)
+    limit_cycles: LimitCycleConfig = field(default_factory=LimitCycleConfig)
 
     def check(self, path: str) -> None:
         if self.nominal_set not in self.actuator_sets:

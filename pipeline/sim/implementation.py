@@ -9,6 +9,7 @@ the comparison and the training checkpoints all build their plants from it.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
@@ -20,7 +21,12 @@ from pipeline.sim.sensors import SensorBank
 from pipeline.io.ase_model import ASEModel, FLAP_NAMES
 from pipeline.io.errors import InputError
 from pipeline.sim.engine import measured_accelerometers, simulate
+from pipeline.sim.implementation_loop import LinearChain, implementation_loop_model
 from pipeline.settings import ActuatorsConfig, VerifyConfig, group
+
+
+_LOOP_MODELS: dict = {}
+"""(id(model), chain key) -> (weak reference to the model, its implementation-loop model)."""
 
 
 @dataclass
@@ -42,6 +48,30 @@ class ImplementationPlant:
 
     def __post_init__(self):
         self._rng = np.random.default_rng(self.seed)
+
+    def linear_chain(self, dt: float) -> LinearChain | None:
+        """The linear parts of this plant's chains at sample time ``dt`` [s] (dead time, lag, scaling, sensor
+        delay); None for the linear plant (the model's own actuators, ideal sensors)."""
+        return LinearChain.of(self.actuators, self.sensor_delay_s, dt) if self.nonlinear else None
+
+    def loop_model(self, model: ASEModel):
+        """The linear implementation loop around ``model``: the model with every linear part of this plant's
+        chains (:func:`~pipeline.sim.implementation_loop.implementation_loop_model`); the model itself for the
+        linear plant, whose loop is the model's. What every linear analysis of a deployed controller reads.
+
+        Kept per model and chain for the model's lifetime, shared by every plant with the same chain (checkpoint
+        gates analyse the same models many times with fresh plants, and the analysis caches frequency responses
+        per model object)."""
+        chain = self.linear_chain(model.dt)
+        if chain is None:
+            return model
+        key = (id(model), chain.key())
+        entry = _LOOP_MODELS.get(key)
+        if entry is None or entry[0]() is not model:
+            entry = (weakref.ref(model), implementation_loop_model(model, chain))
+            _LOOP_MODELS[key] = entry
+            weakref.finalize(model, _LOOP_MODELS.pop, key, None)
+        return entry[1]
 
     def linear(self) -> "ImplementationPlant":
         """The same plant with every nonlinear block off (the training plant)."""

@@ -16,7 +16,7 @@ from scipy import signal as sps
 
 
 def steady_peak_to_peak(x: np.ndarray, sample_rate_hz: float, frequency_hz: float, transient_s: float = 2.0,
-                        lowpass_factor: float = 4.0, min_cycles: int = 3) -> float:
+                        lowpass_factor: float = 0.0, min_cycles: int = 3) -> float:
     """Median per-cycle peak-to-peak value of a harmonic record after its transient.
 
     Parameters
@@ -26,8 +26,8 @@ def steady_peak_to_peak(x: np.ndarray, sample_rate_hz: float, frequency_hz: floa
     frequency_hz : excitation frequency [Hz]; cycles are ``1 / frequency_hz`` long.
     transient_s : length of the start-up part that is discarded [s].
     lowpass_factor : zero-phase 4th-order Butterworth low-pass at ``lowpass_factor * frequency_hz`` before the
-        peaks are taken (keeps the fundamental and its first harmonics; 0 disables). Skipped when the cut-off is
-        at or above 0.9 of the Nyquist frequency.
+        peaks are taken (keeps the fundamental and its first harmonics; 0, the default, disables it). Skipped
+        when the cut-off is at or above 0.9 of the Nyquist frequency.
     min_cycles : fewer whole cycles than this in the steady part raise ``ValueError``.
     """
     x = np.asarray(x, dtype=float)
@@ -46,6 +46,19 @@ def steady_peak_to_peak(x: np.ndarray, sample_rate_hz: float, frequency_hz: floa
     edges = np.round(np.arange(n_cycles + 1) * samples_per_cycle).astype(int)
     p2p = [np.ptp(steady[a:b]) for a, b in zip(edges[:-1], edges[1:])]
     return float(np.median(p2p))
+
+
+def filter_residual_rms(x: np.ndarray, sample_rate_hz: float, frequency_hz: float, transient_s: float = 2.0,
+                        lowpass_factor: float = 4.0) -> float:
+    """RMS of what the low-pass of :func:`steady_peak_to_peak` (``lowpass_factor``) removes from the steady part
+    of ``x`` (same unit as ``x``): the number that must stand beside a filtered peak-to-peak."""
+    x = np.asarray(x, dtype=float)
+    cutoff = lowpass_factor * frequency_hz
+    if lowpass_factor <= 0 or cutoff >= 0.9 * sample_rate_hz / 2:
+        return 0.0
+    sos = sps.butter(4, cutoff, fs=sample_rate_hz, output="sos")
+    start = int(round(transient_s * sample_rate_hz))
+    return float(np.sqrt(np.mean((x - sps.sosfiltfilt(sos, x))[start:] ** 2)))
 
 
 @dataclass(frozen=True)

@@ -33,14 +33,52 @@ from pipeline.sim.peak_to_peak import reduction_pct, steady_peak_to_peak
 
 __all__ = [
     "AttenuationSpectrum", "OPEN_LOOP_RANGE_DB", "attenuation_db", "chirp_attenuation_spectrum",
-    "harmonic_peak_to_peak", "peak_to_peak", "reduction_pct", "rms", "rms_rate", "spectrum_extremes",
-    "steady_peak_to_peak",
+    "harmonic_peak_to_peak", "oscillation_statistics", "peak_to_peak", "reduction_pct", "rms", "rms_rate",
+    "spectrum_extremes", "steady_peak_to_peak",
 ]
 
 
+@dataclass(frozen=True)
+class OscillationStatistics:
+    """What a limit-cycle probe reads of a record that should be quiet (calm air, the tail after a gust).
+
+    Arrays of the record's leading shape: ``std`` the standard deviation, ``high_frequency_rms`` the RMS of the
+    content above ``high_pass_hz`` (an exact spectral split of the record, DC removed), both in the record's
+    unit, and ``dominant_frequency_hz`` the frequency of the largest spectral line above ``min_frequency_hz``
+    (what the loop oscillates at; NaN for a record that is identically constant).
+    """
+
+    std: np.ndarray
+    high_frequency_rms: np.ndarray
+    dominant_frequency_hz: np.ndarray
+
+
+def oscillation_statistics(y: np.ndarray, dt: float, high_pass_hz: float,
+                           min_frequency_hz: float = 0.5) -> OscillationStatistics:
+    """:class:`OscillationStatistics` of records ``y`` (..., n_t) sampled at ``dt`` [s]. Parseval on the real FFT
+    of the mean-free record: the band above ``high_pass_hz`` [Hz] carries that share of the variance (no
+    filter transient, nothing removed that is not reported)."""
+    y = np.asarray(y, dtype=float)
+    x = y - y.mean(axis=-1, keepdims=True)
+    n = x.shape[-1]
+    spectrum = np.fft.rfft(x, axis=-1)
+    f = np.fft.rfftfreq(n, dt)
+    power = np.abs(spectrum) ** 2
+    power[..., 1:] *= 2.0                                    # one-sided: every bin but DC (and Nyquist) twice
+    if n % 2 == 0:
+        power[..., -1] /= 2.0
+    power /= n * n
+    high = np.sqrt(power[..., f > high_pass_hz].sum(axis=-1))
+    searched = f >= min_frequency_hz
+    peak = np.argmax(power[..., searched], axis=-1)
+    dominant = np.where(power[..., searched].max(axis=-1) > 0, f[searched][peak], np.nan)
+    return OscillationStatistics(std=x.std(axis=-1), high_frequency_rms=high, dominant_frequency_hz=dominant)
+
+
 def harmonic_peak_to_peak(y: np.ndarray, dt: float, frequency_hz: float, transient_s: float = 2.0,
-                          lowpass_factor: float = 4.0) -> np.ndarray:
-    """Steady per-cycle median peak-to-peak of harmonic responses ``y`` (..., n_t); returns shape (...)."""
+                          lowpass_factor: float = 0.0) -> np.ndarray:
+    """Steady per-cycle median peak-to-peak of harmonic responses ``y`` (..., n_t); returns shape (...).
+    Unfiltered unless ``lowpass_factor`` > 0 (:func:`pipeline.sim.peak_to_peak.steady_peak_to_peak`)."""
     y = np.asarray(y, dtype=float)
     flat = y.reshape(-1, y.shape[-1])
     values = [steady_peak_to_peak(row, 1.0 / dt, frequency_hz, transient_s=transient_s,

@@ -325,3 +325,107 @@ def stability_margins(freqs_hz: np.ndarray, L: np.ndarray) -> Margins:
             result["phase_margin_deg"] = float(pm)
             result["phase_margin_freq_hz"] = float(freqs_hz[i] + t * (freqs_hz[i + 1] - freqs_hz[i]))
     return Margins(**result)
+
+
+# ---- disk margins and the whole-loop analysis -------------------------------------------------------------------
+
+def input_sensitivity(plant_yu: np.ndarray, controller_resp: np.ndarray) -> np.ndarray:
+    """Sensitivity at the plant input ``S = (I - K P)^-1`` (the loop ``u = K y``, ``y = P u``, positive feedback
+    as in :func:`input_loop_transfer`; ``I + L`` with ``L = -K P`` in the negative-feedback convention); shape
+    (n_freq, n_cmd, n_cmd). ``plant_yu`` (n_freq, n_obs, n_cmd), ``controller_resp`` (n_freq, n_cmd, n_obs)."""
+    G = controller_resp @ plant_yu
+    eye = np.eye(G.shape[1])
+    return np.linalg.inv(eye[None] - G)
+
+
+@dataclass(frozen=True)
+class DiskMargin:
+    """Symmetric (skew 0) disk margin of a loop at the plant input.
+
+    ``alpha``: the largest disk size for which every simultaneous complex gain/phase variation
+    ``(1 + delta/2) / (1 - delta/2)``, ``|delta| < alpha``, of the command channels keeps the loop stable; for one
+    channel ``alpha = 1 / max_f |S - 1/2|`` exactly (Seiler, Packard and Gahinet 2020), for several channels
+    ``1 / max_f sigma_max(S - I/2)`` -- a full complex block, which is a lower bound of the margin against
+    independent per-channel variations (so conservative, never optimistic). ``gain_margin_db`` = 20 log10
+    ((1 + alpha/2) / (1 - alpha/2)) (inf for alpha >= 2) and ``phase_margin_deg`` = 2 atan(alpha/2): the gain and
+    phase variations the disk guarantees, each alone. ``frequency_hz``: where the disk is smallest.
+    ``sensitivity_peak_db``: 20 log10 max_f sigma_max(S), the peak of the input sensitivity.
+    """
+
+    alpha: float
+    gain_margin_db: float
+    phase_margin_deg: float
+    frequency_hz: float
+    sensitivity_peak_db: float
+
+
+def disk_margin(freqs_hz: np.ndarray, sensitivity: np.ndarray) -> DiskMargin:
+    """:class:`DiskMargin` from the input sensitivity (n_freq, n_cmd, n_cmd) on a fine frequency grid; meaningful
+    only for a stable nominal loop (the caller checks that)."""
+    n = sensitivity.shape[1]
+    shifted = sensitivity - 0.5 * np.eye(n)[None]
+    peak = np.linalg.svd(shifted, compute_uv=False)[:, 0]
+    i = int(np.argmax(peak))
+    alpha = float(1.0 / peak[i])
+    half = 0.5 * alpha
+    gm = float("inf") if half >= 1.0 else float(20 * np.log10((1 + half) / (1 - half)))
+    s_peak = float(20 * np.log10(np.linalg.svd(sensitivity, compute_uv=False)[:, 0].max()))
+    return DiskMargin(alpha=alpha, gain_margin_db=gm, phase_margin_deg=float(np.degrees(2 * np.arctan(half))),
+                      frequency_hz=float(np.asarray(freqs_hz)[i]), sensitivity_peak_db=s_peak)
+
+
+@dataclass(frozen=True)
+class LoopAnalysis:
+    """Everything the deployment checks read of one closed loop (one controller, one plant, one airspeed).
+
+    ``spectral_radius`` and ``stable`` from the closed-loop poles; ``largest_pole_frequency_hz`` the oscillation
+    frequency ``arg(z) / (2 pi dt)`` of the least stable pole (what a limit cycle grown from it oscillates at); ``min_damping`` / ``min_damping_frequency_hz``
+    in ``damping_band_hz``. Margins exist only for a stable loop (None otherwise: a margin around an unstable loop
+    is not a margin): loop-at-a-time gain and phase margins at each command channel (the worst over the
+    channels), the symmetric disk margin of all channels together and the input sensitivity peak.
+    """
+
+    spectral_radius: float
+    stable: bool
+    largest_pole_frequency_hz: float
+    min_damping: float
+    min_damping_frequency_hz: float
+    margins_by_channel: dict | None
+    gain_margin_db: float | None
+    gain_margin_frequency_hz: float | None
+    phase_margin_deg: float | None
+    phase_margin_frequency_hz: float | None
+    disk: DiskMargin | None
+    loop_transfer: np.ndarray | None     # (n_freq, n_cmd) broken-loop response per channel; None if unstable
+
+
+def analyse_loop(model, observation_names, command_names, controller: StateSpace | np.ndarray,
+                 freqs_hz: np.ndarray, damping_band_hz: tuple[float, float] = (1.0, 60.0)) -> LoopAnalysis:
+    """:class:`LoopAnalysis` of ``controller`` (its matrices or a static gain) on ``model`` -- an ASE model or the
+    implementation loop of :func:`pipeline.sim.implementation_loop.implementation_loop_model`."""
+    Ac, Bc, Cc, Dc = static_gain_state_space(controller) if isinstance(controller, np.ndarray) else controller
+    ss = (Ac, Bc, Cc, Dc)
+    poles = pole_summary(closed_loop_matrix(model, observation_names, command_names, ss), model.dt)
+    rho = poles.spectral_radius
+    stable = bool(rho < 1.0)
+    # the oscillation frequency of the least stable pole, arg(z) / (2 pi dt): what a limit cycle that grows from
+    # it oscillates at (|s| / 2 pi would include its growth rate)
+    largest = float(abs(np.angle(poles.poles[int(np.argmax(np.abs(poles.poles)))])) / (2 * np.pi * model.dt))
+    zeta, f_zeta = poles.min_damping(damping_band_hz)
+    if not stable:
+        return LoopAnalysis(rho, False, largest, zeta, f_zeta, None, None, None, None, None, None, None)
+    plant = plant_responses(model, observation_names, command_names, (), freqs_hz)
+    K = controller_response(ss, plant.freqs_hz, model.dt)
+    by_channel, loops = {}, []
+    for j, name in enumerate(command_names):
+        L = input_loop_transfer(plant.yu, K, j)
+        loops.append(L)
+        by_channel[name] = stability_margins(plant.freqs_hz, L)
+    gm_channel = min(by_channel, key=lambda c: abs(by_channel[c].gain_margin_db))
+    pm_channel = min(by_channel, key=lambda c: by_channel[c].phase_margin_deg)
+    finite = lambda v: None if not np.isfinite(v) else float(v)  # noqa: E731
+    gm, pm = by_channel[gm_channel], by_channel[pm_channel]
+    disk = disk_margin(plant.freqs_hz, input_sensitivity(plant.yu, K))
+    return LoopAnalysis(rho, True, largest, zeta, f_zeta, {c: m.as_dict() for c, m in by_channel.items()},
+                        float(gm.gain_margin_db), finite(gm.gain_margin_freq_hz), float(pm.phase_margin_deg),
+                        finite(pm.phase_margin_freq_hz), disk, np.stack(loops, axis=1))

@@ -146,8 +146,10 @@ def rate_limit_injection(ds, path: Path) -> None:
 
 
 def stability(ds, path: Path) -> None:
-    """Scenario 8: closed-loop poles (z-plane) per airspeed and the broken-loop Nyquist curve."""
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 5))
+    """Scenario 8: closed-loop poles (z-plane) of the implementation loop per airspeed of the envelope grid, the
+    broken-loop Nyquist curve and its Bode magnitude and phase, with the unit circle / 0 dB / -180 deg lines where
+    the margins are read."""
+    fig, (ax, bx, cx) = plt.subplots(1, 3, figsize=(16, 5))
     theta = np.linspace(0, 2 * np.pi, 400)
     ax.plot(np.cos(theta), np.sin(theta), "k", lw=0.6)
     for u in ds.airspeed.values:
@@ -160,5 +162,32 @@ def stability(ds, path: Path) -> None:
         bx.plot([-1], [0], "r+", ms=12), bx.plot(np.cos(theta), np.sin(theta), "k:", lw=0.5)
         bx.set_xlabel("Re L"), bx.set_ylabel("Im L"), bx.set_title("Nyquist, loop broken at the flap command")
         bx.legend(), bx.set_xlim(-3, 3), bx.set_ylim(-3, 3)
+        f = ds.frequency.values
+        dx = cx.twinx()
+        for u in ds.airspeed.values:
+            L = ds.loop_gain_real.sel(airspeed=u).values + 1j * ds.loop_gain_imag.sel(airspeed=u).values
+            line, = cx.semilogx(f, 20 * np.log10(np.maximum(np.abs(L), 1e-12)), lw=0.8, label=f"{u:g} m/s")
+            dx.semilogx(f, np.degrees(np.unwrap(np.angle(L))), ":", lw=0.7, color=line.get_color())
+        cx.axhline(0.0, color="k", lw=0.6), dx.axhline(-180.0, color="r", lw=0.5, ls="--")
+        cx.set_xlim(1.0, f[-1]), cx.set_ylim(-40, 20)
+        cx.set_xlabel("frequency [Hz]"), cx.set_ylabel("|L| [dB] (solid)"), dx.set_ylabel("arg L [deg] (dotted)")
+        cx.set_title("Bode of L: margins at 0 dB and -180 deg"), cx.legend(fontsize=7)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def limit_cycles(ds, path: Path) -> None:
+    """Limit-cycle probes: the nominal policy's flap in calm air (sensor noise) at every envelope airspeed, and
+    the flap standard deviation of every policy over airspeed."""
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.5))
+    for u in ds.airspeed.values:
+        ax.plot(ds.time, np.degrees(ds.nominal_flap_deflection.sel(airspeed=u)), lw=0.5, label=f"{u:g} m/s")
+    ax.set_xlabel("time [s]"), ax.set_ylabel("flap deflection [deg]"), ax.legend(fontsize=7)
+    ax.set_title("calm air with sensor noise, nominal policy")
+    for name in ds.actuator_set.values:
+        bx.plot(ds.airspeed, np.degrees(ds.flap_std.sel(actuator_set=name)), "o-", label=str(name))
+    bx.axhline(0.3, color="r", lw=0.6, ls="--", label="0.3 deg")
+    bx.set_xlabel("airspeed [m/s]"), bx.set_ylabel("flap std [deg]"), bx.set_yscale("log")
+    bx.set_title("calm-air flap standard deviation"), bx.legend(fontsize=7)
     fig.tight_layout()
     _save(fig, path)

@@ -20,7 +20,8 @@ from pipeline.model.responses import reference_frequency, with_frequency
 from pipeline.sim import stability
 from pipeline.sim.engine import OFF, SimulationResult, rate_limit_event
 from pipeline.sim.gusts import harmonic, linear_chirp, one_minus_cos
-from pipeline.sim.response import (attenuation_db, chirp_attenuation_spectrum, harmonic_peak_to_peak, peak_to_peak, reduction_pct, rms, rms_rate)
+from pipeline.sim.response import (attenuation_db, chirp_attenuation_spectrum, harmonic_peak_to_peak,
+                                   oscillation_statistics, peak_to_peak, reduction_pct, rms, rms_rate)
 from pipeline.sim.implementation import ImplementationPlant
 from pipeline.sim.peak_to_peak import interval_peak_to_peak
 from pipeline.settings import FlowConfig, GustConfig, VerifyConfig, group
@@ -45,15 +46,23 @@ class Scenario:
     cfg: InitVar[object]
     nominal_set: str
     reference: float | None = None   # the reference frequency [Hz] when known (else from the nominal model)
+    envelope_models: dict[float, ASEModel] | None = None   # the deployment checks' airspeed grid (default: models)
     flow: FlowConfig = field(init=False, repr=False)
     gust: GustConfig = field(init=False, repr=False)
     verify: VerifyConfig = field(init=False, repr=False)
     _chirp_runs: SimulationResult | None = field(default=None, init=False, repr=False)
+    _one_minus_cos: tuple | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self, cfg) -> None:
         self.flow = group(cfg.flow, FlowConfig, "flow")
         self.gust = group(cfg.gust, GustConfig, "gust")
         self.verify = group(cfg.verify, VerifyConfig, "verify")
+
+    @property
+    def envelope(self) -> dict[float, ASEModel]:
+        """Models of the envelope grid (``flow.envelope_airspeeds_ms``) by airspeed [m/s]; the verification
+        models where no grid was given."""
+        return dict(self.envelope_models) if self.envelope_models else dict(self.models)
 
     @property
     def nominal_model(self) -> ASEModel:
@@ -183,17 +192,43 @@ def chirp_time_histories(s: Scenario):
 
 
 # ---- 2. discrete 1-cos gusts (Fig. 9) -----------------------------------------------------------------------
+def _one_minus_cos_batch(s: Scenario):
+    """The 1-cos gusts of ``gust.one_minus_cos`` on the nominal model, open and closed loop in one batch
+    (simulated once per scenario set): ``(gradients, gusts (n_H, n_t), result)``, runs ordered H0 open, H0
+    closed, H1 open, ..."""
+    if s._one_minus_cos is None:
+        c = s.gust.one_minus_cos
+        v = s.verify.one_minus_cos
+        model = s.nominal_model
+        gradients = [float(h) for h in c.gradients_m]
+        n_t = s.steps(v.duration_s)
+        gusts = np.stack([one_minus_cos(n_t, model.dt, model.airspeed, h, np.radians(c.amplitude_deg), v.start_s)
+                          for h in gradients])
+        batch = np.repeat(gusts, 2, axis=0)
+        sched = np.tile(_open_closed(n_t), (len(gradients), 1))
+        r = s.plant.simulate(model, s.nominal_policy, batch, outputs=(WRBM,) + FLAP_OUTPUTS, schedule=sched)
+        s._one_minus_cos = (gradients, gusts, r)
+    return s._one_minus_cos
+
+
+def one_minus_cos_tails(s: Scenario) -> dict[float, np.ndarray]:
+    """Per gust gradient H [m]: the closed loop's flap deflections (4, n_tail) [rad] from
+    ``verify.limit_cycles.tail_settle_s`` after the gust has passed to the end of the record."""
+    gradients, gusts, r = _one_minus_cos_batch(s)
+    settle = float(s.verify.limit_cycles.tail_settle_s)
+    tails = {}
+    for i, h in enumerate(gradients):
+        passed = r.time[np.flatnonzero(gusts[i] != 0.0)[-1]] if np.any(gusts[i] != 0.0) else 0.0
+        after = r.time >= passed + settle
+        if after.sum() > 10:
+            tails[h] = np.stack([r.output(f)[2 * i + 1, after] for f in FLAP_OUTPUTS])
+    return tails
+
+
 def one_minus_cos_gusts(s: Scenario):
-    c = s.gust.one_minus_cos
-    v = s.verify.one_minus_cos
+    gradients, gusts, r = _one_minus_cos_batch(s)
     model = s.nominal_model
-    gradients = [float(h) for h in c.gradients_m]
-    n_t = s.steps(v.duration_s)
-    gusts = np.stack([one_minus_cos(n_t, model.dt, model.airspeed, h, np.radians(c.amplitude_deg), v.start_s)
-                      for h in gradients])
-    batch = np.repeat(gusts, 2, axis=0)                        # (H0 open, H0 closed, H1 open, ...)
-    sched = np.tile(_open_closed(n_t), (len(gradients), 1))
-    r = s.plant.simulate(model, s.nominal_policy, batch, outputs=(WRBM, "flap4"), schedule=sched)
+    n_t = gusts.shape[1]
     wrbm = r.output(WRBM).reshape(len(gradients), 2, n_t)
     flap4 = r.output("flap4").reshape(len(gradients), 2, n_t)
     p2p = peak_to_peak(wrbm)
@@ -476,61 +511,107 @@ def jacobian_steps(policy: Controller, stability_cfg: VerifyStabilityConfig) -> 
                      for n in policy.observation_names])
 
 
+def _loop_metrics(analysis: stability.LoopAnalysis, u: float, prefix: str = "") -> dict:
+    """Metric keys of one :class:`~pipeline.sim.stability.LoopAnalysis` at airspeed ``u`` [m/s]; margins are
+    None where the loop is unstable (``closed_loop_stable_<U>`` says so)."""
+    k = lambda name: prefix + keys.per_airspeed(name, u)  # noqa: E731
+    disk = analysis.disk
+    return {k("closed_loop_spectral_radius"): analysis.spectral_radius,
+            k("closed_loop_stable"): analysis.stable,
+            # where the least stable pole sits says what to fix (a flap loop near Nyquist, a structural mode, ...)
+            k("closed_loop_largest_pole_frequency_hz"): analysis.largest_pole_frequency_hz,
+            k("closed_loop_min_damping"): analysis.min_damping,
+            k("closed_loop_min_damping_frequency_hz"): analysis.min_damping_frequency_hz,
+            k("gain_margin_db"): analysis.gain_margin_db,
+            k("gain_margin_frequency_hz"): analysis.gain_margin_frequency_hz,
+            k("phase_margin_deg"): analysis.phase_margin_deg,
+            k("phase_margin_frequency_hz"): analysis.phase_margin_frequency_hz,
+            k("disk_margin"): None if disk is None else disk.alpha,
+            k("disk_gain_margin_db"): None if disk is None else disk.gain_margin_db,
+            k("disk_phase_margin_deg"): None if disk is None else disk.phase_margin_deg,
+            k("sensitivity_peak_db"): None if disk is None else disk.sensitivity_peak_db}
+
+
+def _worst(values) -> float | None:
+    """The smallest of some margins; None if any is None (an unstable loop has no margin)."""
+    values = list(values)
+    if not values or any(v is None for v in values):
+        return None
+    return float(min(values))
+
+
 def linearised_stability(s: Scenario):
+    """The deployed loop, linearised: every policy's Jacobian at zero observation in feedback with the
+    implementation loop (:meth:`ImplementationPlant.loop_model`: identified dead time, lag and scaling, sensor
+    delay, the model's sensor filter, the hold) at every airspeed of the envelope grid; stability, loop-at-a-time
+    and disk margins, sensitivity peak. The training model's loop (the model's own actuators, ideal sensors) of the
+    nominal policy is kept under ``training_model_*`` keys at the verification airspeeds, for comparison."""
     v = s.verify.stability
-    policy = s.nominal_policy
-    K, u0 = stability.policy_jacobian(policy, jacobian_steps(policy, v))
-    speeds = sorted(s.models)
-    freqs = np.geomspace(float(v.frequency_min_hz), 0.5 / s.nominal_model.dt, int(v.n_frequencies))
-    poles, dampings, pole_freqs, loop, metrics = [], [], [], [], {}
     band = tuple(float(b) for b in v.damping_band_hz)
+    freqs = np.geomspace(float(v.frequency_min_hz), 0.5 / s.nominal_model.dt, int(v.n_frequencies))
+    speeds = sorted(s.envelope)
+    jacobians = {name: stability.policy_jacobian(p, jacobian_steps(p, v)) for name, p in s.policies.items()}
+    policy = s.nominal_policy
+    K, u0 = jacobians[s.nominal_set]
+    poles, dampings, pole_freqs, loop, metrics = [], [], [], [], {}
     for u in speeds:
-        model = s.models[u]
-        closed = stability.pole_summary(
-            stability.closed_loop_matrix(model, policy.observation_names, policy.command_names, K), model.dt)
-        open_ = stability.pole_summary(model.Ad, model.dt)
-        poles.append(closed.poles), dampings.append(closed.damping), pole_freqs.append(closed.frequency_hz)
-        zeta_cl, f_cl = closed.min_damping(band)
-        zeta_ol, f_ol = open_.min_damping(band)
-        metrics[keys.per_airspeed("closed_loop_spectral_radius", u)] = closed.spectral_radius
-        # where the least stable pole sits says what to fix (a flap loop near Nyquist, a structural mode, ...)
-        metrics[keys.per_airspeed("closed_loop_largest_pole_frequency_hz", u)] = float(
-            closed.frequency_hz[int(np.argmax(np.abs(closed.poles)))])
-        metrics[keys.per_airspeed("closed_loop_stable", u)] = bool(closed.spectral_radius < 1.0)
-        metrics[keys.per_airspeed("closed_loop_min_damping", u)] = zeta_cl
-        metrics[keys.per_airspeed("closed_loop_min_damping_frequency_hz", u)] = f_cl
-        metrics[keys.per_airspeed("open_loop_min_damping", u)] = zeta_ol
-        if len(policy.command_names) == 1:
-            L = stability.loop_transfer(model, K, policy.observation_names, policy.command_names[0], freqs)
-            loop.append(L)
-            m = stability.stability_margins(freqs, L)
-            metrics[keys.per_airspeed("gain_margin_db", u)] = m.gain_margin_db
-            metrics[keys.per_airspeed("gain_margin_frequency_hz", u)] = m.gain_margin_freq_hz
-            metrics[keys.per_airspeed("phase_margin_deg", u)] = m.phase_margin_deg
-            metrics[keys.per_airspeed("phase_margin_frequency_hz", u)] = m.phase_margin_freq_hz
+        model = s.envelope[u]
+        loop_model = s.plant.loop_model(model)
+        for name, p in s.policies.items():
+            analysis = stability.analyse_loop(loop_model, p.observation_names, p.command_names, jacobians[name][0],
+                                              freqs, band)
+            if name != s.nominal_set:
+                metrics.update({key: value for key, value in _loop_metrics(
+                    analysis, u, keys.per_actuator_set("", name)).items()
+                    if "closed_loop_stable" in key or "disk_" in key or "spectral_radius" in key})
+                continue
+            metrics.update(_loop_metrics(analysis, u))
+            metrics[keys.per_airspeed("open_loop_min_damping", u)] = stability.pole_summary(
+                model.Ad, model.dt).min_damping(band)[0]
+            closed = stability.pole_summary(
+                stability.closed_loop_matrix(loop_model, policy.observation_names, policy.command_names, K),
+                model.dt)
+            poles.append(closed.poles), dampings.append(closed.damping), pole_freqs.append(closed.frequency_hz)
+            loop.append(analysis.loop_transfer[:, 0] if analysis.loop_transfer is not None
+                        else stability.input_loop_transfer(
+                            stability.plant_responses(loop_model, policy.observation_names, policy.command_names,
+                                                      (), freqs).yu,
+                            np.broadcast_to(K, (len(freqs),) + K.shape), 0))
+    for u in sorted(s.models):
+        trained = stability.analyse_loop(s.models[u], policy.observation_names, policy.command_names, K, freqs,
+                                         band)
+        for key in ("closed_loop_spectral_radius", "closed_loop_stable", "gain_margin_db", "phase_margin_deg",
+                    "disk_gain_margin_db", "disk_phase_margin_deg"):
+            metrics[keys.training_model(keys.per_airspeed(key, u))] = _loop_metrics(trained, u)[
+                keys.per_airspeed(key, u)]
     nominal = float(s.flow.airspeed_ms)
-    if keys.per_airspeed("gain_margin_db", nominal) in metrics:
-        metrics["gain_margin_db"] = metrics[keys.per_airspeed("gain_margin_db", nominal)]
-        metrics["phase_margin_deg"] = metrics[keys.per_airspeed("phase_margin_deg", nominal)]
+    metrics["gain_margin_db"] = metrics[keys.per_airspeed("gain_margin_db", nominal)]
+    metrics["phase_margin_deg"] = metrics[keys.per_airspeed("phase_margin_deg", nominal)]
+    metrics["implementation_loop_stable_envelope"] = all(metrics[keys.per_airspeed("closed_loop_stable", u)]
+                                                         for u in speeds)
+    for name in ("gain_margin_db", "phase_margin_deg", "disk_gain_margin_db", "disk_phase_margin_deg"):
+        metrics[f"{name}_min_envelope"] = _worst(metrics[keys.per_airspeed(name, u)] for u in speeds)
     order = [np.argsort(-np.abs(p)) for p in poles]
     data = {
-        "jacobian": _var(("command", "observation"), K, "rad per observation unit", "policy Jacobian at y = 0"),
+        "jacobian": _var(("command", "observation"), K, "1",
+                         "policy Jacobian at y = 0 [rad per observation unit: m/s^2 or rad]"),
         "command_at_origin": _var(("command",), u0, "rad", "policy output at zero observation"),
         "pole_real": _var(("airspeed", "pole"), np.stack([p[o].real for p, o in zip(poles, order)]), "1",
-                          "closed-loop discrete pole, real part"),
+                          "closed-loop discrete pole of the implementation loop, real part"),
         "pole_imag": _var(("airspeed", "pole"), np.stack([p[o].imag for p, o in zip(poles, order)]), "1",
-                          "closed-loop discrete pole, imaginary part"),
+                          "closed-loop discrete pole of the implementation loop, imaginary part"),
         "pole_damping": _var(("airspeed", "pole"), np.stack([d[o] for d, o in zip(dampings, order)]), "1",
                              "damping ratio of the equivalent continuous pole"),
         "pole_frequency": _var(("airspeed", "pole"), np.stack([f[o] for f, o in zip(pole_freqs, order)]), "Hz",
                                "frequency of the equivalent continuous pole")}
     coords = {"airspeed": ("airspeed", speeds, {"units": "m/s"}),
               "command": ("command", list(policy.command_names), {"units": "1"}),
-              "observation": ("observation", list(policy.observation_names), {"units": "1"})}
-    if loop:
-        data["loop_gain_real"] = _var(("airspeed", "frequency"), np.stack(loop).real, "1", "Re L, L = -K G")
-        data["loop_gain_imag"] = _var(("airspeed", "frequency"), np.stack(loop).imag, "1", "Im L, L = -K G")
-        coords["frequency"] = ("frequency", freqs, {"units": "Hz"})
+              "observation": ("observation", list(policy.observation_names), {"units": "1"}),
+              "frequency": ("frequency", freqs, {"units": "Hz"})}
+    data["loop_gain_real"] = _var(("airspeed", "frequency"), np.stack(loop).real, "1",
+                                  "Re L, L = -K G, implementation loop broken at the first command")
+    data["loop_gain_imag"] = _var(("airspeed", "frequency"), np.stack(loop).imag, "1",
+                                  "Im L, L = -K G, implementation loop broken at the first command")
     calm_data, calm_metrics = _calm_air(s, float(v.calm_air_s))
     data.update(calm_data)
     metrics.update(calm_metrics)
@@ -538,6 +619,88 @@ def linearised_stability(s: Scenario):
     coords["actuator_set"] = ("actuator_set", list(s.policies), {"units": "1"})
     coords["flap"] = ("flap", list(FLAP_NAMES), {"units": "1"})
     return xr.Dataset(data, coords=coords), metrics
+
+
+# ---- 9. limit-cycle probes (issue 20) -------------------------------------------------------------------------
+def limit_cycles(s: Scenario):
+    """Self-sustained oscillations of the deployed loop: every policy in calm air with the sensor noise on the
+    nonlinear plant at every airspeed of the envelope grid (``verify.limit_cycles.calm_air_s``), and the nominal
+    policy's flap after the chirp and after each 1-cos gust. Per record: flap standard deviation, RMS above
+    ``high_pass_factor`` times the reference frequency and the dominant frequency, of the active flap that moves
+    most; metrics ``limit_cycle_*`` (nominal policy; other sets with ``set_<name>_`` in front)."""
+    c = s.verify.limit_cycles
+    dt = s.nominal_model.dt
+    high_pass = float(c.high_pass_factor) * s.reference_hz
+    sets = list(s.policies)
+    speeds = sorted(s.envelope)
+    n_t = s.steps(float(c.calm_air_s))
+    keep = np.arange(n_t) * dt >= float(c.settle_s)
+    calm = np.zeros((len(sets), n_t))
+    one_policy_per_run = np.repeat(np.arange(len(sets))[:, None], n_t, axis=1)
+    std = np.empty((len(sets), len(speeds)))
+    high = np.empty_like(std)
+    dominant = np.empty_like(std)
+    wrbm_std = np.empty_like(std)
+    histories = np.empty((len(speeds), keep.sum()))
+    for j, u in enumerate(speeds):
+        r = s.plant.simulate(s.envelope[u], [s.policies[n] for n in sets], calm, outputs=(WRBM,) + FLAP_OUTPUTS,
+                             schedule=one_policy_per_run)
+        flaps = np.stack([r.output(f)[:, keep] for f in FLAP_OUTPUTS], axis=1)          # (set, flap, time)
+        stats = oscillation_statistics(flaps, dt, high_pass)
+        worst = np.argmax(stats.std, axis=1)
+        rows = np.arange(len(sets))
+        std[:, j], high[:, j] = stats.std[rows, worst], stats.high_frequency_rms[rows, worst]
+        dominant[:, j] = stats.dominant_frequency_hz[rows, worst]
+        wrbm_std[:, j] = r.output(WRBM)[:, keep].std(axis=-1)
+        histories[j] = flaps[sets.index(s.nominal_set), worst[sets.index(s.nominal_set)]]
+    metrics = {}
+    for i, name in enumerate(sets):
+        prefix = "" if name == s.nominal_set else keys.per_actuator_set("", name)
+        if name == s.nominal_set:
+            for j, u in enumerate(speeds):
+                metrics[keys.limit_cycle("flap_std_deg", keys.per_airspeed("calm", u))] = float(np.degrees(std[i, j]))
+                metrics[keys.limit_cycle("hf_flap_rms_deg", keys.per_airspeed("calm", u))] = float(
+                    np.degrees(high[i, j]))
+                metrics[keys.limit_cycle("frequency_hz", keys.per_airspeed("calm", u))] = float(dominant[i, j])
+        metrics[prefix + keys.limit_cycle("flap_std_deg", "calm_max")] = float(np.degrees(std[i].max()))
+        metrics[prefix + keys.limit_cycle("hf_flap_rms_deg", "calm_max")] = float(np.degrees(high[i].max()))
+
+    # tails of the nominal policy: after the chirp's sweep and after each 1-cos gust has passed
+    tails = {}
+    r = s.nominal_chirp_open_closed()
+    after = r.time >= float(s.gust.chirp.sweep_s) + float(c.tail_settle_s)
+    if after.sum() > 10:
+        tails["chirp_tail"] = np.stack([r.output(f)[1, after] for f in FLAP_OUTPUTS])
+    for h, flap_history in one_minus_cos_tails(s).items():
+        tails[keys.gradient_tag(h)] = flap_history
+    tail_std, tail_high = [], []
+    for label, record in tails.items():
+        stats = oscillation_statistics(record, dt, high_pass)
+        worst = int(np.argmax(stats.std))
+        tail_std.append(float(np.degrees(stats.std[worst]))), tail_high.append(
+            float(np.degrees(stats.high_frequency_rms[worst])))
+        metrics[keys.limit_cycle("flap_std_deg", label if label == "chirp_tail" else f"tail_{label}")] = tail_std[-1]
+        metrics[keys.limit_cycle("hf_flap_rms_deg", label if label == "chirp_tail" else f"tail_{label}")] = \
+            tail_high[-1]
+    nominal = sets.index(s.nominal_set)
+    metrics[keys.limit_cycle("flap_std_deg", "max")] = float(max([np.degrees(std[nominal].max())] + tail_std))
+    metrics[keys.limit_cycle("hf_flap_rms_deg", "max")] = float(max([np.degrees(high[nominal].max())] + tail_high))
+    ds = xr.Dataset(
+        {"flap_std": _var(("actuator_set", "airspeed"), std, "rad",
+                          "calm air: standard deviation of the most active flap's deflection after settling"),
+         "flap_high_frequency_rms": _var(("actuator_set", "airspeed"), high, "rad",
+                                         f"calm air: RMS flap deflection above {high_pass:.3g} Hz"),
+         "dominant_frequency": _var(("actuator_set", "airspeed"), dominant, "Hz",
+                                    "calm air: largest spectral line of the flap deflection"),
+         "wrbm_std": _var(("actuator_set", "airspeed"), wrbm_std, "N m", "calm air: WRBM standard deviation"),
+         "nominal_flap_deflection": _var(("airspeed", "time"), histories, "rad",
+                                         "calm air: the nominal policy's most active flap after settling")},
+        coords={"actuator_set": ("actuator_set", sets, {"units": "1"}),
+                "airspeed": ("airspeed", speeds, {"units": "m/s"}),
+                "time": ("time", np.arange(keep.sum()) * dt + float(c.settle_s), {"units": "s"})},
+        attrs={"high_pass_hz": high_pass, "calm_air_s": float(c.calm_air_s),
+               "sensor_noise_ms2": float(s.plant.sensor_noise_ms2)})
+    return ds, metrics
 
 
 def calm_air_settling(s: Scenario, duration_s: float):

@@ -29,6 +29,7 @@ from pipeline.io.errors import InputError
 from pipeline.io.stage import Stage, stage_main
 from pipeline.verification import figures, scenarios
 from pipeline.sim.implementation import ImplementationPlant, verification_plant
+from pipeline.settings import FlowConfig, group
 
 SCENARIO_FILES = {
     "chirp": "chirp_time_histories.nc",
@@ -39,11 +40,12 @@ SCENARIO_FILES = {
     "sequential": "sequential_activation.nc",
     "rate_limit": "rate_limit_injection.nc",
     "stability": "linearised_stability.nc",
+    "limit_cycles": "limit_cycles.nc",
 }
 
 
 def run_scenarios(s: scenarios.Scenario) -> tuple[dict, dict]:
-    """All eight scenarios: ``({name: dataset}, metrics)``; ``metrics["scenario_wall_s"]`` holds the wall time
+    """All nine scenarios: ``({name: dataset}, metrics)``; ``metrics["scenario_wall_s"]`` holds the wall time
     per scenario (a timing, which :func:`main` moves to the timings file)."""
     datasets, metrics, timing = {}, {}, {}
 
@@ -59,7 +61,8 @@ def run_scenarios(s: scenarios.Scenario) -> tuple[dict, dict]:
                      ("actuator_sets", scenarios.actuator_set_comparison), ("harmonic", scenarios.harmonic_sweep),
                      ("sequential", scenarios.sequential_activation),
                      ("rate_limit", scenarios.rate_limit_injection),
-                     ("stability", scenarios.linearised_stability)):
+                     ("stability", scenarios.linearised_stability),
+                     ("limit_cycles", scenarios.limit_cycles)):
         datasets[name], m = timed(name, fn)
         metrics.update(m)
     metrics["reference_frequency_hz"] = s.reference_hz
@@ -116,16 +119,19 @@ def write_outputs(datasets: dict, metrics: dict, attrs: dict, data_dir: Path, pl
     figures.sequential_activation(datasets["sequential"], plots_dir / "fig14_sequential_activation.png")
     figures.rate_limit_injection(datasets["rate_limit"], plots_dir / "fig15_rate_limit_injection.png")
     figures.stability(datasets["stability"], plots_dir / "stability_poles_nyquist.png")
+    figures.limit_cycles(datasets["limit_cycles"], plots_dir / "limit_cycles.png")
     write_json(metrics_path, finite_or_none(metrics))
 
 
 def load_inputs(cfg):
     """Models, policies and plant named by the config; every missing file raises :class:`InputError`."""
-    models, model_files = {}, []
-    for u in cfg.flow.airspeeds_ms:
+    models, model_files, envelope = {}, [], {}
+    for u in group(cfg.flow, FlowConfig, "flow").assembled_airspeeds():
         path = model_path(cfg.paths.models, float(u))
-        models[float(u)] = load_ase_model(path)
+        envelope[float(u)] = load_ase_model(path)
         model_files.append(str(path))
+    models = {float(u): envelope[float(u)] for u in cfg.flow.airspeeds_ms}
+    envelope = {float(u): envelope[float(u)] for u in cfg.flow.envelope_airspeeds_ms}
     if float(cfg.flow.airspeed_ms) not in models:
         raise InputError("flow.airspeeds_ms", "airspeeds_ms", f"to include the design airspeed {cfg.flow.airspeed_ms}",
                          str(list(cfg.flow.airspeeds_ms)))
@@ -137,7 +143,7 @@ def load_inputs(cfg):
     if str(cfg.verify.nominal_set) not in policies:
         raise InputError("verify.nominal_set", "nominal_set", f"one of {sorted(policies)}", cfg.verify.nominal_set)
     plant = verification_plant(cfg, Path(cfg.paths.actuators) / str(cfg.verify.identified_file))
-    return models, model_files, policies, policy_files, plant
+    return models, envelope, model_files, policies, policy_files, plant
 
 
 def run(cfg) -> dict:
@@ -145,9 +151,9 @@ def run(cfg) -> dict:
     plots, metrics_file = Path(cfg.paths.plots) / "verify", Path(cfg.paths.metrics) / "verify.json"
     with Stage("verify", dirs=[cfg.paths.verify, plots], files=[metrics_file],
                timings_dir=Path(cfg.paths.metrics) / "timings") as stage:
-        models, model_files, policies, policy_files, plant = load_inputs(cfg)
+        models, envelope, model_files, policies, policy_files, plant = load_inputs(cfg)
         s = scenarios.Scenario(models=models, policies=policies, plant=plant, cfg=cfg,
-                               nominal_set=str(cfg.verify.nominal_set))
+                               nominal_set=str(cfg.verify.nominal_set), envelope_models=envelope)
         # One BLAS thread: the eigen-decompositions and small products here are many times slower with two
         # threads competing for a shared 2-core machine.
         with threadpool_limits(1):
