@@ -471,6 +471,7 @@ verify:
     - 24.0
     segment_s: 16.384
     min_coherence: 0.5
+    high_frequency_factor: 2.0
   one_minus_cos:
     start_s: 0.2
     duration_s: 3.0
@@ -1024,6 +1025,26 @@ report:
       metric: timings/train_flaps234.json:train_wall_s
     - label: flaps1234
       metric: timings/train_flaps1234.json:train_wall_s
+  findings:
+    p1_min_reduction_db: 1.0
+    p2_paper_reduction_pct:
+    - 65.0
+    - 51.0
+    p2_drop_tolerance_points: 7.0
+    p2_min_reduction_pct: 65.0
+    p3_rate_reach_fraction: 0.95
+    p3_scatter_factor: 2.0
+    p4_max_overshoot_pct: 10.0
+    p5_paper_attenuation_db:
+    - 18.0
+    - 19.0
+    p5_attenuation_tolerance_db: 1.0
+    p5_paper_spillover_db: 7.0
+    p5_spillover_tolerance_db: 2.0
+    gain_margin_min_db: 6.0
+    phase_margin_min_deg: 45.0
+    limit_cycle_flap_std_max_deg: 0.3
+    limit_cycle_hf_flap_rms_max_deg: 0.1
 seed: 0
 paths:
   demonstrator_matrices: data/raw/demonstrator/matrices.mat

@@ -88,7 +88,7 @@ def test_every_scenario_file_round_trips_with_units_and_provenance(stage_outputs
 def test_figures_and_metrics_written(stage_outputs):
     _, metrics, out = stage_outputs
     pngs = sorted(p.name for p in (out / "plots").glob("*.png"))
-    assert len(pngs) == 8
+    assert len(pngs) == 9
     written = json.loads((out / "metrics.json").read_text())
     for key in ("wrbm_reduction_pct_8p6hz_1gen", "wrbm_reduction_pct_8p6hz_2gen", "chirp_max_attenuation_db_30ms",
                 "chirp_max_amplification_db_50ms", "one_minus_cos_attenuation_db", "rate_limit_wrbm_increase_pct",

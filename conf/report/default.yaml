@@ -133,3 +133,22 @@ headline:
       - {label: "flaps34", metric: "timings/train_flaps34.json:train_wall_s"}
       - {label: "flaps234", metric: "timings/train_flaps234.json:train_wall_s"}
       - {label: "flaps1234", metric: "timings/train_flaps1234.json:train_wall_s"}
+
+# The findings table (pipeline/report/findings.py): each rule's threshold beside the paper's number. A finding
+# agrees within the tolerance; otherwise it differs, better or worse than the paper.
+findings:
+  p1_min_reduction_db: 1.0             # P1: every 1-cos gust reduced by >= 1 dB, the longest H the least
+  p2_paper_reduction_pct: [65.0, 51.0] # P2: 8.6 Hz, one -> two generators: a drop of 14 points
+  p2_drop_tolerance_points: 7.0        #     a drop within 14 +- 7 points agrees
+  p2_min_reduction_pct: 65.0           #     and one generator reduced by at least this
+  p3_rate_reach_fraction: 0.95         # P3: the cut bites (the flap rate reaches 95 % of 400 deg/s) ...
+  p3_scatter_factor: 2.0               #     and WRBM rises by more than 2 per-cycle standard deviations
+  p4_max_overshoot_pct: 10.0           # P4
+  p5_paper_attenuation_db: [18.0, 19.0]  # P5: chirp attenuation at the design airspeed
+  p5_attenuation_tolerance_db: 1.0
+  p5_paper_spillover_db: 7.0           #     amplification at the highest airspeed (12-13 Hz in the paper)
+  p5_spillover_tolerance_db: 2.0
+  gain_margin_min_db: 6.0              # deployment: MIL-F-9490D
+  phase_margin_min_deg: 45.0
+  limit_cycle_flap_std_max_deg: 0.3    # deployment: no limit cycle
+  limit_cycle_hf_flap_rms_max_deg: 0.1

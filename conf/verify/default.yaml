@@ -11,6 +11,7 @@ chirp:
   band_hz: [1.0, 24.0]             # frequencies reported from the chirp (inside its 0.1-25 Hz sweep)
   segment_s: 16.384                # Welch segment of the H1 estimate (resolution 0.06 Hz)
   min_coherence: 0.5               # extremes only where open and closed loop coherence reach this
+  high_frequency_factor: 2.0       # P6: the amplification above this times the reference frequency, per set
 one_minus_cos:
   start_s: 0.2                     # gust encounter starts here
   duration_s: 3.0                  # record length per gust

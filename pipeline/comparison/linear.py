@@ -1,5 +1,10 @@
 """Linearised loop checks of any controller: stability and margins at every airspeed, one method for all.
 
+The models handed in are those of the loop being certified: the ``controllers`` stage hands in the
+implementation loop (:meth:`~pipeline.sim.implementation.ImplementationPlant.loop_model`: identified dead time,
+lag and scaling, sensor delay) at every airspeed of the envelope grid, so a baseline is judged on the loop the
+tunnel will have, as the SAC policies are in ``verify``.
+
 A linear baseline is analysed exactly through its own matrices (``state_space()``: a static gain has no
 state, the damper and LQG have theirs). A controller without matrices -- a SAC actor -- is replaced by its
 Jacobian at zero observation (:func:`pipeline.sim.stability.policy_jacobian`, the verify stage's
@@ -68,5 +73,8 @@ def linear_checks(controller, models: dict, settings, first_mode_hz: float, gust
         summary[keys.per_airspeed("gain_margin_db", u)] = worst["gain_margin_db"]
         summary[keys.per_airspeed("phase_margin_deg", u)] = worst["phase_margin_deg"]
         summary[keys.per_airspeed("first_mode_damping", u)] = e["first_mode_closed_loop"]["damping_ratio"]
+        disk = e.get("disk_margin") or {}
+        summary[keys.per_airspeed("disk_gain_margin_db", u)] = disk.get("gain_margin_db")
+        summary[keys.per_airspeed("disk_phase_margin_deg", u)] = disk.get("phase_margin_deg")
     summary["closed_loop_stable_all_airspeeds"] = all(e["stable"] for e in evaluations)
     return {"linearisation": linear.source, "airspeeds": evaluations, "summary": summary}

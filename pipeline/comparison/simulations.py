@@ -25,6 +25,7 @@ import numpy as np
 import xarray as xr
 
 from pipeline.control.baselines.comparison import comparison_config
+from pipeline.io import metric_keys as keys
 from pipeline.verification import scenarios
 from pipeline.sim.response import reduction_pct
 from pipeline.settings import ControllersConfig, group
@@ -61,18 +62,23 @@ def one_minus_cos_peaks(ds: xr.Dataset) -> dict:
 
 
 def simulated_scenarios(controllers: Mapping[str, object], models: dict, make_plant: Callable[[], object],
-                        cfg) -> tuple[dict[str, dict], dict[str, xr.Dataset]]:
+                        cfg, envelope_models: dict | None = None) -> tuple[dict[str, dict], dict[str, xr.Dataset]]:
     """Run the scenarios of the module docstring for every controller.
 
     ``controllers``: name -> Controller; ``models``: ASE models by airspeed [m/s] (the nominal one is
     ``flow.airspeed_ms``); ``make_plant()``: a fresh verification plant; ``cfg``: the composed config (its typed
     ``flow``, ``gust``, ``verify`` and ``controllers`` groups are read). Returns per controller a flat
-    metrics dict, and the datasets ``chirp`` (:func:`policy_chirp_spectra`), ``calm_air`` and
+    metrics dict, and the datasets ``chirp`` (:func:`policy_chirp_spectra`), ``calm_air``, ``limit_cycles``
+    (:func:`~pipeline.verification.scenarios.limit_cycles` over ``envelope_models``, default ``models``) and
     ``one_minus_cos`` (``wrbm`` (controller, gradient, time) closed loop, ``wrbm_open`` (gradient, time)).
+    Every controller gets the limit-cycle probes of the verify stage: calm air over the envelope, its chirp tail
+    and its 1-cos tails (``limit_cycle_flap_std_deg_max``, ``limit_cycle_hf_flap_rms_deg_max``).
     """
     names = list(controllers)
     everyone = scenarios.Scenario(models=models, policies=dict(controllers), plant=make_plant(), cfg=cfg,
-                                  nominal_set=names[0])
+                                  nominal_set=names[0], envelope_models=envelope_models)
+    limit_ds, limit = scenarios.limit_cycles(everyone)
+    high_pass_hz = float(limit_ds.attrs["high_pass_hz"])
     nominal = float(everyone.flow.airspeed_ms)
     chirp, chirp_metrics = scenarios.policy_chirp_spectra(everyone)
     calm, _ = scenarios.calm_air_settling(everyone, float(everyone.verify.stability.calm_air_s))
@@ -87,6 +93,12 @@ def simulated_scenarios(controllers: Mapping[str, object], models: dict, make_pl
                                  cfg=harmonic_cfg, nominal_set=name, reference=everyone.reference_hz)
         _, harmonic = scenarios.harmonic_sweep(one)
         cos, cos_metrics = scenarios.one_minus_cos_gusts(one)
+        prefix = "" if name == names[0] else keys.per_actuator_set("", name)
+        tails = scenarios.tail_statistics({f"tail_{keys.gradient_tag(h)}": record
+                                           for h, record in scenarios.one_minus_cos_tails(one).items()},
+                                          everyone.nominal_model.dt, high_pass_hz)
+        probes = {q: max([limit[prefix + keys.limit_cycle(q, "max")]] + [v[i] for v in tails.values()])
+                  for i, q in enumerate(("flap_std_deg", "hf_flap_rms_deg"))}
         closed_cos.append(cos.wrbm.sel(loop="closed", drop=True))
         open_cos = cos.wrbm.sel(loop="open", drop=True) if open_cos is None else open_cos
         rms_deflection = at_nominal.rms_deflection.sel(controller=name).values
@@ -96,10 +108,13 @@ def simulated_scenarios(controllers: Mapping[str, object], models: dict, make_pl
             "chirp_rms_flap_deg": float(rms_deflection.max()),
             "chirp_rms_flap_rate_degs": float(rms_rate.max()),
             **calm_air_offsets(calm, name),
+            keys.limit_cycle("flap_std_deg", "calm_max"): limit[prefix + keys.limit_cycle("flap_std_deg", "calm_max")],
+            keys.limit_cycle("flap_std_deg", "max"): probes["flap_std_deg"],
+            keys.limit_cycle("hf_flap_rms_deg", "max"): probes["hf_flap_rms_deg"],
         }
     one_minus_cos = xr.Dataset(
         {"wrbm": xr.concat(closed_cos, dim="controller").assign_attrs(
             units="N m", description="wing-root bending moment, closed loop"),
          "wrbm_open": open_cos.assign_attrs(units="N m", description="wing-root bending moment, open loop")},
         coords={"controller": ("controller", names, {"units": "1"})})
-    return metrics, {"chirp": chirp, "calm_air": calm, "one_minus_cos": one_minus_cos}
+    return metrics, {"chirp": chirp, "calm_air": calm, "one_minus_cos": one_minus_cos, "limit_cycles": limit_ds}

@@ -46,6 +46,7 @@ from pipeline.io.atomic import write_csv, write_json, write_netcdf
 from pipeline.io.stage import Stage, stage_main
 from pipeline.model.responses import first_bending_frequency, reference_frequency
 from pipeline.progress import logger, progress
+from pipeline.settings import FlowConfig, group
 from pipeline.verification.verify import finite_or_none
 
 FIGURES = {"chirp": "chirp_attenuation_{airspeed}ms.png", "reduction": "wrbm_reduction_by_scenario.png",
@@ -153,7 +154,10 @@ def _run_stage(cfg, root: Path, use_mlflow: bool, stage: Stage, data_dir: Path, 
                metrics_file: Path) -> dict:
     log = logger("controllers")
     controllers = compared_controllers(cfg, root)
-    models = {float(u): load_ase_model(model_path(root / cfg.paths.models, float(u))) for u in cfg.flow.airspeeds_ms}
+    flow = group(cfg.flow, FlowConfig, "flow")
+    loaded = {u: load_ase_model(model_path(root / cfg.paths.models, u)) for u in flow.assembled_airspeeds()}
+    models = {float(u): loaded[float(u)] for u in flow.airspeeds_ms}
+    envelope = {float(u): loaded[float(u)] for u in flow.envelope_airspeeds_ms}
     by_name = {c.name: c.controller for c in controllers}
     kinds = [c.kind for c in controllers]
     nominal = float(cfg.flow.airspeed_ms)
@@ -169,14 +173,17 @@ def _run_stage(cfg, root: Path, use_mlflow: bool, stage: Stage, data_dir: Path, 
             settings = settings_from_config(cfg.baselines, cfg.gust, nominal, reference_hz)
             first_mode = first_bending_frequency(models[nominal], settings.first_mode_band_hz,
                                                  settings.first_mode_step_hz)
-            linear = {c.name: linear_checks(c.controller, models, settings, first_mode, cfg.gust,
+            # the deployed loop: every controller on the implementation loop over the envelope grid
+            gate_plant = verification_plant(cfg, identified)
+            loops = {u: gate_plant.loop_model(m) for u, m in envelope.items()}
+            linear = {c.name: linear_checks(c.controller, loops, settings, first_mode, cfg.gust,
                                             cfg.verify.stability)
                       for c in progress(controllers, "linearised-loop checks", "controllers")}
 
         with stage.timed("simulations_s"):
             log.info("verification scenarios of %d controllers", len(controllers))
             simulated, datasets = simulated_scenarios(by_name, models, lambda: verification_plant(cfg, identified),
-                                                      cfg)
+                                                      cfg, envelope)
 
         with stage.timed("tunnel_s"):
             tunnel, perturbations = tunnel_from_config(cfg, models[nominal], root / cfg.paths.raw_matrices,

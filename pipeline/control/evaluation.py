@@ -26,7 +26,7 @@ from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import ASEModel
 from pipeline.settings import GustConfig, group
 from pipeline.sim.engine import OFF, simulate
-from pipeline.sim.response import chirp_attenuation_spectrum, harmonic_peak_to_peak, reduction_pct
+from pipeline.sim.response import chirp_attenuation_spectrum, harmonic_peak_to_peak, reduction_pct, spectrum_extremes
 
 WRBM = "Mx"
 
@@ -49,13 +49,19 @@ class ChirpResult:
     open_loop_gain: np.ndarray    # (n_f,) |H_open| gust -> WRBM [N m/rad] (H1 estimate), for locating the mode
 
     @property
+    def extremes(self) -> dict:
+        """The spectrum's extremes as the verify stage defines them (:func:`~pipeline.sim.response.
+        spectrum_extremes`: counted where the open loop is within 20 dB of its peak; raw values beside)."""
+        return spectrum_extremes(self.frequency_hz, self.attenuation_db, self.open_loop_gain)
+
+    @property
     def max_attenuation_db(self) -> float:
-        """Largest reduction in dB, as a positive number."""
-        return float(-self.attenuation_db.min())
+        """Largest reduction in dB, as a positive number (gated, as in verify)."""
+        return float(self.extremes["max_attenuation_db"])
 
     @property
     def max_attenuation_frequency_hz(self) -> float:
-        return float(self.frequency_hz[np.argmin(self.attenuation_db)])
+        return float(self.extremes["max_attenuation_frequency_hz"])
 
     @property
     def open_loop_peak_hz(self) -> float:
@@ -121,6 +127,7 @@ def training_metrics(model: ASEModel, controller: Controller, gust_cfg: GustConf
         keys.wrbm_p2p("closed", reference_hz): harmonic_result.wrbm_p2p_closed,
         "chirp_max_attenuation_db": chirp_result.max_attenuation_db,
         "chirp_max_attenuation_hz": chirp_result.max_attenuation_frequency_hz,
+        "chirp_max_attenuation_raw_db": float(chirp_result.extremes["max_attenuation_raw_db"]),
         "open_loop_wrbm_peak_hz": chirp_result.open_loop_peak_hz,
         "rest_flap_offset_deg": float(np.rad2deg(rest_flap_offset(model, controller))),
     }, harmonic_result, chirp_result

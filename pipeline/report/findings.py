@@ -1,7 +1,8 @@
 """The paper's findings, checked on this run: one row per finding, "paper | this run | agrees".
 
 The paper's closed-loop conclusions (P1-P6 of the design notes) and the deployment checks a control engineer
-asks for are rules over the metrics of the ``verify`` and ``compare`` stages. Each rule is written here once,
+asks for are rules over the metrics of the ``verify`` and ``compare`` stages, each three-valued: the run agrees
+with the paper's numbers (within the rule's tolerance, ``report.findings``), or differs, better or worse. Each rule is written here once,
 as a small pure function of a flat metrics mapping, so the report, its check and the tests read the same
 verdict. A row whose metrics are missing says so (``agrees = None``) instead of guessing.
 
@@ -18,25 +19,57 @@ from typing import Callable, Mapping, Sequence
 
 from pipeline.io import metric_keys as keys
 
-PHASE_MARGIN_MIN_DEG = 45.0
-GAIN_MARGIN_MIN_DB = 6.0
-"""MIL-F-9490D's usual margins for a flight-control loop."""
-CALM_AIR_FLAP_STD_MAX_DEG = 0.5
-OVERSHOOT_MAX_PCT = 10.0
-AMPLIFICATION_MAX_DB = 7.0
-ATTENUATION_MIN_DB = 15.0
-REDUCTION_MIN_PCT = 65.0
+AGREES, BETTER, WORSE = "agrees", "differs, better than the paper", "differs, worse"
+VERDICTS = (AGREES, BETTER, WORSE)
+"""A finding agrees with the paper's within the rule's tolerance, or differs from it, better or worse."""
+
+
+@dataclass(frozen=True)
+class Rules:
+    """The thresholds of the findings beside the paper's numbers (``report.findings``,
+    :class:`~pipeline.settings.report.FindingsConfig`); the defaults are those of ``conf/report/default.yaml``."""
+
+    p1_min_reduction_db: float = 1.0
+    p2_paper_reduction_pct: tuple[float, float] = (65.0, 51.0)
+    p2_drop_tolerance_points: float = 7.0
+    p2_min_reduction_pct: float = 65.0
+    p3_rate_reach_fraction: float = 0.95
+    p3_scatter_factor: float = 2.0
+    p4_max_overshoot_pct: float = 10.0
+    p5_paper_attenuation_db: tuple[float, float] = (18.0, 19.0)
+    p5_attenuation_tolerance_db: float = 1.0
+    p5_paper_spillover_db: float = 7.0
+    p5_spillover_tolerance_db: float = 2.0
+    gain_margin_min_db: float = 6.0
+    phase_margin_min_deg: float = 45.0
+    limit_cycle_flap_std_max_deg: float = 0.3
+    limit_cycle_hf_flap_rms_max_deg: float = 0.1
+
+    @classmethod
+    def from_config(cls, findings) -> "Rules":
+        """From the typed ``report.findings`` group (or a mapping with its keys)."""
+        get = (lambda k: findings[k]) if isinstance(findings, Mapping) else (lambda k: getattr(findings, k))
+        values = {}
+        for name, default in cls().__dict__.items():
+            value = get(name)
+            values[name] = tuple(float(x) for x in value) if isinstance(default, tuple) else float(value)
+        return cls(**values)
 
 
 @dataclass(frozen=True)
 class Finding:
-    """One checked finding: ``agrees`` is True/False, or None where a metric it needs is missing."""
+    """One checked finding: ``verdict`` one of :data:`VERDICTS`, or None where a metric it needs is missing."""
 
     key: str            # short id, e.g. "P1"
     finding: str        # what the paper found (or the deployment requirement)
     paper: str          # the paper's numbers, as published
     this_run: str       # this run's numbers, formatted
-    agrees: bool | None
+    verdict: str | None
+
+    @property
+    def agrees(self) -> bool | None:
+        """True where the verdict is "agrees", False where it differs (better or worse), None if not measured."""
+        return None if self.verdict is None else self.verdict == AGREES
 
 
 def _value(metrics: Mapping, key: str) -> float | None:
@@ -70,98 +103,188 @@ def flatten(tree: Mapping, prefix: str = "") -> dict:
     return flat
 
 
-def _all(values: Sequence[float | None], test: Callable[[float], bool]) -> bool | None:
-    return None if any(v is None for v in values) or not values else all(test(v) for v in values)
+def _compare(value: float, low: float, high: float, larger_is_better: bool = True) -> str:
+    """A number against the paper's range ``[low, high]``: agrees inside, else better or worse."""
+    if low <= value <= high:
+        return AGREES
+    return BETTER if (value > high) == larger_is_better else WORSE
+
+
+def _combine(*verdicts: str | None) -> str | None:
+    """The verdict of a finding with several parts: worse if any part is, better if any is and none worse."""
+    if any(v is None for v in verdicts):
+        return None
+    if WORSE in verdicts:
+        return WORSE
+    return BETTER if BETTER in verdicts else AGREES
 
 
 def check_findings(verify: Mapping, compare: Mapping | None = None, reference_hz: float = 8.6,
                    airspeeds_ms: Sequence[float] = (30.0, 40.0, 50.0), nominal_airspeed_ms: float = 30.0,
-                   sets: Sequence[str] = ("flap4", "flaps34", "flaps234", "flaps1234")) -> list[Finding]:
+                   sets: Sequence[str] = ("flap4", "flaps34", "flaps234", "flaps1234"),
+                   envelope_airspeeds_ms: Sequence[float] | None = None, rules: Rules | None = None) -> list[Finding]:
     """Every finding of the paper and every deployment check on the ``verify`` (and ``compare``) metrics.
 
     ``verify``, ``compare``: flat metrics (see :func:`flatten`); ``reference_hz``: the run's reference frequency
     [Hz]; ``airspeeds_ms``: the verification airspeeds [m/s], ``nominal_airspeed_ms`` the design one; ``sets``:
-    the actuator sets from one flap to four, in that order (the first is the nominal one).
+    the actuator sets from one flap to four, in that order (the first is the nominal one);
+    ``envelope_airspeeds_ms``: the airspeed grid of the deployment checks (default: ``airspeeds_ms``);
+    ``rules``: the thresholds (:class:`Rules`).
     """
     compare = compare or {}
-    airspeeds = [keys.airspeed_tag(u) for u in airspeeds_ms]   # as the rows print them
+    r = rules or Rules()
+    envelope = list(envelope_airspeeds_ms or airspeeds_ms)
     nominal_airspeed = keys.airspeed_tag(nominal_airspeed_ms)
     rows = []
     v = lambda key: _value(verify, key)  # noqa: E731
 
-    # P1: every 1-cos gust length reduced, the longest the least
+    # P1: every 1-cos gust length reduced by >= p1_min_reduction_db, the longest the least
     one_cos = {k.split(".", 1)[1]: _value(verify, k) for k in verify if k.startswith("one_minus_cos_attenuation_db.")}
     lengths = sorted(one_cos, key=lambda h: float(h.removeprefix("H").removesuffix("m")))
-    agrees = _all(list(one_cos.values()), lambda db: db <= 0.0)
-    rows.append(Finding("P1", "1-cos gusts H = 0.5 ... 2.5 m: every gust length reduced, the longest the least",
-                        "all H reduced, weakest at H = 2.5 m",
-                        ", ".join(f"{h} {_fmt(one_cos[h], ' dB')}" for h in lengths) or "missing", agrees))
+    verdict = None
+    if lengths and None not in one_cos.values():
+        att = [one_cos[h] for h in lengths]
+        if any(db > -r.p1_min_reduction_db for db in att):
+            verdict = WORSE
+        else:
+            # the paper: weakest at the longest gust; a longest gust reduced as much as the others is better
+            verdict = AGREES if att[-1] >= max(att[:-1], default=att[-1]) else BETTER
+    rows.append(Finding("P1", f"1-cos gusts H = 0.5 ... 2.5 m: every gust reduced by >= {r.p1_min_reduction_db:g} dB, "
+                        "the longest the least", "all H reduced, weakest at H = 2.5 m",
+                        ", ".join(f"{h} {_fmt(one_cos[h], ' dB')}" for h in lengths) or "missing", verdict))
 
-    # P2: finite authority -- a lower relative reduction with two gust generators than with one
+    # P2: finite authority -- the reduction drops from one to two generators by about the paper's 14 points
+    paper_drop = r.p2_paper_reduction_pct[0] - r.p2_paper_reduction_pct[1]
     r1, r2 = v(keys.wrbm_reduction(reference_hz, 1)), v(keys.wrbm_reduction(reference_hz, 2))
     e1, e2 = (_value(compare, keys.wrbm_reduction(reference_hz, g, source="exp")) for g in (1, 2))
-    sim_ok = None if None in (r1, r2) else r2 < r1 and r1 >= REDUCTION_MIN_PCT
-    tunnel_ok = None if None in (e1, e2) else e2 < e1
-    rows.append(Finding("P2", "harmonic gust at the reference frequency: the reduction drops from one to "
-                        "two gust generators (finite flap authority)", "65 % -> 51 %",
-                        f"simulation {_with_interval(verify, keys.wrbm_reduction(reference_hz, 1), ' %')} -> "
-                        f"{_fmt(r2, ' %')}; tunnel {_fmt(e1, ' %')} -> {_fmt(e2, ' %')}",
-                        None if sim_ok is None else sim_ok and tunnel_ok is not False))
+    saturated = v("harmonic_flap_saturated_fraction_2gen")
 
-    # P3: a cut of the flap rate limit raises the WRBM, which stays below GLA-off
+    def drop_verdict(one, two):
+        if None in (one, two):
+            return None
+        if one < r.p2_min_reduction_pct:
+            return WORSE
+        # a smaller drop (more authority left) is better than the paper, a larger one worse
+        return _compare(-(one - two), -(paper_drop + r.p2_drop_tolerance_points),
+                        -(paper_drop - r.p2_drop_tolerance_points))
+
+    sim_verdict, tunnel_verdict = drop_verdict(r1, r2), drop_verdict(e1, e2)
+    drop = lambda a, b: "missing" if None in (a, b) else f"{a - b:.1f} points"  # noqa: E731
+    rows.append(Finding("P2", "harmonic gust at the reference frequency: the reduction drops from one to two gust "
+                        f"generators (finite flap authority), by {paper_drop:g} +- {r.p2_drop_tolerance_points:g} "
+                        f"points, one generator >= {r.p2_min_reduction_pct:g} %",
+                        f"{r.p2_paper_reduction_pct[0]:g} % -> {r.p2_paper_reduction_pct[1]:g} % "
+                        f"(drop {paper_drop:g} points)",
+                        f"simulation {_with_interval(verify, keys.wrbm_reduction(reference_hz, 1), ' %')} -> "
+                        f"{_fmt(r2, ' %')} (drop {drop(r1, r2)}; flap saturated {_fmt(None if saturated is None else 100 * saturated, ' %')} "
+                        f"of the time with two generators); tunnel {_fmt(e1, ' %')} -> {_fmt(e2, ' %')} "
+                        f"(drop {drop(e1, e2)})",
+                        _combine(sim_verdict, tunnel_verdict) if tunnel_verdict is not None else sim_verdict))
+
+    # P3: the cut bites (the flap rate reaches the new limit) and WRBM rises beyond the scatter, below GLA-off
     inc, after, off = (v(k) for k in ("rate_limit_wrbm_increase_pct", "rate_limit_wrbm_p2p_after_nm",
                                       "rate_limit_wrbm_p2p_open_nm"))
-    rows.append(Finding("P3", "flap rate limit cut to 400 deg/s: the WRBM rises and stays below GLA-off",
+    scatter, rate_after, cut = (v(k) for k in ("rate_limit_wrbm_scatter_pct", "rate_limit_flap_rate_max_after_degs",
+                                               "rate_limit_cut_degs"))
+    verdict = None
+    if None not in (inc, after, off, scatter, rate_after, cut):
+        bites = rate_after >= r.p3_rate_reach_fraction * cut
+        rises = inc > r.p3_scatter_factor * scatter
+        verdict = WORSE if after >= off else AGREES if bites and rises else BETTER
+    rows.append(Finding("P3", "flap rate limit cut to 400 deg/s: the cut bites (flap rate reaches it) and the "
+                        f"WRBM rises by more than {r.p3_scatter_factor:g} x its cycle-to-cycle scatter, below GLA-off",
                         "WRBM rises, below GLA-off",
-                        f"{_fmt(inc, ' %')} ({_fmt(after, ' N m')} vs GLA-off {_fmt(off, ' N m')})",
-                        None if None in (inc, after, off) else inc > 0.0 and after < off))
+                        f"{_fmt(inc, ' %')} (scatter {_fmt(scatter, ' %')}; {_fmt(after, ' N m')} vs GLA-off "
+                        f"{_fmt(off, ' N m')}; flap rate after the cut {_fmt(rate_after, ' deg/s', 0)} of "
+                        f"{_fmt(cut, ' deg/s', 0)})", verdict))
 
     # P4: sequential activation without visible transient growth
     over = v("sequential_max_switch_overshoot_pct")
-    rows.append(Finding("P4", "sequential activation 4 -> 34 -> 234 -> 1234: no visible transient growth",
+    rows.append(Finding("P4", "sequential activation 4 -> 34 -> 234 -> 1234: no visible transient growth "
+                        f"(overshoot <= {r.p4_max_overshoot_pct:g} %)",
                         "none visible", f"max switching overshoot {_fmt(over, ' %')}",
-                        None if over is None else over <= OVERSHOOT_MAX_PCT))
+                        None if over is None else AGREES if over <= r.p4_max_overshoot_pct else WORSE))
 
-    # P5: attenuation at the design airspeed, no spill-over off design
+    # P5: attenuation at the design airspeed against 18-19 dB; spill-over at the highest airspeed against ~7 dB
     att = v(keys.per_airspeed("chirp_max_attenuation_db", nominal_airspeed_ms))
-    amps = [v(keys.per_airspeed("chirp_max_amplification_db", u)) for u in airspeeds_ms]
-    rows.append(Finding("P5", "chirp at 30/40/50 m/s: strong attenuation at the design speed, no spill-over",
-                        "18-19 dB at 30 m/s; ~7 dB spill-over at 50 m/s (12-13 Hz)",
-                        f"{_fmt(att, ' dB')} at {nominal_airspeed}; amplification " +
-                        ", ".join(f"{u} {_fmt(a, ' dB')}" for u, a in zip(airspeeds, amps)),
-                        None if att is None or None in amps else
-                        att >= ATTENUATION_MIN_DB and all(a <= AMPLIFICATION_MAX_DB for a in amps)))
+    top = max(airspeeds_ms)
+    spill = v(keys.per_airspeed("chirp_max_amplification_db", top))
+    spill_f = v(keys.per_airspeed("chirp_max_amplification_frequency_hz", top))
+    lo, hi = r.p5_paper_attenuation_db
+    att_verdict = None if att is None else _compare(att, lo - r.p5_attenuation_tolerance_db,
+                                                     hi + r.p5_attenuation_tolerance_db)
+    spill_verdict = None if spill is None else _compare(
+        spill, r.p5_paper_spillover_db - r.p5_spillover_tolerance_db,
+        r.p5_paper_spillover_db + r.p5_spillover_tolerance_db, larger_is_better=False)
+    rows.append(Finding("P5", f"chirp at {' / '.join(f'{u:g}' for u in airspeeds_ms)} m/s: attenuation at the "
+                        "design speed, spill-over at the highest",
+                        f"{lo:g}-{hi:g} dB at {nominal_airspeed}; ~{r.p5_paper_spillover_db:g} dB spill-over at "
+                        f"{keys.airspeed_tag(top)} (12-13 Hz)",
+                        f"{_fmt(att, ' dB')} at {nominal_airspeed}; {_fmt(spill, ' dB')} at "
+                        f"{keys.airspeed_tag(top)} ({_fmt(spill_f, ' Hz')})", _combine(att_verdict, spill_verdict)))
 
     # P6: three and four flaps reduce the high-frequency amplification of one and two
-    amp_set = {s: v(keys.per_actuator_set("max_amplification_db", s)) for s in sets}
-    few, many = [amp_set[s] for s in sets[:2]], [amp_set[s] for s in sets[2:]]
-    rows.append(Finding("P6", "actuator sets: three and four flaps lower the high-frequency amplification of one "
-                        "and two", "3 and 4 flaps below 1 and 2",
-                        ", ".join(f"{s} {_fmt(a, ' dB')}" for s, a in amp_set.items()),
-                        None if None in few + many or not few or not many else max(many) <= max(few)))
+    high = {s: v(keys.per_actuator_set("max_amplification_high_frequency_db", s)) for s in sets}
+    f_high = v("high_frequency_from_hz")
+    few, many = [high[s] for s in sets[:2]], [high[s] for s in sets[2:]]
+    verdict = None
+    if few and many and None not in few + many:
+        if max(few + many) <= 0.0:
+            verdict = BETTER       # no set amplifies at high frequency: nothing for more flaps to reduce
+        else:
+            verdict = AGREES if max(many) < min(few) else WORSE
+    rows.append(Finding("P6", "actuator sets: three and four flaps lower the high-frequency amplification (above "
+                        f"{_fmt(f_high, ' Hz')}) of one and two", "3 and 4 flaps below 1 and 2",
+                        ", ".join(f"{s} {_fmt(a, ' dB')}" for s, a in high.items()), verdict))
 
-    # Deployment: margins of the linearised loop at every airspeed
-    gms = [v(keys.per_airspeed("gain_margin_db", u)) for u in airspeeds_ms]
-    pms = [v(keys.per_airspeed("phase_margin_deg", u)) for u in airspeeds_ms]
-    rows.append(Finding("margins", "linearised loop at every airspeed: GM >= 6 dB, PM >= 45 deg (MIL-F-9490D)",
-                        "(deployed without retuning)",
-                        "; ".join(f"{u} GM {_fmt(g, ' dB')} PM {_fmt(p, ' deg')}" for u, g, p in zip(airspeeds, gms, pms)),
-                        None if None in gms + pms else
-                        all(g >= GAIN_MARGIN_MIN_DB for g in gms) and all(p >= PHASE_MARGIN_MIN_DEG for p in pms)))
+    # Deployment: margins of the implementation loop at every airspeed of the envelope grid
+    tags = [keys.airspeed_tag(u) for u in envelope]
+    stable = [verify.get(keys.per_airspeed("closed_loop_stable", u)) for u in envelope]
+    gms = [v(keys.per_airspeed("gain_margin_db", u)) for u in envelope]
+    pms = [v(keys.per_airspeed("phase_margin_deg", u)) for u in envelope]
+    disks = [v(keys.per_airspeed("disk_phase_margin_deg", u)) for u in envelope]
+    verdict = None
+    if None not in stable:
+        if not all(stable):
+            verdict = WORSE
+        elif None not in pms:
+            verdict = AGREES if all(g is None or g >= r.gain_margin_min_db for g in gms) and \
+                all(p >= r.phase_margin_min_deg for p in pms) else WORSE
 
-    # Deployment: calm air with sensor noise
-    stds = {s: v(keys.calm_air("flap_std_deg", "nonlinear", None if i == 0 else s)) for i, s in enumerate(sets)}
-    rows.append(Finding("calm air", "calm air with 1 m/s^2 accelerometer noise: flap std <= 0.5 deg, every set",
-                        "small flap signals",
-                        ", ".join(f"{s} {_fmt(x, ' deg', 2)}" for s, x in stds.items()),
-                        _all(list(stds.values()), lambda x: x <= CALM_AIR_FLAP_STD_MAX_DEG)))
+    def margin_text(tag, ok, g, p, d):
+        if ok is False:
+            return f"{tag} unstable"
+        return f"{tag} GM {'inf' if g is None else f'{g:.1f}'} dB PM {_fmt(p, ' deg')} (disk {_fmt(d, ' deg')})"
+
+    rows.append(Finding("margins", "implementation loop (identified actuators, delays) at every airspeed of the "
+                        f"envelope: stable, GM >= {r.gain_margin_min_db:g} dB, PM >= {r.phase_margin_min_deg:g} deg "
+                        "(MIL-F-9490D)", "(deployed without retuning)",
+                        "; ".join(margin_text(*row) for row in zip(tags, stable, gms, pms, disks)), verdict))
+
+    # Deployment: no limit cycle in any probe, every set
+    values = {s: (v(("" if i == 0 else keys.per_actuator_set("", s)) + keys.limit_cycle("flap_std_deg", "max" if i == 0 else "calm_max")),
+                  v(("" if i == 0 else keys.per_actuator_set("", s)) + keys.limit_cycle("hf_flap_rms_deg", "max" if i == 0 else "calm_max")))
+              for i, s in enumerate(sets)}
+    flat = [x for pair in values.values() for x in pair]
+    verdict = None if None in flat or not flat else AGREES if all(
+        std <= r.limit_cycle_flap_std_max_deg and hf <= r.limit_cycle_hf_flap_rms_max_deg
+        for std, hf in values.values()) else WORSE
+    rows.append(Finding("limit cycles", "calm air with 1 m/s^2 noise over the envelope, chirp and 1-cos tails: flap "
+                        f"std <= {r.limit_cycle_flap_std_max_deg:g} deg, RMS above twice the reference frequency <= "
+                        f"{r.limit_cycle_hf_flap_rms_max_deg:g} deg, every set", "small flap signals",
+                        ", ".join(f"{s} {_fmt(a, ' deg', 2)} / {_fmt(b, ' deg', 2)}" for s, (a, b) in values.items()),
+                        verdict))
     return rows
 
 
 def findings_summary(rows: Sequence[Finding]) -> dict:
-    """For metrics/pipeline.json: ``findings_agree.<key>`` (True/False/None) and the count that agree."""
+    """For metrics/pipeline.json: ``findings_agree.<key>`` (True/False/None), ``findings_verdict.<key>`` (one of
+    :data:`VERDICTS` or None) and the counts per verdict."""
     return {"findings_agree": {row.key: row.agrees for row in rows},
-            "findings_agree_count": sum(row.agrees is True for row in rows), "findings_count": len(rows)}
+            "findings_verdict": {row.key: row.verdict for row in rows},
+            "findings_agree_count": sum(row.verdict == AGREES for row in rows),
+            "findings_better_count": sum(row.verdict == BETTER for row in rows),
+            "findings_worse_count": sum(row.verdict == WORSE for row in rows), "findings_count": len(rows)}
 
 
 def best_baseline(controllers: Mapping[str, Mapping], actuator_set: str, reference_hz: float = 8.6) -> str | None:

@@ -70,7 +70,9 @@ def flatten_scalars(payload: dict, prefix: str = "", max_list: int = 16) -> list
 
 
 TABLE_ID = "controller-table"
-_VERDICT = {True: "yes", False: "no", None: "not measured"}
+def _verdict(value) -> str:
+    """A finding's verdict as shown: the three-valued text of :mod:`pipeline.report.findings`, or "not measured"."""
+    return "not measured" if value is None else {True: "yes", False: "no"}.get(value, str(value))
 
 
 def _caption_text(figure) -> str:
@@ -87,7 +89,7 @@ def _environment():
     env = Environment(loader=PackageLoader("pipeline.report", "templates"), autoescape=select_autoescape(["j2"]),
                       undefined=StrictUndefined, keep_trailing_newline=True)
     env.globals.update(caption_of=_caption_text, flatten_scalars=flatten_scalars, number=format_number,
-                       verdict=_VERDICT.get, zip=zip, table_id=TABLE_ID, css=CSS)
+                       verdict=_verdict, zip=zip, table_id=TABLE_ID, css=CSS)
     return env
 
 

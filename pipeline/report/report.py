@@ -34,7 +34,7 @@ from pipeline.settings import FlowConfig, RootConfig, group
 from pipeline.io.stage import Stage, stage_main
 from pipeline.report import plot_data
 from pipeline.report.controller_table import controller_table
-from pipeline.report.findings import check_findings, findings_summary, flatten, sac_against_baseline
+from pipeline.report.findings import Rules, check_findings, findings_summary, flatten, sac_against_baseline
 from pipeline.report.headline import headline_rows
 from pipeline.report.html import ReportContent, render
 from pipeline.report.inputs import all_metrics, collect_section, key_context, section_specs
@@ -91,6 +91,8 @@ def _build(cfg, root: Path, params_file: Path, dvc_yaml: Path | None, stage: Sta
     tables = plot_tables(cfg, root)
     where = dict(reference_hz=context.reference_hz, airspeeds_ms=context.airspeeds_ms,
                  nominal_airspeed_ms=context.design_airspeed_ms)
+    where["envelope_airspeeds_ms"] = [float(u) for u in cfg.flow.envelope_airspeeds_ms]
+    where["rules"] = Rules.from_config(rc.findings)
     findings = check_findings(flatten(metrics.get("verify.json", {})), flatten(metrics.get("compare.json", {})),
                               sets=[str(s) for s in cfg.verify.actuator_sets], **where)
     controllers = metrics.get("controllers.json", {}).get("controllers")

@@ -15,6 +15,7 @@ class VerifyChirpConfig:
     band_hz: List[float] = positive("[Hz]", increasing=True)
     segment_s: float = positive("Welch segment [s]")
     min_coherence: float = fraction()
+    high_frequency_factor: float = positive("P6: amplification above this times the reference frequency")
 
 
 @dataclass

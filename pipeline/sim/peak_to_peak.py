@@ -100,6 +100,19 @@ def windowed_peak_to_peak(t: np.ndarray, x: np.ndarray, frequency_hz: float, win
     return np.array(centres), np.array(p2p)
 
 
+def per_cycle_peak_to_peak(t: np.ndarray, x: np.ndarray, frequency_hz: float, t_start: float, t_end: float,
+                           settle_s: float = 1.0) -> np.ndarray:
+    """The peak-to-peak of every whole excitation cycle of ``x`` between ``t_start + settle_s`` and ``t_end``
+    [s] (unfiltered): (n_cycles,), e.g. for the cycle-to-cycle scatter beside :func:`interval_peak_to_peak`."""
+    t = np.asarray(t, dtype=float)
+    inside = (t >= t_start + settle_s) & (t < t_end)
+    steady = np.asarray(x, dtype=float)[inside]
+    samples_per_cycle = 1.0 / np.median(np.diff(t)) / frequency_hz
+    n_cycles = int(len(steady) // samples_per_cycle)
+    edges = np.round(np.arange(n_cycles + 1) * samples_per_cycle).astype(int)
+    return np.array([np.ptp(steady[a:b]) for a, b in zip(edges[:-1], edges[1:])])
+
+
 def interval_peak_to_peak(t: np.ndarray, x: np.ndarray, frequency_hz: float, t_start: float, t_end: float,
                           settle_s: float = 1.0) -> float:
     """Median per-cycle peak-to-peak of ``x`` between ``t_start + settle_s`` and ``t_end`` [s]."""

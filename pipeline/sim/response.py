@@ -147,12 +147,13 @@ def spectrum_extremes(frequency_hz: np.ndarray, ratio_db: np.ndarray, open_loop_
                       open_loop_range_db: float | None = OPEN_LOOP_RANGE_DB) -> dict[str, float]:
     """Largest attenuation and amplification of a closed/open ratio spectrum ``ratio_db`` (n_f,) [dB].
 
-    ``max_attenuation_db`` is the largest load reduction as a positive number of dB (``-min`` of the ratio).
-    ``max_amplification_db`` is the largest ratio in dB (positive where the controller amplifies, negative when
-    it attenuates everywhere) -- counted only where the open-loop response ``open_loop_gain`` (n_f,) lies within
-    ``open_loop_range_db`` of its in-band peak: a ratio over a deep notch of the open-loop response is a large
-    number about a negligible load (the damper showed 45 dB over the 50 m/s notch at 17.6 Hz).
-    ``max_amplification_raw_db`` is the ungated largest ratio. Each comes with its frequency [Hz]; NaN where no
+    ``max_attenuation_db`` is the largest load reduction as a positive number of dB (``-min`` of the ratio),
+    ``max_amplification_db`` the largest ratio in dB (positive where the controller amplifies, negative when it
+    attenuates everywhere) -- both counted only where the open-loop response ``open_loop_gain`` (n_f,) lies
+    within ``open_loop_range_db`` of its in-band peak: a ratio over a deep notch of the open-loop response is a
+    large number about a negligible load (the damper showed 45 dB over the 50 m/s notch at 17.6 Hz; a training
+    chirp read 26.6 dB of "attenuation" at 11.9 Hz where the open loop was 1 % of its peak).
+    ``max_attenuation_raw_db`` and ``max_amplification_raw_db`` are the ungated extremes, reported beside them. Each comes with its frequency [Hz]; NaN where no
     frequency qualifies. ``valid`` (n_f,) bool: frequencies usable at all (e.g. coherent).
     """
     f, db = np.asarray(frequency_hz, dtype=float), np.asarray(ratio_db, dtype=float)
@@ -160,22 +161,25 @@ def spectrum_extremes(frequency_hz: np.ndarray, ratio_db: np.ndarray, open_loop_
     if valid is not None:
         inside &= np.asarray(valid, dtype=bool)
     nan = float("nan")
-    result = dict.fromkeys(["max_attenuation_db", "max_attenuation_frequency_hz", "max_amplification_db",
+    result = dict.fromkeys(["max_attenuation_db", "max_attenuation_frequency_hz", "max_attenuation_raw_db",
+                            "max_attenuation_raw_frequency_hz", "max_amplification_db",
                             "max_amplification_frequency_hz", "max_amplification_raw_db",
                             "max_amplification_raw_frequency_hz"], nan)
     if not inside.any():
         return result
     i_min = np.flatnonzero(inside)[int(np.argmin(db[inside]))]
     i_raw = np.flatnonzero(inside)[int(np.argmax(db[inside]))]
-    result.update(max_attenuation_db=float(-db[i_min]), max_attenuation_frequency_hz=float(f[i_min]),
+    result.update(max_attenuation_raw_db=float(-db[i_min]), max_attenuation_raw_frequency_hz=float(f[i_min]),
                   max_amplification_raw_db=float(db[i_raw]), max_amplification_raw_frequency_hz=float(f[i_raw]))
     gated = inside
     if open_loop_gain is not None and open_loop_range_db is not None:
         with np.errstate(divide="ignore"):
             open_db = 20.0 * np.log10(np.abs(np.asarray(open_loop_gain, dtype=float)))
         gated = inside & (open_db >= open_db[inside].max() - open_loop_range_db)
+    i_att = np.flatnonzero(gated)[int(np.argmin(db[gated]))]
     i_amp = np.flatnonzero(gated)[int(np.argmax(db[gated]))]
-    result.update(max_amplification_db=float(db[i_amp]), max_amplification_frequency_hz=float(f[i_amp]))
+    result.update(max_attenuation_db=float(-db[i_att]), max_attenuation_frequency_hz=float(f[i_att]),
+                  max_amplification_db=float(db[i_amp]), max_amplification_frequency_hz=float(f[i_amp]))
     return result
 
 

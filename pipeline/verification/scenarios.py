@@ -18,12 +18,13 @@ from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import ASEModel, FLAP_NAMES
 from pipeline.model.responses import reference_frequency, with_frequency
 from pipeline.sim import stability
+from pipeline.sim.actuators import limit_or_inf
 from pipeline.sim.engine import OFF, SimulationResult, rate_limit_event
 from pipeline.sim.gusts import harmonic, linear_chirp, one_minus_cos
 from pipeline.sim.response import (attenuation_db, chirp_attenuation_spectrum, harmonic_peak_to_peak,
                                    oscillation_statistics, peak_to_peak, reduction_pct, rms, rms_rate)
 from pipeline.sim.implementation import ImplementationPlant
-from pipeline.sim.peak_to_peak import interval_peak_to_peak
+from pipeline.sim.peak_to_peak import interval_peak_to_peak, per_cycle_peak_to_peak
 from pipeline.settings import FlowConfig, GustConfig, VerifyConfig, group
 from pipeline.settings.verify import VerifyStabilityConfig
 
@@ -225,6 +226,27 @@ def one_minus_cos_tails(s: Scenario) -> dict[float, np.ndarray]:
     return tails
 
 
+def chirp_tail(s: Scenario, runs: SimulationResult, run: int) -> np.ndarray | None:
+    """The flap deflections (4, n_tail) [rad] of run ``run`` of a chirp batch from
+    ``verify.limit_cycles.tail_settle_s`` after the sweep to the end of the record; None without such a tail."""
+    after = runs.time >= float(s.gust.chirp.sweep_s) + float(s.verify.limit_cycles.tail_settle_s)
+    if after.sum() <= 10:
+        return None
+    return np.stack([runs.output(f)[run, after] for f in FLAP_OUTPUTS])
+
+
+def tail_statistics(tails: dict, dt: float, high_pass_hz: float) -> dict[str, tuple[float, float]]:
+    """Per labelled tail record (4, n) [rad] (None: no tail, skipped): the largest flap standard deviation and
+    the largest RMS above ``high_pass_hz`` of its flaps, in degrees."""
+    out = {}
+    for label, record in tails.items():
+        if record is None:
+            continue
+        stats = oscillation_statistics(record, dt, high_pass_hz)
+        out[label] = (float(np.degrees(stats.std.max())), float(np.degrees(stats.high_frequency_rms.max())))
+    return out
+
+
 def one_minus_cos_gusts(s: Scenario):
     gradients, gusts, r = _one_minus_cos_batch(s)
     model = s.nominal_model
@@ -299,10 +321,16 @@ def actuator_set_comparison(s: Scenario):
                 "frequency": ("frequency", spectra[0].frequency_hz, {"units": "Hz"})},
         attrs={"min_coherence": s.min_coherence})
     metrics = {}
+    f_high = float(s.verify.chirp.high_frequency_factor) * s.reference_hz
+    band = s.chirp_band()
     for name, sp in zip(sets, spectra):
         ext = sp.extremes(min_coherence=s.min_coherence)
         for key in ("max_attenuation_db", "max_amplification_db", "max_amplification_raw_db"):
             metrics[keys.per_actuator_set(key, name)] = ext[key]
+        # P6: the amplification above high_frequency_factor x the reference frequency (coherent, gated)
+        high = sp.extremes(band_hz=(max(f_high, band[0]), band[1]), min_coherence=s.min_coherence)
+        metrics[keys.per_actuator_set("max_amplification_high_frequency_db", name)] = high["max_amplification_db"]
+    metrics["high_frequency_from_hz"] = f_high
     return ds, metrics
 
 
@@ -395,7 +423,38 @@ def harmonic_sweep(s: Scenario):
         metrics[keys.wrbm_p2p("closed", f_ref, g)] = cl
         metrics[keys.wrbm_reduction(f_ref, g)] = float(reduction_pct(ol, cl))
         metrics[keys.wrbm_reduction(f_ref, g, linear_plant=True)] = float(reduction_pct(ol, lin_p2p[gi]))
+    if s.plant.nonlinear:
+        metrics.update(_saturated_fractions(s, gens))
     return ds, metrics
+
+
+def _saturated_fractions(s: Scenario, gens) -> dict:
+    """P2's "finite authority": the share of the steady harmonic record at the reference frequency during
+    which an active flap of the nominal policy runs at its rate limit (>= 98 % of it) or sits at its stop, per
+    number of gust generators (``harmonic_flap_saturated_fraction_<g>gen``)."""
+    v = s.verify.harmonic
+    model = s.nominal_model
+    n_t = s.steps(v.duration_s)
+    gusts = np.stack([harmonic(n_t, model.dt, s.reference_hz, s.amplitude(g)) for g in gens])
+    active = [n.removesuffix("_cmd") for n in s.nominal_policy.command_names]
+    r = s.plant.simulate(model, s.nominal_policy, gusts, outputs=tuple(active))
+    steady = r.time >= float(v.transient_s)
+    n = len(FLAP_NAMES)
+    params = s.plant.actuators
+    rate_limit = limit_or_inf(params.rate_limit_rads, n)
+    # the measured flap stops lie half a backlash inside the servo stops
+    half_play = 0.5 * (params.per_flap("backlash_rad", n) if params.backlash_rad is not None else np.zeros(n))
+    stop = limit_or_inf(params.position_limit_rad, n) - half_play
+    out = {}
+    for gi, g in enumerate(gens):
+        saturated = np.zeros(steady.sum(), dtype=bool)
+        for name in active:
+            j = FLAP_NAMES.index(name)
+            x = r.output(name)[gi]
+            rate = np.abs(np.diff(x, prepend=x[0])) / model.dt
+            saturated |= (rate >= 0.98 * rate_limit[j])[steady] | (np.abs(x) >= stop[j] - 1e-6)[steady]
+        out[f"harmonic_flap_saturated_fraction_{g}gen"] = float(saturated.mean())
+    return out
 
 
 # ---- 6. sequential activation (Fig. 14) ---------------------------------------------------------------------
@@ -482,6 +541,9 @@ def rate_limit_injection(s: Scenario):
     settle = float(v.settle_s)
     before = interval_peak_to_peak(t, wrbm, f, v.controller_on_s, v.injection_s, settle_s=settle)
     after = interval_peak_to_peak(t, wrbm, f, v.injection_s, v.controller_off_s, settle_s=settle)
+    # the cycle-to-cycle scatter of the two windows: a rise smaller than it is noise, not the rate limit
+    spread = np.hypot(per_cycle_peak_to_peak(t, wrbm, f, v.controller_on_s, v.injection_s, settle).std(ddof=1),
+                      per_cycle_peak_to_peak(t, wrbm, f, v.injection_s, v.controller_off_s, settle).std(ddof=1))
     open_loop = interval_peak_to_peak(t, wrbm, f, 0.0, v.controller_on_s, settle_s=min(settle, 2.0))
     flap_limits = np.broadcast_to(np.asarray(s.plant.actuators.rate_limit_rads, dtype=float), (len(FLAP_NAMES),))
     nominal_limit = float(np.degrees(flap_limits[FLAP_NAMES.index(str(v.flap))]))
@@ -497,6 +559,8 @@ def rate_limit_injection(s: Scenario):
     metrics = {"rate_limit_wrbm_p2p_open_nm": open_loop, "rate_limit_wrbm_p2p_before_nm": before,
                "rate_limit_wrbm_p2p_after_nm": after,
                "rate_limit_wrbm_increase_pct": float(100.0 * (after / before - 1.0)),
+               "rate_limit_wrbm_scatter_pct": float(100.0 * spread / before),
+               "rate_limit_cut_degs": float(v.rate_limit_degs),
                "rate_limit_flap_rate_max_before_degs": float(np.degrees(np.abs(rate[on & ~limited]).max())),
                "rate_limit_flap_rate_max_after_degs": float(np.degrees(np.abs(rate[on & limited]).max()))}
     return ds, metrics
@@ -653,7 +717,9 @@ def limit_cycles(s: Scenario):
         dominant[:, j] = stats.dominant_frequency_hz[rows, worst]
         wrbm_std[:, j] = r.output(WRBM)[:, keep].std(axis=-1)
         histories[j] = flaps[sets.index(s.nominal_set), worst[sets.index(s.nominal_set)]]
+    high_pass_hz = high_pass
     metrics = {}
+    runs = s.nominal_chirp_runs()                        # open loop, then every policy
     for i, name in enumerate(sets):
         prefix = "" if name == s.nominal_set else keys.per_actuator_set("", name)
         if name == s.nominal_set:
@@ -664,27 +730,18 @@ def limit_cycles(s: Scenario):
                 metrics[keys.limit_cycle("frequency_hz", keys.per_airspeed("calm", u))] = float(dominant[i, j])
         metrics[prefix + keys.limit_cycle("flap_std_deg", "calm_max")] = float(np.degrees(std[i].max()))
         metrics[prefix + keys.limit_cycle("hf_flap_rms_deg", "calm_max")] = float(np.degrees(high[i].max()))
-
-    # tails of the nominal policy: after the chirp's sweep and after each 1-cos gust has passed
-    tails = {}
-    r = s.nominal_chirp_open_closed()
-    after = r.time >= float(s.gust.chirp.sweep_s) + float(c.tail_settle_s)
-    if after.sum() > 10:
-        tails["chirp_tail"] = np.stack([r.output(f)[1, after] for f in FLAP_OUTPUTS])
-    for h, flap_history in one_minus_cos_tails(s).items():
-        tails[keys.gradient_tag(h)] = flap_history
-    tail_std, tail_high = [], []
-    for label, record in tails.items():
-        stats = oscillation_statistics(record, dt, high_pass)
-        worst = int(np.argmax(stats.std))
-        tail_std.append(float(np.degrees(stats.std[worst]))), tail_high.append(
-            float(np.degrees(stats.high_frequency_rms[worst])))
-        metrics[keys.limit_cycle("flap_std_deg", label if label == "chirp_tail" else f"tail_{label}")] = tail_std[-1]
-        metrics[keys.limit_cycle("hf_flap_rms_deg", label if label == "chirp_tail" else f"tail_{label}")] = \
-            tail_high[-1]
-    nominal = sets.index(s.nominal_set)
-    metrics[keys.limit_cycle("flap_std_deg", "max")] = float(max([np.degrees(std[nominal].max())] + tail_std))
-    metrics[keys.limit_cycle("hf_flap_rms_deg", "max")] = float(max([np.degrees(high[nominal].max())] + tail_high))
+        # every policy's tail after the chirp; the 1-cos gusts run for the nominal policy only
+        tails = {"chirp_tail": chirp_tail(s, runs, 1 + i)}
+        if name == s.nominal_set:
+            tails.update({f"tail_{keys.gradient_tag(h)}": record for h, record in one_minus_cos_tails(s).items()})
+        worst = tail_statistics(tails, dt, high_pass_hz)
+        for label, (tail_std, tail_high) in worst.items():
+            metrics[prefix + keys.limit_cycle("flap_std_deg", label)] = tail_std
+            metrics[prefix + keys.limit_cycle("hf_flap_rms_deg", label)] = tail_high
+        metrics[prefix + keys.limit_cycle("flap_std_deg", "max")] = float(max(
+            [np.degrees(std[i].max())] + [v[0] for v in worst.values()]))
+        metrics[prefix + keys.limit_cycle("hf_flap_rms_deg", "max")] = float(max(
+            [np.degrees(high[i].max())] + [v[1] for v in worst.values()]))
     ds = xr.Dataset(
         {"flap_std": _var(("actuator_set", "airspeed"), std, "rad",
                           "calm air: standard deviation of the most active flap's deflection after settling"),

@@ -17,8 +17,9 @@ import numpy as np
 from pipeline.settings import GustConfig, group
 from pipeline.sim.response import spectrum_extremes
 from pipeline.sim.stability import (closed_loop_command_response, closed_loop_gust_response,
-                                                 closed_loop_matrix, controller_response, input_loop_transfer,
-                                                 mode_near, plant_responses, spectral_radius, stability_margins)
+                                                 closed_loop_matrix, controller_response, disk_margin,
+                                                 input_loop_transfer, input_sensitivity, mode_near,
+                                                 plant_responses, spectral_radius, stability_margins)
 
 
 def frequency_grid(band_hz: tuple[float, float], margin_freqs_hz: np.ndarray, reference_hz: float,
@@ -57,12 +58,17 @@ def evaluate_controller(controller, model, settings, open_loop_mode_hz: float, g
     amp2 = np.deg2rad(float(gust.two_generator_amplitude_deg))
     freq_cl, zeta_cl = mode_near(Acl, model.dt, open_loop_mode_hz)
     freq_ol, zeta_ol = mode_near(model.Ad, model.dt, open_loop_mode_hz)
-    margins = {cmd: stability_margins(freqs, input_loop_transfer(plant.yu, K, j)).as_dict()
-               for j, cmd in enumerate(cmds)}
+    stable = bool(rho < 1.0)
+    # a margin exists only around a stable loop: an unstable one reports none (None), never a number
+    margins = ({cmd: stability_margins(freqs, input_loop_transfer(plant.yu, K, j)).as_dict()
+                for j, cmd in enumerate(cmds)} if stable else
+               {cmd: {k: None for k in ("gain_margin_db", "gain_margin_freq_hz", "phase_margin_deg",
+                                         "phase_margin_freq_hz")} for cmd in cmds})
+    disk = disk_margin(freqs, input_sensitivity(plant.yu, K)) if stable else None
     extremes = spectrum_extremes(f_band, ratio_db, open_loop_gain=wrbm_open[in_band])
     return {
         "airspeed_ms": float(model.airspeed),
-        "stable": bool(rho < 1.0),
+        "stable": stable,
         "spectral_radius": rho,
         "first_mode_open_loop": {"frequency_hz": freq_ol, "damping_ratio": zeta_ol},
         "first_mode_closed_loop": {"frequency_hz": freq_cl, "damping_ratio": zeta_cl},
@@ -76,6 +82,10 @@ def evaluate_controller(controller, model, settings, open_loop_mode_hz: float, g
         "chirp_rms_flap_rate_degs": dict(zip(flaps, np.rad2deg(chirp_rms(rate_resp)).tolist())),
         "chirp_peak_command_deg": dict(zip(flaps, np.rad2deg(a * np.abs(U[in_band]).max(axis=0)).tolist())),
         "margins_at_plant_input": margins,
+        "disk_margin": None if disk is None else {"alpha": disk.alpha, "gain_margin_db": disk.gain_margin_db,
+                                                   "phase_margin_deg": disk.phase_margin_deg,
+                                                   "frequency_hz": disk.frequency_hz,
+                                                   "sensitivity_peak_db": disk.sensitivity_peak_db},
     }
 
 

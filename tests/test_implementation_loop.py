@@ -1,0 +1,176 @@
+"""The linear implementation loop (issue 20): the one linearisation of the plant the tunnel will have.
+
+- With limits, backlash and noise off, the nonlinear engine at small amplitude and the linear loop model give the
+  same response sample by sample (static gain and a dynamic controller, toy model).
+- Its poles say what the engine does: a loop it calls unstable grows in the engine at the pole's frequency,
+  one it calls stable decays.
+- Disk margins against the textbook values; margins only for stable loops.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from pipeline.model.toy import toy_ase_model
+from pipeline.sim import stability
+from pipeline.sim.actuators import ActuatorParams
+from pipeline.sim.controllers import LinearStateSpaceController, StaticGainController
+from pipeline.sim.implementation import ImplementationPlant
+from pipeline.sim.implementation_loop import LinearChain, implementation_loop_model
+from pipeline.sim.response import oscillation_statistics
+
+OBS = ("acc_4a", "acc_4b", "acc_5a", "acc_5b", "flap4")
+CMD = ("flap4_cmd",)
+GAIN = np.array([[-2e-3, -2e-3, -6e-3, -6e-3, 0.2]])
+
+# identified-like linear parts: dead time 6 samples, 10.4 ms lag, scaling 0.993, 3 samples of sensor delay
+LINEAR_ACTUATORS = ActuatorParams(time_constant_s=np.full(4, 0.0104), dead_time_s=np.full(4, 0.006),
+                                  scaling=np.array([0.98, 1.02, 0.99, 0.993]))
+
+
+def linear_plant(sensor_delay_s=0.003, actuators=LINEAR_ACTUATORS) -> ImplementationPlant:
+    return ImplementationPlant(actuators=actuators, sensor_delay_s=sensor_delay_s, sensor_noise_ms2=0.0)
+
+
+def simulate_loop_model(loop, controller_ss, gust, outputs):
+    """The closed loop of ``loop`` (a DiscreteLoopModel) with a controller (A, B, C, D), stepped directly."""
+    Ac, Bc, Cc, Dc = controller_ss
+    iy, iu = loop.output_index(list(OBS)), loop.input_index(list(CMD))
+    iw, io = loop.input_index("gust_angle"), loop.output_index(list(outputs))
+    x, xc = np.zeros(loop.n_states), np.zeros(Ac.shape[0])
+    out = np.empty((len(outputs), gust.size))
+    for k, w in enumerate(gust):
+        u = np.zeros(len(loop.inputs))
+        u[iw] = w
+        y = loop.C[iy] @ x + loop.D[iy] @ u          # no command feed-through into the observations
+        c = Cc @ xc + Dc @ y
+        xc = Ac @ xc + Bc @ y
+        u[iu] = c
+        out[:, k] = loop.C[io] @ x + loop.D[io] @ u
+        x = loop.Ad @ x + loop.Bd @ u
+    return out
+
+
+@pytest.mark.parametrize("sensor_delay_s", [0.0, 0.003])
+@pytest.mark.parametrize("dynamic", [False, True])
+def test_small_amplitude_engine_equals_the_linear_loop_sample_by_sample(sensor_delay_s, dynamic):
+    model = toy_ase_model(airspeed=30.0)
+    plant = linear_plant(sensor_delay_s)
+    if dynamic:  # the gain behind a first-order low-pass at 30 Hz: a controller with a state
+        b, a = signal.butter(1, 30.0, fs=1.0 / model.dt)
+        A, B, C, D = signal.tf2ss(b, a)
+        ss = (A, B @ GAIN, C, D @ GAIN)
+        controller = LinearStateSpaceController(*ss, OBS, CMD, model.dt, command_limit=1.0)
+    else:
+        ss = stability.static_gain_state_space(GAIN)
+        controller = StaticGainController(GAIN, OBS, CMD, model.dt, command_limit=1.0)
+    t = np.arange(3000) * model.dt
+    gust = 1e-3 * np.sin(2 * np.pi * 8.6 * t) * (t < 1.5)
+    outputs = ("Mx", "flap4", "acc_5a")
+    r = plant.simulate(model, controller, gust[None], outputs=outputs)
+    linear = simulate_loop_model(plant.loop_model(model), ss, gust, ("Mx", "flap4"))
+    for i, name in enumerate(("Mx", "flap4")):
+        engine = r.output(name)[0]
+        assert np.abs(engine - linear[i]).max() <= 1e-6 * np.abs(engine).max(), name
+    assert np.abs(r.output("flap4")).max() > 1e-5      # the flap moved: the comparison is not of zeros
+
+
+def test_loop_model_is_the_model_for_the_linear_plant_and_carries_every_delay():
+    model = toy_ase_model()
+    assert ImplementationPlant(actuators=None, nonlinear=False).loop_model(model) is model
+    plant = linear_plant(0.003)
+    loop = plant.loop_model(model)
+    assert plant.loop_model(model) is loop                                   # kept per model
+    # states: the model's, 6 dead-time cells per flap, 4 held inputs, 3 delay cells per accelerometer
+    n_acc = sum(name.startswith("acc_") for name in model.outputs)
+    assert loop.n_states == model.n_states + 4 * 6 + 4 + 3 * n_acc
+    assert loop.attrs["dead_time_samples"] == [6, 6, 6, 6] and loop.attrs["sensor_delay_samples"] == 3
+    # the observations carry no command feed-through (it is in the states)
+    iy, iu = loop.output_index(list(OBS)), loop.input_index(list(CMD))
+    assert np.all(loop.D[np.ix_(iy, iu)] == 0.0)
+
+
+def test_dead_time_costs_exactly_its_phase():
+    """One extra sample of dead time multiplies the broken loop by z^-1: |L| unchanged, arg L lags 360 f dt."""
+    model = toy_ase_model()
+    freqs = np.array([2.0, 8.6, 40.0])
+    a = LinearChain.of(LINEAR_ACTUATORS, 0.003, model.dt)
+    b = LinearChain.of(LINEAR_ACTUATORS.with_values(dead_time_s=np.full(4, 0.007)), 0.003, model.dt)
+    La = stability.loop_transfer(implementation_loop_model(model, a), GAIN, OBS, CMD[0], freqs)
+    Lb = stability.loop_transfer(implementation_loop_model(model, b), GAIN, OBS, CMD[0], freqs)
+    np.testing.assert_allclose(Lb, La * np.exp(-2j * np.pi * freqs * model.dt), rtol=1e-9)
+
+
+def _oscillating_gain(model, plant):
+    """A gain on the toy's accelerometers scaled to just past the implementation loop's stability boundary."""
+    base = np.array([[-2e-3, -2e-3, -6e-3, -6e-3, 0.0]])
+    loop = plant.loop_model(model)
+    radius = lambda g: stability.spectral_radius(  # noqa: E731
+        stability.closed_loop_matrix(loop, OBS, CMD, g * base))
+    lo, hi = 1.0, 2.0
+    while radius(hi) < 1.0:
+        hi *= 2.0
+    for _ in range(40):                      # bisection on the boundary
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if radius(mid) < 1.0 else (lo, mid)
+    return lo * base, hi * 1.05 * base
+
+
+def test_the_least_stable_pole_predicts_the_engines_limit_cycle():
+    """Past the boundary the nonlinear loop (noise, rate and position limits on) oscillates at the frequency of
+    the linear loop's least stable pole (within 1 Hz); just inside it, calm air stays quiet. (Backlash off here:
+    on the toy a backlash-sized cycle shifts the frequency by its describing function; the committed policy's
+    case, with backlash, is in test_committed_policy_limit_cycle.)"""
+    model = toy_ase_model(airspeed=40.0)
+    table1 = ActuatorParams(time_constant_s=0.0104, dead_time_s=0.006, position_limit_rad=np.radians(16.0),
+                            rate_limit_rads=np.radians(700.0), scaling=0.993)
+    noisy = ImplementationPlant(actuators=table1, sensor_delay_s=0.003, sensor_noise_ms2=1.0, seed=7)
+    stable_gain, unstable_gain = _oscillating_gain(model, noisy)
+    loop = noisy.loop_model(model)
+    freqs = np.geomspace(0.05, 500.0, 4000)
+    unstable = stability.analyse_loop(loop, OBS, CMD, unstable_gain, freqs)
+    assert not unstable.stable and unstable.gain_margin_db is None and unstable.disk is None
+    calm = np.zeros((1, 20001))
+    records = {}
+    for label, gain in (("stable", stable_gain * 0.8), ("unstable", unstable_gain)):
+        ctrl = StaticGainController(gain, OBS, CMD, model.dt, command_limit=np.radians(10.0))
+        r = noisy.simulate(model, ctrl, calm, outputs=("flap4",))
+        records[label] = r.output("flap4")[0, 10000:]
+    quiet = oscillation_statistics(records["stable"], model.dt, 17.2)
+    cycling = oscillation_statistics(records["unstable"], model.dt, 1.0)
+    assert np.degrees(cycling.std) > 10 * np.degrees(quiet.std)
+    # the saturating command limit shifts the cycle by its describing function: within 5 % on the toy (the
+    # committed policy on the demonstrator, a softer cycle, is held to 1 Hz)
+    assert abs(cycling.dominant_frequency_hz - unstable.largest_pole_frequency_hz) < 0.05 * unstable.largest_pole_frequency_hz
+
+
+def test_disk_margin_of_a_first_order_loop_matches_the_closed_form():
+    """``L = k / (s + 1)`` with k = 2: S = (s + 1) / (s + 3); max |S - 1/2| = 1/2 (1 at infinity ...) -- on a
+    frequency grid, alpha = 1 / max|S - 1/2|; the disk phase margin is 2 atan(alpha / 2)."""
+    w = np.geomspace(1e-3, 1e4, 200001)
+    s = 1j * w
+    L = 2.0 / (s + 1.0)
+    S = (1.0 / (1.0 + L))[:, None, None]
+    disk = stability.disk_margin(w / (2 * np.pi), S)
+    expected_alpha = 1.0 / np.abs(1.0 / (1.0 + L) - 0.5).max()
+    assert disk.alpha == pytest.approx(expected_alpha, rel=1e-9)
+    # at w = 0: S = 1/3, |S - 1/2| = 1/6; at w -> inf: S -> 1, |S - 1/2| -> 1/2: alpha -> 2 (infinite GM)
+    assert disk.alpha == pytest.approx(2.0, rel=1e-3)
+    assert disk.phase_margin_deg == pytest.approx(np.degrees(2 * np.arctan(disk.alpha / 2)), rel=1e-12)
+    assert disk.sensitivity_peak_db == pytest.approx(0.0, abs=1e-3)     # |S| <= 1 for this loop
+
+
+def test_mimo_disk_margin_is_never_larger_than_the_single_loop_margins():
+    model = toy_ase_model()
+    plant = linear_plant()
+    loop = plant.loop_model(model)
+    obs = ("acc_4a", "acc_4b", "acc_5a", "acc_5b", "flap3", "flap4")
+    cmds = ("flap3_cmd", "flap4_cmd")
+    K = np.array([[-1e-3, -1e-3, -3e-3, -3e-3, 0.1, 0.0], [-2e-3, -2e-3, -6e-3, -6e-3, 0.0, 0.2]])
+    freqs = np.geomspace(0.05, 500.0, 4000)
+    both = stability.analyse_loop(loop, obs, cmds, K, freqs)
+    assert both.stable
+    single = [stability.analyse_loop(loop, obs, (c,), K[[i]], freqs) for i, c in enumerate(cmds)]
+    assert both.disk.alpha <= min(a.disk.alpha for a in single) + 1e-12
