@@ -382,6 +382,8 @@ stages:
         - data/actuators
         - data/models/ase_30ms.nc
         - data/models/ase_40ms.nc
+        - data/models/ase_35ms.nc
+        - data/models/ase_45ms.nc
         - data/models/ase_50ms.nc
         - pipeline/__init__.py
         - pipeline/config.py
@@ -437,6 +439,7 @@ stages:
         - pipeline/sim/gusts.py
         - pipeline/sim/identified_file.py
         - pipeline/sim/implementation.py
+        - pipeline/sim/implementation_loop.py
         - pipeline/sim/peak_to_peak.py
         - pipeline/sim/plant.py
         - pipeline/sim/realisation.py
@@ -516,6 +519,8 @@ stages:
     deps:
       - data/models/ase_30ms.nc
       - data/models/ase_40ms.nc
+      - data/models/ase_35ms.nc
+      - data/models/ase_45ms.nc
       - data/models/ase_50ms.nc
       - data/actuators
       - data/policies/flap4
@@ -556,6 +561,7 @@ stages:
       - pipeline/sim/gusts.py
       - pipeline/sim/identified_file.py
       - pipeline/sim/implementation.py
+      - pipeline/sim/implementation_loop.py
       - pipeline/sim/peak_to_peak.py
       - pipeline/sim/realisation.py
       - pipeline/sim/response.py
@@ -640,6 +646,7 @@ stages:
       - pipeline/sim/gusts.py
       - pipeline/sim/identified_file.py
       - pipeline/sim/implementation.py
+      - pipeline/sim/implementation_loop.py
       - pipeline/sim/peak_to_peak.py
       - pipeline/sim/realisation.py
       - pipeline/sim/response.py
@@ -674,6 +681,8 @@ stages:
     deps:
       - data/models/ase_30ms.nc
       - data/models/ase_40ms.nc
+      - data/models/ase_35ms.nc
+      - data/models/ase_45ms.nc
       - data/models/ase_50ms.nc
       - data/actuators/identified.json
       - ${paths.raw_matrices}
@@ -745,6 +754,7 @@ stages:
       - pipeline/sim/gusts.py
       - pipeline/sim/identified_file.py
       - pipeline/sim/implementation.py
+      - pipeline/sim/implementation_loop.py
       - pipeline/sim/peak_to_peak.py
       - pipeline/sim/realisation.py
       - pipeline/sim/response.py

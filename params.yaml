@@ -362,6 +362,7 @@ train:
       temporal_weight: 2.0
       spatial_weight: 2.0
       spatial_std: 0.1
+      spatial_std_flap: null
       squared: true
   schedule:
     n_envs: 20
@@ -377,6 +378,7 @@ train:
     backlash: true
     sensor_delay: false
     sensor_noise: false
+    dead_time_at_sensors: false
     scatter:
       time_constant: 0.0
       rate_limit: 0.0

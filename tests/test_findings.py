@@ -1,72 +1,115 @@
-"""The paper-findings table of the report: each rule on hand-made metrics, and on the committed run's metrics."""
+"""The paper-findings table of the report: each three-valued rule on hand-made metrics with the paper's sizes."""
 
 import pytest
 
-from pipeline.report.findings import check_findings, findings_summary, flatten
+from pipeline.io import metric_keys as keys
+from pipeline.report.findings import (AGREES, BETTER, WORSE, Rules, best_baseline, check_findings, findings_summary,
+                                      flatten, sac_against_baseline)
+
+SETS = ("flap4", "flaps34", "flaps234", "flaps1234")
+ENVELOPE = (30.0, 35.0, 40.0, 45.0, 50.0)
 
 
-def good_run() -> dict:
-    """Metrics of a run that reproduces every finding."""
-    m = {"one_minus_cos_attenuation_db": {"H0.5m": -6.0, "H1m": -4.0, "H2.5m": -1.0},
-         "wrbm_reduction_pct_8p6hz_1gen": 70.0, "wrbm_reduction_pct_8p6hz_2gen": 55.0,
-         "rate_limit_wrbm_increase_pct": 40.0, "rate_limit_wrbm_p2p_after_nm": 70.0,
-         "rate_limit_wrbm_p2p_open_nm": 167.0, "sequential_max_switch_overshoot_pct": 4.0,
-         "chirp_max_attenuation_db_30ms": 18.5}
-    for u in ("30ms", "40ms", "50ms"):
-        m.update({f"chirp_max_amplification_db_{u}": 3.0, f"gain_margin_db_{u}": 8.0, f"phase_margin_deg_{u}": 50.0})
-    for s, amp in zip(("flap4", "flaps34", "flaps234", "flaps1234"), (6.0, 5.0, 2.0, 1.0)):
-        m[f"set_{s}_max_amplification_db"] = amp
-        m["calm_air_flap_std_deg_nonlinear" + ("" if s == "flap4" else f"_{s}")] = 0.2
+def good_run(reference_hz=8.6, airspeeds_ms=(30.0, 40.0, 50.0), envelope=ENVELOPE, sets=SETS) -> dict:
+    """Metrics of a run that reproduces every finding at the paper's sizes (keys from pipeline.io.metric_keys)."""
+    m = {"one_minus_cos_attenuation_db": {"H0.5m": -6.0, "H1m": -4.0, "H2.5m": -1.5},
+         keys.wrbm_reduction(reference_hz, 1): 66.0, keys.wrbm_reduction(reference_hz, 2): 52.0,   # drop 14
+         "harmonic_flap_saturated_fraction_2gen": 0.2,
+         "rate_limit_wrbm_increase_pct": 20.0, "rate_limit_wrbm_scatter_pct": 2.0,
+         "rate_limit_flap_rate_max_after_degs": 400.0, "rate_limit_cut_degs": 400.0,
+         "rate_limit_wrbm_p2p_after_nm": 90.0, "rate_limit_wrbm_p2p_open_nm": 167.0,
+         "sequential_max_switch_overshoot_pct": 4.0,
+         keys.per_airspeed("chirp_max_attenuation_db", airspeeds_ms[0]): 18.5,
+         keys.per_airspeed("chirp_max_amplification_db", max(airspeeds_ms)): 7.0,
+         "high_frequency_from_hz": 2 * reference_hz}
+    for u in envelope:
+        m.update({keys.per_airspeed("closed_loop_stable", u): True, keys.per_airspeed("gain_margin_db", u): 8.0,
+                  keys.per_airspeed("phase_margin_deg", u): 50.0,
+                  keys.per_airspeed("disk_phase_margin_deg", u): 40.0})
+    for i, (s, amp) in enumerate(zip(sets, (6.0, 5.0, 2.0, 1.0))):
+        m[keys.per_actuator_set("max_amplification_high_frequency_db", s)] = amp
+        prefix = "" if i == 0 else keys.per_actuator_set("", s)
+        m[prefix + keys.limit_cycle("flap_std_deg", "max" if i == 0 else "calm_max")] = 0.1
+        m[prefix + keys.limit_cycle("hf_flap_rms_deg", "max" if i == 0 else "calm_max")] = 0.05
     return flatten(m)
 
 
-def test_a_run_that_reproduces_the_paper_agrees_on_every_row():
-    rows = check_findings(good_run(), {"exp_wrbm_reduction_pct_8p6hz_1gen": 66.0,
-                                       "exp_wrbm_reduction_pct_8p6hz_2gen": 52.0})
-    assert [r.key for r in rows] == ["P1", "P2", "P3", "P4", "P5", "P6", "margins", "calm air"]
-    assert all(r.agrees is True for r in rows), [(r.key, r.this_run) for r in rows if not r.agrees]
-    assert findings_summary(rows)["findings_agree_count"] == 8
+TUNNEL = {"exp_wrbm_reduction_pct_8p6hz_1gen": 66.0, "exp_wrbm_reduction_pct_8p6hz_2gen": 53.0}
 
 
-@pytest.mark.parametrize("change, row", [
-    ({"one_minus_cos_attenuation_db.H1m": 0.4}, "P1"),
-    ({"wrbm_reduction_pct_8p6hz_2gen": 72.0}, "P2"),          # no drop with two generators
-    ({"wrbm_reduction_pct_8p6hz_1gen": 60.0, "wrbm_reduction_pct_8p6hz_2gen": 50.0}, "P2"),  # below 65 %
-    ({"rate_limit_wrbm_increase_pct": -36.0}, "P3"),
-    ({"rate_limit_wrbm_p2p_after_nm": 170.0}, "P3"),            # above GLA-off
-    ({"sequential_max_switch_overshoot_pct": 42.0}, "P4"),
-    ({"chirp_max_amplification_db_50ms": 9.0}, "P5"),
-    ({"chirp_max_attenuation_db_30ms": 12.0}, "P5"),
-    ({"set_flaps1234_max_amplification_db": 8.0}, "P6"),
-    ({"phase_margin_deg_50ms": 30.0}, "margins"),
-    ({"gain_margin_db_40ms": 3.0}, "margins"),
-    ({"calm_air_flap_std_deg_nonlinear_flaps34": 3.8}, "calm air"),
+def verdicts(metrics, compare=TUNNEL, **kwargs):
+    return {r.key: r.verdict for r in check_findings(metrics, compare, envelope_airspeeds_ms=ENVELOPE, **kwargs)}
+
+
+def test_a_run_at_the_papers_sizes_agrees_on_every_row():
+    rows = check_findings(good_run(), TUNNEL, envelope_airspeeds_ms=ENVELOPE)
+    assert [r.key for r in rows] == ["P1", "P2", "P3", "P4", "P5", "P6", "margins", "limit cycles"]
+    assert all(r.verdict == AGREES for r in rows), [(r.key, r.verdict, r.this_run) for r in rows]
+    summary = findings_summary(rows)
+    assert summary["findings_agree_count"] == 8 and summary["findings_worse_count"] == 0
+    assert "drop 14.0 points" in rows[1].this_run and "saturated 20.0 %" in rows[1].this_run
+
+
+@pytest.mark.parametrize("change, row, verdict", [
+    ({"one_minus_cos_attenuation_db.H1m": -0.5}, "P1", WORSE),             # reduced by less than 1 dB
+    ({"one_minus_cos_attenuation_db.H1m": 0.0}, "P1", WORSE),              # 0 dB is not "reduced"
+    ({"one_minus_cos_attenuation_db.H2.5m": -8.0}, "P1", BETTER),          # the longest not the weakest
+    ({"wrbm_reduction_pct_8p6hz_2gen": 64.0}, "P2", BETTER),               # a drop of 2 points: more authority
+    ({"wrbm_reduction_pct_8p6hz_2gen": 36.0}, "P2", WORSE),                # a drop of 30 points
+    ({"wrbm_reduction_pct_8p6hz_1gen": 60.0, "wrbm_reduction_pct_8p6hz_2gen": 46.0}, "P2", WORSE),  # < 65 %
+    ({"rate_limit_flap_rate_max_after_degs": 250.0}, "P3", BETTER),        # the cut does not bite
+    ({"rate_limit_wrbm_increase_pct": 2.5}, "P3", BETTER),                 # a rise within the scatter
+    ({"rate_limit_wrbm_p2p_after_nm": 170.0}, "P3", WORSE),                # above GLA-off
+    ({"sequential_max_switch_overshoot_pct": 42.0}, "P4", WORSE),
+    ({"chirp_max_attenuation_db_30ms": 15.0}, "P5", WORSE),                # 15 dB against 18-19
+    ({"chirp_max_attenuation_db_30ms": 23.0}, "P5", BETTER),
+    ({"chirp_max_amplification_db_50ms": 0.5}, "P5", BETTER),              # no spill-over at 50 m/s
+    ({"chirp_max_amplification_db_50ms": 12.0}, "P5", WORSE),
+    ({"set_flaps1234_max_amplification_high_frequency_db": 8.0}, "P6", WORSE),
+    ({f"set_{s}_max_amplification_high_frequency_db": -1.0 for s in SETS}, "P6", BETTER),
+    ({"phase_margin_deg_45ms": 30.0}, "margins", WORSE),
+    ({"gain_margin_db_35ms": 3.0}, "margins", WORSE),
+    ({"closed_loop_stable_50ms": False, "phase_margin_deg_50ms": None, "gain_margin_db_50ms": None}, "margins",
+     WORSE),
+    ({"limit_cycle_flap_std_deg_max": 2.3}, "limit cycles", WORSE),
+    ({"set_flaps34_limit_cycle_hf_flap_rms_deg_calm_max": 0.4}, "limit cycles", WORSE),
 ])
-def test_each_rule_fails_on_the_run_that_breaks_it(change, row):
-    metrics = {**good_run(), **change}
-    verdicts = {r.key: r.agrees for r in check_findings(metrics)}
-    assert verdicts.pop(row) is False
-    assert all(verdicts.values())
+def test_each_rule_against_the_papers_numbers(change, row, verdict):
+    got = verdicts({**good_run(), **change})
+    assert got.pop(row) == verdict
+    assert all(v == AGREES for v in got.values()), got
 
 
-def test_the_tunnel_trend_counts_for_p2_and_missing_metrics_say_so():
+def test_an_unstable_loop_is_reported_as_unstable_not_with_a_margin():
+    rows = {r.key: r for r in check_findings({**good_run(), "closed_loop_stable_40ms": False,
+                                              "phase_margin_deg_40ms": None}, TUNNEL,
+                                             envelope_airspeeds_ms=ENVELOPE)}
+    assert "40ms unstable" in rows["margins"].this_run
+
+
+def test_the_tunnel_drop_counts_for_p2_and_missing_metrics_say_so():
     inverted = {"exp_wrbm_reduction_pct_8p6hz_1gen": 83.7, "exp_wrbm_reduction_pct_8p6hz_2gen": 86.0}
-    assert {r.key: r.agrees for r in check_findings(good_run(), inverted)}["P2"] is False
+    assert verdicts(good_run(), inverted)["P2"] == BETTER      # no drop in the tunnel: differs
     rows = {r.key: r for r in check_findings({})}
-    assert all(r.agrees is None for r in rows.values()) and "missing" in rows["P3"].this_run
+    assert all(r.verdict is None and r.agrees is None for r in rows.values()) and "missing" in rows["P3"].this_run
+
+
+def test_thresholds_come_from_the_config():
+    from pipeline.config import compose_config
+
+    rules = Rules.from_config(compose_config().report.findings)
+    assert rules == Rules()                       # conf/report/default.yaml holds the documented defaults
+    strict = Rules(**{**Rules().__dict__, "p1_min_reduction_db": 5.0})
+    assert verdicts(good_run(), rules=strict)["P1"] == WORSE   # -1.5 dB at H = 2.5 m is not 5 dB
 
 
 def test_best_baseline_is_the_stable_one_with_the_largest_reduction():
-    from pipeline.report.findings import best_baseline, sac_against_baseline
-
     controllers = {
         "flap4": {"family": "sac", "actuator_set": "flap4", "wrbm_reduction_pct_8p6hz_1gen": 84.0,
                   "closed_loop_stable_all_airspeeds": True},
         "lqg_flap4": {"family": "lqg", "actuator_set": "flap4", "wrbm_reduction_pct_8p6hz_1gen": 90.0,
                       "closed_loop_stable_all_airspeeds": False},
         "static_flap4": {"family": "static", "actuator_set": "flap4", "wrbm_reduction_pct_8p6hz_1gen": 85.0,
-                         "closed_loop_stable_all_airspeeds": True},
-        "damper_flap4": {"family": "damper", "actuator_set": "flap4", "wrbm_reduction_pct_8p6hz_1gen": 60.0,
                          "closed_loop_stable_all_airspeeds": True},
         "static_flaps34": {"family": "static", "actuator_set": "flaps34", "wrbm_reduction_pct_8p6hz_1gen": 95.0,
                            "closed_loop_stable_all_airspeeds": True},
@@ -77,85 +120,10 @@ def test_best_baseline_is_the_stable_one_with_the_largest_reduction():
     assert best_baseline(controllers, "flaps234") is None
 
 
-class _Recording(dict):
-    """A metrics mapping that records every key looked up."""
-
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self.read = set()
-
-    def get(self, key, default=None):
-        self.read.add(key)
-        return super().get(key, default)
-
-    def __getitem__(self, key):
-        self.read.add(key)
-        return super().__getitem__(key)
-
-
-PLAIN_NAMES = {"rate_limit_wrbm_increase_pct", "rate_limit_wrbm_p2p_after_nm", "rate_limit_wrbm_p2p_open_nm",
-               "sequential_max_switch_overshoot_pct"}
-"""Keys without a frequency, airspeed or actuator set in them (one spelling, written once by the stage)."""
-
-
-def _built_keys(reference_hz, airspeeds_ms, sets):
-    """Every key the findings may read, as :mod:`pipeline.io.metric_keys` builds it for this run."""
-    from pipeline.io import metric_keys as keys
-
-    out = {keys.wrbm_reduction(reference_hz, g, source=s) for g in (1, 2) for s in (None, "exp", "tunnel")}
-    for name in ("chirp_max_attenuation_db", "chirp_max_amplification_db", "gain_margin_db", "phase_margin_deg"):
-        out |= {keys.per_airspeed(name, u) for u in airspeeds_ms}
-    out |= {keys.per_actuator_set("max_amplification_db", s) for s in sets}
-    out |= {keys.calm_air("flap_std_deg", "nonlinear", None if i == 0 else s) for i, s in enumerate(sets)}
-    return out
-
-
-def _good_run_for(reference_hz, airspeeds_ms, sets) -> dict:
-    """:func:`good_run` with its keys built by metric_keys for another reference frequency and airspeeds."""
-    from pipeline.io import metric_keys as keys
-
-    m = {"one_minus_cos_attenuation_db.H0.5m": -6.0, "one_minus_cos_attenuation_db.H2.5m": -1.0,
-         keys.wrbm_reduction(reference_hz, 1): 70.0, keys.wrbm_reduction(reference_hz, 2): 55.0,
-         "rate_limit_wrbm_increase_pct": 40.0, "rate_limit_wrbm_p2p_after_nm": 70.0,
-         "rate_limit_wrbm_p2p_open_nm": 167.0, "sequential_max_switch_overshoot_pct": 4.0,
-         keys.per_airspeed("chirp_max_attenuation_db", airspeeds_ms[0]): 18.5}
-    for u in airspeeds_ms:
-        m.update({keys.per_airspeed("chirp_max_amplification_db", u): 3.0,
-                  keys.per_airspeed("gain_margin_db", u): 8.0, keys.per_airspeed("phase_margin_deg", u): 50.0})
-    for i, (s, amp) in enumerate(zip(sets, (6.0, 5.0, 2.0, 1.0))):
-        m[keys.per_actuator_set("max_amplification_db", s)] = amp
-        m[keys.calm_air("flap_std_deg", "nonlinear", None if i == 0 else s)] = 0.2
-    return m
-
-
 @pytest.mark.parametrize("reference_hz, airspeeds_ms", [(8.6, (30.0, 40.0, 50.0)), (7.9, (120.0, 137.5))])
-def test_every_key_the_findings_read_is_one_metric_keys_builds(reference_hz, airspeeds_ms):
-    """The demonstrator's 8.6 Hz and the Goland wing's 7.9 Hz: the findings read only keys that
-    pipeline.io.metric_keys builds (as the stages write them), and with them every row agrees."""
-    from pipeline.report.findings import sac_against_baseline
-
-    sets = ("flap4", "flaps34", "flaps234", "flaps1234")
-    verify = _Recording(_good_run_for(reference_hz, airspeeds_ms, sets))
-    from pipeline.io import metric_keys as keys
-    compare = _Recording({keys.wrbm_reduction(reference_hz, 1, source="exp"): 66.0,
-                          keys.wrbm_reduction(reference_hz, 2, source="exp"): 52.0})
-    where = dict(reference_hz=reference_hz, airspeeds_ms=airspeeds_ms, nominal_airspeed_ms=airspeeds_ms[0])
-    rows = check_findings(verify, compare, sets=sets, **where)
-    assert all(r.agrees is True for r in rows), [(r.key, r.this_run) for r in rows if not r.agrees]
-    built = _built_keys(reference_hz, airspeeds_ms, sets)
-    # found by iterating over the metrics, not built: the 1-cos block's gust lengths, a key's seed statistics
-    nested = {k for k in verify.read if k.startswith(("one_minus_cos_attenuation_db.", "seeds."))}
-    assert verify.read - nested <= built | PLAIN_NAMES, sorted(verify.read - nested - built - PLAIN_NAMES)
-    assert compare.read <= built
-    if reference_hz != 8.6:
-        assert not any("8p6hz" in k for k in verify.read | compare.read)
-
-    # the controllers' comparison reads the same grammar (tunnel_ keys and the nominal set's calm air)
-    entry = _Recording({**_good_run_for(reference_hz, airspeeds_ms, ("flap4",)), "family": "sac",
-                        "actuator_set": "flap4", keys.wrbm_reduction(reference_hz, 1, source="tunnel"): 66.0,
-                        keys.wrbm_reduction(reference_hz, 2, source="tunnel"): 52.0})
-    baseline = {**entry, "family": "static", "closed_loop_stable_all_airspeeds": True}
-    name, sac, base = sac_against_baseline({"flap4": entry, "static_flap4": baseline}, "flap4", **where)
-    assert name == "static_flap4"
-    assert {r.key: r.agrees for r in sac}["P2"] is True and {r.key: r.agrees for r in base}["margins"] is True
-    assert entry.read <= built | PLAIN_NAMES | {"family", "actuator_set", "closed_loop_stable_all_airspeeds"}
+def test_another_wing_gets_its_own_keys(reference_hz, airspeeds_ms):
+    compare = {keys.wrbm_reduction(reference_hz, 1, source="exp"): 66.0,
+               keys.wrbm_reduction(reference_hz, 2, source="exp"): 53.0}
+    rows = check_findings(good_run(reference_hz, airspeeds_ms, airspeeds_ms), compare, reference_hz=reference_hz,
+                          airspeeds_ms=airspeeds_ms, nominal_airspeed_ms=airspeeds_ms[0], sets=SETS)
+    assert all(r.verdict == AGREES for r in rows), [(r.key, r.verdict, r.this_run) for r in rows]

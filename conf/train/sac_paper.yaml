@@ -77,6 +77,7 @@ sac:
     temporal_weight: 0.0
     spatial_weight: 0.0
     spatial_std: 0.1
+    spatial_std_flap: null                # the spatial term's perturbation of the measured flaps (null: spatial_std)
     squared: false                        # true: squared distances (the spatial term is then the noise-driven
                                           # command variance; the plain norm shrinks the gain to zero, see docs)
 
@@ -101,6 +102,7 @@ plant:
   backlash: true
   sensor_delay: false                     # accelerometer delay actuators.sensor_delay_s
   sensor_noise: false                     # accelerometer noise actuators.sensor_noise_ms2 (1 sigma)
+  dead_time_at_sensors: false             # the actuator dead time moved behind the accelerometers (docs/training.md)
   scatter:                                # domain randomisation: every episode of every copy draws its own
     time_constant: 0.0                    #   tau x U(1 - r, 1 + r), per flap
     rate_limit: 0.0                       #   rate limit x U(1 - r, 1 + r)

@@ -123,3 +123,43 @@ def tunnel_sweep_overlay(tunnel: xr.Dataset, kinds, target: Path) -> None:
     fig.tight_layout()
     save_png(fig, target)
     plt.close(fig)
+
+
+def reduction_margin_front(sweeps: dict[str, list[dict]], checkpoints: list[dict], phase_margin_min_deg: float,
+                           reduction_min_pct: float, target: Path) -> None:
+    """The reduction-margin front on the implementation loop: each linear design scaled along its gain sweep
+    (line, the unscaled design ringed), every SAC checkpoint of every seed (dots, filled where it passes the
+    gates), and the deployment targets (PM, reduction) as dashed lines. Unstable points are left out."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    plotted = 0
+    for name, rows in sweeps.items():
+        pts = [(r["phase_margin_deg_min"], r["wrbm_reduction_pct"], r["gain_factor"]) for r in rows
+               if r["phase_margin_deg_min"] is not None and np.isfinite(r["phase_margin_deg_min"])]
+        if not pts:
+            continue
+        pm, red, factor = map(np.array, zip(*pts))
+        line, = ax.plot(np.minimum(pm, 120.0), red, "-", marker=".", lw=1, label=name)
+        at_one = factor == 1.0
+        ax.plot(np.minimum(pm[at_one], 120.0), red[at_one], "o", mfc="none", ms=10, color=line.get_color())
+        plotted += len(pts)
+    stable = [c for c in checkpoints if c["phase_margin_deg_min"] is not None and c["wrbm_reduction_pct"] is not None]
+    if stable:
+        for passing, style in ((False, dict(mfc="none")), (True, {})):
+            sel = [c for c in stable if c["passes_gates"] is passing]
+            if sel:
+                ax.plot([min(c["phase_margin_deg_min"], 120.0) for c in sel], [c["wrbm_reduction_pct"] for c in sel],
+                        "s", color="k", ms=5, label=f"SAC checkpoints{' (pass the gates)' if passing else ''}",
+                        **style)
+        plotted += len(stable)
+    unstable = len(checkpoints) - len(stable)
+    ax.axvline(phase_margin_min_deg, color="r", ls="--", lw=0.8)
+    ax.axhline(reduction_min_pct, color="r", ls="--", lw=0.8)
+    ax.set_xlabel("smallest phase margin over the envelope, implementation loop [deg] (capped at 120)")
+    ax.set_ylabel("WRBM reduction at the reference frequency [%]")
+    ax.set_title(f"reduction-margin front (unstable points omitted: {unstable} SAC checkpoints)")
+    if plotted == 0:
+        ax.text(0.5, 0.5, "no design is stable on the implementation loop", transform=ax.transAxes, ha="center")
+    ax.legend(fontsize=7, loc="lower left")
+    ax.grid(alpha=0.3)
+    save_png(fig, target)

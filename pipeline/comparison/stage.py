@@ -31,10 +31,12 @@ import json
 import os
 from pathlib import Path
 
+import numpy as np
 from threadpoolctl import threadpool_limits
 
 from pipeline.comparison import figures
-from pipeline.comparison.linear import linear_checks
+from pipeline.comparison.front import gain_sweep, sac_checkpoints
+from pipeline.comparison.linear import LinearisedController, linear_checks
 from pipeline.comparison.registry import ComparedController, compared_controllers
 from pipeline.comparison.simulations import simulated_scenarios
 from pipeline.comparison.table import comparison_table, margins_table, per_airspeed_table
@@ -50,7 +52,10 @@ from pipeline.settings import FlowConfig, group
 from pipeline.verification.verify import finite_or_none
 
 FIGURES = {"chirp": "chirp_attenuation_{airspeed}ms.png", "reduction": "wrbm_reduction_by_scenario.png",
-           "one_minus_cos": "one_minus_cos_wrbm.png", "tunnel": "tunnel_sweep.png"}
+           "one_minus_cos": "one_minus_cos_wrbm.png", "tunnel": "tunnel_sweep.png",
+           "front": "reduction_margin_front.png"}
+FRONT_FILE = "front.json"
+"""The reduction-margin front's points (gain sweeps and SAC checkpoints), beside its figure."""
 DATA_FILES = {"table": "table.nc", "chirp": "chirp_spectra.nc", "one_minus_cos": "one_minus_cos.nc",
               "tunnel": "tunnel_sweeps.nc"}
 #: The tidy per-airspeed tables (CSV, for ``dvc plots``) and the function that builds each from the summary.
@@ -180,6 +185,8 @@ def _run_stage(cfg, root: Path, use_mlflow: bool, stage: Stage, data_dir: Path, 
                                             cfg.verify.stability)
                       for c in progress(controllers, "linearised-loop checks", "controllers")}
 
+            front = reduction_margin_front(cfg, root, controllers, loops, nominal, reference_hz)
+
         with stage.timed("simulations_s"):
             log.info("verification scenarios of %d controllers", len(controllers))
             simulated, datasets = simulated_scenarios(by_name, models, lambda: verification_plant(cfg, identified),
@@ -213,6 +220,11 @@ def _run_stage(cfg, root: Path, use_mlflow: bool, stage: Stage, data_dir: Path, 
                                   float(cfg.controllers.one_minus_cos_plot_gradient_m),
                                   stage.out(written["one_minus_cos"]))
     figures.tunnel_sweep_overlay(tunnel_ds, kinds, stage.out(written["tunnel"]))
+    gates = cfg.train.selection.gates
+    figures.reduction_margin_front(front["sweeps"], front["sac_checkpoints"],
+                                   float(gates.phase_margin_deg_min or 45.0),
+                                   float(gates.reduction_pct_1gen_min or 65.0), stage.out(written["front"]))
+    write_json(stage.out(data_dir / FRONT_FILE), finite_or_none(front))
     if use_mlflow:
         with stage.timed("mlflow_s"):
             log_to_mlflow(cfg, root, entries, controllers)
@@ -223,11 +235,30 @@ def _run_stage(cfg, root: Path, use_mlflow: bool, stage: Stage, data_dir: Path, 
                "controller_order": [c.name for c in controllers],   # SAC first (the JSON keys come out sorted)
                "figures": sorted(str(p.relative_to(root / cfg.paths.plots)) for p in written.values()),
                "data_files": sorted(str(Path(cfg.controllers.data_dir) / f)
-                                    for f in (*DATA_FILES.values(), *TABLE_FILES, SUMMARY_FILE))}
+                                    for f in (*DATA_FILES.values(), *TABLE_FILES, SUMMARY_FILE, FRONT_FILE))}
     write_json(stage.out(data_dir / SUMMARY_FILE), summary)
     write_tables(summary, stage.out(data_dir))
     write_json(stage.out(metrics_file), headline_summary(summary))
     return summary
+
+
+def reduction_margin_front(cfg, root: Path, controllers, loops: dict, design_airspeed_ms: float,
+                           reference_hz: float) -> dict:
+    """The points of the reduction-margin front (:mod:`pipeline.comparison.front`) of the nominal set
+    (``verify.nominal_set``): a gain sweep of every controller of that set on the implementation ``loops``, and
+    the SAC training's checkpoints of every seed."""
+    nominal_set = str(cfg.verify.nominal_set)
+    freqs = np.geomspace(0.05, 0.5 / loops[design_airspeed_ms].dt, 2000)
+    sweeps = {}
+    for c in controllers:
+        if c.actuator_set != nominal_set:
+            continue
+        linear = LinearisedController(c.controller, cfg.verify.stability)
+        sweeps[c.name] = gain_sweep(linear.state_space(), linear.observation_names, linear.command_names, loops,
+                                    design_airspeed_ms, reference_hz, freqs)
+    history = root / cfg.paths.policies / nominal_set / "training_history.json"
+    return {"actuator_set": nominal_set, "airspeeds_ms": sorted(loops), "sweeps": sweeps,
+            "sac_checkpoints": sac_checkpoints(history, reference_hz)}
 
 
 def write_tables(summary: dict, folder: Path) -> list[Path]:

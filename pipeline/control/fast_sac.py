@@ -470,6 +470,8 @@ def train_ensemble(learner: SACEnsemble, env, schedule: LoopSchedule, rngs: Sequ
     # update draws exactly what it drew before the smoothness terms existed)
     caps = learner.settings.smoothness.active
     perturbation = np.empty((K, B, n_o), dtype=np.float32) if caps else None
+    scale = learner.settings.smoothness.spatial_scale
+    scale = None if scale is None else np.asarray(scale, dtype=np.float32)
     steps = 0
     no_finished = [[] for _ in range(K)]
     if callback is not None:
@@ -502,6 +504,8 @@ def train_ensemble(learner: SACEnsemble, env, schedule: LoopSchedule, rngs: Sequ
                     rng.standard_normal(dtype=np.float32, out=update_noise[k])
                     if caps:
                         rng.standard_normal(dtype=np.float32, out=perturbation[k])
+                        if scale is not None:     # per-observation perturbation sizes (spatial_std_flap)
+                            perturbation[k] *= scale
                 learner.update(buffer.data, index, update_noise, g, perturbation)
     if callback is not None:
         callback.on_end(learner, steps)

@@ -33,26 +33,36 @@ from pipeline.settings.train import SmoothnessConfig
 @dataclass(frozen=True)
 class SmoothnessWeights:
     """``temporal``, ``spatial`` (>= 0, dimensionless weights on actions in [-1, 1]) and ``spatial_std``
-    (> 0, normalised observation units)."""
+    (> 0, normalised observation units); ``spatial_scale`` (n_obs,) multiplies it per observation (None: 1 for
+    every observation), e.g. a larger perturbation of the measured flaps, whose loop gain the deployed dead time
+    limits."""
 
     temporal: float = 0.0
     spatial: float = 0.0
     spatial_std: float = 0.1
     squared: bool = False
+    spatial_scale: tuple[float, ...] | None = None
 
     @property
     def active(self) -> bool:
         return self.temporal > 0.0 or self.spatial > 0.0
 
     @classmethod
-    def from_config(cls, node: SmoothnessConfig | None) -> "SmoothnessWeights":
+    def from_config(cls, node: SmoothnessConfig | None,
+                    observation_names: tuple[str, ...] | None = None) -> "SmoothnessWeights":
         """From the typed ``train.sac.smoothness`` group (``temporal_weight``, ``spatial_weight`` >= 0,
-        ``spatial_std`` > 0, ``squared``: checked by the schema); ``None`` gives no regularisation."""
+        ``spatial_std`` > 0, ``spatial_std_flap`` > 0 or null, ``squared``: checked by the schema); ``None``
+        gives no regularisation. ``observation_names`` tell which observations are measured flaps (``flap*``)
+        for ``spatial_std_flap``."""
         if node is None:
             return cls()
         s = group(node, SmoothnessConfig, "train.sac.smoothness")
+        scale = None
+        if s.spatial_std_flap is not None and observation_names is not None:
+            factor = float(s.spatial_std_flap) / float(s.spatial_std)
+            scale = tuple(factor if name.startswith("flap") else 1.0 for name in observation_names)
         return cls(temporal=float(s.temporal_weight), spatial=float(s.spatial_weight),
-                   spatial_std=float(s.spatial_std), squared=s.squared)
+                   spatial_std=float(s.spatial_std), squared=s.squared, spatial_scale=scale)
 
 
 def smoothness_loss(mean_action: Callable[[th.Tensor], th.Tensor], observations: th.Tensor,
@@ -72,6 +82,8 @@ def smoothness_loss(mean_action: Callable[[th.Tensor], th.Tensor], observations:
         loss = loss + weights.temporal * distance(action, mean_action(next_observations))
     if weights.spatial > 0.0:
         draws = th.randn_like(observations) if perturbation is None else perturbation
+        if weights.spatial_scale is not None and perturbation is None:
+            draws = draws * th.as_tensor(weights.spatial_scale, dtype=draws.dtype)
         perturbed = observations + weights.spatial_std * draws
         loss = loss + weights.spatial * distance(action, mean_action(perturbed))
     return loss

@@ -103,7 +103,8 @@ def build_agent(train_cfg: TrainConfig, env: GLAVecEnv, schedule: Schedule, seed
                                                    else float(sac.initial_mean_scale)))
     ent_coef = sac.ent_coef if isinstance(sac.ent_coef, str) else float(sac.ent_coef)
     n_step = int(sac.n_step_returns)
-    smoothness = SmoothnessWeights.from_config(sac.smoothness)
+    smoothness = SmoothnessWeights.from_config(sac.smoothness, getattr(getattr(env, "task", None),
+                                                                       "observation_names", None))
     model = GLASAC(GLASACPolicy, env, learning_rate=float(sac.learning_rate), buffer_size=int(sac.buffer_size),
                    learning_starts=int(sac.learning_starts), batch_size=int(sac.batch_size), tau=float(sac.tau),
                    gamma=float(sac.gamma), train_freq=(schedule.train_freq_steps, "step"),
@@ -472,6 +473,17 @@ def training_effects(cfg, task: GLATask, identified_path=None) -> TrainingEffect
                                        if not getattr(plant, switch)})
     delay = float(actuators.sensor_delay_s) if plant.sensor_delay else 0.0
     noise = float(actuators.sensor_noise_ms2) if plant.sensor_noise else 0.0
+    if plant.dead_time_at_sensors:
+        # The accelerometer loop (command -> dead time -> wing -> accelerometer -> sensor delay) is a chain of
+        # linear blocks, so its delays add wherever they sit: moved behind the accelerometers, the dead time
+        # leaves that loop as it is while the policy sees its command act on the measured flap one sample
+        # later (a delay in front of the actuator would hide every action from the observations for its
+        # length, and the critic could not tell actions apart). The flap-measurement loop then has no dead
+        # time: the spatial smoothness term on the flap observations (smoothness.spatial_std_flap) keeps that
+        # loop's gain small, and the gates check the loop with the dead time where it is.
+        samples = int(delay_in_samples(params.dead_time_s, task.dt, task.n_actions).max())
+        delay = (int(delay_in_samples(delay, task.dt, 1)[0]) + samples) * task.dt
+        params = params.with_values(dead_time_s=None)
     sc = plant.scatter
     scatter = EffectScatter(time_constant=float(sc.time_constant), rate_limit=float(sc.rate_limit),
                             backlash=float(sc.backlash), noise_scale=tuple(float(v) for v in sc.noise_scale),

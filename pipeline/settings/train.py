@@ -35,6 +35,7 @@ class SmoothnessConfig:
     temporal_weight: float = non_negative("||mu(o_t) - mu(o_t+1)||, actions in [-1, 1]")
     spatial_weight: float = non_negative("||mu(o) - mu(o + spatial_std n)||")
     spatial_std: float = positive("normalised observation units (0.1 = 1 m/s^2)")
+    spatial_std_flap: Optional[float] = positive("the same for the measured-flap observations; null: spatial_std")
     squared: Any = flag(False, "squared distances instead of the norms")
 
 
@@ -120,9 +121,16 @@ class TrainingPlantConfig:
     backlash: Any = flag(True)
     sensor_delay: Any = flag(False)
     sensor_noise: Any = flag(False)
+    dead_time_at_sensors: Any = flag(False, "the actuator dead time added to the accelerometer delay instead")
     scatter: ScatterConfig = field(default_factory=ScatterConfig)
 
     def check(self, path: str) -> None:
+        if self.dead_time_at_sensors and (self.actuators == "linear" or not self.dead_time or not self.sensor_delay):
+            raise ConfigError(f"{path}.dead_time_at_sensors", "dead_time_at_sensors",
+                              f"false unless {path}.actuators is identified or table1 with {path}.dead_time and "
+                              f"{path}.sensor_delay true (it moves the one into the other)",
+                              f"actuators {self.actuators}, dead_time {self.dead_time}, "
+                              f"sensor_delay {self.sensor_delay}")
         # a scatter without the effect it varies would train on the nominal plant without a word
         sc = self.scatter
         actuators_vary = (sc.time_constant > 0 or sc.rate_limit > 0 or sc.backlash > 0

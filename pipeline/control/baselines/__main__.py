@@ -175,13 +175,19 @@ def _run(cfg, stage: Stage, use_mlflow: bool, verification: bool, out_dir: Path,
     first_mode = first_bending_frequency(design_model, settings.first_mode_band_hz, settings.first_mode_step_hz)
     log = logger("baselines")
     log.info("designing the baselines at %g m/s", settings.design_airspeed)
-    baselines = design_all(settings, models)
+    from pipeline.sim.implementation import verification_plant
+
+    identified = REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file)
+    # the deployed loop: identified dead time, lag and scaling, sensor delay around every model
+    loop_plant = verification_plant(cfg, identified)
+    loops = {v: loop_plant.loop_model(m) for v, m in models.items()}
+    baselines = design_all(settings, models, loops)
 
     chash = config_hash(cfg.baselines)
     entries, paths, timings = {}, {}, {}
     curves = {v: {} for v in settings.check_airspeeds}
     for b in progress(baselines, "linear checks and attenuation curves", "baselines"):
-        linear = [evaluate_controller(b.controller, models[v], settings, first_mode, cfg.gust)
+        linear = [evaluate_controller(b.controller, loops[v], settings, first_mode, cfg.gust)
                   for v in settings.check_airspeeds]
         entries[b.name] = {
             "family": b.family, "actuator_set": b.actuator_set, "config_hash": chash,
@@ -191,14 +197,12 @@ def _run(cfg, stage: Stage, use_mlflow: bool, verification: bool, out_dir: Path,
             "linear": linear,
         }
         for v in settings.check_airspeeds:
-            curves[v][b.name] = attenuation_curve(b.controller, models[v], settings)
+            curves[v][b.name] = attenuation_curve(b.controller, loops[v], settings)
         paths[b.name] = stage.out(out_dir) / f"{b.name}.npz"
         timings[b.name] = {"design_wall_time_s": round(b.design_wall_time_s, 4)}
 
     spectra = {}
     if verification:
-        from pipeline.sim.implementation import verification_plant
-
         cmp_cfg = comparison_config(cfg, cfg.baselines.verification.harmonic_frequencies_hz)
         plant = verification_plant(cmp_cfg, REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file))
         for b in progress(baselines, "nonlinear verification scenarios", "baselines"):

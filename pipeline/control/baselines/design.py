@@ -106,8 +106,13 @@ def observation_noise(settings: BaselineSettings, observation_names) -> np.ndarr
                      for n in observation_names])
 
 
-def design_static_gains(settings: BaselineSettings, models: dict[float, object]) -> list[Baseline]:
+def design_static_gains(settings: BaselineSettings, models: dict[float, object],
+                        loop_models: dict[float, object] | None = None) -> list[Baseline]:
     """Every static-gain variant for every actuator set.
+
+    ``loop_models`` (default ``models``): the loops the optimiser's accepted gains must be stable on at the design
+    airspeeds -- the implementation loop (:meth:`~pipeline.sim.implementation.ImplementationPlant.loop_model`,
+    delays included), so a gain is optimised with the delays it will meet.
 
     The gains are optimised on balanced-residualised models of ``static_design_order`` states (the H2 cost
     of the full ~245-state design plant costs 0.4 s per evaluation, of the reduced one about a millisecond)
@@ -133,8 +138,10 @@ def design_static_gains(settings: BaselineSettings, models: dict[float, object])
             factors = [float(g) for g in spec["input_gain_factors"]]
             plants = [_with_input_gain(reduced[v], g) for v in speeds for g in factors]
 
+            checked = loop_models or models
+
             def stable_on_full_models(K, speeds=speeds, factors=factors):
-                return all(spectral_radius(closed_loop_matrix(models[v], obs, cmds, g * K)) < 1.0
+                return all(spectral_radius(closed_loop_matrix(checked[v], obs, cmds, g * K)) < 1.0
                            for v in speeds for g in factors)
 
             design = optimise_static_gain(plants, settings.command_limit, max_iter=settings.static_max_iter,
@@ -196,8 +203,9 @@ def design_lqgs(settings: BaselineSettings, model) -> list[Baseline]:
     return out
 
 
-def design_all(settings: BaselineSettings, models: dict[float, object]) -> list[Baseline]:
-    """All baselines: static gains, damper, LQG."""
+def design_all(settings: BaselineSettings, models: dict[float, object],
+               loop_models: dict[float, object] | None = None) -> list[Baseline]:
+    """All baselines: static gains (accepted only where stable on ``loop_models``), damper, LQG."""
     design_model = models[settings.design_airspeed]
-    return (design_static_gains(settings, models) + [design_damper(settings, design_model)]
+    return (design_static_gains(settings, models, loop_models) + [design_damper(settings, design_model)]
             + design_lqgs(settings, design_model))
