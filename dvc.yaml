@@ -696,6 +696,7 @@ stages:
       - pipeline/comparison/__init__.py
       - pipeline/comparison/__main__.py
       - pipeline/comparison/figures.py
+      - pipeline/comparison/front.py
       - pipeline/comparison/linear.py
       - pipeline/comparison/registry.py
       - pipeline/comparison/simulations.py

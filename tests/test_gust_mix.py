@@ -213,7 +213,7 @@ def test_a_mix_option_without_effect_is_a_config_error_naming_its_key(model, ove
 
 TINY = ["train=sac_paper", "gust.chirp.sweep_s=0.4", "gust.chirp.duration_s=0.5", "gust.chirp.f0_hz=5.0",
         "gust.chirp.f1_hz=12.0", "train.sac.episodes=4", "train.schedule.n_envs=4", "train.sac.learning_starts=200",
-        "train.sac.batch_size=32", "train.checkpoints=0", "train.progress_every_s=1000"]
+        "train.sac.batch_size=32", "train.checkpoints=0", "train.progress_every_s=1000", "flow.envelope_airspeeds_ms=[30.0,40.0,50.0]"]
 
 
 @pytest.mark.parametrize("backend", ["sb3", "fast"])

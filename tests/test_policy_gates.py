@@ -121,7 +121,7 @@ def test_selection_config_is_validated_with_the_key_named():
     with pytest.raises(ConfigError, match="train.selection.on_no_pass"):
         selection_from_config(cfg)
     settings = selection_from_config(compose_config(["train=sac_paper", "train.policy_selection=gates"]))
-    assert settings.gates.airspeeds_ms == (30.0, 40.0, 50.0)     # null: flow.airspeeds_ms
+    assert settings.gates.airspeeds_ms == (30.0, 35.0, 40.0, 45.0, 50.0)     # null: flow.envelope_airspeeds_ms
     assert settings.gates.gain_margin_db_min == 6.0 and settings.on_no_pass == "fail"
     assert settings.gates.phase_margin_deg_min == 45.0
 
@@ -208,9 +208,12 @@ def test_gate_quantities_equal_the_verification_scenarios():
     _, rate_limit = scenarios.rate_limit_injection(s)
     _, sequential = scenarios.sequential_activation(s)
     _, stability = scenarios.linearised_stability(s)
+    nan = lambda v: float("nan") if v is None else v  # noqa: E731  (no margin: an unstable loop)
     for u in (30, 40, 50):
-        assert q[f"gain_margin_db_{u}ms"] == pytest.approx(stability[f"gain_margin_db_{u}ms"], rel=1e-12)
-        assert q[f"phase_margin_deg_{u}ms"] == pytest.approx(stability[f"phase_margin_deg_{u}ms"], rel=1e-12)
+        assert q[f"gain_margin_db_{u}ms"] == pytest.approx(nan(stability[f"gain_margin_db_{u}ms"]), rel=1e-12,
+                                                           nan_ok=True)
+        assert q[f"phase_margin_deg_{u}ms"] == pytest.approx(nan(stability[f"phase_margin_deg_{u}ms"]),
+                                                             rel=1e-12, nan_ok=True)
         assert q[f"chirp_max_amplification_db_{u}ms"] == pytest.approx(
             spectra[f"chirp_max_amplification_db_{u}ms"], rel=1e-9, nan_ok=True)
     assert q["one_minus_cos_attenuation_db_max"] == pytest.approx(
@@ -226,7 +229,9 @@ def test_gate_quantities_equal_the_verification_scenarios():
     assert q["wrbm_reduction_pct_8p6hz_1gen"] > 10.0 and q["n_commands"] == 1.0
     assert q["nominal_airspeed_ms"] == float(cfg.flow.airspeed_ms)
     # a second evaluation sees the same noise (each checkpoint is judged on the same realisation)
-    assert gate_quantities(policy, models, plant, cfg, "flap4") == q
+    again = gate_quantities(policy, models, plant, cfg, "flap4")
+    assert again.keys() == q.keys()
+    np.testing.assert_equal([again[k] for k in sorted(q)], [q[k] for k in sorted(q)])   # NaN (no margin) == NaN
 
 
 # ---- CAPS smoothness terms ------------------------------------------------------------------------------------

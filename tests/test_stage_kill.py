@@ -144,7 +144,7 @@ def test_sigkill_of_assemble_leaves_the_old_outputs_or_none(tmp_path):
 # ---- train -----------------------------------------------------------------------------------------------------
 TINY = ["train=sac_paper", "+profile=ci", "gust.chirp.sweep_s=0.4", "gust.chirp.duration_s=0.5", "gust.chirp.f0_hz=5.0",
         "gust.chirp.f1_hz=12.0", "train.sac.episodes=8", "train.schedule.n_envs=4", "train.sac.learning_starts=200",
-        "train.sac.batch_size=32", "train.checkpoints=2", "train.progress_every_s=1000"]
+        "train.sac.batch_size=32", "train.checkpoints=2", "train.progress_every_s=1000", "flow.envelope_airspeeds_ms=[30.0,40.0,50.0]"]
 TRAIN = ("import sys; from pipeline.config import load_params; from pipeline.control.train import run_stage; "
          "from pipeline.io.ase_model import load_ase_model; cfg = load_params(sys.argv[1]); "
          "run_stage(cfg, 'flap4', [load_ase_model(sys.argv[2])], params_file=None)")

@@ -15,7 +15,7 @@ from pipeline.model.toy import toy_ase_model
 TINY = ["train=sac_paper", "gust.chirp.sweep_s=0.4", "gust.chirp.duration_s=0.5", "gust.chirp.f0_hz=5.0", "gust.chirp.f1_hz=12.0",
         "train.sac.episodes=4", "train.schedule.n_envs=4", "train.sac.learning_starts=200",
         "train.sac.batch_size=32", "train.checkpoints=1", "train.progress_every_s=1000",
-        "train.sac.buffer_size=10000"]
+        "train.sac.buffer_size=10000", "flow.envelope_airspeeds_ms=[30.0,40.0,50.0]"]
 
 
 # 28 s of two Hydra/joblib processes (the slowest default test, 2026-12-21): in .ci/run's third job instead

@@ -14,7 +14,7 @@ from pipeline.model.toy import toy_ase_model
 
 TINY = ["train=sac_paper", "gust.chirp.sweep_s=0.4", "gust.chirp.duration_s=0.5", "gust.chirp.f0_hz=5.0", "gust.chirp.f1_hz=12.0",
         "train.sac.episodes=8", "train.schedule.n_envs=4", "train.sac.learning_starts=200",
-        "train.sac.batch_size=32", "train.checkpoints=2", "train.progress_every_s=1000"]
+        "train.sac.batch_size=32", "train.checkpoints=2", "train.progress_every_s=1000", "flow.envelope_airspeeds_ms=[30.0,40.0,50.0]"]
 
 
 def test_short_training_logs_to_mlflow_and_exports(tmp_path, monkeypatch):

@@ -22,8 +22,16 @@ def test_harmonic_peak_to_peak_ignores_transient_and_noise():
     rng = np.random.default_rng(1)
     t = np.arange(0, 10, DT)
     y = 3.0 * np.sin(2 * np.pi * 8.6 * t) + 20 * np.exp(-t / 0.3) + 0.3 * rng.standard_normal(t.size)
+    # unfiltered (the default): the noise's extremes ride on every cycle, so the value exceeds the sine's 6.0
+    # by about the noise's peak spread -- nothing is hidden
     p2p = harmonic_peak_to_peak(np.stack([y, 2 * y]), DT, 8.6)
-    np.testing.assert_allclose(p2p, [6.0, 12.0], rtol=0.03)
+    assert 6.3 < p2p[0] < 7.5 and p2p[1] == pytest.approx(2 * p2p[0], rel=1e-12)
+    # filtered at 4 x 8.6 Hz: the fundamental's 6.0, beside the residual the filter removed (the 0.3 noise)
+    filtered = harmonic_peak_to_peak(np.stack([y, 2 * y]), DT, 8.6, lowpass_factor=4.0)
+    np.testing.assert_allclose(filtered, [6.0, 12.0], rtol=0.03)
+    from pipeline.sim.peak_to_peak import filter_residual_rms
+
+    assert filter_residual_rms(y, 1 / DT, 8.6) == pytest.approx(0.3 * np.sqrt(1 - 4 * 8.6 / 500), rel=0.1)
 
 
 def test_rms_and_rate_of_a_sine():
@@ -95,6 +103,7 @@ def test_extremes_report_attenuation_positive_and_amplification_signed():
                                attenuation_db=np.array([0.5, -18.0, 2.0, 7.0]))
     ext = spec.extremes(band_hz=(1.0, 3.5))
     assert ext == {"max_attenuation_db": 18.0, "max_attenuation_frequency_hz": 2.0,
+                   "max_attenuation_raw_db": 18.0, "max_attenuation_raw_frequency_hz": 2.0,
                    "max_amplification_db": 2.0, "max_amplification_frequency_hz": 3.0,
                    "max_amplification_raw_db": 2.0, "max_amplification_raw_frequency_hz": 3.0}
 
@@ -112,5 +121,29 @@ def test_amplification_counts_only_where_the_open_loop_response_matters():
     assert ext["max_amplification_db"] == 3.0 and abs(ext["max_amplification_frequency_hz"] - 12.0) < 0.3
     assert ext["max_amplification_raw_db"] == 30.0 and abs(ext["max_amplification_raw_frequency_hz"] - 17.0) < 0.3
     assert ext["max_attenuation_db"] == 18.0
+
+
+def test_attenuation_counts_only_where_the_open_loop_response_matters():
+    """Issue 20: a training chirp read 26.6 dB at 11.9 Hz where the open loop was 1 % of its peak; the gated
+    attenuation is that near the peak, the raw one is reported beside it."""
+    from pipeline.sim.response import spectrum_extremes
+
+    f = np.linspace(1.0, 20.0, 191)
+    open_gain = np.where(np.abs(f - 11.9) < 0.3, 1e-2, 1.0)
+    ratio_db = np.where(np.abs(f - 11.9) < 0.3, -26.6, -3.0)
+    ratio_db[np.argmin(np.abs(f - 8.6))] = -15.0
+    ext = spectrum_extremes(f, ratio_db, open_gain)
+    assert ext["max_attenuation_db"] == 15.0 and abs(ext["max_attenuation_frequency_hz"] - 8.6) < 0.1
+    assert ext["max_attenuation_raw_db"] == 26.6 and abs(ext["max_attenuation_raw_frequency_hz"] - 11.9) < 0.3
+    ungated = spectrum_extremes(f, ratio_db, open_gain, open_loop_range_db=None)
+    assert ungated["max_attenuation_db"] == 26.6
+
+
+def test_amplification_ungated():
+    from pipeline.sim.response import spectrum_extremes
+
+    f = np.linspace(1.0, 20.0, 191)
+    open_gain = np.where(np.abs(f - 17.0) < 0.3, 1e-2, 1.0)
+    ratio_db = np.where(np.abs(f - 17.0) < 0.3, 30.0, -10.0)
     ungated = spectrum_extremes(f, ratio_db, open_gain, open_loop_range_db=None)
     assert ungated["max_amplification_db"] == 30.0
