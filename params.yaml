@@ -343,7 +343,7 @@ train:
     batch_size: 128
     buffer_size: 1000000
     learning_starts: 1000
-    episodes: 25
+    episodes: 12
     ent_coef: auto
     n_step_returns: 1
     actor_trunk:
@@ -370,15 +370,15 @@ train:
     gradient_steps: 1
     stagger_starts: true
   plant:
-    actuators: linear
+    actuators: identified
     dead_time: true
     lag: true
-    rate_limit: true
-    position_limit: true
-    backlash: true
-    sensor_delay: false
+    rate_limit: false
+    position_limit: false
+    backlash: false
+    sensor_delay: true
     sensor_noise: false
-    dead_time_at_sensors: false
+    dead_time_at_sensors: true
     scatter:
       time_constant: 0.0
       rate_limit: 0.0
@@ -396,7 +396,7 @@ train:
       - 0
       - 0
   robust:
-    randomise_airspeed: false
+    randomise_airspeed: true
     airspeeds_ms:
     - 30.0
     - 40.0
@@ -446,7 +446,7 @@ train:
     gates:
       airspeeds_ms: null
       gain_margin_db_min: 6.0
-      phase_margin_deg_min: 30.0
+      phase_margin_deg_min: 45.0
       amplification_db_max: 7.0
       calm_air_flap_std_deg_max: 0.5
       one_minus_cos_attenuation_db_max: 0.0

@@ -251,8 +251,10 @@ def test_the_stage_writes_its_linear_checks_as_tidy_tables(tmp_path, monkeypatch
     from pipeline.control.baselines.evaluation import EVALUATION_COLUMNS, MARGIN_COLUMNS
     from pipeline.io.ase_model import save_ase_model
 
+    # the linear checks are of the implementation loop: Table 1's actuators here (no identify stage)
     cfg = OmegaConf.merge(compose_config(), OmegaConf.create(
-        {"paths": {k: str(tmp_path / k) for k in ("models", "metrics", "plots")}}))
+        {"paths": {k: str(tmp_path / k) for k in ("models", "metrics", "plots")},
+         "verify": {"actuator_source": "table1"}}))
     speeds = [float(u) for u in cfg.flow.airspeeds_ms]
     for u in speeds:
         save_ase_model(toy_ase_model(airspeed=u, n_modes=1), tmp_path / "models" / f"ase_{u:g}ms.nc")

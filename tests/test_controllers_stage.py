@@ -39,7 +39,8 @@ def small_config(root):
         "paths": {k: str(root / k) for k in ("models", "policies", "actuators", "metrics", "plots")}
         | {"raw_matrices": str(root / "none.mat")},
         "gust": {"chirp": {"f0_hz": 2.0, "f1_hz": 20.0, "sweep_s": 8.0, "duration_s": 9.0}},
-        "verify": {"actuator_source": "table1", "chirp": {"band_hz": [3.0, 18.0], "segment_s": 2.048},
+        "flow": {"envelope_airspeeds_ms": list(SPEEDS)},
+        "verify": {"actuator_source": "table1", "limit_cycles": {"calm_air_s": 3.0, "settle_s": 1.0}, "chirp": {"band_hz": [3.0, 18.0], "segment_s": 2.048},
                    "one_minus_cos": {"duration_s": 1.5},
                    "harmonic": {"duration_s": 6.0, "transient_s": 3.0},
                    "stability": {"calm_air_s": 2.0}},

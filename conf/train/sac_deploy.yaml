@@ -15,8 +15,25 @@ defaults:
   - _self_
 backend: fast
 checkpoints: 10
+# The implementation loop's linear parts in the training plant (issue 20): identified lag and scaling, the
+# accelerometer delay plus the actuator dead time behind the accelerometers (exact for the accelerometer loop, and
+# learnable: docs/training.md, "The loop the tunnel will have"), a model drawn per episode from the verification
+# airspeeds. 12 episodes: in the measured 3-seed screen the implementation loop stays stable up to episode ~10-12
+# (reduction 52-68 %, PM 52-66 deg) and the flap-feedback gain then grows until the 6 ms dead time, absent from the
+# flap loop in training, destabilises it; ten checkpoints over 12 episodes resolve that boundary.
+plant:
+  actuators: identified
+  dead_time: true
+  lag: true
+  rate_limit: false
+  position_limit: false
+  backlash: false
+  sensor_delay: true
+  dead_time_at_sensors: true
+robust:
+  randomise_airspeed: true
 sac:
-  episodes: 25
+  episodes: 12
   smoothness:
     temporal_weight: 2.0
     spatial_weight: 2.0
@@ -30,7 +47,7 @@ seeds:
 selection:
   on_no_pass: warn                        # a loud warning (and selected_passes_gates: false in the metrics)
   gates:
-    phase_margin_deg_min: 30.0            # the fallback of the issue: 45 deg is not reached with 65 %
+    phase_margin_deg_min: 45.0            # MIL-F-9490D, on the implementation loop at every envelope airspeed
     rate_limit_increase_pct_min: 0.5      # P3: the 400 deg/s cut must raise WRBM (and stay below GLA-off)
     switch_overshoot_pct_max: 10.0        # P4: off -> policy -> off without a switching transient
     attenuation_db_min: 15.0              # P5: >= 15 dB chirp attenuation at the nominal 30 m/s (paper 18-19)
