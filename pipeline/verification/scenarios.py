@@ -1,4 +1,4 @@
-"""The eight verification scenarios (issue 5; paper Figs. 8-15). Each returns ``(xarray.Dataset, metrics dict)``.
+"""The nine verification scenarios (issue 5; paper Figs. 8-15; 9: limit cycles, issue 20). Each returns ``(xarray.Dataset, metrics dict)``.
 
 Every scenario runs open and closed loop in one batch on the same gust (so ratios are like for like) through a
 :class:`~pipeline.sim.implementation.ImplementationPlant`. Datasets carry named dims, coordinates, ``units`` on

@@ -4,7 +4,7 @@
 
 Reads the ASE models at ``cfg.flow.airspeeds_ms`` (``${paths.models}/ase_<U>ms.nc``), the identified actuators
 (``${paths.actuators}/${verify.identified_file}``, or Table 1 with ``verify.actuator_source=table1``) and the
-exported policies (``${paths.policies}/<set>/${verify.policy_file}``); runs the eight scenarios of
+exported policies (``${paths.policies}/<set>/${verify.policy_file}``); runs the nine scenarios of
 :mod:`pipeline.verification.scenarios`; writes one netCDF per scenario to ``${paths.verify}/``, the figures to
 ``${paths.plots}/verify/`` and the headline numbers to ``${paths.metrics}/verify.json``, all together or none
 (:class:`~pipeline.io.stage.Stage`); the wall time per scenario and of the stage go to
