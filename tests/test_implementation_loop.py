@@ -174,3 +174,41 @@ def test_mimo_disk_margin_is_never_larger_than_the_single_loop_margins():
     assert both.stable
     single = [stability.analyse_loop(loop, obs, (c,), K[[i]], freqs) for i, c in enumerate(cmds)]
     assert both.disk.alpha <= min(a.disk.alpha for a in single) + 1e-12
+
+
+def test_a_dead_time_behind_the_accelerometers_is_the_same_accelerometer_loop():
+    """train.plant.dead_time_at_sensors: the accelerometer loop (no flap feedback) is the same whether the 6
+    samples of dead time sit in front of the actuator or behind the accelerometers: the same broken-loop response
+    and the same closed-loop spectral radius. (With flap feedback they differ: the flap loop loses its delay.)"""
+    model = toy_ase_model()
+    acc_only = GAIN.copy()
+    acc_only[0, 4] = 0.0
+    in_front = LinearChain.of(LINEAR_ACTUATORS, 0.003, model.dt)
+    behind = LinearChain.of(LINEAR_ACTUATORS.with_values(dead_time_s=None), 0.009, model.dt)
+    freqs = np.array([2.0, 8.6, 25.0, 40.0])
+    loops = [implementation_loop_model(model, chain) for chain in (in_front, behind)]
+    L = [stability.loop_transfer(loop, acc_only, OBS, CMD[0], freqs) for loop in loops]
+    np.testing.assert_allclose(L[1], L[0], rtol=1e-9)
+    radius = [stability.spectral_radius(stability.closed_loop_matrix(loop, OBS, CMD, 3.0 * acc_only)) for loop in loops]
+    assert radius[1] == pytest.approx(radius[0], rel=1e-9)
+    with_flap = [stability.loop_transfer(loop, GAIN, OBS, CMD[0], freqs) for loop in loops]
+    assert np.abs(with_flap[1] - with_flap[0]).max() > 1e-3 * np.abs(with_flap[0]).max()
+
+
+def test_gain_sweep_walks_a_design_along_its_front():
+    from pipeline.comparison.front import gain_sweep
+
+    model = toy_ase_model()
+    plant = linear_plant()
+    loops = {u: plant.loop_model(toy_ase_model(airspeed=u)) for u in (30.0, 40.0)}
+    ss = stability.static_gain_state_space(GAIN)
+    freqs = np.geomspace(0.05, 500.0, 3000)
+    rows = gain_sweep(ss, OBS, CMD, loops, 30.0, 8.6, freqs, factors=(0.5, 1.0, 2.0))
+    at_one = [stability.analyse_loop(loops[u], OBS, CMD, GAIN, freqs) for u in (30.0, 40.0)]
+    assert rows[1]["phase_margin_deg_min"] == pytest.approx(min(a.phase_margin_deg for a in at_one), rel=1e-12)
+    reductions = [r["wrbm_reduction_pct"] for r in rows]
+    assert reductions[0] < reductions[1] < reductions[2]        # more gain, more reduction at the mode ...
+    stable = [r for r in rows if r["stable"]]
+    assert all(r["phase_margin_deg_min"] is not None for r in stable)
+    assert all(r["phase_margin_deg_min"] is None for r in rows if not r["stable"])
+    assert model.n_states > 0

@@ -45,7 +45,8 @@ def small_config():
                    "sequential": {"segment_s": 1.5, "settle_s": 0.7},
                    "rate_limit": {"duration_s": 6.0, "controller_on_s": 1.0, "controller_off_s": 5.0,
                                   "injection_s": 3.0, "settle_s": 0.7},
-                   "stability": {"n_frequencies": 4000}},
+                   "stability": {"n_frequencies": 4000},
+                   "limit_cycles": {"calm_air_s": 3.0, "settle_s": 1.0, "tail_settle_s": 0.3}},
     }
     return OmegaConf.merge(cfg, OmegaConf.create(short))
 
@@ -246,3 +247,28 @@ def test_calm_air_check_finds_a_flap_parked_at_saturation(stage_outputs):
     assert calm["calm_air_flap_mean_deg_linear"] == pytest.approx(10.0, abs=0.1)
     assert calm["calm_air_flap_std_deg_linear"] < 0.1
     assert calm["calm_air_wrbm_mean_nm_linear"] != pytest.approx(0.0, abs=1e-3)
+
+
+def test_limit_cycle_probes_cover_the_envelope_and_every_tail(stage_outputs):
+    datasets, metrics, _ = stage_outputs
+    ds = datasets["limit_cycles"]
+    assert list(ds.airspeed.values) == [30.0, 40.0, 50.0] and list(ds.actuator_set.values)[0] == "flap4"
+    for u in ("30ms", "40ms", "50ms"):
+        assert metrics[f"limit_cycle_flap_std_deg_calm_{u}"] >= metrics[f"limit_cycle_hf_flap_rms_deg_calm_{u}"] >= 0
+    tails = [k for k in metrics if k.startswith("limit_cycle_flap_std_deg_tail_H")]
+    assert len(tails) == 5 and "limit_cycle_flap_std_deg_chirp_tail" in metrics
+    worst = max(v for k, v in metrics.items() if k.startswith("limit_cycle_flap_std_deg_")
+                and not k.endswith("_max"))
+    assert metrics["limit_cycle_flap_std_deg_max"] == pytest.approx(worst)
+    assert "set_flaps34_limit_cycle_flap_std_deg_max" in metrics
+    # the margins are the implementation loop's, the training model's beside them
+    assert "training_model_gain_margin_db_30ms" in metrics and "disk_phase_margin_deg_30ms" in metrics
+
+
+def test_dead_time_at_sensors_needs_the_chain_it_moves():
+    from pipeline.io.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="train.plant.dead_time_at_sensors"):
+        compose_config(["train.plant.actuators=linear", "train.plant.dead_time_at_sensors=true"])
+    cfg = compose_config(["train=sac_deploy"])
+    assert cfg.train.plant.dead_time_at_sensors and cfg.train.plant.sensor_delay
