@@ -254,10 +254,10 @@ def test_sigterm_while_committing_waits_until_the_outputs_are_complete(tmp_path,
     old_generation(tmp_path)
     original = runner._roll_forward
 
-    def interrupted_roll_forward(pairs):
-        original(pairs[:1])
+    def interrupted_roll_forward(pairs, **kwargs):
+        original(pairs[:1], **kwargs)
         os.kill(os.getpid(), signal.SIGTERM)                                  # mid-commit
-        original(pairs[1:])
+        original(pairs[1:], **kwargs)
 
     def handler(signum, frame):
         raise StageInterrupted(signum)
@@ -275,3 +275,66 @@ def test_sigterm_while_committing_waits_until_the_outputs_are_complete(tmp_path,
     assert sorted(tree(tmp_path)) == ["data/models/ase_30ms.nc", "metrics/model.json",
                                       "metrics/timings/assemble.json", "plots/model/fig.png"]
     assert (tmp_path / "plots/model/fig.png").read_bytes() == b"new figure"
+
+
+# ---- issue 23: one generation even when the commit fails ------------------------------------------------------
+def _write_new_generation(s: Stage, root: Path) -> None:
+    s.out(root / "data/models/ase_30ms.nc").write_bytes(b"new 30")
+    s.out(root / "plots/model/fig.png").write_bytes(b"new figure")
+    write_json(s.out(root / "metrics/model.json"), {"new": True})
+
+
+def test_a_rename_that_fails_mid_commit_restores_the_previous_generation(tmp_path, monkeypatch):
+    """The metrics file cannot be replaced after the models folder was already swapped in (issue 23: assemble
+    left new models beside old metrics): every rename made is undone, the journal is gone, exit status 6 names the
+    path."""
+    from pipeline.io import stage as runner
+
+    before = old_generation(tmp_path)
+    real_replace = os.replace
+
+    def failing_replace(source, destination):
+        if Path(destination) == tmp_path / "metrics/model.json" and Path(source).name == "model.json":
+            raise PermissionError(13, "Permission denied", str(destination))
+        return real_replace(source, destination)
+
+    monkeypatch.setattr(runner.os, "replace", failing_replace)
+    with pytest.raises(runner.OutputNotWritable) as error:
+        with stage(tmp_path) as s:
+            _write_new_generation(s, tmp_path)
+    assert str(tmp_path / "metrics/model.json") in str(error.value) and exit_status(error.value) == 6
+    assert tree(tmp_path) == before
+    assert not list(tmp_path.rglob(STAGING))
+
+
+def _protect(path: Path) -> None:
+    """Make ``path`` unreplaceable: ``chattr +i`` as root (root ignores mode bits), ``chmod a-w`` otherwise."""
+    if os.geteuid() == 0:
+        if subprocess.run(["chattr", "+i", str(path)], capture_output=True).returncode != 0:
+            pytest.skip("chattr +i is not supported here")
+    else:
+        path.chmod(0o555 if path.is_dir() else 0o444)
+
+
+def _unprotect(path: Path) -> None:
+    if os.geteuid() == 0:
+        subprocess.run(["chattr", "-i", str(path)], capture_output=True)
+    else:
+        path.chmod(0o755 if path.is_dir() else 0o644)
+
+
+@pytest.mark.parametrize("protected", ["metrics/model.json", "data/models", "metrics"])
+def test_a_read_only_output_is_an_output_error_naming_it_before_anything_moves(tmp_path, protected):
+    before = old_generation(tmp_path)
+    _protect(tmp_path / protected)
+    try:
+        with pytest.raises(StageOutputError) as error:
+            with stage(tmp_path) as s:
+                _write_new_generation(s, tmp_path)
+        lines = error_lines("assemble", error.value)
+        assert exit_status(error.value) == 6 and str(tmp_path / protected) in lines[0], lines
+        assert "internal error" not in lines[0] and lines[1].startswith("  hint: ")
+    finally:
+        _unprotect(tmp_path / protected)
+    assert tree(tmp_path) == before
+    assert not list(tmp_path.rglob(STAGING))

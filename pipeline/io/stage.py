@@ -38,6 +38,7 @@ Contract (docs/stage_contracts.md):
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
 import platform
@@ -73,6 +74,14 @@ class StageOutputError(StageError):
     """The stage wrote a path it does not declare, or did not write one it does."""
 
 
+class OutputNotWritable(StageOutputError):
+    """An output (or the folder it goes into) cannot be replaced: read-only, immutable, or on a read-only file
+    system. Found before the first rename, or on a failed rename after which the previous generation was restored;
+    the message names the path."""
+
+    hint = "make the path writable (chmod u+w, chattr -i) or remove it, then rerun the stage"
+
+
 class StageBusyError(StageError):
     """Another live process is running the same stage on the same outputs."""
 
@@ -90,7 +99,8 @@ EXIT_STATUS: dict[type, int] = {
     ConfigError: 3,            # a configuration value (params.yaml / conf/) is wrong; also Hydra's and OmegaConf's errors
     InputError: 4,             # an input file is malformed or inconsistent
     FileNotFoundError: 5,      # an input file is missing
-    StageOutputError: 6,       # the stage broke its output contract (a bug: please report)
+    StageOutputError: 6,       # an output cannot be written (read-only: OutputNotWritable), or the stage broke its
+                               # output contract (a bug: please report)
     StageBusyError: 7,         # the same stage is already running
     KeyboardInterrupt: 130,    # SIGINT (128 + 2)
 }
@@ -291,6 +301,11 @@ class Stage:
                     self._staging[output.parent] = folder
             for directory in self.dirs:
                 self._staged(directory).mkdir()
+        except OSError as error:
+            self._discard(failed=True)
+            if error.errno in (errno.EROFS, errno.EPERM, errno.EACCES):   # an output's folder cannot be written
+                raise _not_writable(self.name, Path(error.filename or output.parent), error) from error
+            raise
         except BaseException:
             self._discard(failed=True)
             raise
@@ -360,14 +375,31 @@ class Stage:
             raise StageOutputError(f"stage {self.name} did not write its declared outputs {missing}")
 
     def _commit(self) -> None:
-        """Journal, then rename. SIGTERM/SIGINT/SIGHUP wait until it is done (a handler raising in the middle
-        would leave a mixed generation); should a rename fail, the journal stays for the next run to finish."""
+        """Check, journal, then rename. Every target is checked for writability before the first rename
+        (:class:`OutputNotWritable` names the first that is not); SIGTERM/SIGINT/SIGHUP wait until the renames are
+        done (a handler raising in the middle would leave a mixed generation); should a rename fail all the same,
+        the renames already made are undone and the journal deleted, so the previous generation stays whole."""
         outputs = self.dirs + self.files
+        try:
+            for output in outputs:
+                _check_replaceable(self.name, output)
+        except BaseException:
+            self._discard(failed=True)
+            raise
         pairs = [(str(self._staged(p)), str(p)) for p in outputs]
-        primary = self._staging[outputs[0].parent]
+        journal = self._staging[outputs[0].parent] / _JOURNAL
         with _signals_deferred():
-            write_json(primary / _JOURNAL, {"stage": self.name, "pairs": pairs})
-            _roll_forward(pairs)
+            write_json(journal, {"stage": self.name, "pairs": pairs})
+            try:
+                _roll_forward(pairs, undo_on_error=True)
+            except OSError as error:
+                journal.unlink(missing_ok=True)
+                self._discard(failed=True)
+                raise _not_writable(self.name, Path(error.filename or outputs[0]), error) from error
+            except BaseException:
+                journal.unlink(missing_ok=True)
+                self._discard(failed=True)
+                raise
             self._discard()
 
     def _discard(self, failed: bool = False) -> None:
@@ -431,19 +463,58 @@ def _signals_deferred() -> Iterator[None]:
             signal.raise_signal(signum)
 
 
-def _roll_forward(pairs: list[tuple[str, str]]) -> None:
+def _not_writable(stage: str, path: Path, error: OSError) -> OutputNotWritable:
+    reason = error.strerror or type(error).__name__
+    return OutputNotWritable(f"stage {stage}: cannot replace output {path} ({reason}); the previous outputs are "
+                             "left as they were")
+
+
+def _writable(path: Path) -> bool:
+    """Whether this process may write ``path`` (mode bits, and for root the immutable flag: access(2) reports
+    EPERM for ``chattr +i`` files even to root)."""
+    return os.access(path, os.W_OK)
+
+
+def _check_replaceable(stage: str, output: Path) -> None:
+    """Raise :class:`OutputNotWritable` unless ``output`` can be renamed away and its new version renamed in:
+    its folder writable, and an existing output itself writable (a folder moved to another parent rewrites its
+    ``..``; a read-only or immutable file is one its owner protected)."""
+    parent = output.parent
+    if parent.exists() and not _writable(parent):
+        raise OutputNotWritable(f"stage {stage}: the folder {parent} of output {output.name} is not writable; "
+                                "nothing was replaced")
+    if output.exists() and not output.is_symlink() and not _writable(output):
+        raise OutputNotWritable(f"stage {stage}: output {output} is read-only; nothing was replaced")
+
+
+def _roll_forward(pairs: list[tuple[str, str]], undo_on_error: bool = False) -> None:
     """Move each staged path onto its target; an existing target goes into the staging folder first (as
-    ``<name>.old``, deleted with it). Pairs whose staged path is gone were moved already."""
-    for staged, target in pairs:
-        staged, target = Path(staged), Path(target)
-        if not staged.exists():
-            continue
-        target.parent.mkdir(parents=True, exist_ok=True)
-        if target.exists() or target.is_symlink():
-            old = staged.with_name(staged.name + ".old")
-            _remove(old)
-            os.replace(target, old)
-        os.replace(staged, target)
+    ``<name>.old``, deleted with it). Pairs whose staged path is gone were moved already. First every old
+    target is moved away, then every new one in; with ``undo_on_error`` a failed rename undoes the renames made
+    so far (in reverse order) before the error propagates, so the previous generation is whole again."""
+    done: list[tuple[Path, Path]] = []
+
+    def move(source: Path, destination: Path) -> None:
+        os.replace(source, destination)
+        done.append((source, destination))
+
+    todo = [(Path(staged), Path(target)) for staged, target in pairs if Path(staged).exists()]
+    try:
+        for staged, target in todo:
+            if target.exists() or target.is_symlink():
+                old = staged.with_name(staged.name + ".old")
+                _remove(old)
+                move(target, old)
+        for staged, target in todo:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            move(staged, target)
+    except BaseException:
+        if not undo_on_error:
+            raise
+        for source, destination in reversed(done):
+            with contextlib.suppress(OSError):
+                os.replace(destination, source)
+        raise
 
 
 # ---- provenance of a run (timings file only: it is machine-dependent by nature) ------------------------------
