@@ -456,3 +456,55 @@ def test_bad_wing_config_stops_the_demonstrator_before_it_writes(tmp_path, label
             *overrides]))
     assert str(error.value).startswith(key), str(error.value)
     _assert_untouched(tmp_path, previous, set())
+
+
+# ==== issue 23: a missing input is exit status 5 in every reader (README: "missing input") =====================
+def _missing_raw(tmp_path):
+    from pipeline.model import assemble
+
+    missing = tmp_path / "nowhere.mat"
+    cfg = compose_config(TINY + ["model.source=file", f"paths.raw_matrices={missing}",
+                                 f"paths.models={tmp_path}/models", f"paths.metrics={tmp_path}/metrics",
+                                 f"paths.plots={tmp_path}/plots"])
+    return missing, lambda: assemble.run(cfg)
+
+
+def _missing_rig(tmp_path):
+    from pipeline.actuators import identify
+
+    (tmp_path / "rig").mkdir()
+    cfg = OmegaConf.merge(compose_config(), {"actuators": {"flaps": ["flap4"]}, "paths": {
+        "rig": str(tmp_path / "rig"), "actuators": str(tmp_path / "act"), "metrics": str(tmp_path / "metrics"),
+        "plots": str(tmp_path / "plots")}})
+    return tmp_path / "rig" / "flap4.nc", lambda: identify.run(cfg)
+
+
+def _missing_campaign(tmp_path):
+    from pipeline.windtunnel import compare
+
+    missing = tmp_path / "campaign.nc"
+    cfg = OmegaConf.merge(compose_config(), {"compare": {"campaign": str(missing)}, "paths": {
+        "compare": str(tmp_path / "compare"), "metrics": str(tmp_path / "metrics"), "plots": str(tmp_path / "plots")}})
+    params = tmp_path / "params.yaml"
+    OmegaConf.save(cfg, params)
+    return missing, lambda: compare.run(params)
+
+
+def _missing_model(tmp_path):
+    from pipeline.io.ase_model import load_ase_model
+
+    missing = tmp_path / "models" / "ase_30ms.nc"
+    return missing, lambda: load_ase_model(missing)
+
+
+@pytest.mark.parametrize("case", [_missing_raw, _missing_rig, _missing_campaign, _missing_model],
+                         ids=["raw matrices", "rig file", "campaign", "ASE model"])
+def test_a_missing_input_is_exit_status_5_naming_the_file(tmp_path, case):
+    from pipeline.io.stage import error_lines, exit_status
+
+    missing, run = case(tmp_path)
+    with pytest.raises(InputError) as error:
+        run()
+    lines = error_lines("stage", error.value)
+    assert exit_status(error.value) == 5 and str(missing) in lines[0] and "no such file" in lines[0], lines
+    assert lines[1].startswith("  hint: run the stage that writes it first")

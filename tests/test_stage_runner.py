@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from pipeline.io.atomic import write_json
-from pipeline.io.errors import ConfigError, InputError
+from pipeline.io.errors import ConfigError, InputError, MissingInputError
 from pipeline.io.stage import (EXIT_STATUS, STAGING, Stage, StageBusyError, StageInterrupted, StageOutputError,
                                error_lines, exit_status, timings_file_name)
 
@@ -191,7 +191,10 @@ def test_each_error_class_has_its_own_status_and_one_line():
     import pipeline.control.train  # noqa: F401
 
     assert set(statuses) - {1, 143} <= set(EXIT_STATUS.values())
-    assert len(set(EXIT_STATUS.values())) == len(EXIT_STATUS) and not {1, 2, 143} & set(EXIT_STATUS.values())
+    # (a missing file found by a reader, MissingInputError, shares FileNotFoundError's 5, as the README says)
+    distinct = {cls: status for cls, status in EXIT_STATUS.items() if cls is not MissingInputError}
+    assert len(set(distinct.values())) == len(distinct) and not {1, 2, 143} & set(EXIT_STATUS.values())
+    assert EXIT_STATUS[MissingInputError] == EXIT_STATUS[FileNotFoundError] == 5
     lines = {type(e).__name__: error_lines("assemble", e) for e, _ in cases}
     assert lines["InputError"] == ["assemble: data/raw/m.mat: field 'kred': expected real numbers, found complex"]
     assert lines["ConfigError"][1].startswith("  hint: ")

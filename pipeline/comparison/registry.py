@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pipeline.sim.controller import Controller, active_flaps, load_controller
-from pipeline.io.errors import InputError
+from pipeline.io.errors import InputError, MissingInputError
 from pipeline.settings import ControllersConfig, PathsConfig, group
 from pipeline.report.inputs import load_metrics_file
 
@@ -44,7 +44,7 @@ class ComparedController:
 
 def _read_json(path: Path) -> dict:
     if not path.exists():
-        raise InputError(path, "(file)", "a metrics JSON file", "no such file")
+        raise MissingInputError(path, "(file)", "a metrics JSON file", "no such file")
     return load_metrics_file(path)
 
 

@@ -28,7 +28,7 @@ import numpy as np
 import xarray as xr
 
 from pipeline.io.atomic import write_netcdf
-from pipeline.io.errors import InputError
+from pipeline.io.errors import InputError, MissingInputError
 
 FORMAT_VERSION = "1.0"
 
@@ -224,7 +224,7 @@ def load_ase_model(path: str | Path) -> ASEModel:
     """Read and validate an ASE model file written by :func:`save_ase_model` (or by hand in that layout)."""
     path = Path(path)
     if not path.exists():
-        raise InputError(path, "(file)", "an ASE model netCDF written by the assemble stage", "no such file")
+        raise MissingInputError(path, "(file)", "an ASE model netCDF written by the assemble stage", "no such file")
     with xr.open_dataset(path, engine="netcdf4") as ds:
         ds = ds.load()
     for name in ("A", "B", "C", "D", "Ad", "Bd"):

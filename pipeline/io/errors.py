@@ -23,3 +23,12 @@ class InputError(ValueError):
 
 class ConfigError(InputError):
     """Bad configuration value; ``source`` is the config key path (e.g. ``train.actuator_set``)."""
+
+
+class MissingInputError(InputError):
+    """An input file does not exist (exit status 5, like ``FileNotFoundError``; README, docs/stage_contracts.md).
+    ``source`` is the missing path; ``field`` is ``(file)``; ``expected`` says what the file should have been."""
+
+    def __init__(self, source: str, field: str = "(file)", expected: str = "an input file",
+                 found: str | None = "no such file"):
+        super().__init__(source, field, expected, found)

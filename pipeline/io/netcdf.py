@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pipeline.io.errors import InputError
+from pipeline.io.errors import InputError, MissingInputError
 
 
 def open_netcdf(path: str | Path, what: str):
@@ -14,7 +14,7 @@ def open_netcdf(path: str | Path, what: str):
 
     path = Path(path)
     if not path.exists():
-        raise InputError(path, "(file)", what, "no such file")
+        raise MissingInputError(path, "(file)", what, "no such file")
     try:
         return netCDF4.Dataset(path, "r")
     except OSError as error:

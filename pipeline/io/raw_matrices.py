@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.io.atomic import atomic_path
-from pipeline.io.errors import InputError
+from pipeline.io.errors import InputError, MissingInputError
 from pipeline.io.formats import check_format, shape_problem, shape_words
 
 FORMAT_NAME = "gla-raw-matrices"
@@ -103,7 +103,7 @@ def load_raw_matrices(path: str | Path) -> RawMatrices:
 
     path = Path(path)
     if not path.exists():
-        raise InputError(path, "(file)", "a raw-matrix .mat file", "no such file")
+        raise MissingInputError(path, "(file)", "a raw-matrix .mat file", "no such file")
     try:
         raw = loadmat(path, squeeze_me=False)
     except Exception as exc:  # scipy raises several types for corrupt files

@@ -55,7 +55,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, TypeVar
 
 from pipeline.io.atomic import write_json
-from pipeline.io.errors import ConfigError, InputError
+from pipeline.io.errors import ConfigError, InputError, MissingInputError
 
 T = TypeVar("T")
 
@@ -99,6 +99,7 @@ EXIT_STATUS: dict[type, int] = {
     ConfigError: 3,            # a configuration value (params.yaml / conf/) is wrong; also Hydra's and OmegaConf's errors
     InputError: 4,             # an input file is malformed or inconsistent
     FileNotFoundError: 5,      # an input file is missing
+    MissingInputError: 5,      # the same, found by a reader (names the file and what it should have been)
     StageOutputError: 6,       # an output cannot be written (read-only: OutputNotWritable), or the stage broke its
                                # output contract (a bug: please report)
     StageBusyError: 7,         # the same stage is already running
@@ -109,6 +110,7 @@ INTERNAL_ERROR_STATUS = 1
 _HINTS: dict[type, str] = {
     ConfigError: "fix the value in conf/ and recompose params.yaml (python -m pipeline.config compose ...)",
     FileNotFoundError: "run the stage that writes it first (dvc repro), or check paths.* in params.yaml",
+    MissingInputError: "run the stage that writes it first (dvc repro), or check paths.* in params.yaml",
     StageBusyError: "wait for the other run to finish; if it is gone, delete the staging folder named above",
 }
 

@@ -81,11 +81,11 @@ def load_controller(path) -> Controller:
     import json
     from pathlib import Path
 
-    from pipeline.io.errors import InputError
+    from pipeline.io.errors import InputError, MissingInputError
 
     path = Path(path)
     if not path.exists():
-        raise InputError(path, "(file)", "a controller .npz file", "no such file")
+        raise MissingInputError(path, "(file)", "a controller .npz file", "no such file")
     with np.load(path, allow_pickle=False) as data:
         if "meta" not in data:
             raise InputError(path, "meta", "a JSON metadata entry", "missing")

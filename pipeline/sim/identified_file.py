@@ -27,7 +27,7 @@ import numpy as np
 
 from pipeline.sim.actuators import PARAMETER_NAMES, ActuatorParams
 from pipeline.io.atomic import write_json
-from pipeline.io.errors import InputError
+from pipeline.io.errors import InputError, MissingInputError
 
 FORMAT_NAME = "gla-identified-actuators"
 FORMAT_VERSION = 1
@@ -51,7 +51,7 @@ def read_identified_params(path: str | Path, flaps: Sequence[str] | None = None)
     """Load :class:`ActuatorParams` for ``flaps`` (default: every flap in the file, in file order)."""
     path = Path(path)
     if not path.exists():
-        raise InputError(path, "file", "an identified-actuator JSON file (run the `identify` stage)", "no file")
+        raise MissingInputError(path, "(file)", "an identified-actuator JSON file (run the `identify` stage)", "no such file")
     try:
         payload = json.loads(path.read_text())
     except json.JSONDecodeError as error:

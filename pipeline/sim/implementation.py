@@ -18,7 +18,7 @@ import numpy as np
 from pipeline.sim.actuators import ActuatorBank, ActuatorParams
 from pipeline.sim.sensors import SensorBank
 from pipeline.io.ase_model import ASEModel, FLAP_NAMES
-from pipeline.io.errors import InputError
+from pipeline.io.errors import InputError, MissingInputError
 from pipeline.sim.engine import measured_accelerometers, simulate
 from pipeline.settings import ActuatorsConfig, VerifyConfig, group
 
@@ -83,7 +83,7 @@ def verification_plant(cfg, identified_path: str | Path | None) -> Implementatio
     source = verify.actuator_source
     if source == "identified":
         if identified_path is None or not Path(identified_path).exists():
-            raise InputError(identified_path, "(file)", "identified actuator parameters from the identify stage "
+            raise MissingInputError(identified_path, "(file)", "identified actuator parameters from the identify stage "
                              "(or set verify.actuator_source=table1)", "no such file")
         params = ActuatorParams.from_identified(identified_path, FLAP_NAMES)
     else:

@@ -23,7 +23,7 @@ import numpy as np
 import xarray as xr
 
 from pipeline.io import metric_keys as keys
-from pipeline.io.errors import InputError
+from pipeline.io.errors import InputError, MissingInputError
 from pipeline.settings import CompareConfig, FlowConfig, GustConfig, PathsConfig, group
 from pipeline.settings.windtunnel import PaperConfig
 from pipeline.windtunnel.campaign import NO_CONTROLLER, Campaign, read_campaign
@@ -129,7 +129,7 @@ def simulate_campaign(campaign: Campaign, cfg, reference_hz: float) -> tuple[dic
     for label in labels:
         path = Path(paths.policies) / label / cc.policy_file
         if not path.exists():
-            raise InputError(campaign.path, "controller", f"a policy {path} for controller '{label}'", "missing")
+            raise MissingInputError(path, "(file)", f"the policy of controller '{label}' that campaign {campaign.path} names", "no such file")
         controllers[label] = load_controller(path)
 
     identified = Path(cc.identified_actuators)
@@ -174,7 +174,7 @@ def design_reference_frequency(cfg) -> float:
     airspeed = float(group(cfg.flow, FlowConfig, "flow").airspeed_ms)
     path = model_path(group(cfg.paths, PathsConfig, "paths").models, airspeed)
     if not path.exists():
-        raise InputError(path, "(file)", "the ASE model at the design airspeed flow.airspeed_ms", "missing")
+        raise MissingInputError(path, "(file)", "the ASE model at the design airspeed flow.airspeed_ms", "no such file")
     return reference_frequency(load_ase_model(path), gust.reference_frequency_hz,
                                gust.reference_frequency_resolution_hz)
 
