@@ -254,7 +254,11 @@ def stability_analysis(system_at: Callable[[float], np.ndarray], airspeeds: np.n
             flutter_f = float(flutter_root[0].imag / (2 * np.pi))
         else:
             flutter_status = "found"
-            flutter_speed = _onset(airspeeds, flutter_measure + damping_tolerance, first)
+            # Interpolate on the root that crosses: the measure over all roots is flat at 0 (or at -zeta of
+            # another mode) wherever an undamped mode sits in the table, which would snap the onset to the grid.
+            crossing = (roots[:, flutter_mode].real / np.abs(roots[:, flutter_mode]) if flutter_mode is not None
+                        else flutter_measure + damping_tolerance)
+            flutter_speed = _onset(airspeeds, crossing, first)
             if flutter_mode is not None:
                 flutter_f = float(np.interp(flutter_speed, airspeeds[first - 1:first + 1],
                                             np.abs(roots[first - 1:first + 1, flutter_mode].imag)) / (2 * np.pi))

@@ -65,6 +65,17 @@ def test_flutter_onset_is_interpolated_where_the_damping_ratio_crosses_zero():
     assert result.flutter_mode == 0
 
 
+def test_flutter_onset_is_interpolated_on_the_crossing_root_beside_an_undamped_in_table_mode():
+    """Issue 23: an undamped mode (zeta = 0 at every airspeed, inside the table) held the all-root measure at 0,
+    so the onset snapped to the grid point below the crossing (19.5 here, 30.0 for the HALE wing)."""
+    system = oscillators(lambda U: [6.0, 10.0, 25.0], lambda U: [0.0, 0.04 - 0.002 * U, 0.03])   # crossing: 20
+    result = stability_analysis(system, np.arange(5.5, 40.0, 1.0), np.array([6.0, 10.0, 25.0]),
+                                semi_chord=0.15, k_max=2.0)
+    assert result.flutter_status == "found" and result.flutter_mode == 1
+    assert result.flutter_speed == pytest.approx(20.0, abs=0.02)
+    assert result.flutter_frequency_hz * 2 * np.pi == pytest.approx(10.0, rel=1e-3)
+
+
 def test_tracking_by_eigenvector_keeps_mode_identity_where_two_frequencies_cross():
     """Mode 1 (10 rad/s at U = 0, rising) and mode 2 (14 rad/s, falling) cross at U = 10 with equal damping
     there; mode 1 then goes unstable at U = 20. Nearest-neighbour matching swaps the branches at the crossing
