@@ -1,6 +1,6 @@
 """Speed of the actuator blocks and of the rig + identify stages (medians, printed as JSON).
 
-    python benchmarks/bench_actuators.py [--repeats 5]
+    python benchmarks/bench_actuators.py [--repeats 5] [--smoke]
 
 - ``bank_step_us_*``: one ActuatorBank.step with every element on, (n_runs, n_flaps) = (1, 4) and (16, 4);
 - ``sensor_step_us``: one SensorBank.step (delay + noise), 4 sensors;
@@ -48,7 +48,11 @@ def bank_step_us(params: ActuatorParams, n_runs: int, n_flaps: int, repeats: int
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--smoke", action="store_true", help="a seconds-long run that only proves the script works (CI runs it)")
     args = parser.parse_args()
+    if args.smoke:
+        args.repeats = 1
+    closed_loop_steps = 2_000 if args.smoke else 55_000
     cfg = load_params()
     params = ActuatorParams.from_config(cfg.actuators)
     sensors = SensorBank(0.003, 1.0, 1e-3, 1, 4, rng=0)
@@ -57,7 +61,7 @@ def main() -> None:
     flap_cmd = np.zeros((1, 1))
 
     def closed_loop():
-        for _ in range(55_000):
+        for _ in range(closed_loop_steps):
             bank.step(flap_cmd)
             sensors.step(values)
 
@@ -70,7 +74,7 @@ def main() -> None:
         "bank_step_us_1x4": bank_step_us(params, 1, 4, args.repeats),
         "bank_step_us_16x4": bank_step_us(params, 16, 4, args.repeats),
         "sensor_step_us": median_time(sensor_loop, args.repeats) / 5000 * 1e6,
-        "closed_loop_55s_s": median_time(closed_loop, max(1, args.repeats // 2)),
+        "closed_loop_55s_s": median_time(closed_loop, max(1, args.repeats // 2)) * 55_000 / closed_loop_steps,
         "rig_simulation_s": median_time(
             lambda: simulate_campaign(cfg.actuators, cfg.rig, list(cfg.actuators.flaps)), args.repeats),
         "identification_s": median_time(lambda: [identify_flap(r, cfg.identify) for r in records], args.repeats),

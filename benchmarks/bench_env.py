@@ -1,6 +1,6 @@
 """Throughput of the batched GLA training environment (medians, printed as JSON).
 
-    python benchmarks/bench_env.py [--model data/models/ase_30ms.nc] [--repeats 5] [--steps 2000]
+    python benchmarks/bench_env.py [--model data/models/ase_30ms.nc] [--repeats 5] [--steps 2000] [--smoke]
 
 For N = 1, 64, 256 (and 1024) copies: aggregated environment steps per second of ``GLAVecEnv.step`` with
 random actions (one SB3 step = N transitions), BLAS limited to one thread as in training. Falls back to the
@@ -45,14 +45,17 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--actuator-set", default="flap4")
+    parser.add_argument("--smoke", action="store_true", help="a seconds-long run that only proves the script works (CI runs it)")
     args = parser.parse_args()
+    if args.smoke:
+        args.repeats, args.steps = 1, 20
     threadpoolctl.threadpool_limits(1)
     model = load_ase_model(args.model) if args.model.exists() else toy_ase_model()
     task = task_from_config(compose_config(), model.dt, args.actuator_set)
     plant = training_plant(model, task)
     result = {"model": str(args.model) if args.model.exists() else "toy", "n_states": model.n_states,
               "n_modes_stepped": plant.n_modes, "actuator_set": args.actuator_set}
-    for n in (1, 64, 256, 1024):
+    for n in (1, 64) if args.smoke else (1, 64, 256, 1024):
         result[f"steps_per_s_n{n}"] = round(steps_per_second(GLAVecEnv([plant], task, n), args.steps, args.repeats))
     print(json.dumps(result, indent=2))
 

@@ -1,7 +1,7 @@
 """Wall time of the deployment-gate quantities of one policy (prints JSON): the cost every checkpoint of a
 training with ``train.policy_selection: gates`` pays, split by verification scenario.
 
-    python benchmarks/bench_gates.py [--repeats 3]
+    python benchmarks/bench_gates.py [--repeats 3] [--smoke]
 
 A scaled static gain (the ``static_gain`` baseline ``nominal`` times 0.2) stands in for a policy (the gates
 run the same scenarios for any controller). The first call pays the policy-independent work (the plant's
@@ -25,9 +25,12 @@ from static_gain_setup import nominal_static_gain_setup
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--smoke", action="store_true", help="a seconds-long run that only proves the script works (CI runs it): the tiny profile, after its dvc repro")
     args = parser.parse_args()
+    if args.smoke:
+        args.repeats = 1
     threadpool_limits(1)
-    setup = nominal_static_gain_setup()
+    setup = nominal_static_gain_setup(["+profile=ci"] if args.smoke else [])
     policy = setup.scaled(0.2)
     walls = []
     for _ in range(args.repeats):

@@ -1,6 +1,6 @@
 """Benchmark of the model stages: DLM tables, RFA fit, ASE assembly (three airspeeds), stability analysis.
 
-    python benchmarks/bench_model.py [--repeats 3]
+    python benchmarks/bench_model.py [--repeats 3] [--smoke]
 
 Prints JSON with the median wall time of each step over the repeats (seconds) on the built-in demonstrator.
 """
@@ -52,8 +52,11 @@ def one_run(cfg) -> dict[str, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--smoke", action="store_true", help="a seconds-long run that only proves the script works (CI runs it): the tiny profile's coarse wing")
     args = parser.parse_args()
-    cfg = compose_config()
+    if args.smoke:
+        args.repeats = 1
+    cfg = compose_config(["+profile=ci"] if args.smoke else [])
     runs = [one_run(cfg) for _ in range(args.repeats)]
     result = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
     result.update({"repeats": args.repeats, "n_panels": int(cfg.wing.aero.spanwise_panels * cfg.wing.aero.chordwise_panels),

@@ -1,6 +1,7 @@
 """Training throughput: SB3's SAC (``train.backend: sb3``) and the fast learner (``fast``) side by side, one run.
 
     python benchmarks/bench_train.py [--model data/models/ase_30ms.nc] [--repeats 3] [--ensemble 5] [--no-measure]
+    python benchmarks/bench_train.py --smoke      (seconds: both learners, a few steps and updates, no training)
 
 For the default flap4 configuration (``train.schedule``: ``n_envs`` copies, one update per ``train_freq_steps``
 batched steps), per backend, medians over ``--repeats``:
@@ -69,14 +70,18 @@ def fast_rates(cfg, plant, task, schedule, batched_steps: int, updates: int, K: 
     start = time.perf_counter()
     train_ensemble(learner, env, loop, rngs, buffer=buffer)
     collect = K * batched_steps * N / (time.perf_counter() - start)
-    B, n_a = learner.settings.batch_size, learner.n_actions
+    B, n_a, n_o = learner.settings.batch_size, learner.n_actions, learner.n_obs
     index, noise = np.empty((K, B), dtype=np.int64), np.empty((K, 2, B, n_a), dtype=np.float32)
+    # the smoothness terms (on in the default config) draw an observation perturbation per update
+    perturbation = np.empty((K, B, n_o), dtype=np.float32) if learner.settings.smoothness.active else None
     start = time.perf_counter()
-    for _ in range(updates):   # as in train_ensemble's learning step
+    for g in range(updates):   # as in train_ensemble's learning step
         for k, rng in enumerate(rngs):
             index[k] = rng.integers(0, buffer.size, size=B)
             rng.standard_normal(dtype=np.float32, out=noise[k])
-        learner.update(buffer.data, index, noise)
+            if perturbation is not None:
+                rng.standard_normal(dtype=np.float32, out=perturbation[k])
+        learner.update(buffer.data, index, noise, g, perturbation)
     return collect, K * updates / (time.perf_counter() - start)
 
 
@@ -95,7 +100,10 @@ def main() -> None:
     parser.add_argument("--updates", type=int, default=300)
     parser.add_argument("--ensemble", type=int, default=5, help="seeds of the ensemble measurement (0: none)")
     parser.add_argument("--no-measure", action="store_true", help="skip the complete trainings (rates only)")
+    parser.add_argument("--smoke", action="store_true", help="a seconds-long run that only proves the script works (CI runs it)")
     args = parser.parse_args()
+    if args.smoke:
+        args.repeats, args.batched_steps, args.updates, args.ensemble, args.no_measure = 1, 20, 5, 2, True
     th.set_num_threads(1)
     threadpoolctl.threadpool_limits(1)
     load_start = os.getloadavg()

@@ -9,7 +9,7 @@ when there is no cache) and ``compiled_cold_compile_s`` (first call in a fresh p
 directory, i.e. the full compilation; skipped with ``--no-cold-compile``).
 
 Usage: ``python benchmarks/bench_verify.py [--model data/models/ase_30ms.nc] [--repeats 3] [--batch 16]
-[--engines numpy compiled]`` (without ``--model`` the toy model is used; the real ~235-state model is the one that
+[--engines numpy compiled] [--smoke]`` (without ``--model`` the toy model is used; the real ~235-state model is the one that
 counts).
 """
 
@@ -38,8 +38,9 @@ def random_actor(n_obs: int, dt: float):
                          ("flap4_cmd",), dt)
 
 
-def chirp(dt: float, n_runs: int) -> np.ndarray:
-    t = np.arange(int(round(55.0 / dt)) + 1) * dt
+def chirp(dt: float, n_runs: int, duration_s: float = 55.0) -> np.ndarray:
+    """The 55 s verification chirp (0.1 -> 25 Hz over 50 s, 1 deg), cut to ``duration_s`` [s]."""
+    t = np.arange(int(round(min(duration_s, 55.0) / dt)) + 1) * dt
     phase = 2 * np.pi * (0.1 * t + 0.5 * (25.0 - 0.1) / 50.0 * t**2)
     w = np.where(t <= 50.0, np.deg2rad(1.0) * np.sin(phase), 0.0)
     return np.tile(w, (n_runs, 1))
@@ -104,12 +105,15 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=16)
     parser.add_argument("--engines", nargs="+", default=["numpy", "compiled"], choices=["numpy", "compiled"])
     parser.add_argument("--no-cold-compile", action="store_true", help="skip the fresh-process compile timing")
+    parser.add_argument("--smoke", action="store_true", help="a seconds-long run that only proves the script works (CI runs it): 1 s of the chirp")
     args = parser.parse_args()
+    if args.smoke:
+        args.repeats, args.batch, args.no_cold_compile = 1, 2, True
 
     from pipeline.sim.engine import simulate
 
     model, params, cfg, actor = _setup(args.model)
-    simulated_s = 55.0
+    simulated_s = 1.0 if args.smoke else 55.0
     report = {"model": args.model or "toy", "n_states": model.n_states, "simulated_s": simulated_s,
               "repeats": args.repeats, "batch": args.batch, "cpu_count": os.cpu_count(),
               "load_average_1min": os.getloadavg()[0]}
@@ -119,7 +123,7 @@ def main() -> None:
         report["compiled_first_call_s"] = first_call_seconds(args.model)
     for engine in args.engines:
         for n_runs in (1, args.batch):
-            gust = chirp(model.dt, n_runs)
+            gust = chirp(model.dt, n_runs, simulated_s)
 
             def linear():
                 simulate(model, actor, gust, outputs=("Mx", "acc_5a", "flap4"), engine=engine)

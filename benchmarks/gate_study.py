@@ -2,6 +2,7 @@
 
     python benchmarks/gate_study.py --name caps --seed 0 --out study/caps_s0.json -- train.sac.episodes=25 ...
     python benchmarks/gate_study.py --name robust --seeds 0 1 2 --out 'study/robust_s{seed}.json' -- train.backend=fast ...
+    python benchmarks/gate_study.py --smoke    (the tiny profile, 2 episodes, after its dvc repro; then --summarise)
 
 Everything after ``--`` is a Hydra override of ``conf/``. The selection is forced to ``gates`` with
 ``on_no_pass: warn`` so that the run never fails; the JSON holds, per checkpoint, the gate quantities on the
@@ -126,7 +127,22 @@ def main() -> None:
     parser.add_argument("--summarise", nargs="*", type=Path, help="JSON files of earlier runs: print the table")
     parser.add_argument("--which", choices=("selected", "final", "gated"), default="selected",
                         help="exported checkpoint, final one, or the latest passing the current conf/ gates")
+    parser.add_argument("--smoke", action="store_true",
+                        help="a short run that only proves the script works (CI runs it): the tiny profile, "
+                        "2 short episodes, one seed, then its summary")
     args = parser.parse_args(argv)
+    if args.smoke:
+        import tempfile
+
+        overrides = ["+profile=ci", "train.sac.episodes=2", "train.sac.learning_starts=200", "train.checkpoints=1",
+                     "train.seeds.count=1", *overrides]
+        with tempfile.TemporaryDirectory() as folder:
+            args.name, args.out = "smoke", Path(folder) / "smoke_s{seed}.json"
+            for record in run(args, overrides):
+                Path(str(args.out).replace("{seed}", str(record["seed"]))).write_text(
+                    json.dumps(record, indent=1, default=float))
+            summarise(sorted(Path(folder).glob("smoke_s*.json")), args.which)
+        return
     if args.summarise:
         summarise(args.summarise, args.which)
         return

@@ -7,7 +7,8 @@ margins at every airspeed -- bounds what the linearised policy can show in the m
 maximises the reduction at 30 m/s over the gains ``K`` (n_obs values) subject to GM >= g and PM >= p at
 30/40/50 m/s and closed-loop stability, for a few (g, p) pairs, and prints JSON.
 
-Usage: ``python benchmarks/static_gain_front.py [--models data/models] [--set flap4]``
+Usage: ``python benchmarks/static_gain_front.py [--models data/models] [--starts 12] [--smoke]`` (``--smoke``: one
+start of a few iterations for one margin pair, what CI runs)
 """
 
 from __future__ import annotations
@@ -35,9 +36,14 @@ def main(argv=None) -> None:
     parser.add_argument("--models", default="data/models")
     parser.add_argument("--reference-hz", type=float, default=8.6)
     parser.add_argument("--starts", type=int, default=12)
+    parser.add_argument("--smoke", action="store_true", help="a seconds-long run that only proves the script works (CI runs it)")
     args = parser.parse_args(argv)
+    if args.smoke:
+        args.starts = 1
+    pairs = ((6.0, 45.0),) if args.smoke else ((6.0, 45.0), (6.0, 30.0), (6.0, 20.0), (3.0, 15.0))
+    max_iter = 20 if args.smoke else 400
     models = [load_ase_model(Path(args.models) / f"ase_{u}ms.nc") for u in (30, 40, 50)]
-    margin_f = np.geomspace(0.05, 499.0, 1500)
+    margin_f = np.geomspace(0.05, 499.0, 200 if args.smoke else 1500)
     grids = [np.unique(np.r_[margin_f, args.reference_hz]) for _ in models]
     plants = [plant_responses(m, OBSERVATIONS, COMMANDS, ("Mx",), f) for m, f in zip(models, grids)]
     i_ref = int(np.argmin(np.abs(grids[0] - args.reference_hz)))
@@ -58,7 +64,7 @@ def main(argv=None) -> None:
 
     front = []
     rng = np.random.default_rng(0)
-    for gm_min, pm_min in ((6.0, 45.0), (6.0, 30.0), (6.0, 20.0), (3.0, 15.0)):
+    for gm_min, pm_min in pairs:
         def cost(k):
             e = evaluate(k, check_stability=False)
             penalty = sum(max(0.0, gm_min - e[u]["gm"]) + max(0.0, pm_min - e[u]["pm"]) for u in (30, 40, 50))
@@ -67,7 +73,7 @@ def main(argv=None) -> None:
         start = time.perf_counter()
         for _ in range(args.starts):
             r = minimize(cost, rng.normal(0.0, 0.3, len(OBSERVATIONS)), method="Nelder-Mead",
-                         options={"maxiter": 400, "xatol": 1e-4, "fatol": 1e-3})
+                         options={"maxiter": max_iter, "xatol": 1e-4, "fatol": 1e-3})
             if (best is None or r.fun < best.fun) and evaluate(r.x)["stable"]:
                 best = r
         if best is None:

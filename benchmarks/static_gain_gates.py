@@ -1,6 +1,7 @@
 """The deployment-gate quantities of a scaled static gain on the verification plant (prints JSON lines).
 
     python benchmarks/static_gain_gates.py 1.0 0.5 0.3 0.2 0.15 0.12 0.1
+    python benchmarks/static_gain_gates.py --smoke      (factor 0.2, the tiny profile after its dvc repro; CI)
 
 The H2-optimal static output feedback of the reward objective (the ``static_gain`` baseline ``nominal``, designed
 at 30/40/50 m/s for flap4) times each factor ``c``, through :func:`pipeline.control.gates.gate_quantities` on the
@@ -27,9 +28,10 @@ KEYS = ("wrbm_reduction_pct_8p6hz_1gen", "wrbm_reduction_pct_8p6hz_2gen", "gain_
 
 
 def main() -> None:
-    factors = [float(c) for c in sys.argv[1:]] or [1.0]
+    smoke = "--smoke" in sys.argv[1:]
+    factors = [float(c) for c in sys.argv[1:] if c != "--smoke"] or ([0.2] if smoke else [1.0])
     threadpool_limits(1)
-    setup = nominal_static_gain_setup()
+    setup = nominal_static_gain_setup(["+profile=ci"] if smoke else [])
     for c in factors:
         q = gate_quantities(setup.scaled(c), setup.models, setup.plant, setup.cfg, "flap4")
         print(json.dumps({"factor": c, "gain": (c * setup.gain.gain).tolist()[0], **{k: q[k] for k in KEYS}}),

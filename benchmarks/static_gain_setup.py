@@ -31,9 +31,11 @@ class StaticGainSetup:
         return StaticGainController(factor * K.gain, K.observation_names, K.command_names, K.dt, K.command_limit)
 
 
-def nominal_static_gain_setup() -> StaticGainSetup:
+def nominal_static_gain_setup(overrides: list[str] = ()) -> StaticGainSetup:
+    """The setup on the default config, with Hydra ``overrides`` (``["+profile=ci"]``: the benchmarks' smoke
+    runs, on the models of a tiny-profile ``dvc repro``)."""
     cfg = compose_config(["baselines.static_gain.variants={nominal: {design_airspeeds_ms: [30.0, 40.0, 50.0], "
-                          "input_gain_factors: [1.0]}}"])
+                          "input_gain_factors: [1.0]}}", *overrides])
     models = {float(u): load_ase_model(model_path(REPO_ROOT / cfg.paths.models, float(u)))
               for u in cfg.flow.airspeeds_ms}
     plant = verification_plant(cfg, REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file))

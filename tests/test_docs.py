@@ -140,14 +140,18 @@ def test_a_users_own_repro_does_not_make_the_generated_tables_stale_but_a_wrong_
     changes a wall time (design effort, another machine) leaves them current; a doc whose number matches
     neither is stale."""
     import json
-    import shutil
 
     from pipeline.report.docs_tables import stale_blocks
 
+    if not _git_has("HEAD"):
+        pytest.skip("not a git checkout: the committed metrics the docs were generated from cannot be read")
     repo, tmp_path = tmp_path, tmp_path / "project"          # the project in a folder below the repository's top
-    shutil.copytree(ROOT / "metrics", tmp_path / "metrics")
-    (tmp_path / "docs").mkdir()
-    shutil.copy(ROOT / "docs" / "baselines.md", tmp_path / "docs" / "baselines.md")
+    tmp_path.mkdir()
+    # the committed metrics and doc (HEAD), not the working tree's: a pipeline run in this checkout (the README's
+    # main command before its test command) rewrote metrics/ with its own numbers (issue 23)
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", "HEAD", "--", "metrics", "docs/baselines.md"],
+                             capture_output=True, check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(tmp_path)], input=archive, check=True)
     (tmp_path / "README.md").write_text("no generated blocks\n")
     _git(repo, "init", "-q")
     _git(repo, "add", ".")
