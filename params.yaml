@@ -1028,3 +1028,5 @@ paths:
 mlflow:
   tracking_uri: sqlite:///mlflow.db
   experiment: gla-demonstrator
+  server_timeout_s: 30.0
+  on_unreachable: fail

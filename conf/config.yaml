@@ -44,3 +44,5 @@ paths:
 mlflow:
   tracking_uri: sqlite:///mlflow.db
   experiment: gla-demonstrator
+  server_timeout_s: 30.0     # a tracking server (MLFLOW_TRACKING_URI=http://...) that does not answer in this time stops the stage
+  on_unreachable: fail       # or local: go on with the project's sqlite:///mlflow.db (a warning names the server)

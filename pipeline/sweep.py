@@ -109,7 +109,7 @@ def run_job(cfg: DictConfig, job_dir: Path, tags: dict[str, str], overrides: lis
     # The run is created here, with the sweep tags, and handed to run_stage through MLFLOW_RUN_ID, which
     # mlflow.start_run resumes: the tags are in the store from the start, even if the training fails.
     root = tracking.project_root()
-    uri = tracking.tracking_uri(job_cfg, root)
+    uri = tracking.reachable_tracking_uri(job_cfg, root)
     experiment_id = tracking.use_experiment(uri, str(job_cfg.mlflow.experiment), tracking.artifact_root(job_cfg, root))
     parent_id = parent_runs(experiment_id, tags, list(overrides or []))
     client = mlflow.MlflowClient(uri)

@@ -139,3 +139,58 @@ def test_parent_run_is_found_again_by_its_key(tmp_path, key):
     first = tracking.parent_run(experiment, key, "sweep y")
     assert tracking.parent_run(experiment, key, "sweep y") == first
     assert tracking.parent_run(experiment, key + "z", "sweep z") != first
+
+
+# ---- issue 23: a tracking server that does not answer ---------------------------------------------------------
+def _silent_server():
+    """A TCP port that accepts connections and never answers (a hung server, a firewall's black hole)."""
+    import socket
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(8)
+    return server, f"http://127.0.0.1:{server.getsockname()[1]}"
+
+
+def test_an_unreachable_tracking_server_stops_the_stage_in_bounded_time_naming_the_uri(tmp_path, monkeypatch):
+    """``MLFLOW_TRACKING_URI=http://127.0.0.1:9 python -m pipeline.control.train flap4`` printed nothing for 240 s;
+    now the stage's MLflow run is refused at once (refused port) or after ``mlflow.server_timeout_s`` (a server
+    that accepts and never answers), with one line naming the URI, before the stage's outputs are replaced."""
+    import time
+
+    from pipeline.io.atomic import write_json
+    from pipeline.io.stage import Stage, error_lines, exit_status
+
+    monkeypatch.setenv("DVC_ROOT", str(tmp_path))
+    server, silent = _silent_server()
+    try:
+        for uri, bound_s in (("http://127.0.0.1:9", 1.0), (silent, 4.0)):
+            monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
+            (tmp_path / "metrics").mkdir(exist_ok=True)
+            (tmp_path / "metrics" / "train_flap4.json").write_text('{"previous": true}\n')
+            start = time.perf_counter()
+            with pytest.raises(tracking.TrackingServerUnreachable) as error:
+                with Stage("train@flap4", files=[tmp_path / "metrics" / "train_flap4.json"]) as stage, \
+                        tracking.stage_run(_cfg(server_timeout_s=1.5), "train", ("flap4",), root=tmp_path):
+                    write_json(stage.out(tmp_path / "metrics" / "train_flap4.json"), {"new": True})
+            elapsed = time.perf_counter() - start
+            lines = error_lines("train@flap4", error.value)
+            assert elapsed < bound_s and exit_status(error.value) == 3, (uri, elapsed)
+            assert uri in lines[0] and lines[0].startswith("train@flap4: MLFLOW_TRACKING_URI: ") and len(lines) == 2
+            assert "mlflow.on_unreachable=local" in lines[1]
+            assert (tmp_path / "metrics" / "train_flap4.json").read_text() == '{"previous": true}\n'
+            assert not (tmp_path / "mlflow.db").exists()
+    finally:
+        server.close()
+
+
+def test_with_on_unreachable_local_the_stage_logs_to_the_local_store(tmp_path, monkeypatch):
+    monkeypatch.setenv("DVC_ROOT", str(tmp_path))
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", "http://127.0.0.1:9")
+    with pytest.warns(UserWarning, match=r"http://127\.0\.0\.1:9.*sqlite:///mlflow\.db"):
+        uri = tracking.reachable_tracking_uri(_cfg(on_unreachable="local"), tmp_path)
+    assert uri == f"sqlite:///{tmp_path / 'mlflow.db'}"
+    with pytest.raises(Exception, match="on_unreachable"):
+        tracking.reachable_tracking_uri(_cfg(on_unreachable="retry"), tmp_path)
+    monkeypatch.delenv("MLFLOW_TRACKING_URI")                     # a local store is never asked
+    assert tracking.reachable_tracking_uri(_cfg(server_timeout_s=0.001), tmp_path) == uri

@@ -7,6 +7,13 @@ execute the stages in a temporary copy under ``.dvc/tmp/exps/``, which DVC delet
 artifact folder (``train.mlflow_artifacts``, relative to the project root as well) is given to experiments
 created in a local store; a tracking server's experiments get the server's own artifact location.
 
+**A server that does not answer.** A tracking server (``http(s)://``) is asked for ``/health`` first, with
+``mlflow.server_timeout_s`` (default 30 s) to answer; without an answer the stage stops with one line naming the
+URI (:class:`TrackingServerUnreachable`, exit status 3) before it writes anything, or -- with
+``mlflow.on_unreachable: local`` -- goes on with the project's local store ``sqlite:///mlflow.db`` and a warning.
+MLflow's own requests get the same timeout and two retries (``MLFLOW_HTTP_REQUEST_TIMEOUT``,
+``MLFLOW_HTTP_REQUEST_MAX_RETRIES``, unless set), so a server that goes away later cannot hang a stage for long.
+
 **Runs.** :func:`stage_run` opens one run per stage execution (or per controller, under a parent run), named
 after what it is (``train flap4 seed0 <dvc experiment>``) and tagged with
 
@@ -55,6 +62,7 @@ from filelock import FileLock  # noqa: E402
 from stable_baselines3.common.logger import KVWriter  # noqa: E402
 
 from pipeline.config import REPO_ROOT, config_hash  # noqa: E402
+from pipeline.io.errors import ConfigError  # noqa: E402
 from pipeline.io.stage import StageInterrupted, process_alive, process_identity  # noqa: E402
 
 #: Environment variables DVC sets for every stage command (``dvc/env.py``; ``DVC_ROOT`` is the parent project's
@@ -111,14 +119,72 @@ def is_server(uri: str) -> bool:
     return uri.split(":", 1)[0].lower() in ("http", "https", "databricks")
 
 
+LOCAL_STORE = "sqlite:///mlflow.db"   # the fallback of ``mlflow.on_unreachable: local``, from the project root
+
+
+class TrackingServerUnreachable(ConfigError):
+    """The tracking server of ``MLFLOW_TRACKING_URI`` / ``mlflow.tracking_uri`` did not answer in
+    ``mlflow.server_timeout_s``."""
+
+    hint = ("start the server, point MLFLOW_TRACKING_URI elsewhere (unset: the local store), or set "
+            "mlflow.on_unreachable=local to log to sqlite:///mlflow.db instead")
+
+
+def server_answers(uri: str, timeout_s: float) -> str | None:
+    """``None`` when the tracking server at ``uri`` answers an HTTP request for ``/health`` within ``timeout_s``
+    [s] (any HTTP status counts: a proxy's 404 is an answer), else why not (refused, timed out, no such host)."""
+    import socket
+    import urllib.error
+    import urllib.request
+
+    try:
+        with urllib.request.urlopen(uri.rstrip("/") + "/health", timeout=timeout_s):
+            return None
+    except urllib.error.HTTPError:
+        return None
+    except urllib.error.URLError as error:
+        reason = error.reason
+        return f"timed out after {timeout_s:g} s" if isinstance(reason, socket.timeout) else str(reason)
+    except (TimeoutError, socket.timeout):
+        return f"timed out after {timeout_s:g} s"
+    except (OSError, ValueError) as error:
+        return str(error) or type(error).__name__
+
+
 def tracking_uri(cfg, root: Path | None = None) -> str:
     """The store: ``MLFLOW_TRACKING_URI`` if set, else ``cfg.mlflow.tracking_uri``; a relative SQLite path is
-    taken from ``root`` (default :func:`project_root`)."""
+    taken from ``root`` (default :func:`project_root`). Asks no server (:func:`reachable_tracking_uri` does)."""
     uri = os.environ.get("MLFLOW_TRACKING_URI") or str(cfg.mlflow.tracking_uri)
     prefix = "sqlite:///"
     if uri.startswith(prefix) and not uri[len(prefix):].startswith("/"):
         uri = prefix + str(((root or project_root()) / uri[len(prefix):]).resolve())
     return uri
+
+
+def reachable_tracking_uri(cfg, root: Path | None = None) -> str:
+    """:func:`tracking_uri`, where a tracking server must answer within ``mlflow.server_timeout_s`` [s] (see the
+    module docstring): otherwise :class:`TrackingServerUnreachable` naming the URI and the key it came from, or
+    the local store :data:`LOCAL_STORE` with ``mlflow.on_unreachable: local`` (and a warning)."""
+    from pipeline.settings import group
+    from pipeline.settings.root import MlflowConfig
+
+    settings = group(cfg.mlflow, MlflowConfig, "mlflow")
+    uri = tracking_uri(cfg, root)
+    if uri.split(":", 1)[0].lower() not in ("http", "https"):
+        return uri
+    os.environ.setdefault("MLFLOW_HTTP_REQUEST_TIMEOUT", str(max(1, round(settings.server_timeout_s))))
+    os.environ.setdefault("MLFLOW_HTTP_REQUEST_MAX_RETRIES", "2")
+    problem = server_answers(uri, settings.server_timeout_s)
+    if problem is None:
+        return uri
+    key = "MLFLOW_TRACKING_URI" if os.environ.get("MLFLOW_TRACKING_URI") else "mlflow.tracking_uri"
+    if settings.on_unreachable != "local":
+        raise TrackingServerUnreachable(key, "tracking server", f"a server at {uri} answering within "
+                                        f"mlflow.server_timeout_s = {settings.server_timeout_s:g} s", problem)
+    warnings.warn(f"tracking server {uri} ({key}) does not answer ({problem}); logging to the local store "
+                  f"{LOCAL_STORE} instead (mlflow.on_unreachable: local)", stacklevel=2)
+    prefix = "sqlite:///"
+    return prefix + str(((root or project_root()) / LOCAL_STORE[len(prefix):]).resolve())
 
 
 def artifact_root(cfg, root: Path | None = None) -> Path:
@@ -297,7 +363,7 @@ def stage_run(cfg, stage: str, name_parts: tuple = (), *, experiment: str | None
             yield run
         return
     root = root or project_root()
-    uri = tracking_uri(cfg, root)
+    uri = reachable_tracking_uri(cfg, root)
     experiment_id = use_experiment(uri, str(experiment or cfg.mlflow.experiment), artifact_root(cfg, root))
     link_experiments(uri, root)
     if os.environ.get("MLFLOW_RUN_ID"):
@@ -380,7 +446,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.parse_args(argv)
     root = project_root()
     cfg = load_params(root / "params.yaml")
-    uri = tracking_uri(cfg, root)
+    uri = reachable_tracking_uri(cfg, root)
     print(f"{link_experiments(uri, root)} runs tagged with their DVC experiment's commit in {uri}")
 
 

@@ -43,6 +43,13 @@ class PathsConfig:
 class MlflowConfig:
     tracking_uri: str = value()
     experiment: str = value()
+    server_timeout_s: float = value(gt=0, le=600, default=30.0,
+                                    doc="seconds a tracking server (http/https URI) has to answer before the stage "
+                                        "stops; also the timeout of each of MLflow's own requests to it")
+    on_unreachable: str = value(choices=("fail", "local"), default="fail",
+                                doc="a tracking server that does not answer: 'fail' stops the stage (one line "
+                                    "naming the URI, outputs left as they were); 'local' logs to the local store "
+                                    "sqlite:///mlflow.db of the project instead, with a warning")
 
 
 @dataclass
