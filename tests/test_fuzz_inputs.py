@@ -420,6 +420,12 @@ CONFIG_CASES = [
     ("sensor filter above Nyquist", ["model.sensor_filter.cutoff_hz=600"], "model.sensor_filter.cutoff_hz"),
     ("negative lag pole", ["model.rfa.lag_poles=[-0.1,0.5]"], "model.rfa"),
     ("source file pointing at the demonstrator", ["model.source=file"], "paths.raw_matrices"),
+    # issue 23: combinations that cannot work
+    ("own file inside the demonstrator's folder",
+     ["model.source=file", "paths.raw_matrices=${paths.demonstrator_matrices}.mine.mat"], "paths.raw_matrices"),
+    ("batch larger than the buffer", ["train.sac.batch_size=500000"], "train.sac.batch_size"),
+    ("buffer beyond the machine's memory", ["train.sac.buffer_size=10000000000000"], "train.sac.buffer_size"),
+    ("episodes beyond any machine", ["train.sac.episodes=1000000000"], "train.sac.episodes"),
 ]
 
 

@@ -49,6 +49,12 @@ def raw_matrices_path(cfg) -> Path:
         raise ConfigError("paths.raw_matrices", "raw_matrices",
                           f"your own matrices file with model.source = file, not the demonstrator's output {own} "
                           f"(copy it elsewhere, e.g. data/raw/mywing.mat)", repr(path))
+    if source == "file" and Path(path).resolve().is_relative_to(own.parent.resolve()):
+        # the demonstrator's folder is generated (and DVC-tracked as its output's): a file there is not the
+        # user's to keep (README, "Bringing your own data")
+        raise ConfigError("paths.raw_matrices", "raw_matrices",
+                          f"your own matrices file outside the demonstrator's generated folder {own.parent} "
+                          f"(paths.demonstrator_matrices; e.g. data/raw/mywing.mat)", repr(path))
     return Path(path)
 
 

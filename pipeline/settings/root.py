@@ -90,6 +90,15 @@ class RootConfig:
             raise ConfigError("baselines.check_airspeeds_ms", "check_airspeeds_ms",
                               f"a list with the design airspeed flow.airspeed_ms = {self.flow.airspeed_ms:g}",
                               str(list(self.baselines.check_airspeeds_ms)))
+        from pipeline.settings.train import MAX_ENV_STEPS_PER_S, MAX_TRAINING_DAYS
+
+        steps = float(self.train.sac.episodes) * float(self.train.episode_s) / float(self.model.dt_s)
+        if steps / MAX_ENV_STEPS_PER_S > MAX_TRAINING_DAYS * 86400.0:
+            raise ConfigError("train.sac.episodes", "episodes",
+                              f"a budget one seed can train in {MAX_TRAINING_DAYS:g} days even at "
+                              f"{MAX_ENV_STEPS_PER_S:.2g} env steps/s (train.episode_s = {self.train.episode_s:g} s "
+                              f"per episode, model.dt_s = {self.model.dt_s:g} s)",
+                              f"{self.train.sac.episodes:g} episodes = {steps:.3g} env steps")
         if self.train.episode_s < self.gust.chirp.sweep_s:
             raise ConfigError("train.episode_s", "episode_s",
                               f">= the chirp sweep gust.chirp.sweep_s = {self.gust.chirp.sweep_s:g} s",

@@ -60,12 +60,43 @@ class SACConfig:
     smoothness: SmoothnessConfig = field(default_factory=SmoothnessConfig)
 
     def check(self, path: str) -> None:
+        if self.batch_size > self.buffer_size:
+            raise ConfigError(f"{path}.batch_size", "batch_size",
+                              f"at most {path}.buffer_size = {self.buffer_size} (a batch is drawn from the buffer)",
+                              repr(self.batch_size))
+        memory = physical_memory_bytes()
+        need = self.buffer_size * MIN_TRANSITION_BYTES
+        if memory is not None and need > memory:
+            raise ConfigError(f"{path}.buffer_size", "buffer_size",
+                              f"a replay buffer this machine can hold ({memory / 2**30:.0f} GiB of memory; at least "
+                              f"{MIN_TRANSITION_BYTES} bytes per transition)",
+                              f"{self.buffer_size:g} transitions (>= {need / 2**30:.3g} GiB)")
         c = self.ent_coef
         ok = ((isinstance(c, (int, float)) and not isinstance(c, bool) and c > 0)
               or (isinstance(c, str) and (c == "auto" or (c.startswith("auto_") and _positive_number(c[5:])))))
         if not ok:
             raise ConfigError(f"{path}.ent_coef", "ent_coef", "a number > 0, 'auto' or 'auto_<initial value>'",
                               repr(c))
+
+
+# A replay-buffer transition holds at least an observation, the next one, an action and a reward, float32 each
+# (the smallest task: one observation, one command): 4 x 4 bytes. A lower bound, so the check never refuses a
+# buffer that fits.
+MIN_TRANSITION_BYTES = 16
+# The fastest collection measured (the batched linear environment, 2.4 M steps/s at N = 256, DESIGN.md 7) and the
+# longest training a stage is meant to run: a budget above it is a typo (episodes=1e9), not a plan.
+MAX_ENV_STEPS_PER_S = 2.4e6
+MAX_TRAINING_DAYS = 7.0
+
+
+def physical_memory_bytes() -> int | None:
+    """This machine's physical memory [bytes]; None where the platform does not say."""
+    import os
+
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, OSError, ValueError):
+        return None
 
 
 def _positive_number(text: str) -> bool:
