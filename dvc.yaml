@@ -134,6 +134,7 @@ stages:
       - pipeline/io/errors.py
       - pipeline/io/formats.py
       - pipeline/io/netcdf.py
+      - pipeline/io/samples.py
       - pipeline/io/stage.py
       - pipeline/numerics.py
       - pipeline/settings/__init__.py
@@ -192,6 +193,7 @@ stages:
       - pipeline/io/errors.py
       - pipeline/io/formats.py
       - pipeline/io/netcdf.py
+      - pipeline/io/samples.py
       - pipeline/io/stage.py
       - pipeline/numerics.py
       - pipeline/plotting.py

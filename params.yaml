@@ -295,6 +295,25 @@ identify:
     rate_limit_degs: 0.05
     backlash_deg: 0.2
     scaling: 0.01
+  bounds:
+    time_constant_s:
+    - 0.002
+    - 0.1
+    dead_time_s:
+    - 0.0
+    - 0.03
+    position_limit_deg:
+    - 2.0
+    - 45.0
+    rate_limit_degs:
+    - 50.0
+    - 5000.0
+    backlash_deg:
+    - 0.0
+    - 3.0
+    scaling:
+    - 0.7
+    - 1.3
 train:
   actuator_set: flap4
   actuator_sets:

@@ -514,3 +514,68 @@ def test_a_missing_input_is_exit_status_5_naming_the_file(tmp_path, case):
     lines = error_lines("stage", error.value)
     assert exit_status(error.value) == 5 and str(missing) in lines[0] and "no such file" in lines[0], lines
     assert lines[1].startswith("  hint: run the stage that writes it first")
+
+
+# ==== issue 23: rig data that would ruin the identification ====================================================
+def _identify_rig(tmp_path, files: dict[str, Path]):
+    """Run identify on the rig folder ``tmp_path/rig`` holding ``files`` (flap -> file); returns the error."""
+    from pipeline.actuators import identify
+
+    previous = _previous_generation(tmp_path, ["act/identified.json", "metrics/actuators.json"])
+    cfg = OmegaConf.merge(compose_config(), {"actuators": {"flaps": list(files)}, "paths": {
+        "rig": str(tmp_path / "rig"), "actuators": str(tmp_path / "act"), "metrics": str(tmp_path / "metrics"),
+        "plots": str(tmp_path / "plots")}})
+    with pytest.raises(InputError) as error:
+        identify.run(cfg)
+    _assert_untouched(tmp_path, previous, {f"rig/{p.name}" for p in files.values()})
+    return error.value
+
+
+def _rig_copy(good_rig, tmp_path, flap="flap4") -> Path:
+    (tmp_path / "rig").mkdir(exist_ok=True)
+    path = tmp_path / "rig" / f"{flap}.nc"
+    shutil.copy(good_rig, path)
+    if flap != "flap4":
+        with netCDF4.Dataset(path, "a") as nc:
+            nc.setncattr("flap", flap)
+    return path
+
+
+def test_fill_values_in_rig_samples_are_missing_samples_not_numbers(good_rig, tmp_path):
+    """The rig reader turned masking off: _FillValue samples (9.97e36) counted as finite deflections, while the
+    campaign reader rejected the same thing."""
+    path = _rig_copy(good_rig, tmp_path)
+    with netCDF4.Dataset(path, "a") as nc:
+        nc.groups["frf"].variables["laser"][100:110] = netCDF4.default_fillvals["f8"]
+    error = _identify_rig(tmp_path, {"flap4": path})
+    assert error.source == str(path) and error.field == "frf/laser" and "10 fill-value (masked)" in str(error), \
+        str(error)
+
+
+def test_a_clipped_laser_is_refused_naming_test_and_channel(good_rig, tmp_path):
+    """A laser clipped at +-0.6 deg was identified with exit 0: scaling 0.233, position limit 0.81 deg, tau 5.6 ms."""
+    path = _rig_copy(good_rig, tmp_path)
+    with netCDF4.Dataset(path, "a") as nc:
+        for group in nc.groups.values():
+            laser = group.variables["laser"]
+            laser[:] = np.clip(np.array(laser[:]), -np.radians(0.6), np.radians(0.6))
+    error = _identify_rig(tmp_path, {"flap4": path})
+    assert error.source == str(path) and error.field == "frf/laser", str(error)
+    assert "unclipped" in str(error) and "exactly at 0.6 deg" in str(error).replace("-0.6", "0.6")
+
+
+def test_one_flaps_record_filed_as_another_flaps_is_refused_naming_both(good_rig, tmp_path):
+    flap4 = _rig_copy(good_rig, tmp_path)
+    flap3 = _rig_copy(good_rig, tmp_path, "flap3")          # flap4's samples, relabelled
+    error = _identify_rig(tmp_path, {"flap3": flap3, "flap4": flap4})
+    assert error.source == str(flap4) and str(flap3) in str(error) and "copy" in str(error), str(error)
+
+
+def test_identified_parameters_outside_the_physical_bounds_name_file_and_parameter(good_rig, tmp_path):
+    path = _rig_copy(good_rig, tmp_path)
+    with netCDF4.Dataset(path, "a") as nc:          # a laser calibrated in the wrong unit: half the deflection
+        for group in nc.groups.values():
+            group.variables["laser"][:] = 0.5 * np.array(group.variables["laser"][:])
+    error = _identify_rig(tmp_path, {"flap4": path})
+    assert error.source == str(path) and error.field == "identified scaling", str(error)
+    assert "identify.bounds.scaling" in str(error) and float(error.found) == pytest.approx(0.5, abs=0.03)

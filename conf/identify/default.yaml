@@ -21,3 +21,10 @@ acceptance:                      # error bounds reported in metrics/actuators.js
   rate_limit_degs: 0.05          # relative
   backlash_deg: 0.2              # absolute
   scaling: 0.01                  # relative
+bounds:                          # [min, max] of a real flap actuator: outside, the rig data are bad (clipped, mislabelled)
+  time_constant_s: [0.002, 0.1]  # Table 1: 11 ms
+  dead_time_s: [0.0, 0.03]       # Table 1: 6 ms
+  position_limit_deg: [2.0, 45.0]  # Table 1: 16 deg
+  rate_limit_degs: [50.0, 5000.0]  # Table 1: 700 deg/s
+  backlash_deg: [0.0, 3.0]       # Table 1: 1 deg
+  scaling: [0.7, 1.3]            # measured / commanded deflection

@@ -39,6 +39,7 @@ def identify_campaign(rig_dir: str | Path, flaps: list[str], identify_cfg: Ident
     naming both (it would otherwise replace the other flap's identification and drop its own).
     """
     results = []
+    seen: dict[tuple[str, str, bytes], Path] = {}
     for flap in flaps:
         path = Path(rig_dir) / f"{flap}.nc"
         record = read_rig_record(path)
@@ -46,8 +47,46 @@ def identify_campaign(rig_dir: str | Path, flaps: list[str], identify_cfg: Ident
             raise InputError(path, "attribute flap",
                              f"'{flap}' (the file name says {flap}; rename the file or correct the attribute)",
                              repr(record.flap))
-        results.append((record, identify_flap(record, identify_cfg)))
+        _check_not_a_copy(record, seen)
+        result = identify_flap(record, identify_cfg)
+        check_physical_bounds(path, result.params, identify_cfg.bounds)
+        results.append((record, result))
     return results
+
+
+def _check_not_a_copy(record: RigRecord, seen: dict[tuple[str, str, bytes], Path]) -> None:
+    """Two flaps' records with bit-identical measured samples of a test are one record filed twice (two sensors
+    never give the same noise): refused, naming both files."""
+    import hashlib
+
+    for test_name, test in record.tests.items():
+        for signal in ("laser", "hall"):
+            key = (test_name, signal, hashlib.sha256(getattr(test, signal).tobytes()).digest())
+            if key in seen:
+                raise InputError(record.path, f"{test_name}/{signal}", "the samples of this flap's own test",
+                                 f"a copy of the same samples in {seen[key]}")
+            seen[key] = record.path
+
+
+_BOUND_UNITS = {"position_limit_deg": ("position_limit_rad", True), "rate_limit_degs": ("rate_limit_rads", True),
+                "backlash_deg": ("backlash_rad", True), "time_constant_s": ("time_constant_s", False),
+                "dead_time_s": ("dead_time_s", False), "scaling": ("scaling", False)}
+
+
+def check_physical_bounds(path: Path, params: dict[str, float], bounds) -> None:
+    """Raise :class:`InputError` naming ``path`` and the parameter when an identified value (SI: rad, rad/s, s)
+    lies outside ``identify.bounds`` (:class:`~pipeline.settings.actuators.PhysicalBoundsConfig`, degrees at
+    the config's edge)."""
+    import math
+
+    for key, (param, in_degrees) in _BOUND_UNITS.items():
+        low, high = getattr(bounds, key)
+        value = float(params[param])
+        shown = math.degrees(value) if in_degrees else value
+        if not (math.isfinite(shown) and low <= shown <= high):
+            raise InputError(path, f"identified {key}",
+                             f"a value in [{low:g}, {high:g}] (identify.bounds.{key}: a real flap actuator; "
+                             "clipped or mislabelled rig data give values outside)", f"{shown:.4g}")
 
 
 def campaign_source(records: list[RigRecord]) -> str:

@@ -19,6 +19,7 @@ deflection reported by the flap's Hall sensor. Every variable has a ``units`` at
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -29,12 +30,14 @@ from pipeline.actuators.rig_tests import TEST_TYPES
 from pipeline.io.atomic import atomic_path
 from pipeline.io.errors import InputError
 from pipeline.io.formats import check_format
-from pipeline.io.netcdf import open_netcdf
+from pipeline.io.netcdf import masked_samples, open_netcdf
+from pipeline.io.samples import flat_top
 
 FORMAT_NAME = "gla-actuator-rig"
 FORMAT_VERSION = 1
 SUPPORTED_VERSION = "1"
 SIGNALS = ("command", "laser", "hall")
+MEASURED_SIGNALS = ("laser", "hall")   # checked for clipping (the command is flat wherever it holds a level)
 ANGLE_UNITS = {"rad": 1.0, "radian": 1.0, "radians": 1.0, "deg": np.pi / 180.0, "degree": np.pi / 180.0,
                "degrees": np.pi / 180.0}
 SOURCES = ("synthetic", "measured")
@@ -167,6 +170,8 @@ def _read_test(path: Path, name: str, group, sample_rate: float) -> RigTest:
     for signal in SIGNALS:
         if arrays[signal].shape != (n,):
             raise InputError(path, f"{name}/{signal}", f"shape ({n},) like {name}/time", str(arrays[signal].shape))
+    for signal in MEASURED_SIGNALS:
+        _check_not_clipped(path, name, signal, arrays[signal])
     if n < 2:
         raise InputError(path, f"{name}/time", "at least 2 samples", str(n))
     intervals = np.diff(arrays["time"])
@@ -205,16 +210,29 @@ def _read_variable(path: Path, test: str, variable, kind: str) -> np.ndarray:
         if units not in ANGLE_UNITS:
             raise InputError(path, f"{field_name} units", "'rad' or 'deg'", repr(units))
         factor = ANGLE_UNITS[units]
-    variable.set_auto_mask(False)
-    raw = np.asarray(variable[:])
+    raw, n_masked = masked_samples(variable)
     if raw.dtype.kind not in "iuf":
         raise InputError(path, field_name, "real numeric samples", f"values of type {raw.dtype}")
     values = raw.astype(float).ravel() * factor
     not_finite = np.flatnonzero(~np.isfinite(values))
     if not_finite.size:
+        what = f"{n_masked} fill-value (masked) and {not_finite.size - n_masked} NaN/inf" if n_masked else \
+            f"{not_finite.size} NaN/inf"
         raise InputError(path, field_name, "finite samples",
-                         f"{not_finite.size} NaN/inf samples, first at index {not_finite[0]}")
+                         f"{what} samples, first at index {not_finite[0]}")
     return values
+
+
+def _check_not_clipped(path: Path, test: str, signal: str, values: np.ndarray) -> None:
+    """A measured channel piled at its extreme value is clipped (saturated sensor or DAQ range): what the
+    identification would read as the actuator's position limit, scaling and lag (issue 23: a laser clipped at
+    +-0.6 deg gave scaling 0.23 and tau 5.6 ms with no warning)."""
+    clipped = flat_top(values)
+    if clipped is not None:
+        raise InputError(path, f"{test}/{signal}", "samples of an unclipped channel (no flat top at the edge of "
+                         "the record: a saturated sensor or data-acquisition range)",
+                         f"{clipped.count} samples ({100 * clipped.fraction:.1f} %) exactly at "
+                         f"{math.degrees(clipped.value):.4g} deg, {clipped.neighbour} at the next value")
 
 
 def _read_dwells(path: Path, test: str, group, time: np.ndarray) -> dict[str, np.ndarray]:

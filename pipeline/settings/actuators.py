@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import List
+
+from pipeline.io.errors import ConfigError
 
 from pipeline.settings.fields import fraction, non_negative, positive, value
 
@@ -121,6 +124,25 @@ class AcceptanceConfig:
 
 
 @dataclass
+class PhysicalBoundsConfig:
+    """The range [min, max] an identified parameter of a real flap actuator can have; a value outside is bad rig
+    data (a clipped or mislabelled channel), not an actuator, and the identify stage stops naming file and
+    parameter."""
+
+    time_constant_s: List[float] = non_negative("first-order lag tau [s]", increasing=True)
+    dead_time_s: List[float] = non_negative("[s]", increasing=True)
+    position_limit_deg: List[float] = non_negative("[deg]", increasing=True)
+    rate_limit_degs: List[float] = non_negative("[deg/s]", increasing=True)
+    backlash_deg: List[float] = non_negative("deadband width [deg]", increasing=True)
+    scaling: List[float] = non_negative("measured / commanded deflection [-]", increasing=True)
+
+    def check(self, path: str) -> None:
+        for f in dataclasses.fields(self):
+            if len(getattr(self, f.name)) != 2:
+                raise ConfigError(f"{path}.{f.name}", f.name, "[min, max]", repr(list(getattr(self, f.name))))
+
+
+@dataclass
 class IdentifyConfig:
     deflection_sensor: str = value(choices=("laser", "hall"))
     iterations: int = positive()
@@ -128,3 +150,4 @@ class IdentifyConfig:
     step: IdentifyStepConfig = field(default_factory=IdentifyStepConfig)
     cyclic: IdentifyCyclicConfig = field(default_factory=IdentifyCyclicConfig)
     acceptance: AcceptanceConfig = field(default_factory=AcceptanceConfig)
+    bounds: PhysicalBoundsConfig = field(default_factory=PhysicalBoundsConfig)

@@ -47,7 +47,7 @@ from pipeline.io.ase_model import FLAP_NAMES, ROOT_LOAD_NAMES, SENSOR_NAMES
 from pipeline.io.atomic import atomic_path
 from pipeline.io.errors import InputError
 from pipeline.io.formats import check_format
-from pipeline.io.netcdf import open_netcdf
+from pipeline.io.netcdf import masked_samples, open_netcdf
 
 log = logging.getLogger(__name__)
 
@@ -270,8 +270,9 @@ def _read_signal(source: str, group, name: str, si_unit: str) -> np.ndarray:
     factors = _UNIT_FAMILIES[si_unit]
     if unit not in factors:
         raise InputError(source, f"{name}.units", f"one of {sorted(factors)}", repr(unit))
-    # netCDF4 masks fill values; they count as missing samples (NaN) and reject the run below.
-    values = np.ma.filled(np.ma.asarray(var[:], dtype=float), np.nan)
+    # masked samples (fill values) are missing samples (NaN) and reject the run below, as in every reader
+    values, _ = masked_samples(var)
+    values = values.astype(float)
     if not np.all(np.isfinite(values)):
         raise InputError(source, name, "finite samples", f"{int(np.sum(~np.isfinite(values)))} NaN/Inf/fill")
     return values * factors[unit]
