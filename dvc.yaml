@@ -80,6 +80,7 @@ stages:
       - pipeline/model/raw_matrices.py
       - pipeline/model/responses.py
       - pipeline/model/rfa.py
+      - pipeline/model/sanity.py
       - pipeline/model/sensors.py
       - pipeline/model/splines.py
       - pipeline/model/stability.py

@@ -188,6 +188,7 @@ model:
     gust_groups: 4
     gust_n_lags: 8
     gust_delay_tolerance: 0.03
+    max_rel_error: 0.02
   dt_s: 0.001
   actuator_time_constant_s: 0.011
   sensor_filter:
@@ -202,6 +203,14 @@ model:
     f_min_hz: 0.5
     f_max_hz: 40.0
     n_points: 800
+  sanity:
+    mode_hz:
+    - 0.01
+    - 10000.0
+    wrbm_p2p_nm:
+    - 0.001
+    - 100000000.0
+    allow_unstable_design: false
 actuators:
   flaps:
   - flap1

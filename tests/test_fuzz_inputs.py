@@ -579,3 +579,68 @@ def test_identified_parameters_outside_the_physical_bounds_name_file_and_paramet
     error = _identify_rig(tmp_path, {"flap4": path})
     assert error.source == str(path) and error.field == "identified scaling", str(error)
     assert "identify.bounds.scaling" in str(error) and float(error.found) == pytest.approx(0.5, abs=0.03)
+
+
+# ==== issue 23: matrices that cannot describe a wing ===========================================================
+def _imaginary_times_10(d):
+    q = np.array(d["Qjj"])
+    d["Qjj"] = q.real + 10j * q.imag
+
+
+def _first_reduced_frequencies(n):
+    def change(d):
+        d["kred"] = np.array(d["kred"]).ravel()[:n]
+        d["Qjj"] = np.array(d["Qjj"])[:n]
+    return change
+
+
+MODEL_CASES = [
+    # (id, change, extra overrides, field the message names, words): each one was accepted or an internal error
+    ("huge Kff", _edit("Kff", lambda a: a * 1e150), [], "Kff", "8.626e+75 Hz for mode 1"),
+    ("zero Kff", _edit("Kff", lambda a: a * 0.0), [], "Kff", "0 Hz for mode 1 of 8"),
+    ("huge Qjj", _edit("Qjj", lambda a: a * 1e150), [], "Qjj, PHIgf (gust -> WRBM)", "model.sanity.wrbm_p2p_nm"),
+    ("huge PHIgf", _edit("PHIgf", lambda a: a * 1e150), [], "Qjj, PHIgf, D1jc, D2jc, D1jg, D2jg, Skj, kred",
+     "(check PHIgf)"),
+    ("too few reduced frequencies", _first_reduced_frequencies(3), [], "kred",
+     "at least 3 reduced frequencies above 0 for the 4 lag terms"),
+    ("RFA error above the bound", _imaginary_times_10, [], "Qjj (rational function approximation)",
+     "model.rfa.max_rel_error = 0.08"),
+    ("unstable design model", _imaginary_times_10, ["model.rfa.max_rel_error=1.0"],
+     "the ASE model at the design airspeed flow.airspeed_ms = 30 m/s", "model.sanity.allow_unstable_design=true"),
+]
+
+
+@pytest.mark.parametrize("label, change, overrides, field, words", MODEL_CASES, ids=[c[0] for c in MODEL_CASES])
+def test_matrices_that_cannot_describe_a_wing_stop_assemble_naming_file_and_matrix(good_raw, tmp_path, label, change,
+                                                                                 overrides, field, words):
+    from pipeline.io.stage import exit_status
+    from pipeline.model import assemble
+
+    data = _mat(good_raw)
+    change(data)
+    bad = tmp_path / "mywing.mat"
+    savemat(bad, data)
+    previous = _previous_generation(tmp_path, ["models/ase_30ms.nc", "metrics/model.json"])
+    cfg = compose_config(TINY + ["model.source=file", f"paths.raw_matrices={bad}", f"paths.models={tmp_path}/models",
+                                 f"paths.metrics={tmp_path}/metrics", f"paths.plots={tmp_path}/plots", *overrides])
+    with pytest.raises(InputError) as error:
+        assemble.run(cfg)
+    message = str(error.value)
+    assert message.startswith(str(bad)) and f"field '{field}'" in message and words in message, message
+    assert exit_status(error.value) == 4
+    _assert_untouched(tmp_path, previous, {"mywing.mat"})
+
+
+def test_an_unstable_design_model_is_accepted_on_purpose_with_the_switch(good_raw, tmp_path):
+    """Users who study unstable plants (flutter suppression) say so: model.sanity.allow_unstable_design."""
+    from pipeline.model import assemble
+
+    data = _mat(good_raw)
+    _imaginary_times_10(data)
+    bad = tmp_path / "mywing.mat"
+    savemat(bad, data)
+    metrics = assemble.run(compose_config(TINY + [
+        "model.source=file", f"paths.raw_matrices={bad}", f"paths.models={tmp_path}/models",
+        f"paths.metrics={tmp_path}/metrics", f"paths.plots={tmp_path}/plots", "model.rfa.max_rel_error=1.0",
+        "model.sanity.allow_unstable_design=true"]))
+    assert metrics["rfa_max_rel_error"] > 0.08 and (tmp_path / "models" / "ase_30ms.nc").exists()

@@ -12,6 +12,7 @@ rfa:
   gust_groups: 4            # panel groups along x, each with its own Pade penetration delay (gust states)
   gust_n_lags: 8            # lag terms per gust group (unsteady lift build-up; gust states)
   gust_delay_tolerance: 0.03  # largest error of each Pade delay over the k table (sets its order)
+  max_rel_error: 0.02       # largest relative RFA error over the k table; above it assemble stops (demonstrator: 1.8 %)
 dt_s: 0.001                 # ZOH discretisation = controller sampling time
 actuator_time_constant_s: ${actuators.time_constant_s}   # Eq. 12, until identification provides it
 # Analogue anti-aliasing low-pass of every accelerometer channel, in front of the 1 kHz sampler (Butterworth;
@@ -31,3 +32,9 @@ frequency_response:
   f_min_hz: 0.5
   f_max_hz: 40.0
   n_points: 800
+# Plausibility of the wing model (pipeline/model/sanity.py): outside these bounds the matrices do not describe a
+# wing (a unit or exponent error) and assemble stops naming the file and matrix, before anything is trained on it.
+sanity:
+  mode_hz: [0.01, 10000.0]        # every wind-off natural frequency (a clamped wing has no 0 Hz mode); demonstrator 8.6-605 Hz
+  wrbm_p2p_nm: [1.0e-3, 1.0e8]    # open-loop p2p WRBM, one-generator harmonic gust, design airspeed; demonstrator 167 N m
+  allow_unstable_design: false    # true: accept an unstable plant at flow.airspeed_ms (flutter-suppression studies)

@@ -24,7 +24,7 @@ from pipeline.io.atomic import write_json, write_netcdf
 from pipeline.io import metric_keys as keys
 from pipeline.io.raw_matrices import load_raw_matrices
 from pipeline.io.stage import Stage, stage_main
-from pipeline.model import figures
+from pipeline.model import figures, sanity
 from pipeline.model.assembly import ase_state_space, fit_aerodynamics, generalised_aero_forces
 from pipeline.model.responses import (first_bending_frequency, flap_wrbm_authority, harmonic_wrbm_peak_to_peak,
                                       reference_frequency)
@@ -66,28 +66,44 @@ def _run(cfg, stage: Stage, plots: Path, metrics_file: Path) -> dict:
     with stage.timed("load_s"):
         airspeed_list, rho, dt = check_model_config(cfg)
         raw = load_raw_matrices(raw_matrices_path(cfg))
+        model_settings = group(cfg.model, ModelConfig, "model")
+        source = str(raw.source)
+        sanity.check_natural_frequencies(source, raw["Kff"], raw["Mff"], model_settings.sanity.mode_hz)
 
     with stage.timed("rfa_s"):
-        rfa_cfg = cfg.model.rfa
-        gaf = generalised_aero_forces(raw, int(rfa_cfg.gust_groups))
-        poles = lag_poles_from_config(rfa_cfg, raw["kred"])
-        fit = fit_aerodynamics(gaf, poles, default_lag_poles(raw["kred"], int(rfa_cfg.gust_n_lags)),
-                               float(rfa_cfg.gust_delay_tolerance))
+        rfa_cfg = model_settings.rfa
+        n_lags = len(rfa_cfg.lag_poles) if rfa_cfg.lag_poles is not None else int(rfa_cfg.n_lags)
+        sanity.check_reduced_frequencies(source, raw["kred"], max(n_lags, int(rfa_cfg.gust_n_lags)))
+        aero_inputs = {name: raw[name] for name in ("Qjj", "PHIgf", "D1jc", "D2jc", "D1jg", "D2jg", "Skj", "kred")}
+        with sanity.numerical_step(source, "the generalised aerodynamic forces", aero_inputs):
+            gaf = generalised_aero_forces(raw, int(rfa_cfg.gust_groups))
+        sanity.check_finite(source, "the generalised aerodynamic forces", aero_inputs,
+                            {"modes": gaf.modes, "flaps": gaf.flaps, "gust": gaf.gust})
+        with sanity.numerical_step(source, "the rational function approximation", aero_inputs):
+            poles = lag_poles_from_config(rfa_cfg, raw["kred"])
+            fit = fit_aerodynamics(gaf, poles, default_lag_poles(raw["kred"], int(rfa_cfg.gust_n_lags)),
+                                   float(rfa_cfg.gust_delay_tolerance))
     log.info("RFA: %d lag poles, max relative error %.4f", len(poles), fit.errors["max_rel_error"])
+    sanity.check_rfa_error(source, fit.errors, raw["kred"], float(rfa_cfg.max_rel_error), aero_inputs)
 
-    with stage.timed("assembly_s"):
+    model_inputs = {**aero_inputs, "Kff": raw["Kff"], "Mff": raw["Mff"], "Bff": raw["Bff"]}
+    with stage.timed("assembly_s"), sanity.numerical_step(source, "the state-space models", model_inputs):
         tau = float(cfg.model.actuator_time_constant_s)
         sensor_filter = sensor_filter_from_config(cfg.model)
         models = {U: ase_state_space(raw, fit, U, rho, tau, dt, sensor_filter) for U in airspeed_list}
 
-    with stage.timed("stability_s"):
+    with stage.timed("stability_s"), sanity.numerical_step(source, "the stability analysis", model_inputs):
         stability = analyse_stability(raw, fit, rho, cfg.model.stability)
         airspeeds = stability.airspeeds
         wind_off = np.sqrt(np.clip(np.diag(raw["Kff"]) / np.diag(raw["Mff"]), 0, None))
     log.info("stability: %s", stability.summary())
 
     design = models[float(cfg.flow.airspeed_ms)]
-    f_ref = reference_frequency(design, cfg.gust.reference_frequency_hz, cfg.gust.reference_frequency_resolution_hz)
+    with sanity.numerical_step(source, "the design model's gust response", model_inputs):
+        f_ref = reference_frequency(design, cfg.gust.reference_frequency_hz,
+                                    cfg.gust.reference_frequency_resolution_hz)
+        wrbm_1gen = harmonic_wrbm_peak_to_peak(design, f_ref, np.deg2rad(cfg.gust.one_generator_amplitude_deg))
+    sanity.check_design_model(source, design, float(cfg.flow.airspeed_ms), wrbm_1gen, model_settings.sanity)
     provenance = {"source": raw.meta.get("source", raw.source), "raw_matrices": str(raw.source),
                   "config_hash": config_hash({"model": cfg.model, "flow": cfg.flow}), "created_by": "pipeline.model.assemble"}
     metrics = {
@@ -96,8 +112,7 @@ def _run(cfg, stage: Stage, plots: Path, metrics_file: Path) -> dict:
         "modes_hz": (wind_off / (2 * np.pi)).round(4).tolist(),
         "first_bending_hz": first_bending_frequency(design),
         "reference_frequency_hz": f_ref,
-        keys.wrbm_p2p("open", f_ref, 1): harmonic_wrbm_peak_to_peak(design, f_ref,
-                                                                   np.deg2rad(cfg.gust.one_generator_amplitude_deg)),
+        keys.wrbm_p2p("open", f_ref, 1): wrbm_1gen,
         keys.wrbm_p2p("open", f_ref, 2): harmonic_wrbm_peak_to_peak(design, f_ref,
                                                                    np.deg2rad(cfg.gust.two_generator_amplitude_deg)),
         "rfa_max_rel_error": fit.errors["max_rel_error"],

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Dict, List, Optional
+from typing import Any, Dict, List, Optional
 
 from pipeline.io.errors import ConfigError
-from pipeline.settings.fields import non_negative, positive, value
+from pipeline.settings.fields import flag, non_negative, positive, value
 
 
 @dataclass
@@ -16,6 +16,9 @@ class RfaConfig:
     gust_groups: int = positive("panel groups along x with their own Pade delay")
     gust_n_lags: int = non_negative()
     gust_delay_tolerance: float = positive("largest error of each Pade delay over the k table")
+    max_rel_error: float = value(gt=0, le=1, default=0.02,
+                                 doc="largest relative RFA error over the k table (per column group); above it "
+                                     "assemble stops naming the columns and k")
 
 
 @dataclass
@@ -50,6 +53,23 @@ class FrequencyResponseConfig:
 
 
 @dataclass
+class SanityConfig:
+    """Plausibility bounds of a wing model (pipeline/model/sanity.py): outside them the matrices do not describe
+    a wing (a unit or exponent error), and assemble stops before anything is trained on them."""
+
+    mode_hz: List[float] = positive("[min, max] of every wind-off natural frequency [Hz]", increasing=True)
+    wrbm_p2p_nm: List[float] = positive("[min, max] open-loop peak-to-peak WRBM of the one-generator harmonic "
+                                        "gust at the reference frequency, design airspeed [N m]", increasing=True)
+    allow_unstable_design: Any = flag(False, "accept an unstable plant at the design airspeed (flutter "
+                                             "suppression studies); otherwise assemble stops")
+
+    def check(self, path: str) -> None:
+        for name in ("mode_hz", "wrbm_p2p_nm"):
+            if len(getattr(self, name)) != 2:
+                raise ConfigError(f"{path}.{name}", name, "[min, max]", repr(list(getattr(self, name))))
+
+
+@dataclass
 class ModelConfig:
     source: str = value(choices=("demonstrator", "file"), doc="where the raw matrices come from")
     demonstrator_runs: List[str] = value(doc="derived from source (dvc.yaml's foreach): do not set")
@@ -60,6 +80,7 @@ class ModelConfig:
     sensor_filter: Optional[SensorFilterConfig] = None
     stability: StabilityConfig = field(default_factory=StabilityConfig)
     frequency_response: FrequencyResponseConfig = field(default_factory=FrequencyResponseConfig)
+    sanity: SanityConfig = field(default_factory=SanityConfig)
 
     def check(self, path: str) -> None:
         nyquist = 0.5 / self.dt_s
