@@ -209,14 +209,24 @@ def test_each_error_class_has_its_own_status_and_one_line():
 
 ENTRY = textwrap.dedent("""
     import sys
-    from pipeline.io.errors import ConfigError
-    from pipeline.io.stage import stage_main
+    from pipeline.io.errors import ConfigError, InputError, MissingInputError
+    from pipeline.io.stage import OutputNotWritable, StageBusyError, stage_main
 
     def body():
         if sys.argv[1] == "config":
             raise ConfigError("train.sac.gamma", "gamma", "a value in (0, 1]", "1.5")
         if sys.argv[1] == "missing":
             open("data/models/nowhere.nc")
+        if sys.argv[1] == "input":
+            raise InputError("data/raw/rig/flap4.nc", "frf/laser", "finite samples", "10 fill-value samples")
+        if sys.argv[1] == "missing-input":
+            raise MissingInputError("data/raw/rig/flap4.nc", "(file)", "a rig-data netCDF file")
+        if sys.argv[1] == "read-only":
+            raise OutputNotWritable("stage demo: output metrics/model.json is read-only; nothing was replaced")
+        if sys.argv[1] == "busy":
+            raise StageBusyError("stage demo is already running (pid 1)")
+        if sys.argv[1] == "sigint":
+            raise KeyboardInterrupt
         if sys.argv[1] == "bug":
             return 1 / 0
         if sys.argv[1] == "term":
@@ -228,7 +238,9 @@ ENTRY = textwrap.dedent("""
 """)
 
 
-@pytest.mark.parametrize("case, status", [("config", 3), ("missing", 5), ("bug", 1), ("term", 143), ("ok", 0)])
+@pytest.mark.parametrize("case, status", [("config", 3), ("input", 4), ("missing", 5), ("missing-input", 5),
+                                          ("read-only", 6), ("busy", 7), ("sigint", 130), ("bug", 1), ("term", 143),
+                                          ("ok", 0)])
 def test_an_entry_point_prints_one_line_and_exits_with_the_status(tmp_path, case, status):
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     env.pop("GLA_DEBUG", None)

@@ -83,7 +83,7 @@ class SACConfig:
 # (the smallest task: one observation, one command): 4 x 4 bytes. A lower bound, so the check never refuses a
 # buffer that fits.
 MIN_TRANSITION_BYTES = 16
-# The fastest collection measured (the batched linear environment, 2.4 M steps/s at N = 256, DESIGN.md 7) and the
+# The fastest collection measured (the batched linear environment, 2.4 M steps/s at N = 256, bench_env.py) and the
 # longest training a stage is meant to run: a budget above it is a typo (episodes=1e9), not a plan.
 MAX_ENV_STEPS_PER_S = 2.4e6
 MAX_TRAINING_DAYS = 7.0
