@@ -210,6 +210,9 @@ model:
     wrbm_p2p_nm:
     - 0.001
     - 100000000.0
+    flap_authority_nm_per_rad:
+    - 1.0e-06
+    - 1000000000.0
     allow_unstable_design: false
 actuators:
   flaps:

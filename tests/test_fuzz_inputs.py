@@ -587,6 +587,14 @@ def _imaginary_times_10(d):
     d["Qjj"] = q.real + 10j * q.imag
 
 
+def _flap_without_effect(d):
+    """Flap 1's downwash columns zeroed (a panel_flap table pointing at no panel does the same)."""
+    for name in ("D1jc", "D2jc"):
+        a = np.array(d[name], dtype=float)
+        a[:, 0] = 0.0
+        d[name] = a
+
+
 def _first_reduced_frequencies(n):
     def change(d):
         d["kred"] = np.array(d["kred"]).ravel()[:n]
@@ -601,6 +609,7 @@ MODEL_CASES = [
     ("huge Qjj", _edit("Qjj", lambda a: a * 1e150), [], "Qjj, PHIgf (gust -> WRBM)", "model.sanity.wrbm_p2p_nm"),
     ("huge PHIgf", _edit("PHIgf", lambda a: a * 1e150), [], "Qjj, PHIgf, D1jc, D2jc, D1jg, D2jg, Skj, kred",
      "(check PHIgf)"),
+    ("a flap without effect", _flap_without_effect, [], "D1jc, D2jc, panel_flap (flap -> WRBM)", "found 0 for flap1"),
     ("too few reduced frequencies", _first_reduced_frequencies(3), [], "kred",
      "at least 3 reduced frequencies above 0 for the 4 lag terms"),
     ("RFA error above the bound", _imaginary_times_10, [], "Qjj (rational function approximation)",

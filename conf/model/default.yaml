@@ -37,4 +37,5 @@ frequency_response:
 sanity:
   mode_hz: [0.01, 10000.0]        # every wind-off natural frequency (a clamped wing has no 0 Hz mode); demonstrator 8.6-605 Hz
   wrbm_p2p_nm: [1.0e-3, 1.0e8]    # open-loop p2p WRBM, one-generator harmonic gust, design airspeed; demonstrator 167 N m
+  flap_authority_nm_per_rad: [1.0e-6, 1.0e9]   # |WRBM / flap command| of every flap at the reference frequency; demonstrator 310-562
   allow_unstable_design: false    # true: accept an unstable plant at flow.airspeed_ms (flutter-suppression studies)

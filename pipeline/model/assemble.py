@@ -103,7 +103,9 @@ def _run(cfg, stage: Stage, plots: Path, metrics_file: Path) -> dict:
         f_ref = reference_frequency(design, cfg.gust.reference_frequency_hz,
                                     cfg.gust.reference_frequency_resolution_hz)
         wrbm_1gen = harmonic_wrbm_peak_to_peak(design, f_ref, np.deg2rad(cfg.gust.one_generator_amplitude_deg))
-    sanity.check_design_model(source, design, float(cfg.flow.airspeed_ms), wrbm_1gen, model_settings.sanity)
+        authority = flap_wrbm_authority(design, f_ref)
+    sanity.check_design_model(source, design, float(cfg.flow.airspeed_ms), wrbm_1gen, authority,
+                              model_settings.sanity)
     provenance = {"source": raw.meta.get("source", raw.source), "raw_matrices": str(raw.source),
                   "config_hash": config_hash({"model": cfg.model, "flow": cfg.flow}), "created_by": "pipeline.model.assemble"}
     metrics = {
@@ -118,7 +120,7 @@ def _run(cfg, stage: Stage, plots: Path, metrics_file: Path) -> dict:
         "rfa_max_rel_error": fit.errors["max_rel_error"],
         "rfa_rel_error_per_k": {name: fit.errors[name]["per_k"] for name in ("modes", "flaps", "gust")},
         **stability.metrics(),
-        keys.flap_wrbm_authority(f_ref): flap_wrbm_authority(design, f_ref),
+        keys.flap_wrbm_authority(f_ref): authority,
         "first_bending_hz_by_airspeed": {f"{U:g}": first_bending_frequency(m) for U, m in models.items()},
     }
 

@@ -77,16 +77,24 @@ def check_rfa_error(source: str, errors: Mapping, k: np.ndarray, bound: float,
                      f"{worst:.4g} (the {name} columns at k = {float(np.asarray(k).ravel()[at]):g})")
 
 
-def check_design_model(source: str, model, airspeed: float, wrbm_p2p_nm: float, sanity) -> None:
+def check_design_model(source: str, model, airspeed: float, wrbm_p2p_nm: float, flap_authority: Mapping[str, float],
+                       sanity) -> None:
     """The design-airspeed plant: its open-loop peak-to-peak WRBM [N m] of the one-generator harmonic gust within
-    ``sanity.wrbm_p2p_nm`` (checked first: absurd aerodynamic matrices show there, by name), and stable
-    (continuous ``A``: no eigenvalue with a positive real part beyond the numerical band) unless
+    ``sanity.wrbm_p2p_nm`` and every flap's |WRBM / command| [N m/rad] (``flap_authority``) within
+    ``sanity.flap_authority_nm_per_rad`` (checked first: absurd aerodynamic matrices show there, by name), and
+    stable (continuous ``A``: no eigenvalue with a positive real part beyond the numerical band) unless
     ``sanity.allow_unstable_design``."""
     low, high = (float(b) for b in sanity.wrbm_p2p_nm)
     if not (math.isfinite(wrbm_p2p_nm) and low <= wrbm_p2p_nm <= high):
         raise InputError(source, "Qjj, PHIgf (gust -> WRBM)",
                          f"an open-loop peak-to-peak WRBM of the one-generator harmonic gust in [{low:g}, {high:g}] "
                          f"N m (model.sanity.wrbm_p2p_nm) at {airspeed:g} m/s", f"{wrbm_p2p_nm:.4g} N m")
+    low, high = (float(b) for b in sanity.flap_authority_nm_per_rad)
+    for flap, gain in flap_authority.items():
+        if not (math.isfinite(gain) and low <= gain <= high):
+            raise InputError(source, "D1jc, D2jc, panel_flap (flap -> WRBM)",
+                             f"every flap's |WRBM / command| at the reference frequency in [{low:g}, {high:g}] N m/rad "
+                             f"(model.sanity.flap_authority_nm_per_rad) at {airspeed:g} m/s", f"{gain:.4g} for {flap}")
     with numerical_step(source, f"the eigenvalues of the {airspeed:g} m/s model", {"A": model.A}):
         eigenvalues = np.linalg.eigvals(model.A)
     scale = max(1.0, float(np.abs(eigenvalues).max()))

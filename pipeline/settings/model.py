@@ -60,11 +60,14 @@ class SanityConfig:
     mode_hz: List[float] = positive("[min, max] of every wind-off natural frequency [Hz]", increasing=True)
     wrbm_p2p_nm: List[float] = positive("[min, max] open-loop peak-to-peak WRBM of the one-generator harmonic "
                                         "gust at the reference frequency, design airspeed [N m]", increasing=True)
+    flap_authority_nm_per_rad: List[float] = positive("[min, max] |WRBM / flap command| of every flap at the "
+                                                      "reference frequency, design airspeed [N m/rad]",
+                                                      increasing=True)
     allow_unstable_design: Any = flag(False, "accept an unstable plant at the design airspeed (flutter "
                                              "suppression studies); otherwise assemble stops")
 
     def check(self, path: str) -> None:
-        for name in ("mode_hz", "wrbm_p2p_nm"):
+        for name in ("mode_hz", "wrbm_p2p_nm", "flap_authority_nm_per_rad"):
             if len(getattr(self, name)) != 2:
                 raise ConfigError(f"{path}.{name}", name, "[min, max]", repr(list(getattr(self, name))))
 
