@@ -80,6 +80,7 @@ stages:
       - pipeline/model/raw_matrices.py
       - pipeline/model/responses.py
       - pipeline/model/rfa.py
+      - pipeline/model/sanity.py
       - pipeline/model/sensors.py
       - pipeline/model/splines.py
       - pipeline/model/stability.py
@@ -134,6 +135,7 @@ stages:
       - pipeline/io/errors.py
       - pipeline/io/formats.py
       - pipeline/io/netcdf.py
+      - pipeline/io/samples.py
       - pipeline/io/stage.py
       - pipeline/numerics.py
       - pipeline/settings/__init__.py
@@ -192,6 +194,7 @@ stages:
       - pipeline/io/errors.py
       - pipeline/io/formats.py
       - pipeline/io/netcdf.py
+      - pipeline/io/samples.py
       - pipeline/io/stage.py
       - pipeline/numerics.py
       - pipeline/plotting.py

@@ -194,6 +194,7 @@ model:
     gust_groups: 4
     gust_n_lags: 8
     gust_delay_tolerance: 0.03
+    max_rel_error: 0.02
   dt_s: 0.001
   actuator_time_constant_s: 0.011
   sensor_filter:
@@ -208,6 +209,17 @@ model:
     f_min_hz: 0.5
     f_max_hz: 40.0
     n_points: 800
+  sanity:
+    mode_hz:
+    - 0.01
+    - 10000.0
+    wrbm_p2p_nm:
+    - 0.001
+    - 100000000.0
+    flap_authority_nm_per_rad:
+    - 1.0e-06
+    - 1000000000.0
+    allow_unstable_design: false
 actuators:
   flaps:
   - flap1
@@ -301,6 +313,25 @@ identify:
     rate_limit_degs: 0.05
     backlash_deg: 0.2
     scaling: 0.01
+  bounds:
+    time_constant_s:
+    - 0.002
+    - 0.1
+    dead_time_s:
+    - 0.0
+    - 0.03
+    position_limit_deg:
+    - 2.0
+    - 45.0
+    rate_limit_degs:
+    - 50.0
+    - 5000.0
+    backlash_deg:
+    - 0.0
+    - 3.0
+    scaling:
+    - 0.7
+    - 1.3
 train:
   actuator_set: flap4
   actuator_sets:
@@ -1064,3 +1095,5 @@ paths:
 mlflow:
   tracking_uri: sqlite:///mlflow.db
   experiment: gla-demonstrator
+  server_timeout_s: 30.0
+  on_unreachable: fail

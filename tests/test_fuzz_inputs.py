@@ -420,6 +420,12 @@ CONFIG_CASES = [
     ("sensor filter above Nyquist", ["model.sensor_filter.cutoff_hz=600"], "model.sensor_filter.cutoff_hz"),
     ("negative lag pole", ["model.rfa.lag_poles=[-0.1,0.5]"], "model.rfa"),
     ("source file pointing at the demonstrator", ["model.source=file"], "paths.raw_matrices"),
+    # issue 23: combinations that cannot work
+    ("own file inside the demonstrator's folder",
+     ["model.source=file", "paths.raw_matrices=${paths.demonstrator_matrices}.mine.mat"], "paths.raw_matrices"),
+    ("batch larger than the buffer", ["train.sac.batch_size=500000"], "train.sac.batch_size"),
+    ("buffer beyond the machine's memory", ["train.sac.buffer_size=10000000000000"], "train.sac.buffer_size"),
+    ("episodes beyond any machine", ["train.sac.episodes=1000000000"], "train.sac.episodes"),
 ]
 
 
@@ -456,3 +462,194 @@ def test_bad_wing_config_stops_the_demonstrator_before_it_writes(tmp_path, label
             *overrides]))
     assert str(error.value).startswith(key), str(error.value)
     _assert_untouched(tmp_path, previous, set())
+
+
+# ==== issue 23: a missing input is exit status 5 in every reader (README: "missing input") =====================
+def _missing_raw(tmp_path):
+    from pipeline.model import assemble
+
+    missing = tmp_path / "nowhere.mat"
+    cfg = compose_config(TINY + ["model.source=file", f"paths.raw_matrices={missing}",
+                                 f"paths.models={tmp_path}/models", f"paths.metrics={tmp_path}/metrics",
+                                 f"paths.plots={tmp_path}/plots"])
+    return missing, lambda: assemble.run(cfg)
+
+
+def _missing_rig(tmp_path):
+    from pipeline.actuators import identify
+
+    (tmp_path / "rig").mkdir()
+    cfg = OmegaConf.merge(compose_config(), {"actuators": {"flaps": ["flap4"]}, "paths": {
+        "rig": str(tmp_path / "rig"), "actuators": str(tmp_path / "act"), "metrics": str(tmp_path / "metrics"),
+        "plots": str(tmp_path / "plots")}})
+    return tmp_path / "rig" / "flap4.nc", lambda: identify.run(cfg)
+
+
+def _missing_campaign(tmp_path):
+    from pipeline.windtunnel import compare
+
+    missing = tmp_path / "campaign.nc"
+    cfg = OmegaConf.merge(compose_config(), {"compare": {"campaign": str(missing)}, "paths": {
+        "compare": str(tmp_path / "compare"), "metrics": str(tmp_path / "metrics"), "plots": str(tmp_path / "plots")}})
+    params = tmp_path / "params.yaml"
+    OmegaConf.save(cfg, params)
+    return missing, lambda: compare.run(params)
+
+
+def _missing_model(tmp_path):
+    from pipeline.io.ase_model import load_ase_model
+
+    missing = tmp_path / "models" / "ase_30ms.nc"
+    return missing, lambda: load_ase_model(missing)
+
+
+@pytest.mark.parametrize("case", [_missing_raw, _missing_rig, _missing_campaign, _missing_model],
+                         ids=["raw matrices", "rig file", "campaign", "ASE model"])
+def test_a_missing_input_is_exit_status_5_naming_the_file(tmp_path, case):
+    from pipeline.io.stage import error_lines, exit_status
+
+    missing, run = case(tmp_path)
+    with pytest.raises(InputError) as error:
+        run()
+    lines = error_lines("stage", error.value)
+    assert exit_status(error.value) == 5 and str(missing) in lines[0] and "no such file" in lines[0], lines
+    assert lines[1].startswith("  hint: run the stage that writes it first")
+
+
+# ==== issue 23: rig data that would ruin the identification ====================================================
+def _identify_rig(tmp_path, files: dict[str, Path]):
+    """Run identify on the rig folder ``tmp_path/rig`` holding ``files`` (flap -> file); returns the error."""
+    from pipeline.actuators import identify
+
+    previous = _previous_generation(tmp_path, ["act/identified.json", "metrics/actuators.json"])
+    cfg = OmegaConf.merge(compose_config(), {"actuators": {"flaps": list(files)}, "paths": {
+        "rig": str(tmp_path / "rig"), "actuators": str(tmp_path / "act"), "metrics": str(tmp_path / "metrics"),
+        "plots": str(tmp_path / "plots")}})
+    with pytest.raises(InputError) as error:
+        identify.run(cfg)
+    _assert_untouched(tmp_path, previous, {f"rig/{p.name}" for p in files.values()})
+    return error.value
+
+
+def _rig_copy(good_rig, tmp_path, flap="flap4") -> Path:
+    (tmp_path / "rig").mkdir(exist_ok=True)
+    path = tmp_path / "rig" / f"{flap}.nc"
+    shutil.copy(good_rig, path)
+    if flap != "flap4":
+        with netCDF4.Dataset(path, "a") as nc:
+            nc.setncattr("flap", flap)
+    return path
+
+
+def test_fill_values_in_rig_samples_are_missing_samples_not_numbers(good_rig, tmp_path):
+    """The rig reader turned masking off: _FillValue samples (9.97e36) counted as finite deflections, while the
+    campaign reader rejected the same thing."""
+    path = _rig_copy(good_rig, tmp_path)
+    with netCDF4.Dataset(path, "a") as nc:
+        nc.groups["frf"].variables["laser"][100:110] = netCDF4.default_fillvals["f8"]
+    error = _identify_rig(tmp_path, {"flap4": path})
+    assert error.source == str(path) and error.field == "frf/laser" and "10 fill-value (masked)" in str(error), \
+        str(error)
+
+
+def test_a_clipped_laser_is_refused_naming_test_and_channel(good_rig, tmp_path):
+    """A laser clipped at +-0.6 deg was identified with exit 0: scaling 0.233, position limit 0.81 deg, tau 5.6 ms."""
+    path = _rig_copy(good_rig, tmp_path)
+    with netCDF4.Dataset(path, "a") as nc:
+        for group in nc.groups.values():
+            laser = group.variables["laser"]
+            laser[:] = np.clip(np.array(laser[:]), -np.radians(0.6), np.radians(0.6))
+    error = _identify_rig(tmp_path, {"flap4": path})
+    assert error.source == str(path) and error.field == "frf/laser", str(error)
+    assert "unclipped" in str(error) and "exactly at 0.6 deg" in str(error).replace("-0.6", "0.6")
+
+
+def test_one_flaps_record_filed_as_another_flaps_is_refused_naming_both(good_rig, tmp_path):
+    flap4 = _rig_copy(good_rig, tmp_path)
+    flap3 = _rig_copy(good_rig, tmp_path, "flap3")          # flap4's samples, relabelled
+    error = _identify_rig(tmp_path, {"flap3": flap3, "flap4": flap4})
+    assert error.source == str(flap4) and str(flap3) in str(error) and "copy" in str(error), str(error)
+
+
+def test_identified_parameters_outside_the_physical_bounds_name_file_and_parameter(good_rig, tmp_path):
+    path = _rig_copy(good_rig, tmp_path)
+    with netCDF4.Dataset(path, "a") as nc:          # a laser calibrated in the wrong unit: half the deflection
+        for group in nc.groups.values():
+            group.variables["laser"][:] = 0.5 * np.array(group.variables["laser"][:])
+    error = _identify_rig(tmp_path, {"flap4": path})
+    assert error.source == str(path) and error.field == "identified scaling", str(error)
+    assert "identify.bounds.scaling" in str(error) and float(error.found) == pytest.approx(0.5, abs=0.03)
+
+
+# ==== issue 23: matrices that cannot describe a wing ===========================================================
+def _imaginary_times_10(d):
+    q = np.array(d["Qjj"])
+    d["Qjj"] = q.real + 10j * q.imag
+
+
+def _flap_without_effect(d):
+    """Flap 1's downwash columns zeroed (a panel_flap table pointing at no panel does the same)."""
+    for name in ("D1jc", "D2jc"):
+        a = np.array(d[name], dtype=float)
+        a[:, 0] = 0.0
+        d[name] = a
+
+
+def _first_reduced_frequencies(n):
+    def change(d):
+        d["kred"] = np.array(d["kred"]).ravel()[:n]
+        d["Qjj"] = np.array(d["Qjj"])[:n]
+    return change
+
+
+MODEL_CASES = [
+    # (id, change, extra overrides, field the message names, words): each one was accepted or an internal error
+    ("huge Kff", _edit("Kff", lambda a: a * 1e150), [], "Kff", "8.626e+75 Hz for mode 1"),
+    ("zero Kff", _edit("Kff", lambda a: a * 0.0), [], "Kff", "0 Hz for mode 1 of 8"),
+    ("huge Qjj", _edit("Qjj", lambda a: a * 1e150), [], "Qjj, PHIgf (gust -> WRBM)", "model.sanity.wrbm_p2p_nm"),
+    ("huge PHIgf", _edit("PHIgf", lambda a: a * 1e150), [], "Qjj, PHIgf, D1jc, D2jc, D1jg, D2jg, Skj, kred",
+     "(check PHIgf)"),
+    ("a flap without effect", _flap_without_effect, [], "D1jc, D2jc, panel_flap (flap -> WRBM)", "found 0 for flap1"),
+    ("too few reduced frequencies", _first_reduced_frequencies(3), [], "kred",
+     "at least 3 reduced frequencies above 0 for the 4 lag terms"),
+    ("RFA error above the bound", _imaginary_times_10, [], "Qjj (rational function approximation)",
+     "model.rfa.max_rel_error = 0.08"),
+    ("unstable design model", _imaginary_times_10, ["model.rfa.max_rel_error=1.0"],
+     "the ASE model at the design airspeed flow.airspeed_ms = 30 m/s", "model.sanity.allow_unstable_design=true"),
+]
+
+
+@pytest.mark.parametrize("label, change, overrides, field, words", MODEL_CASES, ids=[c[0] for c in MODEL_CASES])
+def test_matrices_that_cannot_describe_a_wing_stop_assemble_naming_file_and_matrix(good_raw, tmp_path, label, change,
+                                                                                 overrides, field, words):
+    from pipeline.io.stage import exit_status
+    from pipeline.model import assemble
+
+    data = _mat(good_raw)
+    change(data)
+    bad = tmp_path / "mywing.mat"
+    savemat(bad, data)
+    previous = _previous_generation(tmp_path, ["models/ase_30ms.nc", "metrics/model.json"])
+    cfg = compose_config(TINY + ["model.source=file", f"paths.raw_matrices={bad}", f"paths.models={tmp_path}/models",
+                                 f"paths.metrics={tmp_path}/metrics", f"paths.plots={tmp_path}/plots", *overrides])
+    with pytest.raises(InputError) as error:
+        assemble.run(cfg)
+    message = str(error.value)
+    assert message.startswith(str(bad)) and f"field '{field}'" in message and words in message, message
+    assert exit_status(error.value) == 4
+    _assert_untouched(tmp_path, previous, {"mywing.mat"})
+
+
+def test_an_unstable_design_model_is_accepted_on_purpose_with_the_switch(good_raw, tmp_path):
+    """Users who study unstable plants (flutter suppression) say so: model.sanity.allow_unstable_design."""
+    from pipeline.model import assemble
+
+    data = _mat(good_raw)
+    _imaginary_times_10(data)
+    bad = tmp_path / "mywing.mat"
+    savemat(bad, data)
+    metrics = assemble.run(compose_config(TINY + [
+        "model.source=file", f"paths.raw_matrices={bad}", f"paths.models={tmp_path}/models",
+        f"paths.metrics={tmp_path}/metrics", f"paths.plots={tmp_path}/plots", "model.rfa.max_rel_error=1.0",
+        "model.sanity.allow_unstable_design=true"]))
+    assert metrics["rfa_max_rel_error"] > 0.08 and (tmp_path / "models" / "ase_30ms.nc").exists()

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from pipeline.io.atomic import write_json
-from pipeline.io.errors import ConfigError, InputError
+from pipeline.io.errors import ConfigError, InputError, MissingInputError
 from pipeline.io.stage import (EXIT_STATUS, STAGING, Stage, StageBusyError, StageInterrupted, StageOutputError,
                                error_lines, exit_status, timings_file_name)
 
@@ -191,7 +191,10 @@ def test_each_error_class_has_its_own_status_and_one_line():
     import pipeline.control.train  # noqa: F401
 
     assert set(statuses) - {1, 143} <= set(EXIT_STATUS.values())
-    assert len(set(EXIT_STATUS.values())) == len(EXIT_STATUS) and not {1, 2, 143} & set(EXIT_STATUS.values())
+    # (a missing file found by a reader, MissingInputError, shares FileNotFoundError's 5, as the README says)
+    distinct = {cls: status for cls, status in EXIT_STATUS.items() if cls is not MissingInputError}
+    assert len(set(distinct.values())) == len(distinct) and not {1, 2, 143} & set(EXIT_STATUS.values())
+    assert EXIT_STATUS[MissingInputError] == EXIT_STATUS[FileNotFoundError] == 5
     lines = {type(e).__name__: error_lines("assemble", e) for e, _ in cases}
     assert lines["InputError"] == ["assemble: data/raw/m.mat: field 'kred': expected real numbers, found complex"]
     assert lines["ConfigError"][1].startswith("  hint: ")
@@ -206,14 +209,24 @@ def test_each_error_class_has_its_own_status_and_one_line():
 
 ENTRY = textwrap.dedent("""
     import sys
-    from pipeline.io.errors import ConfigError
-    from pipeline.io.stage import stage_main
+    from pipeline.io.errors import ConfigError, InputError, MissingInputError
+    from pipeline.io.stage import OutputNotWritable, StageBusyError, stage_main
 
     def body():
         if sys.argv[1] == "config":
             raise ConfigError("train.sac.gamma", "gamma", "a value in (0, 1]", "1.5")
         if sys.argv[1] == "missing":
             open("data/models/nowhere.nc")
+        if sys.argv[1] == "input":
+            raise InputError("data/raw/rig/flap4.nc", "frf/laser", "finite samples", "10 fill-value samples")
+        if sys.argv[1] == "missing-input":
+            raise MissingInputError("data/raw/rig/flap4.nc", "(file)", "a rig-data netCDF file")
+        if sys.argv[1] == "read-only":
+            raise OutputNotWritable("stage demo: output metrics/model.json is read-only; nothing was replaced")
+        if sys.argv[1] == "busy":
+            raise StageBusyError("stage demo is already running (pid 1)")
+        if sys.argv[1] == "sigint":
+            raise KeyboardInterrupt
         if sys.argv[1] == "bug":
             return 1 / 0
         if sys.argv[1] == "term":
@@ -225,7 +238,9 @@ ENTRY = textwrap.dedent("""
 """)
 
 
-@pytest.mark.parametrize("case, status", [("config", 3), ("missing", 5), ("bug", 1), ("term", 143), ("ok", 0)])
+@pytest.mark.parametrize("case, status", [("config", 3), ("input", 4), ("missing", 5), ("missing-input", 5),
+                                          ("read-only", 6), ("busy", 7), ("sigint", 130), ("bug", 1), ("term", 143),
+                                          ("ok", 0)])
 def test_an_entry_point_prints_one_line_and_exits_with_the_status(tmp_path, case, status):
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     env.pop("GLA_DEBUG", None)
@@ -254,10 +269,10 @@ def test_sigterm_while_committing_waits_until_the_outputs_are_complete(tmp_path,
     old_generation(tmp_path)
     original = runner._roll_forward
 
-    def interrupted_roll_forward(pairs):
-        original(pairs[:1])
+    def interrupted_roll_forward(pairs, **kwargs):
+        original(pairs[:1], **kwargs)
         os.kill(os.getpid(), signal.SIGTERM)                                  # mid-commit
-        original(pairs[1:])
+        original(pairs[1:], **kwargs)
 
     def handler(signum, frame):
         raise StageInterrupted(signum)
@@ -275,3 +290,66 @@ def test_sigterm_while_committing_waits_until_the_outputs_are_complete(tmp_path,
     assert sorted(tree(tmp_path)) == ["data/models/ase_30ms.nc", "metrics/model.json",
                                       "metrics/timings/assemble.json", "plots/model/fig.png"]
     assert (tmp_path / "plots/model/fig.png").read_bytes() == b"new figure"
+
+
+# ---- issue 23: one generation even when the commit fails ------------------------------------------------------
+def _write_new_generation(s: Stage, root: Path) -> None:
+    s.out(root / "data/models/ase_30ms.nc").write_bytes(b"new 30")
+    s.out(root / "plots/model/fig.png").write_bytes(b"new figure")
+    write_json(s.out(root / "metrics/model.json"), {"new": True})
+
+
+def test_a_rename_that_fails_mid_commit_restores_the_previous_generation(tmp_path, monkeypatch):
+    """The metrics file cannot be replaced after the models folder was already swapped in (issue 23: assemble
+    left new models beside old metrics): every rename made is undone, the journal is gone, exit status 6 names the
+    path."""
+    from pipeline.io import stage as runner
+
+    before = old_generation(tmp_path)
+    real_replace = os.replace
+
+    def failing_replace(source, destination):
+        if Path(destination) == tmp_path / "metrics/model.json" and Path(source).name == "model.json":
+            raise PermissionError(13, "Permission denied", str(destination))
+        return real_replace(source, destination)
+
+    monkeypatch.setattr(runner.os, "replace", failing_replace)
+    with pytest.raises(runner.OutputNotWritable) as error:
+        with stage(tmp_path) as s:
+            _write_new_generation(s, tmp_path)
+    assert str(tmp_path / "metrics/model.json") in str(error.value) and exit_status(error.value) == 6
+    assert tree(tmp_path) == before
+    assert not list(tmp_path.rglob(STAGING))
+
+
+def _protect(path: Path) -> None:
+    """Make ``path`` unreplaceable: ``chattr +i`` as root (root ignores mode bits), ``chmod a-w`` otherwise."""
+    if os.geteuid() == 0:
+        if subprocess.run(["chattr", "+i", str(path)], capture_output=True).returncode != 0:
+            pytest.skip("chattr +i is not supported here")
+    else:
+        path.chmod(0o555 if path.is_dir() else 0o444)
+
+
+def _unprotect(path: Path) -> None:
+    if os.geteuid() == 0:
+        subprocess.run(["chattr", "-i", str(path)], capture_output=True)
+    else:
+        path.chmod(0o755 if path.is_dir() else 0o644)
+
+
+@pytest.mark.parametrize("protected", ["metrics/model.json", "data/models", "metrics"])
+def test_a_read_only_output_is_an_output_error_naming_it_before_anything_moves(tmp_path, protected):
+    before = old_generation(tmp_path)
+    _protect(tmp_path / protected)
+    try:
+        with pytest.raises(StageOutputError) as error:
+            with stage(tmp_path) as s:
+                _write_new_generation(s, tmp_path)
+        lines = error_lines("assemble", error.value)
+        assert exit_status(error.value) == 6 and str(tmp_path / protected) in lines[0], lines
+        assert "internal error" not in lines[0] and lines[1].startswith("  hint: ")
+    finally:
+        _unprotect(tmp_path / protected)
+    assert tree(tmp_path) == before
+    assert not list(tmp_path.rglob(STAGING))
