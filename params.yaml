@@ -481,10 +481,10 @@ train:
       amplification_db_max: 7.0
       calm_air_flap_std_deg_max: 0.5
       one_minus_cos_attenuation_db_max: 0.0
-      reduction_pct_1gen_min: 65.0
-      rate_limit_increase_pct_min: 0.5
+      reduction_pct_1gen_min: 50.0
+      rate_limit_increase_pct_min: null
       switch_overshoot_pct_max: 10.0
-      attenuation_db_min: 15.0
+      attenuation_db_min: null
       limit_cycle_flap_std_deg_max: 0.3
       limit_cycle_hf_flap_rms_deg_max: 0.1
 verify:

@@ -16,6 +16,7 @@ the gust gradients H) and, for the single-policy sequence off -> policy -> off,
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, fields
 from typing import Mapping
 
@@ -177,7 +178,6 @@ def gate_quantities(controller, models: Mapping[float, object], plant, cfg, set_
     training) sees the same noise. Returns a flat dict of floats (see the module docstring for the keys).
     """
     from pipeline.model.responses import reference_frequency
-    from pipeline.sim.implementation import ImplementationPlant
     from pipeline.verification import scenarios
 
     gust = group(cfg.gust, GustConfig, "gust")
@@ -188,9 +188,7 @@ def gate_quantities(controller, models: Mapping[float, object], plant, cfg, set_
     if not full_harmonic_sweep:
         cut["verify"]["harmonic"] = {"frequencies_hz": [f_ref - HARMONIC_NEIGHBOURS_HZ, f_ref + HARMONIC_NEIGHBOURS_HZ]}
     cfg = OmegaConf.merge(cfg, OmegaConf.create(cut))
-    fresh = ImplementationPlant(actuators=plant.actuators, sensor_delay_s=plant.sensor_delay_s,
-                              sensor_noise_ms2=plant.sensor_noise_ms2, seed=plant.seed, nonlinear=plant.nonlinear,
-                              source=plant.source)
+    fresh = dataclasses.replace(plant)      # the same plant, its noise generator started again from its seed
     flow = group(cfg.flow, FlowConfig, "flow")
     verification = {float(u): models[float(u)] for u in flow.airspeeds_ms if float(u) in models}
     envelope = {float(u): models[float(u)] for u in flow.envelope_airspeeds_ms if float(u) in models}
