@@ -155,7 +155,7 @@ def stability(ds, path: Path) -> None:
     for u in ds.airspeed.values:
         ax.plot(ds.pole_real.sel(airspeed=u), ds.pole_imag.sel(airspeed=u), "x", ms=4, label=f"{u:g} m/s")
     ax.set_aspect("equal"), ax.set_xlabel("Re z"), ax.set_ylabel("Im z"), ax.legend()
-    ax.set_title("closed-loop poles (policy Jacobian)")
+    ax.set_title("closed-loop poles, implementation loop (policy Jacobian)")
     if "loop_gain_real" in ds:
         for u in ds.airspeed.values:
             bx.plot(ds.loop_gain_real.sel(airspeed=u), ds.loop_gain_imag.sel(airspeed=u), lw=0.8, label=f"{u:g} m/s")
@@ -167,9 +167,10 @@ def stability(ds, path: Path) -> None:
         for u in ds.airspeed.values:
             L = ds.loop_gain_real.sel(airspeed=u).values + 1j * ds.loop_gain_imag.sel(airspeed=u).values
             line, = cx.semilogx(f, 20 * np.log10(np.maximum(np.abs(L), 1e-12)), lw=0.8, label=f"{u:g} m/s")
-            dx.semilogx(f, np.degrees(np.unwrap(np.angle(L))), ":", lw=0.7, color=line.get_color())
+            # phase in (-360, 0]: the -180 deg crossings (gain-margin frequencies) read directly
+            dx.semilogx(f, -np.mod(-np.degrees(np.angle(L)), 360.0), ":", lw=0.7, color=line.get_color())
         cx.axhline(0.0, color="k", lw=0.6), dx.axhline(-180.0, color="r", lw=0.5, ls="--")
-        cx.set_xlim(1.0, f[-1]), cx.set_ylim(-40, 20)
+        cx.set_xlim(1.0, f[-1]), cx.set_ylim(-40, 20), dx.set_ylim(-360, 0)
         cx.set_xlabel("frequency [Hz]"), cx.set_ylabel("|L| [dB] (solid)"), dx.set_ylabel("arg L [deg] (dotted)")
         cx.set_title("Bode of L: margins at 0 dB and -180 deg"), cx.legend(fontsize=7)
     fig.tight_layout()
