@@ -68,18 +68,23 @@ VALUE_CASES = [
     # what control.training checked and the schema lacked
     ("train.sac.initial_std=6.0", "train.sac.initial_std", "<= 5"),
     ("train.sac.initial_mean_scale=1.5", "train.sac.initial_mean_scale", "<= 1"),
-    ("train.plant.scatter.loop_gain_db=[-2.0,4.0]", "train.plant.scatter", "actuators: linear"),
+    # (the default recipe trains on the identified chain: the scatter needs the linear plant to be an error)
+    ("train.plant.actuators=linear && train.plant.dead_time_at_sensors=false && "
+     "train.plant.scatter.loop_gain_db=[-2.0,4.0]", "train.plant.scatter",
+     "actuators: linear"),
     ("train.plant.scatter.noise_scale=[0.5,2.0]", "train.plant.scatter.noise_scale", "sensor_noise is true"),
 ]
 
 
 def _edited(params: dict, override: str) -> dict:
-    dotted, _, text = override.lstrip("+").partition("=")
-    node = params
-    *parents, leaf = dotted.split(".")
-    for part in parents:
-        node = node[part]
-    node[leaf] = yaml.safe_load(text)
+    """``params`` with ``key=value`` edits (several joined by `` && ``) applied."""
+    for one in override.split(" && "):
+        dotted, _, text = one.lstrip("+").partition("=")
+        node = params
+        *parents, leaf = dotted.split(".")
+        for part in parents:
+            node = node[part]
+        node[leaf] = yaml.safe_load(text)
     return params
 
 
