@@ -30,6 +30,7 @@ with ``tags.sweep = "<sweep id>"``.
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import hydra
@@ -162,22 +163,68 @@ def sweep_summary(sweep_dir: Path, key: str) -> tuple[list[dict], str]:
     return jobs, line
 
 
+JOB_ERROR_FILE = "job_error.json"
+"""Written into a job folder by a failed job: ``{"lines": [...], "status": <exit status>}``."""
+
+
+def record_job_error(job_dir: Path, job_num: int, overrides: list[str], error: BaseException) -> list[str]:
+    """Write the one-line message of a failed job (the stage runner's :func:`~pipeline.io.stage.error_lines`,
+    prefixed ``sweep job <n> [<overrides>]``) and its exit status to ``<job_dir>/job_error.json``; the lines.
+
+    A job does not raise: an exception that crosses Hydra's joblib pool comes back as a traceback (or, if it
+    cannot be pickled, as ``BrokenProcessPool``); :class:`SweepSummary` prints these lines instead."""
+    from pipeline.io.atomic import write_json
+    from pipeline.io.stage import error_lines, exit_status
+
+    lines = error_lines(f"sweep job {job_num} [{' '.join(overrides) or 'no overrides'}]", error)
+    write_json(Path(job_dir) / JOB_ERROR_FILE, {"lines": lines, "status": exit_status(error)})
+    return lines
+
+
+def job_errors(sweep_dir: Path) -> list[dict]:
+    """The ``job_error.json`` records of a sweep's jobs, by job number."""
+    import json
+
+    files = sorted(Path(sweep_dir).glob(f"*/{JOB_ERROR_FILE}"), key=lambda f: int(f.parent.name)
+                   if f.parent.name.isdigit() else -1)
+    return [json.loads(f.read_text()) for f in files]
+
+
 class SweepSummary(Callback):
     """Hydra callback (``conf/config.yaml``: ``hydra.callbacks``): at the end of a multirun, log one line per job
     and a summary line, and close the sweep's MLflow parent runs with the summary statistics."""
 
     def on_multirun_end(self, config: DictConfig, **kwargs) -> None:
+        """Print the one-line error of every failed job (and exit with the first one's status after the summary
+        of the others), then summarise the finished jobs."""
         import logging
+
+        log = logging.getLogger("pipeline.sweep")
+        sweep_dir = Path(str(config.hydra.sweep.dir))
+        if not sweep_dir.is_dir():
+            return
+        failed = job_errors(sweep_dir)
+        for record in failed:
+            for line in record["lines"]:
+                print(line, file=sys.stderr, flush=True)
+        if failed and not any((d / "metrics").is_dir() for d in sweep_dir.iterdir() if d.is_dir()):
+            raise SystemExit(failed[0]["status"])      # no job finished: nothing to summarise
+        if not failed:
+            self._summarise(config, sweep_dir, log)
+            return
+        try:
+            self._summarise(config, sweep_dir, log)
+        except Exception as error:   # noqa: BLE001 -- the jobs' errors above are the news; one line for this one
+            print(f"sweep summary: {' '.join(str(error).split())}", file=sys.stderr, flush=True)
+        raise SystemExit(failed[0]["status"])
+
+    def _summarise(self, config: DictConfig, sweep_dir: Path, log) -> None:
         import statistics
 
         import mlflow
 
         from pipeline.control import tracking
 
-        log = logging.getLogger("pipeline.sweep")
-        sweep_dir = Path(str(config.hydra.sweep.dir))
-        if not sweep_dir.is_dir():
-            return
         key = reference_key(config)
         jobs, line = sweep_summary(sweep_dir, key)
         for j in jobs:
@@ -219,7 +266,13 @@ def main(cfg: DictConfig) -> float | None:
     job_num = hc.job.num if hc.mode.name == "MULTIRUN" else 0
     overrides = list(hc.overrides.task)
     tags = sweep_tags(sweep_dir, job_num, overrides, str(cfg.train.actuator_set))
-    metrics = run_job(cfg, job_dir, tags, overrides)
+    try:
+        metrics = run_job(cfg, job_dir, tags, overrides)
+    except Exception as error:   # noqa: BLE001 -- every job error becomes one line (GLA_DEBUG=1: traceback)
+        if os.environ.get("GLA_DEBUG", "") not in ("", "0") or hc.mode.name != "MULTIRUN":
+            raise
+        record_job_error(job_dir, job_num, overrides, error)
+        return None
     key = metric_keys.wrbm_reduction(metrics["reference_frequency_hz"])
     # The returned value is what optimising sweepers (e.g. Optuna) would maximise.
     return float(metrics[key]) if key in metrics else None

@@ -64,3 +64,40 @@ def test_two_job_sweep_gives_two_tagged_runs(tmp_path):
         assert (sweep_dir / job / "metrics" / "train_flap4.json").exists()
     rewards = [r.data.metrics["episode_reward"] for r in runs]
     assert rewards[0] != pytest.approx(rewards[1], rel=1e-12)   # different seeds, different runs
+
+
+def test_a_failed_job_is_one_line_naming_job_overrides_and_key(tmp_path, capsys):
+    """The job records its error instead of raising it through the joblib pool; the end-of-sweep callback
+    prints one line per failed job and exits with the error's status (3: configuration)."""
+    from omegaconf import OmegaConf
+
+    from pipeline.io.errors import ConfigError
+    from pipeline.sweep import SweepSummary, job_errors, record_job_error
+
+    for num, value in enumerate(("0", "-1")):
+        (tmp_path / str(num)).mkdir()
+        record_job_error(tmp_path / str(num), num, [f"flow.airspeed_ms={value}"],
+                         ConfigError("flow.airspeed_ms", "airspeed_ms", "a number > 0", value))
+    assert [r["status"] for r in job_errors(tmp_path)] == [3, 3]
+    with pytest.raises(SystemExit) as stop:
+        SweepSummary().on_multirun_end(OmegaConf.create({"hydra": {"sweep": {"dir": str(tmp_path)}}}))
+    assert stop.value.code == 3
+    lines = [line for line in capsys.readouterr().err.splitlines() if not line.startswith("  hint:")]
+    assert lines == ["sweep job 0 [flow.airspeed_ms=0]: flow.airspeed_ms: field 'airspeed_ms': expected a number "
+                     "> 0, found 0",
+                     "sweep job 1 [flow.airspeed_ms=-1]: flow.airspeed_ms: field 'airspeed_ms': expected a number "
+                     "> 0, found -1"]
+
+
+# ~20 s: two joblib workers start (torch import) and fail at once
+@pytest.mark.slow
+def test_a_sweep_with_a_bad_value_prints_one_line_per_job_and_no_pool_traceback(tmp_path):
+    command = [sys.executable, "-m", "pipeline.sweep", "-m", "hydra/launcher=joblib_local", "flow.airspeed_ms=0,-1",
+               f"train.mlflow_artifacts={tmp_path / 'artifacts'}", f"hydra.sweep.dir={tmp_path / 'sweep'}"]
+    env = {**os.environ, "MLFLOW_TRACKING_URI": f"sqlite:///{tmp_path / 'mlflow.db'}",
+           "MLFLOW_DISABLE_TELEMETRY": "true"}
+    done = subprocess.run(command, cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 3, done.stderr[-3000:]
+    assert "Traceback" not in done.stderr and "BrokenProcessPool" not in done.stderr, done.stderr
+    errors = [line for line in done.stderr.splitlines() if line and not line.startswith("  hint:")]
+    assert len(errors) == 2 and all("flow.airspeed_ms" in e and e.startswith("sweep job ") for e in errors), errors

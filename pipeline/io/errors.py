@@ -1,7 +1,8 @@
 """The one error type for bad input files and bad configuration.
 
 A user who feeds the pipeline their own matrices, rig data or campaign data must learn from the message alone
-which file, which field and what was expected; :class:`InputError` formats exactly that.
+which file, which field and what was expected; :class:`InputError` formats exactly that. Every project error
+pickles with its message (``tests/test_errors.py``), so it survives a process pool (a sweep's joblib workers).
 """
 
 from __future__ import annotations
@@ -19,6 +20,11 @@ class InputError(ValueError):
         if found is not None:
             message += f", found {found}"
         super().__init__(message)
+
+    def __reduce__(self):
+        # Pickle by the constructor's arguments (the default, ``args = (message,)``, cannot rebuild the error):
+        # errors cross process pools (Hydra's joblib launcher, loky) with their message intact.
+        return type(self), (self.source, self.field, self.expected, self.found)
 
 
 class ConfigError(InputError):

@@ -84,6 +84,9 @@ class StageInterrupted(BaseException):
         self.signum = signum
         super().__init__(f"interrupted by {signal.Signals(signum).name}")
 
+    def __reduce__(self):
+        return type(self), (self.signum,)
+
 
 # Exit status per error class (the first class in the error's MRO found here); 2 stays argparse's usage error.
 EXIT_STATUS: dict[type, int] = {
