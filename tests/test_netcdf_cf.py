@@ -41,3 +41,41 @@ def test_vocabulary_of_signals():
     assert long_name_for("exp_Mx") == "measured wing root bending moment"
     assert long_name_for("sim_flap2") == "simulated measured deflection of flap 2"
     assert long_name_for("no_such_thing") is None
+
+
+def test_units_that_are_not_udunits_are_problems_and_decibels_become_one(tmp_path):
+    from pipeline.io.cf import DECIBEL_COMMENT, unit_problem
+
+    assert unit_problem("degree") is None and unit_problem("degree/s") is None and unit_problem("1") is None
+    assert unit_problem("N m") is None and unit_problem("m/s^2") is None
+    for bad in ("deg", "deg/s", "rad per observation unit", "dB"):
+        assert unit_problem(bad) is not None, bad
+    xr.Dataset({"phase": ("f", np.zeros(2), {"units": "deg", "long_name": "phase"})},
+               coords={"f": ("f", [1.0, 2.0], {"units": "Hz", "long_name": "frequency"})}).to_netcdf(
+        tmp_path / "bad.nc")
+    assert [p.split(": ", 1)[1] for p in cf_problems(tmp_path / "bad.nc") if "phase" in p] == [
+        "units 'deg' are not UDUNITS-2 ([UT_UNKNOWN] Failed to parse unit \"deg\")"]
+    ds = xr.Dataset({"attenuation": ("f", np.zeros(2), {"units": "dB", "long_name": "attenuation"})},
+                    coords={"f": ("f", [1.0, 2.0], {"units": "Hz", "long_name": "frequency"})})
+    write_netcdf(ds, tmp_path / "db.nc")
+    assert list(cf_problems(tmp_path / "db.nc")) == []
+    with xr.open_dataset(tmp_path / "db.nc") as back:
+        assert back.attenuation.attrs["units"] == "1" and back.attenuation.attrs["comment"] == DECIBEL_COMMENT
+
+
+def test_every_unit_the_writers_spell_is_udunits():
+    """The unit strings in the writers' source (``_var``/``var`` calls and ``"units": ...`` attributes)."""
+    import re
+
+    from pipeline.config import REPO_ROOT
+    from pipeline.io.cf import DECIBEL, unit_problem
+
+    found = {}
+    for path in (REPO_ROOT / "pipeline").rglob("*.py"):
+        text = path.read_text()
+        for match in re.finditer(r'"units":\s*"([^"]*)"|\b_?var\((?:[^()]|\([^()]*\))*?,\s*"([^"]*)"\s*,\s*(?:f?"|\w)',
+                                 text):
+            found.setdefault(match.group(1) if match.group(1) is not None else match.group(2), set()).add(path.name)
+    assert {"degree", "N m", "1"} <= set(found)
+    bad = {u: sorted(files) for u, files in found.items() if u != DECIBEL and unit_problem(u)}
+    assert not bad, bad

@@ -10,6 +10,8 @@ import pytest
 import xarray as xr
 from omegaconf import OmegaConf
 
+from pipeline.io.cf import DECIBEL
+
 from pipeline.sim.actuators import ActuatorBank, ActuatorParams
 from pipeline.sim.sensors import SensorBank
 from pipeline.config import compose_config
@@ -76,7 +78,8 @@ def test_every_scenario_file_round_trips_with_units_and_provenance(stage_outputs
         original = datasets[name]
         for var in original.data_vars:
             np.testing.assert_allclose(back[var].values, original[var].values, rtol=1e-12)
-            assert back[var].attrs["units"] == original[var].attrs["units"]
+            units = original[var].attrs["units"]
+            assert back[var].attrs["units"] == ("1" if units == DECIBEL else units)   # CF: dB is written "1"
         for coord in original.coords:
             assert "units" in back[coord].attrs, (name, coord)
         assert back.attrs["scenario"] == name

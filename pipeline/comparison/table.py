@@ -67,24 +67,24 @@ def comparison_table(entries: dict[str, dict], airspeeds, gradient_keys, referen
                                "largest closed-loop pole magnitude (linearised, discrete)"),
         "gain_margin_db": var(("controller", "airspeed"), per_speed("gain_margin_db"), "dB",
                               "smallest loop-at-a-time gain margin at the plant input (NaN: no phase crossing)"),
-        "phase_margin_deg": var(("controller", "airspeed"), per_speed("phase_margin_deg"), "deg",
+        "phase_margin_deg": var(("controller", "airspeed"), per_speed("phase_margin_deg"), "degree",
                                 "smallest loop-at-a-time phase margin at the plant input (NaN: no gain crossing)"),
         "one_minus_cos_peak_wrbm_reduction_pct": var(
             ("controller", "gradient"),
             [[_value(entries[n].get("one_minus_cos_peak_wrbm_reduction_pct", {}), g) for g in gradient_keys]
              for n in names], "%", "reduction of the peak |WRBM| of the 1-cos gust response"),
-        "chirp_rms_flap_deg": var(("controller",), [_value(entries[n], "chirp_rms_flap_deg") for n in names], "deg",
+        "chirp_rms_flap_deg": var(("controller",), [_value(entries[n], "chirp_rms_flap_deg") for n in names], "degree",
                                   "RMS realised deflection over the chirp, largest over the flaps"),
         "chirp_rms_flap_rate_degs": var(("controller",), [_value(entries[n], "chirp_rms_flap_rate_degs")
-                                                          for n in names], "deg/s",
+                                                          for n in names], "degree/s",
                                         "RMS flap rate over the chirp, largest over the flaps"),
         "calm_air_flap_offset_deg": var(("controller", "plant"),
                                         [[_value(entries[n], f"calm_air_flap_offset_deg_{p}")
-                                          for p in ("linear", "nonlinear")] for n in names], "deg",
+                                          for p in ("linear", "nonlinear")] for n in names], "degree",
                                         "mean deflection of the flap farthest from zero in calm air"),
         "calm_air_flap_std_deg": var(("controller", "plant"),
                                      [[_value(entries[n], f"calm_air_flap_std_deg_{p}")
-                                       for p in ("linear", "nonlinear")] for n in names], "deg",
+                                       for p in ("linear", "nonlinear")] for n in names], "degree",
                                      "largest standard deviation of a flap deflection in calm air"),
     }
     coords = {"controller": ("controller", names, {"units": "1"}),

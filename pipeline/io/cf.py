@@ -6,6 +6,11 @@ dimensionless numbers, as CF has it); every file carries ``Conventions = "CF-1.1
 project's vocabulary for the names used across datasets (signals, axes, labels), and a writer's older
 ``description`` attribute becomes the ``long_name``. :func:`cf_problems` lists what a file still lacks
 (``tests/test_netcdf_cf.py`` runs it over every output of a tiny-profile run).
+
+Units are UDUNITS-2 strings, as CF requires, and the check parses every ``units`` attribute with ``cf-units``
+(the library behind Iris): ``degree`` and ``degree/s`` (not ``deg``), ``1`` for dimensionless numbers, ``N m``,
+``m/s^2``. Decibels have no UDUNITS spelling; a writer may say ``units = "dB"``, and :func:`with_cf_attributes`
+writes ``units = "1"`` with ``comment = "decibel: 20 log10 of an amplitude ratio"`` (:data:`DECIBEL_COMMENT`).
 """
 
 from __future__ import annotations
@@ -72,6 +77,21 @@ def _is_numeric(values) -> bool:
     return np.asarray(values).dtype.kind in "biufc"
 
 
+DECIBEL = "dB"
+DECIBEL_COMMENT = "decibel: 20 log10 of an amplitude ratio"
+
+
+def unit_problem(units: str) -> str | None:
+    """Why ``units`` is not a UDUNITS-2 unit string (``cf_units`` cannot parse it), or None if it is one."""
+    import cf_units
+
+    try:
+        cf_units.Unit(str(units))
+    except ValueError as exc:
+        return f"units {units!r} are not UDUNITS-2 ({' '.join(str(exc).split())})"
+    return None
+
+
 def with_cf_attributes(dataset, extra: dict | None = None):
     """A copy of the xarray ``dataset`` with the CF attributes: global :data:`PROJECT_ATTRS` (and ``extra``),
     ``long_name`` on every variable and coordinate (``description`` or :func:`long_name_for`), ``units = "1"``
@@ -87,12 +107,16 @@ def with_cf_attributes(dataset, extra: dict | None = None):
                 attrs["long_name"] = long_name_for(str(name))
         if "units" not in attrs and _is_numeric(ds[name].values) and ds[name].dtype.kind in "biu":
             attrs["units"] = "1"     # integer counts, indices and flags are dimensionless
+        if attrs.get("units") == DECIBEL:
+            attrs["units"] = "1"
+            attrs.setdefault("comment", DECIBEL_COMMENT)
         ds[name].attrs = attrs
     return ds
 
 
 def cf_problems(path) -> Iterator[str]:
-    """``"<file>:<group>/<variable>: no units"``-style lines for what a netCDF file lacks (groups included)."""
+    """``"<file>:<group>/<variable>: no units"``-style lines for what a netCDF file lacks or gets wrong (units
+    that are not UDUNITS-2 included; groups included)."""
     import netCDF4
 
     with netCDF4.Dataset(path) as nc:
@@ -113,6 +137,10 @@ def _group_problems(path, group, prefix: str) -> Iterator[str]:
         numeric = var.dtype is not str and np.dtype(var.dtype).kind in "biufc"
         if numeric and "units" not in attrs:
             yield f"{where}: no units"
+        if "units" in attrs:
+            problem = unit_problem(var.getncattr("units"))
+            if problem:
+                yield f"{where}: {problem}"
     for name, sub in group.groups.items():
         yield from _group_problems(path, sub, f"{prefix}{name}/")
 

@@ -256,9 +256,9 @@ def actuator_set_comparison(s: Scenario):
         {"wrbm_attenuation": _var(("actuator_set", "frequency"), np.stack([sp.attenuation_db for sp in spectra]),
                                   "dB", "20 log10 |H_closed / H_open|, gust -> WRBM"),
          **_coherence_vars(("actuator_set", "frequency"), spectra),
-         "rms_deflection": _var(("actuator_set", "flap"), rms_deflection, "deg",
+         "rms_deflection": _var(("actuator_set", "flap"), rms_deflection, "degree",
                                 "RMS realised flap deflection over the chirp"),
-         "rms_rate": _var(("actuator_set", "flap"), rms_flap_rate, "deg/s", "RMS flap rate over the chirp")},
+         "rms_rate": _var(("actuator_set", "flap"), rms_flap_rate, "degree/s", "RMS flap rate over the chirp")},
         coords={"actuator_set": ("actuator_set", sets, {"units": "1"}),
                 "flap": ("flap", list(FLAP_NAMES), {"units": "1"}),
                 "frequency": ("frequency", spectra[0].frequency_hz, {"units": "Hz"})},
@@ -309,9 +309,9 @@ def policy_chirp_spectra(s: Scenario):
                                 "magnitude-squared coherence gust -> WRBM, open loop"),
          "coherence_closed": _var(dims, stacked("coherence_closed"), "1",
                                   "magnitude-squared coherence gust -> WRBM, closed loop"),
-         "rms_deflection": _var(("controller", "airspeed", "flap"), np.stack(deflection, axis=1), "deg",
+         "rms_deflection": _var(("controller", "airspeed", "flap"), np.stack(deflection, axis=1), "degree",
                                 "RMS realised flap deflection over the chirp"),
-         "rms_rate": _var(("controller", "airspeed", "flap"), np.stack(rate, axis=1), "deg/s",
+         "rms_rate": _var(("controller", "airspeed", "flap"), np.stack(rate, axis=1), "degree/s",
                           "RMS flap rate over the chirp (backward differences)")},
         coords={"controller": ("controller", names, {"units": "1"}),
                 "airspeed": ("airspeed", speeds, {"units": "m/s"}),
@@ -455,7 +455,7 @@ def rate_limit_injection(s: Scenario):
         {"wrbm": _var(("time",), wrbm, "N m", "wing-root bending moment Mx"),
          "flap_deflection": _var(("time",), flap, "rad", f"realised {v.flap} deflection"),
          "flap_rate": _var(("time",), rate, "rad/s", f"{v.flap} rate (backward differences)"),
-         "rate_limit": _var(("time",), limit, "deg/s", f"{v.flap} rate limit in force"),
+         "rate_limit": _var(("time",), limit, "degree/s", f"{v.flap} rate limit in force"),
          "gla_active": _var(("time",), on.astype(np.int8), "1", "controller active (1) or not (0)")},
         coords={"time": _time_coord(n_t, model.dt)},
         attrs={"injection_s": float(v.injection_s), "frequency_hz": f, "generators": int(v.generators)})
@@ -514,7 +514,7 @@ def linearised_stability(s: Scenario):
         metrics["phase_margin_deg"] = metrics[keys.per_airspeed("phase_margin_deg", nominal)]
     order = [np.argsort(-np.abs(p)) for p in poles]
     data = {
-        "jacobian": _var(("command", "observation"), K, "rad per observation unit", "policy Jacobian at y = 0"),
+        "jacobian": _var(("command", "observation"), K, "rad", "policy Jacobian at y = 0 (rad per normalised, dimensionless observation)"),
         "command_at_origin": _var(("command",), u0, "rad", "policy output at zero observation"),
         "pole_real": _var(("airspeed", "pole"), np.stack([p[o].real for p, o in zip(poles, order)]), "1",
                           "closed-loop discrete pole, real part"),
