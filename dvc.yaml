@@ -395,6 +395,7 @@ stages:
         - pipeline/control/gust_mix.py
         - pipeline/control/policy.py
         - pipeline/control/pyfunc_policy.py
+        - pipeline/control/registry.py
         - pipeline/control/sac_kernels.py
         - pipeline/control/seeds.py
         - pipeline/control/simulator.py

@@ -45,6 +45,7 @@ from pathlib import Path
 from typing import Any, Iterator, Mapping
 
 os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
+os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")   # its tqdm bars would fill the stage logs
 
 import mlflow  # noqa: E402  (telemetry switch must be set before the import)
 

@@ -13,7 +13,8 @@ Reads ``params.yaml`` and the ASE model ``<paths.models>/ase_<flow.airspeed_ms>m
 - ``<paths.metrics>/train_<set>.json``; ``<paths.plots>/train/<set>/*.png``;
 - one MLflow run named ``train <set> seed<seed> [<DVC experiment>]`` in experiment ``mlflow.experiment`` of the
   project's store (:mod:`pipeline.control.tracking`), its curves on one step axis (environment steps); the
-  policy logged as an MLflow pyfunc model and registered as ``gla-<set>`` (a new version per training);
+  policy logged as an MLflow pyfunc model and registered as ``gla-<set>`` (a new version per training, tagged and
+  aliased by :mod:`pipeline.control.registry`: ``@champion`` from a workspace ``dvc repro`` on a clean commit);
 - ``<paths.metrics>/timings/train_<set>.json``: the wall time of the stage and of the training loop
   (``train_wall_s``; per seed ``train_wall_s_seed<k>``), which are not results and so not in the metrics.
 
@@ -42,7 +43,8 @@ import numpy as np
 
 from pipeline.config import REPO_ROOT, PARAMS_FILE, load_params
 from pipeline.control.evaluation import training_metrics
-from pipeline.control.deploy import c_export_name, log_policy_model, save_c, save_onnx
+from pipeline.control import registry
+from pipeline.control.deploy import c_export_name, log_policy_model, registered_model_name, save_c, save_onnx
 from pipeline.control.export import numpy_actor_from_sb3, save_sb3_model
 from pipeline.control.task import task_from_config
 from pipeline.control.seeds import SeedSettings, exported_seed, seeds_summary
@@ -248,9 +250,15 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
         for path in c_files:
             tracking.mlflow.log_artifact(str(path), artifact_path="policy/c")
         log.info("logging the run and registering the policy as MLflow model gla-%s", actuator_set)
-        log_policy_model(numpy_actor, out_dir / "actor.onnx", actuator_set,
-                         tags={k: v for k, v in tracking.mlflow.get_run(mlrun.info.run_id).data.tags.items()
-                               if k in ("config_hash", "seed", "dvc.exp.name", "dvc.exp.baseline_rev")})
+        run_tags = tracking.mlflow.get_run(mlrun.info.run_id).data.tags
+        info = log_policy_model(numpy_actor, out_dir / "actor.onnx", actuator_set,
+                                tags={k: v for k, v in run_tags.items()
+                                      if k in ("config_hash", "seed", "dvc.exp.name", "dvc.exp.baseline_rev")})
+        alias = registry.tag_and_alias(registered_model_name(actuator_set), info.registered_model_version, run_tags,
+                                       gates_passed=run.selection.get("selected_passes_gates"),
+                                       run_id=mlrun.info.run_id, root=tracking.project_root())
+        log.info("registered gla-%s version %s%s", actuator_set, info.registered_model_version,
+                 f" as @{alias}" if alias else " (no alias: see its tag gla.alias_reason)")
         for path in figures:
             tracking.mlflow.log_artifact(str(path), artifact_path="figures")
         if params_file is not None and Path(params_file).exists():
