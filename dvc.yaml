@@ -1,3 +1,8 @@
+# Outputs are plain DVC outputs (no `persist`), so DVC's run-cache works: an experiment that changes only a
+# downstream parameter restores the upstream stages from the cache instead of running them. DVC deletes a stage's
+# outputs before it runs; when the stage fails, its runner puts back what dvc.lock records, from DVC's cache
+# (pipeline/io/stage.py: restore_previous_outputs). Wall times (metrics/timings/<stage>.json) are not DVC outputs
+# at all: the runner writes them beside the metrics (git-tracked), the report reads them (docs/stage_contracts.md).
 stages:
   demonstrator:
     # Runs once per entry of model.demonstrator_runs: once for model.source=demonstrator, not at all for
@@ -45,15 +50,10 @@ stages:
         - paths.demonstrator_matrices
         - paths.metrics
       outs:
-        - ${paths.demonstrator_matrices}:
-            persist: true
-        - metrics/timings/demonstrator.json:
-            cache: false
-            persist: true
+        - ${paths.demonstrator_matrices}
       metrics:
         - metrics/demonstrator.json:
             cache: false
-            persist: true
   assemble:
     cmd: python -m pipeline.model.assemble
     deps:
@@ -107,17 +107,11 @@ stages:
       - paths.demonstrator_matrices
       - paths.models
     outs:
-      - data/models:
-          persist: true
-      - plots/model:
-          persist: true
-      - metrics/timings/assemble.json:
-          cache: false
-          persist: true
+      - data/models
+      - plots/model
     metrics:
       - metrics/model.json:
           cache: false
-          persist: true
   rig:
     cmd: python -m pipeline.actuators.rig
     deps:
@@ -164,15 +158,10 @@ stages:
       - paths.rig
       - paths.metrics
     outs:
-      - data/raw/rig:
-          persist: true
-      - metrics/timings/rig.json:
-          cache: false
-          persist: true
+      - data/raw/rig
     metrics:
       - metrics/rig.json:
           cache: false
-          persist: true
   identify:
     cmd: python -m pipeline.actuators.identify
     deps:
@@ -221,17 +210,11 @@ stages:
       - actuators.flaps
       - identify
     outs:
-      - data/actuators:
-          persist: true
-      - plots/identify:
-          persist: true
-      - metrics/timings/identify.json:
-          cache: false
-          persist: true
+      - data/actuators
+      - plots/identify
     metrics:
       - metrics/actuators.json:
           cache: false
-          persist: true
   windtunnel:
     cmd: python -m pipeline.windtunnel.virtual
     deps:
@@ -288,15 +271,10 @@ stages:
       - flow.airspeed_ms
       - paths.metrics
     outs:
-      - data/raw/windtunnel:
-          persist: true
-      - metrics/timings/windtunnel.json:
-          cache: false
-          persist: true
+      - data/raw/windtunnel
     metrics:
       - metrics/windtunnel.json:
           cache: false
-          persist: true
   compare:
     cmd: python -m pipeline.windtunnel.compare
     deps:
@@ -359,17 +337,11 @@ stages:
       - actuators
       - flow.airspeed_ms
     outs:
-      - data/compare:
-          persist: true
-      - plots/compare:
-          persist: true
-      - metrics/timings/compare.json:
-          cache: false
-          persist: true
+      - data/compare
+      - plots/compare
     metrics:
       - metrics/compare.json:
           cache: false
-          persist: true
   train:
     foreach:
       - flap4
@@ -457,17 +429,11 @@ stages:
         - paths.actuators
         - verify                              # train.policy_selection: gates verifies every checkpoint
       outs:
-        - data/policies/${item}:
-            persist: true
-        - plots/train/${item}:
-            persist: true
-        - metrics/timings/train_${item}.json:
-            cache: false
-            persist: true
+        - data/policies/${item}
+        - plots/train/${item}
       metrics:
         - metrics/train_${item}.json:
             cache: false
-            persist: true
   policy_latency:
     cmd: python -m pipeline.control.latency
     deps:
@@ -508,10 +474,6 @@ stages:
       - train.actuator_sets
       - paths.policies
       - paths.metrics
-    outs:
-      - metrics/timings/policy_latency.json:
-          cache: false
-          persist: true
   verify:
     cmd: python -m pipeline.verification.verify
     deps:
@@ -574,17 +536,11 @@ stages:
       - flow
       - paths
     outs:
-      - data/verify:
-          persist: true
-      - plots/verify:
-          persist: true
-      - metrics/timings/verify.json:
-          cache: false
-          persist: true
+      - data/verify
+      - plots/verify
     metrics:
       - metrics/verify.json:
           cache: false
-          persist: true
   baselines:
     cmd: python -m pipeline.control.baselines
     deps:
@@ -659,17 +615,11 @@ stages:
       - mlflow
       - train.mlflow_artifacts
     outs:
-      - data/baselines:
-          persist: true
-      - plots/baselines:
-          persist: true
-      - metrics/timings/baselines.json:
-          cache: false
-          persist: true
+      - data/baselines
+      - plots/baselines
     metrics:
       - metrics/baselines.json:
           cache: false
-          persist: true
   controllers:
     cmd: python -m pipeline.comparison
     deps:
@@ -774,17 +724,11 @@ stages:
       - mlflow
       - train.mlflow_artifacts
     outs:
-      - data/controllers:
-          persist: true
-      - plots/controllers:
-          persist: true
-      - metrics/timings/controllers.json:
-          cache: false
-          persist: true
+      - data/controllers
+      - plots/controllers
     metrics:
       - metrics/controllers.json:
           cache: false
-          persist: true
   report:
     cmd: python -m pipeline.report.report
     deps:
@@ -865,18 +809,10 @@ stages:
       - flow.airspeed_ms
       - flow.airspeeds_ms
     outs:
-      - data/report:
-          persist: true
-      - metrics/timings/pipeline.json:
-          cache: false
-          persist: true
-      - metrics/timings/report.json:
-          cache: false
-          persist: true
+      - data/report
     metrics:
       - metrics/pipeline.json:
           cache: false
-          persist: true
 
 # `dvc plots show` / `dvc plots diff`: tables exported by the report stage from the train and verify outputs, and
 # the controllers stage's tidy per-airspeed table (one line per controller: template .dvc/plots/per_controller.json).

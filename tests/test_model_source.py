@@ -56,8 +56,7 @@ def test_dvc_yaml_has_no_demonstrator_stage_with_model_source_file(tmp_path, mon
 
 def test_dvc_yaml_by_default_builds_the_demonstrator_into_its_own_path(tmp_path, monkeypatch):
     stages = _dvc_stages(tmp_path, [], monkeypatch)
-    assert stages["demonstrator@matrices"][1] == ["data/raw/demonstrator/matrices.mat",
-                                                  "metrics/timings/demonstrator.json", "metrics/demonstrator.json"]
+    assert stages["demonstrator@matrices"][1] == ["data/raw/demonstrator/matrices.mat", "metrics/demonstrator.json"]
     assert "data/raw/demonstrator/matrices.mat" in stages["assemble"][0]
 
 

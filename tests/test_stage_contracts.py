@@ -86,17 +86,17 @@ def _outputs(stage: dict) -> dict[str, dict]:
     return out
 
 
-def test_every_stage_writes_its_timings_outside_the_metrics_and_keeps_its_outputs_until_replaced():
+def test_timings_are_no_dvc_output_and_no_output_turns_the_run_cache_off():
+    """DVC saves a stage to its run-cache only when no output is ``persist`` and no plain output is
+    ``cache: false`` (dvc/stage/__init__.py: Stage.run, dvc/stage/cache.py: _can_hash): the wall times are
+    therefore no DVC output at all (the runner writes them, the report reads them), and the previous generation
+    survives a failure through the runner (restore_previous_outputs), not through ``persist``."""
     for name, stage in stage_definitions(DVC).items():
         outputs = _outputs(stage)
-        timings = [p for p in outputs if p.startswith("metrics/timings/")]
-        assert {f"metrics/timings/{name}.json", f"metrics/timings/{name}_${{item}}.json"} & set(timings), name
-        for path in timings:
-            assert outputs[path]["kind"] == "outs" and outputs[path].get("cache") is False, (name, path)
+        assert not [p for p in outputs if p.startswith("metrics/timings/")], name
         for path, flags in outputs.items():
-            # DVC deletes a stage's outputs before it runs; persist keeps them, so that a rejected input leaves
-            # the previous generation in place (the stage runner replaces them only on success)
-            assert flags.get("persist") is True, (name, path)
+            assert not flags.get("persist"), (name, path)
+            assert flags["kind"] != "outs" or flags.get("cache", True) is True, (name, path)
         for dep in stage.get("deps") or []:
             assert not (str(dep).startswith("metrics/timings/") and name != "report"), (name, dep)
 

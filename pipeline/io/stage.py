@@ -169,10 +169,78 @@ def stage_main(name: str, body: Callable[[], T]) -> T:
             traceback.print_exc()
         for line in error_lines(name, error):
             print(line, file=sys.stderr, flush=True)
+        restored = restore_previous_outputs()
+        if restored:
+            print(f"{name}: previous outputs restored from DVC's cache: {', '.join(restored)}", file=sys.stderr,
+                  flush=True)
         raise SystemExit(exit_status(error)) from None
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
+
+
+# ---- the previous generation under `dvc repro` -----------------------------------------------------------------
+def _md5(data: bytes) -> str:
+    import hashlib
+
+    return hashlib.md5(data).hexdigest()
+
+
+def _copy_object(source: Path, target: Path) -> None:
+    target.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(source, target)
+
+
+def restore_previous_outputs(stage: str | None = None, root: str | os.PathLike | None = None) -> list[str]:
+    """Under ``dvc repro``: put back the outputs of DVC stage ``stage`` (default ``$DVC_STAGE``) that DVC deleted
+    before running it, as ``dvc.lock`` records them, from DVC's cache (a ``cache: false`` output from git's
+    ``HEAD`` if the committed bytes are the recorded ones). Returns the restored paths (relative to ``root``,
+    default the working directory, where DVC runs the stage).
+
+    DVC removes a stage's outputs before its command runs (unless ``persist: true``, which also turns off DVC's
+    run-cache); :func:`stage_main` calls this when the stage fails, so a rejected input still leaves the previous
+    generation, and the outputs stay what ``dvc.lock`` says. An output already present, or recorded nowhere, is
+    left alone.
+    """
+    stage = stage or os.environ.get("DVC_STAGE")
+    root = Path(root or os.getcwd())
+    lock_file = root / "dvc.lock"
+    if not stage or not lock_file.exists():
+        return []
+    try:
+        import yaml
+
+        entry = (yaml.safe_load(lock_file.read_text()) or {}).get("stages", {}).get(stage) or {}
+        outs = [o for o in entry.get("outs") or [] if o.get("md5") and not (root / o["path"]).exists()]
+        if not outs:
+            return []
+        from dvc.repo import Repo
+
+        odb = Repo(str(root)).cache.local
+    except Exception:   # noqa: BLE001 -- best effort: the failure itself has been reported already
+        return []
+    restored = []
+    for out in outs:
+        path, md5 = out["path"], out["md5"]
+        target = root / path
+        try:
+            if md5.endswith(".dir"):
+                manifest = json.loads(Path(odb.oid_to_path(md5)).read_text())
+                for item in manifest:
+                    _copy_object(Path(odb.oid_to_path(item["md5"])), target / item["relpath"])
+            elif Path(odb.oid_to_path(md5)).exists():
+                _copy_object(Path(odb.oid_to_path(md5)), target)
+            else:
+                committed = subprocess.run(["git", "-C", str(root), "show", f"HEAD:./{path}"], capture_output=True,
+                                           timeout=30)
+                if committed.returncode != 0 or _md5(committed.stdout) != md5:
+                    continue
+                target.parent.mkdir(parents=True, exist_ok=True)
+                target.write_bytes(committed.stdout)
+        except (OSError, ValueError, KeyError, subprocess.SubprocessError):
+            continue
+        restored.append(path)
+    return restored
 
 
 # ---- atomic outputs ----------------------------------------------------------------------------------------

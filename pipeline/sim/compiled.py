@@ -33,12 +33,14 @@ Compilation takes a few seconds on first use and is cached on disk (``cache=True
 from __future__ import annotations
 
 import copy
+import hashlib
 import os
 from collections import namedtuple
 from pathlib import Path
 from typing import Sequence
 
 import numba
+import numba.core.caching
 import numpy as np
 from numba import njit
 
@@ -49,18 +51,41 @@ from pipeline.sim.engine import OFF
 MLP, LINEAR = 0, 1  # controller kinds in the packed table
 
 
+class ContentKeyedCacheLocator(numba.core.caching.UserProvidedCacheLocator):
+    """numba's on-disk cache keyed by the module's name and the hash of its source, not by its folder.
+
+    numba's own locators file a module's kernels under a hash of the module's *absolute folder*, so each of
+    DVC's temporary copies (``dvc exp run --temp``, the queue: ``.dvc/tmp/exps/<random>/``) and each CI checkout
+    compiled everything again (~10 s per stage that simulates). Here the folder under ``numba.config.CACHE_DIR``
+    is ``<module file name>-<sha256 of its source, 16 hex digits>``: every copy of the same source shares it, an
+    edited source gets a fresh one (numba still checks its own source stamp, also a content hash, per entry).
+    """
+
+    def __init__(self, py_func, py_file):
+        super().__init__(py_func, py_file)
+        with open(py_file, "rb") as source:
+            digest = hashlib.sha256(source.read()).hexdigest()[:16]
+        self._cache_path = os.path.join(numba.config.CACHE_DIR,
+                                        f"{os.path.splitext(os.path.basename(py_file))[0]}-{digest}")
+
+
 def _cache_outside_the_source_tree() -> None:
-    """Keep numba's on-disk cache out of ``pipeline/verification/``.
+    """Keep numba's on-disk cache out of ``pipeline/verification/`` and share it between copies of the project.
 
     By default numba caches next to the module (``__pycache__``), inside the directory that the verify,
     baselines and controllers stages list as a DVC dependency: DVC would hash the cache files with the sources,
     and a stage would look changed whenever numba wrote one. Unless the user chose a directory
-    (``NUMBA_CACHE_DIR``), the cache goes to the user's cache directory; if that is not writable numba falls
-    back to its default. (This sets numba's process-wide option, read when a cached function is defined.)
+    (``NUMBA_CACHE_DIR``), the cache goes to the user's cache directory (``~/.cache/gla-pipeline/numba``); if
+    that is not writable numba falls back to its default. :class:`ContentKeyedCacheLocator` goes first among
+    numba's locators, so DVC's temporary copies reuse the kernels. (This sets numba's process-wide options, read
+    when a cached function is defined.)
     """
     if not numba.config.CACHE_DIR:
         base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
         numba.config.CACHE_DIR = str(base / "gla-pipeline" / "numba")
+    locators = numba.core.caching.CacheImpl._locator_classes
+    if ContentKeyedCacheLocator not in locators:
+        locators.insert(0, ContentKeyedCacheLocator)
 
 
 _cache_outside_the_source_tree()
