@@ -109,6 +109,7 @@ stages:
     outs:
       - data/models
       - plots/model
+      - metrics/summaries/model.json
     metrics:
       - metrics/model.json:
           cache: false
@@ -212,6 +213,7 @@ stages:
     outs:
       - data/actuators
       - plots/identify
+      - metrics/summaries/actuators.json       # the full summary; metrics/actuators.json: its headline
     metrics:
       - metrics/actuators.json:
           cache: false
@@ -339,6 +341,7 @@ stages:
     outs:
       - data/compare
       - plots/compare
+      - metrics/summaries/compare.json
     metrics:
       - metrics/compare.json:
           cache: false
@@ -431,6 +434,7 @@ stages:
       outs:
         - data/policies/${item}
         - plots/train/${item}
+        - metrics/summaries/train_${item}.json
       metrics:
         - metrics/train_${item}.json:
             cache: false
@@ -538,6 +542,7 @@ stages:
     outs:
       - data/verify
       - plots/verify
+      - metrics/summaries/verify.json
     metrics:
       - metrics/verify.json:
           cache: false
@@ -617,6 +622,7 @@ stages:
     outs:
       - data/baselines
       - plots/baselines
+      - metrics/summaries/baselines.json
     metrics:
       - metrics/baselines.json:
           cache: false
@@ -633,7 +639,7 @@ stages:
       - data/policies/flaps234
       - data/policies/flaps1234
       - data/baselines
-      - metrics/baselines.json
+      - metrics/summaries/baselines.json
       - pipeline/__init__.py
       - pipeline/comparison/__init__.py
       - pipeline/comparison/__main__.py
@@ -726,6 +732,7 @@ stages:
     outs:
       - data/controllers
       - plots/controllers
+      - metrics/summaries/controllers.json
     metrics:
       - metrics/controllers.json:
           cache: false
@@ -752,6 +759,16 @@ stages:
       - metrics/compare.json
       - metrics/baselines.json
       - metrics/controllers.json
+      - metrics/summaries/model.json
+      - metrics/summaries/actuators.json
+      - metrics/summaries/train_flap4.json
+      - metrics/summaries/train_flaps34.json
+      - metrics/summaries/train_flaps234.json
+      - metrics/summaries/train_flaps1234.json
+      - metrics/summaries/verify.json
+      - metrics/summaries/compare.json
+      - metrics/summaries/baselines.json
+      - metrics/summaries/controllers.json
       - metrics/timings/assemble.json
       - metrics/timings/rig.json
       - metrics/timings/identify.json

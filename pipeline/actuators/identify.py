@@ -25,7 +25,7 @@ from pipeline.sim.identified_file import write_identified_params
 from pipeline.actuators.identify_outputs import accuracy_metrics, fit_datasets, plot_identification, write_fits
 from pipeline.actuators.rig_format import RigRecord, read_rig_record
 from pipeline.config import config_hash, load_settings
-from pipeline.io.atomic import write_json
+from pipeline.io.headline import summary_file, write_metrics
 from pipeline.io.stage import Stage, stage_main
 from pipeline.io.errors import InputError
 from pipeline.settings import IdentifyConfig, RootConfig
@@ -59,7 +59,8 @@ def run(cfg: RootConfig) -> dict[str, Any]:
     """Run the stage for the typed settings (or the composed DictConfig); returns the metrics it wrote."""
     metrics_dir = Path(cfg.paths.metrics)
     plots = Path(cfg.paths.plots) / "identify"
-    with Stage("identify", dirs=[cfg.paths.actuators, plots], files=[metrics_dir / "actuators.json"],
+    with Stage("identify", dirs=[cfg.paths.actuators, plots],
+               files=[metrics_dir / "actuators.json", summary_file(cfg.paths.summaries, "actuators.json")],
                timings_dir=metrics_dir / "timings") as stage:
         metrics = _run(cfg, stage, plots, metrics_dir / "actuators.json")
     for flap, entry in metrics.items():
@@ -86,7 +87,7 @@ def _run(cfg: RootConfig, stage: Stage, plots: Path, metrics_file: Path) -> dict
                             {result.flap: dict(result.params, **result.diagnostics) for _, result in results},
                             source=source, extra={"provenance": provenance})
     write_fits(out_dir / "fits.nc", fits, {key: str(value) for key, value in provenance.items()})
-    write_json(stage.out(metrics_file), {"source": source, "flaps": metrics})
+    write_metrics(stage, metrics_file, {"source": source, "flaps": metrics}, cfg.paths.summaries)
     for record, result in results:
         plot_identification(record, result, fits[record.flap], stage.out(plots) / f"{record.flap}.png")
     return metrics

@@ -44,7 +44,7 @@ class ComparedController:
 
 def _read_json(path: Path) -> dict:
     if not path.exists():
-        raise InputError(path, "(file)", "a metrics JSON file", "no such file")
+        raise InputError(path, "(file)", "the baselines stage's summary (JSON)", "no such file")
     return load_metrics_file(path)
 
 
@@ -60,12 +60,13 @@ def sac_policies(sets, policies_dir: Path, policy_file: str, timings_dir: Path) 
     return out
 
 
-def baselines(metrics_file: Path, root: Path, timings_file: Path | None = None) -> list[ComparedController]:
-    """Every controller listed in the baselines stage's metrics (``controllers.<name>``: ``family``,
+def baselines(summary_file: Path, root: Path, timings_file: Path | None = None) -> list[ComparedController]:
+    """Every controller listed in the baselines stage's summary (``controllers.<name>``: ``family``,
     ``actuator_set``, ``controller_file`` relative to ``root``), each with where its synthesis time is in
-    ``timings_file`` (default ``timings/baselines.json`` beside the metrics file)."""
+    ``timings_file`` (default ``metrics/timings/baselines.json``)."""
+    metrics_file = summary_file
     if timings_file is None:
-        timings_file = Path(metrics_file).parent / "timings" / "baselines.json"
+        timings_file = Path("metrics") / "timings" / "baselines.json"
     payload = _read_json(Path(metrics_file))
     listed = payload.get("controllers")
     if not isinstance(listed, dict) or not listed:
@@ -92,7 +93,8 @@ def compared_controllers(cfg, root: Path) -> list[ComparedController]:
     metrics_dir = Path(root) / paths.metrics
     timings_dir = metrics_dir / "timings"
     found = (sac_policies(list(c.sac_sets), Path(root) / paths.policies, str(c.policy_file), timings_dir)
-             + baselines(metrics_dir / str(c.baselines_metrics), Path(root), timings_dir / "baselines.json"))
+             + baselines(Path(root) / paths.summaries / str(c.baselines_metrics), Path(root),
+                         timings_dir / "baselines.json"))
     names = [entry.name for entry in found]
     duplicated = sorted({n for n in names if names.count(n) > 1})
     if duplicated:

@@ -13,9 +13,9 @@ list). Every controller goes through:
   and two generators on the nonlinear and the linear plant, the chirp at every airspeed, 1-cos gusts, calm air);
 - the virtual wind tunnel's harmonic sweeps (:mod:`.tunnel`).
 
-Writes, all together or none (:class:`~pipeline.io.stage.Stage`), ``<controllers.data_dir>/summary.json`` (one
-entry per controller with every number, plus the figures written) and its headline ``metrics/controllers.json`` (the same, each entry cut to
-:data:`HEADLINE_ENTRY_KEYS`), ``<controllers.data_dir>/table.nc`` (the table, ``controller`` dimension), ``chirp_spectra.nc``,
+Writes, all together or none (:class:`~pipeline.io.stage.Stage`), ``<paths.summaries>/controllers.json`` (one
+entry per controller with every number, plus the figures written) and its headline ``metrics/controllers.json``
+(:data:`pipeline.io.metric_keys.HEADLINE`), ``<controllers.data_dir>/table.nc`` (the table, ``controller`` dimension), ``chirp_spectra.nc``,
 ``one_minus_cos.nc``, ``tunnel_sweeps.nc`` (the data behind the overlays), the tidy tables
 ``per_airspeed.csv`` and ``margins.csv`` (one row per controller and airspeed, and channel; what ``dvc plots``
 draws over airspeed, :func:`~pipeline.comparison.table.per_airspeed_table`), the figures under
@@ -42,7 +42,8 @@ from pipeline.comparison.tunnel import tunnel_from_config, tunnel_sweeps
 from pipeline.config import REPO_ROOT, config_hash, load_params
 from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import load_ase_model, model_path
-from pipeline.io.atomic import write_csv, write_json, write_netcdf
+from pipeline.io.atomic import write_csv, write_netcdf
+from pipeline.io.headline import summary_file, write_metrics
 from pipeline.io.stage import Stage, stage_main
 from pipeline.model.responses import first_bending_frequency, reference_frequency
 from pipeline.progress import logger, progress
@@ -54,30 +55,6 @@ DATA_FILES = {"table": "table.nc", "chirp": "chirp_spectra.nc", "one_minus_cos":
               "tunnel": "tunnel_sweeps.nc"}
 #: The tidy per-airspeed tables (CSV, for ``dvc plots``) and the function that builds each from the summary.
 TABLE_FILES = {"per_airspeed.csv": per_airspeed_table, "margins.csv": margins_table}
-
-
-#: The full summary (every key of every controller entry); ``metrics/controllers.json`` holds its headline.
-SUMMARY_FILE = "summary.json"
-#: Per-controller keys of the headline: what the report's controller table and its SAC-against-baseline findings
-#: read (tests check that the default report needs no other key). Everything else is in :data:`SUMMARY_FILE`
-#: under the same path.
-HEADLINE_ENTRY_KEYS = (
-    "kind", "family", "actuator_set", "design_effort", "design_source",
-    r"wrbm_reduction_pct_\w+hz_[12]gen(_linear_plant)?", r"tunnel_wrbm_reduction_pct_\w+hz_[12]gen",
-    r"chirp_max_(attenuation|amplification)_db_\w+ms", "one_minus_cos_peak_wrbm_reduction_pct_min",
-    "one_minus_cos_attenuation_db",
-    "chirp_rms_flap_deg", "chirp_rms_flap_rate_degs", r"calm_air_flap_(offset|std)_deg_(linear|nonlinear)",
-    r"closed_loop_stable_\w+ms", "closed_loop_stable_all_airspeeds", r"gain_margin_db_\w+ms",
-    r"phase_margin_deg_\w+ms")
-
-
-def headline_summary(summary: dict) -> dict:
-    """The metrics file's part of the stage summary: everything but the controller entries, and of each entry
-    the :data:`HEADLINE_ENTRY_KEYS`."""
-    from pipeline.io.headline import select
-
-    return {**{k: v for k, v in summary.items() if k != "controllers"},
-            "controllers": select(summary["controllers"], {"*": HEADLINE_ENTRY_KEYS})}
 
 
 def controller_entry(c: ComparedController, root: Path, linear: dict, simulated: dict, tunnel: dict) -> dict:
@@ -144,7 +121,8 @@ def run_stage(cfg, root: Path = REPO_ROOT, use_mlflow: bool = True) -> dict:
     root = Path(root)
     data_dir, plots = root / cfg.controllers.data_dir, root / cfg.paths.plots / "controllers"
     metrics_file = root / cfg.paths.metrics / "controllers.json"
-    with Stage("controllers", dirs=[data_dir, plots], files=[metrics_file],
+    with Stage("controllers", dirs=[data_dir, plots],
+               files=[metrics_file, summary_file(root / cfg.paths.summaries, metrics_file)],
                timings_dir=root / cfg.paths.metrics / "timings") as stage:
         return _run_stage(cfg, root, use_mlflow, stage, data_dir, plots, metrics_file)
 
@@ -215,11 +193,11 @@ def _run_stage(cfg, root: Path, use_mlflow: bool, stage: Stage, data_dir: Path, 
                "controllers": entries,
                "controller_order": [c.name for c in controllers],   # SAC first (the JSON keys come out sorted)
                "figures": sorted(str(p.relative_to(root / cfg.paths.plots)) for p in written.values()),
-               "data_files": sorted(str(Path(cfg.controllers.data_dir) / f)
-                                    for f in (*DATA_FILES.values(), *TABLE_FILES, SUMMARY_FILE))}
-    write_json(stage.out(data_dir / SUMMARY_FILE), summary)
+               "data_files": sorted([*(str(Path(cfg.controllers.data_dir) / f)
+                                       for f in (*DATA_FILES.values(), *TABLE_FILES)),
+                                     str(summary_file(cfg.paths.summaries, metrics_file))])}
     write_tables(summary, stage.out(data_dir))
-    write_json(stage.out(metrics_file), headline_summary(summary))
+    write_metrics(stage, metrics_file, summary, root / cfg.paths.summaries)
     return summary
 
 

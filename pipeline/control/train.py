@@ -55,6 +55,7 @@ from pipeline.control.training_plots import plot_attenuation, plot_state_traject
 from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.io.atomic import write_json
+from pipeline.io.headline import summary_file, write_metrics
 from pipeline.io.stage import EXIT_STATUS, Stage, stage_main
 from pipeline.model.responses import reference_frequency
 
@@ -164,7 +165,8 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
     name = (actuator_set,) if len(seeds) > 1 else (actuator_set, f"seed{seeds[0]}")
     with Stage(f"train@{actuator_set}", dirs=[policy_dir(cfg, actuator_set),
                                             REPO_ROOT / cfg.paths.plots / "train" / actuator_set],
-               files=[metrics_file], timings_dir=REPO_ROOT / cfg.paths.metrics / "timings") as stage, \
+               files=[metrics_file, summary_file(REPO_ROOT / cfg.paths.summaries, metrics_file)],
+               timings_dir=REPO_ROOT / cfg.paths.metrics / "timings") as stage, \
             tracking.stage_run(cfg, "train", name, actuator_set=actuator_set) as mlrun:
         out_dir = stage.out(policy_dir(cfg, actuator_set))
         plot_dir = stage.out(REPO_ROOT / cfg.paths.plots / "train" / actuator_set)
@@ -232,7 +234,7 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
                             "export_reason": reason,
                             "passing_gates": sum(m.get("selected_passes_gates") is True for m in per_seed),
                             **seeds_summary(per_seed, _seed_keys(per_seed, reference_hz), seed_settings)}
-        write_json(stage.out(metrics_file), metrics)
+        write_metrics(stage, metrics_file, metrics, REPO_ROOT / cfg.paths.summaries)
 
         title = f"SAC GLA, {actuator_set}"
         figures = [plot_training_statistics(run.history, plot_dir / "training_statistics.png", title),

@@ -1,18 +1,21 @@
 """Headline metrics: the part of a stage's full summary that goes to its DVC metrics file.
 
-DVC metrics are headline numbers (``dvc metrics show``/``diff`` print every key of every file); a stage's
-per-controller, per-airspeed detail goes to a data file beside its other outputs. :func:`select` keeps the keys
-of a summary that a :data:`Spec` names, so the metrics file is a strict subset of the data file with the same
-key paths (``controllers.<name>.<key>`` means the same in both).
+DVC metrics are headline numbers (``dvc metrics show``/``diff`` print every key of every file); every stage writes
+its full summary to ``<paths.summaries>/<file>`` (a DVC output, ``data/summaries/`` by default) and the part that
+:data:`pipeline.io.metric_keys.HEADLINE` names to ``metrics/<file>`` (:func:`write_metrics`). :func:`select`
+keeps the keys of a summary that a :data:`Spec` names, so the metrics file is a strict subset of the summary
+with the same key paths (``controllers.<name>.<key>`` means the same in both).
 """
 
 from __future__ import annotations
 
+import os
 import re
+from pathlib import Path
 from typing import Any, Mapping, Sequence, Union
 
 #: A selection: ``True`` keeps the whole value; a sequence of key names or regular expressions (``re.fullmatch``)
-#: keeps those keys of a mapping; a mapping ``{key pattern: sub-spec}`` recurses; ``{"*": sub-spec}`` applies to
+#: keeps those keys of a mapping (an item of the sequence may be a ``{pattern: sub-spec}`` mapping); a mapping ``{key pattern: sub-spec}`` recurses; ``{"*": sub-spec}`` applies to
 #: every value of a mapping or every item of a list.
 Spec = Union[bool, Sequence[str], Mapping[str, Any]]
 
@@ -39,4 +42,37 @@ def select(value: Any, spec: Spec) -> Any:
             if sub is not None:
                 out[key] = select(v, sub)
         return out
-    return {k: v for k, v in value.items() if any(_matches(p, k) for p in spec)}
+    out = {}
+    for key, v in value.items():
+        for item in spec:
+            if isinstance(item, Mapping):
+                sub = next((s for p, s in item.items() if _matches(p, key)), None)
+                if sub is not None:
+                    out[key] = select(v, sub)
+                    break
+            elif _matches(item, key):
+                out[key] = v
+                break
+    return out
+
+
+def headline(file_name: str, summary: dict) -> dict:
+    """What DVC metrics file ``file_name`` (e.g. ``train_flap4.json``) holds of the stage's full ``summary``
+    (:data:`pipeline.io.metric_keys.HEADLINE`)."""
+    from pipeline.io.metric_keys import headline_spec
+
+    return select(summary, headline_spec(file_name))
+
+
+def summary_file(summaries_dir: str | os.PathLike, metrics_file: str | os.PathLike) -> Path:
+    """``<summaries_dir>/<name of metrics_file>``: where the full summary of a metrics file is."""
+    return Path(summaries_dir) / Path(metrics_file).name
+
+
+def write_metrics(stage, metrics_file: str | os.PathLike, summary: dict, summaries_dir: str | os.PathLike) -> None:
+    """Write a stage's full ``summary`` to :func:`summary_file` and its :func:`headline` to ``metrics_file``
+    (both declared outputs of ``stage``, a :class:`pipeline.io.stage.Stage`)."""
+    from pipeline.io.atomic import write_json
+
+    write_json(stage.out(summary_file(summaries_dir, metrics_file)), summary)
+    write_json(stage.out(metrics_file), headline(Path(metrics_file).name, summary))

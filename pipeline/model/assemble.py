@@ -20,7 +20,8 @@ import xarray as xr
 
 from pipeline.config import config_hash, load_params
 from pipeline.io.ase_model import model_path, save_ase_model
-from pipeline.io.atomic import write_json, write_netcdf
+from pipeline.io.atomic import write_netcdf
+from pipeline.io.headline import summary_file, write_metrics
 from pipeline.io import metric_keys as keys
 from pipeline.io.raw_matrices import load_raw_matrices
 from pipeline.io.stage import Stage, stage_main
@@ -57,7 +58,8 @@ def run(cfg) -> dict:
     """Run the stage for a composed config; returns the metrics written."""
     plots = Path(cfg.paths.plots) / "model"
     metrics_file = Path(cfg.paths.metrics) / "model.json"
-    with Stage("assemble", dirs=[cfg.paths.models, plots], files=[metrics_file],
+    with Stage("assemble", dirs=[cfg.paths.models, plots],
+               files=[metrics_file, summary_file(cfg.paths.summaries, metrics_file)],
                timings_dir=Path(cfg.paths.metrics) / "timings") as stage:
         return _run(cfg, stage, plots, metrics_file)
 
@@ -110,7 +112,7 @@ def _run(cfg, stage: Stage, plots: Path, metrics_file: Path) -> dict:
     # ---- write (everything computed; inputs validated) into the stage's staging folders ----
     with stage.timed("write_s"):
         _write(cfg, stage, raw, gaf, fit, models, design, airspeeds, stability, provenance, plots)
-    write_json(stage.out(metrics_file), metrics)
+    write_metrics(stage, metrics_file, metrics, cfg.paths.summaries)
     return metrics
 
 

@@ -127,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     cfg = load_params()
     report = Path(argv[0]) if argv else REPO_ROOT / cfg.report.output
-    problems = report_problems(report.read_text(), REPO_ROOT / cfg.paths.plots, REPO_ROOT / cfg.paths.metrics)
+    problems = report_problems(report.read_text(), REPO_ROOT / cfg.paths.plots, REPO_ROOT / cfg.paths.summaries)
     for p in problems:
         print(f"report check: {p}", file=sys.stderr)
     n_figures = len(parse_report(report.read_text()).images)

@@ -83,12 +83,18 @@ def parse_metrics(text: str, source: str) -> dict:
     return payload
 
 
-def load_metrics_file(path: Path) -> dict:
+def load_metrics_file(path: Path, summaries_root: Path | None = None) -> dict:
+    """The metrics file ``path``, or its full summary ``<summaries_root>/<name>`` where that exists (the metrics
+    file holds the headline of it, :mod:`pipeline.io.headline`)."""
+    if summaries_root is not None and (Path(summaries_root) / Path(path).name).is_file():
+        path = Path(summaries_root) / Path(path).name
     return parse_metrics(Path(path).read_text(), str(path))
 
 
-def collect_section(spec: SectionSpec, plots_root: Path, metrics_root: Path) -> Section:
-    """Figures (sorted by path) and metrics files of one section; raises if a required section is missing."""
+def collect_section(spec: SectionSpec, plots_root: Path, metrics_root: Path,
+                    summaries_root: Path | None = None) -> Section:
+    """Figures (sorted by path) and metrics files (their full summaries where there are) of one section; raises
+    if a required section is missing."""
     section = Section(spec)
     folder = Path(plots_root) / spec.plots
     if folder.is_dir():
@@ -96,18 +102,19 @@ def collect_section(spec: SectionSpec, plots_root: Path, metrics_root: Path) -> 
             section.figures.append(Figure(png.relative_to(plots_root), encode_png(png)))
     for pattern in spec.metrics:
         for path in sorted(Path(metrics_root).glob(pattern)):
-            section.metrics[path.name] = load_metrics_file(path)
+            section.metrics[path.name] = load_metrics_file(path, summaries_root)
     if spec.required and section.missing:
         raise InputError(str(folder), spec.key, f"figures under {folder} or metrics {list(spec.metrics)} "
                          "(required section; set report.sections[].required=false to allow it missing)", "none")
     return section
 
 
-def all_metrics(metrics_root: Path) -> dict[str, dict]:
-    """Every ``*.json`` under the metrics root, by file name, and every timings file under its ``timings/``
-    folder as ``timings/<name>`` (the headline table may cite any of them)."""
+def all_metrics(metrics_root: Path, summaries_root: Path | None = None) -> dict[str, dict]:
+    """Every ``*.json`` under the metrics root, by file name (its full summary from ``summaries_root`` where
+    there is one), and every timings file under its ``timings/`` folder as ``timings/<name>`` (the headline
+    table may cite any of them)."""
     root = Path(metrics_root)
-    found = {p.name: load_metrics_file(p) for p in sorted(root.glob("*.json"))}
+    found = {p.name: load_metrics_file(p, summaries_root) for p in sorted(root.glob("*.json"))}
     found.update({f"timings/{p.name}": load_metrics_file(p) for p in sorted(root.glob("timings/*.json"))})
     return found
 

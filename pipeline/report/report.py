@@ -78,8 +78,9 @@ def build_report(cfg: RootConfig, root: Path = REPO_ROOT, params_file: Path = PA
 def _build(cfg, root: Path, params_file: Path, dvc_yaml: Path | None, stage: Stage) -> dict:
     rc = cfg.report
     plots_root, metrics_root = root / cfg.paths.plots, root / cfg.paths.metrics
-    sections = [collect_section(spec, plots_root, metrics_root) for spec in section_specs(rc)]
-    metrics = all_metrics(metrics_root)
+    summaries_root = root / cfg.paths.summaries
+    sections = [collect_section(spec, plots_root, metrics_root, summaries_root) for spec in section_specs(rc)]
+    metrics = all_metrics(metrics_root, summaries_root)
     context = key_context(group(cfg.flow, FlowConfig, "flow"), metrics, str(cfg.paths.metrics))
     headline = headline_rows(rc.headline, metrics, context)
     table = (controller_table(rc.controller_table, metrics, context, f"{cfg.paths.metrics}/")

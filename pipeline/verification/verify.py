@@ -26,6 +26,7 @@ from pipeline.sim.controller import load_controller
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.io.atomic import write_json, write_netcdf
 from pipeline.io.errors import InputError
+from pipeline.io.headline import headline, summary_file
 from pipeline.io.stage import Stage, stage_main
 from pipeline.verification import figures, scenarios
 from pipeline.sim.implementation import ImplementationPlant, verification_plant
@@ -143,7 +144,8 @@ def load_inputs(cfg):
 def run(cfg) -> dict:
     """Run the stage for a composed config; returns the metrics written."""
     plots, metrics_file = Path(cfg.paths.plots) / "verify", Path(cfg.paths.metrics) / "verify.json"
-    with Stage("verify", dirs=[cfg.paths.verify, plots], files=[metrics_file],
+    summary = summary_file(cfg.paths.summaries, metrics_file)
+    with Stage("verify", dirs=[cfg.paths.verify, plots], files=[metrics_file, summary],
                timings_dir=Path(cfg.paths.metrics) / "timings") as stage:
         models, model_files, policies, policy_files, plant = load_inputs(cfg)
         s = scenarios.Scenario(models=models, policies=policies, plant=plant, cfg=cfg,
@@ -154,13 +156,13 @@ def run(cfg) -> dict:
             datasets, metrics = run_scenarios(s)
         stage.record(scenario_wall_s=metrics.pop("scenario_wall_s"))
         write_outputs(datasets, metrics, provenance(cfg, plant, policy_files, model_files),
-                      stage.out(cfg.paths.verify), stage.out(plots), stage.out(metrics_file))
+                      stage.out(cfg.paths.verify), stage.out(plots), stage.out(summary))
+        write_json(stage.out(metrics_file), headline(metrics_file.name, metrics))
     return metrics
 
 
 def main() -> None:
-    metrics = stage_main("verify", lambda: run(load_params()))
-    print(json.dumps({k: v for k, v in finite_or_none(metrics).items() if not isinstance(v, dict)}, indent=1))
+    stage_main("verify", lambda: run(load_params()))
 
 
 if __name__ == "__main__":

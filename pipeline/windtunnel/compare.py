@@ -24,6 +24,7 @@ import xarray as xr
 
 from pipeline.io import metric_keys as keys
 from pipeline.io.errors import InputError
+from pipeline.io.headline import summary_file, write_metrics
 from pipeline.settings import CompareConfig, FlowConfig, GustConfig, PathsConfig, group
 from pipeline.settings.windtunnel import PaperConfig
 from pipeline.windtunnel.campaign import NO_CONTROLLER, Campaign, read_campaign
@@ -199,7 +200,8 @@ def run(params_file: str | Path | None = None) -> dict:
 
     cfg = load_params() if params_file is None else load_params(params_file)
     plots, metrics_file = Path(cfg.paths.plots) / "compare", Path(cfg.paths.metrics) / "compare.json"
-    with Stage("compare", dirs=[cfg.paths.compare, plots], files=[metrics_file],
+    with Stage("compare", dirs=[cfg.paths.compare, plots],
+               files=[metrics_file, summary_file(cfg.paths.summaries, metrics_file)],
                timings_dir=Path(cfg.paths.metrics) / "timings") as stage:
         return _run(cfg, stage, stage.out(plots), stage.out(cfg.paths.compare), metrics_file)
 
@@ -217,7 +219,7 @@ def _run(cfg, stage, plots: Path, out_dir: Path, metrics_file: Path) -> dict:
     replace the old ones as a whole: an output of an earlier campaign that this one does not produce (no
     scheduled runs, no two-generator runs) cannot be shown as this campaign's."""
     from pipeline.config import config_hash
-    from pipeline.io.atomic import write_json, write_netcdf
+    from pipeline.io.atomic import write_netcdf
     from pipeline.windtunnel import figures
 
     cc = cfg.compare
@@ -296,7 +298,7 @@ def _run(cfg, stage, plots: Path, out_dir: Path, metrics_file: Path) -> dict:
             figures.time_history_figure(histories, run.run_id, phases[run.run_id], plots / "fig15_rate_limit.png",
                                         f"Rate-limit injection, {run.meta.frequency_hz:g} Hz, "
                                         f"{run.meta.generators} generator", ("flap4",), show_rate=True)
-    write_json(stage.out(metrics_file), metrics)
+    write_metrics(stage, metrics_file, metrics, cfg.paths.summaries)
     return metrics
 
 

@@ -2,8 +2,8 @@
 
 Reads ``params.yaml`` (``baselines``, ``gust``, ``verify``, ``actuators``, ``paths``, ``mlflow``), the ASE
 models at the check airspeeds and the identified actuator parameters; writes one controller file per
-baseline (``data/baselines/<name>.npz``), ``data/baselines/summary.json`` (design, linear checks, verification
-scenarios on the nonlinear plant) and its headline ``metrics/baselines.json`` (:data:`HEADLINE_ENTRY`), the linear
+baseline (``data/baselines/<name>.npz``), ``<paths.summaries>/baselines.json`` (design, linear checks, verification
+scenarios on the nonlinear plant) and its headline ``metrics/baselines.json`` (:data:`pipeline.io.metric_keys.HEADLINE`), the linear
 checks as tidy tables ``data/baselines/linear_checks.csv`` and ``margins.csv`` (:func:`linear_tables`), the figures
 under ``plots/baselines/`` -- together or not at all (:class:`~pipeline.io.stage.Stage`; wall times in
 ``metrics/timings/baselines.json``) -- and one MLflow run per baseline
@@ -28,7 +28,8 @@ from pipeline.control.baselines.figures import plot_chirp_attenuation, plot_redu
 from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.model.responses import first_bending_frequency, reference_frequency
-from pipeline.io.atomic import atomic_path, write_csv, write_json
+from pipeline.io.atomic import atomic_path, write_csv
+from pipeline.io.headline import summary_file, write_metrics
 from pipeline.io.stage import Stage, stage_main
 from pipeline.progress import logger, progress
 
@@ -70,17 +71,6 @@ def plot_attenuation(curves: dict[str, tuple], airspeed: float, target: Path) ->
 
 
 #: The full summary (design details, every check, every verification number) beside the controllers.
-SUMMARY_FILE = "summary.json"
-#: What ``metrics/baselines.json`` keeps of each baseline's entry (the rest is in :data:`SUMMARY_FILE` under the
-#: same key path): what the controllers stage reads (family, set, file), the checks, the linear headline per
-#: airspeed and the nonlinear WRBM reductions. (The synthesis time is in metrics/timings/baselines.json.)
-HEADLINE_ENTRY = {"family": True, "actuator_set": True, "controller_file": True, "config_hash": True,
-                  "checks": True,
-                  "linear": {"*": ["airspeed_ms", "stable", "wrbm_reduction_pct_at_reference", "max_attenuation_db",
-                                   "max_amplification_db"]},
-                  "verification": [r"wrbm_reduction_pct_\w+hz_[12]gen(_linear_plant)?"]}
-
-
 def linear_tables(entries: dict) -> dict[str, tuple[list[str], list[list]]]:
     """``{file name: (columns, rows)}`` of the baselines' linear checks (``entries``: the summary's or the
     headline's ``controllers``): ``linear_checks.csv``, one row per baseline and check airspeed
@@ -92,14 +82,6 @@ def linear_tables(entries: dict) -> dict[str, tuple[list[str], list[list]]]:
                                   [front[n] + row for n, e in entries.items() for row in evaluation_rows(e["linear"])]),
             "margins.csv": (["controller", *ident, "airspeed_ms", "channel", *MARGIN_COLUMNS],
                             [front[n] + row for n, e in entries.items() for row in margin_rows(e["linear"])])}
-
-
-def headline_summary(summary: dict) -> dict:
-    """The metrics file's part of the stage summary (see :data:`HEADLINE_ENTRY`)."""
-    from pipeline.io.headline import select
-
-    return {**{k: v for k, v in summary.items() if k != "controllers"},
-            "controllers": select(summary["controllers"], {"*": HEADLINE_ENTRY})}
 
 
 def log_to_mlflow(cfg, entries: dict, controller_paths: dict[str, Path], timings: dict[str, dict]) -> None:
@@ -159,7 +141,8 @@ def run(cfg, use_mlflow: bool = True, verification: bool = True) -> dict:
     out_dir = REPO_ROOT / "data" / "baselines"
     plots_dir = REPO_ROOT / cfg.paths.plots / "baselines"
     metrics_file = REPO_ROOT / cfg.paths.metrics / "baselines.json"
-    with Stage("baselines", dirs=[out_dir, plots_dir], files=[metrics_file],
+    with Stage("baselines", dirs=[out_dir, plots_dir],
+               files=[metrics_file, summary_file(REPO_ROOT / cfg.paths.summaries, metrics_file)],
                timings_dir=REPO_ROOT / cfg.paths.metrics / "timings") as stage:
         return _run(cfg, stage, use_mlflow, verification, out_dir, plots_dir, metrics_file)
 
@@ -225,10 +208,9 @@ def _run(cfg, stage: Stage, use_mlflow: bool, verification: bool, out_dir: Path,
         log_to_mlflow(cfg, entries, paths, timings)
     summary = {"first_mode_hz_design_airspeed": first_mode, "design_airspeed_ms": settings.design_airspeed,
                "reference_frequency_hz": settings.reference_hz, "controllers": entries}
-    write_json(stage.out(out_dir / SUMMARY_FILE), summary)
     for name, (columns, rows) in linear_tables(entries).items():
         write_csv(stage.out(out_dir) / name, columns, rows)
-    write_json(stage.out(metrics_file), headline_summary(summary))
+    write_metrics(stage, metrics_file, summary, REPO_ROOT / cfg.paths.summaries)
     stage.record(controllers=timings)
     return entries
 
