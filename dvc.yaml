@@ -66,6 +66,7 @@ stages:
       - pipeline/io/cf.py
       - pipeline/io/errors.py
       - pipeline/io/formats.py
+      - pipeline/io/headline.py
       - pipeline/io/metric_keys.py
       - pipeline/io/raw_matrices.py
       - pipeline/io/stage.py
@@ -181,6 +182,8 @@ stages:
       - pipeline/io/cf.py
       - pipeline/io/errors.py
       - pipeline/io/formats.py
+      - pipeline/io/headline.py
+      - pipeline/io/metric_keys.py
       - pipeline/io/netcdf.py
       - pipeline/io/stage.py
       - pipeline/numerics.py
@@ -295,6 +298,7 @@ stages:
       - pipeline/io/cf.py
       - pipeline/io/errors.py
       - pipeline/io/formats.py
+      - pipeline/io/headline.py
       - pipeline/io/metric_keys.py
       - pipeline/io/netcdf.py
       - pipeline/io/stage.py
@@ -385,6 +389,7 @@ stages:
         - pipeline/io/atomic.py
         - pipeline/io/cf.py
         - pipeline/io/errors.py
+        - pipeline/io/headline.py
         - pipeline/io/metric_keys.py
         - pipeline/io/stage.py
         - pipeline/model/__init__.py
@@ -496,6 +501,7 @@ stages:
       - pipeline/io/atomic.py
       - pipeline/io/cf.py
       - pipeline/io/errors.py
+      - pipeline/io/headline.py
       - pipeline/io/metric_keys.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
@@ -793,6 +799,7 @@ stages:
       - pipeline/io/atomic.py
       - pipeline/io/cf.py
       - pipeline/io/errors.py
+      - pipeline/io/headline.py
       - pipeline/io/metric_keys.py
       - pipeline/io/stage.py
       - pipeline/numerics.py

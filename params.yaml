@@ -1024,7 +1024,6 @@ paths:
   compare: data/compare
   report: data/report
   metrics: metrics
-  summaries: metrics/summaries
   plots: plots
 mlflow:
   tracking_uri: sqlite:///mlflow.db

@@ -40,7 +40,6 @@ paths:
   compare: data/compare
   report: data/report
   metrics: metrics
-  summaries: ${paths.metrics}/summaries   # full summary of each metrics/<file> (a DVC output): data for plots, pandas, the report
   plots: plots
 mlflow:
   tracking_uri: sqlite:///mlflow.db

@@ -51,7 +51,6 @@ def job_config(cfg: DictConfig, job_dir: Path) -> DictConfig:
     job_cfg = OmegaConf.create(OmegaConf.to_container(cfg, resolve=True))
     job_cfg.paths.policies = str(job_dir / "policies")
     job_cfg.paths.metrics = str(job_dir / "metrics")
-    job_cfg.paths.summaries = str(job_dir / "metrics" / "summaries")
     job_cfg.paths.plots = str(job_dir / "plots")
     return job_cfg
 

@@ -74,7 +74,7 @@ def test_rig_and_identify_stages_write_their_outputs(tmp_path):
     identify.run(cfg)
     params = ActuatorParams.from_identified(tmp_path / "act" / "identified.json", flaps=["flap4"])
     assert params.flaps == ("flap4",)
-    metrics = json.loads((tmp_path / "metrics" / "actuators.json").read_text())
+    metrics = json.loads((tmp_path / "metrics" / "summaries" / "actuators.json").read_text())
     assert metrics["source"] == "synthetic"
     for flap, entry in metrics["flaps"].items():
         for label, *_ in METRIC_PARAMETERS:

@@ -241,7 +241,8 @@ def test_baselines_run_through_the_verification_scenarios():
 
 def test_the_stage_writes_its_linear_checks_as_tidy_tables(tmp_path, monkeypatch):
     """The baselines stage on the single-mode toy models (linear checks only): linear_checks.csv and margins.csv
-    beside summary.json, one row per baseline and airspeed (and channel), every cell the summary's number."""
+    beside the summary (metrics/summaries/baselines.json), one row per baseline and airspeed (and channel), every
+    cell the summary's number."""
     import csv
     import json
 
@@ -259,7 +260,7 @@ def test_the_stage_writes_its_linear_checks_as_tidy_tables(tmp_path, monkeypatch
     monkeypatch.setattr(stage, "REPO_ROOT", tmp_path)
     stage.run(cfg, use_mlflow=False, verification=False)
     out = tmp_path / "data" / "baselines"
-    entries = json.loads((out / "summary.json").read_text())["controllers"]
+    entries = json.loads((tmp_path / "metrics" / "summaries" / "baselines.json").read_text())["controllers"]
     rows = list(csv.DictReader((out / "linear_checks.csv").open()))
     assert sorted((r["controller"], float(r["airspeed_ms"])) for r in rows) == [(n, u) for n in sorted(entries)
                                                                                for u in speeds]

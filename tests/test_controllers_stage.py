@@ -62,8 +62,8 @@ def write_baselines(root, controllers: dict) -> None:
         c.save(root / "baselines" / f"{name}.npz")
         entries[name] = {"family": "static_gain", "actuator_set": "flap4",
                          "controller_file": f"baselines/{name}.npz", "design": {}}
-    (root / "metrics").mkdir(parents=True, exist_ok=True)
-    (root / "metrics" / "baselines.json").write_text(json.dumps({"controllers": entries}))
+    (root / "metrics" / "summaries").mkdir(parents=True, exist_ok=True)
+    (root / "metrics" / "summaries" / "baselines.json").write_text(json.dumps({"controllers": entries}))
 
 
 @pytest.fixture(scope="module")
@@ -83,7 +83,7 @@ def stage(tmp_path_factory):
 def test_the_table_has_every_controller_in_json_and_netcdf(stage):
     root, _, summary = stage
     names = ["flap4", "zero_flap4", "damping_flap4"]
-    written = json.loads((root / "metrics" / "controllers.json").read_text())
+    written = json.loads((root / "metrics" / "summaries" / "controllers.json").read_text())   # the full summary
     assert written["controller_order"] == names and sorted(written["controllers"]) == sorted(names)
     with xr.open_dataset(root / "controllers" / "table.nc") as table:
         table = table.load()
@@ -115,22 +115,21 @@ def test_the_table_has_every_controller_in_json_and_netcdf(stage):
 
 
 def test_the_metrics_file_is_the_headline_of_the_full_summary(stage):
-    """Every number in summary.json; metrics/controllers.json the same paths cut to the headline keys."""
+    """Every number in metrics/summaries/controllers.json; metrics/controllers.json the same paths cut to the
+    headline keys (metric_keys.HEADLINE)."""
     root, _, summary = stage
-    full = json.loads((root / "controllers" / "summary.json").read_text())
+    full = json.loads((root / "metrics" / "summaries" / "controllers.json").read_text())
     metrics = json.loads((root / "metrics" / "controllers.json").read_text())
     assert full["controllers"].keys() == metrics["controllers"].keys() == summary["controllers"].keys()
     for name, entry in metrics["controllers"].items():
         assert entry.items() <= full["controllers"][name].items()
         assert len(entry) < len(full["controllers"][name])
-    assert any(f.endswith("controllers/summary.json") for f in metrics["data_files"])
-    assert {k: v for k, v in metrics.items() if k != "controllers"} == \
-        {k: v for k, v in full.items() if k != "controllers"}
-    # The report's SAC-against-baseline findings read the headline only.
-    from pipeline.report.findings import sac_against_baseline
+    assert any(f.endswith("summaries/controllers.json") for f in full["data_files"])
+    assert {k: v for k, v in metrics.items() if k != "controllers"}.items() <= \
+        {k: v for k, v in full.items() if k != "controllers"}.items()
+    from pipeline.io.headline import headline
 
-    assert sac_against_baseline(metrics["controllers"]) == sac_against_baseline(full["controllers"])
-    assert sac_against_baseline(metrics["controllers"])[0] is not None
+    assert metrics == json.loads(json.dumps(headline("controllers.json", full)))
 
 
 def cell(value) -> str:
@@ -225,7 +224,7 @@ def test_a_missing_controller_file_is_named(tmp_path):
     write_baselines(tmp_path, {"ok": StaticGainController(np.zeros((1, 5)), OBS, CMD, 1e-3, LIMIT)})
     (tmp_path / "baselines" / "ok.npz").unlink()
     with pytest.raises(InputError, match=r"baselines/ok\.npz.*no such file"):
-        baselines(tmp_path / "metrics" / "baselines.json", tmp_path)
+        baselines(tmp_path / "metrics" / "summaries" / "baselines.json", tmp_path)
 
 
 def test_a_controller_file_of_unknown_kind_is_named(tmp_path):
@@ -233,7 +232,7 @@ def test_a_controller_file_of_unknown_kind_is_named(tmp_path):
     save_controller_file(tmp_path / "baselines" / "odd.npz", "mystery_kind", {"observation_names": list(OBS)},
                          {"x": np.zeros(1)})
     with pytest.raises(InputError, match=r"baselines/odd\.npz.*meta\.kind.*mystery_kind"):
-        baselines(tmp_path / "metrics" / "baselines.json", tmp_path)
+        baselines(tmp_path / "metrics" / "summaries" / "baselines.json", tmp_path)
 
 
 def test_a_missing_policy_is_named_and_training_metrics_are_not_needed(tmp_path):

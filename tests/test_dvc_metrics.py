@@ -31,19 +31,55 @@ def test_identification_metrics_have_no_key_named_error():
     assert abs(metrics["dead_time_s"]["identified_minus_true"] + 0.001) < 1e-12
 
 
-def test_the_default_report_table_needs_only_headline_keys():
-    """Every key the report's controller table shows survives the cut of metrics/controllers.json."""
-    from pipeline.comparison.stage import HEADLINE_ENTRY_KEYS
+def _leaves(value) -> int:
+    """Columns of `dvc metrics show`: one per leaf of the nested mappings (a list is one value)."""
+    return sum(_leaves(v) for v in value.values()) if isinstance(value, dict) else 1
 
-    from pipeline.io.metric_keys import KeyContext
-    from pipeline.report.controller_table import table_columns
+
+def test_the_committed_metrics_files_are_terminal_sized():
+    """Headline numbers only (metric_keys.HEADLINE): <= 150 keys over every DVC metrics file, and each file is
+    exactly the headline of itself (nothing outside the list slipped in)."""
+    import json
+
+    from pipeline.config import REPO_ROOT
+    from pipeline.io.headline import headline
+
+    files = sorted((REPO_ROOT / "metrics").glob("*.json"))
+    payloads = {f.name: json.loads(f.read_text()) for f in files}
+    assert sum(_leaves(p) for p in payloads.values()) <= 150
+    assert sum(len(json.dumps(p)) for p in payloads.values()) <= 20_000
+    for name, payload in payloads.items():
+        assert headline(name, payload) == payload, name
+
+
+def test_every_key_the_docs_tables_and_the_sweep_read_is_a_headline_key():
+    """The README/docs tables are generated from the committed metrics files, and a sweep ranks its jobs by the
+    training's reference reduction: those keys must survive the cut."""
+    from pipeline.io.headline import headline
+    from pipeline.io.metric_keys import KeyContext, expand_per_airspeed, wrbm_reduction
+    from pipeline.report.docs_tables import TABLES
 
     cfg = compose_config()
-    context = KeyContext(8.6, tuple(cfg.flow.airspeeds_ms), float(cfg.flow.airspeed_ms))   # the keys are templates
-    shown = {k for column in table_columns(cfg.report.controller_table, context) for k in column.keys}
-    entry = {k: 1.0 for k in shown} | {"chirp_max_attenuation_frequency_hz_30ms": 9.0, "verification_detail": {}}
-    kept = select(entry, HEADLINE_ENTRY_KEYS)
-    assert set(kept) == shown
+    context = KeyContext(8.6, tuple(cfg.flow.airspeeds_ms), float(cfg.flow.airspeed_ms))
+    needed: dict[str, set[str]] = {"train_flap4.json": {wrbm_reduction(8.6)}}
+    for rows in TABLES.values():
+        for row in rows:
+            needed.setdefault(row.file, set()).update(expand_per_airspeed(list(row.keys), context))
+    for file, keys in needed.items():
+        summary: dict = {"some_detail_nobody_reads": 1.0}
+        for key in keys:
+            node = summary
+            *parents, leaf = key.split(".")
+            for part in parents:
+                node = node.setdefault(part, {})
+            node[leaf] = 1.0
+        kept = headline(file, summary)
+        assert "some_detail_nobody_reads" not in kept, file
+        for key in keys:
+            node = kept
+            for part in key.split("."):
+                assert isinstance(node, dict) and part in node, (file, key)
+                node = node[part]
 
 
 def test_select_keeps_the_named_paths():

@@ -34,7 +34,7 @@ def test_short_training_logs_to_mlflow_and_exports(tmp_path, monkeypatch):
     for name in ("sac_model.zip", "actor.onnx", "actor_numpy.npz", "training_history.json", "c/gla_flap4.h",
                  "c/gla_flap4.c"):
         assert (policy / name).exists(), name
-    written = json.loads((tmp_path / "metrics" / "train_flap4.json").read_text())
+    written = json.loads((tmp_path / "metrics" / "summaries" / "train_flap4.json").read_text())
     assert written["wrbm_reduction_pct_8p6hz"] == pytest.approx(metrics["wrbm_reduction_pct_8p6hz"])
     for key in ("wrbm_reduction_pct_8p6hz", "chirp_max_attenuation_db", "chirp_max_attenuation_hz",
                 "env_steps", "gradient_updates", "episodes"):

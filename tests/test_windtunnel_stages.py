@@ -79,7 +79,7 @@ def test_sequence_uses_the_flaps_of_each_phase(project):
 def test_compare_runs_and_writes_the_metrics(project):
     root, params, _ = project
     compare.run(params)
-    metrics = json.loads((root / "metrics" / "compare.json").read_text())
+    metrics = json.loads((root / "metrics" / "summaries" / "compare.json").read_text())
     for key in ("exp_wrbm_reduction_pct_8p6hz_1gen", "exp_wrbm_reduction_pct_8p6hz_2gen",
                 "sim_wrbm_reduction_pct_8p6hz_1gen", "sim_wrbm_reduction_pct_8p6hz_2gen"):
         assert 10 < metrics[key] < 95, key
@@ -150,7 +150,7 @@ def test_compare_runs_on_a_hand_written_campaign_with_a_bad_run(project, tmp_pat
     compare.run(params)
     assert [p.name for p in stale if p.exists()] == []  # issue 14, finding 6: not left to pass as this campaign's
     assert (tmp_path / "p" / "compare" / "fig12_sweep_1gen.png").exists()
-    metrics = json.loads((tmp_path / "m" / "compare.json").read_text())
+    metrics = json.loads((tmp_path / "m" / "summaries" / "compare.json").read_text())
     assert metrics["exp_wrbm_reduction_pct_8p6hz_1gen"] == pytest.approx(100 * (1 - 30 / 80), abs=0.5)
     assert metrics["exp_wrbm_p2p_open_nm_8p6hz_1gen"] == pytest.approx(160.0, rel=0.01)
     assert metrics["n_rejected"] == 1 and "run_broken" in metrics["rejected_runs"][0]

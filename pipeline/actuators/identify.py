@@ -60,7 +60,7 @@ def run(cfg: RootConfig) -> dict[str, Any]:
     metrics_dir = Path(cfg.paths.metrics)
     plots = Path(cfg.paths.plots) / "identify"
     with Stage("identify", dirs=[cfg.paths.actuators, plots],
-               files=[metrics_dir / "actuators.json", summary_file(cfg.paths.summaries, "actuators.json")],
+               files=[metrics_dir / "actuators.json", summary_file(metrics_dir / "actuators.json")],
                timings_dir=metrics_dir / "timings") as stage:
         metrics = _run(cfg, stage, plots, metrics_dir / "actuators.json")
     for flap, entry in metrics.items():
@@ -87,7 +87,7 @@ def _run(cfg: RootConfig, stage: Stage, plots: Path, metrics_file: Path) -> dict
                             {result.flap: dict(result.params, **result.diagnostics) for _, result in results},
                             source=source, extra={"provenance": provenance})
     write_fits(out_dir / "fits.nc", fits, {key: str(value) for key, value in provenance.items()})
-    write_metrics(stage, metrics_file, {"source": source, "flaps": metrics}, cfg.paths.summaries)
+    write_metrics(stage, metrics_file, {"source": source, "flaps": metrics})
     for record, result in results:
         plot_identification(record, result, fits[record.flap], stage.out(plots) / f"{record.flap}.png")
     return metrics

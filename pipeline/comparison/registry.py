@@ -17,6 +17,7 @@ from pathlib import Path
 
 from pipeline.sim.controller import Controller, active_flaps, load_controller
 from pipeline.io.errors import InputError
+from pipeline.io.headline import summaries_dir
 from pipeline.settings import ControllersConfig, PathsConfig, group
 from pipeline.report.inputs import load_metrics_file
 
@@ -93,7 +94,7 @@ def compared_controllers(cfg, root: Path) -> list[ComparedController]:
     metrics_dir = Path(root) / paths.metrics
     timings_dir = metrics_dir / "timings"
     found = (sac_policies(list(c.sac_sets), Path(root) / paths.policies, str(c.policy_file), timings_dir)
-             + baselines(Path(root) / paths.summaries / str(c.baselines_metrics), Path(root),
+             + baselines(summaries_dir(metrics_dir) / str(c.baselines_metrics), Path(root),
                          timings_dir / "baselines.json"))
     names = [entry.name for entry in found]
     duplicated = sorted({n for n in names if names.count(n) > 1})

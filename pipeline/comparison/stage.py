@@ -13,7 +13,7 @@ list). Every controller goes through:
   and two generators on the nonlinear and the linear plant, the chirp at every airspeed, 1-cos gusts, calm air);
 - the virtual wind tunnel's harmonic sweeps (:mod:`.tunnel`).
 
-Writes, all together or none (:class:`~pipeline.io.stage.Stage`), ``<paths.summaries>/controllers.json`` (one
+Writes, all together or none (:class:`~pipeline.io.stage.Stage`), ``metrics/summaries/controllers.json`` (one
 entry per controller with every number, plus the figures written) and its headline ``metrics/controllers.json``
 (:data:`pipeline.io.metric_keys.HEADLINE`), ``<controllers.data_dir>/table.nc`` (the table, ``controller`` dimension), ``chirp_spectra.nc``,
 ``one_minus_cos.nc``, ``tunnel_sweeps.nc`` (the data behind the overlays), the tidy tables
@@ -122,7 +122,7 @@ def run_stage(cfg, root: Path = REPO_ROOT, use_mlflow: bool = True) -> dict:
     data_dir, plots = root / cfg.controllers.data_dir, root / cfg.paths.plots / "controllers"
     metrics_file = root / cfg.paths.metrics / "controllers.json"
     with Stage("controllers", dirs=[data_dir, plots],
-               files=[metrics_file, summary_file(root / cfg.paths.summaries, metrics_file)],
+               files=[metrics_file, summary_file(metrics_file)],
                timings_dir=root / cfg.paths.metrics / "timings") as stage:
         return _run_stage(cfg, root, use_mlflow, stage, data_dir, plots, metrics_file)
 
@@ -195,9 +195,9 @@ def _run_stage(cfg, root: Path, use_mlflow: bool, stage: Stage, data_dir: Path, 
                "figures": sorted(str(p.relative_to(root / cfg.paths.plots)) for p in written.values()),
                "data_files": sorted([*(str(Path(cfg.controllers.data_dir) / f)
                                        for f in (*DATA_FILES.values(), *TABLE_FILES)),
-                                     str(summary_file(cfg.paths.summaries, metrics_file))])}
+                                     str(summary_file(Path(cfg.paths.metrics) / metrics_file.name))])}
     write_tables(summary, stage.out(data_dir))
-    write_metrics(stage, metrics_file, summary, root / cfg.paths.summaries)
+    write_metrics(stage, metrics_file, summary)
     return summary
 
 

@@ -165,7 +165,7 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
     name = (actuator_set,) if len(seeds) > 1 else (actuator_set, f"seed{seeds[0]}")
     with Stage(f"train@{actuator_set}", dirs=[policy_dir(cfg, actuator_set),
                                             REPO_ROOT / cfg.paths.plots / "train" / actuator_set],
-               files=[metrics_file, summary_file(REPO_ROOT / cfg.paths.summaries, metrics_file)],
+               files=[metrics_file, summary_file(metrics_file)],
                timings_dir=REPO_ROOT / cfg.paths.metrics / "timings") as stage, \
             tracking.stage_run(cfg, "train", name, actuator_set=actuator_set) as mlrun:
         out_dir = stage.out(policy_dir(cfg, actuator_set))
@@ -234,7 +234,7 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
                             "export_reason": reason,
                             "passing_gates": sum(m.get("selected_passes_gates") is True for m in per_seed),
                             **seeds_summary(per_seed, _seed_keys(per_seed, reference_hz), seed_settings)}
-        write_metrics(stage, metrics_file, metrics, REPO_ROOT / cfg.paths.summaries)
+        write_metrics(stage, metrics_file, metrics)
 
         title = f"SAC GLA, {actuator_set}"
         figures = [plot_training_statistics(run.history, plot_dir / "training_statistics.png", title),

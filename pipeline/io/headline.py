@@ -1,7 +1,7 @@
 """Headline metrics: the part of a stage's full summary that goes to its DVC metrics file.
 
 DVC metrics are headline numbers (``dvc metrics show``/``diff`` print every key of every file); every stage writes
-its full summary to ``<paths.summaries>/<file>`` (a DVC output, ``data/summaries/`` by default) and the part that
+its full summary to ``metrics/summaries/<file>`` (a cached DVC output, not a DVC metric) and the part that
 :data:`pipeline.io.metric_keys.HEADLINE` names to ``metrics/<file>`` (:func:`write_metrics`). :func:`select`
 keeps the keys of a summary that a :data:`Spec` names, so the metrics file is a strict subset of the summary
 with the same key paths (``controllers.<name>.<key>`` means the same in both).
@@ -64,15 +64,24 @@ def headline(file_name: str, summary: dict) -> dict:
     return select(summary, headline_spec(file_name))
 
 
-def summary_file(summaries_dir: str | os.PathLike, metrics_file: str | os.PathLike) -> Path:
-    """``<summaries_dir>/<name of metrics_file>``: where the full summary of a metrics file is."""
-    return Path(summaries_dir) / Path(metrics_file).name
+SUMMARIES = "summaries"
+"""The folder, inside the metrics folder, of the stages' full summaries (cached DVC outputs, not DVC metrics)."""
 
 
-def write_metrics(stage, metrics_file: str | os.PathLike, summary: dict, summaries_dir: str | os.PathLike) -> None:
+def summaries_dir(metrics_dir: str | os.PathLike) -> Path:
+    """``<metrics_dir>/summaries``: where the full summaries of the metrics files in ``metrics_dir`` are."""
+    return Path(metrics_dir) / SUMMARIES
+
+
+def summary_file(metrics_file: str | os.PathLike) -> Path:
+    """``metrics/<file>`` -> ``metrics/summaries/<file>``: the full summary behind a metrics file."""
+    return summaries_dir(Path(metrics_file).parent) / Path(metrics_file).name
+
+
+def write_metrics(stage, metrics_file: str | os.PathLike, summary: dict) -> None:
     """Write a stage's full ``summary`` to :func:`summary_file` and its :func:`headline` to ``metrics_file``
     (both declared outputs of ``stage``, a :class:`pipeline.io.stage.Stage`)."""
     from pipeline.io.atomic import write_json
 
-    write_json(stage.out(summary_file(summaries_dir, metrics_file)), summary)
+    write_json(stage.out(summary_file(metrics_file)), summary)
     write_json(stage.out(metrics_file), headline(Path(metrics_file).name, summary))

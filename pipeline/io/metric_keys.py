@@ -222,7 +222,7 @@ HEADLINE: dict[str, object] = {
                          {"controllers": {"*": [rf"wrbm_reduction_pct_{_F}_1gen"]}}],
     "pipeline.json": True,
 }
-"""What each DVC metrics file ``metrics/<file>`` holds of its stage's full summary ``<paths.summaries>/<file>``
+"""What each DVC metrics file ``metrics/<file>`` holds of its stage's full summary ``metrics/summaries/<file>``
 (the same key paths; :func:`pipeline.io.headline.select` reads the specs: key names or regular expressions of a
 mapping, ``{key: sub-spec}`` to recurse, ``{"*": sub-spec}`` for every entry, ``True`` for all of it): the
 numbers a person compares across experiments (``dvc metrics show``/``diff``, ``dvc exp show``), <= 150 keys in

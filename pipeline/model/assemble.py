@@ -59,7 +59,7 @@ def run(cfg) -> dict:
     plots = Path(cfg.paths.plots) / "model"
     metrics_file = Path(cfg.paths.metrics) / "model.json"
     with Stage("assemble", dirs=[cfg.paths.models, plots],
-               files=[metrics_file, summary_file(cfg.paths.summaries, metrics_file)],
+               files=[metrics_file, summary_file(metrics_file)],
                timings_dir=Path(cfg.paths.metrics) / "timings") as stage:
         return _run(cfg, stage, plots, metrics_file)
 
@@ -112,7 +112,7 @@ def _run(cfg, stage: Stage, plots: Path, metrics_file: Path) -> dict:
     # ---- write (everything computed; inputs validated) into the stage's staging folders ----
     with stage.timed("write_s"):
         _write(cfg, stage, raw, gaf, fit, models, design, airspeeds, stability, provenance, plots)
-    write_metrics(stage, metrics_file, metrics, cfg.paths.summaries)
+    write_metrics(stage, metrics_file, metrics)
     return metrics
 
 

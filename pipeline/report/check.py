@@ -16,6 +16,7 @@ import sys
 from html.parser import HTMLParser
 from pathlib import Path
 
+from pipeline.io.headline import summaries_dir
 from pipeline.report.controller_table import MISSING
 from pipeline.report.html import TABLE_ID
 
@@ -127,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     cfg = load_params()
     report = Path(argv[0]) if argv else REPO_ROOT / cfg.report.output
-    problems = report_problems(report.read_text(), REPO_ROOT / cfg.paths.plots, REPO_ROOT / cfg.paths.summaries)
+    problems = report_problems(report.read_text(), REPO_ROOT / cfg.paths.plots, summaries_dir(REPO_ROOT / cfg.paths.metrics))
     for p in problems:
         print(f"report check: {p}", file=sys.stderr)
     n_figures = len(parse_report(report.read_text()).images)

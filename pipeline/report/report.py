@@ -30,6 +30,7 @@ from pathlib import Path
 
 from pipeline.config import PARAMS_FILE, REPO_ROOT, load_settings
 from pipeline.io.atomic import write_json, write_text
+from pipeline.io.headline import summaries_dir
 from pipeline.settings import FlowConfig, RootConfig, group
 from pipeline.io.stage import Stage, stage_main
 from pipeline.report import plot_data
@@ -78,7 +79,7 @@ def build_report(cfg: RootConfig, root: Path = REPO_ROOT, params_file: Path = PA
 def _build(cfg, root: Path, params_file: Path, dvc_yaml: Path | None, stage: Stage) -> dict:
     rc = cfg.report
     plots_root, metrics_root = root / cfg.paths.plots, root / cfg.paths.metrics
-    summaries_root = root / cfg.paths.summaries
+    summaries_root = summaries_dir(metrics_root)
     sections = [collect_section(spec, plots_root, metrics_root, summaries_root) for spec in section_specs(rc)]
     metrics = all_metrics(metrics_root, summaries_root)
     context = key_context(group(cfg.flow, FlowConfig, "flow"), metrics, str(cfg.paths.metrics))

@@ -31,7 +31,6 @@ class PathsConfig:
     compare: str = value()
     report: str = value()
     metrics: str = value()
-    summaries: str = value(doc="the stages' full summaries (DVC outputs); metrics/<file> holds their headline")
     plots: str = value()
 
     def check(self, path: str) -> None:

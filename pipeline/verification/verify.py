@@ -144,7 +144,7 @@ def load_inputs(cfg):
 def run(cfg) -> dict:
     """Run the stage for a composed config; returns the metrics written."""
     plots, metrics_file = Path(cfg.paths.plots) / "verify", Path(cfg.paths.metrics) / "verify.json"
-    summary = summary_file(cfg.paths.summaries, metrics_file)
+    summary = summary_file(metrics_file)
     with Stage("verify", dirs=[cfg.paths.verify, plots], files=[metrics_file, summary],
                timings_dir=Path(cfg.paths.metrics) / "timings") as stage:
         models, model_files, policies, policy_files, plant = load_inputs(cfg)

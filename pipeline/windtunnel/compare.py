@@ -201,7 +201,7 @@ def run(params_file: str | Path | None = None) -> dict:
     cfg = load_params() if params_file is None else load_params(params_file)
     plots, metrics_file = Path(cfg.paths.plots) / "compare", Path(cfg.paths.metrics) / "compare.json"
     with Stage("compare", dirs=[cfg.paths.compare, plots],
-               files=[metrics_file, summary_file(cfg.paths.summaries, metrics_file)],
+               files=[metrics_file, summary_file(metrics_file)],
                timings_dir=Path(cfg.paths.metrics) / "timings") as stage:
         return _run(cfg, stage, stage.out(plots), stage.out(cfg.paths.compare), metrics_file)
 
@@ -298,7 +298,7 @@ def _run(cfg, stage, plots: Path, out_dir: Path, metrics_file: Path) -> dict:
             figures.time_history_figure(histories, run.run_id, phases[run.run_id], plots / "fig15_rate_limit.png",
                                         f"Rate-limit injection, {run.meta.frequency_hz:g} Hz, "
                                         f"{run.meta.generators} generator", ("flap4",), show_rate=True)
-    write_metrics(stage, metrics_file, metrics, cfg.paths.summaries)
+    write_metrics(stage, metrics_file, metrics)
     return metrics
 
 

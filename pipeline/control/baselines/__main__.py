@@ -2,7 +2,7 @@
 
 Reads ``params.yaml`` (``baselines``, ``gust``, ``verify``, ``actuators``, ``paths``, ``mlflow``), the ASE
 models at the check airspeeds and the identified actuator parameters; writes one controller file per
-baseline (``data/baselines/<name>.npz``), ``<paths.summaries>/baselines.json`` (design, linear checks, verification
+baseline (``data/baselines/<name>.npz``), ``metrics/summaries/baselines.json`` (design, linear checks, verification
 scenarios on the nonlinear plant) and its headline ``metrics/baselines.json`` (:data:`pipeline.io.metric_keys.HEADLINE`), the linear
 checks as tidy tables ``data/baselines/linear_checks.csv`` and ``margins.csv`` (:func:`linear_tables`), the figures
 under ``plots/baselines/`` -- together or not at all (:class:`~pipeline.io.stage.Stage`; wall times in
@@ -142,7 +142,7 @@ def run(cfg, use_mlflow: bool = True, verification: bool = True) -> dict:
     plots_dir = REPO_ROOT / cfg.paths.plots / "baselines"
     metrics_file = REPO_ROOT / cfg.paths.metrics / "baselines.json"
     with Stage("baselines", dirs=[out_dir, plots_dir],
-               files=[metrics_file, summary_file(REPO_ROOT / cfg.paths.summaries, metrics_file)],
+               files=[metrics_file, summary_file(metrics_file)],
                timings_dir=REPO_ROOT / cfg.paths.metrics / "timings") as stage:
         return _run(cfg, stage, use_mlflow, verification, out_dir, plots_dir, metrics_file)
 
@@ -210,7 +210,7 @@ def _run(cfg, stage: Stage, use_mlflow: bool, verification: bool, out_dir: Path,
                "reference_frequency_hz": settings.reference_hz, "controllers": entries}
     for name, (columns, rows) in linear_tables(entries).items():
         write_csv(stage.out(out_dir) / name, columns, rows)
-    write_metrics(stage, metrics_file, summary, REPO_ROOT / cfg.paths.summaries)
+    write_metrics(stage, metrics_file, summary)
     stage.record(controllers=timings)
     return entries
 
