@@ -147,7 +147,7 @@ def test_a_users_own_repro_does_not_make_the_generated_tables_stale_but_a_wrong_
     repo, tmp_path = tmp_path, tmp_path / "project"          # the project in a folder below the repository's top
     shutil.copytree(ROOT / "metrics", tmp_path / "metrics")
     (tmp_path / "docs").mkdir()
-    shutil.copy(ROOT / "docs" / "baselines.md", tmp_path / "docs" / "baselines.md")
+    shutil.copy(ROOT / "docs" / "verification.md", tmp_path / "docs" / "verification.md")
     (tmp_path / "README.md").write_text("no generated blocks\n")
     _git(repo, "init", "-q")
     _git(repo, "add", ".")
@@ -161,10 +161,10 @@ def test_a_users_own_repro_does_not_make_the_generated_tables_stale_but_a_wrong_
     timings.write_text(json.dumps(payload))
     assert stale_blocks(tmp_path, params) == []
 
-    doc = tmp_path / "docs" / "baselines.md"
-    row = next(line for line in doc.read_text().splitlines() if line.startswith("| `flap4` |"))
+    doc = tmp_path / "docs" / "verification.md"
+    row = next(line for line in doc.read_text().splitlines() if line.startswith("| training metric"))
     doc.write_text(doc.read_text().replace(row, row.replace("| 82.8 |", "| 12.3 |", 1)))
-    assert stale_blocks(tmp_path, params) == ["docs/baselines.md: controllers-table"]
+    assert stale_blocks(tmp_path, params) == ["docs/verification.md: verify-headline"]
 
 
 def _git_has(commit: str) -> bool:
