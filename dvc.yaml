@@ -68,6 +68,7 @@ stages:
       - pipeline/io/formats.py
       - pipeline/io/headline.py
       - pipeline/io/metric_keys.py
+      - pipeline/io/provenance.py
       - pipeline/io/raw_matrices.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
@@ -391,6 +392,7 @@ stages:
         - pipeline/io/errors.py
         - pipeline/io/headline.py
         - pipeline/io/metric_keys.py
+        - pipeline/io/provenance.py
         - pipeline/io/stage.py
         - pipeline/model/__init__.py
         - pipeline/model/responses.py
@@ -503,6 +505,7 @@ stages:
       - pipeline/io/errors.py
       - pipeline/io/headline.py
       - pipeline/io/metric_keys.py
+      - pipeline/io/provenance.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
@@ -678,6 +681,7 @@ stages:
       - pipeline/io/headline.py
       - pipeline/io/metric_keys.py
       - pipeline/io/netcdf.py
+      - pipeline/io/provenance.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/responses.py

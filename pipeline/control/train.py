@@ -55,6 +55,8 @@ from pipeline.control.training_plots import plot_attenuation, plot_state_traject
 from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.io.atomic import write_json
+from pipeline.io.provenance import CONFIG_ATTR, check_made_with
+from pipeline.settings.model import models_made_with
 from pipeline.io.headline import summary_file, write_metrics
 from pipeline.io.stage import EXIT_STATUS, Stage, stage_main
 from pipeline.model.responses import reference_frequency
@@ -90,7 +92,16 @@ def load_training_models(cfg) -> list:
     speeds = [float(cfg.flow.airspeed_ms)]
     if cfg.train.robust.randomise_airspeed:
         speeds += [float(v) for v in cfg.train.robust.airspeeds_ms if float(v) != speeds[0]]
-    return [load_ase_model(model_path(REPO_ROOT / cfg.paths.models, v)) for v in speeds]
+    return [checked_model(model_path(REPO_ROOT / cfg.paths.models, v), cfg) for v in speeds]
+
+
+def checked_model(path: Path, cfg):
+    """The ASE model at ``path``, checked to be made by the config groups of ``cfg`` it depends on (the same
+    wing and model settings: :func:`pipeline.settings.model.models_made_with`); an :class:`InputError` names
+    the first key that differs (e.g. models of the tiny profile under the full profile's params.yaml)."""
+    model = load_ase_model(path)
+    check_made_with(str(path), model.attrs.get(CONFIG_ATTR), models_made_with(cfg))
+    return model
 
 
 def identified_actuators_path(cfg) -> Path:
@@ -105,7 +116,7 @@ def load_check_models(cfg, loaded: list) -> list:
     for v in cfg.flow.airspeeds_ms:
         path = model_path(REPO_ROOT / cfg.paths.models, float(v))
         if float(v) not in by_speed and Path(path).exists():
-            by_speed[float(v)] = load_ase_model(path)
+            by_speed[float(v)] = checked_model(path, cfg)
     return [by_speed[v] for v in sorted(by_speed)]
 
 

@@ -12,6 +12,7 @@ Input problems stop the stage before anything is written.
 
 from __future__ import annotations
 
+import json
 import logging
 from pathlib import Path
 
@@ -22,6 +23,8 @@ from pipeline.config import config_hash, load_params
 from pipeline.io.ase_model import model_path, save_ase_model
 from pipeline.io.atomic import write_netcdf
 from pipeline.io.headline import summary_file, write_metrics
+from pipeline.io.provenance import CONFIG_ATTR
+from pipeline.settings.model import models_made_with
 from pipeline.io import metric_keys as keys
 from pipeline.io.raw_matrices import load_raw_matrices
 from pipeline.io.stage import Stage, stage_main
@@ -91,7 +94,8 @@ def _run(cfg, stage: Stage, plots: Path, metrics_file: Path) -> dict:
     design = models[float(cfg.flow.airspeed_ms)]
     f_ref = reference_frequency(design, cfg.gust.reference_frequency_hz, cfg.gust.reference_frequency_resolution_hz)
     provenance = {"source": raw.meta.get("source", raw.source), "raw_matrices": str(raw.source),
-                  "config_hash": config_hash({"model": cfg.model, "flow": cfg.flow}), "created_by": "pipeline.model.assemble"}
+                  "config_hash": config_hash({"model": cfg.model, "flow": cfg.flow}), "created_by": "pipeline.model.assemble",
+                  CONFIG_ATTR: json.dumps(models_made_with(cfg), sort_keys=True)}
     metrics = {
         "n_states": design.n_states,
         "state_breakdown": design.state_breakdown(),

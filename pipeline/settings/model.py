@@ -67,3 +67,23 @@ class ModelConfig:
             raise ConfigError(f"{path}.sensor_filter.cutoff_hz", "cutoff_hz",
                               f"a frequency below the Nyquist frequency {nyquist:g} Hz",
                               repr(self.sensor_filter.cutoff_hz))
+
+
+def models_made_with(cfg) -> dict:
+    """The config groups an ASE model depends on, as plain containers: ``model``, and ``wing`` when the
+    demonstrator built the raw matrices (``model.source``); the assemble stage records them in each model file,
+    the stages that read the models check them against their own (:mod:`pipeline.io.provenance`)."""
+    from omegaconf import OmegaConf
+
+    def plain(node):
+        import dataclasses
+
+        if OmegaConf.is_config(node):
+            return OmegaConf.to_container(node, resolve=True)
+        return dataclasses.asdict(node) if dataclasses.is_dataclass(node) else node
+
+    groups = {"model": plain(cfg.model)}
+    if str(cfg.model.source) == "demonstrator":
+        groups["wing"] = plain(cfg.wing)
+    return groups
+

@@ -27,6 +27,8 @@ from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.io.atomic import write_json, write_netcdf
 from pipeline.io.errors import InputError
 from pipeline.io.headline import headline, summary_file
+from pipeline.io.provenance import CONFIG_ATTR, check_made_with
+from pipeline.settings.model import models_made_with
 from pipeline.io.stage import Stage, stage_main
 from pipeline.verification import figures, scenarios
 from pipeline.sim.implementation import ImplementationPlant, verification_plant
@@ -126,6 +128,7 @@ def load_inputs(cfg):
     for u in cfg.flow.airspeeds_ms:
         path = model_path(cfg.paths.models, float(u))
         models[float(u)] = load_ase_model(path)
+        check_made_with(str(path), models[float(u)].attrs.get(CONFIG_ATTR), models_made_with(cfg))
         model_files.append(str(path))
     if float(cfg.flow.airspeed_ms) not in models:
         raise InputError("flow.airspeeds_ms", "airspeeds_ms", f"to include the design airspeed {cfg.flow.airspeed_ms}",
