@@ -18,6 +18,7 @@ stages:
         - pipeline/io/cf.py
         - pipeline/io/errors.py
         - pipeline/io/formats.py
+        - pipeline/io/provenance.py
         - pipeline/io/raw_matrices.py
         - pipeline/io/stage.py
         - pipeline/model/__init__.py
@@ -31,6 +32,7 @@ stages:
         - pipeline/model/structure.py
         - pipeline/model/wing.py
         - pipeline/numerics.py
+        - pipeline/progress.py
         - pipeline/settings/__init__.py
         - pipeline/settings/actuators.py
         - pipeline/settings/comparison.py
@@ -89,6 +91,7 @@ stages:
       - pipeline/model/wing.py
       - pipeline/numerics.py
       - pipeline/plotting.py
+      - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
       - pipeline/settings/comparison.py
@@ -131,8 +134,10 @@ stages:
       - pipeline/io/errors.py
       - pipeline/io/formats.py
       - pipeline/io/netcdf.py
+      - pipeline/io/provenance.py
       - pipeline/io/stage.py
       - pipeline/numerics.py
+      - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
       - pipeline/settings/comparison.py
@@ -186,9 +191,11 @@ stages:
       - pipeline/io/headline.py
       - pipeline/io/metric_keys.py
       - pipeline/io/netcdf.py
+      - pipeline/io/provenance.py
       - pipeline/io/stage.py
       - pipeline/numerics.py
       - pipeline/plotting.py
+      - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
       - pipeline/settings/comparison.py
@@ -239,11 +246,13 @@ stages:
       - pipeline/io/errors.py
       - pipeline/io/formats.py
       - pipeline/io/netcdf.py
+      - pipeline/io/provenance.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
       - pipeline/model/sensors.py
       - pipeline/numerics.py
+      - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
       - pipeline/settings/comparison.py
@@ -302,12 +311,14 @@ stages:
       - pipeline/io/headline.py
       - pipeline/io/metric_keys.py
       - pipeline/io/netcdf.py
+      - pipeline/io/provenance.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
       - pipeline/model/sensors.py
       - pipeline/numerics.py
       - pipeline/plotting.py
+      - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
       - pipeline/settings/comparison.py
@@ -463,8 +474,10 @@ stages:
       - pipeline/io/atomic.py
       - pipeline/io/cf.py
       - pipeline/io/errors.py
+      - pipeline/io/provenance.py
       - pipeline/io/stage.py
       - pipeline/numerics.py
+      - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
       - pipeline/settings/comparison.py
@@ -511,6 +524,7 @@ stages:
       - pipeline/model/responses.py
       - pipeline/numerics.py
       - pipeline/plotting.py
+      - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
       - pipeline/settings/comparison.py
@@ -584,6 +598,7 @@ stages:
       - pipeline/io/errors.py
       - pipeline/io/headline.py
       - pipeline/io/metric_keys.py
+      - pipeline/io/provenance.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
@@ -749,6 +764,7 @@ stages:
   report:
     cmd: python -m pipeline.report.report
     deps:
+      - conf                                # the profile named at the top of the report (config.profile_of)
       - plots/model
       - plots/identify
       - plots/train/flap4
@@ -805,8 +821,10 @@ stages:
       - pipeline/io/errors.py
       - pipeline/io/headline.py
       - pipeline/io/metric_keys.py
+      - pipeline/io/provenance.py
       - pipeline/io/stage.py
       - pipeline/numerics.py
+      - pipeline/progress.py
       - pipeline/report/__init__.py
       - pipeline/report/captions.py
       - pipeline/report/controller_table.py

@@ -122,6 +122,24 @@ def config_hash(cfg: Any) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
+def profile_of(params: Any, config_dir: Path = CONF_DIR) -> tuple[str, list[str]]:
+    """Which composition of ``conf/`` the resolved ``params`` are: ``("default", [])`` for the plain composition,
+    ``("ci", [])`` for ``+profile=ci`` (each file of ``conf/profile/``), else the nearest of them and the dotted
+    keys where ``params`` differ from it (an experiment's ``-S`` overrides, hand edits)."""
+    from pipeline.io.provenance import differences
+
+    plain = _plain(params)
+    candidates = ["default", *sorted(p.stem for p in (Path(config_dir) / "profile").glob("*.yaml"))]
+    best = None
+    for name in candidates:
+        overrides = [] if name == "default" else [f"+profile={name}"]
+        composed = OmegaConf.to_container(compose_config(overrides, config_dir), resolve=True)
+        keys = [key for key, _, _ in differences(composed, plain)]
+        if best is None or len(keys) < len(best[1]):
+            best = (name, keys)
+    return best
+
+
 def _plain(cfg: Any) -> Any:
     """A (sub-)config -- DictConfig, typed settings dataclass, or mappings of them -- as plain containers."""
     if isinstance(cfg, DictConfig):

@@ -3,7 +3,8 @@
 Every stage that runs longer than ~10 s reports through :func:`logger` and :func:`progress`, so that neither
 ``dvc repro`` nor a sweep job's log stays silent. The loggers are ``pipeline.<stage>``; in a plain stage
 process (no logging configured, e.g. under ``dvc repro``) the first :func:`logger` call sends them to stderr
-as ``[<stage>] message``; in a Hydra job Hydra's own configuration (console and the job's log file) is used.
+as ``HH:MM:SS <stage>: message`` (:func:`configure`, which the stage runner calls, gives every logger of the
+process that one format); in a Hydra job Hydra's own configuration (console and the job's log file) is used.
 Under CI (``CI`` set and not ``0``/``false``) only warnings are shown; ``GLA_PROGRESS=1`` shows progress there
 too, ``GLA_PROGRESS=0`` hides it anywhere.
 """
@@ -35,9 +36,64 @@ def enabled() -> bool:
 
 
 class _StageFormatter(logging.Formatter):
+    """The one log format of the stages: ``HH:MM:SS <stage>: <message>`` (``stage``: the DVC stage when
+    :func:`configure` named it, else the logger's name below ``pipeline.``)."""
+
+    def __init__(self, stage: str | None = None):
+        super().__init__()
+        self.stage = stage
+
     def format(self, record: logging.LogRecord) -> str:
-        stage = record.name.split(".", 1)[1] if record.name.startswith("pipeline.") else record.name
-        return f"[{stage}] {record.getMessage()}"
+        stage = self.stage or (record.name.split(".", 1)[1] if record.name.startswith("pipeline.") else record.name)
+        text = f"{time.strftime('%H:%M:%S', time.localtime(record.created))} {stage}: {record.getMessage()}"
+        if record.exc_info:
+            text += "\n" + self.formatException(record.exc_info)
+        return text
+
+
+def configure(stage: str) -> None:
+    """Every log record of this process to stderr as ``HH:MM:SS <stage>: <message>`` (the stage runner calls
+    this for each stage, :func:`pipeline.io.stage.stage_main`); libraries' INFO chatter (MLflow's, DVC's)
+    above WARNING only."""
+    global _configured
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(_StageFormatter(stage))
+    logging.basicConfig(level=logging.WARNING, handlers=[handler], force=True)
+    package = logging.getLogger("pipeline")
+    package.handlers.clear()
+    package.propagate = True
+    package.setLevel(logging.INFO if enabled() else logging.WARNING)
+    for name in ("assemble", "demonstrator"):
+        logging.getLogger(name).setLevel(logging.INFO if enabled() else logging.WARNING)
+    _configured = True
+
+
+class Eta:
+    """Time left [s] for work measured in units (steps, items), from the rate *after the first tenth* of the work:
+    the first tenth holds compilation and warm-up (numba, the replay buffer's random start), which made the first
+    estimates many times too long. ``None`` until a tenth is done."""
+
+    def __init__(self, total: float, start: float | None = None):
+        self.total = float(total)
+        self.start = time.perf_counter() if start is None else start
+        self._tenth: tuple[float, float] | None = None     # (done, time) when a tenth was first reached
+
+    def __call__(self, done: float, now: float | None = None) -> float | None:
+        now = time.perf_counter() if now is None else now
+        if self.total <= 0 or done < 0.1 * self.total:
+            return None
+        if self._tenth is None:
+            self._tenth = (done, now)
+        base_done, base_time = self._tenth
+        if done > base_done and now > base_time:
+            rate = (done - base_done) / (now - base_time)
+        else:
+            rate = done / (now - self.start) if now > self.start else 0.0
+        return (self.total - done) / rate if rate > 0 else None
+
+
+def eta_text(eta: float | None) -> str:
+    return "ETA after the first tenth" if eta is None else f"ETA {eta:.0f} s"
 
 
 def logger(stage: str) -> logging.Logger:
@@ -72,6 +128,7 @@ def progress(items: Iterable[T], desc: str, stage: str, total: int | None = None
         return
     log = logger(stage)
     start = last = time.perf_counter()
+    eta = Eta(total or 0, start)
     done = 0
     for item in items:
         yield item
@@ -79,12 +136,12 @@ def progress(items: Iterable[T], desc: str, stage: str, total: int | None = None
         now = time.perf_counter()
         if now - last >= every_s:
             last = now
-            log.info("%s", _line(desc, done, total, now - start))
-    log.info("%s", _line(desc, done, total, time.perf_counter() - start))
+            log.info("%s", _line(desc, done, total, now - start, eta(done, now)))
+    log.info("%s", _line(desc, done, total, time.perf_counter() - start, None if total else None))
 
 
-def _line(desc: str, done: int, total: int | None, elapsed: float) -> str:
+def _line(desc: str, done: int, total: int | None, elapsed: float, eta: float | None = None) -> str:
     if total:
-        eta = elapsed / done * (total - done) if done else float("nan")
-        return f"{desc}: {done}/{total}, {elapsed:.0f} s elapsed, ETA {eta:.0f} s"
+        tail = "done" if done >= total else eta_text(eta)
+        return f"{desc}: {done}/{total}, {elapsed:.0f} s elapsed, {tail}"
     return f"{desc}: {done} done, {elapsed:.0f} s elapsed"

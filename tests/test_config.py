@@ -71,3 +71,12 @@ def test_composition_is_kept_per_folder_content_and_handed_out_as_copies(tmp_pat
     flow = conf / "flow" / "windtunnel.yaml"
     flow.write_text(flow.read_text().replace("airspeed_ms: 30.0", "airspeed_ms: 40.0", 1))
     assert compose_config(config_dir=conf).flow.airspeed_ms == 40.0
+
+
+def test_profile_of_names_the_composition_and_the_keys_changed_on_top():
+    from pipeline.config import profile_of
+
+    plain = lambda overrides: OmegaConf.to_container(compose_config(overrides), resolve=True)  # noqa: E731
+    assert profile_of(plain([])) == ("default", [])
+    assert profile_of(plain(["+profile=ci"])) == ("ci", [])
+    assert profile_of(plain(["+profile=ci", "seed=3"])) == ("ci", ["seed"])

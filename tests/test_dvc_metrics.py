@@ -108,11 +108,12 @@ def _plots_project(root):
 
 
 def _committed(name: str) -> dict:
+    """A summary of the default run at commit d2ea79d (tests/data/<stem>_summary_d2ea79d.json: the metrics files
+    as they were before the headline cut moved the per-controller numbers to metrics/summaries/, not in git)."""
     import json
+    from pathlib import Path
 
-    from pipeline.config import REPO_ROOT
-
-    return json.loads((REPO_ROOT / "metrics" / name).read_text())
+    return json.loads((Path(__file__).parent / "data" / f"{name[:-5]}_summary_d2ea79d.json").read_text())
 
 
 def test_dvc_plots_draw_the_per_airspeed_table_of_the_committed_run(tmp_path):
@@ -197,3 +198,28 @@ def test_csv_cells_read_back_to_the_same_numbers():
     (row,) = list(csv.reader(io.StringIO(csv_text(["a"] * len(values), [values]))))[1:]
     assert row == [repr(0.1 + 0.2), repr(1 / 3), "7", "true", "", "", "", "flap4"]
     assert float(row[0]) == 0.1 + 0.2 and float(row[1]) == 1 / 3
+
+
+def test_dvc_plots_show_writes_a_page_that_needs_no_network(tmp_path):
+    """.dvc/config names the offline template (.dvc/plots_offline.html): `dvc plots show` writes a page with vega,
+    vega-lite and vega-embed inline and no script from elsewhere (CI renders it in headless Chromium)."""
+    import re
+    import shutil
+    import subprocess
+    import sys
+
+    from pipeline.comparison.stage import write_tables
+    from pipeline.config import REPO_ROOT
+
+    root = _plots_project(tmp_path / "project")
+    shutil.copy(REPO_ROOT / ".dvc" / "config", root / ".dvc" / "config")
+    shutil.copy(REPO_ROOT / ".dvc" / "plots_offline.html", root / ".dvc" / "plots_offline.html")
+    write_tables(_committed("controllers.json"), root / "data" / "controllers")
+    subprocess.run([sys.executable, "-m", "dvc", "plots", "show"], cwd=root, check=True, capture_output=True,
+                   env={**__import__("os").environ, "DVC_NO_ANALYTICS": "1"})
+    page = (root / "dvc_plots" / "index.html").read_text()
+    assert not re.search(r"<script[^>]*\bsrc=", page)                 # nothing fetched
+    assert "cdn.jsdelivr" not in page
+    assert page.count("vegaEmbed('#") >= 5                            # the per-airspeed plots
+    for library in ("vega 5.", "vega-lite 5.", "vega-embed 6."):
+        assert f"/* {library}" in page

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import os
 import subprocess
+import re
 import sys
+
+import pytest
 
 from pipeline.config import REPO_ROOT
 
@@ -19,8 +22,35 @@ def _run(**env) -> subprocess.CompletedProcess:
 
 def test_a_stage_process_reports_progress_on_stderr_and_is_quiet_under_ci():
     lines = _run().stderr.splitlines()
-    assert lines[0].startswith("[demo] designs: 1/3, ") and lines[-1].startswith("[demo] designs: 3/3, ")
+    assert re.match(r"\d\d:\d\d:\d\d demo: designs: 1/3, ", lines[0])
+    assert re.match(r"\d\d:\d\d:\d\d demo: designs: 3/3, .*, done$", lines[-1])
     assert len(lines) == 4            # one per item (every_s=0) and the closing line
     assert _run(CI="true").stderr == ""
-    assert _run(CI="true", GLA_PROGRESS="1").stderr.splitlines()[-1].startswith("[demo] designs: 3/3")
+    assert " demo: designs: 3/3" in _run(CI="true", GLA_PROGRESS="1").stderr.splitlines()[-1]
     assert _run(GLA_PROGRESS="0").stderr == ""
+
+
+def test_the_eta_waits_for_the_first_tenth_and_then_ignores_the_warm_up():
+    """A slow start (compilation: the first tenth took 50 s) does not inflate the estimate: after it, 10 units per
+    second for the rest of the work."""
+    from pipeline.progress import Eta, eta_text
+
+    eta = Eta(total=1000, start=0.0)
+    assert eta(50, now=25.0) is None and eta_text(None) == "ETA after the first tenth"
+    assert eta(100, now=50.0) == pytest.approx(900 / 2.0)      # only the overall rate is known yet
+    assert eta(200, now=60.0) == pytest.approx(80.0)          # 100 units in 10 s since the tenth: 800 left
+    assert eta_text(80.0) == "ETA 80 s"
+
+
+def test_stage_logs_have_one_format(capsys):
+    import logging
+    import re
+
+    from pipeline.progress import configure, logger
+
+    configure("verify")
+    logger("verify").info("scenario %d of %d", 1, 8)
+    logging.getLogger("assemble").info("stability: stable")
+    logging.getLogger("mlflow.store").info("library chatter")
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 2 and all(re.fullmatch(r"\d\d:\d\d:\d\d verify: .+", line) for line in lines), lines

@@ -23,6 +23,7 @@ from pipeline.actuators.rig_tests import TEST_TYPES, TestCommand, all_test_comma
 from pipeline.config import config_hash, load_settings
 from pipeline.io.atomic import write_json
 from pipeline.io.stage import Stage, stage_main
+from pipeline.progress import logger
 from pipeline.settings import ActuatorsConfig, RigConfig, RootConfig
 from pipeline.settings.actuators import RigSensorsConfig, TruthSpreadConfig
 
@@ -102,8 +103,7 @@ def run(cfg: RootConfig) -> list[Path]:
             "flaps": [record.flap for record in records], "tests": list(first),
             "samples_per_flap": int(sum(test.time.size for test in first.values())),
             "sample_rate_hz": float(records[0].sample_rate_hz)})
-    for path in written:
-        print(f"wrote {path}")
+    logger("rig").info("wrote %d rig records to %s", len(written), cfg.paths.rig)
     return written
 
 

@@ -46,6 +46,7 @@ from typing import Any, Iterator, Mapping
 
 os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
 os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")   # its tqdm bars would fill the stage logs
+os.environ.setdefault("MLFLOW_LOGGING_LEVEL", "WARNING")   # "Registered model ..." lines: the stage logs its own
 
 import mlflow  # noqa: E402  (telemetry switch must be set before the import)
 

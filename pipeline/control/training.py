@@ -30,6 +30,7 @@ from pipeline.control.env import GLAVecEnv, staggered_offsets, training_plant
 from pipeline.control.export import numpy_actor_from_sb3
 from pipeline.control.fast_sac import LoopSchedule, SACEnsemble, train_ensemble
 from pipeline.control.gates import Gates, gate_quantities
+from pipeline.progress import eta_text
 from pipeline.control.gust_mix import GustMix, gust_mix_from_config
 from pipeline.control.policy import GLASACPolicy
 from pipeline.control.simulator import BatchedGLASimulator, EffectScatter, TrainingEffects
@@ -169,9 +170,11 @@ class TrainingMonitor(BaseCallback):
         self.loss_every = max(1, total_steps // max(1, n_loss_points))
         self._next_loss_dump = self.loss_every
         self._start = self._last_print = 0.0
+        self._eta = None
 
     def _on_training_start(self) -> None:
         self._start = self._last_print = time.perf_counter()
+        self._eta = None
 
     def _on_step(self) -> bool:
         n_steps = self.run.task.n_steps
@@ -229,13 +232,17 @@ class TrainingMonitor(BaseCallback):
         elapsed = now - self._start
         done = self.num_timesteps
         rate = done / elapsed if elapsed > 0 else 0.0
-        eta = (self.total_steps - done) / rate if rate > 0 else float("nan")
+        if self._eta is None:
+            from pipeline.progress import Eta
+
+            self._eta = Eta(self.total_steps, self._start)
+        eta = self._eta(done, now)
         n_steps = self.run.task.n_steps
         last = self.run.history[-1] if self.run.history else None
         reward = f" reward {last['reward']:.0f} WRBM p2p {last['wrbm_p2p']:.1f}" if last else ""
         line = (f"episodes {done / n_steps:6.1f}/{self.total_steps / n_steps:.0f}  env steps {done:,}  "
                 f"{rate:,.0f} steps/s  updates {self.model._n_updates:,}  elapsed {elapsed:.0f} s  "
-                f"ETA {eta:.0f} s{reward}")
+                f"{eta_text(eta)}{reward}")
         if self.stream is None:   # the stage's logger (stderr, or a Hydra job's log), see pipeline.progress
             from pipeline.progress import logger
 

@@ -155,6 +155,9 @@ def stage_main(name: str, body: Callable[[], T]) -> T:
     def interrupted(signum, frame):
         raise StageInterrupted(signum)
 
+    from pipeline.progress import configure
+
+    configure(name)
     for signum in (signal.SIGTERM, signal.SIGHUP):
         try:
             previous[signum] = signal.signal(signum, interrupted)

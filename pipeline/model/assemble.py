@@ -199,7 +199,6 @@ def _stability_dataset(st, provenance) -> xr.Dataset:
 
 
 def main() -> None:
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     metrics = stage_main("assemble", lambda: run(load_params()))
     f_ref = metrics["reference_frequency_hz"]
     log.info("first bending %.2f Hz; WRBM p2p at %g Hz: 1 gen %.1f N m, 2 gen %.1f N m; %d states %s",

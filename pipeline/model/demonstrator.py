@@ -70,7 +70,6 @@ def _build(cfg, stage: Stage, target: Path) -> None:
 
 
 def main() -> None:
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     stage_main("demonstrator", lambda: build_raw_matrices(load_params()))
 
 

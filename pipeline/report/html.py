@@ -40,6 +40,9 @@ class ReportContent:
     controller_table: ControllerTable | None = None   # rendered at the top of its section
     findings: list[Finding] = field(default_factory=list)  # the paper's findings checked on this run
     baseline_comparison: tuple | None = None  # (baseline name, SAC rows, baseline rows) of the controllers stage
+    profile: str = "default"           # the composition of conf/ the run used (pipeline.config.profile_of)
+    profile_changes: list[str] = field(default_factory=list)   # keys where params.yaml differs from it
+    config_hash: str = ""              # pipeline.config.config_hash of params.yaml
 
 
 def format_number(value) -> str:

@@ -28,7 +28,9 @@ import sys
 from datetime import datetime, timezone
 from pathlib import Path
 
-from pipeline.config import PARAMS_FILE, REPO_ROOT, load_settings
+import yaml
+
+from pipeline.config import PARAMS_FILE, REPO_ROOT, config_hash, load_settings, profile_of
 from pipeline.io.atomic import write_json, write_text
 from pipeline.io.headline import summaries_dir
 from pipeline.settings import FlowConfig, RootConfig, group
@@ -98,11 +100,14 @@ def _build(cfg, root: Path, params_file: Path, dvc_yaml: Path | None, stage: Sta
     controllers = metrics.get("controllers.json", {}).get("controllers")
     comparison = (sac_against_baseline(controllers, str(cfg.verify.nominal_set), **where)
                   if controllers else None)
+    params = yaml.safe_load(Path(params_file).read_text())
+    profile, changes = profile_of(params)
     content = ReportContent(title=str(rc.title), created=datetime.now(timezone.utc).isoformat(timespec="seconds"),
                             sections=sections, headline=headline, timings=timings,
                             params_yaml=Path(params_file).read_text(), environment=run_environment(root),
                             controller_table=table, findings=findings,
-                            baseline_comparison=comparison)
+                            baseline_comparison=comparison, profile=profile, profile_changes=changes,
+                            config_hash=config_hash(params))
     page = render(content)
 
     for name, text in tables.items():

@@ -210,9 +210,7 @@ def main(params_file: str | Path | None = None) -> None:
     """The entry point: :func:`run`, its errors as one line and an exit status."""
     from pipeline.io.stage import stage_main
 
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    metrics = stage_main("compare", lambda: run(params_file))
-    print(json.dumps({k: v for k, v in metrics.items() if not isinstance(v, (dict, list))}, indent=1))
+    stage_main("compare", lambda: run(params_file))    # the numbers are in metrics/compare.json, not the log
 
 def _run(cfg, stage, plots: Path, out_dir: Path, metrics_file: Path) -> dict:
     """The stage's work; ``plots`` and ``out_dir`` are the staged output folders (see :func:`main`), which

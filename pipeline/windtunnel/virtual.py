@@ -20,7 +20,6 @@ Run: ``python -m pipeline.windtunnel.virtual`` (reads ``params.yaml``; writes ``
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
 import math
 from dataclasses import dataclass
@@ -391,7 +390,6 @@ def main(params_file: str | Path | None = None) -> None:
     """The entry point: :func:`run`, its errors as one line and an exit status."""
     from pipeline.io.stage import stage_main
 
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     stage_main("windtunnel", lambda: run(params_file))
 
 def _run(cfg, stage, metrics_file: Path) -> None:
@@ -430,7 +428,6 @@ def _run(cfg, stage, metrics_file: Path) -> None:
     log.info("wrote %s (%d runs)", out, len(runs))
     write_json(stage.out(metrics_file), {"runs": len(runs), "airspeed_ms": airspeed,
                                          "reference_frequency_hz": reference_hz, "controllers": labels})
-    print(json.dumps({"campaign": str(out), "runs": len(runs), "perturbations": perturbations}, indent=1))
 
 
 if __name__ == "__main__":
