@@ -9,6 +9,10 @@ loopback interface, and checks that
 - the headline table (the first table after ``#headline``) is visible on the first screen (1280 x 900),
 
 and writes a screenshot of the first screen. Exit status 1 with one line per problem when a check fails.
+
+``--dvc-plots [dvc_plots/index.html]`` checks the page of ``dvc plots show`` instead: every plot that vega-embed
+draws has a canvas or SVG with a size and, for a canvas, pixels that are not all background (the page works
+offline: ``.dvc/plots_offline.html``), and no console error or failed load.
 """
 
 from __future__ import annotations
@@ -52,6 +56,35 @@ _CHECK_JS = """
   }
   return {images: images.length, broken: broken, headline: headline, viewport: window.innerHeight,
           title: document.title};
+})()
+"""
+
+
+_PLOTS_JS = """
+(async () => {
+  const plotted = (div) => {
+    const canvas = div.querySelector('canvas');
+    if (canvas && canvas.width > 0 && canvas.height > 0) {
+      const data = canvas.getContext('2d').getImageData(0, 0, canvas.width, canvas.height).data;
+      for (let i = 0; i < data.length; i += 4) {
+        if (data[i + 3] > 0 && (data[i] < 250 || data[i + 1] < 250 || data[i + 2] < 250)) return true;
+      }
+      return false;
+    }
+    const svg = div.querySelector('svg');
+    return !!svg && svg.getBoundingClientRect().width > 0 && svg.querySelectorAll('path, line, text').length > 0;
+  };
+  const divs = () => Array.from(document.querySelectorAll('script')).map(s => s.textContent)
+      .filter(t => t.includes("vegaEmbed('#")).length;
+  const deadline = Date.now() + 20000;
+  let drawn = [];
+  while (Date.now() < deadline) {
+    drawn = Array.from(document.querySelectorAll('.vega-embed')).map(plotted);
+    if (drawn.length >= divs() && drawn.every(x => x)) break;
+    await new Promise(r => setTimeout(r, 200));
+  }
+  return {plots: divs(), embedded: drawn.length, drawn: drawn.filter(x => x).length,
+          vega: typeof vega !== 'undefined', title: document.title};
 })()
 """
 
@@ -125,7 +158,7 @@ def _console_errors(events: list[dict]) -> list[str]:
     return errors
 
 
-async def _drive(port: int, url: str, screenshot: Path | None, timeout_s: float) -> BrowserResult:
+async def _drive(port: int, url: str, screenshot: Path | None, timeout_s: float, probe: str = "report"):
     import aiohttp
 
     async with aiohttp.ClientSession() as session:
@@ -139,11 +172,17 @@ async def _drive(port: int, url: str, screenshot: Path | None, timeout_s: float)
                              deviceScaleFactor=1, mobile=False)
             await tools.call("Page.navigate", url=url)
             await tools.wait_for("Page.loadEventFired", timeout_s)
-            checked = await tools.call("Runtime.evaluate", expression=_CHECK_JS, awaitPromise=True,
-                                       returnByValue=True)
+            checked = await tools.call("Runtime.evaluate", expression=_PLOTS_JS if probe == "plots" else _CHECK_JS,
+                                       awaitPromise=True, returnByValue=True)
             if "exceptionDetails" in checked:
                 raise RuntimeError(f"report check script failed: {checked['exceptionDetails']}")
             value = checked["result"]["value"]
+            if probe == "plots":
+                if screenshot is not None:
+                    shot = await tools.call("Page.captureScreenshot", format="png")
+                    screenshot.parent.mkdir(parents=True, exist_ok=True)
+                    screenshot.write_bytes(base64.b64decode(shot["data"]))
+                return {**value, "console_errors": _console_errors(tools.events)}
             result = BrowserResult(images=value["images"], broken_images=value["broken"],
                                    headline=value["headline"], viewport_height=value["viewport"])
             if screenshot is not None:
@@ -156,8 +195,10 @@ async def _drive(port: int, url: str, screenshot: Path | None, timeout_s: float)
 
 
 def check_in_browser(report: Path, screenshot: Path | None = None, chromium: str | None = None,
-                     timeout_s: float = 60.0) -> BrowserResult:
-    """Render ``report`` in a fresh headless Chromium and run the checks of the module docstring."""
+                     timeout_s: float = 60.0, probe: str = "report"):
+    """Render ``report`` in a fresh headless Chromium and run the checks of the module docstring (``probe``:
+    ``report``, a :class:`BrowserResult`; ``plots``, the page of ``dvc plots show``: a dict with ``plots``,
+    ``embedded``, ``drawn`` and ``console_errors``)."""
     chromium = chromium or find_chromium()
     if chromium is None:
         raise FileNotFoundError("no Chromium found (Debian: apt-get install chromium; or set CHROMIUM)")
@@ -175,7 +216,7 @@ def check_in_browser(report: Path, screenshot: Path | None = None, chromium: str
                     raise RuntimeError(f"Chromium did not start (exit status {process.poll()})")
                 time.sleep(0.1)
             port = int(port_file.read_text().split()[0])
-            return asyncio.run(_drive(port, Path(report).resolve().as_uri(), screenshot, timeout_s))
+            return asyncio.run(_drive(port, Path(report).resolve().as_uri(), screenshot, timeout_s, probe))
         finally:
             _end_group(process)
 
@@ -200,7 +241,21 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("report", nargs="?", type=Path, default=Path("data/report/report.html"))
     parser.add_argument("--screenshot", type=Path, default=Path("data/report/report_first_screen.png"))
+    parser.add_argument("--dvc-plots", action="store_true", help="check the page of `dvc plots show` instead")
     args = parser.parse_args(argv)
+    if args.dvc_plots:
+        page = args.report if args.report != Path("data/report/report.html") else Path("dvc_plots/index.html")
+        value = check_in_browser(page, args.screenshot, probe="plots")
+        problems = [f"console: {m}" for m in value["console_errors"]]
+        if not value["vega"]:
+            problems.append("vega did not load")
+        if value["plots"] == 0 or value["drawn"] < value["plots"]:
+            problems.append(f"{value['drawn']} of {value['plots']} plots drawn")
+        for line in problems:
+            print(f"dvc plots in Chromium: {line}", file=sys.stderr)
+        print(f"dvc plots in Chromium: {value['drawn']} of {value['plots']} plots drawn, "
+              f"{len(value['console_errors'])} console errors; screenshot {args.screenshot}")
+        return 1 if problems else 0
     result = check_in_browser(args.report, args.screenshot)
     problems = result.problems()
     for line in problems:
