@@ -3,7 +3,7 @@
 # Scenario settings not listed here are the verify stage's (cfg.verify, cfg.gust) and the tunnel's (cfg.windtunnel).
 sac_sets: ${verify.actuator_sets}          # policies <paths.policies>/<set>/<policy_file>
 policy_file: ${verify.policy_file}
-baselines_metrics: baselines.json          # in <paths.summaries>: names, family, controller file of each baseline
+baselines_metrics: baselines.json          # in <paths.metrics>/summaries: names, family, controller file of each baseline
 data_dir: data/controllers                 # table.nc (the comparison table), curves.nc (the data of the overlays)
 harmonic_frequencies_hz: ${baselines.verification.harmonic_frequencies_hz}   # 8.6 Hz interpolated from these
 one_minus_cos_plot_gradient_m: 1.5         # gradient H [m] of the 1-cos time-history overlay (in gust.one_minus_cos)

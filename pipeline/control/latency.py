@@ -125,7 +125,7 @@ def run(cfg) -> dict:
 
 
 def main() -> None:
-    print(stage_main("policy_latency", lambda: run(load_params())))
+    stage_main("policy_latency", lambda: run(load_params()))     # the latencies: metrics/timings/policy_latency.json
 
 
 if __name__ == "__main__":

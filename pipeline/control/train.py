@@ -36,7 +36,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import functools
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -59,6 +58,7 @@ from pipeline.io.provenance import CONFIG_ATTR, check_made_with
 from pipeline.settings.model import models_made_with
 from pipeline.io.headline import summary_file, write_metrics
 from pipeline.io.stage import EXIT_STATUS, Stage, stage_main
+from pipeline.progress import logger
 from pipeline.model.responses import reference_frequency
 
 
@@ -323,10 +323,11 @@ def main(argv: list[str] | None = None) -> None:
         actuator_set = args.actuator_set or str(cfg.train.actuator_set)
         return run_stage(cfg, actuator_set, load_training_models(cfg))
 
-    metrics = stage_main(f"train@{args.actuator_set}" if args.actuator_set else "train", body)
+    name = f"train@{args.actuator_set}" if args.actuator_set else "train"
+    metrics = stage_main(name, body)
     reduction = keys.wrbm_reduction(metrics["reference_frequency_hz"])
-    print({k: metrics[k] for k in (reduction, "chirp_max_attenuation_db",
-                                   "chirp_max_attenuation_hz", "train_wall_s") if k in metrics}, file=sys.stderr)
+    logger(name).info("done in %.0f s: WRBM reduction %.1f %% (all numbers: metrics/summaries/train_*.json)",
+                      metrics.get("train_wall_s", float("nan")), metrics.get(reduction, float("nan")))
 
 
 if __name__ == "__main__":
