@@ -199,34 +199,27 @@ _F = r"\d+(p\d+)?hz"      # a frequency tag (frequency_tag)
 _U = r"\d+(p\d+)?ms"      # an airspeed tag (airspeed_tag)
 
 HEADLINE: dict[str, object] = {
-    "demonstrator.json": True,
-    "rig.json": True,
-    "model.json": ["first_bending_hz", "reference_frequency_hz", rf"wrbm_p2p_open_nm_{_F}_[12]gen",
-                   {rf"flap_wrbm_authority_{_F}": True}, "flutter_speed_ms", "flutter_status", "divergence_speed_ms",
-                   "divergence_status", "n_states", "rfa_max_rel_error"],
-    "actuators.json": ["source", {"flaps": {"*": {"time_constant_s": ["identified"], "dead_time_s": ["identified"]}}}],
-    "windtunnel.json": True,
-    "compare.json": ["reference_frequency_hz", "campaign_source", "n_runs", "n_rejected",
-                     rf"(exp|sim)_wrbm_reduction_pct_{_F}_[12]gen", "exp_reduction_lower_with_2gen",
-                     "rate_limit_wrbm_increase_pct", {"sim_exp_mean_abs_error_pct": True}],
-    "verify.json": ["reference_frequency_hz", rf"wrbm_reduction_pct_{_F}_[12]gen(_linear_plant)?",
-                    rf"chirp_max_(attenuation|amplification)_db_{_U}",
-                    rf"chirp_max_(attenuation|amplification)_frequency_hz_{_U}", rf"closed_loop_stable_{_U}",
-                    rf"gain_margin_db_{_U}", rf"phase_margin_deg_{_U}", "calm_air_flap_(mean|std)_deg_nonlinear",
+    "demonstrator.json": ["n_modes", "n_panels"],
+    "rig.json": ["sample_rate_hz"],
+    "model.json": ["first_bending_hz", "reference_frequency_hz", rf"wrbm_p2p_open_nm_{_F}_[12]gen", "flutter_status",
+                   "divergence_status", "n_states"],
+    "actuators.json": ["source"],
+    "windtunnel.json": ["runs"],
+    "compare.json": [rf"exp_wrbm_reduction_pct_{_F}_[12]gen", rf"sim_wrbm_reduction_pct_{_F}_1gen", "n_rejected",
+                     "rate_limit_wrbm_increase_pct"],
+    "verify.json": [rf"wrbm_reduction_pct_{_F}_[12]gen", "gain_margin_db", "phase_margin_deg",
+                    rf"chirp_max_(attenuation|amplification)_db_{_U}", "calm_air_flap_std_deg_nonlinear",
                     "sequential_max_switch_overshoot_pct", "rate_limit_wrbm_increase_pct"],
-    "train_*.json": [rf"wrbm_reduction_pct_{_F}", rf"selected_wrbm_reduction_pct_{_F}_1gen", "selected_passes_gates",
-                     "selected_checkpoint", {"seeds": ["count", "exported_seed"]}],
-    "baselines.json": ["design_airspeed_ms", "reference_frequency_hz",
-                       {"controllers": {"*": {"verification": [rf"wrbm_reduction_pct_{_F}_1gen"]}}}],
-    "controllers.json": ["reference_frequency_hz", "tunnel_airspeed_ms",
-                         {"controllers": {"*": [rf"wrbm_reduction_pct_{_F}_1gen"]}}],
-    "pipeline.json": True,
+    "train_*.json": [rf"wrbm_reduction_pct_{_F}", "selected_passes_gates"],
+    "baselines.json": ["reference_frequency_hz"],
+    "controllers.json": ["reference_frequency_hz"],
+    "pipeline.json": ["findings_agree_count", "findings_count"],
 }
 """What each DVC metrics file ``metrics/<file>`` holds of its stage's full summary ``metrics/summaries/<file>``
 (the same key paths; :func:`pipeline.io.headline.select` reads the specs: key names or regular expressions of a
 mapping, ``{key: sub-spec}`` to recurse, ``{"*": sub-spec}`` for every entry, ``True`` for all of it): the
-numbers a person compares across experiments (``dvc metrics show``/``diff``, ``dvc exp show``), <= 150 keys in
-all. Everything else -- seed statistics, per-controller and per-flap tables, raw estimators, per-airspeed detail
+numbers a person compares across experiments (``dvc metrics show``/``diff``, ``dvc exp show``): about 40 keys,
+so that ``dvc metrics show`` (one padded column per key, one row per file) stays under 20 kB. Everything else -- seed statistics, per-controller and per-flap tables, raw estimators, per-airspeed detail
 -- is in the summary file only (a DVC output for ``dvc plots``/pandas, read by the report). A new key lands in
 the summary; list it here to make it a headline number. File names are ``fnmatch`` patterns; a file not listed
 keeps everything."""

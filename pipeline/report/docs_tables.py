@@ -48,35 +48,25 @@ class Row:
     digits: int = 1
 
 
-TABLES: dict[str, tuple[Row, ...]] = {
+TABLES: dict[str, tuple[Row, ...]] = {   # headline keys only (metric_keys.HEADLINE): the committed metrics hold no others
     "model-calibration": (
         Row("first bending frequency, gust -> WRBM, {U_design_ms} m/s", "model.json", ("first_bending_hz",), "Hz", 2),
         Row("reference frequency (harmonic-gust test point)", "model.json", ("reference_frequency_hz",), "Hz", 1),
         Row("open-loop peak-to-peak WRBM at {ref_hz} Hz, 1 / 2 gust generators", "model.json",
             ("wrbm_p2p_open_nm_{ref}_1gen", "wrbm_p2p_open_nm_{ref}_2gen"), "N m", 1),
-        Row("flap authority (WRBM amplitude per flap angle) at {ref_hz} Hz, flaps 1 / 2 / 3 / 4", "model.json",
-            tuple(f"flap_wrbm_authority_{{ref}}.flap{i}" for i in range(1, 5)), "N m/rad", 0),
-        Row("flutter / divergence speed in the analysed range", "model.json",
-            ("flutter_speed_ms", "divergence_speed_ms"), "m/s", 1),
+        Row("flutter / divergence in the analysed range", "model.json", ("flutter_status", "divergence_status")),
         Row("states of the ASE model", "model.json", ("n_states",), "", 0),
-        Row("largest RFA fit error (relative)", "model.json", ("rfa_max_rel_error",), "", 4),
     ),
     "verify-headline": (
         Row("WRBM reduction at {ref_hz} Hz, nonlinear plant, 1 / 2 generators", "verify.json",
             ("wrbm_reduction_pct_{ref}_1gen", "wrbm_reduction_pct_{ref}_2gen"), "%", 1),
-        Row("the same on the linear training plant, 1 / 2 generators", "verify.json",
-            ("wrbm_reduction_pct_{ref}_1gen_linear_plant", "wrbm_reduction_pct_{ref}_2gen_linear_plant"), "%", 1),
         Row("training metric (linear model, flap4)", "train_flap4.json", ("wrbm_reduction_pct_{ref}",), "%", 1),
         Row("max chirp attenuation, {airspeeds_ms} m/s", "verify.json", ("chirp_max_attenuation_db_{U}",), "dB", 1),
-        Row("its frequency", "verify.json", ("chirp_max_attenuation_frequency_hz_{U}",), "Hz", 1),
         Row("max chirp amplification, {airspeeds_ms} m/s", "verify.json", ("chirp_max_amplification_db_{U}",),
             "dB", 1),
-        Row("its frequency", "verify.json", ("chirp_max_amplification_frequency_hz_{U}",), "Hz", 1),
-        Row("linearised loop stable, {airspeeds_ms} m/s", "verify.json", ("closed_loop_stable_{U}",)),
-        Row("gain margin, {airspeeds_ms} m/s", "verify.json", ("gain_margin_db_{U}",), "dB", 1),
-        Row("phase margin, {airspeeds_ms} m/s", "verify.json", ("phase_margin_deg_{U}",), "deg", 1),
-        Row("calm air: flap mean / std, nonlinear plant", "verify.json",
-            ("calm_air_flap_mean_deg_nonlinear", "calm_air_flap_std_deg_nonlinear"), "deg", 2),
+        Row("gain / phase margin, {U_design_ms} m/s", "verify.json", ("gain_margin_db", "phase_margin_deg"),
+            "dB / deg", 1),
+        Row("calm air: flap std, nonlinear plant", "verify.json", ("calm_air_flap_std_deg_nonlinear",), "deg", 2),
         Row("sequential activation: largest switching overshoot", "verify.json",
             ("sequential_max_switch_overshoot_pct",), "%", 1),
         Row("rate-limit injection: WRBM change", "verify.json", ("rate_limit_wrbm_increase_pct",), "%", 1),
