@@ -18,6 +18,8 @@ stages:
         - pipeline/io/cf.py
         - pipeline/io/errors.py
         - pipeline/io/formats.py
+        - pipeline/io/headline.py
+        - pipeline/io/metric_keys.py
         - pipeline/io/provenance.py
         - pipeline/io/raw_matrices.py
         - pipeline/io/stage.py
@@ -53,6 +55,7 @@ stages:
         - paths.metrics
       outs:
         - ${paths.demonstrator_matrices}
+        - metrics/summaries/demonstrator.json
       metrics:
         - metrics/demonstrator.json:
             cache: false
@@ -133,6 +136,8 @@ stages:
       - pipeline/io/cf.py
       - pipeline/io/errors.py
       - pipeline/io/formats.py
+      - pipeline/io/headline.py
+      - pipeline/io/metric_keys.py
       - pipeline/io/netcdf.py
       - pipeline/io/provenance.py
       - pipeline/io/stage.py
@@ -167,6 +172,7 @@ stages:
       - paths.metrics
     outs:
       - data/raw/rig
+      - metrics/summaries/rig.json
     metrics:
       - metrics/rig.json:
           cache: false
@@ -245,6 +251,8 @@ stages:
       - pipeline/io/cf.py
       - pipeline/io/errors.py
       - pipeline/io/formats.py
+      - pipeline/io/headline.py
+      - pipeline/io/metric_keys.py
       - pipeline/io/netcdf.py
       - pipeline/io/provenance.py
       - pipeline/io/stage.py
@@ -287,6 +295,7 @@ stages:
       - paths.metrics
     outs:
       - data/raw/windtunnel
+      - metrics/summaries/windtunnel.json
     metrics:
       - metrics/windtunnel.json:
           cache: false
@@ -856,6 +865,7 @@ stages:
       - flow.airspeeds_ms
     outs:
       - data/report
+      - metrics/summaries/pipeline.json
     metrics:
       - metrics/pipeline.json:
           cache: false

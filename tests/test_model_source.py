@@ -56,7 +56,8 @@ def test_dvc_yaml_has_no_demonstrator_stage_with_model_source_file(tmp_path, mon
 
 def test_dvc_yaml_by_default_builds_the_demonstrator_into_its_own_path(tmp_path, monkeypatch):
     stages = _dvc_stages(tmp_path, [], monkeypatch)
-    assert stages["demonstrator@matrices"][1] == ["data/raw/demonstrator/matrices.mat", "metrics/demonstrator.json"]
+    assert stages["demonstrator@matrices"][1] == ["data/raw/demonstrator/matrices.mat",
+                                                  "metrics/summaries/demonstrator.json", "metrics/demonstrator.json"]
     assert "data/raw/demonstrator/matrices.mat" in stages["assemble"][0]
 
 
@@ -71,7 +72,8 @@ def tiny_demonstrator_file(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("demo")
     path = demonstrator.build_raw_matrices(_tiny(root))
     assert sorted(p.relative_to(root).as_posix() for p in root.rglob("*") if p.is_file()) == \
-        ["demo/matrices.mat", "metrics/demonstrator.json", "metrics/timings/demonstrator.json"]  # its own path,
+        ["demo/matrices.mat", "metrics/demonstrator.json", "metrics/summaries/demonstrator.json",
+         "metrics/timings/demonstrator.json"]  # its own path,
     # its metrics and its wall time, nothing else
     return path
 

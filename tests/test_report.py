@@ -138,7 +138,7 @@ def test_pipeline_timings_read_only_recorded_wall_times(project):
     assert written["recorded_wall_s_total"] == pytest.approx(612.5)
     assert written["stage_wall_s_source"]["train@flap4"]["source"] == "metrics/timings/train_flap4.json:stage_wall_s"
     assert {k: summary[k] for k in written} == written
-    results = json.loads((root / "metrics/pipeline.json").read_text())  # the DVC metric: findings only
+    results = json.loads((root / "metrics/summaries/pipeline.json").read_text())  # findings only (the DVC metric: counts)
     assert not [key for key in results if "wall" in key] and "findings_agree" in results
     own = json.loads((root / "metrics/timings/report.json").read_text())  # the runner's file of the report stage
     assert own["stage"] == "report" and own["stage_wall_s"] > 0

@@ -21,7 +21,7 @@ from pipeline.sim.sensors import quantise
 from pipeline.actuators.rig_format import RigRecord, RigTest, write_rig_record
 from pipeline.actuators.rig_tests import TEST_TYPES, TestCommand, all_test_commands
 from pipeline.config import config_hash, load_settings
-from pipeline.io.atomic import write_json
+from pipeline.io.headline import summary_file, write_metrics
 from pipeline.io.stage import Stage, stage_main
 from pipeline.progress import logger
 from pipeline.settings import ActuatorsConfig, RigConfig, RootConfig
@@ -88,7 +88,7 @@ def simulate_campaign(actuators_cfg: ActuatorsConfig, rig_cfg: RigConfig, flaps:
 def run(cfg: RootConfig) -> list[Path]:
     """Run the stage for the typed settings (or the composed DictConfig); returns the rig-data files written."""
     metrics_dir = Path(cfg.paths.metrics)
-    with Stage("rig", dirs=[cfg.paths.rig], files=[metrics_dir / "rig.json"],
+    with Stage("rig", dirs=[cfg.paths.rig], files=[metrics_dir / "rig.json", summary_file(metrics_dir / "rig.json")],
                timings_dir=metrics_dir / "timings") as stage:
         records = simulate_campaign(cfg.actuators, cfg.rig, list(cfg.actuators.flaps))
         provenance = {"config_hash": config_hash({"actuators": cfg.actuators, "rig": cfg.rig}),
@@ -99,7 +99,7 @@ def run(cfg: RootConfig) -> list[Path]:
             written.append(Path(cfg.paths.rig) / f"{record.flap}.nc")
             write_rig_record(record, stage.out(written[-1]))
         first = records[0].tests
-        write_json(stage.out(metrics_dir / "rig.json"), {
+        write_metrics(stage, metrics_dir / "rig.json", {
             "flaps": [record.flap for record in records], "tests": list(first),
             "samples_per_flap": int(sum(test.time.size for test in first.values())),
             "sample_rate_hz": float(records[0].sample_rate_hz)})

@@ -16,8 +16,8 @@ import time
 from pathlib import Path
 
 from pipeline.config import config_hash, load_params
-from pipeline.io.atomic import write_json
 from pipeline.io.raw_matrices import save_raw_matrices
+from pipeline.io.headline import summary_file, write_metrics
 from pipeline.io.stage import Stage, stage_main
 from pipeline.io.errors import ConfigError
 from pipeline.model.inputs import demonstrator_path, model_source
@@ -42,7 +42,8 @@ def build_raw_matrices(cfg) -> Path:
                           repr(model_source(cfg)))
     target = demonstrator_path(cfg)
     metrics_dir = Path(cfg.paths.metrics)
-    with Stage("demonstrator", files=[target, metrics_dir / "demonstrator.json"],
+    with Stage("demonstrator", files=[target, metrics_dir / "demonstrator.json",
+                                      summary_file(metrics_dir / "demonstrator.json")],
                timings_dir=metrics_dir / "timings") as stage:
         _build(cfg, stage, target)
     return target
@@ -62,7 +63,7 @@ def _build(cfg, stage: Stage, target: Path) -> None:
             "config_hash": config_hash(cfg.wing), "flaps": "flap1 flap2 flap3 flap4",
             "sensors": " ".join(s.name for s in wing.sensors)}
     save_raw_matrices(matrices, stage.out(target), meta)
-    write_json(stage.out(Path(cfg.paths.metrics) / "demonstrator.json"), {
+    write_metrics(stage, Path(cfg.paths.metrics) / "demonstrator.json", {
         "n_panels": int(len(matrices["xj"])), "n_structural_dofs": int(matrices["Mgg"].shape[0]),
         "n_modes": wing.n_modes, "n_reduced_frequencies": int(len(wing.reduced_frequencies))})
     log.info("wrote %s (%d modes, %d panels, %d reduced frequencies) in %.1f s", target,

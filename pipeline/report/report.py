@@ -32,7 +32,7 @@ import yaml
 
 from pipeline.config import PARAMS_FILE, REPO_ROOT, config_hash, load_settings, profile_of
 from pipeline.io.atomic import write_json, write_text
-from pipeline.io.headline import summaries_dir
+from pipeline.io.headline import summaries_dir, summary_file, write_metrics
 from pipeline.settings import FlowConfig, RootConfig, group
 from pipeline.io.stage import Stage, stage_main
 from pipeline.report import plot_data
@@ -73,7 +73,8 @@ def build_report(cfg: RootConfig, root: Path = REPO_ROOT, params_file: Path = PA
     timings_dir = metrics_root / "timings"
     outputs = sorted({(root / rc.output).parent, root / rc.plot_data_dir})
     outputs = [p for p in outputs if not any(p != q and p.is_relative_to(q) for q in outputs)]
-    with Stage("report", dirs=outputs, files=[metrics_root / "pipeline.json", timings_dir / "pipeline.json"],
+    with Stage("report", dirs=outputs, files=[metrics_root / "pipeline.json", summary_file(metrics_root / "pipeline.json"),
+                                             timings_dir / "pipeline.json"],
                timings_dir=timings_dir) as stage:
         return _build(cfg, root, params_file, dvc_yaml, stage)
 
@@ -120,7 +121,7 @@ def _build(cfg, root: Path, params_file: Path, dvc_yaml: Path | None, stage: Sta
     summary = pipeline_timings(timings, report_wall_s)
     results = findings_summary(findings)
     write_json(stage.out(metrics_root / "timings" / "pipeline.json"), summary)
-    write_json(stage.out(metrics_root / "pipeline.json"), results)
+    write_metrics(stage, metrics_root / "pipeline.json", results)
     return {**summary, **results}
 
 

@@ -29,6 +29,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from pipeline.io.ase_model import ASEModel, FLAP_NAMES, ROOT_LOAD_NAMES
+from pipeline.io.headline import summary_file, write_metrics
 from pipeline.model.responses import reference_frequency, with_frequency
 from pipeline.settings import ActuatorsConfig, GustConfig, WindtunnelConfig, group
 from pipeline.settings.comparison import TunnelSweepConfig
@@ -381,7 +382,7 @@ def run(params_file: str | Path | None = None) -> None:
 
     cfg = load_params() if params_file is None else load_params(params_file)
     metrics_file = Path(cfg.paths.metrics) / "windtunnel.json"
-    with Stage("windtunnel", dirs=[cfg.paths.campaign], files=[metrics_file],
+    with Stage("windtunnel", dirs=[cfg.paths.campaign], files=[metrics_file, summary_file(metrics_file)],
                timings_dir=Path(cfg.paths.metrics) / "timings") as stage:
         _run(cfg, stage, metrics_file)
 
@@ -396,7 +397,6 @@ def _run(cfg, stage, metrics_file: Path) -> None:
     """The stage's work; every output goes through ``stage.out`` (see :func:`main`)."""
     from pipeline.config import config_hash
     from pipeline.io.ase_model import load_ase_model, model_path
-    from pipeline.io.atomic import write_json
     from pipeline.sim.actuators import ActuatorParams
     from pipeline.sim.controller import load_controller
     from pipeline.windtunnel.campaign import write_campaign
@@ -426,8 +426,8 @@ def _run(cfg, stage, metrics_file: Path) -> None:
                                                                               for k in labels},
     })
     log.info("wrote %s (%d runs)", out, len(runs))
-    write_json(stage.out(metrics_file), {"runs": len(runs), "airspeed_ms": airspeed,
-                                         "reference_frequency_hz": reference_hz, "controllers": labels})
+    write_metrics(stage, metrics_file, {"runs": len(runs), "airspeed_ms": airspeed,
+                                        "reference_frequency_hz": reference_hz, "controllers": labels})
 
 
 if __name__ == "__main__":
