@@ -120,13 +120,10 @@ def test_the_metrics_file_is_the_headline_of_the_full_summary(stage):
     root, _, summary = stage
     full = json.loads((root / "metrics" / "summaries" / "controllers.json").read_text())
     metrics = json.loads((root / "metrics" / "controllers.json").read_text())
-    assert full["controllers"].keys() == metrics["controllers"].keys() == summary["controllers"].keys()
-    for name, entry in metrics["controllers"].items():
-        assert entry.items() <= full["controllers"][name].items()
-        assert len(entry) < len(full["controllers"][name])
+    assert full["controllers"].keys() == summary["controllers"].keys()
+    assert "controllers" not in metrics            # per-controller numbers are in the summary only
     assert any(f.endswith("summaries/controllers.json") for f in full["data_files"])
-    assert {k: v for k, v in metrics.items() if k != "controllers"}.items() <= \
-        {k: v for k, v in full.items() if k != "controllers"}.items()
+    assert metrics.items() <= full.items()
     from pipeline.io.headline import headline
 
     assert metrics == json.loads(json.dumps(headline("controllers.json", full)))
