@@ -101,7 +101,7 @@ def kill_forked_when(target, args: tuple, ready, timeout_s: float = 120.0) -> bo
 
 def assemble_outputs(root: Path) -> list[Path]:
     return [root / "models", root / "plots" / "model", root / "metrics" / "model.json",
-            root / "metrics" / "timings" / "assemble.json"]
+            root / "metrics" / "summaries" / "model.json", root / "metrics" / "timings" / "assemble.json"]
 
 
 def test_sigkill_of_assemble_leaves_the_old_outputs_or_none(tmp_path):
@@ -133,11 +133,13 @@ def test_sigkill_of_assemble_leaves_the_old_outputs_or_none(tmp_path):
 
     # ... the next run of the stage removes before it starts (its own work is beside the point here: a
     # complete assemble run costs seconds of figure drawing, the recovery is what is tested)
-    with Stage("assemble", dirs=[root / "models", root / "plots" / "model"], files=[root / "metrics" / "model.json"],
+    with Stage("assemble", dirs=[root / "models", root / "plots" / "model"],
+               files=[root / "metrics" / "model.json", root / "metrics" / "summaries" / "model.json"],
                timings_dir=root / "metrics" / "timings") as stage:
         left = {p.name for p in root.rglob(f"{STAGING}/assemble.*")}   # the killed runs' folders are gone
         assert left == {f"assemble.{os.getpid()}"}
         write_json(stage.out(root / "metrics" / "model.json"), {})
+        write_json(stage.out(root / "metrics" / "summaries" / "model.json"), {})
     assert not list(root.rglob(STAGING)) and not list(root.rglob(".*"))   # no staging, no temporary file
 
 
