@@ -1,3 +1,8 @@
+# Outputs are plain DVC outputs (no `persist`), so DVC's run-cache works: an experiment that changes only a
+# downstream parameter restores the upstream stages from the cache instead of running them. DVC deletes a stage's
+# outputs before it runs; when the stage fails, its runner puts back what dvc.lock records, from DVC's cache
+# (pipeline/io/stage.py: restore_previous_outputs). Wall times (metrics/timings/<stage>.json) are not DVC outputs
+# at all: the runner writes them beside the metrics (git-tracked), the report reads them (docs/stage_contracts.md).
 stages:
   demonstrator:
     # Runs once per entry of model.demonstrator_runs: once for model.source=demonstrator, not at all for
@@ -13,6 +18,9 @@ stages:
         - pipeline/io/cf.py
         - pipeline/io/errors.py
         - pipeline/io/formats.py
+        - pipeline/io/headline.py
+        - pipeline/io/metric_keys.py
+        - pipeline/io/provenance.py
         - pipeline/io/raw_matrices.py
         - pipeline/io/stage.py
         - pipeline/model/__init__.py
@@ -26,6 +34,7 @@ stages:
         - pipeline/model/structure.py
         - pipeline/model/wing.py
         - pipeline/numerics.py
+        - pipeline/progress.py
         - pipeline/settings/__init__.py
         - pipeline/settings/actuators.py
         - pipeline/settings/comparison.py
@@ -45,15 +54,11 @@ stages:
         - paths.demonstrator_matrices
         - paths.metrics
       outs:
-        - ${paths.demonstrator_matrices}:
-            persist: true
-        - metrics/timings/demonstrator.json:
-            cache: false
-            persist: true
+        - ${paths.demonstrator_matrices}
+        - metrics/summaries/demonstrator.json
       metrics:
         - metrics/demonstrator.json:
             cache: false
-            persist: true
   assemble:
     cmd: python -m pipeline.model.assemble
     deps:
@@ -66,7 +71,9 @@ stages:
       - pipeline/io/cf.py
       - pipeline/io/errors.py
       - pipeline/io/formats.py
+      - pipeline/io/headline.py
       - pipeline/io/metric_keys.py
+      - pipeline/io/provenance.py
       - pipeline/io/raw_matrices.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
@@ -88,6 +95,7 @@ stages:
       - pipeline/model/wing.py
       - pipeline/numerics.py
       - pipeline/plotting.py
+      - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
       - pipeline/settings/comparison.py
@@ -108,17 +116,12 @@ stages:
       - paths.demonstrator_matrices
       - paths.models
     outs:
-      - data/models:
-          persist: true
-      - plots/model:
-          persist: true
-      - metrics/timings/assemble.json:
-          cache: false
-          persist: true
+      - data/models
+      - plots/model
+      - metrics/summaries/model.json
     metrics:
       - metrics/model.json:
           cache: false
-          persist: true
   rig:
     cmd: python -m pipeline.actuators.rig
     deps:
@@ -134,10 +137,14 @@ stages:
       - pipeline/io/cf.py
       - pipeline/io/errors.py
       - pipeline/io/formats.py
+      - pipeline/io/headline.py
+      - pipeline/io/metric_keys.py
       - pipeline/io/netcdf.py
+      - pipeline/io/provenance.py
       - pipeline/io/samples.py
       - pipeline/io/stage.py
       - pipeline/numerics.py
+      - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
       - pipeline/settings/comparison.py
@@ -166,15 +173,11 @@ stages:
       - paths.rig
       - paths.metrics
     outs:
-      - data/raw/rig:
-          persist: true
-      - metrics/timings/rig.json:
-          cache: false
-          persist: true
+      - data/raw/rig
+      - metrics/summaries/rig.json
     metrics:
       - metrics/rig.json:
           cache: false
-          persist: true
   identify:
     cmd: python -m pipeline.actuators.identify
     deps:
@@ -193,11 +196,15 @@ stages:
       - pipeline/io/cf.py
       - pipeline/io/errors.py
       - pipeline/io/formats.py
+      - pipeline/io/headline.py
+      - pipeline/io/metric_keys.py
       - pipeline/io/netcdf.py
+      - pipeline/io/provenance.py
       - pipeline/io/samples.py
       - pipeline/io/stage.py
       - pipeline/numerics.py
       - pipeline/plotting.py
+      - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
       - pipeline/settings/comparison.py
@@ -224,17 +231,12 @@ stages:
       - actuators.flaps
       - identify
     outs:
-      - data/actuators:
-          persist: true
-      - plots/identify:
-          persist: true
-      - metrics/timings/identify.json:
-          cache: false
-          persist: true
+      - data/actuators
+      - plots/identify
+      - metrics/summaries/actuators.json       # the full summary; metrics/actuators.json: its headline
     metrics:
       - metrics/actuators.json:
           cache: false
-          persist: true
   windtunnel:
     cmd: python -m pipeline.windtunnel.virtual
     deps:
@@ -252,12 +254,16 @@ stages:
       - pipeline/io/cf.py
       - pipeline/io/errors.py
       - pipeline/io/formats.py
+      - pipeline/io/headline.py
+      - pipeline/io/metric_keys.py
       - pipeline/io/netcdf.py
+      - pipeline/io/provenance.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
       - pipeline/model/sensors.py
       - pipeline/numerics.py
+      - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
       - pipeline/settings/comparison.py
@@ -291,15 +297,11 @@ stages:
       - flow.airspeed_ms
       - paths.metrics
     outs:
-      - data/raw/windtunnel:
-          persist: true
-      - metrics/timings/windtunnel.json:
-          cache: false
-          persist: true
+      - data/raw/windtunnel
+      - metrics/summaries/windtunnel.json
     metrics:
       - metrics/windtunnel.json:
           cache: false
-          persist: true
   compare:
     cmd: python -m pipeline.windtunnel.compare
     deps:
@@ -318,14 +320,17 @@ stages:
       - pipeline/io/cf.py
       - pipeline/io/errors.py
       - pipeline/io/formats.py
+      - pipeline/io/headline.py
       - pipeline/io/metric_keys.py
       - pipeline/io/netcdf.py
+      - pipeline/io/provenance.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
       - pipeline/model/sensors.py
       - pipeline/numerics.py
       - pipeline/plotting.py
+      - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
       - pipeline/settings/comparison.py
@@ -362,17 +367,12 @@ stages:
       - actuators
       - flow.airspeed_ms
     outs:
-      - data/compare:
-          persist: true
-      - plots/compare:
-          persist: true
-      - metrics/timings/compare.json:
-          cache: false
-          persist: true
+      - data/compare
+      - plots/compare
+      - metrics/summaries/compare.json
     metrics:
       - metrics/compare.json:
           cache: false
-          persist: true
   train:
     foreach:
       - flap4
@@ -400,6 +400,7 @@ stages:
         - pipeline/control/gust_mix.py
         - pipeline/control/policy.py
         - pipeline/control/pyfunc_policy.py
+        - pipeline/control/registry.py
         - pipeline/control/sac_kernels.py
         - pipeline/control/seeds.py
         - pipeline/control/simulator.py
@@ -414,7 +415,9 @@ stages:
         - pipeline/io/atomic.py
         - pipeline/io/cf.py
         - pipeline/io/errors.py
+        - pipeline/io/headline.py
         - pipeline/io/metric_keys.py
+        - pipeline/io/provenance.py
         - pipeline/io/stage.py
         - pipeline/model/__init__.py
         - pipeline/model/responses.py
@@ -462,17 +465,12 @@ stages:
         - paths.actuators
         - verify                              # train.policy_selection: gates verifies every checkpoint
       outs:
-        - data/policies/${item}:
-            persist: true
-        - plots/train/${item}:
-            persist: true
-        - metrics/timings/train_${item}.json:
-            cache: false
-            persist: true
+        - data/policies/${item}
+        - plots/train/${item}
+        - metrics/summaries/train_${item}.json
       metrics:
         - metrics/train_${item}.json:
             cache: false
-            persist: true
   policy_latency:
     cmd: python -m pipeline.control.latency
     deps:
@@ -491,8 +489,10 @@ stages:
       - pipeline/io/atomic.py
       - pipeline/io/cf.py
       - pipeline/io/errors.py
+      - pipeline/io/provenance.py
       - pipeline/io/stage.py
       - pipeline/numerics.py
+      - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
       - pipeline/settings/comparison.py
@@ -513,10 +513,6 @@ stages:
       - train.actuator_sets
       - paths.policies
       - paths.metrics
-    outs:
-      - metrics/timings/policy_latency.json:
-          cache: false
-          persist: true
   verify:
     cmd: python -m pipeline.verification.verify
     deps:
@@ -537,12 +533,15 @@ stages:
       - pipeline/io/atomic.py
       - pipeline/io/cf.py
       - pipeline/io/errors.py
+      - pipeline/io/headline.py
       - pipeline/io/metric_keys.py
+      - pipeline/io/provenance.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
       - pipeline/numerics.py
       - pipeline/plotting.py
+      - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
       - pipeline/settings/comparison.py
@@ -582,17 +581,12 @@ stages:
       - flow
       - paths
     outs:
-      - data/verify:
-          persist: true
-      - plots/verify:
-          persist: true
-      - metrics/timings/verify.json:
-          cache: false
-          persist: true
+      - data/verify
+      - plots/verify
+      - metrics/summaries/verify.json
     metrics:
       - metrics/verify.json:
           cache: false
-          persist: true
   baselines:
     cmd: python -m pipeline.control.baselines
     deps:
@@ -622,6 +616,7 @@ stages:
       - pipeline/io/errors.py
       - pipeline/io/headline.py
       - pipeline/io/metric_keys.py
+      - pipeline/io/provenance.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
@@ -668,17 +663,12 @@ stages:
       - mlflow
       - train.mlflow_artifacts
     outs:
-      - data/baselines:
-          persist: true
-      - plots/baselines:
-          persist: true
-      - metrics/timings/baselines.json:
-          cache: false
-          persist: true
+      - data/baselines
+      - plots/baselines
+      - metrics/summaries/baselines.json
     metrics:
       - metrics/baselines.json:
           cache: false
-          persist: true
   controllers:
     cmd: python -m pipeline.comparison
     deps:
@@ -694,7 +684,7 @@ stages:
       - data/policies/flaps234
       - data/policies/flaps1234
       - data/baselines
-      - metrics/baselines.json
+      - metrics/summaries/baselines.json
       - pipeline/__init__.py
       - pipeline/comparison/__init__.py
       - pipeline/comparison/__main__.py
@@ -728,6 +718,7 @@ stages:
       - pipeline/io/headline.py
       - pipeline/io/metric_keys.py
       - pipeline/io/netcdf.py
+      - pipeline/io/provenance.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
@@ -787,20 +778,16 @@ stages:
       - mlflow
       - train.mlflow_artifacts
     outs:
-      - data/controllers:
-          persist: true
-      - plots/controllers:
-          persist: true
-      - metrics/timings/controllers.json:
-          cache: false
-          persist: true
+      - data/controllers
+      - plots/controllers
+      - metrics/summaries/controllers.json
     metrics:
       - metrics/controllers.json:
           cache: false
-          persist: true
   report:
     cmd: python -m pipeline.report.report
     deps:
+      - conf                                # the profile named at the top of the report (config.profile_of)
       - plots/model
       - plots/identify
       - plots/train/flap4
@@ -821,6 +808,16 @@ stages:
       - metrics/compare.json
       - metrics/baselines.json
       - metrics/controllers.json
+      - metrics/summaries/model.json
+      - metrics/summaries/actuators.json
+      - metrics/summaries/train_flap4.json
+      - metrics/summaries/train_flaps34.json
+      - metrics/summaries/train_flaps234.json
+      - metrics/summaries/train_flaps1234.json
+      - metrics/summaries/verify.json
+      - metrics/summaries/compare.json
+      - metrics/summaries/baselines.json
+      - metrics/summaries/controllers.json
       - metrics/timings/assemble.json
       - metrics/timings/rig.json
       - metrics/timings/identify.json
@@ -845,9 +842,12 @@ stages:
       - pipeline/io/atomic.py
       - pipeline/io/cf.py
       - pipeline/io/errors.py
+      - pipeline/io/headline.py
       - pipeline/io/metric_keys.py
+      - pipeline/io/provenance.py
       - pipeline/io/stage.py
       - pipeline/numerics.py
+      - pipeline/progress.py
       - pipeline/report/__init__.py
       - pipeline/report/captions.py
       - pipeline/report/controller_table.py
@@ -878,18 +878,11 @@ stages:
       - flow.airspeed_ms
       - flow.airspeeds_ms
     outs:
-      - data/report:
-          persist: true
-      - metrics/timings/pipeline.json:
-          cache: false
-          persist: true
-      - metrics/timings/report.json:
-          cache: false
-          persist: true
+      - data/report
+      - metrics/summaries/pipeline.json
     metrics:
       - metrics/pipeline.json:
           cache: false
-          persist: true
 
 # `dvc plots show` / `dvc plots diff`: tables exported by the report stage from the train and verify outputs, and
 # the controllers stage's tidy per-airspeed table (one line per controller: template .dvc/plots/per_controller.json).

@@ -149,7 +149,7 @@ def test_a_users_own_repro_does_not_make_the_generated_tables_stale_but_a_wrong_
     tmp_path.mkdir()
     # the committed metrics and doc (HEAD), not the working tree's: a pipeline run in this checkout (the README's
     # main command before its test command) rewrote metrics/ with its own numbers (issue 23)
-    archive = subprocess.run(["git", "-C", str(ROOT), "archive", "HEAD", "--", "metrics", "docs/baselines.md"],
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", "HEAD", "--", "metrics", "docs/verification.md"],
                              capture_output=True, check=True).stdout
     subprocess.run(["tar", "-x", "-C", str(tmp_path)], input=archive, check=True)
     (tmp_path / "README.md").write_text("no generated blocks\n")
@@ -165,10 +165,10 @@ def test_a_users_own_repro_does_not_make_the_generated_tables_stale_but_a_wrong_
     timings.write_text(json.dumps(payload))
     assert stale_blocks(tmp_path, params) == []
 
-    doc = tmp_path / "docs" / "baselines.md"
-    row = next(line for line in doc.read_text().splitlines() if line.startswith("| `flap4` |"))
+    doc = tmp_path / "docs" / "verification.md"
+    row = next(line for line in doc.read_text().splitlines() if line.startswith("| training metric"))
     doc.write_text(doc.read_text().replace(row, row.replace("| 82.8 |", "| 12.3 |", 1)))
-    assert stale_blocks(tmp_path, params) == ["docs/baselines.md: controllers-table"]
+    assert stale_blocks(tmp_path, params) == ["docs/verification.md: verify-headline"]
 
 
 def _git_has(commit: str) -> bool:

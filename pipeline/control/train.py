@@ -13,7 +13,8 @@ Reads ``params.yaml`` and the ASE model ``<paths.models>/ase_<flow.airspeed_ms>m
 - ``<paths.metrics>/train_<set>.json``; ``<paths.plots>/train/<set>/*.png``;
 - one MLflow run named ``train <set> seed<seed> [<DVC experiment>]`` in experiment ``mlflow.experiment`` of the
   project's store (:mod:`pipeline.control.tracking`), its curves on one step axis (environment steps); the
-  policy logged as an MLflow pyfunc model and registered as ``gla-<set>`` (a new version per training);
+  policy logged as an MLflow pyfunc model and registered as ``gla-<set>`` (a new version per training, tagged and
+  aliased by :mod:`pipeline.control.registry`: ``@champion`` from a workspace ``dvc repro`` on a clean commit);
 - ``<paths.metrics>/timings/train_<set>.json``: the wall time of the stage and of the training loop
   (``train_wall_s``; per seed ``train_wall_s_seed<k>``), which are not results and so not in the metrics.
 
@@ -35,14 +36,14 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import functools
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from pipeline.config import REPO_ROOT, PARAMS_FILE, load_params
 from pipeline.control.evaluation import training_metrics
-from pipeline.control.deploy import c_export_name, log_policy_model, save_c, save_onnx
+from pipeline.control import registry
+from pipeline.control.deploy import c_export_name, log_policy_model, registered_model_name, save_c, save_onnx
 from pipeline.control.export import numpy_actor_from_sb3, save_sb3_model
 from pipeline.control.task import task_from_config
 from pipeline.control.seeds import SeedSettings, exported_seed, seeds_summary
@@ -54,7 +55,11 @@ from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.settings import FlowConfig, group
 from pipeline.io.atomic import write_json
+from pipeline.io.provenance import CONFIG_ATTR, check_made_with
+from pipeline.settings.model import models_made_with
+from pipeline.io.headline import summary_file, write_metrics
 from pipeline.io.stage import EXIT_STATUS, Stage, stage_main
+from pipeline.progress import logger
 from pipeline.model.responses import reference_frequency
 
 
@@ -88,7 +93,16 @@ def load_training_models(cfg) -> list:
     speeds = [float(cfg.flow.airspeed_ms)]
     if cfg.train.robust.randomise_airspeed:
         speeds += [float(v) for v in cfg.train.robust.airspeeds_ms if float(v) != speeds[0]]
-    return [load_ase_model(model_path(REPO_ROOT / cfg.paths.models, v)) for v in speeds]
+    return [checked_model(model_path(REPO_ROOT / cfg.paths.models, v), cfg) for v in speeds]
+
+
+def checked_model(path: Path, cfg):
+    """The ASE model at ``path``, checked to be made by the config groups of ``cfg`` it depends on (the same
+    wing and model settings: :func:`pipeline.settings.model.models_made_with`); an :class:`InputError` names
+    the first key that differs (e.g. models of the tiny profile under the full profile's params.yaml)."""
+    model = load_ase_model(path)
+    check_made_with(str(path), model.attrs.get(CONFIG_ATTR), models_made_with(cfg))
+    return model
 
 
 def identified_actuators_path(cfg) -> Path:
@@ -104,7 +118,7 @@ def load_check_models(cfg, loaded: list) -> list:
     for v in group(cfg.flow, FlowConfig, "flow").assembled_airspeeds():
         path = model_path(REPO_ROOT / cfg.paths.models, float(v))
         if float(v) not in by_speed and Path(path).exists():
-            by_speed[float(v)] = load_ase_model(path)
+            by_speed[float(v)] = checked_model(path, cfg)
     return [by_speed[v] for v in sorted(by_speed)]
 
 
@@ -164,7 +178,8 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
     name = (actuator_set,) if len(seeds) > 1 else (actuator_set, f"seed{seeds[0]}")
     with Stage(f"train@{actuator_set}", dirs=[policy_dir(cfg, actuator_set),
                                             REPO_ROOT / cfg.paths.plots / "train" / actuator_set],
-               files=[metrics_file], timings_dir=REPO_ROOT / cfg.paths.metrics / "timings") as stage, \
+               files=[metrics_file, summary_file(metrics_file)],
+               timings_dir=REPO_ROOT / cfg.paths.metrics / "timings") as stage, \
             tracking.stage_run(cfg, "train", name, actuator_set=actuator_set) as mlrun:
         out_dir = stage.out(policy_dir(cfg, actuator_set))
         plot_dir = stage.out(REPO_ROOT / cfg.paths.plots / "train" / actuator_set)
@@ -232,7 +247,7 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
                             "export_reason": reason,
                             "passing_gates": sum(m.get("selected_passes_gates") is True for m in per_seed),
                             **seeds_summary(per_seed, _seed_keys(per_seed, reference_hz), seed_settings)}
-        write_json(stage.out(metrics_file), metrics)
+        write_metrics(stage, metrics_file, metrics)
 
         title = f"SAC GLA, {actuator_set}"
         figures = [plot_training_statistics(run.history, plot_dir / "training_statistics.png", title),
@@ -250,9 +265,15 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
         for path in c_files:
             tracking.mlflow.log_artifact(str(path), artifact_path="policy/c")
         log.info("logging the run and registering the policy as MLflow model gla-%s", actuator_set)
-        log_policy_model(numpy_actor, out_dir / "actor.onnx", actuator_set,
-                         tags={k: v for k, v in tracking.mlflow.get_run(mlrun.info.run_id).data.tags.items()
-                               if k in ("config_hash", "seed", "dvc.exp.name", "dvc.exp.baseline_rev")})
+        run_tags = tracking.mlflow.get_run(mlrun.info.run_id).data.tags
+        info = log_policy_model(numpy_actor, out_dir / "actor.onnx", actuator_set,
+                                tags={k: v for k, v in run_tags.items()
+                                      if k in ("config_hash", "seed", "dvc.exp.name", "dvc.exp.baseline_rev")})
+        alias = registry.tag_and_alias(registered_model_name(actuator_set), info.registered_model_version, run_tags,
+                                       gates_passed=run.selection.get("selected_passes_gates"),
+                                       run_id=mlrun.info.run_id, root=tracking.project_root())
+        log.info("registered gla-%s version %s%s", actuator_set, info.registered_model_version,
+                 f" as @{alias}" if alias else " (no alias: see its tag gla.alias_reason)")
         for path in figures:
             tracking.mlflow.log_artifact(str(path), artifact_path="figures")
         if params_file is not None and Path(params_file).exists():
@@ -304,10 +325,11 @@ def main(argv: list[str] | None = None) -> None:
         actuator_set = args.actuator_set or str(cfg.train.actuator_set)
         return run_stage(cfg, actuator_set, load_training_models(cfg))
 
-    metrics = stage_main(f"train@{args.actuator_set}" if args.actuator_set else "train", body)
+    name = f"train@{args.actuator_set}" if args.actuator_set else "train"
+    metrics = stage_main(name, body)
     reduction = keys.wrbm_reduction(metrics["reference_frequency_hz"])
-    print({k: metrics[k] for k in (reduction, "chirp_max_attenuation_db",
-                                   "chirp_max_attenuation_hz", "train_wall_s") if k in metrics}, file=sys.stderr)
+    logger(name).info("done in %.0f s: WRBM reduction %.1f %% (all numbers: metrics/summaries/train_*.json)",
+                      metrics.get("train_wall_s", float("nan")), metrics.get(reduction, float("nan")))
 
 
 if __name__ == "__main__":

@@ -211,3 +211,45 @@ RENAMED = {
                                               for g in (1, 2) for loop in LOOPS},
 }
 """Metric keys renamed when the keys got one builder (old -> new); documented in ``docs/metric-keys.md``."""
+
+
+# ---- the headline: what the DVC metrics files hold ------------------------------------------------------------
+_F = r"\d+(p\d+)?hz"      # a frequency tag (frequency_tag)
+_U = r"\d+(p\d+)?ms"      # an airspeed tag (airspeed_tag)
+
+HEADLINE: dict[str, object] = {
+    "demonstrator.json": ["n_modes", "n_panels"],
+    "rig.json": ["sample_rate_hz"],
+    "model.json": ["first_bending_hz", "reference_frequency_hz", rf"wrbm_p2p_open_nm_{_F}_[12]gen", "flutter_status",
+                   "divergence_status", "n_states"],
+    "actuators.json": ["source"],
+    "windtunnel.json": ["runs"],
+    "compare.json": [rf"exp_wrbm_reduction_pct_{_F}_[12]gen", rf"sim_wrbm_reduction_pct_{_F}_1gen", "n_rejected",
+                     "rate_limit_wrbm_increase_pct"],
+    "verify.json": [rf"wrbm_reduction_pct_{_F}_[12]gen", "gain_margin_db", "phase_margin_deg",
+                    rf"chirp_max_(attenuation|amplification)_db_{_U}", "calm_air_flap_std_deg_nonlinear",
+                    "sequential_max_switch_overshoot_pct", "rate_limit_wrbm_increase_pct",
+                    # the deployed loop (issue 20): stable over the envelope, its worst margins, no limit cycle
+                    "implementation_loop_stable_envelope", "gain_margin_db_min_envelope",
+                    "phase_margin_deg_min_envelope", "disk_phase_margin_deg_min_envelope",
+                    "limit_cycle_flap_std_deg_max", "limit_cycle_hf_flap_rms_deg_max"],
+    "train_*.json": [rf"wrbm_reduction_pct_{_F}", "selected_passes_gates"],
+    "baselines.json": ["reference_frequency_hz"],
+    "controllers.json": ["reference_frequency_hz"],
+    "pipeline.json": ["findings_agree_count", "findings_better_count", "findings_worse_count", "findings_count"],
+}
+"""What each DVC metrics file ``metrics/<file>`` holds of its stage's full summary ``metrics/summaries/<file>``
+(the same key paths; :func:`pipeline.io.headline.select` reads the specs: key names or regular expressions of a
+mapping, ``{key: sub-spec}`` to recurse, ``{"*": sub-spec}`` for every entry, ``True`` for all of it): the
+numbers a person compares across experiments (``dvc metrics show``/``diff``, ``dvc exp show``): about 40 keys,
+so that ``dvc metrics show`` (one padded column per key, one row per file) stays under 20 kB. Everything else -- seed statistics, per-controller and per-flap tables, raw estimators, per-airspeed detail
+-- is in the summary file only (a DVC output for ``dvc plots``/pandas, read by the report). A new key lands in
+the summary; list it here to make it a headline number. File names are ``fnmatch`` patterns; a file not listed
+keeps everything."""
+
+
+def headline_spec(file_name: str):
+    """The :data:`HEADLINE` spec of metrics file ``file_name`` (a file not listed keeps everything: ``True``)."""
+    import fnmatch
+
+    return next((spec for pattern, spec in HEADLINE.items() if fnmatch.fnmatchcase(file_name, pattern)), True)

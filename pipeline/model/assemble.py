@@ -12,6 +12,7 @@ Input problems stop the stage before anything is written.
 
 from __future__ import annotations
 
+import json
 import logging
 from pathlib import Path
 
@@ -20,7 +21,10 @@ import xarray as xr
 
 from pipeline.config import config_hash, load_params
 from pipeline.io.ase_model import model_path, save_ase_model
-from pipeline.io.atomic import write_json, write_netcdf
+from pipeline.io.atomic import write_netcdf
+from pipeline.io.headline import summary_file, write_metrics
+from pipeline.io.provenance import CONFIG_ATTR
+from pipeline.settings.model import models_made_with
 from pipeline.io import metric_keys as keys
 from pipeline.io.raw_matrices import load_raw_matrices
 from pipeline.io.stage import Stage, stage_main
@@ -57,7 +61,8 @@ def run(cfg) -> dict:
     """Run the stage for a composed config; returns the metrics written."""
     plots = Path(cfg.paths.plots) / "model"
     metrics_file = Path(cfg.paths.metrics) / "model.json"
-    with Stage("assemble", dirs=[cfg.paths.models, plots], files=[metrics_file],
+    with Stage("assemble", dirs=[cfg.paths.models, plots],
+               files=[metrics_file, summary_file(metrics_file)],
                timings_dir=Path(cfg.paths.metrics) / "timings") as stage:
         return _run(cfg, stage, plots, metrics_file)
 
@@ -107,7 +112,8 @@ def _run(cfg, stage: Stage, plots: Path, metrics_file: Path) -> dict:
     sanity.check_design_model(source, design, float(cfg.flow.airspeed_ms), wrbm_1gen, authority,
                               model_settings.sanity)
     provenance = {"source": raw.meta.get("source", raw.source), "raw_matrices": str(raw.source),
-                  "config_hash": config_hash({"model": cfg.model, "flow": cfg.flow}), "created_by": "pipeline.model.assemble"}
+                  "config_hash": config_hash({"model": cfg.model, "flow": cfg.flow}), "created_by": "pipeline.model.assemble",
+                  CONFIG_ATTR: json.dumps(models_made_with(cfg), sort_keys=True)}
     metrics = {
         "n_states": design.n_states,
         "state_breakdown": design.state_breakdown(),
@@ -127,7 +133,7 @@ def _run(cfg, stage: Stage, plots: Path, metrics_file: Path) -> dict:
     # ---- write (everything computed; inputs validated) into the stage's staging folders ----
     with stage.timed("write_s"):
         _write(cfg, stage, raw, gaf, fit, models, design, airspeeds, stability, provenance, plots)
-    write_json(stage.out(metrics_file), metrics)
+    write_metrics(stage, metrics_file, metrics)
     return metrics
 
 
@@ -210,7 +216,6 @@ def _stability_dataset(st, provenance) -> xr.Dataset:
 
 
 def main() -> None:
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     metrics = stage_main("assemble", lambda: run(load_params()))
     f_ref = metrics["reference_frequency_hz"]
     log.info("first bending %.2f Hz; WRBM p2p at %g Hz: 1 gen %.1f N m, 2 gen %.1f N m; %d states %s",

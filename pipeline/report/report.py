@@ -28,8 +28,11 @@ import sys
 from datetime import datetime, timezone
 from pathlib import Path
 
-from pipeline.config import PARAMS_FILE, REPO_ROOT, load_settings
+import yaml
+
+from pipeline.config import PARAMS_FILE, REPO_ROOT, config_hash, load_settings, profile_of
 from pipeline.io.atomic import write_json, write_text
+from pipeline.io.headline import summaries_dir, summary_file, write_metrics
 from pipeline.settings import FlowConfig, RootConfig, group
 from pipeline.io.stage import Stage, stage_main
 from pipeline.report import plot_data
@@ -70,7 +73,8 @@ def build_report(cfg: RootConfig, root: Path = REPO_ROOT, params_file: Path = PA
     timings_dir = metrics_root / "timings"
     outputs = sorted({(root / rc.output).parent, root / rc.plot_data_dir})
     outputs = [p for p in outputs if not any(p != q and p.is_relative_to(q) for q in outputs)]
-    with Stage("report", dirs=outputs, files=[metrics_root / "pipeline.json", timings_dir / "pipeline.json"],
+    with Stage("report", dirs=outputs, files=[metrics_root / "pipeline.json", summary_file(metrics_root / "pipeline.json"),
+                                             timings_dir / "pipeline.json"],
                timings_dir=timings_dir) as stage:
         return _build(cfg, root, params_file, dvc_yaml, stage)
 
@@ -78,8 +82,9 @@ def build_report(cfg: RootConfig, root: Path = REPO_ROOT, params_file: Path = PA
 def _build(cfg, root: Path, params_file: Path, dvc_yaml: Path | None, stage: Stage) -> dict:
     rc = cfg.report
     plots_root, metrics_root = root / cfg.paths.plots, root / cfg.paths.metrics
-    sections = [collect_section(spec, plots_root, metrics_root) for spec in section_specs(rc)]
-    metrics = all_metrics(metrics_root)
+    summaries_root = summaries_dir(metrics_root)
+    sections = [collect_section(spec, plots_root, metrics_root, summaries_root) for spec in section_specs(rc)]
+    metrics = all_metrics(metrics_root, summaries_root)
     context = key_context(group(cfg.flow, FlowConfig, "flow"), metrics, str(cfg.paths.metrics))
     headline = headline_rows(rc.headline, metrics, context)
     table = (controller_table(rc.controller_table, metrics, context, f"{cfg.paths.metrics}/")
@@ -98,11 +103,14 @@ def _build(cfg, root: Path, params_file: Path, dvc_yaml: Path | None, stage: Sta
     controllers = metrics.get("controllers.json", {}).get("controllers")
     comparison = (sac_against_baseline(controllers, str(cfg.verify.nominal_set), **where)
                   if controllers else None)
+    params = yaml.safe_load(Path(params_file).read_text())
+    profile, changes = profile_of(params)
     content = ReportContent(title=str(rc.title), created=datetime.now(timezone.utc).isoformat(timespec="seconds"),
                             sections=sections, headline=headline, timings=timings,
                             params_yaml=Path(params_file).read_text(), environment=run_environment(root),
                             controller_table=table, findings=findings,
-                            baseline_comparison=comparison)
+                            baseline_comparison=comparison, profile=profile, profile_changes=changes,
+                            config_hash=config_hash(params))
     page = render(content)
 
     for name, text in tables.items():
@@ -115,7 +123,7 @@ def _build(cfg, root: Path, params_file: Path, dvc_yaml: Path | None, stage: Sta
     summary = pipeline_timings(timings, report_wall_s)
     results = findings_summary(findings)
     write_json(stage.out(metrics_root / "timings" / "pipeline.json"), summary)
-    write_json(stage.out(metrics_root / "pipeline.json"), results)
+    write_metrics(stage, metrics_root / "pipeline.json", results)
     return {**summary, **results}
 
 

@@ -20,7 +20,6 @@ Run: ``python -m pipeline.windtunnel.virtual`` (reads ``params.yaml``; writes ``
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
 import math
 from dataclasses import dataclass
@@ -30,6 +29,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from pipeline.io.ase_model import ASEModel, FLAP_NAMES, ROOT_LOAD_NAMES
+from pipeline.io.headline import summary_file, write_metrics
 from pipeline.model.responses import reference_frequency, with_frequency
 from pipeline.settings import ActuatorsConfig, GustConfig, WindtunnelConfig, group
 from pipeline.settings.comparison import TunnelSweepConfig
@@ -382,7 +382,7 @@ def run(params_file: str | Path | None = None) -> None:
 
     cfg = load_params() if params_file is None else load_params(params_file)
     metrics_file = Path(cfg.paths.metrics) / "windtunnel.json"
-    with Stage("windtunnel", dirs=[cfg.paths.campaign], files=[metrics_file],
+    with Stage("windtunnel", dirs=[cfg.paths.campaign], files=[metrics_file, summary_file(metrics_file)],
                timings_dir=Path(cfg.paths.metrics) / "timings") as stage:
         _run(cfg, stage, metrics_file)
 
@@ -391,14 +391,12 @@ def main(params_file: str | Path | None = None) -> None:
     """The entry point: :func:`run`, its errors as one line and an exit status."""
     from pipeline.io.stage import stage_main
 
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     stage_main("windtunnel", lambda: run(params_file))
 
 def _run(cfg, stage, metrics_file: Path) -> None:
     """The stage's work; every output goes through ``stage.out`` (see :func:`main`)."""
     from pipeline.config import config_hash
     from pipeline.io.ase_model import load_ase_model, model_path
-    from pipeline.io.atomic import write_json
     from pipeline.sim.actuators import ActuatorParams
     from pipeline.sim.controller import load_controller
     from pipeline.windtunnel.campaign import write_campaign
@@ -428,9 +426,8 @@ def _run(cfg, stage, metrics_file: Path) -> None:
                                                                               for k in labels},
     })
     log.info("wrote %s (%d runs)", out, len(runs))
-    write_json(stage.out(metrics_file), {"runs": len(runs), "airspeed_ms": airspeed,
-                                         "reference_frequency_hz": reference_hz, "controllers": labels})
-    print(json.dumps({"campaign": str(out), "runs": len(runs), "perturbations": perturbations}, indent=1))
+    write_metrics(stage, metrics_file, {"runs": len(runs), "airspeed_ms": airspeed,
+                                        "reference_frequency_hz": reference_hz, "controllers": labels})
 
 
 if __name__ == "__main__":
