@@ -109,7 +109,7 @@ def test_the_table_has_every_controller_in_json_and_netcdf(stage):
                                                                         "tunnel_s"}
     assert sorted(summary["figures"]) == sorted(f"controllers/{f}" for f in (
         "chirp_attenuation_30ms.png", "wrbm_reduction_by_scenario.png", "one_minus_cos_wrbm.png",
-        "tunnel_sweep.png"))
+        "tunnel_sweep.png", "reduction_margin_front.png"))
     for figure in summary["figures"]:
         assert (root / "plots" / figure).read_bytes().startswith(b"\x89PNG")
 
@@ -205,8 +205,17 @@ def test_static_gain_on_the_single_mode_reads_its_exact_linear_values(stage):
     # simulated steady harmonic on the linear plant (8.6 Hz interpolated from 8.4/8.6/8.8) vs the exact ratio
     assert e["wrbm_reduction_pct_8p6hz_1gen_linear_plant"] == pytest.approx(exact, abs=1.0)
     ss = (np.zeros((0, 0)), np.zeros((0, 5)), np.zeros((1, 0)), DAMPING_GAIN)
+    # the linear checks are of the implementation loop (Table 1's actuators here, the sensor delay)
+    from pipeline.config import compose_config
+    from pipeline.sim.actuators import ActuatorParams
+    from pipeline.sim.implementation import ImplementationPlant
+
+    table1 = compose_config().actuators
+    plant = ImplementationPlant(actuators=ActuatorParams.from_config(table1),
+                                sensor_delay_s=float(table1.sensor_delay_s))
     for u in SPEEDS:
-        radius = spectral_radius(closed_loop_matrix(toy_ase_model(airspeed=u, n_modes=1), OBS, CMD, ss))
+        loop = plant.loop_model(toy_ase_model(airspeed=u, n_modes=1))
+        radius = spectral_radius(closed_loop_matrix(loop, OBS, CMD, ss))
         assert e[f"spectral_radius_{u:g}ms"] == pytest.approx(radius, rel=1e-9)
     # the nonlinear plant and the tunnel keep most of it; the SAC actor (half the gain, Jacobian linearisation)
     # is stable and alleviates less than the full gain

@@ -16,7 +16,7 @@ from pipeline.sim.actuators import PARAMETER_NAMES, ActuatorBank, ActuatorParams
 from pipeline.sim.controllers import SACNumpyActor
 from pipeline.sim.sensors import SensorBank
 
-SHORT_EPISODE = ["gust.chirp.sweep_s=0.25", "gust.chirp.duration_s=0.3", "gust.chirp.f0_hz=2.0"]
+SHORT_EPISODE = ["train=sac_paper", "gust.chirp.sweep_s=0.25", "gust.chirp.duration_s=0.3", "gust.chirp.f0_hz=2.0"]
 
 
 @pytest.fixture(scope="module")

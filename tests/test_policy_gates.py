@@ -497,8 +497,12 @@ def test_the_deploy_recipe_is_the_default_and_composes_into_valid_settings():
     assert compose_config().train == compose_config(["train=sac_deploy"]).train
     cfg = compose_config(["train=sac_deploy"])
     settings = selection_from_config(cfg)
-    assert settings.mode == "gates" and settings.gates.phase_margin_deg_min == 30.0
-    assert settings.gates.reduction_pct_1gen_min == 65.0 and settings.gates.gain_margin_db_min == 6.0
+    assert settings.mode == "gates" and settings.gates.phase_margin_deg_min == 45.0
+    assert settings.gates.reduction_pct_1gen_min == 50.0 and settings.gates.gain_margin_db_min == 6.0
+    # the deployed loop (issue 20): no limit cycle, margins over the envelope, the delays in the training plant
+    assert settings.gates.limit_cycle_flap_std_deg_max == 0.3 and settings.gates.limit_cycle_hf_flap_rms_deg_max == 0.1
+    assert settings.gates.airspeeds_ms == (30.0, 35.0, 40.0, 45.0, 50.0)
+    assert cfg.train.plant.actuators == "identified" and cfg.train.plant.dead_time_at_sensors
     weights = SmoothnessWeights.from_config(cfg.train.sac.smoothness)
     assert weights.squared and weights.spatial == weights.temporal == 2.0
     assert cfg.train.backend == "fast"            # the CAPS terms are in both learners

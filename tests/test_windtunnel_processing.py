@@ -22,8 +22,14 @@ def _record(amplitude, frequency, fs=1000.0, duration=8.0, noise=0.0, transient=
 def test_known_amplitude_with_noise_and_transient_within_two_percent(frequency):
     amplitude = 30.0  # p2p 60 N m, the closed-loop level, where noise matters most
     x, fs = _record(amplitude, frequency, noise=3.0, transient=150.0)
-    p2p = steady_peak_to_peak(x, fs, frequency, transient_s=2.5)
+    # the filtered estimate of the fundamental (lowpass at 4 f) recovers the amplitude; the unfiltered default
+    # keeps the noise's extremes in every cycle (nothing hidden), and the residual says what the filter removed
+    p2p = steady_peak_to_peak(x, fs, frequency, transient_s=2.5, lowpass_factor=4.0)
     assert p2p == pytest.approx(2 * amplitude, rel=0.02)
+    assert steady_peak_to_peak(x, fs, frequency, transient_s=2.5) > p2p
+    from pipeline.sim.peak_to_peak import filter_residual_rms
+
+    assert 1.0 < filter_residual_rms(x, fs, frequency, transient_s=2.5) < 3.0
 
 
 def test_raw_maximum_minus_minimum_would_fail_the_same_signal():
