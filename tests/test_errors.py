@@ -7,9 +7,10 @@ import signal
 
 import pytest
 
+from pipeline.control.tracking import TrackingServerUnreachable
 from pipeline.control.training import GatesNotPassed
-from pipeline.io.errors import ConfigError, InputError
-from pipeline.io.stage import StageBusyError, StageError, StageInterrupted, StageOutputError
+from pipeline.io.errors import ConfigError, InputError, MissingInputError
+from pipeline.io.stage import OutputNotWritable, StageBusyError, StageError, StageInterrupted, StageOutputError
 
 ERRORS = [
     InputError("data/raw/rig/flap4.nc", "time", "uniform sampling", "a gap at 1.2 s"),
@@ -17,6 +18,9 @@ ERRORS = [
     ConfigError("flow.airspeed_ms", "airspeed_ms", "> 0", "0.0"),
     StageError("broke its contract"), StageOutputError("wrote /tmp/x"), StageBusyError("busy"),
     StageInterrupted(signal.SIGTERM), GatesNotPassed("no checkpoint passed"),
+    MissingInputError("data/raw/rig/flap4.nc"), OutputNotWritable("metrics/model.json is read-only"),
+    TrackingServerUnreachable("mlflow.tracking_uri", "tracking_uri", "a server that answers in 30 s",
+                              "http://127.0.0.1:9: connection refused"),
 ]
 
 
