@@ -167,7 +167,9 @@ def test_a_users_own_repro_does_not_make_the_generated_tables_stale_but_a_wrong_
 
     doc = tmp_path / "docs" / "verification.md"
     row = next(line for line in doc.read_text().splitlines() if line.startswith("| training metric"))
-    doc.write_text(doc.read_text().replace(row, row.replace("| 82.8 |", "| 12.3 |", 1)))
+    cells = row.split("|")
+    cells[2] = " 12.3 "                                       # the value column: a number no run wrote
+    doc.write_text(doc.read_text().replace(row, "|".join(cells)))
     assert stale_blocks(tmp_path, params) == ["docs/verification.md: verify-headline"]
 
 
