@@ -69,7 +69,11 @@ _CAPTIONS: list[tuple[str, Caption]] = [
         "Flap 4 rate limit cut to 400 deg/s during the harmonic gust at the reference frequency, simulated",
         "Fig. 15 (simulation)")),
     (r"verify/stability_poles_nyquist\.png", Caption(
-        "Linearised closed loop at every airspeed: poles and the Nyquist plot of the broken loop (margins)", "")),
+        "The implementation loop (identified dead time, lag and scaling, sensor delay) linearised at every "
+        "airspeed of the envelope grid: closed-loop poles, Nyquist and Bode of the broken loop (margins)", "")),
+    (r"verify/limit_cycles\.png", Caption(
+        "Limit-cycle probes: every policy in calm air with 1 m/s^2 accelerometer noise on the nonlinear plant at "
+        "every envelope airspeed (the nominal policy's flap, and each set's flap standard deviation)", "")),
     (r"compare/fig12_sweep_1gen\.png", Caption(
         "Virtual wind tunnel, one gust generator: mean peak-to-peak WRBM over frequency with the repeat standard "
         "deviation, GLA off and on, against the simulation", "Fig. 12")),
@@ -99,6 +103,9 @@ _CAPTIONS: list[tuple[str, Caption]] = [
         "virtual tunnel, one and two generators", "")),
     (r"controllers/one_minus_cos_wrbm\.png", Caption(
         "1-cos gust on the nonlinear plant, one panel per controller against the open loop", "Fig. 9 style")),
+    (r"controllers/reduction_margin_front\.png", Caption(
+        "Reduction-margin front on the implementation loop: each controller of the nominal set scaled along its "
+        "gain, and every SAC checkpoint of every seed, against the deployment targets", "")),
     (r"controllers/tunnel_sweep\.png", Caption(
         "Virtual-tunnel harmonic sweeps of every controller", "Figs. 12-13 style")),
 ]
