@@ -120,7 +120,8 @@ def test_the_goland_wing_runs_the_tiny_pipeline_with_its_own_reference_frequency
         run(cmd.split()[1:])
     run(["-m", "pipeline.report.check"])
 
-    metrics = {p.name: json.loads(p.read_text()) for p in (copy / "metrics").glob("*.json")}
+    # the full summaries (metrics/<file> holds only the headline keys, issue 21)
+    metrics = {p.name: json.loads(p.read_text()) for p in (copy / "metrics" / "summaries").glob("*.json")}
     model = metrics["model.json"]
     f_ref = model["reference_frequency_hz"]
     assert f_ref == pytest.approx(round(model["first_bending_hz"], 1)) and abs(f_ref - 8.6) > 0.3
