@@ -27,6 +27,7 @@ from pipeline.control.evaluation import training_metrics
 from pipeline.control.export import numpy_actor_from_sb3
 from pipeline.control.training import train_policies
 from pipeline.io.ase_model import load_ase_model, model_path
+from pipeline.settings import FlowConfig, group
 from pipeline.model.responses import reference_frequency
 
 TABLE = [("wrbm_reduction_pct_8p6hz_1gen", "red1 %"), ("wrbm_reduction_pct_8p6hz_2gen", "red2 %"),
@@ -45,7 +46,9 @@ def run(args, overrides) -> list[dict]:
     cfg = compose_config(list(overrides) + [f"seed={seeds[0]}", "train.policy_selection=gates",
                                             "train.selection.on_no_pass=warn", "train.progress_every_s=120"])
     speeds = [float(v) for v in cfg.flow.airspeeds_ms]
-    models = {u: load_ase_model(model_path(REPO_ROOT / cfg.paths.models, u)) for u in speeds}
+    # every assembled airspeed: the gates check the implementation loop over the envelope grid too
+    models = {u: load_ase_model(model_path(REPO_ROOT / cfg.paths.models, u))
+              for u in group(cfg.flow, FlowConfig, "flow").assembled_airspeeds()}
     nominal = float(cfg.flow.airspeed_ms)
     train_models = [models[nominal]] + ([models[u] for u in speeds if u != nominal]
                                         if cfg.train.robust.randomise_airspeed else [])
@@ -53,7 +56,7 @@ def run(args, overrides) -> list[dict]:
                                        cfg.gust.reference_frequency_resolution_hz)
     start = time.perf_counter()
     results = train_policies(cfg, train_models, args.actuator_set, seeds, stream=sys.stderr,
-                             check_models=[models[u] for u in speeds],
+                             check_models=[models[u] for u in sorted(models)],
                              identified_path=REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file))
     wall = time.perf_counter() - start
     out = []
