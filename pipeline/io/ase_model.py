@@ -42,8 +42,21 @@ FLAP_NAMES = ("flap1", "flap2", "flap3", "flap4")
 """Trailing-edge flaps, numbered from root to tip (flap4 is nearest the tip)."""
 
 
+class NamedSignals:
+    """Look-ups of named inputs and outputs for a model with ``inputs`` and ``outputs`` name tuples (the ASE
+    model, and the implementation loop of :mod:`pipeline.sim.implementation_loop`)."""
+
+    def input_index(self, names: str | Sequence[str]) -> np.ndarray | int:
+        """Index (or indices) of named inputs."""
+        return _index(self.inputs, names, "input")
+
+    def output_index(self, names: str | Sequence[str]) -> np.ndarray | int:
+        """Index (or indices) of named outputs."""
+        return _index(self.outputs, names, "output")
+
+
 @dataclass(frozen=True)
-class ASEModel:
+class ASEModel(NamedSignals):
     """A linear aeroservoelastic model with named signals, continuous and ZOH-discrete.
 
     Shapes: ``A, Ad`` (n_x, n_x); ``B, Bd`` (n_x, n_u); ``C`` (n_y, n_x); ``D`` (n_y, n_u).
@@ -64,15 +77,6 @@ class ASEModel:
     state_groups: tuple[str, ...]
     airspeed: float
     attrs: dict = field(default_factory=dict)
-
-    # ---- look-ups -------------------------------------------------------------------------------------
-    def input_index(self, names: str | Sequence[str]) -> np.ndarray | int:
-        """Index (or indices) of named inputs."""
-        return _index(self.inputs, names, "input")
-
-    def output_index(self, names: str | Sequence[str]) -> np.ndarray | int:
-        """Index (or indices) of named outputs."""
-        return _index(self.outputs, names, "output")
 
     @property
     def n_states(self) -> int:

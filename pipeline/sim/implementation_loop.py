@@ -33,12 +33,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.io.ase_model import ASEModel, FLAP_NAMES, _index
+from pipeline.io.ase_model import ASEModel, FLAP_NAMES, NamedSignals
 from pipeline.sim.actuators import ActuatorParams, delay_in_samples, lag_pole
+from pipeline.sim.engine import actuator_lag_coefficients
 
 
 @dataclass(eq=False)
-class DiscreteLoopModel:
+class DiscreteLoopModel(NamedSignals):
     """A discrete linear plant with named signals: ``x[k+1] = Ad x + Bd u``, ``y = C x + D u`` (sample ``dt`` [s]).
 
     The analysis interface of :class:`~pipeline.io.ase_model.ASEModel` (no continuous matrices: the delays
@@ -62,12 +63,6 @@ class DiscreteLoopModel:
                 or self.C.shape != (len(self.outputs), n) or self.D.shape != (len(self.outputs), len(self.inputs)):
             raise ValueError(f"inconsistent shapes: Ad {self.Ad.shape}, Bd {self.Bd.shape}, C {self.C.shape}, "
                              f"D {self.D.shape} for {len(self.inputs)} inputs and {len(self.outputs)} outputs")
-
-    def input_index(self, names):
-        return _index(self.inputs, names, "input")
-
-    def output_index(self, names):
-        return _index(self.outputs, names, "output")
 
     @property
     def n_states(self) -> int:
@@ -107,12 +102,6 @@ class LinearChain:
                 tuple(np.asarray(self.scaling).tolist()), int(self.sensor_delay_samples))
 
 
-def _lag_coefficients(model: ASEModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    from pipeline.sim.engine import actuator_lag_coefficients  # the engine's definition of the substitution
-
-    return actuator_lag_coefficients(model)
-
-
 def implementation_loop_model(model: ASEModel, chain: LinearChain) -> DiscreteLoopModel:
     """The ASE ``model`` (discrete) with the linear implementation chain ``chain`` around it.
 
@@ -123,7 +112,7 @@ def implementation_loop_model(model: ASEModel, chain: LinearChain) -> DiscreteLo
     """
     dt = float(model.dt)
     n_f = len(FLAP_NAMES)
-    i_act, a, b = _lag_coefficients(model)
+    i_act, a, b = actuator_lag_coefficients(model)   # the engine's own definition of the substitution
     i_cmd = np.atleast_1d(model.input_index([f"{f}_cmd" for f in FLAP_NAMES]))
     i_w = [i for i in range(len(model.inputs)) if i not in set(i_cmd)]
     n_x, n_in = model.Ad.shape[0], len(model.inputs)

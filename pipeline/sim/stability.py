@@ -397,6 +397,7 @@ class LoopAnalysis:
     phase_margin_frequency_hz: float | None
     disk: DiskMargin | None
     loop_transfer: np.ndarray | None     # (n_freq, n_cmd) broken-loop response per channel; None if unstable
+    poles: PoleSummary                   # the closed-loop poles the verdict was read from
 
 
 def analyse_loop(model, observation_names, command_names, controller: StateSpace | np.ndarray,
@@ -413,7 +414,7 @@ def analyse_loop(model, observation_names, command_names, controller: StateSpace
     largest = float(abs(np.angle(poles.poles[int(np.argmax(np.abs(poles.poles)))])) / (2 * np.pi * model.dt))
     zeta, f_zeta = poles.min_damping(damping_band_hz)
     if not stable:
-        return LoopAnalysis(rho, False, largest, zeta, f_zeta, None, None, None, None, None, None, None)
+        return LoopAnalysis(rho, False, largest, zeta, f_zeta, None, None, None, None, None, None, None, poles)
     plant = plant_responses(model, observation_names, command_names, (), freqs_hz)
     K = controller_response(ss, plant.freqs_hz, model.dt)
     by_channel, loops = {}, []
@@ -428,4 +429,4 @@ def analyse_loop(model, observation_names, command_names, controller: StateSpace
     disk = disk_margin(plant.freqs_hz, input_sensitivity(plant.yu, K))
     return LoopAnalysis(rho, True, largest, zeta, f_zeta, {c: m.as_dict() for c, m in by_channel.items()},
                         float(gm.gain_margin_db), finite(gm.gain_margin_freq_hz), float(pm.phase_margin_deg),
-                        finite(pm.phase_margin_freq_hz), disk, np.stack(loops, axis=1))
+                        finite(pm.phase_margin_freq_hz), disk, np.stack(loops, axis=1), poles)

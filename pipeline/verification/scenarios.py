@@ -632,9 +632,7 @@ def linearised_stability(s: Scenario):
             metrics.update(_loop_metrics(analysis, u))
             metrics[keys.per_airspeed("open_loop_min_damping", u)] = stability.pole_summary(
                 model.Ad, model.dt).min_damping(band)[0]
-            closed = stability.pole_summary(
-                stability.closed_loop_matrix(loop_model, policy.observation_names, policy.command_names, K),
-                model.dt)
+            closed = analysis.poles
             poles.append(closed.poles), dampings.append(closed.damping), pole_freqs.append(closed.frequency_hz)
             loop.append(analysis.loop_transfer[:, 0] if analysis.loop_transfer is not None
                         else stability.input_loop_transfer(
@@ -644,10 +642,10 @@ def linearised_stability(s: Scenario):
     for u in sorted(s.models):
         trained = stability.analyse_loop(s.models[u], policy.observation_names, policy.command_names, K, freqs,
                                          band)
+        trained_metrics = _loop_metrics(trained, u)
         for key in ("closed_loop_spectral_radius", "closed_loop_stable", "gain_margin_db", "phase_margin_deg",
                     "disk_gain_margin_db", "disk_phase_margin_deg"):
-            metrics[keys.training_model(keys.per_airspeed(key, u))] = _loop_metrics(trained, u)[
-                keys.per_airspeed(key, u)]
+            metrics[keys.training_model(keys.per_airspeed(key, u))] = trained_metrics[keys.per_airspeed(key, u)]
     nominal = float(s.flow.airspeed_ms)
     metrics["gain_margin_db"] = metrics[keys.per_airspeed("gain_margin_db", nominal)]
     metrics["phase_margin_deg"] = metrics[keys.per_airspeed("phase_margin_deg", nominal)]
