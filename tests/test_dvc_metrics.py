@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
+import pytest
+
 from pipeline.config import compose_config
 from pipeline.io.headline import select
 
@@ -223,3 +225,46 @@ def test_dvc_plots_show_writes_a_page_that_needs_no_network(tmp_path):
     assert page.count("vegaEmbed('#") >= 5                            # the per-airspeed plots
     for library in ("vega 5.", "vega-lite 5.", "vega-embed 6."):
         assert f"/* {library}" in page
+
+
+@pytest.mark.skipif(__import__("pipeline.report.browser", fromlist=["find_chromium"]).find_chromium() is None
+                    and not __import__("os").environ.get("CI"), reason="no Chromium (apt-get install chromium)")
+def test_the_plots_probe_counts_the_plots_of_the_page_and_reports_an_empty_one(tmp_path):
+    """vega-embed replaces its container's children, the script that called it included: the probe takes the
+    number of plots from the page's source, so a page whose plots all draw passes and one with an empty data
+    table is reported (CI's `browser.py --dvc-plots`)."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    from pipeline.comparison.stage import write_tables
+    from pipeline.config import REPO_ROOT
+    from pipeline.report.browser import check_in_browser, expected_plot_count
+
+    import yaml
+
+    root = _plots_project(tmp_path / "project")
+    shutil.copy(REPO_ROOT / ".dvc" / "config", root / ".dvc" / "config")
+    shutil.copy(REPO_ROOT / ".dvc" / "plots_offline.html", root / ".dvc" / "plots_offline.html")
+    write_tables(_committed("controllers.json"), root / "data" / "controllers")
+    # Only the plots of the tables written here (the others' files are absent in this project).
+    dvc_yaml = yaml.safe_load((root / "dvc.yaml").read_text())
+    dvc_yaml["plots"] = [p for p in dvc_yaml["plots"]
+                         if all(f.startswith("data/controllers/") for f in next(iter(p.values()))["y"])]
+    (root / "dvc.yaml").write_text(yaml.safe_dump(dvc_yaml, sort_keys=False))
+    env = {**os.environ, "DVC_NO_ANALYTICS": "1"}
+    subprocess.run([sys.executable, "-m", "dvc", "plots", "show"], cwd=root, check=True, capture_output=True, env=env)
+    page = root / "dvc_plots" / "index.html"
+    n_plots = expected_plot_count(page)
+    assert n_plots >= 5
+    value = check_in_browser(page, tmp_path / "plots.png", probe="plots")
+    assert value["plots"] == n_plots and value["drawn"] == n_plots and value["vega"], value
+    assert not value["console_errors"]
+
+    # One table emptied (header only): that plot draws no mark, and the probe counts it as not drawn.
+    table = root / "data" / "controllers" / "per_airspeed.csv"
+    table.write_text(table.read_text().splitlines()[0] + "\n")
+    subprocess.run([sys.executable, "-m", "dvc", "plots", "show"], cwd=root, check=True, capture_output=True, env=env)
+    value = check_in_browser(page, None, probe="plots")
+    assert value["plots"] == n_plots and value["drawn"] < n_plots, value

@@ -22,6 +22,7 @@ import asyncio
 import base64
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -74,19 +75,25 @@ _PLOTS_JS = """
     const svg = div.querySelector('svg');
     return !!svg && svg.getBoundingClientRect().width > 0 && svg.querySelectorAll('path, line, text').length > 0;
   };
-  const divs = () => Array.from(document.querySelectorAll('script')).map(s => s.textContent)
-      .filter(t => t.includes("vegaEmbed('#")).length;
+  // vega-embed replaces its container's children (the script that called it included), so the number of plots
+  // is counted from the page's source in Python and substituted here.
+  const expected = __EXPECTED__;
   const deadline = Date.now() + 20000;
   let drawn = [];
   while (Date.now() < deadline) {
     drawn = Array.from(document.querySelectorAll('.vega-embed')).map(plotted);
-    if (drawn.length >= divs() && drawn.every(x => x)) break;
+    if (drawn.length >= expected && drawn.every(x => x)) break;
     await new Promise(r => setTimeout(r, 200));
   }
-  return {plots: divs(), embedded: drawn.length, drawn: drawn.filter(x => x).length,
+  return {plots: expected, embedded: drawn.length, drawn: drawn.filter(x => x).length,
           vega: typeof vega !== 'undefined', title: document.title};
 })()
 """
+
+
+def expected_plot_count(page: Path) -> int:
+    """How many plots the page of ``dvc plots show`` asks vega-embed to draw: its ``vegaEmbed('#<id>', ...)`` calls."""
+    return len(re.findall(r"vegaEmbed\(\s*['\"]#", page.read_text(errors="replace")))
 
 
 def find_chromium() -> str | None:
@@ -158,7 +165,8 @@ def _console_errors(events: list[dict]) -> list[str]:
     return errors
 
 
-async def _drive(port: int, url: str, screenshot: Path | None, timeout_s: float, probe: str = "report"):
+async def _drive(port: int, url: str, screenshot: Path | None, timeout_s: float, probe: str = "report",
+                 expected_plots: int = 0):
     import aiohttp
 
     async with aiohttp.ClientSession() as session:
@@ -172,8 +180,10 @@ async def _drive(port: int, url: str, screenshot: Path | None, timeout_s: float,
                              deviceScaleFactor=1, mobile=False)
             await tools.call("Page.navigate", url=url)
             await tools.wait_for("Page.loadEventFired", timeout_s)
-            checked = await tools.call("Runtime.evaluate", expression=_PLOTS_JS if probe == "plots" else _CHECK_JS,
-                                       awaitPromise=True, returnByValue=True)
+            expression = _CHECK_JS
+            if probe == "plots":
+                expression = _PLOTS_JS.replace("__EXPECTED__", str(int(expected_plots)))
+            checked = await tools.call("Runtime.evaluate", expression=expression, awaitPromise=True, returnByValue=True)
             if "exceptionDetails" in checked:
                 raise RuntimeError(f"report check script failed: {checked['exceptionDetails']}")
             value = checked["result"]["value"]
@@ -216,7 +226,8 @@ def check_in_browser(report: Path, screenshot: Path | None = None, chromium: str
                     raise RuntimeError(f"Chromium did not start (exit status {process.poll()})")
                 time.sleep(0.1)
             port = int(port_file.read_text().split()[0])
-            return asyncio.run(_drive(port, Path(report).resolve().as_uri(), screenshot, timeout_s, probe))
+            expected = expected_plot_count(Path(report)) if probe == "plots" else 0
+            return asyncio.run(_drive(port, Path(report).resolve().as_uri(), screenshot, timeout_s, probe, expected))
         finally:
             _end_group(process)
 
