@@ -442,3 +442,31 @@ def test_bad_delay_scatter_values_name_their_key(override, key):
     with pytest.raises(ConfigError) as excinfo:
         compose_config(SHORT_EPISODE + [override])
     assert key in str(excinfo.value)
+
+
+def test_the_collection_window_sums_what_the_copies_collected_across_episode_ends(model):
+    """The training curve's window (simulator.take_window) over a group of copies: the sum of their step rewards
+    and the peak-to-peak WRBM / acc_5a over all their samples since the window was last taken; episode ends (the
+    staggered copies end theirs at different steps) do not clear it, and taking it starts a new one."""
+    task = make_task(model, actuator_set="flap4")
+    vec = GLAVecEnv([training_plant(model, task)], task, 6)
+    sim = vec.sim
+    sim.reset()
+    rng = np.random.default_rng(3)
+    i_wrbm, i_acc = sim._i_wrbm, sim._i_mon
+    rewards, wrbm, acc, ended = [], [], [], 0
+    for _ in range(task.n_steps // 2 + 7):                      # half an episode per copy: some copies end one
+        result = sim.step(rng.uniform(-1.0, 1.0, size=(6, task.n_actions)))
+        rewards.append(result.reward), wrbm.append(sim.last_outputs[:, i_wrbm].copy())
+        acc.append(sim.last_outputs[:, i_acc].copy())
+        ended += len(result.finished)
+    assert ended > 0
+    rewards, wrbm, acc = np.array(rewards), np.array(wrbm), np.array(acc)
+    group = np.array([1, 2, 4])
+    window = sim.take_window(group)
+    assert window["steps"] == 3 * len(rewards)
+    assert window["reward"] == pytest.approx(rewards[:, group].sum(), rel=1e-12)
+    assert window["wrbm_p2p"] == pytest.approx(np.ptp(wrbm[:, group]), rel=1e-12)
+    assert window["acc_5a_p2p"] == pytest.approx(np.ptp(acc[:, group]), rel=1e-12)
+    assert sim.take_window(group)["steps"] == 0                 # taken: a new window
+    assert sim.take_window()["steps"] == 3 * len(rewards)       # the other copies' window is untouched

@@ -78,7 +78,10 @@ def project(tmp_path):
     write_json(root / "metrics/compare.json", {"exp_wrbm_reduction_pct_8p6hz_1gen": 63.5})
     history = [{"episode": k + 1, "env_steps": 1000 * (k + 1), "reward": 10.0 + k, "reward_moving_average": 10.0,
                 "q0": 1.0, "wrbm_p2p": 100.0 - k, "acc_5a_p2p": 5.0, "airspeed": 30.0} for k in range(3)]
-    write_json(root / "data/policies/flap4/training_history.json", {"checkpoints": [], "episodes": history})
+    other = [{**h, "reward_moving_average": 14.0} for h in history[:2]]      # a second seed, a shorter curve
+    write_json(root / "data/policies/flap4/training_history.json",
+               {"checkpoints": [], "episodes": history, "exported_seed": 0,
+                "per_seed": [{"seed": 0, "episodes": history}, {"seed": 1, "episodes": other}]})
     spectra = xr.Dataset({"wrbm_attenuation": (("airspeed", "frequency"), np.array([[-1.0, -18.0], [0.5, 7.0]]))},
                          coords={"airspeed": [30.0, 50.0], "frequency": [1.0, 8.6]})
     (root / "data/verify").mkdir(parents=True)
@@ -151,6 +154,8 @@ def test_plot_data_for_dvc_plots(project):
     out = root / cfg.report.plot_data_dir
     training = list(csv.DictReader(io.StringIO((out / "training_flap4.csv").read_text())))
     assert [float(r["reward"]) for r in training] == [10.0, 11.0, 12.0]
+    assert [r["reward_moving_average_seed_median"] for r in training] == ["12.0", "12.0", ""]   # over both seeds
+    assert [r["reward_moving_average_seed_high"] for r in training][:2] == ["14.0", "14.0"]
     assert not (out / "training_flaps34.csv").exists()                  # no history, no table
     spectra = list(csv.DictReader(io.StringIO((out / "attenuation_airspeeds.csv").read_text())))
     assert [float(r["attenuation_db_50ms"]) for r in spectra] == [0.5, 7.0]
@@ -247,3 +252,15 @@ def test_controller_table_cells_of_absent_keys_are_missing_and_flagged(project):
     no_table = html_text.replace('id="controller-table"', 'id="other"')
     assert ("no controller table (id controller-table) although metrics/controllers.json exists"
             in report_problems(no_table, root / "plots", root / "metrics"))
+
+
+def test_a_training_curve_of_one_point_is_refused_with_the_file_named(tmp_path):
+    from pipeline.io.errors import InputError
+    from pipeline.report.plot_data import training_curve_csv
+
+    path = tmp_path / "training_history.json"
+    point = {"episode": 1, "env_steps": 10, "reward": 1.0, "reward_moving_average": 1.0, "q0": 0.0,
+             "wrbm_p2p": 1.0, "acc_5a_p2p": 1.0}
+    write_json(path, {"episodes": [point]})
+    with pytest.raises(InputError, match="training_history.json.*at least 2 points"):
+        training_curve_csv(path)

@@ -8,7 +8,7 @@ import torch as th
 
 from pipeline.config import compose_config
 from pipeline.sim.controller import load_controller
-from pipeline.control.training import train_policy
+from pipeline.control.training import train_policies, train_policy
 from pipeline.io.errors import ConfigError
 from pipeline.model.toy import toy_ase_model
 
@@ -170,13 +170,29 @@ def test_bad_training_config_fails_before_training(override, key):
     assert key in str(excinfo.value)
 
 
-def test_episode_history_tracks_complete_episodes_only():
+def test_the_training_curve_has_one_point_per_episodes_worth_of_collected_steps():
     cfg = compose_config(TINY + ["train.checkpoints=1"])
     run = train_policy(cfg, [toy_ase_model()], "flap4", stream=open("/dev/null", "w"))
-    # 4 copies, 8 episodes of work: each copy runs one partial (staggered) and one or two complete episodes
-    assert 4 <= len(run.history) <= 8
+    # 4 copies, 8 episodes of work: 8 points, whether or not episodes completed; each copy runs one partial
+    # (staggered) episode and one or two complete ones
+    assert [h["episode"] for h in run.history] == list(range(1, 9))
+    assert [h["env_steps"] for h in run.history] == [500 * k for k in range(1, 9)]
+    assert 4 <= run.complete_episodes <= 8
     assert all(np.isfinite(h["q0"]) and h["wrbm_p2p"] > 0 for h in run.history)
     assert len(run.checkpoints) == 1 and run.checkpoints[0]["env_steps"] == 8 * 500
+
+
+def test_a_training_shorter_than_an_episode_per_copy_still_has_its_curve():
+    """The default recipe's shape: more copies than episodes (12 on 20), so no copy completes an episode; the
+    curve still has one point per episode's worth of steps, for every seed of a fast ensemble."""
+    cfg = compose_config(TINY + ["train.checkpoints=0", "train.backend=fast", "train.schedule.n_envs=10",
+                                 "train.sac.episodes=4"])
+    runs = train_policies(cfg, [toy_ase_model()], "flap4", [0, 1], stream=open("/dev/null", "w"))
+    for run in runs:
+        assert run.complete_episodes == 0
+        assert [h["episode"] for h in run.history] == [1, 2, 3, 4]
+        assert all(np.isfinite(h["reward"]) and h["wrbm_p2p"] > 0 for h in run.history)
+    assert runs[0].history != runs[1].history
 
 
 def _temperature_change(overrides, backend):

@@ -110,3 +110,14 @@ def exported_seed(per_seed: Sequence[Mapping], settings: SeedSettings) -> tuple[
     scope = f"{len(passing)} of {len(per_seed)} seeds passing the gates" if passing else \
         f"all {len(per_seed)} seeds (none passed the gates)"
     return chosen, f"median {settings.rank_metric} among {scope} (lower middle for an even count)"
+
+
+def curve_band(curves: Sequence[Sequence[float]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Median, lowest and highest value over the seeds at each point of their curves (training curves: one value
+    per episode's worth of steps), over the points all seeds have; each (n_points,). With 3-5 seeds the band is the
+    seeds' range, not a confidence interval."""
+    if not curves:
+        raise ValueError("no curves to summarise")
+    n = min(len(c) for c in curves)
+    values = np.array([np.asarray(c[:n], dtype=float) for c in curves]).reshape(len(curves), n)
+    return np.median(values, axis=0), values.min(axis=0), values.max(axis=0)

@@ -236,12 +236,13 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
         write_json(out_dir / "training_history.json", {
             "seeds": seeds, "exported_seed": seeds[index], "episodes": run.history,
             "checkpoints": [_checkpoint_record(c) for c in run.checkpoints],
-            "per_seed": [{"seed": sd, "metrics": m, "checkpoints": [_checkpoint_record(c) for c in r[0].checkpoints]}
+            "per_seed": [{"seed": sd, "metrics": m, "checkpoints": [_checkpoint_record(c) for c in r[0].checkpoints],
+                          "episodes": r[0].history}
                          for sd, m, r in zip(seeds, per_seed, runs)]})
 
         metrics = dict(per_seed[index])
         metrics.update(actuator_set=actuator_set, env_steps=run.env_steps, gradient_updates=run.gradient_updates,
-                       episodes=run.episodes, complete_episodes=len(run.history),
+                       episodes=run.episodes, complete_episodes=run.complete_episodes,
                        n_envs=schedule_from_config(cfg.train).n_envs)
         metrics["seeds"] = {"count": len(seeds), "exported_seed": seeds[index], "export_rule": seed_settings.export,
                             "export_reason": reason,
@@ -250,7 +251,8 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
         write_metrics(stage, metrics_file, metrics)
 
         title = f"SAC GLA, {actuator_set}"
-        figures = [plot_training_statistics(run.history, plot_dir / "training_statistics.png", title),
+        figures = [plot_training_statistics({sd: r[0].history for sd, r in zip(seeds, runs)}, seeds[index],
+                                            plot_dir / "training_statistics.png", title),
                    plot_state_trajectories(run.checkpoints, plot_dir / "state_trajectories.png", title),
                    plot_attenuation(chirp, harmonic, plot_dir / "wrbm_attenuation.png", title)]
 

@@ -127,11 +127,18 @@ def initial_value(model: SAC, n_obs: int) -> float:
 
 @dataclass
 class TrainingRun:
-    """What a training produced: the SB3 model, the task, per-episode history and checkpoint traces."""
+    """What a training produced: the SB3 model, the task, the training curve and checkpoint traces.
+
+    ``history``: one entry per episode's worth of collected transitions (``task.n_steps`` of them, over the
+    agent's copies; :class:`pipeline.control.simulator.CollectionWindow`), the training curve of Fig. 5;
+    ``complete_episodes``: how many copies ran a whole episode (with staggered starts each copy's first is
+    partial, and a short training on many copies may have none).
+    """
 
     model: SAC
     task: GLATask
     history: list[dict] = field(default_factory=list)
+    complete_episodes: int = 0
     checkpoints: list[dict] = field(default_factory=list)
     train_wall_s: float = 0.0
     env_steps: int = 0
@@ -142,13 +149,15 @@ class TrainingRun:
 
 
 class TrainingMonitor(BaseCallback):
-    """Per-episode statistics (Fig. 5), checkpoint evaluations (Fig. 6), progress lines and MLflow logging.
+    """The training curve (Fig. 5), checkpoint evaluations (Fig. 6), progress lines and MLflow logging.
 
-    Only complete episodes enter the history: with staggered starts, each copy's first episode is partial.
-    ``checkpoint_fn(model) -> dict`` runs ``n_checkpoints`` times, evenly over the training (incl. the end).
+    The curve has one point per ``task.n_steps`` collected transitions: ``window_source() -> dict`` returns the
+    window since the last point (reward sum, peak-to-peak loads; :meth:`BatchedGLASimulator.take_window` over the
+    agent's copies), whose reward is scaled to one episode's ``n_steps`` transitions. Complete episodes are
+    counted (``run.complete_episodes``). ``checkpoint_fn(model) -> dict`` runs ``n_checkpoints`` times, evenly over the training (incl. the end).
 
     Every curve handed to ``log_metrics(dict, step)`` uses one step axis, the environment steps so far:
-    episode statistics (the mean over the episodes that ended at that step), checkpoint results, and SB3's
+    the training curve's points (``episode_*``), checkpoint results, and SB3's
     own losses, which are dumped from its logger ``n_loss_points`` times over the training (SB3 itself dumps
     only every few episodes: two points over a default training).
 
@@ -158,11 +167,12 @@ class TrainingMonitor(BaseCallback):
     """
 
     def __init__(self, run: TrainingRun, total_steps: int, progress_every_s: float, moving_average: int,
-                 checkpoint_fn: Callable | None, n_checkpoints: int, log_metrics: Callable | None = None,
-                 stream=None, n_loss_points: int = 200, refresh_model: Callable | None = None,
-                 before_dump: Callable | None = None, label: str = "train"):
+                 checkpoint_fn: Callable | None, n_checkpoints: int, window_source: Callable[[], dict],
+                 log_metrics: Callable | None = None, stream=None, n_loss_points: int = 200,
+                 refresh_model: Callable | None = None, before_dump: Callable | None = None, label: str = "train"):
         super().__init__()
-        self.run, self.total_steps = run, total_steps
+        self.run, self.total_steps, self.window_source = run, total_steps, window_source
+        self._next_window = run.task.n_steps
         self.progress_every_s, self.moving_average = progress_every_s, moving_average
         self.checkpoint_fn, self.log_metrics, self.stream = checkpoint_fn, log_metrics, stream
         self.refresh_model, self.before_dump, self.label = refresh_model, before_dump, label
@@ -179,12 +189,14 @@ class TrainingMonitor(BaseCallback):
 
     def _on_step(self) -> bool:
         n_steps = self.run.task.n_steps
-        ended = [self._record_episode(info["gla"]) for info in self.locals["infos"]
-                 if info.get("gla") is not None and info["gla"]["length"] == n_steps]
-        if ended and self.log_metrics is not None:
-            keys = [k for k in ended[0] if k not in ("episode", "env_steps")]
-            self.log_metrics({f"episode_{k}": float(np.mean([e[k] for e in ended])) for k in keys},
-                             step=int(self.num_timesteps))
+        self.run.complete_episodes += sum(1 for info in self.locals["infos"]
+                                          if info.get("gla") is not None and info["gla"]["length"] == n_steps)
+        if self.num_timesteps >= self._next_window:
+            self._next_window += n_steps
+            entry = self._record_window(self.window_source())
+            if self.log_metrics is not None:
+                self.log_metrics({f"episode_{k}": float(v) for k, v in entry.items()
+                                  if k not in ("episode", "env_steps")}, step=int(self.num_timesteps))
         if self.num_timesteps >= self._next_loss_dump:
             self._next_loss_dump += self.loss_every
             if self.before_dump is not None:
@@ -209,15 +221,15 @@ class TrainingMonitor(BaseCallback):
         if self.refresh_model is not None:
             self.refresh_model()
 
-    def _record_episode(self, summary: dict) -> dict:
+    def _record_window(self, window: dict) -> dict:
         self._refresh()
         history = self.run.history
-        rewards = [h["reward"] for h in history[-(self.moving_average - 1):]] + [summary["reward"]]
-        entry = {"episode": len(history) + 1, "env_steps": int(self.num_timesteps), "reward": summary["reward"],
+        reward = window["reward"] * self.run.task.n_steps / max(window["steps"], 1)   # one episode's worth
+        rewards = [h["reward"] for h in history[-(self.moving_average - 1):]] + [reward]
+        entry = {"episode": len(history) + 1, "env_steps": int(self.num_timesteps), "reward": reward,
                  "reward_moving_average": float(np.mean(rewards)),
                  "q0": initial_value(self.model, len(self.run.task.observation_names)),
-                 "wrbm_p2p": summary["wrbm_p2p"], "acc_5a_p2p": summary["acc_5a_p2p"],
-                 "airspeed": summary["airspeed"]}
+                 "wrbm_p2p": window["wrbm_p2p"], "acc_5a_p2p": window["acc_5a_p2p"]}
         history.append(entry)
         return entry
 
@@ -626,11 +638,12 @@ class _TrainingSetup:
         return GLAVecEnv(self.plants, self.task, self.schedule.n_envs, stagger=self.schedule.stagger_starts,
                          effects=self.effects, seed=seed, gust_mix=self.gust_mix)
 
-    def monitor(self, run: TrainingRun, log_metrics, stream, **kwargs) -> "TrainingMonitor":
+    def monitor(self, run: TrainingRun, log_metrics, stream, window_source: Callable[[], dict],
+                **kwargs) -> "TrainingMonitor":
         t = self.train
         return TrainingMonitor(run, self.schedule.total_env_steps(self.task.n_steps), float(t.progress_every_s),
                                int(t.moving_average_episodes), self.checkpoint_fn, int(t.checkpoints),
-                               log_metrics, stream, **kwargs)
+                               window_source=window_source, log_metrics=log_metrics, stream=stream, **kwargs)
 
 
 def _train_sb3(setup: _TrainingSetup, seed: int, log_metrics, sb3_logger, stream,
@@ -640,7 +653,7 @@ def _train_sb3(setup: _TrainingSetup, seed: int, log_metrics, sb3_logger, stream
     if sb3_logger is not None:
         model.set_logger(sb3_logger)
     run = TrainingRun(model=model, task=setup.task)
-    monitor = setup.monitor(run, log_metrics, stream)
+    monitor = setup.monitor(run, log_metrics, stream, window_source=env.sim.take_window)
     start = time.perf_counter()
     # SB3's own log dumps are off (log_interval=None): the monitor dumps its logger on the env-step axis.
     model.learn(total_timesteps=setup.schedule.total_env_steps(setup.task.n_steps), callback=monitor,
@@ -664,17 +677,18 @@ def _train_fast(setup: _TrainingSetup, seeds: list[int], log_metrics, sb3_logger
         agent.set_logger(logger if logger is not None else Logger(folder=None, output_formats=[]))
     learner = SACEnsemble.from_sb3(agents)
     runs = [TrainingRun(model=agent, task=task) for agent in agents]
-    label = (lambda k: "train") if K == 1 else (lambda k: f"train seed {seeds[k]}")
-    monitors = [setup.monitor(run, log, stream, label=label(k),
-                              refresh_model=lambda k=k: learner.to_sb3(agents, [k], weights_only=True),
-                              before_dump=lambda k=k: callback.record_losses(k))
-                for k, (run, log) in enumerate(zip(runs, log_metrics))]
     offsets = staggered_offsets(N, task.n_steps) if schedule.stagger_starts else np.zeros(N, dtype=int)
     # The environment's own randomness (sensor noise, airspeed draws) comes from one generator for all copies:
     # the seed's own with one seed, one derived from all of them for an ensemble.
     env_seed = seeds[0] if K == 1 else int(np.random.SeedSequence(seeds).generate_state(1)[0])
     env = BatchedGLASimulator(setup.plants, task, K * N, start_offsets=np.tile(offsets, K),
                               effects=setup.effects, seed=env_seed, gust_mix=setup.gust_mix)
+    label = (lambda k: "train") if K == 1 else (lambda k: f"train seed {seeds[k]}")
+    monitors = [setup.monitor(run, log, stream, label=label(k),
+                              window_source=lambda k=k: env.take_window(np.arange(k * N, (k + 1) * N)),
+                              refresh_model=lambda k=k: learner.to_sb3(agents, [k], weights_only=True),
+                              before_dump=lambda k=k: callback.record_losses(k))
+                for k, (run, log) in enumerate(zip(runs, log_metrics))]
     sac = setup.train.sac
     loop = LoopSchedule(total_steps=schedule.total_env_steps(task.n_steps), n_copies=N,
                         train_freq=schedule.train_freq_steps, gradient_steps=schedule.gradient_steps,

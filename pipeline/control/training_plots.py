@@ -1,7 +1,8 @@
-"""Training figures: statistics per episode (paper Fig. 5), trajectories over training (Fig. 6), attenuation."""
+"""Training figures: the training curve per seed (paper Fig. 5), trajectories over training (Fig. 6), attenuation."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -15,22 +16,37 @@ def _save(fig, path: Path) -> Path:
     return save_figure(fig, path)
 
 
-def plot_training_statistics(history: list[dict], path: Path, title: str) -> Path:
-    """Episode and moving-average reward, Q0, and the episode's maximum peak-to-peak WRBM and acc_5a."""
-    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
-    ep = np.array([h["episode"] for h in history])
-    axes[0].plot(ep, [h["reward"] for h in history], color="0.6", lw=0.8, label="episode reward")
-    axes[0].plot(ep, [h["reward_moving_average"] for h in history], color="C0", label="moving average")
-    axes[0].set_ylabel("reward [-]")
-    axes[0].legend(loc="lower right")
-    axes[1].plot(ep, [h["q0"] for h in history], color="C1")
-    axes[1].set_ylabel("Q0 [-]")
-    axes[2].plot(ep, [h["wrbm_p2p"] for h in history], color="C2", label="WRBM [N m]")
-    twin = axes[2].twinx()
-    twin.plot(ep, [h["acc_5a_p2p"] for h in history], color="C3", label="acc 5a [m/s^2]")
-    axes[2].set_ylabel("max p2p WRBM [N m]", color="C2")
-    twin.set_ylabel("max p2p acc 5a [m/s^2]", color="C3")
-    axes[2].set_xlabel("complete episode")
+def plot_training_statistics(histories: Mapping[int, list[dict]], exported_seed: int, path: Path,
+                             title: str) -> Path:
+    """The training curve of every seed (paper Fig. 5): reward per episode's worth of collected steps with its
+    moving average, Q0, and the peak-to-peak WRBM and acc_5a, each as the seeds' median with their range (band)
+    and the exported seed's curve. ``histories``: seed -> ``TrainingRun.history``. Refuses an empty curve."""
+    from pipeline.control.seeds import curve_band
+
+    if not histories or any(len(h) == 0 for h in histories.values()):
+        empty = [seed for seed, h in histories.items() if not h] if histories else "all"
+        raise ValueError(f"{path.name}: no training-curve point for seeds {empty} (a training shorter than one "
+                         f"episode's worth of steps?)")
+    fig, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
+    panels = [("reward", "reward per episode [-]"), ("reward_moving_average", "moving average [-]"),
+              ("q0", "Q0 [-]"), ("wrbm_p2p", "p2p WRBM [N m]")]
+    exported = histories[exported_seed]
+    for ax, (key, label) in zip(axes, panels):
+        curves = [[h[key] for h in history] for history in histories.values()]
+        median, low, high = curve_band(curves)
+        ep = np.arange(1, median.size + 1)
+        if len(curves) > 1:
+            ax.fill_between(ep, low, high, color="C0", alpha=0.2, lw=0, label=f"range of {len(curves)} seeds")
+            ax.plot(ep, median, color="C0", label="median over seeds")
+        ax.plot([h["episode"] for h in exported], [h[key] for h in exported], color="C3", lw=1.0,
+                label=f"exported seed {exported_seed}")
+        ax.set_ylabel(label)
+    axes[0].legend(loc="lower right", fontsize="small")
+    twin = axes[3].twinx()
+    twin.plot([h["episode"] for h in exported], [h["acc_5a_p2p"] for h in exported], color="C2", lw=0.8,
+              ls="--", label="acc 5a, exported seed")
+    twin.set_ylabel("p2p acc 5a [m/s^2]", color="C2")
+    axes[3].set_xlabel("episode (one episode's worth of collected steps over the copies)")
     axes[0].set_title(title)
     fig.tight_layout()
     return _save(fig, path)

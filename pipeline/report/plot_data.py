@@ -15,14 +15,27 @@ from pipeline.io.atomic import csv_text
 from pipeline.io.errors import InputError
 
 TRAINING_COLUMNS = ("episode", "env_steps", "reward", "reward_moving_average", "q0", "wrbm_p2p", "acc_5a_p2p")
+# The seeds' median and range of the moving-average reward at each point (empty where a seed's curve is shorter).
+SEED_BAND_COLUMNS = ("reward_moving_average_seed_median", "reward_moving_average_seed_low",
+                     "reward_moving_average_seed_high")
 
 
 def training_curve_csv(history_file: Path) -> str:
-    """One row per complete training episode: reward, its moving average, Q0 and peak-to-peak loads."""
+    """One row per point of the exported seed's training curve (one episode's worth of collected steps): reward,
+    its moving average, Q0 and peak-to-peak loads, and the seeds' median and range of the moving average
+    (``per_seed[*].episodes``; the exported seed's own values where the file has no per-seed curves).
+    Refuses a curve of fewer than two points: a plot of one point is an empty plot."""
+    from pipeline.control.seeds import curve_band
+
     try:
-        episodes = json.loads(Path(history_file).read_text())["episodes"]
+        history = json.loads(Path(history_file).read_text())
+        episodes = history["episodes"]
+        curves = [entry["episodes"] for entry in history.get("per_seed", []) if "episodes" in entry] or [episodes]
     except (json.JSONDecodeError, KeyError, TypeError) as err:
         raise InputError(str(history_file), "episodes", "a JSON object with a list 'episodes'", str(err)) from None
+    if len(episodes) < 2:
+        raise InputError(str(history_file), "episodes", "a training curve of at least 2 points (one per episode's "
+                         "worth of collected steps)", f"{len(episodes)} point(s)")
     rows = []
     for i, entry in enumerate(episodes):
         missing = [c for c in TRAINING_COLUMNS if c not in entry]
@@ -30,7 +43,10 @@ def training_curve_csv(history_file: Path) -> str:
             raise InputError(str(history_file), f"episodes[{i}]", f"keys {list(TRAINING_COLUMNS)}",
                              f"missing {missing}")
         rows.append([entry[c] for c in TRAINING_COLUMNS])
-    return csv_text(list(TRAINING_COLUMNS), rows)
+    median, low, high = curve_band([[h["reward_moving_average"] for h in curve] for curve in curves if curve])
+    for i, row in enumerate(rows):
+        row.extend([median[i], low[i], high[i]] if i < median.size else [None, None, None])
+    return csv_text([*TRAINING_COLUMNS, *SEED_BAND_COLUMNS], rows)
 
 
 def attenuation_csv(spectra_file: Path, case_dim: str, case_format: str) -> str:
