@@ -90,11 +90,16 @@ def test_temp_and_queued_experiments_land_in_the_projects_store(tiny_project):
         subprocess.run([*dvc, "queue", "stop"], cwd=root, env=_env(), capture_output=True, timeout=120)
 
     assert not list((root / ".dvc" / "tmp").glob("exps/**/mlflow.db"))
-    by_exp = {r.data.tags.get("dvc.exp.name"): r for r in _runs(root)}
+    # the stage's run per experiment (the tiny profile trains several seeds: one child run per seed under it)
+    runs = _runs(root)
+    by_exp = {r.data.tags.get("dvc.exp.name"): r for r in runs if "mlflow.parentRunId" not in r.data.tags}
     assert {"exp-temp", "exp-queued"} <= set(by_exp), sorted(map(str, by_exp))
     for name, seed in (("exp-temp", "1"), ("exp-queued", "2")):
         tags = by_exp[name].data.tags
-        assert by_exp[name].info.run_name == f"train flap4 seed{seed} {name}"
+        assert by_exp[name].info.run_name == f"train flap4 {name}"
+        children = sorted(r.info.run_name for r in runs
+                          if r.data.tags.get("mlflow.parentRunId") == by_exp[name].info.run_id)
+        assert children and children[0] == f"train flap4 seed{seed} {name}", children
         assert by_exp[name].info.status == "FINISHED"
         assert tags["dvc.executor"] == "tempdir"
         assert tags["dvc.stage"] == "train@flap4"
