@@ -42,6 +42,9 @@ def test_short_training_logs_to_mlflow_and_exports(tmp_path, monkeypatch):
     assert not [key for key in written if "wall" in key]                 # wall times are not results
     timings = json.loads((tmp_path / "metrics" / "timings" / "train_flap4.json").read_text())
     assert 0 < timings["train_wall_s"] <= timings["stage_wall_s"] and timings["stage"] == "train@flap4"
+    assert 0 < timings["checkpoint_gates_wall_s"] < timings["train_wall_s"]      # the checkpoints' verification
+    assert timings["learning_wall_s"] == pytest.approx(timings["train_wall_s"] - timings["checkpoint_gates_wall_s"],
+                                                       abs=2e-3)
     assert written["env_steps"] == 8 * 500
     assert written["episodes"] == pytest.approx(8.0)
     assert written["gradient_updates"] > 0

@@ -16,7 +16,9 @@ Reads ``params.yaml`` and the ASE model ``<paths.models>/ase_<flow.airspeed_ms>m
   policy logged as an MLflow pyfunc model and registered as ``gla-<set>`` (a new version per training, tagged and
   aliased by :mod:`pipeline.control.registry`: ``@champion`` from a workspace ``dvc repro`` on a clean commit);
 - ``<paths.metrics>/timings/train_<set>.json``: the wall time of the stage and of the training loop
-  (``train_wall_s``; per seed ``train_wall_s_seed<k>``), which are not results and so not in the metrics.
+  (``train_wall_s``; per seed ``train_wall_s_seed<k>``), split into the checkpoints' gate evaluations
+  (``checkpoint_gates_wall_s``, all seeds) and the rest (``learning_wall_s``: collection, updates, logging),
+  which are not results and so not in the metrics.
 
 Seeds (:mod:`pipeline.control.seeds`): ``train.seeds.count`` trainings with seeds ``seed, seed + 1, ...`` (one
 ensemble with ``train.backend: fast``); the exported policy is that of the seed chosen by ``train.seeds.export``;
@@ -215,7 +217,10 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
         walls = [r[0].train_wall_s for r in runs]
         # an ensemble trains all seeds in one go: each seed reports the wall time of the whole ensemble
         train_wall = walls[0] if getattr(runs[0][0], "ensemble_size", 1) > 1 else sum(walls)
-        stage.record(train_wall_s=round(train_wall, 3),
+        # the split issue 24 profiles: the checkpoints' gate evaluations (all seeds) inside the training loop
+        gates_wall = sum(r[0].checkpoint_wall_s for r in runs)
+        stage.record(train_wall_s=round(train_wall, 3), checkpoint_gates_wall_s=round(gates_wall, 3),
+                     learning_wall_s=round(train_wall - gates_wall, 3),
                      **{f"train_wall_s_seed{sd}": round(w, 3) for sd, w in zip(seeds, walls) if len(seeds) > 1})
 
         index, reason = exported_seed(per_seed, seed_settings)

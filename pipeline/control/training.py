@@ -139,6 +139,7 @@ class TrainingRun:
     task: GLATask
     history: list[dict] = field(default_factory=list)
     complete_episodes: int = 0
+    checkpoint_wall_s: float = 0.0                   # of train_wall_s: the checkpoints' verification (gates)
     checkpoints: list[dict] = field(default_factory=list)
     train_wall_s: float = 0.0
     env_steps: int = 0
@@ -234,8 +235,10 @@ class TrainingMonitor(BaseCallback):
         return entry
 
     def _checkpoint(self) -> None:
+        start = time.perf_counter()
         self._refresh()
         result = self.checkpoint_fn(self.model)
+        self.run.checkpoint_wall_s += time.perf_counter() - start
         result["env_steps"] = int(self.num_timesteps)
         self.run.checkpoints.append(result)
         if self.log_metrics is not None:
