@@ -838,6 +838,8 @@ stages:
       - data/verify
       - pipeline/__init__.py
       - pipeline/config.py
+      - pipeline/control/__init__.py
+      - pipeline/control/seeds.py
       - pipeline/io/__init__.py
       - pipeline/io/atomic.py
       - pipeline/io/cf.py

@@ -66,9 +66,9 @@ def test_train_stage_logs_to_a_tracking_server_and_registers_a_model_that_predic
     uri, server_artifacts = server
     monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
     cfg = compose_config(TINY + [f"paths.policies={tmp_path / 'policies'}", f"paths.metrics={tmp_path / 'metrics'}",
-                                 f"paths.plots={tmp_path / 'plots'}",
+                                 f"paths.plots={tmp_path / 'plots'}", f"paths.models={tmp_path / 'models'}",
                                  f"train.mlflow_artifacts={tmp_path / 'local-artifacts'}"])
-    run_stage(cfg, "flap4", [toy_ase_model()], params_file=None)
+    run_stage(cfg, "flap4", [toy_ase_model()], params_file=None)   # (no data/models of a pipeline run checked)
 
     mlflow.set_tracking_uri(uri)
     client = mlflow.MlflowClient()

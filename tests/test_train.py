@@ -24,7 +24,10 @@ def test_short_training_logs_to_mlflow_and_exports(tmp_path, monkeypatch):
 
     monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
     # The SB3 backend through the stage (the fast one: test_fast_backend_stage_logs_and_exports_the_same_bytes_twice)
+    # paths.models: an empty folder, so the checkpoints are checked on the toy model only, not on whatever models
+    # a pipeline run left in data/models (another profile's, in CI's folder)
     cfg = compose_config(TINY + ["train.backend=sb3", f"paths.policies={tmp_path / 'policies'}",
+                                 f"paths.models={tmp_path / 'models'}",
                                  f"paths.metrics={tmp_path / 'metrics'}",
                                  f"paths.plots={tmp_path / 'plots'}",
                                  f"train.mlflow_artifacts={tmp_path / 'artifacts'}"])
@@ -119,6 +122,7 @@ def test_fast_backend_stage_logs_and_exports_the_same_bytes_twice(tmp_path, monk
     for name in ("a", "b"):
         out = tmp_path / name
         cfg = compose_config(TINY + ["train.backend=fast", f"paths.policies={out / 'policies'}",
+                                     f"paths.models={tmp_path / 'models'}",
                                      f"paths.metrics={out / 'metrics'}", f"paths.plots={out / 'plots'}",
                                      f"train.mlflow_artifacts={tmp_path / 'artifacts'}"])
         metrics = run_stage(cfg, "flap4", [toy_ase_model()], params_file=None)
