@@ -75,6 +75,7 @@ stages:
       - pipeline/io/metric_keys.py
       - pipeline/io/provenance.py
       - pipeline/io/raw_matrices.py
+      - pipeline/io/response_cache.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/aerogrid.py
@@ -141,6 +142,7 @@ stages:
       - pipeline/io/metric_keys.py
       - pipeline/io/netcdf.py
       - pipeline/io/provenance.py
+      - pipeline/io/response_cache.py
       - pipeline/io/samples.py
       - pipeline/io/stage.py
       - pipeline/numerics.py
@@ -200,6 +202,7 @@ stages:
       - pipeline/io/metric_keys.py
       - pipeline/io/netcdf.py
       - pipeline/io/provenance.py
+      - pipeline/io/response_cache.py
       - pipeline/io/samples.py
       - pipeline/io/stage.py
       - pipeline/numerics.py
@@ -258,6 +261,7 @@ stages:
       - pipeline/io/metric_keys.py
       - pipeline/io/netcdf.py
       - pipeline/io/provenance.py
+      - pipeline/io/response_cache.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
@@ -324,6 +328,7 @@ stages:
       - pipeline/io/metric_keys.py
       - pipeline/io/netcdf.py
       - pipeline/io/provenance.py
+      - pipeline/io/response_cache.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
@@ -418,6 +423,7 @@ stages:
         - pipeline/io/headline.py
         - pipeline/io/metric_keys.py
         - pipeline/io/provenance.py
+        - pipeline/io/response_cache.py
         - pipeline/io/stage.py
         - pipeline/model/__init__.py
         - pipeline/model/responses.py
@@ -490,6 +496,7 @@ stages:
       - pipeline/io/cf.py
       - pipeline/io/errors.py
       - pipeline/io/provenance.py
+      - pipeline/io/response_cache.py
       - pipeline/io/stage.py
       - pipeline/numerics.py
       - pipeline/progress.py
@@ -536,6 +543,7 @@ stages:
       - pipeline/io/headline.py
       - pipeline/io/metric_keys.py
       - pipeline/io/provenance.py
+      - pipeline/io/response_cache.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
@@ -617,6 +625,7 @@ stages:
       - pipeline/io/headline.py
       - pipeline/io/metric_keys.py
       - pipeline/io/provenance.py
+      - pipeline/io/response_cache.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
@@ -719,6 +728,7 @@ stages:
       - pipeline/io/metric_keys.py
       - pipeline/io/netcdf.py
       - pipeline/io/provenance.py
+      - pipeline/io/response_cache.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/responses.py

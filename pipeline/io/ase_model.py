@@ -192,19 +192,40 @@ def transfer_matrix(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, 
     points = np.asarray(points, dtype=complex)
     if A.shape[0] == 0:
         return np.broadcast_to(np.asarray(D, dtype=complex), (len(points),) + D.shape).copy()
+    if len(points) * A.shape[0] ** 2 >= _MEMO_MIN_WORK:
+        # seconds of work, repeated by every stage that analyses the same loop: the pipeline-wide memo
+        # (pipeline.io.response_cache: keyed by the inputs' bytes, returns the very same array)
+        from pipeline.io.response_cache import memoised
+
+        A, B, C, D = (np.asarray(M) for M in (A, B, C, D))
+        return memoised(lambda: _transfer_matrix(A, B, C, D, points), A, B, C, D, points)
+    return _transfer_matrix(A, B, C, D, points)
+
+
+_MEMO_MIN_WORK = 1000 * 100**2      # points x states^2 above which a response is memoised (~1 s and more)
+
+
+def _transfer_matrix(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, points: np.ndarray) -> np.ndarray:
     lam, V = np.linalg.eig(A)
     if np.linalg.cond(V) < 1e8:
         return np.einsum("yn,fn,nu->fyu", C @ V, 1.0 / (points[:, None] - lam[None, :]), np.linalg.solve(V, B)) + D
-    from scipy.linalg import schur, solve_triangular
+    from scipy.linalg import get_lapack_funcs, schur
 
     T, Z = schur(A, output="complex")
     CZ, ZhB = C @ Z, Z.conj().T @ B
     shifted, diagonal = -T, np.diag_indices(A.shape[0])
     minus_eigenvalues = -np.diag(T)
+    # LAPACK's triangular solve called as scipy.linalg.solve_triangular calls it for a C-ordered upper-triangular
+    # matrix (its transpose, lower, transposed solve): the same bits without the wrapper's per-call checks, which
+    # cost a quarter of the loop at 20 000 points
+    trtrs, = get_lapack_funcs(("trtrs",), (shifted, ZhB))
     out = np.empty((len(points),) + D.shape, dtype=complex)
     for i, p in enumerate(points):
         shifted[diagonal] = p + minus_eigenvalues
-        out[i] = CZ @ solve_triangular(shifted, ZhB, check_finite=False) + D
+        x, info = trtrs(shifted.T, ZhB, lower=1, trans=1, unitdiag=0)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"transfer_matrix: singular at the point {p} (a pole on the evaluation grid)")
+        out[i] = CZ @ x + D
     return out
 
 
