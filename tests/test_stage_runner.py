@@ -59,6 +59,7 @@ def test_outputs_appear_together_and_replace_the_old_generation_as_a_whole(tmp_p
     assert files["data/models/ase_30ms.nc"] == b"new 30"                         # and the stale file is gone
     timings = json.loads(files["metrics/timings/assemble.json"])
     assert timings["stage"] == "assemble" and timings["stage_wall_s"] >= 0
+    assert timings["cpu_s"] > 0 and timings["startup_s"] >= 0      # what the process cost, for bench_pipeline
     assert set(timings["parts_s"]) == {"rfa_s"} and timings["scenario_wall_s"] == {"chirp": 1.0}
     assert {"host", "pid", "platform", "started_utc", "git_commit"} <= set(timings["run"])   # provenance
     assert "wall" not in files["metrics/model.json"].decode()

@@ -351,6 +351,7 @@ class Stage:
         self.recorded: dict[str, Any] = {}
         self._start = time.perf_counter()
         self._started_utc = datetime.now(timezone.utc).isoformat(timespec="seconds")
+        self._startup_s = _seconds_since_process_start()
         self._staging: dict[Path, Path] = {}   # output parent -> its staging folder of this run
         self._created_parents: list[Path] = []  # output parents this run created (removed again if it fails)
         self._active = False
@@ -439,7 +440,7 @@ class Stage:
         if self.timings_path is None:
             return
         payload = {"stage": self.name, "stage_wall_s": round(self.elapsed_s, 3), **self.recorded,
-                   "run": run_provenance(self._started_utc)}
+                   **_process_times(self._startup_s), "run": run_provenance(self._started_utc)}
         if self.parts_s:
             payload["parts_s"] = dict(self.parts_s)
         write_json(self._staged(self.timings_path), payload)
@@ -591,6 +592,31 @@ def _roll_forward(pairs: list[tuple[str, str]], undo_on_error: bool = False) -> 
             with contextlib.suppress(OSError):
                 os.replace(destination, source)
         raise
+
+
+# ---- what the process cost (timings file only) ---------------------------------------------------------------
+def _seconds_since_process_start() -> float | None:
+    """Wall time [s] from the creation of this process to now (imports, config, numba's cache), or None where
+    psutil cannot tell."""
+    try:
+        import psutil
+
+        return max(time.time() - psutil.Process().create_time(), 0.0)
+    except Exception:   # noqa: BLE001 -- a timing, never a reason to fail a stage
+        return None
+
+
+def _process_times(startup_s: float | None) -> dict:
+    """``startup_s`` (process start to the stage's start) and ``cpu_s`` (user + system CPU time of the process
+    and its finished children so far) for the timings file: the split a pipeline benchmark reads."""
+    import resource
+
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+    out = {"cpu_s": round(cpu, 3)}
+    if startup_s is not None:
+        out["startup_s"] = round(startup_s, 3)
+    return out
 
 
 # ---- provenance of a run (timings file only: it is machine-dependent by nature) ------------------------------
