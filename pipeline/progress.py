@@ -129,15 +129,16 @@ def progress(items: Iterable[T], desc: str, stage: str, total: int | None = None
     log = logger(stage)
     start = last = time.perf_counter()
     eta = Eta(total or 0, start)
-    done = 0
+    done = logged = 0
     for item in items:
         yield item
         done += 1
         now = time.perf_counter()
         if now - last >= every_s:
-            last = now
+            last, logged = now, done
             log.info("%s", _line(desc, done, total, now - start, eta(done, now)))
-    log.info("%s", _line(desc, done, total, time.perf_counter() - start, None if total else None))
+    if logged != done or done == 0:        # the closing line, unless the last one already said it
+        log.info("%s", _line(desc, done, total, time.perf_counter() - start, None))
 
 
 def _line(desc: str, done: int, total: int | None, elapsed: float, eta: float | None = None) -> str:

@@ -24,7 +24,7 @@ def test_a_stage_process_reports_progress_on_stderr_and_is_quiet_under_ci():
     lines = _run().stderr.splitlines()
     assert re.match(r"\d\d:\d\d:\d\d demo: designs: 1/3, ", lines[0])
     assert re.match(r"\d\d:\d\d:\d\d demo: designs: 3/3, .*, done$", lines[-1])
-    assert len(lines) == 4            # one per item (every_s=0) and the closing line
+    assert len(lines) == 3            # one per item (every_s=0); the last says done, no repeated closing line
     assert _run(CI="true").stderr == ""
     assert " demo: designs: 3/3" in _run(CI="true", GLA_PROGRESS="1").stderr.splitlines()[-1]
     assert _run(GLA_PROGRESS="0").stderr == ""

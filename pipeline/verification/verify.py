@@ -58,14 +58,18 @@ def run_scenarios(s: scenarios.Scenario) -> tuple[dict, dict]:
         timing[name] = round(time.perf_counter() - start, 3)
         return out
 
+    from pipeline.progress import logger, progress
+
     ds, m, spec, _ = timed("chirp", scenarios.chirp_time_histories)
     datasets["chirp"], metrics = ds, {**metrics, **m}
-    for name, fn in (("one_minus_cos", scenarios.one_minus_cos_gusts), ("airspeeds", scenarios.airspeed_spectra),
-                     ("actuator_sets", scenarios.actuator_set_comparison), ("harmonic", scenarios.harmonic_sweep),
-                     ("sequential", scenarios.sequential_activation),
-                     ("rate_limit", scenarios.rate_limit_injection),
-                     ("stability", scenarios.linearised_stability),
-                     ("limit_cycles", scenarios.limit_cycles)):
+    rest = (("one_minus_cos", scenarios.one_minus_cos_gusts), ("airspeeds", scenarios.airspeed_spectra),
+            ("actuator_sets", scenarios.actuator_set_comparison), ("harmonic", scenarios.harmonic_sweep),
+            ("sequential", scenarios.sequential_activation), ("rate_limit", scenarios.rate_limit_injection),
+            ("stability", scenarios.linearised_stability), ("limit_cycles", scenarios.limit_cycles))
+    # a line per scenario (the stage runs for minutes on the shared cores; the analysis logs its own progress)
+    log = logger("verify")
+    for name, fn in progress(rest, "scenarios after the chirp", "verify", every_s=0.0):
+        log.info("scenario %s", name)
         datasets[name], m = timed(name, fn)
         metrics.update(m)
     metrics["reference_frequency_hz"] = s.reference_hz
