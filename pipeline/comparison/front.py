@@ -19,6 +19,7 @@ import numpy as np
 
 from pipeline.io import metric_keys as keys
 from pipeline.sim import stability
+from pipeline.sim.peak_to_peak import reduction_pct
 
 GAIN_FACTORS = (0.25, 0.35, 0.5, 0.7, 0.85, 1.0, 1.2, 1.5, 2.0)
 """Gain factors of the sweep of a linear controller along its front."""
@@ -29,7 +30,7 @@ def linear_reduction_pct(loop, ss, observation_names, command_names, frequency_h
     f = np.array([float(frequency_hz)])
     plant = stability.plant_responses(loop, observation_names, command_names, ("Mx",), f)
     T = stability.closed_loop_gust_response(plant, stability.controller_response(ss, f, loop.dt))
-    return float(100.0 * (1.0 - abs(T[0, 0, 0]) / abs(plant.ew[0, 0, 0])))
+    return float(reduction_pct(abs(plant.ew[0, 0, 0]), abs(T[0, 0, 0])))
 
 
 def _scaled(ss, factor: float):

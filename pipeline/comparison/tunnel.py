@@ -26,6 +26,7 @@ from pipeline.io.ase_model import ASEModel
 from pipeline.io.errors import ConfigError
 from pipeline.settings import ActuatorsConfig, ControllersConfig, group
 from pipeline.settings.comparison import TunnelSweepConfig
+from pipeline.sim.peak_to_peak import reduction_pct
 from pipeline.windtunnel.campaign import NO_CONTROLLER
 from pipeline.windtunnel.comparison import CLOSED, OPEN, harmonic_run_values, reduction_at, sweep_statistics
 from pipeline.windtunnel.virtual import (DataAcquisition, GustGenerators, nonlinear_block_factories, run_campaign,
@@ -94,7 +95,7 @@ def tunnel_sweeps(tunnel: VirtualTunnel, controllers: Mapping[str, object], swee
                           "; ".join(problems))
     closed = xr.concat([s.sel(loop=CLOSED, drop=True) for s in stats], dim="controller")
     open_ = stats[0].sel(loop=OPEN, drop=True)
-    reduction = 100.0 * (1.0 - closed.wrbm_p2p_mean / open_.wrbm_p2p_mean)
+    reduction = reduction_pct(open_.wrbm_p2p_mean, closed.wrbm_p2p_mean)
     ds = xr.Dataset(
         {"wrbm_p2p_mean": closed.wrbm_p2p_mean.assign_attrs(
             units="N m", description="steady peak-to-peak WRBM, mean over repeats, GLA on"),

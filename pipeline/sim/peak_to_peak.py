@@ -78,9 +78,21 @@ class RepeatStatistics:
         return cls(mean=float(np.mean(values)), std=std, n=int(values.size))
 
 
-def reduction_pct(open_loop: float | np.ndarray, closed_loop: float | np.ndarray) -> float | np.ndarray:
-    """Load reduction of the closed loop relative to the open loop, in percent (positive = less load)."""
-    return 100.0 * (1.0 - np.asarray(closed_loop) / np.asarray(open_loop))
+def reduction_pct(open_loop, closed_loop):
+    """Load reduction of the closed loop relative to the open loop, ``100 (1 - closed / open)`` [%] (positive =
+    less load); the loads in any one unit.
+
+    Numbers and arrays broadcast as NumPy does; xarray DataArrays stay DataArrays (coordinates aligned as in
+    xarray's arithmetic, attributes dropped). The one definition of the number: every reduction in the metrics
+    is computed here, in this order of operations, so the same inputs give the same bits everywhere.
+    """
+    return 100.0 * (1.0 - _operand(closed_loop) / _operand(open_loop))
+
+
+def _operand(x):
+    # A DataArray passes through so its coordinates survive (np.asarray would drop them); numbers and lists
+    # become arrays, so a list of loads divides elementwise.
+    return x if hasattr(x, "coords") else np.asarray(x)
 
 
 def windowed_peak_to_peak(t: np.ndarray, x: np.ndarray, frequency_hz: float, window_cycles: int = 4):

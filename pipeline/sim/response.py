@@ -217,7 +217,7 @@ def chirp_attenuation_spectrum(gust: np.ndarray, open_loop: np.ndarray, closed_l
 
     s_wy_open, coherence_open = cross_and_coherence(open_loop)
     s_wy_closed, coherence_closed = cross_and_coherence(closed_loop)
-    ratio = np.abs(s_wy_closed) / np.abs(s_wy_open)
-    return AttenuationSpectrum(frequency_hz=f[keep], attenuation_db=20.0 * np.log10(ratio),
+    return AttenuationSpectrum(frequency_hz=f[keep], attenuation_db=attenuation_db(np.abs(s_wy_closed),
+                                                                                   np.abs(s_wy_open)),
                                open_loop_gain=np.abs(s_wy_open) / s_ww, coherence_open=coherence_open,
                                coherence_closed=coherence_closed)

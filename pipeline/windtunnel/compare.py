@@ -30,7 +30,7 @@ from pipeline.settings.windtunnel import PaperConfig
 from pipeline.windtunnel.campaign import NO_CONTROLLER, Campaign, read_campaign
 from pipeline.windtunnel.comparison import (CLOSED, OPEN, agreement, harmonic_run_values, phase_peak_to_peak,
                                             reduction_at, repeatability, sweep_statistics)
-from pipeline.sim.peak_to_peak import steady_peak_to_peak
+from pipeline.sim.peak_to_peak import reduction_pct, steady_peak_to_peak
 from pipeline.windtunnel.virtual import (DataAcquisition, PlannedRun, calibrated_generators,
                                          nonlinear_block_factories, planned_run_from_meta, run_campaign)
 
@@ -301,7 +301,7 @@ def _run(cfg, stage, plots: Path, out_dir: Path, metrics_file: Path) -> dict:
 
 
 def _reduction(p2p: xr.DataArray) -> xr.DataArray:
-    out = 100.0 * (1.0 - p2p.sel(loop=CLOSED) / p2p.sel(loop=OPEN))
+    out = reduction_pct(p2p.sel(loop=OPEN), p2p.sel(loop=CLOSED))
     out.attrs = {"units": "%", "description": "WRBM reduction, closed vs open loop"}
     return out
 

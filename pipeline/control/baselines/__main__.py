@@ -31,6 +31,7 @@ from pipeline.model.responses import first_bending_frequency, reference_frequenc
 from pipeline.io.atomic import atomic_path, write_csv
 from pipeline.io.headline import summary_file, write_metrics
 from pipeline.io.stage import Stage, stage_main
+from pipeline.sim.response import attenuation_db
 from pipeline.progress import logger, progress
 
 
@@ -57,7 +58,7 @@ def plot_attenuation(curves: dict[str, tuple], airspeed: float, target: Path) ->
     ax_mag.semilogy(f, open_loop, "k", lw=2, label="open loop")
     for name, (f, ol, cl) in curves.items():
         ax_mag.semilogy(f, cl, lw=1, label=name)
-        ax_ratio.plot(f, 20 * np.log10(cl / ol), lw=1, label=name)
+        ax_ratio.plot(f, attenuation_db(cl, ol), lw=1, label=name)
     ax_mag.set_ylabel("|WRBM / gust angle| [N m / rad]")
     ax_ratio.set_ylabel("closed / open [dB]")
     ax_ratio.set_xlabel("frequency [Hz]")

@@ -15,7 +15,8 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.settings import GustConfig, group
-from pipeline.sim.response import spectrum_extremes
+from pipeline.sim.peak_to_peak import reduction_pct
+from pipeline.sim.response import attenuation_db, spectrum_extremes
 from pipeline.sim.stability import (closed_loop_command_response, closed_loop_gust_response,
                                                  closed_loop_matrix, controller_response, disk_margin,
                                                  input_loop_transfer, input_sensitivity, mode_near,
@@ -47,7 +48,7 @@ def evaluate_controller(controller, model, settings, open_loop_mode_hz: float, g
     rho = spectral_radius(Acl)
     i_ref = int(np.argmin(np.abs(freqs - settings.reference_hz)))
     wrbm_open, wrbm_closed = np.abs(plant.ew[:, 0, 0]), np.abs(T[:, 0, 0])
-    ratio_db = 20 * np.log10(wrbm_closed[in_band] / wrbm_open[in_band])
+    ratio_db = attenuation_db(wrbm_closed[in_band], wrbm_open[in_band])
     f_band = freqs[in_band]
     a = settings.objective.gust_amplitude_rad
     z = np.exp(2j * np.pi * freqs[in_band] * model.dt)
@@ -72,7 +73,7 @@ def evaluate_controller(controller, model, settings, open_loop_mode_hz: float, g
         "spectral_radius": rho,
         "first_mode_open_loop": {"frequency_hz": freq_ol, "damping_ratio": zeta_ol},
         "first_mode_closed_loop": {"frequency_hz": freq_cl, "damping_ratio": zeta_cl},
-        "wrbm_reduction_pct_at_reference": float(100 * (1 - wrbm_closed[i_ref] / wrbm_open[i_ref])),
+        "wrbm_reduction_pct_at_reference": float(reduction_pct(wrbm_open[i_ref], wrbm_closed[i_ref])),
         "wrbm_p2p_open_one_generator_nm": float(2 * amp1 * wrbm_open[i_ref]),
         "wrbm_p2p_closed_one_generator_nm": float(2 * amp1 * wrbm_closed[i_ref]),
         "wrbm_p2p_open_two_generators_nm": float(2 * amp2 * wrbm_open[i_ref]),
