@@ -50,6 +50,27 @@ def test_the_keys_people_script_against_keep_their_names():
         keys.wrbm_reduction(f, 3)
 
 
+def test_the_families_once_spelled_inline_keep_their_spellings():
+    """Keys that stages built with f-strings before issue 22 (verify, controllers, the gates, the report): the
+    builders give the very strings the committed metrics hold."""
+    for h in (0.5, 1.0, 1.5, 2.0, 2.5, 0.25, 10.0):
+        assert keys.gradient_label(h) == f"H{h:g}m"                # "H0.5m", "H1m": the "." stays
+        assert keys.gradient_of_label(keys.gradient_label(h)) == h
+        assert keys.per_gradient("one_minus_cos_attenuation_db", h) == f"one_minus_cos_attenuation_db_H{h:g}m"
+    assert keys.gradient_label(0.5) == "H0.5m" and keys.gradient_tag(0.5) == "H0p5m"
+    assert sorted(["H2.5m", "H1m", "H0.5m", "H10m"], key=keys.gradient_of_label) == ["H0.5m", "H1m", "H2.5m", "H10m"]
+    with pytest.raises(ValueError):
+        keys.gradient_of_label("0.5m")
+    assert keys.generators_tag(1) == "1gen"
+    assert keys.per_generators("harmonic_flap_saturated_fraction", 2) == "harmonic_flap_saturated_fraction_2gen"
+    with pytest.raises(ValueError):
+        keys.per_generators("harmonic_flap_saturated_fraction", 3)
+    assert keys.envelope_min("disk_phase_margin_deg") == "disk_phase_margin_deg_min_envelope"
+    assert keys.sequential_segment(0, "off") == "sequential_wrbm_p2p_nm_0_off"
+    assert keys.sequential_segment(2, "flaps34", linear_plant=True) == "sequential_wrbm_p2p_nm_2_flaps34_linear_plant"
+    assert keys.calm_air("flap_offset_deg", "linear") == "calm_air_flap_offset_deg_linear"
+
+
 def test_every_builder_output_matches_the_grammar_and_the_old_spellings_do_not():
     built = [keys.wrbm_p2p(loop, f, g, source=s, linear_plant=lin) for loop in keys.LOOPS for f in (8.6, 12.0)
              for g in (None, 1, 2) for s in keys.SOURCES for lin in (False, True)]

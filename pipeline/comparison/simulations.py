@@ -33,10 +33,6 @@ from pipeline.settings import ControllersConfig, group
 WRBM = scenarios.WRBM
 
 
-def _gradient_key(h: float) -> str:
-    return f"H{h:g}m"
-
-
 def calm_air_offsets(calm: xr.Dataset, name: str) -> dict[str, float]:
     """Per plant, in calm air: the signed mean deflection [deg] of the flap that settles farthest from zero
     (a static load offset) and the largest standard deviation of a flap deflection [deg] (sensor noise only
@@ -44,8 +40,8 @@ def calm_air_offsets(calm: xr.Dataset, name: str) -> dict[str, float]:
     out = {}
     for plant in calm.plant.values:
         mean = calm.calm_air_flap_mean.sel(plant=plant, actuator_set=name).values
-        out[f"calm_air_flap_offset_deg_{plant}"] = float(np.degrees(mean[int(np.argmax(np.abs(mean)))]))
-        out[f"calm_air_flap_std_deg_{plant}"] = float(np.degrees(
+        out[keys.calm_air("flap_offset_deg", plant)] = float(np.degrees(mean[int(np.argmax(np.abs(mean)))]))
+        out[keys.calm_air("flap_std_deg", plant)] = float(np.degrees(
             calm.calm_air_flap_std.sel(plant=plant, actuator_set=name).values.max()))
     return out
 
@@ -54,11 +50,11 @@ def one_minus_cos_peaks(ds: xr.Dataset) -> dict:
     """Peak |WRBM| open and closed loop and its reduction [%] per gradient, from a 1-cos dataset."""
     peak = np.abs(ds.wrbm.values).max(axis=-1)                 # (gradient, loop)
     red = reduction_pct(peak[:, 0], peak[:, 1])
-    keys = [_gradient_key(h) for h in ds.gradient.values]
-    return {"one_minus_cos_peak_wrbm_reduction_pct": dict(zip(keys, red.tolist())),
+    labels = [keys.gradient_label(h) for h in ds.gradient.values]
+    return {"one_minus_cos_peak_wrbm_reduction_pct": dict(zip(labels, red.tolist())),
             "one_minus_cos_peak_wrbm_reduction_pct_min": float(np.min(red)),
-            "one_minus_cos_peak_wrbm_nm_open": dict(zip(keys, peak[:, 0].tolist())),
-            "one_minus_cos_peak_wrbm_nm_closed": dict(zip(keys, peak[:, 1].tolist()))}
+            "one_minus_cos_peak_wrbm_nm_open": dict(zip(labels, peak[:, 0].tolist())),
+            "one_minus_cos_peak_wrbm_nm_closed": dict(zip(labels, peak[:, 1].tolist()))}
 
 
 def simulated_scenarios(controllers: Mapping[str, object], models: dict, make_plant: Callable[[], object],

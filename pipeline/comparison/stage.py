@@ -179,7 +179,7 @@ def _run_stage(cfg, root: Path, use_mlflow: bool, stage: Stage, data_dir: Path, 
 
     entries = {c.name: controller_entry(c, root, linear[c.name], simulated[c.name], tunnel_metrics[c.name])
                for c in controllers}
-    gradient_keys = [f"H{float(h):g}m" for h in cfg.gust.one_minus_cos.gradients_m]
+    gradient_keys = [keys.gradient_label(float(h)) for h in cfg.gust.one_minus_cos.gradients_m]
     table = comparison_table(entries, sorted(models), gradient_keys, reference_hz)
     attrs = _provenance(cfg, root, controllers, perturbations)
     outputs = {"table": table, "chirp": datasets["chirp"], "one_minus_cos": datasets["one_minus_cos"],

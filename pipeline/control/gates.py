@@ -201,7 +201,8 @@ def gate_quantities(controller, models: Mapping[float, object], plant, cfg, set_
     q.update(m)
     _, m = scenarios.one_minus_cos_gusts(s)
     q["one_minus_cos_attenuation_db_max"] = max(m["one_minus_cos_attenuation_db"].values())
-    q.update({f"one_minus_cos_attenuation_db_{h}": v for h, v in m["one_minus_cos_attenuation_db"].items()})
+    q.update({keys.per_gradient("one_minus_cos_attenuation_db", keys.gradient_of_label(h)): v
+              for h, v in m["one_minus_cos_attenuation_db"].items()})
     _, m = scenarios.harmonic_sweep(s)
     q["reference_frequency_hz"] = float(s.reference_hz)
     for g in (1, 2):

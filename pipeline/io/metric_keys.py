@@ -102,6 +102,53 @@ def gradient_tag(gradient_m: float) -> str:
     return "H" + f"{_number(gradient_m, 'gradient_m'):g}".replace(".", "p") + "m"
 
 
+def gradient_label(gradient_m: float) -> str:
+    """``0.5 -> "H0.5m"``, ``1.0 -> "H1m"``: a 1-cos gust gradient H [m] as the key of a per-gradient table
+    (``one_minus_cos_attenuation_db: {"H0.5m": ...}``, the per-gradient columns of the controllers table).
+
+    Unlike :func:`gradient_tag` it keeps the ``.``: these labels were written so before the keys got one
+    builder and are kept as they are (an interface); :func:`gradient_of_label` reads them back."""
+    return f"H{_number(gradient_m, 'gradient_m'):g}m"
+
+
+def gradient_of_label(label: str) -> float:
+    """The gradient H [m] of a :func:`gradient_label`: ``"H0.5m" -> 0.5``."""
+    if not (isinstance(label, str) and label.startswith("H") and label.endswith("m")):
+        raise ValueError(f"expected a gust-gradient label 'H<metres>m', found {label!r}")
+    return float(label[1:-1])
+
+
+def per_gradient(name: str, gradient_m: float) -> str:
+    """``per_gradient("one_minus_cos_attenuation_db", 0.5) -> "one_minus_cos_attenuation_db_H0.5m"``: a value
+    per 1-cos gust gradient as one flat key (the training gates' quantities)."""
+    return f"{name}_{gradient_label(gradient_m)}"
+
+
+def generators_tag(generators: int) -> str:
+    """``1 -> "1gen"``: the number of gust generators (one or two: the gust amplitude) in a key."""
+    if int(generators) not in (1, 2):
+        raise ValueError(f"generators: expected 1 or 2, found {generators!r}")
+    return f"{int(generators)}gen"
+
+
+def per_generators(name: str, generators: int) -> str:
+    """``per_generators("harmonic_flap_saturated_fraction", 2) -> "harmonic_flap_saturated_fraction_2gen"``."""
+    return f"{name}_{generators_tag(generators)}"
+
+
+def envelope_min(name: str) -> str:
+    """``envelope_min("gain_margin_db") -> "gain_margin_db_min_envelope"``: the worst of a per-airspeed
+    quantity over the envelope grid (``flow.envelope_airspeeds_ms``)."""
+    return f"{_name(name, 'name')}_min_envelope"
+
+
+def sequential_segment(index: int, label: str, *, linear_plant: bool = False) -> str:
+    """Key of the steady peak-to-peak WRBM [N m] of segment ``index`` (0, 1, ...) of the sequential-activation
+    run (Fig. 14), ``label`` naming its active controller: ``sequential_segment(0, "off") ->
+    "sequential_wrbm_p2p_nm_0_off"``; ``_linear_plant`` appended for the linear training plant."""
+    return f"sequential_wrbm_p2p_nm_{int(index)}_{label}" + ("_linear_plant" if linear_plant else "")
+
+
 def _name(value: str, what: str) -> str:
     if not isinstance(value, str) or not value or re.search(r"[.\s]", value):
         raise ValueError(f"{what}: expected a name without '.' or spaces (a DVC metric path), found {value!r}")
@@ -111,9 +158,7 @@ def _name(value: str, what: str) -> str:
 def _suffix(generators: int | None, linear_plant: bool) -> str:
     out = ""
     if generators is not None:
-        if int(generators) not in (1, 2):
-            raise ValueError(f"generators: expected 1 or 2, found {generators!r}")
-        out += f"_{int(generators)}gen"
+        out += f"_{generators_tag(generators)}"
     if linear_plant:
         out += "_linear_plant"
     return out

@@ -140,7 +140,7 @@ def check_findings(verify: Mapping, compare: Mapping | None = None, reference_hz
 
     # P1: every 1-cos gust length reduced by >= p1_min_reduction_db, the longest the least
     one_cos = {k.split(".", 1)[1]: _value(verify, k) for k in verify if k.startswith("one_minus_cos_attenuation_db.")}
-    lengths = sorted(one_cos, key=lambda h: float(h.removeprefix("H").removesuffix("m")))
+    lengths = sorted(one_cos, key=keys.gradient_of_label)
     verdict = None
     if lengths and None not in one_cos.values():
         att = [one_cos[h] for h in lengths]
@@ -157,7 +157,7 @@ def check_findings(verify: Mapping, compare: Mapping | None = None, reference_hz
     paper_drop = r.p2_paper_reduction_pct[0] - r.p2_paper_reduction_pct[1]
     r1, r2 = v(keys.wrbm_reduction(reference_hz, 1)), v(keys.wrbm_reduction(reference_hz, 2))
     e1, e2 = (_value(compare, keys.wrbm_reduction(reference_hz, g, source="exp")) for g in (1, 2))
-    saturated = v("harmonic_flap_saturated_fraction_2gen")
+    saturated = v(keys.per_generators("harmonic_flap_saturated_fraction", 2))
 
     def drop_verdict(one, two):
         if None in (one, two):

@@ -263,7 +263,7 @@ def one_minus_cos_gusts(s: Scenario):
          "wrbm_attenuation": _var(("gradient",), att, "dB", "20 log10 (closed / open) peak-to-peak WRBM")},
         coords={"gradient": ("gradient", gradients, {"units": "m", "description": "gust gradient H"}),
                 "loop": ("loop", list(LOOPS), {"units": "1"}), "time": _time_coord(n_t, model.dt)})
-    metrics = {"one_minus_cos_attenuation_db": {f"H{h:g}m": float(a) for h, a in zip(gradients, att)}}
+    metrics = {"one_minus_cos_attenuation_db": {keys.gradient_label(h): float(a) for h, a in zip(gradients, att)}}
     return ds, metrics
 
 
@@ -453,7 +453,7 @@ def _saturated_fractions(s: Scenario, gens) -> dict:
             x = r.output(name)[gi]
             rate = np.abs(np.diff(x, prepend=x[0])) / model.dt
             saturated |= (rate >= 0.98 * rate_limit[j])[steady] | (np.abs(x) >= stop[j] - 1e-6)[steady]
-        out[f"harmonic_flap_saturated_fraction_{g}gen"] = float(saturated.mean())
+        out[keys.per_generators("harmonic_flap_saturated_fraction", g)] = float(saturated.mean())
     return out
 
 
@@ -496,8 +496,8 @@ def sequential_activation(s: Scenario):
                 "segment_label": ("segment", labels, {"units": "1"}),
                 "segment_start": ("segment", np.arange(len(labels)) * float(v.segment_s), {"units": "s"})},
         attrs={"controllers": ",".join(order), "frequency_hz": f, "generators": int(v.generators)})
-    metrics = {f"sequential_wrbm_p2p_nm_{i}_{lab}": float(p) for i, (lab, p) in enumerate(zip(labels, p2p))}
-    metrics.update({f"sequential_wrbm_p2p_nm_{i}_{lab}_linear_plant": float(p)
+    metrics = {keys.sequential_segment(i, lab): float(p) for i, (lab, p) in enumerate(zip(labels, p2p))}
+    metrics.update({keys.sequential_segment(i, lab, linear_plant=True): float(p)
                     for i, (lab, p) in enumerate(zip(labels, p2p_linear))})
     # A switch without transients: the first cycles after each switch stay within the settled envelope.
     metrics["sequential_max_switch_overshoot_pct"] = _switch_overshoot(t, r.output(WRBM)[0], f, v, p2p)
@@ -652,7 +652,7 @@ def linearised_stability(s: Scenario):
     metrics["implementation_loop_stable_envelope"] = all(metrics[keys.per_airspeed("closed_loop_stable", u)]
                                                          for u in speeds)
     for name in ("gain_margin_db", "phase_margin_deg", "disk_gain_margin_db", "disk_phase_margin_deg"):
-        metrics[f"{name}_min_envelope"] = _worst(metrics[keys.per_airspeed(name, u)] for u in speeds)
+        metrics[keys.envelope_min(name)] = _worst(metrics[keys.per_airspeed(name, u)] for u in speeds)
     order = [np.argsort(-np.abs(p)) for p in poles]
     data = {
         "jacobian": _var(("command", "observation"), K, "1",
