@@ -132,7 +132,6 @@ stages:
       - pipeline/actuators/rig_tests.py
       - pipeline/config.py
       - pipeline/io/__init__.py
-      - pipeline/io/ase_model.py
       - pipeline/io/atomic.py
       - pipeline/io/cf.py
       - pipeline/io/errors.py
@@ -158,15 +157,11 @@ stages:
       - pipeline/settings/windtunnel.py
       - pipeline/settings/wing.py
       - pipeline/sim/__init__.py
+      - pipeline/sim/actuator_records.py
       - pipeline/sim/actuators.py
       - pipeline/sim/compiled.py
-      - pipeline/sim/controller.py
-      - pipeline/sim/controllers.py
-      - pipeline/sim/engine.py
-      - pipeline/sim/identified_file.py
-      - pipeline/sim/realisation.py
+      - pipeline/sim/schedule.py
       - pipeline/sim/sensors.py
-      - pipeline/sim/stability.py
     params:
       - actuators
       - rig
@@ -191,7 +186,6 @@ stages:
       - pipeline/actuators/rig_tests.py
       - pipeline/config.py
       - pipeline/io/__init__.py
-      - pipeline/io/ase_model.py
       - pipeline/io/atomic.py
       - pipeline/io/cf.py
       - pipeline/io/errors.py
@@ -218,15 +212,12 @@ stages:
       - pipeline/settings/windtunnel.py
       - pipeline/settings/wing.py
       - pipeline/sim/__init__.py
+      - pipeline/sim/actuator_records.py
       - pipeline/sim/actuators.py
       - pipeline/sim/compiled.py
-      - pipeline/sim/controller.py
-      - pipeline/sim/controllers.py
-      - pipeline/sim/engine.py
       - pipeline/sim/identified_file.py
-      - pipeline/sim/realisation.py
+      - pipeline/sim/schedule.py
       - pipeline/sim/sensors.py
-      - pipeline/sim/stability.py
     params:
       - actuators.flaps
       - identify
@@ -282,8 +273,8 @@ stages:
       - pipeline/sim/controller.py
       - pipeline/sim/controllers.py
       - pipeline/sim/engine.py
-      - pipeline/sim/identified_file.py
       - pipeline/sim/realisation.py
+      - pipeline/sim/schedule.py
       - pipeline/sim/sensors.py
       - pipeline/sim/stability.py
       - pipeline/windtunnel/__init__.py
@@ -352,6 +343,7 @@ stages:
       - pipeline/sim/identified_file.py
       - pipeline/sim/peak_to_peak.py
       - pipeline/sim/realisation.py
+      - pipeline/sim/schedule.py
       - pipeline/sim/sensors.py
       - pipeline/sim/stability.py
       - pipeline/windtunnel/__init__.py
@@ -450,6 +442,7 @@ stages:
         - pipeline/sim/plant.py
         - pipeline/sim/realisation.py
         - pipeline/sim/response.py
+        - pipeline/sim/schedule.py
         - pipeline/sim/sensors.py
         - pipeline/sim/stability.py
         - pipeline/verification/__init__.py
@@ -567,6 +560,7 @@ stages:
       - pipeline/sim/peak_to_peak.py
       - pipeline/sim/realisation.py
       - pipeline/sim/response.py
+      - pipeline/sim/schedule.py
       - pipeline/sim/sensors.py
       - pipeline/sim/stability.py
       - pipeline/verification/__init__.py
@@ -648,6 +642,7 @@ stages:
       - pipeline/sim/peak_to_peak.py
       - pipeline/sim/realisation.py
       - pipeline/sim/response.py
+      - pipeline/sim/schedule.py
       - pipeline/sim/sensors.py
       - pipeline/sim/stability.py
       - pipeline/verification/__init__.py
@@ -753,6 +748,7 @@ stages:
       - pipeline/sim/peak_to_peak.py
       - pipeline/sim/realisation.py
       - pipeline/sim/response.py
+      - pipeline/sim/schedule.py
       - pipeline/sim/sensors.py
       - pipeline/sim/stability.py
       - pipeline/verification/__init__.py
@@ -838,6 +834,8 @@ stages:
       - data/verify
       - pipeline/__init__.py
       - pipeline/config.py
+      - pipeline/control/__init__.py
+      - pipeline/control/seeds.py
       - pipeline/io/__init__.py
       - pipeline/io/atomic.py
       - pipeline/io/cf.py

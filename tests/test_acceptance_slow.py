@@ -79,7 +79,7 @@ def test_default_flap4_training_meets_the_issue_acceptance(default_models, tmp_p
 
 @pytest.mark.parametrize("actuator_set", ["flaps34", "flaps234", "flaps1234"])
 def test_multi_flap_policies_alleviate_and_rest_at_zero(default_models, actuator_set, tmp_path, monkeypatch):
-    from pipeline.sim.controller import load_controller
+    from pipeline.sim.controllers import load_controller
     from pipeline.io.ase_model import load_ase_model, model_path
     from pipeline.verification.scenarios import jacobian_steps
     from pipeline.sim.stability import closed_loop_matrix, pole_summary, policy_jacobian

@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.sim.actuators import ActuatorBank, ActuatorParams, backlash_describing_function, simulate_actuators
+from pipeline.sim.actuator_records import simulate_actuators
+from pipeline.sim.actuators import ActuatorBank, ActuatorParams, backlash_describing_function
 from pipeline.sim.sensors import SensorBank
 from pipeline.sim.identified_file import read_identified_params, write_identified_params
 from pipeline.config import compose_config
@@ -164,7 +165,7 @@ def test_identified_file_round_trip_and_errors(tmp_path):
               "rate_limit_rads": 12.0, "backlash_rad": 0.017, "scaling": 1.01, "frf_delay_s": 0.0056}
     path = tmp_path / "identified.json"
     write_identified_params(path, {"flap3": values, "flap4": dict(values, scaling=0.99)}, source="synthetic")
-    params = ActuatorParams.from_identified(path, flaps=["flap4"])
+    params = read_identified_params(path, flaps=["flap4"])
     assert params.flaps == ("flap4",)
     np.testing.assert_allclose(params.scaling, [0.99])
     assert read_identified_params(path).flaps == ("flap3", "flap4")

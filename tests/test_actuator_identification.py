@@ -9,6 +9,7 @@ from omegaconf import OmegaConf
 
 from pipeline.actuators import identify, rig
 from pipeline.sim.actuators import ActuatorParams
+from pipeline.sim.identified_file import read_identified_params
 from pipeline.actuators.identification import fit_static, identify_flap
 from pipeline.actuators.identify_outputs import METRIC_PARAMETERS
 from pipeline.actuators.rig import simulate_campaign
@@ -72,7 +73,7 @@ def test_rig_and_identify_stages_write_their_outputs(tmp_path):
     written = rig.run(cfg)
     assert [p.name for p in written] == [f"{flap}.nc" for flap in cfg.actuators.flaps]
     identify.run(cfg)
-    params = ActuatorParams.from_identified(tmp_path / "act" / "identified.json", flaps=["flap4"])
+    params = read_identified_params(tmp_path / "act" / "identified.json", flaps=["flap4"])
     assert params.flaps == ("flap4",)
     metrics = json.loads((tmp_path / "metrics" / "summaries" / "actuators.json").read_text())
     assert metrics["source"] == "synthetic"

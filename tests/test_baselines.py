@@ -13,7 +13,7 @@ from pipeline.control.baselines.lqg import lqg_controller, reduced_design_plant
 from pipeline.control.baselines.objective import RewardObjective, design_plant_from_model
 from pipeline.control.baselines.reduction import balanced_truncation
 from pipeline.control.baselines.static_gain import discrete_gramian, h2_cost_and_gradient, optimise_static_gain
-from pipeline.sim.controller import load_controller
+from pipeline.sim.controllers import load_controller
 from pipeline.io.errors import ConfigError
 from pipeline.model.toy import toy_ase_model
 

@@ -31,8 +31,8 @@ from pipeline.model.rfa import default_lag_poles
 from pipeline.model.wing import wing_from_config
 from pipeline.io.raw_matrices import load_raw_matrices, save_raw_matrices
 from pipeline.sim import stability
-from pipeline.sim.actuators import ActuatorParams
-from pipeline.sim.controller import load_controller
+from pipeline.sim.identified_file import read_identified_params
+from pipeline.sim.controllers import load_controller
 from pipeline.sim.implementation import ImplementationPlant
 from pipeline.sim.response import oscillation_statistics
 
@@ -54,7 +54,7 @@ def setting(tmp_path_factory):
                                  sensor_filter_from_config(cfg.model))
               for u in (30.0, 35.0, 40.0, 45.0, 50.0)}
     policy = load_controller(DATA / "actor_numpy.npz")
-    actuators = ActuatorParams.from_identified(DATA / "identified.json", FLAP_NAMES)
+    actuators = read_identified_params(DATA / "identified.json", FLAP_NAMES)
     plant = ImplementationPlant(actuators=actuators, sensor_delay_s=float(cfg.actuators.sensor_delay_s),
                                 sensor_noise_ms2=float(cfg.actuators.sensor_noise_ms2), seed=7)
     return cfg, models, policy, plant

@@ -6,7 +6,8 @@ import pytest
 import torch as th
 
 from pipeline.config import compose_config
-from pipeline.sim.controller import Controller, load_controller
+from pipeline.sim.controller import Controller
+from pipeline.sim.controllers import load_controller
 from pipeline.control.env import GLAVecEnv, training_plant
 from pipeline.control.deploy import c_sources, save_onnx
 from pipeline.control.export import machine_independent_system_info, numpy_actor_from_sb3, save_sb3_model

@@ -1,5 +1,6 @@
-"""Stage contracts DVC can trust (DESIGN.md section 3): complete code deps, no import cycle between sub-packages,
-wall times outside the DVC metrics, outputs kept by DVC until the stage replaces them."""
+"""Stage contracts DVC can trust (DESIGN.md section 3): complete code deps, no import cycle between sub-packages
+nor between the modules of one, wall times outside the DVC metrics, outputs kept by DVC until the stage replaces
+them."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import yaml
 
 from pipeline.tools import stage_deps
 from pipeline.tools.stage_deps import (covered, import_closure, import_cycles, load_dvc_yaml, missing_deps,
-                                       stage_definitions)
+                                       module_cycles, stage_definitions)
 
 REPO = Path(__file__).resolve().parents[1]
 DVC = yaml.safe_load((REPO / "dvc.yaml").read_text())
@@ -75,6 +76,36 @@ def test_the_cycle_finder_sees_function_level_imports(tmp_path):
         (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / name).write_text(text)
     assert import_cycles(tmp_path) == [["x", "y"]]
+
+
+def test_no_import_cycle_between_modules_of_one_subpackage():
+    """No circle of imports among the modules of any one sub-package (``pipeline.sim``, ``pipeline.control``
+    with its ``baselines``, ...; a package's ``__init__`` counts as a module of it).
+
+    Every import counts, as for the stage deps (:func:`pipeline.tools.stage_deps.imported_modules`): module
+    level, **function level included** (a lazy import still runs the other module, and a circle closed by one
+    is a circle: a newcomer cannot read either module first), and module names in strings (an importlib
+    registry). A lazy import that goes down the layering is fine; one that comes back up is the cycle this
+    fails on. ``python -m pipeline.tools.stage_deps --cycles`` lists the imports of a circle."""
+    cycles = module_cycles()
+    assert not cycles, "\n".join(line for group in cycles for line in stage_deps.module_cycle_edges(group))
+
+
+def test_the_module_cycle_finder_sees_function_level_and_registry_imports(tmp_path):
+    files = {"pipeline/__init__.py": "", "pipeline/x/__init__.py": "", "pipeline/y/__init__.py": "",
+             "pipeline/x/a.py": "from pipeline.x import b\n",
+             "pipeline/x/b.py": "def f():\n    from pipeline.x.a import g\n",          # closed inside a function
+             "pipeline/x/c.py": "KINDS = {'k': 'pipeline.x.d'}\n",                         # an importlib registry
+             "pipeline/x/d.py": "from pipeline.x.c import KINDS\n",
+             "pipeline/x/e.py": "from pipeline.x import a\n",                              # above the circle: fine
+             "pipeline/y/f.py": "def f():\n    from pipeline.x import e\n",                 # another sub-package
+             "pipeline/y/g.py": "from pipeline.y import f\n"}
+    for name, text in files.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text(text)
+    assert module_cycles(tmp_path) == [["pipeline.x.a", "pipeline.x.b"], ["pipeline.x.c", "pipeline.x.d"]]
+    assert stage_deps.module_cycle_edges(["pipeline.x.a", "pipeline.x.b"], tmp_path) == [
+        "pipeline.x.a -> pipeline.x.b", "pipeline.x.b -> pipeline.x.a"]
 
 
 def _outputs(stage: dict) -> dict[str, dict]:

@@ -17,7 +17,7 @@ import pytest
 
 from pipeline.config import compose_config
 from pipeline.model.toy import toy_ase_model
-from pipeline.sim.controller import load_controller
+from pipeline.sim.controllers import load_controller
 
 from test_train import TINY
 

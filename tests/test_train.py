@@ -7,7 +7,7 @@ import pytest
 import torch as th
 
 from pipeline.config import compose_config
-from pipeline.sim.controller import load_controller
+from pipeline.sim.controllers import load_controller
 from pipeline.control.training import train_policies, train_policy
 from pipeline.io.errors import ConfigError
 from pipeline.model.toy import toy_ase_model

@@ -27,7 +27,8 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
-from pipeline.sim.actuators import ActuatorParams, backlash_describing_function, simulate_actuators
+from pipeline.sim.actuator_records import simulate_actuators
+from pipeline.sim.actuators import ActuatorParams, backlash_describing_function
 from pipeline.actuators.rig_format import RigRecord, RigTest
 from pipeline.io.errors import InputError
 from pipeline.settings.actuators import IdentifyConfig, IdentifyStepConfig

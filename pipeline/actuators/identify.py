@@ -5,7 +5,8 @@
 Reads ``<paths.rig>/<flap>.nc`` for every flap in ``actuators.flaps`` (synthetic or measured, rig-data format
 of :mod:`pipeline.actuators.rig_format`) and writes
 
-- ``<paths.actuators>/identified.json``: the parameters verification reads (``ActuatorParams.from_identified``);
+- ``<paths.actuators>/identified.json``: the parameters verification reads
+  (``pipeline.sim.identified_file.read_identified_params``);
 - ``<paths.actuators>/fits.nc``: measured vs. fitted curves, groups ``<flap>/<test>``;
 - ``<paths.metrics>/actuators.json``: identified values, and for synthetic data true values and errors;
 - ``<paths.plots>/identify/<flap>.png``: one Fig. 2-style figure per flap.

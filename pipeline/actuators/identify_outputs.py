@@ -10,7 +10,8 @@ import numpy as np
 import xarray as xr
 
 from pipeline.settings.actuators import AcceptanceConfig
-from pipeline.sim.actuators import ActuatorParams, simulate_actuators
+from pipeline.sim.actuator_records import simulate_actuators
+from pipeline.sim.actuators import ActuatorParams
 from pipeline.actuators.identification import FlapIdentification, frf_model
 from pipeline.actuators.rig_format import RigRecord
 

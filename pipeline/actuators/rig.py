@@ -16,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.sim.actuators import ActuatorParams, simulate_actuators
+from pipeline.sim.actuator_records import simulate_actuators
+from pipeline.sim.actuators import ActuatorParams
 from pipeline.sim.sensors import quantise
 from pipeline.actuators.rig_format import RigRecord, RigTest, write_rig_record
 from pipeline.actuators.rig_tests import TEST_TYPES, TestCommand, all_test_commands

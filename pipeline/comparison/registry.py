@@ -1,7 +1,7 @@
 """Which controllers the comparison runs: every SAC policy and every baseline, loaded through one interface.
 
 A :class:`ComparedController` is a controller (:class:`~pipeline.sim.controller.Controller`, loaded with
-:func:`~pipeline.sim.controller.load_controller` whatever its file kind) with what the table needs beside
+:func:`~pipeline.sim.controllers.load_controller` whatever its file kind) with what the table needs beside
 its behaviour: ``kind`` (``sac`` or ``baseline``), ``family`` (``sac``, ``static_gain``, ``damper``, ``lqg``),
 the actuator set, the file it came from and where its design effort is recorded -- the wall time of the SAC
 training loop (``train_wall_s`` of ``metrics/timings/train_<set>.json``) or of the baseline's synthesis
@@ -15,7 +15,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipeline.sim.controller import Controller, active_flaps, load_controller
+from pipeline.sim.controller import Controller, active_flaps
+from pipeline.sim.controllers import load_controller
 from pipeline.io.errors import InputError, MissingInputError
 from pipeline.io.headline import summaries_dir
 from pipeline.settings import ControllersConfig, PathsConfig, group

@@ -18,7 +18,7 @@ import numpy as np
 
 from pipeline.config import REPO_ROOT, load_params
 from pipeline.control.deploy import c_export_name
-from pipeline.sim.controller import load_controller
+from pipeline.sim.controllers import load_controller
 from pipeline.io.stage import Stage, stage_main
 
 

@@ -41,6 +41,7 @@ from pipeline.io.errors import ConfigError
 from pipeline.settings import ActuatorsConfig, FlowConfig, PathsConfig, TrainConfig, VerifyConfig, group
 from pipeline.settings.train import POLICY_SELECTIONS
 from pipeline.sim.actuators import ActuatorParams, delay_in_samples
+from pipeline.sim.identified_file import read_identified_params
 
 
 @dataclass(frozen=True)
@@ -485,7 +486,7 @@ def training_effects(cfg, task: GLATask, identified_path=None) -> TrainingEffect
                 raise ConfigError("train.plant.actuators", "actuators",
                                   "'identified' with the identify stage's file present (or 'table1'/'linear')",
                                   f"no file {identified_path}")
-            params = ActuatorParams.from_identified(identified_path, task.flaps)
+            params = read_identified_params(identified_path, task.flaps)
         else:
             params = ActuatorParams.from_config(actuators, task.flaps)
         params = params.with_values(**{field: None for switch, field in CHAIN_EFFECTS.items()

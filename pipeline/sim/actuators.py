@@ -5,8 +5,8 @@ Two ways to run the same models:
 - :class:`ActuatorBank` is stepped one controller sample at a time, vectorised over a leading run axis and a
   flap axis. This is what a closed loop with a neural network in it needs. A step is
   a handful of in-place numpy calls on ``(n_runs, n_flaps)`` arrays, with no Python loop over runs or flaps.
-- :func:`simulate_actuators` runs a whole command history at once (open loop, e.g. the 10 kHz ground-test rig),
-  through the compiled form of the same step (:mod:`pipeline.sim.compiled`).
+- :func:`pipeline.sim.actuator_records.simulate_actuators` runs a whole command history at once (open loop, e.g.
+  the 10 kHz ground-test rig), through the compiled form of the same step (:mod:`pipeline.sim.compiled`).
 
 Both give identical results (a test checks it).
 
@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields, replace
-from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
@@ -109,13 +108,6 @@ class ActuatorParams:
             scaling=per_flap(1.0),
             flaps=names,
         )
-
-    @classmethod
-    def from_identified(cls, path: str | Path, flaps: Sequence[str] | None = None) -> "ActuatorParams":
-        """Parameters identified from ground tests (the ``identify`` stage's JSON file), for ``flaps``."""
-        from pipeline.sim.identified_file import read_identified_params
-
-        return read_identified_params(path, flaps)
 
     def with_values(self, **changes: ParamValue) -> "ActuatorParams":
         """A copy with some parameters replaced (e.g. ``backlash_rad=None`` to switch backlash off)."""
@@ -207,19 +199,6 @@ def backlash_describing_function(amplitude: np.ndarray, width: float, n_points: 
     with np.errstate(invalid="ignore", divide="ignore"):
         gain = (in_phase + 1j * quadrature) / amplitude
     return np.where(amplitude > half, gain, 0.0)
-
-
-def simulate_actuators(commands: np.ndarray, params: ActuatorParams, dt: float) -> np.ndarray:
-    """Whole-record actuator chain: commands ``(n_t, n_flaps)`` [rad] -> deflections ``(n_t, n_flaps)`` [rad].
-
-    The chain of :class:`ActuatorBank`, started from rest, run over the record by its compiled form
-    (:func:`pipeline.sim.compiled.actuator_record`) -- one definition of the chain, two engines that a test
-    holds equal. For open-loop use: the ground-test rig at 10 kHz, the identification's time-domain fits.
-    """
-    from pipeline.sim.compiled import actuator_record  # numba: compiled on first use, cached on disk
-
-    commands = np.ascontiguousarray(commands, dtype=float)
-    return actuator_record(ActuatorBank(params, dt, 1, commands.shape[1]), commands)
 
 
 # ---- stepped banks ------------------------------------------------------------------------------------------

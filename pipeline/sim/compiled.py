@@ -46,7 +46,7 @@ from numba import njit
 
 from pipeline.sim.actuators import ActuatorBank
 from pipeline.sim.sensors import SensorBank
-from pipeline.sim.engine import OFF
+from pipeline.sim.schedule import OFF
 
 MLP, LINEAR = 0, 1  # controller kinds in the packed table
 

@@ -43,24 +43,12 @@ def active_flaps(controller: Controller) -> tuple[str, ...]:
     return tuple(name.removesuffix("_cmd") for name in controller.command_names)
 
 
-# ---- persistence --------------------------------------------------------------------------------------
+# ---- persistence ---------------------------------------------------------------------------------------
 # A controller file is one ``.npz``: its arrays plus a JSON string ``meta`` holding ``kind``,
-# ``observation_names``, ``command_names``, ``dt`` and kind-specific fields. ``load_controller`` dispatches on
-# ``kind`` through the registry below; each controller module registers its loader with
-# ``register_controller_kind`` when imported.
-
-_LOADERS: dict[str, "callable"] = {}
-_KIND_MODULES = {
-    # kind -> module that registers it (imported lazily so loading needs no prior import)
-    "sac_numpy_actor": "pipeline.sim.controllers",
-    "static_gain": "pipeline.sim.controllers",
-    "linear_state_space": "pipeline.sim.controllers",
-}
-
-
-def register_controller_kind(kind: str, loader) -> None:
-    """Register ``loader(arrays: dict[str, np.ndarray], meta: dict) -> Controller`` for ``kind``."""
-    _LOADERS[kind] = loader
+# ``observation_names``, ``command_names``, ``dt`` and kind-specific fields. This module writes it (every kind's
+# ``save`` calls :func:`save_controller_file`); :func:`pipeline.sim.controllers.load_controller` reads any kind
+# through the registry of loaders beside the kinds that register in it (kept here, the registry had to name
+# pipeline.sim.controllers for importlib: a circle between the protocol and its implementations).
 
 
 def save_controller_file(path, kind: str, meta: dict, arrays: dict[str, np.ndarray]) -> None:
@@ -73,27 +61,3 @@ def save_controller_file(path, kind: str, meta: dict, arrays: dict[str, np.ndarr
     with atomic_path(path, suffix=".npz") as tmp:
         with open(tmp, "wb") as fh:
             np.savez(fh, meta=np.array(json.dumps(payload)), **arrays)
-
-
-def load_controller(path) -> Controller:
-    """Load any controller file written by :func:`save_controller_file`."""
-    import importlib
-    import json
-    from pathlib import Path
-
-    from pipeline.io.errors import InputError, MissingInputError
-
-    path = Path(path)
-    if not path.exists():
-        raise MissingInputError(path, "(file)", "a controller .npz file", "no such file")
-    with np.load(path, allow_pickle=False) as data:
-        if "meta" not in data:
-            raise InputError(path, "meta", "a JSON metadata entry", "missing")
-        meta = json.loads(str(data["meta"]))
-        arrays = {k: data[k] for k in data.files if k != "meta"}
-    kind = meta.get("kind")
-    if kind not in _LOADERS and kind in _KIND_MODULES:
-        importlib.import_module(_KIND_MODULES[kind])
-    if kind not in _LOADERS:
-        raise InputError(path, "meta.kind", f"one of {sorted(set(_LOADERS) | set(_KIND_MODULES))}", repr(kind))
-    return _LOADERS[kind](arrays, meta)

@@ -30,8 +30,39 @@ import numpy as np
 
 from pathlib import Path
 
-from pipeline.sim.controller import register_controller_kind, save_controller_file
+from pipeline.sim.controller import Controller, save_controller_file
 from pipeline.sim.stability import static_gain_state_space
+
+
+# ---- the registry of file kinds ---------------------------------------------------------------------------
+# kind -> ``loader(arrays: dict[str, np.ndarray], meta: dict) -> Controller``; this module registers its own kinds
+# when imported, so load_controller needs no prior import.
+_LOADERS: dict[str, "callable"] = {}
+
+
+def register_controller_kind(kind: str, loader) -> None:
+    """Register ``loader(arrays: dict[str, np.ndarray], meta: dict) -> Controller`` for ``kind``."""
+    _LOADERS[kind] = loader
+
+
+def load_controller(path) -> Controller:
+    """Load any controller file written by :func:`~pipeline.sim.controller.save_controller_file`."""
+    import json
+
+    from pipeline.io.errors import InputError, MissingInputError
+
+    path = Path(path)
+    if not path.exists():
+        raise MissingInputError(path, "(file)", "a controller .npz file", "no such file")
+    with np.load(path, allow_pickle=False) as data:
+        if "meta" not in data:
+            raise InputError(path, "meta", "a JSON metadata entry", "missing")
+        meta = json.loads(str(data["meta"]))
+        arrays = {k: data[k] for k in data.files if k != "meta"}
+    kind = meta.get("kind")
+    if kind not in _LOADERS:
+        raise InputError(path, "meta.kind", f"one of {sorted(_LOADERS)}", repr(kind))
+    return _LOADERS[kind](arrays, meta)
 
 
 class StaticGainController:

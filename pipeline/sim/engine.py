@@ -48,11 +48,10 @@ from threadpoolctl import threadpool_limits
 from pipeline.sim.controller import Controller
 from pipeline.io.ase_model import ASEModel, FLAP_NAMES
 from pipeline.sim.realisation import ModalRealisation, modal_realisation
+from pipeline.sim.schedule import OFF, schedule_array  # OFF re-exported: engine.OFF is public
 
 GUST_INPUT = "gust_angle"
 FLAP_COMMAND_INPUTS = tuple(f"{flap}_cmd" for flap in FLAP_NAMES)
-OFF = -1
-"""Schedule value meaning 'no controller active' (all flap commands zero)."""
 
 ActuatorEvent = tuple[float, Callable[[object], None]]
 """``(time_s, action)``: ``action(actuator_bank)`` is called once, at the first sample with ``t >= time_s``."""
@@ -110,23 +109,6 @@ def _as_controller_list(controller) -> list[Controller]:
     if isinstance(controller, (list, tuple)):
         return list(controller)
     return [controller]
-
-
-def _schedule_array(schedule, n_controllers: int, n_runs: int, n_t: int) -> np.ndarray:
-    """Normalise a schedule to an int array (n_runs, n_t): controller index per sample, ``OFF`` = none."""
-    if n_controllers == 0:
-        return np.full((n_runs, n_t), OFF, dtype=int)
-    if schedule is None:
-        return np.zeros((n_runs, n_t), dtype=int)
-    schedule = np.asarray(schedule)
-    if schedule.dtype == bool:
-        if n_controllers != 1:
-            raise ValueError("a boolean schedule needs exactly one controller; use controller indices")
-        schedule = np.where(schedule, 0, OFF)
-    schedule = np.broadcast_to(schedule.astype(int), (n_runs, n_t))
-    if schedule.min() < OFF or schedule.max() >= n_controllers:
-        raise ValueError(f"schedule values must lie in [{OFF}, {n_controllers - 1}]")
-    return schedule
 
 
 @dataclass(frozen=True)
@@ -229,7 +211,7 @@ def _simulate(model, controller, gust_angle, outputs, actuators, sensors, schedu
     n_runs, n_t = gust.shape
     dt = model.dt
     controllers = _as_controller_list(controller)
-    sched = _schedule_array(schedule, len(controllers), n_runs, n_t)
+    sched = schedule_array(schedule, len(controllers), n_runs, n_t)
     if actuator_events and actuators is None:
         raise ValueError("actuator_events need a nonlinear actuator bank")
     engine = _choose_engine(engine, controllers, actuators, sensors, actuator_events)

@@ -17,6 +17,7 @@ from typing import Sequence
 import numpy as np
 
 from pipeline.sim.actuators import ActuatorBank, ActuatorParams
+from pipeline.sim.identified_file import read_identified_params
 from pipeline.sim.sensors import SensorBank
 from pipeline.io.ase_model import ASEModel, FLAP_NAMES
 from pipeline.io.errors import InputError, MissingInputError
@@ -115,7 +116,7 @@ def verification_plant(cfg, identified_path: str | Path | None) -> Implementatio
         if identified_path is None or not Path(identified_path).exists():
             raise MissingInputError(identified_path, "(file)", "identified actuator parameters from the identify stage "
                              "(or set verify.actuator_source=table1)", "no such file")
-        params = ActuatorParams.from_identified(identified_path, FLAP_NAMES)
+        params = read_identified_params(identified_path, FLAP_NAMES)
     else:
         params = ActuatorParams.from_config(actuators, FLAP_NAMES)
     return ImplementationPlant(actuators=params, sensor_delay_s=float(actuators.sensor_delay_s),

@@ -1,4 +1,5 @@
-"""Code dependencies DVC can trust: each stage's import closure, and the import graph between sub-packages.
+"""Code dependencies DVC can trust: each stage's import closure, and the import graph between and inside
+sub-packages.
 
 A stage's result depends on every ``pipeline`` module its entry point imports, directly or through others, at
 module level or inside functions; an edit to any of them must rerun the stage. This module computes that
@@ -14,7 +15,8 @@ Usage::
 
     python -m pipeline.tools.stage_deps            # check: list the files each stage's deps miss (exit 1 if any)
     python -m pipeline.tools.stage_deps --write    # rewrite the pipeline/ entries of every stage's deps in dvc.yaml
-    python -m pipeline.tools.stage_deps --cycles   # list the import cycles between sub-packages (exit 1 if any)
+    python -m pipeline.tools.stage_deps --cycles   # list the import cycles between sub-packages and between the
+                                                   # modules of one sub-package (exit 1 if any)
 
 ``--write`` keeps each stage's other deps (data files, in their order) and replaces its ``pipeline/...``
 entries by the sorted closure, so the deps are exact: no stale folder dependency reruns a stage for an
@@ -229,10 +231,9 @@ def package_graph(root: Path = REPO_ROOT) -> dict[str, dict[str, list[str]]]:
     return graph
 
 
-def import_cycles(root: Path = REPO_ROOT) -> list[list[str]]:
-    """Groups of sub-packages that import each other (strongly connected components of more than one, or
-    Tarjan's algorithm on :func:`package_graph`), each sorted; empty when the layering has no cycle."""
-    graph = {k: set(v) for k, v in package_graph(root).items()}
+def _strongly_connected(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Groups of nodes that reach each other (Tarjan's strongly connected components of more than one node),
+    each sorted, the list sorted; ``graph`` maps a node to the nodes it points to."""
     index: dict[str, int] = {}
     low: dict[str, int] = {}
     stack: list[str] = []
@@ -266,6 +267,43 @@ def import_cycles(root: Path = REPO_ROOT) -> list[list[str]]:
     return sorted(groups)
 
 
+def import_cycles(root: Path = REPO_ROOT) -> list[list[str]]:
+    """Groups of sub-packages that import each other (strongly connected components of more than one of
+    :func:`package_graph`), each sorted; empty when the layering has no cycle."""
+    return _strongly_connected({k: set(v) for k, v in package_graph(root).items()})
+
+
+# ---- the import graph inside each sub-package ------------------------------------------------------------------
+def module_graph(root: Path = REPO_ROOT) -> dict[str, set[str]]:
+    """``{module: {module of the same sub-package it imports}}`` over every file of the package.
+
+    The imports are those of :func:`imported_modules` -- module level, inside functions, and module names in
+    strings (an importlib registry) -- so a circle closed by a function-level import is a circle. A package's
+    ``__init__`` is a module of its sub-package (``pipeline.sim`` for ``pipeline/sim/__init__.py``)."""
+    graph: dict[str, set[str]] = {}
+    for path in sorted((root / PACKAGE).rglob("*.py")):
+        here = module_name(path, root)
+        if layer_of(here) == PACKAGE:
+            continue
+        for name in imported_modules(path, root):
+            if layer_of(name) == layer_of(here):
+                graph.setdefault(here, set()).add(name)
+    return graph
+
+
+def module_cycles(root: Path = REPO_ROOT) -> list[list[str]]:
+    """Groups of modules of one sub-package that import each other, directly or around a circle (strongly
+    connected components of :func:`module_graph`), each sorted; empty when every sub-package is layered."""
+    return _strongly_connected(module_graph(root))
+
+
+def module_cycle_edges(group: list[str], root: Path = REPO_ROOT) -> list[str]:
+    """The imports that tie the modules of ``group`` together: ``"a -> b"`` lines."""
+    graph = module_graph(root)
+    members = set(group)
+    return [f"{a} -> {b}" for a in sorted(members) for b in sorted(graph.get(a, ())) if b in members]
+
+
 def cycle_edges(group: list[str], root: Path = REPO_ROOT) -> list[str]:
     """The imports that tie ``group`` together: ``"a -> b: file -> module"`` lines."""
     graph = package_graph(root)
@@ -277,16 +315,21 @@ def cycle_edges(group: list[str], root: Path = REPO_ROOT) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--write", action="store_true", help="rewrite the code deps in dvc.yaml")
-    parser.add_argument("--cycles", action="store_true", help="list the import cycles between sub-packages")
+    parser.add_argument("--cycles", action="store_true",
+                        help="list the import cycles between sub-packages and inside each")
     parser.add_argument("--dvc-yaml", type=Path, default=REPO_ROOT / "dvc.yaml")
     args = parser.parse_args(argv)
     if args.cycles:
-        groups = import_cycles()
+        groups, modules = import_cycles(), module_cycles()
         for group in groups:
             print(f"cycle between {', '.join(group)}:")
             for line in cycle_edges(group):
                 print(f"  {line}")
-        return 1 if groups else 0
+        for group in modules:
+            print(f"cycle between modules {', '.join(group)}:")
+            for line in module_cycle_edges(group):
+                print(f"  {line}")
+        return 1 if groups or modules else 0
     if args.write:
         changed = write_deps(args.dvc_yaml)
         print(f"{args.dvc_yaml}: {'code deps rewritten' if changed else 'already up to date'}")

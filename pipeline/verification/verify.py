@@ -22,7 +22,7 @@ from omegaconf import OmegaConf
 from threadpoolctl import threadpool_limits
 
 from pipeline.config import config_hash, load_params
-from pipeline.sim.controller import load_controller
+from pipeline.sim.controllers import load_controller
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.io.atomic import write_json, write_netcdf
 from pipeline.io.errors import InputError

@@ -112,7 +112,8 @@ def simulate_campaign(campaign: Campaign, cfg, reference_hz: float) -> tuple[dic
     the simulated gust generators are calibrated at ``reference_hz`` [Hz]. Reads the typed ``compare``,
     ``paths``, ``gust`` and ``actuators`` groups of ``cfg``."""
     from pipeline.sim.actuators import ActuatorParams
-    from pipeline.sim.controller import load_controller
+    from pipeline.sim.identified_file import read_identified_params
+    from pipeline.sim.controllers import load_controller
     from pipeline.io.ase_model import load_ase_model, model_path
 
     cc, paths = _compare(cfg), group(cfg.paths, PathsConfig, "paths")
@@ -134,7 +135,7 @@ def simulate_campaign(campaign: Campaign, cfg, reference_hz: float) -> tuple[dic
         controllers[label] = load_controller(path)
 
     identified = Path(cc.identified_actuators)
-    act_params = (ActuatorParams.from_identified(identified) if identified.exists()
+    act_params = (read_identified_params(identified) if identified.exists()
                   else ActuatorParams.from_config(cfg.actuators))
     gusts = calibrated_generators(cfg.gust, frequency_exponent=0.0, run_scatter=0.0, onset_s=cc.gust_onset_s,
                                   reference_hz=reference_hz)

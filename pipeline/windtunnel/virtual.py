@@ -398,7 +398,7 @@ def _run(cfg, stage, metrics_file: Path) -> None:
     from pipeline.config import config_hash
     from pipeline.io.ase_model import load_ase_model, model_path
     from pipeline.sim.actuators import ActuatorParams
-    from pipeline.sim.controller import load_controller
+    from pipeline.sim.controllers import load_controller
     from pipeline.windtunnel.campaign import write_campaign
 
     wt = cfg.windtunnel
