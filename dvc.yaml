@@ -133,7 +133,6 @@ stages:
       - pipeline/actuators/rig_tests.py
       - pipeline/config.py
       - pipeline/io/__init__.py
-      - pipeline/io/ase_model.py
       - pipeline/io/atomic.py
       - pipeline/io/cf.py
       - pipeline/io/errors.py
@@ -160,15 +159,11 @@ stages:
       - pipeline/settings/windtunnel.py
       - pipeline/settings/wing.py
       - pipeline/sim/__init__.py
+      - pipeline/sim/actuator_records.py
       - pipeline/sim/actuators.py
       - pipeline/sim/compiled.py
-      - pipeline/sim/controller.py
-      - pipeline/sim/controllers.py
-      - pipeline/sim/engine.py
-      - pipeline/sim/identified_file.py
-      - pipeline/sim/realisation.py
+      - pipeline/sim/schedule.py
       - pipeline/sim/sensors.py
-      - pipeline/sim/stability.py
     params:
       - actuators
       - rig
@@ -193,7 +188,6 @@ stages:
       - pipeline/actuators/rig_tests.py
       - pipeline/config.py
       - pipeline/io/__init__.py
-      - pipeline/io/ase_model.py
       - pipeline/io/atomic.py
       - pipeline/io/cf.py
       - pipeline/io/errors.py
@@ -221,15 +215,12 @@ stages:
       - pipeline/settings/windtunnel.py
       - pipeline/settings/wing.py
       - pipeline/sim/__init__.py
+      - pipeline/sim/actuator_records.py
       - pipeline/sim/actuators.py
       - pipeline/sim/compiled.py
-      - pipeline/sim/controller.py
-      - pipeline/sim/controllers.py
-      - pipeline/sim/engine.py
       - pipeline/sim/identified_file.py
-      - pipeline/sim/realisation.py
+      - pipeline/sim/schedule.py
       - pipeline/sim/sensors.py
-      - pipeline/sim/stability.py
     params:
       - actuators.flaps
       - identify
@@ -286,8 +277,8 @@ stages:
       - pipeline/sim/controller.py
       - pipeline/sim/controllers.py
       - pipeline/sim/engine.py
-      - pipeline/sim/identified_file.py
       - pipeline/sim/realisation.py
+      - pipeline/sim/schedule.py
       - pipeline/sim/sensors.py
       - pipeline/sim/stability.py
       - pipeline/windtunnel/__init__.py
@@ -357,6 +348,7 @@ stages:
       - pipeline/sim/identified_file.py
       - pipeline/sim/peak_to_peak.py
       - pipeline/sim/realisation.py
+      - pipeline/sim/schedule.py
       - pipeline/sim/sensors.py
       - pipeline/sim/stability.py
       - pipeline/windtunnel/__init__.py
@@ -456,6 +448,7 @@ stages:
         - pipeline/sim/plant.py
         - pipeline/sim/realisation.py
         - pipeline/sim/response.py
+        - pipeline/sim/schedule.py
         - pipeline/sim/sensors.py
         - pipeline/sim/stability.py
         - pipeline/verification/__init__.py
@@ -575,6 +568,7 @@ stages:
       - pipeline/sim/peak_to_peak.py
       - pipeline/sim/realisation.py
       - pipeline/sim/response.py
+      - pipeline/sim/schedule.py
       - pipeline/sim/sensors.py
       - pipeline/sim/stability.py
       - pipeline/verification/__init__.py
@@ -657,6 +651,7 @@ stages:
       - pipeline/sim/peak_to_peak.py
       - pipeline/sim/realisation.py
       - pipeline/sim/response.py
+      - pipeline/sim/schedule.py
       - pipeline/sim/sensors.py
       - pipeline/sim/stability.py
       - pipeline/verification/__init__.py
@@ -763,6 +758,7 @@ stages:
       - pipeline/sim/peak_to_peak.py
       - pipeline/sim/realisation.py
       - pipeline/sim/response.py
+      - pipeline/sim/schedule.py
       - pipeline/sim/sensors.py
       - pipeline/sim/stability.py
       - pipeline/verification/__init__.py

@@ -30,7 +30,7 @@ from pipeline.settings.windtunnel import PaperConfig
 from pipeline.windtunnel.campaign import NO_CONTROLLER, Campaign, read_campaign
 from pipeline.windtunnel.comparison import (CLOSED, OPEN, agreement, harmonic_run_values, phase_peak_to_peak,
                                             reduction_at, repeatability, sweep_statistics)
-from pipeline.sim.peak_to_peak import steady_peak_to_peak
+from pipeline.sim.peak_to_peak import reduction_pct, steady_peak_to_peak
 from pipeline.windtunnel.virtual import (DataAcquisition, PlannedRun, calibrated_generators,
                                          nonlinear_block_factories, planned_run_from_meta, run_campaign)
 
@@ -112,7 +112,8 @@ def simulate_campaign(campaign: Campaign, cfg, reference_hz: float) -> tuple[dic
     the simulated gust generators are calibrated at ``reference_hz`` [Hz]. Reads the typed ``compare``,
     ``paths``, ``gust`` and ``actuators`` groups of ``cfg``."""
     from pipeline.sim.actuators import ActuatorParams
-    from pipeline.sim.controller import load_controller
+    from pipeline.sim.identified_file import read_identified_params
+    from pipeline.sim.controllers import load_controller
     from pipeline.io.ase_model import load_ase_model, model_path
 
     cc, paths = _compare(cfg), group(cfg.paths, PathsConfig, "paths")
@@ -134,7 +135,7 @@ def simulate_campaign(campaign: Campaign, cfg, reference_hz: float) -> tuple[dic
         controllers[label] = load_controller(path)
 
     identified = Path(cc.identified_actuators)
-    act_params = (ActuatorParams.from_identified(identified) if identified.exists()
+    act_params = (read_identified_params(identified) if identified.exists()
                   else ActuatorParams.from_config(cfg.actuators))
     gusts = calibrated_generators(cfg.gust, frequency_exponent=0.0, run_scatter=0.0, onset_s=cc.gust_onset_s,
                                   reference_hz=reference_hz)
@@ -301,7 +302,7 @@ def _run(cfg, stage, plots: Path, out_dir: Path, metrics_file: Path) -> dict:
 
 
 def _reduction(p2p: xr.DataArray) -> xr.DataArray:
-    out = 100.0 * (1.0 - p2p.sel(loop=CLOSED) / p2p.sel(loop=OPEN))
+    out = reduction_pct(p2p.sel(loop=OPEN), p2p.sel(loop=CLOSED))
     out.attrs = {"units": "%", "description": "WRBM reduction, closed vs open loop"}
     return out
 
