@@ -141,7 +141,6 @@ stages:
       - pipeline/io/metric_keys.py
       - pipeline/io/netcdf.py
       - pipeline/io/provenance.py
-      - pipeline/io/response_cache.py
       - pipeline/io/samples.py
       - pipeline/io/stage.py
       - pipeline/numerics.py
@@ -196,7 +195,6 @@ stages:
       - pipeline/io/metric_keys.py
       - pipeline/io/netcdf.py
       - pipeline/io/provenance.py
-      - pipeline/io/response_cache.py
       - pipeline/io/samples.py
       - pipeline/io/stage.py
       - pipeline/numerics.py
