@@ -36,7 +36,6 @@ is an error.
 from __future__ import annotations
 
 import json
-import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -48,8 +47,10 @@ from pipeline.io.atomic import atomic_path
 from pipeline.io.errors import InputError
 from pipeline.io.formats import check_format
 from pipeline.io.netcdf import masked_samples, open_netcdf
+from pipeline.progress import logger
 
-log = logging.getLogger(__name__)
+# the stages' one log format (pipeline.progress): a bare module logger has no handler, so its lines were lost
+log = logger("windtunnel")
 
 FORMAT_NAME = "gla-windtunnel-campaign"
 FORMAT_VERSION = "1.0"

@@ -16,7 +16,6 @@ run, rejected runs listed), ``time_histories.nc`` (scheduled runs), figures unde
 from __future__ import annotations
 
 import json
-import logging
 from pathlib import Path
 
 import numpy as np
@@ -33,8 +32,10 @@ from pipeline.windtunnel.comparison import (CLOSED, OPEN, agreement, harmonic_ru
 from pipeline.sim.peak_to_peak import reduction_pct, steady_peak_to_peak
 from pipeline.windtunnel.virtual import (DataAcquisition, PlannedRun, calibrated_generators,
                                          nonlinear_block_factories, planned_run_from_meta, run_campaign)
+from pipeline.progress import logger
 
-log = logging.getLogger(__name__)
+# the stages' one log format (pipeline.progress): a bare module logger has no handler, so its lines were lost
+log = logger("compare")
 
 
 # ---- simulation of the campaign's test points -------------------------------------------------------------

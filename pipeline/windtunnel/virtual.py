@@ -20,7 +20,6 @@ Run: ``python -m pipeline.windtunnel.virtual`` (reads ``params.yaml``; writes ``
 from __future__ import annotations
 
 import dataclasses
-import logging
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,8 +35,10 @@ from pipeline.settings.comparison import TunnelSweepConfig
 from pipeline.settings.windtunnel import SweepConfig
 from pipeline.windtunnel.campaign import (ACCELERATION_NAMES, FLAP_COMMAND_NAMES, NO_CONTROLLER, CampaignRun,
                                           RunMeta)
+from pipeline.progress import logger
 
-log = logging.getLogger(__name__)
+# the stages' one log format (pipeline.progress): a bare module logger has no handler, so its lines were lost
+log = logger("windtunnel")
 
 RECORDED_OUTPUTS = ROOT_LOAD_NAMES + ACCELERATION_NAMES + FLAP_NAMES
 CAMPAIGN_FILE = "campaign.nc"
