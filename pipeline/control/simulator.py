@@ -103,7 +103,15 @@ class TrainingEffects:
 
 @dataclass
 class EpisodeStats:
-    """Running per-copy statistics of the current episode."""
+    """Running per-copy statistics: of the current episode (``BatchedGLASimulator.stats``, cleared when a copy
+    restarts) or of the training curve's current window (``BatchedGLASimulator.window``, cleared only when the
+    window is taken: :meth:`BatchedGLASimulator.take_window`).
+
+    Why windows, not episodes, for the curve: with ``n_envs`` copies stepped together and staggered starts, a
+    training of E episodes' worth of steps gives each copy E / n_envs episodes, most of them partial (the default
+    recipe: 12 episodes on 20 copies, none complete). A window of ``n_steps`` transitions over a group of staggered
+    copies covers every phase of the chirp once, so its reward sum and peak-to-peak loads estimate one episode's.
+    """
 
     reward_sum: np.ndarray
     length: np.ndarray
@@ -123,40 +131,21 @@ class EpisodeStats:
         self.wrbm_min[copies], self.wrbm_max[copies] = np.inf, -np.inf
         self.acc_min[copies], self.acc_max[copies] = np.inf, -np.inf
 
-
-class CollectionWindow:
-    """Per-copy statistics of the transitions collected since the window was last taken (episode ends do not
-    clear them): the training curve's points (:meth:`BatchedGLASimulator.take_window`).
-
-    Why windows, not episodes: with ``n_envs`` copies stepped together and staggered starts, a training of E
-    episodes' worth of steps gives each copy E / n_envs episodes, most of them partial (the default recipe: 12
-    episodes on 20 copies, none complete). A window of ``n_steps`` transitions over a group of staggered copies
-    covers every phase of the chirp once, so its reward sum and peak-to-peak loads estimate one episode's.
-    """
-
-    def __init__(self, n: int):
-        self.reward_sum = np.zeros(n)
-        self.steps = np.zeros(n, dtype=int)
-        self.wrbm_min, self.wrbm_max = np.full(n, np.inf), np.full(n, -np.inf)
-        self.acc_min, self.acc_max = np.full(n, np.inf), np.full(n, -np.inf)
-
     def add(self, r: np.ndarray, wrbm: np.ndarray, acc: np.ndarray) -> None:
+        """One step of every copy: reward (n,), WRBM (n,) [N m], monitored acceleration (n,) [m/s^2]."""
         self.reward_sum += r
-        self.steps += 1
+        self.length += 1
         np.minimum(self.wrbm_min, wrbm, out=self.wrbm_min)
         np.maximum(self.wrbm_max, wrbm, out=self.wrbm_max)
         np.minimum(self.acc_min, acc, out=self.acc_min)
         np.maximum(self.acc_max, acc, out=self.acc_max)
 
-    def take(self, copies: np.ndarray) -> dict:
-        """The window of ``copies`` (reward summed, peak-to-peak over all of them) and a fresh one for them."""
-        summary = {"steps": int(self.steps[copies].sum()), "reward": float(self.reward_sum[copies].sum()),
-                   "wrbm_p2p": float(self.wrbm_max[copies].max() - self.wrbm_min[copies].min()),
-                   "acc_5a_p2p": float(self.acc_max[copies].max() - self.acc_min[copies].min())}
-        self.reward_sum[copies], self.steps[copies] = 0.0, 0
-        self.wrbm_min[copies], self.wrbm_max[copies] = np.inf, -np.inf
-        self.acc_min[copies], self.acc_max[copies] = np.inf, -np.inf
-        return summary
+    def pooled(self, copies: np.ndarray) -> dict:
+        """The statistics of ``copies`` taken together: ``steps`` and ``reward`` summed, ``wrbm_p2p`` [N m] and
+        ``acc_5a_p2p`` [m/s^2] over all their samples."""
+        return {"steps": int(self.length[copies].sum()), "reward": float(self.reward_sum[copies].sum()),
+                "wrbm_p2p": float(self.wrbm_max[copies].max() - self.wrbm_min[copies].min()),
+                "acc_5a_p2p": float(self.acc_max[copies].max() - self.acc_min[copies].min())}
 
 
 @dataclass
@@ -220,7 +209,7 @@ class BatchedGLASimulator:
         self.command = np.zeros((n_copies, n_a))       # command held by the plant input [rad]
         self.integral = np.zeros((n_copies, n_s))      # integral of the accelerations [m/s]
         self.stats = EpisodeStats.zeros(n_copies)
-        self.window = CollectionWindow(n_copies)
+        self.window = EpisodeStats.zeros(n_copies)
         self.last_outputs = np.zeros((n_copies, len(expected_outputs)))
         self._actuators = self._sensors = None
         scatter = self.effects.scatter
@@ -438,21 +427,18 @@ class BatchedGLASimulator:
             self._lag_a[rows], self._lag_inv_b[rows] = a, 1.0 / b
 
     def _update_stats(self, r: np.ndarray, y: np.ndarray) -> None:
-        s = self.stats
-        s.reward_sum += r
-        s.length += 1
         wrbm, acc = y[:, self._i_wrbm], y[:, self._i_mon]
-        np.minimum(s.wrbm_min, wrbm, out=s.wrbm_min)
-        np.maximum(s.wrbm_max, wrbm, out=s.wrbm_max)
-        np.minimum(s.acc_min, acc, out=s.acc_min)
-        np.maximum(s.acc_max, acc, out=s.acc_max)
+        self.stats.add(r, wrbm, acc)
         self.window.add(r, wrbm, acc)
 
     def take_window(self, copies: np.ndarray | None = None) -> dict:
         """The training-curve window of ``copies`` (default all; an agent's group in an ensemble) since it was last
         taken: ``steps`` transitions, their ``reward`` sum, ``wrbm_p2p`` [N m] and ``acc_5a_p2p`` [m/s^2] over all
-        of them (:class:`CollectionWindow`); starts a new window for those copies."""
-        return self.window.take(np.arange(self.n_copies) if copies is None else np.asarray(copies))
+        of them (:meth:`EpisodeStats.pooled`); starts a new window for those copies."""
+        copies = np.arange(self.n_copies) if copies is None else np.asarray(copies)
+        summary = self.window.pooled(copies)
+        self.window.clear(copies)
+        return summary
 
     def _episode_summary(self, i: int) -> dict:
         s = self.stats

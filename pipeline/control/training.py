@@ -131,7 +131,7 @@ class TrainingRun:
     """What a training produced: the SB3 model, the task, the training curve and checkpoint traces.
 
     ``history``: one entry per episode's worth of collected transitions (``task.n_steps`` of them, over the
-    agent's copies; :class:`pipeline.control.simulator.CollectionWindow`), the training curve of Fig. 5;
+    agent's copies; :meth:`pipeline.control.simulator.BatchedGLASimulator.take_window`), the training curve of Fig. 5;
     ``complete_episodes``: how many copies ran a whole episode (with staggered starts each copy's first is
     partial, and a short training on many copies may have none).
     """
