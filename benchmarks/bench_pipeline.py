@@ -30,17 +30,9 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))   # run as a script from anywhere: the checkout's pipeline package
 
-
-def project_copy(target: Path) -> Path:
-    """This checkout as it is (committed history and the working tree on top) in ``target``."""
-    subprocess.run(["git", "clone", "-q", "--no-local", str(REPO), str(target)], check=True)
-    files = subprocess.run(["git", "-C", str(REPO), "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
-                           check=True, capture_output=True).stdout
-    pack = subprocess.run(["tar", "-C", str(REPO), "--null", "--ignore-failed-read", "-T", "-", "-cf", "-"],
-                          input=files, check=True, capture_output=True).stdout
-    subprocess.run(["tar", "-C", str(target), "-xf", "-"], input=pack, check=True)
-    return target
+from pipeline.tools.checkout_copy import project_copy  # noqa: E402
 
 
 def committed_timings(repo: Path) -> dict[str, dict]:
@@ -82,7 +74,7 @@ def run_repro(root: Path, targets: list[str], env: dict) -> tuple[float, float, 
 
 def measure(profile: str | None, targets: list[str], cold: bool, keep: bool) -> dict:
     work = Path(tempfile.mkdtemp(prefix="gla-bench-pipeline-"))
-    root = project_copy(work / "checkout")
+    root = project_copy(work / "checkout", REPO)
     env = {k: v for k, v in os.environ.items() if not k.startswith(("DVC_", "MLFLOW_RUN_ID")) and k != "PYTHONPATH"}
     env.update(PYTHONPATH=str(root), MLFLOW_DISABLE_TELEMETRY="true", MLFLOW_TRACKING_URI=f"sqlite:///{root}/mlflow.db")
     if cold:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from pipeline.config import REPO_ROOT
+from pipeline.tools.checkout_copy import project_copy
 
 pytestmark = pytest.mark.slow
 
@@ -34,17 +34,6 @@ def _run(args, cwd: Path, timeout: float = 900) -> str:
     done = subprocess.run(args, cwd=cwd, env=_env(), capture_output=True, text=True, timeout=timeout)
     assert done.returncode == 0, f"{' '.join(map(str, args))}\n{done.stdout[-3000:]}\n{done.stderr[-3000:]}"
     return done.stdout
-
-
-def project_copy(target: Path) -> Path:
-    """This checkout as it is (committed history + the working tree on top), committed, in ``target``."""
-    subprocess.run(["git", "clone", "-q", "--no-local", str(REPO_ROOT), str(target)], check=True)
-    files = subprocess.run(["git", "-C", str(REPO_ROOT), "ls-files", "-z", "--cached", "--others",
-                            "--exclude-standard"], check=True, capture_output=True).stdout
-    pack = subprocess.run(["tar", "-C", str(REPO_ROOT), "--null", "--ignore-failed-read", "-T", "-", "-cf", "-"],
-                          input=files, check=True, capture_output=True).stdout
-    subprocess.run(["tar", "-C", str(target), "-xf", "-"], input=pack, check=True)
-    return target
 
 
 @pytest.fixture(scope="module")

@@ -147,15 +147,9 @@ def test_readme_recipe_followed_literally_on_the_tiny_profile(tmp_path):
     """The README's lines, on a copy of the demonstrator's file, in a scratch copy of this checkout (as
     .ci/run does) with the tiny profile appended to the compose line: the user's file stays byte-identical
     and the whole pipeline runs on it (a few minutes)."""
-    copy = tmp_path / "checkout"
-    subprocess.run(["git", "clone", "-q", "--no-local", str(REPO_ROOT), str(copy)], check=True)
-    files = subprocess.run(["git", "-C", str(REPO_ROOT), "ls-files", "-z", "--cached", "--others",
-                            "--exclude-standard"], check=True, capture_output=True).stdout.split(b"\0")
-    for name in filter(None, files):
-        source = REPO_ROOT / name.decode()
-        if source.is_file():
-            (copy / name.decode()).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(source, copy / name.decode())
+    from pipeline.tools.checkout_copy import project_copy
+
+    copy = project_copy(tmp_path / "checkout")
     env = {**os.environ, "PYTHONPATH": str(copy), "MLFLOW_DISABLE_TELEMETRY": "true"}
 
     def sh(command: str):
