@@ -42,11 +42,31 @@ def test_the_eta_waits_for_the_first_tenth_and_then_ignores_the_warm_up():
     assert eta_text(80.0) == "ETA 80 s"
 
 
-def test_stage_logs_have_one_format(capsys):
+def test_stage_logs_have_one_format(capsys, monkeypatch):
+    """One format for every record of a stage process; libraries' INFO stays hidden. Progress shown explicitly
+    (CI sets ``CI``, which would hide the INFO lines), and the process's logging put back afterwards."""
     import logging
-    import re
 
+    from pipeline import progress as progress_module
     from pipeline.progress import configure, logger
+
+    monkeypatch.setenv("GLA_PROGRESS", "1")
+    root, package = logging.getLogger(), logging.getLogger("pipeline")
+    saved = (root.handlers[:], root.level, package.handlers[:], package.level, package.propagate,
+             {name: logging.getLogger(name).level for name in ("assemble", "demonstrator")},
+             progress_module._configured)
+    try:
+        _check_one_format(capsys, configure, logger)
+    finally:
+        root.handlers[:], root.level = saved[0], saved[1]
+        package.handlers[:], package.level, package.propagate = saved[2], saved[3], saved[4]
+        for name, level in saved[5].items():
+            logging.getLogger(name).setLevel(level)
+        progress_module._configured = saved[6]
+
+
+def _check_one_format(capsys, configure, logger):
+    import logging
 
     configure("verify")
     logger("verify").info("scenario %d of %d", 1, 8)
