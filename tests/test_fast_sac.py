@@ -181,6 +181,83 @@ def test_update_with_smoothness_terms_matches_sb3(odd, squared, temporal, spatia
     assert not plain.settings.smoothness.active and _rel(plain.actor_grad, actor_g) > 100 * RTOL
 
 
+def test_n_step_update_matches_sb3_with_per_row_discounts():
+    """n-step rows (SB3's ``NStepReplayBuffer`` samples: ``discounts`` gamma^k, k <= n where a window stopped at
+    an episode's end) give SB3's losses and gradients, and a row's discount is what bootstraps it."""
+    agent = _agent("flap4", overrides=["train.sac.n_step_returns=3"])
+    assert SACEnsemble.from_sb3([agent]).settings.n_steps == 3
+    rng = np.random.default_rng(5)
+    for i in range(3):
+        _sb3_update(agent, _batch(agent, rng), seed=300 + i)
+    ensemble = SACEnsemble.from_sb3([agent])
+    one_step = SACEnsemble.from_sb3([agent])
+    batch = _batch(agent, rng)
+    gamma = agent.gamma
+    discounts = th.as_tensor(gamma ** rng.integers(1, 4, size=(agent.batch_size, 1)), dtype=th.float32)
+    batch = batch._replace(discounts=discounts)
+    losses, grads = _sb3_update(agent, batch, seed=9)
+    e1, e2 = _noise(9, agent.batch_size, agent.action_space.shape[0])
+    args = (batch.observations[None], batch.actions[None], batch.rewards[:, 0][None], batch.next_observations[None],
+            e1[None], e2[None])
+    fast = ensemble.update_on(*args, discounts=discounts[:, 0][None])
+    for name in ("critic", "actor", "ent_coef", "ent_coef_loss"):
+        assert float(getattr(fast, name)[0]) == pytest.approx(losses[name], rel=RTOL, abs=1e-7), name
+    _, critic_g = _sb3_grads_in_fast_layout(ensemble, agent, grads)
+    assert _rel(ensemble.critic_grad, critic_g) <= RTOL
+    # a row's discount is what bootstraps it: with 0 the target is the reward alone, so the critic loss is
+    # 0.5 sum_c mean_b (Q_c(o, a) - r)^2 of the critics before the update
+    q = one_step.q_values(batch.observations[None].numpy(), batch.actions[None].numpy())[0]
+    expected = 0.5 * sum(np.mean((q[c].astype(np.float64) - batch.rewards[:, 0].numpy()) ** 2) for c in range(len(q)))
+    terminal = one_step.update_on(*args, discounts=np.zeros((1, agent.batch_size), np.float32))
+    assert float(terminal.critic[0]) == pytest.approx(expected, rel=RTOL)
+
+
+def test_n_step_returns_sum_the_window_and_stop_at_an_episode_end():
+    """Each window's return, next observation and bootstrap factor against a direct sum: 2 x 3 copies, n = 3,
+    episodes of different lengths (ends at different steps per copy)."""
+    from pipeline.control.fast_sac import NStepReturns
+
+    rng = np.random.default_rng(0)
+    K, N, n_o, n_a, n, gamma, T = 2, 3, 2, 1, 3, 0.9, 12
+    obs = rng.standard_normal((T, K, N, n_o)).astype(np.float32)
+    act = rng.uniform(-1, 1, (T, K, N, n_a)).astype(np.float32)
+    rew = rng.uniform(-1, 0, (T, K, N))
+    nxt = rng.standard_normal((T, K, N, n_o)).astype(np.float32)
+    done = np.zeros((T, K, N), bool)
+    done[4, 0, 1] = done[5, 1, 2] = done[9, 0, 1] = done[6, 0, 0] = True
+    windows = NStepReturns(n, gamma, (K, N), n_o, n_a)
+    for t in range(T):
+        out = windows.push(obs[t], act[t], rew[t], nxt[t], done[t])
+        if t < n - 1:
+            assert out is None
+            continue
+        o, a, R, next_obs, disc = out
+        start = t - n + 1
+        np.testing.assert_array_equal(o, obs[start])
+        np.testing.assert_array_equal(a, act[start])
+        for k in range(K):
+            for c in range(N):
+                total, steps = 0.0, 0
+                for i in range(n):
+                    total += gamma ** i * rew[start + i, k, c]
+                    steps = i + 1
+                    if done[start + i, k, c]:
+                        break
+                assert R[k, c] == pytest.approx(total, rel=1e-6)
+                assert disc[k, c] == pytest.approx(gamma ** steps, rel=1e-6)
+                np.testing.assert_array_equal(next_obs[k, c], nxt[start + steps - 1, k, c])
+
+
+def test_one_step_buffer_refuses_discounts_and_n_step_buffer_needs_them():
+    from pipeline.control.fast_sac import ReplayBuffer
+
+    z = np.zeros((1, 2, 3), np.float32)
+    with pytest.raises(ValueError, match="discounts"):
+        ReplayBuffer(1, 4, 2, 3, 1).add(z, z[..., :1], z[..., 0], z, np.ones((1, 2), np.float32))
+    with pytest.raises(ValueError, match="discounts"):
+        ReplayBuffer(1, 4, 2, 3, 1, discounts=True).add(z, z[..., :1], z[..., 0], z)
+
+
 def test_smoothness_update_without_perturbation_is_refused():
     from pipeline.control.smoothness import SmoothnessWeights
 

@@ -169,7 +169,6 @@ def test_fast_backend_trains_several_seeds_together_and_saves_a_loadable_sb3_mod
     ("train.sac.odd_actor=maybe", "train.sac.odd_actor"),
     ("train.policy_selection=best", "train.policy_selection"),
     ("train.backend=jax", "train.backend"),
-    ("train.backend=fast train.sac.n_step_returns=3", "train.sac.n_step_returns"),
 ])
 def test_bad_training_config_fails_before_training(override, key):
     with pytest.raises(ConfigError) as excinfo:
@@ -233,7 +232,6 @@ def test_n_step_returns_select_sb3s_n_step_buffer():
 
     model = toy_ase_model()
     for n_step, expected in ((1, False), (4, True)):
-        # n-step returns are the sb3 backend's (the schema refuses them with train.backend: fast)
         cfg = compose_config(TINY + ["train.backend=sb3", f"train.sac.n_step_returns={n_step}"])
         task = task_from_config(cfg, model.dt, "flap4")
         env = GLAVecEnv([training_plant(model, task)], task, 2)

@@ -90,6 +90,7 @@ class SACSettings:
     learn_ent_coef: bool             # False: fixed entropy coefficient exp(log_ent_coef)
     odd_actor: bool
     target_update_interval: int = 1
+    n_steps: int = 1                 # critic targets from n-step returns (SB3's ``n_steps``; 1: one-step SAC)
     adam_betas: tuple[float, float] = (0.9, 0.999)   # torch.optim.Adam's defaults, as SB3 uses them
     adam_eps: float = 1e-8
     smoothness: SmoothnessWeights = SmoothnessWeights()   # CAPS terms on the actor loss (off by default)
@@ -180,13 +181,18 @@ class SACEnsemble:
         self._round.append(losses)
         return losses
 
-    def update_on(self, obs, actions, rewards, next_obs, noise, next_noise, perturbation=None) -> UpdateLosses:
+    def update_on(self, obs, actions, rewards, next_obs, noise, next_noise, perturbation=None,
+                  discounts=None) -> UpdateLosses:
         """:meth:`update` on an explicit batch: obs, next_obs (K, B, n_o), actions, noise, next_noise
-        (K, B, n_a), rewards (K, B), perturbation (K, B, n_o) or None (arrays or tensors)."""
+        (K, B, n_a), rewards (K, B), perturbation (K, B, n_o) or None, discounts (K, B) the n-step rows'
+        bootstrap factors or None (``settings.gamma``) (arrays or tensors)."""
         obs, actions, rewards, next_obs, noise, next_noise = (
             np.asarray(v, dtype=np.float32) for v in (obs, actions, rewards, next_obs, noise, next_noise))
         K, B = rewards.shape
-        data = np.concatenate([obs, actions, next_obs, rewards[..., None]], axis=2)
+        columns = [obs, actions, next_obs, rewards[..., None]]
+        if discounts is not None:
+            columns.append(np.asarray(discounts, dtype=np.float32).reshape(K, B, 1))
+        data = np.concatenate(columns, axis=2)
         index = np.broadcast_to(np.arange(B), (K, B))
         perturbation = None if perturbation is None else np.asarray(perturbation, dtype=np.float32)
         return UpdateLosses.from_array(self.update(data, index, np.stack([noise, next_noise], axis=1),
@@ -275,7 +281,7 @@ class SACEnsemble:
             target_entropy=float(first.target_entropy), learn_ent_coef=first.ent_coef_optimizer is not None,
             odd_actor=bool(actor.odd_mean), target_update_interval=int(first.target_update_interval),
             adam_betas=tuple(float(b) for b in optimizer["betas"]), adam_eps=float(optimizer["eps"]),
-            smoothness=getattr(first, "smoothness_weights", SmoothnessWeights()))
+            smoothness=getattr(first, "smoothness_weights", SmoothnessWeights()), n_steps=_n_steps(first))
         n_obs, n_actions = int(first.observation_space.shape[0]), int(first.action_space.shape[0])
         ensemble = cls(len(models), n_obs, n_actions, trunk, mean_hidden, critic_hidden,
                        len(first.critic.q_networks), settings)
@@ -370,8 +376,6 @@ def _check_supported(model) -> None:
         problems.append("gSDE")
     if callable(model.learning_rate):
         problems.append("a learning-rate schedule")
-    if getattr(model.replay_buffer, "n_steps", 1) != 1:
-        problems.append("n-step returns")
     if model.policy.share_features_extractor or list(model.actor.features_extractor.parameters()):
         problems.append("a learnt or shared features extractor")
     for module in [model.actor.latent_pi, model.actor.mu] + list(model.critic.q_networks):
@@ -385,7 +389,14 @@ def _check_supported(model) -> None:
         raise ValueError("fast SAC learner does not support " + ", ".join(problems) + " (use train.backend: sb3)")
 
 
+def _n_steps(model) -> int:
+    """SB3's n-step setting of a model (its replay buffer's ``n_steps``; 1 for the plain buffer)."""
+    return int(getattr(model.replay_buffer, "n_steps", 1))
+
+
 def _check_same(first, model) -> None:
+    if _n_steps(first) != _n_steps(model):
+        raise ValueError(f"ensemble members differ in n_steps: {_n_steps(first)} vs {_n_steps(model)}")
     for name in ("gamma", "tau", "batch_size", "learning_rate", "target_entropy", "target_update_interval"):
         if getattr(first, name) != getattr(model, name):
             raise ValueError(f"ensemble members differ in {name}: {getattr(first, name)} vs {getattr(model, name)}")
@@ -399,31 +410,94 @@ def _check_same(first, model) -> None:
 class ReplayBuffer:
     """Transitions of K agents in one preallocated (K, capacity, row) float32 array, written in place.
 
-    Row: ``[obs (n_o), action (n_a), next_obs (n_o), reward]``. A ring buffer per agent, N rows per batched
-    step (``capacity`` a multiple of N, as SB3's ``buffer_size // n_envs`` slots of ``n_envs``); batches are
-    drawn uniformly with replacement over the ``size`` stored rows, as SB3's (:func:`train_ensemble`).
+    Row: ``[obs (n_o), action (n_a), next_obs (n_o), reward]``, plus ``discount`` (the bootstrap factor
+    gamma^k of an n-step row, :class:`NStepReturns`) when ``discounts``. A ring buffer per agent, N rows per
+    batched step (``capacity`` a multiple of N, as SB3's ``buffer_size // n_envs`` slots of ``n_envs``); batches
+    are drawn uniformly with replacement over the ``size`` stored rows, as SB3's (:func:`train_ensemble`).
     """
 
-    def __init__(self, n_agents: int, capacity: int, n_copies: int, n_obs: int, n_actions: int):
+    def __init__(self, n_agents: int, capacity: int, n_copies: int, n_obs: int, n_actions: int,
+                 discounts: bool = False):
         self.capacity = max(n_copies, capacity // n_copies * n_copies)
         self.n_copies, self.n_obs, self.n_actions = n_copies, n_obs, n_actions
-        self.row = 2 * n_obs + n_actions + 1
+        self.row = 2 * n_obs + n_actions + 1 + int(discounts)
         self.data = np.zeros((n_agents, self.capacity, self.row), dtype=np.float32)
         self.pos, self.size = 0, 0
         o, a = n_obs, n_actions
         self._cols = (slice(0, o), slice(o, o + a), slice(o + a, 2 * o + a), 2 * o + a)
 
-    def add(self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray, next_obs: np.ndarray) -> None:
-        """One batched step: obs, next_obs (K, N, n_o), actions (K, N, n_a), rewards (K, N)."""
+    def add(self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray, next_obs: np.ndarray,
+            discounts: np.ndarray | None = None) -> None:
+        """One batched step: obs, next_obs (K, N, n_o), actions (K, N, n_a), rewards and discounts (K, N)."""
         rows = self.data[:, self.pos:self.pos + self.n_copies]
         c_obs, c_act, c_next, c_rew = self._cols
         rows[..., c_obs] = obs
         rows[..., c_act] = actions
         rows[..., c_next] = next_obs
         rows[..., c_rew] = rewards
+        if (discounts is not None) != (self.row > c_rew + 1):
+            raise ValueError("discounts are given exactly when the buffer has their column (n-step rows)")
+        if discounts is not None:
+            rows[..., c_rew + 1] = discounts
         self.pos = (self.pos + self.n_copies) % self.capacity
         self.size = min(self.size + self.n_copies, self.capacity)
 
+
+
+class NStepReturns:
+    """n-step transitions from one-step ones, per environment copy, as SB3's ``NStepReplayBuffer`` forms them.
+
+    :meth:`push` takes one batched step (the transition ``obs, action -> reward, next_obs`` of each copy and
+    whether its episode ended there) and, once n steps are held, returns the n-step transition that started
+    n - 1 steps earlier: reward ``sum_i gamma^i r_i`` over the window, the observation after its last step and
+    the bootstrap factor ``gamma^k``, where the window stops early (k < n) at an episode's end. The GLA task
+    ends episodes by time limit only, so every window is bootstrapped (SB3: ``dones = 0``, timeouts).
+
+    Why: the deployed actuator holds each command for its dead time (6 samples) before the flap moves; a
+    one-step target ``r + gamma Q(s', a')`` then does not depend on the action, and the actor learns nothing
+    from the dead time (docs/training.md, "The loop the tunnel will have"). With n > dead time the action's
+    effect on the load is inside the target.
+
+    Shapes: (K, N) copies, n_o observation and n_a action size; rewards summed in float64.
+    """
+
+    def __init__(self, n_steps: int, gamma: float, copies: tuple[int, int], n_obs: int, n_actions: int):
+        if n_steps < 1:
+            raise ValueError(f"n_steps must be >= 1, got {n_steps}")
+        self.n, self.gamma = int(n_steps), float(gamma)
+        K, N = copies
+        self._obs = np.zeros((self.n, K, N, n_obs), np.float32)
+        self._actions = np.zeros((self.n, K, N, n_actions), np.float32)
+        self._rewards = np.zeros((self.n, K, N), np.float64)
+        self._next = np.zeros((self.n, K, N, n_obs), np.float32)
+        self._done = np.zeros((self.n, K, N), bool)
+        self.count = 0
+
+    def push(self, obs, actions, rewards, next_obs, done):
+        """Add a batched step: obs, next_obs (K, N, n_o), actions (K, N, n_a), rewards, done (K, N). Returns
+        ``(obs, actions, returns, next_obs, discounts)`` of the window that started n - 1 steps ago (float32),
+        or None while fewer than n steps are held."""
+        slot = self.count % self.n
+        self._obs[slot], self._actions[slot], self._rewards[slot] = obs, actions, rewards
+        self._next[slot], self._done[slot] = next_obs, done
+        self.count += 1
+        if self.count < self.n:
+            return None
+        start = self.count - self.n
+        first = start % self.n
+        returns = np.zeros(self._rewards.shape[1:], np.float64)
+        next_obs_out = np.empty_like(self._next[0])
+        discounts = np.empty(self._rewards.shape[1:], np.float64)
+        running = np.ones(self._rewards.shape[1:], bool)         # the window has not reached an episode's end
+        for i in range(self.n):
+            s = (start + i) % self.n
+            returns += np.where(running, self.gamma ** i * self._rewards[s], 0.0)
+            ends = running & (self._done[s] | (i == self.n - 1))
+            next_obs_out[ends] = self._next[s][ends]
+            discounts[ends] = self.gamma ** (i + 1)
+            running &= ~ends
+        return (self._obs[first].copy(), self._actions[first].copy(), returns.astype(np.float32), next_obs_out,
+                discounts.astype(np.float32))
 
 
 @dataclass(frozen=True)
@@ -453,14 +527,17 @@ def train_ensemble(learner: SACEnsemble, env, schedule: LoopSchedule, rngs: Sequ
     members of the ensemble (the update computes each agent separately, in the same order). ``callback``:
     ``on_start(learner)``, ``on_step(learner, env_steps, finished_per_agent)`` after every batched step,
     ``on_end(learner, env_steps)``. ``buffer``: the replay buffer to fill (default a new one of
-    ``schedule.buffer_size`` rows per agent).
+    ``schedule.buffer_size`` rows per agent). With ``learner.settings.n_steps`` > 1 the buffer holds n-step
+    transitions (:class:`NStepReturns`), each stored n - 1 batched steps after it started.
     """
     K, N, n_o, n_a = learner.K, schedule.n_copies, learner.n_obs, learner.n_actions
     if len(rngs) != K:
         raise ValueError(f"one random generator per agent: {len(rngs)} for {K} agents")
     B = learner.settings.batch_size
+    n_steps = learner.settings.n_steps
     if buffer is None:
-        buffer = ReplayBuffer(K, schedule.buffer_size, N, n_o, n_a)
+        buffer = ReplayBuffer(K, schedule.buffer_size, N, n_o, n_a, discounts=n_steps > 1)
+    windows = NStepReturns(n_steps, learner.settings.gamma, (K, N), n_o, n_a) if n_steps > 1 else None
     obs = np.asarray(env.reset(), dtype=np.float32).reshape(K, N, n_o)
     actions = np.empty((K, N, n_a), dtype=np.float32)
     noise = np.empty((K, N, n_a), dtype=np.float32)
@@ -486,7 +563,13 @@ def train_ensemble(learner: SACEnsemble, env, schedule: LoopSchedule, rngs: Sequ
                     rng.standard_normal(dtype=np.float32, out=noise[k])
                 actions = learner.act(obs, noise)
             result = env.step(actions.reshape(K * N, n_a))
-            buffer.add(obs, actions, result.reward.reshape(K, N), result.terminal_observation.reshape(K, N, n_o))
+            if windows is None:
+                buffer.add(obs, actions, result.reward.reshape(K, N), result.terminal_observation.reshape(K, N, n_o))
+            else:
+                window = windows.push(obs, actions, result.reward.reshape(K, N),
+                                      result.terminal_observation.reshape(K, N, n_o), result.done.reshape(K, N))
+                if window is not None:
+                    buffer.add(*window)
             obs = result.observation.astype(np.float32).reshape(K, N, n_o)
             steps += N
             finished = no_finished
@@ -496,7 +579,7 @@ def train_ensemble(learner: SACEnsemble, env, schedule: LoopSchedule, rngs: Sequ
                     finished[summary["copy"] // N].append(summary)
             if callback is not None:
                 callback.on_step(learner, steps, finished)
-        if steps > schedule.learning_starts:
+        if steps > schedule.learning_starts and buffer.size > 0:     # n-step rows arrive n - 1 steps late
             learner.begin_round()
             for g in range(schedule.gradient_steps):
                 for k, rng in enumerate(rngs):

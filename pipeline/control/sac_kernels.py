@@ -278,7 +278,9 @@ def sac_update(data, index, noise, perturbation,
     targets and critic step, actor loss through the updated critics and actor step, temperature step (its new
     value is not used in this update, so its place in the order does not matter), Polyak average.
 
-    data (K, capacity, row) replay rows ``[obs, action, next_obs, reward]``; index (K, B) rows to use;
+    data (K, capacity, row) replay rows ``[obs, action, next_obs, reward]``, or ``[obs, action, next_obs,
+    reward, discount]`` for n-step returns (the row's bootstrap factor, gamma^k, instead of ``hyper[H_GAMMA]``:
+    :class:`pipeline.control.fast_sac.NStepReturns`); index (K, B) rows to use;
     noise (K, 2, B, n_a) standard-normal draws at obs and next_obs. Parameters, gradients and Adam moments are
     updated in place; ``step``: Adam's step number of this update (all three optimisers step together);
     ``polyak``: whether the targets move this update. ``losses`` (K, 5) receives critic loss, actor loss,
@@ -309,6 +311,8 @@ def sac_update(data, index, noise, perturbation,
     obs_parts = np.empty((P, B, n_o), np.float32)
     actions = np.empty((B, n_a), np.float32)
     rewards = np.empty(B, np.float64)
+    discounts = np.full(B, gamma, np.float64)
+    row_discount = data.shape[2] > 2 * n_o + n_a + 1     # n-step rows carry their own bootstrap factor
     ws_trunk = np.empty(_workspace_size(actor_layers, 0, n_trunk, R), np.float32)
     ws_mean = np.empty(_workspace_size(actor_layers, n_trunk, n_trunk + n_mean, R), np.float32)
     s_raw = np.empty((R, n_a), np.float32)
@@ -336,6 +340,8 @@ def sac_update(data, index, noise, perturbation,
             for j in range(n_a):
                 actions[i, j] = data[k, r, n_o + j]
             rewards[i] = data[k, r, 2 * n_o + n_a]
+            if row_discount:
+                discounts[i] = data[k, r, 2 * n_o + n_a + 1]
 
         # -- actor at obs and next_obs (same parameters until the actor's own step)
         a_base = k * actor_block
@@ -382,7 +388,7 @@ def sac_update(data, index, noise, perturbation,
             q_min = q[0, i]
             for c in range(1, C):
                 q_min = min(q_min, q[c, i])
-            y[i] = rewards[i] + gamma * (q_min - alpha * log_prob[1, i])
+            y[i] = rewards[i] + discounts[i] * (q_min - alpha * log_prob[1, i])
 
         # -- critic loss 0.5 sum_c mean_b (q_c - y)^2, its gradient, critic step
         for i in range(B):

@@ -299,10 +299,6 @@ class TrainConfig:
     selection: SelectionConfig = field(default_factory=SelectionConfig)
 
     def check(self, path: str) -> None:
-        if self.backend == "fast" and self.sac.n_step_returns != 1:
-            raise ConfigError(f"{path}.sac.n_step_returns", "n_step_returns",
-                              f"1 with {path}.backend: fast (n-step returns: {path}.backend: sb3)",
-                              repr(self.sac.n_step_returns))
         if self.actuator_set not in self.actuator_sets:
             raise ConfigError(f"{path}.actuator_set", "actuator_set", f"a key of {path}.actuator_sets "
                               f"{sorted(self.actuator_sets)}", repr(self.actuator_set))
