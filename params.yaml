@@ -357,6 +357,7 @@ train:
     - acc_5b
     acceleration_scale_ms2: 10.0
     flap_scale_deg: 10.0
+    measured_flaps: true
   max_deflection_deg: 10.0
   reward:
     w_acceleration: 0.1

@@ -70,6 +70,26 @@ def test_observation_reward_and_flaps_equal_a_dense_hand_computation(model):
     assert info["gla"]["length"] == task.n_steps
 
 
+def test_without_measured_flaps_the_observation_is_the_accelerometers_and_the_reward_keeps_the_flaps(model):
+    """``train.observation.measured_flaps: false``: the policy sees the four accelerometers only (so the deployed
+    loop has no flap-position feedback); the reward still penalises the flap deflections (same values as with
+    the flaps observed, for the same actions)."""
+    observed = make_task(model, "train.reward.w_flap_total=0.3")
+    blind = make_task(model, "train.reward.w_flap_total=0.3", "train.observation.measured_flaps=false")
+    assert blind.observation_names == ("acc_4a", "acc_4b", "acc_5a", "acc_5b")
+    assert observed.observation_names == blind.observation_names + ("flap3", "flap4")
+    np.testing.assert_array_equal(blind.observation_scale, [10.0] * 4)
+    envs = [GLAEnv(training_plant(model, task), task) for task in (observed, blind)]
+    first = [env.reset(seed=0)[0] for env in envs]
+    assert first[1].shape == (4,) and envs[1].observation_space.shape == (4,)
+    rng = np.random.default_rng(2)
+    for _ in range(50):
+        action = rng.uniform(-1, 1, size=2).astype(np.float32)
+        (obs_a, r_a, *_), (obs_b, r_b, *_) = (env.step(action) for env in envs)
+        np.testing.assert_array_equal(obs_b, obs_a[:4])
+        assert r_b == r_a and r_a < 1.0
+
+
 def test_reward_responds_to_accelerations_and_flaps():
     from pipeline.control.task import RewardWeights, reward
 

@@ -14,6 +14,7 @@ observation:
   sensors: [acc_4a, acc_4b, acc_5a, acc_5b]
   acceleration_scale_ms2: 10.0
   flap_scale_deg: 10.0
+  measured_flaps: true                    # false: accelerometers only (no flap-position feedback)
 # Action (Eqs. 17/19): a in [-1, 1]^n_a, delta_cmd = max_deflection_deg * a.
 max_deflection_deg: 10.0
 # Reward (Eqs. 20-22): R = 1 / (1 + w_s sum acc^2 + w_is sum (int acc dt)^2 + (w_a / n_a) sum delta_deg^2).

@@ -37,8 +37,8 @@ class RewardWeights:
 class GLATask:
     """Observation, action, reward and episode of the training environment (Eqs. 16-22).
 
-    ``sensors``: accelerometer outputs observed (m/s^2); ``flaps``: active flaps (their measured deflection is
-    observed, their command is the action). ``acceleration_scale`` [m/s^2] and ``flap_scale`` [rad] normalise
+    ``sensors``: accelerometer outputs observed (m/s^2); ``flaps``: active flaps (their command is the action;
+    their measured deflection is observed when ``observe_flaps``: Eq. 18). ``acceleration_scale`` [m/s^2] and ``flap_scale`` [rad] normalise
     the observation; ``max_deflection`` [rad] scales the action. ``gust`` is the gust angle per step [rad],
     shape (n_steps,); an episode has ``n_steps`` steps of ``dt`` seconds.
     """
@@ -51,6 +51,7 @@ class GLATask:
     reward: RewardWeights
     gust: np.ndarray
     dt: float
+    observe_flaps: bool = True
 
     @property
     def n_actions(self) -> int:
@@ -62,7 +63,7 @@ class GLATask:
 
     @property
     def observation_names(self) -> tuple[str, ...]:
-        return self.sensors + self.flaps
+        return self.sensors + (self.flaps if self.observe_flaps else ())
 
     @property
     def command_names(self) -> tuple[str, ...]:
@@ -71,7 +72,8 @@ class GLATask:
     @property
     def observation_scale(self) -> np.ndarray:
         """Divisor per observation entry, shape (n_obs,): physical units -> normalised."""
-        return np.array([self.acceleration_scale] * len(self.sensors) + [self.flap_scale] * len(self.flaps))
+        flaps = len(self.flaps) if self.observe_flaps else 0
+        return np.array([self.acceleration_scale] * len(self.sensors) + [self.flap_scale] * flaps)
 
 
 def reward(accelerations: np.ndarray, integrated_accelerations: np.ndarray, flap_deflections_rad: np.ndarray,
@@ -130,4 +132,5 @@ def task_from_config(cfg, dt: float, actuator_set: str | None = None) -> GLATask
     gust = linear_chirp(n_steps, dt, f0, f1, float(chirp.sweep_s), np.deg2rad(float(amplitude_deg)))
     return GLATask(sensors=sensors, flaps=flaps, acceleration_scale=float(train.observation.acceleration_scale_ms2),
                    flap_scale=np.deg2rad(float(train.observation.flap_scale_deg)),
-                   max_deflection=np.deg2rad(float(train.max_deflection_deg)), reward=weights, gust=gust, dt=dt)
+                   max_deflection=np.deg2rad(float(train.max_deflection_deg)), reward=weights, gust=gust, dt=dt,
+                   observe_flaps=bool(train.observation.measured_flaps))

@@ -18,6 +18,8 @@ class ObservationConfig:
     sensors: List[str] = value(choices=SENSOR_OUTPUTS, nonempty=True)
     acceleration_scale_ms2: float = positive("[m/s^2]")
     flap_scale_deg: float = positive("[deg]")
+    measured_flaps: Any = flag(True, "observe the measured active-flap deflections (Eq. 18); false: the "
+                                     "accelerometers only")
 
 
 @dataclass
