@@ -411,6 +411,7 @@ train:
     sensor_delay: true
     sensor_noise: false
     dead_time_at_sensors: true
+    dead_time_at_flap_measurement: false
     scatter:
       time_constant: 0.0
       rate_limit: 0.0

@@ -266,6 +266,41 @@ def test_training_effects_from_config_follow_the_switches(model, tmp_path):
                                                          "train.plant.scatter.noise_scale=[0.5,2.0]"]), task)
 
 
+def test_dead_time_at_the_flap_measurement_delays_the_observed_flaps_by_the_dead_time(model):
+    """``train.plant.dead_time_at_flap_measurement``: the observed flaps are those of the plant without it,
+    ``dead time`` samples later (zeros before); the accelerometers and the reward are unchanged."""
+    from pipeline.control.simulator import BatchedGLASimulator
+    from pipeline.control.training import training_effects
+
+    base = ["train.plant.actuators=table1", "train.plant.dead_time=true", "train.plant.sensor_delay=true",
+            "train.plant.rate_limit=false", "train.plant.position_limit=false", "train.plant.backlash=false",
+            "train.plant.dead_time_at_sensors=true"]
+    task = make_task(model, *base)
+    cfg_plain = compose_config(SHORT_EPISODE + base)
+    cfg_delayed = compose_config(SHORT_EPISODE + base + ["train.plant.dead_time_at_flap_measurement=true"])
+    plain, delayed = training_effects(cfg_plain, task), training_effects(cfg_delayed, task)
+    d = int(round(float(cfg_plain.actuators.dead_time_s) / model.dt))
+    assert d >= 2 and plain.flap_measurement_delay_s == 0.0
+    assert delayed.flap_measurement_delay_s == pytest.approx(d * model.dt)
+    sims = [BatchedGLASimulator([training_plant(model, task)], task, 2, effects=e, seed=0) for e in (plain, delayed)]
+    obs = [sim.reset() for sim in sims]
+    rng = np.random.default_rng(3)
+    history = [[], []]
+    for _ in range(40):
+        action = rng.uniform(-1, 1, size=(2, 2))
+        results = [sim.step(action) for sim in sims]
+        for h, r in zip(history, results):
+            h.append(r.observation)
+        assert np.array_equal(results[0].reward, results[1].reward)
+    a, b = (np.array(h) for h in history)           # (steps, copies, n_obs)
+    np.testing.assert_array_equal(b[:, :, :4], a[:, :, :4])
+    np.testing.assert_allclose(b[d:, :, 4:], a[:-d, :, 4:], rtol=0, atol=1e-12)
+    assert np.all(b[:d - 1, :, 4:] == 0.0) and np.any(a[:d, :, 4:] != 0.0)
+    with pytest.raises(ConfigError, match="train.plant.dead_time_at_flap_measurement"):
+        compose_config(SHORT_EPISODE + ["train.plant.dead_time_at_sensors=false",
+                                        "train.plant.dead_time_at_flap_measurement=true"])
+
+
 @pytest.mark.parametrize("override, key", [
     ("train.actuator_sets.flap4=[flap5]", "train.actuator_sets.flap4"),
     ("train.observation.acceleration_scale_ms2=0", "train.observation.acceleration_scale_ms2"),

@@ -104,6 +104,7 @@ plant:
   sensor_delay: false                     # accelerometer delay actuators.sensor_delay_s
   sensor_noise: false                     # accelerometer noise actuators.sensor_noise_ms2 (1 sigma)
   dead_time_at_sensors: false             # the actuator dead time moved behind the accelerometers (docs/training.md)
+  dead_time_at_flap_measurement: false   # with it: the measured flaps delayed by the dead time too
   scatter:                                # domain randomisation: every episode of every copy draws its own
     time_constant: 0.0                    #   tau x U(1 - r, 1 + r), per flap
     rate_limit: 0.0                       #   rate limit x U(1 - r, 1 + r)

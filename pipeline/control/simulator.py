@@ -88,13 +88,16 @@ class TrainingEffects:
     ``actuators``: parameters of the active flaps' actuators, in the task's flap order (e.g. the identified
     ones, some effects switched off with :meth:`ActuatorParams.with_values`); None = the ASE model's own
     first-order actuators. ``sensor_delay_s`` [s] and ``sensor_noise_ms2`` [m/s^2, 1 sigma] act on the observed
-    accelerometers. With everything off the training plant is the linear ASE model, exactly.
+    accelerometers, ``flap_measurement_delay_s`` [s] on the observed flap deflections (a pure delay: where the
+    actuator dead time is moved behind every sensor). With everything off the training plant is the linear ASE
+    model, exactly.
     """
 
     actuators: ActuatorParams | None = None
     sensor_delay_s: float = 0.0
     sensor_noise_ms2: float = 0.0
     scatter: EffectScatter = EffectScatter()
+    flap_measurement_delay_s: float = 0.0
 
     @property
     def uses_sensor_chain(self) -> bool:
@@ -211,7 +214,7 @@ class BatchedGLASimulator:
         self.stats = EpisodeStats.zeros(n_copies)
         self.window = EpisodeStats.zeros(n_copies)
         self.last_outputs = np.zeros((n_copies, len(expected_outputs)))
-        self._actuators = self._sensors = None
+        self._actuators = self._sensors = self._flap_sensors = None
         scatter = self.effects.scatter
         if self.effects.actuators is not None:
             if any(plant.actuator_lag is None for plant in self.plants):
@@ -233,6 +236,10 @@ class BatchedGLASimulator:
                     if scatter.sensor_delay_varies else None)
             self._sensors = SensorBank(self.effects.sensor_delay_s, self.effects.sensor_noise_ms2, task.dt, n_copies,
                                        n_s, rng=np.random.default_rng(noise_seed), max_delay_samples=room)
+        if self.effects.flap_measurement_delay_s > 0.0 and task.observe_flaps:
+            # noise-free: its generator draws nothing
+            self._flap_sensors = SensorBank(self.effects.flap_measurement_delay_s, 0.0, task.dt, n_copies, n_a,
+                                            rng=np.random.default_rng(0))
         self._scatter_rng = np.random.default_rng(scatter_seed)
         self._scatter_copies(np.arange(n_copies))
         # Gust mix: each copy's episode gust response (n_copies, n_steps + 1, n_y), drawn at every reset.
@@ -276,6 +283,8 @@ class BatchedGLASimulator:
             self._set_lags(copies)
         if self._sensors is not None:
             self._sensors.clear_runs(copies)
+        if self._flap_sensors is not None:
+            self._flap_sensors.clear_runs(copies)
         if not first:
             self._scatter_copies(copies)
         y = self._outputs(copies)
@@ -369,10 +378,13 @@ class BatchedGLASimulator:
         """Normalised observation from the outputs ``y``. ``measure``: the step's measurement, through the sensor
         chain (which advances once per step, for all copies together); a reset observes the rest state as is."""
         n_obs = len(self.task.observation_names)
-        if self._sensors is None or not measure:
+        if (self._sensors is None and self._flap_sensors is None) or not measure:
             return y[:, :n_obs] / self.scale
         obs = y[:, :n_obs].copy()
-        obs[:, self._i_acc] = self._sensors.step(np.ascontiguousarray(obs[:, self._i_acc]))
+        if self._sensors is not None:
+            obs[:, self._i_acc] = self._sensors.step(np.ascontiguousarray(obs[:, self._i_acc]))
+        if self._flap_sensors is not None:
+            obs[:, self._i_flap] = self._flap_sensors.step(np.ascontiguousarray(obs[:, self._i_flap]))
         return obs / self.scale
 
     def _through_actuator_chain(self, command: np.ndarray) -> np.ndarray:

@@ -507,6 +507,12 @@ def training_effects(cfg, task: GLATask, identified_path=None) -> TrainingEffect
         samples = int(delay_in_samples(params.dead_time_s, task.dt, task.n_actions).max())
         delay = (int(delay_in_samples(delay, task.dt, 1)[0]) + samples) * task.dt
         params = params.with_values(dead_time_s=None)
+        # ... unless the flap measurement is delayed by the dead time too: then every loop the policy closes
+        # (accelerometers and measured flaps) has the deployed loop's delays, and the reward still answers the
+        # action at once
+        flap_delay = samples * task.dt if plant.dead_time_at_flap_measurement else 0.0
+    else:
+        flap_delay = 0.0
     sc = plant.scatter
     scatter = EffectScatter(time_constant=float(sc.time_constant), rate_limit=float(sc.rate_limit),
                             backlash=float(sc.backlash), noise_scale=tuple(float(v) for v in sc.noise_scale),
@@ -528,7 +534,8 @@ def training_effects(cfg, task: GLATask, identified_path=None) -> TrainingEffect
                               "a sensor-delay scatter without the sensor delay")
         _check_delay_floor("train.plant.scatter.sensor_delay_steps", "sensor_delay_steps",
                            scatter.sensor_delay_steps[0], int(delay_in_samples(delay, task.dt, 1)[0]), task.dt)
-    return TrainingEffects(actuators=params, sensor_delay_s=delay, sensor_noise_ms2=noise, scatter=scatter)
+    return TrainingEffects(actuators=params, sensor_delay_s=delay, sensor_noise_ms2=noise, scatter=scatter,
+                           flap_measurement_delay_s=flap_delay)
 
 
 def _check_delay_floor(key: str, name: str, lo: int, nominal: int, dt: float) -> None:

@@ -155,6 +155,8 @@ class TrainingPlantConfig:
     sensor_delay: Any = flag(False)
     sensor_noise: Any = flag(False)
     dead_time_at_sensors: Any = flag(False, "the actuator dead time added to the accelerometer delay instead")
+    dead_time_at_flap_measurement: Any = flag(False, "with dead_time_at_sensors: the measured flaps delayed by "
+                                                      "the dead time too (every observed loop as deployed)")
     scatter: ScatterConfig = field(default_factory=ScatterConfig)
 
     def check(self, path: str) -> None:
@@ -164,6 +166,10 @@ class TrainingPlantConfig:
                               f"{path}.sensor_delay true (it moves the one into the other)",
                               f"actuators {self.actuators}, dead_time {self.dead_time}, "
                               f"sensor_delay {self.sensor_delay}")
+        if self.dead_time_at_flap_measurement and not self.dead_time_at_sensors:
+            raise ConfigError(f"{path}.dead_time_at_flap_measurement", "dead_time_at_flap_measurement",
+                              f"false unless {path}.dead_time_at_sensors is true (it moves the same dead time)",
+                              "true")
         # a scatter without the effect it varies would train on the nominal plant without a word
         sc = self.scatter
         actuators_vary = (sc.time_constant > 0 or sc.rate_limit > 0 or sc.backlash > 0
