@@ -122,6 +122,23 @@ def config_hash(cfg: Any) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
+def run_config_hash(cfg: Any) -> str:
+    """:func:`config_hash` of the composed configuration ``cfg`` less ``paths`` and ``mlflow`` (where outputs and
+    runs go does not change what is computed: a sweep job and the DVC stage with the same settings share it)."""
+    data = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
+    return config_hash({k: v for k, v in data.items() if k not in ("paths", "mlflow")})
+
+
+def run_context(cfg: Any) -> settings.RunContext:
+    """The :class:`~pipeline.settings.root.RunContext` of a composed config (its typed ``mlflow`` group,
+    ``train.mlflow_artifacts``, :func:`run_config_hash` and ``seed``), for the stage modules' MLflow runs."""
+    from pipeline.settings.root import MlflowConfig, RunContext
+
+    return RunContext(mlflow=settings.group(cfg.mlflow, MlflowConfig, "mlflow"),
+                      artifacts_dir=str(cfg.train.mlflow_artifacts), config_hash=run_config_hash(cfg),
+                      seed=int(cfg.seed) if "seed" in cfg else None)
+
+
 def profile_of(params: Any, config_dir: Path = CONF_DIR) -> tuple[str, list[str]]:
     """Which composition of ``conf/`` the resolved ``params`` are: ``("default", [])`` for the plain composition,
     ``("ci", [])`` for ``+profile=ci`` (each file of ``conf/profile/``), else the nearest of them and the dotted

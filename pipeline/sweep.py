@@ -38,7 +38,8 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline import settings
-from pipeline.config import REPO_ROOT, config_hash
+from pipeline.config import REPO_ROOT, config_hash, run_context
+from pipeline.settings.root import MlflowConfig
 from pipeline.io import metric_keys
 
 settings.register()   # conf/config.yaml composes onto the typed schema; @hydra.main below needs it registered
@@ -110,13 +111,15 @@ def run_job(cfg: DictConfig, job_dir: Path, tags: dict[str, str], overrides: lis
     # The run is created here, with the sweep tags, and handed to run_stage through MLFLOW_RUN_ID, which
     # mlflow.start_run resumes: the tags are in the store from the start, even if the training fails.
     root = tracking.project_root()
-    uri = tracking.reachable_tracking_uri(job_cfg, root)
-    experiment_id = tracking.use_experiment(uri, str(job_cfg.mlflow.experiment), tracking.artifact_root(job_cfg, root))
+    context = run_context(job_cfg)
+    uri = tracking.reachable_tracking_uri(context.mlflow, root)
+    experiment_id = tracking.use_experiment(uri, str(context.mlflow.experiment),
+                                            tracking.artifact_root(context.artifacts_dir, root))
     parent_id = parent_runs(experiment_id, tags, list(overrides or []))
     client = mlflow.MlflowClient(uri)
     name = tracking.run_name("train", actuator_set, f"seed{int(job_cfg.seed)}", f"{tags['sweep']}/{tags['sweep_job']}")
     run = client.create_run(experiment_id, run_name=name,
-                            tags={**tracking.run_tags(job_cfg, "train", actuator_set, tags),
+                            tags={**tracking.run_tags(context, "train", actuator_set, tags),
                                   "mlflow.parentRunId": parent_id})
     os.environ["MLFLOW_RUN_ID"] = run.info.run_id
     try:
@@ -230,7 +233,7 @@ class SweepSummary(Callback):
         for j in jobs:
             log.info("job %d: %s %s", j["job"], key, "failed" if not j["finished"] else j["value"])
         log.info(line)
-        uri = tracking.tracking_uri(config, tracking.project_root())
+        uri = tracking.tracking_uri(settings.group(config.mlflow, MlflowConfig, "mlflow"), tracking.project_root())
         client = mlflow.MlflowClient(uri)
         experiment = client.get_experiment_by_name(str(config.mlflow.experiment))
         if experiment is None:

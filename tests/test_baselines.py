@@ -218,19 +218,24 @@ def test_static_gain_acceptance_check_backs_off_to_a_passing_iterate():
 def test_baselines_run_through_the_verification_scenarios():
     from omegaconf import OmegaConf
 
-    from pipeline.control.baselines.comparison import comparison_config, run_verification_scenarios
-    from pipeline.sim.implementation import verification_plant
+    from pipeline.control.baselines.comparison import comparison_verify_settings, run_verification_scenarios
+    from pipeline.settings import ActuatorsConfig, FlowConfig, GustConfig, VerifyConfig, group
+    from pipeline.sim.implementation import build_verification_plant
 
     short = {"gust": {"chirp": {"f0_hz": 2.0, "f1_hz": 20.0, "sweep_s": 8.0, "duration_s": 9.0}},
              "verify": {"actuator_source": "table1", "chirp": {"band_hz": [3.0, 18.0], "segment_s": 2.048},
                         "harmonic": {"duration_s": 3.0, "transient_s": 1.5},
                         "rate_limit": {"duration_s": 6.0, "controller_on_s": 1.0, "controller_off_s": 5.0,
                                        "injection_s": 3.0, "settle_s": 0.5}}}
-    cfg = comparison_config(OmegaConf.merge(compose_config(), short), [8.4, 8.6, 8.8])
+    cfg = OmegaConf.merge(compose_config(), short)
+    verify = comparison_verify_settings(group(cfg.verify, VerifyConfig, "verify"), [8.4, 8.6, 8.8])
+    plant = build_verification_plant(verify, group(cfg.actuators, ActuatorsConfig, "actuators"), int(cfg.seed), None)
     models = {v: toy_ase_model(airspeed=v, n_modes=1) for v in (30.0, 40.0, 50.0)}
     design = optimise_static_gain([_plant(m) for m in models.values()], LIMIT)
     controller = StaticGainController(design.gain, OBS, CMD, 1e-3, LIMIT)
-    metrics, datasets = run_verification_scenarios("static", controller, models, verification_plant(cfg, None), cfg)
+    metrics, datasets = run_verification_scenarios("static", controller, models, plant,
+                                                   group(cfg.flow, FlowConfig, "flow"),
+                                                   group(cfg.gust, GustConfig, "gust"), verify)
     # the linear-model design damps the mode: the nonlinear plant keeps most of the reduction at 8.6 Hz
     assert metrics["wrbm_reduction_pct_8p6hz_1gen_linear_plant"] > 50
     assert metrics["wrbm_reduction_pct_8p6hz_1gen"] > 30

@@ -17,6 +17,7 @@ from pipeline.comparison.stage import run_stage
 from pipeline.comparison.table import LINEAR_ANALYSIS_KEYS, PER_AIRSPEED_STEMS
 from pipeline.control.baselines.evaluation import MARGIN_COLUMNS
 from pipeline.config import compose_config
+from pipeline.settings import ControllersConfig, PathsConfig, group
 from pipeline.sim.stability import (closed_loop_gust_response, closed_loop_matrix, plant_responses,
                                                  spectral_radius)
 from pipeline.sim.controllers import StaticGainController
@@ -246,7 +247,9 @@ def test_a_missing_policy_is_named_and_training_metrics_are_not_needed(tmp_path)
     cfg = small_config(tmp_path)
     write_baselines(tmp_path, {"ok": StaticGainController(np.zeros((1, 5)), OBS, CMD, 1e-3, LIMIT)})
     with pytest.raises(InputError, match=r"policies/flap4/actor_numpy\.npz.*no such file"):
-        compared_controllers(cfg, tmp_path)
+        compared_controllers(group(cfg.controllers, ControllersConfig, "controllers"),
+                             group(cfg.paths, PathsConfig, "paths"), tmp_path)
     sac_actor(DAMPING_GAIN).save(tmp_path / "policies" / "flap4" / "actor_numpy.npz")
-    names = [c.name for c in compared_controllers(cfg, tmp_path)]   # no metrics/train_flap4.json: not read
+    names = [c.name for c in compared_controllers(group(cfg.controllers, ControllersConfig, "controllers"),
+                             group(cfg.paths, PathsConfig, "paths"), tmp_path)]   # no metrics/train_flap4.json: not read
     assert names == ["flap4", "ok"]

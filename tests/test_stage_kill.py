@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
-from pipeline.config import compose_config
+from pipeline.config import compose_config, run_context
 from pipeline.io.stage import STAGING
 
 REPO = Path(__file__).resolve().parents[1]
@@ -201,7 +201,7 @@ def test_sigkill_of_train_leaves_the_old_policy_and_no_running_mlflow_run(tmp_pa
     assert "RUNNING" in statuses
 
     # the next stage that uses the experiment marks the killed runs KILLED; the next run cleans the staging
-    tracking.use_experiment(tracking.tracking_uri(cfg, REPO), str(cfg.mlflow.experiment), root / "artifacts")
+    tracking.use_experiment(tracking.tracking_uri(run_context(cfg).mlflow, REPO), str(cfg.mlflow.experiment), root / "artifacts")
     statuses = [r.info.status for r in mlflow_runs(root, str(cfg.mlflow.experiment))]
     assert "RUNNING" not in statuses and statuses.count("KILLED") >= 1
     run_stage(cfg, "flap4", [toy_ase_model()], params_file=None)
@@ -223,7 +223,7 @@ def test_a_run_left_running_by_a_killed_process_is_marked_killed(tmp_path, monke
     monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
     cfg = compose_config([f"train.mlflow_artifacts={tmp_path / 'artifacts'}", "mlflow.experiment=orphans"])
     with pytest.raises(KeyboardInterrupt):
-        with tracking.stage_run(cfg, "train", ("interrupted",)) as run:
+        with tracking.stage_run(run_context(cfg), "train", ("interrupted",)) as run:
             interrupted = run.info.run_id
             raise KeyboardInterrupt
     experiment = tracking.use_experiment(uri, "orphans", tmp_path / "artifacts")

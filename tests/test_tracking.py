@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
+from pipeline.config import run_config_hash, run_context
 from pipeline.control import tracking
 
 
@@ -33,10 +34,10 @@ def test_project_root_is_dvc_root_then_above_a_temporary_experiment_copy_then_th
 def test_relative_sqlite_store_is_in_the_project_root_and_the_environment_wins(tmp_path, monkeypatch):
     monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
     monkeypatch.setenv("DVC_ROOT", str(tmp_path))
-    assert tracking.tracking_uri(_cfg()) == f"sqlite:///{tmp_path / 'mlflow.db'}"
-    assert tracking.artifact_root(_cfg()) == tmp_path / "mlartifacts"
+    assert tracking.tracking_uri(run_context(_cfg()).mlflow) == f"sqlite:///{tmp_path / 'mlflow.db'}"
+    assert tracking.artifact_root(run_context(_cfg()).artifacts_dir) == tmp_path / "mlartifacts"
     monkeypatch.setenv("MLFLOW_TRACKING_URI", "http://127.0.0.1:5000")
-    assert tracking.tracking_uri(_cfg()) == "http://127.0.0.1:5000"
+    assert tracking.tracking_uri(run_context(_cfg()).mlflow) == "http://127.0.0.1:5000"
 
 
 def test_a_tracking_server_keeps_its_own_artifact_location(monkeypatch, tmp_path):
@@ -68,10 +69,10 @@ def test_tags_and_name_say_which_stage_experiment_and_commit_made_the_run(tmp_pa
     # The config hash ignores where outputs and runs go.
     other = _cfg(experiment="other")
     other.paths.metrics = "/somewhere/else"
-    assert tracking.run_config_hash(other) == tracking.run_config_hash(_cfg())
+    assert run_config_hash(other) == run_config_hash(_cfg())
     changed = _cfg()
     changed.seed = 4
-    assert tracking.run_config_hash(changed) != tracking.run_config_hash(_cfg())
+    assert run_config_hash(changed) != run_config_hash(_cfg())
 
 
 def _git(root: Path, *args: str) -> str:
@@ -98,13 +99,13 @@ def test_link_experiments_tags_runs_with_their_experiments_commit(tmp_path, monk
     monkeypatch.setenv("DVC_ROOT", str(root))
     monkeypatch.setenv("DVC_EXP_NAME", "my-exp")
     monkeypatch.setenv("DVC_EXP_BASELINE_REV", baseline)
-    with tracking.stage_run(_cfg(), "train", ("flap4", "seed3")) as run:
+    with tracking.stage_run(run_context(_cfg()), "train", ("flap4", "seed3")) as run:
         pass
     client = mlflow.MlflowClient(uri)
     assert tracking.link_experiments(uri, root) == 1
     assert tracking.link_experiments(uri, root) == 0
     monkeypatch.setenv("DVC_EXP_NAME", "not-committed-yet")
-    with tracking.stage_run(_cfg(), "train", ("flap4", "seed3")) as pending:
+    with tracking.stage_run(run_context(_cfg()), "train", ("flap4", "seed3")) as pending:
         pass
     assert client.get_run(run.info.run_id).data.tags["dvc.exp.rev"] == exp_commit
     assert client.get_run(run.info.run_id).info.run_name == "train flap4 seed3 my-exp"
@@ -119,9 +120,9 @@ def test_child_runs_hang_under_the_stage_run(tmp_path, monkeypatch):
     monkeypatch.setenv("DVC_ROOT", str(tmp_path))
     for var in ("DVC_EXP_NAME", "DVC_EXP_BASELINE_REV", "DVC_STAGE"):
         monkeypatch.delenv(var, raising=False)
-    with tracking.stage_run(_cfg(), "controllers") as parent:
+    with tracking.stage_run(run_context(_cfg()), "controllers") as parent:
         for name in ("a", "b"):
-            with tracking.stage_run(_cfg(), "controllers", (name,), parent_run_id=parent.info.run_id):
+            with tracking.stage_run(run_context(_cfg()), "controllers", (name,), parent_run_id=parent.info.run_id):
                 mlflow.log_metric("x", 1.0)
     client = mlflow.MlflowClient(uri)
     runs = client.search_runs([parent.info.experiment_id])
@@ -171,7 +172,7 @@ def test_an_unreachable_tracking_server_stops_the_stage_in_bounded_time_naming_t
             start = time.perf_counter()
             with pytest.raises(tracking.TrackingServerUnreachable) as error:
                 with Stage("train@flap4", files=[tmp_path / "metrics" / "train_flap4.json"]) as stage, \
-                        tracking.stage_run(_cfg(server_timeout_s=1.5), "train", ("flap4",), root=tmp_path):
+                        tracking.stage_run(run_context(_cfg(server_timeout_s=1.5)), "train", ("flap4",), root=tmp_path):
                     write_json(stage.out(tmp_path / "metrics" / "train_flap4.json"), {"new": True})
             elapsed = time.perf_counter() - start
             lines = error_lines("train@flap4", error.value)
@@ -188,9 +189,9 @@ def test_with_on_unreachable_local_the_stage_logs_to_the_local_store(tmp_path, m
     monkeypatch.setenv("DVC_ROOT", str(tmp_path))
     monkeypatch.setenv("MLFLOW_TRACKING_URI", "http://127.0.0.1:9")
     with pytest.warns(UserWarning, match=r"http://127\.0\.0\.1:9.*sqlite:///mlflow\.db"):
-        uri = tracking.reachable_tracking_uri(_cfg(on_unreachable="local"), tmp_path)
+        uri = tracking.reachable_tracking_uri(run_context(_cfg(on_unreachable="local")).mlflow, tmp_path)
     assert uri == f"sqlite:///{tmp_path / 'mlflow.db'}"
     with pytest.raises(Exception, match="on_unreachable"):
-        tracking.reachable_tracking_uri(_cfg(on_unreachable="retry"), tmp_path)
+        tracking.reachable_tracking_uri(run_context(_cfg(on_unreachable="retry")).mlflow, tmp_path)
     monkeypatch.delenv("MLFLOW_TRACKING_URI")                     # a local store is never asked
-    assert tracking.reachable_tracking_uri(_cfg(server_timeout_s=0.001), tmp_path) == uri
+    assert tracking.reachable_tracking_uri(run_context(_cfg(server_timeout_s=0.001)).mlflow, tmp_path) == uri

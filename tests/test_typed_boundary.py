@@ -13,7 +13,7 @@ The boundary, found from the source (so that it cannot drift from what runs):
   :mod:`pipeline.settings` (the typed schema: the one place that turns the raw config into dataclasses).
 
 A function anywhere else fails the test if one of its parameters (positional, keyword-only, ``*args`` or
-``**kwargs``; lambdas and nested functions included) is named ``cfg`` or ends in ``_cfg`` without an
+``**kwargs``; lambdas and nested functions included) is named ``cfg`` or starts with ``cfg_`` or ends in ``_cfg`` without an
 annotation, is an unannotated ``config``/``conf``, or is annotated with a raw or root config type
 (``DictConfig``, ``ListConfig``, anything from ``omegaconf``, ``RootConfig``, ``Any`` on a config name).
 :data:`ALLOWED` lists the functions still left, by name: it may only shrink (an entry that no longer offends
@@ -37,40 +37,21 @@ CONFIG_BOUNDARY = ("pipeline.config", "pipeline.settings")
 #: Functions outside the boundary that still take the raw config, ``module:qualified name`` -> why they are
 #: left. Shrink it; never add to it.
 ALLOWED: dict[str, str] = {
-    "pipeline.actuators.identification:analyse_steps": "not converted yet",
-    "pipeline.actuators.identification:identify_flap": "not converted yet",
-    "pipeline.actuators.rig_tests:cyclic_command": "not converted yet",
-    "pipeline.actuators.rig_tests:frf_command": "not converted yet",
-    "pipeline.actuators.rig_tests:static_command": "not converted yet",
-    "pipeline.actuators.rig_tests:step_command": "not converted yet",
-    "pipeline.comparison.registry:compared_controllers": "not converted yet",
-    "pipeline.comparison.simulations:simulated_scenarios": "not converted yet",
-    "pipeline.comparison.tunnel:tunnel_from_config": "not converted yet",
-    "pipeline.control.baselines.comparison:comparison_config": "not converted yet",
-    "pipeline.control.baselines.comparison:run_verification_scenarios": "not converted yet",
-    "pipeline.control.gates:gate_quantities": "not converted yet",
-    "pipeline.control.task:task_from_config": "not converted yet",
-    "pipeline.control.tracking:artifact_root": "not converted yet",
-    "pipeline.control.tracking:reachable_tracking_uri": "not converted yet",
-    "pipeline.control.tracking:run_config_hash": "not converted yet",
-    "pipeline.control.tracking:run_tags": "not converted yet",
-    "pipeline.control.tracking:stage_run": "not converted yet",
-    "pipeline.control.tracking:tracking_uri": "not converted yet",
-    "pipeline.control.training:_TrainingSetup.from_config": "not converted yet",
-    "pipeline.control.training:gate_checkpoint_fn": "not converted yet",
-    "pipeline.control.training:selection_from_config": "not converted yet",
-    "pipeline.control.training:train_policies": "not converted yet",
-    "pipeline.control.training:train_policy": "not converted yet",
-    "pipeline.control.training:training_effects": "not converted yet",
-    "pipeline.model.inputs:demonstrator_path": "not converted yet",
-    "pipeline.model.inputs:model_source": "not converted yet",
-    "pipeline.model.inputs:raw_matrices_path": "not converted yet",
-    "pipeline.model.wing:wing_from_config": "not converted yet",
-    "pipeline.report.docs_tables:regenerate": "not converted yet",
-    "pipeline.report.docs_tables:render": "not converted yet",
-    "pipeline.report.docs_tables:render_controllers": "not converted yet",
-    "pipeline.sim.implementation:verification_plant": "not converted yet",
-    "pipeline.verification.scenarios:Scenario.__post_init__": "not converted yet",
+    # control/gates.py belongs to another change in flight; it hands the composed config to the scenarios
+    "pipeline.control.gates:gate_quantities": "takes cfg; pass flow/gust/verify to Scenario instead",
+    "pipeline.verification.scenarios:Scenario.__post_init__": "the cfg path kept for gate_quantities only",
+    # adapters over the typed builders, kept for callers outside this change (benchmarks/, control/training.py)
+    "pipeline.control.task:task_from_config": "adapter over make_task(train, chirp, dt, actuator_set)",
+    "pipeline.sim.implementation:verification_plant": "adapter over build_verification_plant(verify, actuators, "
+                                                      "seed, identified_path)",
+    # control/training.py: the training's own plumbing (being edited for the n-step learner); the composed config
+    # goes on to gate_quantities, so it converts with gates.py
+    "pipeline.control.training:_TrainingSetup.from_config": "takes cfg",
+    "pipeline.control.training:gate_checkpoint_fn": "takes cfg, for gate_quantities",
+    "pipeline.control.training:selection_from_config": "takes cfg (train, flow); also benchmarks/gate_study.py",
+    "pipeline.control.training:train_policies": "takes cfg",
+    "pipeline.control.training:train_policy": "takes cfg",
+    "pipeline.control.training:training_effects": "takes cfg (train, actuators)",
 }
 
 _CONFIG_NAMES = {"config", "conf"}   # not "params": network weights and MLflow's predict() use it
@@ -140,7 +121,7 @@ def _raw_config_parameter(arg: ast.arg) -> bool:
     annotation = ast.unparse(arg.annotation) if arg.annotation is not None else None
     if annotation is not None and any(t in annotation for t in _RAW_TYPES):
         return True
-    configish = arg.arg == "cfg" or arg.arg.endswith("_cfg") or arg.arg in _CONFIG_NAMES
+    configish = arg.arg.startswith("cfg_") or arg.arg.endswith("_cfg") or arg.arg in _CONFIG_NAMES
     if arg.arg == "cfg":
         return True   # the raw config's name, whatever its annotation: a typed group has its own name
     return configish and (annotation is None or annotation == "Any")
@@ -210,7 +191,7 @@ def b(x, *, cfg: "TrainConfig"): ...
 def c(node: DictConfig): ...
 def d(node: "omegaconf.DictConfig"): ...
 def e(*args, **cfg): ...
-def f(train_cfg): ...
+def f(train_cfg, cfg_gust): ...
 def g(config): ...
 def g2(params, conf): ...
 def h(settings: RootConfig): ...

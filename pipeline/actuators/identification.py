@@ -160,15 +160,15 @@ class StepResult:
     onset_delay_s: float
 
 
-def analyse_steps(test: RigTest, deflection: np.ndarray, cfg: IdentifyStepConfig, source: str) -> list[StepResult]:
+def analyse_steps(test: RigTest, deflection: np.ndarray, step: IdentifyStepConfig, source: str) -> list[StepResult]:
     """Every command jump: pre-/post-step levels, ramp slope and onset delay; checks that each step settles."""
     dt = float(test.time[1] - test.time[0])
-    jump_threshold = math.radians(cfg.jump_threshold_deg)
+    jump_threshold = math.radians(step.jump_threshold_deg)
     jumps = np.flatnonzero(np.abs(np.diff(test.command)) > jump_threshold) + 1
     if jumps.size == 0:
         raise InputError(source, "step", "command steps (jumps larger than "
-                         f"{cfg.jump_threshold_deg} deg within one sample)", "none")
-    n_pre = max(2, int(round(cfg.pre_window_s / dt)))
+                         f"{step.jump_threshold_deg} deg within one sample)", "none")
+    n_pre = max(2, int(round(step.pre_window_s / dt)))
     results = []
     for k in jumps:
         level = test.command[k]
@@ -176,22 +176,22 @@ def analyse_steps(test: RigTest, deflection: np.ndarray, cfg: IdentifyStepConfig
         stop = k + (held[0] if held.size else test.command.size - k)
         where = f"step at t = {test.time[k]:.4f} s"
         if k < n_pre:
-            raise InputError(source, "step", f"{cfg.pre_window_s} s of data before each step", where)
+            raise InputError(source, "step", f"{step.pre_window_s} s of data before each step", where)
         y0 = float(np.mean(deflection[k - n_pre:k]))
-        n_settled = max(3, int((stop - k) * cfg.settled_fraction))
+        n_settled = max(3, int((stop - k) * step.settled_fraction))
         tail_t, tail_y = test.time[stop - n_settled:stop], deflection[stop - n_settled:stop]
         drift = abs(np.polyfit(tail_t, tail_y, 1)[0]) * (tail_t[-1] - tail_t[0])
-        if drift > math.radians(cfg.settle_tolerance_deg):
+        if drift > math.radians(step.settle_tolerance_deg):
             raise InputError(source, "step", f"a deflection that settles within the hold (drift over the last "
-                             f"{cfg.settled_fraction:.0%} below {cfg.settle_tolerance_deg} deg)",
+                             f"{step.settled_fraction:.0%} below {step.settle_tolerance_deg} deg)",
                              f"{where}: drift {math.degrees(drift):.3f} deg")
         y_final = float(np.mean(tail_y))
         height = y_final - y0
         progress = (deflection[k:stop] - y0) / height
-        first_past = np.flatnonzero(progress >= cfg.ramp_window[1])
+        first_past = np.flatnonzero(progress >= step.ramp_window[1])
         if abs(height) < 1e-6 or first_past.size == 0:
             raise InputError(source, "step", "a flap that follows each step", f"{where}: no motion")
-        ramp = np.flatnonzero(progress[:first_past[0]] >= cfg.ramp_window[0])
+        ramp = np.flatnonzero(progress[:first_past[0]] >= step.ramp_window[0])
         if ramp.size < 3:
             raise InputError(source, "step", "at least 3 samples on the rising edge of each step", where)
         slope, intercept = np.polyfit(test.time[k + ramp], deflection[k + ramp], 1)
@@ -262,27 +262,27 @@ class FlapIdentification:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
-def identify_flap(record: RigRecord, cfg: IdentifyConfig) -> FlapIdentification:
+def identify_flap(record: RigRecord, settings: IdentifyConfig) -> FlapIdentification:
     """Run the four analyses on one flap's rig record (see module docstring)."""
     source = str(record.path or record.flap)
-    sensor = str(cfg.deflection_sensor)
+    sensor = str(settings.deflection_sensor)
     if sensor not in ("laser", "hall"):
         raise InputError("identify.deflection_sensor", "value", "'laser' or 'hall'", repr(sensor))
     tests = record.tests
     deflection = {name: getattr(test, sensor) for name, test in tests.items()}
 
-    levels = held_levels(tests["static"], deflection["static"], math.radians(cfg.static.jump_threshold_deg),
-                         cfg.static.settled_fraction)
-    static = fit_static(levels, math.radians(cfg.static.saturation_tolerance_deg), f"{source}: test static")
+    levels = held_levels(tests["static"], deflection["static"], math.radians(settings.static.jump_threshold_deg),
+                         settings.static.settled_fraction)
+    static = fit_static(levels, math.radians(settings.static.saturation_tolerance_deg), f"{source}: test static")
     frf = measured_frf(tests["frf"], deflection["frf"])
-    steps = analyse_steps(tests["step"], deflection["step"], cfg.step, f"{source}: test step")
-    rate_limit, dead_time = rate_and_dead_time(steps, math.radians(cfg.step.rate_steps_min_amplitude_deg),
+    steps = analyse_steps(tests["step"], deflection["step"], settings.step, f"{source}: test step")
+    rate_limit, dead_time = rate_and_dead_time(steps, math.radians(settings.step.rate_steps_min_amplitude_deg),
                                                f"{source}: test step")
     backlash = static.backlash_rad
-    for _ in range(int(cfg.iterations)):
+    for _ in range(int(settings.iterations)):
         time_constant, frf_delay = fit_frf(frf, static.scaling, backlash)
         servo = linear_chain_response(tests["cyclic"], time_constant, dead_time, static.scaling, static.offset_rad)
-        backlash = fit_backlash(tests["cyclic"], deflection["cyclic"], servo, cfg.cyclic.central_fraction,
+        backlash = fit_backlash(tests["cyclic"], deflection["cyclic"], servo, settings.cyclic.central_fraction,
                                 f"{source}: test cyclic")
     time_constant, frf_delay = fit_frf(frf, static.scaling, backlash)
     static.backlash_rad, static_backlash = backlash, static.backlash_rad  # the cyclic test defines b

@@ -39,15 +39,15 @@ def _whole_periods(duration_s: float, frequency_hz: float, minimum: int) -> int:
     return max(minimum, math.ceil(duration_s * frequency_hz - 1e-9))
 
 
-def frf_command(cfg: FrfTestConfig, sample_rate_hz: float) -> TestCommand:
+def frf_command(test: FrfTestConfig, sample_rate_hz: float) -> TestCommand:
     """Sine dwells; the analysis window of each dwell starts after fade-in and settling, on a period boundary."""
-    amplitude = math.radians(cfg.amplitude_deg)
+    amplitude = math.radians(test.amplitude_deg)
     pieces, frequencies, starts, stops = [], [], [], []
     t0 = 0.0
-    for frequency in cfg.frequencies_hz:
-        fade_periods = _whole_periods(cfg.fade_in_min_s, frequency, 1)
-        settle_periods = _whole_periods(cfg.settle_min_s, frequency, fade_periods + 1)
-        analysis_periods = _whole_periods(cfg.analysis_min_s, frequency, int(cfg.analysis_min_periods))
+    for frequency in test.frequencies_hz:
+        fade_periods = _whole_periods(test.fade_in_min_s, frequency, 1)
+        settle_periods = _whole_periods(test.settle_min_s, frequency, fade_periods + 1)
+        analysis_periods = _whole_periods(test.analysis_min_s, frequency, int(test.analysis_min_periods))
         duration = (settle_periods + analysis_periods) / frequency
         n = int(round(duration * sample_rate_hz))
         t = np.arange(n) / sample_rate_hz
@@ -61,13 +61,13 @@ def frf_command(cfg: FrfTestConfig, sample_rate_hz: float) -> TestCommand:
     return TestCommand("frf", np.concatenate(pieces), {"amplitude_rad": amplitude}, dwells)
 
 
-def static_command(cfg: StaticTestConfig, sample_rate_hz: float) -> TestCommand:
+def static_command(test: StaticTestConfig, sample_rate_hz: float) -> TestCommand:
     """Staircase 0 -> +range -> -range -> 0 in increments, each level held ``hold_s``."""
-    top, increment = cfg.range_deg, cfg.increment_deg
+    top, increment = test.range_deg, test.increment_deg
     up = np.arange(0.0, top + 1e-9, increment)
     levels_deg = np.concatenate([up, up[::-1][1:], -up[1:], -up[::-1][1:]])
-    n_hold = int(round(cfg.hold_s * sample_rate_hz))
-    return TestCommand("static", np.repeat(np.radians(levels_deg), n_hold), {"hold_s": float(cfg.hold_s)})
+    n_hold = int(round(test.hold_s * sample_rate_hz))
+    return TestCommand("static", np.repeat(np.radians(levels_deg), n_hold), {"hold_s": float(test.hold_s)})
 
 
 def _ramp(start: float, stop: float, rate: float, sample_rate_hz: float) -> np.ndarray:
@@ -75,14 +75,14 @@ def _ramp(start: float, stop: float, rate: float, sample_rate_hz: float) -> np.n
     return np.linspace(start, stop, n + 1)[1:]
 
 
-def step_command(cfg: StepTestConfig, sample_rate_hz: float) -> TestCommand:
+def step_command(test: StepTestConfig, sample_rate_hz: float) -> TestCommand:
     """Preloaded steps of each amplitude, positive and negative, from zero."""
-    ramp_rate = math.radians(cfg.ramp_rate_degs)
-    preload = math.radians(cfg.preload_deg)
-    n_before = int(round(cfg.hold_before_s * sample_rate_hz))
-    n_after = int(round(cfg.hold_after_s * sample_rate_hz))
+    ramp_rate = math.radians(test.ramp_rate_degs)
+    preload = math.radians(test.preload_deg)
+    n_before = int(round(test.hold_before_s * sample_rate_hz))
+    n_after = int(round(test.hold_after_s * sample_rate_hz))
     pieces = [np.zeros(n_before)]
-    for amplitude_deg in cfg.amplitudes_deg:
+    for amplitude_deg in test.amplitudes_deg:
         for sign in (1.0, -1.0):
             amplitude = sign * math.radians(amplitude_deg)
             pieces += [
@@ -92,15 +92,15 @@ def step_command(cfg: StepTestConfig, sample_rate_hz: float) -> TestCommand:
                 np.full(n_after, amplitude),  # the step
                 _ramp(amplitude, 0.0, ramp_rate, sample_rate_hz),
             ]
-    return TestCommand("step", np.concatenate(pieces), {"hold_after_s": float(cfg.hold_after_s)})
+    return TestCommand("step", np.concatenate(pieces), {"hold_after_s": float(test.hold_after_s)})
 
 
-def cyclic_command(cfg: CyclicTestConfig, sample_rate_hz: float) -> TestCommand:
+def cyclic_command(test: CyclicTestConfig, sample_rate_hz: float) -> TestCommand:
     """Low-amplitude sine; the analysis starts after ``settle_periods``."""
-    n = int(round(cfg.periods / cfg.frequency_hz * sample_rate_hz))
+    n = int(round(test.periods / test.frequency_hz * sample_rate_hz))
     t = np.arange(n) / sample_rate_hz
-    command = math.radians(cfg.amplitude_deg) * np.sin(2.0 * np.pi * cfg.frequency_hz * t)
-    return TestCommand("cyclic", command, {"analysis_start_s": cfg.settle_periods / cfg.frequency_hz})
+    command = math.radians(test.amplitude_deg) * np.sin(2.0 * np.pi * test.frequency_hz * t)
+    return TestCommand("cyclic", command, {"analysis_start_s": test.settle_periods / test.frequency_hz})
 
 
 def all_test_commands(rig_cfg: RigConfig) -> dict[str, TestCommand]:

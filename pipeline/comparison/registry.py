@@ -19,7 +19,7 @@ from pipeline.sim.controller import Controller, active_flaps
 from pipeline.sim.controllers import load_controller
 from pipeline.io.errors import InputError, MissingInputError
 from pipeline.io.headline import summaries_dir
-from pipeline.settings import ControllersConfig, PathsConfig, group
+from pipeline.settings import ControllersConfig, PathsConfig
 from pipeline.report.inputs import load_metrics_file
 
 SAC, BASELINE = "sac", "baseline"
@@ -86,12 +86,10 @@ def baselines(summary_file: Path, root: Path, timings_file: Path | None = None) 
     return out
 
 
-def compared_controllers(cfg, root: Path) -> list[ComparedController]:
+def compared_controllers(c: ControllersConfig, paths: PathsConfig, root: Path) -> list[ComparedController]:
     """SAC policies (``controllers.sac_sets``) then baselines (``controllers.baselines_metrics``), from the typed
-    ``controllers`` and ``paths`` groups of ``cfg``; names must be unique because they label the table rows and
-    the MLflow runs."""
-    c = group(cfg.controllers, ControllersConfig, "controllers")
-    paths = group(cfg.paths, PathsConfig, "paths")
+    ``controllers`` group ``c`` and ``paths`` group (relative to ``root``); names must be unique because they
+    label the table rows and the MLflow runs."""
     metrics_dir = Path(root) / paths.metrics
     timings_dir = metrics_dir / "timings"
     found = (sac_policies(list(c.sac_sets), Path(root) / paths.policies, str(c.policy_file), timings_dir)

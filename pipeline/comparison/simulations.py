@@ -24,11 +24,11 @@ from typing import Callable, Mapping
 import numpy as np
 import xarray as xr
 
-from pipeline.control.baselines.comparison import comparison_config
+from pipeline.control.baselines.comparison import comparison_verify_settings
 from pipeline.io import metric_keys as keys
 from pipeline.verification import scenarios
 from pipeline.sim.response import reduction_pct
-from pipeline.settings import ControllersConfig, group
+from pipeline.settings import FlowConfig, GustConfig, VerifyConfig
 
 WRBM = scenarios.WRBM
 
@@ -58,12 +58,14 @@ def one_minus_cos_peaks(ds: xr.Dataset) -> dict:
 
 
 def simulated_scenarios(controllers: Mapping[str, object], models: dict, make_plant: Callable[[], object],
-                        cfg, envelope_models: dict | None = None) -> tuple[dict[str, dict], dict[str, xr.Dataset]]:
+                        flow: FlowConfig, gust: GustConfig, verify: VerifyConfig, harmonic_frequencies_hz,
+                        envelope_models: dict | None = None) -> tuple[dict[str, dict], dict[str, xr.Dataset]]:
     """Run the scenarios of the module docstring for every controller.
 
     ``controllers``: name -> Controller; ``models``: ASE models by airspeed [m/s] (the nominal one is
-    ``flow.airspeed_ms``); ``make_plant()``: a fresh verification plant; ``cfg``: the composed config (its typed
-    ``flow``, ``gust``, ``verify`` and ``controllers`` groups are read). Returns per controller a flat
+    ``flow.airspeed_ms``); ``make_plant()``: a fresh verification plant; ``flow``, ``gust``, ``verify``: the typed
+    groups; ``harmonic_frequencies_hz``: the harmonic scenario's frequencies [Hz]
+    (``controllers.harmonic_frequencies_hz``). Returns per controller a flat
     metrics dict, and the datasets ``chirp`` (:func:`policy_chirp_spectra`), ``calm_air``, ``limit_cycles``
     (:func:`~pipeline.verification.scenarios.limit_cycles` over ``envelope_models``, default ``models``) and
     ``one_minus_cos`` (``wrbm`` (controller, gradient, time) closed loop, ``wrbm_open`` (gradient, time)).
@@ -71,8 +73,8 @@ def simulated_scenarios(controllers: Mapping[str, object], models: dict, make_pl
     and its 1-cos tails (``limit_cycle_flap_std_deg_max``, ``limit_cycle_hf_flap_rms_deg_max``).
     """
     names = list(controllers)
-    everyone = scenarios.Scenario(models=models, policies=dict(controllers), plant=make_plant(), cfg=cfg,
-                                  nominal_set=names[0], envelope_models=envelope_models)
+    everyone = scenarios.Scenario(models=models, policies=dict(controllers), plant=make_plant(), flow=flow,
+                                  gust=gust, verify=verify, nominal_set=names[0], envelope_models=envelope_models)
     limit_ds, limit = scenarios.limit_cycles(everyone)
     high_pass_hz = float(limit_ds.attrs["high_pass_hz"])
     nominal = float(everyone.flow.airspeed_ms)
@@ -80,13 +82,12 @@ def simulated_scenarios(controllers: Mapping[str, object], models: dict, make_pl
     calm, _ = scenarios.calm_air_settling(everyone, float(everyone.verify.stability.calm_air_s))
     at_nominal = chirp.sel(airspeed=nominal)
 
-    frequencies = group(cfg.controllers, ControllersConfig, "controllers").harmonic_frequencies_hz
-    harmonic_cfg = comparison_config(cfg, frequencies)
+    harmonic_verify = comparison_verify_settings(verify, harmonic_frequencies_hz)
     metrics: dict[str, dict] = {}
     closed_cos, open_cos = [], None
     for name in names:
         one = scenarios.Scenario(models=models, policies={name: controllers[name]}, plant=make_plant(),
-                                 cfg=harmonic_cfg, nominal_set=name, reference=everyone.reference_hz)
+                                 flow=flow, gust=gust, verify=harmonic_verify, nominal_set=name, reference=everyone.reference_hz)
         _, harmonic = scenarios.harmonic_sweep(one)
         cos, cos_metrics = scenarios.one_minus_cos_gusts(one)
         prefix = "" if name == names[0] else keys.per_actuator_set("", name)

@@ -41,7 +41,7 @@ from pipeline.comparison.registry import ComparedController, compared_controller
 from pipeline.comparison.simulations import simulated_scenarios
 from pipeline.comparison.table import comparison_table, margins_table, per_airspeed_table
 from pipeline.comparison.tunnel import tunnel_from_config, tunnel_sweeps
-from pipeline.config import REPO_ROOT, config_hash, load_params
+from pipeline.config import REPO_ROOT, config_hash, load_params, run_context
 from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.io.atomic import write_csv, write_json, write_netcdf
@@ -49,7 +49,8 @@ from pipeline.io.headline import summary_file, write_metrics
 from pipeline.io.stage import Stage, stage_main
 from pipeline.model.responses import first_bending_frequency, reference_frequency
 from pipeline.progress import logger, progress
-from pipeline.settings import FlowConfig, group
+from pipeline.settings import (ActuatorsConfig, ControllersConfig, FlowConfig, GustConfig, PathsConfig, VerifyConfig,
+                               WindtunnelConfig, group)
 from pipeline.verification.verify import finite_or_none
 
 FIGURES = {"chirp": "chirp_attenuation_{airspeed}ms.png", "reduction": "wrbm_reduction_by_scenario.png",
@@ -98,9 +99,10 @@ def log_to_mlflow(cfg, root: Path, entries: dict, controllers: list[ComparedCont
     from pipeline.control import tracking
 
     experiment = str(cfg.controllers.mlflow_experiment)
-    with tracking.stage_run(cfg, "controllers", experiment=experiment) as parent:
+    run = run_context(cfg)
+    with tracking.stage_run(run, "controllers", experiment=experiment) as parent:
         for c in controllers:
-            with tracking.stage_run(cfg, "controllers", (c.name,), actuator_set=c.actuator_set,
+            with tracking.stage_run(run, "controllers", (c.name,), actuator_set=c.actuator_set,
                                     tags={"kind": c.kind, "family": c.family}, parent_run_id=parent.info.run_id):
                 _log_controller(mlflow, c, entries[c.name])
 
@@ -136,8 +138,11 @@ def run_stage(cfg, root: Path = REPO_ROOT, use_mlflow: bool = True) -> dict:
 def _run_stage(cfg, root: Path, use_mlflow: bool, stage: Stage, data_dir: Path, plots: Path,
                metrics_file: Path) -> dict:
     log = logger("controllers")
-    controllers = compared_controllers(cfg, root)
-    flow = group(cfg.flow, FlowConfig, "flow")
+    flow, gust = group(cfg.flow, FlowConfig, "flow"), group(cfg.gust, GustConfig, "gust")
+    verify, actuators = group(cfg.verify, VerifyConfig, "verify"), group(cfg.actuators, ActuatorsConfig, "actuators")
+    compared = group(cfg.controllers, ControllersConfig, "controllers")
+    windtunnel = group(cfg.windtunnel, WindtunnelConfig, "windtunnel")
+    controllers = compared_controllers(compared, group(cfg.paths, PathsConfig, "paths"), root)
     loaded = {u: load_ase_model(model_path(root / cfg.paths.models, u)) for u in flow.assembled_airspeeds()}
     models = {float(u): loaded[float(u)] for u in flow.airspeeds_ms}
     envelope = {float(u): loaded[float(u)] for u in flow.envelope_airspeeds_ms}
@@ -148,7 +153,10 @@ def _run_stage(cfg, root: Path, use_mlflow: bool, stage: Stage, data_dir: Path, 
                                        cfg.gust.reference_frequency_resolution_hz)
 
     from pipeline.control.baselines.design import settings_from_config
-    from pipeline.sim.implementation import verification_plant
+    from pipeline.sim.implementation import build_verification_plant
+
+    def verification_plant():
+        return build_verification_plant(verify, actuators, int(cfg.seed), identified)
 
     identified = root / cfg.paths.actuators / str(cfg.verify.identified_file)
     with threadpool_limits(1):  # small products: a second BLAS thread on a shared machine only slows them down
@@ -157,7 +165,7 @@ def _run_stage(cfg, root: Path, use_mlflow: bool, stage: Stage, data_dir: Path, 
             first_mode = first_bending_frequency(models[nominal], settings.first_mode_band_hz,
                                                  settings.first_mode_step_hz)
             # the deployed loop: every controller on the implementation loop over the envelope grid
-            gate_plant = verification_plant(cfg, identified)
+            gate_plant = verification_plant()
             loops = {u: gate_plant.loop_model(m) for u, m in envelope.items()}
             linear = {c.name: linear_checks(c.controller, loops, settings, first_mode, cfg.gust,
                                             cfg.verify.stability)
@@ -167,14 +175,14 @@ def _run_stage(cfg, root: Path, use_mlflow: bool, stage: Stage, data_dir: Path, 
 
         with stage.timed("simulations_s"):
             log.info("verification scenarios of %d controllers", len(controllers))
-            simulated, datasets = simulated_scenarios(by_name, models, lambda: verification_plant(cfg, identified),
-                                                      cfg, envelope)
+            simulated, datasets = simulated_scenarios(by_name, models, verification_plant, flow, gust, verify,
+                                                      compared.harmonic_frequencies_hz, envelope)
 
         with stage.timed("tunnel_s"):
-            tunnel, perturbations = tunnel_from_config(cfg, models[nominal], root / cfg.paths.raw_matrices,
-                                                       reference_hz)
+            tunnel, perturbations = tunnel_from_config(windtunnel, gust, actuators, int(compared.tunnel.seed),
+                                                       models[nominal], root / cfg.paths.raw_matrices, reference_hz)
             log.info("virtual-tunnel sweeps")
-            tunnel_ds, tunnel_metrics = tunnel_sweeps(tunnel, by_name, cfg.controllers.tunnel,
+            tunnel_ds, tunnel_metrics = tunnel_sweeps(tunnel, by_name, compared.tunnel,
                                                       float(cfg.controllers.tunnel.transient_s), reference_hz)
 
     entries = {c.name: controller_entry(c, root, linear[c.name], simulated[c.name], tunnel_metrics[c.name])

@@ -24,7 +24,7 @@ import xarray as xr
 from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import ASEModel
 from pipeline.io.errors import ConfigError
-from pipeline.settings import ActuatorsConfig, ControllersConfig, group
+from pipeline.settings import ActuatorsConfig, GustConfig, WindtunnelConfig
 from pipeline.settings.comparison import TunnelSweepConfig
 from pipeline.sim.peak_to_peak import reduction_pct
 from pipeline.windtunnel.campaign import NO_CONTROLLER
@@ -72,7 +72,6 @@ def tunnel_sweeps(tunnel: VirtualTunnel, controllers: Mapping[str, object], swee
     generators, frequency). Metrics (:mod:`pipeline.io.metric_keys`): ``tunnel_wrbm_reduction_pct_<f>hz_<g>gen``
     and the open/closed peak-to-peak behind it, ``tunnel_wrbm_p2p_{open,closed}_nm_<f>hz_<g>gen``.
     """
-    sweep = group(sweep, TunnelSweepConfig, "controllers.tunnel")
     open_runs = tunnel.record({}, _plan(sweep, NO_CONTROLLER, reference_hz), OPEN_LOOP_STREAM)
     open_values, problems = harmonic_run_values(open_runs, transient_s)
     names = list(controllers)
@@ -108,18 +107,18 @@ def tunnel_sweeps(tunnel: VirtualTunnel, controllers: Mapping[str, object], swee
     return ds, metrics
 
 
-def tunnel_from_config(cfg, model: ASEModel, raw_matrices, reference_hz: float) -> tuple[VirtualTunnel, dict]:
-    """The ``windtunnel`` stage's tunnel on ``model`` (its airspeed), seeded by ``controllers.tunnel.seed``, its
-    generators calibrated at ``reference_hz`` [Hz] (the typed ``windtunnel``, ``gust``, ``actuators`` and
-    ``controllers`` groups of ``cfg``); also returns the record of the perturbations (as stored in a campaign
-    file)."""
+def tunnel_from_config(windtunnel: WindtunnelConfig, gust: GustConfig, actuators: ActuatorsConfig, seed: int,
+                       model: ASEModel, raw_matrices, reference_hz: float) -> tuple[VirtualTunnel, dict]:
+    """The ``windtunnel`` stage's tunnel on ``model`` (its airspeed), seeded by ``seed``
+    (``controllers.tunnel.seed``), its generators calibrated at ``reference_hz`` [Hz], from the typed
+    ``windtunnel``, ``gust`` and ``actuators`` groups; ``raw_matrices``: the raw-matrix file of the truth model.
+    Also returns the record of the perturbations (as stored in a campaign file)."""
     from pipeline.sim.actuators import ActuatorParams
     from pipeline.windtunnel.virtual import build_truth_model, tunnel_generators_and_daq
 
-    actuators = group(cfg.actuators, ActuatorsConfig, "actuators")
-    truth, perturbations = build_truth_model(model, cfg.windtunnel, raw_matrices)
-    gusts, daq = tunnel_generators_and_daq(cfg.windtunnel, cfg.gust, reference_hz)
+    truth, perturbations = build_truth_model(model, windtunnel, raw_matrices)
+    gusts, daq = tunnel_generators_and_daq(windtunnel, gust, reference_hz)
     tunnel = VirtualTunnel(truth=truth, gusts=gusts, daq=daq, actuator_params=ActuatorParams.from_config(actuators),
                            actuators_cfg=actuators, airspeed_ms=float(model.airspeed),
-                           seed=int(group(cfg.controllers, ControllersConfig, "controllers").tunnel.seed))
+                           seed=int(seed))
     return tunnel, perturbations

@@ -13,6 +13,7 @@ import numpy as np
 
 from pipeline.io.errors import ConfigError
 from pipeline.settings import GustConfig, TrainConfig, group
+from pipeline.settings.flow import ChirpConfig
 
 WRBM = "Mx"
 MONITORED_ACCELERATION = "acc_5a"
@@ -97,8 +98,16 @@ def reward(accelerations: np.ndarray, integrated_accelerations: np.ndarray, flap
 
 
 def task_from_config(cfg, dt: float, actuator_set: str | None = None) -> GLATask:
-    """The task for ``actuator_set`` (default: ``train.actuator_set``) from the typed ``train`` and ``gust``
-    groups of ``cfg`` (:class:`~pipeline.settings.TrainConfig`, :class:`~pipeline.settings.GustConfig`).
+    """:func:`make_task` from the ``train`` and ``gust`` groups of a composed config (kept for the callers not
+    converted yet: ``control/training.py``, ``benchmarks/``, tests)."""
+    return make_task(group(cfg.train, TrainConfig, "train"), group(cfg.gust, GustConfig, "gust").chirp, dt,
+                     actuator_set)
+
+
+def make_task(train: TrainConfig, chirp: ChirpConfig, dt: float, actuator_set: str | None = None) -> GLATask:
+    """The task for ``actuator_set`` (default: ``train.actuator_set``) from the typed ``train`` group and the
+    verification chirp ``gust.chirp`` (:class:`~pipeline.settings.TrainConfig`,
+    :class:`~pipeline.settings.flow.ChirpConfig`); ``dt``: the model's time step [s].
 
     The keys' types, ranges and relations (flap and sensor names, positive scales, ``train.episode_s`` >= the
     chirp sweep, ...) are the schema's, checked when the config was loaded (:mod:`pipeline.settings`); what
@@ -107,8 +116,6 @@ def task_from_config(cfg, dt: float, actuator_set: str | None = None) -> GLATask
     """
     from pipeline.sim.gusts import linear_chirp
 
-    train: TrainConfig = group(cfg.train, TrainConfig, "train")
-    chirp = group(cfg.gust, GustConfig, "gust").chirp
     name = train.actuator_set if actuator_set is None else actuator_set
     if name not in train.actuator_sets:
         raise ConfigError("train.actuator_set", "actuator_set", f"one of {list(train.actuator_sets)}", repr(name))

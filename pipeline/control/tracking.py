@@ -1,6 +1,6 @@
 """MLflow tracking for every stage: one store per project, and runs that say what made them.
 
-**Store.** ``MLFLOW_TRACKING_URI`` when set (e.g. a tracking server), otherwise ``cfg.mlflow.tracking_uri``
+**Store.** ``MLFLOW_TRACKING_URI`` when set (e.g. a tracking server), otherwise ``mlflow.tracking_uri``
 (default ``sqlite:///mlflow.db``), a relative SQLite path being taken from the *project root*
 (:func:`project_root`), not from the folder the stage runs in: ``dvc exp run --temp`` and the experiment queue
 execute the stages in a temporary copy under ``.dvc/tmp/exps/``, which DVC deletes afterwards. The local
@@ -26,7 +26,7 @@ after what it is (``train flap4 seed0 <dvc experiment>``) and tagged with
                             DVC has made it (it does so after the last stage finished)
 ``dvc.executor``            ``workspace``, ``tempdir`` (``--temp`` and the queue) or ``none``
 ``mlflow.source.git.commit`` the commit whose code ran (the baseline inside an experiment)
-``config_hash``             :func:`run_config_hash` of the composed configuration
+``config_hash``             :func:`pipeline.config.run_config_hash` of the composed configuration
 ``actuator_set``, ``seed``  where they apply
 ==========================  =======================================================================
 
@@ -63,9 +63,10 @@ warnings.filterwarnings("ignore", message=r".*``noload`` loader strategy is depr
 from filelock import FileLock  # noqa: E402
 from stable_baselines3.common.logger import KVWriter  # noqa: E402
 
-from pipeline.config import REPO_ROOT, config_hash  # noqa: E402
+from pipeline.config import REPO_ROOT  # noqa: E402
 from pipeline.io.errors import ConfigError  # noqa: E402
 from pipeline.io.stage import StageInterrupted, process_alive, process_identity  # noqa: E402
+from pipeline.settings.root import MlflowConfig, RunContext  # noqa: E402
 
 #: Environment variables DVC sets for every stage command (``dvc/env.py``; ``DVC_ROOT`` is the parent project's
 #: root also for experiments run in a temporary copy).
@@ -153,25 +154,23 @@ def server_answers(uri: str, timeout_s: float) -> str | None:
         return str(error) or type(error).__name__
 
 
-def tracking_uri(cfg, root: Path | None = None) -> str:
-    """The store: ``MLFLOW_TRACKING_URI`` if set, else ``cfg.mlflow.tracking_uri``; a relative SQLite path is
-    taken from ``root`` (default :func:`project_root`). Asks no server (:func:`reachable_tracking_uri` does)."""
-    uri = os.environ.get("MLFLOW_TRACKING_URI") or str(cfg.mlflow.tracking_uri)
+def tracking_uri(settings: MlflowConfig, root: Path | None = None) -> str:
+    """The store: ``MLFLOW_TRACKING_URI`` if set, else ``mlflow.tracking_uri`` (the typed ``mlflow`` group
+    ``settings``); a relative SQLite path is taken from ``root`` (default :func:`project_root`). Asks no server
+    (:func:`reachable_tracking_uri` does)."""
+    uri = os.environ.get("MLFLOW_TRACKING_URI") or str(settings.tracking_uri)
     prefix = "sqlite:///"
     if uri.startswith(prefix) and not uri[len(prefix):].startswith("/"):
         uri = prefix + str(((root or project_root()) / uri[len(prefix):]).resolve())
     return uri
 
 
-def reachable_tracking_uri(cfg, root: Path | None = None) -> str:
+def reachable_tracking_uri(settings: MlflowConfig, root: Path | None = None) -> str:
     """:func:`tracking_uri`, where a tracking server must answer within ``mlflow.server_timeout_s`` [s] (see the
     module docstring): otherwise :class:`TrackingServerUnreachable` naming the URI and the key it came from, or
-    the local store :data:`LOCAL_STORE` with ``mlflow.on_unreachable: local`` (and a warning)."""
-    from pipeline.settings import group
-    from pipeline.settings.root import MlflowConfig
-
-    settings = group(cfg.mlflow, MlflowConfig, "mlflow")
-    uri = tracking_uri(cfg, root)
+    the local store :data:`LOCAL_STORE` with ``mlflow.on_unreachable: local`` (and a warning); ``settings``: the
+    typed ``mlflow`` group."""
+    uri = tracking_uri(settings, root)
     if uri.split(":", 1)[0].lower() not in ("http", "https"):
         return uri
     os.environ.setdefault("MLFLOW_HTTP_REQUEST_TIMEOUT", str(max(1, round(settings.server_timeout_s))))
@@ -189,9 +188,10 @@ def reachable_tracking_uri(cfg, root: Path | None = None) -> str:
     return prefix + str(((root or project_root()) / LOCAL_STORE[len(prefix):]).resolve())
 
 
-def artifact_root(cfg, root: Path | None = None) -> Path:
-    """The local artifact folder of a local store (``train.mlflow_artifacts``, relative to the project root)."""
-    return ((root or project_root()) / str(cfg.train.mlflow_artifacts)).resolve()
+def artifact_root(artifacts_dir: str, root: Path | None = None) -> Path:
+    """The local artifact folder of a local store (``artifacts_dir``: ``train.mlflow_artifacts``, relative to the
+    project root ``root``, default :func:`project_root`)."""
+    return ((root or project_root()) / str(artifacts_dir)).resolve()
 
 
 def _store_lock(uri: str) -> contextlib.AbstractContextManager:
@@ -266,15 +266,6 @@ def _killed_when_interrupted(run: mlflow.ActiveRun) -> Iterator[mlflow.ActiveRun
 
 
 # ---- what a run is ----------------------------------------------------------------------------------------
-def run_config_hash(cfg) -> str:
-    """:func:`pipeline.config.config_hash` of the configuration less ``paths`` and ``mlflow`` (where outputs
-    and runs go does not change what is computed: a sweep job and the DVC stage with the same settings share it)."""
-    from omegaconf import DictConfig, OmegaConf
-
-    data = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
-    return config_hash({k: v for k, v in data.items() if k not in ("paths", "mlflow")})
-
-
 def _git_head(root: Path) -> str | None:
     try:
         done = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
@@ -304,11 +295,13 @@ def run_name(stage: str, *parts: Any, exp: str | None = None) -> str:
     return " ".join(str(p) for p in (stage, *parts, exp) if p not in (None, ""))
 
 
-def run_tags(cfg, stage: str, actuator_set: str | None = None, extra: Mapping[str, Any] | None = None) -> dict:
-    """All tags of a stage's run: stage, DVC context, config hash, seed, actuator set, and ``extra``."""
-    tags = {"stage": stage, **dvc_context(), "config_hash": run_config_hash(cfg), **process_tags()}
-    if "seed" in cfg:
-        tags["seed"] = str(cfg.seed)
+def run_tags(run: RunContext, stage: str, actuator_set: str | None = None,
+             extra: Mapping[str, Any] | None = None) -> dict:
+    """All tags of a stage's run: stage, DVC context, config hash and seed (of ``run``), actuator set, and
+    ``extra``."""
+    tags = {"stage": stage, **dvc_context(), "config_hash": run.config_hash, **process_tags()}
+    if run.seed is not None:
+        tags["seed"] = str(run.seed)
     if actuator_set is not None:
         tags["actuator_set"] = actuator_set
     tags.update({k: str(v) for k, v in (extra or {}).items()})
@@ -345,18 +338,19 @@ def parent_run(experiment_id: str, key: str, name: str, tags: Mapping[str, str] 
 
 
 @contextlib.contextmanager
-def stage_run(cfg, stage: str, name_parts: tuple = (), *, experiment: str | None = None,
+def stage_run(run_context: RunContext, stage: str, name_parts: tuple = (), *, experiment: str | None = None,
               actuator_set: str | None = None, tags: Mapping[str, Any] | None = None,
               parent_run_id: str | None = None, root: Path | None = None) -> Iterator[mlflow.ActiveRun]:
     """Open the MLflow run of one stage execution in the project's store (see the module docstring).
 
-    ``experiment`` defaults to ``cfg.mlflow.experiment``. Opened while another run is active, the run is its
+    ``run_context``: what the run records of the config (:func:`pipeline.config.run_context`). ``experiment``
+    defaults to ``mlflow.experiment``. Opened while another run is active, the run is its
     child (same experiment). A run already created by the caller and handed over in ``MLFLOW_RUN_ID`` (a sweep
     job's) is resumed: it keeps its name and gets the stage's tags. Before a top-level run starts, the runs of
     finished DVC experiments get their commit (:func:`link_experiments`).
     """
     active = mlflow.active_run()
-    all_tags = run_tags(cfg, stage, actuator_set, tags)
+    all_tags = run_tags(run_context, stage, actuator_set, tags)
     if parent_run_id:
         all_tags["mlflow.parentRunId"] = parent_run_id
     if active is not None:  # a child of the active run, in its experiment
@@ -365,8 +359,9 @@ def stage_run(cfg, stage: str, name_parts: tuple = (), *, experiment: str | None
             yield run
         return
     root = root or project_root()
-    uri = reachable_tracking_uri(cfg, root)
-    experiment_id = use_experiment(uri, str(experiment or cfg.mlflow.experiment), artifact_root(cfg, root))
+    uri = reachable_tracking_uri(run_context.mlflow, root)
+    experiment_id = use_experiment(uri, str(experiment or run_context.mlflow.experiment),
+                                   artifact_root(run_context.artifacts_dir, root))
     link_experiments(uri, root)
     if os.environ.get("MLFLOW_RUN_ID"):
         with mlflow.start_run() as run, _killed_when_interrupted(run):
@@ -441,14 +436,13 @@ def main(argv: list[str] | None = None) -> None:
     """``python -m pipeline.control.tracking link``: tag the runs of finished DVC experiments with their commit."""
     import argparse
 
-    from pipeline.config import load_params
+    from pipeline.config import load_settings
 
     parser = argparse.ArgumentParser(description=main.__doc__)
     parser.add_argument("command", choices=["link"])
     parser.parse_args(argv)
     root = project_root()
-    cfg = load_params(root / "params.yaml")
-    uri = reachable_tracking_uri(cfg, root)
+    uri = reachable_tracking_uri(load_settings(root / "params.yaml").mlflow, root)
     print(f"{link_experiments(uri, root)} runs tagged with their DVC experiment's commit in {uri}")
 
 

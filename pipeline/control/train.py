@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.config import REPO_ROOT, PARAMS_FILE, load_params
+from pipeline.config import REPO_ROOT, PARAMS_FILE, load_params, run_context
 from pipeline.control.evaluation import training_metrics
 from pipeline.control import registry
 from pipeline.control.deploy import c_export_name, log_policy_model, registered_model_name, save_c, save_onnx
@@ -178,11 +178,12 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
 
     metrics_file = REPO_ROOT / cfg.paths.metrics / f"train_{actuator_set}.json"
     name = (actuator_set,) if len(seeds) > 1 else (actuator_set, f"seed{seeds[0]}")
+    context = run_context(cfg)
     with Stage(f"train@{actuator_set}", dirs=[policy_dir(cfg, actuator_set),
                                             REPO_ROOT / cfg.paths.plots / "train" / actuator_set],
                files=[metrics_file, summary_file(metrics_file)],
                timings_dir=REPO_ROOT / cfg.paths.metrics / "timings") as stage, \
-            tracking.stage_run(cfg, "train", name, actuator_set=actuator_set) as mlrun:
+            tracking.stage_run(context, "train", name, actuator_set=actuator_set) as mlrun:
         out_dir = stage.out(policy_dir(cfg, actuator_set))
         plot_dir = stage.out(REPO_ROOT / cfg.paths.plots / "train" / actuator_set)
         tracking.log_config(OmegaConf.to_container(cfg, resolve=True))
@@ -195,7 +196,7 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
             # active while the ensemble trains)
             child_ids = []
             for seed in seeds:
-                with tracking.stage_run(cfg, "train", (actuator_set, f"seed{seed}"), actuator_set=actuator_set,
+                with tracking.stage_run(context, "train", (actuator_set, f"seed{seed}"), actuator_set=actuator_set,
                                         tags={"seed": str(seed)}) as child:
                     child_ids.append(child.info.run_id)
             trained = train_policies(cfg, models, actuator_set, seeds,
@@ -209,7 +210,7 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
                 runs.append(result), per_seed.append(seed_metrics)
         else:
             for seed in seeds:   # one child run per seed, trained one after the other
-                with tracking.stage_run(cfg, "train", (actuator_set, f"seed{seed}"), actuator_set=actuator_set,
+                with tracking.stage_run(context, "train", (actuator_set, f"seed{seed}"), actuator_set=actuator_set,
                                         tags={"seed": str(seed)}):
                     result, seed_metrics = train_one(seed)
                     tracking.mlflow.log_metrics(_numeric(seed_metrics))

@@ -36,7 +36,7 @@ from pipeline.model.flutter import analyse_stability, stability_airspeeds
 from pipeline.model.inputs import check_flow, lag_poles_from_config, raw_matrices_path
 from pipeline.model.rfa import default_lag_poles
 from pipeline.model.sensors import SensorFilter
-from pipeline.settings import ModelConfig, group
+from pipeline.settings import ModelConfig, PathsConfig, group
 
 log = logging.getLogger("assemble")
 
@@ -51,7 +51,9 @@ def sensor_filter_from_config(cfg_model) -> SensorFilter | None:
 def check_model_config(cfg) -> tuple[list[float], float, float]:
     """``(airspeeds, density, dt)`` of the typed ``flow`` and ``model`` groups, before any file is read (the
     schema checked their values when the config was loaded; a plain mapping is checked here the same way)."""
-    airspeeds, rho = check_flow(cfg.flow)
+    from pipeline.settings import FlowConfig
+
+    airspeeds, rho = check_flow(group(cfg.flow, FlowConfig, "flow"))
     model = group(cfg.model, ModelConfig, "model")
     stability_airspeeds(model.stability)
     return airspeeds, rho, float(model.dt_s)
@@ -70,8 +72,8 @@ def run(cfg) -> dict:
 def _run(cfg, stage: Stage, plots: Path, metrics_file: Path) -> dict:
     with stage.timed("load_s"):
         airspeed_list, rho, dt = check_model_config(cfg)
-        raw = load_raw_matrices(raw_matrices_path(cfg))
         model_settings = group(cfg.model, ModelConfig, "model")
+        raw = load_raw_matrices(raw_matrices_path(model_settings, group(cfg.paths, PathsConfig, "paths")))
         source = str(raw.source)
         sanity.check_natural_frequencies(source, raw["Kff"], raw["Mff"], model_settings.sanity.mode_hz)
 

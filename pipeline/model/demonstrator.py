@@ -23,6 +23,7 @@ from pipeline.io.errors import ConfigError
 from pipeline.model.inputs import demonstrator_path, model_source
 from pipeline.model.raw_matrices import raw_matrices
 from pipeline.model.wing import wing_from_config
+from pipeline.settings import ModelConfig, PathsConfig, group
 
 log = logging.getLogger("demonstrator")
 
@@ -35,12 +36,13 @@ def build_raw_matrices(cfg) -> Path:
     Refused (before anything is computed) with ``model.source=file``: the model stages then read the user's
     file, and building the demonstrator would only be mistaken for it.
     """
-    if model_source(cfg) != "demonstrator":
+    model, paths = group(cfg.model, ModelConfig, "model"), group(cfg.paths, PathsConfig, "paths")
+    if model_source(model) != "demonstrator":
         raise ConfigError("model.source", "source",
                           "'demonstrator' to build the demonstrator's matrices (with 'file' the model stages read "
                           f"your file {cfg.paths.raw_matrices} and this stage is not part of dvc.yaml)",
-                          repr(model_source(cfg)))
-    target = demonstrator_path(cfg)
+                          repr(model_source(model)))
+    target = demonstrator_path(paths)
     metrics_dir = Path(cfg.paths.metrics)
     with Stage("demonstrator", files=[target, metrics_dir / "demonstrator.json",
                                       summary_file(metrics_dir / "demonstrator.json")],

@@ -53,8 +53,11 @@ def _raw_for(cfg):
     from pipeline.model.inputs import model_source, raw_matrices_path
     from pipeline.model.wing import wing_from_config
 
-    if model_source(cfg) == "file":
-        return load_raw_matrices(raw_matrices_path(cfg))
+    from pipeline.settings import PathsConfig
+
+    model = group(cfg.model, ModelConfig, "model")
+    if model_source(model) == "file":
+        return load_raw_matrices(raw_matrices_path(model, group(cfg.paths, PathsConfig, "paths")))
     wing = wing_from_config(cfg.wing)
     mach = float(group(cfg.flow, FlowConfig, "flow").mach)
     matrices = validate_raw_matrices(raw_matrices(wing, mach), f"wing {wing.name} (in memory)")
@@ -68,7 +71,7 @@ def flutter_of_config(cfg) -> tuple[Any, StabilityResult]:
     from pipeline.model.assembly import fit_aerodynamics, generalised_aero_forces
     from pipeline.model.rfa import default_lag_poles
 
-    rho = check_flow(cfg.flow)[1]
+    rho = check_flow(group(cfg.flow, FlowConfig, "flow"))[1]
     model = group(cfg.model, ModelConfig, "model")
     raw = _raw_for(cfg)
     rfa = model.rfa

@@ -17,29 +17,29 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.io.errors import ConfigError
-from pipeline.settings import FlowConfig, ModelConfig, PathsConfig, group
+from pipeline.settings import FlowConfig, ModelConfig, PathsConfig
 from pipeline.settings.model import RfaConfig
 
 SOURCES = ("demonstrator", "file")
 
 
-def model_source(cfg) -> str:
-    """``model.source`` of a composed config (one of :data:`SOURCES`, checked by the schema)."""
-    return str(group(cfg.model, ModelConfig, "model").source)
+def model_source(model: ModelConfig) -> str:
+    """``model.source`` of the typed ``model`` group (one of :data:`SOURCES`, checked by the schema)."""
+    return str(model.source)
 
 
-def demonstrator_path(cfg) -> Path:
+def demonstrator_path(paths: PathsConfig) -> Path:
     """Where the demonstrator stage writes its raw matrices (and nothing else): ``paths.demonstrator_matrices``
     of the typed ``paths`` group (a non-empty path, checked by the schema)."""
-    return Path(group(cfg.paths, PathsConfig, "paths").demonstrator_matrices)
+    return Path(paths.demonstrator_matrices)
 
 
-def raw_matrices_path(cfg) -> Path:
-    """The raw-matrix file the model stages read (``paths.raw_matrices``), after checking it agrees with
-    ``model.source``."""
-    source = model_source(cfg)
-    own = demonstrator_path(cfg)
-    path = group(cfg.paths, PathsConfig, "paths").raw_matrices
+def raw_matrices_path(model: ModelConfig, paths: PathsConfig) -> Path:
+    """The raw-matrix file the model stages read (``paths.raw_matrices`` of the typed ``paths`` group), after
+    checking it agrees with ``model.source`` (typed ``model`` group)."""
+    source = model_source(model)
+    own = demonstrator_path(paths)
+    path = paths.raw_matrices
     same = _same_file(Path(path), own)
     if source == "demonstrator" and not same:
         raise ConfigError("paths.raw_matrices", "raw_matrices",
@@ -62,20 +62,19 @@ def _same_file(a: Path, b: Path) -> bool:
     return a.resolve() == b.resolve()
 
 
-def check_flow(flow) -> tuple[list[float], float]:
+def check_flow(flow: FlowConfig) -> tuple[list[float], float]:
     """``(airspeeds [m/s], density [kg/m^3])`` of the typed ``flow`` group (:class:`~pipeline.settings.FlowConfig`:
     positive, distinct airspeeds containing ``flow.airspeed_ms``, a positive density, checked by the schema); the
     airspeeds are every one with a model (:meth:`~pipeline.settings.FlowConfig.assembled_airspeeds`)."""
-    flow = group(flow, FlowConfig, "flow")
     return flow.assembled_airspeeds(), float(flow.air_density_kgm3)
 
 
-def lag_poles_from_config(cfg_rfa, k: np.ndarray) -> np.ndarray:
-    """``model.rfa.lag_poles`` (explicit) or ``n_lags`` geometric poles over the k table (typed ``model.rfa``:
-    positive poles, ``n_lags`` >= 0, checked by the schema)."""
+def lag_poles_from_config(rfa: RfaConfig, k: np.ndarray) -> np.ndarray:
+    """``model.rfa.lag_poles`` (explicit) or ``n_lags`` geometric poles over the k table ``k`` (reduced
+    frequencies, shape (n_k,)) of the typed ``model.rfa`` group (positive poles, ``n_lags`` >= 0, checked by the
+    schema)."""
     from pipeline.model.rfa import default_lag_poles
 
-    rfa = group(cfg_rfa, RfaConfig, "model.rfa")
     if rfa.lag_poles is not None:
         return np.asarray(list(rfa.lag_poles), dtype=float)
     return default_lag_poles(k, int(rfa.n_lags))

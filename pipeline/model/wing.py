@@ -93,14 +93,14 @@ class Wing:
         return np.stack([self.chord_x(y, self.at("elastic_axis", y)), y, self.z(y)], axis=-1)
 
 
-def wing_from_config(cfg: WingConfig, source: str = "wing") -> Wing:
+def wing_from_config(wing: WingConfig, source: str = "wing") -> Wing:
     """Build a :class:`Wing` from the typed ``wing`` group (:class:`~pipeline.settings.WingConfig`, a typed node
     of it, or a plain mapping checked by the schema; ``source`` is its key in errors).
 
     The schema checks the values and the geometry (one value per station, stations from the root, span
     positions on the wing, the four flaps and ten sensors in order, at most 6 modes per element), so the wing
     built here is consistent."""
-    w = group(cfg, WingConfig, source)
+    w = group(wing, WingConfig, source)
     stations = {name: np.asarray(getattr(w.stations, name), dtype=float) for name in STATION_FIELDS}
     return Wing(
         name=str(w.name),

@@ -29,12 +29,12 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipeline.config import PARAMS_FILE, REPO_ROOT, load_params
+from pipeline.config import PARAMS_FILE, REPO_ROOT, load_settings
 from pipeline.io.errors import InputError
 from pipeline.io.metric_keys import RENAMED, KeyContext, expand, expand_per_airspeed
 from pipeline.report.controller_table import controller_table
 from pipeline.report.inputs import all_metrics, key_context, parse_metrics
-from pipeline.settings import FlowConfig, PathsConfig, ReportConfig, group
+from pipeline.settings import FlowConfig, ReportConfig
 
 BLOCK = re.compile(r"(<!-- generated: ([\w-]+) -->\n)(.*?)(<!-- end generated -->)", re.S)
 
@@ -113,8 +113,9 @@ def render_rows(rows: tuple[Row, ...], metrics: dict[str, dict], context: KeyCon
     return "\n".join(lines)
 
 
-def render_controllers(cfg, metrics: dict[str, dict], context: KeyContext) -> str:
-    table = controller_table(group(cfg.report, ReportConfig, "report").controller_table, metrics, context)
+def render_controllers(report: ReportConfig, metrics: dict[str, dict], context: KeyContext) -> str:
+    """The controller comparison table (``report.controller_table`` of the typed ``report`` group) as Markdown."""
+    table = controller_table(report.controller_table, metrics, context)
     if table is None:
         return "(no `metrics/controllers.json`)"
     head = ["controller"] + [f"{c.label} [{c.unit}]" if c.unit else c.label for c in table.columns]
@@ -123,14 +124,29 @@ def render_controllers(cfg, metrics: dict[str, dict], context: KeyContext) -> st
     return "\n".join(lines)
 
 
-def render(name: str, cfg, metrics: dict[str, dict]) -> str:
+@dataclass(frozen=True)
+class DocsSettings:
+    """What the generated blocks read of the config: the typed ``flow`` and ``report`` groups and the metrics
+    folder (``paths.metrics``)."""
+
+    flow: FlowConfig
+    report: ReportConfig
+    metrics_dir: str
+
+
+def load_docs_settings(params_file: Path = PARAMS_FILE) -> DocsSettings:
+    """The :class:`DocsSettings` of a composed ``params.yaml`` (validated by :func:`pipeline.config.load_settings`)."""
+    root = load_settings(params_file)
+    return DocsSettings(root.flow, root.report, str(root.paths.metrics))
+
+
+def render(name: str, settings: DocsSettings, metrics: dict[str, dict]) -> str:
     """The text of block ``name`` (ending in a newline)."""
-    context = key_context(group(cfg.flow, FlowConfig, "flow"), metrics,
-                          str(group(cfg.paths, PathsConfig, "paths").metrics))
+    context = key_context(settings.flow, metrics, settings.metrics_dir)
     if name in TABLES:
         body = render_rows(TABLES[name], metrics, context)
     elif name in CONTROLLER_TABLES:
-        body = render_controllers(cfg, metrics, context)
+        body = render_controllers(settings.report, metrics, context)
     else:
         raise InputError("docs", f"<!-- generated: {name} -->", f"one of {sorted(TABLES) + sorted(CONTROLLER_TABLES)}",
                          repr(name))
@@ -142,8 +158,9 @@ def documents(root: Path = REPO_ROOT) -> list[Path]:
     return [root / "README.md", *sorted((root / "docs").rglob("*.md"))]
 
 
-def regenerate(text: str, cfg, metrics: dict[str, dict]) -> str:
-    return BLOCK.sub(lambda m: m.group(1) + render(m.group(2), cfg, metrics) + m.group(4), text)
+def regenerate(text: str, settings: DocsSettings, metrics: dict[str, dict]) -> str:
+    """``text`` with every generated block rendered anew from ``metrics``."""
+    return BLOCK.sub(lambda m: m.group(1) + render(m.group(2), settings, metrics) + m.group(4), text)
 
 
 def committed_metrics(root: Path, metrics_root: Path) -> dict[str, dict] | None:
@@ -169,8 +186,8 @@ def committed_metrics(root: Path, metrics_root: Path) -> dict[str, dict] | None:
 def stale_blocks(root: Path = REPO_ROOT, params_file: Path = PARAMS_FILE) -> list[str]:
     """``"<file>: <block>"`` for every generated block that differs both from the metrics of the working tree
     and from the committed ones (see the module's docstring)."""
-    cfg = load_params(params_file)
-    metrics_root = root / cfg.paths.metrics
+    settings = load_docs_settings(params_file)
+    metrics_root = root / settings.metrics_dir
     candidates = [all_metrics(metrics_root)]
     committed = committed_metrics(root, metrics_root)
     if committed is not None and committed != candidates[0]:
@@ -178,7 +195,7 @@ def stale_blocks(root: Path = REPO_ROOT, params_file: Path = PARAMS_FILE) -> lis
     stale = []
     for doc in documents(root):
         for m in BLOCK.finditer(doc.read_text()):
-            if all(m.group(3) != render(m.group(2), cfg, metrics) for metrics in candidates):
+            if all(m.group(3) != render(m.group(2), settings, metrics) for metrics in candidates):
                 stale.append(f"{doc.relative_to(root)}: {m.group(2)}")
     return stale
 
@@ -192,11 +209,11 @@ def main(argv=None) -> None:
         for s in stale:
             print(f"stale generated block: {s}", file=sys.stderr)
         sys.exit(1 if stale else 0)
-    cfg = load_params()
-    metrics = all_metrics(REPO_ROOT / cfg.paths.metrics)
+    settings = load_docs_settings()
+    metrics = all_metrics(REPO_ROOT / settings.metrics_dir)
     for doc in documents():
         text = doc.read_text()
-        new = regenerate(text, cfg, metrics)
+        new = regenerate(text, settings, metrics)
         if new != text:
             doc.write_text(new)
             print(f"rewrote {doc.relative_to(REPO_ROOT)}")

@@ -18,6 +18,19 @@ from pipeline.settings.windtunnel import CompareConfig, WindtunnelConfig
 from pipeline.settings.wing import WingConfig
 
 
+@dataclass(frozen=True)
+class RunContext:
+    """What a stage's MLflow runs record of the composed config (:func:`pipeline.config.run_context` builds it
+    once, in the stage module; :mod:`pipeline.control.tracking` takes it): the ``mlflow`` group, the local
+    artifact folder ``train.mlflow_artifacts`` (relative to the project root), the hash of the config less
+    ``paths`` and ``mlflow`` (:func:`pipeline.config.run_config_hash`) and the run's ``seed`` (None: none)."""
+
+    mlflow: MlflowConfig
+    artifacts_dir: str
+    config_hash: str
+    seed: int | None = None
+
+
 @dataclass
 class PathsConfig:
     demonstrator_matrices: str = value(doc="the demonstrator stage's only output")

@@ -104,13 +104,19 @@ class ImplementationPlant:
 
 
 def verification_plant(cfg, identified_path: str | Path | None) -> ImplementationPlant:
-    """The plant of the ``verify`` stage from the typed ``verify`` and ``actuators`` groups of ``cfg``
-    (:class:`~pipeline.settings.VerifyConfig`, :class:`~pipeline.settings.ActuatorsConfig`) and its ``seed``:
-    identified actuators (file ``identified_path``) if ``verify.actuator_source`` is ``identified``, the Table 1
-    values of ``actuators`` if ``table1`` (the schema allows only these two); the accelerometer noise only if
-    ``verify.sensor_noise``."""
-    verify = group(cfg.verify, VerifyConfig, "verify")
-    actuators = group(cfg.actuators, ActuatorsConfig, "actuators")
+    """:func:`build_verification_plant` from the ``verify``, ``actuators`` and ``seed`` of a composed config
+    (kept for the callers not converted yet: ``control/training.py``, ``benchmarks/static_gain_setup.py``)."""
+    return build_verification_plant(group(cfg.verify, VerifyConfig, "verify"),
+                                    group(cfg.actuators, ActuatorsConfig, "actuators"), int(cfg.seed), identified_path)
+
+
+def build_verification_plant(verify: VerifyConfig, actuators: ActuatorsConfig, seed: int,
+                             identified_path: str | Path | None) -> ImplementationPlant:
+    """The plant of the ``verify`` stage from the typed ``verify`` and ``actuators`` groups
+    (:class:`~pipeline.settings.VerifyConfig`, :class:`~pipeline.settings.ActuatorsConfig`) and the run's
+    ``seed``: identified actuators (file ``identified_path``) if ``verify.actuator_source`` is ``identified``,
+    the Table 1 values of ``actuators`` if ``table1`` (the schema allows only these two); the accelerometer noise
+    only if ``verify.sensor_noise``."""
     source = verify.actuator_source
     if source == "identified":
         if identified_path is None or not Path(identified_path).exists():
@@ -121,4 +127,4 @@ def verification_plant(cfg, identified_path: str | Path | None) -> Implementatio
         params = ActuatorParams.from_config(actuators, FLAP_NAMES)
     return ImplementationPlant(actuators=params, sensor_delay_s=float(actuators.sensor_delay_s),
                                sensor_noise_ms2=float(actuators.sensor_noise_ms2) * bool(verify.sensor_noise),
-                               seed=int(cfg.seed), source=source)
+                               seed=int(seed), source=source)

@@ -37,27 +37,32 @@ LOOPS = ("open", "closed")
 class Scenario:
     """What every scenario needs: models by airspeed, policies by actuator set, the plant, the settings.
 
-    ``cfg``, the composed config, is read once: its typed ``flow``, ``gust`` and ``verify`` groups
-    (:class:`~pipeline.settings.FlowConfig`, :class:`~pipeline.settings.GustConfig`,
-    :class:`~pipeline.settings.VerifyConfig`) are what the scenarios use."""
+    ``flow``, ``gust`` and ``verify`` are the typed groups (:class:`~pipeline.settings.FlowConfig`,
+    :class:`~pipeline.settings.GustConfig`, :class:`~pipeline.settings.VerifyConfig`) the scenarios use, given
+    by the stage module. ``cfg`` (a composed config whose three groups are read instead) is kept only for the
+    training gates (``control/gates.py``) until they pass the groups too."""
 
     models: dict[float, ASEModel]
     policies: dict[str, Controller]
     plant: ImplementationPlant
-    cfg: InitVar[object]
     nominal_set: str
+    flow: FlowConfig | None = None
+    gust: GustConfig | None = None
+    verify: VerifyConfig | None = None
+    cfg: InitVar[object] = None
     reference: float | None = None   # the reference frequency [Hz] when known (else from the nominal model)
     envelope_models: dict[float, ASEModel] | None = None   # the deployment checks' airspeed grid (default: models)
-    flow: FlowConfig = field(init=False, repr=False)
-    gust: GustConfig = field(init=False, repr=False)
-    verify: VerifyConfig = field(init=False, repr=False)
     _chirp_runs: SimulationResult | None = field(default=None, init=False, repr=False)
     _one_minus_cos: tuple | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self, cfg) -> None:
-        self.flow = group(cfg.flow, FlowConfig, "flow")
-        self.gust = group(cfg.gust, GustConfig, "gust")
-        self.verify = group(cfg.verify, VerifyConfig, "verify")
+        if cfg is not None:
+            self.flow = group(cfg.flow, FlowConfig, "flow")
+            self.gust = group(cfg.gust, GustConfig, "gust")
+            self.verify = group(cfg.verify, VerifyConfig, "verify")
+        missing = [name for name in ("flow", "gust", "verify") if getattr(self, name) is None]
+        if missing:
+            raise TypeError(f"Scenario needs the typed settings {missing}")
 
     @property
     def envelope(self) -> dict[float, ASEModel]:

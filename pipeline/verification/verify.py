@@ -31,8 +31,8 @@ from pipeline.io.provenance import CONFIG_ATTR, check_made_with
 from pipeline.settings.model import models_made_with
 from pipeline.io.stage import Stage, stage_main
 from pipeline.verification import figures, scenarios
-from pipeline.sim.implementation import ImplementationPlant, verification_plant
-from pipeline.settings import FlowConfig, group
+from pipeline.sim.implementation import ImplementationPlant, build_verification_plant
+from pipeline.settings import ActuatorsConfig, FlowConfig, GustConfig, VerifyConfig, group
 
 SCENARIO_FILES = {
     "chirp": "chirp_time_histories.nc",
@@ -150,7 +150,9 @@ def load_inputs(cfg):
         policy_files[str(name)] = str(path)
     if str(cfg.verify.nominal_set) not in policies:
         raise InputError("verify.nominal_set", "nominal_set", f"one of {sorted(policies)}", cfg.verify.nominal_set)
-    plant = verification_plant(cfg, Path(cfg.paths.actuators) / str(cfg.verify.identified_file))
+    plant = build_verification_plant(group(cfg.verify, VerifyConfig, "verify"),
+                                     group(cfg.actuators, ActuatorsConfig, "actuators"), int(cfg.seed),
+                                     Path(cfg.paths.actuators) / str(cfg.verify.identified_file))
     return models, envelope, model_files, policies, policy_files, plant
 
 
@@ -161,8 +163,10 @@ def run(cfg) -> dict:
     with Stage("verify", dirs=[cfg.paths.verify, plots], files=[metrics_file, summary],
                timings_dir=Path(cfg.paths.metrics) / "timings") as stage:
         models, envelope, model_files, policies, policy_files, plant = load_inputs(cfg)
-        s = scenarios.Scenario(models=models, policies=policies, plant=plant, cfg=cfg,
-                               nominal_set=str(cfg.verify.nominal_set), envelope_models=envelope)
+        s = scenarios.Scenario(models=models, policies=policies, plant=plant,
+                               nominal_set=str(cfg.verify.nominal_set), flow=group(cfg.flow, FlowConfig, "flow"),
+                               gust=group(cfg.gust, GustConfig, "gust"),
+                               verify=group(cfg.verify, VerifyConfig, "verify"), envelope_models=envelope)
         # One BLAS thread: the eigen-decompositions and small products here are many times slower with two
         # threads competing for a shared 2-core machine.
         with threadpool_limits(1):

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.config import REPO_ROOT, config_hash, load_params
-from pipeline.control.baselines.comparison import comparison_config, run_verification_scenarios
+from pipeline.config import REPO_ROOT, config_hash, load_params, run_context
+from pipeline.control.baselines.comparison import comparison_verify_settings, run_verification_scenarios
 from pipeline.control.baselines.design import design_all, settings_from_config
 from pipeline.control.baselines.evaluation import (EVALUATION_COLUMNS, MARGIN_COLUMNS, attenuation_curve,
                                                    evaluate_controller, evaluation_rows, margin_rows)
@@ -93,9 +93,10 @@ def log_to_mlflow(cfg, entries: dict, controller_paths: dict[str, Path], timings
 
     from pipeline.control import tracking
 
-    with tracking.stage_run(cfg, "baselines", tags={"baselines": "true"}) as parent:
+    run = run_context(cfg)
+    with tracking.stage_run(run, "baselines", tags={"baselines": "true"}) as parent:
         for name, entry in entries.items():
-            with tracking.stage_run(cfg, "baselines", (name,), actuator_set=entry["actuator_set"],
+            with tracking.stage_run(run, "baselines", (name,), actuator_set=entry["actuator_set"],
                                     tags={"baselines": "true", "family": entry["family"]},
                                     parent_run_id=parent.info.run_id):
                 _log_baseline(mlflow, entry, controller_paths[name], timings[name]["design_wall_time_s"])
@@ -159,11 +160,14 @@ def _run(cfg, stage: Stage, use_mlflow: bool, verification: bool, out_dir: Path,
     first_mode = first_bending_frequency(design_model, settings.first_mode_band_hz, settings.first_mode_step_hz)
     log = logger("baselines")
     log.info("designing the baselines at %g m/s", settings.design_airspeed)
-    from pipeline.sim.implementation import verification_plant
+    from pipeline.sim.implementation import build_verification_plant
+    from pipeline.settings import ActuatorsConfig, FlowConfig, GustConfig, VerifyConfig, group
 
+    flow, gust = group(cfg.flow, FlowConfig, "flow"), group(cfg.gust, GustConfig, "gust")
+    verify, actuators = group(cfg.verify, VerifyConfig, "verify"), group(cfg.actuators, ActuatorsConfig, "actuators")
     identified = REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file)
     # the deployed loop: identified dead time, lag and scaling, sensor delay around every model
-    loop_plant = verification_plant(cfg, identified)
+    loop_plant = build_verification_plant(verify, actuators, int(cfg.seed), identified)
     loops = {v: loop_plant.loop_model(m) for v, m in models.items()}
     baselines = design_all(settings, models, loops)
 
@@ -187,12 +191,12 @@ def _run(cfg, stage: Stage, use_mlflow: bool, verification: bool, out_dir: Path,
 
     spectra = {}
     if verification:
-        cmp_cfg = comparison_config(cfg, cfg.baselines.verification.harmonic_frequencies_hz)
-        plant = verification_plant(cmp_cfg, REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file))
+        cmp_verify = comparison_verify_settings(verify, cfg.baselines.verification.harmonic_frequencies_hz)
+        plant = build_verification_plant(cmp_verify, actuators, int(cfg.seed), identified)
         for b in progress(baselines, "nonlinear verification scenarios", "baselines"):
             scenarios_start = time.perf_counter()
-            metrics, datasets = run_verification_scenarios(b.name, b.controller, models, plant, cmp_cfg,
-                                                           settings.reference_hz)
+            metrics, datasets = run_verification_scenarios(b.name, b.controller, models, plant, flow, gust,
+                                                           cmp_verify, settings.reference_hz)
             entries[b.name]["verification"] = {"plant": plant.describe()["plant"],
                                                "actuator_source": plant.source, **metrics}
             timings[b.name]["verification_wall_time_s"] = round(time.perf_counter() - scenarios_start, 3)

@@ -12,29 +12,33 @@ Each baseline runs, on the verification plant (linear ASE model + identified non
 
 from __future__ import annotations
 
-import numpy as np
-from omegaconf import OmegaConf
+import dataclasses
 
+import numpy as np
+
+from pipeline.settings import FlowConfig, GustConfig, VerifyConfig
 from pipeline.verification import scenarios
 
 
-def comparison_config(cfg, harmonic_frequencies_hz):
-    """``cfg`` with the harmonic scenario restricted to ``harmonic_frequencies_hz`` (the rest unchanged)."""
-    return OmegaConf.merge(cfg, {"verify": {"harmonic": {"frequencies_hz": [float(f) for f in
-                                                                           harmonic_frequencies_hz]}}})
+def comparison_verify_settings(verify: VerifyConfig, harmonic_frequencies_hz) -> VerifyConfig:
+    """The typed ``verify`` group with the harmonic scenario restricted to ``harmonic_frequencies_hz`` [Hz] (the
+    rest unchanged)."""
+    harmonic = dataclasses.replace(verify.harmonic, frequencies_hz=[float(f) for f in harmonic_frequencies_hz])
+    return dataclasses.replace(verify, harmonic=harmonic)
 
 
-def run_verification_scenarios(name: str, controller, models: dict, plant, cfg,
-                               reference_hz: float | None = None) -> tuple[dict, dict]:
+def run_verification_scenarios(name: str, controller, models: dict, plant, flow: FlowConfig, gust: GustConfig,
+                               verify: VerifyConfig, reference_hz: float | None = None) -> tuple[dict, dict]:
     """Run one controller through the comparison scenarios.
 
     ``models``: ASE models by airspeed [m/s]; ``plant``: a nonlinear
-    :class:`~pipeline.sim.implementation.ImplementationPlant`; ``cfg``: the composed config as returned by
-    :func:`comparison_config`; ``reference_hz``: the reference frequency [Hz] (default: from the nominal model).
-    Returns ``(metrics, datasets)``: flat JSON-ready metrics (the scenario
+    :class:`~pipeline.sim.implementation.ImplementationPlant`; ``flow``, ``gust``, ``verify``: the typed groups
+    (``verify`` as returned by :func:`comparison_verify_settings`); ``reference_hz``: the reference frequency [Hz]
+    (default: from the nominal model). Returns ``(metrics, datasets)``: flat JSON-ready metrics (the scenario
     functions' keys) and the xarray datasets by scenario name (``airspeeds`` holds the attenuation spectra).
     """
-    s = scenarios.Scenario(models=models, policies={name: controller}, plant=plant, cfg=cfg, nominal_set=name,
+    s = scenarios.Scenario(models=models, policies={name: controller}, plant=plant, nominal_set=name, flow=flow, gust=gust,
+                           verify=verify,
                            reference=reference_hz)
     metrics, datasets = {}, {}
     for key, scenario in (("harmonic", scenarios.harmonic_sweep), ("airspeeds", scenarios.airspeed_spectra),
