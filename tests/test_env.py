@@ -220,29 +220,36 @@ def sac_actor(observations, commands, scale, max_deflection, dt, seed=0) -> SACN
     return SACNumpyActor(layers, scale, max_deflection, observations, commands, dt)
 
 
-def test_training_effects_from_config_follow_the_switches(model, tmp_path):
+def effects_of(cfg, task, identified_path=None):
+    """:func:`~pipeline.control.training.training_effects` of a composed config's ``train.plant`` and ``actuators``."""
     from pipeline.control.training import training_effects
+    from pipeline.settings import ActuatorsConfig, TrainConfig, group
 
+    return training_effects(group(cfg.train, TrainConfig, "train").plant,
+                            group(cfg.actuators, ActuatorsConfig, "actuators"), task, identified_path)
+
+
+def test_training_effects_from_config_follow_the_switches(model, tmp_path):
     task = make_task(model)
-    assert training_effects(compose_config(SHORT_EPISODE), task) == TrainingEffects()
+    assert effects_of(compose_config(SHORT_EPISODE), task) == TrainingEffects()
     cfg = compose_config(SHORT_EPISODE + ["train.plant.actuators=table1", "train.plant.backlash=false",
                                           "train.plant.sensor_noise=true"])
-    effects = training_effects(cfg, task)
+    effects = effects_of(cfg, task)
     assert effects.actuators.flaps == ("flap3", "flap4") and effects.actuators.backlash_rad is None
     np.testing.assert_allclose(effects.actuators.rate_limit_rads, np.deg2rad(float(cfg.actuators.rate_limit_degs)))
     assert effects.sensor_noise_ms2 == float(cfg.actuators.sensor_noise_ms2) and effects.sensor_delay_s == 0.0
     with pytest.raises(ConfigError, match="train.plant.actuators"):
-        training_effects(compose_config(SHORT_EPISODE + ["train.plant.actuators=identified"]), task,
+        effects_of(compose_config(SHORT_EPISODE + ["train.plant.actuators=identified"]), task,
                          tmp_path / "missing.json")
     with pytest.raises(ConfigError, match="train.plant.actuators"):
-        training_effects(compose_config(SHORT_EPISODE + ["train.plant.actuators=nonlinear"]), task)
+        effects_of(compose_config(SHORT_EPISODE + ["train.plant.actuators=nonlinear"]), task)
     with pytest.raises(ConfigError, match="train.plant.lag"):
-        training_effects(compose_config(SHORT_EPISODE + ["train.plant.actuators=table1", "train.plant.lag=1"]), task)
+        effects_of(compose_config(SHORT_EPISODE + ["train.plant.actuators=table1", "train.plant.lag=1"]), task)
     # a scatter of an effect the training plant does not have would silently train on the nominal plant
     with pytest.raises(ConfigError, match="train.plant.scatter"):
-        training_effects(compose_config(SHORT_EPISODE + ["train.plant.scatter.loop_gain_db=[-2.0,4.0]"]), task)
+        effects_of(compose_config(SHORT_EPISODE + ["train.plant.scatter.loop_gain_db=[-2.0,4.0]"]), task)
     with pytest.raises(ConfigError, match="train.plant.scatter.noise_scale"):
-        training_effects(compose_config(SHORT_EPISODE + ["train.plant.actuators=table1",
+        effects_of(compose_config(SHORT_EPISODE + ["train.plant.actuators=table1",
                                                          "train.plant.scatter.noise_scale=[0.5,2.0]"]), task)
 
 
@@ -425,11 +432,9 @@ def test_zero_delay_scatter_is_the_nominal_env_number_for_number(model):
      "train.plant.scatter.sensor_delay_steps"),
 ])
 def test_a_delay_scatter_without_its_delay_is_a_config_error(model, overrides, key):
-    from pipeline.control.training import training_effects
-
     task = make_task(model)
     with pytest.raises(ConfigError) as excinfo:
-        training_effects(compose_config(SHORT_EPISODE + overrides), task)
+        effects_of(compose_config(SHORT_EPISODE + overrides), task)
     assert key in str(excinfo.value)
 
 

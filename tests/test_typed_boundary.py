@@ -51,7 +51,6 @@ ALLOWED: dict[str, str] = {
     "pipeline.control.training:selection_from_config": "takes cfg (train, flow); also benchmarks/gate_study.py",
     "pipeline.control.training:train_policies": "takes cfg",
     "pipeline.control.training:train_policy": "takes cfg",
-    "pipeline.control.training:training_effects": "takes cfg (train, actuators)",
 }
 
 _CONFIG_NAMES = {"config", "conf"}   # not "params": network weights and MLflow's predict() use it

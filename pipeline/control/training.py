@@ -39,7 +39,7 @@ from pipeline.control.task import GLATask, task_from_config
 from pipeline.io.ase_model import ASEModel
 from pipeline.io.errors import ConfigError
 from pipeline.settings import ActuatorsConfig, FlowConfig, PathsConfig, TrainConfig, VerifyConfig, group
-from pipeline.settings.train import POLICY_SELECTIONS
+from pipeline.settings.train import POLICY_SELECTIONS, TrainingPlantConfig
 from pipeline.sim.actuators import ActuatorParams, delay_in_samples
 from pipeline.sim.identified_file import read_identified_params
 
@@ -468,9 +468,10 @@ CHAIN_EFFECTS = {  # train.plant switch -> the ActuatorParams field it keeps (of
 }
 
 
-def training_effects(cfg, task: GLATask, identified_path=None) -> TrainingEffects:
-    """The implementation effects of ``train.plant`` for the task's flaps (see :class:`TrainingEffects`), from
-    the typed ``train`` and ``actuators`` groups of ``cfg``.
+def training_effects(plant: TrainingPlantConfig, actuators: ActuatorsConfig, task: GLATask,
+                     identified_path=None) -> TrainingEffects:
+    """The implementation effects of ``train.plant`` (the typed group ``plant``) for the task's flaps (see
+    :class:`TrainingEffects`), with the typed ``actuators`` group.
 
     ``train.plant.actuators``: ``linear`` (the model's own actuators, the paper's training plant),
     ``identified`` (the identify stage's file ``identified_path``) or ``table1`` (``actuators``); the
@@ -479,8 +480,6 @@ def training_effects(cfg, task: GLATask, identified_path=None) -> TrainingEffect
     ``actuators.sensor_noise_ms2``. The schema checks the choices, the switches, the scatter and that a scatter
     has the effect it varies; what is checked here is the argument: the identified file exists.
     """
-    plant = group(cfg.train, TrainConfig, "train").plant
-    actuators = group(cfg.actuators, ActuatorsConfig, "actuators")
     source = str(plant.actuators)
     params = None
     if source != "linear":
@@ -630,7 +629,8 @@ class _TrainingSetup:
             gate_fn = gate_checkpoint_fn(cfg, gate_models, gate_plant, selection.gates,
                                          train.actuator_set if actuator_set is None else actuator_set)
         robust = train.robust
-        effects = training_effects(cfg, task, identified_path)
+        effects = training_effects(train.plant, group(cfg.actuators, ActuatorsConfig, "actuators"), task,
+                                   identified_path)
         gust_mix = gust_mix_from_config(train.gust_mix, task.dt)
         plant_models = models if robust.randomise_airspeed else models[:1]
         plants = [training_plant(m, task) for m in plant_models]
