@@ -155,10 +155,11 @@ def _run_stage(cfg, root: Path, use_mlflow: bool, stage: Stage, data_dir: Path, 
     from pipeline.control.baselines.design import settings_from_config
     from pipeline.sim.implementation import build_verification_plant
 
-    def verification_plant():
-        return build_verification_plant(verify, actuators, int(cfg.seed), identified)
-
     identified = root / cfg.paths.actuators / str(cfg.verify.identified_file)
+
+    def verification_plant():
+        """A fresh verification plant (the ``make_plant`` of :func:`simulated_scenarios`)."""
+        return build_verification_plant(verify, actuators, int(cfg.seed), identified)
     with threadpool_limits(1):  # small products: a second BLAS thread on a shared machine only slows them down
         with stage.timed("linear_checks_s"):
             settings = settings_from_config(cfg.baselines, cfg.gust, nominal, reference_hz)

@@ -8,8 +8,10 @@ wrong type or a missing value fails at composition -- ``python -m pipeline.confi
 group modules) and returns the typed objects; :func:`pipeline.config.load_params` runs the same checks on the
 composed ``params.yaml`` every stage reads, so a hand-edited file fails the same way.
 
-Library code takes the typed group objects (e.g. :class:`TrainConfig`) instead of the root config. To add a
-key: add the field (with its range) to the group's dataclass here and the value to the group's yaml.
+Library code takes the typed group objects (e.g. :class:`TrainConfig`) instead of the root config: the stage
+modules convert the composed config once (``tests/test_typed_boundary.py`` checks that no function below them
+takes it). To add a key: add the field (with its range) to the group's dataclass here and the value to the
+group's yaml.
 """
 
 from __future__ import annotations
