@@ -277,7 +277,6 @@ def test_dead_time_at_the_flap_measurement_delays_the_observed_flaps_by_the_dead
     """``train.plant.dead_time_at_flap_measurement``: the observed flaps are those of the plant without it,
     ``dead time`` samples later (zeros before); the accelerometers and the reward are unchanged."""
     from pipeline.control.simulator import BatchedGLASimulator
-    from pipeline.control.training import training_effects
 
     base = ["train.plant.actuators=table1", "train.plant.dead_time=true", "train.plant.sensor_delay=true",
             "train.plant.rate_limit=false", "train.plant.position_limit=false", "train.plant.backlash=false",
@@ -285,7 +284,7 @@ def test_dead_time_at_the_flap_measurement_delays_the_observed_flaps_by_the_dead
     task = make_task(model, *base)
     cfg_plain = compose_config(SHORT_EPISODE + base)
     cfg_delayed = compose_config(SHORT_EPISODE + base + ["train.plant.dead_time_at_flap_measurement=true"])
-    plain, delayed = training_effects(cfg_plain, task), training_effects(cfg_delayed, task)
+    plain, delayed = effects_of(cfg_plain, task), effects_of(cfg_delayed, task)
     d = int(round(float(cfg_plain.actuators.dead_time_s) / model.dt))
     assert d >= 2 and plain.flap_measurement_delay_s == 0.0
     assert delayed.flap_measurement_delay_s == pytest.approx(d * model.dt)
