@@ -3,8 +3,10 @@
 import pytest
 
 from pipeline.io import metric_keys as keys
-from pipeline.report.findings import (AGREES, BETTER, WORSE, Rules, best_baseline, check_findings, findings_summary,
+from pipeline.report.findings import (AGREES, BETTER, WORSE, best_baseline, check_findings, findings_summary,
                                       flatten, sac_against_baseline)
+from pipeline.settings import group
+from pipeline.settings.report import FindingsConfig
 
 SETS = ("flap4", "flaps34", "flaps234", "flaps1234")
 ENVELOPE = (30.0, 35.0, 40.0, 45.0, 50.0)
@@ -37,12 +39,26 @@ def good_run(reference_hz=8.6, airspeeds_ms=(30.0, 40.0, 50.0), envelope=ENVELOP
 TUNNEL = {"exp_wrbm_reduction_pct_8p6hz_1gen": 66.0, "exp_wrbm_reduction_pct_8p6hz_2gen": 53.0}
 
 
-def verdicts(metrics, compare=TUNNEL, **kwargs):
-    return {r.key: r.verdict for r in check_findings(metrics, compare, envelope_airspeeds_ms=ENVELOPE, **kwargs)}
+def project_rules() -> FindingsConfig:
+    """The thresholds of conf/report/default.yaml (the typed ``report.findings`` group)."""
+    from pipeline.config import compose_config
+
+    return group(compose_config().report.findings, FindingsConfig, "report.findings")
+
+
+def where(**changes) -> dict:
+    """The demonstrator's scope of the findings (8.6 Hz, 30/40/50 m/s, design 30 m/s, the four sets, the
+    envelope grid, the project's thresholds), with ``changes``."""
+    return {"reference_hz": 8.6, "airspeeds_ms": (30.0, 40.0, 50.0), "nominal_airspeed_ms": 30.0, "sets": SETS,
+            "envelope_airspeeds_ms": ENVELOPE, "rules": project_rules(), **changes}
+
+
+def verdicts(metrics, compare=TUNNEL, **changes):
+    return {r.key: r.verdict for r in check_findings(metrics, compare, **where(**changes))}
 
 
 def test_a_run_at_the_papers_sizes_agrees_on_every_row():
-    rows = check_findings(good_run(), TUNNEL, envelope_airspeeds_ms=ENVELOPE)
+    rows = check_findings(good_run(), TUNNEL, **where())
     assert [r.key for r in rows] == ["P1", "P2", "P3", "P4", "P5", "P6", "margins", "limit cycles"]
     assert all(r.verdict == AGREES for r in rows), [(r.key, r.verdict, r.this_run) for r in rows]
     summary = findings_summary(rows)
@@ -82,24 +98,26 @@ def test_each_rule_against_the_papers_numbers(change, row, verdict):
 
 def test_an_unstable_loop_is_reported_as_unstable_not_with_a_margin():
     rows = {r.key: r for r in check_findings({**good_run(), "closed_loop_stable_40ms": False,
-                                              "phase_margin_deg_40ms": None}, TUNNEL,
-                                             envelope_airspeeds_ms=ENVELOPE)}
+                                              "phase_margin_deg_40ms": None}, TUNNEL, **where())}
     assert "40ms unstable" in rows["margins"].this_run
 
 
 def test_the_tunnel_drop_counts_for_p2_and_missing_metrics_say_so():
     inverted = {"exp_wrbm_reduction_pct_8p6hz_1gen": 83.7, "exp_wrbm_reduction_pct_8p6hz_2gen": 86.0}
     assert verdicts(good_run(), inverted)["P2"] == BETTER      # no drop in the tunnel: differs
-    rows = {r.key: r for r in check_findings({})}
+    rows = {r.key: r for r in check_findings({}, **where())}
     assert all(r.verdict is None and r.agrees is None for r in rows.values()) and "missing" in rows["P3"].this_run
 
 
 def test_thresholds_come_from_the_config():
-    from pipeline.config import compose_config
+    """The rules are the typed ``report.findings`` group, nothing else: a stricter P1 in the config turns the
+    same run's P1 worse."""
+    import dataclasses
 
-    rules = Rules.from_config(compose_config().report.findings)
-    assert rules == Rules()                       # conf/report/default.yaml holds the documented defaults
-    strict = Rules(**{**Rules().__dict__, "p1_min_reduction_db": 5.0})
+    rules = project_rules()
+    assert rules.p1_min_reduction_db == 1.0 and list(rules.p5_paper_attenuation_db) == [18.0, 19.0]
+    strict = dataclasses.replace(rules, p1_min_reduction_db=5.0)
+    assert verdicts(good_run())["P1"] == AGREES
     assert verdicts(good_run(), rules=strict)["P1"] == WORSE   # -1.5 dB at H = 2.5 m is not 5 dB
 
 
@@ -114,16 +132,19 @@ def test_best_baseline_is_the_stable_one_with_the_largest_reduction():
         "static_flaps34": {"family": "static", "actuator_set": "flaps34", "wrbm_reduction_pct_8p6hz_1gen": 95.0,
                            "closed_loop_stable_all_airspeeds": True},
     }
-    assert best_baseline(controllers, "flap4") == "static_flap4"
-    name, sac, base = sac_against_baseline(controllers)
+    assert best_baseline(controllers, "flap4", 8.6) == "static_flap4"
+    scope = where()
+    del scope["reference_hz"], scope["sets"]
+    name, sac, base = sac_against_baseline(controllers, "flap4", 8.6, **scope)
     assert name == "static_flap4" and len(sac) == len(base) == 8
-    assert best_baseline(controllers, "flaps234") is None
+    assert best_baseline(controllers, "flaps234", 8.6) is None
 
 
 @pytest.mark.parametrize("reference_hz, airspeeds_ms", [(8.6, (30.0, 40.0, 50.0)), (7.9, (120.0, 137.5))])
 def test_another_wing_gets_its_own_keys(reference_hz, airspeeds_ms):
     compare = {keys.wrbm_reduction(reference_hz, 1, source="exp"): 66.0,
                keys.wrbm_reduction(reference_hz, 2, source="exp"): 53.0}
-    rows = check_findings(good_run(reference_hz, airspeeds_ms, airspeeds_ms), compare, reference_hz=reference_hz,
-                          airspeeds_ms=airspeeds_ms, nominal_airspeed_ms=airspeeds_ms[0], sets=SETS)
+    rows = check_findings(good_run(reference_hz, airspeeds_ms, airspeeds_ms), compare,
+                          **where(reference_hz=reference_hz, airspeeds_ms=airspeeds_ms,
+                                  nominal_airspeed_ms=airspeeds_ms[0], envelope_airspeeds_ms=None))
     assert all(r.verdict == AGREES for r in rows), [(r.key, r.verdict, r.this_run) for r in rows]

@@ -18,42 +18,11 @@ from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence
 
 from pipeline.io import metric_keys as keys
+from pipeline.settings.report import FindingsConfig
 
 AGREES, BETTER, WORSE = "agrees", "differs, better than the paper", "differs, worse"
 VERDICTS = (AGREES, BETTER, WORSE)
 """A finding agrees with the paper's within the rule's tolerance, or differs from it, better or worse."""
-
-
-@dataclass(frozen=True)
-class Rules:
-    """The thresholds of the findings beside the paper's numbers (``report.findings``,
-    :class:`~pipeline.settings.report.FindingsConfig`); the defaults are those of ``conf/report/default.yaml``."""
-
-    p1_min_reduction_db: float = 1.0
-    p2_paper_reduction_pct: tuple[float, float] = (65.0, 51.0)
-    p2_drop_tolerance_points: float = 7.0
-    p2_min_reduction_pct: float = 65.0
-    p3_rate_reach_fraction: float = 0.95
-    p3_scatter_factor: float = 2.0
-    p4_max_overshoot_pct: float = 10.0
-    p5_paper_attenuation_db: tuple[float, float] = (18.0, 19.0)
-    p5_attenuation_tolerance_db: float = 1.0
-    p5_paper_spillover_db: float = 7.0
-    p5_spillover_tolerance_db: float = 2.0
-    gain_margin_min_db: float = 6.0
-    phase_margin_min_deg: float = 45.0
-    limit_cycle_flap_std_max_deg: float = 0.3
-    limit_cycle_hf_flap_rms_max_deg: float = 0.1
-
-    @classmethod
-    def from_config(cls, findings) -> "Rules":
-        """From the typed ``report.findings`` group (or a mapping with its keys)."""
-        get = (lambda k: findings[k]) if isinstance(findings, Mapping) else (lambda k: getattr(findings, k))
-        values = {}
-        for name, default in cls().__dict__.items():
-            value = get(name)
-            values[name] = tuple(float(x) for x in value) if isinstance(default, tuple) else float(value)
-        return cls(**values)
 
 
 @dataclass(frozen=True)
@@ -119,20 +88,20 @@ def _combine(*verdicts: str | None) -> str | None:
     return BETTER if BETTER in verdicts else AGREES
 
 
-def check_findings(verify: Mapping, compare: Mapping | None = None, reference_hz: float = 8.6,
-                   airspeeds_ms: Sequence[float] = (30.0, 40.0, 50.0), nominal_airspeed_ms: float = 30.0,
-                   sets: Sequence[str] = ("flap4", "flaps34", "flaps234", "flaps1234"),
-                   envelope_airspeeds_ms: Sequence[float] | None = None, rules: Rules | None = None) -> list[Finding]:
+def check_findings(verify: Mapping, compare: Mapping | None = None, *, reference_hz: float,
+                   airspeeds_ms: Sequence[float], nominal_airspeed_ms: float, sets: Sequence[str],
+                   rules: FindingsConfig, envelope_airspeeds_ms: Sequence[float] | None = None) -> list[Finding]:
     """Every finding of the paper and every deployment check on the ``verify`` (and ``compare``) metrics.
 
     ``verify``, ``compare``: flat metrics (see :func:`flatten`); ``reference_hz``: the run's reference frequency
     [Hz]; ``airspeeds_ms``: the verification airspeeds [m/s], ``nominal_airspeed_ms`` the design one; ``sets``:
     the actuator sets from one flap to four, in that order (the first is the nominal one);
     ``envelope_airspeeds_ms``: the airspeed grid of the deployment checks (default: ``airspeeds_ms``);
-    ``rules``: the thresholds (:class:`Rules`).
+    ``rules``: the thresholds beside the paper's numbers (the typed ``report.findings`` group). Nothing here has
+    a default: the wing, its airspeeds, its actuator sets and the thresholds are the run's, from its config.
     """
     compare = compare or {}
-    r = rules or Rules()
+    r = rules
     envelope = list(envelope_airspeeds_ms or airspeeds_ms)
     nominal_airspeed = keys.airspeed_tag(nominal_airspeed_ms)
     rows = []
@@ -287,7 +256,7 @@ def findings_summary(rows: Sequence[Finding]) -> dict:
             "findings_worse_count": sum(row.verdict == WORSE for row in rows), "findings_count": len(rows)}
 
 
-def best_baseline(controllers: Mapping[str, Mapping], actuator_set: str, reference_hz: float = 8.6) -> str | None:
+def best_baseline(controllers: Mapping[str, Mapping], actuator_set: str, reference_hz: float) -> str | None:
     """The model-based controller of ``actuator_set`` with the largest nonlinear-plant WRBM reduction (one
     generator) among those stable at every airspeed; None when there is none. ``controllers``: the
     ``controllers`` stage's per-controller metrics (name -> metrics with ``family``, ``actuator_set``, ...)."""
@@ -301,7 +270,7 @@ def best_baseline(controllers: Mapping[str, Mapping], actuator_set: str, referen
     return best
 
 
-def sac_against_baseline(controllers: Mapping[str, Mapping], actuator_set: str = "flap4", reference_hz: float = 8.6,
+def sac_against_baseline(controllers: Mapping[str, Mapping], actuator_set: str, reference_hz: float,
                          **kwargs) -> tuple[str | None, list[Finding], list[Finding]]:
     """The findings of the SAC policy of ``actuator_set`` and of the best baseline on the same scenarios and seeds
     (the ``controllers`` stage): ``(baseline name, SAC rows, baseline rows)``. Rows the stage does not measure for

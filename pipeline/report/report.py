@@ -34,10 +34,11 @@ from pipeline.config import PARAMS_FILE, REPO_ROOT, config_hash, load_settings, 
 from pipeline.io.atomic import write_json, write_text
 from pipeline.io.headline import summaries_dir, summary_file, write_metrics
 from pipeline.settings import FlowConfig, RootConfig, group
+from pipeline.settings.report import FindingsConfig
 from pipeline.io.stage import Stage, stage_main
 from pipeline.report import plot_data
 from pipeline.report.controller_table import controller_table
-from pipeline.report.findings import Rules, check_findings, findings_summary, flatten, sac_against_baseline
+from pipeline.report.findings import check_findings, findings_summary, flatten, sac_against_baseline
 from pipeline.report.headline import headline_rows
 from pipeline.report.html import ReportContent, render
 from pipeline.report.inputs import all_metrics, collect_section, key_context, section_specs
@@ -97,7 +98,7 @@ def _build(cfg, root: Path, params_file: Path, dvc_yaml: Path | None, stage: Sta
     where = dict(reference_hz=context.reference_hz, airspeeds_ms=context.airspeeds_ms,
                  nominal_airspeed_ms=context.design_airspeed_ms)
     where["envelope_airspeeds_ms"] = [float(u) for u in cfg.flow.envelope_airspeeds_ms]
-    where["rules"] = Rules.from_config(rc.findings)
+    where["rules"] = group(rc.findings, FindingsConfig, "report.findings")
     findings = check_findings(flatten(metrics.get("verify.json", {})), flatten(metrics.get("compare.json", {})),
                               sets=[str(s) for s in cfg.verify.actuator_sets], **where)
     controllers = metrics.get("controllers.json", {}).get("controllers")
