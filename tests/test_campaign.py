@@ -128,6 +128,23 @@ def test_non_finite_samples_reject_the_run(tmp_path):
     assert campaign.rejected[0].field == "Mx"
 
 
+def test_a_clipped_sensor_channel_rejects_the_run_and_a_flap_at_its_stop_does_not(tmp_path):
+    """A root moment piled at the edge of its range (saturated balance or DAQ) rejects the run, naming the channel
+    and the level; the same flat top on a flap (resting on its stop) is physics and is read."""
+    path = tmp_path / "clipped.nc"
+    clipped = _run("clipped", repeat=2)
+    clipped.signals["Mx"] = np.clip(clipped.signals["Mx"], -50.0, 50.0)
+    at_stop = _run("at_stop", repeat=3)
+    at_stop.signals["flap4"] = np.clip(at_stop.signals["flap4"], -np.deg2rad(1.0), np.deg2rad(1.0))
+    write_campaign(path, [_run("good"), clipped, at_stop], attrs={"source": "synthetic"})
+    campaign = read_campaign(path)
+    assert [r.run_id for r in campaign.runs] == ["good", "at_stop"]
+    (error,) = campaign.rejected
+    assert "clipped" in error.source and error.field == "Mx" and "50 N m" in str(error)
+    with pytest.raises(InputError, match="Mx"):
+        read_campaign(path, strict=True)
+
+
 def test_missing_file_is_an_input_error(tmp_path):
     with pytest.raises(InputError):
         read_campaign(tmp_path / "nope.nc")

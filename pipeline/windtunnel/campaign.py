@@ -36,6 +36,7 @@ is an error.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -47,6 +48,7 @@ from pipeline.io.atomic import atomic_path
 from pipeline.io.errors import InputError
 from pipeline.io.formats import check_format
 from pipeline.io.netcdf import masked_samples, open_netcdf
+from pipeline.io.samples import flat_top
 from pipeline.progress import logger
 
 # the stages' one log format (pipeline.progress): a bare module logger has no handler, so its lines were lost
@@ -79,6 +81,10 @@ SIGNAL_UNITS: dict[str, str] = {
     "gust_angle": "rad",
 }
 """Every time history a run must contain, with its SI unit (the unit the reader converts to)."""
+
+MEASURED_SIGNALS = ROOT_LOAD_NAMES + ACCELERATION_NAMES
+"""Channels of sensors that can clip (balance and accelerometers; the flaps may rest at their stops, the commands
+at their limits): checked for a flat top at the channel's extreme (:func:`pipeline.io.samples.flat_top`)."""
 
 
 @dataclass(frozen=True)
@@ -259,8 +265,27 @@ def _read_run(path: Path, run_id: str, group) -> CampaignRun:
         values = _read_signal(source, group, name, unit)
         if values.shape != time.shape:
             raise InputError(source, name, f"shape {time.shape} like time", f"shape {values.shape}")
+        if name in MEASURED_SIGNALS:
+            _check_not_clipped(source, name, values, unit)
         signals[name] = values
     return CampaignRun(run_id=run_id, meta=meta, time=time, signals=signals)
+
+
+def _check_not_clipped(source: str, name: str, values: np.ndarray, unit: str) -> None:
+    """A sensor channel piled at its extreme value is clipped (saturated sensor or DAQ range): its peak-to-peak
+    loads, which the comparison reads, would be the range's, not the wing's. The run is rejected, naming it.
+
+    The file stores 5 significant digits (lossy compression), which can split one clipped level into two
+    neighbouring values; the channel is compared at 4 significant digits of its largest magnitude."""
+    scale = float(np.max(np.abs(values))) if values.size else 0.0
+    if scale == 0.0:
+        return
+    step = 10.0 ** (math.floor(math.log10(scale)) - 3)
+    clipped = flat_top(np.round(values / step) * step)
+    if clipped is not None:
+        raise InputError(source, name, "an unclipped channel (no flat top at the edge of its range)",
+                         f"{clipped.count} samples ({100 * clipped.fraction:.1f} %) exactly at {clipped.value:.6g} "
+                         f"{unit}, {clipped.neighbour} at the next value")
 
 
 def _read_signal(source: str, group, name: str, si_unit: str) -> np.ndarray:
