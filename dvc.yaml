@@ -251,6 +251,7 @@ stages:
       - pipeline/io/netcdf.py
       - pipeline/io/provenance.py
       - pipeline/io/response_cache.py
+      - pipeline/io/samples.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
@@ -318,6 +319,7 @@ stages:
       - pipeline/io/netcdf.py
       - pipeline/io/provenance.py
       - pipeline/io/response_cache.py
+      - pipeline/io/samples.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/responses.py
@@ -588,26 +590,26 @@ stages:
       - metrics/verify.json:
           cache: false
   baselines:
-    cmd: python -m pipeline.control.baselines
+    cmd: python -m pipeline.baselines
     deps:
       - data/models/ase_30ms.nc
       - data/models/ase_40ms.nc
       - data/models/ase_50ms.nc
       - data/actuators/identified.json
       - pipeline/__init__.py
+      - pipeline/baselines/__init__.py
+      - pipeline/baselines/__main__.py
+      - pipeline/baselines/comparison.py
+      - pipeline/baselines/damper.py
+      - pipeline/baselines/design.py
+      - pipeline/baselines/evaluation.py
+      - pipeline/baselines/figures.py
+      - pipeline/baselines/lqg.py
+      - pipeline/baselines/objective.py
+      - pipeline/baselines/reduction.py
+      - pipeline/baselines/static_gain.py
       - pipeline/config.py
       - pipeline/control/__init__.py
-      - pipeline/control/baselines/__init__.py
-      - pipeline/control/baselines/__main__.py
-      - pipeline/control/baselines/comparison.py
-      - pipeline/control/baselines/damper.py
-      - pipeline/control/baselines/design.py
-      - pipeline/control/baselines/evaluation.py
-      - pipeline/control/baselines/figures.py
-      - pipeline/control/baselines/lqg.py
-      - pipeline/control/baselines/objective.py
-      - pipeline/control/baselines/reduction.py
-      - pipeline/control/baselines/static_gain.py
       - pipeline/control/tracking.py
       - pipeline/io/__init__.py
       - pipeline/io/ase_model.py
@@ -688,6 +690,16 @@ stages:
       - data/baselines
       - metrics/summaries/baselines.json
       - pipeline/__init__.py
+      - pipeline/baselines/__init__.py
+      - pipeline/baselines/comparison.py
+      - pipeline/baselines/damper.py
+      - pipeline/baselines/design.py
+      - pipeline/baselines/evaluation.py
+      - pipeline/baselines/figures.py
+      - pipeline/baselines/lqg.py
+      - pipeline/baselines/objective.py
+      - pipeline/baselines/reduction.py
+      - pipeline/baselines/static_gain.py
       - pipeline/comparison/__init__.py
       - pipeline/comparison/__main__.py
       - pipeline/comparison/figures.py
@@ -700,16 +712,6 @@ stages:
       - pipeline/comparison/tunnel.py
       - pipeline/config.py
       - pipeline/control/__init__.py
-      - pipeline/control/baselines/__init__.py
-      - pipeline/control/baselines/comparison.py
-      - pipeline/control/baselines/damper.py
-      - pipeline/control/baselines/design.py
-      - pipeline/control/baselines/evaluation.py
-      - pipeline/control/baselines/figures.py
-      - pipeline/control/baselines/lqg.py
-      - pipeline/control/baselines/objective.py
-      - pipeline/control/baselines/reduction.py
-      - pipeline/control/baselines/static_gain.py
       - pipeline/control/tracking.py
       - pipeline/io/__init__.py
       - pipeline/io/ase_model.py
@@ -722,6 +724,7 @@ stages:
       - pipeline/io/netcdf.py
       - pipeline/io/provenance.py
       - pipeline/io/response_cache.py
+      - pipeline/io/samples.py
       - pipeline/io/stage.py
       - pipeline/model/__init__.py
       - pipeline/model/responses.py

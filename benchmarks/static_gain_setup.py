@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from pipeline.config import REPO_ROOT, compose_config
-from pipeline.control.baselines.design import design_static_gains, settings_from_config
+from pipeline.baselines.design import design_static_gains, settings_from_config
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.model.responses import reference_frequency
 from pipeline.sim.controllers import StaticGainController

@@ -8,11 +8,11 @@ from pipeline.sim.stability import (closed_loop_matrix, controller_response, dis
                                                  input_loop_transfer, mode_near, plant_responses, spectral_radius,
                                                  stability_margins)
 from pipeline.sim.controllers import LinearStateSpaceController, StaticGainController
-from pipeline.control.baselines.damper import blend, damper_filter, tune_damper
-from pipeline.control.baselines.lqg import lqg_controller, reduced_design_plant
-from pipeline.control.baselines.objective import RewardObjective, design_plant_from_model
-from pipeline.control.baselines.reduction import balanced_truncation
-from pipeline.control.baselines.static_gain import discrete_gramian, h2_cost_and_gradient, optimise_static_gain
+from pipeline.baselines.damper import blend, damper_filter, tune_damper
+from pipeline.baselines.lqg import lqg_controller, reduced_design_plant
+from pipeline.baselines.objective import RewardObjective, design_plant_from_model
+from pipeline.baselines.reduction import balanced_truncation
+from pipeline.baselines.static_gain import discrete_gramian, h2_cost_and_gradient, optimise_static_gain
 from pipeline.sim.controllers import load_controller
 from pipeline.io.errors import ConfigError
 from pipeline.model.toy import toy_ase_model
@@ -218,7 +218,7 @@ def test_static_gain_acceptance_check_backs_off_to_a_passing_iterate():
 def test_baselines_run_through_the_verification_scenarios():
     from omegaconf import OmegaConf
 
-    from pipeline.control.baselines.comparison import comparison_verify_settings, run_verification_scenarios
+    from pipeline.baselines.comparison import comparison_verify_settings, run_verification_scenarios
     from pipeline.settings import ActuatorsConfig, FlowConfig, GustConfig, VerifyConfig, group
     from pipeline.sim.implementation import build_verification_plant
 
@@ -253,8 +253,8 @@ def test_the_stage_writes_its_linear_checks_as_tidy_tables(tmp_path, monkeypatch
 
     from omegaconf import OmegaConf
 
-    import pipeline.control.baselines.__main__ as stage
-    from pipeline.control.baselines.evaluation import EVALUATION_COLUMNS, MARGIN_COLUMNS
+    import pipeline.baselines.__main__ as stage
+    from pipeline.baselines.evaluation import EVALUATION_COLUMNS, MARGIN_COLUMNS
     from pipeline.io.ase_model import save_ase_model
 
     # the linear checks are of the implementation loop: Table 1's actuators here (no identify stage)

@@ -15,7 +15,7 @@ from omegaconf import OmegaConf
 from pipeline.comparison.registry import baselines, compared_controllers
 from pipeline.comparison.stage import run_stage
 from pipeline.comparison.table import LINEAR_ANALYSIS_KEYS, PER_AIRSPEED_STEMS
-from pipeline.control.baselines.evaluation import MARGIN_COLUMNS
+from pipeline.baselines.evaluation import MARGIN_COLUMNS
 from pipeline.config import compose_config
 from pipeline.settings import ControllersConfig, PathsConfig, group
 from pipeline.sim.stability import (closed_loop_gust_response, closed_loop_matrix, plant_responses,

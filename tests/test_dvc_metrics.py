@@ -161,8 +161,8 @@ def test_dvc_plots_draw_the_per_airspeed_table_of_the_committed_run(tmp_path):
 def test_baseline_tables_hold_the_linear_checks_per_airspeed_and_channel():
     """linear_checks.csv / margins.csv of the baselines stage: from the committed headline (no margins there)
     and from a full entry."""
-    from pipeline.control.baselines.__main__ import linear_tables
-    from pipeline.control.baselines.evaluation import EVALUATION_COLUMNS
+    from pipeline.baselines.__main__ import linear_tables
+    from pipeline.baselines.evaluation import EVALUATION_COLUMNS
 
     entries = _committed("baselines.json")["controllers"]
     tables = linear_tables(entries)

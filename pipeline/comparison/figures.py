@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from pipeline.control.baselines.figures import pyplot, save_png
+from pipeline.baselines.figures import pyplot, save_png
 
 
 def _styles(names, kinds) -> dict[str, dict]:

@@ -9,7 +9,7 @@ A linear baseline is analysed exactly through its own matrices (``state_space()`
 state, the damper and LQG have theirs). A controller without matrices -- a SAC actor -- is replaced by its
 Jacobian at zero observation (:func:`pipeline.sim.stability.policy_jacobian`, the verify stage's
 linearisation), a static gain. Either way the loop is analysed by the baselines' exact frequency-domain and
-eigenvalue analysis (:func:`pipeline.control.baselines.evaluation.evaluate_controller`): closed-loop
+eigenvalue analysis (:func:`pipeline.baselines.evaluation.evaluate_controller`): closed-loop
 spectral radius, first-bending-mode frequency and damping, loop-at-a-time margins at the plant input of every
 command channel, and the linear WRBM reduction at the reference frequency.
 """
@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.control.baselines.evaluation import evaluate_controller
+from pipeline.baselines.evaluation import evaluate_controller
 from pipeline.io import metric_keys as keys
 from pipeline.verification.scenarios import jacobian_steps
 from pipeline.sim.stability import policy_jacobian

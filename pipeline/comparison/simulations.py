@@ -24,7 +24,7 @@ from typing import Callable, Mapping
 import numpy as np
 import xarray as xr
 
-from pipeline.control.baselines.comparison import comparison_verify_settings
+from pipeline.baselines.comparison import comparison_verify_settings
 from pipeline.io import metric_keys as keys
 from pipeline.verification import scenarios
 from pipeline.sim.response import reduction_pct

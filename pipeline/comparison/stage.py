@@ -152,7 +152,7 @@ def _run_stage(cfg, root: Path, use_mlflow: bool, stage: Stage, data_dir: Path, 
     reference_hz = reference_frequency(models[nominal], cfg.gust.reference_frequency_hz,
                                        cfg.gust.reference_frequency_resolution_hz)
 
-    from pipeline.control.baselines.design import settings_from_config
+    from pipeline.baselines.design import settings_from_config
     from pipeline.sim.implementation import build_verification_plant
 
     identified = root / cfg.paths.actuators / str(cfg.verify.identified_file)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from pipeline.control.baselines.evaluation import MARGIN_COLUMNS, margin_rows
+from pipeline.baselines.evaluation import MARGIN_COLUMNS, margin_rows
 from pipeline.io import metric_keys as keys
 
 ATTRIBUTES = ("kind", "family", "actuator_set", "design_effort", "design_source")

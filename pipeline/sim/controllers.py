@@ -3,7 +3,7 @@
 These are the run-time forms -- what a real-time computer executes -- each with a compiled form in
 :mod:`pipeline.sim.compiled` (declared by the class attribute ``compiled_kind``). How they are designed or
 trained lives above (:mod:`pipeline.control.export` turns a trained SAC policy into a
-:class:`SACNumpyActor`; :mod:`pipeline.control.baselines` designs the linear ones).
+:class:`SACNumpyActor`; :mod:`pipeline.baselines` designs the linear ones).
 
 - ``sac_numpy_actor``: the deterministic SAC actor in plain NumPy.
 

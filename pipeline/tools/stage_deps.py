@@ -7,7 +7,7 @@ closure statically (AST, no import is executed):
 
 - ``import pipeline.a.b`` and ``from pipeline.a import b`` (relative imports resolved), wherever they are;
 - a string constant that names a ``pipeline`` module (e.g. the controller-kind registry's
-  ``"pipeline.control.baselines"``, imported with :func:`importlib.import_module`), or a ``.py`` file beside the
+  ``"pipeline.baselines"``, imported with :func:`importlib.import_module`), or a ``.py`` file beside the
   file that holds it (e.g. ``"pyfunc_policy.py"``, which MLflow loads by path);
 - the ``__init__.py`` of every package on the way (Python runs them on import).
 

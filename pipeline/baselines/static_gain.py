@@ -1,6 +1,6 @@
 """Optimal static output feedback for the reward's H2 objective (output-feedback LQ, gradient-based).
 
-For ``u = K y`` on a :class:`~pipeline.control.baselines.objective.DesignPlant` the closed loop is
+For ``u = K y`` on a :class:`~pipeline.baselines.objective.DesignPlant` the closed loop is
 ``A_K = A + Bu K Cy``, ``C_K = Cz + Dzu K Cy`` and the objective is the squared H2 norm from the gust noise to
 ``z``::
 
@@ -22,7 +22,7 @@ from typing import Callable
 import numpy as np
 from scipy.optimize import minimize
 
-from pipeline.control.baselines.objective import DesignPlant
+from pipeline.baselines.objective import DesignPlant
 
 
 def discrete_gramian(A: np.ndarray, Q: np.ndarray, max_doublings: int = 64) -> np.ndarray:

@@ -7,7 +7,7 @@ scenarios on the nonlinear plant) and its headline ``metrics/baselines.json`` (:
 checks as tidy tables ``data/baselines/linear_checks.csv`` and ``margins.csv`` (:func:`linear_tables`), the figures
 under ``plots/baselines/`` -- together or not at all (:class:`~pipeline.io.stage.Stage`; wall times in
 ``metrics/timings/baselines.json``) -- and one MLflow run per baseline
-(tag ``stage=baselines``). Run: ``python -m pipeline.control.baselines [--no-mlflow] [--no-verification]``.
+(tag ``stage=baselines``). Run: ``python -m pipeline.baselines [--no-mlflow] [--no-verification]``.
 """
 
 from __future__ import annotations
@@ -20,11 +20,11 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.config import REPO_ROOT, config_hash, load_params, run_context
-from pipeline.control.baselines.comparison import comparison_verify_settings, run_verification_scenarios
-from pipeline.control.baselines.design import design_all, settings_from_config
-from pipeline.control.baselines.evaluation import (EVALUATION_COLUMNS, MARGIN_COLUMNS, attenuation_curve,
+from pipeline.baselines.comparison import comparison_verify_settings, run_verification_scenarios
+from pipeline.baselines.design import design_all, settings_from_config
+from pipeline.baselines.evaluation import (EVALUATION_COLUMNS, MARGIN_COLUMNS, attenuation_curve,
                                                    evaluate_controller, evaluation_rows, margin_rows)
-from pipeline.control.baselines.figures import plot_chirp_attenuation, plot_reduction_bars
+from pipeline.baselines.figures import plot_chirp_attenuation, plot_reduction_bars
 from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.model.responses import first_bending_frequency, reference_frequency
@@ -75,7 +75,7 @@ def plot_attenuation(curves: dict[str, tuple], airspeed: float, target: Path) ->
 def linear_tables(entries: dict) -> dict[str, tuple[list[str], list[list]]]:
     """``{file name: (columns, rows)}`` of the baselines' linear checks (``entries``: the summary's or the
     headline's ``controllers``): ``linear_checks.csv``, one row per baseline and check airspeed
-    (:data:`~pipeline.control.baselines.evaluation.EVALUATION_COLUMNS`), and ``margins.csv``, one row per
+    (:data:`~pipeline.baselines.evaluation.EVALUATION_COLUMNS`), and ``margins.csv``, one row per
     baseline, airspeed and command channel (none from a headline, which has no margins)."""
     ident = ("family", "actuator_set")
     front = {name: [name, *(e.get(k) for k in ident)] for name, e in entries.items()}

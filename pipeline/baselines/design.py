@@ -16,10 +16,10 @@ import numpy as np
 from pipeline.model.responses import first_bending_frequency
 from pipeline.sim.stability import closed_loop_matrix, spectral_radius
 from pipeline.sim.controllers import LinearStateSpaceController, StaticGainController
-from pipeline.control.baselines.damper import tune_damper
-from pipeline.control.baselines.lqg import design_lqg, reduced_design_plant
-from pipeline.control.baselines.objective import RewardObjective, design_plant_from_model
-from pipeline.control.baselines.static_gain import h2_cost_and_gradient, optimise_static_gain
+from pipeline.baselines.damper import tune_damper
+from pipeline.baselines.lqg import design_lqg, reduced_design_plant
+from pipeline.baselines.objective import RewardObjective, design_plant_from_model
+from pipeline.baselines.static_gain import h2_cost_and_gradient, optimise_static_gain
 from pipeline.settings import BaselinesConfig, GustConfig
 
 

@@ -5,9 +5,9 @@ Steps (one actuator set, one airspeed):
 1. Channel selection and scaling: inputs ``[gust_angle, flap commands]`` scaled by the chirp amplitude and
    the authority, outputs (the controller's observations) scaled by their measurement-noise levels, so the
    Hankel singular values weigh every channel by what matters for estimation and control.
-2. Balanced truncation to ``order`` states (:mod:`~pipeline.control.baselines.reduction`).
+2. Balanced truncation to ``order`` states (:mod:`~pipeline.baselines.reduction`).
 3. The reduced model gets the reward's gust filter and acceleration integrators
-   (:func:`~pipeline.control.baselines.objective.augment_with_objective`) and is ZOH-discretised.
+   (:func:`~pipeline.baselines.objective.augment_with_objective`) and is ZOH-discretised.
 4. LQR (``control.dlqr``) on ``z^T z + u^T R u`` and a Kalman filter (``control.dlqe``) with the gust noise,
    a fictitious input noise (robustness at the plant input, as in loop-transfer recovery) and the sensor
    noise. The controller uses the current measurement (filter form)::
@@ -25,8 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.control.baselines.objective import DesignPlant, RewardObjective, augment_with_objective
-from pipeline.control.baselines.reduction import balanced_truncation
+from pipeline.baselines.objective import DesignPlant, RewardObjective, augment_with_objective
+from pipeline.baselines.reduction import balanced_truncation
 
 
 @dataclass(frozen=True)
