@@ -667,7 +667,7 @@ stages:
       - mlflow
       - train.mlflow_artifacts
     outs:
-      - data/baselines
+      - ${paths.baselines}
       - plots/baselines
       - metrics/summaries/baselines.json
     metrics:
@@ -687,7 +687,7 @@ stages:
       - data/policies/flaps34
       - data/policies/flaps234
       - data/policies/flaps1234
-      - data/baselines
+      - ${paths.baselines}
       - metrics/summaries/baselines.json
       - pipeline/__init__.py
       - pipeline/baselines/__init__.py

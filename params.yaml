@@ -1089,6 +1089,7 @@ paths:
   actuators: data/actuators
   policies: data/policies
   verify: data/verify
+  baselines: data/baselines
   campaign: data/raw/windtunnel
   compare: data/compare
   report: data/report

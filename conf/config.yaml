@@ -36,6 +36,7 @@ paths:
   actuators: data/actuators
   policies: data/policies
   verify: data/verify
+  baselines: data/baselines
   campaign: data/raw/windtunnel
   compare: data/compare
   report: data/report

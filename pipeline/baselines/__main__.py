@@ -140,7 +140,7 @@ def main(argv=None) -> None:
 
 def run(cfg, use_mlflow: bool = True, verification: bool = True) -> dict:
     """Design, check and write every baseline; returns the ``controllers`` entries of the summary."""
-    out_dir = REPO_ROOT / "data" / "baselines"
+    out_dir = REPO_ROOT / cfg.paths.baselines
     plots_dir = REPO_ROOT / cfg.paths.plots / "baselines"
     metrics_file = REPO_ROOT / cfg.paths.metrics / "baselines.json"
     with Stage("baselines", dirs=[out_dir, plots_dir],
@@ -179,7 +179,7 @@ def _run(cfg, stage: Stage, use_mlflow: bool, verification: bool, out_dir: Path,
                   for v in settings.check_airspeeds]
         entries[b.name] = {
             "family": b.family, "actuator_set": b.actuator_set, "config_hash": chash,
-            "controller_file": f"data/baselines/{b.name}.npz",
+            "controller_file": f"{cfg.paths.baselines}/{b.name}.npz",
             "design": dict(b.design_info),
             "checks": design_checks(linear, b.family, settings.damper),
             "linear": linear,

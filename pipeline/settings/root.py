@@ -40,6 +40,7 @@ class PathsConfig:
     actuators: str = value()
     policies: str = value()
     verify: str = value()
+    baselines: str = value(doc="the baselines stage's controller files and tables")
     campaign: str = value()
     compare: str = value()
     report: str = value()
