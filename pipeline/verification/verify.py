@@ -4,8 +4,8 @@
 
 Reads the ASE models at ``cfg.flow.airspeeds_ms`` (``${paths.models}/ase_<U>ms.nc``), the identified actuators
 (``${paths.actuators}/${verify.identified_file}``, or Table 1 with ``verify.actuator_source=table1``) and the
-exported policies (``${paths.policies}/<set>/${verify.policy_file}``); runs the nine scenarios of
-:mod:`pipeline.verification.scenarios`; writes one netCDF per scenario to ``${paths.verify}/``, the figures to
+exported policies (``${paths.policies}/<set>/${verify.policy_file}``); runs the scenarios of
+:data:`SCENARIOS` (:mod:`pipeline.verification.scenarios`); writes one netCDF per scenario to ``${paths.verify}/``, the figures to
 ``${paths.plots}/verify/`` and the headline numbers to ``${paths.metrics}/verify.json``, all together or none
 (:class:`~pipeline.io.stage.Stage`); the wall time per scenario and of the stage go to
 ``${paths.metrics}/timings/verify.json``.
@@ -16,7 +16,9 @@ from __future__ import annotations
 import json
 import math
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 from omegaconf import OmegaConf
 from threadpoolctl import threadpool_limits
@@ -34,44 +36,76 @@ from pipeline.verification import figures, scenarios
 from pipeline.sim.implementation import ImplementationPlant, build_verification_plant
 from pipeline.settings import ActuatorsConfig, FlowConfig, GustConfig, VerifyConfig, group
 
-SCENARIO_FILES = {
-    "chirp": "chirp_time_histories.nc",
-    "one_minus_cos": "one_minus_cos.nc",
-    "airspeeds": "airspeed_spectra.nc",
-    "actuator_sets": "actuator_sets.nc",
-    "harmonic": "harmonic_sweep.nc",
-    "sequential": "sequential_activation.nc",
-    "rate_limit": "rate_limit_injection.nc",
-    "stability": "linearised_stability.nc",
-    "limit_cycles": "limit_cycles.nc",
-}
+@dataclass(frozen=True)
+class ScenarioEntry:
+    """One verification scenario: its name (the dataset's ``scenario`` attribute), the netCDF it writes under
+    ``${paths.verify}/``, the function of :mod:`pipeline.verification.scenarios` that runs it (``Scenario ->
+    (dataset, metrics)``) and its figures ``(draw(dataset, path), file name)`` under ``${paths.plots}/verify/``.
+
+    Adding a scenario: its function (scenarios.py), its figure (figures.py) and one entry below; the stage,
+    its timings and its outputs follow from the entry."""
+
+    name: str
+    file: str
+    run: Callable
+    figures: tuple[tuple[Callable, str], ...]
+
+
+def _airspeed_figure(ds, path):
+    figures.attenuation_spectra(ds, "airspeed", path, "WRBM attenuation, fixed policy at off-design airspeeds",
+                                " m/s")
+
+
+def _chirp(s):
+    ds, m, _spec, _ = scenarios.chirp_time_histories(s)
+    return ds, m
+
+
+SCENARIOS: tuple[ScenarioEntry, ...] = (
+    ScenarioEntry("chirp", "chirp_time_histories.nc", _chirp,
+                  ((figures.chirp_time_histories, "fig08_chirp_time_histories.png"),)),
+    ScenarioEntry("one_minus_cos", "one_minus_cos.nc", scenarios.one_minus_cos_gusts,
+                  ((figures.one_minus_cos, "fig09_one_minus_cos.png"),)),
+    ScenarioEntry("airspeeds", "airspeed_spectra.nc", scenarios.airspeed_spectra,
+                  ((_airspeed_figure, "fig10_airspeed_attenuation.png"),)),
+    ScenarioEntry("actuator_sets", "actuator_sets.nc", scenarios.actuator_set_comparison,
+                  ((figures.actuator_sets, "fig11_actuator_sets.png"),)),
+    ScenarioEntry("harmonic", "harmonic_sweep.nc", scenarios.harmonic_sweep,
+                  ((figures.harmonic_sweep, "fig12_13_harmonic_sweep.png"),)),
+    ScenarioEntry("sequential", "sequential_activation.nc", scenarios.sequential_activation,
+                  ((figures.sequential_activation, "fig14_sequential_activation.png"),)),
+    ScenarioEntry("rate_limit", "rate_limit_injection.nc", scenarios.rate_limit_injection,
+                  ((figures.rate_limit_injection, "fig15_rate_limit_injection.png"),)),
+    ScenarioEntry("stability", "linearised_stability.nc", scenarios.linearised_stability,
+                  ((figures.stability, "stability_poles_nyquist.png"),)),
+    ScenarioEntry("limit_cycles", "limit_cycles.nc", scenarios.limit_cycles,
+                  ((figures.limit_cycles, "limit_cycles.png"),)),
+)
+"""The verification scenarios in the order they run (the chirp first: its spectrum is the stage's headline)."""
+
+SCENARIO_FILES = {entry.name: entry.file for entry in SCENARIOS}
 
 
 def run_scenarios(s: scenarios.Scenario) -> tuple[dict, dict]:
-    """All nine scenarios: ``({name: dataset}, metrics)``; ``metrics["scenario_wall_s"]`` holds the wall time
-    per scenario (a timing, which :func:`main` moves to the timings file)."""
-    datasets, metrics, timing = {}, {}, {}
-
-    def timed(name, fn):
-        start = time.perf_counter()
-        out = fn(s)
-        timing[name] = round(time.perf_counter() - start, 3)
-        return out
-
+    """Every scenario of :data:`SCENARIOS`: ``({name: dataset}, metrics)``; ``metrics["scenario_wall_s"]``
+    holds the wall time per scenario (a timing, which :func:`main` moves to the timings file)."""
     from pipeline.progress import logger, progress
 
-    ds, m, spec, _ = timed("chirp", scenarios.chirp_time_histories)
-    datasets["chirp"], metrics = ds, {**metrics, **m}
-    rest = (("one_minus_cos", scenarios.one_minus_cos_gusts), ("airspeeds", scenarios.airspeed_spectra),
-            ("actuator_sets", scenarios.actuator_set_comparison), ("harmonic", scenarios.harmonic_sweep),
-            ("sequential", scenarios.sequential_activation), ("rate_limit", scenarios.rate_limit_injection),
-            ("stability", scenarios.linearised_stability), ("limit_cycles", scenarios.limit_cycles))
-    # a line per scenario (the stage runs for minutes on the shared cores; the analysis logs its own progress)
+    datasets, metrics, timing = {}, {}, {}
     log = logger("verify")
-    for name, fn in progress(rest, "scenarios after the chirp", "verify", every_s=0.0):
-        log.info("scenario %s", name)
-        datasets[name], m = timed(name, fn)
+    # a line per scenario (the stage runs for minutes on the shared cores; the analysis logs its own progress)
+
+    def run_one(entry: ScenarioEntry) -> None:
+        start = time.perf_counter()
+        datasets[entry.name], m = entry.run(s)
+        timing[entry.name] = round(time.perf_counter() - start, 3)
         metrics.update(m)
+
+    first, *rest = SCENARIOS
+    run_one(first)
+    for entry in progress(rest, "scenarios after the chirp", "verify", every_s=0.0):
+        log.info("scenario %s", entry.name)
+        run_one(entry)
     metrics["reference_frequency_hz"] = s.reference_hz
     metrics["scenario_wall_s"] = timing
     return datasets, metrics
@@ -117,16 +151,9 @@ def write_outputs(datasets: dict, metrics: dict, attrs: dict, data_dir: Path, pl
         for var in ds.data_vars:
             ds[var].encoding.update({"zlib": True, "complevel": 4})
         write_netcdf(ds, data_dir / SCENARIO_FILES[name])
-    figures.chirp_time_histories(datasets["chirp"], plots_dir / "fig08_chirp_time_histories.png")
-    figures.one_minus_cos(datasets["one_minus_cos"], plots_dir / "fig09_one_minus_cos.png")
-    figures.attenuation_spectra(datasets["airspeeds"], "airspeed", plots_dir / "fig10_airspeed_attenuation.png",
-                                "WRBM attenuation, fixed policy at off-design airspeeds", " m/s")
-    figures.actuator_sets(datasets["actuator_sets"], plots_dir / "fig11_actuator_sets.png")
-    figures.harmonic_sweep(datasets["harmonic"], plots_dir / "fig12_13_harmonic_sweep.png")
-    figures.sequential_activation(datasets["sequential"], plots_dir / "fig14_sequential_activation.png")
-    figures.rate_limit_injection(datasets["rate_limit"], plots_dir / "fig15_rate_limit_injection.png")
-    figures.stability(datasets["stability"], plots_dir / "stability_poles_nyquist.png")
-    figures.limit_cycles(datasets["limit_cycles"], plots_dir / "limit_cycles.png")
+    for entry in SCENARIOS:
+        for draw, file in entry.figures:
+            draw(datasets[entry.name], plots_dir / file)
     write_json(metrics_path, finite_or_none(metrics))
 
 
