@@ -176,54 +176,147 @@ def gate_quantities(controller, models: Mapping[float, object], plant, cfg, set_
 
     The plant's noise generator is re-seeded from ``plant.seed`` so that every call (every checkpoint of a
     training) sees the same noise. Returns a flat dict of floats (see the module docstring for the keys).
+    For many controllers on the same models and plant, :class:`GateEvaluator` gives the same numbers for less.
     """
-    from pipeline.model.responses import reference_frequency
-    from pipeline.verification import scenarios
+    return GateEvaluator(models, plant, cfg, set_name, full_harmonic_sweep)(controller)
 
-    gust = group(cfg.gust, GustConfig, "gust")
-    f_ref = reference_frequency(models[float(group(cfg.flow, FlowConfig, "flow").airspeed_ms)],
-                                gust.reference_frequency_hz, gust.reference_frequency_resolution_hz)
-    # the single-policy sequence off -> policy -> off; the harmonic gusts around the reference frequency
-    cut = {"verify": {"sequential": {"order": [set_name]}}}
-    if not full_harmonic_sweep:
-        cut["verify"]["harmonic"] = {"frequencies_hz": [f_ref - HARMONIC_NEIGHBOURS_HZ, f_ref + HARMONIC_NEIGHBOURS_HZ]}
-    cfg = OmegaConf.merge(cfg, OmegaConf.create(cut))
-    fresh = dataclasses.replace(plant)      # the same plant, its noise generator started again from its seed
-    flow = group(cfg.flow, FlowConfig, "flow")
-    verification = {float(u): models[float(u)] for u in flow.airspeeds_ms if float(u) in models}
-    envelope = {float(u): models[float(u)] for u in flow.envelope_airspeeds_ms if float(u) in models}
-    s = scenarios.Scenario(models=verification, policies={set_name: controller}, plant=fresh, cfg=cfg,
-                           nominal_set=set_name, envelope_models=envelope)
-    q: dict = {"n_commands": len(controller.command_names), "nominal_airspeed_ms": float(cfg.flow.airspeed_ms)}
-    _, m, _, _ = scenarios.chirp_time_histories(s)
-    q["chirp_residual_flap_rms_deg"] = m["chirp_residual_flap_rms_deg"]
-    _, m = scenarios.airspeed_spectra(s)
-    q.update(m)
-    _, m = scenarios.one_minus_cos_gusts(s)
-    q["one_minus_cos_attenuation_db_max"] = max(m["one_minus_cos_attenuation_db"].values())
-    q.update({keys.per_gradient("one_minus_cos_attenuation_db", keys.gradient_of_label(h)): v
-              for h, v in m["one_minus_cos_attenuation_db"].items()})
-    _, m = scenarios.harmonic_sweep(s)
-    q["reference_frequency_hz"] = float(s.reference_hz)
-    for g in (1, 2):
-        for linear_plant in (False, True):
-            key = keys.wrbm_reduction(s.reference_hz, g, linear_plant=linear_plant)
-            q[key] = m[key]
-    # P3 is the nominal policy's scenario (verify runs it for verify.nominal_set only; its rate cut acts on
-    # verify.rate_limit.flap): other sets are not gated on it
-    q["rate_limit_gate_applies"] = float(plant.nonlinear and set_name == str(s.verify.nominal_set))
-    if q["rate_limit_gate_applies"]:
-        _, m = scenarios.rate_limit_injection(s)
-        q.update({k: m[k] for k in ("rate_limit_wrbm_increase_pct", "rate_limit_wrbm_p2p_after_nm",
-                                    "rate_limit_wrbm_p2p_before_nm", "rate_limit_wrbm_p2p_open_nm",
-                                    "rate_limit_flap_rate_max_before_degs")})
-    _, m = scenarios.sequential_activation(s)
-    q["sequential_max_switch_overshoot_pct"] = m["sequential_max_switch_overshoot_pct"]
-    _, m = scenarios.linearised_stability(s)
-    q.update({k: v for k, v in m.items() if k.startswith(("gain_margin_db_", "phase_margin_deg_",
-                                                           "closed_loop_spectral_radius_", "calm_air_flap_std_deg_",
-                                                           "disk_"))})
-    _, m = scenarios.limit_cycles(s)
-    q.update(m)
-    # an unstable loop has no margin: None -> NaN, which misses every margin gate
-    return {k: float("nan") if v is None else float(v) for k, v in q.items()}
+
+class GateEvaluator:
+    """:func:`gate_quantities` of many controllers (the checkpoints and seeds of a training) on the same
+    ``models`` [m/s -> ASE model], ``plant``, configuration and actuator set, with the same numbers.
+
+    What does not depend on the controller is done once: the configuration cut to the gates' scenarios, the
+    reference frequency, the model grids; and, kept from one call to the next, the gust response of every
+    model to every gust the scenarios simulate (:func:`~pipeline.sim.engine.simulate`'s ``gust_memo``),
+    which is also the whole of every open-loop run (:class:`_GatePlant`). The memo holds a few MB per model
+    for the evaluator's lifetime. Each call starts the plant's noise generator again from ``plant.seed``.
+    """
+
+    def __init__(self, models: Mapping[float, object], plant, cfg, set_name: str,
+                 full_harmonic_sweep: bool = False):
+        from pipeline.model.responses import reference_frequency
+
+        gust = group(cfg.gust, GustConfig, "gust")
+        f_ref = reference_frequency(models[float(group(cfg.flow, FlowConfig, "flow").airspeed_ms)],
+                                    gust.reference_frequency_hz, gust.reference_frequency_resolution_hz)
+        # the single-policy sequence off -> policy -> off; the harmonic gusts around the reference frequency
+        cut = {"verify": {"sequential": {"order": [set_name]}}}
+        if not full_harmonic_sweep:
+            cut["verify"]["harmonic"] = {"frequencies_hz": [f_ref - HARMONIC_NEIGHBOURS_HZ,
+                                                            f_ref + HARMONIC_NEIGHBOURS_HZ]}
+        self.cfg = OmegaConf.merge(cfg, OmegaConf.create(cut))
+        flow = group(self.cfg.flow, FlowConfig, "flow")
+        self.verification = {float(u): models[float(u)] for u in flow.airspeeds_ms if float(u) in models}
+        self.envelope = {float(u): models[float(u)] for u in flow.envelope_airspeeds_ms if float(u) in models}
+        self.nominal_airspeed_ms = float(flow.airspeed_ms)
+        self.plant, self.set_name = plant, set_name
+        self._gust_memo: dict = {}
+
+    def __call__(self, controller) -> dict:
+        """The gate quantities of ``controller`` (see :func:`gate_quantities`)."""
+        from pipeline.sim.engine import single_threaded_blas
+
+        with single_threaded_blas():     # once for all the simulations and analyses of this controller
+            return self._quantities(controller)
+
+    def _quantities(self, controller) -> dict:
+        from pipeline.verification import scenarios
+
+        set_name = self.set_name
+        fresh = dataclasses.replace(self.plant)   # the same plant, its noise generator started again from its seed
+        s = scenarios.Scenario(models=self.verification, policies={set_name: controller},
+                               plant=_GatePlant(fresh, self._gust_memo), cfg=self.cfg, nominal_set=set_name,
+                               envelope_models=self.envelope)
+        q: dict = {"n_commands": len(controller.command_names), "nominal_airspeed_ms": self.nominal_airspeed_ms}
+        _, m, _, _ = scenarios.chirp_time_histories(s)
+        q["chirp_residual_flap_rms_deg"] = m["chirp_residual_flap_rms_deg"]
+        _, m = scenarios.airspeed_spectra(s)
+        q.update(m)
+        _, m = scenarios.one_minus_cos_gusts(s)
+        q["one_minus_cos_attenuation_db_max"] = max(m["one_minus_cos_attenuation_db"].values())
+        q.update({keys.per_gradient("one_minus_cos_attenuation_db", keys.gradient_of_label(h)): v
+                  for h, v in m["one_minus_cos_attenuation_db"].items()})
+        _, m = scenarios.harmonic_sweep(s)
+        q["reference_frequency_hz"] = float(s.reference_hz)
+        for g in (1, 2):
+            for linear_plant in (False, True):
+                key = keys.wrbm_reduction(s.reference_hz, g, linear_plant=linear_plant)
+                q[key] = m[key]
+        # P3 is the nominal policy's scenario (verify runs it for verify.nominal_set only; its rate cut acts on
+        # verify.rate_limit.flap): other sets are not gated on it
+        q["rate_limit_gate_applies"] = float(fresh.nonlinear and set_name == str(s.verify.nominal_set))
+        if q["rate_limit_gate_applies"]:
+            _, m = scenarios.rate_limit_injection(s)
+            q.update({k: m[k] for k in ("rate_limit_wrbm_increase_pct", "rate_limit_wrbm_p2p_after_nm",
+                                        "rate_limit_wrbm_p2p_before_nm", "rate_limit_wrbm_p2p_open_nm",
+                                        "rate_limit_flap_rate_max_before_degs")})
+        _, m = scenarios.sequential_activation(s)
+        q["sequential_max_switch_overshoot_pct"] = m["sequential_max_switch_overshoot_pct"]
+        _, m = scenarios.linearised_stability(s)
+        q.update({k: v for k, v in m.items() if k.startswith(("gain_margin_db_", "phase_margin_deg_",
+                                                               "closed_loop_spectral_radius_",
+                                                               "calm_air_flap_std_deg_", "disk_"))})
+        _, m = scenarios.limit_cycles(s)
+        q.update(m)
+        # an unstable loop has no margin: None -> NaN, which misses every margin gate
+        return {k: float("nan") if v is None else float(v) for k, v in q.items()}
+
+
+class _GatePlant:
+    """An :class:`~pipeline.sim.implementation.ImplementationPlant` as the gates simulate it, with the same
+    results and everything else the plant's own: in a batch, the open-loop runs (no controller active at any
+    sample, no actuator event) are the model's gust response alone -- zero flap commands leave the actuator
+    chain at rest -- taken from the gust memo; only the runs with a controller are stepped, each with the sensor
+    noise it has in the whole batch (``ImplementationPlant.simulate(runs=...)``). An open-loop run's
+    observations are not simulated (NaN); no gate reads them."""
+
+    def __init__(self, plant, gust_memo: dict):
+        self.plant, self.gust_memo = plant, gust_memo
+
+    def __getattr__(self, name):      # nonlinear, actuators, sensor_noise_ms2, loop_model, ...
+        if name in ("plant", "gust_memo"):
+            raise AttributeError(name)
+        return getattr(self.plant, name)
+
+    def linear(self) -> "_GatePlant":
+        return _GatePlant(self.plant.linear(), self.gust_memo)
+
+    def simulate(self, model, controllers, gust: np.ndarray, outputs, schedule=None, actuator_events=()):
+        from pipeline.sim.engine import simulate
+        from pipeline.sim.schedule import OFF, schedule_array
+
+        gust = np.atleast_2d(gust)
+        listed = controllers if isinstance(controllers, (list, tuple)) else [controllers]
+        sched = schedule_array(schedule, len([c for c in listed if c is not None]), *gust.shape)
+        closed = np.flatnonzero(np.any(sched != OFF, axis=1))
+        if len(actuator_events) or closed.size in (0, gust.shape[0]):
+            return self.plant.simulate(model, controllers, gust, outputs, schedule, actuator_events,
+                                       gust_memo=self.gust_memo)
+        open_loop = np.flatnonzero(np.all(sched == OFF, axis=1))
+        stepped = self.plant.simulate(model, controllers, gust, outputs, schedule, runs=closed,
+                                      gust_memo=self.gust_memo)
+        # the gust response of every signal the batch computes it for: the modal realisation (and so the
+        # round-off) of a signal depends on the set of signals realised together
+        observed = tuple(dict.fromkeys(n for c in listed if c is not None for n in c.observation_names))
+        signals = tuple(dict.fromkeys(observed + tuple(outputs)))
+        gust_only = simulate(model, None, gust[open_loop], outputs=signals, gust_memo=self.gust_memo)
+        recorded = gust_only.outputs[:, [signals.index(n) for n in outputs]]
+        return _with_open_loop_runs(stepped, closed, recorded, open_loop)
+
+
+def _with_open_loop_runs(stepped, stepped_rows: np.ndarray, open_loop: np.ndarray, open_rows: np.ndarray):
+    """One :class:`~pipeline.sim.engine.SimulationResult` of ``len(stepped_rows) + len(open_rows)`` runs from
+    the closed-loop runs ``stepped`` (rows ``stepped_rows`` of the batch) and the open-loop outputs
+    ``open_loop`` (len(open_rows), n_out, n_t) of rows ``open_rows``: zero flap commands and inputs,
+    observations NaN (not simulated) in the open rows."""
+    n_runs = stepped_rows.size + open_rows.size
+
+    def merged(closed_part: np.ndarray, open_part: np.ndarray | float) -> np.ndarray:
+        out = np.empty((n_runs,) + closed_part.shape[1:])
+        out[stepped_rows], out[open_rows] = closed_part, open_part
+        return out
+
+    return dataclasses.replace(stepped, outputs=merged(stepped.outputs, open_loop),
+                               flap_commands=merged(stepped.flap_commands, 0.0),
+                               flap_inputs=merged(stepped.flap_inputs, 0.0),
+                               observations=merged(stepped.observations, np.nan))

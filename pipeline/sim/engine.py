@@ -39,6 +39,7 @@ when it can; both compute the same thing and agree to round-off.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
@@ -157,6 +158,7 @@ def simulate(
     schedule: np.ndarray | None = None,
     actuator_events: Sequence[ActuatorEvent] = (),
     engine: str = "auto",
+    gust_memo: dict | None = None,
 ) -> SimulationResult:
     """Simulate ``n_runs`` closed (or open) loops of ``model`` for the gust histories ``gust_angle``.
 
@@ -179,15 +181,37 @@ def simulate(
         (compiled when every part has a compiled form, else numpy). Both give the same result to round-off;
         ``result.info["engine"]`` says which ran. After a compiled run the banks and controllers are reset (the
         events applied to the actuator bank) instead of holding the last sample's state.
+    gust_memo : a dict that keeps the gust responses (one per model, gust row and set of signals) from one call
+        to the next, for callers that simulate the same gusts on the same models many times (the checkpoint
+        gates); the caller owns it and keeps the models alive while it does. The result is the same.
 
-    BLAS runs single-threaded inside: the products here are small, and on a shared 2-core machine a second
-    BLAS thread makes them (and the eigen-decomposition) many times slower, not faster.
+    BLAS runs single-threaded inside (:func:`single_threaded_blas`): the products here are small, and on a
+    shared 2-core machine a second BLAS thread makes them (and the eigen-decomposition) many times slower.
     """
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
-    with threadpool_limits(1):
+    with single_threaded_blas():
         return _simulate(model, controller, gust_angle, outputs, actuators, sensors, schedule, actuator_events,
-                         engine)
+                         engine, gust_memo)
+
+
+_BLAS_LIMIT_DEPTH = 0
+
+
+@contextmanager
+def single_threaded_blas():
+    """``threadpool_limits(1)`` for the block, and nothing more inside another such block: finding the BLAS
+    libraries costs ~12 ms a time, and the checkpoint gates run some 15 simulations per policy in one block."""
+    global _BLAS_LIMIT_DEPTH
+    if _BLAS_LIMIT_DEPTH:
+        yield
+        return
+    with threadpool_limits(1):
+        _BLAS_LIMIT_DEPTH += 1
+        try:
+            yield
+        finally:
+            _BLAS_LIMIT_DEPTH -= 1
 
 
 def _choose_engine(engine: str, controllers, actuators, sensors, actuator_events) -> str:
@@ -206,7 +230,8 @@ def _choose_engine(engine: str, controllers, actuators, sensors, actuator_events
     return "numpy"
 
 
-def _simulate(model, controller, gust_angle, outputs, actuators, sensors, schedule, actuator_events, engine):
+def _simulate(model, controller, gust_angle, outputs, actuators, sensors, schedule, actuator_events, engine,
+              gust_memo=None):
     gust = np.atleast_2d(np.asarray(gust_angle, dtype=float))
     n_runs, n_t = gust.shape
     dt = model.dt
@@ -225,7 +250,7 @@ def _simulate(model, controller, gust_angle, outputs, actuators, sensors, schedu
 
     # Gust response of everything the loop or the recording needs, for the whole series at once.
     gust_signals = tuple(dict.fromkeys(obs_names + tuple(outputs)))
-    gust_part = _gust_response(model, gust_signals, gust, compiled=engine == "compiled")
+    gust_part = _gust_response(model, gust_signals, gust, compiled=engine == "compiled", memo=gust_memo)
     obs_gust = gust_part[:, [gust_signals.index(n) for n in obs_names], :]
 
     # Recorded outputs: gust part + the response to the flap inputs that were applied, C x[k] + D u[k].
@@ -262,11 +287,14 @@ def _controller_hold(controller: Controller, dt: float) -> int:
     return hold
 
 
-def _gust_response(model: ASEModel, signals: Sequence[str], gust: np.ndarray, compiled: bool = False) -> np.ndarray:
+def _gust_response(model: ASEModel, signals: Sequence[str], gust: np.ndarray, compiled: bool = False,
+                   memo: dict | None = None) -> np.ndarray:
     """Open-loop response of ``signals`` to the gust histories (n_runs, n_t): (n_runs, n_sig, n_t).
 
     Identical gust rows (e.g. one chirp for every run) are simulated once. ``compiled``: the modal filter runs
-    compiled (:func:`pipeline.sim.compiled.modal_response`) instead of one ``lfilter`` per mode.
+    compiled (:func:`pipeline.sim.compiled.modal_response`) instead of one ``lfilter`` per mode. ``memo``: the
+    response of each distinct row, (n_sig, n_t), kept there by (model, signals, engine, row) and read from there
+    (rows are simulated independently of each other, so a row's response does not depend on its batch).
     """
     if not signals:
         return np.zeros((gust.shape[0], 0, gust.shape[1]))
@@ -274,12 +302,25 @@ def _gust_response(model: ASEModel, signals: Sequence[str], gust: np.ndarray, co
     row_id: dict[bytes, int] = {}
     inverse = np.array([row_id.setdefault(row.tobytes(), len(row_id)) for row in gust])
     unique = gust[np.unique(inverse, return_index=True)[1]]
+    if memo is None:
+        return _modal_gust_response(model, signals, unique, compiled)[inverse]
+    keys = [(id(model), tuple(signals), compiled, row) for row in row_id]
+    missing = [i for i, key in enumerate(keys) if key not in memo]
+    if missing:
+        for i, response in zip(missing, _modal_gust_response(model, signals, unique[missing], compiled)):
+            response.flags.writeable = False
+            memo[keys[i]] = (model, response)      # the model is kept: its id stays its own while memo lives
+    return np.stack([memo[key][1] for key in keys])[inverse]
+
+
+def _modal_gust_response(model: ASEModel, signals: Sequence[str], gust: np.ndarray, compiled: bool) -> np.ndarray:
+    """Response of ``signals`` to each gust row (n_rows, n_t), from rest: (n_rows, n_sig, n_t)."""
     realisation = modal_realisation(model, (GUST_INPUT,), signals)
     if compiled and isinstance(realisation, ModalRealisation):
         from pipeline.sim.compiled import modal_response
 
-        return modal_response(realisation, unique[:, None, :])[inverse]
-    return realisation.response(unique[:, None, :])[inverse]
+        return modal_response(realisation, gust[:, None, :])
+    return realisation.response(gust[:, None, :])
 
 
 def _index_or_slice(index: np.ndarray):

@@ -22,6 +22,7 @@ from pipeline.sim.sensors import SensorBank
 from pipeline.io.ase_model import ASEModel, FLAP_NAMES
 from pipeline.io.errors import InputError, MissingInputError
 from pipeline.sim.engine import measured_accelerometers, simulate
+from pipeline.sim.schedule import schedule_array
 from pipeline.sim.implementation_loop import LinearChain, implementation_loop_model
 from pipeline.settings import ActuatorsConfig, VerifyConfig, group
 
@@ -87,20 +88,30 @@ class ImplementationPlant:
                 "sensor_noise_ms2": self.sensor_noise_ms2}
 
     def simulate(self, model: ASEModel, controllers, gust: np.ndarray, outputs: Sequence[str], schedule=None,
-                 actuator_events=()):
-        """Run a batch of (closed) loops with fresh banks; see :func:`closed_loop.simulate`."""
+                 actuator_events=(), runs: Sequence[int] | None = None, gust_memo: dict | None = None):
+        """Run a batch of (closed) loops with fresh banks; see :func:`~pipeline.sim.engine.simulate`.
+
+        ``runs``: simulate only these rows (indices) of the batch ``gust`` (n_runs, n_t) and ``schedule``, each
+        with the sensor noise it has in the whole batch (the generator advances as for the whole batch): the
+        result is those runs of the whole batch's. ``gust_memo``: see :func:`~pipeline.sim.engine.simulate`."""
         gust = np.atleast_2d(gust)
         n_runs = gust.shape[0]
+        listed = controllers if isinstance(controllers, (list, tuple)) else [controllers]
+        stream_rows = None
+        if runs is not None:
+            rows = np.asarray(runs, dtype=int).reshape(-1)
+            n_controllers = len([c for c in listed if c is not None])
+            schedule = schedule_array(schedule, n_controllers, n_runs, gust.shape[1])[rows]
+            gust, stream_rows, n_runs = gust[rows], (n_runs, rows), rows.size
         actuators = sensors = None
         if self.nonlinear:
             actuators = ActuatorBank(self.actuators, model.dt, n_runs, len(FLAP_NAMES))
-            listed = controllers if isinstance(controllers, (list, tuple)) else [controllers]
             accelerometers = measured_accelerometers([c for c in listed if c is not None])
             if accelerometers:
                 sensors = SensorBank(self.sensor_delay_s, self.sensor_noise_ms2, model.dt, n_runs,
-                                     len(accelerometers), rng=self._rng.spawn(1)[0])
+                                     len(accelerometers), rng=self._rng.spawn(1)[0], stream_rows=stream_rows)
         return simulate(model, controllers, gust, outputs=outputs, actuators=actuators, sensors=sensors,
-                        schedule=schedule, actuator_events=actuator_events)
+                        schedule=schedule, actuator_events=actuator_events, gust_memo=gust_memo)
 
 
 def verification_plant(cfg, identified_path: str | Path | None) -> ImplementationPlant:

@@ -29,9 +29,11 @@ class SensorBank:
 
     def __init__(self, delay_s: float | None, noise_std: ParamValue, dt: float, n_runs: int, n_sensors: int,
                  rng: np.random.Generator | int | None = None, quantisation: float | None = None,
-                 max_delay_samples: int | None = None):
+                 max_delay_samples: int | None = None, stream_rows: tuple[int, np.ndarray] | None = None):
         """``max_delay_samples``: room in the delay line for per-run delays up to that many samples
-        (:meth:`vary_delay`); None = the nominal delay only."""
+        (:meth:`vary_delay`); None = the nominal delay only. ``stream_rows = (n_stream_runs, rows)``: the bank's
+        runs are the rows ``rows`` (n_runs,) of a bank of ``n_stream_runs`` runs on the same generator -- each
+        run gets the noise it would get in that larger batch (a batch simulated in parts)."""
         self.dt = float(dt)
         self.n_runs = int(n_runs)
         self.n_sensors = int(n_sensors)
@@ -50,6 +52,12 @@ class SensorBank:
         self._use_noise = bool(np.any(std > 0))
         self._noise_scale = None
         self.quantisation = quantisation if quantisation else None
+        self._stream_rows = None
+        if stream_rows is not None:
+            n_stream, rows = int(stream_rows[0]), np.asarray(stream_rows[1], dtype=int).reshape(-1)
+            if rows.size != self.n_runs or np.any(rows < 0) or np.any(rows >= n_stream):
+                raise ValueError(f"stream rows must be {self.n_runs} indices in [0, {n_stream}), got {rows}")
+            self._stream_rows = (n_stream, rows)
         self.reset()
 
     @property
@@ -66,15 +74,23 @@ class SensorBank:
         blocks :meth:`step` draws (so the stream and the generator's final state are the same):
         (n_drawn >= n_samples, n_runs, n_sensors), scaled by ``noise_std``. For a compiled copy of the step."""
         n_blocks = -(-int(n_samples) // self._NOISE_BLOCK)
-        noise = self.rng.standard_normal((n_blocks * self._NOISE_BLOCK, self.n_runs, self.n_sensors))
+        noise = self._standard_normal(n_blocks * self._NOISE_BLOCK)
         noise *= self.noise_std
         return noise
+
+    def _standard_normal(self, n_samples: int) -> np.ndarray:
+        """The next ``n_samples`` standard normal draws of the stream, (n_samples, n_runs, n_sensors): with
+        ``stream_rows``, the bank's rows of the larger batch's draw."""
+        if self._stream_rows is None:
+            return self.rng.standard_normal((n_samples, self.n_runs, self.n_sensors))
+        n_stream, rows = self._stream_rows
+        return self.rng.standard_normal((n_samples, n_stream, self.n_sensors))[:, rows]
 
     def reset(self, n_runs: int | None = None) -> None:
         """Empty the delay line (zeros) and discard buffered noise; the random stream continues."""
         if n_runs is not None and int(n_runs) != self.n_runs:
             self.n_runs = int(n_runs)
-            self._noise_scale = self._run_delays = None
+            self._noise_scale = self._run_delays = self._stream_rows = None
         self._buffer = np.zeros((self._length, self.n_runs, self.n_sensors))
         self._write = 0
         self._noise_block = np.empty((0, self.n_runs, self.n_sensors))
@@ -132,7 +148,7 @@ class SensorBank:
             measured = np.array(values, dtype=float, copy=True)
         if self._use_noise:
             if self._noise_next == self._noise_block.shape[0]:
-                self._noise_block = self.rng.standard_normal((self._NOISE_BLOCK, self.n_runs, self.n_sensors))
+                self._noise_block = self._standard_normal(self._NOISE_BLOCK)
                 self._noise_block *= self.noise_std
                 self._noise_next = 0
             if self._noise_scale is None:
