@@ -185,3 +185,60 @@ def test_engine_selection_and_fallback():
     assert result.info["engine"] == "numpy"
     with pytest.raises(ValueError, match="engine must be one of"):
         simulate(model, actor, gust, engine="fast")
+
+
+def test_a_sensor_bank_on_rows_of_a_larger_stream_measures_those_rows():
+    """``SensorBank(stream_rows=(n, rows))`` adds the noise that rows ``rows`` of an ``n``-run bank on the same
+    generator add, sample after sample (the blocks of :meth:`SensorBank.step` and the compiled loop's
+    :meth:`SensorBank.draw_noise` alike), and leaves the generator where that bank does."""
+    whole, part = SensorBank(0.003, 0.5, DT, 3, 4, rng=5), SensorBank(0.003, 0.5, DT, 2, 4, rng=5,
+                                                                      stream_rows=(3, [2, 0]))
+    values = np.random.default_rng(0).normal(size=(1500, 3, 4))
+    for k in range(1500):                   # more than one noise block
+        np.testing.assert_array_equal(part.step(values[k, [2, 0]]), whole.step(values[k])[[2, 0]])
+    assert part.rng.bit_generator.state == whole.rng.bit_generator.state
+    drawn = SensorBank(0.003, 0.5, DT, 2, 4, rng=5, stream_rows=(3, [2, 0])).draw_noise(1500)
+    np.testing.assert_array_equal(drawn, SensorBank(0.003, 0.5, DT, 3, 4, rng=5).draw_noise(1500)[:, [2, 0]])
+    with pytest.raises(ValueError, match="stream rows"):
+        SensorBank(0.003, 0.5, DT, 2, 4, rng=5, stream_rows=(3, [0, 3]))
+
+
+def test_a_compiled_batch_simulated_in_parts_gives_the_runs_of_the_whole_batch():
+    """The compiled loop steps each run on its own, so a batch simulated in parts -- some runs alone, each with
+    its noise of the whole batch (``stream_rows``) -- gives the whole batch's runs bit for bit. (The numpy loop
+    multiplies all runs' states at once; there the parts agree to round-off only.)"""
+    model = toy_with_feedthrough()
+    n_t = 1500
+    actor = sac_actor(OBS, ("flap4_cmd",), seed=3)
+    gust = gusts(n_t)
+    schedule = np.stack([np.full(n_t, OFF), np.zeros(n_t, int), np.repeat([OFF, 0], [400, n_t - 400])])
+
+    def run(rows=None):
+        n_runs = 3 if rows is None else len(rows)
+        sensors = SensorBank(0.003, 0.5, DT, n_runs, 4, rng=5, stream_rows=None if rows is None else (3, rows))
+        result = simulate(model, actor, gust if rows is None else gust[rows], outputs=OUTPUTS,
+                          actuators=ActuatorBank(PARAMS, DT, n_runs, 4), sensors=sensors,
+                          schedule=schedule if rows is None else schedule[rows], engine="compiled")
+        return result, sensors.rng.bit_generator.state
+
+    (whole, after_whole), (part, after_part) = run(), run([2, 1])
+    for name in ("outputs", "flap_commands", "flap_inputs", "observations"):
+        np.testing.assert_array_equal(getattr(part, name), getattr(whole, name)[[2, 1]], err_msg=name)
+    assert after_part == after_whole
+    assert np.abs(part.flap_commands).max() > np.radians(0.3)        # the actor acts
+
+
+@pytest.mark.parametrize("engine", ["numpy", "compiled"])
+def test_the_gust_memo_changes_no_result_and_keeps_each_response(engine):
+    """``simulate(gust_memo=...)``: the same histories as without, each distinct (model, signals, gust row)
+    response kept once and reused by a later batch that shares rows; on either engine."""
+    model = toy_with_feedthrough()
+    gain = StaticGainController([[-2e-3, -1e-3, -4e-3, -2e-3, 0.1]], OBS, ("flap4_cmd",), DT, np.radians(1.0))
+    gust = gusts(1200)
+    memo: dict = {}
+    for batch in (gust[[0, 1, 0]], gust[[2, 1]]):
+        plain = simulate(model, gain, batch, outputs=OUTPUTS, engine=engine)
+        memoised = simulate(model, gain, batch, outputs=OUTPUTS, gust_memo=memo, engine=engine)
+        np.testing.assert_array_equal(memoised.outputs, plain.outputs)
+        np.testing.assert_array_equal(memoised.observations, plain.observations)
+    assert len(memo) == 3                                             # rows 0, 1 and 2, once each

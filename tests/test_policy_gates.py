@@ -11,7 +11,7 @@ from omegaconf import OmegaConf
 
 from pipeline.sim.actuators import ActuatorParams
 from pipeline.config import compose_config
-from pipeline.control.gates import HARMONIC_NEIGHBOURS_HZ, Gates, gate_quantities
+from pipeline.control.gates import HARMONIC_NEIGHBOURS_HZ, GateEvaluator, Gates, gate_quantities
 from pipeline.control.smoothness import SmoothnessWeights, smoothness_loss
 from pipeline.control.task import RewardWeights, reward
 from pipeline.control.training import (GatesNotPassed, SelectionSettings, TrainingRun, gates_not_passed_message,
@@ -23,6 +23,7 @@ from pipeline.verification import scenarios
 from pipeline.sim.implementation import ImplementationPlant
 
 from test_closed_loop import StaticGain
+from test_compiled_loop import sac_actor
 from test_train import TINY
 from test_verification_stage import ACC, DAMPER, small_config
 
@@ -232,6 +233,26 @@ def test_gate_quantities_equal_the_verification_scenarios():
     again = gate_quantities(policy, models, plant, cfg, "flap4")
     assert again.keys() == q.keys()
     np.testing.assert_equal([again[k] for k in sorted(q)], [q[k] for k in sorted(q)])   # NaN (no margin) == NaN
+
+
+def test_a_reused_gate_evaluator_gives_the_bits_of_a_plain_evaluation():
+    """Checkpoint after checkpoint, one :class:`GateEvaluator` (the gust memo, open-loop runs taken from it, only
+    the closed-loop runs stepped) gives what a fresh evaluation that reuses nothing gives, bit for bit: for a
+    gain on the numpy loop and a SAC actor on the compiled one, in turn."""
+    cfg = small_config()
+    models = {u: toy_ase_model(airspeed=u) for u in (30.0, 40.0, 50.0)}
+    plant = ImplementationPlant(actuators=ActuatorParams.from_config(cfg.actuators),
+                                sensor_delay_s=cfg.actuators.sensor_delay_s,
+                                sensor_noise_ms2=cfg.actuators.sensor_noise_ms2, seed=3)
+    gain = StaticGain(np.array(DAMPER), observation_names=ACC, command_names=("flap4_cmd",))
+    actor = sac_actor(ACC + ("flap4",), ("flap4_cmd",), seed=4)
+    evaluator = GateEvaluator(models, plant, cfg, "flap4")
+    for controller in (gain, actor, gain, actor):
+        plain = GateEvaluator(models, plant, cfg, "flap4", reuse=False)(controller)
+        reused = evaluator(controller)
+        assert reused.keys() == plain.keys()
+        assert [np.float64(reused[k]).tobytes() for k in plain] == [np.float64(plain[k]).tobytes() for k in plain]
+    assert evaluator._gust_memo                      # the gust responses were kept
 
 
 # ---- CAPS smoothness terms ------------------------------------------------------------------------------------

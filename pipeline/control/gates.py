@@ -190,10 +190,14 @@ class GateEvaluator:
     model to every gust the scenarios simulate (:func:`~pipeline.sim.engine.simulate`'s ``gust_memo``),
     which is also the whole of every open-loop run (:class:`_GatePlant`). The memo holds a few MB per model
     for the evaluator's lifetime. Each call starts the plant's noise generator again from ``plant.seed``.
+
+    ``reuse=False``: none of that between calls or inside one -- every batch stepped whole on the plant itself,
+    each simulation limiting BLAS on its own: the computation as the scenarios do it, which the reusing one must
+    equal bit for bit (a test holds them equal; ``benchmarks/bench_gates.py`` times both).
     """
 
     def __init__(self, models: Mapping[float, object], plant, cfg, set_name: str,
-                 full_harmonic_sweep: bool = False):
+                 full_harmonic_sweep: bool = False, reuse: bool = True):
         from pipeline.model.responses import reference_frequency
 
         gust = group(cfg.gust, GustConfig, "gust")
@@ -209,13 +213,15 @@ class GateEvaluator:
         self.verification = {float(u): models[float(u)] for u in flow.airspeeds_ms if float(u) in models}
         self.envelope = {float(u): models[float(u)] for u in flow.envelope_airspeeds_ms if float(u) in models}
         self.nominal_airspeed_ms = float(flow.airspeed_ms)
-        self.plant, self.set_name = plant, set_name
+        self.plant, self.set_name, self.reuse = plant, set_name, reuse
         self._gust_memo: dict = {}
 
     def __call__(self, controller) -> dict:
         """The gate quantities of ``controller`` (see :func:`gate_quantities`)."""
         from pipeline.sim.engine import single_threaded_blas
 
+        if not self.reuse:
+            return self._quantities(controller)
         with single_threaded_blas():     # once for all the simulations and analyses of this controller
             return self._quantities(controller)
 
@@ -225,8 +231,8 @@ class GateEvaluator:
         set_name = self.set_name
         fresh = dataclasses.replace(self.plant)   # the same plant, its noise generator started again from its seed
         s = scenarios.Scenario(models=self.verification, policies={set_name: controller},
-                               plant=_GatePlant(fresh, self._gust_memo), cfg=self.cfg, nominal_set=set_name,
-                               envelope_models=self.envelope)
+                               plant=_GatePlant(fresh, self._gust_memo) if self.reuse else fresh, cfg=self.cfg,
+                               nominal_set=set_name, envelope_models=self.envelope)
         q: dict = {"n_commands": len(controller.command_names), "nominal_airspeed_ms": self.nominal_airspeed_ms}
         _, m, _, _ = scenarios.chirp_time_histories(s)
         q["chirp_residual_flap_rms_deg"] = m["chirp_residual_flap_rms_deg"]
@@ -264,11 +270,12 @@ class GateEvaluator:
 
 class _GatePlant:
     """An :class:`~pipeline.sim.implementation.ImplementationPlant` as the gates simulate it, with the same
-    results and everything else the plant's own: in a batch, the open-loop runs (no controller active at any
-    sample, no actuator event) are the model's gust response alone -- zero flap commands leave the actuator
-    chain at rest -- taken from the gust memo; only the runs with a controller are stepped, each with the sensor
-    noise it has in the whole batch (``ImplementationPlant.simulate(runs=...)``). An open-loop run's
-    observations are not simulated (NaN); no gate reads them."""
+    results and everything else the plant's own: in a batch the compiled loop runs, the open-loop runs (no
+    controller active at any sample, no actuator event) are the model's gust response alone -- zero flap
+    commands leave the actuator chain at rest -- taken from the gust memo; only the runs with a controller are
+    stepped, each with the sensor noise it has in the whole batch (``ImplementationPlant.simulate(runs=...)``).
+    An open-loop run's observations are not simulated (NaN); no gate reads them. Every simulation passes the
+    gust memo on."""
 
     def __init__(self, plant, gust_memo: dict):
         self.plant, self.gust_memo = plant, gust_memo
@@ -282,6 +289,7 @@ class _GatePlant:
         return _GatePlant(self.plant.linear(), self.gust_memo)
 
     def simulate(self, model, controllers, gust: np.ndarray, outputs, schedule=None, actuator_events=()):
+        from pipeline.sim.compiled import unsupported
         from pipeline.sim.engine import simulate
         from pipeline.sim.schedule import OFF, schedule_array
 
@@ -289,7 +297,10 @@ class _GatePlant:
         listed = controllers if isinstance(controllers, (list, tuple)) else [controllers]
         sched = schedule_array(schedule, len([c for c in listed if c is not None]), *gust.shape)
         closed = np.flatnonzero(np.any(sched != OFF, axis=1))
-        if len(actuator_events) or closed.size in (0, gust.shape[0]):
+        # only the compiled loop steps each run on its own (the numpy loop's products over all runs round
+        # differently for fewer runs): a batch the numpy loop would run is simulated whole
+        stepped_alone = unsupported([c for c in listed if c is not None], None, None, ()) is None
+        if len(actuator_events) or closed.size in (0, gust.shape[0]) or not stepped_alone:
             return self.plant.simulate(model, controllers, gust, outputs, schedule, actuator_events,
                                        gust_memo=self.gust_memo)
         open_loop = np.flatnonzero(np.all(sched == OFF, axis=1))

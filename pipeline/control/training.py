@@ -29,7 +29,7 @@ from torch import nn
 from pipeline.control.env import GLAVecEnv, staggered_offsets, training_plant
 from pipeline.control.export import numpy_actor_from_sb3
 from pipeline.control.fast_sac import LoopSchedule, SACEnsemble, train_ensemble
-from pipeline.control.gates import Gates, gate_quantities
+from pipeline.control.gates import GateEvaluator, Gates
 from pipeline.progress import eta_text
 from pipeline.control.gust_mix import GustMix, gust_mix_from_config
 from pipeline.control.policy import GLASACPolicy
@@ -310,8 +310,10 @@ def gate_checkpoint_fn(cfg, models: list[ASEModel], plant, gates: Gates, set_nam
     if missing:
         raise ConfigError("train.selection.gates.airspeeds_ms", "airspeeds_ms",
                           f"airspeeds with a model (have {sorted(by_speed)})", str(missing))
+    evaluate = GateEvaluator(by_speed, plant, cfg, set_name)   # shared by every checkpoint and seed
+
     def gate_fn(actor):
-        quantities = gate_quantities(actor, by_speed, plant, cfg, set_name)
+        quantities = evaluate(actor)
         return quantities, gates.check(quantities)
 
     return gate_fn

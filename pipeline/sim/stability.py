@@ -224,6 +224,18 @@ def pole_summary(matrix: np.ndarray, dt: float) -> PoleSummary:
     return PoleSummary(poles=z, frequency_hz=freq, damping=damping)
 
 
+def open_loop_poles(model) -> PoleSummary:
+    """:func:`pole_summary` of the model's own discrete matrix ``Ad``, kept for the model's lifetime (as
+    :func:`plant_responses`): every checkpoint of a training asks for the open loop's damping again."""
+    cache = _model_cache(model)
+    if "open_loop_poles" not in cache:
+        summary = pole_summary(model.Ad, model.dt)
+        for values in (summary.poles, summary.frequency_hz, summary.damping):
+            values.flags.writeable = False
+        cache["open_loop_poles"] = summary
+    return cache["open_loop_poles"]
+
+
 def mode_near(A_discrete: np.ndarray, dt: float, freq_hz: float) -> tuple[float, float]:
     """(frequency [Hz], damping ratio) of the eigenvalue of a discrete matrix nearest ``freq_hz``.
 

@@ -630,8 +630,8 @@ def linearised_stability(s: Scenario):
                     if "closed_loop_stable" in key or "disk_" in key or "spectral_radius" in key})
                 continue
             metrics.update(_loop_metrics(analysis, u))
-            metrics[keys.per_airspeed("open_loop_min_damping", u)] = stability.pole_summary(
-                model.Ad, model.dt).min_damping(band)[0]
+            metrics[keys.per_airspeed("open_loop_min_damping", u)] = stability.open_loop_poles(
+                model).min_damping(band)[0]
             closed = analysis.poles
             poles.append(closed.poles), dampings.append(closed.damping), pole_freqs.append(closed.frequency_hz)
             loop.append(analysis.loop_transfer[:, 0] if analysis.loop_transfer is not None
