@@ -7,7 +7,8 @@ on the controller (:class:`pipeline.control.gates.GateEvaluator`).
 Per controller, ``before_s``: each call a fresh ``GateEvaluator(..., reuse=False)`` -- the configuration cut
 again, every batch stepped whole, each simulation limiting BLAS on its own, no gust memo (how the gates ran
 before); ``after_s``: one evaluator for all calls, as a training holds it (its first call, which fills the gust
-memo, is ``after_first_call_s`` and not in the median). ``ratio`` = median before / median after;
+memo, is ``after_first_call_s`` and not in the median). ``ratio`` = median before / median after (wall),
+``cpu_ratio`` the same for this process's CPU time (``*_cpu_median_s``; less sensitive to the machine's load);
 ``identical``: the two give the same quantities bit for bit. Controllers: a scaled static gain (the
 ``static_gain`` baseline ``nominal`` times 0.2) and, where a finished ``dvc repro`` exported it, the committed
 flap4 SAC actor (``data/policies/flap4/actor_numpy.npz``; a training's checkpoints are such actors, whose
@@ -36,11 +37,11 @@ from pipeline.sim.controllers import load_controller
 from static_gain_setup import nominal_static_gain_setup
 
 
-def timed(call) -> tuple[float, dict]:
-    """(wall time [s], result) of ``call()``."""
-    start = time.perf_counter()
+def timed(call) -> tuple[float, float, dict]:
+    """(wall time [s], CPU time of this process [s], result) of ``call()``."""
+    start, cpu = time.perf_counter(), time.process_time()
     result = call()
-    return time.perf_counter() - start, result
+    return time.perf_counter() - start, time.process_time() - cpu, result
 
 
 def same_quantities(a: dict, b: dict) -> bool:
@@ -67,17 +68,20 @@ def measure(controller, models, setup, repeats: int, warm_up: bool = True) -> di
     if warm_up:
         before()                               # the plant responses (shared by both paths), compilation
     evaluator = GateEvaluator(models, setup.plant, setup.cfg, "flap4")
-    first, reference = timed(lambda: evaluator(controller))
-    before_s, after_s, identical = [], [], True
+    first, _, reference = timed(lambda: evaluator(controller))
+    walls, cpus, identical = {"before": [], "after": []}, {"before": [], "after": []}, True
     for _ in range(repeats):                   # interleaved, so that a change of load hits both alike
-        wall, q_before = timed(before)
-        before_s.append(wall)
-        wall, q_after = timed(lambda: evaluator(controller))
-        after_s.append(wall)
-        identical &= same_quantities(q_before, q_after) and same_quantities(q_after, reference)
-    return {"before_s": before_s, "after_s": after_s, "after_first_call_s": first,
-            "before_median_s": statistics.median(before_s), "after_median_s": statistics.median(after_s),
-            "ratio": statistics.median(before_s) / statistics.median(after_s), "identical": bool(identical)}
+        for label, call in (("before", before), ("after", lambda: evaluator(controller))):
+            wall, cpu, quantities = timed(call)
+            walls[label].append(wall), cpus[label].append(cpu)
+            identical &= same_quantities(quantities, reference)
+    median = {label: statistics.median(values) for label, values in walls.items()}
+    median_cpu = {label: statistics.median(values) for label, values in cpus.items()}
+    return {"before_s": walls["before"], "after_s": walls["after"], "after_first_call_s": first,
+            "before_median_s": median["before"], "after_median_s": median["after"],
+            "ratio": median["before"] / median["after"],
+            "before_cpu_median_s": median_cpu["before"], "after_cpu_median_s": median_cpu["after"],
+            "cpu_ratio": median_cpu["before"] / median_cpu["after"], "identical": bool(identical)}
 
 
 def main() -> None:

@@ -6,7 +6,10 @@ it reduces every discrete gust, and it amplifies no load that matters. :func:`ga
 by running the verification scenarios themselves (:mod:`pipeline.verification.scenarios`; no physics here), on
 a configuration cut down to what the gates need (the harmonic sweep only around the reference frequency).
 :class:`Gates` holds the limits (``train.selection.gates``, each ``null`` = not gated), validated with the key
-named, and :meth:`Gates.check` says which gates a set of quantities misses.
+named, and :meth:`Gates.check` says which gates a set of quantities misses. A training evaluates every
+checkpoint of every seed through one :class:`GateEvaluator`, which does what does not depend on the controller
+once (the cut configuration, the gust responses, the open-loop runs) and gives :func:`gate_quantities`' numbers
+bit for bit.
 
 Quantity keys are those of ``metrics/verify.json`` (``gain_margin_db_30ms``, ``calm_air_flap_std_deg_nonlinear``,
 ``chirp_max_amplification_db_40ms`` (gated: coherent and within 20 dB of the open-loop peak), ``wrbm_reduction_pct_8p6hz_1gen``, ...), plus ``reference_frequency_hz``, ``one_minus_cos_attenuation_db_max`` (the largest over
