@@ -39,6 +39,8 @@ CONFIG_BOUNDARY = ("pipeline.config", "pipeline.settings")
 ALLOWED: dict[str, str] = {
     # control/gates.py belongs to another change in flight; it hands the composed config to the scenarios
     "pipeline.control.gates:gate_quantities": "takes cfg; pass flow/gust/verify to Scenario instead",
+    # written beside this test (issue 24's gates speed-up, merged after it): the evaluator gate_quantities builds
+    "pipeline.control.gates:GateEvaluator.__init__": "takes cfg with gate_quantities; the same conversion",
     "pipeline.verification.scenarios:Scenario.__post_init__": "the cfg path kept for gate_quantities only",
     # adapters over the typed builders, kept for callers outside this change (benchmarks/, control/training.py)
     "pipeline.control.task:task_from_config": "adapter over make_task(train, chirp, dt, actuator_set)",
