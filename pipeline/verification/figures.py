@@ -56,6 +56,16 @@ def one_minus_cos(ds, path: Path) -> None:
     _save(fig, path)
 
 
+def step_gust(ds, path: Path) -> None:
+    """The sharp-edged gust's WRBM, open and closed loop."""
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    for loop, style in (("open", OPEN_STYLE), ("closed", CLOSED_STYLE)):
+        ax.plot(ds.time.values, ds.wrbm.sel(loop=loop), **style)
+    ax.set_xlabel("time [s]"), ax.set_ylabel("WRBM [N m]"), ax.set_title("sharp-edged gust"), ax.legend()
+    fig.tight_layout()
+    _save(fig, path)
+
+
 def _plot_spectrum(ax, ds, selection: dict, label: str) -> None:
     """One attenuation curve; frequencies below the dataset's ``min_coherence`` (if it has coherence) are drawn
     faintly and left out of the solid line, as they are left out of the extremes."""

@@ -272,6 +272,25 @@ def one_minus_cos_gusts(s: Scenario):
     return ds, metrics
 
 
+# ---- sharp-edged gust (walk-through of a new scenario) -------------------------------------------------------
+def step_gust(s: Scenario):
+    """A sharp-edged gust: the 1-cos gusts' amplitude as a step at their start time, nominal model and policy,
+    open and closed loop; the peak WRBM change from trim and its reduction by the policy [%]."""
+    model = s.nominal_model
+    v = s.verify.one_minus_cos
+    n_t = s.steps(v.duration_s)
+    gust = np.where(np.arange(n_t) * model.dt >= v.start_s, np.radians(s.gust.one_minus_cos.amplitude_deg), 0.0)
+    r = s.plant.simulate(model, s.nominal_policy, np.tile(gust, (2, 1)), outputs=(WRBM,), schedule=_open_closed(n_t))
+    wrbm = r.output(WRBM).reshape(2, n_t)
+    peak = np.max(np.abs(wrbm - wrbm[:, :1]), axis=1)
+    ds = xr.Dataset(
+        {"gust_angle": _var(("time",), gust, "rad", "gust angle alpha_G, a step"),
+         "wrbm": _var(("loop", "time"), wrbm, "N m", "wing-root bending moment Mx"),
+         "wrbm_peak": _var(("loop",), peak, "N m", "largest |WRBM - WRBM(0)| over the record")},
+        coords={"loop": ("loop", list(LOOPS), {"units": "1"}), "time": _time_coord(n_t, model.dt)})
+    return ds, {"step_gust_wrbm_peak_reduction_pct": float(reduction_pct(peak[0], peak[1]))}
+
+
 # ---- 3. off-design airspeeds (Fig. 10) ----------------------------------------------------------------------
 def airspeed_spectra(s: Scenario):
     gust = s.chirp()

@@ -80,6 +80,7 @@ SCENARIOS: tuple[ScenarioEntry, ...] = (
                   ((figures.stability, "stability_poles_nyquist.png"),)),
     ScenarioEntry("limit_cycles", "limit_cycles.nc", scenarios.limit_cycles,
                   ((figures.limit_cycles, "limit_cycles.png"),)),
+    ScenarioEntry("step_gust", "step_gust.nc", scenarios.step_gust, ((figures.step_gust, "step_gust.png"),)),
 )
 """The verification scenarios in the order they run (the chirp first: its spectrum is the stage's headline)."""
 
