@@ -953,6 +953,14 @@ report:
       metric: verify.json:wrbm_reduction_pct_{ref}_1gen
     - label: linear training model
       metric: train_flap4.json:wrbm_reduction_pct_{ref}
+  - quantity: 'Sharp-edged gust: peak WRBM reduction (Flap 4)'
+    paper: not tested
+    paper_range: null
+    unit: '%'
+    scale: 1.0
+    sources:
+    - label: nonlinear simulation
+      metric: verify.json:step_gust_wrbm_peak_reduction_pct
   - quantity: WRBM reduction, harmonic gust {ref_hz} Hz, two generators (Flap 4)
     paper: 51 %
     paper_range: null

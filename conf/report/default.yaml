@@ -69,6 +69,11 @@ headline:
       - {label: "virtual wind tunnel", metric: "compare.json:exp_wrbm_reduction_pct_{ref}_1gen"}
       - {label: "nonlinear simulation", metric: "verify.json:wrbm_reduction_pct_{ref}_1gen"}
       - {label: "linear training model", metric: "train_flap4.json:wrbm_reduction_pct_{ref}"}
+  - quantity: "Sharp-edged gust: peak WRBM reduction (Flap 4)"
+    paper: "not tested"
+    unit: "%"
+    sources:
+      - {label: "nonlinear simulation", metric: "verify.json:step_gust_wrbm_peak_reduction_pct"}
   - quantity: "WRBM reduction, harmonic gust {ref_hz} Hz, two generators (Flap 4)"
     paper: "51 %"
     unit: "%"
