@@ -420,7 +420,8 @@ class ReplayBuffer:
                  discounts: bool = False):
         self.capacity = max(n_copies, capacity // n_copies * n_copies)
         self.n_copies, self.n_obs, self.n_actions = n_copies, n_obs, n_actions
-        self.row = 2 * n_obs + n_actions + 1 + int(discounts)
+        self.has_discounts = bool(discounts)
+        self.row = 2 * n_obs + n_actions + 1 + int(self.has_discounts)
         self.data = np.zeros((n_agents, self.capacity, self.row), dtype=np.float32)
         self.pos, self.size = 0, 0
         o, a = n_obs, n_actions
@@ -435,7 +436,7 @@ class ReplayBuffer:
         rows[..., c_act] = actions
         rows[..., c_next] = next_obs
         rows[..., c_rew] = rewards
-        if (discounts is not None) != (self.row > c_rew + 1):
+        if (discounts is not None) != self.has_discounts:
             raise ValueError("discounts are given exactly when the buffer has their column (n-step rows)")
         if discounts is not None:
             rows[..., c_rew + 1] = discounts

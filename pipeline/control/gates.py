@@ -192,7 +192,8 @@ class GateEvaluator:
     reference frequency, the model grids; and, kept from one call to the next, the gust response of every
     model to every gust the scenarios simulate (:func:`~pipeline.sim.engine.simulate`'s ``gust_memo``),
     which is also the whole of every open-loop run (:class:`_GatePlant`). The memo holds ~30 MB for the
-    default verification settings (five airspeeds, a SAC actor) for the evaluator's lifetime. Each call starts the plant's noise generator again from ``plant.seed``.
+    default verification settings (five airspeeds, a SAC actor) for the evaluator's lifetime. Each call starts
+    the plant's noise generator again from ``plant.seed``.
 
     ``reuse=False``: none of that between calls or inside one -- every batch stepped whole on the plant itself,
     each simulation limiting BLAS on its own: the computation as the scenarios do it, which the reusing one must

@@ -39,7 +39,8 @@ class GLATask:
     """Observation, action, reward and episode of the training environment (Eqs. 16-22).
 
     ``sensors``: accelerometer outputs observed (m/s^2); ``flaps``: active flaps (their command is the action;
-    their measured deflection is observed when ``observe_flaps``: Eq. 18). ``acceleration_scale`` [m/s^2] and ``flap_scale`` [rad] normalise
+    their measured deflection is observed when ``observe_flaps``: Eq. 18). ``acceleration_scale`` [m/s^2] and
+    ``flap_scale`` [rad] normalise
     the observation; ``max_deflection`` [rad] scales the action. ``gust`` is the gust angle per step [rad],
     shape (n_steps,); an episode has ``n_steps`` steps of ``dt`` seconds.
     """
@@ -64,7 +65,12 @@ class GLATask:
 
     @property
     def observation_names(self) -> tuple[str, ...]:
-        return self.sensors + (self.flaps if self.observe_flaps else ())
+        return self.sensors + self.observed_flaps
+
+    @property
+    def observed_flaps(self) -> tuple[str, ...]:
+        """The flaps whose measured deflection is observed: all active ones, or none (``observe_flaps``)."""
+        return self.flaps if self.observe_flaps else ()
 
     @property
     def command_names(self) -> tuple[str, ...]:
@@ -73,8 +79,7 @@ class GLATask:
     @property
     def observation_scale(self) -> np.ndarray:
         """Divisor per observation entry, shape (n_obs,): physical units -> normalised."""
-        flaps = len(self.flaps) if self.observe_flaps else 0
-        return np.array([self.acceleration_scale] * len(self.sensors) + [self.flap_scale] * flaps)
+        return np.array([self.acceleration_scale] * len(self.sensors) + [self.flap_scale] * len(self.observed_flaps))
 
 
 def reward(accelerations: np.ndarray, integrated_accelerations: np.ndarray, flap_deflections_rad: np.ndarray,

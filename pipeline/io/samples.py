@@ -7,6 +7,7 @@ position, never pile up at the *extreme* value more than at the value next to it
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,11 +27,19 @@ class FlatTop:
     fraction: float
 
 
-def flat_top(values: np.ndarray) -> FlatTop | None:
+def flat_top(values: np.ndarray, significant_digits: int | None = None) -> FlatTop | None:
     """The clipped end of ``values`` (1-D, finite), the more piled one if both are; ``None`` when neither end
     holds at least :data:`MIN_CLIPPED_SAMPLES` samples and :data:`PILE_RATIO` times the count of the next
-    distinct value inward."""
+    distinct value inward. ``significant_digits``: compare the samples rounded to that many digits of their
+    largest magnitude (for files stored with lossy compression, which can split one clipped level into two
+    neighbouring values); None: as stored."""
     values = np.asarray(values, dtype=float).ravel()
+    if significant_digits is not None:
+        scale = float(np.max(np.abs(values))) if values.size else 0.0
+        if scale == 0.0:
+            return None
+        step = 10.0 ** (math.floor(math.log10(scale)) - (significant_digits - 1))
+        values = np.round(values / step) * step
     if values.size < 2 * MIN_CLIPPED_SAMPLES:
         return None
     levels, counts = np.unique(values, return_counts=True)

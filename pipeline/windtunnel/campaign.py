@@ -36,7 +36,6 @@ is an error.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -276,12 +275,8 @@ def _check_not_clipped(source: str, name: str, values: np.ndarray, unit: str) ->
     loads, which the comparison reads, would be the range's, not the wing's. The run is rejected, naming it.
 
     The file stores 5 significant digits (lossy compression), which can split one clipped level into two
-    neighbouring values; the channel is compared at 4 significant digits of its largest magnitude."""
-    scale = float(np.max(np.abs(values))) if values.size else 0.0
-    if scale == 0.0:
-        return
-    step = 10.0 ** (math.floor(math.log10(scale)) - 3)
-    clipped = flat_top(np.round(values / step) * step)
+    neighbouring values; the channel is compared at 4."""
+    clipped = flat_top(values, significant_digits=4)
     if clipped is not None:
         raise InputError(source, name, "an unclipped channel (no flat top at the edge of its range)",
                          f"{clipped.count} samples ({100 * clipped.fraction:.1f} %) exactly at {clipped.value:.6g} "
