@@ -358,6 +358,7 @@ train:
     acceleration_scale_ms2: 10.0
     flap_scale_deg: 10.0
     measured_flaps: true
+    command_history: 0
   max_deflection_deg: 10.0
   reward:
     w_acceleration: 0.1
@@ -395,6 +396,7 @@ train:
       spatial_weight: 2.0
       spatial_std: 0.1
       spatial_std_flap: null
+      spatial_std_register: null
       squared: true
   schedule:
     n_envs: 20
@@ -461,6 +463,11 @@ train:
       probability: 0.0
       gust_std_deg: 0.2
       preroll_s: 1.0
+  command_filter:
+    kind: none
+    frequency_hz: 40.0
+    quality: 0.7
+    order: 2
   progress_every_s: 20.0
   moving_average_episodes: 20
   mlflow_artifacts: mlartifacts

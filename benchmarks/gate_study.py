@@ -24,7 +24,7 @@ import numpy as np
 
 from pipeline.config import REPO_ROOT, compose_config
 from pipeline.control.evaluation import training_metrics
-from pipeline.control.export import numpy_actor_from_sb3
+from pipeline.control.export import task_actor
 from pipeline.control.training import train_policies
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.settings import FlowConfig, group
@@ -62,8 +62,7 @@ def run(args, overrides) -> list[dict]:
     out = []
     for seed, result in zip(seeds, results):
         task = result.task
-        actor = numpy_actor_from_sb3(result.model, task.observation_scale, task.max_deflection,
-                                     task.observation_names, task.command_names, task.dt)
+        actor = task_actor(result.model, task)
         linear, _, _ = training_metrics(models[nominal], actor, cfg.gust, reference_hz)
         out.append({
             "name": args.name, "seed": seed, "actuator_set": args.actuator_set, "overrides": list(overrides),

@@ -15,6 +15,7 @@ observation:
   acceleration_scale_ms2: 10.0
   flap_scale_deg: 10.0
   measured_flaps: true                    # false: accelerometers only (no flap-position feedback)
+  command_history: 0                      # the policy's own last N commands observed (a command register)
 # Action (Eqs. 17/19): a in [-1, 1]^n_a, delta_cmd = max_deflection_deg * a.
 max_deflection_deg: 10.0
 # Reward (Eqs. 20-22): R = 1 / (1 + w_s sum acc^2 + w_is sum (int acc dt)^2 + (w_a / n_a) sum delta_deg^2).
@@ -79,6 +80,7 @@ sac:
     spatial_weight: 0.0
     spatial_std: 0.1
     spatial_std_flap: null                # the spatial term's perturbation of the measured flaps (null: spatial_std)
+    spatial_std_register: null            # ... of the command register (train.observation.command_history)
     squared: false                        # true: squared distances (the spatial term is then the noise-driven
                                           # command variance; the plain norm shrinks the gain to zero, see docs)
 
@@ -149,6 +151,16 @@ gust_mix:
     gust_std_deg: 0.2                     # 1 sigma of the pre-roll's white-noise gust angle (one sample per step)
     preroll_s: 1.0                        # pre-roll length (flaps at rest): the wing "has just flown through
                                           # turbulence"; the state decays freely once the episode starts
+
+# A fixed filter between the policy's output and the flap command (not in the paper): trained with (the training
+# plant steps it before the actuators) and exported with the policy (pipeline/sim/filters.py). A notch at the
+# second bending / torsion modes (38.8-42.1 Hz) keeps the flap loops' gain there down, where the implementation
+# loop's gain margin is set (docs/training.md).
+command_filter:
+  kind: none                              # none | notch | lowpass
+  frequency_hz: 40.0                      # [Hz] notch centre / low-pass corner
+  quality: 0.7                            # notch quality factor: -3 dB bandwidth = frequency_hz / quality
+  order: 2                                # low-pass order
 
 # Monitoring.
 progress_every_s: 20.0                    # a progress line at least this often (no stage silent > 30 s)

@@ -21,7 +21,7 @@ import numpy as np
 from pipeline.baselines.evaluation import evaluate_controller
 from pipeline.io import metric_keys as keys
 from pipeline.verification.scenarios import jacobian_steps
-from pipeline.sim.stability import policy_jacobian
+from pipeline.sim.stability import linearised_controller, static_gain_state_space
 from pipeline.settings import GustConfig
 from pipeline.settings.verify import VerifyStabilityConfig
 
@@ -36,8 +36,8 @@ class LinearisedController:
             self._ss = controller.state_space()
             self.source = "controller matrices"
         else:
-            K, _ = policy_jacobian(controller, jacobian_steps(controller, stability_cfg))
-            self._ss = (np.zeros((0, 0)), np.zeros((0, K.shape[1])), np.zeros((K.shape[0], 0)), K)
+            linear, _ = linearised_controller(controller, jacobian_steps(controller, stability_cfg))
+            self._ss = static_gain_state_space(linear) if isinstance(linear, np.ndarray) else linear
             self.source = "Jacobian at zero observation"
 
     def state_space(self):

@@ -14,9 +14,16 @@ normalisation in float64 and the network in float32, the precision it was traine
   same weights give the same bytes (no exporter, no time stamps).
 - **C99** (:func:`c_sources`, :func:`save_c`): ``<name>.h`` + ``<name>.c``, weights as ``static const float``
   arrays, one function ``void <name>_step(const double observation[], double command[])``: no allocation, no
-  state, no library but ``libm`` (``tanhf``). What a Simulink S-function or a real-time target compiles.
+  library but ``libm`` (``tanhf``). What a Simulink S-function or a real-time target compiles.
 - **MLflow pyfunc** (:func:`log_policy_model`): the ONNX file run by onnxruntime behind a signature whose
   columns are the signals (units in the model's metadata), registered as ``gla-<actuator set>``.
+
+An actor with a command register (``command_history`` N > 0: its last N squashed actions are part of its input)
+is a dynamic controller, and each form carries the register: the ONNX graph takes it as a second input
+``command_register`` float64 ``(n, N n_cmd)`` (zeros at the start) and returns the next one as
+``next_command_register``, for the caller to feed back (as with a recurrent network's state); the C source keeps
+it in a static array, cleared by ``<name>_reset()``, so one instance per program; the pyfunc model reads the
+rows of a DataFrame as consecutive samples of one run from rest. A static actor's forms have none of this.
 """
 
 from __future__ import annotations
@@ -30,11 +37,18 @@ import numpy as np
 ONNX_OPSET = 17
 ONNX_IR_VERSION = 8
 ONNX_INPUT, ONNX_OUTPUT = "observation", "flap_command"
+ONNX_REGISTER_INPUT, ONNX_REGISTER_OUTPUT = "command_register", "next_command_register"
+ONNX_FILTER_INPUT, ONNX_FILTER_OUTPUT = "filter_state", "next_filter_state"
 
 
 def signal_unit(name: str) -> str:
     """Unit of an observation or command signal: accelerometers ``acc_*`` m/s^2, flaps rad."""
     return "m/s^2" if name.startswith("acc_") else "rad"
+
+
+def _n_register(actor) -> int:
+    """Length of the actor's command register (0: a static actor)."""
+    return int(getattr(actor, "n_register", 0))
 
 
 def _layers(actor) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -48,10 +62,24 @@ def onnx_actor(actor, name: str = "gla_policy"):
     from onnx import TensorProto, helper, numpy_helper
 
     n_obs, n_cmd = len(actor.observation_names), len(actor.command_names)
+    n_reg = _n_register(actor)
+    f = getattr(actor, "command_filter", None)
     inits = [numpy_helper.from_array(np.asarray(actor.observation_scale, dtype=np.float64), "observation_scale"),
              numpy_helper.from_array(np.array(actor.max_deflection, dtype=np.float64), "max_deflection")]
     nodes = [helper.make_node("Div", [ONNX_INPUT, "observation_scale"], ["normalised64"]),
-             helper.make_node("Cast", ["normalised64"], ["x0"], to=TensorProto.FLOAT)]
+             helper.make_node("Cast", ["normalised64"], ["x_obs" if n_reg else "x0"], to=TensorProto.FLOAT)]
+    inputs = [helper.make_tensor_value_info(ONNX_INPUT, TensorProto.DOUBLE, ["n", n_obs])]
+    outputs = [helper.make_tensor_value_info(ONNX_OUTPUT, TensorProto.DOUBLE, ["n", n_cmd])]
+    if n_reg:
+        # network input [observation / scale, register]; the next register is [action, register without its
+        # oldest sample]
+        inits += [numpy_helper.from_array(np.array([0], np.int64), "kept_start"),
+                  numpy_helper.from_array(np.array([n_reg - n_cmd], np.int64), "kept_end"),
+                  numpy_helper.from_array(np.array([1], np.int64), "kept_axis")]
+        nodes += [helper.make_node("Cast", [ONNX_REGISTER_INPUT], ["x_reg"], to=TensorProto.FLOAT),
+                  helper.make_node("Concat", ["x_obs", "x_reg"], ["x0"], axis=1)]
+        inputs.append(helper.make_tensor_value_info(ONNX_REGISTER_INPUT, TensorProto.DOUBLE, ["n", n_reg]))
+        outputs.append(helper.make_tensor_value_info(ONNX_REGISTER_OUTPUT, TensorProto.DOUBLE, ["n", n_reg]))
     layers = _layers(actor)
     x = "x0"
     for i, (W, b) in enumerate(layers):
@@ -64,14 +92,44 @@ def onnx_actor(actor, name: str = "gla_policy"):
             x = f"h{i}"
     nodes += [helper.make_node("Tanh", [x], ["action32"]),
               helper.make_node("Cast", ["action32"], ["action64"], to=TensorProto.DOUBLE),
-              helper.make_node("Mul", ["action64", "max_deflection"], [ONNX_OUTPUT])]
+              helper.make_node("Mul", ["action64", "max_deflection"], ["unfiltered" if f is not None else ONNX_OUTPUT])]
+    if f is not None:
+        n_f = f.n_states
+        # per command channel: y = x C + D u, x' = x A^T + u B, with x (n, n_cmd, n_f), in float64
+        inits += [numpy_helper.from_array(np.array([-1, n_cmd, n_f], np.int64), "channel_shape"),
+                  numpy_helper.from_array(np.array([-1, n_cmd, 1], np.int64), "column_shape"),
+                  numpy_helper.from_array(np.array([-1, n_cmd], np.int64), "command_shape"),
+                  numpy_helper.from_array(np.array([-1, n_cmd * n_f], np.int64), "state_shape"),
+                  numpy_helper.from_array(np.asarray(f.A.T, np.float64), "filter_A_T"),
+                  numpy_helper.from_array(np.asarray(f.B[None, None, :], np.float64), "filter_B"),
+                  numpy_helper.from_array(np.asarray(f.C[:, None], np.float64), "filter_C"),
+                  numpy_helper.from_array(np.array(f.D, np.float64), "filter_D")]
+        nodes += [helper.make_node("Reshape", [ONNX_FILTER_INPUT, "channel_shape"], ["fx"]),
+                  helper.make_node("MatMul", ["fx", "filter_C"], ["fxc"]),
+                  helper.make_node("Reshape", ["fxc", "command_shape"], ["fy_state"]),
+                  helper.make_node("Mul", ["unfiltered", "filter_D"], ["fy_direct"]),
+                  helper.make_node("Add", ["fy_state", "fy_direct"], [ONNX_OUTPUT]),
+                  helper.make_node("MatMul", ["fx", "filter_A_T"], ["fxa"]),
+                  helper.make_node("Reshape", ["unfiltered", "column_shape"], ["fu"]),
+                  helper.make_node("Mul", ["fu", "filter_B"], ["fub"]),
+                  helper.make_node("Add", ["fxa", "fub"], ["fx_next"]),
+                  helper.make_node("Reshape", ["fx_next", "state_shape"], [ONNX_FILTER_OUTPUT])]
+        inputs.append(helper.make_tensor_value_info(ONNX_FILTER_INPUT, TensorProto.DOUBLE, ["n", n_cmd * n_f]))
+        outputs.append(helper.make_tensor_value_info(ONNX_FILTER_OUTPUT, TensorProto.DOUBLE, ["n", n_cmd * n_f]))
+    if n_reg:
+        nodes += [helper.make_node("Slice", [ONNX_REGISTER_INPUT, "kept_start", "kept_end", "kept_axis"], ["kept"]),
+                  helper.make_node("Concat", ["action64", "kept"], [ONNX_REGISTER_OUTPUT], axis=1)]
+    register_doc = (f"; command register of the last {actor.command_history} actions in [-1, 1] (newest first, "
+                    f"zeros at the start) in {ONNX_REGISTER_INPUT}, the next one out in {ONNX_REGISTER_OUTPUT}"
+                    if n_reg else "")
+    if f is not None:
+        register_doc += (f"; command filter ({f.description}) states in {ONNX_FILTER_INPUT} (zeros at the start), "
+                         f"the next ones out in {ONNX_FILTER_OUTPUT}")
     graph = helper.make_graph(
-        nodes, name, inputs=[helper.make_tensor_value_info(ONNX_INPUT, TensorProto.DOUBLE, ["n", n_obs])],
-        outputs=[helper.make_tensor_value_info(ONNX_OUTPUT, TensorProto.DOUBLE, ["n", n_cmd])],
-        initializer=inits,
+        nodes, name, inputs=inputs, outputs=outputs, initializer=inits,
         doc_string=f"GLA policy: observation {list(actor.observation_names)} "
                    f"[{', '.join(signal_unit(n) for n in actor.observation_names)}] -> flap command "
-                   f"{list(actor.command_names)} [rad], sample time {actor.dt:g} s")
+                   f"{list(actor.command_names)} [rad], sample time {actor.dt:g} s{register_doc}")
     model = helper.make_model(graph, producer_name="gla-pipeline", producer_version="1",
                               opset_imports=[helper.make_opsetid("", ONNX_OPSET)])
     model.ir_version = ONNX_IR_VERSION
@@ -79,7 +137,9 @@ def onnx_actor(actor, name: str = "gla_policy"):
         "observation_names": ",".join(actor.observation_names),
         "observation_units": ",".join(signal_unit(n) for n in actor.observation_names),
         "command_names": ",".join(actor.command_names), "command_units": ",".join("rad" for _ in actor.command_names),
-        "sample_time_s": repr(float(actor.dt)), "max_deflection_rad": repr(float(actor.max_deflection))})
+        "sample_time_s": repr(float(actor.dt)), "max_deflection_rad": repr(float(actor.max_deflection)),
+        **({"command_history": str(actor.command_history)} if n_reg else {}),
+        **({"command_filter": f.description} if f is not None else {})})
     onnx.checker.check_model(model, full_check=True)
     return model
 
@@ -131,10 +191,33 @@ def c_sources(actor, name: str = "gla_policy") -> dict[str, str]:
     upper = name.upper()
     layers = _layers(actor)
     n_obs, n_cmd = len(actor.observation_names), len(actor.command_names)
+    n_reg = _n_register(actor)
+    f = getattr(actor, "command_filter", None)
+    stateful = bool(n_reg) or f is not None
     widths = [W.shape[1] for W, _ in layers]
     max_width = max(widths)
     obs_doc = "\n".join(f" *   [{i}] {n} [{signal_unit(n)}]" for i, n in enumerate(actor.observation_names))
     cmd_doc = "\n".join(f" *   [{i}] {n} [rad]" for i, n in enumerate(actor.command_names))
+    if stateful:
+        register_define = (f"\n#define {upper}_COMMAND_HISTORY {actor.command_history}"
+                           f"\n#define {upper}_N_REGISTER {n_reg}"
+                           f"\n#define {upper}_FILTER_STATES {0 if f is None else f.n_states}")
+        what = " and ".join(([f"its last {upper}_COMMAND_HISTORY actions (the command register) are part of its input"]
+                             if n_reg else []) + ([f"its commands pass a {f.description} filter"] if f else []))
+        register_decl = f"""/* One controller step: observation[{upper}_N_OBSERVATIONS] in physical units -> command[{upper}_N_COMMANDS]
+ * in rad. A dynamic controller: {what};
+ * the states are kept in this file's static variables -- one instance per program, not reentrant. */
+void {name}_step(const double observation[{upper}_N_OBSERVATIONS], double command[{upper}_N_COMMANDS]);
+
+/* Clear the controller's states (before a run; the program starts with them clear). */
+void {name}_reset(void);
+"""
+    else:
+        register_define = ""
+        register_decl = f"""/* One controller step: observation[{upper}_N_OBSERVATIONS] in physical units -> command[{upper}_N_COMMANDS]
+ * in rad. A static map: no state, no allocation, reentrant. */
+void {name}_step(const double observation[{upper}_N_OBSERVATIONS], double command[{upper}_N_COMMANDS]);
+"""
     header = f"""/* {name}.h -- GLA policy exported by gla-pipeline (pipeline.control.deploy). C99, no dependencies.
  *
  * command[] = max_deflection * tanh(network(observation[] / scale)), evaluated once per sample time.
@@ -149,16 +232,13 @@ def c_sources(actor, name: str = "gla_policy") -> dict[str, str]:
 #define {upper}_N_OBSERVATIONS {n_obs}
 #define {upper}_N_COMMANDS {n_cmd}
 #define {upper}_SAMPLE_TIME_S {float(actor.dt)!r}
-#define {upper}_MAX_DEFLECTION_RAD {float(actor.max_deflection)!r}
+#define {upper}_MAX_DEFLECTION_RAD {float(actor.max_deflection)!r}{register_define}
 
 #ifdef __cplusplus
 extern "C" {{
 #endif
 
-/* One controller step: observation[{upper}_N_OBSERVATIONS] in physical units -> command[{upper}_N_COMMANDS]
- * in rad. A static map: no state, no allocation, reentrant. */
-void {name}_step(const double observation[{upper}_N_OBSERVATIONS], double command[{upper}_N_COMMANDS]);
-
+{register_decl}
 #ifdef __cplusplus
 }}
 #endif
@@ -176,13 +256,37 @@ static const double observation_scale[{n_obs}] = {{{", ".join(f"{float(v)!r}" fo
         parts.append(f"/* layer {i}: {W.shape[0]} -> {W.shape[1]}{', ReLU' if i < len(layers) - 1 else ', tanh'} */\n"
                      f"static const float W{i}[{W.shape[0]}][{W.shape[1]}] = {_c_float_array(W)};\n"
                      f"static const float b{i}[{W.shape[1]}] = {_c_float_array(b)};\n")
-    body = [f"void {name}_step(const double observation[{upper}_N_OBSERVATIONS], double command[{upper}_N_COMMANDS])",
-            "{",
-            f"    float a[{max(max_width, n_obs)}], z[{max_width}];",
-            "    int i, j;",
-            f"    for (i = 0; i < {n_obs}; ++i) {{",
-            "        a[i] = (float)(observation[i] / observation_scale[i]);",
-            "    }"]
+    body = []
+    if n_reg:
+        body += [f"/* the last {actor.command_history} actions in [-1, 1], newest first, every command per sample */",
+                 f"static double command_register[{n_reg}];", ""]
+    if f is not None:
+        n_f = f.n_states
+        body += [f"/* command filter: {f.description}; x[k+1] = A x + B u, y = C x + D u per command */",
+                 f"static const double filter_A[{n_f}][{n_f}] = {{{', '.join('{' + ', '.join(repr(float(v)) for v in row) + '}' for row in f.A)}}};",
+                 f"static const double filter_B[{n_f}] = {{{', '.join(repr(float(v)) for v in f.B)}}};",
+                 f"static const double filter_C[{n_f}] = {{{', '.join(repr(float(v)) for v in f.C)}}};",
+                 f"static const double filter_D = {float(f.D)!r};",
+                 f"static double filter_state[{n_cmd}][{n_f}];", ""]
+    if stateful:
+        body += [f"void {name}_reset(void)", "{", "    int i, j;"]
+        if n_reg:
+            body += [f"    for (i = 0; i < {n_reg}; ++i) {{", "        command_register[i] = 0.0;", "    }"]
+        if f is not None:
+            body += [f"    for (i = 0; i < {n_cmd}; ++i) {{", f"        for (j = 0; j < {f.n_states}; ++j) {{",
+                     "            filter_state[i][j] = 0.0;", "        }", "    }"]
+        else:
+            body += ["    (void)j;"]
+        body += ["}", ""]
+    body += [f"void {name}_step(const double observation[{upper}_N_OBSERVATIONS], double command[{upper}_N_COMMANDS])",
+             "{",
+             f"    float a[{max(max_width, n_obs + n_reg)}], z[{max_width}];",
+             "    int i, j;",
+             f"    for (i = 0; i < {n_obs}; ++i) {{",
+             "        a[i] = (float)(observation[i] / observation_scale[i]);",
+             "    }"]
+    if n_reg:
+        body += [f"    for (i = 0; i < {n_reg}; ++i) {{", f"        a[{n_obs} + i] = (float)command_register[i];", "    }"]
     for k, (W, _) in enumerate(layers):
         n_in, n_out = W.shape
         last = k == len(layers) - 1
@@ -199,10 +303,24 @@ static const double observation_scale[{n_obs}] = {{{", ".join(f"{float(v)!r}" fo
                  f"        z[j] += b{k}[j];" if last else f"        const float zj = z[j] + b{k}[j];",
                  *([] if last else ["        a[j] = zj > 0.0f ? zj : 0.0f;"]),
                  "    }"]
-    body += [f"    for (j = 0; j < {n_cmd}; ++j) {{",
-             f"        command[j] = (double)tanhf(z[j]) * {upper}_MAX_DEFLECTION_RAD;",
-             "    }",
-             "}"]
+    if n_reg:
+        body += [f"    for (i = {n_reg - 1}; i >= {n_cmd}; --i) {{",
+                 f"        command_register[i] = command_register[i - {n_cmd}];", "    }"]
+    output = ([f"        command_register[j] = (double)tanhf(z[j]);",
+               f"        command[j] = command_register[j] * {upper}_MAX_DEFLECTION_RAD;"] if n_reg else
+              [f"        command[j] = (double)tanhf(z[j]) * {upper}_MAX_DEFLECTION_RAD;"])
+    if f is not None:
+        n_f = f.n_states
+        output += [f"        {{", f"            double next[{n_f}], y = filter_D * command[j];", "            int m;",
+                   f"            for (i = 0; i < {n_f}; ++i) {{",
+                   "                y += filter_C[i] * filter_state[j][i];",
+                   "                next[i] = filter_B[i] * command[j];",
+                   f"                for (m = 0; m < {n_f}; ++m) {{",
+                   "                    next[i] += filter_A[i][m] * filter_state[j][m];",
+                   "                }", "            }",
+                   f"            for (i = 0; i < {n_f}; ++i) {{", "                filter_state[j][i] = next[i];",
+                   "            }", "            command[j] = y;", "        }"]
+    body += [f"    for (j = 0; j < {n_cmd}; ++j) {{", *output, "    }", "}"]
     parts.append("\n".join(body) + "\n")
     return {f"{name}.h": header, f"{name}.c": "\n".join(parts)}
 
@@ -256,7 +374,8 @@ def log_policy_model(actor, onnx_path: str | Path, actuator_set: str, tags: Mapp
     metadata = {"observation_units": {n: signal_unit(n) for n in actor.observation_names},
                 "command_units": {n: "rad" for n in actor.command_names},
                 "sample_time_s": float(actor.dt), "max_deflection_rad": float(actor.max_deflection),
-                "actuator_set": actuator_set, **{k: str(v) for k, v in (tags or {}).items()}}
+                "actuator_set": actuator_set, **{k: str(v) for k, v in (tags or {}).items()},
+                **({"command_history": int(actor.command_history)} if _n_register(actor) else {})}
     with warnings.catch_warnings():   # MLflow's own input-example check trips a pandas deprecation notice
         warnings.filterwarnings("ignore", message="Operation with range is deprecated")
         info = _log_model(mlflow, actor, onnx_path, actuator_set, versions, metadata)

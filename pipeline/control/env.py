@@ -32,7 +32,7 @@ def training_plant(model: ASEModel, task: GLATask) -> ModalPlant:
 
 
 def _spaces(task: GLATask) -> tuple[spaces.Box, spaces.Box]:
-    n_obs = len(task.observation_names)
+    n_obs = task.n_observations
     observation_space = spaces.Box(-_OBS_BOUND, _OBS_BOUND, shape=(n_obs,), dtype=np.float32)
     action_space = spaces.Box(-1.0, 1.0, shape=(task.n_actions,), dtype=np.float32)
     return observation_space, action_space

@@ -20,12 +20,20 @@ from pipeline.sim.controllers import SACNumpyActor
 
 # ---- from SB3 -----------------------------------------------------------------------------------------
 def numpy_actor_from_sb3(model, observation_scale: np.ndarray, max_deflection: float,
-                         observation_names, command_names, dt: float) -> SACNumpyActor:
+                         observation_names, command_names, dt: float, command_history: int = 0,
+                         command_filter=None) -> SACNumpyActor:
     """Copy the deterministic actor of an SB3 SAC ``model`` into a :class:`SACNumpyActor`."""
     from pipeline.control.policy import mean_branch_layers
 
     return SACNumpyActor(mean_branch_layers(model.actor), observation_scale, max_deflection, observation_names,
-                         command_names, dt)
+                         command_names, dt, command_history, command_filter)
+
+
+def task_actor(model, task) -> SACNumpyActor:
+    """The deterministic actor of a SAC ``model`` trained on ``task`` (a :class:`~pipeline.control.task.GLATask`:
+    its normalisation, action scaling, signals, command register and filter) as a :class:`SACNumpyActor`."""
+    return numpy_actor_from_sb3(model, task.observation_scale, task.max_deflection, task.observation_names,
+                                task.command_names, task.dt, task.command_history, task.command_filter)
 
 
 # Zip entry time stamp written for every member of a saved SB3 model (the earliest a zip file can hold).

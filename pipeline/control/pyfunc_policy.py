@@ -4,7 +4,9 @@
 Self-contained on purpose: a serving host needs numpy, pandas and onnxruntime, not this project. The model
 runs the policy's ONNX file (artifact ``onnx``): ``predict`` takes a DataFrame (or a 2-D array) whose columns
 are the observation signals in physical units (accelerations [m/s^2], measured flap deflections [rad]) and
-returns a DataFrame of flap commands [rad], one column per command.
+returns a DataFrame of flap commands [rad], one column per command. A policy with a command register or a
+command filter (its ONNX graph has state inputs besides ``observation``) is a dynamic controller: the rows are then
+consecutive samples of one run, from rest (zero states), evaluated in order.
 """
 
 from __future__ import annotations
@@ -35,7 +37,18 @@ class GLAPolicyModel(mlflow.pyfunc.PythonModel):
             obs = model_input[self.observation_names].to_numpy(dtype=np.float64)
         else:
             obs = np.atleast_2d(np.asarray(model_input, dtype=np.float64))
-        (command,) = self.session.run(None, {self.session.get_inputs()[0].name: obs})
+        inputs = self.session.get_inputs()
+        if len(inputs) == 1:
+            (command,) = self.session.run(None, {inputs[0].name: obs})
+            return pd.DataFrame(command, columns=self.command_names)
+        # a dynamic controller: every further input is a state (command register, filter states), returned
+        # updated as the output in the same place after the command
+        states = {i.name: np.zeros((1, int(i.shape[1]))) for i in inputs[1:]}
+        command = np.empty((len(obs), len(self.command_names)))
+        for k in range(len(obs)):
+            step, *updated = self.session.run(None, {inputs[0].name: obs[k:k + 1], **states})
+            states = dict(zip(states, updated))
+            command[k] = step[0]
         return pd.DataFrame(command, columns=self.command_names)
 
 

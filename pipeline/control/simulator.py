@@ -210,6 +210,11 @@ class BatchedGLASimulator:
         self.time = self.start_offsets.copy()
         self.plant_index = np.zeros(n_copies, dtype=int)
         self.command = np.zeros((n_copies, n_a))       # command held by the plant input [rad]
+        # the policy's last actions, newest first (GLATask.command_history; zero columns without a register)
+        self.register = np.zeros((n_copies, task.command_history * n_a))
+        # the command filter's states per copy and flap (GLATask.command_filter; none without a filter)
+        n_f = 0 if task.command_filter is None else task.command_filter.n_states
+        self.filter_state = np.zeros((n_copies, n_a, n_f))
         self.integral = np.zeros((n_copies, n_s))      # integral of the accelerations [m/s]
         self.stats = EpisodeStats.zeros(n_copies)
         self.window = EpisodeStats.zeros(n_copies)
@@ -271,6 +276,8 @@ class BatchedGLASimulator:
         for z in self.z:
             z[copies] = 0.0
         self.command[copies] = 0.0
+        self.register[copies] = 0.0
+        self.filter_state[copies] = 0.0
         self.integral[copies] = 0.0
         self.stats.clear(copies)
         if len(self.plants) > 1:
@@ -291,13 +298,21 @@ class BatchedGLASimulator:
         self.last_outputs[copies] = y
         # A reset of all copies is a measurement like any other (as the verification engine's first sample); a
         # copy restarting alone sees its rest state without the sensor chain (the chain steps all copies at once).
-        return self._observe(y, measure=first)
+        return self._observe(y, measure=first, copies=copies)
 
     # ---- one step ------------------------------------------------------------------------------------
     def step(self, actions: np.ndarray) -> StepResult:
         """Advance all copies one sample with ``actions`` (n_copies, n_a) in [-1, 1]."""
         task = self.task
-        command = np.clip(actions, -1.0, 1.0) * task.max_deflection
+        action = np.clip(actions, -1.0, 1.0)
+        if self.register.shape[1]:
+            # shift the register by one sample and put this action in front (what the deployed actor does)
+            n_a = task.n_actions
+            self.register[:, n_a:] = self.register[:, :-n_a]
+            self.register[:, :n_a] = action
+        command = action * task.max_deflection
+        if task.command_filter is not None:
+            command = self._through_command_filter(command)
         if self._actuators is not None:
             command = self._through_actuator_chain(command)
         self.command = command
@@ -374,18 +389,33 @@ class BatchedGLASimulator:
             return self.task.gust
         return self.episode_gusts[copy].angle(self.task.gust)
 
-    def _observe(self, y: np.ndarray, measure: bool = False) -> np.ndarray:
+    def _observe(self, y: np.ndarray, measure: bool = False, copies: np.ndarray | None = None) -> np.ndarray:
         """Normalised observation from the outputs ``y``. ``measure``: the step's measurement, through the sensor
         chain (which advances once per step, for all copies together); a reset observes the rest state as is."""
         n_obs = len(self.task.observation_names)
         if (self._sensors is None and self._flap_sensors is None) or not measure:
-            return y[:, :n_obs] / self.scale
+            return self._with_register(y[:, :n_obs] / self.scale, copies)
         obs = y[:, :n_obs].copy()
         if self._sensors is not None:
             obs[:, self._i_acc] = self._sensors.step(np.ascontiguousarray(obs[:, self._i_acc]))
         if self._flap_sensors is not None:
             obs[:, self._i_flap] = self._flap_sensors.step(np.ascontiguousarray(obs[:, self._i_flap]))
-        return obs / self.scale
+        return self._with_register(obs / self.scale, copies)
+
+    def _with_register(self, measured: np.ndarray, copies: np.ndarray | None) -> np.ndarray:
+        """The normalised measurements of ``copies`` (default all) followed by their command register
+        (:attr:`GLATask.register_names`)."""
+        if not self.register.shape[1]:
+            return measured
+        return np.hstack([measured, self.register if copies is None else self.register[copies]])
+
+    def _through_command_filter(self, command: np.ndarray) -> np.ndarray:
+        """The filtered command (n_copies, n_a) [rad]; advances every copy's filter states."""
+        f = self.task.command_filter
+        x = self.filter_state
+        filtered = x @ f.C + f.D * command
+        self.filter_state = x @ f.A.T + f.B * command[:, :, None]
+        return filtered
 
     def _through_actuator_chain(self, command: np.ndarray) -> np.ndarray:
         """The model input that puts the model's actuator state on the chain's deflection for ``command``."""

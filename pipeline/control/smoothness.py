@@ -58,9 +58,13 @@ class SmoothnessWeights:
             return cls()
         s = group(node, SmoothnessConfig, "train.sac.smoothness")
         scale = None
-        if s.spatial_std_flap is not None and observation_names is not None:
-            factor = float(s.spatial_std_flap) / float(s.spatial_std)
-            scale = tuple(factor if name.startswith("flap") else 1.0 for name in observation_names)
+        if observation_names is not None and (s.spatial_std_flap is not None or s.spatial_std_register is not None):
+            std = float(s.spatial_std)
+            flap = 1.0 if s.spatial_std_flap is None else float(s.spatial_std_flap) / std
+            register = 1.0 if s.spatial_std_register is None else float(s.spatial_std_register) / std
+            # command-register entries are named "<flap>_cmd[k-j]" (GLATask.register_names)
+            scale = tuple(register if "[k-" in name else flap if name.startswith("flap") else 1.0
+                          for name in observation_names)
         return cls(temporal=float(s.temporal_weight), spatial=float(s.spatial_weight),
                    spatial_std=float(s.spatial_std), squared=s.squared, spatial_scale=scale)
 

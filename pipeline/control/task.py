@@ -14,6 +14,7 @@ import numpy as np
 from pipeline.io.errors import ConfigError
 from pipeline.settings import GustConfig, TrainConfig, group
 from pipeline.settings.flow import ChirpConfig
+from pipeline.sim.filters import CommandFilter, design_command_filter
 
 WRBM = "Mx"
 MONITORED_ACCELERATION = "acc_5a"
@@ -43,6 +44,16 @@ class GLATask:
     ``flap_scale`` [rad] normalise
     the observation; ``max_deflection`` [rad] scales the action. ``gust`` is the gust angle per step [rad],
     shape (n_steps,); an episode has ``n_steps`` steps of ``dt`` seconds.
+
+    ``command_history`` N > 0 gives the policy a command register: besides the measurements it observes its own
+    last N actions (in [-1, 1], newest first, every flap per sample: :attr:`register_names`). With a dead time in
+    front of the actuators, the commands in flight are part of the plant's state; without them an action changes
+    no observation for the length of the dead time, and the critic cannot tell what it did. The exported
+    controller keeps the register (:class:`pipeline.sim.controllers.SACNumpyActor`).
+
+    ``command_filter``: a fixed filter between the scaled action and the flap command
+    (:mod:`pipeline.sim.filters`), stepped by the training simulator and kept by the exported actor; None: the
+    scaled action is the command.
     """
 
     sensors: tuple[str, ...]
@@ -54,10 +65,22 @@ class GLATask:
     gust: np.ndarray
     dt: float
     observe_flaps: bool = True
+    command_history: int = 0
+    command_filter: CommandFilter | None = None
 
     @property
     def n_actions(self) -> int:
         return len(self.flaps)
+
+    @property
+    def register_names(self) -> tuple[str, ...]:
+        """Names of the command-register entries of the observation: ``<flap>_cmd[k-j]``, j = 1 .. N."""
+        return tuple(f"{c}[k-{j}]" for j in range(1, self.command_history + 1) for c in self.command_names)
+
+    @property
+    def n_observations(self) -> int:
+        """Length of the policy's observation vector: the measured signals, then the command register."""
+        return len(self.observation_names) + len(self.register_names)
 
     @property
     def n_steps(self) -> int:
@@ -141,8 +164,15 @@ def make_task(train: TrainConfig, chirp: ChirpConfig, dt: float, actuator_set: s
     # verification chirp's gust.chirp.amplitude_deg): see conf/train/sac_paper.yaml for why.
     amplitude_deg = chirp.amplitude_deg if train.chirp_amplitude_deg is None else train.chirp_amplitude_deg
     n_steps = int(round(float(train.episode_s) / dt))
+    f = train.command_filter
+    if f.kind != "none" and not float(f.frequency_hz) < 0.5 / dt:
+        raise ConfigError("train.command_filter.frequency_hz", "frequency_hz", f"a frequency below the Nyquist "
+                          f"frequency {0.5 / dt:g} Hz of the model's dt = {dt:g} s", repr(f.frequency_hz))
     gust = linear_chirp(n_steps, dt, f0, f1, float(chirp.sweep_s), np.deg2rad(float(amplitude_deg)))
     return GLATask(sensors=sensors, flaps=flaps, acceleration_scale=float(train.observation.acceleration_scale_ms2),
                    flap_scale=np.deg2rad(float(train.observation.flap_scale_deg)),
                    max_deflection=np.deg2rad(float(train.max_deflection_deg)), reward=weights, gust=gust, dt=dt,
-                   observe_flaps=bool(train.observation.measured_flaps))
+                   observe_flaps=bool(train.observation.measured_flaps),
+                   command_history=int(train.observation.command_history),
+                   command_filter=design_command_filter(f.kind, float(f.frequency_hz), float(f.quality), int(f.order),
+                                                        dt))

@@ -46,7 +46,7 @@ from pipeline.config import REPO_ROOT, PARAMS_FILE, load_params, run_context
 from pipeline.control.evaluation import training_metrics
 from pipeline.control import registry
 from pipeline.control.deploy import c_export_name, log_policy_model, registered_model_name, save_c, save_onnx
-from pipeline.control.export import numpy_actor_from_sb3, save_sb3_model
+from pipeline.control.export import save_sb3_model, task_actor
 from pipeline.control.task import task_from_config
 from pipeline.control.seeds import SeedSettings, exported_seed, seeds_summary
 from pipeline.control.training import (GatesNotPassed, check_backend, gates_not_passed_message,
@@ -161,8 +161,7 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
 
     def evaluate_seed(seed: int, run):
         task = run.task
-        actor = numpy_actor_from_sb3(run.model, task.observation_scale, task.max_deflection,
-                                     task.observation_names, task.command_names, task.dt)
+        actor = task_actor(run.model, task)
         seed_metrics, harmonic, chirp = training_metrics(models[0], actor, cfg.gust, reference_hz)
         seed_metrics.update(seed=seed, **{k: v for k, v in run.selection.items() if v is not None})
         return (run, actor, harmonic, chirp), seed_metrics

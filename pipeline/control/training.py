@@ -27,7 +27,7 @@ from stable_baselines3.common.utils import update_learning_rate
 from torch import nn
 
 from pipeline.control.env import GLAVecEnv, staggered_offsets, training_plant
-from pipeline.control.export import numpy_actor_from_sb3
+from pipeline.control.export import task_actor
 from pipeline.control.fast_sac import LoopSchedule, SACEnsemble, train_ensemble
 from pipeline.control.gates import GateEvaluator, Gates
 from pipeline.progress import eta_text
@@ -105,8 +105,9 @@ def build_agent(train_cfg: TrainConfig, env: GLAVecEnv, schedule: Schedule, seed
                                                    else float(sac.initial_mean_scale)))
     ent_coef = sac.ent_coef if isinstance(sac.ent_coef, str) else float(sac.ent_coef)
     n_step = int(sac.n_step_returns)
-    smoothness = SmoothnessWeights.from_config(sac.smoothness, getattr(getattr(env, "task", None),
-                                                                       "observation_names", None))
+    task = getattr(env, "task", None)
+    smoothness = SmoothnessWeights.from_config(
+        sac.smoothness, None if task is None else task.observation_names + task.register_names)
     model = GLASAC(GLASACPolicy, env, learning_rate=float(sac.learning_rate), buffer_size=int(sac.buffer_size),
                    learning_starts=int(sac.learning_starts), batch_size=int(sac.batch_size), tau=float(sac.tau),
                    gamma=float(sac.gamma), train_freq=(schedule.train_freq_steps, "step"),
@@ -230,7 +231,7 @@ class TrainingMonitor(BaseCallback):
         rewards = [h["reward"] for h in history[-(self.moving_average - 1):]] + [reward]
         entry = {"episode": len(history) + 1, "env_steps": int(self.num_timesteps), "reward": reward,
                  "reward_moving_average": float(np.mean(rewards)),
-                 "q0": initial_value(self.model, len(self.run.task.observation_names)),
+                 "q0": initial_value(self.model, self.run.task.n_observations),
                  "wrbm_p2p": window["wrbm_p2p"], "acc_5a_p2p": window["acc_5a_p2p"]}
         history.append(entry)
         return entry
@@ -280,8 +281,7 @@ def chirp_checkpoint(ase_model: ASEModel, task: GLATask, check_models: list[ASEM
     from pipeline.sim.engine import simulate
 
     def evaluate(model: SAC) -> dict:
-        actor = numpy_actor_from_sb3(model, task.observation_scale, task.max_deflection,
-                                     task.observation_names, task.command_names, task.dt)
+        actor = task_actor(model, task)
         result = simulate(ase_model, actor, task.gust, outputs=("Mx", "acc_5a"))
         wrbm, acc = result.output("Mx")[0], result.output("acc_5a")[0]
         own = linearised_spectral_radius(ase_model, actor)
@@ -328,12 +328,12 @@ _JACOBIAN_STEP_FLAP_RAD = 1e-4
 def linearised_spectral_radius(ase_model: ASEModel, actor) -> float:
     """Largest |pole| of the discrete closed loop of ``ase_model`` with the actor's Jacobian at zero
     observation (< 1: the linearised loop is stable). See :mod:`pipeline.sim.stability`."""
-    from pipeline.sim.stability import closed_loop_matrix, pole_summary, policy_jacobian
+    from pipeline.sim.stability import closed_loop_matrix, linearised_controller, pole_summary
 
     steps = np.array([_JACOBIAN_STEP_ACC_MS2 if name.startswith("acc_") else _JACOBIAN_STEP_FLAP_RAD
                       for name in actor.observation_names])
-    K, _ = policy_jacobian(actor, steps)
-    matrix = closed_loop_matrix(ase_model, actor.observation_names, actor.command_names, K)
+    linear, _ = linearised_controller(actor, steps)
+    matrix = closed_loop_matrix(ase_model, actor.observation_names, actor.command_names, linear)
     return pole_summary(matrix, ase_model.dt).spectral_radius
 
 

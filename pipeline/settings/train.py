@@ -20,6 +20,9 @@ class ObservationConfig:
     flap_scale_deg: float = positive("[deg]")
     measured_flaps: Any = flag(True, "observe the measured active-flap deflections (Eq. 18); false: the "
                                      "accelerometers only")
+    command_history: int = non_negative("the policy's own last N commands observed beside the measurements (a "
+                                        "command register: with the actuator dead time in the training plant "
+                                        "the commands in flight are part of the state); 0: none", default=0)
 
 
 @dataclass
@@ -38,6 +41,8 @@ class SmoothnessConfig:
     spatial_weight: float = non_negative("||mu(o) - mu(o + spatial_std n)||")
     spatial_std: float = positive("normalised observation units (0.1 = 1 m/s^2)")
     spatial_std_flap: Optional[float] = positive("the same for the measured-flap observations; null: spatial_std")
+    spatial_std_register: Optional[float] = value(ge=0, default=None, doc="the same for the command register "
+                                                  "(action units); null: spatial_std")
     squared: Any = flag(False, "squared distances instead of the norms")
 
 
@@ -284,6 +289,17 @@ class SelectionConfig:
 
 
 @dataclass
+class CommandFilterConfig:
+    """``train.command_filter``: a fixed filter between the policy's output and the flap command, trained with and
+    exported with the policy (:mod:`pipeline.sim.filters`)."""
+
+    kind: str = value(choices=("none", "notch", "lowpass"), default="none", doc="none: the action is the command")
+    frequency_hz: float = positive("[Hz] notch centre or low-pass corner", default=40.0)
+    quality: float = positive("notch quality factor (bandwidth = frequency / quality)", default=0.7)
+    order: int = positive("low-pass order", default=2)
+
+
+@dataclass
 class TrainConfig:
     actuator_set: str = value(doc="key of actuator_sets that a plain run trains")
     actuator_sets: Dict[str, List[str]] = value(nonempty=True)
@@ -298,6 +314,7 @@ class TrainConfig:
     plant: TrainingPlantConfig = field(default_factory=TrainingPlantConfig)
     robust: RobustConfig = field(default_factory=RobustConfig)
     gust_mix: GustMixConfig = field(default_factory=GustMixConfig)
+    command_filter: CommandFilterConfig = field(default_factory=CommandFilterConfig)
     progress_every_s: float = positive("[s]")
     moving_average_episodes: int = positive()
     mlflow_artifacts: str = value()

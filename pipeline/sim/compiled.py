@@ -98,13 +98,15 @@ Controllers = namedtuple(
     "Controllers",
     "kind hold stateful obs_start obs_index cmd_start cmd_index "
     "layer_start layer_w layer_b layer_in layer_out weights obs_scale max_deflection "
-    "lin_offset lin_nx lin_x_start A B C D E limit")
+    "lin_offset lin_nx lin_x_start A B C D E limit mlp_register mlp_filter_nx")
 """Every controller of a simulation in flat arrays; controller ``i`` uses ``obs_index[obs_start[i]:obs_start[i+1]]``
 (observation columns), ``cmd_index[cmd_start[i]:...]`` (flap columns), MLP layers ``layer_start[i]:...`` (offsets
 into ``weights``, float32, ``W`` stored (n_in, n_out)), and for linear controllers the offsets ``lin_offset[i]``
 into ``A`` ... ``E`` (float64, flattened row-major (n_x, n_x), (n_x, n_obs), (n_cmd, n_x), (n_cmd, n_obs),
 (n_x, n_cmd)) and ``lin_nx[i]`` states from ``lin_x_start[i]`` in the run's controller state vector. A static gain
-is a linear controller without states (its gain is ``D``)."""
+is a linear controller without states (its gain is ``D``). An MLP's states are its command register
+(``mlp_register[i]`` entries) and its command filter's (``mlp_filter_nx[i]`` per command, the filter's SISO
+``A``, ``B``, ``C``, ``D`` at the same offsets)."""
 
 Actuators = namedtuple(
     "Actuators",
@@ -175,16 +177,18 @@ def pack_controllers(controllers: Sequence, hold: Sequence[int], obs_index: Sequ
     kind, stateful, obs_scale, max_deflection, limit = [], [], [], [], []
     layer_start, layer_w, layer_b, layer_in, layer_out, weights = [0], [], [], [], [], []
     n_weights = 0
-    lin_offset, lin_nx = [], []
+    lin_offset, lin_nx, mlp_register, mlp_filter_nx = [], [], [], []
     matrices = {name: [] for name in "ABCDE"}
     n_matrix = dict.fromkeys("ABCDE", 0)
     for c in controllers:
         n_obs, n_cmd = len(c.observation_names), len(c.command_names)
         if compiled_form(c) == "mlp":
             sizes = [W.shape for W, _ in c.layers]
-            if sizes[0][0] != n_obs or sizes[-1][1] != n_cmd or any(
+            n_register = int(getattr(c, "n_register", 0))
+            if sizes[0][0] != n_obs + n_register or sizes[-1][1] != n_cmd or any(
                     a[1] != b[0] for a, b in zip(sizes[:-1], sizes[1:])):
-                raise ValueError(f"actor layers {sizes} do not chain from {n_obs} observations to {n_cmd} commands")
+                raise ValueError(f"actor layers {sizes} do not chain from {n_obs} observations and {n_register} "
+                                 f"register entries to {n_cmd} commands")
             kind.append(MLP)
             for W, b in c.layers:
                 layer_w.append(n_weights)
@@ -196,10 +200,18 @@ def pack_controllers(controllers: Sequence, hold: Sequence[int], obs_index: Sequ
             obs_scale.append(np.broadcast_to(np.asarray(c.observation_scale, float), (n_obs,)))
             max_deflection.append(c.max_deflection)
             A = B = C = D = E = np.zeros(0)
-            n_x = 0
+            n_filter = 0
+            if getattr(c, "command_filter", None) is not None:
+                f = c.command_filter
+                A, B, C, D, n_filter = f.A, f.B, f.C, np.array([f.D]), f.n_states
+            n_x = n_register + n_cmd * n_filter      # the register and the filter states are the actor's state
+            mlp_register.append(n_register)
+            mlp_filter_nx.append(n_filter)
             limit.append(np.inf)
         else:
             kind.append(LINEAR)
+            mlp_register.append(0)
+            mlp_filter_nx.append(0)
             obs_scale.append(np.ones(n_obs))
             max_deflection.append(0.0)
             if compiled_form(c) == "static_gain":
@@ -233,7 +245,8 @@ def pack_controllers(controllers: Sequence, hold: Sequence[int], obs_index: Sequ
         lin_offset=np.array(lin_offset, dtype=np.int64).reshape(len(controllers), 5),
         lin_nx=_i64(lin_nx), lin_x_start=starts(lin_nx), A=flat(matrices["A"], np.float64),
         B=flat(matrices["B"], np.float64), C=flat(matrices["C"], np.float64), D=flat(matrices["D"], np.float64),
-        E=flat(matrices["E"], np.float64), limit=_f64(limit).reshape(-1))
+        E=flat(matrices["E"], np.float64), limit=_f64(limit).reshape(-1), mlp_register=_i64(mlp_register),
+        mlp_filter_nx=_i64(mlp_filter_nx))
 
 
 def _no_actuators(n_flaps: int) -> Actuators:
@@ -395,11 +408,18 @@ def _dense(x, W, b, out, relu):
 
 
 @njit(cache=True, inline="always")
-def _mlp(c, i, obs, h0, h1, out):
-    """SAC actor ``i``: ``max_deflection * tanh(mean(obs / scale))``, network in float32 like SACNumpyActor."""
+def _mlp(c, i, obs, x, x_offset, x_new, h0, h1, out):
+    """SAC actor ``i``: ``max_deflection * tanh(mean(obs / scale, register))``, network in float32 like
+    SACNumpyActor; its command register (``mlp_register[i]`` entries of ``x`` from ``x_offset``, none for a
+    static actor) follows the observations in the input and is shifted, the new action in front, after the call;
+    then each command through its copy of the command filter (states after the register; ``x_new`` scratch)."""
     o0 = c.obs_start[i]
-    for q in range(c.obs_start[i + 1] - o0):
+    n_o = c.obs_start[i + 1] - o0
+    for q in range(n_o):
         h0[q] = np.float32(obs[q] / c.obs_scale[o0 + q])
+    n_r = c.mlp_register[i]
+    for q in range(n_r):
+        h0[n_o + q] = np.float32(x[x_offset + q])
     src, dst = h0, h1
     first, last = c.layer_start[i], c.layer_start[i + 1]
     for layer in range(first, last):
@@ -409,8 +429,31 @@ def _mlp(c, i, obs, h0, h1, out):
         _dense(src, c.weights[w:w + n_i * n_o].reshape((n_i, n_o)), c.weights[bias:bias + n_o], dst,
                layer < last - 1)
         src, dst = dst, src
-    for q in range(c.cmd_start[i + 1] - c.cmd_start[i]):
-        out[q] = np.float64(np.tanh(src[q])) * c.max_deflection[i]
+    n_cmd = c.cmd_start[i + 1] - c.cmd_start[i]
+    for q in range(n_r - 1, n_cmd - 1, -1):
+        x[x_offset + q] = x[x_offset + q - n_cmd]
+    for q in range(n_cmd):
+        action = np.float64(np.tanh(src[q]))
+        if n_r:
+            x[x_offset + q] = action
+        out[q] = action * c.max_deflection[i]
+    n_f = c.mlp_filter_nx[i]
+    if n_f:
+        oa, ob, oc, od = c.lin_offset[i, 0], c.lin_offset[i, 1], c.lin_offset[i, 2], c.lin_offset[i, 3]
+        for q in range(n_cmd):
+            s0 = x_offset + n_r + q * n_f
+            u = out[q]
+            y = c.D[od] * u
+            for j in range(n_f):
+                y += c.C[oc + j] * x[s0 + j]
+            for j in range(n_f):
+                acc = c.B[ob + j] * u
+                for m in range(n_f):
+                    acc += c.A[oa + j * n_f + m] * x[s0 + m]
+                x_new[j] = acc
+            for j in range(n_f):
+                x[s0 + j] = x_new[j]
+            out[q] = y
 
 
 @njit(cache=True, inline="always")
@@ -582,7 +625,7 @@ def _kernel(p, c, a, s, sched, active_any, obs_gust, flap_inputs, flap_commands,
                 for q in range(c.obs_start[i + 1] - o0):
                     obs_i[q] = measured[c.obs_index[o0 + q]]
                 if c.kind[i] == MLP:
-                    _mlp(c, i, obs_i, h0, h1, new)
+                    _mlp(c, i, obs_i, x_ctrl, c.lin_x_start[i], x_new, h0, h1, new)
                 else:
                     _linear(c, i, obs_i, x_ctrl, c.lin_x_start[i], x_new, new)
                 if active == i:

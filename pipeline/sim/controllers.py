@@ -31,6 +31,7 @@ import numpy as np
 from pathlib import Path
 
 from pipeline.sim.controller import Controller, save_controller_file
+from pipeline.sim.filters import CommandFilter
 from pipeline.sim.stability import static_gain_state_space
 
 
@@ -180,15 +181,24 @@ class SACNumpyActor:
 
     ``layers``: list of ``(W (n_in, n_out), b (n_out,))`` in evaluation order; ReLU after every layer except
     the last. The network is evaluated in float32, the precision it was trained in (so that it reproduces the
-    SB3 policy to round-off); normalisation and scaling are float64. ``observation_scale`` (n_obs,) divides the physical observation; ``max_deflection`` [rad]
-    multiplies the squashed action.
+    SB3 policy to round-off); normalisation and scaling are float64. ``observation_scale`` (n_obs,) divides the
+    physical observation; ``max_deflection`` [rad] multiplies the squashed action.
+
+    ``command_history`` N > 0: a command register (:attr:`pipeline.control.task.GLATask.command_history`). The
+    network's input is then the normalised observation followed by the actor's own last N squashed actions,
+    newest first, every command per sample (``n_obs + N n_cmd`` inputs); the register is the controller's state,
+    one per run, cleared by :meth:`reset` and shifted at every call.
+
+    ``command_filter`` (a :class:`~pipeline.sim.filters.CommandFilter`): a fixed filter on each scaled action
+    before it leaves the controller as the flap command; its states are the controller's too. Without a register
+    and a filter the actor is a static map.
     """
 
     compiled_form = "mlp"
 
     def __init__(self, layers: list[tuple[np.ndarray, np.ndarray]], observation_scale: np.ndarray,
                  max_deflection: float, observation_names: tuple[str, ...], command_names: tuple[str, ...],
-                 dt: float):
+                 dt: float, command_history: int = 0, command_filter: CommandFilter | None = None):
         self.layers = [(np.ascontiguousarray(W, dtype=np.float32), np.asarray(b, dtype=np.float32))
                        for W, b in layers]
         self._hidden, self._output = self.layers[:-1], self.layers[-1]
@@ -197,13 +207,38 @@ class SACNumpyActor:
         self.observation_names = tuple(observation_names)
         self.command_names = tuple(command_names)
         self.dt = float(dt)
+        self.command_history = int(command_history)
+        n_in = len(self.observation_names) + self.n_register
+        if self.layers[0][0].shape[0] != n_in:
+            raise ValueError(f"actor's first layer takes {self.layers[0][0].shape[0]} inputs, its observations and "
+                             f"command register {n_in}")
+        self.command_filter = command_filter
+        self.reset(1)
+
+    @property
+    def n_register(self) -> int:
+        """Length of the command register: ``command_history`` samples of every command."""
+        return self.command_history * len(self.command_names)
+
+    @property
+    def n_filter_states(self) -> int:
+        """States of the command filter over all commands (0 without one)."""
+        return 0 if self.command_filter is None else self.command_filter.n_states * len(self.command_names)
+
+    @property
+    def is_static(self) -> bool:
+        return not (self.n_register or self.n_filter_states)
 
     def reset(self, n_runs: int) -> None:
-        """Static map: nothing to reset."""
+        """Clear the command register and filter states of ``n_runs`` runs (a static actor has none)."""
+        self.register = np.zeros((n_runs, self.n_register))
+        n_f = 0 if self.command_filter is None else self.command_filter.n_states
+        self.filter_state = np.zeros((n_runs, len(self.command_names), n_f))
 
-    def action(self, normalised_obs: np.ndarray) -> np.ndarray:
-        """Squashed mean action in [-1, 1], shape (n, n_a), for normalised observations (n, n_obs)."""
-        x = np.asarray(normalised_obs, dtype=np.float32)
+    def action(self, network_input: np.ndarray) -> np.ndarray:
+        """Squashed mean action in [-1, 1], shape (n, n_a), for the network's input (n, n_obs + n_register):
+        normalised observations, then the command register."""
+        x = np.asarray(network_input, dtype=np.float32)
         for W, b in self._hidden:
             x = x @ W
             x += b
@@ -214,7 +249,60 @@ class SACNumpyActor:
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         """Flap commands [rad], shape (n_runs, n_cmd), for physical measurements (n_runs, n_obs)."""
-        return self.action(obs / self.observation_scale) * self.max_deflection
+        normalised = obs / self.observation_scale
+        if self.is_static:
+            return self.action(normalised) * self.max_deflection
+        if self.register.shape[0] != len(normalised):
+            raise ValueError(f"controller state holds {self.register.shape[0]} runs, the observation "
+                             f"{len(normalised)}: reset(n_runs) first")
+        a = self.action(np.hstack([normalised, self.register]) if self.n_register else normalised)
+        n_cmd = a.shape[1]
+        if self.n_register:
+            self.register[:, n_cmd:] = self.register[:, :-n_cmd]
+            self.register[:, :n_cmd] = a
+        command = a * self.max_deflection
+        f = self.command_filter
+        if f is None:
+            return command
+        x = self.filter_state
+        filtered = x @ f.C + f.D * command
+        self.filter_state = x @ f.A.T + f.B * command[:, :, None]
+        return filtered
+
+    def linearisation(self, steps: np.ndarray, register_step: float = 1e-4) -> tuple:
+        """The actor linearised at zero observation and empty state, as the discrete controller
+        ``(A, B, C, D)`` of :mod:`pipeline.sim.stability` (states: the register, normalised actions, then the
+        command filter's, channel by channel), and its output there (n_cmd,) [rad]. Central finite differences
+        of the network: ``steps`` (n_obs,) in the observations' units, ``register_step`` in action units.
+        Without register and filter ``A``, ``B``, ``C`` are empty and ``D`` is the Jacobian."""
+        steps = np.asarray(steps, dtype=float)
+        n_obs, n_r, n_cmd = len(self.observation_names), self.n_register, len(self.command_names)
+        input_steps = np.concatenate([steps / self.observation_scale, np.full(n_r, register_step)])
+        n_in = n_obs + n_r
+        probes = np.zeros((2 * n_in + 1, n_in))
+        probes[1:n_in + 1] = np.diag(input_steps)
+        probes[n_in + 1:] = -np.diag(input_steps)
+        out = self.action(probes)
+        J = (out[1:n_in + 1] - out[n_in + 1:]).T / (2.0 * input_steps)     # d action / d input (n_cmd, n_in)
+        J_obs = J[:, :n_obs] / self.observation_scale                         # per physical unit
+        J_reg = J[:, n_obs:]
+        # x[k+1] = shift(x[k]) with the new action in front; the new action is J_obs y + J_reg x
+        shift, front = np.eye(n_r, k=-n_cmd), np.eye(n_r, n_cmd)
+        A = shift + front @ J_reg
+        B = front @ J_obs
+        C = self.max_deflection * J_reg
+        D = self.max_deflection * J_obs
+        u0 = out[0] * self.max_deflection
+        if self.command_filter is None:
+            return (A, B, C, D), u0
+        # in series: the filter's copies after the network (states [register; filter])
+        Af, Bf, Cf, Df = self.command_filter.channels(n_cmd)
+        n_f = Af.shape[0]
+        A_series = np.block([[A, np.zeros((n_r, n_f))], [Bf @ C, Af]])
+        B_series = np.vstack([B, Bf @ D])
+        C_series = np.hstack([Df @ C, Cf])
+        D_series = Df @ D
+        return (A_series, B_series, C_series, D_series), u0 * self.command_filter.D
 
     def save(self, path: str | Path) -> None:
         arrays = {}
@@ -224,13 +312,19 @@ class SACNumpyActor:
         meta = {"observation_names": list(self.observation_names), "command_names": list(self.command_names),
                 "dt": self.dt, "max_deflection_rad": self.max_deflection, "n_layers": len(self.layers),
                 "activation": "relu", "output": "tanh"}
+        if self.command_history:    # absent for a static actor: its files stay as they were
+            meta["command_history"] = self.command_history
+        if self.command_filter is not None:
+            meta["command_filter"] = self.command_filter.as_dict()
         save_controller_file(path, SAC_ACTOR_KIND, meta, arrays)
 
 
 def _load_sac_actor(arrays: dict, meta: dict) -> SACNumpyActor:
     layers = [(arrays[f"W{i}"], arrays[f"b{i}"]) for i in range(int(meta["n_layers"]))]
     return SACNumpyActor(layers, arrays["observation_scale"], meta["max_deflection_rad"],
-                         tuple(meta["observation_names"]), tuple(meta["command_names"]), meta["dt"])
+                         tuple(meta["observation_names"]), tuple(meta["command_names"]), meta["dt"],
+                         int(meta.get("command_history", 0)),
+                         CommandFilter.from_dict(meta["command_filter"]) if "command_filter" in meta else None)
 
 
 register_controller_kind(SAC_ACTOR_KIND, _load_sac_actor)

@@ -157,6 +157,16 @@ def policy_jacobian(controller: Controller, steps: np.ndarray) -> tuple[np.ndarr
     return K, out[0]
 
 
+def linearised_controller(controller: Controller, steps: np.ndarray) -> tuple[StateSpace | np.ndarray, np.ndarray]:
+    """``(controller at the origin, u0)``: the Jacobian ``K`` of :func:`policy_jacobian` for a static map, the
+    discrete state space ``(A, B, C, D)`` of a controller whose linearisation has states (a SAC actor with a
+    command register or filter: :meth:`~pipeline.sim.controllers.SACNumpyActor.linearisation`); ``u0`` its output at zero
+    observation [rad]. ``steps`` (n_obs,): finite-difference steps in the observations' units."""
+    if hasattr(controller, "linearisation") and not controller.is_static:
+        return controller.linearisation(steps)
+    return policy_jacobian(controller, steps)
+
+
 def static_gain_state_space(K: np.ndarray) -> StateSpace:
     """A static gain ``u = K y`` (n_cmd, n_obs) as a controller without states."""
     K = np.atleast_2d(np.asarray(K, dtype=float))

@@ -619,9 +619,11 @@ def linearised_stability(s: Scenario):
     band = tuple(float(b) for b in v.damping_band_hz)
     freqs = np.geomspace(float(v.frequency_min_hz), 0.5 / s.nominal_model.dt, int(v.n_frequencies))
     speeds = sorted(s.envelope)
-    jacobians = {name: stability.policy_jacobian(p, jacobian_steps(p, v)) for name, p in s.policies.items()}
+    # a static policy's Jacobian K, or (A, B, C, D) of one with states (a SAC actor's command register)
+    jacobians = {name: stability.linearised_controller(p, jacobian_steps(p, v)) for name, p in s.policies.items()}
     policy = s.nominal_policy
-    K, u0 = jacobians[s.nominal_set]
+    linear, u0 = jacobians[s.nominal_set]
+    K = linear if isinstance(linear, np.ndarray) else linear[3]    # the direct (memoryless) part
     poles, dampings, pole_freqs, loop, metrics = [], [], [], [], {}
     for u in speeds:
         model = s.envelope[u]
@@ -643,10 +645,11 @@ def linearised_stability(s: Scenario):
                         else stability.input_loop_transfer(
                             stability.plant_responses(loop_model, policy.observation_names, policy.command_names,
                                                       (), freqs).yu,
-                            np.broadcast_to(K, (len(freqs),) + K.shape), 0))
+                            np.broadcast_to(K, (len(freqs),) + K.shape) if isinstance(linear, np.ndarray)
+                            else stability.controller_response(linear, freqs, loop_model.dt), 0))
     for u in sorted(s.models):
-        trained = stability.analyse_loop(s.models[u], policy.observation_names, policy.command_names, K, freqs,
-                                         band)
+        trained = stability.analyse_loop(s.models[u], policy.observation_names, policy.command_names, linear,
+                                         freqs, band)
         trained_metrics = _loop_metrics(trained, u)
         for key in ("closed_loop_spectral_radius", "closed_loop_stable", "gain_margin_db", "phase_margin_deg",
                     "disk_gain_margin_db", "disk_phase_margin_deg"):
@@ -661,7 +664,8 @@ def linearised_stability(s: Scenario):
     order = [np.argsort(-np.abs(p)) for p in poles]
     data = {
         "jacobian": _var(("command", "observation"), K, "1",
-                         "policy Jacobian at y = 0 [rad per observation unit: m/s^2 or rad]"),
+                         "policy Jacobian at y = 0 [rad per observation unit: m/s^2 or rad]; with a command "
+                         "register its direct part (the register's states are in the poles)"),
         "command_at_origin": _var(("command",), u0, "rad", "policy output at zero observation"),
         "pole_real": _var(("airspeed", "pole"), np.stack([p[o].real for p, o in zip(poles, order)]), "1",
                           "closed-loop discrete pole of the implementation loop, real part"),
