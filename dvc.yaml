@@ -276,6 +276,7 @@ stages:
       - pipeline/sim/controller.py
       - pipeline/sim/controllers.py
       - pipeline/sim/engine.py
+      - pipeline/sim/filters.py
       - pipeline/sim/realisation.py
       - pipeline/sim/schedule.py
       - pipeline/sim/sensors.py
@@ -345,6 +346,7 @@ stages:
       - pipeline/sim/controller.py
       - pipeline/sim/controllers.py
       - pipeline/sim/engine.py
+      - pipeline/sim/filters.py
       - pipeline/sim/identified_file.py
       - pipeline/sim/peak_to_peak.py
       - pipeline/sim/realisation.py
@@ -440,6 +442,7 @@ stages:
         - pipeline/sim/controller.py
         - pipeline/sim/controllers.py
         - pipeline/sim/engine.py
+        - pipeline/sim/filters.py
         - pipeline/sim/gusts.py
         - pipeline/sim/identified_file.py
         - pipeline/sim/implementation.py
@@ -508,6 +511,7 @@ stages:
       - pipeline/sim/__init__.py
       - pipeline/sim/controller.py
       - pipeline/sim/controllers.py
+      - pipeline/sim/filters.py
       - pipeline/sim/stability.py
     params:
       - train.actuator_sets
@@ -561,6 +565,7 @@ stages:
       - pipeline/sim/controller.py
       - pipeline/sim/controllers.py
       - pipeline/sim/engine.py
+      - pipeline/sim/filters.py
       - pipeline/sim/gusts.py
       - pipeline/sim/identified_file.py
       - pipeline/sim/implementation.py
@@ -644,6 +649,7 @@ stages:
       - pipeline/sim/controller.py
       - pipeline/sim/controllers.py
       - pipeline/sim/engine.py
+      - pipeline/sim/filters.py
       - pipeline/sim/gusts.py
       - pipeline/sim/identified_file.py
       - pipeline/sim/implementation.py
@@ -752,6 +758,7 @@ stages:
       - pipeline/sim/controller.py
       - pipeline/sim/controllers.py
       - pipeline/sim/engine.py
+      - pipeline/sim/filters.py
       - pipeline/sim/gusts.py
       - pipeline/sim/identified_file.py
       - pipeline/sim/implementation.py

@@ -468,6 +468,25 @@ train:
     frequency_hz: 40.0
     quality: 0.7
     order: 2
+  by_set:
+    flap4:
+      observation:
+        command_history: 8
+      plant:
+        dead_time_at_sensors: false
+        scatter:
+          loop_gain_db:
+          - 0.0
+          - 8.0
+      command_filter:
+        kind: notch
+        frequency_hz: 40.0
+        quality: 0.7
+      sac:
+        episodes: 40
+      checkpoints: 12
+      selection:
+        among_passing: best
   progress_every_s: 20.0
   moving_average_episodes: 20
   mlflow_artifacts: mlartifacts
@@ -496,6 +515,7 @@ train:
       attenuation_db_min: null
       limit_cycle_flap_std_deg_max: 0.3
       limit_cycle_hf_flap_rms_deg_max: 0.1
+    among_passing: latest
 verify:
   nominal_set: flap4
   actuator_sets:

@@ -110,6 +110,30 @@ def load_params(path: str | Path = PARAMS_FILE) -> DictConfig:
     return _load_typed(path)[0]
 
 
+def config_for_actuator_set(cfg: DictConfig, actuator_set: str) -> DictConfig:
+    """``cfg`` with the training recipe of ``actuator_set``: ``train.by_set[actuator_set]`` (keys of the ``train``
+    group that differ for that set) merged onto ``train``, typed and checked again (a bad key or value names
+    ``train.by_set.<set>``). ``cfg`` itself when the set has no entry. ``train.by_set`` stays in the result, so
+    provenance hashes of the set's outputs see it."""
+    recipe = cfg.train.by_set.get(actuator_set) if "by_set" in cfg.train else None
+    if not recipe:
+        return cfg
+    source = f"train.by_set.{actuator_set}"
+    if "by_set" in recipe or "actuator_sets" in recipe:
+        raise ConfigError(source, "by_set", "keys of the train group other than by_set and actuator_sets",
+                          str(sorted(recipe)))
+    data = OmegaConf.to_container(cfg, resolve=True)
+    try:
+        merged = settings.structured(
+            OmegaConf.merge(data, {"train": OmegaConf.to_container(recipe, resolve=True)}), source)
+        settings.checked(merged, source)
+    except ConfigError as exc:    # name the key where it was written: train.by_set.<set>.<key>
+        key = exc.source.removeprefix("train.")
+        raise ConfigError(f"{source}.{key}" if exc.source.startswith("train.") else exc.source, exc.field,
+                          exc.expected, exc.found) from None
+    return merged
+
+
 def load_settings(path: str | Path = PARAMS_FILE) -> settings.RootConfig:
     """The composed parameters as the typed, validated dataclasses of :mod:`pipeline.settings`."""
     return _load_typed(path)[1]

@@ -38,7 +38,7 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline import settings
-from pipeline.config import REPO_ROOT, config_hash, run_context
+from pipeline.config import REPO_ROOT, config_for_actuator_set, config_hash, run_context
 from pipeline.settings.root import MlflowConfig
 from pipeline.io import metric_keys
 
@@ -104,6 +104,7 @@ def run_job(cfg: DictConfig, job_dir: Path, tags: dict[str, str], overrides: lis
 
     job_cfg = job_config(cfg, job_dir)
     actuator_set = str(job_cfg.train.actuator_set)
+    job_cfg = config_for_actuator_set(job_cfg, actuator_set)      # the set's recipe (train.by_set)
     params_file = job_dir / "params.yaml"
     write_text(params_file, OmegaConf.to_yaml(job_cfg))
     models = load_training_models(job_cfg)

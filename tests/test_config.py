@@ -80,3 +80,22 @@ def test_profile_of_names_the_composition_and_the_keys_changed_on_top():
     assert profile_of(plain([])) == ("default", [])
     assert profile_of(plain(["+profile=ci"])) == ("ci", [])
     assert profile_of(plain(["+profile=ci", "seed=3"])) == ("ci", ["seed"])
+
+
+def test_a_recipe_per_actuator_set_is_merged_for_that_set_only_and_checked_where_it_is_written():
+    from pipeline.config import config_for_actuator_set
+    from pipeline.io.errors import ConfigError
+
+    cfg = compose_config(["+train.by_set.flaps34.sac.episodes=7", "+train.by_set.flaps34.command_filter.kind=notch"])
+    own = config_for_actuator_set(cfg, "flaps34")
+    assert own.train.sac.episodes == 7 and own.train.command_filter.kind == "notch"
+    assert own.train.by_set.flaps34.sac.episodes == 7                      # kept: provenance hashes see it
+    other = config_for_actuator_set(cfg, "flaps234")
+    assert other is cfg
+    for override, key in (("+train.by_set.flaps34.sac.episodez=7", "train.by_set.flaps34.sac.episodez"),
+                          ("+train.by_set.flaps34.sac.episodes=-1", "train.by_set.flaps34.sac.episodes")):
+        with pytest.raises(ConfigError) as raised:
+            config_for_actuator_set(compose_config([override]), "flaps34")
+        assert raised.value.source == key
+    with pytest.raises(ConfigError, match="train.by_set.flap9"):
+        compose_config(["+train.by_set.flap9.sac.episodes=7"])

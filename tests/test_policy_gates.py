@@ -17,6 +17,7 @@ from pipeline.control.task import RewardWeights, reward
 from pipeline.control.training import (GatesNotPassed, SelectionSettings, TrainingRun, gates_not_passed_message,
                                        report_gates_not_passed, select_policy,
                                        selection_from_config, train_policy)
+from pipeline.io import metric_keys as keys
 from pipeline.io.errors import ConfigError
 from pipeline.model.toy import toy_ase_model
 from pipeline.verification import scenarios
@@ -156,6 +157,21 @@ def test_selection_exports_the_latest_checkpoint_that_passes_every_gate():
     assert chosen["selected_gain_margin_db_30ms"] == 8.0
     assert "passing all gates" in chosen["selection_reason"]
     assert chosen["checkpoint_gates_missed"] == [1, 0, 0, 2, 1]
+
+
+def test_selection_can_export_the_passing_checkpoint_with_the_largest_reduction():
+    run = synthetic_run([[], [], ["a"], [], []])
+    reductions = [40.0, 66.0, 80.0, 61.0, 66.0]        # checkpoint 3 reduces most but misses a gate
+    for c, r in zip(run.checkpoints, reductions):
+        c["gates"].update({"reference_frequency_hz": 8.6, keys.wrbm_reduction(8.6, 1): r})
+    chosen = select_policy(run, SelectionSettings("gates", Gates.from_config(GATES), "fail", "best"))
+    assert chosen["selected_checkpoint"] == 5 and run.model.actor.loaded == {"id": 5}   # the later of two 66 %
+    assert "largest reduction" in chosen["selection_reason"] and "(66.0 %)" in chosen["selection_reason"]
+    latest = select_policy(run, SelectionSettings("gates", Gates.from_config(GATES), "fail"))
+    assert latest["selected_checkpoint"] == 5
+    run.checkpoints[4]["gates_missed"] = ["b"]
+    assert select_policy(run, SelectionSettings("gates", Gates.from_config(GATES), "fail", "best"))[
+        "selected_checkpoint"] == 2
 
 
 def test_selection_fails_naming_the_gates_missed_or_warns_loudly(capsys):

@@ -40,6 +40,29 @@ sac:
     spatial_std: 0.1
     squared: true
 policy_selection: gates
+# flap4's own recipe (issue 20; docs/training.md, "A command register and a notch"): the deployed loop's linear
+# parts in training as they are deployed -- the dead time in front of the actuator, made learnable by a register
+# of the policy's last 8 commands --, a 40 Hz notch on the command (the implementation loop's gain margin sits at
+# the 39 Hz second bending / torsion modes), each episode's actuator gain drawn in 0...+8 dB (the policy keeps a
+# gain margin), 40 episodes, and of the checkpoints passing every gate the one with the largest reduction. The
+# multi-flap sets keep the recipe above (with it flaps34 passed no gate).
+by_set:
+  flap4:
+    observation:
+      command_history: 8
+    plant:
+      dead_time_at_sensors: false
+      scatter:
+        loop_gain_db: [0.0, 8.0]
+    command_filter:
+      kind: notch
+      frequency_hz: 40.0
+      quality: 0.7
+    sac:
+      episodes: 40
+    checkpoints: 12
+    selection:
+      among_passing: best                 # the front rises and falls along the checkpoints (docs/training.md)
 seeds:
   count: 3
   count_by_set:

@@ -162,6 +162,10 @@ command_filter:
   quality: 0.7                            # notch quality factor: -3 dB bandwidth = frequency_hz / quality
   order: 2                                # low-pass order
 
+# A recipe per actuator set: set -> keys of this group that differ for its training, e.g.
+# {flap4: {sac: {episodes: 30}}} (merged onto train for that set's stage and sweep jobs; checked like the rest).
+by_set: {}
+
 # Monitoring.
 progress_every_s: 20.0                    # a progress line at least this often (no stage silent > 30 s)
 moving_average_episodes: 20
@@ -192,6 +196,8 @@ seeds:
 selection:
   on_no_pass: fail                        # fail: the stage fails naming the gates missed; warn: export the
                                           # checkpoint missing the fewest gates with a loud warning
+  among_passing: latest                   # latest passing checkpoint, or best: the largest gated reduction at
+                                          # the reference frequency (one generator, verification plant)
   gates:
     airspeeds_ms: null
     gain_margin_db_min: 6.0               # MIL-F-9490D

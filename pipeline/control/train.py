@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.config import REPO_ROOT, PARAMS_FILE, load_params, run_context
+from pipeline.config import REPO_ROOT, PARAMS_FILE, config_for_actuator_set, load_params, run_context
 from pipeline.control.evaluation import training_metrics
 from pipeline.control import registry
 from pipeline.control.deploy import c_export_name, log_policy_model, registered_model_name, save_c, save_onnx
@@ -330,6 +330,7 @@ def main(argv: list[str] | None = None) -> None:
     def body() -> dict:
         cfg = load_params()
         actuator_set = args.actuator_set or str(cfg.train.actuator_set)
+        cfg = config_for_actuator_set(cfg, actuator_set)      # the set's recipe (train.by_set)
         return run_stage(cfg, actuator_set, load_training_models(cfg))
 
     name = f"train@{args.actuator_set}" if args.actuator_set else "train"

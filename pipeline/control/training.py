@@ -36,6 +36,7 @@ from pipeline.control.policy import GLASACPolicy
 from pipeline.control.simulator import BatchedGLASimulator, EffectScatter, TrainingEffects
 from pipeline.control.smoothness import SmoothnessWeights, attach_to_sb3_actor
 from pipeline.control.task import GLATask, task_from_config
+from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import ASEModel
 from pipeline.io.errors import ConfigError
 from pipeline.settings import ActuatorsConfig, FlowConfig, PathsConfig, TrainConfig, VerifyConfig, group
@@ -357,6 +358,7 @@ class SelectionSettings:
     mode: str
     gates: Gates | None = None
     on_no_pass: str = "fail"
+    among_passing: str = "latest"
 
 
 def selection_from_config(cfg) -> SelectionSettings:
@@ -369,7 +371,8 @@ def selection_from_config(cfg) -> SelectionSettings:
     if gates.airspeeds_ms is None:
         gates = replace(gates, airspeeds_ms=[float(v) for v in
                                              group(cfg.flow, FlowConfig, "flow").envelope_airspeeds_ms])
-    return SelectionSettings("gates", Gates.from_config(gates), str(train.selection.on_no_pass))
+    return SelectionSettings("gates", Gates.from_config(gates), str(train.selection.on_no_pass),
+                             str(train.selection.among_passing))
 
 
 def select_policy(run: "TrainingRun", selection: str | SelectionSettings, stream=None,
@@ -445,7 +448,15 @@ def _select_by_gates(run: "TrainingRun", settings: SelectionSettings, stream, re
             "gates_checked": settings.gates.active(),
             "checkpoint_gates_missed": [len(c["gates_missed"]) for c in checkpoints]}
     passing = [i for i, c in enumerate(checkpoints) if not c["gates_missed"]]
-    if passing:
+    if passing and settings.among_passing == "best":
+        # the largest gated reduction at the reference frequency, one generator, on the verification plant
+        # (the later of equal ones)
+        reduction = lambda j: checkpoints[j]["gates"][keys.wrbm_reduction(  # noqa: E731
+            checkpoints[j]["gates"]["reference_frequency_hz"], 1)]
+        i = max(passing, key=lambda j: (reduction(j), j))
+        reason = (f"largest reduction of the {len(passing)} of {len(checkpoints)} checkpoints passing all gates "
+                  f"({reduction(i):.1f} %)")
+    elif passing:
         i = passing[-1]
         reason = f"latest of {len(checkpoints)} checkpoints passing all gates ({len(passing)} pass)"
     else:

@@ -286,6 +286,9 @@ class GatesConfig:
 class SelectionConfig:
     on_no_pass: str = value(choices=("fail", "warn"))
     gates: GatesConfig = field(default_factory=GatesConfig)
+    among_passing: str = value(choices=("latest", "best"), default="latest",
+                               doc="which passing checkpoint: the latest, or the one with the largest gated "
+                                   "8.6 Hz one-generator reduction on the verification plant")
 
 
 @dataclass
@@ -315,6 +318,8 @@ class TrainConfig:
     robust: RobustConfig = field(default_factory=RobustConfig)
     gust_mix: GustMixConfig = field(default_factory=GustMixConfig)
     command_filter: CommandFilterConfig = field(default_factory=CommandFilterConfig)
+    by_set: Dict[str, Any] = value(doc="actuator set -> keys of this group that differ for its training (a recipe "
+                                       "per set: pipeline.config.config_for_actuator_set)")
     progress_every_s: float = positive("[s]")
     moving_average_episodes: int = positive()
     mlflow_artifacts: str = value()
@@ -331,6 +336,10 @@ class TrainConfig:
             if not flaps or any(f not in FLAPS for f in flaps) or len(set(flaps)) != len(flaps):
                 raise ConfigError(f"{path}.actuator_sets.{name}", name, f"distinct flaps from {list(FLAPS)}",
                                   repr(list(flaps)))
+        for name in self.by_set:
+            if name not in self.actuator_sets:
+                raise ConfigError(f"{path}.by_set.{name}", name,
+                                  f"a key of {path}.actuator_sets {sorted(self.actuator_sets)}", "an unknown set")
         for name, count in self.seeds.count_by_set.items():
             if name not in self.actuator_sets:
                 raise ConfigError(f"{path}.seeds.count_by_set.{name}", name,
