@@ -258,3 +258,16 @@ def test_an_actor_with_a_command_filter_runs_alike_in_both_engines_and_its_state
         got = stability.controller_response(ss, freqs, model.dt)[:, 0, :]
         np.testing.assert_allclose(got, actor.command_filter.frequency_response(freqs)[:, None] * K[0],
                                    rtol=1e-6, atol=1e-12)
+
+
+def test_the_latency_stage_times_a_dynamic_actor(tmp_path):
+    """``policy_latency`` feeds every state input of the ONNX form (the register and the filter's)."""
+    from pipeline.control import deploy
+    from pipeline.control.latency import actor_latency
+
+    base = _actor()
+    actor = SACNumpyActor(base.layers, SCALE, base.max_deflection, OBS, CMD, base.dt, HISTORY, _notch())
+    actor.save(tmp_path / "actor_numpy.npz")
+    deploy.save_onnx(actor, tmp_path / "actor.onnx")
+    times = actor_latency(tmp_path)
+    assert times["numpy_us"] > 0.0 and times["onnxruntime_us"] > 0.0

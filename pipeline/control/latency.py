@@ -105,8 +105,8 @@ def actor_latency(policy_dir: Path, c_name: str | None = None) -> dict:
                                            providers=["CPUExecutionProvider"])
     feed = {session.get_inputs()[0].name: obs}
     actor.reset(1)
-    if len(session.get_inputs()) > 1:    # a command register: the second input (pipeline.control.deploy)
-        feed[session.get_inputs()[1].name] = np.zeros((1, actor.n_register))
+    for state in session.get_inputs()[1:]:   # a dynamic actor's states: command register, filter (deploy.py)
+        feed[state.name] = np.zeros((1, int(state.shape[1])))
     result = {"numpy_us": median_call_time_us(lambda: actor(obs)),
               "onnxruntime_us": median_call_time_us(lambda: session.run(None, feed))}
     c_us = c_step_time_us(policy_dir / "c", c_name) if c_name else None
