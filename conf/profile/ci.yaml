@@ -24,6 +24,8 @@ train:
   schedule: {n_envs: 12, train_freq_steps: 8}
   checkpoints: 2
   seeds: {count: 1, count_by_set: {flap4: 2}}   # the seed statistics and the export rule still run (flap4)
+  by_set:                                       # flap4's own recipe keeps register and notch, not its budget
+    flap4: {sac: {episodes: 12}, checkpoints: 2}
 verify:
   chirp: {segment_s: 4.096}
   harmonic: {frequencies_hz: [7.0, 8.6, 10.0, 13.0], duration_s: 6.0, transient_s: 3.0}
