@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pipeline.sim.actuators import ActuatorBank, ActuatorParams, delay_in_samples
+from pipeline.sim.controllers import push_command
 from pipeline.sim.plant import ModalPlant
 from pipeline.sim.sensors import SensorBank
 from pipeline.control.gust_mix import EpisodeGust, GustMix, draw_episode_gust, episode_gust_response
@@ -305,14 +306,10 @@ class BatchedGLASimulator:
         """Advance all copies one sample with ``actions`` (n_copies, n_a) in [-1, 1]."""
         task = self.task
         action = np.clip(actions, -1.0, 1.0)
-        if self.register.shape[1]:
-            # shift the register by one sample and put this action in front (what the deployed actor does)
-            n_a = task.n_actions
-            self.register[:, n_a:] = self.register[:, :-n_a]
-            self.register[:, :n_a] = action
+        push_command(self.register, action)       # what the deployed actor does with its own action
         command = action * task.max_deflection
         if task.command_filter is not None:
-            command = self._through_command_filter(command)
+            command, self.filter_state = task.command_filter.step(self.filter_state, command)
         if self._actuators is not None:
             command = self._through_actuator_chain(command)
         self.command = command
@@ -408,14 +405,6 @@ class BatchedGLASimulator:
         if not self.register.shape[1]:
             return measured
         return np.hstack([measured, self.register if copies is None else self.register[copies]])
-
-    def _through_command_filter(self, command: np.ndarray) -> np.ndarray:
-        """The filtered command (n_copies, n_a) [rad]; advances every copy's filter states."""
-        f = self.task.command_filter
-        x = self.filter_state
-        filtered = x @ f.C + f.D * command
-        self.filter_state = x @ f.A.T + f.B * command[:, :, None]
-        return filtered
 
     def _through_actuator_chain(self, command: np.ndarray) -> np.ndarray:
         """The model input that puts the model's actuator state on the chain's deflection for ``command``."""

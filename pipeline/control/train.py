@@ -288,17 +288,6 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
     return {**metrics, "train_wall_s": train_wall}
 
 
-def _dotted(tree: dict, prefix: str = "") -> list[tuple[str, object]]:
-    """``(dotted key, value)`` pairs of a nested mapping, e.g. ``("sac.episodes", 40)``."""
-    pairs = []
-    for key, value in tree.items():
-        if isinstance(value, dict):
-            pairs += _dotted(value, f"{prefix}{key}.")
-        else:
-            pairs.append((f"{prefix}{key}", value))
-    return pairs
-
-
 def _numeric(metrics: dict) -> dict:
     return {k: float(v) for k, v in metrics.items()
             if isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)}
@@ -344,10 +333,12 @@ def main(argv: list[str] | None = None) -> None:
         if actuator_set in cfg.train.by_set:
             from omegaconf import OmegaConf
 
+            from pipeline.control.tracking import flatten
+
             # the set's recipe wins over the same keys of train: say so (override them under train.by_set.<set>)
             logger(f"train@{actuator_set}").info(
                 "%s's own recipe (train.by_set.%s): %s", actuator_set, actuator_set,
-                ", ".join(f"{k}={v}" for k, v in _dotted(OmegaConf.to_container(cfg.train.by_set[actuator_set]))))
+                ", ".join(f"{k}={v}" for k, v in flatten(OmegaConf.to_container(cfg.train.by_set[actuator_set]))))
         cfg = config_for_actuator_set(cfg, actuator_set)      # the set's recipe (train.by_set)
         return run_stage(cfg, actuator_set, load_training_models(cfg))
 

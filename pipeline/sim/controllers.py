@@ -32,7 +32,7 @@ from pathlib import Path
 
 from pipeline.sim.controller import Controller, save_controller_file
 from pipeline.sim.filters import CommandFilter
-from pipeline.sim.stability import static_gain_state_space
+from pipeline.sim.stability import central_differences, static_gain_state_space
 
 
 # ---- the registry of file kinds ---------------------------------------------------------------------------
@@ -176,6 +176,15 @@ register_controller_kind(LinearStateSpaceController.kind, _load_linear_state_spa
 SAC_ACTOR_KIND = "sac_numpy_actor"
 
 
+def push_command(register: np.ndarray, action: np.ndarray) -> None:
+    """Shift a command register (n, N n_cmd) by one sample, in place, and put ``action`` (n, n_cmd) in front:
+    the newest sample first (:attr:`SACNumpyActor.command_history`). No-op for an empty register."""
+    n_cmd = action.shape[1]
+    if register.shape[1]:
+        register[:, n_cmd:] = register[:, :-n_cmd]
+        register[:, :n_cmd] = action
+
+
 class SACNumpyActor:
     """Deterministic SAC actor in plain NumPy: ReLU trunk, ReLU mean branch, tanh, scaling.
 
@@ -256,18 +265,12 @@ class SACNumpyActor:
             raise ValueError(f"controller state holds {self.register.shape[0]} runs, the observation "
                              f"{len(normalised)}: reset(n_runs) first")
         a = self.action(np.hstack([normalised, self.register]) if self.n_register else normalised)
-        n_cmd = a.shape[1]
-        if self.n_register:
-            self.register[:, n_cmd:] = self.register[:, :-n_cmd]
-            self.register[:, :n_cmd] = a
+        push_command(self.register, a)
         command = a * self.max_deflection
-        f = self.command_filter
-        if f is None:
+        if self.command_filter is None:
             return command
-        x = self.filter_state
-        filtered = x @ f.C + f.D * command
-        self.filter_state = x @ f.A.T + f.B * command[:, :, None]
-        return filtered
+        command, self.filter_state = self.command_filter.step(self.filter_state, command)
+        return command
 
     def linearisation(self, steps: np.ndarray, register_step: float = 1e-4) -> tuple:
         """The actor linearised at zero observation and empty state, as the discrete controller
@@ -278,12 +281,7 @@ class SACNumpyActor:
         steps = np.asarray(steps, dtype=float)
         n_obs, n_r, n_cmd = len(self.observation_names), self.n_register, len(self.command_names)
         input_steps = np.concatenate([steps / self.observation_scale, np.full(n_r, register_step)])
-        n_in = n_obs + n_r
-        probes = np.zeros((2 * n_in + 1, n_in))
-        probes[1:n_in + 1] = np.diag(input_steps)
-        probes[n_in + 1:] = -np.diag(input_steps)
-        out = self.action(probes)
-        J = (out[1:n_in + 1] - out[n_in + 1:]).T / (2.0 * input_steps)     # d action / d input (n_cmd, n_in)
+        J, a0 = central_differences(self.action, input_steps)               # d action / d input (n_cmd, n_in)
         J_obs = J[:, :n_obs] / self.observation_scale                         # per physical unit
         J_reg = J[:, n_obs:]
         # x[k+1] = shift(x[k]) with the new action in front; the new action is J_obs y + J_reg x
@@ -292,7 +290,7 @@ class SACNumpyActor:
         B = front @ J_obs
         C = self.max_deflection * J_reg
         D = self.max_deflection * J_obs
-        u0 = out[0] * self.max_deflection
+        u0 = a0 * self.max_deflection
         if self.command_filter is None:
             return (A, B, C, D), u0
         # in series: the filter's copies after the network (states [register; filter])

@@ -38,6 +38,11 @@ class CommandFilter:
     def n_states(self) -> int:
         return int(self.A.shape[0])
 
+    def step(self, state: np.ndarray, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One sample of every copy: ``(filtered command (n, n_cmd), next state (n, n_cmd, n_states))`` for the
+        states ``state`` (n, n_cmd, n_states) and the commands ``command`` (n, n_cmd)."""
+        return state @ self.C + self.D * command, state @ self.A.T + self.B * command[:, :, None]
+
     def channels(self, n_channels: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(A, B, C, D)`` of ``n_channels`` independent copies (block diagonal; states channel by channel)."""
         eye = np.eye(n_channels)

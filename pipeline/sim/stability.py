@@ -147,14 +147,20 @@ def policy_jacobian(controller: Controller, steps: np.ndarray) -> tuple[np.ndarr
     ``steps`` (n_obs,) are the finite-difference steps in the observations' units.
     """
     steps = np.asarray(steps, dtype=float)
-    n_obs = steps.size
-    controller.reset(2 * n_obs + 1)
-    probes = np.zeros((2 * n_obs + 1, n_obs))
-    probes[1:n_obs + 1] = np.diag(steps)
-    probes[n_obs + 1:] = -np.diag(steps)
-    out = np.asarray(controller(probes), dtype=float)
-    K = (out[1:n_obs + 1] - out[n_obs + 1:]).T / (2.0 * steps)
-    return K, out[0]
+    controller.reset(2 * steps.size + 1)
+    return central_differences(lambda probes: np.asarray(controller(probes), dtype=float), steps)
+
+
+def central_differences(f, steps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(J, f(0))``: the Jacobian (n_out, n_in) of the batched map ``f`` ((n, n_in) -> (n, n_out)) at the origin
+    by central differences with ``steps`` (n_in,), all probes in one call."""
+    steps = np.asarray(steps, dtype=float)
+    n_in = steps.size
+    probes = np.zeros((2 * n_in + 1, n_in))
+    probes[1:n_in + 1] = np.diag(steps)
+    probes[n_in + 1:] = -np.diag(steps)
+    out = f(probes)
+    return (out[1:n_in + 1] - out[n_in + 1:]).T / (2.0 * steps), out[0]
 
 
 def linearised_controller(controller: Controller, steps: np.ndarray) -> tuple[StateSpace | np.ndarray, np.ndarray]:
