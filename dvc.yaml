@@ -451,6 +451,7 @@ stages:
         - pipeline/sim/plant.py
         - pipeline/sim/realisation.py
         - pipeline/sim/response.py
+        - pipeline/sim/scatter.py
         - pipeline/sim/schedule.py
         - pipeline/sim/sensors.py
         - pipeline/sim/stability.py

@@ -375,7 +375,7 @@ def test_a_wrong_action_shape_names_the_expected_shape(model):
 def test_effect_scatter_draws_each_episode_within_its_spread(model):
     """Domain randomisation: each copy's episode has its own tau and noise level, inside the configured range;
     with zero spread the env is the nominal one, number for number."""
-    from pipeline.control.simulator import EffectScatter
+    from pipeline.sim.scatter import EffectScatter
 
     task = make_task(model)
     nominal = TrainingEffects(TABLE1, 0.003, 0.5)
@@ -418,7 +418,7 @@ def test_delay_scatter_steps_each_copy_as_the_verification_engine_with_that_dela
     """Each copy's drawn delay (nominal + lo..hi samples) gives the measurements that the verification engine
     gives with an actuator (sensor) chain of that delay: same core, same numbers (to the env's float32 flap path,
     as in the one-effect test above)."""
-    from pipeline.control.simulator import EffectScatter
+    from pipeline.sim.scatter import EffectScatter
     from pipeline.sim.engine import simulate
 
     task = make_task(model, "gust.chirp.duration_s=0.4", "gust.chirp.sweep_s=0.35")
@@ -459,7 +459,7 @@ def test_delay_scatter_steps_each_copy_as_the_verification_engine_with_that_dela
 
 
 def test_zero_delay_scatter_is_the_nominal_env_number_for_number(model):
-    from pipeline.control.simulator import EffectScatter
+    from pipeline.sim.scatter import EffectScatter
 
     task = make_task(model)
     actor = sac_actor(task.observation_names, task.command_names, task.observation_scale, task.max_deflection,

@@ -33,7 +33,8 @@ from pipeline.control.gates import GateEvaluator, Gates
 from pipeline.progress import eta_text
 from pipeline.control.gust_mix import GustMix, gust_mix_from_config
 from pipeline.control.policy import GLASACPolicy
-from pipeline.control.simulator import BatchedGLASimulator, EffectScatter, TrainingEffects
+from pipeline.control.simulator import BatchedGLASimulator, TrainingEffects
+from pipeline.sim.scatter import EffectScatter
 from pipeline.control.smoothness import SmoothnessWeights, attach_to_sb3_actor
 from pipeline.control.task import GLATask, task_from_config
 from pipeline.io import metric_keys as keys
