@@ -277,7 +277,11 @@ stages:
       - pipeline/sim/controllers.py
       - pipeline/sim/engine.py
       - pipeline/sim/filters.py
+      - pipeline/sim/identified_file.py
+      - pipeline/sim/implementation.py
+      - pipeline/sim/implementation_loop.py
       - pipeline/sim/realisation.py
+      - pipeline/sim/scatter.py
       - pipeline/sim/schedule.py
       - pipeline/sim/sensors.py
       - pipeline/sim/stability.py
@@ -348,8 +352,11 @@ stages:
       - pipeline/sim/engine.py
       - pipeline/sim/filters.py
       - pipeline/sim/identified_file.py
+      - pipeline/sim/implementation.py
+      - pipeline/sim/implementation_loop.py
       - pipeline/sim/peak_to_peak.py
       - pipeline/sim/realisation.py
+      - pipeline/sim/scatter.py
       - pipeline/sim/schedule.py
       - pipeline/sim/sensors.py
       - pipeline/sim/stability.py
@@ -574,6 +581,7 @@ stages:
       - pipeline/sim/peak_to_peak.py
       - pipeline/sim/realisation.py
       - pipeline/sim/response.py
+      - pipeline/sim/scatter.py
       - pipeline/sim/schedule.py
       - pipeline/sim/sensors.py
       - pipeline/sim/stability.py
@@ -658,6 +666,7 @@ stages:
       - pipeline/sim/peak_to_peak.py
       - pipeline/sim/realisation.py
       - pipeline/sim/response.py
+      - pipeline/sim/scatter.py
       - pipeline/sim/schedule.py
       - pipeline/sim/sensors.py
       - pipeline/sim/stability.py
@@ -767,6 +776,7 @@ stages:
       - pipeline/sim/peak_to_peak.py
       - pipeline/sim/realisation.py
       - pipeline/sim/response.py
+      - pipeline/sim/scatter.py
       - pipeline/sim/schedule.py
       - pipeline/sim/sensors.py
       - pipeline/sim/stability.py

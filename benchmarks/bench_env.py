@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 import threadpoolctl
 
-from pipeline.config import compose_config
+from pipeline.config import compose_config, training_settings
 from pipeline.control.env import GLAVecEnv, training_plant
-from pipeline.control.task import task_from_config
+from pipeline.control.task import task_for
 from pipeline.io.ase_model import load_ase_model
 from pipeline.model.toy import toy_ase_model
 
@@ -51,7 +51,7 @@ def main() -> None:
         args.repeats, args.steps = 1, 20
     threadpoolctl.threadpool_limits(1)
     model = load_ase_model(args.model) if args.model.exists() else toy_ase_model()
-    task = task_from_config(compose_config(), model.dt, args.actuator_set)
+    task = task_for(training_settings(compose_config()), model.dt, args.actuator_set)
     plant = training_plant(model, task)
     result = {"model": str(args.model) if args.model.exists() else "toy", "n_states": model.n_states,
               "n_modes_stepped": plant.n_modes, "actuator_set": args.actuator_set}

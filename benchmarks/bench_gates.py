@@ -30,7 +30,7 @@ import time
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from pipeline.config import REPO_ROOT
+from pipeline.config import REPO_ROOT, scenario_settings
 from pipeline.control.gates import GateEvaluator
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.sim.controllers import load_controller
@@ -63,11 +63,11 @@ def measure(controller, models, setup, repeats: int, warm_up: bool = True) -> di
     ``warm_up=False`` (the smoke run): no call before the timed ones, so the first ``before`` pays the plant
     responses."""
     def before():
-        return GateEvaluator(models, setup.plant, setup.cfg, "flap4", reuse=False)(controller)
+        return GateEvaluator(models, setup.plant, set_name="flap4", **scenario_settings(setup.cfg), reuse=False)(controller)
 
     if warm_up:
         before()                               # the plant responses (shared by both paths), compilation
-    evaluator = GateEvaluator(models, setup.plant, setup.cfg, "flap4")
+    evaluator = GateEvaluator(models, setup.plant, set_name="flap4", **scenario_settings(setup.cfg))
     first, _, reference = timed(lambda: evaluator(controller))
     walls, cpus, identical = {"before": [], "after": []}, {"before": [], "after": []}, True
     for _ in range(repeats):                   # interleaved, so that a change of load hits both alike

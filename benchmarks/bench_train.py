@@ -33,11 +33,11 @@ import numpy as np
 import threadpoolctl
 import torch as th
 
-from pipeline.config import compose_config
+from pipeline.config import compose_config, training_settings
 from pipeline.control.env import GLAVecEnv, staggered_offsets, training_plant
 from pipeline.control.fast_sac import LoopSchedule, ReplayBuffer, SACEnsemble, train_ensemble
 from pipeline.control.simulator import BatchedGLASimulator
-from pipeline.control.task import task_from_config
+from pipeline.control.task import task_for
 from pipeline.control.train import load_check_models
 from pipeline.control.training import build_agent, schedule_from_config, train_policies
 from pipeline.io.ase_model import load_ase_model
@@ -88,7 +88,7 @@ def fast_rates(cfg, plant, task, schedule, batched_steps: int, updates: int, K: 
 def measured_training(cfg, models, check_models, seeds) -> tuple[float, float]:
     """Wall and CPU seconds of one complete default training of ``seeds`` (flap4)."""
     cpu = time.process_time()
-    runs = train_policies(cfg, models, "flap4", seeds, check_models=check_models, stream=open(os.devnull, "w"))
+    runs = train_policies(training_settings(cfg), models, "flap4", seeds, check_models=check_models, stream=open(os.devnull, "w"))
     return runs[0].train_wall_s, time.process_time() - cpu
 
 
@@ -109,7 +109,7 @@ def main() -> None:
     load_start = os.getloadavg()
     model = load_ase_model(args.model) if args.model.exists() else toy_ase_model()
     configs = {b: compose_config([f"train.backend={b}"]) for b in ("sb3", "fast")}
-    task = task_from_config(configs["sb3"], model.dt, "flap4")
+    task = task_for(training_settings(configs["sb3"]), model.dt, "flap4")
     schedule = schedule_from_config(configs["sb3"].train)
     plant = training_plant(model, task)
     total = schedule.total_env_steps(task.n_steps)

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.config import REPO_ROOT, compose_config
+from pipeline.config import REPO_ROOT, compose_config, training_settings
 from pipeline.control.evaluation import training_metrics
 from pipeline.control.export import task_actor
 from pipeline.control.training import train_policies
@@ -55,7 +55,7 @@ def run(args, overrides) -> list[dict]:
     reference_hz = reference_frequency(models[nominal], cfg.gust.reference_frequency_hz,
                                        cfg.gust.reference_frequency_resolution_hz)
     start = time.perf_counter()
-    results = train_policies(cfg, train_models, args.actuator_set, seeds, stream=sys.stderr,
+    results = train_policies(training_settings(cfg), train_models, args.actuator_set, seeds, stream=sys.stderr,
                              check_models=[models[u] for u in sorted(models)],
                              identified_path=REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file))
     wall = time.perf_counter() - start
@@ -97,9 +97,11 @@ def summarise(paths: list[Path], which: str) -> None:
     """Median over seeds, per variant name, of the checkpoint ``which`` (:func:`_checkpoint`) of each seed;
     ``pass`` counts the seeds whose checkpoint passes the gates of the current ``conf/``
     (``train.selection.gates``)."""
-    from pipeline.control.training import selection_from_config
+    from pipeline.config import training_settings
+    from pipeline.control.training import selection_settings
 
-    gates = selection_from_config(compose_config(["train.policy_selection=gates"])).gates
+    settings = training_settings(compose_config(["train.policy_selection=gates"]))
+    gates = selection_settings(settings.train, settings.flow).gates
     by_name: dict[str, list[dict]] = {}
     for p in paths:
         d = json.loads(p.read_text())

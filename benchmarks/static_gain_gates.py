@@ -17,6 +17,7 @@ import sys
 
 from threadpoolctl import threadpool_limits
 
+from pipeline.config import scenario_settings
 from pipeline.control.gates import gate_quantities
 from static_gain_setup import nominal_static_gain_setup
 
@@ -33,7 +34,7 @@ def main() -> None:
     threadpool_limits(1)
     setup = nominal_static_gain_setup(["+profile=ci"] if smoke else [])
     for c in factors:
-        q = gate_quantities(setup.scaled(c), setup.models, setup.plant, setup.cfg, "flap4")
+        q = gate_quantities(setup.scaled(c), setup.models, setup.plant, set_name="flap4", **scenario_settings(setup.cfg))
         print(json.dumps({"factor": c, "gain": (c * setup.gain.gain).tolist()[0], **{k: q[k] for k in KEYS}}),
               flush=True)
 

@@ -15,7 +15,8 @@ from pipeline.baselines.design import design_static_gains, settings_from_config
 from pipeline.io.ase_model import load_ase_model, model_path
 from pipeline.model.responses import reference_frequency
 from pipeline.sim.controllers import StaticGainController
-from pipeline.sim.implementation import verification_plant
+from pipeline.settings import ActuatorsConfig, VerifyConfig, group
+from pipeline.sim.implementation import build_verification_plant
 
 
 @dataclass(frozen=True)
@@ -38,7 +39,9 @@ def nominal_static_gain_setup(overrides: list[str] = ()) -> StaticGainSetup:
                           "input_gain_factors: [1.0]}}", *overrides])
     models = {float(u): load_ase_model(model_path(REPO_ROOT / cfg.paths.models, float(u)))
               for u in cfg.flow.airspeeds_ms}
-    plant = verification_plant(cfg, REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file))
+    plant = build_verification_plant(group(cfg.verify, VerifyConfig, "verify"),
+                                     group(cfg.actuators, ActuatorsConfig, "actuators"), int(cfg.seed),
+                                     REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file))
     nominal = float(cfg.flow.airspeed_ms)
     reference_hz = reference_frequency(models[nominal], cfg.gust.reference_frequency_hz,
                                        cfg.gust.reference_frequency_resolution_hz)

@@ -163,6 +163,31 @@ def run_context(cfg: Any) -> settings.RunContext:
                       seed=int(cfg.seed) if "seed" in cfg else None)
 
 
+def training_settings(cfg: Any) -> settings.TrainingSettings:
+    """The :class:`~pipeline.settings.root.TrainingSettings` of a composed config: its typed ``train``, ``gust``,
+    ``flow``, ``verify`` and ``actuators`` groups, ``seed`` and the default gate plant's identified file
+    (``<paths.actuators>/<verify.identified_file>``, relative to the working directory as written)."""
+    from pipeline.settings.root import TrainingSettings
+
+    verify = settings.group(cfg.verify, settings.VerifyConfig, "verify")
+    paths = settings.group(cfg.paths, settings.PathsConfig, "paths")
+    return TrainingSettings(train=settings.group(cfg.train, settings.TrainConfig, "train"),
+                            gust=settings.group(cfg.gust, settings.GustConfig, "gust"),
+                            flow=settings.group(cfg.flow, settings.FlowConfig, "flow"), verify=verify,
+                            actuators=settings.group(cfg.actuators, settings.ActuatorsConfig, "actuators"),
+                            seed=int(cfg.seed),
+                            gate_identified_path=str(Path(paths.actuators) / str(verify.identified_file)))
+
+
+def scenario_settings(cfg: Any) -> dict[str, Any]:
+    """The typed ``flow``, ``gust`` and ``verify`` groups of a composed config as keyword arguments
+    (``flow=``, ``gust=``, ``verify=``) of :class:`pipeline.verification.scenarios.Scenario` and
+    :class:`pipeline.control.gates.GateEvaluator`."""
+    return {"flow": settings.group(cfg.flow, settings.FlowConfig, "flow"),
+            "gust": settings.group(cfg.gust, settings.GustConfig, "gust"),
+            "verify": settings.group(cfg.verify, settings.VerifyConfig, "verify")}
+
+
 def profile_of(params: Any, config_dir: Path = CONF_DIR) -> tuple[str, list[str]]:
     """Which composition of ``conf/`` the resolved ``params`` are: ``("default", [])`` for the plain composition,
     ``("ci", [])`` for ``+profile=ci`` (each file of ``conf/profile/``), else the nearest of them and the dotted

@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline.config import compose_config
+from pipeline.config import compose_config, training_settings
 from pipeline.control.gates import gate_quantities
-from pipeline.control.training import selection_from_config
+from pipeline.control.training import selection_settings
 from pipeline.io.ase_model import FLAP_NAMES
 from pipeline.model.assemble import sensor_filter_from_config
 from pipeline.model.assembly import ase_state_space, fit_aerodynamics, generalised_aero_forces
@@ -85,8 +85,9 @@ def test_unstable_on_the_implementation_loop_and_the_pole_predicts_the_limit_cyc
 
 def test_the_default_gates_reject_it(setting):
     cfg, models, policy, plant = setting
-    gates = selection_from_config(cfg).gates
-    quantities = gate_quantities(policy, models, plant, cfg, "flap4")
+    settings = training_settings(cfg)
+    gates = selection_settings(settings.train, settings.flow).gates
+    quantities = gate_quantities(policy, models, plant, settings.flow, settings.gust, settings.verify, "flap4")
     missed = gates.check(quantities)
     assert any(m.startswith("phase_margin_deg_min: phase_margin_deg_40ms = nan") for m in missed), missed
     assert any(m.startswith("limit_cycle_flap_std_deg_max") for m in missed), missed

@@ -158,15 +158,16 @@ def test_a_group_given_as_a_plain_mapping_gets_the_schemas_checks(override, key,
 
 
 def test_the_training_task_checks_what_its_arguments_decide():
-    """task_from_config: the actuator set it is asked for, and the chirp below the Nyquist frequency of dt."""
-    from pipeline.control.task import task_from_config
+    """task_for (make_task): the actuator set it is asked for, and the chirp below the Nyquist frequency of dt."""
+    from pipeline.config import training_settings
+    from pipeline.control.task import task_for
 
     cfg = load_params()
     with pytest.raises(ConfigError) as err:
-        task_from_config(cfg, 1e-3, "flaps9")
+        task_for(training_settings(cfg), 1e-3, "flaps9")
     assert err.value.source == "train.actuator_set"
     with pytest.raises(ConfigError) as err:
-        task_from_config(cfg, 0.5 / float(cfg.gust.chirp.f1_hz))
+        task_for(training_settings(cfg), 0.5 / float(cfg.gust.chirp.f1_hz))
     assert err.value.source == "gust.chirp.f1_hz" and "Nyquist" in str(err.value)
 
 

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 import torch as th
 
-from pipeline.config import compose_config
+from pipeline.config import compose_config, training_settings
 from pipeline.control import deploy
 from pipeline.control.env import GLAVecEnv, training_plant
 from pipeline.control.export import numpy_actor_from_sb3
-from pipeline.control.task import task_from_config
+from pipeline.control.task import task_for
 from pipeline.control.training import build_agent, schedule_from_config
 from pipeline.model.toy import toy_ase_model
 
@@ -32,7 +32,7 @@ def agent_actor(request):
     cfg = compose_config(["train=sac_paper", "gust.chirp.sweep_s=0.25", "gust.chirp.duration_s=0.3", "train.schedule.n_envs=2",
                           f"train.sac.odd_actor={str(odd).lower()}"])
     model = toy_ase_model()
-    task = task_from_config(cfg, model.dt, actuator_set)
+    task = task_for(training_settings(cfg), model.dt, actuator_set)
     env = GLAVecEnv([training_plant(model, task)], task, 2)
     agent = build_agent(cfg.train, env, schedule_from_config(cfg.train), seed=5)
     with th.no_grad():

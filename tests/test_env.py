@@ -5,10 +5,10 @@ import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-from pipeline.config import compose_config
+from pipeline.config import compose_config, training_settings
 from pipeline.control.env import GLAEnv, GLAVecEnv, staggered_offsets, training_plant
-from pipeline.control.simulator import TrainingEffects
-from pipeline.control.task import task_from_config
+from pipeline.sim.implementation import ImplementationPlant
+from pipeline.control.task import task_for
 from pipeline.io.errors import ConfigError
 from pipeline.io.ase_model import FLAP_NAMES
 from pipeline.model.toy import toy_ase_model
@@ -26,7 +26,7 @@ def model():
 
 def make_task(model, *overrides, actuator_set="flaps34"):
     cfg = compose_config(SHORT_EPISODE + list(overrides))
-    return task_from_config(cfg, model.dt, actuator_set)
+    return task_for(training_settings(cfg), model.dt, actuator_set)
 
 
 def test_gymnasium_and_sb3_env_checkers_pass(model):
@@ -182,7 +182,7 @@ ONLY = {  # one effect at a time: (actuator parameters or None, sensor delay [s]
 
 def _closed_loop_in_env(model, task, actor, effects, seed):
     """Observations (n_t, n_obs) [physical units] of the env in closed loop with ``actor``'s mean action."""
-    vec = GLAVecEnv([training_plant(model, task)], task, 1, stagger=False, effects=effects, seed=seed)
+    vec = GLAVecEnv([training_plant(model, task)], task, 1, stagger=False, implementation=effects, seed=seed)
     obs = vec.reset()
     history = [obs[0] * task.observation_scale]
     for _ in range(task.n_steps - 1):
@@ -204,7 +204,7 @@ def test_each_effect_steps_the_env_as_the_verification_engine_does(model, effect
                       model.dt)
     params, delay, noise = ONLY[effect]
     seed = 3
-    env_obs = _closed_loop_in_env(model, task, actor, TrainingEffects(params, delay, noise), seed)
+    env_obs = _closed_loop_in_env(model, task, actor, ImplementationPlant(params, delay, noise), seed)
 
     banks = {}
     if params is not None:
@@ -241,26 +241,29 @@ def sac_actor(observations, commands, scale, max_deflection, dt, seed=0) -> SACN
 
 
 def effects_of(cfg, task, identified_path=None):
-    """:func:`~pipeline.control.training.training_effects` of a composed config's ``train.plant`` and ``actuators``."""
-    from pipeline.control.training import training_effects
+    """:func:`~pipeline.control.training.training_implementation` of a composed config's ``train.plant`` and ``actuators``."""
+    from pipeline.control.training import training_implementation
     from pipeline.settings import ActuatorsConfig, TrainConfig, group
 
-    return training_effects(group(cfg.train, TrainConfig, "train").plant,
+    return training_implementation(group(cfg.train, TrainConfig, "train").plant,
                             group(cfg.actuators, ActuatorsConfig, "actuators"), task, identified_path)
 
 
-def test_training_effects_from_config_follow_the_switches(model, tmp_path):
+def test_training_implementation_from_config_follow_the_switches(model, tmp_path):
     task = make_task(model)
-    assert effects_of(compose_config(SHORT_EPISODE), task) == TrainingEffects()
+    assert effects_of(compose_config(SHORT_EPISODE), task) == ImplementationPlant.linear_model()
     cfg = compose_config(SHORT_EPISODE + ["train.plant.actuators=table1", "train.plant.backlash=false",
                                           "train.plant.sensor_noise=true"])
     effects = effects_of(cfg, task)
     assert effects.actuators.flaps == ("flap3", "flap4") and effects.actuators.backlash_rad is None
     np.testing.assert_allclose(effects.actuators.rate_limit_rads, np.deg2rad(float(cfg.actuators.rate_limit_degs)))
     assert effects.sensor_noise_ms2 == float(cfg.actuators.sensor_noise_ms2) and effects.sensor_delay_s == 0.0
-    with pytest.raises(ConfigError, match="train.plant.actuators"):
+    # a missing identified file is the same error as in verification: the file and the setting asking for it
+    from pipeline.io.errors import MissingInputError
+
+    with pytest.raises(MissingInputError, match=r"missing\.json.*train\.plant\.actuators=table1"):
         effects_of(compose_config(SHORT_EPISODE + ["train.plant.actuators=identified"]), task,
-                         tmp_path / "missing.json")
+                   tmp_path / "missing.json")
     with pytest.raises(ConfigError, match="train.plant.actuators"):
         effects_of(compose_config(SHORT_EPISODE + ["train.plant.actuators=nonlinear"]), task)
     with pytest.raises(ConfigError, match="train.plant.lag"):
@@ -288,7 +291,7 @@ def test_dead_time_at_the_flap_measurement_delays_the_observed_flaps_by_the_dead
     d = int(round(float(cfg_plain.actuators.dead_time_s) / model.dt))
     assert d >= 2 and plain.flap_measurement_delay_s == 0.0
     assert delayed.flap_measurement_delay_s == pytest.approx(d * model.dt)
-    sims = [BatchedGLASimulator([training_plant(model, task)], task, 2, effects=e, seed=0) for e in (plain, delayed)]
+    sims = [BatchedGLASimulator([training_plant(model, task)], task, 2, implementation=e, seed=0) for e in (plain, delayed)]
     obs = [sim.reset() for sim in sims]
     rng = np.random.default_rng(3)
     history = [[], []]
@@ -317,13 +320,13 @@ def test_dead_time_at_the_flap_measurement_delays_the_observed_flaps_by_the_dead
 ])
 def test_bad_config_fails_naming_the_key(model, override, key):
     with pytest.raises(ConfigError) as excinfo:   # at composition (pipeline/settings) or when the task is built
-        task_from_config(compose_config(SHORT_EPISODE + [override]), model.dt)
+        task_for(training_settings(compose_config(SHORT_EPISODE + [override])), model.dt)
     assert key in str(excinfo.value)
 
 
 def test_default_config_is_the_paper_task(model):
     cfg = compose_config()
-    task = task_from_config(cfg, model.dt)
+    task = task_for(training_settings(cfg), model.dt)
     assert task.observation_names == ("acc_4a", "acc_4b", "acc_5a", "acc_5b", "flap4")
     assert task.n_steps == 55_000
     assert task.max_deflection == pytest.approx(0.17453, abs=1e-5)
@@ -331,12 +334,12 @@ def test_default_config_is_the_paper_task(model):
     training_amplitude = np.deg2rad(cfg.train.chirp_amplitude_deg)
     assert np.all(task.gust[50_000:] == 0.0)
     assert np.abs(task.gust[:50_000]).max() == pytest.approx(training_amplitude, rel=1e-3)
-    assert task_from_config(cfg, model.dt, "flaps1234").reward.flap == pytest.approx(0.025)
+    assert task_for(training_settings(cfg), model.dt, "flaps1234").reward.flap == pytest.approx(0.025)
 
 
 def test_training_chirp_amplitude_falls_back_to_the_verification_chirp(model):
     cfg = compose_config(["train.chirp_amplitude_deg=null"])
-    task = task_from_config(cfg, model.dt)
+    task = task_for(training_settings(cfg), model.dt)
     assert np.abs(task.gust).max() == pytest.approx(np.deg2rad(cfg.gust.chirp.amplitude_deg), rel=1e-3)
 
 
@@ -378,10 +381,10 @@ def test_effect_scatter_draws_each_episode_within_its_spread(model):
     from pipeline.sim.scatter import EffectScatter
 
     task = make_task(model)
-    nominal = TrainingEffects(TABLE1, 0.003, 0.5)
-    scattered = TrainingEffects(TABLE1, 0.003, 0.5, EffectScatter(time_constant=0.3, noise_scale=(0.0, 2.0),
+    nominal = ImplementationPlant(TABLE1, 0.003, 0.5)
+    scattered = ImplementationPlant(TABLE1, 0.003, 0.5, scatter=EffectScatter(time_constant=0.3, noise_scale=(0.0, 2.0),
                                                                   loop_gain_db=(-3.0, 6.0)))
-    vec = GLAVecEnv([training_plant(model, task)], task, 16, stagger=False, effects=scattered, seed=1)
+    vec = GLAVecEnv([training_plant(model, task)], task, 16, stagger=False, implementation=scattered, seed=1)
     tau = -task.dt / np.log(vec.sim._actuators._pole)             # per copy and flap
     assert tau.shape == (16, 2) and np.all(np.abs(tau / 0.011 - 1.0) <= 0.3 + 1e-12) and np.ptp(tau) > 0.002
     gain_db = 20 * np.log10(vec.sim._actuators._scaling)
@@ -396,7 +399,7 @@ def test_effect_scatter_draws_each_episode_within_its_spread(model):
 
     actor = sac_actor(task.observation_names, task.command_names, task.observation_scale, task.max_deflection,
                       model.dt)
-    zero_spread = TrainingEffects(TABLE1, 0.003, 0.5, EffectScatter())
+    zero_spread = ImplementationPlant(TABLE1, 0.003, 0.5, scatter=EffectScatter())
     np.testing.assert_array_equal(_closed_loop_in_env(model, task, actor, zero_spread, 2),
                                   _closed_loop_in_env(model, task, actor, nominal, 2))
 
@@ -404,7 +407,7 @@ def test_effect_scatter_draws_each_episode_within_its_spread(model):
 # ---- delay scatter: whole samples added to the nominal delays, through the core's chains ------------------------
 def _closed_loop_copies(model, task, actor, effects, n_copies, seed):
     """Observations (n_t, n_copies, n_obs) [physical units] of n copies in closed loop with ``actor``, and the env."""
-    vec = GLAVecEnv([training_plant(model, task)], task, n_copies, stagger=False, effects=effects, seed=seed)
+    vec = GLAVecEnv([training_plant(model, task)], task, n_copies, stagger=False, implementation=effects, seed=seed)
     obs = vec.reset()
     history = [obs * task.observation_scale]
     for _ in range(task.n_steps - 1):
@@ -426,10 +429,10 @@ def test_delay_scatter_steps_each_copy_as_the_verification_engine_with_that_dela
                       model.dt)
     if which == "dead_time":
         params = ONLY["dead_time"][0]                                   # 6 ms = 6 samples nominal
-        effects = TrainingEffects(params, 0.0, 0.0, EffectScatter(dead_time_steps=(-4, 5)))
+        effects = ImplementationPlant(params, 0.0, 0.0, scatter=EffectScatter(dead_time_steps=(-4, 5)))
     else:
         params = None
-        effects = TrainingEffects(None, 0.003, 0.0, EffectScatter(sensor_delay_steps=(-3, 4)))
+        effects = ImplementationPlant(None, 0.003, 0.0, scatter=EffectScatter(sensor_delay_steps=(-3, 4)))
     n = 10
     env_obs, vec = _closed_loop_copies(model, task, actor, effects, n, seed=4)
     if which == "dead_time":
@@ -464,13 +467,13 @@ def test_zero_delay_scatter_is_the_nominal_env_number_for_number(model):
     task = make_task(model)
     actor = sac_actor(task.observation_names, task.command_names, task.observation_scale, task.max_deflection,
                       model.dt)
-    nominal = TrainingEffects(TABLE1, 0.003, 0.5)
-    zero = TrainingEffects(TABLE1, 0.003, 0.5, EffectScatter(dead_time_steps=(0, 0), sensor_delay_steps=(0, 0)))
+    nominal = ImplementationPlant(TABLE1, 0.003, 0.5)
+    zero = ImplementationPlant(TABLE1, 0.003, 0.5, scatter=EffectScatter(dead_time_steps=(0, 0), sensor_delay_steps=(0, 0)))
     np.testing.assert_array_equal(_closed_loop_copies(model, task, actor, zero, 3, 2)[0],
                                   _closed_loop_copies(model, task, actor, nominal, 3, 2)[0])
     # a scatter fixed at +2 samples is the nominal env with the delays 2 samples longer
-    plus = TrainingEffects(TABLE1, 0.003, 0.5, EffectScatter(dead_time_steps=(2, 2), sensor_delay_steps=(2, 2)))
-    longer = TrainingEffects(TABLE1.with_values(dead_time_s=0.008), 0.005, 0.5)
+    plus = ImplementationPlant(TABLE1, 0.003, 0.5, scatter=EffectScatter(dead_time_steps=(2, 2), sensor_delay_steps=(2, 2)))
+    longer = ImplementationPlant(TABLE1.with_values(dead_time_s=0.008), 0.005, 0.5)
     np.testing.assert_array_equal(_closed_loop_copies(model, task, actor, plus, 3, 2)[0],
                                   _closed_loop_copies(model, task, actor, longer, 3, 2)[0])
 

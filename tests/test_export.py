@@ -5,14 +5,14 @@ import numpy as np
 import pytest
 import torch as th
 
-from pipeline.config import compose_config
+from pipeline.config import compose_config, training_settings
 from pipeline.sim.controller import Controller
 from pipeline.sim.controllers import load_controller
 from pipeline.control.env import GLAVecEnv, training_plant
 from pipeline.control.deploy import c_sources, save_onnx
 from pipeline.control.export import machine_independent_system_info, numpy_actor_from_sb3, save_sb3_model
 from pipeline.sim.controllers import SACNumpyActor
-from pipeline.control.task import task_from_config
+from pipeline.control.task import task_for
 from pipeline.control.training import build_agent, schedule_from_config
 from pipeline.model.toy import toy_ase_model
 
@@ -24,7 +24,7 @@ def agent_and_task(request):
     cfg = compose_config(["train=sac_paper", "gust.chirp.sweep_s=0.25", "gust.chirp.duration_s=0.3", "train.schedule.n_envs=2",
                           f"train.sac.odd_actor={str(request.param).lower()}"])
     model = toy_ase_model()
-    task = task_from_config(cfg, model.dt, "flaps234")
+    task = task_for(training_settings(cfg), model.dt, "flaps234")
     env = GLAVecEnv([training_plant(model, task)], task, 2)
     agent = build_agent(cfg.train, env, schedule_from_config(cfg.train), seed=5)
     with th.no_grad():  # larger weights than the initialisation, so that tanh saturation is exercised too

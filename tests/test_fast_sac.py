@@ -9,10 +9,10 @@ import torch as th
 from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
-from pipeline.config import compose_config
+from pipeline.config import compose_config, training_settings
 from pipeline.control.env import GLAVecEnv, training_plant
 from pipeline.control.fast_sac import SACEnsemble
-from pipeline.control.task import task_from_config
+from pipeline.control.task import task_for
 from pipeline.control.training import build_agent, schedule_from_config
 from pipeline.model.toy import toy_ase_model
 
@@ -27,7 +27,7 @@ def _config(overrides: tuple):
 def _agent(actuator_set="flap4", seed=0, overrides=()):
     model = toy_ase_model()
     cfg = _config(tuple(overrides))
-    task = task_from_config(cfg, model.dt, actuator_set)
+    task = task_for(training_settings(cfg), model.dt, actuator_set)
     env = GLAVecEnv([training_plant(model, task)], task, 2)
     agent = build_agent(cfg.train, env, schedule_from_config(cfg.train), seed=seed)
     agent.set_logger(Logger(folder=None, output_formats=[]))
@@ -344,7 +344,7 @@ def test_short_training_of_both_backends_reaches_the_same_reduction():
     reductions = {}
     for backend in ("sb3", "fast"):
         cfg = compose_config(SHORT_TRAINING + [f"train.backend={backend}"])
-        runs = train_policies(cfg, [model], "flap4", [0, 1, 2, 3, 4], stream=open("/dev/null", "w"))
+        runs = train_policies(training_settings(cfg), [model], "flap4", [0, 1, 2, 3, 4], stream=open("/dev/null", "w"))
         values = []
         for run in runs:
             t = run.task

@@ -3,12 +3,13 @@
 import numpy as np
 import pytest
 
-from pipeline.config import compose_config
+from pipeline.config import compose_config, training_settings
 from pipeline.control.env import GLAVecEnv, training_plant
 from pipeline.control.gust_mix import (GustMix, HarmonicMix, InitialStateMix, OneMinusCosMix, draw_episode_gust,
                                        gust_mix_from_config)
-from pipeline.control.simulator import BatchedGLASimulator, TrainingEffects
-from pipeline.control.task import task_from_config
+from pipeline.control.simulator import BatchedGLASimulator
+from pipeline.sim.implementation import ImplementationPlant
+from pipeline.control.task import task_for
 from pipeline.io.errors import ConfigError
 from pipeline.model.toy import toy_ase_model
 from pipeline.settings import TrainConfig, group
@@ -29,13 +30,13 @@ def model():
 
 @pytest.fixture(scope="module")
 def task(model):
-    return task_from_config(compose_config(SHORT), model.dt, "flap4")
+    return task_for(training_settings(compose_config(SHORT)), model.dt, "flap4")
 
 
 def _rollout(model, task, n_copies=4, gust_mix=None, effects=None, seed=0, n_steps=None, actions=0.3):
     """Observations and rewards (n_t, n_copies, ...) of a fixed-action rollout over ``n_steps`` (default 2.5
     episodes), staggered starts, and the env."""
-    vec = GLAVecEnv([training_plant(model, task)], task, n_copies, stagger=True, effects=effects, seed=seed,
+    vec = GLAVecEnv([training_plant(model, task)], task, n_copies, stagger=True, implementation=effects, seed=seed,
                     gust_mix=gust_mix)
     obs, rewards = [vec.reset()], []
     t = np.arange(n_steps or int(2.5 * task.n_steps))
@@ -53,7 +54,7 @@ def test_with_every_option_off_the_env_is_todays(model, task):
     cfg = compose_config(SHORT)
     default = gust_mix_from_config(group(cfg.train, TrainConfig, "train").gust_mix, model.dt)
     assert not default.active
-    effects = TrainingEffects(sensor_delay_s=0.003, sensor_noise_ms2=0.5)
+    effects = ImplementationPlant(sensor_delay_s=0.003, sensor_noise_ms2=0.5)
     today_obs, today_rew, today = _rollout(model, task, effects=effects)
     off_obs, off_rew, off = _rollout(model, task, gust_mix=default, effects=effects)
     assert off.sim.episode_gusts is None and off.sim._gust_response is None
@@ -232,7 +233,7 @@ def test_both_backends_train_on_the_mixed_gusts(monkeypatch, backend):
     monkeypatch.setattr(BatchedGLASimulator, "_draw_gusts", recording)
     cfg = compose_config(TINY + [f"train.backend={backend}", "train.gust_mix.calm_probability=0.5",
                                  "train.gust_mix.harmonic.probability=0.5"])
-    runs = train_policies(cfg, [toy_ase_model()], "flap4", [0, 1])
+    runs = train_policies(training_settings(cfg), [toy_ase_model()], "flap4", [0, 1])
     assert len(runs) == 2
     kinds = [kind for _, kind in drawn]
     # per seed 4 copies at the reset and 4 more episodes (4 episodes of budget over staggered copies)

@@ -10,13 +10,13 @@ import torch as th
 from omegaconf import OmegaConf
 
 from pipeline.sim.actuators import ActuatorParams
-from pipeline.config import compose_config
+from pipeline.config import compose_config, scenario_settings, training_settings
 from pipeline.control.gates import HARMONIC_NEIGHBOURS_HZ, GateEvaluator, Gates, gate_quantities
 from pipeline.control.smoothness import SmoothnessWeights, smoothness_loss
 from pipeline.control.task import RewardWeights, reward
 from pipeline.control.training import (GatesNotPassed, SelectionSettings, TrainingRun, gates_not_passed_message,
                                        report_gates_not_passed, select_policy,
-                                       selection_from_config, train_policy)
+                                       selection_settings, train_policy)
 from pipeline.io import metric_keys as keys
 from pipeline.io.errors import ConfigError
 from pipeline.model.toy import toy_ase_model
@@ -30,6 +30,12 @@ from test_verification_stage import ACC, DAMPER, small_config
 
 GATES = {"airspeeds_ms": [30.0, 40.0, 50.0], "gain_margin_db_min": 6.0, "phase_margin_deg_min": 45.0,
          "amplification_db_max": 7.0, "calm_air_flap_std_deg_max": 0.5, "one_minus_cos_attenuation_db_max": 0.0}
+
+
+def _train_and_flow(cfg):
+    """The typed ``train`` and ``flow`` groups of a composed config (the arguments of ``selection_settings``)."""
+    settings = training_settings(cfg)
+    return settings.train, settings.flow
 
 
 def good_quantities() -> dict:
@@ -121,8 +127,8 @@ def test_selection_config_is_validated_with_the_key_named():
     cfg = compose_config(["train.policy_selection=gates"])
     cfg.train.selection.on_no_pass = "ignore"
     with pytest.raises(ConfigError, match="train.selection.on_no_pass"):
-        selection_from_config(cfg)
-    settings = selection_from_config(compose_config(["train=sac_paper", "train.policy_selection=gates"]))
+        selection_settings(*_train_and_flow(cfg))
+    settings = selection_settings(*_train_and_flow(compose_config(["train=sac_paper", "train.policy_selection=gates"])))
     assert settings.gates.airspeeds_ms == (30.0, 35.0, 40.0, 45.0, 50.0)     # null: flow.envelope_airspeeds_ms
     assert settings.gates.gain_margin_db_min == 6.0 and settings.on_no_pass == "fail"
     assert settings.gates.phase_margin_deg_min == 45.0
@@ -210,13 +216,14 @@ def test_gate_quantities_equal_the_verification_scenarios():
     plant = ImplementationPlant(actuators=ActuatorParams.from_config(cfg.actuators),
                               sensor_delay_s=cfg.actuators.sensor_delay_s,
                               sensor_noise_ms2=cfg.actuators.sensor_noise_ms2, seed=3)
-    q = gate_quantities(policy, models, plant, cfg, "flap4")
+    q = gate_quantities(policy, models, plant, set_name="flap4", **scenario_settings(cfg))
     # the same scenarios run directly (with the plant seeded alike) give the same numbers
-    f_ref = scenarios.Scenario(models=models, policies={}, plant=plant, cfg=cfg, nominal_set="flap4").reference_hz
+    f_ref = scenarios.Scenario(models=models, policies={}, plant=plant, **scenario_settings(cfg),
+                               nominal_set="flap4").reference_hz
     cut = OmegaConf.merge(cfg, OmegaConf.create({"verify": {"harmonic": {"frequencies_hz": [
         f_ref - HARMONIC_NEIGHBOURS_HZ, f_ref + HARMONIC_NEIGHBOURS_HZ]}}}))
     s = scenarios.Scenario(models=models, policies={"flap4": policy}, plant=copy.deepcopy(plant),
-                           cfg=cut, nominal_set="flap4")
+                           **scenario_settings(cut), nominal_set="flap4")
     # in the order gate_quantities runs them, so that the noise streams match
     scenarios.chirp_time_histories(s)
     _, spectra = scenarios.airspeed_spectra(s)
@@ -246,7 +253,7 @@ def test_gate_quantities_equal_the_verification_scenarios():
     assert q["wrbm_reduction_pct_8p6hz_1gen"] > 10.0 and q["n_commands"] == 1.0
     assert q["nominal_airspeed_ms"] == float(cfg.flow.airspeed_ms)
     # a second evaluation sees the same noise (each checkpoint is judged on the same realisation)
-    again = gate_quantities(policy, models, plant, cfg, "flap4")
+    again = gate_quantities(policy, models, plant, set_name="flap4", **scenario_settings(cfg))
     assert again.keys() == q.keys()
     np.testing.assert_equal([again[k] for k in sorted(q)], [q[k] for k in sorted(q)])   # NaN (no margin) == NaN
 
@@ -262,9 +269,9 @@ def test_a_reused_gate_evaluator_gives_the_bits_of_a_plain_evaluation():
                                 sensor_noise_ms2=cfg.actuators.sensor_noise_ms2, seed=3)
     gain = StaticGain(np.array(DAMPER), observation_names=ACC, command_names=("flap4_cmd",))
     actor = sac_actor(ACC + ("flap4",), ("flap4_cmd",), seed=4)
-    evaluator = GateEvaluator(models, plant, cfg, "flap4")
+    evaluator = GateEvaluator(models, plant, set_name="flap4", **scenario_settings(cfg))
     for controller in (gain, actor, gain, actor):
-        plain = GateEvaluator(models, plant, cfg, "flap4", reuse=False)(controller)
+        plain = GateEvaluator(models, plant, set_name="flap4", **scenario_settings(cfg), reuse=False)(controller)
         reused = evaluator(controller)
         assert reused.keys() == plain.keys()
         assert [np.float64(reused[k]).tobytes() for k in plain] == [np.float64(plain[k]).tobytes() for k in plain]
@@ -306,14 +313,15 @@ def test_smoothness_regularisation_enters_the_actor_update_and_lowers_the_gain()
     from stable_baselines3.common.logger import Logger
 
     from pipeline.control.env import GLAVecEnv, training_plant
-    from pipeline.control.task import task_from_config
+    from pipeline.config import training_settings
+    from pipeline.control.task import task_for
     from pipeline.control.training import build_agent, schedule_from_config
 
     def sensitivity(weight):
         cfg = compose_config(TINY + ["train.sac.learning_rate=1e-3", f"train.sac.smoothness.spatial_weight={weight}",
                                      f"train.sac.smoothness.temporal_weight={weight}"])
         model = toy_ase_model()
-        task = task_from_config(cfg, model.dt, "flap4")
+        task = task_for(training_settings(cfg), model.dt, "flap4")
         env = GLAVecEnv([training_plant(model, task)], task, 1)
         agent = build_agent(cfg.train, env, schedule_from_config(cfg.train), seed=0)
         agent.set_logger(Logger(folder=None, output_formats=[]))
@@ -355,12 +363,13 @@ def test_simulator_penalises_the_measured_flap_rate():
     """With only the flap-rate weight on, the step reward is 1 / (1 + w (d delta / dt)^2) of the flap output."""
     from pipeline.control.env import training_plant
     from pipeline.control.simulator import BatchedGLASimulator
-    from pipeline.control.task import task_from_config
+    from pipeline.config import training_settings
+    from pipeline.control.task import task_for
 
     model = toy_ase_model()
     cfg = compose_config(TINY + ["train.reward.w_acceleration=0", "train.reward.w_integrated_acceleration=0",
                                  "train.reward.w_flap_total=0", "train.reward.w_flap_rate_total=1e-5"])
-    task = task_from_config(cfg, model.dt, "flap4")
+    task = task_for(training_settings(cfg), model.dt, "flap4")
     sim = BatchedGLASimulator([training_plant(model, task)], task, 1)
     sim.reset()
     flaps = []
@@ -525,7 +534,8 @@ def test_smoothness_terms_train_with_the_fast_backend_and_are_logged():
             self.values += [v for k, v in key_values.items() if k == "train/smoothness_loss"]
 
     capture = Capture()
-    run = train_policy(cfg, [toy_ase_model()], "flap4", sb3_logger=Logger(folder=None, output_formats=[capture]))
+    run = train_policy(training_settings(cfg), [toy_ase_model()], "flap4",
+                       sb3_logger=Logger(folder=None, output_formats=[capture]))
     assert run.model.smoothness_weights.spatial == 0.5
     assert capture.values and all(v > 0.0 for v in capture.values)
 
@@ -533,7 +543,7 @@ def test_smoothness_terms_train_with_the_fast_backend_and_are_logged():
 def test_the_deploy_recipe_is_the_default_and_composes_into_valid_settings():
     assert compose_config().train == compose_config(["train=sac_deploy"]).train
     cfg = compose_config(["train=sac_deploy"])
-    settings = selection_from_config(cfg)
+    settings = selection_settings(*_train_and_flow(cfg))
     assert settings.mode == "gates" and settings.gates.phase_margin_deg_min == 45.0
     assert settings.gates.reduction_pct_1gen_min == 50.0 and settings.gates.gain_margin_db_min == 6.0
     # the deployed loop (issue 20): no limit cycle, margins over the envelope, the delays in the training plant

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch as th
 
-from pipeline.config import compose_config
+from pipeline.config import compose_config, training_settings
 from pipeline.sim.controllers import load_controller
 from pipeline.control.training import train_policies, train_policy
 from pipeline.io.errors import ConfigError
@@ -95,7 +95,7 @@ def test_short_training_logs_to_mlflow_and_exports(tmp_path, monkeypatch):
 
 
 def _actor_weights(cfg):
-    run = train_policy(cfg, [toy_ase_model()], "flap4", stream=open("/dev/null", "w"))
+    run = train_policy(training_settings(cfg), [toy_ase_model()], "flap4", stream=open("/dev/null", "w"))
     return [p.detach().clone() for p in run.model.actor.parameters()] + \
            [p.detach().clone() for p in run.model.critic.parameters()]
 
@@ -144,13 +144,13 @@ def test_fast_backend_trains_several_seeds_together_and_saves_a_loadable_sb3_mod
     from pipeline.control.training import GLASAC, train_policies
 
     cfg = compose_config(TINY + ["train.backend=fast", "train.checkpoints=1"])
-    runs = train_policies(cfg, [toy_ase_model()], "flap4", [0, 1, 2], stream=open("/dev/null", "w"))
+    runs = train_policies(training_settings(cfg), [toy_ase_model()], "flap4", [0, 1, 2], stream=open("/dev/null", "w"))
     assert [r.ensemble_size for r in runs] == [3, 3, 3]
     assert all(r.env_steps == 8 * 500 and len(r.history) >= 4 and len(r.checkpoints) == 1 for r in runs)
     weights = [th.cat([p.flatten() for p in r.model.actor.parameters()]) for r in runs]
     assert not th.equal(weights[0], weights[1]) and not th.equal(weights[1], weights[2])
     # the seed-0 member alone: a different (but equally valid) random stream, same initial networks
-    alone = train_policies(cfg, [toy_ase_model()], "flap4", [0], stream=open("/dev/null", "w"))[0]
+    alone = train_policies(training_settings(cfg), [toy_ase_model()], "flap4", [0], stream=open("/dev/null", "w"))[0]
     assert alone.ensemble_size == 1 and alone.gradient_updates == runs[0].gradient_updates
     save_sb3_model(runs[1].model, tmp_path / "model.zip")
     loaded = GLASAC.load(tmp_path / "model.zip", device="cpu")
@@ -172,13 +172,13 @@ def test_fast_backend_trains_several_seeds_together_and_saves_a_loadable_sb3_mod
 ])
 def test_bad_training_config_fails_before_training(override, key):
     with pytest.raises(ConfigError) as excinfo:
-        train_policy(compose_config(TINY + override.split()), [toy_ase_model()], "flap4")
+        train_policy(training_settings(compose_config(TINY + override.split())), [toy_ase_model()], "flap4")
     assert key in str(excinfo.value)
 
 
 def test_the_training_curve_has_one_point_per_episodes_worth_of_collected_steps():
     cfg = compose_config(TINY + ["train.checkpoints=1"])
-    run = train_policy(cfg, [toy_ase_model()], "flap4", stream=open("/dev/null", "w"))
+    run = train_policy(training_settings(cfg), [toy_ase_model()], "flap4", stream=open("/dev/null", "w"))
     # 4 copies, 8 episodes of work: 8 points, whether or not episodes completed; each copy runs one partial
     # (staggered) episode and one or two complete ones
     assert [h["episode"] for h in run.history] == list(range(1, 9))
@@ -193,7 +193,7 @@ def test_a_training_shorter_than_an_episode_per_copy_still_has_its_curve():
     curve still has one point per episode's worth of steps, for every seed of a fast ensemble."""
     cfg = compose_config(TINY + ["train.checkpoints=0", "train.backend=fast", "train.schedule.n_envs=10",
                                  "train.sac.episodes=4"])
-    runs = train_policies(cfg, [toy_ase_model()], "flap4", [0, 1], stream=open("/dev/null", "w"))
+    runs = train_policies(training_settings(cfg), [toy_ase_model()], "flap4", [0, 1], stream=open("/dev/null", "w"))
     for run in runs:
         assert run.complete_episodes == 0
         assert [h["episode"] for h in run.history] == [1, 2, 3, 4]
@@ -204,7 +204,7 @@ def test_a_training_shorter_than_an_episode_per_copy_still_has_its_curve():
 def _temperature_change(overrides, backend):
     """|change of log(entropy coefficient)| over a tiny training, and the optimisers' final learning rates."""
     cfg = compose_config(TINY + ["train.checkpoints=0", f"train.backend={backend}"] + overrides)
-    run = train_policy(cfg, [toy_ase_model()], "flap4", stream=open("/dev/null", "w"))
+    run = train_policy(training_settings(cfg), [toy_ase_model()], "flap4", stream=open("/dev/null", "w"))
     model = run.model
     return (abs(float(model.log_ent_coef.detach())), model.ent_coef_optimizer.param_groups[0]["lr"],
             model.actor.optimizer.param_groups[0]["lr"], model.critic.optimizer.param_groups[0]["lr"])
@@ -227,13 +227,14 @@ def test_n_step_returns_select_sb3s_n_step_buffer():
     from stable_baselines3.common.buffers import NStepReplayBuffer
 
     from pipeline.control.env import GLAVecEnv, training_plant
-    from pipeline.control.task import task_from_config
+    from pipeline.config import training_settings
+    from pipeline.control.task import task_for
     from pipeline.control.training import build_agent, schedule_from_config
 
     model = toy_ase_model()
     for n_step, expected in ((1, False), (4, True)):
         cfg = compose_config(TINY + ["train.backend=sb3", f"train.sac.n_step_returns={n_step}"])
-        task = task_from_config(cfg, model.dt, "flap4")
+        task = task_for(training_settings(cfg), model.dt, "flap4")
         env = GLAVecEnv([training_plant(model, task)], task, 2)
         agent = build_agent(cfg.train, env, schedule_from_config(cfg.train), seed=0)
         assert isinstance(agent.replay_buffer, NStepReplayBuffer) == expected
@@ -245,12 +246,13 @@ def test_initial_std_sets_the_exploration_noise_of_a_new_actor():
     import torch as th
 
     from pipeline.control.env import GLAVecEnv, training_plant
-    from pipeline.control.task import task_from_config
+    from pipeline.config import training_settings
+    from pipeline.control.task import task_for
     from pipeline.control.training import build_agent, schedule_from_config
 
     model = toy_ase_model()
     cfg = compose_config(TINY + ["train.sac.initial_std=0.1", "train.sac.odd_actor=true"])
-    task = task_from_config(cfg, model.dt, "flaps34")
+    task = task_for(training_settings(cfg), model.dt, "flaps34")
     agent = build_agent(cfg.train, GLAVecEnv([training_plant(model, task)], task, 2),
                         schedule_from_config(cfg.train), seed=0)
     obs = th.as_tensor(np.random.default_rng(0).standard_normal((200, len(task.observation_names))),
@@ -271,7 +273,7 @@ def test_policy_selection_exports_the_latest_stable_checkpoint():
     from pipeline.control.training import TrainingRun, select_policy
 
     cfg = compose_config(TINY + ["train.checkpoints=3", "train.policy_selection=final"])
-    run = train_policy(cfg, [toy_ase_model()], "flap4", stream=open("/dev/null", "w"))
+    run = train_policy(training_settings(cfg), [toy_ase_model()], "flap4", stream=open("/dev/null", "w"))
     assert len(run.checkpoints) == 3 and run.selection["policy_selection"] == "final"
     assert all(np.isfinite(c["checkpoint_spectral_radius"]) for c in run.checkpoints)
     final_state = copy.deepcopy(run.model.actor.state_dict())
@@ -324,7 +326,7 @@ def test_policy_selection_prefers_checkpoints_stable_at_every_check_airspeed():
     from pipeline.control.training import TrainingRun, select_policy
 
     cfg = compose_config(TINY + ["train.checkpoints=3", "train.policy_selection=final"])
-    run = train_policy(cfg, [toy_ase_model()], "flap4", stream=open("/dev/null", "w"),
+    run = train_policy(training_settings(cfg), [toy_ase_model()], "flap4", stream=open("/dev/null", "w"),
                        check_models=[toy_ase_model(), toy_ase_model(airspeed=40.0)])
     assert all("checkpoint_spectral_radius_max" in c for c in run.checkpoints)
     # stable at the training airspeed: 1, 2, 3; at every check airspeed: only 2

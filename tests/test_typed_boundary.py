@@ -36,24 +36,7 @@ CONFIG_BOUNDARY = ("pipeline.config", "pipeline.settings")
 
 #: Functions outside the boundary that still take the raw config, ``module:qualified name`` -> why they are
 #: left. Shrink it; never add to it.
-ALLOWED: dict[str, str] = {
-    # control/gates.py belongs to another change in flight; it hands the composed config to the scenarios
-    "pipeline.control.gates:gate_quantities": "takes cfg; pass flow/gust/verify to Scenario instead",
-    # written beside this test (issue 24's gates speed-up, merged after it): the evaluator gate_quantities builds
-    "pipeline.control.gates:GateEvaluator.__init__": "takes cfg with gate_quantities; the same conversion",
-    "pipeline.verification.scenarios:Scenario.__post_init__": "the cfg path kept for gate_quantities only",
-    # adapters over the typed builders, kept for callers outside this change (benchmarks/, control/training.py)
-    "pipeline.control.task:task_from_config": "adapter over make_task(train, chirp, dt, actuator_set)",
-    "pipeline.sim.implementation:verification_plant": "adapter over build_verification_plant(verify, actuators, "
-                                                      "seed, identified_path)",
-    # control/training.py: the training's own plumbing (being edited for the n-step learner); the composed config
-    # goes on to gate_quantities, so it converts with gates.py
-    "pipeline.control.training:_TrainingSetup.from_config": "takes cfg",
-    "pipeline.control.training:gate_checkpoint_fn": "takes cfg, for gate_quantities",
-    "pipeline.control.training:selection_from_config": "takes cfg (train, flow); also benchmarks/gate_study.py",
-    "pipeline.control.training:train_policies": "takes cfg",
-    "pipeline.control.training:train_policy": "takes cfg",
-}
+ALLOWED: dict[str, str] = {}
 
 _CONFIG_NAMES = {"config", "conf"}   # not "params": network weights and MLflow's predict() use it
 _RAW_TYPES = ("DictConfig", "ListConfig", "omegaconf", "OmegaConf", "RootConfig")

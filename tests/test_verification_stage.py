@@ -14,7 +14,7 @@ from pipeline.io.cf import DECIBEL
 
 from pipeline.sim.actuators import ActuatorBank, ActuatorParams
 from pipeline.sim.sensors import SensorBank
-from pipeline.config import compose_config
+from pipeline.config import compose_config, scenario_settings
 from pipeline.io.ase_model import ASEModel
 from pipeline.model.toy import toy_ase_model
 from pipeline.verification import scenarios
@@ -63,7 +63,8 @@ def stage_outputs(tmp_path_factory):
     plant = ImplementationPlant(actuators=ActuatorParams.from_config(cfg.actuators),
                               sensor_delay_s=cfg.actuators.sensor_delay_s,
                               sensor_noise_ms2=cfg.actuators.sensor_noise_ms2, seed=0)
-    s = scenarios.Scenario(models=models, policies=policies, plant=plant, cfg=cfg, nominal_set="flap4")
+    s = scenarios.Scenario(models=models, policies=policies, plant=plant, **scenario_settings(cfg),
+                           nominal_set="flap4")
     datasets, metrics = run_scenarios(s)
     out = tmp_path_factory.mktemp("verify")
     attrs = provenance(cfg, plant, {k: "test" for k in sets}, ["toy"])
@@ -244,8 +245,8 @@ def test_calm_air_check_finds_a_flap_parked_at_saturation(stage_outputs):
     cfg = small_config()
     model = toy_ase_model()
     plant = ImplementationPlant(actuators=ActuatorParams.from_config(cfg.actuators), seed=0)
-    s = scenarios.Scenario(models={30.0: model}, policies={"flap4": BiasedFlapFeedback()}, plant=plant, cfg=cfg,
-                           nominal_set="flap4")
+    s = scenarios.Scenario(models={30.0: model}, policies={"flap4": BiasedFlapFeedback()}, plant=plant,
+                           **scenario_settings(cfg), nominal_set="flap4")
     _, calm = scenarios._calm_air(s, 2.0)
     assert calm["calm_air_flap_mean_deg_linear"] == pytest.approx(10.0, abs=0.1)
     assert calm["calm_air_flap_std_deg_linear"] < 0.1

@@ -18,7 +18,8 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from pipeline.sim.plant import ModalPlant, modal_form
 from pipeline.control.gust_mix import GustMix
-from pipeline.control.simulator import BatchedGLASimulator, TrainingEffects
+from pipeline.control.simulator import BatchedGLASimulator
+from pipeline.sim.implementation import ImplementationPlant
 from pipeline.control.task import GLATask
 from pipeline.io.ase_model import ASEModel
 
@@ -68,11 +69,11 @@ class GLAVecEnv(VecEnv):
     render_mode = None
 
     def __init__(self, plants: Sequence[ModalPlant], task: GLATask, n_envs: int, stagger: bool = True,
-                 effects: TrainingEffects | None = None, seed: int = 0, gust_mix: GustMix | None = None):
+                 implementation: ImplementationPlant | None = None, seed: int = 0, gust_mix: GustMix | None = None):
         observation_space, action_space = _spaces(task)
         super().__init__(n_envs, observation_space, action_space)
         offsets = staggered_offsets(n_envs, task.n_steps) if stagger else None
-        self.sim = BatchedGLASimulator(list(plants), task, n_envs, start_offsets=offsets, effects=effects,
+        self.sim = BatchedGLASimulator(list(plants), task, n_envs, start_offsets=offsets, implementation=implementation,
                                        seed=seed, gust_mix=gust_mix)
         self.task = task
         self._actions = np.zeros((n_envs, task.n_actions))
@@ -129,13 +130,13 @@ class GLAEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, plant: ModalPlant, task: GLATask, start_offset: int = 0,
-                 effects: TrainingEffects | None = None, gust_mix: GustMix | None = None):
+                 implementation: ImplementationPlant | None = None, gust_mix: GustMix | None = None):
         self.observation_space, self.action_space = _spaces(task)
         self.task = task
-        self._plant, self._effects, self._gust_mix = plant, effects, gust_mix
+        self._plant, self._implementation, self._gust_mix = plant, implementation, gust_mix
         self._start_offset = start_offset
         self.sim = BatchedGLASimulator([plant], task, 1, start_offsets=np.array([start_offset]),
-                                       effects=effects, gust_mix=gust_mix)
+                                       implementation=implementation, gust_mix=gust_mix)
         self._started = False
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -143,7 +144,7 @@ class GLAEnv(gym.Env):
         if seed is not None or not self._started:
             self.sim = BatchedGLASimulator([self._plant], self.task, 1,
                                            start_offsets=np.array([self._start_offset]),
-                                           effects=self._effects, seed=0 if seed is None else seed,
+                                           implementation=self._implementation, seed=0 if seed is None else seed,
                                            gust_mix=self._gust_mix)
             obs = self.sim.reset()
             self._started = True

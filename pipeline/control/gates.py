@@ -24,11 +24,9 @@ from dataclasses import dataclass, fields
 from typing import Mapping
 
 import numpy as np
-from omegaconf import OmegaConf
-
 from pipeline.io import metric_keys as keys
 from pipeline.io.errors import ConfigError
-from pipeline.settings import FlowConfig, GustConfig, group
+from pipeline.settings import FlowConfig, GustConfig, VerifyConfig, group
 from pipeline.settings.train import GatesConfig
 
 # gate name -> (quantity key template, "min" | "max"); {u} is the airspeed tag (30, 40, 50)
@@ -90,7 +88,7 @@ class Gates:
     def from_config(cls, node, key: str = "train.selection.gates") -> "Gates":
         """From a gates node (a mapping, a DictConfig or the typed :class:`~pipeline.settings.train.GatesConfig`)
         checked by the schema -- unknown names, non-numbers, non-finite values fail with the key named; the
-        airspeeds must be given (:func:`~pipeline.control.training.selection_from_config` fills them from
+        airspeeds must be given (:func:`~pipeline.control.training.selection_settings` fills them from
         ``flow.airspeeds_ms``)."""
         settings = group(node, GatesConfig, key)
         if not settings.airspeeds_ms:
@@ -168,12 +166,13 @@ HARMONIC_NEIGHBOURS_HZ = 0.2
 interpolates its sweep at the reference frequency; three points make that exact)."""
 
 
-def gate_quantities(controller, models: Mapping[float, object], plant, cfg, set_name: str,
-                    full_harmonic_sweep: bool = False) -> dict:
+def gate_quantities(controller, models: Mapping[float, object], plant, flow: FlowConfig, gust: GustConfig,
+                    verify: VerifyConfig, set_name: str, full_harmonic_sweep: bool = False) -> dict:
     """Every gate quantity of ``controller`` on ``plant`` (a :class:`~pipeline.sim.implementation.
     ImplementationPlant`, nonlinear, with noise), with ``models`` by airspeed [m/s] (must include
-    ``flow.airspeed_ms``). ``cfg`` is the composed configuration (its typed ``gust``, ``verify`` and ``flow``
-    groups are read).
+    ``flow.airspeed_ms``), on the settings of the verify stage: the typed ``flow``, ``gust`` and ``verify`` groups
+    (:class:`~pipeline.settings.FlowConfig`, :class:`~pipeline.settings.GustConfig`,
+    :class:`~pipeline.settings.VerifyConfig`).
     The harmonic gusts are only the reference frequency (the model's first bending, as in the verify stage) and
     its neighbours ``HARMONIC_NEIGHBOURS_HZ`` either side, unless ``full_harmonic_sweep``.
 
@@ -181,7 +180,7 @@ def gate_quantities(controller, models: Mapping[float, object], plant, cfg, set_
     training) sees the same noise. Returns a flat dict of floats (see the module docstring for the keys).
     For many controllers on the same models and plant, :class:`GateEvaluator` gives the same numbers for less.
     """
-    return GateEvaluator(models, plant, cfg, set_name, full_harmonic_sweep)(controller)
+    return GateEvaluator(models, plant, flow, gust, verify, set_name, full_harmonic_sweep)(controller)
 
 
 class GateEvaluator:
@@ -200,20 +199,18 @@ class GateEvaluator:
     equal bit for bit (a test holds them equal; ``benchmarks/bench_gates.py`` times both).
     """
 
-    def __init__(self, models: Mapping[float, object], plant, cfg, set_name: str,
-                 full_harmonic_sweep: bool = False, reuse: bool = True):
+    def __init__(self, models: Mapping[float, object], plant, flow: FlowConfig, gust: GustConfig,
+                 verify: VerifyConfig, set_name: str, full_harmonic_sweep: bool = False, reuse: bool = True):
         from pipeline.model.responses import reference_frequency
 
-        gust = group(cfg.gust, GustConfig, "gust")
-        f_ref = reference_frequency(models[float(group(cfg.flow, FlowConfig, "flow").airspeed_ms)],
-                                    gust.reference_frequency_hz, gust.reference_frequency_resolution_hz)
+        f_ref = reference_frequency(models[float(flow.airspeed_ms)], gust.reference_frequency_hz,
+                                    gust.reference_frequency_resolution_hz)
         # the single-policy sequence off -> policy -> off; the harmonic gusts around the reference frequency
-        cut = {"verify": {"sequential": {"order": [set_name]}}}
+        verify = dataclasses.replace(verify, sequential=dataclasses.replace(verify.sequential, order=[set_name]))
         if not full_harmonic_sweep:
-            cut["verify"]["harmonic"] = {"frequencies_hz": [f_ref - HARMONIC_NEIGHBOURS_HZ,
-                                                            f_ref + HARMONIC_NEIGHBOURS_HZ]}
-        self.cfg = OmegaConf.merge(cfg, OmegaConf.create(cut))
-        flow = group(self.cfg.flow, FlowConfig, "flow")
+            verify = dataclasses.replace(verify, harmonic=dataclasses.replace(
+                verify.harmonic, frequencies_hz=[f_ref - HARMONIC_NEIGHBOURS_HZ, f_ref + HARMONIC_NEIGHBOURS_HZ]))
+        self.flow, self.gust, self.verify = flow, gust, verify
         self.verification = {float(u): models[float(u)] for u in flow.airspeeds_ms if float(u) in models}
         self.envelope = {float(u): models[float(u)] for u in flow.envelope_airspeeds_ms if float(u) in models}
         self.nominal_airspeed_ms = float(flow.airspeed_ms)
@@ -235,8 +232,9 @@ class GateEvaluator:
         set_name = self.set_name
         fresh = dataclasses.replace(self.plant)   # the same plant, its noise generator started again from its seed
         s = scenarios.Scenario(models=self.verification, policies={set_name: controller},
-                               plant=_GatePlant(fresh, self._gust_memo) if self.reuse else fresh, cfg=self.cfg,
-                               nominal_set=set_name, envelope_models=self.envelope)
+                               plant=_GatePlant(fresh, self._gust_memo) if self.reuse else fresh, flow=self.flow,
+                               gust=self.gust, verify=self.verify, nominal_set=set_name,
+                               envelope_models=self.envelope)
         q: dict = {"n_commands": len(controller.command_names), "nominal_airspeed_ms": self.nominal_airspeed_ms}
         _, m, _, _ = scenarios.chirp_time_histories(s)
         q["chirp_residual_flap_rms_deg"] = m["chirp_residual_flap_rms_deg"]

@@ -15,37 +15,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.sim.actuators import ActuatorBank, ActuatorParams, delay_in_samples
+from pipeline.sim.actuators import delay_in_samples
 from pipeline.sim.controllers import push_command
 from pipeline.sim.plant import ModalPlant
-from pipeline.sim.scatter import EffectScatter
-from pipeline.sim.sensors import SensorBank
+from pipeline.sim.implementation import ImplementationPlant
 from pipeline.control.gust_mix import EpisodeGust, GustMix, draw_episode_gust, episode_gust_response
 from pipeline.control.task import GLATask, MONITORED_ACCELERATION, WRBM, reward
-
-
-@dataclass(frozen=True)
-class TrainingEffects:
-    """The implementation effects (paper Table 1) stepped around the training plant -- the very actuator and
-    sensor chains of :mod:`pipeline.sim` that verification uses.
-
-    ``actuators``: parameters of the active flaps' actuators, in the task's flap order (e.g. the identified
-    ones, some effects switched off with :meth:`ActuatorParams.with_values`); None = the ASE model's own
-    first-order actuators. ``sensor_delay_s`` [s] and ``sensor_noise_ms2`` [m/s^2, 1 sigma] act on the observed
-    accelerometers, ``flap_measurement_delay_s`` [s] on the observed flap deflections (a pure delay: where the
-    actuator dead time is moved behind every sensor). With everything off the training plant is the linear ASE
-    model, exactly.
-    """
-
-    actuators: ActuatorParams | None = None
-    sensor_delay_s: float = 0.0
-    sensor_noise_ms2: float = 0.0
-    scatter: EffectScatter = EffectScatter()
-    flap_measurement_delay_s: float = 0.0
-
-    @property
-    def uses_sensor_chain(self) -> bool:
-        return self.sensor_delay_s > 0.0 or self.sensor_noise_ms2 > 0.0
 
 
 @dataclass
@@ -111,8 +86,9 @@ class BatchedGLASimulator:
 
     ``start_offsets`` (n_copies,) int: time index at which each copy's first episode starts (staggering spreads
     the copies over the chirp); later episodes start at 0. With several plants, every episode of every copy
-    draws its plant uniformly with ``rng`` (airspeed randomisation). ``effects``: the implementation effects
-    (actuator and sensor chains of :mod:`pipeline.sim`); None = the linear model. ``gust_mix``: each episode of
+    draws its plant uniformly with ``rng`` (airspeed randomisation). ``implementation``: the actuator and sensor
+    chains around the model, their scatter and the flap measurement delay (an :class:`~pipeline.sim.
+    implementation.ImplementationPlant`, the very chains verification steps); None = the linear model. ``gust_mix``: each episode of
     each copy draws its own gust (:mod:`pipeline.control.gust_mix`, own random stream; the plants must keep
     their gust path, :func:`pipeline.sim.plant.modal_form`); None or an inactive mix = every episode the task's
     chirp (``episode_gusts`` stays None).
@@ -123,12 +99,13 @@ class BatchedGLASimulator:
     """
 
     def __init__(self, plants: list[ModalPlant], task: GLATask, n_copies: int,
-                 start_offsets: np.ndarray | None = None, effects: TrainingEffects | None = None,
+                 start_offsets: np.ndarray | None = None,
+                 implementation: ImplementationPlant | None = None,
                  seed: int = 0, gust_mix: GustMix | None = None):
         self.task = task
         self.n_copies = n_copies
         self.rng = np.random.default_rng(seed)
-        self.effects = effects or TrainingEffects()
+        self.implementation = implementation or ImplementationPlant.linear_model()
         n_s, n_a = len(task.sensors), task.n_actions
         self._i_acc = np.arange(n_s)
         self._i_flap = n_s + np.arange(n_a)
@@ -164,14 +141,15 @@ class BatchedGLASimulator:
         self.window = EpisodeStats.zeros(n_copies)
         self.last_outputs = np.zeros((n_copies, len(expected_outputs)))
         self._actuators = self._sensors = self._flap_sensors = None
-        scatter = self.effects.scatter
-        if self.effects.actuators is not None:
+        chains = self.implementation
+        scatter = chains.scatter
+        if chains.actuators is not None:
             if any(plant.actuator_lag is None for plant in self.plants):
                 raise ValueError("an actuator chain needs models whose actuators are decoupled first-order lags")
             # room in the dead-time buffer for the longest drawn dead time
             room = (int(self._nominal_dead_time().max()) + scatter.dead_time_steps[1]
                     if scatter.dead_time_varies else None)
-            self._actuators = ActuatorBank(self.effects.actuators, task.dt, n_copies, n_a, max_delay_samples=room)
+            self._actuators = chains.actuator_bank(task.dt, n_copies, n_a, max_delay_samples=room)
             self._deflection = np.zeros((n_copies, n_a))   # the chain's output, = the model's actuator state
             self._lag_a = np.empty((n_copies, n_a))
             self._lag_inv_b = np.empty((n_copies, n_a))
@@ -180,15 +158,13 @@ class BatchedGLASimulator:
         # episodes' plant draws
         # (SeedSequence children depend on their index only: child 3, the gust mix's, leaves 1 and 2 as they were)
         noise_seed, scatter_seed, gust_seed = np.random.SeedSequence(seed).spawn(4)[1:]
-        if self.effects.uses_sensor_chain:
+        if chains.uses_sensor_chain:
             room = (self._nominal_sensor_delay() + scatter.sensor_delay_steps[1]
                     if scatter.sensor_delay_varies else None)
-            self._sensors = SensorBank(self.effects.sensor_delay_s, self.effects.sensor_noise_ms2, task.dt, n_copies,
-                                       n_s, rng=np.random.default_rng(noise_seed), max_delay_samples=room)
-        if self.effects.flap_measurement_delay_s > 0.0 and task.observe_flaps:
-            # noise-free: its generator draws nothing
-            self._flap_sensors = SensorBank(self.effects.flap_measurement_delay_s, 0.0, task.dt, n_copies, n_a,
-                                            rng=np.random.default_rng(0))
+            self._sensors = chains.sensor_bank(task.dt, n_copies, n_s, np.random.default_rng(noise_seed),
+                                               max_delay_samples=room)
+        if task.observe_flaps:
+            self._flap_sensors = chains.flap_measurement_bank(task.dt, n_copies, n_a)
         self._scatter_rng = np.random.default_rng(scatter_seed)
         self._scatter_copies(np.arange(n_copies))
         # Gust mix: each copy's episode gust response (n_copies, n_steps + 1, n_y), drawn at every reset.
@@ -358,10 +334,10 @@ class BatchedGLASimulator:
 
     def _scatter_copies(self, copies: np.ndarray) -> None:
         """Draw the effects' values of the copies' next episode (:class:`EffectScatter`)."""
-        scatter = self.effects.scatter
+        scatter = self.implementation.scatter
         rng, n = self._scatter_rng, len(copies)
         if self._actuators is not None and scatter.actuators_vary:
-            params, n_a = self.effects.actuators, self.task.n_actions
+            params, n_a = self.implementation.actuators, self.task.n_actions
             factor = lambda r: rng.uniform(1.0 - r, 1.0 + r, size=(n, n_a))  # noqa: E731
             values = {}
             for name, spread in (("time_constant_s", scatter.time_constant), ("rate_limit_rads", scatter.rate_limit),
@@ -387,11 +363,11 @@ class BatchedGLASimulator:
 
     def _nominal_dead_time(self) -> np.ndarray:
         """The actuators' nominal dead time in whole samples, (n_a,) (as the chain rounds it)."""
-        return delay_in_samples(self.effects.actuators.dead_time_s, self.task.dt, self.task.n_actions)
+        return delay_in_samples(self.implementation.actuators.dead_time_s, self.task.dt, self.task.n_actions)
 
     def _nominal_sensor_delay(self) -> int:
         """The accelerometers' nominal delay in whole samples (as the sensor chain rounds it)."""
-        return int(delay_in_samples(self.effects.sensor_delay_s, self.task.dt, 1)[0])
+        return int(delay_in_samples(self.implementation.sensor_delay_s, self.task.dt, 1)[0])
 
     def _set_lags(self, copies: np.ndarray) -> None:
         """The model actuator lag of each copy's plant (they differ only if the models' actuators do)."""

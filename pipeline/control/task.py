@@ -1,7 +1,7 @@
 """The GLA training task: which signals the agent sees and drives, its reward, and its episode.
 
 :class:`GLATask` is the validated, unit-converted form of ``cfg.train`` (plus ``cfg.gust.chirp``): SI and
-radians only. :func:`task_from_config` builds it from the typed settings (:mod:`pipeline.settings`, which
+radians only. :func:`make_task` (or :func:`task_for`) builds it from the typed settings (:mod:`pipeline.settings`, which
 names the key of a bad value when the config is loaded).
 """
 
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.io.errors import ConfigError
-from pipeline.settings import GustConfig, TrainConfig, group
+from pipeline.settings import TrainConfig, TrainingSettings
 from pipeline.settings.flow import ChirpConfig
 from pipeline.sim.filters import CommandFilter, design_command_filter
 
@@ -127,11 +127,10 @@ def reward(accelerations: np.ndarray, integrated_accelerations: np.ndarray, flap
     return 1.0 / (1.0 + cost)
 
 
-def task_from_config(cfg, dt: float, actuator_set: str | None = None) -> GLATask:
-    """:func:`make_task` from the ``train`` and ``gust`` groups of a composed config (kept for the callers not
-    converted yet: ``control/training.py``, ``benchmarks/``, tests)."""
-    return make_task(group(cfg.train, TrainConfig, "train"), group(cfg.gust, GustConfig, "gust").chirp, dt,
-                     actuator_set)
+def task_for(settings: TrainingSettings, dt: float, actuator_set: str | None = None) -> GLATask:
+    """:func:`make_task` from a training's typed settings (:class:`~pipeline.settings.root.TrainingSettings`:
+    its ``train`` group and the chirp ``gust.chirp``)."""
+    return make_task(settings.train, settings.gust.chirp, dt, actuator_set)
 
 
 def make_task(train: TrainConfig, chirp: ChirpConfig, dt: float, actuator_set: str | None = None) -> GLATask:

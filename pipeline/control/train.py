@@ -42,15 +42,16 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.config import REPO_ROOT, PARAMS_FILE, config_for_actuator_set, load_params, run_context
+from pipeline.config import (REPO_ROOT, PARAMS_FILE, config_for_actuator_set, load_params, run_context,
+                             training_settings)
 from pipeline.control.evaluation import training_metrics
 from pipeline.control import registry
 from pipeline.control.deploy import c_export_name, log_policy_model, registered_model_name, save_c, save_onnx
 from pipeline.control.export import save_sb3_model, task_actor
-from pipeline.control.task import task_from_config
+from pipeline.control.task import make_task
 from pipeline.control.seeds import SeedSettings, exported_seed, seeds_summary
 from pipeline.control.training import (GatesNotPassed, check_backend, gates_not_passed_message,
-                                       report_gates_not_passed, schedule_from_config, selection_from_config,
+                                       report_gates_not_passed, schedule_from_config, selection_settings,
                                        train_policies, train_policy)
 from pipeline.control.training_plots import plot_attenuation, plot_state_trajectories, plot_training_statistics
 from pipeline.io import metric_keys as keys
@@ -138,9 +139,10 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
     log = logger("train")
 
     # Validate everything before the (long) training starts.
-    task_from_config(cfg, models[0].dt, actuator_set)
-    schedule_from_config(cfg.train)
-    selection = selection_from_config(cfg)
+    settings = training_settings(cfg)
+    make_task(settings.train, settings.gust.chirp, models[0].dt, actuator_set)
+    schedule_from_config(settings.train)
+    selection = selection_settings(settings.train, settings.flow)
     seed_settings = SeedSettings.from_config(cfg.train.get("seeds"), actuator_set)
     seeds = [int(cfg.seed) + i for i in range(seed_settings.count)]
     reference_hz = reference_frequency(models[0], cfg.gust.reference_frequency_hz,
@@ -151,9 +153,10 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
         check_models = load_check_models(cfg, models)
     gate_plant = None
     if selection.mode == "gates":
-        from pipeline.sim.implementation import verification_plant
+        from pipeline.sim.implementation import build_verification_plant
 
-        gate_plant = verification_plant(cfg, identified_actuators_path(cfg))
+        gate_plant = build_verification_plant(settings.verify, settings.actuators, settings.seed,
+                                              identified_actuators_path(cfg))
     # the plan, before the first progress line (which comes after train.progress_every_s)
     log.info(f"training {actuator_set}: {len(seeds)} seed(s) {seeds[0]}..{seeds[-1]}, {cfg.train.sac.episodes} "
              f"episodes, {cfg.train.get('backend', 'sb3')} backend, {cfg.train.checkpoints} checkpoints, "
@@ -167,7 +170,7 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
         return (run, actor, harmonic, chirp), seed_metrics
 
     def train_one(seed: int):
-        run = train_policy(OmegaConf.merge(cfg, {"seed": seed}), models, actuator_set,
+        run = train_policy(dataclasses.replace(settings, seed=seed), models, actuator_set,
                            log_metrics=tracking.mlflow.log_metrics,
                            sb3_logger=Logger(folder=None, output_formats=[tracking.MLflowOutputFormat()]),
                            check_models=check_models, identified_path=identified_actuators_path(cfg),
@@ -198,7 +201,7 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
                 with tracking.stage_run(context, "train", (actuator_set, f"seed{seed}"), actuator_set=actuator_set,
                                         tags={"seed": str(seed)}) as child:
                     child_ids.append(child.info.run_id)
-            trained = train_policies(cfg, models, actuator_set, seeds,
+            trained = train_policies(settings, models, actuator_set, seeds,
                                      [functools.partial(_log_to_run, rid) for rid in child_ids],
                                      check_models=check_models, identified_path=identified_actuators_path(cfg),
                                      gate_plant=gate_plant, report_no_pass=False)

@@ -14,7 +14,6 @@ import copy
 import math
 import time
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -33,17 +32,17 @@ from pipeline.control.gates import GateEvaluator, Gates
 from pipeline.progress import eta_text
 from pipeline.control.gust_mix import GustMix, gust_mix_from_config
 from pipeline.control.policy import GLASACPolicy
-from pipeline.control.simulator import BatchedGLASimulator, TrainingEffects
+from pipeline.control.simulator import BatchedGLASimulator
 from pipeline.sim.scatter import EffectScatter
 from pipeline.control.smoothness import SmoothnessWeights, attach_to_sb3_actor
-from pipeline.control.task import GLATask, task_from_config
+from pipeline.control.task import GLATask, make_task
 from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import ASEModel
 from pipeline.io.errors import ConfigError
-from pipeline.settings import ActuatorsConfig, FlowConfig, PathsConfig, TrainConfig, VerifyConfig, group
+from pipeline.settings import ActuatorsConfig, FlowConfig, TrainConfig, TrainingSettings, group
 from pipeline.settings.train import POLICY_SELECTIONS, TrainingPlantConfig
 from pipeline.sim.actuators import ActuatorParams, delay_in_samples
-from pipeline.sim.identified_file import read_identified_params
+from pipeline.sim.implementation import ImplementationPlant, build_verification_plant, identified_actuators
 
 
 @dataclass(frozen=True)
@@ -302,17 +301,20 @@ def chirp_checkpoint(ase_model: ASEModel, task: GLATask, check_models: list[ASEM
     return evaluate
 
 
-def gate_checkpoint_fn(cfg, models: list[ASEModel], plant, gates: Gates, set_name: str) -> Callable:
+def gate_checkpoint_fn(settings: TrainingSettings, models: list[ASEModel], plant, gates: Gates,
+                       set_name: str) -> Callable:
     """``gate_fn(actor) -> (quantities, missed)`` for :func:`chirp_checkpoint`: the gate quantities of the actor on
-    the verification ``plant`` with ``models`` (all airspeeds; the nominal one ``flow.airspeed_ms`` of the typed
-    ``flow`` group must be among them) and the gates it misses (:meth:`Gates.check`)."""
+    the verification ``plant`` with ``models`` (all airspeeds; the nominal one ``flow.airspeed_ms`` of
+    ``settings.flow`` must be among them), on the settings' ``flow``, ``gust`` and ``verify``, and the gates it
+    misses (:meth:`Gates.check`)."""
     by_speed = {float(m.airspeed): m for m in models}
-    nominal = float(group(cfg.flow, FlowConfig, "flow").airspeed_ms)
+    nominal = float(settings.flow.airspeed_ms)
     missing = [u for u in gates.airspeeds_ms + (nominal,) if u not in by_speed]
     if missing:
         raise ConfigError("train.selection.gates.airspeeds_ms", "airspeeds_ms",
                           f"airspeeds with a model (have {sorted(by_speed)})", str(missing))
-    evaluate = GateEvaluator(by_speed, plant, cfg, set_name)   # shared by every checkpoint and seed
+    # shared by every checkpoint and seed
+    evaluate = GateEvaluator(by_speed, plant, settings.flow, settings.gust, settings.verify, set_name)
 
     def gate_fn(actor):
         quantities = evaluate(actor)
@@ -362,16 +364,15 @@ class SelectionSettings:
     among_passing: str = "latest"
 
 
-def selection_from_config(cfg) -> SelectionSettings:
+def selection_settings(train: TrainConfig, flow: FlowConfig) -> SelectionSettings:
     """``train.policy_selection`` and ``train.selection`` (gates, on_no_pass) of the typed ``train`` group (the
-    schema checks the choices and the limits); airspeeds of the gates default to ``flow.envelope_airspeeds_ms``."""
-    train = group(cfg.train, TrainConfig, "train")
+    schema checks the choices and the limits); airspeeds of the gates default to ``flow.envelope_airspeeds_ms``
+    of the typed ``flow`` group."""
     if train.policy_selection != "gates":
         return SelectionSettings(str(train.policy_selection))
     gates = train.selection.gates
     if gates.airspeeds_ms is None:
-        gates = replace(gates, airspeeds_ms=[float(v) for v in
-                                             group(cfg.flow, FlowConfig, "flow").envelope_airspeeds_ms])
+        gates = replace(gates, airspeeds_ms=[float(v) for v in flow.envelope_airspeeds_ms])
     return SelectionSettings("gates", Gates.from_config(gates), str(train.selection.on_no_pass),
                              str(train.selection.among_passing))
 
@@ -482,27 +483,25 @@ CHAIN_EFFECTS = {  # train.plant switch -> the ActuatorParams field it keeps (of
 }
 
 
-def training_effects(plant: TrainingPlantConfig, actuators: ActuatorsConfig, task: GLATask,
-                     identified_path=None) -> TrainingEffects:
-    """The implementation effects of ``train.plant`` (the typed group ``plant``) for the task's flaps (see
-    :class:`TrainingEffects`), with the typed ``actuators`` group.
+def training_implementation(plant: TrainingPlantConfig, actuators: ActuatorsConfig, task: GLATask,
+                            identified_path=None) -> ImplementationPlant:
+    """The implementation plant of ``train.plant`` (the typed group ``plant``) for the task's flaps, with the
+    typed ``actuators`` group: the :class:`~pipeline.sim.implementation.ImplementationPlant` the training
+    simulator steps (the type verification uses, here with its scatter and flap measurement delay).
 
     ``train.plant.actuators``: ``linear`` (the model's own actuators, the paper's training plant),
     ``identified`` (the identify stage's file ``identified_path``) or ``table1`` (``actuators``); the
     switches ``dead_time``, ``lag``, ``rate_limit``, ``position_limit``, ``backlash`` keep or drop each effect of
     the chain; ``sensor_delay`` and ``sensor_noise`` (bool) take ``actuators.sensor_delay_s`` and
     ``actuators.sensor_noise_ms2``. The schema checks the choices, the switches, the scatter and that a scatter
-    has the effect it varies; what is checked here is the argument: the identified file exists.
+    has the effect it varies; what is checked here is the argument: the identified file exists (a
+    :class:`~pipeline.io.errors.MissingInputError` naming it, as in verification).
     """
     source = str(plant.actuators)
     params = None
     if source != "linear":
         if source == "identified":
-            if identified_path is None or not Path(identified_path).exists():
-                raise ConfigError("train.plant.actuators", "actuators",
-                                  "'identified' with the identify stage's file present (or 'table1'/'linear')",
-                                  f"no file {identified_path}")
-            params = read_identified_params(identified_path, task.flaps)
+            params = identified_actuators(identified_path, task.flaps, "train.plant.actuators")
         else:
             params = ActuatorParams.from_config(actuators, task.flaps)
         params = params.with_values(**{field: None for switch, field in CHAIN_EFFECTS.items()
@@ -547,8 +546,9 @@ def training_effects(plant: TrainingPlantConfig, actuators: ActuatorsConfig, tas
                               "a sensor-delay scatter without the sensor delay")
         _check_delay_floor("train.plant.scatter.sensor_delay_steps", "sensor_delay_steps",
                            scatter.sensor_delay_steps[0], int(delay_in_samples(delay, task.dt, 1)[0]), task.dt)
-    return TrainingEffects(actuators=params, sensor_delay_s=delay, sensor_noise_ms2=noise, scatter=scatter,
-                           flap_measurement_delay_s=flap_delay)
+    nonlinear = params is not None or delay > 0.0 or noise > 0.0 or flap_delay > 0.0
+    return ImplementationPlant(actuators=params, sensor_delay_s=delay, sensor_noise_ms2=noise, nonlinear=nonlinear,
+                               source=source, scatter=scatter, flap_measurement_delay_s=flap_delay)
 
 
 def _check_delay_floor(key: str, name: str, lo: int, nominal: int, dt: float) -> None:
@@ -563,25 +563,26 @@ def check_backend(train_cfg: TrainConfig) -> str:
     return str(group(train_cfg, TrainConfig, "train").backend)
 
 
-def train_policy(cfg, models: list[ASEModel], actuator_set: str | None = None,
+def train_policy(settings: TrainingSettings, models: list[ASEModel], actuator_set: str | None = None,
                  log_metrics: Callable | None = None, sb3_logger=None, stream=None,
                  check_models: list[ASEModel] | None = None, identified_path=None,
                  gate_plant=None, report_no_pass: bool = True) -> TrainingRun:
-    """Validate the configuration, then train one policy on ``models[0]`` (all of them with airspeed randomisation).
+    """Validate the settings, then train one policy with seed ``settings.seed`` on ``models[0]`` (all of them with
+    airspeed randomisation). ``settings``: the typed groups of the training
+    (:class:`~pipeline.settings.root.TrainingSettings`, from :func:`pipeline.config.training_settings`).
 
     ``log_metrics(dict, step)`` receives the per-episode and checkpoint metrics (e.g. ``mlflow.log_metrics``);
     ``sb3_logger`` (an SB3 ``Logger``) receives SB3's own losses and entropy coefficient. ``train.backend``
     selects the learner: ``sb3`` (SB3's SAC) or ``fast`` (:mod:`pipeline.control.fast_sac`, the same SAC).
     ``check_models``: the models at the verification airspeeds (selection checks). ``gate_plant``: the
     verification plant of the gates (``train.policy_selection: gates``; default: the verify stage's plant from
-    ``cfg``, identified actuators read from ``<paths.actuators>/<verify.identified_file>`` relative to the
-    working directory).
+    the settings, identified actuators read from ``settings.gate_identified_path``).
     """
-    return train_policies(cfg, models, actuator_set, [int(cfg.seed)], [log_metrics], [sb3_logger], stream,
+    return train_policies(settings, models, actuator_set, [int(settings.seed)], [log_metrics], [sb3_logger], stream,
                           check_models, identified_path, gate_plant, report_no_pass)[0]
 
 
-def train_policies(cfg, models: list[ASEModel], actuator_set: str | None, seeds: list[int],
+def train_policies(settings: TrainingSettings, models: list[ASEModel], actuator_set: str | None, seeds: list[int],
                    log_metrics: list[Callable | None] | None = None, sb3_loggers: list | None = None,
                    stream=None, check_models: list[ASEModel] | None = None,
                    identified_path=None, gate_plant=None, report_no_pass: bool = True) -> list[TrainingRun]:
@@ -604,7 +605,7 @@ def train_policies(cfg, models: list[ASEModel], actuator_set: str | None, seeds:
     # Small batched matrix products: BLAS threads only add synchronisation on a shared 2-core machine.
     blas_limit = threadpoolctl.threadpool_limits(1)
     try:
-        setup = _TrainingSetup.from_config(cfg, models, actuator_set, check_models, identified_path, gate_plant)
+        setup = _TrainingSetup.prepare(settings, models, actuator_set, check_models, identified_path, gate_plant)
         if setup.backend == "fast":
             return _train_fast(setup, seeds, log_metrics, sb3_loggers, stream, report_no_pass)
         return [_train_sb3(setup, seed, log, logger, stream, report_no_pass)
@@ -622,46 +623,40 @@ class _TrainingSetup:
     schedule: Schedule
     selection: SelectionSettings
     backend: str
-    effects: TrainingEffects
+    implementation: ImplementationPlant
     plants: list
     checkpoint_fn: Callable
     gust_mix: GustMix | None = None
 
     @classmethod
-    def from_config(cls, cfg, models, actuator_set, check_models, identified_path,
-                    gate_plant=None) -> "_TrainingSetup":
-        train = group(cfg.train, TrainConfig, "train")
-        task = task_from_config(cfg, models[0].dt, actuator_set)
+    def prepare(cls, settings: TrainingSettings, models, actuator_set, check_models, identified_path,
+                gate_plant=None) -> "_TrainingSetup":
+        train = settings.train
+        task = make_task(train, settings.gust.chirp, models[0].dt, actuator_set)
         schedule = schedule_from_config(train)
-        selection = selection_from_config(cfg)
+        selection = selection_settings(train, settings.flow)
         backend = check_backend(train)
         gate_fn = None
         if selection.mode == "gates":
             if gate_plant is None:
-                from pathlib import Path
-
-                from pipeline.sim.implementation import verification_plant
-
-                identified = group(cfg.verify, VerifyConfig, "verify").identified_file
-                gate_plant = verification_plant(cfg, Path(group(cfg.paths, PathsConfig, "paths").actuators)
-                                                / str(identified))
+                gate_plant = build_verification_plant(settings.verify, settings.actuators, int(settings.seed),
+                                                      settings.gate_identified_path)
             gate_models = list(check_models or []) + [
                 m for m in models if all(m.airspeed != c.airspeed for c in (check_models or []))]
-            gate_fn = gate_checkpoint_fn(cfg, gate_models, gate_plant, selection.gates,
+            gate_fn = gate_checkpoint_fn(settings, gate_models, gate_plant, selection.gates,
                                          train.actuator_set if actuator_set is None else actuator_set)
         robust = train.robust
-        effects = training_effects(train.plant, group(cfg.actuators, ActuatorsConfig, "actuators"), task,
-                                   identified_path)
+        implementation = training_implementation(train.plant, settings.actuators, task, identified_path)
         gust_mix = gust_mix_from_config(train.gust_mix, task.dt)
         plant_models = models if robust.randomise_airspeed else models[:1]
         plants = [training_plant(m, task) for m in plant_models]
-        return cls(train, task, schedule, selection, backend, effects, plants,
+        return cls(train, task, schedule, selection, backend, implementation, plants,
                    chirp_checkpoint(models[0], task, check_models, gate_fn=gate_fn),
                    gust_mix if gust_mix.active else None)
 
     def vec_env(self, seed: int) -> GLAVecEnv:
         return GLAVecEnv(self.plants, self.task, self.schedule.n_envs, stagger=self.schedule.stagger_starts,
-                         effects=self.effects, seed=seed, gust_mix=self.gust_mix)
+                         implementation=self.implementation, seed=seed, gust_mix=self.gust_mix)
 
     def monitor(self, run: TrainingRun, log_metrics, stream, window_source: Callable[[], dict],
                 **kwargs) -> "TrainingMonitor":
@@ -707,7 +702,7 @@ def _train_fast(setup: _TrainingSetup, seeds: list[int], log_metrics, sb3_logger
     # the seed's own with one seed, one derived from all of them for an ensemble.
     env_seed = seeds[0] if K == 1 else int(np.random.SeedSequence(seeds).generate_state(1)[0])
     env = BatchedGLASimulator(setup.plants, task, K * N, start_offsets=np.tile(offsets, K),
-                              effects=setup.effects, seed=env_seed, gust_mix=setup.gust_mix)
+                              implementation=setup.implementation, seed=env_seed, gust_mix=setup.gust_mix)
     label = (lambda k: "train") if K == 1 else (lambda k: f"train seed {seeds[k]}")
     monitors = [setup.monitor(run, log, stream, label=label(k),
                               window_source=lambda k=k: env.take_window(np.arange(k * N, (k + 1) * N)),

@@ -30,7 +30,7 @@ from pipeline.settings.fields import check_fields
 from pipeline.settings.flow import FlowConfig, GustConfig
 from pipeline.settings.model import ModelConfig
 from pipeline.settings.report import ReportConfig
-from pipeline.settings.root import MlflowConfig, PathsConfig, RootConfig
+from pipeline.settings.root import MlflowConfig, PathsConfig, RootConfig, TrainingSettings
 from pipeline.settings.train import TrainConfig
 from pipeline.settings.verify import VerifyConfig
 from pipeline.settings.windtunnel import CompareConfig, WindtunnelConfig
@@ -49,7 +49,8 @@ REMOVED_KEYS = {
 
 __all__ = ["RootConfig", "WingConfig", "FlowConfig", "GustConfig", "ModelConfig", "ActuatorsConfig", "RigConfig",
            "IdentifyConfig", "TrainConfig", "VerifyConfig", "WindtunnelConfig", "CompareConfig", "BaselinesConfig",
-           "ControllersConfig", "ReportConfig", "PathsConfig", "MlflowConfig", "SCHEMA_NAME", "register",
+           "ControllersConfig", "ReportConfig", "PathsConfig", "MlflowConfig", "TrainingSettings", "SCHEMA_NAME",
+           "register",
            "structured", "typed", "group", "validate", "checked", "config_error"]
 
 

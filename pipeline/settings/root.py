@@ -31,6 +31,26 @@ class RunContext:
     seed: int | None = None
 
 
+@dataclass(frozen=True)
+class TrainingSettings:
+    """What a training reads of the composed config, as typed groups (:func:`pipeline.config.training_settings`
+    builds it once, in the stage module; :func:`pipeline.control.training.train_policies` takes it).
+
+    ``train`` (with the actuator set's recipe ``train.by_set`` already applied by the caller where it wants
+    one), ``gust`` (the chirp, the reference frequency), ``flow`` (airspeeds), ``verify`` and ``actuators``
+    (the verification plant of the checkpoint gates and the training plant's chain), the run's ``seed``, and
+    ``gate_identified_path``: the identify stage's file the default gate plant reads
+    (``<paths.actuators>/<verify.identified_file>``)."""
+
+    train: TrainConfig
+    gust: GustConfig
+    flow: FlowConfig
+    verify: VerifyConfig
+    actuators: ActuatorsConfig
+    seed: int
+    gate_identified_path: str
+
+
 @dataclass
 class PathsConfig:
     demonstrator_matrices: str = value(doc="the demonstrator stage's only output")

@@ -1,10 +1,14 @@
 """The implementation-aware plant: the linear ASE model plus the nonlinear actuator and sensor chains (paper
-Sec. 2.5, Table 1).
+Sec. 2.5, Table 1) -- the one plant value of training and verification.
 
-:class:`ImplementationPlant` holds what is needed to build fresh actuator and sensor banks for a batch of runs,
-and :meth:`ImplementationPlant.simulate` runs :func:`pipeline.sim.engine.simulate` with them. With
-``nonlinear=False`` it is the linear plant (model actuators, ideal sensors). Verification, the virtual tunnel,
-the comparison and the training checkpoints all build their plants from it.
+:class:`ImplementationPlant` holds what is needed to build fresh actuator and sensor banks for a batch of runs
+(:meth:`~ImplementationPlant.actuator_bank`, :meth:`~ImplementationPlant.sensor_bank`; every bank of the
+project is built there), and :meth:`ImplementationPlant.simulate` runs :func:`pipeline.sim.engine.simulate`
+with them. With ``nonlinear=False`` it is the linear plant (model actuators, ideal sensors). Verification, the
+virtual tunnel, the comparison and the training checkpoints build their plants with
+:func:`build_verification_plant`; the training environment steps one built by
+:func:`pipeline.control.training.training_plant` (the same type, with its scatter and the training-only flap
+measurement delay).
 """
 
 from __future__ import annotations
@@ -18,13 +22,14 @@ import numpy as np
 
 from pipeline.sim.actuators import ActuatorBank, ActuatorParams
 from pipeline.sim.identified_file import read_identified_params
+from pipeline.sim.scatter import EffectScatter
 from pipeline.sim.sensors import SensorBank
 from pipeline.io.ase_model import ASEModel, FLAP_NAMES
-from pipeline.io.errors import InputError, MissingInputError
+from pipeline.io.errors import MissingInputError
 from pipeline.sim.engine import measured_accelerometers, simulate
 from pipeline.sim.schedule import schedule_array
 from pipeline.sim.implementation_loop import LinearChain, implementation_loop_model
-from pipeline.settings import ActuatorsConfig, VerifyConfig, group
+from pipeline.settings import ActuatorsConfig, VerifyConfig
 
 
 _LOOP_MODELS: dict = {}
@@ -33,23 +38,66 @@ _LOOP_MODELS: dict = {}
 
 @dataclass
 class ImplementationPlant:
-    """Nonlinear blocks of the implementation-aware plant.
+    """The nonlinear blocks around the linear ASE model, as one value (training and verification alike).
 
-    ``actuators``: parameters of the four flap actuators; ``sensor_delay_s`` [s] and ``sensor_noise_ms2``
-    [m/s^2, 1 sigma] of the accelerometers; ``seed`` seeds the noise (each simulation draws a new stream from
-    one generator, so runs are reproducible and independent).
+    ``actuators``: parameters of the flap actuators (all four flaps for verification, the active flaps in the
+    task's order for training; some effects may be switched off with :meth:`ActuatorParams.with_values`);
+    None = the ASE model's own first-order actuators. ``sensor_delay_s`` [s] and ``sensor_noise_ms2``
+    [m/s^2, 1 sigma] of the accelerometers; ``seed`` seeds the noise of :meth:`simulate` (each simulation draws
+    a new stream from one generator, so runs are reproducible and independent; the training simulator seeds its
+    own). ``nonlinear=False``: the linear plant, every block off. ``source``: where the actuator parameters come
+    from (``identified``, ``table1``, ``linear``), for provenance.
+
+    Training only: ``scatter``, the domain randomisation of the blocks (:class:`~pipeline.sim.scatter.
+    EffectScatter`; drawn per episode by the training simulator), and ``flap_measurement_delay_s`` [s], a pure
+    delay of the observed flap deflections (where the actuator dead time is moved behind every sensor).
     """
 
-    actuators: ActuatorParams | None
+    actuators: ActuatorParams | None = None
     sensor_delay_s: float = 0.0
     sensor_noise_ms2: float = 0.0
     seed: int = 0
     nonlinear: bool = True
     source: str = "table1"
-    _rng: np.random.Generator = field(init=False, repr=False)
+    scatter: EffectScatter = EffectScatter()
+    flap_measurement_delay_s: float = 0.0
+    _rng: np.random.Generator = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         self._rng = np.random.default_rng(self.seed)
+
+    @classmethod
+    def linear_model(cls, seed: int = 0) -> "ImplementationPlant":
+        """The linear plant: the ASE model's own actuators, ideal sensors (the paper's training plant)."""
+        return cls(actuators=None, seed=seed, nonlinear=False, source="linear")
+
+    @property
+    def uses_sensor_chain(self) -> bool:
+        """True when the accelerometers have a delay or noise (a sensor bank is stepped)."""
+        return self.nonlinear and (self.sensor_delay_s > 0.0 or self.sensor_noise_ms2 > 0.0)
+
+    def actuator_bank(self, dt: float, n_runs: int, n_flaps: int,
+                      max_delay_samples: int | None = None) -> ActuatorBank | None:
+        """Fresh actuator chains of ``n_flaps`` flaps in ``n_runs`` runs at sample time ``dt`` [s], at rest; None
+        when the plant keeps the model's own actuators. ``max_delay_samples``: see :class:`ActuatorBank`."""
+        if not self.nonlinear or self.actuators is None:
+            return None
+        return ActuatorBank(self.actuators, dt, n_runs, n_flaps, max_delay_samples=max_delay_samples)
+
+    def sensor_bank(self, dt: float, n_runs: int, n_sensors: int, rng: np.random.Generator,
+                    max_delay_samples: int | None = None,
+                    stream_rows: tuple[int, np.ndarray] | None = None) -> SensorBank:
+        """Fresh accelerometer chains (this plant's delay and noise) of ``n_sensors`` signals in ``n_runs`` runs,
+        drawing their noise from ``rng``; ``max_delay_samples`` and ``stream_rows``: see :class:`SensorBank`."""
+        return SensorBank(self.sensor_delay_s, self.sensor_noise_ms2, dt, n_runs, n_sensors, rng=rng,
+                          max_delay_samples=max_delay_samples, stream_rows=stream_rows)
+
+    def flap_measurement_bank(self, dt: float, n_runs: int, n_flaps: int) -> SensorBank | None:
+        """The noise-free delay line of the observed flap deflections (``flap_measurement_delay_s``); None
+        without that delay."""
+        if not self.nonlinear or self.flap_measurement_delay_s <= 0.0:
+            return None
+        return SensorBank(self.flap_measurement_delay_s, 0.0, dt, n_runs, n_flaps, rng=np.random.default_rng(0))
 
     def linear_chain(self, dt: float) -> LinearChain | None:
         """The linear parts of this plant's chains at sample time ``dt`` [s] (dead time, lag, scaling, sensor
@@ -77,7 +125,7 @@ class ImplementationPlant:
 
     def linear(self) -> "ImplementationPlant":
         """The same plant with every nonlinear block off (the training plant)."""
-        return ImplementationPlant(actuators=None, seed=self.seed, nonlinear=False, source="linear")
+        return ImplementationPlant.linear_model(self.seed)
 
     def describe(self) -> dict:
         """Provenance of the blocks, for dataset attributes."""
@@ -103,22 +151,15 @@ class ImplementationPlant:
             n_controllers = len([c for c in listed if c is not None])
             schedule = schedule_array(schedule, n_controllers, n_runs, gust.shape[1])[rows]
             gust, stream_rows, n_runs = gust[rows], (n_runs, rows), rows.size
-        actuators = sensors = None
+        actuators = self.actuator_bank(model.dt, n_runs, len(FLAP_NAMES))
+        sensors = None
         if self.nonlinear:
-            actuators = ActuatorBank(self.actuators, model.dt, n_runs, len(FLAP_NAMES))
             accelerometers = measured_accelerometers([c for c in listed if c is not None])
             if accelerometers:
-                sensors = SensorBank(self.sensor_delay_s, self.sensor_noise_ms2, model.dt, n_runs,
-                                     len(accelerometers), rng=self._rng.spawn(1)[0], stream_rows=stream_rows)
+                sensors = self.sensor_bank(model.dt, n_runs, len(accelerometers), self._rng.spawn(1)[0],
+                                           stream_rows=stream_rows)
         return simulate(model, controllers, gust, outputs=outputs, actuators=actuators, sensors=sensors,
                         schedule=schedule, actuator_events=actuator_events, gust_memo=gust_memo)
-
-
-def verification_plant(cfg, identified_path: str | Path | None) -> ImplementationPlant:
-    """:func:`build_verification_plant` from the ``verify``, ``actuators`` and ``seed`` of a composed config
-    (kept for the callers not converted yet: ``control/training.py``, ``benchmarks/static_gain_setup.py``)."""
-    return build_verification_plant(group(cfg.verify, VerifyConfig, "verify"),
-                                    group(cfg.actuators, ActuatorsConfig, "actuators"), int(cfg.seed), identified_path)
 
 
 def build_verification_plant(verify: VerifyConfig, actuators: ActuatorsConfig, seed: int,
@@ -130,12 +171,19 @@ def build_verification_plant(verify: VerifyConfig, actuators: ActuatorsConfig, s
     only if ``verify.sensor_noise``."""
     source = verify.actuator_source
     if source == "identified":
-        if identified_path is None or not Path(identified_path).exists():
-            raise MissingInputError(identified_path, "(file)", "identified actuator parameters from the identify stage "
-                             "(or set verify.actuator_source=table1)", "no such file")
-        params = read_identified_params(identified_path, FLAP_NAMES)
+        params = identified_actuators(identified_path, FLAP_NAMES, "verify.actuator_source")
     else:
         params = ActuatorParams.from_config(actuators, FLAP_NAMES)
     return ImplementationPlant(actuators=params, sensor_delay_s=float(actuators.sensor_delay_s),
                                sensor_noise_ms2=float(actuators.sensor_noise_ms2) * bool(verify.sensor_noise),
                                seed=int(seed), source=source)
+
+
+def identified_actuators(path: str | Path | None, flaps: Sequence[str], source_key: str) -> ActuatorParams:
+    """The identify stage's actuator parameters of ``flaps`` from its file ``path``; a missing file is a
+    :class:`~pipeline.io.errors.MissingInputError` naming the file and the setting ``source_key`` that asks for
+    it (e.g. ``verify.actuator_source``), the same for every stage."""
+    if path is None or not Path(path).exists():
+        raise MissingInputError(str(path), "(file)", f"identified actuator parameters from the identify stage "
+                                f"(or set {source_key}=table1)", "no such file")
+    return read_identified_params(path, flaps)

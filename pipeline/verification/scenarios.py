@@ -7,7 +7,7 @@ every variable and coordinate, and provenance attributes (added by the stage).
 
 from __future__ import annotations
 
-from dataclasses import InitVar, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -39,8 +39,7 @@ class Scenario:
 
     ``flow``, ``gust`` and ``verify`` are the typed groups (:class:`~pipeline.settings.FlowConfig`,
     :class:`~pipeline.settings.GustConfig`, :class:`~pipeline.settings.VerifyConfig`) the scenarios use, given
-    by the stage module. ``cfg`` (a composed config whose three groups are read instead) is kept only for the
-    training gates (``control/gates.py``) until they pass the groups too."""
+    by the stage module (or the training gates, :class:`pipeline.control.gates.GateEvaluator`)."""
 
     models: dict[float, ASEModel]
     policies: dict[str, Controller]
@@ -49,17 +48,12 @@ class Scenario:
     flow: FlowConfig | None = None
     gust: GustConfig | None = None
     verify: VerifyConfig | None = None
-    cfg: InitVar[object] = None
     reference: float | None = None   # the reference frequency [Hz] when known (else from the nominal model)
     envelope_models: dict[float, ASEModel] | None = None   # the deployment checks' airspeed grid (default: models)
     _chirp_runs: SimulationResult | None = field(default=None, init=False, repr=False)
     _one_minus_cos: tuple | None = field(default=None, init=False, repr=False)
 
-    def __post_init__(self, cfg) -> None:
-        if cfg is not None:
-            self.flow = group(cfg.flow, FlowConfig, "flow")
-            self.gust = group(cfg.gust, GustConfig, "gust")
-            self.verify = group(cfg.verify, VerifyConfig, "verify")
+    def __post_init__(self) -> None:
         missing = [name for name in ("flow", "gust", "verify") if getattr(self, name) is None]
         if missing:
             raise TypeError(f"Scenario needs the typed settings {missing}")

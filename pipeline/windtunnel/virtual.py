@@ -293,18 +293,20 @@ def calibrated_generators(gust_cfg: GustConfig, frequency_exponent: float, run_s
 
 def nonlinear_block_factories(actuator_params, actuators_cfg: ActuatorsConfig, dt: float,
                               rng: np.random.Generator):
-    """``(make_actuators, make_sensors)`` for :func:`run_campaign`: the Table 1 chain with ``actuator_params``
-    and the accelerometer delay and noise of the typed ``actuators`` group."""
-    from pipeline.sim.actuators import ActuatorBank
-    from pipeline.sim.sensors import SensorBank
+    """``(make_actuators, make_sensors)`` for :func:`run_campaign`: the banks of the
+    :class:`~pipeline.sim.implementation.ImplementationPlant` with the actuator chain ``actuator_params`` and the
+    accelerometer delay and noise of the typed ``actuators`` group, the noise drawn from ``rng``."""
+    from pipeline.sim.implementation import ImplementationPlant
 
     actuators = group(actuators_cfg, ActuatorsConfig, "actuators")
+    plant = ImplementationPlant(actuators=actuator_params, sensor_delay_s=actuators.sensor_delay_s,
+                                sensor_noise_ms2=actuators.sensor_noise_ms2)
 
     def make_actuators(n_runs: int):
-        return ActuatorBank(actuator_params, dt, n_runs, len(FLAP_NAMES))
+        return plant.actuator_bank(dt, n_runs, len(FLAP_NAMES))
 
     def make_sensors(n_runs: int, n_sensors: int):
-        return SensorBank(actuators.sensor_delay_s, actuators.sensor_noise_ms2, dt, n_runs, n_sensors, rng=rng)
+        return plant.sensor_bank(dt, n_runs, n_sensors, rng)
 
     return make_actuators, make_sensors
 
