@@ -157,7 +157,7 @@ def _run(cfg, stage: Stage, use_mlflow: bool, verification: bool, out_dir: Path,
     settings = settings_from_config(cfg.baselines, cfg.gust, float(cfg.flow.airspeed_ms), reference_hz)
     models = {v: load_ase_model(model_path(REPO_ROOT / cfg.paths.models, v)) for v in settings.check_airspeeds}
     design_model = models[settings.design_airspeed]
-    first_mode = first_bending_frequency(design_model, settings.first_mode_band_hz, settings.first_mode_step_hz)
+    first_mode = first_bending_frequency(design_model, settings.first_mode_band_hz)
     log = logger("baselines")
     log.info("designing the baselines at %g m/s", settings.design_airspeed)
     from pipeline.sim.implementation import build_verification_plant

@@ -54,9 +54,6 @@ class BaselineSettings:
     lqg: dict
     design_airspeed: float
     check_airspeeds: tuple[float, ...]
-    # search grid of the first-bending peak inside first_mode_band_hz
-    # (pipeline.model.responses.first_bending_frequency) [Hz]
-    first_mode_step_hz: float = 0.01
 
 
 def settings_from_config(baselines: BaselinesConfig, gust: GustConfig, design_airspeed_ms: float,
@@ -169,7 +166,7 @@ def design_damper(settings: BaselineSettings, model) -> Baseline:
     set_name = d["actuator_set"]
     obs, cmds, _ = _names(settings, set_name)
     weights = np.array([float(d["sensor_weights"].get(n, 0.0)) for n in obs])
-    f1 = first_bending_frequency(model, settings.first_mode_band_hz, settings.first_mode_step_hz)
+    f1 = first_bending_frequency(model, settings.first_mode_band_hz)
     g = d["gain_grid"]
     design = tune_damper(model, obs, cmds[0], weights, f1, settings.reference_hz, float(d["bandpass_damping"]),
                          float(d["integrator_leak_hz"]), float(d["min_gain_margin_db"]),

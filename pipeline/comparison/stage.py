@@ -163,8 +163,7 @@ def _run_stage(cfg, root: Path, use_mlflow: bool, stage: Stage, data_dir: Path, 
     with threadpool_limits(1):  # small products: a second BLAS thread on a shared machine only slows them down
         with stage.timed("linear_checks_s"):
             settings = settings_from_config(cfg.baselines, cfg.gust, nominal, reference_hz)
-            first_mode = first_bending_frequency(models[nominal], settings.first_mode_band_hz,
-                                                 settings.first_mode_step_hz)
+            first_mode = first_bending_frequency(models[nominal], settings.first_mode_band_hz)
             # the deployed loop: every controller on the implementation loop over the envelope grid
             gate_plant = verification_plant()
             loops = {u: gate_plant.loop_model(m) for u, m in envelope.items()}

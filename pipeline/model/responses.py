@@ -15,21 +15,39 @@ def gust_to_wrbm_frf(model: ASEModel, freqs_hz: np.ndarray) -> np.ndarray:
 FIRST_BENDING_BAND_HZ = (2.0, 20.0)
 
 
+FIRST_BENDING_LATTICE_HZ = 1e-4
+"""Spacing [Hz] of the absolute frequency lattice (multiples of it) on which the first bending peak is refined."""
+
+
 def first_bending_frequency(model: ASEModel, band_hz: tuple[float, float] = FIRST_BENDING_BAND_HZ,
-                            step_hz: float | None = None, n_points: int = 2000) -> float:
+                            n_points: int = 2000) -> float:
     """Frequency [Hz] of the largest gust -> WRBM response peak inside ``band_hz`` (the first bending mode of a
     wing whose WRBM is dominated by it; the one definition, used by the model metrics, the reference frequency,
-    the baselines and the comparison).
+    the baselines and the comparison), to 1e-6 Hz.
 
-    The search grid is ``np.arange(f_min, f_max, step_hz)`` when ``step_hz`` is given (the baselines'
-    ``first_mode_band_hz`` at 0.01 Hz), else ``n_points`` points of ``np.linspace(f_min, f_max, n_points)``
-    (the model metrics' 2-20 Hz grid): both grids are kept so that the committed metrics stay bit for bit.
+    Three steps: the peak is bracketed on ``n_points`` points of ``np.linspace(f_min, f_max, n_points)``; then
+    the largest ``|H|`` on the absolute lattice ``k * FIRST_BENDING_LATTICE_HZ`` (integer ``k``) within one
+    coarse step either side; then the vertex of the parabola through that lattice point and its neighbours,
+    rounded to 1e-6 Hz. Why a lattice, not a minimiser: near a lightly damped peak ``|H|`` is flat to machine
+    precision over ~1e-6 Hz, so a minimiser's answer depends on where it starts (the band); the lattice points
+    do not, so any band that holds the peak gives the same number (before, the model metrics' 2-20 Hz grid and
+    the baselines' ``first_mode_band_hz`` 4-15 Hz at 0.01 Hz gave 8.6093 and 8.6100 Hz for the demonstrator).
     """
     f_min, f_max = (float(x) for x in band_hz)
     if not 0.0 <= f_min < f_max:
         raise ValueError(f"first_bending_frequency: band_hz must be increasing and non-negative, got {band_hz!r}")
-    f = np.arange(f_min, f_max, float(step_hz)) if step_hz is not None else np.linspace(f_min, f_max, n_points)
-    return float(f[int(np.argmax(np.abs(gust_to_wrbm_frf(model, f))))])
+    f = np.linspace(f_min, f_max, n_points)
+    coarse = float(f[int(np.argmax(np.abs(gust_to_wrbm_frf(model, f))))])
+    step = FIRST_BENDING_LATTICE_HZ
+    span = int(np.ceil((f[1] - f[0]) / step)) + 1
+    k = np.arange(round(coarse / step) - span, round(coarse / step) + span + 1)
+    lattice = k * step
+    magnitude = np.abs(gust_to_wrbm_frf(model, lattice))
+    j = int(np.clip(np.argmax(magnitude), 1, k.size - 2))
+    y0, y1, y2 = magnitude[j - 1:j + 2]
+    curvature = y0 - 2.0 * y1 + y2
+    vertex = lattice[j] + (0.5 * step * (y0 - y2) / curvature if curvature < 0.0 else 0.0)
+    return round(float(vertex), 6)
 
 
 def reference_frequency(model: ASEModel, configured_hz: float | None = None, resolution_hz: float = 0.1) -> float:

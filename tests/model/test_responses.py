@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from pipeline.model.responses import first_bending_frequency, reference_frequency
+from pipeline.model.responses import first_bending_frequency, gust_to_wrbm_frf, reference_frequency
 from pipeline.model.toy import toy_ase_model
 
 
@@ -16,13 +16,19 @@ def _peak_hz(f_n: float, zeta: float) -> float:
 
 
 @pytest.mark.parametrize("f1", [5.3, 8.6, 12.0])
-def test_finds_the_toy_models_first_bending_mode_on_both_grids(f1):
-    """The toy's WRBM reads its first mode: the peak is the analytic one to the grid resolution (0.01 Hz), far
-    from the second mode (3.5 f1) and independent of the 8.6 Hz default wing."""
+def test_finds_the_toy_models_first_bending_mode_in_any_band(f1):
+    """The toy's WRBM reads its first mode: the peak is the largest |H| of a 1e-6 Hz grid to 2e-6 Hz, the
+    analytic peak of the mode to 1e-3 Hz, far from the second mode (3.5 f1) and independent of the 8.6 Hz
+    default wing; every band that holds it gives the same number, bit for bit (issue 22: the model metrics'
+    2-20 Hz and the baselines' 4-15 Hz grids gave 8.6093 and 8.6100 Hz for the demonstrator)."""
     model = toy_ase_model(freqs_hz=(f1, 3.5 * f1), damping=(0.04, 0.03))
-    expected = _peak_hz(f1, 0.04)
-    assert first_bending_frequency(model) == pytest.approx(expected, abs=0.01)  # model metrics: 2-20 Hz, 2000 points
-    assert first_bending_frequency(model, (4.0, 15.0), 0.01) == pytest.approx(expected, abs=0.01)  # baselines' band
+    found = first_bending_frequency(model)                                    # model metrics: 2-20 Hz
+    dense = np.arange(found - 2e-3, found + 2e-3, 1e-6)
+    truth = dense[np.argmax(np.abs(gust_to_wrbm_frf(model, dense)))]
+    assert abs(found - truth) <= 2e-6
+    assert found == pytest.approx(_peak_hz(f1, 0.04), abs=1e-3)
+    for band in ((4.0, 15.0), (0.5 * f1, 1.5 * f1), (f1 - 0.3, f1 + 0.2)):   # the baselines' band, others
+        assert first_bending_frequency(model, band) == found
 
 
 def test_finds_the_largest_wrbm_peak_not_a_higher_mode():
@@ -34,7 +40,7 @@ def test_finds_the_largest_wrbm_peak_not_a_higher_mode():
     C[model.outputs.index("Mx"), iq2] = 0.5 * C[model.outputs.index("Mx"), model.states.index("q01")]
     model = dataclasses.replace(model, C=C)
     assert first_bending_frequency(model) == pytest.approx(_peak_hz(6.0, 0.04), abs=0.02)
-    assert first_bending_frequency(model, (10.0, 20.0), 0.01) == pytest.approx(14.0, abs=0.05)
+    assert first_bending_frequency(model, (10.0, 20.0)) == pytest.approx(14.0, abs=0.05)
 
 
 def test_reference_frequency_is_the_first_bending_rounded():
