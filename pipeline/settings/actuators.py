@@ -1,4 +1,9 @@
-"""Schemas of ``conf/actuators`` (Table 1), ``conf/rig`` (synthetic ground tests) and ``conf/identify``."""
+"""Schemas of ``conf/actuators`` (Table 1), ``conf/rig`` (synthetic ground tests) and ``conf/identify``.
+
+The groups that list the actuator chain's elements (the nominal values, the rig's spreads, the acceptance bounds
+and the physical bounds) are generated from the chain's table, :data:`pipeline.settings.chain.CHAIN` (its
+docstring says why generated).
+"""
 
 from __future__ import annotations
 
@@ -8,33 +13,31 @@ from typing import List
 
 from pipeline.io.errors import ConfigError
 
+from pipeline.settings import chain
+from pipeline.settings.chain import schema
 from pipeline.settings.fields import fraction, non_negative, positive, value
 
 FLAPS = ("flap1", "flap2", "flap3", "flap4")
 
 
-@dataclass
-class ActuatorsConfig:
-    flaps: List[str] = value(choices=FLAPS, nonempty=True)
-    time_constant_s: float = positive("first-order lag tau [s]")
-    dead_time_s: float = non_negative("[s]")
-    position_limit_deg: float = positive("+/- saturation [deg]")
-    rate_limit_degs: float = positive("+/- rate limit [deg/s]")
-    backlash_deg: float = non_negative("deadband width [deg]")
-    sensor_delay_s: float = non_negative("accelerometer delay [s]")
-    sensor_noise_ms2: float = non_negative("accelerometer noise, 1 sigma [m/s^2]")
-    controller_dt_s: float = positive("[s]")
+ActuatorsConfig = schema(
+    "ActuatorsConfig", __name__,
+    """``conf/actuators``: the flaps, the nominal actuator chain of Table 1 (one field per element of
+    :data:`~pipeline.settings.chain.CHAIN` that has a nominal value, in its config unit), the accelerometers and
+    the controller's sampling time.""",
+    [("flaps", List[str], value(choices=FLAPS, nonempty=True)),
+     *chain.nominal_fields(),
+     ("sensor_delay_s", float, non_negative("accelerometer delay [s]")),
+     ("sensor_noise_ms2", float, non_negative("accelerometer noise, 1 sigma [m/s^2]")),
+     ("controller_dt_s", float, positive("[s]"))])
 
-
-@dataclass
-class TruthSpreadConfig:
-    time_constant_rel: float = non_negative()
-    dead_time_s: float = non_negative("[s]")
-    position_limit_deg: float = non_negative("[deg]")
-    rate_limit_rel: float = non_negative()
-    backlash_deg: float = non_negative("[deg]")
-    scaling_rel: float = non_negative()
-    hall_gain_rel: float = non_negative()
+TruthSpreadConfig = schema(
+    "TruthSpreadConfig", __name__,
+    """``rig.truth_spread``: the half-widths of the synthetic rig's true parameters around the nominal ones, one
+    per element of :data:`~pipeline.settings.chain.CHAIN` (its ``truth_spread`` key), and of the Hall-sensor
+    gain.""",
+    [*chain.truth_spread_fields(),
+     ("hall_gain_rel", float, non_negative())])
 
 
 @dataclass
@@ -113,33 +116,25 @@ class IdentifyCyclicConfig:
     central_fraction: float = value(gt=0, le=1)
 
 
-@dataclass
-class AcceptanceConfig:
-    time_constant_s: float = positive("relative")
-    dead_time_s: float = positive("absolute [s]")
-    position_limit_deg: float = positive("[deg]")
-    rate_limit_degs: float = positive("relative")
-    backlash_deg: float = positive("[deg]")
-    scaling: float = positive("relative")
+AcceptanceConfig = schema(
+    "AcceptanceConfig", __name__,
+    """``identify.acceptance``: the bound on identified minus true of each element of
+    :data:`~pipeline.settings.chain.CHAIN` (relative or absolute: its ``tolerance``), for synthetic rig data.""",
+    chain.acceptance_fields())
 
 
-@dataclass
-class PhysicalBoundsConfig:
-    """The range [min, max] an identified parameter of a real flap actuator can have; a value outside is bad rig
-    data (a clipped or mislabelled channel), not an actuator, and the identify stage stops naming file and
-    parameter."""
+def _check_bounds(self, path: str) -> None:
+    for f in dataclasses.fields(self):
+        if len(getattr(self, f.name)) != 2:
+            raise ConfigError(f"{path}.{f.name}", f.name, "[min, max]", repr(list(getattr(self, f.name))))
 
-    time_constant_s: List[float] = non_negative("first-order lag tau [s]", increasing=True)
-    dead_time_s: List[float] = non_negative("[s]", increasing=True)
-    position_limit_deg: List[float] = non_negative("[deg]", increasing=True)
-    rate_limit_degs: List[float] = non_negative("[deg/s]", increasing=True)
-    backlash_deg: List[float] = non_negative("deadband width [deg]", increasing=True)
-    scaling: List[float] = non_negative("measured / commanded deflection [-]", increasing=True)
 
-    def check(self, path: str) -> None:
-        for f in dataclasses.fields(self):
-            if len(getattr(self, f.name)) != 2:
-                raise ConfigError(f"{path}.{f.name}", f.name, "[min, max]", repr(list(getattr(self, f.name))))
+PhysicalBoundsConfig = schema(
+    "PhysicalBoundsConfig", __name__,
+    """The range [min, max] an identified parameter of a real flap actuator can have (one per element of
+    :data:`~pipeline.settings.chain.CHAIN`, in its config unit); a value outside is bad rig data (a clipped or
+    mislabelled channel), not an actuator, and the identify stage stops naming file and parameter.""",
+    chain.bounds_fields(), {"check": _check_bounds})
 
 
 @dataclass

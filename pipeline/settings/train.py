@@ -6,7 +6,9 @@ from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional
 
 from pipeline.io.errors import ConfigError
+from pipeline.settings import chain
 from pipeline.settings.actuators import FLAPS
+from pipeline.settings.chain import schema
 from pipeline.settings.fields import flag, non_negative, positive, value
 
 SENSOR_OUTPUTS = tuple(f"acc_{station}{side}" for station in range(1, 6) for side in "ab")
@@ -122,22 +124,24 @@ class ScheduleConfig:
     stagger_starts: Any = flag(True)
 
 
-@dataclass
-class ScatterConfig:
-    """Domain randomisation: every episode of every copy draws its own values (relative half-widths r)."""
+def _check_scatter(self, path: str) -> None:
+    ranges = chain.scattered("gain_db") + chain.scattered("steps")
+    for name in ("noise_scale", *(e.scatter.key for e in ranges), "sensor_delay_steps"):
+        _check_pair(path, name, getattr(self, name))
 
-    time_constant: float = value(ge=0, lt=1, doc="tau x U(1 - r, 1 + r), per flap")
-    rate_limit: float = value(ge=0, lt=1, doc="rate limit x U(1 - r, 1 + r)")
-    backlash: float = value(ge=0, lt=1, doc="backlash x U(1 - r, 1 + r)")
-    noise_scale: List[float] = non_negative("noise level x U(lo, hi)")
-    loop_gain_db: List[float] = value(doc="actuator deflection per command x 10^(U(lo, hi)/20) [dB]")
-    dead_time_steps: List[int] = value(doc="actuator dead time + U{lo..hi} whole samples of the model's dt, "
-                                           "the same for every flap of a copy")
-    sensor_delay_steps: List[int] = value(doc="accelerometer delay + U{lo..hi} whole samples of the model's dt")
 
-    def check(self, path: str) -> None:
-        for name in ("noise_scale", "loop_gain_db", "dead_time_steps", "sensor_delay_steps"):
-            _check_pair(path, name, getattr(self, name))
+ScatterConfig = schema(
+    "ScatterConfig", __name__,
+    """Domain randomisation: every episode of every copy draws its own values (relative half-widths r, ranges
+    [lo, hi]). The actuator chain's entries come from :data:`pipeline.settings.chain.CHAIN` (each element's
+    ``scatter``, grouped by kind: relative spreads, then the gain in dB, then whole-sample delays; see
+    :class:`pipeline.settings.chain.Scatter`); the sensor chain's are written here.""",
+    [*(chain.scatter_field(e) for e in chain.scattered("relative")),
+     ("noise_scale", List[float], non_negative("noise level x U(lo, hi)")),
+     *(chain.scatter_field(e) for e in chain.scattered("gain_db")),
+     *(chain.scatter_field(e) for e in chain.scattered("steps")),
+     ("sensor_delay_steps", List[int], value(doc="accelerometer delay + U{lo..hi} whole samples of the model's dt"))],
+    {"check": _check_scatter})
 
 
 def _check_pair(path: str, name: str, pair) -> None:
@@ -147,45 +151,45 @@ def _check_pair(path: str, name: str, pair) -> None:
         raise ConfigError(f"{path}.{name}", name, "[lo, hi] with lo <= hi", repr(pair))
 
 
-@dataclass
-class TrainingPlantConfig:
-    """The plant the policy learns on: the simulation core's actuator and sensor chains, each effect switchable."""
+def _check_plant(self, path: str) -> None:
+    if self.dead_time_at_sensors and (self.actuators == "linear" or not self.dead_time or not self.sensor_delay):
+        raise ConfigError(f"{path}.dead_time_at_sensors", "dead_time_at_sensors",
+                          f"false unless {path}.actuators is identified or table1 with {path}.dead_time and "
+                          f"{path}.sensor_delay true (it moves the one into the other)",
+                          f"actuators {self.actuators}, dead_time {self.dead_time}, "
+                          f"sensor_delay {self.sensor_delay}")
+    if self.dead_time_at_flap_measurement and not self.dead_time_at_sensors:
+        raise ConfigError(f"{path}.dead_time_at_flap_measurement", "dead_time_at_flap_measurement",
+                          f"false unless {path}.dead_time_at_sensors is true (it moves the same dead time)",
+                          "true")
+    # a scatter without the effect it varies would train on the nominal plant without a word
+    sc = self.scatter
+    actuators_vary = (any(getattr(sc, e.scatter.key) > 0 for e in chain.scattered("relative"))
+                      or any([float(v) for v in getattr(sc, e.scatter.key)] != [0.0, 0.0]
+                             for e in chain.scattered("gain_db")))
+    if actuators_vary and self.actuators == "linear":
+        varied = ", ".join(e.scatter.key for e in chain.scattered("relative") + chain.scattered("gain_db"))
+        raise ConfigError(f"{path}.scatter", "scatter", f"no actuator scatter ({varied}) unless "
+                          f"{path}.actuators is identified or table1",
+                          f"actuator scatter with {path}.actuators: linear (the model's actuators do not vary)")
+    if [float(v) for v in sc.noise_scale] != [1.0, 1.0] and not self.sensor_noise:
+        raise ConfigError(f"{path}.scatter.noise_scale", "noise_scale",
+                          f"[1.0, 1.0] unless {path}.sensor_noise is true", "a noise scale without sensor noise")
 
-    actuators: str = value(choices=("linear", "identified", "table1"))
-    dead_time: Any = flag(True)
-    lag: Any = flag(True)
-    rate_limit: Any = flag(True)
-    position_limit: Any = flag(True)
-    backlash: Any = flag(True)
-    sensor_delay: Any = flag(False)
-    sensor_noise: Any = flag(False)
-    dead_time_at_sensors: Any = flag(False, "the actuator dead time added to the accelerometer delay instead")
-    dead_time_at_flap_measurement: Any = flag(False, "with dead_time_at_sensors: the measured flaps delayed by "
-                                                      "the dead time too (every observed loop as deployed)")
-    scatter: ScatterConfig = field(default_factory=ScatterConfig)
 
-    def check(self, path: str) -> None:
-        if self.dead_time_at_sensors and (self.actuators == "linear" or not self.dead_time or not self.sensor_delay):
-            raise ConfigError(f"{path}.dead_time_at_sensors", "dead_time_at_sensors",
-                              f"false unless {path}.actuators is identified or table1 with {path}.dead_time and "
-                              f"{path}.sensor_delay true (it moves the one into the other)",
-                              f"actuators {self.actuators}, dead_time {self.dead_time}, "
-                              f"sensor_delay {self.sensor_delay}")
-        if self.dead_time_at_flap_measurement and not self.dead_time_at_sensors:
-            raise ConfigError(f"{path}.dead_time_at_flap_measurement", "dead_time_at_flap_measurement",
-                              f"false unless {path}.dead_time_at_sensors is true (it moves the same dead time)",
-                              "true")
-        # a scatter without the effect it varies would train on the nominal plant without a word
-        sc = self.scatter
-        actuators_vary = (sc.time_constant > 0 or sc.rate_limit > 0 or sc.backlash > 0
-                          or [float(v) for v in sc.loop_gain_db] != [0.0, 0.0])
-        if actuators_vary and self.actuators == "linear":
-            raise ConfigError(f"{path}.scatter", "scatter", "no actuator scatter (time_constant, rate_limit, "
-                              f"backlash, loop_gain_db) unless {path}.actuators is identified or table1",
-                              f"actuator scatter with {path}.actuators: linear (the model's actuators do not vary)")
-        if [float(v) for v in sc.noise_scale] != [1.0, 1.0] and not self.sensor_noise:
-            raise ConfigError(f"{path}.scatter.noise_scale", "noise_scale",
-                              f"[1.0, 1.0] unless {path}.sensor_noise is true", "a noise scale without sensor noise")
+TrainingPlantConfig = schema(
+    "TrainingPlantConfig", __name__,
+    """The plant the policy learns on: the simulation core's actuator and sensor chains, each effect switchable
+    (the actuator chain's switches, in signal order, from :data:`pipeline.settings.chain.CHAIN`).""",
+    [("actuators", str, value(choices=("linear", "identified", "table1"))),
+     *chain.switch_fields(),
+     ("sensor_delay", Any, flag(False)),
+     ("sensor_noise", Any, flag(False)),
+     ("dead_time_at_sensors", Any, flag(False, "the actuator dead time added to the accelerometer delay instead")),
+     ("dead_time_at_flap_measurement", Any, flag(False, "with dead_time_at_sensors: the measured flaps delayed by "
+                                                         "the dead time too (every observed loop as deployed)")),
+     ("scatter", ScatterConfig, field(default_factory=ScatterConfig))],
+    {"check": _check_plant})
 
 
 @dataclass

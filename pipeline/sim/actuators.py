@@ -37,24 +37,19 @@ Units: SI and radians throughout (deflections rad, rates rad/s, times s).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields, replace
 from typing import Any, Sequence
 
 import numpy as np
 
 from pipeline.settings import ActuatorsConfig, group
+from pipeline.settings.chain import CHAIN, SIGNAL_ORDER
 
 ParamValue = float | np.ndarray | None
 
-PARAMETER_NAMES = (  # the model parameters of ActuatorParams (its other field is `flaps`)
-    "time_constant_s",
-    "dead_time_s",
-    "position_limit_rad",
-    "rate_limit_rads",
-    "backlash_rad",
-    "scaling",
-)
+PARAMETER_NAMES = tuple(element.param for element in CHAIN)
+"""The model parameters of :class:`ActuatorParams` (its other field is ``flaps``), from the chain's table
+:data:`pipeline.settings.chain.CHAIN`."""
 
 
 # ---- parameters ---------------------------------------------------------------------------------------------
@@ -94,20 +89,9 @@ class ActuatorParams:
         """
         a = group(actuators_cfg, ActuatorsConfig, "actuators")
         names = tuple(flaps) if flaps is not None else tuple(a.flaps)
-        n = len(names)
-
-        def per_flap(value: float) -> np.ndarray:
-            return np.full(n, float(value))
-
-        return cls(
-            time_constant_s=per_flap(a.time_constant_s),
-            dead_time_s=per_flap(a.dead_time_s),
-            position_limit_rad=per_flap(math.radians(a.position_limit_deg)),
-            rate_limit_rads=per_flap(math.radians(a.rate_limit_degs)),
-            backlash_rad=per_flap(math.radians(a.backlash_deg)),
-            scaling=per_flap(1.0),
-            flaps=names,
-        )
+        nominal = {element.param: element.nominal_si(a) for element in CHAIN}  # SI; None = off
+        return cls(**{name: None if value is None else np.full(len(names), float(value))
+                      for name, value in nominal.items()}, flaps=names)
 
     def with_values(self, **changes: ParamValue) -> "ActuatorParams":
         """A copy with some parameters replaced (e.g. ``backlash_rad=None`` to switch backlash off)."""
@@ -128,6 +112,13 @@ class ActuatorParams:
             value = getattr(self, f.name)
             out[f.name] = np.asarray(value).tolist() if isinstance(value, np.ndarray) else value
         return out
+
+
+# The record's fields are written out (they are its documentation); they must be the table's parameters, in
+# its order: a row added to CHAIN without its field here fails at import, naming both.
+if tuple(f.name for f in fields(ActuatorParams))[:-1] != PARAMETER_NAMES:
+    raise TypeError(f"pipeline/sim/actuators.py: ActuatorParams fields {[f.name for f in fields(ActuatorParams)][:-1]}"
+                    f" differ from the parameters of pipeline.settings.chain.CHAIN {list(PARAMETER_NAMES)}")
 
 
 # ---- pure single-block functions ----------------------------------------------------------------------------
@@ -203,6 +194,18 @@ def backlash_describing_function(amplitude: np.ndarray, width: float, n_points: 
 
 # ---- stepped banks ------------------------------------------------------------------------------------------
 
+STEP_PARAMETERS = tuple(name for element in SIGNAL_ORDER for name in (element.step_flag, *element.step_values))
+"""What :meth:`ActuatorBank.step_parameters` returns, block by block in signal order (the table's ``step_flag``
+and ``step_values``): the bank keeps each as the attribute ``_<name>``, the compiled table as a field."""
+
+
+def _copied(value: Any) -> Any:
+    """A step parameter as plain data: flags as ``bool``, counts as ``int``, arrays as independent copies."""
+    if isinstance(value, np.ndarray):
+        return value.copy()
+    return bool(value) if isinstance(value, (bool, np.bool_)) else int(value)
+
+
 
 class ActuatorBank:
     """Nonlinear actuators of ``n_flaps`` flaps in ``n_runs`` parallel runs, stepped once per sample ``dt``.
@@ -243,7 +246,7 @@ class ActuatorBank:
 
         self._pole = lag_pole(params.time_constant_s, dt, n)
         self._use_lag = bool(np.any(self._pole > 0))
-        self._lag_input_gain = (1.0 - self._pole) * self._scaling
+        self._lag_gain = (1.0 - self._pole) * self._scaling
 
         self._position_limit = limit_or_inf(params.position_limit_rad, n)
         self._use_position_limit = bool(np.any(np.isfinite(self._position_limit)))
@@ -281,16 +284,11 @@ class ActuatorBank:
         times the scaling), ``scaling``, ``max_step`` (rate limit times dt [rad], inf = off), ``position_limit``
         [rad, inf = off], ``half_backlash`` [rad]; the switches ``use_delay``, ``use_lag``, ``use_scaling``,
         ``use_rate_limit``, ``use_position_limit``, ``use_backlash`` (bool) and ``buffer_length`` (int, dead-time
-        ring buffer). Copies: changing them does not change the bank.
+        ring buffer); the keys are :data:`STEP_PARAMETERS`. Copies: changing them does not change the bank.
         """
         if self.varies_by_run:
             raise ValueError("a bank with per-run parameters (vary_runs) has no compiled form")
-        return {"delays": self._delays.copy(), "use_delay": self._use_delay, "buffer_length": self._buffer_length,
-                "pole": self._pole.copy(), "lag_gain": self._lag_input_gain.copy(), "use_lag": self._use_lag,
-                "scaling": self._scaling.copy(), "use_scaling": bool(self._use_scaling),
-                "max_step": self._max_step.copy(), "use_rate_limit": self._use_rate_limit,
-                "position_limit": self._position_limit.copy(), "use_position_limit": self._use_position_limit,
-                "half_backlash": self._half_backlash.copy(), "use_backlash": self._use_backlash}
+        return {name: _copied(getattr(self, "_" + name)) for name in STEP_PARAMETERS}
 
     def reset(self, n_runs: int | None = None) -> None:
         """All actuators at rest at zero deflection (optionally with a new number of runs)."""
@@ -305,8 +303,8 @@ class ActuatorBank:
         self._change = np.empty(shape)  # scratch arrays, so that a step allocates only its result
         self._limited = np.empty(shape)
 
-    VARIABLE_PER_RUN = ("time_constant_s", "rate_limit_rads", "backlash_rad", "scaling", "dead_time_s")
-    """Parameters :meth:`vary_runs` can set run by run (the others stay per flap)."""
+    VARIABLE_PER_RUN = tuple(element.param for element in CHAIN if element.per_run)
+    """Parameters :meth:`vary_runs` can set run by run (the others stay per flap; the table's ``per_run``)."""
 
     @property
     def varies_by_run(self) -> bool:
@@ -344,7 +342,7 @@ class ActuatorBank:
             tau = np.asarray(values["time_constant_s"], float)
             self._pole[runs] = lag_pole(tau.ravel(), self.dt, tau.size).reshape(tau.shape)
         if "time_constant_s" in values or "scaling" in values:
-            self._lag_input_gain = (1.0 - self._pole) * self._scaling
+            self._lag_gain = (1.0 - self._pole) * self._scaling
         if "rate_limit_rads" in values and self._use_rate_limit:
             self._max_step = per_run(self._max_step)
             self._max_step[runs] = np.where(np.isfinite(self._max_step[runs]),
@@ -398,7 +396,7 @@ class ActuatorBank:
         if self._use_lag:
             # y <- a*y + (1-a)*s*u, with the scaling folded into the lag's input gain
             self._lag_state *= self._pole
-            self._lag_state += self._lag_input_gain * x
+            self._lag_state += self._lag_gain * x
             x = self._lag_state
         elif self._use_scaling:
             x = x * self._scaling

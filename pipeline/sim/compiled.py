@@ -44,7 +44,7 @@ import numba.core.caching
 import numpy as np
 from numba import njit
 
-from pipeline.sim.actuators import ActuatorBank
+from pipeline.sim.actuators import STEP_PARAMETERS, ActuatorBank, ActuatorParams
 from pipeline.sim.sensors import SensorBank
 from pipeline.sim.schedule import OFF
 
@@ -109,13 +109,12 @@ is a linear controller without states (its gain is ``D``). An MLP's states are i
 ``A``, ``B``, ``C``, ``D`` at the same offsets)."""
 
 Actuators = namedtuple(
-    "Actuators",
-    "enabled model_pole inv_model_gain delays use_delay buffer_length pole lag_gain use_lag scaling use_scaling "
-    "max_step use_rate_limit position_limit use_position_limit half_backlash use_backlash "
-    "event_sample event_max_step event_use_rate_limit")
-"""The actuator bank's per-flap parameters (as :class:`ActuatorBank` derives them), the model's own ZOH lag
-``(a, 1/b)`` it replaces, and the rate-limit events: from sample ``event_sample[e]`` on, the per-sample maximum
-change is ``event_max_step[e]`` (n_flaps,)."""
+    "Actuators", ("enabled", "model_pole", "inv_model_gain", *STEP_PARAMETERS,
+                  "event_sample", "event_max_step", "event_use_rate_limit"))
+"""The actuator bank's step parameters (:data:`~pipeline.sim.actuators.STEP_PARAMETERS`, from the chain's table,
+as :meth:`ActuatorBank.step_parameters` derives them), the model's own ZOH lag ``(a, 1/b)`` it replaces, and the
+rate-limit events: from sample ``event_sample[e]`` on, the per-sample maximum change is ``event_max_step[e]``
+(n_flaps,)."""
 
 Sensors = namedtuple("Sensors", "enabled acc_index delay noise use_noise quantisation")
 """Sensor bank on the observation columns ``acc_index``: delay [samples], noise (n_t_drawn, n_runs, n_acc) already
@@ -249,11 +248,22 @@ def pack_controllers(controllers: Sequence, hold: Sequence[int], obs_index: Sequ
         mlp_filter_nx=_i64(mlp_filter_nx))
 
 
+def _packed(value):
+    """A step parameter in the kernel's types: flags bool, counts int, integer arrays int64, others float64."""
+    if isinstance(value, np.ndarray):
+        return _i64(value) if np.issubdtype(value.dtype, np.integer) else _f64(value)
+    return value
+
+
 def _no_actuators(n_flaps: int) -> Actuators:
-    z, zi, zb = np.zeros(n_flaps), np.zeros(n_flaps, np.int64), False
-    return Actuators(False, z, z.copy(), zi, zb, 1, z.copy(), z.copy(), zb, np.ones(n_flaps), zb,
-                     np.full(n_flaps, np.inf), zb, np.full(n_flaps, np.inf), zb, z.copy(), zb,
-                     np.zeros(0, np.int64), np.zeros((0, n_flaps)), np.zeros(0, np.bool_))
+    """The table of a simulation without a bank (``enabled`` false; the step parameters of a chain with every
+    element off, never read)."""
+    off = ActuatorBank(ActuatorParams(), 1.0, 1, n_flaps).step_parameters()
+    z = np.zeros(n_flaps)
+    return Actuators(enabled=False, model_pole=z, inv_model_gain=z.copy(),
+                     **{name: _packed(value) for name, value in off.items()},
+                     event_sample=np.zeros(0, np.int64), event_max_step=np.zeros((0, n_flaps)),
+                     event_use_rate_limit=np.zeros(0, np.bool_))
 
 
 def pack_actuators(bank: ActuatorBank | None, model_lag: tuple[np.ndarray, np.ndarray] | None,
@@ -277,12 +287,8 @@ def pack_actuators(bank: ActuatorBank | None, model_lag: tuple[np.ndarray, np.nd
         table.append(after["max_step"])
         use.append(after["use_rate_limit"])
     return Actuators(
-        enabled=True, model_pole=_f64(a), inv_model_gain=_f64(1.0 / b), delays=_i64(p["delays"]),
-        use_delay=p["use_delay"], buffer_length=int(p["buffer_length"]), pole=_f64(p["pole"]),
-        lag_gain=_f64(p["lag_gain"]), use_lag=p["use_lag"], scaling=_f64(p["scaling"]),
-        use_scaling=p["use_scaling"], max_step=_f64(p["max_step"]), use_rate_limit=p["use_rate_limit"],
-        position_limit=_f64(p["position_limit"]), use_position_limit=p["use_position_limit"],
-        half_backlash=_f64(p["half_backlash"]), use_backlash=p["use_backlash"],
+        enabled=True, model_pole=_f64(a), inv_model_gain=_f64(1.0 / b),
+        **{name: _packed(value) for name, value in p.items()},
         event_sample=_i64(event_samples), event_max_step=_f64(np.reshape(table, (len(table), n_flaps))),
         event_use_rate_limit=np.array(use, dtype=np.bool_).reshape(-1))
 
