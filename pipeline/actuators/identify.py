@@ -18,6 +18,7 @@ Every file is read and identified before anything is written, and the outputs ap
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +31,7 @@ from pipeline.io.headline import summary_file, write_metrics
 from pipeline.io.stage import Stage, stage_main
 from pipeline.io.errors import InputError
 from pipeline.settings import IdentifyConfig, RootConfig
+from pipeline.settings.chain import CHAIN
 
 
 def identify_campaign(rig_dir: str | Path, flaps: list[str], identify_cfg: IdentifyConfig
@@ -69,24 +71,16 @@ def _check_not_a_copy(record: RigRecord, seen: dict[tuple[str, str, bytes], Path
             seen[key] = record.path
 
 
-_BOUND_UNITS = {"position_limit_deg": ("position_limit_rad", True), "rate_limit_degs": ("rate_limit_rads", True),
-                "backlash_deg": ("backlash_rad", True), "time_constant_s": ("time_constant_s", False),
-                "dead_time_s": ("dead_time_s", False), "scaling": ("scaling", False)}
-
-
 def check_physical_bounds(path: Path, params: dict[str, float], bounds) -> None:
     """Raise :class:`InputError` naming ``path`` and the parameter when an identified value (SI: rad, rad/s, s)
-    lies outside ``identify.bounds`` (:class:`~pipeline.settings.actuators.PhysicalBoundsConfig`, degrees at
-    the config's edge)."""
-    import math
-
-    for key, (param, in_degrees) in _BOUND_UNITS.items():
-        low, high = getattr(bounds, key)
-        value = float(params[param])
-        shown = math.degrees(value) if in_degrees else value
+    lies outside ``identify.bounds`` (:class:`~pipeline.settings.actuators.PhysicalBoundsConfig`, one range per
+    element of the chain's table, in its config unit)."""
+    for e in CHAIN:
+        low, high = getattr(bounds, e.label)
+        shown = float(params[e.param]) * e.from_si
         if not (math.isfinite(shown) and low <= shown <= high):
-            raise InputError(path, f"identified {key}",
-                             f"a value in [{low:g}, {high:g}] (identify.bounds.{key}: a real flap actuator; "
+            raise InputError(path, f"identified {e.label}",
+                             f"a value in [{low:g}, {high:g}] (identify.bounds.{e.label}: a real flap actuator; "
                              "clipped or mislabelled rig data give values outside)", f"{shown:.4g}")
 
 

@@ -10,20 +10,15 @@ import numpy as np
 import xarray as xr
 
 from pipeline.settings.actuators import AcceptanceConfig
+from pipeline.settings.chain import CHAIN
 from pipeline.sim.actuator_records import simulate_actuators
 from pipeline.sim.actuators import ActuatorParams
 from pipeline.actuators.identification import FlapIdentification, frf_model
 from pipeline.actuators.rig_format import RigRecord
 
-# metric label, parameter key, factor from SI to the label's unit, kind of error bound
-METRIC_PARAMETERS = (
-    ("time_constant_s", "time_constant_s", 1.0, "rel"),
-    ("dead_time_s", "dead_time_s", 1.0, "abs"),
-    ("position_limit_deg", "position_limit_rad", 180.0 / math.pi, "abs"),
-    ("rate_limit_degs", "rate_limit_rads", 180.0 / math.pi, "rel"),
-    ("backlash_deg", "backlash_rad", 180.0 / math.pi, "abs"),
-    ("scaling", "scaling", 1.0, "rel"),
-)
+METRIC_PARAMETERS = tuple((e.label, e.param, e.from_si, e.tolerance) for e in CHAIN)
+"""Per element of the chain's table: metric label, parameter key, factor from SI to the label's unit, kind of
+error bound (``rel`` or ``abs``)."""
 _DOWNSAMPLE = 10  # fitted time histories are stored at a tenth of the rig rate
 
 

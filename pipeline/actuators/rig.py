@@ -27,28 +27,39 @@ from pipeline.io.stage import Stage, stage_main
 from pipeline.progress import logger
 from pipeline.settings import ActuatorsConfig, RigConfig, RootConfig
 from pipeline.settings.actuators import RigSensorsConfig, TruthSpreadConfig
+from pipeline.settings.chain import CHAIN, element
 
 
-def sample_true_parameters(actuators_cfg: ActuatorsConfig, spread_cfg: TruthSpreadConfig, n_flaps: int, sample_rate_hz: float,
-                           rng: np.random.Generator) -> dict[str, np.ndarray]:
-    """Per-flap "true" parameters (SI, shape ``(n_flaps,)``): nominal values with uniform random spreads.
+RIG_DRAW_ORDER = ("dead_time_s", *(e.param for e in CHAIN if e.param != "dead_time_s"))
+"""The order the elements' true values are drawn from the rig's random stream: the table's, except that the
+dead time goes first (as it did before the table, so that the committed rig data are what they were)."""
 
-    The dead time is rounded to whole rig samples, so the stored truth is exactly what the simulation realises.
+
+def sample_true_parameters(actuators_cfg: ActuatorsConfig, spread_cfg: TruthSpreadConfig, n_flaps: int,
+                           sample_rate_hz: float, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """Per-flap "true" parameters (SI, shape ``(n_flaps,)``): nominal values with uniform random spreads, one per
+    element of the chain's table (its ``truth_spread``: ``relative`` multiplies the nominal value by
+    ``1 + U(-w, w)``, ``absolute`` adds ``U(-w, w)`` in the config's unit), then the Hall-sensor gain.
+
+    An element whose spread is 0 draws nothing (its truth is the nominal value), so a new element leaves the
+    stream -- and the other true values and the noise -- as they were. The dead time is rounded to whole rig
+    samples, so the stored truth is exactly what the simulation realises.
     """
 
     def spread(width: float) -> np.ndarray:
-        return rng.uniform(-width, width, n_flaps)
+        return rng.uniform(-width, width, n_flaps) if width > 0 else np.zeros(n_flaps)
 
-    dead_time = actuators_cfg.dead_time_s + spread(spread_cfg.dead_time_s)
-    return {
-        "time_constant_s": actuators_cfg.time_constant_s * (1.0 + spread(spread_cfg.time_constant_rel)),
-        "dead_time_s": np.rint(dead_time * sample_rate_hz) / sample_rate_hz,
-        "position_limit_rad": np.radians(actuators_cfg.position_limit_deg + spread(spread_cfg.position_limit_deg)),
-        "rate_limit_rads": np.radians(actuators_cfg.rate_limit_degs) * (1.0 + spread(spread_cfg.rate_limit_rel)),
-        "backlash_rad": np.radians(actuators_cfg.backlash_deg + spread(spread_cfg.backlash_deg)),
-        "scaling": getattr(actuators_cfg, "scaling", 1.0) * (1.0 + spread(spread_cfg.scaling_rel)),
-        "hall_gain": 1.0 + spread(spread_cfg.hall_gain_rel),
-    }
+    truth = {}
+    for e in (element(param) for param in RIG_DRAW_ORDER):
+        width = float(getattr(spread_cfg, e.truth_spread.key))
+        if e.truth_spread.kind == "relative":
+            truth[e.param] = e.nominal_si(actuators_cfg) * (1.0 + spread(width))
+        else:  # absolute, in the config's unit
+            truth[e.param] = (e.nominal_value(actuators_cfg) + spread(width)) * e.to_si
+    truth["dead_time_s"] = np.rint(truth["dead_time_s"] * sample_rate_hz) / sample_rate_hz
+    truth = {e.param: truth[e.param] for e in CHAIN}   # the table's order
+    truth["hall_gain"] = 1.0 + spread(spread_cfg.hall_gain_rel)
+    return truth
 
 
 def measure(deflection: np.ndarray, truth: dict[str, np.ndarray], sensors_cfg: RigSensorsConfig,

@@ -19,6 +19,7 @@ from pipeline.sim.actuators import ActuatorBank, ActuatorParams, delay_in_sample
 from pipeline.sim.controllers import push_command
 from pipeline.sim.plant import ModalPlant
 from pipeline.sim.scatter import EffectScatter
+from pipeline.settings import chain
 from pipeline.sim.sensors import SensorBank
 from pipeline.control.gust_mix import EpisodeGust, GustMix, draw_episode_gust, episode_gust_response
 from pipeline.control.task import GLATask, MONITORED_ACCELERATION, WRBM, reward
@@ -364,15 +365,17 @@ class BatchedGLASimulator:
             params, n_a = self.effects.actuators, self.task.n_actions
             factor = lambda r: rng.uniform(1.0 - r, 1.0 + r, size=(n, n_a))  # noqa: E731
             values = {}
-            for name, spread in (("time_constant_s", scatter.time_constant), ("rate_limit_rads", scatter.rate_limit),
-                                 ("backlash_rad", scatter.backlash)):
-                nominal = params.per_flap(name, n_a)
+            # the chain's table says which elements scatter and how; the draws go relative spreads first, then
+            # gains, each in the table's order (the random stream of a training depends on it)
+            for e in chain.scattered("relative"):
+                spread, nominal = getattr(scatter, e.scatter.key), params.per_flap(e.param, n_a)
                 if spread > 0 and nominal is not None:
-                    values[name] = nominal * factor(spread)
-            if scatter.loop_gain_db != (0.0, 0.0):
-                nominal = params.per_flap("scaling", n_a)
-                gain_db = rng.uniform(*scatter.loop_gain_db, size=(n, n_a))
-                values["scaling"] = (1.0 if nominal is None else nominal) * 10.0 ** (gain_db / 20.0)
+                    values[e.param] = nominal * factor(spread)
+            for e in chain.scattered("gain_db"):
+                if getattr(scatter, e.scatter.key) != (0.0, 0.0):
+                    nominal = params.per_flap(e.param, n_a)
+                    gain_db = rng.uniform(*getattr(scatter, e.scatter.key), size=(n, n_a))
+                    values[e.param] = (e.default if nominal is None else nominal) * 10.0 ** (gain_db / 20.0)
             self._actuators.vary_runs(copies, **values)
         if self._sensors is not None and scatter.noise_varies:
             self._sensors.scale_noise(copies, rng.uniform(*scatter.noise_scale, size=n))

@@ -40,7 +40,7 @@ from pipeline.control.task import GLATask, task_from_config
 from pipeline.io import metric_keys as keys
 from pipeline.io.ase_model import ASEModel
 from pipeline.io.errors import ConfigError
-from pipeline.settings import ActuatorsConfig, FlowConfig, PathsConfig, TrainConfig, VerifyConfig, group
+from pipeline.settings import ActuatorsConfig, FlowConfig, PathsConfig, TrainConfig, VerifyConfig, chain, group
 from pipeline.settings.train import POLICY_SELECTIONS, TrainingPlantConfig
 from pipeline.sim.actuators import ActuatorParams, delay_in_samples
 from pipeline.sim.identified_file import read_identified_params
@@ -476,10 +476,8 @@ def _select_by_gates(run: "TrainingRun", settings: SelectionSettings, stream, re
     return chosen
 
 
-CHAIN_EFFECTS = {  # train.plant switch -> the ActuatorParams field it keeps (off: None)
-    "dead_time": "dead_time_s", "lag": "time_constant_s", "rate_limit": "rate_limit_rads",
-    "position_limit": "position_limit_rad", "backlash": "backlash_rad",
-}
+CHAIN_EFFECTS = {element.switch: element.param for element in chain.SIGNAL_ORDER if element.switch is not None}
+"""train.plant switch -> the ActuatorParams field it keeps (off: None), from the chain's table."""
 
 
 def training_effects(plant: TrainingPlantConfig, actuators: ActuatorsConfig, task: GLATask,
@@ -526,12 +524,7 @@ def training_effects(plant: TrainingPlantConfig, actuators: ActuatorsConfig, tas
         flap_delay = samples * task.dt if plant.dead_time_at_flap_measurement else 0.0
     else:
         flap_delay = 0.0
-    sc = plant.scatter
-    scatter = EffectScatter(time_constant=float(sc.time_constant), rate_limit=float(sc.rate_limit),
-                            backlash=float(sc.backlash), noise_scale=tuple(float(v) for v in sc.noise_scale),
-                            loop_gain_db=tuple(float(v) for v in sc.loop_gain_db),
-                            dead_time_steps=tuple(int(v) for v in sc.dead_time_steps),
-                            sensor_delay_steps=tuple(int(v) for v in sc.sensor_delay_steps))
+    scatter = EffectScatter.from_config(plant.scatter)
     # what the delay scatters need depends on the chain built here (the identified file, the model's dt)
     if scatter.dead_time_varies:
         if params is None or params.dead_time_s is None:

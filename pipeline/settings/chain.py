@@ -126,11 +126,19 @@ class ChainElement:
         """Factor from ``unit`` (SI) to ``label``'s unit."""
         return RAD if self.to_si == DEG else 1.0 / self.to_si
 
+    def nominal_value(self, actuators_cfg: Any) -> float | None:
+        """The nominal value in ``label``'s unit from the ``actuators`` group (``default`` where Table 1 has
+        none)."""
+        if not self.nominal:
+            return None if self.default is None else self.default * self.from_si
+        return float(getattr(actuators_cfg, self.label))
+
     def nominal_si(self, actuators_cfg: Any) -> float | None:
-        """The nominal value in SI units from the ``actuators`` group (``default`` where Table 1 has none)."""
+        """The nominal value in SI units (``unit``) from the ``actuators`` group (``default`` where Table 1 has
+        none)."""
         if not self.nominal:
             return self.default
-        return float(getattr(actuators_cfg, self.label)) * self.to_si  # times 1.0 is exact
+        return self.nominal_value(actuators_cfg) * self.to_si  # times 1.0 is exact
 
 
 CHAIN: tuple[ChainElement, ...] = (

@@ -12,7 +12,8 @@ JSON, SI units and radians, one entry per flap::
       }
     }
 
-The six keys named in :data:`REQUIRED_KEYS` are the model parameters (:class:`ActuatorParams` fields); any other
+The model parameters (:class:`ActuatorParams` fields, :data:`~pipeline.sim.actuators.PARAMETER_NAMES`) are the
+keys of the chain's table (:data:`pipeline.settings.chain.CHAIN`); :data:`REQUIRED_KEYS` must be there; any other
 per-flap keys are diagnostics (e.g. the FRF delay, the Hall-sensor gain) and are ignored when loading.
 """
 
@@ -25,13 +26,15 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from pipeline.settings.chain import CHAIN
 from pipeline.sim.actuators import PARAMETER_NAMES, ActuatorParams
 from pipeline.io.atomic import write_json
 from pipeline.io.errors import InputError, MissingInputError
 
 FORMAT_NAME = "gla-identified-actuators"
 FORMAT_VERSION = 1
-REQUIRED_KEYS = PARAMETER_NAMES
+REQUIRED_KEYS = tuple(e.param for e in CHAIN if e.required)
+"""The parameters an identified file must give (the chain's table's ``required``); the others default."""
 
 
 def write_identified_params(path: str | Path, per_flap: Mapping[str, Mapping[str, float]], source: str,
@@ -62,13 +65,17 @@ def read_identified_params(path: str | Path, flaps: Sequence[str] | None = None)
     if not isinstance(table, dict) or not table:
         raise InputError(path, "flaps", "a non-empty mapping flap name -> parameters", repr(table))
     names = tuple(flaps) if flaps is not None else tuple(table)
-    columns: dict[str, list[float]] = {key: [] for key in REQUIRED_KEYS}
+    columns: dict[str, list[float]] = {key: [] for key in PARAMETER_NAMES}
     for flap in names:
         if flap not in table:
             raise InputError(path, f"flaps.{flap}", f"one of the identified flaps {sorted(table)}", "missing")
-        for key in REQUIRED_KEYS:
-            value = table[flap].get(key)
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-                raise InputError(path, f"flaps.{flap}.{key}", "a finite number >= 0", repr(value))
-            columns[key].append(float(value))
+        for e in CHAIN:
+            value = table[flap].get(e.param)
+            if value is None and not e.required:
+                value = e.default   # an element added after this file was written: its default
+            signed = e.sign == "any"
+            if not isinstance(value, (int, float)) or not math.isfinite(value) or (value < 0 and not signed):
+                raise InputError(path, f"flaps.{flap}.{e.param}", "a finite number" + ("" if signed else " >= 0"),
+                                 repr(value))
+            columns[e.param].append(float(value))
     return ActuatorParams(**{key: np.array(values) for key, values in columns.items()}, flaps=names)
