@@ -37,6 +37,7 @@ stages:
         - pipeline/progress.py
         - pipeline/settings/__init__.py
         - pipeline/settings/actuators.py
+        - pipeline/settings/chain.py
         - pipeline/settings/comparison.py
         - pipeline/settings/fields.py
         - pipeline/settings/flow.py
@@ -99,6 +100,7 @@ stages:
       - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
+      - pipeline/settings/chain.py
       - pipeline/settings/comparison.py
       - pipeline/settings/fields.py
       - pipeline/settings/flow.py
@@ -147,6 +149,7 @@ stages:
       - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
+      - pipeline/settings/chain.py
       - pipeline/settings/comparison.py
       - pipeline/settings/fields.py
       - pipeline/settings/flow.py
@@ -202,6 +205,7 @@ stages:
       - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
+      - pipeline/settings/chain.py
       - pipeline/settings/comparison.py
       - pipeline/settings/fields.py
       - pipeline/settings/flow.py
@@ -260,6 +264,7 @@ stages:
       - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
+      - pipeline/settings/chain.py
       - pipeline/settings/comparison.py
       - pipeline/settings/fields.py
       - pipeline/settings/flow.py
@@ -330,6 +335,7 @@ stages:
       - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
+      - pipeline/settings/chain.py
       - pipeline/settings/comparison.py
       - pipeline/settings/fields.py
       - pipeline/settings/flow.py
@@ -426,6 +432,7 @@ stages:
         - pipeline/progress.py
         - pipeline/settings/__init__.py
         - pipeline/settings/actuators.py
+        - pipeline/settings/chain.py
         - pipeline/settings/comparison.py
         - pipeline/settings/fields.py
         - pipeline/settings/flow.py
@@ -499,6 +506,7 @@ stages:
       - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
+      - pipeline/settings/chain.py
       - pipeline/settings/comparison.py
       - pipeline/settings/fields.py
       - pipeline/settings/flow.py
@@ -550,6 +558,7 @@ stages:
       - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
+      - pipeline/settings/chain.py
       - pipeline/settings/comparison.py
       - pipeline/settings/fields.py
       - pipeline/settings/flow.py
@@ -634,6 +643,7 @@ stages:
       - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
+      - pipeline/settings/chain.py
       - pipeline/settings/comparison.py
       - pipeline/settings/fields.py
       - pipeline/settings/flow.py
@@ -743,6 +753,7 @@ stages:
       - pipeline/report/inputs.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
+      - pipeline/settings/chain.py
       - pipeline/settings/comparison.py
       - pipeline/settings/fields.py
       - pipeline/settings/flow.py
@@ -878,6 +889,7 @@ stages:
       - pipeline/report/timings.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
+      - pipeline/settings/chain.py
       - pipeline/settings/comparison.py
       - pipeline/settings/fields.py
       - pipeline/settings/flow.py

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.settings import chain
+from pipeline.settings.train import ScatterConfig
 
 
 _WHOLE_SAMPLES = (*(e.scatter.key for e in chain.scattered("steps")), "sensor_delay_steps")
@@ -66,11 +67,11 @@ class EffectScatter(_Spreads):
             object.__setattr__(self, name, (int(lo), int(hi)))
 
     @classmethod
-    def from_config(cls, scatter_cfg) -> "EffectScatter":
+    def from_config(cls, spreads: ScatterConfig) -> "EffectScatter":
         """The spreads of the typed ``train.plant.scatter`` (:class:`~pipeline.settings.train.ScatterConfig`):
         floats for the relative spreads, tuples (of ints for whole samples) for the ranges."""
         def converted(name: str):
-            raw = getattr(scatter_cfg, name)
+            raw = getattr(spreads, name)
             if isinstance(raw, (int, float)):
                 return float(raw)
             return tuple((int if name in _WHOLE_SAMPLES else float)(v) for v in raw)
