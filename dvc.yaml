@@ -37,6 +37,7 @@ stages:
         - pipeline/progress.py
         - pipeline/settings/__init__.py
         - pipeline/settings/actuators.py
+        - pipeline/settings/chain.py
         - pipeline/settings/comparison.py
         - pipeline/settings/fields.py
         - pipeline/settings/flow.py
@@ -99,6 +100,7 @@ stages:
       - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
+      - pipeline/settings/chain.py
       - pipeline/settings/comparison.py
       - pipeline/settings/fields.py
       - pipeline/settings/flow.py
@@ -147,6 +149,7 @@ stages:
       - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
+      - pipeline/settings/chain.py
       - pipeline/settings/comparison.py
       - pipeline/settings/fields.py
       - pipeline/settings/flow.py
@@ -202,6 +205,7 @@ stages:
       - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
+      - pipeline/settings/chain.py
       - pipeline/settings/comparison.py
       - pipeline/settings/fields.py
       - pipeline/settings/flow.py
@@ -260,6 +264,7 @@ stages:
       - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
+      - pipeline/settings/chain.py
       - pipeline/settings/comparison.py
       - pipeline/settings/fields.py
       - pipeline/settings/flow.py
@@ -334,6 +339,7 @@ stages:
       - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
+      - pipeline/settings/chain.py
       - pipeline/settings/comparison.py
       - pipeline/settings/fields.py
       - pipeline/settings/flow.py
@@ -433,6 +439,7 @@ stages:
         - pipeline/progress.py
         - pipeline/settings/__init__.py
         - pipeline/settings/actuators.py
+        - pipeline/settings/chain.py
         - pipeline/settings/comparison.py
         - pipeline/settings/fields.py
         - pipeline/settings/flow.py
@@ -506,6 +513,7 @@ stages:
       - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
+      - pipeline/settings/chain.py
       - pipeline/settings/comparison.py
       - pipeline/settings/fields.py
       - pipeline/settings/flow.py
@@ -557,6 +565,7 @@ stages:
       - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
+      - pipeline/settings/chain.py
       - pipeline/settings/comparison.py
       - pipeline/settings/fields.py
       - pipeline/settings/flow.py
@@ -642,6 +651,7 @@ stages:
       - pipeline/progress.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
+      - pipeline/settings/chain.py
       - pipeline/settings/comparison.py
       - pipeline/settings/fields.py
       - pipeline/settings/flow.py
@@ -752,6 +762,7 @@ stages:
       - pipeline/report/inputs.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
+      - pipeline/settings/chain.py
       - pipeline/settings/comparison.py
       - pipeline/settings/fields.py
       - pipeline/settings/flow.py
@@ -888,6 +899,7 @@ stages:
       - pipeline/report/timings.py
       - pipeline/settings/__init__.py
       - pipeline/settings/actuators.py
+      - pipeline/settings/chain.py
       - pipeline/settings/comparison.py
       - pipeline/settings/fields.py
       - pipeline/settings/flow.py
