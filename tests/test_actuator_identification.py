@@ -88,3 +88,31 @@ def test_rig_and_identify_stages_write_their_outputs(tmp_path):
     assert frf.frequency.size == len(cfg.rig.frf.frequencies_hz)
     np.testing.assert_allclose(frf.fitted_gain, frf.measured_gain, rtol=0.02)
     frf.close()
+
+
+def test_a_zero_truth_has_no_relative_error_and_its_bound_is_checked():
+    """A rig without backlash (true b = 0): the metrics give its error and bound check and no relative error
+    (the relative error of a zero truth was a division by zero); a relative bound of a zero truth passes only
+    an exact value. The model curves need no element by name: the static fit's zero is added to the chain's."""
+    from types import SimpleNamespace
+
+    from pipeline.actuators.identify_outputs import accuracy_metrics, fit_datasets
+
+    cfg = compose_config(["actuators.backlash_deg=0", "rig.truth_spread.backlash_deg=0"])
+    record = simulate_campaign(cfg.actuators, cfg.rig, ["flap1"])[0]
+    assert record.truth["backlash_rad"] == 0.0
+    result = identify_flap(record, cfg.identify)
+    entry = accuracy_metrics(result, record.truth, cfg.identify.acceptance)["backlash_deg"]
+    assert entry["true"] == 0.0 and entry["relative_error"] is None and entry["bound_kind"] == "abs"
+    assert entry["within_bound"] and entry["identified_minus_true"] == entry["identified"]
+    cyclic = fit_datasets(record, result, "laser")["cyclic"]
+    assert float(np.sqrt(np.mean((cyclic.fitted - cyclic.measured) ** 2))) < math.radians(0.1)
+
+    params = {key: 0.01 for _, key, _, _ in METRIC_PARAMETERS}
+    fake = SimpleNamespace(params=params, diagnostics={"frf_delay_s": 0.0, "hall_gain": 1.0})
+    for identified, passes in ((0.0, True), (1e-9, False)):
+        truth = dict(params, scaling=0.0)
+        fake.params = dict(params, scaling=identified)
+        scaling = accuracy_metrics(fake, truth, cfg.identify.acceptance)["scaling"]
+        assert scaling["bound_kind"] == "rel" and scaling["relative_error"] is None
+        assert scaling["within_bound"] is passes

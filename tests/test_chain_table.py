@@ -27,3 +27,16 @@ def test_every_list_of_the_elements_is_the_tables():
     assert chain_scatters <= set(names(ScatterConfig)) and names(ScatterConfig) == names(EffectScatter)
     assert set(STEP_PARAMETERS) <= set(Actuators._fields)
     assert set(ActuatorBank(ActuatorParams(), 1e-3, 1, 2).step_parameters()) == set(STEP_PARAMETERS)
+
+
+def test_the_identify_tolerances_and_bounds_are_the_rows_defaults():
+    """A new element needs no key in conf/identify: the composed identify.acceptance and identify.bounds are each
+    row's ``acceptance`` and ``bounds`` (the values params.yaml shows), and a relative bound's kind is the row's."""
+    from pipeline.config import compose_config
+
+    identify = compose_config().identify
+    for e in CHAIN:
+        assert getattr(identify.acceptance, e.label) == e.acceptance, e.label
+        assert list(getattr(identify.bounds, e.label)) == list(e.bounds), e.label
+        assert e.tolerance in ("rel", "abs") and e.bounds[0] <= e.bounds[1]
+    assert compose_config(["identify.acceptance.backlash_deg=0.3"]).identify.acceptance.backlash_deg == 0.3

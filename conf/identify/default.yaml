@@ -14,17 +14,6 @@ step:
   rate_steps_min_amplitude_deg: 9.0  # steps at least this large are rate-limited: rate and dead time from them
 cyclic:
   central_fraction: 0.5          # analyse the central part of the loop, where the play is taken up
-acceptance:                      # error bounds reported in metrics/actuators.json for synthetic data (issue 3)
-  time_constant_s: 0.05          # relative
-  dead_time_s: 0.001             # absolute [s]
-  position_limit_deg: 0.5        # absolute
-  rate_limit_degs: 0.05          # relative
-  backlash_deg: 0.2              # absolute
-  scaling: 0.01                  # relative
-bounds:                          # [min, max] of a real flap actuator: outside, the rig data are bad (clipped, mislabelled)
-  time_constant_s: [0.002, 0.1]  # Table 1: 11 ms
-  dead_time_s: [0.0, 0.03]       # Table 1: 6 ms
-  position_limit_deg: [2.0, 45.0]  # Table 1: 16 deg
-  rate_limit_degs: [50.0, 5000.0]  # Table 1: 700 deg/s
-  backlash_deg: [0.0, 3.0]       # Table 1: 1 deg
-  scaling: [0.7, 1.3]            # measured / commanded deflection
+# acceptance (error bounds in metrics/actuators.json for synthetic data, issue 3) and bounds ([min, max] of a real
+# flap actuator: outside, the rig data are bad) default per element to its row of pipeline/settings/chain.py:CHAIN
+# (acceptance, bounds); a key here, e.g. `acceptance: {backlash_deg: 0.3}`, overrides one.

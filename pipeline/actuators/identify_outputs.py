@@ -18,7 +18,7 @@ from pipeline.actuators.rig_format import RigRecord
 
 METRIC_PARAMETERS = tuple((e.label, e.param, e.from_si, e.tolerance) for e in CHAIN)
 """Per element of the chain's table: metric label, parameter key, factor from SI to the label's unit, kind of
-error bound (``rel`` or ``abs``)."""
+error bound (``rel`` or ``abs``; a zero truth has no relative error, see :func:`accuracy_metrics`)."""
 _DOWNSAMPLE = 10  # fitted time histories are stored at a tenth of the rig rate
 
 
@@ -27,11 +27,18 @@ def model_params(result: FlapIdentification) -> ActuatorParams:
 
 
 def model_response(record: RigRecord, result: FlapIdentification, test: str) -> np.ndarray:
-    """Deflection the identified model predicts for a test's command, ``(n_t,)`` [rad]."""
+    """Deflection the identified model predicts for a test's command, ``(n_t,)`` [rad].
+
+    The identified parameters, whichever elements :data:`~pipeline.settings.chain.CHAIN` has, pass the command
+    through the chain (:func:`~pipeline.sim.actuator_records.simulate_actuators`); the static test's fitted zero
+    (the deflection at zero command) is added where the chain does not give it itself -- all of it while no
+    element models a zero offset, nothing once one does (the chain's zero is then the fitted one).
+    """
     rig_test = record.tests[test]
     dt = float(rig_test.time[1] - rig_test.time[0])
-    return simulate_actuators(rig_test.command[:, None], model_params(result), dt)[:, 0] + \
-        result.diagnostics["offset_rad"]
+    params = model_params(result)
+    chain_zero = float(simulate_actuators(np.zeros((1, 1)), params, dt)[0, 0])
+    return simulate_actuators(rig_test.command[:, None], params, dt)[:, 0] + (result.static.offset_rad - chain_zero)
 
 
 def fit_datasets(record: RigRecord, result: FlapIdentification, sensor: str) -> dict[str, xr.Dataset]:
@@ -89,9 +96,14 @@ def accuracy_metrics(result: FlapIdentification, truth: dict[str, float] | None,
             true = truth[key] * factor
             error = entry["identified"] - true
             bound = float(getattr(bounds, label))
+            # A zero truth (a rig without backlash, an element off) has no relative error (null in the metrics),
+            # and a relative bound of it passes only an exact value (the limit of |error| <= bound * |true|).
+            relative = error / true if true != 0 else None
+            measured = relative if kind == "rel" else error
+            within = abs(measured) <= bound if measured is not None else error == 0
             # "identified_minus_true", not "error": DVC reserves the key "error" in metrics files.
-            entry.update(true=true, identified_minus_true=error, relative_error=error / true, bound=bound,
-                         bound_kind=kind, within_bound=bool(abs(error / true if kind == "rel" else error) <= bound))
+            entry.update(true=true, identified_minus_true=error, relative_error=relative, bound=bound,
+                         bound_kind=kind, within_bound=bool(within))
         out[label] = entry
     out["frf_delay_s"] = result.diagnostics["frf_delay_s"]
     out["hall_gain"] = result.diagnostics["hall_gain"]

@@ -86,9 +86,13 @@ class ChainElement:
     scatter : its ``train.plant.scatter`` entry, or None.
     per_run : whether :meth:`~pipeline.sim.actuators.ActuatorBank.vary_runs` can set it run by run.
     truth_spread : its ``rig.truth_spread`` entry (the synthetic rig's true parameters).
-    tolerance : kind of its ``identify.acceptance`` bound on identified minus true: ``rel`` or ``abs``.
+    tolerance : kind of its ``identify.acceptance`` bound on identified minus true: ``rel`` (the error over the
+        true value) or ``abs`` (the error, in ``label``'s unit). A ``rel`` bound of a zero truth is the limit:
+        only an exact value passes, and the metrics report no relative error.
     tolerance_doc : the acceptance bound's doc.
+    acceptance : the default of that bound (``identify.acceptance.<label>``; ``conf/identify`` may override it).
     bounds_doc : the physical bounds' doc (``identify.bounds``, ``[min, max]`` in ``label``'s unit).
+    bounds : the default ``[min, max]`` of a real flap actuator (``identify.bounds.<label>``).
     identified_by : the rig test that identifies it (``static``, ``frf``, ``step``, ``cyclic``).
     sign : the values it may take: ``positive`` (> 0, its nominal; 0 would not be that element),
         ``non_negative`` (>= 0; 0 = off) or ``any`` (a signed value, e.g. an offset).
@@ -114,7 +118,9 @@ class ChainElement:
     truth_spread: Scatter
     tolerance: str
     tolerance_doc: str
+    acceptance: float
     bounds_doc: str
+    bounds: tuple[float, float]
     identified_by: str
     sign: str
     required: bool
@@ -147,7 +153,8 @@ CHAIN: tuple[ChainElement, ...] = (
         doc="first-order lag tau [s]", position=3, default=None, nominal=True, switch="lag",
         scatter=Scatter("time_constant", "relative", "tau x U(1 - r, 1 + r), per flap"), per_run=True,
         truth_spread=Scatter("time_constant_rel", "relative"), tolerance="rel", tolerance_doc="relative",
-        bounds_doc="first-order lag tau [s]", identified_by="frf", sign="positive", required=True,
+        acceptance=0.05, bounds_doc="first-order lag tau [s] (Table 1: 11 ms)", bounds=(0.002, 0.1),
+        identified_by="frf", sign="positive", required=True,
         step_flag="use_lag", step_values=("pole", "lag_gain")),
     ChainElement(
         name="dead time", param="dead_time_s", unit="s", label="dead_time_s", to_si=1.0,
@@ -155,28 +162,32 @@ CHAIN: tuple[ChainElement, ...] = (
         scatter=Scatter("dead_time_steps", "steps", "actuator dead time + U{lo..hi} whole samples of the model's "
                                                     "dt, the same for every flap of a copy"), per_run=True,
         truth_spread=Scatter("dead_time_s", "absolute", "[s]"), tolerance="abs", tolerance_doc="absolute [s]",
-        bounds_doc="[s]", identified_by="step", sign="non_negative", required=True,
+        acceptance=0.001, bounds_doc="[s] (Table 1: 6 ms)", bounds=(0.0, 0.03),
+        identified_by="step", sign="non_negative", required=True,
         step_flag="use_delay", step_values=("delays", "buffer_length")),
     ChainElement(
         name="position limit", param="position_limit_rad", unit="rad", label="position_limit_deg", to_si=DEG,
         doc="+/- saturation [deg]", position=5, default=None, nominal=True, switch="position_limit",
         scatter=None, per_run=False,
         truth_spread=Scatter("position_limit_deg", "absolute", "[deg]"), tolerance="abs", tolerance_doc="[deg]",
-        bounds_doc="[deg]", identified_by="static", sign="positive", required=True,
+        acceptance=0.5, bounds_doc="[deg] (Table 1: 16 deg)", bounds=(2.0, 45.0),
+        identified_by="static", sign="positive", required=True,
         step_flag="use_position_limit", step_values=("position_limit",)),
     ChainElement(
         name="rate limit", param="rate_limit_rads", unit="rad/s", label="rate_limit_degs", to_si=DEG,
         doc="+/- rate limit [deg/s]", position=4, default=None, nominal=True, switch="rate_limit",
         scatter=Scatter("rate_limit", "relative", "rate limit x U(1 - r, 1 + r)"), per_run=True,
         truth_spread=Scatter("rate_limit_rel", "relative"), tolerance="rel", tolerance_doc="relative",
-        bounds_doc="[deg/s]", identified_by="step", sign="positive", required=True,
+        acceptance=0.05, bounds_doc="[deg/s] (Table 1: 700 deg/s)", bounds=(50.0, 5000.0),
+        identified_by="step", sign="positive", required=True,
         step_flag="use_rate_limit", step_values=("max_step",)),
     ChainElement(
         name="backlash", param="backlash_rad", unit="rad", label="backlash_deg", to_si=DEG,
         doc="deadband width [deg]", position=6, default=None, nominal=True, switch="backlash",
         scatter=Scatter("backlash", "relative", "backlash x U(1 - r, 1 + r)"), per_run=True,
         truth_spread=Scatter("backlash_deg", "absolute", "[deg]"), tolerance="abs", tolerance_doc="[deg]",
-        bounds_doc="deadband width [deg]", identified_by="cyclic", sign="non_negative", required=True,
+        acceptance=0.2, bounds_doc="deadband width [deg] (Table 1: 1 deg)", bounds=(0.0, 3.0),
+        identified_by="cyclic", sign="non_negative", required=True,
         step_flag="use_backlash", step_values=("half_backlash",)),
     ChainElement(
         name="scaling", param="scaling", unit="1", label="scaling", to_si=1.0,
@@ -184,7 +195,8 @@ CHAIN: tuple[ChainElement, ...] = (
         switch=None,
         scatter=Scatter("loop_gain_db", "gain_db", "actuator deflection per command x 10^(U(lo, hi)/20) [dB]"),
         per_run=True, truth_spread=Scatter("scaling_rel", "relative"), tolerance="rel", tolerance_doc="relative",
-        bounds_doc="measured / commanded deflection [-]", identified_by="static", sign="positive", required=True,
+        acceptance=0.01, bounds_doc="measured / commanded deflection [-]", bounds=(0.7, 1.3),
+        identified_by="static", sign="positive", required=True,
         step_flag="use_scaling", step_values=("scaling",)),
 )
 """The chain's elements, in the order of Table 1 (see the module docstring)."""
@@ -248,14 +260,20 @@ def truth_spread_fields() -> list[FieldSpec]:
 
 
 def acceptance_fields() -> list[FieldSpec]:
-    """``identify.acceptance``: the bound on identified minus true of each element."""
-    return [(e.label, float, positive(e.tolerance_doc)) for e in CHAIN]
+    """``identify.acceptance``: the bound on identified minus true of each element, by default its row's
+    ``acceptance`` (a new element needs no key in ``conf/identify``)."""
+    return [(e.label, float, positive(e.tolerance_doc, default=e.acceptance)) for e in CHAIN]
 
 
 def bounds_fields() -> list[FieldSpec]:
-    """``identify.bounds``: ``[min, max]`` of each element on a real actuator (``label``'s unit)."""
-    return [(e.label, List[float], (value if e.sign == "any" else non_negative)(doc=e.bounds_doc, increasing=True))
-            for e in CHAIN]
+    """``identify.bounds``: ``[min, max]`` of each element on a real actuator (``label``'s unit), by default its
+    row's ``bounds``."""
+    def bounds_field(e: ChainElement) -> dataclasses.Field:
+        check = value if e.sign == "any" else non_negative
+        field = check(doc=e.bounds_doc, increasing=True)  # the checks' metadata; the default is a fresh list
+        return dataclasses.field(default_factory=lambda: list(e.bounds), metadata=field.metadata)
+
+    return [(e.label, List[float], bounds_field(e)) for e in CHAIN]
 
 
 def switch_fields() -> list[FieldSpec]:
