@@ -144,6 +144,7 @@ class TrainingRun:
     history: list[dict] = field(default_factory=list)
     complete_episodes: int = 0
     checkpoint_wall_s: float = 0.0                   # of train_wall_s: the checkpoints' verification (gates)
+    checkpoint_cpu_s: float = 0.0                    # the same in CPU time of this process
     checkpoints: list[dict] = field(default_factory=list)
     train_wall_s: float = 0.0
     env_steps: int = 0
@@ -239,10 +240,11 @@ class TrainingMonitor(BaseCallback):
         return entry
 
     def _checkpoint(self) -> None:
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         self._refresh()
         result = self.checkpoint_fn(self.model)
         self.run.checkpoint_wall_s += time.perf_counter() - start
+        self.run.checkpoint_cpu_s += time.process_time() - start_cpu
         result["env_steps"] = int(self.num_timesteps)
         self.run.checkpoints.append(result)
         if self.log_metrics is not None:
