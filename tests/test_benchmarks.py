@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-HELPER_MODULES = {"static_gain_setup.py"}          # imported by the gate benchmarks, not run on its own
+HELPER_MODULES = {"static_gain_setup.py",          # imported by the gate benchmarks, not run on its own
+                  "sbx_peer.py"}                   # bench_train.py's SBX backend (the optional extra)
 
 
 def _scripts() -> list[str]:
