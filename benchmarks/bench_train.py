@@ -44,7 +44,6 @@ import statistics
 import sys
 import time
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import threadpoolctl
@@ -139,9 +138,11 @@ def final_actor(run):
     may have loaded an earlier checkpoint's into ``run.model``)."""
     last = run.checkpoints[-1]
     assert last["env_steps"] == run.env_steps, "the last checkpoint is not at the end of the training"
-    actor = copy.deepcopy(run.model.actor)
-    actor.load_state_dict(last["actor_state"])
-    return task_actor(SimpleNamespace(actor=actor), run.task)
+    selected = copy.deepcopy(run.model.actor.state_dict())    # (the SB3 actor itself does not deepcopy)
+    run.model.actor.load_state_dict(last["actor_state"])
+    actor = task_actor(run.model, run.task)                    # a copy of the weights
+    run.model.actor.load_state_dict(selected)
+    return actor
 
 
 def measured_training(cfg, models, check_models, identified, seeds) -> dict:
