@@ -408,6 +408,7 @@ stages:
         - pipeline/control/evaluation.py
         - pipeline/control/export.py
         - pipeline/control/fast_sac.py
+        - pipeline/control/gate_queue.py
         - pipeline/control/gates.py
         - pipeline/control/gust_mix.py
         - pipeline/control/policy.py

@@ -38,6 +38,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import functools
+import os
 from pathlib import Path
 
 import numpy as np
@@ -108,6 +109,16 @@ def checked_model(path: Path, cfg):
     return model
 
 
+def gate_workers() -> int:
+    """Worker processes for the checkpoint gates (:mod:`pipeline.control.gate_queue`): the second core when there
+    is one (the learner uses one), else none; ``GLA_GATE_WORKERS`` overrides (0: in the training's process).
+    An execution setting, not a result one: the numbers are the same either way, so it is not in the config."""
+    value = os.environ.get("GLA_GATE_WORKERS")
+    if value is not None:
+        return max(0, int(value))
+    return 1 if (os.cpu_count() or 1) > 1 else 0
+
+
 def identified_actuators_path(cfg) -> Path:
     """The identify stage's actuator file, which ``train.plant.actuators: identified`` trains with."""
     return REPO_ROOT / cfg.paths.actuators / str(cfg.verify.identified_file)
@@ -174,7 +185,8 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
                            log_metrics=tracking.mlflow.log_metrics,
                            sb3_logger=Logger(folder=None, output_formats=[tracking.MLflowOutputFormat()]),
                            check_models=check_models, identified_path=identified_actuators_path(cfg),
-                           gate_plant=gate_plant, report_no_pass=len(seeds) == 1)
+                           gate_plant=gate_plant, report_no_pass=len(seeds) == 1,
+                           gate_workers=gate_workers())
         _log_selection(tracking.mlflow, run.selection)
         return evaluate_seed(seed, run)
 
@@ -204,7 +216,8 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
             trained = train_policies(settings, models, actuator_set, seeds,
                                      [functools.partial(_log_to_run, rid) for rid in child_ids],
                                      check_models=check_models, identified_path=identified_actuators_path(cfg),
-                                     gate_plant=gate_plant, report_no_pass=False)
+                                     gate_plant=gate_plant, report_no_pass=False,
+                                     gate_workers=gate_workers())
             for seed, rid, run in zip(seeds, child_ids, trained):
                 result, seed_metrics = evaluate_seed(seed, run)
                 tracking.mlflow.log_metrics(_numeric(seed_metrics), run_id=rid)

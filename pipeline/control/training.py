@@ -28,6 +28,7 @@ from torch import nn
 from pipeline.control.env import GLAVecEnv, staggered_offsets, training_plant
 from pipeline.control.export import task_actor
 from pipeline.control.fast_sac import LoopSchedule, SACEnsemble, train_ensemble
+from pipeline.control.gate_queue import GateQueue
 from pipeline.control.gates import GateEvaluator, Gates
 from pipeline.progress import eta_text
 from pipeline.control.gust_mix import GustMix, gust_mix_from_config
@@ -220,7 +221,19 @@ class TrainingMonitor(BaseCallback):
         while self.checkpoint_at:  # the last checkpoint is due at the very end
             self.checkpoint_at.pop(0)
             self._checkpoint()
+        self.collect_gates()
         self._print_progress(time.perf_counter())
+
+    def collect_gates(self) -> None:
+        """Wait for the gate evaluations still running elsewhere (:class:`~pipeline.control.gate_queue.GateQueue`)
+        and complete their checkpoints; their gate curves go to ``log_metrics`` at their own steps."""
+        start, start_cpu = time.perf_counter(), time.process_time()
+        for result in self.run.checkpoints:
+            if _complete_gates(result) and self.log_metrics is not None:
+                self.log_metrics({k: v for k, v in result.items() if k in _GATE_SCALARS or k.startswith("gate_")},
+                                 step=int(result["env_steps"]))
+        self.run.checkpoint_wall_s += time.perf_counter() - start
+        self.run.checkpoint_cpu_s += time.process_time() - start_cpu
 
     def _refresh(self) -> None:
         if self.refresh_model is not None:
@@ -246,6 +259,9 @@ class TrainingMonitor(BaseCallback):
         self.run.checkpoint_cpu_s += time.process_time() - start_cpu
         result["env_steps"] = int(self.num_timesteps)
         self.run.checkpoints.append(result)
+        pending = result.get("pending_gates")
+        if pending is not None and pending.done():   # evaluated here: complete now, as without a queue
+            _complete_gates(result)
         if self.log_metrics is not None:
             self.log_metrics({k: v for k, v in result.items() if np.isscalar(v)}, step=int(self.num_timesteps))
 
@@ -294,21 +310,40 @@ def chirp_checkpoint(ase_model: ASEModel, task: GLATask, check_models: list[ASEM
                "time": result.time[::decimation], "wrbm": wrbm[::decimation], "acc_5a": acc[::decimation],
                "actor_state": copy.deepcopy(model.actor.state_dict())}
         if gate_fn is not None:
-            quantities, missed = gate_fn(actor)
-            out["gates"], out["gates_missed"] = quantities, missed
-            out["checkpoint_gates_missed"] = len(missed)
-            out.update({f"gate_{k}": v for k, v in quantities.items()})
+            out["pending_gates"] = gate_fn.submit(actor)
+            out["_gate_queue"] = gate_fn
         return out
 
     return evaluate
 
 
+_GATE_SCALARS = ("checkpoint_gates_missed",)
+"""The checkpoint scalars that come with its gates (beside the ``gate_<key>`` quantities)."""
+
+
+def _complete_gates(result: dict) -> bool:
+    """Put a checkpoint's gate evaluation into its record (``gates``, ``gates_missed``,
+    ``checkpoint_gates_missed``, ``gate_<key>``); False if it had none pending."""
+    pending, queue = result.pop("pending_gates", None), result.pop("_gate_queue", None)
+    if pending is None:
+        return False
+    quantities, missed = queue.result(pending)
+    env_steps = result.pop("env_steps", None)     # the record's keys in one order, wherever it was evaluated
+    result["gates"], result["gates_missed"] = quantities, missed
+    result["checkpoint_gates_missed"] = len(missed)
+    result.update({f"gate_{k}": v for k, v in quantities.items()})
+    if env_steps is not None:
+        result["env_steps"] = env_steps
+    return True
+
+
 def gate_checkpoint_fn(settings: TrainingSettings, models: list[ASEModel], plant, gates: Gates,
-                       set_name: str) -> Callable:
-    """``gate_fn(actor) -> (quantities, missed)`` for :func:`chirp_checkpoint`: the gate quantities of the actor on
-    the verification ``plant`` with ``models`` (all airspeeds; the nominal one ``flow.airspeed_ms`` of
-    ``settings.flow`` must be among them), on the settings' ``flow``, ``gust`` and ``verify``, and the gates it
-    misses (:meth:`Gates.check`)."""
+                       set_name: str, workers: int = 0) -> GateQueue:
+    """The checkpoint gates of :func:`chirp_checkpoint`: a :class:`~pipeline.control.gate_queue.GateQueue` of
+    the gate quantities of an actor on the verification ``plant`` with ``models`` (all airspeeds; the nominal one
+    ``flow.airspeed_ms`` of ``settings.flow`` must be among them), on the settings' ``flow``, ``gust`` and
+    ``verify``, and the gates it misses (:meth:`Gates.check`), evaluated by ``workers`` worker processes while
+    the training goes on (0: in the training's process, at the checkpoint)."""
     by_speed = {float(m.airspeed): m for m in models}
     nominal = float(settings.flow.airspeed_ms)
     missing = [u for u in gates.airspeeds_ms + (nominal,) if u not in by_speed]
@@ -317,12 +352,7 @@ def gate_checkpoint_fn(settings: TrainingSettings, models: list[ASEModel], plant
                           f"airspeeds with a model (have {sorted(by_speed)})", str(missing))
     # shared by every checkpoint and seed
     evaluate = GateEvaluator(by_speed, plant, settings.flow, settings.gust, settings.verify, set_name)
-
-    def gate_fn(actor):
-        quantities = evaluate(actor)
-        return quantities, gates.check(quantities)
-
-    return gate_fn
+    return GateQueue(evaluate, gates, workers)
 
 
 # Finite-difference steps of the policy Jacobian at the origin for the policy selection. (The verify stage
@@ -561,7 +591,7 @@ def check_backend(train_cfg: TrainConfig) -> str:
 def train_policy(settings: TrainingSettings, models: list[ASEModel], actuator_set: str | None = None,
                  log_metrics: Callable | None = None, sb3_logger=None, stream=None,
                  check_models: list[ASEModel] | None = None, identified_path=None,
-                 gate_plant=None, report_no_pass: bool = True) -> TrainingRun:
+                 gate_plant=None, report_no_pass: bool = True, gate_workers: int = 0) -> TrainingRun:
     """Validate the settings, then train one policy with seed ``settings.seed`` on ``models[0]`` (all of them with
     airspeed randomisation). ``settings``: the typed groups of the training
     (:class:`~pipeline.settings.root.TrainingSettings`, from :func:`pipeline.config.training_settings`).
@@ -571,23 +601,27 @@ def train_policy(settings: TrainingSettings, models: list[ASEModel], actuator_se
     selects the learner: ``sb3`` (SB3's SAC) or ``fast`` (:mod:`pipeline.control.fast_sac`, the same SAC).
     ``check_models``: the models at the verification airspeeds (selection checks). ``gate_plant``: the
     verification plant of the gates (``train.policy_selection: gates``; default: the verify stage's plant from
-    the settings, identified actuators read from ``settings.gate_identified_path``).
+    the settings, identified actuators read from ``settings.gate_identified_path``). ``gate_workers``: worker
+    processes that evaluate the checkpoints' gates while the training goes on (0: in this process; the numbers
+    are the same, :mod:`pipeline.control.gate_queue`).
     """
     return train_policies(settings, models, actuator_set, [int(settings.seed)], [log_metrics], [sb3_logger], stream,
-                          check_models, identified_path, gate_plant, report_no_pass)[0]
+                          check_models, identified_path, gate_plant, report_no_pass, gate_workers)[0]
 
 
 def train_policies(settings: TrainingSettings, models: list[ASEModel], actuator_set: str | None, seeds: list[int],
                    log_metrics: list[Callable | None] | None = None, sb3_loggers: list | None = None,
                    stream=None, check_models: list[ASEModel] | None = None,
-                   identified_path=None, gate_plant=None, report_no_pass: bool = True) -> list[TrainingRun]:
+                   identified_path=None, gate_plant=None, report_no_pass: bool = True,
+                   gate_workers: int = 0) -> list[TrainingRun]:
     """One policy per seed of ``seeds`` (same configuration otherwise), as :func:`train_policy`.
 
     With ``train.backend: fast`` the K seeds train together as one vectorised ensemble (one batched update
     for all K agents, K x ``n_envs`` environment copies stepped together), which costs much less than K
     separate trainings; with ``sb3`` they train one after the other. ``log_metrics`` and ``sb3_loggers``: one
     entry per seed (or ``None``). Each run's ``train_wall_s`` is the wall time of the whole (ensemble)
-    training, ``ensemble_size`` the number of seeds trained together. ``report_no_pass``: see :func:`select_policy`.
+    training, ``ensemble_size`` the number of seeds trained together. ``report_no_pass``: see :func:`select_policy`;
+    ``gate_workers``: see :func:`train_policy`.
     """
     seeds = [int(v) for v in seeds]
     if not seeds or len(set(seeds)) != len(seeds):
@@ -600,11 +634,13 @@ def train_policies(settings: TrainingSettings, models: list[ASEModel], actuator_
     # Small batched matrix products: BLAS threads only add synchronisation on a shared 2-core machine.
     blas_limit = threadpoolctl.threadpool_limits(1)
     try:
-        setup = _TrainingSetup.prepare(settings, models, actuator_set, check_models, identified_path, gate_plant)
-        if setup.backend == "fast":
-            return _train_fast(setup, seeds, log_metrics, sb3_loggers, stream, report_no_pass)
-        return [_train_sb3(setup, seed, log, logger, stream, report_no_pass)
-                for seed, log, logger in zip(seeds, log_metrics, sb3_loggers)]
+        setup = _TrainingSetup.prepare(settings, models, actuator_set, check_models, identified_path, gate_plant,
+                                       gate_workers)
+        with setup:
+            if setup.backend == "fast":
+                return _train_fast(setup, seeds, log_metrics, sb3_loggers, stream, report_no_pass)
+            return [_train_sb3(setup, seed, log, logger, stream, report_no_pass)
+                    for seed, log, logger in zip(seeds, log_metrics, sb3_loggers)]
     finally:
         blas_limit.restore_original_limits()
 
@@ -622,10 +658,11 @@ class _TrainingSetup:
     plants: list
     checkpoint_fn: Callable
     gust_mix: GustMix | None = None
+    gate_queue: GateQueue | None = None
 
     @classmethod
     def prepare(cls, settings: TrainingSettings, models, actuator_set, check_models, identified_path,
-                gate_plant=None) -> "_TrainingSetup":
+                gate_plant=None, gate_workers: int = 0) -> "_TrainingSetup":
         train = settings.train
         task = make_task(train, settings.gust.chirp, models[0].dt, actuator_set)
         schedule = schedule_from_config(train)
@@ -639,7 +676,7 @@ class _TrainingSetup:
             gate_models = list(check_models or []) + [
                 m for m in models if all(m.airspeed != c.airspeed for c in (check_models or []))]
             gate_fn = gate_checkpoint_fn(settings, gate_models, gate_plant, selection.gates,
-                                         train.actuator_set if actuator_set is None else actuator_set)
+                                         train.actuator_set if actuator_set is None else actuator_set, gate_workers)
         robust = train.robust
         implementation = training_implementation(train.plant, settings.actuators, task, identified_path)
         gust_mix = gust_mix_from_config(train.gust_mix, task.dt)
@@ -647,7 +684,14 @@ class _TrainingSetup:
         plants = [training_plant(m, task) for m in plant_models]
         return cls(train, task, schedule, selection, backend, implementation, plants,
                    chirp_checkpoint(models[0], task, check_models, gate_fn=gate_fn),
-                   gust_mix if gust_mix.active else None)
+                   gust_mix if gust_mix.active else None, gate_fn)
+
+    def __enter__(self) -> "_TrainingSetup":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.gate_queue is not None:    # the worker process of the checkpoint gates
+            self.gate_queue.close()
 
     def vec_env(self, seed: int) -> GLAVecEnv:
         return GLAVecEnv(self.plants, self.task, self.schedule.n_envs, stagger=self.schedule.stagger_starts,

@@ -1,0 +1,116 @@
+"""The checkpoint gates of a training on the second core: evaluated in a worker process while learning goes on.
+
+A training evaluates the deployment gates (:mod:`pipeline.control.gates`) at every checkpoint of every seed, and
+those evaluations cost more than the learning itself (issue 24: ~27 s of gates against ~10 s of learning per seed
+of the default recipe). The learner is single-threaded, so on a two-core machine the second core is idle while it
+learns. :class:`GateQueue` sends each checkpoint's actor to a worker process that holds its own
+:class:`~pipeline.control.gates.GateEvaluator` (models, plant, settings; it keeps its gust responses between
+calls) and hands back a :class:`concurrent.futures.Future` of ``(quantities, missed)``. When the training wants
+the answers (at its end, for the policy selection), a checkpoint the worker has not started yet is taken back and
+evaluated in the training's own process, so both cores work through what is left.
+
+The numbers are those of the in-process evaluation, bit for bit: a gate evaluation depends only on the actor and
+the evaluator's settings (the plant's noise generator restarts from its seed at every call; the gust memo changes
+no result, ``tests/test_policy_gates.py``), the worker is a fresh interpreter of the same code (``spawn``, with the
+environment :mod:`pipeline.numerics` pinned the kernels in), and ``tests/test_gate_queue.py`` holds a training's
+checkpoints equal with and without the worker. ``workers=0`` is the plain in-process path; a worker that cannot
+start or dies leaves the remaining evaluations to the training's process (with a warning).
+
+Why a process and not a thread: the gate evaluation is mostly Python and NumPy small-matrix work that holds the
+GIL; why not ``joblib``: one long-lived worker with state (the evaluator and its memo) is what
+:class:`~concurrent.futures.ProcessPoolExecutor`'s ``initializer`` gives directly.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import warnings
+from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+
+from pipeline.control.gates import GateEvaluator, Gates
+
+_WORKER_EVALUATOR: GateEvaluator | None = None
+"""The evaluator of a worker process (set by :func:`_start_worker`)."""
+
+
+def _start_worker(evaluator: GateEvaluator) -> None:
+    global _WORKER_EVALUATOR
+    _WORKER_EVALUATOR = evaluator
+
+
+def _evaluate_in_worker(actor) -> dict:
+    return _WORKER_EVALUATOR(actor)
+
+
+class GateQueue:
+    """``submit(actor) -> Future`` of ``(quantities, missed)`` (:meth:`Gates.check`) for the checkpoints of one
+    training, evaluated by ``evaluator`` in ``workers`` worker processes (0: at once, in this process);
+    :meth:`result` waits for one (evaluating it here if no worker has started it). Close it when the training
+    is done (:meth:`close`; also a context manager)."""
+
+    def __init__(self, evaluator: GateEvaluator, gates: Gates, workers: int = 0):
+        if workers < 0:
+            raise ValueError(f"workers must be >= 0, got {workers}")
+        self.evaluator, self.gates, self.workers = evaluator, gates, int(workers)
+        self._pool: ProcessPoolExecutor | None = None
+        self._actors: dict[int, object] = {}      # id(future) -> actor, to take a queued one back
+
+    def __call__(self, actor) -> tuple[dict, list[str]]:
+        """The gate quantities of ``actor`` and the gates it misses, now, in this process."""
+        quantities = self.evaluator(actor)
+        return quantities, self.gates.check(quantities)
+
+    def submit(self, actor) -> Future:
+        """Queue the gate evaluation of ``actor`` (a picklable controller, e.g. a
+        :class:`~pipeline.sim.controllers.SACNumpyActor`); with no worker it is done before this returns."""
+        if self.workers > 0:
+            try:
+                future = self._worker_pool().submit(_evaluate_in_worker, actor)
+                self._actors[id(future)] = actor
+                return future
+            except (BrokenProcessPool, OSError, RuntimeError) as exc:   # no worker: this process does it
+                self._give_up_workers(exc)
+        future = Future()
+        future.set_result(self(actor))
+        return future
+
+    def result(self, future: Future) -> tuple[dict, list[str]]:
+        """``(quantities, missed)`` of a submitted evaluation; one no worker has started yet is evaluated here."""
+        actor = self._actors.pop(id(future), None)
+        if actor is None:                          # evaluated in this process at submit
+            return future.result()
+        if future.cancel():
+            return self(actor)
+        try:
+            quantities = future.result()
+        except BrokenProcessPool as exc:
+            self._give_up_workers(exc)
+            return self(actor)
+        return quantities, self.gates.check(quantities)
+
+    def close(self) -> None:
+        """Stop the worker (pending evaluations are dropped: collect them with :meth:`result` first)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def __enter__(self) -> "GateQueue":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _worker_pool(self) -> ProcessPoolExecutor:
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                             initializer=_start_worker, initargs=(self.evaluator,))
+        return self._pool
+
+    def _give_up_workers(self, exc: BaseException) -> None:
+        warnings.warn(f"checkpoint gates: no worker process ({exc!r}); evaluating them in the training's process",
+                      RuntimeWarning, stacklevel=3)
+        self.workers = 0
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None

@@ -1,0 +1,67 @@
+"""The checkpoint gates on a worker process (pipeline/control/gate_queue.py) give the in-process numbers, bit for
+bit, whether the worker or the training's process evaluates a checkpoint; a training with the worker keeps the
+checkpoints, their key order and the selection of one without."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.config import compose_config, scenario_settings, training_settings
+from pipeline.control.gate_queue import GateQueue
+from pipeline.control.gates import GateEvaluator, Gates
+from pipeline.control.training import train_policies
+from pipeline.model.toy import toy_ase_model
+from pipeline.sim.actuators import ActuatorParams
+from pipeline.sim.implementation import ImplementationPlant
+
+from test_closed_loop import StaticGain
+from test_compiled_loop import sac_actor
+from test_policy_gates import _stage_config
+from test_verification_stage import ACC, DAMPER, small_config
+
+
+def _bits(quantities: dict) -> list[bytes]:
+    return [np.float64(quantities[k]).tobytes() for k in sorted(quantities)]
+
+
+def test_worker_and_training_process_give_the_same_bits():
+    """Four controllers through a queue with one worker: the first ones by the worker, the last one taken back
+    and evaluated here (its result is asked for first, before the worker reaches it) -- every one equals the
+    in-process evaluation bit for bit, and the gates missed are the same."""
+    cfg = small_config()
+    models = {u: toy_ase_model(airspeed=u) for u in (30.0, 40.0, 50.0)}
+    plant = ImplementationPlant(actuators=ActuatorParams.from_config(cfg.actuators),
+                                sensor_delay_s=cfg.actuators.sensor_delay_s,
+                                sensor_noise_ms2=cfg.actuators.sensor_noise_ms2, seed=3)
+    gates = Gates(gain_margin_db_min=6.0, airspeeds_ms=(30.0, 40.0, 50.0))
+    controllers = [StaticGain(np.array(DAMPER), observation_names=ACC, command_names=("flap4_cmd",)),
+                   sac_actor(ACC + ("flap4",), ("flap4_cmd",), seed=4),
+                   sac_actor(ACC + ("flap4",), ("flap4_cmd",), seed=5),
+                   sac_actor(ACC + ("flap4",), ("flap4_cmd",), seed=6)]
+    local = GateQueue(GateEvaluator(models, plant, set_name="flap4", **scenario_settings(cfg)), gates)
+    expected = [local(c) for c in controllers]
+    with GateQueue(GateEvaluator(models, plant, set_name="flap4", **scenario_settings(cfg)), gates,
+                   workers=1) as queue:
+        futures = [queue.submit(c) for c in controllers]
+        last = queue.result(futures[-1])          # not started by the worker yet: evaluated here
+        results = [queue.result(f) for f in futures[:-1]] + [last]
+    for (quantities, missed), (want, want_missed) in zip(results, expected):
+        assert list(quantities) == list(want) and _bits(quantities) == _bits(want)
+        assert missed == want_missed
+
+
+def test_a_training_with_the_worker_keeps_every_checkpoint_and_the_selection(tmp_path):
+    """Two seeds of the fast ensemble, three checkpoints each, gates on: with one gate worker the checkpoint
+    records (keys in the same order, gate quantities bit for bit, gates missed) and the selection equal those
+    of the in-process gates."""
+    cfg = _stage_config(tmp_path, ["train.backend=fast", "train.checkpoints=3", "train.selection.on_no_pass=warn"])
+    models = [toy_ase_model(airspeed=u) for u in (30.0, 40.0, 50.0)]
+    runs = {w: train_policies(training_settings(cfg), models[:1], "flap4", [0, 1], check_models=models,
+                              stream=open("/dev/null", "w"), report_no_pass=False, gate_workers=w) for w in (0, 1)}
+    for plain, queued in zip(runs[0], runs[1]):
+        assert len(plain.checkpoints) == len(queued.checkpoints) == 3
+        for a, b in zip(plain.checkpoints, queued.checkpoints):
+            assert list(a) == list(b)
+            assert _bits(a["gates"]) == _bits(b["gates"]) and a["gates_missed"] == b["gates_missed"]
+        assert list(plain.selection) == list(queued.selection)
+        assert [repr(v) for v in plain.selection.values()] == [repr(v) for v in queued.selection.values()]
