@@ -244,6 +244,7 @@ rig:
     rate_limit_rel: 0.05
     backlash_deg: 0.2
     scaling_rel: 0.02
+    offset_deg: 0.0
     hall_gain_rel: 0.01
   sensors:
     noise_factor: 1.0
@@ -313,6 +314,7 @@ identify:
     rate_limit_degs: 0.05
     backlash_deg: 0.2
     scaling: 0.01
+    offset_deg: 0.05
   bounds:
     time_constant_s:
     - 0.002
@@ -332,6 +334,9 @@ identify:
     scaling:
     - 0.7
     - 1.3
+    offset_deg:
+    - -2.0
+    - 2.0
 train:
   actuator_set: flap4
   actuator_sets:
@@ -410,6 +415,7 @@ train:
     rate_limit: false
     position_limit: false
     backlash: false
+    offset: true
     sensor_delay: true
     sensor_noise: false
     dead_time_at_sensors: true
@@ -418,6 +424,7 @@ train:
       time_constant: 0.0
       rate_limit: 0.0
       backlash: 0.0
+      offset: 0.0
       noise_scale:
       - 1.0
       - 1.0

@@ -260,3 +260,41 @@ def test_per_run_sensor_delay_equals_separate_banks_and_keeps_the_noise_stream()
         np.testing.assert_array_equal(measured[:, run], plain[run][:, run])
     with pytest.raises(ValueError, match="max_delay_samples"):
         bank.vary_delay(np.array([0]), np.array([7]))
+
+
+def test_offset_adds_to_the_deflection_behind_the_backlash():
+    """The zero offset o (rigging) shifts the flap's deflection: alone, out = cmd + o exactly; behind the backlash
+    the loop is the same loop shifted by o; the compiled step is the NumPy step, per run too."""
+    offset = np.array([0.3 * DEG, -0.2 * DEG])
+    t = np.arange(4000) * DT
+    cmd = np.column_stack([3 * DEG * np.sin(2 * np.pi * t), 2 * DEG * np.sin(2 * np.pi * 3 * t)])
+    out = run_bank(ActuatorParams(offset_rad=offset), cmd)[:, 0]
+    np.testing.assert_array_equal(out, cmd + offset)
+    with_play = ActuatorParams(backlash_rad=1.0 * DEG, time_constant_s=0.011, offset_rad=offset)
+    shifted = run_bank(with_play, cmd)[:, 0] - run_bank(with_play.with_values(offset_rad=None), cmd)[:, 0]
+    np.testing.assert_allclose(shifted, np.broadcast_to(offset, cmd.shape), rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(simulate_actuators(cmd, with_play, DT), run_bank(with_play, cmd)[:, 0])
+    bank = ActuatorBank(with_play, DT, n_runs=2, n_flaps=2)
+    bank.vary_runs(np.array([1]), offset_rad=np.array([[0.5 * DEG, 0.0]]))
+    last = [bank.step(np.zeros((2, 2))) for _ in range(3)][-1]
+    np.testing.assert_allclose(last, [offset, [0.5 * DEG, 0.0]], rtol=0, atol=1e-15)
+
+
+def test_offset_is_identified_from_the_static_test_and_is_a_training_switch():
+    """A rig whose true offset is spread by 0.3 deg: the static staircase's fitted zero is the identified offset,
+    within identify.acceptance.offset_deg (the row's default), and the model curve carries it once;
+    train.plant.offset is the switch that drops it."""
+    from pipeline.actuators.identification import identify_flap
+    from pipeline.actuators.identify_outputs import model_response
+    from pipeline.actuators.rig import simulate_campaign
+    from pipeline.control.training import CHAIN_EFFECTS
+
+    cfg = compose_config(["rig.truth_spread.offset_deg=0.3"])
+    record = simulate_campaign(cfg.actuators, cfg.rig, ["flap1"])[0]
+    assert abs(record.truth["offset_rad"]) > 0.01 * DEG
+    result = identify_flap(record, cfg.identify)
+    identified = result.params["offset_rad"]
+    assert abs(identified - record.truth["offset_rad"]) <= cfg.identify.acceptance.offset_deg * DEG
+    residual = model_response(record, result, "cyclic") - record.tests["cyclic"].laser  # the offset counted once
+    assert abs(float(np.mean(residual))) < 0.1 * abs(record.truth["offset_rad"])
+    assert CHAIN_EFFECTS["offset"] == "offset_rad" and cfg.train.plant.offset is True

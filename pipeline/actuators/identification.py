@@ -254,7 +254,7 @@ def fit_backlash(test: RigTest, deflection: np.ndarray, servo: np.ndarray, centr
 @dataclass
 class FlapIdentification:
     flap: str
-    params: dict[str, float]  # the six model parameters (identified-file keys)
+    params: dict[str, float]  # the model parameters (identified-file keys, pipeline.settings.chain.CHAIN)
     diagnostics: dict[str, float]
     static: StaticFit
     frf: dict[str, np.ndarray]
@@ -288,9 +288,9 @@ def identify_flap(record: RigRecord, settings: IdentifyConfig) -> FlapIdentifica
     static.backlash_rad, static_backlash = backlash, static.backlash_rad  # the cyclic test defines b
     params = {"time_constant_s": time_constant, "dead_time_s": dead_time,
               "position_limit_rad": static.position_limit_rad, "rate_limit_rads": rate_limit,
-              "backlash_rad": backlash, "scaling": static.scaling}
+              "backlash_rad": backlash, "scaling": static.scaling, "offset_rad": static.offset_rad}
     diagnostics = {"frf_delay_s": frf_delay, "static_backlash_rad": static_backlash,
-                   "offset_rad": static.offset_rad, "upper_plateau_rad": static.upper_plateau_rad,
+                   "upper_plateau_rad": static.upper_plateau_rad,
                    "lower_plateau_rad": static.lower_plateau_rad, "hall_gain": static.hall_gain,
                    "hall_offset_rad": static.hall_offset_rad}
     return FlapIdentification(record.flap, params, diagnostics, static, frf, steps)

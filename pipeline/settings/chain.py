@@ -198,12 +198,20 @@ CHAIN: tuple[ChainElement, ...] = (
         acceptance=0.01, bounds_doc="measured / commanded deflection [-]", bounds=(0.7, 1.3),
         identified_by="static", sign="positive", required=True,
         step_flag="use_scaling", step_values=("scaling",)),
+    ChainElement(
+        name="offset", param="offset_rad", unit="rad", label="offset_deg", to_si=DEG,
+        doc="zero offset of the flap (rigging) [deg]", position=7, default=0.0, nominal=False, switch="offset",
+        scatter=Scatter("offset", "relative", "offset x U(1 - r, 1 + r)"), per_run=True,
+        truth_spread=Scatter("offset_deg", "absolute", "[deg]"), tolerance="abs", tolerance_doc="[deg]",
+        acceptance=0.05, bounds_doc="zero offset of the rigged flap [deg]", bounds=(-2.0, 2.0),
+        identified_by="static", sign="any", required=False,
+        step_flag="use_offset", step_values=("offset",)),
 )
 """The chain's elements, in the order of Table 1 (see the module docstring)."""
 
 SIGNAL_ORDER: tuple[ChainElement, ...] = tuple(sorted(CHAIN, key=lambda element: element.position))
 """The elements in the order a command passes them: dead time, scaling, lag, rate limit, position limit,
-backlash."""
+backlash, offset."""
 
 
 def element(param: str) -> ChainElement:

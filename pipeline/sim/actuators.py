@@ -12,8 +12,8 @@ Both give identical results (a test checks it).
 
 Actuator chain (per flap), in this order::
 
-    command --> dead time --> scaling --> first-order lag --> rate limit --> position limit --> backlash --> deflection
-               (transport)   (gain)      (servo bandwidth)   (servo speed)  (servo stops)     (linkage play)
+    command --> dead time --> scaling --> first-order lag --> rate limit --> position limit --> backlash --> offset --> deflection
+               (transport)   (gain)      (servo bandwidth)   (servo speed)  (servo stops)     (linkage play) (rigging)
 
 Why this order: the dead time is a transport delay of the command (digital interface and servo electronics), so it
 comes first; the scaling turns a command into a demanded deflection, so all later parameters are in deflection
@@ -67,6 +67,7 @@ class ActuatorParams:
     rate_limit_rads : servo rate limit, symmetric +/- [rad/s]; None/0/inf = unlimited.
     backlash_rad : total play width b of the linkage [rad]; None/0 = no backlash.
     scaling : realised deflection per commanded deflection [-]; default 1.
+    offset_rad : zero offset of the flap, added to the deflection behind the backlash (rigging) [rad]; 0 = none.
     flaps : names of the flaps the arrays refer to, e.g. ``("flap1", ..., "flap4")``; None if unnamed.
     """
 
@@ -76,6 +77,7 @@ class ActuatorParams:
     rate_limit_rads: ParamValue = None
     backlash_rad: ParamValue = None
     scaling: ParamValue = 1.0
+    offset_rad: ParamValue = 0.0
     flaps: tuple[str, ...] | None = None
 
     @classmethod
@@ -255,6 +257,10 @@ class ActuatorBank:
         self._half_backlash = half_backlash(params.backlash_rad, n)
         self._use_backlash = bool(np.any(self._half_backlash > 0))
 
+        offset = params.per_flap("offset_rad", n)
+        self._offset = np.zeros(n) if offset is None else offset
+        self._use_offset = bool(np.any(self._offset != 0.0))
+
         self.rate_limit_rads = limit_or_inf(params.rate_limit_rads, n)
         self.reset()
 
@@ -362,7 +368,11 @@ class ActuatorBank:
             self._delays[runs] = samples
             self._use_delay = True
             self._run_index = np.arange(self.n_runs)[:, None]
+        if "offset_rad" in values and self._use_offset:
+            self._offset = per_run(self._offset)
+            self._offset[runs] = np.asarray(values["offset_rad"], float)
         if self._pole.ndim == 1 and (self._max_step.ndim == 2 or self._half_backlash.ndim == 2
+                                     or self._offset.ndim == 2
                                      or self._scaling.ndim == 2 or self._delays.ndim == 2):
             self._pole = per_run(self._pole)  # one flag (varies_by_run) for "some parameter is per run"
 
@@ -419,4 +429,6 @@ class ActuatorBank:
             edge = np.add(x, self._half_backlash, out=self._change)
             np.minimum(self._flap_state, edge, out=self._flap_state)
             x = self._flap_state
+        if self._use_offset:
+            x = x + self._offset  # the flap's zero lies off the servo's by the rigging offset
         return np.array(x, copy=True)

@@ -547,6 +547,8 @@ def _actuator_step(a, cmd, k, buffer, lag_state, servo, flap, max_step, use_rate
         if a.use_backlash:
             flap[j] = min(max(flap[j], x - a.half_backlash[j]), x + a.half_backlash[j])
             x = flap[j]
+        if a.use_offset:
+            x = x + a.offset[j]
         out[j] = x
 
 
