@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.config import compose_config, scenario_settings, training_settings
+from pipeline.config import scenario_settings, training_settings
 from pipeline.control.gate_queue import GateQueue
 from pipeline.control.gates import GateEvaluator, Gates
 from pipeline.control.training import train_policies
@@ -43,8 +43,8 @@ def test_worker_and_training_process_give_the_same_bits():
     with GateQueue(GateEvaluator(models, plant, set_name="flap4", **scenario_settings(cfg)), gates,
                    workers=1) as queue:
         futures = [queue.submit(c) for c in controllers]
-        last = queue.result(futures[-1])          # not started by the worker yet: evaluated here
-        results = [queue.result(f) for f in futures[:-1]] + [last]
+        last = futures[-1].result()               # not started by the worker yet: evaluated here
+        results = [f.result() for f in futures[:-1]] + [last]
     for (quantities, missed), (want, want_missed) in zip(results, expected):
         assert list(quantities) == list(want) and _bits(quantities) == _bits(want)
         assert missed == want_missed

@@ -5,7 +5,7 @@ those evaluations cost more than the learning itself (issue 24: ~27 s of gates a
 of the default recipe). The learner is single-threaded, so on a two-core machine the second core is idle while it
 learns. :class:`GateQueue` sends each checkpoint's actor to a worker process that holds its own
 :class:`~pipeline.control.gates.GateEvaluator` (models, plant, settings; it keeps its gust responses between
-calls) and hands back a :class:`concurrent.futures.Future` of ``(quantities, missed)``. When the training wants
+calls) and hands back a :class:`PendingGates` of ``(quantities, missed)``. When the training wants
 the answers (at its end, for the policy selection), a checkpoint the worker has not started yet is taken back and
 evaluated in the training's own process, so both cores work through what is left.
 
@@ -43,43 +43,53 @@ def _evaluate_in_worker(actor) -> dict:
     return _WORKER_EVALUATOR(actor)
 
 
+class PendingGates:
+    """One submitted gate evaluation (:meth:`GateQueue.submit`): :meth:`done` says whether its answer is there,
+    :meth:`result` gives ``(quantities, missed)``, waiting for the worker or, if no worker has started it,
+    evaluating it in this process."""
+
+    def __init__(self, queue: "GateQueue", actor, future: Future | None = None,
+                 answer: tuple[dict, list[str]] | None = None):
+        self._queue, self._actor, self._future, self._answer = queue, actor, future, answer
+
+    def done(self) -> bool:
+        return self._answer is not None
+
+    def result(self) -> tuple[dict, list[str]]:
+        if self._answer is None:
+            self._answer = self._queue.collect(self._future, self._actor)
+        return self._answer
+
+
 class GateQueue:
-    """``submit(actor) -> Future`` of ``(quantities, missed)`` (:meth:`Gates.check`) for the checkpoints of one
-    training, evaluated by ``evaluator`` in ``workers`` worker processes (0: at once, in this process);
-    :meth:`result` waits for one (evaluating it here if no worker has started it). Close it when the training
-    is done (:meth:`close`; also a context manager)."""
+    """``submit(actor) -> PendingGates`` of ``(quantities, missed)`` (:meth:`Gates.check`) for the checkpoints of
+    one training, evaluated by ``evaluator`` in ``workers`` worker processes (0: at once, in this process).
+    Close it when the training is done (:meth:`close`; also a context manager)."""
 
     def __init__(self, evaluator: GateEvaluator, gates: Gates, workers: int = 0):
         if workers < 0:
             raise ValueError(f"workers must be >= 0, got {workers}")
         self.evaluator, self.gates, self.workers = evaluator, gates, int(workers)
         self._pool: ProcessPoolExecutor | None = None
-        self._actors: dict[int, object] = {}      # id(future) -> actor, to take a queued one back
 
     def __call__(self, actor) -> tuple[dict, list[str]]:
         """The gate quantities of ``actor`` and the gates it misses, now, in this process."""
         quantities = self.evaluator(actor)
         return quantities, self.gates.check(quantities)
 
-    def submit(self, actor) -> Future:
+    def submit(self, actor) -> PendingGates:
         """Queue the gate evaluation of ``actor`` (a picklable controller, e.g. a
         :class:`~pipeline.sim.controllers.SACNumpyActor`); with no worker it is done before this returns."""
         if self.workers > 0:
             try:
-                future = self._worker_pool().submit(_evaluate_in_worker, actor)
-                self._actors[id(future)] = actor
-                return future
+                return PendingGates(self, actor, future=self._worker_pool().submit(_evaluate_in_worker, actor))
             except (BrokenProcessPool, OSError, RuntimeError) as exc:   # no worker: this process does it
                 self._give_up_workers(exc)
-        future = Future()
-        future.set_result(self(actor))
-        return future
+        return PendingGates(self, actor, answer=self(actor))
 
-    def result(self, future: Future) -> tuple[dict, list[str]]:
-        """``(quantities, missed)`` of a submitted evaluation; one no worker has started yet is evaluated here."""
-        actor = self._actors.pop(id(future), None)
-        if actor is None:                          # evaluated in this process at submit
-            return future.result()
+    def collect(self, future: Future, actor) -> tuple[dict, list[str]]:
+        """The answer of ``future`` (the worker's evaluation of ``actor``); evaluated here instead if no worker
+        has started it, or if the worker is gone."""
         if future.cancel():
             return self(actor)
         try:
@@ -90,7 +100,8 @@ class GateQueue:
         return quantities, self.gates.check(quantities)
 
     def close(self) -> None:
-        """Stop the worker (pending evaluations are dropped: collect them with :meth:`result` first)."""
+        """Stop the worker (pending evaluations are dropped: collect them with :meth:`PendingGates.result`
+        first)."""
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None

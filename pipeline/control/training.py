@@ -289,13 +289,14 @@ class TrainingMonitor(BaseCallback):
 
 
 def chirp_checkpoint(ase_model: ASEModel, task: GLATask, check_models: list[ASEModel] | None = None,
-                     decimation: int = 10, gate_fn: Callable | None = None) -> Callable:
+                     decimation: int = 10, gate_queue: GateQueue | None = None) -> Callable:
     """A checkpoint function: deterministic policy on the training chirp, WRBM and acc_5a traces (decimated),
     the spectral radius of its linearised closed loop on the training model and the largest one over
     ``check_models`` (default: the training model only), and a copy of the actor's weights (key
-    ``actor_state``, for :func:`select_policy`). With ``gate_fn(actor) -> (quantities, missed)`` (see
-    :func:`gate_checkpoint_fn`) also the gate quantities (``gates``, a dict; flattened as ``gate_<key>``
-    scalars for MLflow) and the list of gates missed (``gates_missed``)."""
+    ``actor_state``, for :func:`select_policy`). With a ``gate_queue`` (:func:`checkpoint_gate_queue`) also the
+    actor's gate evaluation, submitted to it (``pending_gates``, a :class:`~pipeline.control.gate_queue.
+    PendingGates`); :class:`TrainingMonitor` completes the record with the gate quantities (``gates``, a dict;
+    flattened as ``gate_<key>`` scalars for MLflow) and the list of gates missed (``gates_missed``)."""
     check_models = [ase_model] if not check_models else list(check_models)
     from pipeline.sim.engine import simulate
 
@@ -309,9 +310,8 @@ def chirp_checkpoint(ase_model: ASEModel, task: GLATask, check_models: list[ASEM
                "checkpoint_spectral_radius": own, "checkpoint_spectral_radius_max": max([own] + others),
                "time": result.time[::decimation], "wrbm": wrbm[::decimation], "acc_5a": acc[::decimation],
                "actor_state": copy.deepcopy(model.actor.state_dict())}
-        if gate_fn is not None:
-            out["pending_gates"] = gate_fn.submit(actor)
-            out["_gate_queue"] = gate_fn
+        if gate_queue is not None:
+            out["pending_gates"] = gate_queue.submit(actor)
         return out
 
     return evaluate
@@ -324,10 +324,10 @@ _GATE_SCALARS = ("checkpoint_gates_missed",)
 def _complete_gates(result: dict) -> bool:
     """Put a checkpoint's gate evaluation into its record (``gates``, ``gates_missed``,
     ``checkpoint_gates_missed``, ``gate_<key>``); False if it had none pending."""
-    pending, queue = result.pop("pending_gates", None), result.pop("_gate_queue", None)
+    pending = result.pop("pending_gates", None)
     if pending is None:
         return False
-    quantities, missed = queue.result(pending)
+    quantities, missed = pending.result()
     env_steps = result.pop("env_steps", None)     # the record's keys in one order, wherever it was evaluated
     result["gates"], result["gates_missed"] = quantities, missed
     result["checkpoint_gates_missed"] = len(missed)
@@ -337,8 +337,8 @@ def _complete_gates(result: dict) -> bool:
     return True
 
 
-def gate_checkpoint_fn(settings: TrainingSettings, models: list[ASEModel], plant, gates: Gates,
-                       set_name: str, workers: int = 0) -> GateQueue:
+def checkpoint_gate_queue(settings: TrainingSettings, models: list[ASEModel], plant, gates: Gates,
+                          set_name: str, workers: int = 0) -> GateQueue:
     """The checkpoint gates of :func:`chirp_checkpoint`: a :class:`~pipeline.control.gate_queue.GateQueue` of
     the gate quantities of an actor on the verification ``plant`` with ``models`` (all airspeeds; the nominal one
     ``flow.airspeed_ms`` of ``settings.flow`` must be among them), on the settings' ``flow``, ``gust`` and
@@ -668,23 +668,24 @@ class _TrainingSetup:
         schedule = schedule_from_config(train)
         selection = selection_settings(train, settings.flow)
         backend = check_backend(train)
-        gate_fn = None
+        gate_queue = None
         if selection.mode == "gates":
             if gate_plant is None:
                 gate_plant = build_verification_plant(settings.verify, settings.actuators, int(settings.seed),
                                                       settings.gate_identified_path)
             gate_models = list(check_models or []) + [
                 m for m in models if all(m.airspeed != c.airspeed for c in (check_models or []))]
-            gate_fn = gate_checkpoint_fn(settings, gate_models, gate_plant, selection.gates,
-                                         train.actuator_set if actuator_set is None else actuator_set, gate_workers)
+            set_name = train.actuator_set if actuator_set is None else actuator_set
+            gate_queue = checkpoint_gate_queue(settings, gate_models, gate_plant, selection.gates, set_name,
+                                               gate_workers)
         robust = train.robust
         implementation = training_implementation(train.plant, settings.actuators, task, identified_path)
         gust_mix = gust_mix_from_config(train.gust_mix, task.dt)
         plant_models = models if robust.randomise_airspeed else models[:1]
         plants = [training_plant(m, task) for m in plant_models]
         return cls(train, task, schedule, selection, backend, implementation, plants,
-                   chirp_checkpoint(models[0], task, check_models, gate_fn=gate_fn),
-                   gust_mix if gust_mix.active else None, gate_fn)
+                   chirp_checkpoint(models[0], task, check_models, gate_queue=gate_queue),
+                   gust_mix if gust_mix.active else None, gate_queue)
 
     def __enter__(self) -> "_TrainingSetup":
         return self

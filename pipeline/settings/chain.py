@@ -221,6 +221,15 @@ def scattered(kind: str) -> tuple[ChainElement, ...]:
     return tuple(e for e in CHAIN if e.scatter is not None and e.scatter.kind == kind)
 
 
+def actuator_scatter_active(spreads: Any) -> bool:
+    """Whether ``spreads`` (``train.plant.scatter``, or an :class:`~pipeline.sim.scatter.EffectScatter`) draws
+    the actuator chain's parameters per episode: a relative spread above 0 or a gain range other than 0 dB (the
+    dead time's whole-sample range is the delays' own)."""
+    return (any(getattr(spreads, e.scatter.key) > 0 for e in scattered("relative"))
+            or any(tuple(float(v) for v in getattr(spreads, e.scatter.key)) != (0.0, 0.0)
+                   for e in scattered("gain_db")))
+
+
 # ---- the config schema's fields, generated from the table -----------------------------------------------------
 
 FieldSpec = tuple  # (name, type, dataclasses.Field), as dataclasses.make_dataclass takes them

@@ -164,10 +164,7 @@ def _check_plant(self, path: str) -> None:
                           "true")
     # a scatter without the effect it varies would train on the nominal plant without a word
     sc = self.scatter
-    actuators_vary = (any(getattr(sc, e.scatter.key) > 0 for e in chain.scattered("relative"))
-                      or any([float(v) for v in getattr(sc, e.scatter.key)] != [0.0, 0.0]
-                             for e in chain.scattered("gain_db")))
-    if actuators_vary and self.actuators == "linear":
+    if chain.actuator_scatter_active(sc) and self.actuators == "linear":
         varied = ", ".join(e.scatter.key for e in chain.scattered("relative") + chain.scattered("gain_db"))
         raise ConfigError(f"{path}.scatter", "scatter", f"no actuator scatter ({varied}) unless "
                           f"{path}.actuators is identified or table1",

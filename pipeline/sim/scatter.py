@@ -81,8 +81,7 @@ class EffectScatter(_Spreads):
     def actuators_vary(self) -> bool:
         """Whether the actuator chain's parameters are drawn per episode (a relative spread or a gain range;
         the dead time's range is :attr:`dead_time_varies`)."""
-        return (any(getattr(self, e.scatter.key) > 0 for e in chain.scattered("relative"))
-                or any(getattr(self, e.scatter.key) != (0.0, 0.0) for e in chain.scattered("gain_db")))
+        return chain.actuator_scatter_active(self)
 
     @property
     def noise_varies(self) -> bool:
