@@ -24,27 +24,53 @@ def _bits(quantities: dict) -> list[bytes]:
     return [np.float64(quantities[k]).tobytes() for k in sorted(quantities)]
 
 
-def test_worker_and_training_process_give_the_same_bits():
-    """Four controllers through a queue with one worker: the first ones by the worker, the last one taken back
-    and evaluated here (its result is asked for first, before the worker reaches it) -- every one equals the
-    in-process evaluation bit for bit, and the gates missed are the same."""
+def _evaluator_setup():
+    """(config, a function making a fresh toy GateEvaluator on three airspeeds, the gates)."""
     cfg = small_config()
     models = {u: toy_ase_model(airspeed=u) for u in (30.0, 40.0, 50.0)}
     plant = ImplementationPlant(actuators=ActuatorParams.from_config(cfg.actuators),
                                 sensor_delay_s=cfg.actuators.sensor_delay_s,
                                 sensor_noise_ms2=cfg.actuators.sensor_noise_ms2, seed=3)
     gates = Gates(gain_margin_db_min=6.0, airspeeds_ms=(30.0, 40.0, 50.0))
+    return cfg, lambda: GateEvaluator(models, plant, set_name="flap4", **scenario_settings(cfg)), gates
+
+
+def test_worker_and_training_process_give_the_same_bits():
+    """Four controllers through a queue with one worker: the first ones by the worker, the last one taken back
+    and evaluated here (its result is asked for first, before the worker reaches it) -- every one equals the
+    in-process evaluation bit for bit, and the gates missed are the same."""
+    _, new_evaluator, gates = _evaluator_setup()
     controllers = [StaticGain(np.array(DAMPER), observation_names=ACC, command_names=("flap4_cmd",)),
                    sac_actor(ACC + ("flap4",), ("flap4_cmd",), seed=4),
                    sac_actor(ACC + ("flap4",), ("flap4_cmd",), seed=5),
                    sac_actor(ACC + ("flap4",), ("flap4_cmd",), seed=6)]
-    local = GateQueue(GateEvaluator(models, plant, set_name="flap4", **scenario_settings(cfg)), gates)
+    local = GateQueue(new_evaluator(), gates)
     expected = [local(c) for c in controllers]
-    with GateQueue(GateEvaluator(models, plant, set_name="flap4", **scenario_settings(cfg)), gates,
+    with GateQueue(new_evaluator(), gates,
                    workers=1) as queue:
         futures = [queue.submit(c) for c in controllers]
         last = futures[-1].result()               # not started by the worker yet: evaluated here
         results = [f.result() for f in futures[:-1]] + [last]
+    for (quantities, missed), (want, want_missed) in zip(results, expected):
+        assert list(quantities) == list(want) and _bits(quantities) == _bits(want)
+        assert missed == want_missed
+
+
+def test_the_training_process_takes_back_the_newest_while_the_worker_has_the_oldest():
+    """Asked for the oldest answer, which the worker has (the pool hands it out at once), the training's
+    process does not sit and wait: it evaluates the newest submission the worker has not started -- that one is
+    done before anybody asks for it -- and every answer is still the in-process one, bit for bit."""
+    _, new_evaluator, gates = _evaluator_setup()
+    controllers = [sac_actor(ACC + ("flap4",), ("flap4_cmd",), seed=s) for s in (4, 5, 6, 7)]
+    local = GateQueue(new_evaluator(), gates)
+    expected = [local(c) for c in controllers]
+    with GateQueue(new_evaluator(), gates,
+                   workers=1) as queue:
+        pending = [queue.submit(c) for c in controllers]
+        assert not any(p.done() for p in pending)
+        first = pending[0].result()                  # the worker's (it starts in seconds, spawned)
+        assert pending[-1].done()                    # taken back and evaluated here meanwhile
+        results = [first] + [p.result() for p in pending[1:]]
     for (quantities, missed), (want, want_missed) in zip(results, expected):
         assert list(quantities) == list(want) and _bits(quantities) == _bits(want)
         assert missed == want_missed

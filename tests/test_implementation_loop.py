@@ -162,6 +162,34 @@ def test_disk_margin_of_a_first_order_loop_matches_the_closed_form():
     assert disk.sensitivity_peak_db == pytest.approx(0.0, abs=1e-3)     # |S| <= 1 for this loop
 
 
+@pytest.mark.parametrize("shape", ["resonant 4x4", "flat 4x4 (the bounds keep everything)", "1x1", "tied peaks",
+                                   "2x3"])
+def test_the_singular_value_peak_is_the_whole_stacks_svd_bit_for_bit(shape):
+    """largest_singular_value_peak takes the SVD only where its bounds leave a candidate: its index and value are
+    np.linalg.svd's argmax (first of equal maxima) and max over the whole stack, bit for bit."""
+    rng = np.random.default_rng(7)
+    n = 5000
+    f = np.linspace(0.0, 1.0, n)
+    M = rng.normal(size=(n, 4, 4)) + 1j * rng.normal(size=(n, 4, 4))
+    if shape.startswith("resonant"):
+        M *= (1.0 / (0.01 + np.abs(f - 0.4)))[:, None, None]
+    elif shape.startswith("flat"):
+        M = 0.5 * np.eye(4)[None] + 1e-3 * M
+    elif shape == "1x1":
+        M = M[:, :1, :1] / (0.02 + np.abs(f - 0.7))[:, None, None]
+    elif shape == "tied peaks":
+        M[3000], M[1200] = M[4000], M[4000]      # the same largest matrix three times: the first index wins
+        M[[1200, 3000, 4000]] *= 50.0
+    else:
+        M = M[:, :2, :3]
+    i, peak = stability.largest_singular_value_peak(M)
+    sigma = np.linalg.svd(M, compute_uv=False)[:, 0]
+    assert i == int(np.argmax(sigma))
+    assert np.float64(peak).tobytes() == np.float64(sigma.max()).tobytes()
+    if shape == "tied peaks":
+        assert i == 1200
+
+
 def test_mimo_disk_margin_is_never_larger_than_the_single_loop_margins():
     model = toy_ase_model()
     plant = linear_plant()

@@ -6,8 +6,12 @@ of the default recipe). The learner is single-threaded, so on a two-core machine
 learns. :class:`GateQueue` sends each checkpoint's actor to a worker process that holds its own
 :class:`~pipeline.control.gates.GateEvaluator` (models, plant, settings; it keeps its gust responses between
 calls) and hands back a :class:`PendingGates` of ``(quantities, missed)``. When the training wants
-the answers (at its end, for the policy selection), a checkpoint the worker has not started yet is taken back and
-evaluated in the training's own process, so both cores work through what is left.
+the answers (at its end, for the policy selection) and one is not there yet, the training's own process takes back
+the *newest* evaluation the worker has not started and does it itself, again until the wanted one is done: the
+worker works through the queue from the oldest end, the training's process from the newest, so both cores work
+through what is left. (Taking back only the wanted one would leave the second core idle: the answers are wanted
+oldest first, and the oldest one is always the one the worker has already started -- measured on the flaps1234
+stage: 91 s of waiting for 30 evaluations the worker did alone, 13 of them after the learning.)
 
 The numbers are those of the in-process evaluation, bit for bit: a gate evaluation depends only on the actor and
 the evaluator's settings (the plant's noise generator restarts from its seed at every call; the gust memo changes
@@ -60,6 +64,13 @@ class PendingGates:
             self._answer = self._queue.collect(self._future, self._actor)
         return self._answer
 
+    def take_back(self) -> bool:
+        """Evaluate it in this process if no worker has started it (True); False if it is done or running."""
+        if self._answer is not None or self._future is None or not self._future.cancel():
+            return False
+        self._answer = self._queue(self._actor)
+        return True
+
 
 class GateQueue:
     """``submit(actor) -> PendingGates`` of ``(quantities, missed)`` (:meth:`Gates.check`) for the checkpoints of
@@ -71,6 +82,7 @@ class GateQueue:
             raise ValueError(f"workers must be >= 0, got {workers}")
         self.evaluator, self.gates, self.workers = evaluator, gates, int(workers)
         self._pool: ProcessPoolExecutor | None = None
+        self._submitted: list[PendingGates] = []    # sent to a worker, oldest first (taken back from the end)
 
     def __call__(self, actor) -> tuple[dict, list[str]]:
         """The gate quantities of ``actor`` and the gates it misses, now, in this process."""
@@ -82,22 +94,36 @@ class GateQueue:
         :class:`~pipeline.sim.controllers.SACNumpyActor`); with no worker it is done before this returns."""
         if self.workers > 0:
             try:
-                return PendingGates(self, actor, future=self._worker_pool().submit(_evaluate_in_worker, actor))
+                pending = PendingGates(self, actor, future=self._worker_pool().submit(_evaluate_in_worker, actor))
+                self._submitted.append(pending)
+                return pending
             except (BrokenProcessPool, OSError, RuntimeError) as exc:   # no worker: this process does it
                 self._give_up_workers(exc)
         return PendingGates(self, actor, answer=self(actor))
 
     def collect(self, future: Future, actor) -> tuple[dict, list[str]]:
         """The answer of ``future`` (the worker's evaluation of ``actor``); evaluated here instead if no worker
-        has started it, or if the worker is gone."""
+        has started it, or if the worker is gone. While the worker is still at it, this process evaluates the
+        newest submissions the worker has not started (:meth:`_take_back_newest`)."""
         if future.cancel():
             return self(actor)
+        while not future.done() and self._take_back_newest():
+            pass
         try:
             quantities = future.result()
         except BrokenProcessPool as exc:
             self._give_up_workers(exc)
             return self(actor)
         return quantities, self.gates.check(quantities)
+
+    def _take_back_newest(self) -> bool:
+        """Evaluate here the newest submission that no worker has started (its answer kept in its
+        :class:`PendingGates`); False when there is none left to take."""
+        while self._submitted:
+            pending = self._submitted.pop()
+            if pending.take_back():
+                return True
+        return False
 
     def close(self) -> None:
         """Stop the worker (pending evaluations are dropped: collect them with :meth:`PendingGates.result`

@@ -260,7 +260,7 @@ class GateEvaluator:
                                         "rate_limit_flap_rate_max_before_degs")})
         _, m = scenarios.sequential_activation(s)
         q["sequential_max_switch_overshoot_pct"] = m["sequential_max_switch_overshoot_pct"]
-        _, m = scenarios.linearised_stability(s)
+        _, m = scenarios.linearised_stability(s, training_model=False)    # its training_model_* keys: not gated
         q.update({k: v for k, v in m.items() if k.startswith(("gain_margin_db_", "phase_margin_deg_",
                                                                "closed_loop_spectral_radius_",
                                                                "calm_air_flap_std_deg_", "disk_"))})

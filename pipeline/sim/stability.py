@@ -275,7 +275,12 @@ def input_loop_transfer(plant_yu: np.ndarray, controller_resp: np.ndarray, chann
     With ``G = C P`` (positive feedback ``u = G u``), the broken-loop return is
     ``G_ii + G_io (I - G_oo)^-1 G_oi``; the negative-feedback loop transfer is its negative.
     """
-    G = controller_resp @ plant_yu  # (n_freq, n_cmd, n_cmd)
+    return broken_loop_transfer(controller_resp @ plant_yu, channel)
+
+
+def broken_loop_transfer(G: np.ndarray, channel: int) -> np.ndarray:
+    """:func:`input_loop_transfer` from the loop ``G = C P`` (n_freq, n_cmd, n_cmd) itself (one product for all
+    the channels of a loop)."""
     others = [j for j in range(G.shape[1]) if j != channel]
     g_ii = G[:, channel, channel]
     if others:
@@ -361,7 +366,11 @@ def input_sensitivity(plant_yu: np.ndarray, controller_resp: np.ndarray) -> np.n
     """Sensitivity at the plant input ``S = (I - K P)^-1`` (the loop ``u = K y``, ``y = P u``, positive feedback
     as in :func:`input_loop_transfer`; ``I + L`` with ``L = -K P`` in the negative-feedback convention); shape
     (n_freq, n_cmd, n_cmd). ``plant_yu`` (n_freq, n_obs, n_cmd), ``controller_resp`` (n_freq, n_cmd, n_obs)."""
-    G = controller_resp @ plant_yu
+    return sensitivity_of_loop(controller_resp @ plant_yu)
+
+
+def sensitivity_of_loop(G: np.ndarray) -> np.ndarray:
+    """:func:`input_sensitivity` from the loop ``G = C P`` (n_freq, n_cmd, n_cmd) itself."""
     eye = np.eye(G.shape[1])
     return np.linalg.inv(eye[None] - G)
 
@@ -387,17 +396,42 @@ class DiskMargin:
     sensitivity_peak_db: float
 
 
+_BOUND_SLACK = 1e-9
+"""Relative slack of the singular-value bounds in :func:`largest_singular_value_peak` (both sides are exact to a
+few ulp, ~1e-15: the slack only has to cover that)."""
+
+
+def largest_singular_value_peak(M: np.ndarray) -> tuple[int, float]:
+    """``(i, sigma)``: the first index ``i`` of the largest ``sigma_max(M[i])`` over a stack ``M`` (n, p, q) and
+    that value -- bit for bit ``np.linalg.svd(M, compute_uv=False)[:, 0]``'s argmax and max, for a fraction of
+    its cost. The SVD is taken only where the peak can be, from bounds of ``A = M^H M`` (``sigma_max^2`` is its
+    largest eigenvalue): no column of ``A`` is longer than ``sigma_max^2`` (a lower bound), and ``sigma_max^8 <=
+    trace(A^4) = ||A^2||_F^2`` (an upper bound, at most ``q^(1/8)`` above). A matrix whose upper bound is below
+    the largest lower bound of the stack cannot hold the maximum. (LAPACK's SVD of a matrix does not depend on the
+    others in the stack, so the values taken are those of the whole stack's SVD; a 20 000-frequency disk margin
+    keeps a few dozen candidates.)"""
+    M = np.asarray(M)
+    scaled = M / max(float(np.abs(M).max()), np.finfo(float).tiny)    # the bounds near 1: no over- or underflow
+    A = np.conj(np.swapaxes(scaled, 1, 2)) @ scaled
+    A2 = A @ A
+    upper = np.sqrt(np.sqrt(np.sqrt((np.abs(A2) ** 2).sum(axis=(1, 2)))))
+    lower = np.sqrt(np.sqrt((np.abs(A) ** 2).sum(axis=1).max()))
+    candidates = np.flatnonzero(upper >= lower * (1.0 - _BOUND_SLACK))
+    sigma = np.linalg.svd(M[candidates], compute_uv=False)[:, 0]
+    k = int(np.argmax(sigma))
+    return int(candidates[k]), float(sigma[k])
+
+
 def disk_margin(freqs_hz: np.ndarray, sensitivity: np.ndarray) -> DiskMargin:
     """:class:`DiskMargin` from the input sensitivity (n_freq, n_cmd, n_cmd) on a fine frequency grid; meaningful
     only for a stable nominal loop (the caller checks that)."""
     n = sensitivity.shape[1]
     shifted = sensitivity - 0.5 * np.eye(n)[None]
-    peak = np.linalg.svd(shifted, compute_uv=False)[:, 0]
-    i = int(np.argmax(peak))
-    alpha = float(1.0 / peak[i])
+    i, peak = largest_singular_value_peak(shifted)
+    alpha = float(1.0 / peak)
     half = 0.5 * alpha
     gm = float("inf") if half >= 1.0 else float(20 * np.log10((1 + half) / (1 - half)))
-    s_peak = float(20 * np.log10(np.linalg.svd(sensitivity, compute_uv=False)[:, 0].max()))
+    s_peak = float(20 * np.log10(largest_singular_value_peak(sensitivity)[1]))
     return DiskMargin(alpha=alpha, gain_margin_db=gm, phase_margin_deg=float(np.degrees(2 * np.arctan(half))),
                       frequency_hz=float(np.asarray(freqs_hz)[i]), sensitivity_peak_db=s_peak)
 
@@ -446,15 +480,16 @@ def analyse_loop(model, observation_names, command_names, controller: StateSpace
     plant = plant_responses(model, observation_names, command_names, (), freqs_hz)
     K = controller_response(ss, plant.freqs_hz, model.dt)
     by_channel, loops = {}, []
+    G = K @ plant.yu    # the loop C P (n_freq, n_cmd, n_cmd), once for every channel and the sensitivity
     for j, name in enumerate(command_names):
-        L = input_loop_transfer(plant.yu, K, j)
+        L = broken_loop_transfer(G, j)
         loops.append(L)
         by_channel[name] = stability_margins(plant.freqs_hz, L)
     gm_channel = min(by_channel, key=lambda c: abs(by_channel[c].gain_margin_db))
     pm_channel = min(by_channel, key=lambda c: by_channel[c].phase_margin_deg)
     finite = lambda v: None if not np.isfinite(v) else float(v)  # noqa: E731
     gm, pm = by_channel[gm_channel], by_channel[pm_channel]
-    disk = disk_margin(plant.freqs_hz, input_sensitivity(plant.yu, K))
+    disk = disk_margin(plant.freqs_hz, sensitivity_of_loop(G))
     return LoopAnalysis(rho, True, largest, zeta, f_zeta, {c: m.as_dict() for c, m in by_channel.items()},
                         float(gm.gain_margin_db), finite(gm.gain_margin_freq_hz), float(pm.phase_margin_deg),
                         finite(pm.phase_margin_freq_hz), disk, np.stack(loops, axis=1), poles)

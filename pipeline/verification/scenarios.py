@@ -603,12 +603,13 @@ def _worst(values) -> float | None:
     return float(min(values))
 
 
-def linearised_stability(s: Scenario):
+def linearised_stability(s: Scenario, training_model: bool = True):
     """The deployed loop, linearised: every policy's Jacobian at zero observation in feedback with the
     implementation loop (:meth:`ImplementationPlant.loop_model`: identified dead time, lag and scaling, sensor
     delay, the model's sensor filter, the hold) at every airspeed of the envelope grid; stability, loop-at-a-time
     and disk margins, sensitivity peak. The training model's loop (the model's own actuators, ideal sensors) of the
-    nominal policy is kept under ``training_model_*`` keys at the verification airspeeds, for comparison."""
+    nominal policy is kept under ``training_model_*`` keys at the verification airspeeds, for comparison
+    (``training_model=False``: not analysed and not in the metrics -- the checkpoint gates read none of it)."""
     v = s.verify.stability
     band = tuple(float(b) for b in v.damping_band_hz)
     freqs = np.geomspace(float(v.frequency_min_hz), 0.5 / s.nominal_model.dt, int(v.n_frequencies))
@@ -641,7 +642,7 @@ def linearised_stability(s: Scenario):
                                                       (), freqs).yu,
                             np.broadcast_to(K, (len(freqs),) + K.shape) if isinstance(linear, np.ndarray)
                             else stability.controller_response(linear, freqs, loop_model.dt), 0))
-    for u in sorted(s.models):
+    for u in sorted(s.models) if training_model else ():
         trained = stability.analyse_loop(s.models[u], policy.observation_names, policy.command_names, linear,
                                          freqs, band)
         trained_metrics = _loop_metrics(trained, u)
