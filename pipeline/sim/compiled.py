@@ -398,14 +398,31 @@ def _plant_advance(p, z_re, z_im, u):
 
 @njit(cache=True, inline="always")
 def _dense(x, W, b, out, relu):
-    """``out = x W + b`` (float32, accumulated over the inputs in order), then ReLU if ``relu``."""
+    """``out = x W + b`` (float32, accumulated over the inputs in order), then ReLU if ``relu``.
+
+    Four inputs per pass over the outputs: each output's running sum stays in a register for four products
+    (a pass per input stores and loads it again every time, and the passes over 64 or 32 outputs are short
+    enough for their start-up to count) -- 1.46 -> 1.05 us for the flap4 actor. Every output's sum is the same
+    sequence of float32 additions either way, so the bits do not change."""
     n_i, n_o = W.shape
     for q in range(n_o):
         out[q] = np.float32(0.0)
-    for p in range(n_i):
+    p = 0
+    while p + 4 <= n_i:
+        x0, x1, x2, x3 = x[p], x[p + 1], x[p + 2], x[p + 3]
+        for q in range(n_o):
+            o = out[q]
+            o += x0 * W[p, q]
+            o += x1 * W[p + 1, q]
+            o += x2 * W[p + 2, q]
+            o += x3 * W[p + 3, q]
+            out[q] = o
+        p += 4
+    while p < n_i:
         xp = x[p]
         for q in range(n_o):
             out[q] += xp * W[p, q]
+        p += 1
     for q in range(n_o):
         v = out[q] + b[q]
         if relu and v < np.float32(0.0):

@@ -404,19 +404,26 @@ few ulp, ~1e-15: the slack only has to cover that)."""
 def largest_singular_value_peak(M: np.ndarray) -> tuple[int, float]:
     """``(i, sigma)``: the first index ``i`` of the largest ``sigma_max(M[i])`` over a stack ``M`` (n, p, q) and
     that value -- bit for bit ``np.linalg.svd(M, compute_uv=False)[:, 0]``'s argmax and max, for a fraction of
-    its cost. The SVD is taken only where the peak can be, from bounds of ``A = M^H M`` (``sigma_max^2`` is its
-    largest eigenvalue): no column of ``A`` is longer than ``sigma_max^2`` (a lower bound), and ``sigma_max^8 <=
-    trace(A^4) = ||A^2||_F^2`` (an upper bound, at most ``q^(1/8)`` above). A matrix whose upper bound is below
-    the largest lower bound of the stack cannot hold the maximum. (LAPACK's SVD of a matrix does not depend on the
-    others in the stack, so the values taken are those of the whole stack's SVD; a 20 000-frequency disk margin
-    keeps a few dozen candidates.)"""
+    its cost. The SVD is taken only where the peak can be, from bounds of the largest eigenvalue ``lambda`` of
+    ``A = M^H M`` (``sigma_max^2``): from below, the Rayleigh quotient of each column of ``A``,
+    ``(A^3)_jj / (A^2)_jj <= lambda``; from above, with ``c = trace(A) / q``, ``lambda - c <= max_i |lambda_i - c|
+    <= ||(A - c I)^2||_F^(1/2)`` -- within the spread of the eigenvalues, so tight also where they are nearly
+    equal (an input sensitivity near the identity). A matrix whose upper bound is below the largest lower bound of
+    the stack cannot hold the maximum. (LAPACK's SVD of a matrix does not depend on the others in the stack, so
+    the values taken are those of the whole stack's SVD; the demonstrator's disk margins keep a handful of its
+    20 000 frequencies.)"""
     M = np.asarray(M)
     scaled = M / max(float(np.abs(M).max()), np.finfo(float).tiny)    # the bounds near 1: no over- or underflow
     A = np.conj(np.swapaxes(scaled, 1, 2)) @ scaled
+    q = A.shape[-1]
+    c = np.trace(A, axis1=1, axis2=2).real / q
+    B = A - c[:, None, None] * np.eye(q)[None]
+    upper = c + np.sqrt(np.sqrt((np.abs(B @ B) ** 2).sum(axis=(1, 2))))
     A2 = A @ A
-    upper = np.sqrt(np.sqrt(np.sqrt((np.abs(A2) ** 2).sum(axis=(1, 2)))))
-    lower = np.sqrt(np.sqrt((np.abs(A) ** 2).sum(axis=1).max()))
-    candidates = np.flatnonzero(upper >= lower * (1.0 - _BOUND_SLACK))
+    A3_diagonal = np.einsum("fij,fji->fi", A2, A).real
+    A2_diagonal = np.einsum("fii->fi", A2).real
+    rayleigh = np.divide(A3_diagonal, A2_diagonal, out=np.zeros_like(A2_diagonal), where=A2_diagonal > 0)
+    candidates = np.flatnonzero(upper >= rayleigh.max() * (1.0 - _BOUND_SLACK))
     sigma = np.linalg.svd(M[candidates], compute_uv=False)[:, 0]
     k = int(np.argmax(sigma))
     return int(candidates[k]), float(sigma[k])
