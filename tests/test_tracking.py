@@ -195,3 +195,44 @@ def test_with_on_unreachable_local_the_stage_logs_to_the_local_store(tmp_path, m
         tracking.reachable_tracking_uri(run_context(_cfg(on_unreachable="retry")).mlflow, tmp_path)
     monkeypatch.delenv("MLFLOW_TRACKING_URI")                     # a local store is never asked
     assert tracking.reachable_tracking_uri(run_context(_cfg(server_timeout_s=0.001)).mlflow, tmp_path) == uri
+
+
+def test_buffered_metrics_reach_the_run_only_when_flushed_with_their_steps_and_times(tmp_path):
+    """A training's curves are kept and written in batches (1000 per request, MLflow's limit): nothing before
+    the flush, every point with its step and the time it was logged at after it."""
+    import time
+
+    import mlflow
+
+    mlflow.set_tracking_uri(f"sqlite:///{tmp_path / 'mlflow.db'}")    # the store the flush writes to
+    client = mlflow.MlflowClient()
+    run_id = client.create_run(client.create_experiment("e")).info.run_id
+    before = int(time.time() * 1000)
+    curves = tracking.BufferedMetrics(run_id)
+    for step in range(1, 601):      # 1 200 points: two batches
+        curves({"episode_reward": float(step), "checkpoint_wrbm_p2p": 2.0 * step}, step=10 * step)
+    after = int(time.time() * 1000)
+    assert len(curves) == 1200 and client.get_metric_history(run_id, "episode_reward") == []
+    curves.flush()
+    assert len(curves) == 0
+    history = sorted(client.get_metric_history(run_id, "checkpoint_wrbm_p2p"), key=lambda m: m.step)
+    assert [m.step for m in history] == [10 * s for s in range(1, 601)]
+    assert [m.value for m in history] == [2.0 * s for s in range(1, 601)]
+    assert all(before <= m.timestamp <= after for m in history)
+    assert len(client.get_metric_history(run_id, "episode_reward")) == 600
+
+
+def test_buffered_metrics_are_written_when_the_training_fails_and_the_failure_is_kept(tmp_path):
+    import mlflow
+
+    mlflow.set_tracking_uri(f"sqlite:///{tmp_path / 'mlflow.db'}")    # the store the flush writes to
+    client = mlflow.MlflowClient()
+    experiment = client.create_experiment("e")
+    run_ids = [client.create_run(experiment).info.run_id for _ in range(2)]
+    with pytest.raises(RuntimeError, match="diverged"):
+        with tracking.buffered_metrics(run_ids) as (first, second):
+            first({"episode_reward": 1.0}, step=5)
+            second({"episode_reward": 2.0}, step=5)
+            raise RuntimeError("diverged")
+    assert [(m.step, m.value) for m in client.get_metric_history(run_ids[0], "episode_reward")] == [(5, 1.0)]
+    assert [(m.step, m.value) for m in client.get_metric_history(run_ids[1], "episode_reward")] == [(5, 2.0)]

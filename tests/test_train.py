@@ -337,3 +337,43 @@ def test_policy_selection_prefers_checkpoints_stable_at_every_check_airspeed():
     run.checkpoints[1]["checkpoint_spectral_radius_max"] = 1.03  # none robust: latest stable at 30 m/s
     chosen = select_policy(TrainingRun(model=run.model, task=run.task, checkpoints=run.checkpoints), "last_stable")
     assert chosen["selected_checkpoint"] == 3 and not chosen["selected_is_stable_at_all_check_airspeeds"]
+
+
+def test_the_fast_loop_calls_its_monitors_only_when_they_have_something_to_do(monkeypatch):
+    """The fast loop skips the monitors at batched steps where none has a curve point, loss dump, checkpoint or
+    progress line due and no episode ended; the monitors record exactly what they record when called at every
+    step (curve, complete episodes, checkpoints), with far fewer calls."""
+    import os
+
+    from pipeline.control import training
+
+    cfg = compose_config(TINY + ["train.backend=fast", "train.sac.episodes=6"])
+    calls = []
+    on_step = training.TrainingMonitor.on_step
+
+    def counted(self):
+        calls.append(self.num_timesteps)
+        return on_step(self)
+
+    def trained():
+        calls.clear()
+        runs = train_policies(training_settings(cfg), [toy_ase_model()], "flap4", [0, 1],
+                              stream=open(os.devnull, "w"))
+        seen = [(r.history, r.complete_episodes,
+                 [{k: v for k, v in c.items() if np.isscalar(v) and "wall" not in k} for c in r.checkpoints])
+                for r in runs]
+        return json.dumps(seen, sort_keys=True), len(calls)
+
+    monkeypatch.setattr(training.TrainingMonitor, "on_step", counted)
+    skipping, skipping_calls = trained()
+    fast_on_step = training._FastCallback.on_step
+
+    def every_step(self, learner, env_steps, finished):
+        self._due_steps = -1        # always due
+        fast_on_step(self, learner, env_steps, finished)
+
+    monkeypatch.setattr(training._FastCallback, "on_step", every_step)
+    every, every_calls = trained()
+    assert skipping == every
+    assert every_calls == 2 * 6 * 500 // 4          # two monitors, one call per batched step of 4 copies
+    assert skipping_calls < every_calls / 2           # a loss dump every 4 batched steps in this tiny run

@@ -27,6 +27,7 @@ agent. Observations are normalised (O(1)), actions in [-1, 1].
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -517,7 +518,7 @@ class LoopSchedule:
 
 
 def train_ensemble(learner: SACEnsemble, env, schedule: LoopSchedule, rngs: Sequence[np.random.Generator],
-                   callback=None, buffer: ReplayBuffer | None = None) -> int:
+                   callback=None, buffer: ReplayBuffer | None = None, timings: dict | None = None) -> int:
     """Collect and learn until every agent has ``schedule.total_steps`` transitions; returns that count.
 
     ``env``: K x N copies, agent k owning copies [k N, (k + 1) N): ``reset() -> obs (K N, n_o)`` and
@@ -529,7 +530,9 @@ def train_ensemble(learner: SACEnsemble, env, schedule: LoopSchedule, rngs: Sequ
     ``on_start(learner)``, ``on_step(learner, env_steps, finished_per_agent)`` after every batched step,
     ``on_end(learner, env_steps)``. ``buffer``: the replay buffer to fill (default a new one of
     ``schedule.buffer_size`` rows per agent). With ``learner.settings.n_steps`` > 1 the buffer holds n-step
-    transitions (:class:`NStepReturns`), each stored n - 1 batched steps after it started.
+    transitions (:class:`NStepReturns`), each stored n - 1 batched steps after it started. ``timings``: a dict
+    that receives ``update_wall_s``, the wall time of the learning rounds (replay sampling and gradient updates;
+    the rest is collection and the callback's work).
     """
     K, N, n_o, n_a = learner.K, schedule.n_copies, learner.n_obs, learner.n_actions
     if len(rngs) != K:
@@ -550,7 +553,7 @@ def train_ensemble(learner: SACEnsemble, env, schedule: LoopSchedule, rngs: Sequ
     perturbation = np.empty((K, B, n_o), dtype=np.float32) if caps else None
     scale = learner.settings.smoothness.spatial_scale
     scale = None if scale is None else np.asarray(scale, dtype=np.float32)
-    steps = 0
+    steps, update_wall = 0, 0.0
     no_finished = [[] for _ in range(K)]
     if callback is not None:
         callback.on_start(learner)
@@ -581,6 +584,7 @@ def train_ensemble(learner: SACEnsemble, env, schedule: LoopSchedule, rngs: Sequ
             if callback is not None:
                 callback.on_step(learner, steps, finished)
         if steps > schedule.learning_starts and buffer.size > 0:     # n-step rows arrive n - 1 steps late
+            round_start = time.perf_counter()
             learner.begin_round()
             for g in range(schedule.gradient_steps):
                 for k, rng in enumerate(rngs):
@@ -591,6 +595,9 @@ def train_ensemble(learner: SACEnsemble, env, schedule: LoopSchedule, rngs: Sequ
                         if scale is not None:     # per-observation perturbation sizes (spatial_std_flap)
                             perturbation[k] *= scale
                 learner.update(buffer.data, index, update_noise, g, perturbation)
+            update_wall += time.perf_counter() - round_start
+    if timings is not None:
+        timings["update_wall_s"] = update_wall
     if callback is not None:
         callback.on_end(learner, steps)
     return steps

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from pipeline.sim import compiled as _sim_compiled  # noqa: F401  (sets numba's cache outside the sources)
 
@@ -268,7 +268,7 @@ def _add_smoothness_gradient(mean_raw, s_raw, B, n_a, odd, w_temporal, w_spatial
 
 
 # ---- the update -----------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def sac_update(data, index, noise, perturbation,
                actor, actor_grad, actor_m, actor_v, actor_block, actor_layers, n_trunk, n_mean,
                critic, critic_grad, critic_m, critic_v, target, critic_block, critic_layers, n_critics,
@@ -292,8 +292,25 @@ def sac_update(data, index, noise, perturbation,
     the deterministic action tanh(mean) is evaluated at obs, next_obs and obs + std * ``perturbation``
     (K, B, n_o) standard normal -- a third block of network rows, back-propagated with the first two. With
     both weights 0 the perturbation is not read and the update is the plain SAC update.
+
+    The agents are updated in parallel threads (``prange``; ``NUMBA_NUM_THREADS``, default the machine's cores):
+    each reads and writes only its own blocks, and its arithmetic is the same whichever thread runs it, so the
+    bits do not depend on the threads.
     """
-    K, B = index.shape
+    for k in prange(index.shape[0]):    # agents in parallel: each writes only its own blocks
+        _update_agent(k, data, index, noise, perturbation,
+                      actor, actor_grad, actor_m, actor_v, actor_block, actor_layers, n_trunk, n_mean,
+                      critic, critic_grad, critic_m, critic_v, target, critic_block, critic_layers, n_critics,
+                      log_ent, log_ent_grad, ent_m, ent_v, hyper, step, learn_ent, polyak, odd, n_obs, losses)
+
+
+@njit(cache=True)
+def _update_agent(k, data, index, noise, perturbation,
+                  actor, actor_grad, actor_m, actor_v, actor_block, actor_layers, n_trunk, n_mean,
+                  critic, critic_grad, critic_m, critic_v, target, critic_block, critic_layers, n_critics,
+                  log_ent, log_ent_grad, ent_m, ent_v, hyper, step, learn_ent, polyak, odd, n_obs, losses):
+    """Agent ``k``'s part of :func:`sac_update` (its own scratch arrays: agents run in parallel threads)."""
+    B = index.shape[1]
     n_a = noise.shape[3]
     n_o = n_obs
     d_in = n_o + n_a
@@ -328,173 +345,173 @@ def sac_update(data, index, noise, perturbation,
     y = np.empty(B, np.float64)
     d_q = np.empty((B, 1), np.float32)
 
-    for k in range(K):
-        # -- batch
-        for i in range(B):
-            r = index[k, i]
-            for j in range(n_o):
-                obs_parts[0, i, j] = data[k, r, j]
-                obs_parts[1, i, j] = data[k, r, n_o + n_a + j]
-                if caps:
-                    obs_parts[2, i, j] = obs_parts[0, i, j] + hyper[H_CAPS_STD] * perturbation[k, i, j]
-            for j in range(n_a):
-                actions[i, j] = data[k, r, n_o + j]
-            rewards[i] = data[k, r, 2 * n_o + n_a]
-            if row_discount:
-                discounts[i] = data[k, r, 2 * n_o + n_a + 1]
 
-        # -- actor at obs and next_obs (same parameters until the actor's own step)
-        a_base = k * actor_block
-        x = _actor_input(obs_parts, odd)
-        latent, mean_raw = _actor_heads(actor, a_base, actor_layers, n_trunk, n_mean, x, ws_trunk, ws_mean, s_raw)
-        for p in range(2):
-            for i in range(B):
-                lp = 0.0
-                for j in range(n_a):
-                    mean, std = _mean_std(mean_raw, s_raw, p, B, i, j, odd)
-                    log_std, raw = _log_std(std)
-                    s_e = math.exp(log_std)
-                    u = mean + noise[k, p, i, j] * s_e
-                    a_ij = math.tanh(u)
-                    a[p, i, j] = a_ij
-                    lp += -((u - mean) ** 2) / (2.0 * s_e * s_e) - log_std - LOG_SQRT_2PI
-                    lp -= math.log(1.0 - a_ij * a_ij + TANH_EPS)
-                    if p == 0:
-                        std_pre[i, j], std_e[i, j], raw_log_std[i, j] = std, s_e, raw
-                log_prob[p, i] = lp
-
-        # -- temperature: loss -(log alpha (log pi + target)).mean() with alpha before its step
-        alpha = math.exp(log_ent[k])
-        gap = 0.0
-        for i in range(B):
-            gap += log_prob[0, i]
-        gap = gap / B + target_entropy
-        log_ent_grad[k] = -gap
-        losses[k, 2] = alpha
-        losses[k, 3] = -log_ent[k] * gap
-
-        # -- critic targets at (next_obs, next action) from the target critics
-        for i in range(B):
-            for j in range(n_o):
-                x_critic[i, j] = obs_parts[1, i, j]
-            for j in range(n_a):
-                x_critic[i, n_o + j] = a[1, i, j]
-        for c in range(C):
-            out = _mlp_forward(target, (k * C + c) * critic_block, critic_layers, 0, n_cl, x_critic, ws_critic[c],
-                               False)
-            for i in range(B):
-                q[c, i] = out[i, 0]
-        for i in range(B):
-            q_min = q[0, i]
-            for c in range(1, C):
-                q_min = min(q_min, q[c, i])
-            y[i] = rewards[i] + discounts[i] * (q_min - alpha * log_prob[1, i])
-
-        # -- critic loss 0.5 sum_c mean_b (q_c - y)^2, its gradient, critic step
-        for i in range(B):
-            for j in range(n_o):
-                x_critic[i, j] = obs_parts[0, i, j]
-            for j in range(n_a):
-                x_critic[i, n_o + j] = actions[i, j]
-        critic_loss = 0.0
-        for c in range(C):
-            c_base = (k * C + c) * critic_block
-            out = _mlp_forward(critic, c_base, critic_layers, 0, n_cl, x_critic, ws_critic[c], False)
-            for i in range(B):
-                err = out[i, 0] - y[i]
-                critic_loss += 0.5 * err * err / B
-                d_q[i, 0] = err / B
-            _mlp_backward(critic, critic_grad, c_base, critic_layers, 0, n_cl, x_critic, ws_critic[c], B, d_q,
-                          True, False)
-        losses[k, 0] = critic_loss
-        _adam(critic, critic_grad, critic_m, critic_v, k * C * critic_block, (k + 1) * C * critic_block, step,
-              lr, beta1, beta2, eps)
-
-        # -- actor loss mean_b (alpha log pi - min_c q_c(obs, a_pi)) with the updated critics
-        for i in range(B):
-            for j in range(n_a):
-                x_critic[i, n_o + j] = a[0, i, j]
-        for c in range(C):
-            out = _mlp_forward(critic, (k * C + c) * critic_block, critic_layers, 0, n_cl, x_critic, ws_critic[c],
-                               False)
-            for i in range(B):
-                q[c, i] = out[i, 0]
-        actor_loss = 0.0
-        d_a = np.zeros((B, n_a), np.float64)
-        which = np.zeros(B, np.int64)
-        for i in range(B):
-            for c in range(1, C):
-                if q[c, i] < q[which[i], i]:    # first index on ties, as torch.min
-                    which[i] = c
-            actor_loss += (alpha * log_prob[0, i] - q[which[i], i]) / B
-        losses[k, 1] = actor_loss
-        for c in range(C):
-            for i in range(B):
-                d_q[i, 0] = -1.0 / B if which[i] == c else 0.0
-            d_x = _mlp_backward(critic, critic_grad, (k * C + c) * critic_block, critic_layers, 0, n_cl, x_critic,
-                                ws_critic[c], B, d_q, False, True)
-            for i in range(B):
-                for j in range(n_a):
-                    d_a[i, j] += d_x[i, n_o + j]
-
-        # -- actor backward: tanh squashing, reparameterisation, clamp, log, odd symmetry, softplus
-        rows_sac = G * B                  # the obs block carries the SAC loss's gradient
-        rows = P * G * B if caps else rows_sac
-        d_mean_net = np.zeros((rows, n_a), np.float32)
-        d_s = np.empty((rows_sac, n_a), np.float32)
-        alpha_b = alpha / B
-        for i in range(B):
-            for j in range(n_a):
-                a_ij = float(a[0, i, j])
-                one_minus = 1.0 - a_ij * a_ij
-                d_aij = d_a[i, j] + alpha_b * 2.0 * a_ij / (one_minus + TANH_EPS)  # -log(1 - a^2 + eps)
-                d_u = d_aij * one_minus
-                d_log_std = d_u * noise[k, 0, i, j] * std_e[i, j] - alpha_b        # log pi has -log_std
-                clamp_pass = LOG_STD_MIN <= raw_log_std[i, j] <= LOG_STD_MAX
-                d_std = d_log_std / (std_pre[i, j] + STD_FLOOR) if clamp_pass else 0.0
-                if odd:
-                    for row, sign in ((i, 1.0), (B + i, -1.0)):
-                        d_mean_net[row, j] = 0.5 * sign * d_u
-                        s = s_raw[row, j]
-                        d_s[row, j] = 0.5 * d_std * (1.0 if s > SOFTPLUS_THRESHOLD else 1.0 / (1.0 + math.exp(-s)))
-                else:
-                    d_mean_net[i, j] = d_u
-                    s = s_raw[i, j]
-                    d_s[i, j] = d_std * (1.0 if s > SOFTPLUS_THRESHOLD else 1.0 / (1.0 + math.exp(-s)))
-        losses[k, 4] = _add_smoothness_gradient(mean_raw, s_raw, B, n_a, odd, w_temporal, w_spatial,
-                                                hyper[H_CAPS_SQUARED] > 0.0, d_mean_net) if caps else 0.0
-        d_latent = _mlp_backward(actor, actor_grad, a_base, actor_layers, n_trunk, n_trunk + n_mean, latent,
-                                 ws_mean, rows, d_mean_net, True, True)
-        w_off, b_off = actor_layers[std_layer, 0], actor_layers[std_layer, 1]
-        n_lat = actor_layers[std_layer, 2]
-        gW = actor_grad[a_base + w_off:a_base + w_off + n_lat * n_a].reshape(n_lat, n_a)
-        latent_rows = latent[:rows_sac]
-        np.dot(latent_rows.T, d_s, gW)
-        W_std = actor[a_base + w_off:a_base + w_off + n_lat * n_a].reshape(n_lat, n_a)
-        d_latent_std = np.empty((rows_sac, n_lat), np.float32)
-        np.dot(d_s, W_std.T, d_latent_std)
+    # -- batch
+    for i in range(B):
+        r = index[k, i]
+        for j in range(n_o):
+            obs_parts[0, i, j] = data[k, r, j]
+            obs_parts[1, i, j] = data[k, r, n_o + n_a + j]
+            if caps:
+                obs_parts[2, i, j] = obs_parts[0, i, j] + hyper[H_CAPS_STD] * perturbation[k, i, j]
         for j in range(n_a):
-            s = 0.0
-            for i in range(rows_sac):
-                s += d_s[i, j]
-            actor_grad[a_base + b_off + j] = s
-        for i in range(rows):
-            for j in range(n_lat):
-                if latent[i, j] <= 0:
-                    d_latent[i, j] = 0.0
-                elif i < rows_sac:
-                    d_latent[i, j] = d_latent[i, j] + d_latent_std[i, j]
-        _mlp_backward(actor, actor_grad, a_base, actor_layers, 0, n_trunk, x, ws_trunk, rows, d_latent, True, False)
-        if odd:
-            # the mean's output bias cancels in (g(o) - g(-o)) / 2: its gradient is zero
-            last = n_trunk + n_mean - 1
-            for j in range(n_a):
-                actor_grad[a_base + actor_layers[last, 1] + j] = 0.0
+            actions[i, j] = data[k, r, n_o + j]
+        rewards[i] = data[k, r, 2 * n_o + n_a]
+        if row_discount:
+            discounts[i] = data[k, r, 2 * n_o + n_a + 1]
 
-        _adam(actor, actor_grad, actor_m, actor_v, a_base, a_base + actor_block, step, lr, beta1, beta2, eps)
-        if learn_ent:
-            _adam(log_ent, log_ent_grad, ent_m, ent_v, k, k + 1, step, lr_ent, beta1, beta2, eps)
-        if polyak:
-            # SB3's polyak_update: target <- (1 - tau) target + tau critic
-            for i in range(k * C * critic_block, (k + 1) * C * critic_block):
-                target[i] = (1.0 - tau) * target[i] + tau * critic[i]
+    # -- actor at obs and next_obs (same parameters until the actor's own step)
+    a_base = k * actor_block
+    x = _actor_input(obs_parts, odd)
+    latent, mean_raw = _actor_heads(actor, a_base, actor_layers, n_trunk, n_mean, x, ws_trunk, ws_mean, s_raw)
+    for p in range(2):
+        for i in range(B):
+            lp = 0.0
+            for j in range(n_a):
+                mean, std = _mean_std(mean_raw, s_raw, p, B, i, j, odd)
+                log_std, raw = _log_std(std)
+                s_e = math.exp(log_std)
+                u = mean + noise[k, p, i, j] * s_e
+                a_ij = math.tanh(u)
+                a[p, i, j] = a_ij
+                lp += -((u - mean) ** 2) / (2.0 * s_e * s_e) - log_std - LOG_SQRT_2PI
+                lp -= math.log(1.0 - a_ij * a_ij + TANH_EPS)
+                if p == 0:
+                    std_pre[i, j], std_e[i, j], raw_log_std[i, j] = std, s_e, raw
+            log_prob[p, i] = lp
+
+    # -- temperature: loss -(log alpha (log pi + target)).mean() with alpha before its step
+    alpha = math.exp(log_ent[k])
+    gap = 0.0
+    for i in range(B):
+        gap += log_prob[0, i]
+    gap = gap / B + target_entropy
+    log_ent_grad[k] = -gap
+    losses[k, 2] = alpha
+    losses[k, 3] = -log_ent[k] * gap
+
+    # -- critic targets at (next_obs, next action) from the target critics
+    for i in range(B):
+        for j in range(n_o):
+            x_critic[i, j] = obs_parts[1, i, j]
+        for j in range(n_a):
+            x_critic[i, n_o + j] = a[1, i, j]
+    for c in range(C):
+        out = _mlp_forward(target, (k * C + c) * critic_block, critic_layers, 0, n_cl, x_critic, ws_critic[c],
+                           False)
+        for i in range(B):
+            q[c, i] = out[i, 0]
+    for i in range(B):
+        q_min = q[0, i]
+        for c in range(1, C):
+            q_min = min(q_min, q[c, i])
+        y[i] = rewards[i] + discounts[i] * (q_min - alpha * log_prob[1, i])
+
+    # -- critic loss 0.5 sum_c mean_b (q_c - y)^2, its gradient, critic step
+    for i in range(B):
+        for j in range(n_o):
+            x_critic[i, j] = obs_parts[0, i, j]
+        for j in range(n_a):
+            x_critic[i, n_o + j] = actions[i, j]
+    critic_loss = 0.0
+    for c in range(C):
+        c_base = (k * C + c) * critic_block
+        out = _mlp_forward(critic, c_base, critic_layers, 0, n_cl, x_critic, ws_critic[c], False)
+        for i in range(B):
+            err = out[i, 0] - y[i]
+            critic_loss += 0.5 * err * err / B
+            d_q[i, 0] = err / B
+        _mlp_backward(critic, critic_grad, c_base, critic_layers, 0, n_cl, x_critic, ws_critic[c], B, d_q,
+                      True, False)
+    losses[k, 0] = critic_loss
+    _adam(critic, critic_grad, critic_m, critic_v, k * C * critic_block, (k + 1) * C * critic_block, step,
+          lr, beta1, beta2, eps)
+
+    # -- actor loss mean_b (alpha log pi - min_c q_c(obs, a_pi)) with the updated critics
+    for i in range(B):
+        for j in range(n_a):
+            x_critic[i, n_o + j] = a[0, i, j]
+    for c in range(C):
+        out = _mlp_forward(critic, (k * C + c) * critic_block, critic_layers, 0, n_cl, x_critic, ws_critic[c],
+                           False)
+        for i in range(B):
+            q[c, i] = out[i, 0]
+    actor_loss = 0.0
+    d_a = np.zeros((B, n_a), np.float64)
+    which = np.zeros(B, np.int64)
+    for i in range(B):
+        for c in range(1, C):
+            if q[c, i] < q[which[i], i]:    # first index on ties, as torch.min
+                which[i] = c
+        actor_loss += (alpha * log_prob[0, i] - q[which[i], i]) / B
+    losses[k, 1] = actor_loss
+    for c in range(C):
+        for i in range(B):
+            d_q[i, 0] = -1.0 / B if which[i] == c else 0.0
+        d_x = _mlp_backward(critic, critic_grad, (k * C + c) * critic_block, critic_layers, 0, n_cl, x_critic,
+                            ws_critic[c], B, d_q, False, True)
+        for i in range(B):
+            for j in range(n_a):
+                d_a[i, j] += d_x[i, n_o + j]
+
+    # -- actor backward: tanh squashing, reparameterisation, clamp, log, odd symmetry, softplus
+    rows_sac = G * B                  # the obs block carries the SAC loss's gradient
+    rows = P * G * B if caps else rows_sac
+    d_mean_net = np.zeros((rows, n_a), np.float32)
+    d_s = np.empty((rows_sac, n_a), np.float32)
+    alpha_b = alpha / B
+    for i in range(B):
+        for j in range(n_a):
+            a_ij = float(a[0, i, j])
+            one_minus = 1.0 - a_ij * a_ij
+            d_aij = d_a[i, j] + alpha_b * 2.0 * a_ij / (one_minus + TANH_EPS)  # -log(1 - a^2 + eps)
+            d_u = d_aij * one_minus
+            d_log_std = d_u * noise[k, 0, i, j] * std_e[i, j] - alpha_b        # log pi has -log_std
+            clamp_pass = LOG_STD_MIN <= raw_log_std[i, j] <= LOG_STD_MAX
+            d_std = d_log_std / (std_pre[i, j] + STD_FLOOR) if clamp_pass else 0.0
+            if odd:
+                for row, sign in ((i, 1.0), (B + i, -1.0)):
+                    d_mean_net[row, j] = 0.5 * sign * d_u
+                    s = s_raw[row, j]
+                    d_s[row, j] = 0.5 * d_std * (1.0 if s > SOFTPLUS_THRESHOLD else 1.0 / (1.0 + math.exp(-s)))
+            else:
+                d_mean_net[i, j] = d_u
+                s = s_raw[i, j]
+                d_s[i, j] = d_std * (1.0 if s > SOFTPLUS_THRESHOLD else 1.0 / (1.0 + math.exp(-s)))
+    losses[k, 4] = _add_smoothness_gradient(mean_raw, s_raw, B, n_a, odd, w_temporal, w_spatial,
+                                            hyper[H_CAPS_SQUARED] > 0.0, d_mean_net) if caps else 0.0
+    d_latent = _mlp_backward(actor, actor_grad, a_base, actor_layers, n_trunk, n_trunk + n_mean, latent,
+                             ws_mean, rows, d_mean_net, True, True)
+    w_off, b_off = actor_layers[std_layer, 0], actor_layers[std_layer, 1]
+    n_lat = actor_layers[std_layer, 2]
+    gW = actor_grad[a_base + w_off:a_base + w_off + n_lat * n_a].reshape(n_lat, n_a)
+    latent_rows = latent[:rows_sac]
+    np.dot(latent_rows.T, d_s, gW)
+    W_std = actor[a_base + w_off:a_base + w_off + n_lat * n_a].reshape(n_lat, n_a)
+    d_latent_std = np.empty((rows_sac, n_lat), np.float32)
+    np.dot(d_s, W_std.T, d_latent_std)
+    for j in range(n_a):
+        s = 0.0
+        for i in range(rows_sac):
+            s += d_s[i, j]
+        actor_grad[a_base + b_off + j] = s
+    for i in range(rows):
+        for j in range(n_lat):
+            if latent[i, j] <= 0:
+                d_latent[i, j] = 0.0
+            elif i < rows_sac:
+                d_latent[i, j] = d_latent[i, j] + d_latent_std[i, j]
+    _mlp_backward(actor, actor_grad, a_base, actor_layers, 0, n_trunk, x, ws_trunk, rows, d_latent, True, False)
+    if odd:
+        # the mean's output bias cancels in (g(o) - g(-o)) / 2: its gradient is zero
+        last = n_trunk + n_mean - 1
+        for j in range(n_a):
+            actor_grad[a_base + actor_layers[last, 1] + j] = 0.0
+
+    _adam(actor, actor_grad, actor_m, actor_v, a_base, a_base + actor_block, step, lr, beta1, beta2, eps)
+    if learn_ent:
+        _adam(log_ent, log_ent_grad, ent_m, ent_v, k, k + 1, step, lr_ent, beta1, beta2, eps)
+    if polyak:
+        # SB3's polyak_update: target <- (1 - tau) target + tau critic
+        for i in range(k * C * critic_block, (k + 1) * C * critic_block):
+            target[i] = (1.0 - tau) * target[i] + tau * critic[i]

@@ -47,6 +47,7 @@ import contextlib
 import os
 import re
 import subprocess
+import time
 import warnings
 from pathlib import Path
 from typing import Any, Iterator, Mapping
@@ -61,6 +62,7 @@ import mlflow  # noqa: E402  (telemetry switch must be set before the import)
 # warning is MLflow's to fix (nothing here uses that option), and it would print in every stage's log.
 warnings.filterwarnings("ignore", message=r".*``noload`` loader strategy is deprecated", module=r"mlflow\.")
 from filelock import FileLock  # noqa: E402
+from mlflow.entities import Metric  # noqa: E402
 from stable_baselines3.common.logger import KVWriter  # noqa: E402
 
 from pipeline.config import REPO_ROOT  # noqa: E402
@@ -92,6 +94,53 @@ class MLflowOutputFormat(KVWriter):
 
     def close(self) -> None:
         pass
+
+
+class BufferedMetrics:
+    """A ``log_metrics(dict, step)`` for run ``run_id`` that keeps the points and writes them when
+    :meth:`flush` is called, a thousand per request (``MlflowClient.log_batch``; MLflow's limit per batch).
+
+    Why not ``mlflow.log_metrics`` as the points come: the local SQLite store commits every call on its own,
+    ~35 ms each, and a training logs its curves and checkpoints some 60 times per seed (11 s of the 5-seed flap4
+    stage, issue 24). Each point keeps the time it was logged at (``timestamp``, ms since the epoch) and its
+    step, so the run reads as if it had been logged live; only the writing waits.
+    """
+
+    BATCH = 1000
+
+    def __init__(self, run_id: str):
+        self.run_id = run_id
+        self._points: list[Metric] = []
+
+    def __call__(self, metrics: Mapping[str, Any], step: int | None = None) -> None:
+        stamp = int(time.time() * 1000)
+        self._points.extend(Metric(key, float(value), stamp, int(step or 0)) for key, value in metrics.items())
+
+    def __len__(self) -> int:
+        return len(self._points)
+
+    def flush(self) -> None:
+        """Write the points kept so far to the run (the current tracking store) and forget them."""
+        points, self._points = self._points, []
+        client = mlflow.MlflowClient()
+        for start in range(0, len(points), self.BATCH):
+            client.log_batch(self.run_id, metrics=points[start:start + self.BATCH])
+
+
+@contextlib.contextmanager
+def buffered_metrics(run_ids: list[str]) -> Iterator[list[BufferedMetrics]]:
+    """One :class:`BufferedMetrics` per run, flushed when the block ends -- also when it fails (the curves
+    of a failed training say how far it got; a failure to write them then does not hide the training's)."""
+    buffers = [BufferedMetrics(run_id) for run_id in run_ids]
+    try:
+        yield buffers
+    except BaseException:
+        with contextlib.suppress(Exception):
+            for buffer in buffers:
+                buffer.flush()
+        raise
+    for buffer in buffers:
+        buffer.flush()
 
 
 # ---- where the store is --------------------------------------------------------------------------------

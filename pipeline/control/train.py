@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import functools
 import os
 from pathlib import Path
 
@@ -181,12 +180,12 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
         return (run, actor, harmonic, chirp), seed_metrics
 
     def train_one(seed: int):
-        run = train_policy(dataclasses.replace(settings, seed=seed), models, actuator_set,
-                           log_metrics=tracking.mlflow.log_metrics,
-                           sb3_logger=Logger(folder=None, output_formats=[tracking.MLflowOutputFormat()]),
-                           check_models=check_models, identified_path=identified_actuators_path(cfg),
-                           gate_plant=gate_plant, report_no_pass=len(seeds) == 1,
-                           gate_workers=gate_workers())
+        with tracking.buffered_metrics([tracking.mlflow.active_run().info.run_id]) as (curves,):
+            run = train_policy(dataclasses.replace(settings, seed=seed), models, actuator_set, log_metrics=curves,
+                               sb3_logger=Logger(folder=None, output_formats=[tracking.MLflowOutputFormat()]),
+                               check_models=check_models, identified_path=identified_actuators_path(cfg),
+                               gate_plant=gate_plant, report_no_pass=len(seeds) == 1,
+                               gate_workers=gate_workers())
         _log_selection(tracking.mlflow, run.selection)
         return evaluate_seed(seed, run)
 
@@ -213,11 +212,11 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
                 with tracking.stage_run(context, "train", (actuator_set, f"seed{seed}"), actuator_set=actuator_set,
                                         tags={"seed": str(seed)}) as child:
                     child_ids.append(child.info.run_id)
-            trained = train_policies(settings, models, actuator_set, seeds,
-                                     [functools.partial(_log_to_run, rid) for rid in child_ids],
-                                     check_models=check_models, identified_path=identified_actuators_path(cfg),
-                                     gate_plant=gate_plant, report_no_pass=False,
-                                     gate_workers=gate_workers())
+            with tracking.buffered_metrics(child_ids) as curves:
+                trained = train_policies(settings, models, actuator_set, seeds, curves,
+                                         check_models=check_models, identified_path=identified_actuators_path(cfg),
+                                         gate_plant=gate_plant, report_no_pass=False,
+                                         gate_workers=gate_workers())
             for seed, rid, run in zip(seeds, child_ids, trained):
                 result, seed_metrics = evaluate_seed(seed, run)
                 tracking.mlflow.log_metrics(_numeric(seed_metrics), run_id=rid)
@@ -235,8 +234,11 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
         train_wall = walls[0] if getattr(runs[0][0], "ensemble_size", 1) > 1 else sum(walls)
         # the split issue 24 profiles: the checkpoints' gate evaluations (all seeds) inside the training loop
         gates_wall = sum(r[0].checkpoint_wall_s for r in runs)
+        # and, of the learning, the fast ensemble's gradient updates (the rest: collection and monitoring)
+        update_wall = runs[0][0].update_wall_s if getattr(runs[0][0], "ensemble_size", 1) > 1 else \
+            sum(r[0].update_wall_s for r in runs)
         stage.record(train_wall_s=round(train_wall, 3), checkpoint_gates_wall_s=round(gates_wall, 3),
-                     learning_wall_s=round(train_wall - gates_wall, 3),
+                     learning_wall_s=round(train_wall - gates_wall, 3), learning_update_wall_s=round(update_wall, 3),
                      **{f"train_wall_s_seed{sd}": round(w, 3) for sd, w in zip(seeds, walls) if len(seeds) > 1})
 
         index, reason = exported_seed(per_seed, seed_settings)
@@ -329,13 +331,6 @@ def _log_selection(mlflow, selection: dict, run_id: str | None = None) -> None:
     else:
         for key, value in tags.items():
             mlflow.set_tag(run_id, key, value)
-
-
-def _log_to_run(run_id: str, metrics: dict, step: int | None = None) -> None:
-    """``log_metrics`` of one seed of an ensemble: to that seed's child run."""
-    import mlflow
-
-    mlflow.log_metrics(metrics, step=step, run_id=run_id)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -145,6 +145,7 @@ class TrainingRun:
     complete_episodes: int = 0
     checkpoint_wall_s: float = 0.0                   # of train_wall_s: the checkpoints' verification (gates)
     checkpoint_cpu_s: float = 0.0                    # the same in CPU time of this process
+    update_wall_s: float = 0.0                       # of train_wall_s: the fast ensemble's gradient updates (all seeds)
     checkpoints: list[dict] = field(default_factory=list)
     train_wall_s: float = 0.0
     env_steps: int = 0
@@ -216,6 +217,13 @@ class TrainingMonitor(BaseCallback):
             self._last_print = now
             self._print_progress(now)
         return True
+
+    def next_event(self) -> tuple[int, float]:
+        """When this monitor has something to do next: the environment step of its next curve point, loss dump
+        or checkpoint, and the clock time (``time.perf_counter``) of its next progress line. Before both, a step
+        without finished episodes changes nothing here (the fast loop does not call :meth:`on_step` then)."""
+        return min([self._next_window, self._next_loss_dump] + self.checkpoint_at[:1]), \
+            self._last_print + self.progress_every_s
 
     def _on_training_end(self) -> None:
         while self.checkpoint_at:  # the last checkpoint is due at the very end
@@ -754,13 +762,14 @@ def _train_fast(setup: _TrainingSetup, seeds: list[int], log_metrics, sb3_logger
                         train_freq=schedule.train_freq_steps, gradient_steps=schedule.gradient_steps,
                         learning_starts=int(sac.learning_starts), buffer_size=int(sac.buffer_size))
     callback = _FastCallback(agents, monitors)
-    start = time.perf_counter()
-    steps = train_ensemble(learner, env, loop, [np.random.default_rng(seed) for seed in seeds], callback)
+    start, parts = time.perf_counter(), {}
+    steps = train_ensemble(learner, env, loop, [np.random.default_rng(seed) for seed in seeds], callback,
+                           timings=parts)
     wall = time.perf_counter() - start
     learner.to_sb3(agents)
     for run, agent in zip(runs, agents):
         agent.num_timesteps = steps
-        run.train_wall_s, run.ensemble_size = wall, K
+        run.train_wall_s, run.ensemble_size, run.update_wall_s = wall, K, parts["update_wall_s"]
         run.env_steps, run.gradient_updates, run.episodes = steps, learner.n_updates, steps / task.n_steps
         run.selection = select_policy(run, setup.selection, stream, report_no_pass)
     return runs
@@ -780,12 +789,19 @@ class _FastCallback:
         for monitor, agent in zip(self.monitors, self.agents):
             monitor.init_callback(agent)
             monitor.on_training_start({}, {})
+        self._due_steps, self._due_time = 0, 0.0
 
     def on_step(self, learner, env_steps: int, finished: list[list[dict]]) -> None:
+        # most batched steps have nothing for any monitor to do: calling the K monitors at every one of them cost
+        # a tenth of a flap4 training (issue 24); they are called when one has an event due or an episode ended
+        if env_steps < self._due_steps and not any(finished) and time.perf_counter() < self._due_time:
+            return
         for k, (monitor, agent) in enumerate(zip(self.monitors, self.agents)):
             agent.num_timesteps, agent._n_updates = env_steps, learner.n_updates
             monitor.update_locals({"infos": [{"gla": summary} for summary in finished[k]]})
             monitor.on_step()
+        events = [monitor.next_event() for monitor in self.monitors]
+        self._due_steps, self._due_time = min(e[0] for e in events), min(e[1] for e in events)
 
     def record_losses(self, k: int) -> None:
         learner, logger = self.learner, self.agents[k].logger
