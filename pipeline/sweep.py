@@ -1,6 +1,6 @@
 """Hydra multirun sweeps over the training: one SAC policy per job, each job one MLflow run tagged with its sweep.
 
-Local, two jobs at a time with the joblib launcher (one torch and BLAS thread per job)::
+Local, two jobs at a time with the joblib launcher (one torch, BLAS and numba thread per job)::
 
     python -m pipeline.sweep -m hydra/launcher=joblib_local \\
         train.reward.w_acceleration=0.05,0.1,0.2 seed=0,1
@@ -256,14 +256,17 @@ class SweepSummary(Callback):
 
 @hydra.main(config_path="../conf", config_name="config", version_base=None)
 def main(cfg: DictConfig) -> float | None:
+    import numba
     import threadpoolctl
     import torch
 
     from hydra.core.hydra_config import HydraConfig
 
-    # One thread per job: parallel jobs share the cores, and more threads per small network only slow it down.
+    # One thread per job: parallel jobs share the cores, and more threads per small network only slow it down
+    # (numba's too: the fast learner's updates and the compiled simulations run their agents and runs in threads).
     torch.set_num_threads(1)
     threadpoolctl.threadpool_limits(1)
+    numba.set_num_threads(1)
     hc = HydraConfig.get()
     job_dir = Path(hc.runtime.output_dir)
     sweep_dir = hc.sweep.dir if hc.mode.name == "MULTIRUN" else str(job_dir)

@@ -21,8 +21,11 @@ blocks, same noise stream); only the order of floating-point summations differs,
 Anything else (a hand-written controller, a duck-typed bank, an arbitrary event callable) is reported by
 :func:`unsupported` and runs on the numpy loop.
 
-Layout: runs are independent, so the kernel loops over runs outside and time inside (the state of one run stays
-in cache); histories are written run-major, ``(n_runs, n_channels, n_t)``, the layout of the result. The one
+Layout: runs are independent, so the kernel loops over runs outside -- in parallel threads (``prange``: each run
+has its own state and scratch and writes only its own rows, so the bits do not depend on the threads; a batch of
+several runs, as the controllers stage simulates, takes 44 instead of 50 s there on 2 cores) -- and time inside
+(the state of one run stays in cache); histories are written run-major, ``(n_runs, n_channels, n_t)``, the layout
+of the result. The one
 coupling between runs in the numpy loop is kept: a controller with a state is stepped for every run of the batch
 whenever it is active in any run (its command is used only where the schedule selects it).
 
@@ -42,7 +45,7 @@ from typing import Sequence
 import numba
 import numba.core.caching
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from pipeline.sim.actuators import STEP_PARAMETERS, ActuatorBank, ActuatorParams
 from pipeline.sim.sensors import SensorBank
@@ -567,21 +570,37 @@ def _actuator_step(a, cmd, k, buffer, lag_state, servo, flap, max_step, use_rate
         out[j] = x
 
 
+@njit(cache=True, parallel=True)
+def _kernel(plant, ctrl, act, sens, schedule, active_any, obs_gust, flap_inputs, flap_commands, observations,
+            state_part):
+    """Every run of the batch, in parallel threads (``prange``; ``NUMBA_NUM_THREADS``, default the machine's
+    cores): a run reads only the shared tables and its own rows of the inputs and writes only its own rows of the
+    histories, and its arithmetic does not depend on which thread runs it, so the bits do not either."""
+    n_runs, n_obs, n_t = obs_gust.shape
+    n_flaps = plant.B_re.shape[0]
+    n_ctrl = ctrl.kind.shape[0]
+    width = n_obs + n_flaps + 1
+    for layer in range(ctrl.layer_in.shape[0]):
+        width = max(width, ctrl.layer_in[layer], ctrl.layer_out[layer])
+    total_nx = ctrl.lin_x_start[n_ctrl]
+    max_nx = 0
+    for i in range(n_ctrl):
+        max_nx = max(max_nx, ctrl.lin_nx[i])
+    for run in prange(n_runs):
+        _run(run, plant, ctrl, act, sens, schedule, active_any, obs_gust, flap_inputs, flap_commands, observations,
+             state_part, width, total_nx, max_nx)
+
+
 @njit(cache=True)
-def _kernel(p, c, a, s, sched, active_any, obs_gust, flap_inputs, flap_commands, observations, state_part):
+def _run(r, p, c, a, s, sched, active_any, obs_gust, flap_inputs, flap_commands, observations, state_part,
+         width, total_nx, max_nx):
+    """Run ``r`` of :func:`_kernel`, with its own state and scratch."""
     n_runs, n_obs, n_t = obs_gust.shape
     n_flaps, n_z = p.B_re.shape
     n_sig = p.C_re.shape[0]
     n_ctrl = c.kind.shape[0]
     n_events = a.event_sample.shape[0]
     n_acc = s.acc_index.shape[0]
-    width = n_obs + n_flaps + 1
-    for layer in range(c.layer_in.shape[0]):
-        width = max(width, c.layer_in[layer], c.layer_out[layer])
-    total_nx = c.lin_x_start[n_ctrl]
-    max_nx = 0
-    for i in range(n_ctrl):
-        max_nx = max(max_nx, c.lin_nx[i])
 
     z_re, z_im = np.zeros(n_z), np.zeros(n_z)
     y = np.empty(n_sig)
@@ -598,77 +617,66 @@ def _kernel(p, c, a, s, sched, active_any, obs_gust, flap_inputs, flap_commands,
     max_step = np.empty(n_flaps)
     sens_buffer = np.zeros((s.delay + 1, n_acc))
 
-    for r in range(n_runs):
-        z_re[:] = 0.0
-        z_im[:] = 0.0
-        cmd[:] = 0.0
-        deflection[:] = 0.0
-        x_ctrl[:] = 0.0
-        act_buffer[:] = 0.0
-        lag_state[:] = 0.0
-        servo[:] = 0.0
-        flap[:] = 0.0
-        max_step[:] = a.max_step
-        use_rate_limit = a.use_rate_limit
-        sens_buffer[:] = 0.0
-        next_event = 0
-        for k in range(n_t):
-            while next_event < n_events and a.event_sample[next_event] <= k:
-                max_step[:] = a.event_max_step[next_event]
-                use_rate_limit = a.event_use_rate_limit[next_event]
-                next_event += 1
+    max_step[:] = a.max_step
+    use_rate_limit = a.use_rate_limit
+    next_event = 0
+    for k in range(n_t):
+        while next_event < n_events and a.event_sample[next_event] <= k:
+            max_step[:] = a.event_max_step[next_event]
+            use_rate_limit = a.event_use_rate_limit[next_event]
+            next_event += 1
 
-            # sensors read the plant before the new command: gust part + flap part (feed-through of u[k-1])
-            _plant_outputs(p, z_re, z_im, y)
-            for o in range(n_obs):
-                measured[o] = obs_gust[r, o, k] + y[o]
-            for o in range(n_sig - n_obs):
-                state_part[r, o, k] = y[n_obs + o]
-            if s.enabled:
-                write = k % (s.delay + 1)
-                for q in range(n_acc):
-                    sens_buffer[write, q] = measured[s.acc_index[q]]
-                read = (k + 1) % (s.delay + 1)  # the oldest entry: written `delay` samples ago
-                for q in range(n_acc):
-                    value = sens_buffer[read, q]
-                    if s.use_noise:
-                        value += s.noise[k, r, q]
-                    if s.quantisation > 0.0:
-                        value = np.rint(value / s.quantisation) * s.quantisation
-                    measured[s.acc_index[q]] = value
-            for o in range(n_obs):
-                observations[r, o, k] = measured[o]
+        # sensors read the plant before the new command: gust part + flap part (feed-through of u[k-1])
+        _plant_outputs(p, z_re, z_im, y)
+        for o in range(n_obs):
+            measured[o] = obs_gust[r, o, k] + y[o]
+        for o in range(n_sig - n_obs):
+            state_part[r, o, k] = y[n_obs + o]
+        if s.enabled:
+            write = k % (s.delay + 1)
+            for q in range(n_acc):
+                sens_buffer[write, q] = measured[s.acc_index[q]]
+            read = (k + 1) % (s.delay + 1)  # the oldest entry: written `delay` samples ago
+            for q in range(n_acc):
+                value = sens_buffer[read, q]
+                if s.use_noise:
+                    value += s.noise[k, r, q]
+                if s.quantisation > 0.0:
+                    value = np.rint(value / s.quantisation) * s.quantisation
+                measured[s.acc_index[q]] = value
+        for o in range(n_obs):
+            observations[r, o, k] = measured[o]
 
-            # controllers: each updates every `hold` samples; its command is used where the schedule selects it
-            active = sched[r, k]
-            for i in range(n_ctrl):
-                if k % c.hold[i] != 0 or not (active == i or (c.stateful[i] and active_any[i, k])):
-                    continue
-                o0 = c.obs_start[i]
-                for q in range(c.obs_start[i + 1] - o0):
-                    obs_i[q] = measured[c.obs_index[o0 + q]]
-                if c.kind[i] == MLP:
-                    _mlp(c, i, obs_i, x_ctrl, c.lin_x_start[i], x_new, h0, h1, new)
-                else:
-                    _linear(c, i, obs_i, x_ctrl, c.lin_x_start[i], x_new, new)
-                if active == i:
-                    cmd[:] = 0.0
-                    c0 = c.cmd_start[i]
-                    for q in range(c.cmd_start[i + 1] - c0):
-                        cmd[c.cmd_index[c0 + q]] = new[q]
-            if active == OFF:
-                cmd[:] = 0.0
-            for j in range(n_flaps):
-                flap_commands[r, j, k] = cmd[j]
-
-            if a.enabled:
-                # the model input that puts the model's actuator state on the bank's deflection
-                _actuator_step(a, cmd, k, act_buffer, lag_state, servo, flap, max_step, use_rate_limit, realised)
-                for j in range(n_flaps):
-                    applied[j] = (realised[j] - deflection[j] * a.model_pole[j]) * a.inv_model_gain[j]
-                    deflection[j] = realised[j]
+        # controllers: each updates every `hold` samples; its command is used where the schedule selects it
+        active = sched[r, k]
+        for i in range(n_ctrl):
+            if k % c.hold[i] != 0 or not (active == i or (c.stateful[i] and active_any[i, k])):
+                continue
+            o0 = c.obs_start[i]
+            for q in range(c.obs_start[i + 1] - o0):
+                obs_i[q] = measured[c.obs_index[o0 + q]]
+            if c.kind[i] == MLP:
+                _mlp(c, i, obs_i, x_ctrl, c.lin_x_start[i], x_new, h0, h1, new)
             else:
-                applied[:] = cmd
+                _linear(c, i, obs_i, x_ctrl, c.lin_x_start[i], x_new, new)
+            if active == i:
+                cmd[:] = 0.0
+                c0 = c.cmd_start[i]
+                for q in range(c.cmd_start[i + 1] - c0):
+                    cmd[c.cmd_index[c0 + q]] = new[q]
+        if active == OFF:
+            cmd[:] = 0.0
+        for j in range(n_flaps):
+            flap_commands[r, j, k] = cmd[j]
+
+        if a.enabled:
+            # the model input that puts the model's actuator state on the bank's deflection
+            _actuator_step(a, cmd, k, act_buffer, lag_state, servo, flap, max_step, use_rate_limit, realised)
             for j in range(n_flaps):
-                flap_inputs[r, j, k] = applied[j]
-            _plant_advance(p, z_re, z_im, applied)
+                applied[j] = (realised[j] - deflection[j] * a.model_pole[j]) * a.inv_model_gain[j]
+                deflection[j] = realised[j]
+        else:
+            applied[:] = cmd
+        for j in range(n_flaps):
+            flap_inputs[r, j, k] = applied[j]
+        _plant_advance(p, z_re, z_im, applied)
