@@ -91,3 +91,21 @@ def test_a_training_with_the_worker_keeps_every_checkpoint_and_the_selection(tmp
             assert _bits(a["gates"]) == _bits(b["gates"]) and a["gates_missed"] == b["gates_missed"]
         assert list(plain.selection) == list(queued.selection)
         assert [repr(v) for v in plain.selection.values()] == [repr(v) for v in queued.selection.values()]
+
+
+def test_the_learner_takes_the_cores_the_gate_workers_leave(monkeypatch):
+    """On 2 cores with one gate worker the fast learner updates in one thread (a second one only waits beside
+    the worker), with none in two; the threads are given back after the training."""
+    import numba
+
+    from pipeline.control import training
+
+    before = numba.get_num_threads()
+    monkeypatch.setattr(training.os, "cpu_count", lambda: 2)
+    with training._learner_threads(1):
+        assert numba.get_num_threads() == 1
+    with training._learner_threads(0):
+        assert numba.get_num_threads() == min(2, numba.config.NUMBA_NUM_THREADS)
+    with training._learner_threads(3):
+        assert numba.get_num_threads() == 1
+    assert numba.get_num_threads() == before

@@ -40,6 +40,9 @@ _WORKER_EVALUATOR: GateEvaluator | None = None
 
 def _start_worker(evaluator: GateEvaluator) -> None:
     global _WORKER_EVALUATOR
+    import numba
+
+    numba.set_num_threads(1)   # a worker is one core's work: its compiled batches do not thread beside the learner
     _WORKER_EVALUATOR = evaluator
 
 

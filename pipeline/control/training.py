@@ -9,9 +9,10 @@ runs ``gradient_steps`` updates of batch ``train.sac.batch_size``. Gradient upda
 
 from __future__ import annotations
 
+import contextlib
 import copy
-
 import math
+import os
 import time
 from dataclasses import dataclass, field, replace
 from typing import Callable
@@ -644,13 +645,28 @@ def train_policies(settings: TrainingSettings, models: list[ASEModel], actuator_
     try:
         setup = _TrainingSetup.prepare(settings, models, actuator_set, check_models, identified_path, gate_plant,
                                        gate_workers)
-        with setup:
+        with setup, _learner_threads(setup.gate_queue.workers if setup.gate_queue is not None else 0):
             if setup.backend == "fast":
                 return _train_fast(setup, seeds, log_metrics, sb3_loggers, stream, report_no_pass)
             return [_train_sb3(setup, seed, log, logger, stream, report_no_pass)
                     for seed, log, logger in zip(seeds, log_metrics, sb3_loggers)]
     finally:
         blas_limit.restore_original_limits()
+
+
+@contextlib.contextmanager
+def _learner_threads(gate_workers: int):
+    """numba's threads for the block (the fast ensemble's agents update in parallel threads): the cores the gate
+    workers leave, at least one. A learner thread on a core a gate worker uses only waits beside it: flap4 on 2
+    cores with one worker, 2 threads -> 1, stage 191.5 -> 189.1 s wall, 357 -> 266 s CPU (one run each)."""
+    import numba
+
+    previous = numba.get_num_threads()
+    numba.set_num_threads(max(1, min(numba.config.NUMBA_NUM_THREADS, (os.cpu_count() or 1) - gate_workers)))
+    try:
+        yield
+    finally:
+        numba.set_num_threads(previous)
 
 
 @dataclass
