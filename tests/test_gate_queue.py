@@ -95,7 +95,8 @@ def test_a_training_with_the_worker_keeps_every_checkpoint_and_the_selection(tmp
 
 def test_the_learner_takes_the_cores_the_gate_workers_leave(monkeypatch):
     """On 2 cores with one gate worker the fast learner updates in one thread (a second one only waits beside
-    the worker), with none in two; the threads are given back after the training."""
+    the worker), with none in two but never more than the caller allows (a sweep job's one); the threads are
+    given back after the training."""
     import numba
 
     from pipeline.control import training
@@ -105,7 +106,13 @@ def test_the_learner_takes_the_cores_the_gate_workers_leave(monkeypatch):
     with training._learner_threads(1):
         assert numba.get_num_threads() == 1
     with training._learner_threads(0):
-        assert numba.get_num_threads() == min(2, numba.config.NUMBA_NUM_THREADS)
+        assert numba.get_num_threads() == min(2, before)
     with training._learner_threads(3):
         assert numba.get_num_threads() == 1
     assert numba.get_num_threads() == before
+    numba.set_num_threads(1)          # as a sweep job does
+    try:
+        with training._learner_threads(0):
+            assert numba.get_num_threads() == 1
+    finally:
+        numba.set_num_threads(before)

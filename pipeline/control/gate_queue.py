@@ -2,7 +2,8 @@
 
 A training evaluates the deployment gates (:mod:`pipeline.control.gates`) at every checkpoint of every seed, and
 those evaluations cost more than the learning itself (issue 24: ~27 s of gates against ~10 s of learning per seed
-of the default recipe). The learner is single-threaded, so on a two-core machine the second core is idle while it
+of the default recipe). The learner takes one core (its numba threads only the cores the workers leave,
+:func:`pipeline.control.training.train_policies`), so on a two-core machine the second core is idle while it
 learns. :class:`GateQueue` sends each checkpoint's actor to a worker process that holds its own
 :class:`~pipeline.control.gates.GateEvaluator` (models, plant, settings; it keeps its gust responses between
 calls) and hands back a :class:`PendingGates` of ``(quantities, missed)``. When the training wants
@@ -32,6 +33,8 @@ import warnings
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
+import numba
+
 from pipeline.control.gates import GateEvaluator, Gates
 
 _WORKER_EVALUATOR: GateEvaluator | None = None
@@ -40,8 +43,6 @@ _WORKER_EVALUATOR: GateEvaluator | None = None
 
 def _start_worker(evaluator: GateEvaluator) -> None:
     global _WORKER_EVALUATOR
-    import numba
-
     numba.set_num_threads(1)   # a worker is one core's work: its compiled batches do not thread beside the learner
     _WORKER_EVALUATOR = evaluator
 

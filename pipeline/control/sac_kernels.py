@@ -293,8 +293,8 @@ def sac_update(data, index, noise, perturbation,
     (K, B, n_o) standard normal -- a third block of network rows, back-propagated with the first two. With
     both weights 0 the perturbation is not read and the update is the plain SAC update.
 
-    The agents are updated in parallel threads (``prange``; ``NUMBA_NUM_THREADS``, default the machine's cores):
-    each reads and writes only its own blocks, and its arithmetic is the same whichever thread runs it, so the
+    The agents are updated in parallel threads (``prange``; as many as ``numba.set_num_threads`` allows -- the
+    training takes the cores its gate workers leave): each reads and writes only its own blocks, and its arithmetic is the same whichever thread runs it, so the
     bits do not depend on the threads.
     """
     for k in prange(index.shape[0]):    # agents in parallel: each writes only its own blocks

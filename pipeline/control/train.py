@@ -231,12 +231,12 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
                 runs.append(result), per_seed.append(seed_metrics)
         walls = [r[0].train_wall_s for r in runs]
         # an ensemble trains all seeds in one go: each seed reports the wall time of the whole ensemble
-        train_wall = walls[0] if getattr(runs[0][0], "ensemble_size", 1) > 1 else sum(walls)
+        ensemble = getattr(runs[0][0], "ensemble_size", 1) > 1
+        train_wall = walls[0] if ensemble else sum(walls)
         # the split issue 24 profiles: the checkpoints' gate evaluations (all seeds) inside the training loop
         gates_wall = sum(r[0].checkpoint_wall_s for r in runs)
         # and, of the learning, the fast ensemble's gradient updates (the rest: collection and monitoring)
-        update_wall = runs[0][0].update_wall_s if getattr(runs[0][0], "ensemble_size", 1) > 1 else \
-            sum(r[0].update_wall_s for r in runs)
+        update_wall = runs[0][0].update_wall_s if ensemble else sum(r[0].update_wall_s for r in runs)
         stage.record(train_wall_s=round(train_wall, 3), checkpoint_gates_wall_s=round(gates_wall, 3),
                      learning_wall_s=round(train_wall - gates_wall, 3), learning_update_wall_s=round(update_wall, 3),
                      **{f"train_wall_s_seed{sd}": round(w, 3) for sd, w in zip(seeds, walls) if len(seeds) > 1})

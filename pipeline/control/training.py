@@ -17,6 +17,7 @@ import time
 from dataclasses import dataclass, field, replace
 from typing import Callable
 
+import numba
 import numpy as np
 import threadpoolctl
 import torch as th
@@ -196,6 +197,7 @@ class TrainingMonitor(BaseCallback):
         self._eta = None
 
     def _on_step(self) -> bool:
+        # an event added here is an event of next_event too: the fast loop calls this only when one is due
         n_steps = self.run.task.n_steps
         self.run.complete_episodes += sum(1 for info in self.locals["infos"]
                                           if info.get("gla") is not None and info["gla"]["length"] == n_steps)
@@ -657,12 +659,11 @@ def train_policies(settings: TrainingSettings, models: list[ASEModel], actuator_
 @contextlib.contextmanager
 def _learner_threads(gate_workers: int):
     """numba's threads for the block (the fast ensemble's agents update in parallel threads): the cores the gate
-    workers leave, at least one. A learner thread on a core a gate worker uses only waits beside it: flap4 on 2
-    cores with one worker, 2 threads -> 1, stage 191.5 -> 189.1 s wall, 357 -> 266 s CPU (one run each)."""
-    import numba
-
+    workers leave, at least one, and never more than the caller allows (a sweep job's one thread stays one). A
+    learner thread on a core a gate worker uses only waits beside it: flap4 on 2 cores with one worker, 2 threads
+    -> 1, stage 191.5 -> 189.1 s wall, 357 -> 266 s CPU (one run each)."""
     previous = numba.get_num_threads()
-    numba.set_num_threads(max(1, min(numba.config.NUMBA_NUM_THREADS, (os.cpu_count() or 1) - gate_workers)))
+    numba.set_num_threads(max(1, min(previous, (os.cpu_count() or 1) - gate_workers)))
     try:
         yield
     finally:

@@ -573,8 +573,8 @@ def _actuator_step(a, cmd, k, buffer, lag_state, servo, flap, max_step, use_rate
 @njit(cache=True, parallel=True)
 def _kernel(plant, ctrl, act, sens, schedule, active_any, obs_gust, flap_inputs, flap_commands, observations,
             state_part):
-    """Every run of the batch, in parallel threads (``prange``; ``NUMBA_NUM_THREADS``, default the machine's
-    cores): a run reads only the shared tables and its own rows of the inputs and writes only its own rows of the
+    """Every run of the batch, in parallel threads (``prange``; as many as ``numba.set_num_threads`` allows,
+    by default the machine's cores; a gate worker takes one): a run reads only the shared tables and its own rows of the inputs and writes only its own rows of the
     histories, and its arithmetic does not depend on which thread runs it, so the bits do not either."""
     n_runs, n_obs, n_t = obs_gust.shape
     n_flaps = plant.B_re.shape[0]
