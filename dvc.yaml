@@ -526,9 +526,13 @@ stages:
       - pipeline/settings/windtunnel.py
       - pipeline/settings/wing.py
       - pipeline/sim/__init__.py
+      - pipeline/sim/actuators.py
+      - pipeline/sim/compiled.py
       - pipeline/sim/controller.py
       - pipeline/sim/controllers.py
       - pipeline/sim/filters.py
+      - pipeline/sim/schedule.py
+      - pipeline/sim/sensors.py
       - pipeline/sim/stability.py
     params:
       - train.actuator_sets

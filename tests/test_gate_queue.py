@@ -76,19 +76,37 @@ def test_the_training_process_takes_back_the_newest_while_the_worker_has_the_old
         assert missed == want_missed
 
 
+CHIRP_RECORD = ("checkpoint_wrbm_p2p", "checkpoint_acc_5a_p2p", "checkpoint_spectral_radius",
+                "checkpoint_spectral_radius_max", "time", "wrbm", "acc_5a")
+"""The checkpoint record's first keys (ChirpCheck's), in the order the training history has always had them."""
+
+
 def test_a_training_with_the_worker_keeps_every_checkpoint_and_the_selection(tmp_path):
-    """Two seeds of the fast ensemble, three checkpoints each, gates on: with one gate worker the checkpoint
-    records (keys in the same order, gate quantities bit for bit, gates missed) and the selection equal those
-    of the in-process gates."""
+    """Two seeds of the fast ensemble, three checkpoints each, gates on: with one gate worker (which also
+    computes the chirp record) the checkpoint records (keys in the same order, chirp record and gate quantities
+    bit for bit, gates missed), the curves logged (key, step, value) and the selection equal those of the
+    in-process gates."""
     cfg = _stage_config(tmp_path, ["train.backend=fast", "train.checkpoints=3", "train.selection.on_no_pass=warn"])
     models = [toy_ase_model(airspeed=u) for u in (30.0, 40.0, 50.0)]
+    logged = {w: [[], []] for w in (0, 1)}
+
+    def logger(w, k):
+        return lambda values, step: logged[w][k].extend((key, step, np.float64(v).tobytes())
+                                                         for key, v in values.items())
+
     runs = {w: train_policies(training_settings(cfg), models[:1], "flap4", [0, 1], check_models=models,
-                              stream=open("/dev/null", "w"), report_no_pass=False, gate_workers=w) for w in (0, 1)}
+                              log_metrics=[logger(w, 0), logger(w, 1)], stream=open("/dev/null", "w"),
+                              report_no_pass=False, gate_workers=w) for w in (0, 1)}
     for plain, queued in zip(runs[0], runs[1]):
         assert len(plain.checkpoints) == len(queued.checkpoints) == 3
         for a, b in zip(plain.checkpoints, queued.checkpoints):
             assert list(a) == list(b)
+            assert tuple(a)[:len(CHIRP_RECORD) + 1] == CHIRP_RECORD + ("actor_state",)
+            assert all(np.asarray(a[k]).tobytes() == np.asarray(b[k]).tobytes() for k in CHIRP_RECORD)
             assert _bits(a["gates"]) == _bits(b["gates"]) and a["gates_missed"] == b["gates_missed"]
+    for k in (0, 1):
+        assert sorted(logged[0][k]) == sorted(logged[1][k])
+        assert {"checkpoint_spectral_radius", "checkpoint_gates_missed"} <= {key for key, _, _ in logged[1][k]}
         assert list(plain.selection) == list(queued.selection)
         assert [repr(v) for v in plain.selection.values()] == [repr(v) for v in queued.selection.values()]
 

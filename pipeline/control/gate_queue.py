@@ -6,7 +6,10 @@ of the default recipe). The learner takes one core (its numba threads only the c
 :func:`pipeline.control.training.train_policies`), so on a two-core machine the second core is idle while it
 learns. :class:`GateQueue` sends each checkpoint's actor to a worker process that holds its own
 :class:`~pipeline.control.gates.GateEvaluator` (models, plant, settings; it keeps its gust responses between
-calls) and hands back a :class:`PendingGates` of ``(quantities, missed)``. When the training wants
+calls) and hands back a :class:`PendingGates` of ``(quantities, missed)``. With a ``record`` (the checkpoint's
+own record on the training model, :class:`~pipeline.control.training.ChirpCheck`: the training chirp's traces
+and the linearised spectral radii) the worker computes that too, so that it costs the learner nothing either
+(flap4: ~12 s of the learner's process). When the training wants
 the answers (at its end, for the policy selection) and one is not there yet, the training's own process takes back
 the *newest* evaluation the worker has not started and does it itself, again until the wanted one is done: the
 worker works through the queue from the oldest end, the training's process from the newest, so both cores work
@@ -32,6 +35,7 @@ import multiprocessing
 import warnings
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
+from typing import Callable
 
 import numba
 
@@ -39,31 +43,39 @@ from pipeline.control.gates import GateEvaluator, Gates
 
 _WORKER_EVALUATOR: GateEvaluator | None = None
 """The evaluator of a worker process (set by :func:`_start_worker`)."""
+_WORKER_RECORD: Callable[[object], dict] | None = None
+"""The checkpoint record function of a worker process (None: the gates only)."""
 
 
-def _start_worker(evaluator: GateEvaluator) -> None:
-    global _WORKER_EVALUATOR
+def _start_worker(evaluator: GateEvaluator, record: Callable[[object], dict] | None = None) -> None:
+    global _WORKER_EVALUATOR, _WORKER_RECORD
     numba.set_num_threads(1)   # a worker is one core's work: its compiled batches do not thread beside the learner
-    _WORKER_EVALUATOR = evaluator
+    _WORKER_EVALUATOR, _WORKER_RECORD = evaluator, record
 
 
-def _evaluate_in_worker(actor) -> dict:
-    return _WORKER_EVALUATOR(actor)
+def _evaluate_in_worker(actor) -> tuple[dict, dict | None]:
+    return _WORKER_EVALUATOR(actor), None if _WORKER_RECORD is None else _WORKER_RECORD(actor)
 
 
 class PendingGates:
     """One submitted gate evaluation (:meth:`GateQueue.submit`): :meth:`done` says whether its answer is there,
-    :meth:`result` gives ``(quantities, missed)``, waiting for the worker or, if no worker has started it,
-    evaluating it in this process."""
+    :meth:`result` gives ``(quantities, missed)`` and :meth:`record` the queue's record of the actor (None
+    without one), waiting for the worker or, if no worker has started it, evaluating it in this process."""
 
     def __init__(self, queue: "GateQueue", actor, future: Future | None = None,
-                 answer: tuple[dict, list[str]] | None = None):
+                 answer: tuple[dict, list[str], dict | None] | None = None):
         self._queue, self._actor, self._future, self._answer = queue, actor, future, answer
 
     def done(self) -> bool:
         return self._answer is not None
 
     def result(self) -> tuple[dict, list[str]]:
+        return self._complete()[:2]
+
+    def record(self) -> dict | None:
+        return self._complete()[2]
+
+    def _complete(self) -> tuple[dict, list[str], dict | None]:
         if self._answer is None:
             self._answer = self._queue.collect(self._future, self._actor)
         return self._answer
@@ -72,19 +84,21 @@ class PendingGates:
         """Evaluate it in this process if no worker has started it (True); False if it is done or running."""
         if self._answer is not None or self._future is None or not self._future.cancel():
             return False
-        self._answer = self._queue(self._actor)
+        self._answer = self._queue.evaluate(self._actor)
         return True
 
 
 class GateQueue:
     """``submit(actor) -> PendingGates`` of ``(quantities, missed)`` (:meth:`Gates.check`) for the checkpoints of
-    one training, evaluated by ``evaluator`` in ``workers`` worker processes (0: at once, in this process).
-    Close it when the training is done (:meth:`close`; also a context manager)."""
+    one training, evaluated by ``evaluator`` in ``workers`` worker processes (0: at once, in this process);
+    ``record`` (optional, picklable): ``actor -> dict``, evaluated with the gates wherever they are
+    (:meth:`PendingGates.record`). Close it when the training is done (:meth:`close`; also a context manager)."""
 
-    def __init__(self, evaluator: GateEvaluator, gates: Gates, workers: int = 0):
+    def __init__(self, evaluator: GateEvaluator, gates: Gates, workers: int = 0,
+                 record: Callable[[object], dict] | None = None):
         if workers < 0:
             raise ValueError(f"workers must be >= 0, got {workers}")
-        self.evaluator, self.gates, self.workers = evaluator, gates, int(workers)
+        self.evaluator, self.gates, self.workers, self.record = evaluator, gates, int(workers), record
         self._pool: ProcessPoolExecutor | None = None
         self._submitted: list[PendingGates] = []    # sent to a worker, oldest first (taken back from the end)
 
@@ -92,6 +106,10 @@ class GateQueue:
         """The gate quantities of ``actor`` and the gates it misses, now, in this process."""
         quantities = self.evaluator(actor)
         return quantities, self.gates.check(quantities)
+
+    def evaluate(self, actor) -> tuple[dict, list[str], dict | None]:
+        """``(quantities, missed, record)`` of ``actor``, now, in this process."""
+        return (*self(actor), None if self.record is None else self.record(actor))
 
     def submit(self, actor) -> PendingGates:
         """Queue the gate evaluation of ``actor`` (a picklable controller, e.g. a
@@ -103,22 +121,22 @@ class GateQueue:
                 return pending
             except (BrokenProcessPool, OSError, RuntimeError) as exc:   # no worker: this process does it
                 self._give_up_workers(exc)
-        return PendingGates(self, actor, answer=self(actor))
+        return PendingGates(self, actor, answer=self.evaluate(actor))
 
-    def collect(self, future: Future, actor) -> tuple[dict, list[str]]:
+    def collect(self, future: Future, actor) -> tuple[dict, list[str], dict | None]:
         """The answer of ``future`` (the worker's evaluation of ``actor``); evaluated here instead if no worker
         has started it, or if the worker is gone. While the worker is still at it, this process evaluates the
         newest submissions the worker has not started (:meth:`_take_back_newest`)."""
         if future.cancel():
-            return self(actor)
+            return self.evaluate(actor)
         while not future.done() and self._take_back_newest():
             pass
         try:
-            quantities = future.result()
+            quantities, record = future.result()
         except BrokenProcessPool as exc:
             self._give_up_workers(exc)
-            return self(actor)
-        return quantities, self.gates.check(quantities)
+            return self.evaluate(actor)
+        return quantities, self.gates.check(quantities), record
 
     def _take_back_newest(self) -> bool:
         """Evaluate here the newest submission that no worker has started (its answer kept in its
@@ -145,7 +163,7 @@ class GateQueue:
     def _worker_pool(self) -> ProcessPoolExecutor:
         if self._pool is None:
             self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
-                                             initializer=_start_worker, initargs=(self.evaluator,))
+                                             initializer=_start_worker, initargs=(self.evaluator, self.record))
         return self._pool
 
     def _give_up_workers(self, exc: BaseException) -> None:

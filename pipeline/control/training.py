@@ -240,9 +240,9 @@ class TrainingMonitor(BaseCallback):
         and complete their checkpoints; their gate curves go to ``log_metrics`` at their own steps."""
         start, start_cpu = time.perf_counter(), time.process_time()
         for result in self.run.checkpoints:
-            if _complete_gates(result) and self.log_metrics is not None:
-                self.log_metrics({k: v for k, v in result.items() if k in _GATE_SCALARS or k.startswith("gate_")},
-                                 step=int(result["env_steps"]))
+            added = _complete_gates(result)
+            if added is not None and self.log_metrics is not None:
+                self.log_metrics(added, step=int(result["env_steps"]))
         self.run.checkpoint_wall_s += time.perf_counter() - start
         self.run.checkpoint_cpu_s += time.process_time() - start_cpu
 
@@ -299,28 +299,58 @@ class TrainingMonitor(BaseCallback):
             print(f"[{self.label}] {line}", file=self.stream, flush=True)
 
 
+@dataclass(frozen=True)
+class ChirpCheck:
+    """A checkpoint's record on the training model: the deterministic policy ``actor -> dict`` on the training
+    chirp -- peak-to-peak WRBM [N m] and acc_5a [m/s^2], their traces and the time, decimated by ``decimation``
+    -- and the spectral radius of its linearised closed loop on ``ase_model`` (``checkpoint_spectral_radius``) and
+    the largest over it and ``other_models`` (``checkpoint_spectral_radius_max``).
+
+    A picklable value, so that the checkpoint gates' worker process evaluates it beside the gates
+    (:class:`~pipeline.control.gate_queue.GateQueue`'s ``record``) and the learner's process does not."""
+
+    ase_model: ASEModel
+    task: GLATask
+    other_models: tuple[ASEModel, ...] = ()
+    decimation: int = 10
+
+    @classmethod
+    def on(cls, ase_model: ASEModel, task: GLATask, check_models: list[ASEModel] | None = None,
+           decimation: int = 10) -> "ChirpCheck":
+        """With ``check_models`` (default: the training model only; the training model among them is not
+        analysed twice)."""
+        return cls(ase_model, task, tuple(m for m in (check_models or ()) if m is not ase_model), decimation)
+
+    def __call__(self, actor) -> dict:
+        from pipeline.sim.engine import simulate
+
+        result = simulate(self.ase_model, actor, self.task.gust, outputs=("Mx", "acc_5a"))
+        wrbm, acc = result.output("Mx")[0], result.output("acc_5a")[0]
+        own = linearised_spectral_radius(self.ase_model, actor)
+        others = [linearised_spectral_radius(m, actor) for m in self.other_models]
+        step = self.decimation
+        return {"checkpoint_wrbm_p2p": float(np.ptp(wrbm)), "checkpoint_acc_5a_p2p": float(np.ptp(acc)),
+                "checkpoint_spectral_radius": own, "checkpoint_spectral_radius_max": max([own] + others),
+                "time": result.time[::step], "wrbm": wrbm[::step], "acc_5a": acc[::step]}
+
+
 def chirp_checkpoint(ase_model: ASEModel, task: GLATask, check_models: list[ASEModel] | None = None,
                      decimation: int = 10, gate_queue: GateQueue | None = None) -> Callable:
-    """A checkpoint function: deterministic policy on the training chirp, WRBM and acc_5a traces (decimated),
-    the spectral radius of its linearised closed loop on the training model and the largest one over
-    ``check_models`` (default: the training model only), and a copy of the actor's weights (key
+    """A checkpoint function: the :class:`ChirpCheck` record of the deterministic policy (training chirp,
+    spectral radii on the training model and ``check_models``) and a copy of the actor's weights (key
     ``actor_state``, for :func:`select_policy`). With a ``gate_queue`` (:func:`checkpoint_gate_queue`) also the
     actor's gate evaluation, submitted to it (``pending_gates``, a :class:`~pipeline.control.gate_queue.
     PendingGates`); :class:`TrainingMonitor` completes the record with the gate quantities (``gates``, a dict;
-    flattened as ``gate_<key>`` scalars for MLflow) and the list of gates missed (``gates_missed``)."""
-    check_models = [ase_model] if not check_models else list(check_models)
-    from pipeline.sim.engine import simulate
+    flattened as ``gate_<key>`` scalars for MLflow) and the list of gates missed (``gates_missed``). A queue
+    that has a ``record`` (:func:`checkpoint_gate_queue` with this chirp check) computes the chirp record with the
+    gates, wherever it evaluates them; the completed record has the same keys in the same order either way."""
+    chirp = ChirpCheck.on(ase_model, task, check_models, decimation)
 
     def evaluate(model: SAC) -> dict:
         actor = task_actor(model, task)
-        result = simulate(ase_model, actor, task.gust, outputs=("Mx", "acc_5a"))
-        wrbm, acc = result.output("Mx")[0], result.output("acc_5a")[0]
-        own = linearised_spectral_radius(ase_model, actor)
-        others = [linearised_spectral_radius(m, actor) for m in check_models if m is not ase_model]
-        out = {"checkpoint_wrbm_p2p": float(np.ptp(wrbm)), "checkpoint_acc_5a_p2p": float(np.ptp(acc)),
-               "checkpoint_spectral_radius": own, "checkpoint_spectral_radius_max": max([own] + others),
-               "time": result.time[::decimation], "wrbm": wrbm[::decimation], "acc_5a": acc[::decimation],
-               "actor_state": copy.deepcopy(model.actor.state_dict())}
+        queued = gate_queue is not None and gate_queue.record is not None
+        out = {} if queued else chirp(actor)
+        out["actor_state"] = copy.deepcopy(model.actor.state_dict())
         if gate_queue is not None:
             out["pending_gates"] = gate_queue.submit(actor)
         return out
@@ -332,29 +362,41 @@ _GATE_SCALARS = ("checkpoint_gates_missed",)
 """The checkpoint scalars that come with its gates (beside the ``gate_<key>`` quantities)."""
 
 
-def _complete_gates(result: dict) -> bool:
+def _complete_gates(result: dict) -> dict | None:
     """Put a checkpoint's gate evaluation into its record (``gates``, ``gates_missed``,
-    ``checkpoint_gates_missed``, ``gate_<key>``); False if it had none pending."""
+    ``checkpoint_gates_missed``, ``gate_<key>``; the chirp record in front where the queue computed it); returns
+    the scalars it added (for MLflow), None if it had none pending."""
     pending = result.pop("pending_gates", None)
     if pending is None:
-        return False
+        return None
     quantities, missed = pending.result()
+    record = pending.record()
     env_steps = result.pop("env_steps", None)     # the record's keys in one order, wherever it was evaluated
+    added = {}
+    if record is not None:                        # chirp_checkpoint's order: the chirp record, then the rest
+        rest = dict(result)
+        result.clear()
+        result.update(record)
+        result.update(rest)
+        added.update({k: v for k, v in record.items() if np.isscalar(v)})
     result["gates"], result["gates_missed"] = quantities, missed
     result["checkpoint_gates_missed"] = len(missed)
     result.update({f"gate_{k}": v for k, v in quantities.items()})
+    added.update({k: result[k] for k in _GATE_SCALARS})
+    added.update({f"gate_{k}": v for k, v in quantities.items()})
     if env_steps is not None:
         result["env_steps"] = env_steps
-    return True
+    return added
 
 
 def checkpoint_gate_queue(settings: TrainingSettings, models: list[ASEModel], plant, gates: Gates,
-                          set_name: str, workers: int = 0) -> GateQueue:
+                          set_name: str, workers: int = 0, record: ChirpCheck | None = None) -> GateQueue:
     """The checkpoint gates of :func:`chirp_checkpoint`: a :class:`~pipeline.control.gate_queue.GateQueue` of
     the gate quantities of an actor on the verification ``plant`` with ``models`` (all airspeeds; the nominal one
     ``flow.airspeed_ms`` of ``settings.flow`` must be among them), on the settings' ``flow``, ``gust`` and
     ``verify``, and the gates it misses (:meth:`Gates.check`), evaluated by ``workers`` worker processes while
-    the training goes on (0: in the training's process, at the checkpoint)."""
+    the training goes on (0: in the training's process, at the checkpoint), with the checkpoint's ``record``
+    (a :class:`ChirpCheck`) where given."""
     by_speed = {float(m.airspeed): m for m in models}
     nominal = float(settings.flow.airspeed_ms)
     missing = [u for u in gates.airspeeds_ms + (nominal,) if u not in by_speed]
@@ -363,7 +405,7 @@ def checkpoint_gate_queue(settings: TrainingSettings, models: list[ASEModel], pl
                           f"airspeeds with a model (have {sorted(by_speed)})", str(missing))
     # shared by every checkpoint and seed
     evaluate = GateEvaluator(by_speed, plant, settings.flow, settings.gust, settings.verify, set_name)
-    return GateQueue(evaluate, gates, workers)
+    return GateQueue(evaluate, gates, workers, record)
 
 
 # Finite-difference steps of the policy Jacobian at the origin for the policy selection. (The verify stage
@@ -701,8 +743,9 @@ class _TrainingSetup:
             gate_models = list(check_models or []) + [
                 m for m in models if all(m.airspeed != c.airspeed for c in (check_models or []))]
             set_name = train.actuator_set if actuator_set is None else actuator_set
+            # the chirp record goes with the gates: with a worker it costs the learner nothing
             gate_queue = checkpoint_gate_queue(settings, gate_models, gate_plant, selection.gates, set_name,
-                                               gate_workers)
+                                               gate_workers, record=ChirpCheck.on(models[0], task, check_models))
         robust = train.robust
         implementation = training_implementation(train.plant, settings.actuators, task, identified_path)
         gust_mix = gust_mix_from_config(train.gust_mix, task.dt)

@@ -24,12 +24,15 @@ verdict (:func:`closed_loop_matrix`, :func:`pole_summary`), which every caller r
 
 from __future__ import annotations
 
+import math
 import weakref
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from pipeline.io.ase_model import ASEModel, transfer_matrix
+from pipeline.sim import compiled as _sim_compiled  # noqa: F401  (sets numba's cache outside the sources)
 from pipeline.sim.controller import Controller
 
 StateSpace = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
@@ -414,19 +417,60 @@ def largest_singular_value_peak(M: np.ndarray) -> tuple[int, float]:
     20 000 frequencies.)"""
     M = np.asarray(M)
     scaled = M / max(float(np.abs(M).max()), np.finfo(float).tiny)    # the bounds near 1: no over- or underflow
-    A = np.conj(np.swapaxes(scaled, 1, 2)) @ scaled
-    q = A.shape[-1]
-    c = np.trace(A, axis1=1, axis2=2).real / q
-    B = A - c[:, None, None] * np.eye(q)[None]
-    upper = c + np.sqrt(np.sqrt((np.abs(B @ B) ** 2).sum(axis=(1, 2))))
-    A2 = A @ A
-    A3_diagonal = np.einsum("fij,fji->fi", A2, A).real
-    A2_diagonal = np.einsum("fii->fi", A2).real
-    rayleigh = np.divide(A3_diagonal, A2_diagonal, out=np.zeros_like(A2_diagonal), where=A2_diagonal > 0)
-    candidates = np.flatnonzero(upper >= rayleigh.max() * (1.0 - _BOUND_SLACK))
+    upper, lower = _sigma_squared_bounds(np.ascontiguousarray(scaled, dtype=np.complex128))
+    candidates = np.flatnonzero(upper >= lower.max() * (1.0 - _BOUND_SLACK))
     sigma = np.linalg.svd(M[candidates], compute_uv=False)[:, 0]
     k = int(np.argmax(sigma))
     return int(candidates[k]), float(sigma[k])
+
+
+@njit(cache=True)
+def _sigma_squared_bounds(M):
+    """Per matrix of the stack ``M`` (n, p, q) complex: ``(upper, lower)`` (n,) bounds of ``sigma_max^2``, the
+    largest eigenvalue of ``A = M^H M`` -- ``c + ||(A - c I)^2||_F^(1/2)`` with ``c = trace(A) / q`` and the
+    largest column Rayleigh quotient ``(A^3)_jj / (A^2)_jj`` (0 where ``(A^2)_jj`` is 0); see
+    :func:`largest_singular_value_peak`. Compiled because NumPy spends ~25 ms per 20 000 4x4 matrices on a
+    dozen stacked products and reductions here, ten times per checkpoint gate of a four-flap policy (issue 24),
+    and only the candidates' SVD, not these bounds, makes the result's bits."""
+    n, p, q = M.shape
+    upper, lower = np.empty(n), np.empty(n)
+    A = np.empty((q, q), np.complex128)
+    B = np.empty((q, q), np.complex128)
+    A2 = np.empty((q, q), np.complex128)
+    for f in range(n):
+        for i in range(q):
+            for j in range(q):
+                acc = 0j
+                for k in range(p):
+                    acc += M[f, k, i].conjugate() * M[f, k, j]
+                A[i, j] = acc
+        c = 0.0
+        for i in range(q):
+            c += A[i, i].real
+        c /= q
+        for i in range(q):
+            for j in range(q):
+                B[i, j] = A[i, j] - c if i == j else A[i, j]
+        frobenius = 0.0
+        for i in range(q):
+            for j in range(q):
+                bb, aa = 0j, 0j
+                for k in range(q):
+                    bb += B[i, k] * B[k, j]
+                    aa += A[i, k] * A[k, j]
+                frobenius += bb.real * bb.real + bb.imag * bb.imag
+                A2[i, j] = aa
+        upper[f] = c + math.sqrt(math.sqrt(frobenius))
+        best = 0.0
+        for i in range(q):
+            a2 = A2[i, i].real
+            if a2 > 0:
+                a3 = 0.0
+                for j in range(q):
+                    a3 += (A2[i, j] * A[j, i]).real
+                best = max(best, a3 / a2)
+        lower[f] = best
+    return upper, lower
 
 
 def disk_margin(freqs_hz: np.ndarray, sensitivity: np.ndarray) -> DiskMargin:
