@@ -7,6 +7,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 from pipeline.config import compose_config, training_settings
 from pipeline.control.env import GLAEnv, GLAVecEnv, staggered_offsets, training_plant
+from pipeline.control.simulator import BatchedGLASimulator
 from pipeline.sim.implementation import ImplementationPlant
 from pipeline.control.task import task_for
 from pipeline.io.errors import ConfigError
@@ -156,6 +157,67 @@ def test_airspeed_randomisation_draws_plants_per_episode(model):
     for p in (0, 1):
         assert np.ptp(y[index == p], axis=0).max() == 0.0
     assert not np.allclose(y[index == 0][0], y[index == 1][0])
+
+
+
+class _GatheringSimulator(BatchedGLASimulator):
+    """The batched simulator as it stepped several plants before issue 24: a state of every copy per plant, each
+    step gathering the rows of that plant's copies and scattering them back (the reference of the in-place
+    stepping of each plant's own rows)."""
+
+    def _regroup(self, copies):
+        if not hasattr(self, "full"):
+            self.full = [plant.initial_state(self.n_copies) for plant in self.plants]
+        for z in self.full:
+            z[copies] = 0.0
+
+    def _advance(self):
+        for p, plant in enumerate(self.plants):
+            rows = self.plant_index == p
+            self.full[p][rows] = plant.step(self.full[p][rows], self.command[rows])
+
+    def _outputs(self, copies=None):
+        rows_all = slice(None) if copies is None else copies
+        command, time, index = self.command[rows_all], self.time[rows_all], self.plant_index[rows_all]
+        y = np.empty((len(command), len(self.plants[0].outputs)))
+        for p, plant in enumerate(self.plants):
+            rows = index == p
+            state = self.full[p][rows_all][rows]
+            y[rows] = (plant.output(state, command[rows], time[rows]) if self._gust_response is None
+                       else plant.flap_output(state, command[rows]))
+        if self._gust_response is not None:
+            y += self._gust_response[np.arange(self.n_copies)[rows_all], time]
+        return y
+
+
+@pytest.mark.parametrize("gusts", ["chirp", "mixed"])
+def test_several_plants_step_their_own_rows_as_the_gathered_rows_bit_for_bit(model, gusts):
+    """With airspeed randomisation each plant steps the rows of its copies in place, regrouped when a copy
+    draws its next plant: observations, rewards and the plants drawn equal those of gathering and scattering
+    the copies' rows of a state of every copy each step, bit for bit, over several episodes of staggered
+    copies (with the actuator chain and sensor chain in the loop, and with each copy's own episode gusts)."""
+    from test_gust_mix import MIXED
+
+    task = make_task(model)
+    plants = [training_plant(toy_ase_model(airspeed=u), task) for u in (30.0, 40.0, 50.0)]
+    chains = ImplementationPlant(actuators=TABLE1, sensor_delay_s=0.003, sensor_noise_ms2=0.5, seed=2)
+    mix = MIXED if gusts == "mixed" else None
+    n = 9
+    offsets = staggered_offsets(n, task.n_steps)
+    sims = [cls(plants, task, n, start_offsets=offsets, implementation=chains, seed=5, gust_mix=mix)
+            for cls in (BatchedGLASimulator, _GatheringSimulator)]
+    rng = np.random.default_rng(3)
+    first = [sim.reset() for sim in sims]
+    assert first[0].tobytes() == first[1].tobytes()
+    drawn = set()
+    for _ in range(int(3.5 * task.n_steps)):
+        action = rng.uniform(-1.0, 1.0, size=(n, 2)).astype(np.float32)
+        a, b = (sim.step(action) for sim in sims)
+        assert a.observation.tobytes() == b.observation.tobytes() and a.reward.tobytes() == b.reward.tobytes()
+        assert np.array_equal(sims[0].plant_index, sims[1].plant_index)
+        drawn |= set(sims[0].plant_index.tolist())
+    assert drawn == {0, 1, 2}
+    assert [len(rows) for rows in sims[0]._rows] == np.bincount(sims[0].plant_index, minlength=3).tolist()
 
 
 # ---- the training plant is the simulation core's plant -----------------------------------------------------

@@ -126,11 +126,17 @@ class BatchedGLASimulator:
                 or np.any(self.start_offsets >= task.n_steps):
             raise ValueError("start_offsets must be n_copies time indices inside the episode")
 
-        # One state array per plant (all copies; with airspeed randomisation only the rows of copies assigned
-        # to that plant are used), so plants of different sizes need no padding.
-        self.z = [plant.initial_state(n_copies) for plant in self.plants]
-        self.time = self.start_offsets.copy()
+        # One state array per plant, so plants of different sizes need no padding: the rows of the copies on
+        # that plant, in ascending copy order (the copies self._rows[p]; copy i is row self._row_of[i] of its
+        # plant's array), regrouped when an episode draws a copy's plant -- stepping each plant's array in place
+        # instead of gathering and scattering its copies' rows every step halves the step with three plants
+        # (issue 24), and each plant still computes on the same rows in the same order, so the bits are those of
+        # the gathered rows.
         self.plant_index = np.zeros(n_copies, dtype=int)
+        self._rows = [np.arange(n_copies) if p == 0 else np.arange(0) for p in range(len(self.plants))]
+        self._row_of = np.arange(n_copies)
+        self.z = [plant.initial_state(len(rows)) for plant, rows in zip(self.plants, self._rows)]
+        self.time = self.start_offsets.copy()
         self.command = np.zeros((n_copies, n_a))       # command held by the plant input [rad]
         # the policy's last actions, newest first (GLATask.command_history; zero columns without a register)
         self.register = np.zeros((n_copies, task.command_history * n_a))
@@ -194,8 +200,8 @@ class BatchedGLASimulator:
     def _reset_copies(self, copies: np.ndarray, first: bool = False) -> np.ndarray:
         if not first:
             self.time[copies] = 0
-        for z in self.z:
-            z[copies] = 0.0
+        if len(self.plants) == 1:
+            self.z[0][copies] = 0.0
         self.command[copies] = 0.0
         self.register[copies] = 0.0
         self.filter_state[copies] = 0.0
@@ -203,6 +209,7 @@ class BatchedGLASimulator:
         self.stats.clear(copies)
         if len(self.plants) > 1:
             self.plant_index[copies] = self.rng.integers(len(self.plants), size=len(copies))
+            self._regroup(copies)
         if self.gust_mix is not None:
             self._draw_gusts(copies)
         if self._actuators is not None:
@@ -255,38 +262,60 @@ class BatchedGLASimulator:
             obs[copies] = self._reset_copies(copies)
         return result
 
+    def _regroup(self, copies: np.ndarray) -> None:
+        """Each plant's state array for the plants the ``copies`` (just reset, so at rest) have drawn: the other
+        copies keep their rows and states, in ascending copy order."""
+        reset = np.zeros(self.n_copies, dtype=bool)
+        reset[copies] = True
+        z, rows = [], []
+        for p, plant in enumerate(self.plants):
+            mine = np.flatnonzero(self.plant_index == p)
+            state = plant.initial_state(len(mine))
+            kept = ~reset[mine]                      # on this plant before the reset too: their rows move
+            state[kept] = self.z[p][self._row_of[mine[kept]]]
+            z.append(state), rows.append(mine)
+        for mine in rows:
+            self._row_of[mine] = np.arange(len(mine))
+        self.z, self._rows = z, rows
+
+    def _plant_groups(self, copies: np.ndarray | None):
+        """Per plant ``(p, plant, where, state)``: the positions ``where`` among ``copies`` (default all) of the
+        copies on plant p, in the order of ``copies``, and their states (rows of ``self.z[p]``)."""
+        for p, plant in enumerate(self.plants):
+            if copies is None:
+                yield p, plant, self._rows[p], self.z[p]
+            else:
+                where = np.flatnonzero(self.plant_index[copies] == p)
+                yield p, plant, where, self.z[p][self._row_of[copies[where]]]
+
     def _advance(self) -> None:
         if len(self.plants) == 1:
             self.z[0] = self.plants[0].step(self.z[0], self.command)
             return
         for p, plant in enumerate(self.plants):
-            rows = self.plant_index == p
-            self.z[p][rows] = plant.step(self.z[p][rows], self.command[rows])
+            self.z[p] = plant.step(self.z[p], self.command[self._rows[p]])
 
     def _outputs(self, copies: np.ndarray | None = None) -> np.ndarray:
         rows_all = slice(None) if copies is None else copies
         command, time = self.command[rows_all], self.time[rows_all]
         if self._gust_response is not None:
-            return self._mixed_outputs(rows_all, command, time)
+            return self._mixed_outputs(copies, command, time)
         if len(self.plants) == 1:
             return self.plants[0].output(self.z[0][rows_all], command, time)
-        index = self.plant_index[rows_all]
         y = np.empty((len(command), len(self.plants[0].outputs)))
-        for p, plant in enumerate(self.plants):
-            rows = index == p
-            y[rows] = plant.output(self.z[p][rows_all][rows], command[rows], time[rows])
+        for p, plant, where, state in self._plant_groups(copies):
+            y[where] = plant.output(state, command[where], time[where])
         return y
 
-    def _mixed_outputs(self, rows_all, command: np.ndarray, time: np.ndarray) -> np.ndarray:
+    def _mixed_outputs(self, copies: np.ndarray | None, command: np.ndarray, time: np.ndarray) -> np.ndarray:
         """:meth:`_outputs` with each copy's own episode gust: flap path plus the copy's gust response."""
+        rows_all = slice(None) if copies is None else copies
         gust = self._gust_response[np.arange(self.n_copies)[rows_all], time]
         if len(self.plants) == 1:
             return self.plants[0].flap_output(self.z[0][rows_all], command) + gust
-        index = self.plant_index[rows_all]
         y = np.empty((len(command), len(self.plants[0].outputs)))
-        for p, plant in enumerate(self.plants):
-            rows = index == p
-            y[rows] = plant.flap_output(self.z[p][rows_all][rows], command[rows])
+        for p, plant, where, state in self._plant_groups(copies):
+            y[where] = plant.flap_output(state, command[where])
         return y + gust
 
     def _draw_gusts(self, copies: np.ndarray) -> None:
