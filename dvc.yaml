@@ -403,6 +403,7 @@ stages:
         - pipeline/__init__.py
         - pipeline/config.py
         - pipeline/control/__init__.py
+        - pipeline/control/chirp_check.py
         - pipeline/control/deploy.py
         - pipeline/control/env.py
         - pipeline/control/evaluation.py

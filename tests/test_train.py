@@ -296,7 +296,7 @@ def test_policy_selection_exports_the_latest_stable_checkpoint():
 
 def test_linearised_spectral_radius_of_a_static_gain():
     """A static flap-deflection feedback u = k delta on the first-order actuator: pole a + b k (discrete)."""
-    from pipeline.control.training import linearised_spectral_radius
+    from pipeline.control.chirp_check import linearised_spectral_radius
 
     model = toy_ase_model(n_modes=1)
 

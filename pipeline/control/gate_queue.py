@@ -7,7 +7,7 @@ of the default recipe). The learner takes one core (its numba threads only the c
 learns. :class:`GateQueue` sends each checkpoint's actor to a worker process that holds its own
 :class:`~pipeline.control.gates.GateEvaluator` (models, plant, settings; it keeps its gust responses between
 calls) and hands back a :class:`PendingGates` of ``(quantities, missed)``. With a ``record`` (the checkpoint's
-own record on the training model, :class:`~pipeline.control.training.ChirpCheck`: the training chirp's traces
+own record on the training model, :class:`~pipeline.control.chirp_check.ChirpCheck`: the training chirp's traces
 and the linearised spectral radii) the worker computes that too, so that it costs the learner nothing either
 (flap4: ~12 s of the learner's process). When the training wants
 the answers (at its end, for the policy selection) and one is not there yet, the training's own process takes back
