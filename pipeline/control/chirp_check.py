@@ -14,6 +14,8 @@ import numpy as np
 
 from pipeline.control.task import GLATask
 from pipeline.io.ase_model import ASEModel
+from pipeline.sim.engine import simulate
+from pipeline.sim.stability import closed_loop_matrix, linearised_controller, pole_summary
 
 
 # Finite-difference steps of the policy Jacobian at the origin for the policy selection. (The verify stage
@@ -25,8 +27,6 @@ _JACOBIAN_STEP_FLAP_RAD = 1e-4
 def linearised_spectral_radius(ase_model: ASEModel, actor) -> float:
     """Largest |pole| of the discrete closed loop of ``ase_model`` with the actor's Jacobian at zero
     observation (< 1: the linearised loop is stable). See :mod:`pipeline.sim.stability`."""
-    from pipeline.sim.stability import closed_loop_matrix, linearised_controller, pole_summary
-
     steps = np.array([_JACOBIAN_STEP_ACC_MS2 if name.startswith("acc_") else _JACOBIAN_STEP_FLAP_RAD
                       for name in actor.observation_names])
     linear, _ = linearised_controller(actor, steps)
@@ -57,8 +57,6 @@ class ChirpCheck:
         return cls(ase_model, task, tuple(m for m in (check_models or ()) if m is not ase_model), decimation)
 
     def __call__(self, actor) -> dict:
-        from pipeline.sim.engine import simulate
-
         result = simulate(self.ase_model, actor, self.task.gust, outputs=("Mx", "acc_5a"))
         wrbm, acc = result.output("Mx")[0], result.output("acc_5a")[0]
         own = linearised_spectral_radius(self.ase_model, actor)

@@ -279,14 +279,14 @@ class BatchedGLASimulator:
         self.z, self._rows = z, rows
 
     def _plant_groups(self, copies: np.ndarray | None):
-        """Per plant ``(p, plant, where, state)``: the positions ``where`` among ``copies`` (default all) of the
+        """Per plant ``(plant, where, state)``: the positions ``where`` among ``copies`` (default all) of the
         copies on plant p, in the order of ``copies``, and their states (rows of ``self.z[p]``)."""
         for p, plant in enumerate(self.plants):
             if copies is None:
-                yield p, plant, self._rows[p], self.z[p]
+                yield plant, self._rows[p], self.z[p]
             else:
                 where = np.flatnonzero(self.plant_index[copies] == p)
-                yield p, plant, where, self.z[p][self._row_of[copies[where]]]
+                yield plant, where, self.z[p][self._row_of[copies[where]]]
 
     def _advance(self) -> None:
         if len(self.plants) == 1:
@@ -303,7 +303,7 @@ class BatchedGLASimulator:
         if len(self.plants) == 1:
             return self.plants[0].output(self.z[0][rows_all], command, time)
         y = np.empty((len(command), len(self.plants[0].outputs)))
-        for p, plant, where, state in self._plant_groups(copies):
+        for plant, where, state in self._plant_groups(copies):
             y[where] = plant.output(state, command[where], time[where])
         return y
 
@@ -314,7 +314,7 @@ class BatchedGLASimulator:
         if len(self.plants) == 1:
             return self.plants[0].flap_output(self.z[0][rows_all], command) + gust
         y = np.empty((len(command), len(self.plants[0].outputs)))
-        for p, plant, where, state in self._plant_groups(copies):
+        for plant, where, state in self._plant_groups(copies):
             y[where] = plant.flap_output(state, command[where])
         return y + gust
 

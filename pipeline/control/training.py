@@ -300,21 +300,19 @@ class TrainingMonitor(BaseCallback):
             print(f"[{self.label}] {line}", file=self.stream, flush=True)
 
 
-def chirp_checkpoint(ase_model: ASEModel, task: GLATask, check_models: list[ASEModel] | None = None,
-                     decimation: int = 10, gate_queue: GateQueue | None = None) -> Callable:
-    """A checkpoint function: the :class:`ChirpCheck` record of the deterministic policy (training chirp,
-    spectral radii on the training model and ``check_models``) and a copy of the actor's weights (key
+def chirp_checkpoint(chirp: ChirpCheck, gate_queue: GateQueue | None = None) -> Callable:
+    """A checkpoint function: the ``chirp`` record of the deterministic policy (training chirp, spectral radii on
+    the training model and the check models) and a copy of the actor's weights (key
     ``actor_state``, for :func:`select_policy`). With a ``gate_queue`` (:func:`checkpoint_gate_queue`) also the
     actor's gate evaluation, submitted to it (``pending_gates``, a :class:`~pipeline.control.gate_queue.
     PendingGates`); :class:`TrainingMonitor` completes the record with the gate quantities (``gates``, a dict;
     flattened as ``gate_<key>`` scalars for MLflow) and the list of gates missed (``gates_missed``). A queue
-    that has a ``record`` (:func:`checkpoint_gate_queue` with this chirp check) computes the chirp record with the
-    gates, wherever it evaluates them; the completed record has the same keys in the same order either way."""
-    chirp = ChirpCheck.on(ase_model, task, check_models, decimation)
+    whose ``record`` is this chirp check (:func:`checkpoint_gate_queue`) computes it with the gates, wherever it
+    evaluates them; the completed record has the same keys in the same order either way."""
+    queued = gate_queue is not None and gate_queue.record is chirp
 
     def evaluate(model: SAC) -> dict:
-        actor = task_actor(model, task)
-        queued = gate_queue is not None and gate_queue.record is not None
+        actor = task_actor(model, chirp.task)
         out = {} if queued else chirp(actor)
         out["actor_state"] = copy.deepcopy(model.actor.state_dict())
         if gate_queue is not None:
@@ -347,9 +345,10 @@ def _complete_gates(result: dict) -> dict | None:
         added.update({k: v for k, v in record.items() if np.isscalar(v)})
     result["gates"], result["gates_missed"] = quantities, missed
     result["checkpoint_gates_missed"] = len(missed)
-    result.update({f"gate_{k}": v for k, v in quantities.items()})
+    gate_scalars = {f"gate_{k}": v for k, v in quantities.items()}
+    result.update(gate_scalars)
     added.update({k: result[k] for k in _GATE_SCALARS})
-    added.update({f"gate_{k}": v for k, v in quantities.items()})
+    added.update(gate_scalars)
     if env_steps is not None:
         result["env_steps"] = env_steps
     return added
@@ -683,6 +682,7 @@ class _TrainingSetup:
         schedule = schedule_from_config(train)
         selection = selection_settings(train, settings.flow)
         backend = check_backend(train)
+        chirp = ChirpCheck.on(models[0], task, check_models)
         gate_queue = None
         if selection.mode == "gates":
             if gate_plant is None:
@@ -693,14 +693,14 @@ class _TrainingSetup:
             set_name = train.actuator_set if actuator_set is None else actuator_set
             # the chirp record goes with the gates: with a worker it costs the learner nothing
             gate_queue = checkpoint_gate_queue(settings, gate_models, gate_plant, selection.gates, set_name,
-                                               gate_workers, record=ChirpCheck.on(models[0], task, check_models))
+                                               gate_workers, record=chirp)
         robust = train.robust
         implementation = training_implementation(train.plant, settings.actuators, task, identified_path)
         gust_mix = gust_mix_from_config(train.gust_mix, task.dt)
         plant_models = models if robust.randomise_airspeed else models[:1]
         plants = [training_plant(m, task) for m in plant_models]
         return cls(train, task, schedule, selection, backend, implementation, plants,
-                   chirp_checkpoint(models[0], task, check_models, gate_queue=gate_queue),
+                   chirp_checkpoint(chirp, gate_queue=gate_queue),
                    gust_mix if gust_mix.active else None, gate_queue)
 
     def __enter__(self) -> "_TrainingSetup":
