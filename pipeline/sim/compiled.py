@@ -323,8 +323,17 @@ def run_loop(plant: Plant, controllers: Controllers, actuators: Actuators, senso
     flap_state_part = np.empty((n_runs, n_out, n_t))
     _kernel(plant, controllers, actuators, sensors, np.ascontiguousarray(sched, dtype=np.int32),
             np.ascontiguousarray(active_any, dtype=np.bool_), np.ascontiguousarray(obs_gust, dtype=np.float64),
-            flap_inputs, flap_commands, observations, flap_state_part)
+            flap_inputs, flap_commands, observations, flap_state_part, *_scratch_sizes(controllers, n_obs, n_flaps))
     return flap_inputs, flap_commands, observations, flap_state_part
+
+
+def _scratch_sizes(controllers: Controllers, n_obs: int, n_flaps: int) -> tuple[int, int, int]:
+    """A run's scratch sizes: the widest layer (at least observations + flaps + 1), the controllers' total
+    state count and the largest one controller has."""
+    width = max([n_obs + n_flaps + 1, *controllers.layer_in, *controllers.layer_out])
+    total_nx = controllers.lin_x_start[controllers.kind.shape[0]]
+    max_nx = max(controllers.lin_nx, default=0)
+    return int(width), int(total_nx), int(max_nx)
 
 
 def modal_response(realisation, u: np.ndarray) -> np.ndarray:
@@ -570,23 +579,24 @@ def _actuator_step(a, cmd, k, buffer, lag_state, servo, flap, max_step, use_rate
         out[j] = x
 
 
+@njit(cache=True, inline="always")
+def _copy(source, target):
+    """``target[:] = source`` for 1-d arrays of one length, as a loop: numba's slice assignment also compiles
+    its shape-mismatch error (string formatting), ~10 s of the kernel's first compilation (70 -> 60 s, issue 24)."""
+    for j in range(target.shape[0]):
+        target[j] = source[j]
+
+
 @njit(cache=True, parallel=True)
 def _kernel(plant, ctrl, act, sens, schedule, active_any, obs_gust, flap_inputs, flap_commands, observations,
-            state_part):
+            state_part, width, total_nx, max_nx):
     """Every run of the batch, in parallel threads (``prange``; as many as ``numba.set_num_threads`` allows,
-    by default the machine's cores; a gate worker takes one): a run reads only the shared tables and its own rows of the inputs and writes only its own rows of the
-    histories, and its arithmetic does not depend on which thread runs it, so the bits do not either."""
-    n_runs, n_obs, n_t = obs_gust.shape
-    n_flaps = plant.B_re.shape[0]
-    n_ctrl = ctrl.kind.shape[0]
-    width = n_obs + n_flaps + 1
-    for layer in range(ctrl.layer_in.shape[0]):
-        width = max(width, ctrl.layer_in[layer], ctrl.layer_out[layer])
-    total_nx = ctrl.lin_x_start[n_ctrl]
-    max_nx = 0
-    for i in range(n_ctrl):
-        max_nx = max(max_nx, ctrl.lin_nx[i])
-    for run in prange(n_runs):
+    by default the machine's cores; a gate worker takes one): a run reads only the shared tables and its own rows
+    of the inputs and writes only its own rows of the histories, and its arithmetic does not depend on which
+    thread runs it, so the bits do not either. ``width``, ``total_nx``, ``max_nx``: :func:`_scratch_sizes`
+    (computed before the call: with the loops that size them inside, the kernel's first compilation took ~62
+    instead of ~47 s, three measurements, issue 24)."""
+    for run in prange(obs_gust.shape[0]):
         _run(run, plant, ctrl, act, sens, schedule, active_any, obs_gust, flap_inputs, flap_commands, observations,
              state_part, width, total_nx, max_nx)
 
@@ -617,12 +627,12 @@ def _run(r, p, c, a, s, sched, active_any, obs_gust, flap_inputs, flap_commands,
     max_step = np.empty(n_flaps)
     sens_buffer = np.zeros((s.delay + 1, n_acc))
 
-    max_step[:] = a.max_step
+    _copy(a.max_step, max_step)
     use_rate_limit = a.use_rate_limit
     next_event = 0
     for k in range(n_t):
         while next_event < n_events and a.event_sample[next_event] <= k:
-            max_step[:] = a.event_max_step[next_event]
+            _copy(a.event_max_step[next_event], max_step)
             use_rate_limit = a.event_use_rate_limit[next_event]
             next_event += 1
 
@@ -676,7 +686,7 @@ def _run(r, p, c, a, s, sched, active_any, obs_gust, flap_inputs, flap_commands,
                 applied[j] = (realised[j] - deflection[j] * a.model_pole[j]) * a.inv_model_gain[j]
                 deflection[j] = realised[j]
         else:
-            applied[:] = cmd
+            _copy(cmd, applied)
         for j in range(n_flaps):
             flap_inputs[r, j, k] = applied[j]
         _plant_advance(p, z_re, z_im, applied)
