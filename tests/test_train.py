@@ -48,6 +48,11 @@ def test_short_training_logs_to_mlflow_and_exports(tmp_path, monkeypatch):
     assert 0 < timings["checkpoint_gates_wall_s"] < timings["train_wall_s"]      # the checkpoints' verification
     assert timings["learning_wall_s"] == pytest.approx(timings["train_wall_s"] - timings["checkpoint_gates_wall_s"],
                                                        abs=2e-3)
+    # the stage's other parts, inside its wall time beside the training; numba's compilation of this process
+    parts = timings["parts_s"]
+    assert set(parts) == {"evaluation_s", "export_s", "figures_s", "mlflow_s"} and min(parts.values()) > 0
+    assert timings["train_wall_s"] + sum(parts.values()) < timings["stage_wall_s"]
+    assert timings["compile_s"] >= 0
     assert written["env_steps"] == 8 * 500
     assert written["episodes"] == pytest.approx(8.0)
     assert written["gradient_updates"] > 0

@@ -175,7 +175,8 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
     def evaluate_seed(seed: int, run):
         task = run.task
         actor = task_actor(run.model, task)
-        seed_metrics, harmonic, chirp = training_metrics(models[0], actor, cfg.gust, reference_hz)
+        with stage.timed("evaluation_s"):
+            seed_metrics, harmonic, chirp = training_metrics(models[0], actor, cfg.gust, reference_hz)
         seed_metrics.update(seed=seed, **{k: v for k, v in run.selection.items() if v is not None})
         return (run, actor, harmonic, chirp), seed_metrics
 
@@ -186,7 +187,8 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
                                check_models=check_models, identified_path=identified_actuators_path(cfg),
                                gate_plant=gate_plant, report_no_pass=len(seeds) == 1,
                                gate_workers=gate_workers())
-        _log_selection(tracking.mlflow, run.selection)
+        with stage.timed("mlflow_s"):
+            _log_selection(tracking.mlflow, run.selection)
         return evaluate_seed(seed, run)
 
     metrics_file = REPO_ROOT / cfg.paths.metrics / f"train_{actuator_set}.json"
@@ -199,7 +201,8 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
             tracking.stage_run(context, "train", name, actuator_set=actuator_set) as mlrun:
         out_dir = stage.out(policy_dir(cfg, actuator_set))
         plot_dir = stage.out(REPO_ROOT / cfg.paths.plots / "train" / actuator_set)
-        tracking.log_config(OmegaConf.to_container(cfg, resolve=True))
+        with stage.timed("mlflow_s"):
+            tracking.log_config(OmegaConf.to_container(cfg, resolve=True))
         runs, per_seed = [], []
         if len(seeds) == 1:
             result, seed_metrics = train_one(seeds[0])
@@ -208,10 +211,11 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
             # one ensemble for all seeds; each seed's curves go to its own child run (by id: the runs are not
             # active while the ensemble trains)
             child_ids = []
-            for seed in seeds:
-                with tracking.stage_run(context, "train", (actuator_set, f"seed{seed}"), actuator_set=actuator_set,
-                                        tags={"seed": str(seed)}) as child:
-                    child_ids.append(child.info.run_id)
+            with stage.timed("mlflow_s"):
+                for seed in seeds:
+                    with tracking.stage_run(context, "train", (actuator_set, f"seed{seed}"),
+                                            actuator_set=actuator_set, tags={"seed": str(seed)}) as child:
+                        child_ids.append(child.info.run_id)
             with tracking.buffered_metrics(child_ids) as curves:
                 trained = train_policies(settings, models, actuator_set, seeds, curves,
                                          check_models=check_models, identified_path=identified_actuators_path(cfg),
@@ -219,8 +223,9 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
                                          gate_workers=gate_workers())
             for seed, rid, run in zip(seeds, child_ids, trained):
                 result, seed_metrics = evaluate_seed(seed, run)
-                tracking.mlflow.log_metrics(_numeric(seed_metrics), run_id=rid)
-                _log_selection(tracking.mlflow.MlflowClient(), run.selection, run_id=rid)
+                with stage.timed("mlflow_s"):
+                    tracking.mlflow.log_metrics(_numeric(seed_metrics), run_id=rid)
+                    _log_selection(tracking.mlflow.MlflowClient(), run.selection, run_id=rid)
                 runs.append(result), per_seed.append(seed_metrics)
         else:
             for seed in seeds:   # one child run per seed, trained one after the other
@@ -252,16 +257,18 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
                 report_gates_not_passed(run.selection, selection.on_no_pass,
                                         prefix=f"no seed of {len(seeds)} has a passing checkpoint; seed {seeds[index]}: ")
         log.info("exporting seed %d of %s (%s)", seeds[index], actuator_set, reason)
-        numpy_actor.save(out_dir / "actor_numpy.npz")
-        save_onnx(numpy_actor, out_dir / "actor.onnx")
-        c_files = save_c(numpy_actor, out_dir / "c", c_export_name(actuator_set))
-        save_sb3_model(run.model, out_dir / "sac_model.zip")
-        write_json(out_dir / "training_history.json", {
-            "seeds": seeds, "exported_seed": seeds[index], "episodes": run.history,
-            "checkpoints": [_checkpoint_record(c) for c in run.checkpoints],
-            "per_seed": [{"seed": sd, "metrics": m, "checkpoints": [_checkpoint_record(c) for c in r[0].checkpoints],
-                          "episodes": r[0].history}
-                         for sd, m, r in zip(seeds, per_seed, runs)]})
+        with stage.timed("export_s"):
+            numpy_actor.save(out_dir / "actor_numpy.npz")
+            save_onnx(numpy_actor, out_dir / "actor.onnx")
+            c_files = save_c(numpy_actor, out_dir / "c", c_export_name(actuator_set))
+            save_sb3_model(run.model, out_dir / "sac_model.zip")
+            write_json(out_dir / "training_history.json", {
+                "seeds": seeds, "exported_seed": seeds[index], "episodes": run.history,
+                "checkpoints": [_checkpoint_record(c) for c in run.checkpoints],
+                "per_seed": [{"seed": sd, "metrics": m,
+                              "checkpoints": [_checkpoint_record(c) for c in r[0].checkpoints],
+                              "episodes": r[0].history}
+                             for sd, m, r in zip(seeds, per_seed, runs)]})
 
         metrics = dict(per_seed[index])
         metrics.update(actuator_set=actuator_set, env_steps=run.env_steps, gradient_updates=run.gradient_updates,
@@ -274,35 +281,38 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
         write_metrics(stage, metrics_file, metrics)
 
         title = f"SAC GLA, {actuator_set}"
-        figures = [plot_training_statistics({sd: r[0].history for sd, r in zip(seeds, runs)}, seeds[index],
-                                            plot_dir / "training_statistics.png", title),
-                   plot_state_trajectories(run.checkpoints, plot_dir / "state_trajectories.png", title),
-                   plot_attenuation(chirp, harmonic, plot_dir / "wrbm_attenuation.png", title)]
+        with stage.timed("figures_s"):
+            figures = [plot_training_statistics({sd: r[0].history for sd, r in zip(seeds, runs)}, seeds[index],
+                                                plot_dir / "training_statistics.png", title),
+                       plot_state_trajectories(run.checkpoints, plot_dir / "state_trajectories.png", title),
+                       plot_attenuation(chirp, harmonic, plot_dir / "wrbm_attenuation.png", title)]
 
-        _log_selection(tracking.mlflow, run.selection)
-        tracking.mlflow.set_tags({"exported_seed": str(seeds[index]), "seed_export_reason": reason})
-        tracking.mlflow.log_metrics(_numeric(metrics))
-        tracking.mlflow.log_metrics({f"seeds.{k}.{stat}": float(v) for k, block in metrics["seeds"].items()
-                                     if isinstance(block, dict) for stat, v in block.items() if np.isfinite(v)})
-        tracking.mlflow.log_metric("train_wall_s", float(train_wall))
-        for path in [out_dir / "sac_model.zip", out_dir / "actor.onnx", out_dir / "actor_numpy.npz"]:
-            tracking.mlflow.log_artifact(str(path), artifact_path="policy")
-        for path in c_files:
-            tracking.mlflow.log_artifact(str(path), artifact_path="policy/c")
-        log.info("logging the run and registering the policy as MLflow model gla-%s", actuator_set)
-        run_tags = tracking.mlflow.get_run(mlrun.info.run_id).data.tags
-        info = log_policy_model(numpy_actor, out_dir / "actor.onnx", actuator_set,
-                                tags={k: v for k, v in run_tags.items()
-                                      if k in ("config_hash", "seed", "dvc.exp.name", "dvc.exp.baseline_rev")})
-        alias = registry.tag_and_alias(registered_model_name(actuator_set), info.registered_model_version, run_tags,
-                                       gates_passed=run.selection.get("selected_passes_gates"),
-                                       run_id=mlrun.info.run_id, root=tracking.project_root())
-        log.info("registered gla-%s version %s%s", actuator_set, info.registered_model_version,
-                 f" as @{alias}" if alias else " (no alias: see its tag gla.alias_reason)")
-        for path in figures:
-            tracking.mlflow.log_artifact(str(path), artifact_path="figures")
-        if params_file is not None and Path(params_file).exists():
-            tracking.mlflow.log_artifact(str(params_file), artifact_path="config")
+        # the run's record: selection tags, metrics, policy artifacts, the registered model, figures, config
+        with stage.timed("mlflow_s"):
+            _log_selection(tracking.mlflow, run.selection)
+            tracking.mlflow.set_tags({"exported_seed": str(seeds[index]), "seed_export_reason": reason})
+            tracking.mlflow.log_metrics(_numeric(metrics))
+            tracking.mlflow.log_metrics({f"seeds.{k}.{stat}": float(v) for k, block in metrics["seeds"].items()
+                                         if isinstance(block, dict) for stat, v in block.items() if np.isfinite(v)})
+            tracking.mlflow.log_metric("train_wall_s", float(train_wall))
+            for path in [out_dir / "sac_model.zip", out_dir / "actor.onnx", out_dir / "actor_numpy.npz"]:
+                tracking.mlflow.log_artifact(str(path), artifact_path="policy")
+            for path in c_files:
+                tracking.mlflow.log_artifact(str(path), artifact_path="policy/c")
+            log.info("logging the run and registering the policy as MLflow model gla-%s", actuator_set)
+            run_tags = tracking.mlflow.get_run(mlrun.info.run_id).data.tags
+            info = log_policy_model(numpy_actor, out_dir / "actor.onnx", actuator_set,
+                                    tags={k: v for k, v in run_tags.items()
+                                          if k in ("config_hash", "seed", "dvc.exp.name", "dvc.exp.baseline_rev")})
+            alias = registry.tag_and_alias(registered_model_name(actuator_set), info.registered_model_version,
+                                           run_tags, gates_passed=run.selection.get("selected_passes_gates"),
+                                           run_id=mlrun.info.run_id, root=tracking.project_root())
+            log.info("registered gla-%s version %s%s", actuator_set, info.registered_model_version,
+                     f" as @{alias}" if alias else " (no alias: see its tag gla.alias_reason)")
+            for path in figures:
+                tracking.mlflow.log_artifact(str(path), artifact_path="figures")
+            if params_file is not None and Path(params_file).exists():
+                tracking.mlflow.log_artifact(str(params_file), artifact_path="config")
     return {**metrics, "train_wall_s": train_wall}
 
 

@@ -606,9 +606,21 @@ def _seconds_since_process_start() -> float | None:
         return None
 
 
+_PROCESS_TIMERS: dict[str, Callable[[], float]] = {}
+"""Process-wide times a lower layer keeps (timings key -> reader of seconds so far), registered with
+:func:`register_process_timer`: the stage runner cannot import the layers that keep them."""
+
+
+def register_process_timer(key: str, read: Callable[[], float]) -> None:
+    """Report ``read()`` [s] as ``key`` in every timings file this process writes (e.g. ``compile_s``, numba's
+    compilation time, registered by :mod:`pipeline.sim.compiled`). A timer registered again replaces the first."""
+    _PROCESS_TIMERS[key] = read
+
+
 def _process_times(startup_s: float | None) -> dict:
-    """``startup_s`` (process start to the stage's start) and ``cpu_s`` (user + system CPU time of the process
-    and its finished children so far) for the timings file: the split a pipeline benchmark reads."""
+    """``startup_s`` (process start to the stage's start), ``cpu_s`` (user + system CPU time of the process
+    and its finished children so far) and the registered process timers (:func:`register_process_timer`) for
+    the timings file: the split a pipeline benchmark reads."""
     import resource
 
     own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -616,6 +628,11 @@ def _process_times(startup_s: float | None) -> dict:
     out = {"cpu_s": round(cpu, 3)}
     if startup_s is not None:
         out["startup_s"] = round(startup_s, 3)
+    for key, read in _PROCESS_TIMERS.items():
+        try:
+            out[key] = round(float(read()), 3)
+        except Exception:   # noqa: BLE001 -- a timing, never a reason to fail a stage
+            continue
     return out
 
 

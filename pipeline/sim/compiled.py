@@ -44,9 +44,11 @@ from typing import Sequence
 
 import numba
 import numba.core.caching
+import numba.core.event
 import numpy as np
 from numba import njit, prange
 
+from pipeline.io.stage import register_process_timer
 from pipeline.sim.actuators import STEP_PARAMETERS, ActuatorBank, ActuatorParams
 from pipeline.sim.sensors import SensorBank
 from pipeline.sim.schedule import OFF
@@ -92,6 +94,14 @@ def _cache_outside_the_source_tree() -> None:
 
 
 _cache_outside_the_source_tree()
+
+
+# The wall time [s] this process spends compiling numba functions (outermost ``numba:compile`` events; a function
+# loaded from the on-disk cache fires none): ``compile_s`` of the stages' timings -- about zero where the cache is
+# warm, tens of seconds on a new machine or after a kernel changed (issue 24).
+COMPILE_TIMER = numba.core.event.TimingListener()
+numba.core.event.register("numba:compile", COMPILE_TIMER)
+register_process_timer("compile_s", lambda: COMPILE_TIMER.duration if COMPILE_TIMER.done else 0.0)
 
 Plant = namedtuple("Plant", "pole_re pole_im B_re B_im C_re C_im")
 """Modal flap-path plant, real and imaginary parts: poles (n_z,), ``B`` (n_flaps, n_z), ``C`` (n_sig, n_z);
