@@ -8,11 +8,11 @@ there (default: the committed ``params.yaml`` as it is), runs ``dvc repro --forc
 - ``repro_wall_s`` and ``repro_cpu_s`` (CPU of every process DVC started), the machine's CPU count and load
   average before and after (the machines are shared: quote the load with the numbers);
 - per stage: ``stage_wall_s``, ``startup_s`` (process start to the stage's start: imports, config, numba's
-  cache), ``cpu_s``, ``compile_s`` (numba's compilation in the stage's process: ~0 with a warm cache; a gate
-  worker's is not in it), the stage's own parts (train: ``learning_wall_s``, of it ``learning_update_wall_s``,
-  and ``checkpoint_gates_wall_s``, and ``parts_s``: ``evaluation_s``, ``export_s``, ``figures_s``,
-  ``mlflow_s``; verify: ``scenario_wall_s``; others' ``parts_s``), and the committed run's ``stage_wall_s``
-  with the ratio;
+  cache), ``cpu_s``, ``compile_s`` (numba's compilation in the stage's process: ~0 with a warm cache), the
+  stage's own parts (train: ``learning_wall_s``, of it ``learning_update_wall_s``, ``checkpoint_gates_wall_s``,
+  ``gate_worker_compile_s`` (the gate worker's compilation) and ``parts_s``: ``evaluation_s``, ``export_s``,
+  ``figures_s``, ``mlflow_s``; verify: ``scenario_wall_s``; others' ``parts_s``), and the committed run's
+  ``stage_wall_s`` with the ratio;
 - the sum over stages, beside the committed sum.
 
 ``--cold`` gives numba and the frequency-response memo empty folders (a first run on a new machine); by default
@@ -58,7 +58,7 @@ def committed_timings(repo: Path) -> dict[str, dict]:
 def stage_parts(timings: dict) -> dict:
     """The parts a stage recorded beside its wall time (the keys the stages write to their timings file)."""
     keep = ("learning_wall_s", "learning_update_wall_s", "checkpoint_gates_wall_s", "train_wall_s", "scenario_wall_s",
-            "compile_s", "parts_s")
+            "compile_s", "gate_worker_compile_s", "parts_s")
     return {k: timings[k] for k in keep if k in timings}
 
 

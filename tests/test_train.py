@@ -52,7 +52,7 @@ def test_short_training_logs_to_mlflow_and_exports(tmp_path, monkeypatch):
     parts = timings["parts_s"]
     assert set(parts) == {"evaluation_s", "export_s", "figures_s", "mlflow_s"} and min(parts.values()) > 0
     assert timings["train_wall_s"] + sum(parts.values()) < timings["stage_wall_s"]
-    assert timings["compile_s"] >= 0
+    assert timings["compile_s"] >= 0 and timings["gate_worker_compile_s"] >= 0
     assert written["env_steps"] == 8 * 500
     assert written["episodes"] == pytest.approx(8.0)
     assert written["gradient_updates"] > 0

@@ -32,6 +32,7 @@ GIL; why not ``joblib``: one long-lived worker with state (the evaluator and its
 from __future__ import annotations
 
 import multiprocessing
+import os
 import warnings
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -40,6 +41,7 @@ from typing import Callable
 import numba
 
 from pipeline.control.gates import GateEvaluator, Gates
+from pipeline.sim.compiled import compile_seconds
 
 _WORKER_EVALUATOR: GateEvaluator | None = None
 """The evaluator of a worker process (set by :func:`_start_worker`)."""
@@ -53,8 +55,11 @@ def _start_worker(evaluator: GateEvaluator, record: Callable[[object], dict] | N
     _WORKER_EVALUATOR, _WORKER_RECORD = evaluator, record
 
 
-def _evaluate_in_worker(actor) -> tuple[dict, dict | None]:
-    return _WORKER_EVALUATOR(actor), None if _WORKER_RECORD is None else _WORKER_RECORD(actor)
+def _evaluate_in_worker(actor) -> tuple[dict, dict | None, tuple[int, float]]:
+    """The gates and the record of ``actor``, and which worker it was with its numba compilation time so far."""
+    quantities = _WORKER_EVALUATOR(actor)
+    record = None if _WORKER_RECORD is None else _WORKER_RECORD(actor)
+    return quantities, record, (os.getpid(), compile_seconds())
 
 
 class PendingGates:
@@ -101,6 +106,7 @@ class GateQueue:
         self.evaluator, self.gates, self.workers, self.record = evaluator, gates, int(workers), record
         self._pool: ProcessPoolExecutor | None = None
         self._submitted: list[PendingGates] = []    # sent to a worker, oldest first (taken back from the end)
+        self._worker_compile_s: dict[int, float] = {}   # worker pid -> its numba compilation time [s] so far
 
     def __call__(self, actor) -> tuple[dict, list[str]]:
         """The gate quantities of ``actor`` and the gates it misses, now, in this process."""
@@ -132,11 +138,18 @@ class GateQueue:
         while not future.done() and self._take_back_newest():
             pass
         try:
-            quantities, record = future.result()
+            quantities, record, (pid, compile_s) = future.result()
         except BrokenProcessPool as exc:
             self._give_up_workers(exc)
             return self.evaluate(actor)
+        self._worker_compile_s[pid] = max(compile_s, self._worker_compile_s.get(pid, 0.0))
         return quantities, self.gates.check(quantities), record
+
+    def worker_compile_s(self) -> float:
+        """The workers' numba compilation time [s] as their collected answers reported it (0 without workers, or
+        where their kernels came from the on-disk cache): a first run's cost the training's own ``compile_s``
+        does not see."""
+        return sum(self._worker_compile_s.values())
 
     def _take_back_newest(self) -> bool:
         """Evaluate here the newest submission that no worker has started (its answer kept in its

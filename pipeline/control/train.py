@@ -242,8 +242,12 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
         gates_wall = sum(r[0].checkpoint_wall_s for r in runs)
         # and, of the learning, the fast ensemble's gradient updates (the rest: collection and monitoring)
         update_wall = runs[0][0].update_wall_s if ensemble else sum(r[0].update_wall_s for r in runs)
+        # the gate workers' first compilation (a new machine, a changed kernel): not in this process's compile_s
+        worker_compile = (runs[0][0].gate_worker_compile_s if ensemble
+                          else sum(r[0].gate_worker_compile_s for r in runs))
         stage.record(train_wall_s=round(train_wall, 3), checkpoint_gates_wall_s=round(gates_wall, 3),
                      learning_wall_s=round(train_wall - gates_wall, 3), learning_update_wall_s=round(update_wall, 3),
+                     gate_worker_compile_s=round(worker_compile, 3),
                      **{f"train_wall_s_seed{sd}": round(w, 3) for sd, w in zip(seeds, walls) if len(seeds) > 1})
 
         index, reason = exported_seed(per_seed, seed_settings)

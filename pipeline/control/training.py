@@ -149,6 +149,7 @@ class TrainingRun:
     checkpoint_wall_s: float = 0.0                   # of train_wall_s: the checkpoints' verification (gates)
     checkpoint_cpu_s: float = 0.0                    # the same in CPU time of this process
     update_wall_s: float = 0.0                       # of train_wall_s: the fast ensemble's gradient updates (all seeds)
+    gate_worker_compile_s: float = 0.0               # the gate workers' numba compilation (GateQueue.worker_compile_s)
     checkpoints: list[dict] = field(default_factory=list)
     train_wall_s: float = 0.0
     env_steps: int = 0
@@ -638,9 +639,14 @@ def train_policies(settings: TrainingSettings, models: list[ASEModel], actuator_
                                        gate_workers)
         with setup, _learner_threads(setup.gate_queue.workers if setup.gate_queue is not None else 0):
             if setup.backend == "fast":
-                return _train_fast(setup, seeds, log_metrics, sb3_loggers, stream, report_no_pass)
-            return [_train_sb3(setup, seed, log, logger, stream, report_no_pass)
-                    for seed, log, logger in zip(seeds, log_metrics, sb3_loggers)]
+                runs = _train_fast(setup, seeds, log_metrics, sb3_loggers, stream, report_no_pass)
+            else:
+                runs = [_train_sb3(setup, seed, log, logger, stream, report_no_pass)
+                        for seed, log, logger in zip(seeds, log_metrics, sb3_loggers)]
+            if setup.gate_queue is not None:     # one queue for all of them: each run reports the total
+                for run in runs:
+                    run.gate_worker_compile_s = setup.gate_queue.worker_compile_s()
+            return runs
     finally:
         blas_limit.restore_original_limits()
 

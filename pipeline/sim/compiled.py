@@ -101,7 +101,14 @@ _cache_outside_the_source_tree()
 # warm, tens of seconds on a new machine or after a kernel changed (issue 24).
 COMPILE_TIMER = numba.core.event.TimingListener()
 numba.core.event.register("numba:compile", COMPILE_TIMER)
-register_process_timer("compile_s", lambda: COMPILE_TIMER.duration if COMPILE_TIMER.done else 0.0)
+
+
+def compile_seconds() -> float:
+    """Seconds this process has spent compiling numba functions so far (see :data:`COMPILE_TIMER`)."""
+    return COMPILE_TIMER.duration if COMPILE_TIMER.done else 0.0
+
+
+register_process_timer("compile_s", compile_seconds)
 
 Plant = namedtuple("Plant", "pole_re pole_im B_re B_im C_re C_im")
 """Modal flap-path plant, real and imaginary parts: poles (n_z,), ``B`` (n_flaps, n_z), ``C`` (n_sig, n_z);
