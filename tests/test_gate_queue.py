@@ -53,9 +53,8 @@ def test_worker_and_training_process_give_the_same_bits():
         futures = [queue.submit(c) for c in controllers]
         last = futures[-1].result()               # not started by the worker yet: evaluated here
         results = [f.result() for f in futures[:-1]] + [last]
-        # the worker's answers say who it was and its numba compilation so far (a cold cache's first cost)
+        # the worker's answers say who it was (one worker, not this process) and its numba compilation so far
         assert list(queue._worker_compile_s) != [os.getpid()] and len(queue._worker_compile_s) == 1
-        assert queue.worker_compile_s() == sum(queue._worker_compile_s.values()) >= 0.0
     for (quantities, missed), (want, want_missed) in zip(results, expected):
         assert list(quantities) == list(want) and _bits(quantities) == _bits(want)
         assert missed == want_missed

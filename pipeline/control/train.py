@@ -235,16 +235,21 @@ def run_stage(cfg, actuator_set: str, models: list, params_file: Path | None = P
                     tracking.mlflow.log_metrics(_numeric(seed_metrics))
                 runs.append(result), per_seed.append(seed_metrics)
         walls = [r[0].train_wall_s for r in runs]
-        # an ensemble trains all seeds in one go: each seed reports the wall time of the whole ensemble
+        # an ensemble trains all seeds in one go: each seed reports the value of the whole ensemble (wall time,
+        # updates, gate workers); seeds trained one after the other add up
         ensemble = getattr(runs[0][0], "ensemble_size", 1) > 1
-        train_wall = walls[0] if ensemble else sum(walls)
+
+        def stage_total(attribute: str) -> float:
+            values = [getattr(r[0], attribute) for r in runs]
+            return values[0] if ensemble else sum(values)
+
+        train_wall = stage_total("train_wall_s")
         # the split issue 24 profiles: the checkpoints' gate evaluations (all seeds) inside the training loop
         gates_wall = sum(r[0].checkpoint_wall_s for r in runs)
         # and, of the learning, the fast ensemble's gradient updates (the rest: collection and monitoring)
-        update_wall = runs[0][0].update_wall_s if ensemble else sum(r[0].update_wall_s for r in runs)
+        update_wall = stage_total("update_wall_s")
         # the gate workers' first compilation (a new machine, a changed kernel): not in this process's compile_s
-        worker_compile = (runs[0][0].gate_worker_compile_s if ensemble
-                          else sum(r[0].gate_worker_compile_s for r in runs))
+        worker_compile = stage_total("gate_worker_compile_s")
         stage.record(train_wall_s=round(train_wall, 3), checkpoint_gates_wall_s=round(gates_wall, 3),
                      learning_wall_s=round(train_wall - gates_wall, 3), learning_update_wall_s=round(update_wall, 3),
                      gate_worker_compile_s=round(worker_compile, 3),
