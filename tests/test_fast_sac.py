@@ -357,3 +357,44 @@ def test_short_training_of_both_backends_reaches_the_same_reduction():
     assert not (fast.max() < sb3.min() or sb3.max() < fast.min()), reductions   # not separated
     spread = max(sb3.max(), fast.max()) - min(sb3.min(), fast.min())
     assert abs(np.median(fast) - np.median(sb3)) <= spread / 2, reductions
+
+
+def test_switching_the_update_threads_between_rounds_changes_no_bit():
+    """``train_ensemble`` asks ``update_threads`` before every learning round (the training gives the updates the
+    second core while the gate worker waits): three agents trained with numba's threads switched between 1 and
+    2 from round to round end with the parameters, optimiser moments and replay data of a fixed single thread,
+    bit for bit, and the count is asked once per round."""
+    import numba
+
+    from pipeline.control.fast_sac import LoopSchedule, train_ensemble
+    from pipeline.control.simulator import BatchedGLASimulator
+
+    model = toy_ase_model()
+    cfg = _config(())
+    task = task_for(training_settings(cfg), model.dt, "flap4")
+    before = numba.get_num_threads()
+    asked = []
+
+    def alternating():
+        asked.append(len(asked) % 2 + 1)
+        return min(asked[-1], numba.config.NUMBA_NUM_THREADS)
+
+    def trained(update_threads):
+        agents = [_agent(seed=s) for s in (0, 1, 2)]
+        learner = SACEnsemble.from_sb3(agents)
+        env = BatchedGLASimulator([training_plant(model, task)], task, 3 * 2, seed=7)
+        loop = LoopSchedule(total_steps=400, n_copies=2, train_freq=4, gradient_steps=2, learning_starts=100,
+                            buffer_size=1000)
+        numba.set_num_threads(1)
+        try:
+            train_ensemble(learner, env, loop, [np.random.default_rng(s) for s in (0, 1, 2)],
+                           update_threads=update_threads)
+        finally:
+            numba.set_num_threads(before)
+        return learner
+
+    fixed, switched = trained(None), trained(alternating)
+    rounds = (400 - 100) // (2 * 4)          # learning rounds once the first 100 transitions per agent are in
+    assert rounds - 1 <= len(asked) <= rounds + 1 and {1, 2} <= set(asked)
+    for name in ("actor", "critic", "target", "log_ent", "actor_m", "critic_v", "ent_v"):
+        assert np.array_equal(getattr(fixed, name), getattr(switched, name)), name

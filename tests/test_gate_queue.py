@@ -71,10 +71,11 @@ def test_the_training_process_takes_back_the_newest_while_the_worker_has_the_old
     with GateQueue(new_evaluator(), gates,
                    workers=1) as queue:
         pending = [queue.submit(c) for c in controllers]
-        assert not any(p.done() for p in pending)
+        assert not any(p.done() for p in pending) and queue.busy()
         first = pending[0].result()                  # the worker's (it starts in seconds, spawned)
         assert pending[-1].done()                    # taken back and evaluated here meanwhile
         results = [first] + [p.result() for p in pending[1:]]
+        assert not queue.busy()                      # every answer is in: the learner may take the core
     for (quantities, missed), (want, want_missed) in zip(results, expected):
         assert list(quantities) == list(want) and _bits(quantities) == _bits(want)
         assert missed == want_missed
@@ -115,18 +116,31 @@ def test_a_training_with_the_worker_keeps_every_checkpoint_and_the_selection(tmp
         assert [repr(v) for v in plain.selection.values()] == [repr(v) for v in queued.selection.values()]
 
 
+class _Queue:
+    """A stand-in for a GateQueue's worker state."""
+
+    def __init__(self, workers: int, busy: bool):
+        self.workers, self._busy = workers, busy
+
+    def busy(self) -> bool:
+        return self._busy
+
+
 def test_the_learner_takes_the_cores_the_gate_workers_leave(monkeypatch):
     """On 2 cores with one gate worker the fast learner updates in one thread (a second one only waits beside
-    the worker), with none in two but never more than the caller allows (a sweep job's one); the threads are
-    given back after the training."""
+    the worker) while the worker has work and in the caller's threads while it waits, with none in two but never
+    more than the caller allows (a sweep job's one); the threads are given back after the training."""
     import numba
 
     from pipeline.control import training
 
     before = numba.get_num_threads()
     monkeypatch.setattr(training.os, "cpu_count", lambda: 2)
-    with training._learner_threads(1):
-        assert numba.get_num_threads() == 1
+    with training._learner_threads(1) as threads:
+        assert numba.get_num_threads() == 1 == threads.beside and threads.alone == before
+        assert threads.for_queue(_Queue(1, busy=True))() == 1
+        assert threads.for_queue(_Queue(1, busy=False))() == before
+        assert threads.for_queue(_Queue(0, busy=False))() == threads.for_queue(None)() == 1
     with training._learner_threads(0):
         assert numba.get_num_threads() == min(2, before)
     with training._learner_threads(3):
@@ -136,5 +150,7 @@ def test_the_learner_takes_the_cores_the_gate_workers_leave(monkeypatch):
     try:
         with training._learner_threads(0):
             assert numba.get_num_threads() == 1
+        with training._learner_threads(1) as threads:
+            assert threads.for_queue(_Queue(1, busy=False))() == 1
     finally:
         numba.set_num_threads(before)

@@ -29,8 +29,9 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Callable, Sequence
 
+import numba
 import numpy as np
 import torch as th
 from torch import nn
@@ -518,7 +519,8 @@ class LoopSchedule:
 
 
 def train_ensemble(learner: SACEnsemble, env, schedule: LoopSchedule, rngs: Sequence[np.random.Generator],
-                   callback=None, buffer: ReplayBuffer | None = None, timings: dict | None = None) -> int:
+                   callback=None, buffer: ReplayBuffer | None = None, timings: dict | None = None,
+                   update_threads: Callable[[], int] | None = None) -> int:
     """Collect and learn until every agent has ``schedule.total_steps`` transitions; returns that count.
 
     ``env``: K x N copies, agent k owning copies [k N, (k + 1) N): ``reset() -> obs (K N, n_o)`` and
@@ -532,7 +534,9 @@ def train_ensemble(learner: SACEnsemble, env, schedule: LoopSchedule, rngs: Sequ
     ``schedule.buffer_size`` rows per agent). With ``learner.settings.n_steps`` > 1 the buffer holds n-step
     transitions (:class:`NStepReturns`), each stored n - 1 batched steps after it started. ``timings``: a dict
     that receives ``update_wall_s``, the wall time of the learning rounds (replay sampling and gradient updates;
-    the rest is collection and the callback's work).
+    the rest is collection and the callback's work). ``update_threads``: asked before every learning round
+    for numba's thread count of its updates (the agents update in parallel threads; their bits do not depend on
+    the count), e.g. the second core while the checkpoint gates' worker has nothing to do.
     """
     K, N, n_o, n_a = learner.K, schedule.n_copies, learner.n_obs, learner.n_actions
     if len(rngs) != K:
@@ -585,6 +589,10 @@ def train_ensemble(learner: SACEnsemble, env, schedule: LoopSchedule, rngs: Sequ
                 callback.on_step(learner, steps, finished)
         if steps > schedule.learning_starts and buffer.size > 0:     # n-step rows arrive n - 1 steps late
             round_start = time.perf_counter()
+            if update_threads is not None:
+                threads = update_threads()
+                if threads != numba.get_num_threads():
+                    numba.set_num_threads(threads)
             learner.begin_round()
             for g in range(schedule.gradient_steps):
                 for k, rng in enumerate(rngs):

@@ -3,8 +3,8 @@
 A training evaluates the deployment gates (:mod:`pipeline.control.gates`) at every checkpoint of every seed, and
 those evaluations cost more than the learning itself (issue 24: ~27 s of gates against ~10 s of learning per seed
 of the default recipe). The learner takes one core (its numba threads only the cores the workers leave,
-:func:`pipeline.control.training.train_policies`), so on a two-core machine the second core is idle while it
-learns. :class:`GateQueue` sends each checkpoint's actor to a worker process that holds its own
+:func:`pipeline.control.training.train_policies`, and the others too while the workers have nothing to do,
+:meth:`GateQueue.busy`), so on a two-core machine the second core would be idle while it learns. :class:`GateQueue` sends each checkpoint's actor to a worker process that holds its own
 :class:`~pipeline.control.gates.GateEvaluator` (models, plant, settings; it keeps its gust responses between
 calls) and hands back a :class:`PendingGates` of ``(quantities, missed)``. With a ``record`` (the checkpoint's
 own record on the training model, :class:`~pipeline.control.chirp_check.ChirpCheck`: the training chirp's traces
@@ -85,6 +85,10 @@ class PendingGates:
             self._answer = self._queue.collect(self._future, self._actor)
         return self._answer
 
+    def finished(self) -> bool:
+        """Whether its answer is there or a worker has finished it (without waiting)."""
+        return self._answer is not None or self._future is None or self._future.done()
+
     def take_back(self) -> bool:
         """Evaluate it in this process if no worker has started it (True); False if it is done or running."""
         if self._answer is not None or self._future is None or not self._future.cancel():
@@ -144,6 +148,12 @@ class GateQueue:
             return self.evaluate(actor)
         self._worker_compile_s[pid] = max(compile_s, self._worker_compile_s.get(pid, 0.0))
         return quantities, self.gates.check(quantities), record
+
+    def busy(self) -> bool:
+        """Whether a worker has an evaluation to do: the newest submission is not finished (one worker takes them
+        oldest first, so the newest is the last it finishes). The learner reads this to take the second core
+        while the worker waits (:func:`pipeline.control.training._learner_threads`)."""
+        return bool(self._submitted) and not self._submitted[-1].finished()
 
     def worker_compile_s(self) -> float:
         """The workers' numba compilation time [s] as their collected answers reported it (0 without workers, or

@@ -637,9 +637,9 @@ def train_policies(settings: TrainingSettings, models: list[ASEModel], actuator_
     try:
         setup = _TrainingSetup.prepare(settings, models, actuator_set, check_models, identified_path, gate_plant,
                                        gate_workers)
-        with setup, _learner_threads(setup.gate_queue.workers if setup.gate_queue is not None else 0):
+        with setup, _learner_threads(setup.gate_queue.workers if setup.gate_queue is not None else 0) as threads:
             if setup.backend == "fast":
-                runs = _train_fast(setup, seeds, log_metrics, sb3_loggers, stream, report_no_pass)
+                runs = _train_fast(setup, seeds, log_metrics, sb3_loggers, stream, report_no_pass, threads)
             else:
                 runs = [_train_sb3(setup, seed, log, logger, stream, report_no_pass)
                         for seed, log, logger in zip(seeds, log_metrics, sb3_loggers)]
@@ -651,16 +651,37 @@ def train_policies(settings: TrainingSettings, models: list[ASEModel], actuator_
         blas_limit.restore_original_limits()
 
 
+@dataclass(frozen=True)
+class LearnerThreads:
+    """numba's thread counts of the learner: ``beside`` the gate workers (the cores they leave, at least one)
+    and ``alone`` (while they have nothing to do: every thread the caller allows)."""
+
+    beside: int
+    alone: int
+
+    def for_queue(self, queue: GateQueue | None) -> Callable[[], int]:
+        """``() -> threads`` for :func:`pipeline.control.fast_sac.train_ensemble`: ``alone`` while ``queue``'s
+        workers wait (:meth:`GateQueue.busy`), else ``beside``."""
+        if queue is None or queue.workers == 0 or self.alone == self.beside:
+            return lambda: self.beside
+        return lambda: self.beside if queue.busy() else self.alone
+
+
 @contextlib.contextmanager
 def _learner_threads(gate_workers: int):
     """numba's threads for the block (the fast ensemble's agents update in parallel threads): the cores the gate
-    workers leave, at least one, and never more than the caller allows (a sweep job's one thread stays one). A
-    learner thread on a core a gate worker uses only waits beside it: flap4 on 2 cores with one worker, 2 threads
-    -> 1, stage 191.5 -> 189.1 s wall, 357 -> 266 s CPU (one run each)."""
+    workers leave, at least one, and never more than the caller allows (a sweep job's one thread stays one);
+    yields the :class:`LearnerThreads`, whose ``alone`` count the updates take while the workers wait. A learner
+    thread on a core a gate worker uses only waits beside it: flap4 on 2 cores with one worker, 2 threads -> 1,
+    stage 191.5 -> 189.1 s wall, 357 -> 266 s CPU (one run each). Taking the second core back whenever the
+    worker waits (issue 24; two interleaved A/B pairs, load 1-1.8): stage 175.4 -> 170.5 and 216.1 -> 199.3 s,
+    updates 103.3 -> 93.3 and 127.8 -> 109.3 s, at 24 and 15 % more CPU (OpenMP's second thread spins a while
+    after each parallel region before it sleeps; OMP_WAIT_POLICY=PASSIVE was slower, 181.8 s)."""
     previous = numba.get_num_threads()
-    numba.set_num_threads(max(1, min(previous, (os.cpu_count() or 1) - gate_workers)))
+    threads = LearnerThreads(beside=max(1, min(previous, (os.cpu_count() or 1) - gate_workers)), alone=previous)
+    numba.set_num_threads(threads.beside)
     try:
-        yield
+        yield threads
     finally:
         numba.set_num_threads(previous)
 
@@ -749,10 +770,11 @@ def _train_sb3(setup: _TrainingSetup, seed: int, log_metrics, sb3_logger, stream
 
 
 def _train_fast(setup: _TrainingSetup, seeds: list[int], log_metrics, sb3_loggers, stream,
-                report_no_pass: bool = True) -> list[TrainingRun]:
+                report_no_pass: bool = True, threads: LearnerThreads | None = None) -> list[TrainingRun]:
     """The K seeds as one :class:`pipeline.control.fast_sac.SACEnsemble`. SB3 builds and initialises each
     agent (same networks, initial weights and hyper-parameters as the ``sb3`` backend for that seed) and
-    receives the trained state, so export and policy selection are those of the SB3 path."""
+    receives the trained state, so export and policy selection are those of the SB3 path. ``threads``: the
+    updates' numba threads beside and without the gate workers' work (default: leave numba's count)."""
     task, schedule, K, N = setup.task, setup.schedule, len(seeds), setup.schedule.n_envs
     agents = [build_agent(setup.train, setup.vec_env(seed), schedule, seed) for seed in seeds]
     for agent, logger in zip(agents, sb3_loggers):
@@ -777,8 +799,9 @@ def _train_fast(setup: _TrainingSetup, seeds: list[int], log_metrics, sb3_logger
                         learning_starts=int(sac.learning_starts), buffer_size=int(sac.buffer_size))
     callback = _FastCallback(agents, monitors)
     start, parts = time.perf_counter(), {}
+    update_threads = None if threads is None else threads.for_queue(setup.gate_queue)
     steps = train_ensemble(learner, env, loop, [np.random.default_rng(seed) for seed in seeds], callback,
-                           timings=parts)
+                           timings=parts, update_threads=update_threads)
     wall = time.perf_counter() - start
     learner.to_sb3(agents)
     for run, agent in zip(runs, agents):
