@@ -65,6 +65,20 @@ def test_outputs_appear_together_and_replace_the_old_generation_as_a_whole(tmp_p
     assert "wall" not in files["metrics/model.json"].decode()
 
 
+def test_startup_is_the_time_since_the_process_started():
+    """``startup_s`` of a process that sleeps 0.4 s first lies between 0.4 s and the wall time its parent saw
+    the whole process take (psutil's ``create_time`` read ~1 s more than that on the machine of issue 24: its
+    boot time has whole seconds)."""
+    import time
+
+    code = ("import time; time.sleep(0.4)\n"
+            "from pipeline.io.stage import _seconds_since_process_start as since; print(since())")
+    start = time.perf_counter()
+    printed = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    wall = time.perf_counter() - start
+    assert 0.4 <= float(printed) <= wall
+
+
 @pytest.mark.parametrize("failure", ["error", "interrupt", "undeclared", "missing file"])
 def test_a_failure_leaves_the_old_generation_byte_for_byte_and_no_staging(tmp_path, failure):
     before = old_generation(tmp_path)

@@ -597,7 +597,20 @@ def _roll_forward(pairs: list[tuple[str, str]], undo_on_error: bool = False) -> 
 # ---- what the process cost (timings file only) ---------------------------------------------------------------
 def _seconds_since_process_start() -> float | None:
     """Wall time [s] from the creation of this process to now (imports, config, numba's cache), or None where
-    psutil cannot tell."""
+    it cannot be told.
+
+    On Linux from the kernel's own clock: the process's start in clock ticks since boot (``/proc/self/stat``,
+    field 22) against ``CLOCK_BOOTTIME``, good to a tick (10 ms). Elsewhere psutil's ``create_time()``, which is
+    an epoch time built from the boot time in whole seconds (``btime``): on the machine of issue 24 every
+    stage's start-up read 1.0 s too long that way (a bare interpreter: 1.04 s against 0.04 s of ``time python
+    -c pass``), ~16 s of the 56 s the pipeline's start-up seemed to cost."""
+    try:
+        with open("/proc/self/stat", encoding="ascii") as stream:
+            fields = stream.read().rpartition(")")[2].split()   # after the command name, which may hold spaces
+        started = int(fields[19]) / os.sysconf("SC_CLK_TCK")     # field 22 of the whole line
+        return max(time.clock_gettime(time.CLOCK_BOOTTIME) - started, 0.0)
+    except (OSError, ValueError, IndexError, AttributeError):
+        pass
     try:
         import psutil
 
