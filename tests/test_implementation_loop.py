@@ -190,6 +190,36 @@ def test_the_singular_value_peak_is_the_whole_stacks_svd_bit_for_bit(shape):
         assert i == 1200
 
 
+def _with_singular_values(rng, squared: np.ndarray, count: int) -> np.ndarray:
+    """``count`` complex q x q matrices ``U diag(sqrt(squared)) V^H`` with random unitary ``U``, ``V``."""
+    q = len(squared)
+    out = np.empty((count, q, q), complex)
+    for f in range(count):
+        U, _ = np.linalg.qr(rng.normal(size=(q, q)) + 1j * rng.normal(size=(q, q)))
+        V, _ = np.linalg.qr(rng.normal(size=(q, q)) + 1j * rng.normal(size=(q, q)))
+        out[f] = U @ np.diag(np.sqrt(squared)) @ V.conj().T
+    return out
+
+
+@pytest.mark.parametrize("squared", [(0.89, 0.92, 0.93, 1.13), (0.2, 1.0, 1.0, 1.05), (0.0, 0.0, 0.0, 1.0),
+                                     (1.0, 1.0, 1.0, 1.0), (0.3, 0.9), (0.7,)],
+                         ids=["clustered", "small outlier", "rank one", "all equal", "2x2", "1x1"])
+def test_the_refined_bounds_hold_and_close_in_where_the_first_ones_do_not(squared):
+    """The second pass of largest_singular_value_peak: upper >= sigma_max^2 >= lower for every matrix, and both
+    within 1e-6 of it where the eigenvalues of M^H M cluster -- the first pass's lower bound lies more than 5 %
+    below there (9 % in the four-flap loop's sensitivity with these eigenvalues, whose first pass left ~3 000
+    of 20 000 frequencies)."""
+    rng = np.random.default_rng(11)
+    M = _with_singular_values(rng, np.array(squared), 200)
+    exact = max(squared)
+    upper, lower = stability._refined_sigma_squared_bounds(M)
+    assert np.all(upper >= exact * (1 - 1e-12)) and np.all(lower <= exact * (1 + 1e-12))
+    if squared[0] == 0.89:
+        assert np.all(upper - exact < 1e-6 * exact) and np.all(exact - lower < 1e-6 * exact)
+        first_upper, first_lower = stability._sigma_squared_bounds(M)
+        assert np.all(first_upper >= exact * (1 - 1e-12)) and np.median(exact - first_lower) > 0.05 * exact
+
+
 def test_mimo_disk_margin_is_never_larger_than_the_single_loop_margins():
     model = toy_ase_model()
     plant = linear_plant()

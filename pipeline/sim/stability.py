@@ -413,15 +413,38 @@ def largest_singular_value_peak(M: np.ndarray) -> tuple[int, float]:
     <= ||(A - c I)^2||_F^(1/2)`` -- within the spread of the eigenvalues, so tight also where they are nearly
     equal (an input sensitivity near the identity). A matrix whose upper bound is below the largest lower bound of
     the stack cannot hold the maximum. (LAPACK's SVD of a matrix does not depend on the others in the stack, so
-    the values taken are those of the whole stack's SVD; the demonstrator's disk margins keep a handful of its
-    20 000 frequencies.)"""
+    the values taken are those of the whole stack's SVD.) Where ``A``'s eigenvalues lie close together these
+    bounds are loose (a four-flap loop's shifted sensitivity: ~3 000 of 20 000 frequencies left), so the
+    matrices they leave get tighter ones first (:func:`_refined_sigma_squared_bounds`: a few left, for ~3 ms
+    instead of ~12 ms of SVD; issue 24)."""
     M = np.asarray(M)
-    scaled = M / max(float(np.abs(M).max()), np.finfo(float).tiny)    # the bounds near 1: no over- or underflow
-    upper, lower = _sigma_squared_bounds(np.ascontiguousarray(scaled, dtype=np.complex128))
+    scaled = np.ascontiguousarray(M / max(float(np.abs(M).max()), np.finfo(float).tiny),   # bounds near 1: no
+                                  dtype=np.complex128)                                     # over- or underflow
+    upper, lower = _sigma_squared_bounds(scaled)
     candidates = np.flatnonzero(upper >= lower.max() * (1.0 - _BOUND_SLACK))
+    if len(candidates) > 1:
+        refined_upper, refined_lower = _refined_sigma_squared_bounds(scaled[candidates])
+        best_lower = max(lower.max(), refined_lower.max())
+        candidates = candidates[np.minimum(upper[candidates], refined_upper) >= best_lower * (1.0 - _BOUND_SLACK)]
     sigma = np.linalg.svd(M[candidates], compute_uv=False)[:, 0]
     k = int(np.argmax(sigma))
     return int(candidates[k]), float(sigma[k])
+
+
+@njit(cache=True, inline="always")
+def _gram(M, f, A):
+    """``A = M[f]^H M[f]`` (q x q) in place; returns ``trace(A) / q``, the mean of its eigenvalues."""
+    p, q = M.shape[1], M.shape[2]
+    for i in range(q):
+        for j in range(q):
+            acc = 0j
+            for k in range(p):
+                acc += M[f, k, i].conjugate() * M[f, k, j]
+            A[i, j] = acc
+    c = 0.0
+    for i in range(q):
+        c += A[i, i].real
+    return c / q
 
 
 @njit(cache=True)
@@ -438,16 +461,7 @@ def _sigma_squared_bounds(M):
     B = np.empty((q, q), np.complex128)
     A2 = np.empty((q, q), np.complex128)
     for f in range(n):
-        for i in range(q):
-            for j in range(q):
-                acc = 0j
-                for k in range(p):
-                    acc += M[f, k, i].conjugate() * M[f, k, j]
-                A[i, j] = acc
-        c = 0.0
-        for i in range(q):
-            c += A[i, i].real
-        c /= q
+        c = _gram(M, f, A)
         for i in range(q):
             for j in range(q):
                 B[i, j] = A[i, j] - c if i == j else A[i, j]
@@ -469,6 +483,81 @@ def _sigma_squared_bounds(M):
                 for j in range(q):
                     a3 += (A2[i, j] * A[j, i]).real
                 best = max(best, a3 / a2)
+        lower[f] = best
+    return upper, lower
+
+
+POWER_SQUARINGS = 3
+"""Squarings of the shifted matrices in :func:`_refined_sigma_squared_bounds`: their eighth powers."""
+
+
+@njit(cache=True, inline="always")
+def _product(X, Y, out):
+    """``out = X Y`` for square complex matrices (``out`` distinct from both)."""
+    q = X.shape[0]
+    for i in range(q):
+        for j in range(q):
+            acc = 0j
+            for k in range(q):
+                acc += X[i, k] * Y[k, j]
+            out[i, j] = acc
+
+
+@njit(cache=True, inline="always")
+def _shifted_power(A, shift, X, Y):
+    """``(A - shift I)^m`` with ``m = 2^POWER_SQUARINGS``, by repeated squaring in the scratch ``X``, ``Y``;
+    returns the one that holds it."""
+    q = A.shape[0]
+    for i in range(q):
+        for j in range(q):
+            X[i, j] = A[i, j] - shift if i == j else A[i, j]
+    for _ in range(POWER_SQUARINGS):
+        _product(X, X, Y)
+        X, Y = Y, X
+    return X
+
+
+@njit(cache=True)
+def _refined_sigma_squared_bounds(M):
+    """Tighter ``(upper, lower)`` (n,) bounds of ``sigma_max^2`` than :func:`_sigma_squared_bounds`'s, for the
+    matrices those leave (about four times their cost per matrix).
+
+    With ``A = M^H M``, ``c = trace(A) / q``, ``B = A - c I`` and ``m = 2^POWER_SQUARINGS``: ``spread =
+    ||B^m||_F^(1/m) >= max_i |lambda_i - c|``, so ``P = A - (c - spread) I`` is positive semi-definite, with
+    ``A``'s eigenvectors and ``lambda_max``'s eigenvalue the largest. Upper: the smaller of ``c + spread`` (tight
+    where ``lambda_max`` is the eigenvalue farthest from ``c``) and ``c - spread + trace(P^m)^(1/m)`` (tight
+    also where a small eigenvalue lies farther). Lower: the largest Rayleigh quotient of ``A`` at the columns
+    of ``P^m``, ``m`` power steps towards ``lambda_max``'s eigenvector. On a four-flap loop's shifted sensitivity
+    (``lambda_i`` = 0.89, 0.92, 0.93, 1.13, where the first pass's lower bound is 1.02) both lie within ~5e-8 of
+    ``lambda``, and one or two of ~3 000 frequencies are left."""
+    n, p, q = M.shape
+    upper, lower = np.empty(n), np.empty(n)
+    A = np.empty((q, q), np.complex128)
+    X = np.empty((q, q), np.complex128)
+    Y = np.empty((q, q), np.complex128)
+    AP = np.empty((q, q), np.complex128)
+    for f in range(n):
+        c = _gram(M, f, A)
+        power = _shifted_power(A, c, X, Y)
+        frobenius = 0.0
+        for i in range(q):
+            for j in range(q):
+                frobenius += power[i, j].real * power[i, j].real + power[i, j].imag * power[i, j].imag
+        spread = frobenius ** (0.5 / 2 ** POWER_SQUARINGS)
+        power = _shifted_power(A, c - spread, X, Y)
+        trace = 0.0
+        for i in range(q):
+            trace += power[i, i].real
+        upper[f] = min(c + spread, c - spread + max(trace, 0.0) ** (1.0 / 2 ** POWER_SQUARINGS))
+        _product(A, power, AP)
+        best = 0.0
+        for j in range(q):
+            norm, quotient = 0.0, 0.0
+            for i in range(q):
+                norm += power[i, j].real * power[i, j].real + power[i, j].imag * power[i, j].imag
+                quotient += (power[i, j].conjugate() * AP[i, j]).real
+            if norm > 0:
+                best = max(best, quotient / norm)
         lower[f] = best
     return upper, lower
 
