@@ -362,8 +362,8 @@ def test_short_training_of_both_backends_reaches_the_same_reduction():
 def test_switching_the_update_threads_between_rounds_changes_no_bit():
     """``train_ensemble`` asks ``update_threads`` before every learning round (the training gives the updates the
     second core while the gate worker waits): three agents trained with numba's threads switched between 1 and
-    2 from round to round end with the parameters, optimiser moments and replay data of a fixed single thread,
-    bit for bit, and the count is asked once per round."""
+    2 from round to round end with the parameters and optimiser moments of a fixed single thread,
+    bit for bit, the count is asked once per round, and the caller's count holds again at the end."""
     import numba
 
     from pipeline.control.fast_sac import LoopSchedule, train_ensemble
@@ -389,6 +389,7 @@ def test_switching_the_update_threads_between_rounds_changes_no_bit():
         try:
             train_ensemble(learner, env, loop, [np.random.default_rng(s) for s in (0, 1, 2)],
                            update_threads=update_threads)
+            assert numba.get_num_threads() == 1          # the caller's count again after the last round
         finally:
             numba.set_num_threads(before)
         return learner

@@ -536,7 +536,8 @@ def train_ensemble(learner: SACEnsemble, env, schedule: LoopSchedule, rngs: Sequ
     that receives ``update_wall_s``, the wall time of the learning rounds (replay sampling and gradient updates;
     the rest is collection and the callback's work). ``update_threads``: asked before every learning round
     for numba's thread count of its updates (the agents update in parallel threads; their bits do not depend on
-    the count), e.g. the second core while the checkpoint gates' worker has nothing to do.
+    the count), e.g. the second core while the checkpoint gates' worker has nothing to do; the caller's count is
+    set again after the last round.
     """
     K, N, n_o, n_a = learner.K, schedule.n_copies, learner.n_obs, learner.n_actions
     if len(rngs) != K:
@@ -558,6 +559,7 @@ def train_ensemble(learner: SACEnsemble, env, schedule: LoopSchedule, rngs: Sequ
     scale = learner.settings.smoothness.spatial_scale
     scale = None if scale is None else np.asarray(scale, dtype=np.float32)
     steps, update_wall = 0, 0.0
+    threads_at_start = numba.get_num_threads()
     no_finished = [[] for _ in range(K)]
     if callback is not None:
         callback.on_start(learner)
@@ -604,6 +606,9 @@ def train_ensemble(learner: SACEnsemble, env, schedule: LoopSchedule, rngs: Sequ
                             perturbation[k] *= scale
                 learner.update(buffer.data, index, update_noise, g, perturbation)
             update_wall += time.perf_counter() - round_start
+    # the rounds' thread counts end with them: the last checkpoint and the policy selection after it run at the
+    # caller's (beside a gate worker that may still be at work)
+    numba.set_num_threads(threads_at_start)
     if timings is not None:
         timings["update_wall_s"] = update_wall
     if callback is not None:

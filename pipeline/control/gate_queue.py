@@ -4,7 +4,8 @@ A training evaluates the deployment gates (:mod:`pipeline.control.gates`) at eve
 those evaluations cost more than the learning itself (issue 24: ~27 s of gates against ~10 s of learning per seed
 of the default recipe). The learner takes one core (its numba threads only the cores the workers leave,
 :func:`pipeline.control.training.train_policies`, and the others too while the workers have nothing to do,
-:meth:`GateQueue.busy`), so on a two-core machine the second core would be idle while it learns. :class:`GateQueue` sends each checkpoint's actor to a worker process that holds its own
+:meth:`GateQueue.busy`), so on a two-core machine the second core would be idle while it learns.
+:class:`GateQueue` sends each checkpoint's actor to a worker process that holds its own
 :class:`~pipeline.control.gates.GateEvaluator` (models, plant, settings; it keeps its gust responses between
 calls) and hands back a :class:`PendingGates` of ``(quantities, missed)``. With a ``record`` (the checkpoint's
 own record on the training model, :class:`~pipeline.control.chirp_check.ChirpCheck`: the training chirp's traces
